@@ -1,0 +1,513 @@
+"""Plane geometry of walls: capsules (a segment with a radius), distances and ray casting.
+
+A wall segment of thickness t is the capsule of its centre line with radius t/2 (what pymunk's
+``Segment`` shape is); a round post of radius r is a capsule whose two ends coincide.
+All functions are pure and vectorised over numpy arrays; lengths in metres, angles in radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+from numba import njit
+
+
+@dataclass(frozen=True)
+class Capsules:
+    """``m`` capsules: centre segments ``a -> b`` (each ``(m, 2)``, metres) and radii ``(m,)``."""
+
+    a: np.ndarray
+    b: np.ndarray
+    radius: np.ndarray
+
+    def __post_init__(self) -> None:
+        a = np.ascontiguousarray(self.a, dtype=np.float64).reshape(-1, 2)
+        b = np.ascontiguousarray(self.b, dtype=np.float64).reshape(-1, 2)
+        r = np.ascontiguousarray(self.radius, dtype=np.float64).reshape(-1)
+        if not (len(a) == len(b) == len(r)):
+            raise ValueError("capsules: a, b and radius must have the same length")
+        for arr in (a, b, r):
+            arr.setflags(write=False)
+        object.__setattr__(self, "a", a)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "radius", r)
+
+    def __len__(self) -> int:
+        return len(self.radius)
+
+    @staticmethod
+    def empty() -> Capsules:
+        return Capsules(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+
+    @staticmethod
+    def concat(parts: list[Capsules]) -> Capsules:
+        if not parts:
+            return Capsules.empty()
+        return Capsules(
+            np.concatenate([p.a for p in parts]),
+            np.concatenate([p.b for p in parts]),
+            np.concatenate([p.radius for p in parts]),
+        )
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) of all capsules, radius included."""
+        if len(self) == 0:
+            return (0.0, 0.0, 0.0, 0.0)
+        lo = np.minimum(self.a, self.b) - self.radius[:, None]
+        hi = np.maximum(self.a, self.b) + self.radius[:, None]
+        return (*lo.min(axis=0), *hi.max(axis=0))
+
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points ``p (..., 2)`` to segments ``a -> b`` (broadcast), metres."""
+    p, a, b = np.asarray(p, float), np.asarray(a, float), np.asarray(b, float)
+    ab = b - a
+    ap = p - a
+    den = np.sum(ab * ab, axis=-1)
+    t = np.where(den > 0.0, np.sum(ap * ab, axis=-1) / np.where(den > 0.0, den, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    closest = a + t[..., None] * ab
+    return np.hypot(*np.moveaxis(p - closest, -1, 0))
+
+
+def clearance(points: np.ndarray, caps: Capsules) -> np.ndarray:
+    """Signed clearance of each point ``(n, 2)`` to the nearest capsule surface, metres
+    (negative inside a capsule); ``inf`` when there are no capsules."""
+    pts = np.asarray(points, float).reshape(-1, 2)
+    if len(caps) == 0:
+        return np.full(len(pts), np.inf)
+    d = point_segment_distance(pts[:, None, :], caps.a[None], caps.b[None]) - caps.radius[None]
+    return d.min(axis=1)
+
+
+def segment_segment_distance(p0: np.ndarray, p1: np.ndarray, a: np.ndarray, b: np.ndarray):
+    """Distance between segments ``p0 -> p1`` and ``a -> b`` (broadcast over leading axes)."""
+    p0, p1, a, b = (np.asarray(v, float) for v in (p0, p1, a, b))
+    d = np.minimum.reduce(
+        [
+            point_segment_distance(p0, a, b),
+            point_segment_distance(p1, a, b),
+            point_segment_distance(a, p0, p1),
+            point_segment_distance(b, p0, p1),
+        ]
+    )
+    # Proper crossings have distance 0 although no endpoint is near the other segment.
+    def cross(o, u, v):
+        return (u[..., 0] - o[..., 0]) * (v[..., 1] - o[..., 1]) - (u[..., 1] - o[..., 1]) * (
+            v[..., 0] - o[..., 0]
+        )
+
+    d1, d2 = cross(a, b, p0), cross(a, b, p1)
+    d3, d4 = cross(p0, p1, a), cross(p0, p1, b)
+    crosses = (d1 * d2 < 0.0) & (d3 * d4 < 0.0)
+    return np.where(crosses, 0.0, d)
+
+
+def polygon_clearance(poly: np.ndarray, caps: Capsules) -> float:
+    """Clearance of a closed polygon outline ``(k, 2)`` to the nearest capsule surface, metres
+    (negative when they overlap). A capsule wholly inside the polygon is not detected; the
+    footprints this is used for are far smaller than any wall."""
+    if len(caps) == 0:
+        return float("inf")
+    poly = np.asarray(poly, float)
+    p0 = poly[:, None, :]
+    p1 = np.roll(poly, -1, axis=0)[:, None, :]
+    d = segment_segment_distance(p0, p1, caps.a[None], caps.b[None]) - caps.radius[None]
+    return float(d.min())
+
+
+def point_in_polygon(p: np.ndarray, poly: np.ndarray) -> bool:
+    """Whether point ``p (2,)`` lies inside the polygon ``(k, 2)`` (even-odd rule)."""
+    x, y = float(p[0]), float(p[1])
+    xs, ys = poly[:, 0], poly[:, 1]
+    xj, yj = np.roll(xs, 1), np.roll(ys, 1)
+    cond = (ys > y) != (yj > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xint = (xj - xs) * (y - ys) / (yj - ys) + xs
+    return bool(np.count_nonzero(cond & (x < xint)) % 2)
+
+
+# --------------------------------------------------------------------------------------------
+# Ray casting
+# --------------------------------------------------------------------------------------------
+#
+# The exact geometry of one ray against one capsule lives in ``_capsule_hit``; the brute-force
+# kernel and the indexed (uniform grid + Amanatides-Woo DDA) kernel both call it with the same
+# arguments and reduce with the same tie-break (smallest distance, then smallest capsule id), so
+# the two paths agree bit for bit. The kernels are compiled lazily by numba on first call
+# (``cache=True`` keeps the machine code between processes); nothing compiles at import.
+
+
+class RayHits(NamedTuple):
+    """The first hit of each of ``n`` rays.
+
+    ``dist_m (n,)`` float64, metres from the ray origin to the hit, ``inf`` when nothing lies
+    within the maximum range; ``capsule (n,)`` int64, index of the capsule hit, ``-1`` for no hit;
+    ``cos_incidence (n,)`` float64, ``|cos|`` of the angle between the ray and the surface normal
+    at the hit point (1 head-on, 0 grazing), ``nan`` for no hit.
+    """
+
+    dist_m: np.ndarray
+    capsule: np.ndarray
+    cos_incidence: np.ndarray
+
+
+@njit(cache=True)
+def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):  # pragma: no cover - numba
+    """Distance along the unit ray ``o + t u`` (t >= 0) to where it first enters the capsule
+    ``a -> b`` of radius ``r``, and ``|cos|`` of the incidence there; ``(inf, nan)`` on a miss.
+
+    An origin inside the capsule or on its surface is a hit at ``t = 0`` (as pymunk/Chipmunk's
+    ``cpShapeSegmentQuery`` reports it); its normal is taken along the radius through the origin
+    (the segment normal when the origin lies on the centre line; 1 for a zero-radius post).
+    """
+    dx = bx - ax
+    dy = by - ay
+    l2 = dx * dx + dy * dy
+    wx = ox - ax
+    wy = oy - ay
+    # Closest point of the centre segment to the origin: inside test.
+    s = 0.0
+    if l2 > 0.0:
+        s = (wx * dx + wy * dy) / l2
+        if s < 0.0:
+            s = 0.0
+        elif s > 1.0:
+            s = 1.0
+    qx = wx - s * dx
+    qy = wy - s * dy
+    q = math.sqrt(qx * qx + qy * qy)
+    ln = math.sqrt(l2)
+    tx = 0.0
+    ty = 0.0
+    un = 0.0
+    if ln > 0.0:
+        tx = dx / ln
+        ty = dy / ln
+        un = -ux * ty + uy * tx  # u . n with n = (-ty, tx)
+    if q - r <= 0.0:
+        if q > 0.0:
+            return 0.0, abs(ux * qx + uy * qy) / q
+        if ln > 0.0:
+            return 0.0, abs(un)
+        return 0.0, 1.0
+
+    best = math.inf
+    best_cos = math.nan
+    # The two side lines at +-r from the centre line, within the segment's extent.
+    if ln > 0.0 and un != 0.0:
+        e = -wx * ty + wy * tx  # signed distance of the origin from the centre line
+        along0 = wx * tx + wy * ty
+        ut = ux * tx + uy * ty
+        for side in (-1.0, 1.0):
+            t = (side * r - e) / un
+            if t >= 0.0 and t < best:
+                along = along0 + t * ut
+                if along >= 0.0 and along <= ln:
+                    best = t
+                    best_cos = abs(un)
+    # The end-cap discs (one for a post). The origin is outside every disc here, so a disc is
+    # ahead only if its centre projects ahead (tc > 0); the chord half-length comes from the
+    # perpendicular distance h (a cross product: no cancellation near tangency).
+    n_caps = 2 if ln > 0.0 else 1
+    for k in range(n_caps):
+        if k == 0:
+            cx = ax - ox
+            cy = ay - oy
+        else:
+            cx = bx - ox
+            cy = by - oy
+        tc = cx * ux + cy * uy
+        if tc <= 0.0:
+            continue
+        h = abs(ux * cy - uy * cx)
+        if h > r:
+            continue
+        half = math.sqrt((r - h) * (r + h))
+        t = tc - half
+        if t < 0.0:
+            t = 0.0
+        if t < best:
+            best = t
+            if r > 0.0:
+                best_cos = half / r
+            elif ln > 0.0:
+                best_cos = abs(un)
+            else:
+                best_cos = 1.0
+    return best, best_cos
+
+
+@njit(cache=True)
+def _cast_brute(ox, oy, ux, uy, a, b, rad, max_range, out_d, out_id, out_cos):  # pragma: no cover
+    n = ox.shape[0]
+    m = rad.shape[0]
+    for i in range(n):
+        best = math.inf
+        best_id = -1
+        best_cos = math.nan
+        for j in range(m):
+            t, c = _capsule_hit(ox[i], oy[i], ux[i], uy[i], a[j, 0], a[j, 1], b[j, 0], b[j, 1],
+                                rad[j])
+            if t < best:  # j ascends: ties keep the smallest id
+                best = t
+                best_id = j
+                best_cos = c
+        if best <= max_range:
+            out_d[i] = best
+            out_id[i] = best_id
+            out_cos[i] = best_cos
+        else:
+            out_d[i] = math.inf
+            out_id[i] = -1
+            out_cos[i] = math.nan
+
+
+@njit(cache=True)
+def _cast_indexed(ox, oy, ux, uy, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items,
+                  out_d, out_id, out_cos):  # pragma: no cover - numba
+    n = ox.shape[0]
+    m = rad.shape[0]
+    stamp = np.full(m, -1, dtype=np.int64)  # last ray that tested each capsule (dedup)
+    x1 = x0 + nx * h
+    y1 = y0 + ny * h
+    for i in range(n):
+        out_d[i] = math.inf
+        out_id[i] = -1
+        out_cos[i] = math.nan
+        pox = ox[i]
+        poy = oy[i]
+        dx = ux[i]
+        dy = uy[i]
+        # Clip the ray [0, max_range] to the grid's box (slab method).
+        t0 = 0.0
+        t1 = max_range
+        if dx != 0.0:
+            ta = (x0 - pox) / dx
+            tb = (x1 - pox) / dx
+            t0 = max(t0, min(ta, tb))
+            t1 = min(t1, max(ta, tb))
+        elif pox < x0 or pox > x1:
+            continue
+        if dy != 0.0:
+            ta = (y0 - poy) / dy
+            tb = (y1 - poy) / dy
+            t0 = max(t0, min(ta, tb))
+            t1 = min(t1, max(ta, tb))
+        elif poy < y0 or poy > y1:
+            continue
+        if t0 > t1:
+            continue
+        px = pox + t0 * dx
+        py = poy + t0 * dy
+        ix = int(math.floor((px - x0) / h))
+        iy = int(math.floor((py - y0) / h))
+        ix = min(max(ix, 0), nx - 1)
+        iy = min(max(iy, 0), ny - 1)
+        sx = 1 if dx > 0.0 else -1
+        sy = 1 if dy > 0.0 else -1
+        best = math.inf
+        best_id = -1
+        best_cos = math.nan
+        while True:
+            cell = iy * nx + ix
+            for k in range(starts[cell], starts[cell + 1]):
+                j = items[k]
+                if stamp[j] == i:
+                    continue
+                stamp[j] = i
+                t, c = _capsule_hit(pox, poy, dx, dy, a[j, 0], a[j, 1], b[j, 0], b[j, 1],
+                                    rad[j])
+                if t < best or (t == best and j < best_id):
+                    best = t
+                    best_id = j
+                    best_cos = c
+            # Parameters at which the ray leaves this bucket through an x or a y boundary.
+            if dx > 0.0:
+                tmx = (x0 + (ix + 1) * h - pox) / dx
+            elif dx < 0.0:
+                tmx = (x0 + ix * h - pox) / dx
+            else:
+                tmx = math.inf
+            if dy > 0.0:
+                tmy = (y0 + (iy + 1) * h - poy) / dy
+            elif dy < 0.0:
+                tmy = (y0 + iy * h - poy) / dy
+            else:
+                tmy = math.inf
+            t_next = min(tmx, tmy)
+            # Every point before t_next lies in a visited bucket: a hit before it is final.
+            if best < t_next or t_next > t1:
+                break
+            if tmx < tmy:
+                ix += sx
+                if ix < 0 or ix >= nx:
+                    break
+            else:
+                iy += sy
+                if iy < 0 or iy >= ny:
+                    break
+        if best <= max_range:
+            out_d[i] = best
+            out_id[i] = best_id
+            out_cos[i] = best_cos
+
+
+@njit(cache=True)
+def _index_cells(a, b, rad, x0, y0, h, nx, ny, eps, counts_only, starts, items):  # pragma: no cover
+    """Count (``counts_only``) or fill the bucket lists: capsule ``j`` goes into every bucket its
+    bbox (inflated by ``eps``) touches whose centre is within ``r + half-diagonal + eps`` of its
+    centre segment (a conservative test: no bucket the capsule touches is left out)."""
+    m = rad.shape[0]
+    half_diag = 0.5 * math.sqrt(2.0) * h
+    fill = starts.copy()
+    for j in range(m):
+        ax = a[j, 0]
+        ay = a[j, 1]
+        bx = b[j, 0]
+        by = b[j, 1]
+        r = rad[j]
+        lox = min(ax, bx) - r - eps
+        hix = max(ax, bx) + r + eps
+        loy = min(ay, by) - r - eps
+        hiy = max(ay, by) + r + eps
+        i0 = min(max(int(math.floor((lox - x0) / h)), 0), nx - 1)
+        i1 = min(max(int(math.floor((hix - x0) / h)), 0), nx - 1)
+        j0 = min(max(int(math.floor((loy - y0) / h)), 0), ny - 1)
+        j1 = min(max(int(math.floor((hiy - y0) / h)), 0), ny - 1)
+        dx = bx - ax
+        dy = by - ay
+        l2 = dx * dx + dy * dy
+        for iy in range(j0, j1 + 1):
+            cy = y0 + (iy + 0.5) * h
+            for ix in range(i0, i1 + 1):
+                cx = x0 + (ix + 0.5) * h
+                s = 0.0
+                if l2 > 0.0:
+                    s = ((cx - ax) * dx + (cy - ay) * dy) / l2
+                    s = min(max(s, 0.0), 1.0)
+                ex = cx - (ax + s * dx)
+                ey = cy - (ay + s * dy)
+                if math.sqrt(ex * ex + ey * ey) > r + half_diag + eps:
+                    continue
+                cell = iy * nx + ix
+                if counts_only:
+                    starts[cell + 1] += 1
+                else:
+                    items[fill[cell]] = j
+                    fill[cell] += 1
+
+
+@dataclass(frozen=True)
+class CapsuleIndex:
+    """A uniform grid of square buckets over a set of capsules, in CSR form.
+
+    Bucket ``(ix, iy)`` covers ``[x0 + ix h, x0 + (ix+1) h] x [y0 + iy h, y0 + (iy+1) h]``
+    (``h = bucket_m``, metres) and has flat number ``iy * nx + ix``; its capsule ids are
+    ``items[starts[c]:starts[c+1]]`` (ascending). A capsule is listed in every bucket it may
+    touch (conservatively), so a capsule appears in several buckets. Build it once per world
+    with :meth:`build`; it is only valid for the capsules it was built from.
+    """
+
+    x0_m: float
+    y0_m: float
+    bucket_m: float
+    nx: int
+    ny: int
+    starts: np.ndarray
+    items: np.ndarray
+    n_capsules: int
+
+    #: The bucket size used when none is given, metres.
+    DEFAULT_BUCKET_M: ClassVar[float] = 0.5
+    #: The most buckets an index may have; the bucket size grows to respect it.
+    MAX_BUCKETS: ClassVar[int] = 1 << 22
+
+    @staticmethod
+    def build(caps: Capsules, *, bucket_m: float | None = None) -> CapsuleIndex:
+        """Index ``caps`` in buckets of ``bucket_m`` metres (default :attr:`DEFAULT_BUCKET_M`;
+        enlarged if the world would need more than :attr:`MAX_BUCKETS` buckets)."""
+        h = float(CapsuleIndex.DEFAULT_BUCKET_M if bucket_m is None else bucket_m)
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"bucket_m must be a positive finite number, got {bucket_m!r}")
+        m = len(caps)
+        if m == 0:
+            return CapsuleIndex(0.0, 0.0, h, 1, 1, np.zeros(2, np.int64), np.zeros(0, np.int64),
+                                0)
+        x_lo, y_lo, x_hi, y_hi = (float(v) for v in caps.bounds())
+        if not all(math.isfinite(v) for v in (x_lo, y_lo, x_hi, y_hi)):
+            raise ValueError("capsules must have finite coordinates and radii")
+        scale = max(1.0, abs(x_lo), abs(y_lo), abs(x_hi), abs(y_hi))
+        eps = 1e-9 * scale
+        x0, y0 = x_lo - 2 * eps, y_lo - 2 * eps
+        w, hgt = x_hi - x0 + 2 * eps, y_hi - y0 + 2 * eps
+        while True:
+            nx = max(1, math.ceil(w / h))
+            ny = max(1, math.ceil(hgt / h))
+            if nx * ny <= CapsuleIndex.MAX_BUCKETS:
+                break
+            h *= 1.5
+        starts = np.zeros(nx * ny + 1, np.int64)
+        dummy = np.zeros(0, np.int64)
+        _index_cells(caps.a, caps.b, caps.radius, x0, y0, h, nx, ny, eps, True, starts, dummy)
+        np.cumsum(starts, out=starts)
+        items = np.empty(int(starts[-1]), np.int64)
+        _index_cells(caps.a, caps.b, caps.radius, x0, y0, h, nx, ny, eps, False, starts, items)
+        starts.setflags(write=False)
+        items.setflags(write=False)
+        return CapsuleIndex(x0, y0, h, nx, ny, starts, items, m)
+
+
+def ray_cast(
+    caps: Capsules,
+    origins: np.ndarray,
+    angles_rad: np.ndarray,
+    *,
+    max_range_m: float,
+    index: CapsuleIndex | None = None,
+) -> RayHits:
+    """Cast ``n`` rays from ``origins (n, 2)`` (metres) along ``angles_rad (n,)`` (world frame,
+    radians) against the capsules and return the first hit of each within ``max_range_m``.
+
+    The hit is the first point where the ray enters a capsule (side faces or end caps), exact to
+    rounding; a ray whose origin is inside or on a capsule hits it at distance 0. Ties between
+    capsules hit at the same distance go to the smallest capsule index. With ``index`` (built by
+    :meth:`CapsuleIndex.build` from these same capsules) only the buckets along each ray are
+    searched; the result is identical to the brute-force search over all capsules.
+    """
+    o = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
+    ang = np.asarray(angles_rad, dtype=np.float64).reshape(-1)
+    if len(o) != len(ang):
+        raise ValueError(f"ray_cast: {len(o)} origins but {len(ang)} angles")
+    max_range = float(max_range_m)
+    if math.isnan(max_range) or max_range < 0.0:
+        raise ValueError(f"ray_cast: max_range_m must be >= 0, got {max_range_m!r}")
+    if not (np.all(np.isfinite(o)) and np.all(np.isfinite(ang))):
+        raise ValueError("ray_cast: origins and angles must be finite")
+    n = len(ang)
+    out_d = np.empty(n)
+    out_id = np.empty(n, np.int64)
+    out_cos = np.empty(n)
+    ox = np.ascontiguousarray(o[:, 0])
+    oy = np.ascontiguousarray(o[:, 1])
+    ux = np.cos(ang)
+    uy = np.sin(ang)
+    if index is None:
+        _cast_brute(ox, oy, ux, uy, caps.a, caps.b, caps.radius, max_range, out_d, out_id, out_cos)
+    else:
+        if index.n_capsules != len(caps):
+            raise ValueError(
+                f"ray_cast: index built for {index.n_capsules} capsules, given {len(caps)}"
+            )
+        if len(caps) == 0:
+            out_d.fill(math.inf)
+            out_id.fill(-1)
+            out_cos.fill(math.nan)
+        else:
+            _cast_indexed(ox, oy, ux, uy, caps.a, caps.b, caps.radius, max_range,
+                          index.x0_m, index.y0_m, index.bucket_m, index.nx, index.ny,
+                          index.starts, index.items, out_d, out_id, out_cos)
+    return RayHits(out_d, out_id, out_cos)

@@ -1,0 +1,357 @@
+"""The evidence grid: DSmT masses per cell, fused from sonar readings.
+
+``EvidenceGrid`` holds an ``(ny, nx, 3)`` array of masses ``(m_E, m_O, m_U)``, every cell starting
+vacuous (0, 0, 1). A reading updates only the cells its beam covers: a cell counts when the beam
+(a circular sector of angle psi) covers any part of it, not only its centre, so that a 15° beam
+still reaches the 80 cm cells it crosses. The test is exact (separating axes between the cell and
+the beam's wedge, then the nearest in-beam point of the cell against the reach).
+
+The hot loop is compiled with numba; it applies the same formulas as :func:`robosim.sonar.inverse_model`
+and :mod:`robosim.evidence` (tests check they agree), fusing each covered cell in place.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from . import evidence
+from .sonar import InverseModel, validate_range
+
+_L_MAX = evidence.LOGODDS_L_MAX
+_RULE_IDS = {"dsmh": 0, "dempster": 1, "pcr5": 2, "logodds": 3}
+
+
+# --- compiled kernels ---------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _wedge_box(ox, oy, ux, uy, cos_h, sin_h, reach, x0, y0, x1, y1):
+    """Whether the box [x0,x1]x[y0,y1] meets the sector at (ox, oy) with axis (ux, uy), half angle
+    h (< 90°) and radius ``reach``."""
+    if x0 <= ox <= x1 and y0 <= oy <= y1:
+        return True
+    # Edge directions of the wedge: the axis rotated by +h (left) and -h (right).
+    lx, ly = ux * cos_h - uy * sin_h, ux * sin_h + uy * cos_h
+    rx, ry = ux * cos_h + uy * sin_h, -ux * sin_h + uy * cos_h
+    # Outward normals of the wedge's two sides.
+    nlx, nly = -ly, lx  # left of the left edge
+    nrx, nry = ry, -rx  # right of the right edge
+    min_l = math.inf
+    min_r = math.inf
+    for cx in (x0, x1):
+        for cy in (y0, y1):
+            pl = nlx * (cx - ox) + nly * (cy - oy)
+            pr = nrx * (cx - ox) + nry * (cy - oy)
+            min_l = min(min_l, pl)
+            min_r = min(min_r, pr)
+    if min_l > 0.0 or min_r > 0.0:
+        return False
+    # The wedge's extent along x and y, from the signs of its edge directions.
+    if (lx >= 0.0 and rx >= 0.0 and x1 < ox) or (lx <= 0.0 and rx <= 0.0 and x0 > ox):
+        return False
+    if (ly >= 0.0 and ry >= 0.0 and y1 < oy) or (ly <= 0.0 and ry <= 0.0 and y0 > oy):
+        return False
+    # Nearest point of the box; if inside the wedge it is the nearest in-beam point.
+    px = min(max(ox, x0), x1)
+    py = min(max(oy, y0), y1)
+    if nlx * (px - ox) + nly * (py - oy) <= 0.0 and nrx * (px - ox) + nry * (py - oy) <= 0.0:
+        return math.hypot(px - ox, py - oy) <= reach
+    # Otherwise the nearest in-beam point lies on one of the wedge's edges (convexity).
+    best = math.inf
+    for ex, ey in ((lx, ly), (rx, ry)):
+        t0, t1 = 0.0, math.inf
+        ok = True
+        for o, e, lo, hi in ((ox, ex, x0, x1), (oy, ey, y0, y1)):
+            if abs(e) < 1e-300:
+                if o < lo or o > hi:
+                    ok = False
+            else:
+                ta, tb = (lo - o) / e, (hi - o) / e
+                if ta > tb:
+                    ta, tb = tb, ta
+                t0, t1 = max(t0, ta), min(t1, tb)
+        if ok and t0 <= t1:
+            best = min(best, t0)
+    return best <= reach
+
+
+@njit(cache=True)
+def _model(d, r, no_echo, eps, h, kappa, literal, max_range):
+    """(m_E, m_O) of the inverse model; the scalar twin of ``sonar.inverse_model``."""
+    me = 0.0
+    mo = 0.0
+    if no_echo:
+        lo_free = max_range - eps
+        if lo_free > 0.0 and d < lo_free:
+            me = 1.0 - (d / lo_free) ** 2
+    else:
+        lo, hi = r - eps, r + eps
+        if d < lo and lo > 0.0:
+            me = 1.0 - (d / lo) ** 2
+        elif lo <= d <= hi:
+            mo = 1.0 - ((d - r) / eps) ** 2
+        elif d > hi:
+            s = d - (0.5 if literal else h)
+            if s < lo:
+                mo = 1.0
+            elif s <= hi:
+                if literal:
+                    mo = 1.0 - ((d - 0.25 - lo) / eps) ** 2
+                else:
+                    mo = 1.0 - ((s - lo) / (2.0 * eps)) ** 2
+    me = kappa * min(max(me, 0.0), 1.0)
+    mo = kappa * min(max(mo, 0.0), 1.0)
+    return me, mo
+
+
+@njit(cache=True)
+def _frac(num, den):
+    return num / den if den > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _fuse(m, i, j, be, bo, rule):
+    """Fuse (be, bo, 1 - be - bo) into cell (i, j) of ``m`` in place; twin of ``evidence``."""
+    ae, ao, au = m[i, j, 0], m[i, j, 1], m[i, j, 2]
+    bu = 1.0 - be - bo
+    if rule == 0:  # dsmh
+        me = ae * (be + bu) + au * be
+        mo = ao * (bo + bu) + au * bo
+        mu = au * bu + ae * bo + ao * be
+    elif rule == 1:  # dempster
+        norm = 1.0 - (ae * bo + ao * be)
+        if norm <= 0.0:
+            me, mo, mu = 0.0, 0.0, 1.0
+        else:
+            me = (ae * (be + bu) + au * be) / norm
+            mo = (ao * (bo + bu) + au * bo) / norm
+            mu = au * bu / norm
+    elif rule == 2:  # pcr5
+        me = ae * (be + bu) + au * be + _frac(ae * ae * bo, ae + bo) + _frac(be * be * ao, be + ao)
+        mo = ao * (bo + bu) + au * bo + _frac(ao * ao * be, ao + be) + _frac(bo * bo * ae, bo + ae)
+        mu = au * bu
+    else:  # logodds
+        pa = min(max(ao + 0.5 * au, 0.0), 1.0)
+        pb = min(max(bo + 0.5 * bu, 0.02), 0.98)
+        if 0.0 < pa < 1.0:
+            la = math.log(pa) - math.log1p(-pa)
+        else:
+            la = -math.inf if pa <= 0.0 else math.inf
+        la = min(max(la, -_L_MAX), _L_MAX)
+        lsum = min(max(la + (math.log(pb) - math.log1p(-pb)), -_L_MAX), _L_MAX)
+        p = 0.5 * (1.0 + math.tanh(0.5 * lsum))
+        me = min(max(1.0 - 2.0 * p, 0.0), 1.0)
+        mo = min(max(2.0 * p - 1.0, 0.0), 1.0)
+        mu = 1.0 - me - mo
+    me, mo, mu = min(max(me, 0.0), 1.0), min(max(mo, 0.0), 1.0), min(max(mu, 0.0), 1.0)
+    s = me + mo + mu
+    m[i, j, 0], m[i, j, 1], m[i, j, 2] = me / s, mo / s, mu / s
+
+
+@njit(cache=True)
+def _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx):
+    """Index ranges (i0, i1, j0, j1) of the cells under the tight bounding box of the sector."""
+    xs = [ox, ox + reach * math.cos(th - half), ox + reach * math.cos(th + half)]
+    ys = [oy, oy + reach * math.sin(th - half), oy + reach * math.sin(th + half)]
+    for k in range(-4, 5):  # axis directions inside the arc extend the box
+        a = k * 0.5 * math.pi
+        rel = (a - th + math.pi) % (2.0 * math.pi) - math.pi
+        if abs(rel) <= half:
+            xs.append(ox + reach * math.cos(a))
+            ys.append(oy + reach * math.sin(a))
+    j0 = max(0, int(math.floor((min(xs) - x_min) / cs)))
+    j1 = min(nx - 1, int(math.floor((max(xs) - x_min) / cs)))
+    i0 = max(0, int(math.floor((min(ys) - y_min) / cs)))
+    i1 = min(ny - 1, int(math.floor((max(ys) - y_min) / cs)))
+    return i0, i1, j0, j1
+
+
+@njit(cache=True)
+def _reach(r, no_echo, eps, h, max_range):
+    return max_range - eps if no_echo else min(r + eps + h, max_range)
+
+
+@njit(cache=True)
+def _update_beams(m, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
+                  angw, rule):
+    """Fuse each reading (poses[k], ranges[k]) into ``m`` in order; returns cells updated."""
+    ny, nx = m.shape[0], m.shape[1]
+    h = 0.5 * cs
+    cos_h, sin_h = math.cos(half), math.sin(half)
+    count = 0
+    for k in range(poses.shape[0]):
+        ox, oy, th = poses[k, 0], poses[k, 1], poses[k, 2]
+        r = ranges[k]
+        no_echo = not (r < max_range)
+        reach = _reach(r, no_echo, eps, h, max_range)
+        if reach <= 0.0:
+            continue
+        ux, uy = math.cos(th), math.sin(th)
+        i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
+        for i in range(i0, i1 + 1):
+            y0 = y_min + i * cs
+            for j in range(j0, j1 + 1):
+                x0 = x_min + j * cs
+                if not _wedge_box(ox, oy, ux, uy, cos_h, sin_h, reach, x0, y0, x0 + cs, y0 + cs):
+                    continue
+                dx, dy = x0 + h - ox, y0 + h - oy
+                d = math.hypot(dx, dy)
+                me, mo = _model(d, r, no_echo, eps, h, kappa, literal, max_range)
+                if angw:
+                    dist = max(d, 1e-12)
+                    cos_t = min(1.0, max(-1.0, (dx * ux + dy * uy) / dist))
+                    w = max(0.0, 1.0 - (2.0 * math.acos(cos_t) / (2.0 * half)) ** 2)
+                    me, mo = me * w, mo * w
+                if me == 0.0 and mo == 0.0:
+                    continue  # vacuous: neutral under every rule
+                _fuse(m, i, j, me, mo, rule)
+                count += 1
+    return count
+
+
+@njit(cache=True)
+def _beam_cells(x_min, y_min, cs, ny, nx, ox, oy, th, half, reach):
+    """Rows, cols of the cells the sector covers (any part of the cell)."""
+    cos_h, sin_h = math.cos(half), math.sin(half)
+    ux, uy = math.cos(th), math.sin(th)
+    i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
+    rows, cols = [], []
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            x0, y0 = x_min + j * cs, y_min + i * cs
+            if _wedge_box(ox, oy, ux, uy, cos_h, sin_h, reach, x0, y0, x0 + cs, y0 + cs):
+                rows.append(i)
+                cols.append(j)
+    return np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64)
+
+
+# --- the grid -----------------------------------------------------------------------------------
+
+
+class EvidenceGrid:
+    """DSmT masses over a rectangle ``[x_min_m, x_min_m + width_m] x [y_min_m, y_min_m + height_m]``
+    cut into square cells of ``cell_size_m``; ``masses[row, col]`` with rows along +y."""
+
+    def __init__(
+        self,
+        *,
+        width_m: float,
+        height_m: float,
+        x_min_m: float = 0.0,
+        y_min_m: float = 0.0,
+        cell_size_m: float = 0.8,
+        rule: str = "dsmh",
+        model: InverseModel | None = None,
+    ) -> None:
+        for name, v in (("width_m", width_m), ("height_m", height_m), ("cell_size_m", cell_size_m)):
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name}: must be a finite number > 0, got {v}")
+        self.x_min_m, self.y_min_m = float(x_min_m), float(y_min_m)
+        self.cell_size_m = float(cell_size_m)
+        self.rule = evidence.canonical_rule(rule)
+        self.model = model or InverseModel()
+        # Dempster is undefined at total conflict: feed it committed masses below 1.
+        self.kappa = self.model.kappa
+        if self.rule == "dempster":
+            self.kappa = min(self.kappa, evidence.DEMPSTER_KAPPA_MAX)
+        nx = max(1, math.ceil(width_m / cell_size_m - 1e-9))
+        ny = max(1, math.ceil(height_m / cell_size_m - 1e-9))
+        self._m = np.zeros((ny, nx, 3))
+        self._m[..., 2] = 1.0
+        self.updates = 0  # cell fusions applied so far
+
+    @classmethod
+    def from_masses(cls, masses: np.ndarray, *, x_min_m: float = 0.0, y_min_m: float = 0.0,
+                    cell_size_m: float = 0.8, rule: str = "dsmh",
+                    model: InverseModel | None = None) -> EvidenceGrid:
+        """A grid holding a copy of ``masses (ny, nx, 3)`` (validated), e.g. a hand-made map."""
+        m = evidence.validate_masses(masses)
+        if m.ndim != 3:
+            raise ValueError(f"masses: expected shape (ny, nx, 3), got {m.shape}")
+        ny, nx = m.shape[:2]
+        grid = cls(width_m=nx * cell_size_m, height_m=ny * cell_size_m, x_min_m=x_min_m,
+                   y_min_m=y_min_m, cell_size_m=cell_size_m, rule=rule, model=model)
+        grid._m[...] = m
+        return grid
+
+    # -- shape and transforms
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(ny, nx): rows along +y, columns along +x."""
+        return self._m.shape[0], self._m.shape[1]
+
+    @property
+    def masses(self) -> np.ndarray:
+        """A read-only view of the masses ``(ny, nx, 3)`` (no copy; see :meth:`copy_masses`)."""
+        view = self._m.view()
+        view.setflags(write=False)
+        return view
+
+    def copy_masses(self) -> np.ndarray:
+        """A copy of the masses as a numpy array ``(ny, nx, 3)``."""
+        return self._m.copy()
+
+    def cell_of(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
+        """(row, col) of the cells holding world points (may lie outside the grid)."""
+        col = np.floor((np.asarray(x_m, float) - self.x_min_m) / self.cell_size_m).astype(np.int64)
+        row = np.floor((np.asarray(y_m, float) - self.y_min_m) / self.cell_size_m).astype(np.int64)
+        return row, col
+
+    def cell_center(self, row, col) -> tuple[np.ndarray, np.ndarray]:
+        """World (x, y) in metres of the centres of cells (row, col)."""
+        cs = self.cell_size_m
+        return (self.x_min_m + (np.asarray(col) + 0.5) * cs,
+                self.y_min_m + (np.asarray(row) + 0.5) * cs)
+
+    def inside(self, row, col) -> np.ndarray:
+        ny, nx = self.shape
+        row, col = np.asarray(row), np.asarray(col)
+        return (row >= 0) & (row < ny) & (col >= 0) & (col < nx)
+
+    # -- beams
+    def reach_m(self, range_m: float) -> float:
+        """How far from the sonar a reading of ``range_m`` can change a cell, metres."""
+        mdl = self.model
+        no_echo = not (range_m < mdl.max_range_m)
+        return float(_reach(float(range_m), no_echo, mdl.eps_m, 0.5 * self.cell_size_m,
+                            mdl.max_range_m))
+
+    def beam_cells(self, x_m: float, y_m: float, heading_rad: float, *, reach_m: float,
+                   divergence_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) of the cells that a beam from (x_m, y_m) along ``heading_rad`` covers,
+        any part of the cell counting, out to ``reach_m``."""
+        half = 0.5 * (self.model.divergence_rad if divergence_rad is None else divergence_rad)
+        ny, nx = self.shape
+        return _beam_cells(self.x_min_m, self.y_min_m, self.cell_size_m, ny, nx,
+                           float(x_m), float(y_m), float(heading_rad), half, float(reach_m))
+
+    # -- fusion
+    def update(self, poses: np.ndarray, ranges_m: np.ndarray) -> int:
+        """Fuse readings into the grid, in order: ``poses (n, 3)`` sonar world poses
+        (x m, y m, heading rad) and ``ranges_m (n,)`` (inf = no echo). Returns the number of cell
+        fusions. NaN, zero and negative readings raise ``ValueError``."""
+        poses = np.ascontiguousarray(poses, dtype=np.float64).reshape(-1, 3)
+        ranges = np.ascontiguousarray(validate_range(ranges_m, name="ranges_m"),
+                                      dtype=np.float64).reshape(-1)
+        if len(poses) != len(ranges):
+            raise ValueError(f"update: {len(poses)} poses but {len(ranges)} ranges")
+        if not np.all(np.isfinite(poses)):
+            raise ValueError("update: sonar poses must be finite")
+        mdl = self.model
+        n = _update_beams(self._m, self.x_min_m, self.y_min_m, self.cell_size_m, poses, ranges,
+                          mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m, self.kappa,
+                          mdl.variant == "literal", mdl.angular_weighting, _RULE_IDS[self.rule])
+        self.updates += n
+        return n
+
+    # -- reading the map
+    def decisions(self) -> np.ndarray:
+        """The paper's three states per cell, ``(ny, nx)`` int8 (``evidence.EMPTY`` etc.)."""
+        return evidence.decide(self._m)
+
+    def betp_occupied(self) -> np.ndarray:
+        """BetP(O) per cell, ``(ny, nx)``."""
+        return evidence.betp_occupied(self._m)
