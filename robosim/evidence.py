@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-E, O, U = 0, 1, 2  # column indices
+E, O, U = 0, 1, 2  # noqa: E741 -- column indices, named as the frame names them
 
 #: Decision codes of :func:`decide`.
 EMPTY, OBSTACLE, UNKNOWN = np.int8(0), np.int8(1), np.int8(2)

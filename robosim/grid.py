@@ -6,8 +6,9 @@ vacuous (0, 0, 1). A reading updates only the cells its beam covers: a cell coun
 still reaches the 80 cm cells it crosses. The test is exact (separating axes between the cell and
 the beam's wedge, then the nearest in-beam point of the cell against the reach).
 
-The hot loop is compiled with numba; it applies the same formulas as :func:`robosim.sonar.inverse_model`
-and :mod:`robosim.evidence` (tests check they agree), fusing each covered cell in place.
+The hot loop is compiled with numba; it applies the same formulas as
+:func:`robosim.sonar.inverse_model` and :mod:`robosim.evidence` (tests check they agree),
+fusing each covered cell in place.
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@ from the sonar, inside the beam, receives the masses below (``docs/theory.md`` d
 - ``d < r - eps``: the empty zone, ``m_E = kappa * (1 - (d / (r - eps))**2)``;
 - ``|d - r| <= eps``: the occupied band, ``m_O = kappa * (1 - ((d - r) / eps)**2)``;
 - ``d > r + eps``: the cell (half side ``h = cell_size / 2``) may still reach into the band:
-  with ``s = d - h``, ``m_O = kappa`` if ``s < r - eps``, ``kappa * (1 - ((s - (r - eps)) / (2 eps))**2)``
-  if ``s`` lies in the band, and nothing (vacuous) beyond.
+  with ``s = d - h``, ``m_O = kappa`` if ``s < r - eps``,
+  ``kappa * (1 - ((s - (r - eps)) / (2 eps))**2)`` if ``s`` lies in the band, nothing beyond.
 
 A reading with no echo (``inf``, or ``r >= max_range_m``) only empties the cells up to
 ``max_range_m - eps``: it never places an occupied band.
@@ -35,7 +35,9 @@ def validate_range(r: float | np.ndarray, *, name: str = "range") -> np.ndarray:
         raise ValueError(f"{name}: a sonar reading is NaN; use inf for 'no echo'")
     if np.any(arr <= 0.0):
         bad = float(arr[arr <= 0.0].flat[0])
-        raise ValueError(f"{name}: a sonar reading must be > 0 m (got {bad}); use inf for 'no echo'")
+        raise ValueError(
+            f"{name}: a sonar reading must be > 0 m (got {bad}); use inf for 'no echo'"
+        )
     return arr
 
 

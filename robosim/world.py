@@ -37,8 +37,8 @@ from pydantic import (
 from robosim import evidence, geometry, pioneer
 
 BORDER_RADIUS_M = 0.05  #: half-thickness of the arena's border walls, metres
-ARC_SAGITTA_M = 0.01
-DEFAULT_GOAL_CELL_M = 0.8  #: the default goal is the centre of the upper-right cell of this size  #: largest gap between an arc and the chords that stand in for it, metres
+ARC_SAGITTA_M = 0.01  #: largest gap between an arc and the chords that stand in for it, metres
+DEFAULT_GOAL_CELL_M = 0.8  #: the default goal is the centre of the upper-right cell this size
 
 #: A finite number; an int is accepted, a string or a bool is not.
 Num = Annotated[float, Strict(), AllowInfNan(False)]
