@@ -156,7 +156,7 @@ class RayHits(NamedTuple):
 
 
 @njit(cache=True)
-def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):  # pragma: no cover - numba
+def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):
     """Distance along the unit ray ``o + t u`` (t >= 0) to where it first enters the capsule
     ``a -> b`` of radius ``r``, and ``|cos|`` of the incidence there; ``(inf, nan)`` on a miss.
 
@@ -242,16 +242,30 @@ def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):  # pragma: no cover - numba
 
 
 @njit(cache=True)
-def _cast_brute(ox, oy, ux, uy, a, b, rad, max_range, out_d, out_id, out_cos):  # pragma: no cover
-    n = ox.shape[0]
+def _finite_rays(o, ang):
+    for i in range(ang.shape[0]):
+        if not (math.isfinite(o[i, 0]) and math.isfinite(o[i, 1]) and math.isfinite(ang[i])):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _cast_brute(o, ang, a, b, rad, max_range):
+    n = ang.shape[0]
     m = rad.shape[0]
+    out_d = np.full(n, math.inf)
+    out_id = np.full(n, -1, dtype=np.int64)
+    out_cos = np.full(n, math.nan)
     for i in range(n):
+        pox = o[i, 0]
+        poy = o[i, 1]
+        dx = math.cos(ang[i])
+        dy = math.sin(ang[i])
         best = math.inf
         best_id = -1
         best_cos = math.nan
         for j in range(m):
-            t, c = _capsule_hit(ox[i], oy[i], ux[i], uy[i], a[j, 0], a[j, 1], b[j, 0], b[j, 1],
-                                rad[j])
+            t, c = _capsule_hit(pox, poy, dx, dy, a[j, 0], a[j, 1], b[j, 0], b[j, 1], rad[j])
             if t < best:  # j ascends: ties keep the smallest id
                 best = t
                 best_id = j
@@ -260,28 +274,24 @@ def _cast_brute(ox, oy, ux, uy, a, b, rad, max_range, out_d, out_id, out_cos):  
             out_d[i] = best
             out_id[i] = best_id
             out_cos[i] = best_cos
-        else:
-            out_d[i] = math.inf
-            out_id[i] = -1
-            out_cos[i] = math.nan
+    return out_d, out_id, out_cos
 
 
 @njit(cache=True)
-def _cast_indexed(ox, oy, ux, uy, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items,
-                  out_d, out_id, out_cos):  # pragma: no cover - numba
-    n = ox.shape[0]
+def _cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items):
+    n = ang.shape[0]
     m = rad.shape[0]
+    out_d = np.full(n, math.inf)
+    out_id = np.full(n, -1, dtype=np.int64)
+    out_cos = np.full(n, math.nan)
     stamp = np.full(m, -1, dtype=np.int64)  # last ray that tested each capsule (dedup)
     x1 = x0 + nx * h
     y1 = y0 + ny * h
     for i in range(n):
-        out_d[i] = math.inf
-        out_id[i] = -1
-        out_cos[i] = math.nan
-        pox = ox[i]
-        poy = oy[i]
-        dx = ux[i]
-        dy = uy[i]
+        pox = o[i, 0]
+        poy = o[i, 1]
+        dx = math.cos(ang[i])
+        dy = math.sin(ang[i])
         # Clip the ray [0, max_range] to the grid's box (slab method).
         t0 = 0.0
         t1 = max_range
@@ -354,10 +364,11 @@ def _cast_indexed(ox, oy, ux, uy, a, b, rad, max_range, x0, y0, h, nx, ny, start
             out_d[i] = best
             out_id[i] = best_id
             out_cos[i] = best_cos
+    return out_d, out_id, out_cos
 
 
 @njit(cache=True)
-def _index_cells(a, b, rad, x0, y0, h, nx, ny, eps, counts_only, starts, items):  # pragma: no cover
+def _index_cells(a, b, rad, x0, y0, h, nx, ny, eps, counts_only, starts, items):
     """Count (``counts_only``) or fill the bucket lists: capsule ``j`` goes into every bucket its
     bbox (inflated by ``eps``) touches whose centre is within ``r + half-diagonal + eps`` of its
     centre segment (a conservative test: no bucket the capsule touches is left out)."""
@@ -485,29 +496,17 @@ def ray_cast(
     max_range = float(max_range_m)
     if math.isnan(max_range) or max_range < 0.0:
         raise ValueError(f"ray_cast: max_range_m must be >= 0, got {max_range_m!r}")
-    if not (np.all(np.isfinite(o)) and np.all(np.isfinite(ang))):
+    if not _finite_rays(o, ang):
         raise ValueError("ray_cast: origins and angles must be finite")
-    n = len(ang)
-    out_d = np.empty(n)
-    out_id = np.empty(n, np.int64)
-    out_cos = np.empty(n)
-    ox = np.ascontiguousarray(o[:, 0])
-    oy = np.ascontiguousarray(o[:, 1])
-    ux = np.cos(ang)
-    uy = np.sin(ang)
     if index is None:
-        _cast_brute(ox, oy, ux, uy, caps.a, caps.b, caps.radius, max_range, out_d, out_id, out_cos)
+        d, j, c = _cast_brute(o, ang, caps.a, caps.b, caps.radius, max_range)
     else:
         if index.n_capsules != len(caps):
             raise ValueError(
                 f"ray_cast: index built for {index.n_capsules} capsules, given {len(caps)}"
             )
-        if len(caps) == 0:
-            out_d.fill(math.inf)
-            out_id.fill(-1)
-            out_cos.fill(math.nan)
-        else:
-            _cast_indexed(ox, oy, ux, uy, caps.a, caps.b, caps.radius, max_range,
-                          index.x0_m, index.y0_m, index.bucket_m, index.nx, index.ny,
-                          index.starts, index.items, out_d, out_id, out_cos)
-    return RayHits(out_d, out_id, out_cos)
+        d, j, c = _cast_indexed(
+            o, ang, caps.a, caps.b, caps.radius, max_range, index.x0_m, index.y0_m,
+            index.bucket_m, index.nx, index.ny, index.starts, index.items,
+        )  # fmt: skip
+    return RayHits(d, j, c)

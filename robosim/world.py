@@ -368,6 +368,24 @@ def _in_map_block(w: World, occ: np.ndarray | None, x: float, y: float) -> bool:
 # -------------------------------------------------------------------------------- validation
 
 
+def _check_controller(w: World) -> None:
+    """The controller's type and params, checked by the controller registry."""
+    from robosim import control  # lazily: the registry imports the planner
+
+    control._ensure_registered()
+    kind = w.controller.type
+    if kind not in control.CONTROLLERS:
+        known = sorted(control.CONTROLLERS)
+        near = difflib.get_close_matches(kind, known, n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else f" (known: {', '.join(known)})"
+        raise WorldError(w.source, "controller.type", f"unknown controller {kind!r}{hint}")
+    try:
+        control.check_params(kind, dict(w.controller.params))
+    except ValueError as exc:
+        path, _, msg = str(exc).partition(": ")
+        raise WorldError(w.source, path if msg else "controller.params", msg or str(exc)) from None
+
+
 def _check(w: World) -> None:
     """Semantic checks the schema cannot express; raises WorldError with the key path."""
 
@@ -392,6 +410,7 @@ def _check(w: World) -> None:
                     )
         elif wall.arc is not None and arc_span_rad(wall.arc) == 0.0:
             raise err(f"walls[{i}].arc.end", f"equals start ({wall.arc.start}): an empty arc")
+    _check_controller(w)
     if w.sonar.min_range >= w.sonar.max_range:
         raise err(
             "sonar.min_range",

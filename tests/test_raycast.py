@@ -81,13 +81,16 @@ def random_rays(rng: np.random.Generator, caps: Capsules, n_each: int):
     side = rng.choice([-1.0, 1.0], n_each)
     height = caps.radius[j] + rng.uniform(0.01, 0.5, n_each)
     graze = rng.uniform(1e-3, 0.2, n_each)
-    target = caps.a[j] + rng.uniform(0.1, 0.9, n_each)[:, None] * d + (
-        side * caps.radius[j]
-    )[:, None] * nrm
+    target = (
+        caps.a[j]
+        + rng.uniform(0.1, 0.9, n_each)[:, None] * d
+        + (side * caps.radius[j])[:, None] * nrm
+    )
     along = height / np.tan(graze)
     origins.append(
-        target - along[:, None] * _unit(wall_ang) + (side * (height - caps.radius[j]))[:, None]
-        * nrm
+        target
+        - along[:, None] * _unit(wall_ang)
+        + (side * (height - caps.radius[j]))[:, None] * nrm
     )
     angles.append(wall_ang - side * graze)
 
@@ -355,8 +358,9 @@ def test_index_bucket_count_is_capped() -> None:
     caps = Capsules(np.array([[0.0, 0.0]]), np.array([[1e4, 1e4]]), np.array([0.1]))
     idx = CapsuleIndex.build(caps, bucket_m=0.01)
     assert idx.nx * idx.ny <= CapsuleIndex.MAX_BUCKETS
-    hits = ray_cast(caps, np.array([[5e3, 0.0]]), np.array([math.pi / 2]), max_range_m=1e5,
-                    index=idx)
+    hits = ray_cast(
+        caps, np.array([[5e3, 0.0]]), np.array([math.pi / 2]), max_range_m=1e5, index=idx
+    )
     assert hits.dist_m[0] == pytest.approx(5e3 - 0.1 * math.sqrt(2), abs=1e-6)
 
 
@@ -388,8 +392,13 @@ POST = Capsules(np.array([[3.0, 0.0]]), np.array([[3.0, 0.0]]), np.array([0.3]))
 
 def cast1(caps: Capsules, x: float, y: float, ang: float, max_range: float = 10.0) -> RayHits:
     hits = ray_cast(caps, np.array([[x, y]]), np.array([ang]), max_range_m=max_range)
-    idx_hits = ray_cast(caps, np.array([[x, y]]), np.array([ang]), max_range_m=max_range,
-                        index=CapsuleIndex.build(caps))
+    idx_hits = ray_cast(
+        caps,
+        np.array([[x, y]]),
+        np.array([ang]),
+        max_range_m=max_range,
+        index=CapsuleIndex.build(caps),
+    )
     assert_same(hits, idx_hits)
     return hits
 
@@ -464,8 +473,9 @@ def test_origin_near_and_inside() -> None:
 
 
 def test_nearest_of_several_and_ties() -> None:
-    caps = Capsules.concat([POST, WALL, Capsules(np.array([[1.0, 0.0]]),
-                                                 np.array([[1.0, 0.0]]), np.array([0.1]))])
+    caps = Capsules.concat(
+        [POST, WALL, Capsules(np.array([[1.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([0.1]))]
+    )
     h = ray_cast(caps, np.zeros((3, 2)), np.array([0.0, math.pi / 2, math.pi]), max_range_m=9.0)
     np.testing.assert_array_equal(h.capsule, [2, 1, -1])
     np.testing.assert_allclose(h.dist_m[:2], [0.9, 1.95], atol=1e-12)
@@ -488,8 +498,13 @@ def test_input_validation() -> None:
     with pytest.raises(ValueError):
         ray_cast(POST, np.full((1, 2), np.nan), np.zeros(1), max_range_m=1.0)
     with pytest.raises(ValueError):
-        ray_cast(WALL, np.zeros((1, 2)), np.zeros(1), max_range_m=1.0,
-                 index=CapsuleIndex.build(Capsules.concat([WALL, POST])))
+        ray_cast(
+            WALL,
+            np.zeros((1, 2)),
+            np.zeros(1),
+            max_range_m=1.0,
+            index=CapsuleIndex.build(Capsules.concat([WALL, POST])),
+        )
     with pytest.raises(ValueError):
         CapsuleIndex.build(POST, bucket_m=0.0)
 

@@ -163,8 +163,21 @@ def test_min_range_not_below_max_range(tmp_path):
 def test_controller_params_must_be_numbers_or_bools(tmp_path):
     msg = load_error(tmp_path, MINIMAL + "controller: {type: reactive, params: {gain: high}}\n")
     assert "controller.params.gain:" in msg
-    world = world_from_dict(base(controller={"type": "x", "params": {"k": 2, "on": True}}))
-    assert world.controller.params == {"k": 2, "on": True}
+    world = world_from_dict(
+        base(controller={"type": "reactive", "params": {"lookahead_m": 2, "directions": 36}})
+    )
+    assert world.controller.params == {"lookahead_m": 2, "directions": 36}
+
+
+def test_controller_checked_by_the_registry():
+    with pytest.raises(WorldError, match=r"controller\.type: unknown controller 'planer'; "
+                                         r"did you mean 'planner'\?"):
+        world_from_dict(base(controller={"type": "planer"}))
+    with pytest.raises(WorldError, match=r"controller\.params\.lookahed_m: unknown parameter "
+                                         r"of 'reactive'; did you mean 'lookahead_m'\?"):
+        world_from_dict(base(controller={"type": "reactive", "params": {"lookahed_m": 2.0}}))
+    with pytest.raises(WorldError, match=r"controller\.params\.slow_m: must be > 0"):
+        world_from_dict(base(controller={"type": "reactive", "params": {"slow_m": -1.0}}))
 
 
 def test_yaml_syntax_error_names_file_and_line(tmp_path):

@@ -1,0 +1,194 @@
+"""pymunk physics: static walls (capsules) and the Pioneer 2 DX as a differential-drive body.
+
+The robot is a dynamic body with the P2DX's octagonal footprint. Each sub-step its velocity is set
+from the (v, omega) command, as a differential drive with no lateral slip does; walls push back
+through the contact solver. The sub-step is chosen so the body moves at most ``max_substep_m`` per
+sub-step, far less than any wall's thickness or the robot's size, so it cannot pass through a wall.
+Every begin-contact between the robot and a wall is recorded as a :class:`Collision`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+from numba import njit
+
+from . import pioneer
+from .geometry import Capsules
+
+_ROBOT, _WALL = 1, 2
+
+
+@dataclass(frozen=True)
+class DriveLimits:
+    """Speed and acceleration limits of the differential drive (m/s, rad/s, m/s², rad/s²)."""
+
+    max_speed_mps: float = pioneer.MAX_SPEED_MPS
+    max_turn_rate_radps: float = math.radians(pioneer.MAX_TURN_RATE_DPS)
+    max_accel_mps2: float = 1.0
+    max_turn_accel_radps2: float = math.radians(360.0)
+
+
+@dataclass(frozen=True)
+class Collision:
+    """A contact between the robot and a wall: simulated time (s) and the contact point (m)."""
+
+    time_s: float
+    x_m: float
+    y_m: float
+
+
+@njit(cache=True)
+def _poly_capsule_clearance(poly, cx, cy, radius, a, b, r):
+    """Smallest distance between a closed polygon's outline (within ``radius`` of (cx, cy)) and
+    capsule surfaces (m). A capsule whose surface is farther from the centre than ``radius``
+    plus the best so far cannot be nearer, and is skipped."""
+    best = math.inf
+    k = poly.shape[0]
+    for m in range(a.shape[0]):
+        if _pt_seg(cx, cy, a[m, 0], a[m, 1], b[m, 0], b[m, 1]) - r[m] - radius >= best:
+            continue
+        for i in range(k):
+            p0x, p0y = poly[i, 0], poly[i, 1]
+            p1x, p1y = poly[(i + 1) % k, 0], poly[(i + 1) % k, 1]
+            d = _seg_seg(p0x, p0y, p1x, p1y, a[m, 0], a[m, 1], b[m, 0], b[m, 1]) - r[m]
+            if d < best:
+                best = d
+    return best
+
+
+@njit(cache=True)
+def _pt_seg(px, py, ax, ay, bx, by):
+    abx, aby = bx - ax, by - ay
+    den = abx * abx + aby * aby
+    t = 0.0
+    if den > 0.0:
+        t = min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / den))
+    return math.hypot(px - ax - t * abx, py - ay - t * aby)
+
+
+@njit(cache=True)
+def _seg_seg(p0x, p0y, p1x, p1y, ax, ay, bx, by):
+    def cross(ox, oy, ux, uy, vx, vy):
+        return (ux - ox) * (vy - oy) - (uy - oy) * (vx - ox)
+
+    d1 = cross(ax, ay, bx, by, p0x, p0y)
+    d2 = cross(ax, ay, bx, by, p1x, p1y)
+    d3 = cross(p0x, p0y, p1x, p1y, ax, ay)
+    d4 = cross(p0x, p0y, p1x, p1y, bx, by)
+    if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+        return 0.0
+    return min(
+        min(_pt_seg(p0x, p0y, ax, ay, bx, by), _pt_seg(p1x, p1y, ax, ay, bx, by)),
+        min(_pt_seg(ax, ay, p0x, p0y, p1x, p1y), _pt_seg(bx, by, p0x, p0y, p1x, p1y)),
+    )
+
+
+class Physics:
+    """A pymunk space holding the walls and the robot."""
+
+    def __init__(
+        self,
+        caps: Capsules,
+        *,
+        start_pose: tuple[float, float, float],
+        limits: DriveLimits | None = None,
+        max_substep_m: float = 0.01,
+    ) -> None:
+        self.caps = caps
+        self.limits = limits or DriveLimits()
+        self.max_substep_m = max_substep_m
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        static = self.space.static_body
+        for a, b, r in zip(caps.a, caps.b, caps.radius, strict=True):
+            if a[0] == b[0] and a[1] == b[1]:
+                shape: pymunk.Shape = pymunk.Circle(static, float(r), offset=(a[0], a[1]))
+            else:
+                shape = pymunk.Segment(static, (a[0], a[1]), (b[0], b[1]), float(r))
+            shape.collision_type = _WALL
+            shape.friction = 0.5
+            self.space.add(shape)
+        verts = [tuple(v) for v in pioneer.FOOTPRINT_M]
+        moment = pymunk.moment_for_poly(pioneer.MASS_KG, verts)
+        self.body = pymunk.Body(pioneer.MASS_KG, moment)
+        x, y, th = start_pose
+        self.body.position = (x, y)
+        self.body.angle = th
+        self.shape = pymunk.Poly(self.body, verts)
+        self.shape.collision_type = _ROBOT
+        self.shape.friction = 0.5
+        self.space.add(self.body, self.shape)
+        self.time_s = 0.0
+        self.v_mps = 0.0
+        self.omega_radps = 0.0
+        self.collisions: list[Collision] = []
+        self.space.on_collision(_ROBOT, _WALL, begin=self._on_contact, pre_solve=self._touching)
+        #: Normals (robot -> wall) of the contacts of the last sub-step: the drive does not push
+        #: along them, as a robot whose bumper is pressed does not, so contact resolution is
+        #: never fought by the motors and a wall can never be pushed through.
+        self._normals: list[tuple[float, float]] = []
+
+    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        pts = arbiter.contact_point_set.points
+        if pts:
+            p = pts[0].point_a
+            self.collisions.append(Collision(self.time_s, float(p.x), float(p.y)))
+        else:
+            x, y = self.body.position
+            self.collisions.append(Collision(self.time_s, float(x), float(y)))
+
+    def _touching(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        n = arbiter.contact_point_set.normal
+        self._normals.append((float(n.x), float(n.y)))
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(x m, y m, heading rad) of the centre of rotation."""
+        x, y = self.body.position
+        return float(x), float(y), float(self.body.angle)
+
+    def step(self, v_cmd_mps: float, omega_cmd_radps: float, dt_s: float) -> float:
+        """Advance ``dt_s`` under a (v, omega) command, within the speed and acceleration limits.
+        Returns the distance the centre travelled (m)."""
+        lim = self.limits
+        v_cmd = float(np.clip(v_cmd_mps, -lim.max_speed_mps, lim.max_speed_mps))
+        w_cmd = float(np.clip(omega_cmd_radps, -lim.max_turn_rate_radps, lim.max_turn_rate_radps))
+        dv = lim.max_accel_mps2 * dt_s
+        dw = lim.max_turn_accel_radps2 * dt_s
+        self.v_mps += float(np.clip(v_cmd - self.v_mps, -dv, dv))
+        self.omega_radps += float(np.clip(w_cmd - self.omega_radps, -dw, dw))
+        # The footprint's farthest point moves at |v| + |omega| * R.
+        speed = abs(self.v_mps) + abs(self.omega_radps) * pioneer.FOOTPRINT_RADIUS_M
+        n = max(1, math.ceil(speed * dt_s / self.max_substep_m))
+        h = dt_s / n
+        body = self.body
+        travelled = 0.0
+        for _ in range(n):
+            c, s = math.cos(body.angle), math.sin(body.angle)
+            vx, vy = self.v_mps * c, self.v_mps * s
+            for nx, ny in self._normals:
+                into = vx * nx + vy * ny
+                if into > 0.0:
+                    vx, vy = vx - into * nx, vy - into * ny
+            body.velocity = (vx, vy)
+            body.angular_velocity = self.omega_radps if not self._normals else 0.0
+            self._normals = []
+            x0, y0 = body.position
+            self.space.step(h)
+            self.time_s += h
+            x1, y1 = body.position
+            travelled += math.hypot(x1 - x0, y1 - y0)
+        return travelled
+
+    def clearance_m(self) -> float:
+        """Distance from the robot's footprint to the nearest wall surface (m; <= 0: touching)."""
+        if len(self.caps) == 0:
+            return math.inf
+        x, y, th = self.pose
+        poly = pioneer.footprint_world(x, y, th)
+        return float(_poly_capsule_clearance(poly, x, y, pioneer.FOOTPRINT_RADIUS_M, self.caps.a,
+                                             self.caps.b, self.caps.radius))

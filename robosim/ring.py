@@ -1,0 +1,189 @@
+"""The Pioneer 2 DX's 16-sonar ring as a sensor: fans of rays, noise, dropouts, specular misses.
+
+Each sonar is modelled as a fan of ``rays_per_sonar`` rays spread evenly over its beam
+(``divergence_rad`` wide, centred on the sonar's heading; with an odd count the middle ray is the
+axis). Its reading is the nearest echo among its rays, then:
+
+* noise on real echoes only, Stage's ranger model:
+  ``r + r * noise_prop * U(-1, 1) + N(0, noise_std_m)``;
+* a noisy value ``>= max_range_m`` is no echo (``math.inf``); nothing beyond ``max_range_m`` is
+  ever sensed (rays are cast to ``max_range_m``);
+* a true echo closer than ``min_range_m`` reports ``min_range_m`` (the sensor clamps: the obstacle
+  is reported as close as it can be, the conservative choice), and so does a noisy value below
+  ``min_range_m``: readings are never zero or negative;
+* ``specular``: a ray meeting a surface at an incidence above ``specular_max_incidence_rad`` (from
+  the normal) returns no echo, so the sonar reports what its other rays see, or nothing;
+* ``dropout_prob``: the reading is lost (``math.inf``).
+
+The ring owns nothing but its parameters and precomputed geometry; all randomness comes from the
+generator passed to :meth:`SonarRing.read`, which draws a fixed number of variates per call
+(``3 * n_sonars``: uniforms, normals, dropout uniforms) whatever the sonars see, so a run is
+bit-for-bit reproducible from its seed and streams never drift between worlds.
+
+Units: metres, radians (sonar poses are given as in :data:`robosim.pioneer.SONAR_POSES`:
+``(x m, y m, heading deg)`` in the robot frame).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robosim import pioneer
+from robosim.geometry import CapsuleIndex, Capsules, RayHits, ray_cast
+
+
+@dataclass(frozen=True)
+class RingParams:
+    """Parameters of the sonar ring (metres, radians, probabilities)."""
+
+    #: Full beam width of each sonar, radians (Stage: 15 degrees).
+    divergence_rad: float = math.radians(pioneer.SONAR_DIVERGENCE_DEG)
+    #: Rays cast per sonar, spread evenly over the beam (odd: the middle one is the axis).
+    rays_per_sonar: int = 11
+    #: Closest range the sensor reports, metres; closer echoes report this.
+    min_range_m: float = pioneer.SONAR_MIN_RANGE_M
+    #: Farthest range sensed, metres; farther or noisy values at or beyond it are no echo.
+    max_range_m: float = pioneer.SONAR_MAX_RANGE_M
+    #: Standard deviation of the additive Gaussian range noise, metres.
+    noise_std_m: float = 0.01
+    #: Proportional noise: ``range * noise_prop * U(-1, 1)`` (Stage's model), dimensionless.
+    noise_prop: float = 0.0
+    #: Probability that a reading is lost (no echo).
+    dropout_prob: float = 0.0
+    #: Whether rays at grazing incidence get no echo (specular reflection away from the sonar).
+    specular: bool = False
+    #: Largest incidence angle (from the surface normal) that still echoes, radians.
+    specular_max_incidence_rad: float = math.radians(70.0)
+
+    def __post_init__(self) -> None:
+        def bad(msg: str) -> None:
+            raise ValueError(f"RingParams: {msg}")
+
+        if not (math.isfinite(self.divergence_rad) and 0.0 <= self.divergence_rad < math.pi):
+            bad(f"divergence_rad must be in [0, pi), got {self.divergence_rad!r}")
+        if isinstance(self.rays_per_sonar, bool) or int(self.rays_per_sonar) != self.rays_per_sonar:
+            bad(f"rays_per_sonar must be an integer, got {self.rays_per_sonar!r}")
+        if self.rays_per_sonar < 1:
+            bad(f"rays_per_sonar must be >= 1, got {self.rays_per_sonar!r}")
+        if not (0.0 < self.min_range_m < self.max_range_m < math.inf):
+            bad(
+                "need 0 < min_range_m < max_range_m < inf, got "
+                f"{self.min_range_m!r}, {self.max_range_m!r}"
+            )
+        if not (math.isfinite(self.noise_std_m) and self.noise_std_m >= 0.0):
+            bad(f"noise_std_m must be finite and >= 0, got {self.noise_std_m!r}")
+        if not (math.isfinite(self.noise_prop) and self.noise_prop >= 0.0):
+            bad(f"noise_prop must be finite and >= 0, got {self.noise_prop!r}")
+        if not (0.0 <= self.dropout_prob <= 1.0):
+            bad(f"dropout_prob must be in [0, 1], got {self.dropout_prob!r}")
+        if not (0.0 <= self.specular_max_incidence_rad <= math.pi / 2):
+            bad(
+                "specular_max_incidence_rad must be in [0, pi/2], got "
+                f"{self.specular_max_incidence_rad!r}"
+            )
+
+
+def fan_offsets_rad(divergence_rad: float, rays: int) -> np.ndarray:
+    """Angular offsets ``(rays,)`` of a fan's rays from the sonar axis, radians: evenly spaced from
+    ``-divergence/2`` to ``+divergence/2`` (just the axis for a single ray)."""
+    if rays == 1:
+        return np.zeros(1)
+    return np.linspace(-0.5 * divergence_rad, 0.5 * divergence_rad, rays)
+
+
+class SonarRing:
+    """The sonar ring of one robot in one world (fixed capsules).
+
+    ``sonar_poses (k, 3)``: ``(x m, y m, heading deg)`` per sonar in the robot frame (x forward,
+    y left), default the Pioneer 2 DX's 16. The capsule index is built once here (or pass one
+    built from the same ``caps``).
+    """
+
+    def __init__(
+        self,
+        caps: Capsules,
+        params: RingParams,
+        *,
+        sonar_poses: np.ndarray = pioneer.SONAR_POSES,
+        index: CapsuleIndex | None = None,
+    ) -> None:
+        poses = np.array(sonar_poses, dtype=np.float64).reshape(-1, 3)
+        if not np.all(np.isfinite(poses)):
+            raise ValueError("SonarRing: sonar poses must be finite")
+        self.caps = caps
+        self.params = params
+        self.index = CapsuleIndex.build(caps) if index is None else index
+        if self.index.n_capsules != len(caps):
+            raise ValueError("SonarRing: the index was built for other capsules")
+        self.n_sonars = len(poses)
+        k = params.rays_per_sonar
+        self._xy = poses[:, :2].copy()  # (n, 2) robot frame, metres
+        self._heading = np.deg2rad(poses[:, 2])  # (n,) robot frame, radians
+        #: Robot-frame ray origins (n*k, 2) and ray angles (n*k,), sonar-major.
+        self._ray_xy = np.repeat(self._xy, k, axis=0)
+        self._ray_angle = np.repeat(self._heading, k) + np.tile(
+            fan_offsets_rad(params.divergence_rad, k), self.n_sonars
+        )
+        self._cos_specular = math.cos(params.specular_max_incidence_rad)
+        for arr in (self._xy, self._heading, self._ray_xy, self._ray_angle):
+            arr.setflags(write=False)
+
+    def world_poses(self, x_m: float, y_m: float, heading_rad: float) -> np.ndarray:
+        """World poses ``(n, 3)`` of the sonars, ``(x m, y m, heading rad)``, for a robot pose."""
+        c, s = math.cos(heading_rad), math.sin(heading_rad)
+        out = np.empty((self.n_sonars, 3))
+        out[:, 0] = x_m + c * self._xy[:, 0] - s * self._xy[:, 1]
+        out[:, 1] = y_m + s * self._xy[:, 0] + c * self._xy[:, 1]
+        out[:, 2] = heading_rad + self._heading
+        return out
+
+    def cast(self, x_m: float, y_m: float, heading_rad: float) -> RayHits:
+        """The noise-free hits of all ``n * rays_per_sonar`` rays (sonar-major) for a robot pose,
+        cast to ``max_range_m``."""
+        c, s = math.cos(heading_rad), math.sin(heading_rad)
+        rx, ry = self._ray_xy[:, 0], self._ray_xy[:, 1]
+        origins = np.empty((len(rx), 2))
+        origins[:, 0] = x_m + c * rx - s * ry
+        origins[:, 1] = y_m + s * rx + c * ry
+        return ray_cast(
+            self.caps,
+            origins,
+            heading_rad + self._ray_angle,
+            max_range_m=self.params.max_range_m,
+            index=self.index,
+        )
+
+    def true_ranges(self, x_m: float, y_m: float, heading_rad: float) -> np.ndarray:
+        """Noise-free ranges ``(n,)``, metres (``inf``: no echo): the nearest echo in each fan,
+        specular rays rejected if enabled; no clamping to the minimum range."""
+        hits = self.cast(x_m, y_m, heading_rad)
+        d = hits.dist_m
+        if self.params.specular:
+            # nan (no hit) compares False: those rays are inf already.
+            d = np.where(hits.cos_incidence < self._cos_specular, math.inf, d)
+        return d.reshape(self.n_sonars, self.params.rays_per_sonar).min(axis=1)
+
+    def read(
+        self, x_m: float, y_m: float, heading_rad: float, rng: np.random.Generator
+    ) -> np.ndarray:
+        """One reading of every sonar for a robot pose: ``(n,)`` float64 ranges in metres,
+        ``math.inf`` for no echo. Draws exactly ``3 * n`` variates from ``rng``."""
+        p = self.params
+        true = self.true_ranges(x_m, y_m, heading_rad)
+        n = self.n_sonars
+        # Fixed draws, whatever the hits and parameters.
+        u = rng.uniform(-1.0, 1.0, n)
+        g = rng.standard_normal(n)
+        lost = rng.random(n) < p.dropout_prob
+
+        echo = np.isfinite(true)
+        t = np.where(echo, true, 0.0)
+        noisy = t + t * p.noise_prop * u + p.noise_std_m * g
+        out = np.maximum(noisy, p.min_range_m)
+        out[noisy >= p.max_range_m] = math.inf
+        out[t < p.min_range_m] = p.min_range_m  # true echoes closer than the minimum range
+        out[~echo | lost] = math.inf
+        return out
