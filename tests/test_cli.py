@@ -1,0 +1,76 @@
+"""The command line, run as a user runs it: a real process, its output and exit status."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import PAPER, WORLDS
+
+SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
+KEYS = {"world", "outcome", "success", "sim_time_s", "steps", "path_length_m", "collisions",
+        "min_clearance_m", "runtime_ms"}
+
+
+def robosim(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "robosim", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_run_json():
+    p = robosim("run", str(SCENE), "--json", "--seed", "3", "--rule", "pcr5")
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert KEYS <= set(out)
+    assert out["outcome"] in ("goal", "collision", "timeout", "stuck")
+    assert out["success"] == (out["outcome"] == "goal" and out["collisions"] == 0)
+    assert out["seed"] == 3 and out["rule"] == "pcr5"
+
+
+def test_run_text():
+    p = robosim("run", str(WORLDS / "u_trap.yaml"), "--cell-size", "0.4")
+    assert p.returncode == 0, p.stderr
+    for word in ("outcome", "simulated time", "path length", "collisions", "min clearance",
+                 "runtime"):
+        assert word in p.stdout
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["run", "missing.yaml"], "missing.yaml: world file not found"),
+        (["run", str(SCENE), "--rule", "bayes"], "unknown fusion rule 'bayes'"),
+        (["run", str(SCENE), "--controller", "magic"], "unknown controller 'magic'"),
+        (["run", str(SCENE), "--seed", "x"], "expected a whole number"),
+        (["run", str(SCENE), "--cell-size", "-1"], "expected a number > 0"),
+        (["run", str(SCENE), "--cell-size", "nan"], "expected a number > 0"),
+        (["table1", "--worlds-dir", "nowhere"], "nowhere: not a folder"),
+    ],
+)
+def test_bad_input_is_one_message_and_status_2(args, message):
+    p = robosim(*args)
+    assert p.returncode == 2
+    assert message in p.stderr
+    assert "Traceback" not in p.stderr and p.stdout == ""
+
+
+def test_bad_world_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\narena: {width: 4, height: 4}\nstart: {x: 1, y: 1}\n"
+                   "sonar: {divergense: 10}\n")
+    p = robosim("run", str(bad))
+    assert p.returncode == 2
+    assert "bad.yaml: sonar.divergense: unknown key; did you mean 'divergence'?" in p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_table1_json():
+    p = robosim("table1", "--json")
+    assert p.returncode == 0, p.stderr
+    rows = json.loads(p.stdout)
+    assert [r["scene"] for r in rows] == list(range(1, 12))
+    for r in rows:
+        assert KEYS <= set(r) and "paper_runtime_ms" in r and "description" in r
+    assert sum(r["success"] for r in rows) == 10 and not rows[9]["success"]
