@@ -129,19 +129,23 @@ class EchoMemory:
     def __init__(self, *, divergence_rad: float, duration_s: float = 3.0, dt_s: float = 0.1,
                  points_per_echo: int = 3) -> None:
         self.offsets = np.linspace(-0.5, 0.5, points_per_echo) * divergence_rad
-        self.frames: list[np.ndarray] = []
         self.keep = max(1, round(duration_s / dt_s))
+        self._buf: np.ndarray | None = None  # (keep, sonars * points_per_echo, 2), NaN = none
+        self._next = 0
 
     def push(self, sonar_poses: np.ndarray, ranges_m: np.ndarray) -> np.ndarray:
-        """Add one ring's echoes; returns all remembered points ``(k, 2)``."""
-        hit = np.isfinite(ranges_m)
-        ang = sonar_poses[hit, 2][:, None] + self.offsets[None, :]
-        r = ranges_m[hit][:, None]
-        pts = np.stack([sonar_poses[hit, 0][:, None] + r * np.cos(ang),
-                        sonar_poses[hit, 1][:, None] + r * np.sin(ang)], axis=-1).reshape(-1, 2)
-        self.frames.append(pts)
-        del self.frames[:-self.keep]
-        return np.concatenate(self.frames)
+        """Add one ring's echoes; returns the remembered points ``(k, 2)`` (a view, valid until
+        the next push; rows of NaN where a sonar had no echo, which no distance test passes)."""
+        per = len(ranges_m) * len(self.offsets)
+        if self._buf is None:
+            self._buf = np.full((self.keep, per, 2), np.nan)
+        ang = sonar_poses[:, 2:3] + self.offsets[None, :]
+        r = np.where(np.isfinite(ranges_m), ranges_m, np.nan)[:, None]
+        frame = self._buf[self._next % self.keep]
+        frame[:, 0] = (sonar_poses[:, 0:1] + r * np.cos(ang)).ravel()
+        frame[:, 1] = (sonar_poses[:, 1:2] + r * np.sin(ang)).ravel()
+        self._next += 1
+        return self._buf[: min(self._next, self.keep)].reshape(-1, 2)
 
 
 # --- local steering, shared by the controllers --------------------------------------------------

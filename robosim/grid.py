@@ -80,6 +80,42 @@ def _wedge_box(ox, oy, ux, uy, cos_h, sin_h, reach, x0, y0, x1, y1):
 
 
 @njit(cache=True)
+def _row_span(ox, oy, th, half, reach, y0, y1):
+    """The x-extent (lo, hi) of the sector (apex (ox, oy), axis th, half angle < 90°, radius
+    ``reach``) within the band y0 <= y <= y1; lo > hi when they do not meet. The slice of a
+    convex sector by a band is convex, so every cell of the band whose x-range meets [lo, hi]
+    meets the sector: the scan needs no per-cell test."""
+    lo, hi = math.inf, -math.inf
+    if y0 <= oy <= y1:
+        lo, hi = min(lo, ox), max(hi, ox)
+    for a in (th - half, th + half):  # the two straight edges, apex to arc
+        ca, sa = math.cos(a), math.sin(a)
+        ex, ey = ox + reach * ca, oy + reach * sa
+        if y0 <= ey <= y1:
+            lo, hi = min(lo, ex), max(hi, ex)
+        if abs(sa) > 1e-15:
+            for yb in (y0, y1):
+                t = (yb - oy) / sa
+                if 0.0 <= t <= reach:
+                    x = ox + t * ca
+                    lo, hi = min(lo, x), max(hi, x)
+    for yb in (y0, y1):  # the arc meeting the band's edges
+        dy = yb - oy
+        if abs(dy) <= reach:
+            dx = math.sqrt(reach * reach - dy * dy)
+            for x in (ox - dx, ox + dx):
+                rel = (math.atan2(dy, x - ox) - th + math.pi) % (2.0 * math.pi) - math.pi
+                if abs(rel) <= half:
+                    lo, hi = min(lo, x), max(hi, x)
+    if y0 <= oy <= y1:  # the arc's own leftmost and rightmost points
+        for a, x in ((0.0, ox + reach), (math.pi, ox - reach)):
+            rel = (a - th + math.pi) % (2.0 * math.pi) - math.pi
+            if abs(rel) <= half:
+                lo, hi = min(lo, x), max(hi, x)
+    return lo, hi
+
+
+@njit(cache=True)
 def _model(d, r, no_echo, eps, h, kappa, literal, max_range):
     """(m_E, m_O) of the inverse model; the scalar twin of ``sonar.inverse_model``."""
     me = 0.0
@@ -181,7 +217,6 @@ def _update_beams(m, x_min, y_min, cs, poses, ranges, eps, half, max_range, kapp
     """Fuse each reading (poses[k], ranges[k]) into ``m`` in order; returns cells updated."""
     ny, nx = m.shape[0], m.shape[1]
     h = 0.5 * cs
-    cos_h, sin_h = math.cos(half), math.sin(half)
     count = 0
     for k in range(poses.shape[0]):
         ox, oy, th = poses[k, 0], poses[k, 1], poses[k, 2]
@@ -194,10 +229,13 @@ def _update_beams(m, x_min, y_min, cs, poses, ranges, eps, half, max_range, kapp
         i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
         for i in range(i0, i1 + 1):
             y0 = y_min + i * cs
-            for j in range(j0, j1 + 1):
+            lo, hi = _row_span(ox, oy, th, half, reach, y0, y0 + cs)
+            if lo > hi:
+                continue
+            ja = max(j0, int(math.floor((lo - x_min) / cs)))
+            jb = min(j1, int(math.floor((hi - x_min) / cs)))
+            for j in range(ja, jb + 1):
                 x0 = x_min + j * cs
-                if not _wedge_box(ox, oy, ux, uy, cos_h, sin_h, reach, x0, y0, x0 + cs, y0 + cs):
-                    continue
                 dx, dy = x0 + h - ox, y0 + h - oy
                 d = math.hypot(dx, dy)
                 me, mo = _model(d, r, no_echo, eps, h, kappa, literal, max_range)
@@ -215,17 +253,20 @@ def _update_beams(m, x_min, y_min, cs, poses, ranges, eps, half, max_range, kapp
 
 @njit(cache=True)
 def _beam_cells(x_min, y_min, cs, ny, nx, ox, oy, th, half, reach):
-    """Rows, cols of the cells the sector covers (any part of the cell)."""
-    cos_h, sin_h = math.cos(half), math.sin(half)
-    ux, uy = math.cos(th), math.sin(th)
+    """Rows, cols of the cells the sector covers (any part of the cell), by the same row scan
+    as the update."""
     i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
     rows, cols = [], []
     for i in range(i0, i1 + 1):
-        for j in range(j0, j1 + 1):
-            x0, y0 = x_min + j * cs, y_min + i * cs
-            if _wedge_box(ox, oy, ux, uy, cos_h, sin_h, reach, x0, y0, x0 + cs, y0 + cs):
-                rows.append(i)
-                cols.append(j)
+        y0 = y_min + i * cs
+        lo, hi = _row_span(ox, oy, th, half, reach, y0, y0 + cs)
+        if lo > hi:
+            continue
+        ja = max(j0, int(math.floor((lo - x_min) / cs)))
+        jb = min(j1, int(math.floor((hi - x_min) / cs)))
+        for j in range(ja, jb + 1):
+            rows.append(i)
+            cols.append(j)
     return np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64)
 
 

@@ -42,12 +42,17 @@ class Collision:
 
 
 @njit(cache=True)
-def _poly_capsule_clearance(poly, cx, cy, radius, a, b, r):
-    """Smallest distance between a closed polygon's outline (within ``radius`` of (cx, cy)) and
-    capsule surfaces (m). A capsule whose surface is farther from the centre than ``radius``
-    plus the best so far cannot be nearer, and is skipped."""
+def _footprint_clearance(body, cx, cy, th, radius, a, b, r):
+    """Smallest distance between the outline of polygon ``body`` (robot frame) placed at pose
+    (cx, cy, th) and capsule surfaces (m). A capsule whose surface is farther from the centre
+    than ``radius`` (the polygon's reach) plus the best so far cannot be nearer: skipped."""
+    k = body.shape[0]
+    c, s = math.cos(th), math.sin(th)
+    poly = np.empty((k, 2))
+    for i in range(k):
+        poly[i, 0] = cx + c * body[i, 0] - s * body[i, 1]
+        poly[i, 1] = cy + s * body[i, 0] + c * body[i, 1]
     best = math.inf
-    k = poly.shape[0]
     for m in range(a.shape[0]):
         if _pt_seg(cx, cy, a[m, 0], a[m, 1], b[m, 0], b[m, 1]) - r[m] - radius >= best:
             continue
@@ -112,6 +117,7 @@ class Physics:
             shape.collision_type = _WALL
             shape.friction = 0.5
             self.space.add(shape)
+        self._body_poly = np.ascontiguousarray(pioneer.FOOTPRINT_M)
         verts = [tuple(v) for v in pioneer.FOOTPRINT_M]
         moment = pymunk.moment_for_poly(pioneer.MASS_KG, verts)
         self.body = pymunk.Body(pioneer.MASS_KG, moment)
@@ -122,6 +128,8 @@ class Physics:
         self.shape.collision_type = _ROBOT
         self.shape.friction = 0.5
         self.space.add(self.body, self.shape)
+        #: Clearance (m) of the footprint to the nearest wall, after the last step.
+        self.clearance = self.clearance_m()
         self.time_s = 0.0
         self.v_mps = 0.0
         self.omega_radps = 0.0
@@ -161,15 +169,27 @@ class Physics:
         dw = lim.max_turn_accel_radps2 * dt_s
         self.v_mps += float(np.clip(v_cmd - self.v_mps, -dv, dv))
         self.omega_radps += float(np.clip(w_cmd - self.omega_radps, -dw, dw))
-        # The footprint's farthest point moves at |v| + |omega| * R.
+        # The footprint's farthest point moves at most |v| + |omega| * R: far from every wall
+        # one step is exact and safe; near one, sub-steps of at most max_substep_m.
         speed = abs(self.v_mps) + abs(self.omega_radps) * pioneer.FOOTPRINT_RADIUS_M
-        n = max(1, math.ceil(speed * dt_s / self.max_substep_m))
+        if self.clearance > speed * dt_s + 2.0 * self.max_substep_m:
+            n = 1
+        else:
+            n = max(1, math.ceil(speed * dt_s / self.max_substep_m))
         h = dt_s / n
+        # The chord of the arc a differential drive follows at constant (v, omega) for h:
+        # moving along it at constant velocity ends exactly where the arc does.
+        wh = self.omega_radps * h
+        if abs(wh) > 1e-9:
+            fwd = self.v_mps * math.sin(wh) / wh
+            side = self.v_mps * (1.0 - math.cos(wh)) / wh
+        else:
+            fwd, side = self.v_mps, 0.0
         body = self.body
         travelled = 0.0
         for _ in range(n):
             c, s = math.cos(body.angle), math.sin(body.angle)
-            vx, vy = self.v_mps * c, self.v_mps * s
+            vx, vy = fwd * c - side * s, fwd * s + side * c
             for nx, ny in self._normals:
                 into = vx * nx + vy * ny
                 if into > 0.0:
@@ -182,6 +202,7 @@ class Physics:
             self.time_s += h
             x1, y1 = body.position
             travelled += math.hypot(x1 - x0, y1 - y0)
+        self.clearance = self.clearance_m()
         return travelled
 
     def clearance_m(self) -> float:
@@ -189,6 +210,5 @@ class Physics:
         if len(self.caps) == 0:
             return math.inf
         x, y, th = self.pose
-        poly = pioneer.footprint_world(x, y, th)
-        return float(_poly_capsule_clearance(poly, x, y, pioneer.FOOTPRINT_RADIUS_M, self.caps.a,
-                                             self.caps.b, self.caps.radius))
+        return float(_footprint_clearance(self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M,
+                                          self.caps.a, self.caps.b, self.caps.radius))

@@ -195,7 +195,7 @@ class Simulation:
         self.time_s = self.step * self.dt_s
         x, y, _ = self.pose
         self._trace.append((x, y))
-        self.min_clearance_m = min(self.min_clearance_m, self.physics.clearance_m())
+        self.min_clearance_m = min(self.min_clearance_m, self.physics.clearance)
         if self.physics.collisions:
             c = self.physics.collisions[0]
             self._finish("collision", f"touched a wall at ({c.x_m:.2f}, {c.y_m:.2f})")

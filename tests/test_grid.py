@@ -75,6 +75,31 @@ def test_wedge_box_is_exact_against_dense_sampling():
     assert disagree_false_neg == 0
 
 
+def test_row_scan_selects_exactly_the_cells_the_sector_meets():
+    # The update scans rows (the sector's slice of each row is convex); it must select the same
+    # cells as the exact per-cell test, which the sampling test above checks.
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        cs = float(rng.choice([0.1, 0.15, 0.8]))
+        g = EvidenceGrid(width_m=8.0, height_m=6.0, x_min_m=-1.0, y_min_m=0.5, cell_size_m=cs)
+        ox, oy = rng.uniform(-2.0, 8.0), rng.uniform(-0.5, 7.5)
+        th = rng.uniform(-np.pi, np.pi)
+        if rng.random() < 0.2:
+            th = float(rng.choice([0.0, np.pi / 2, np.pi, -np.pi / 2]))  # axis-aligned beams
+        half = math.radians(rng.uniform(0.5, 40))
+        reach = rng.uniform(0.2, 5.0)
+        rows, cols = g.beam_cells(ox, oy, th, reach_m=reach, divergence_rad=2 * half)
+        got = set(zip(rows.tolist(), cols.tolist(), strict=True))
+        want = set()
+        for i in range(g.shape[0]):
+            for j in range(g.shape[1]):
+                x0, y0 = g.x_min_m + j * cs, g.y_min_m + i * cs
+                if _wedge_box(ox, oy, math.cos(th), math.sin(th), math.cos(half),
+                              math.sin(half), reach, x0, y0, x0 + cs, y0 + cs):
+                    want.add((i, j))
+        assert got == want, (got - want, want - got)
+
+
 def test_narrow_beam_reaches_the_coarse_cells_it_crosses():
     g = EvidenceGrid(width_m=8.0, height_m=8.0, cell_size_m=0.8)
     # A 2° beam along y = 4.0 exactly (a cell boundary): no cell centre lies in it, yet it crosses

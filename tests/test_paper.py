@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from conftest import PAPER
 
 from robosim import sim
 from robosim.cli import PAPER_TABLE1, scene_files
 from robosim.world import load_world
-
-from conftest import PAPER
 
 SCENES = scene_files(PAPER)
 

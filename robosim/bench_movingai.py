@@ -1,0 +1,113 @@
+"""``robosim bench movingai MAP SCEN``: Moving AI grid problems as robosim worlds.
+
+Each problem of the scenario file becomes a world: the map's blocked cells as wall outlines
+(``cell_size_m`` metres per map cell), the start at its cell's centre heading straight at the
+goal, the goal at its cell's centre. The robot knows nothing of the map: it senses it with its
+sonars, like any world. The result of each problem sits beside the scenario's optimal length
+(8-connected, scaled to metres).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from .batch import Job, progress_printer, run_jobs
+from .maps import MovingAIProblem, cell_center_world, read_map, read_scen
+
+#: Grid cells per map cell: a one-cell corridor is four grid cells wide, so that walls on both
+#: sides and the robot's inflated footprint still leave free cells between them.
+GRID_CELLS_PER_MAP_CELL = 4
+#: The time limit: twice the time to drive the optimal path at top speed, plus a minute.
+TIME_FACTOR, TIME_EXTRA_S = 2.0, 60.0
+
+
+def problem_world(map_path: Path, prob: MovingAIProblem, index: int, *, height: int, width: int,
+                  cell_size_m: float, controller: str, seed: int,
+                  max_speed_mps: float = 0.5) -> dict[str, Any]:
+    """A world dict for one problem (the world-file schema)."""
+    sx, sy = cell_center_world(prob.start_row, prob.start_col, height=height,
+                               cell_size_m=cell_size_m)
+    gx, gy = cell_center_world(prob.goal_row, prob.goal_col, height=height,
+                               cell_size_m=cell_size_m)
+    optimal_m = prob.optimal_length * cell_size_m
+    return {
+        "name": f"{map_path.stem} problem {index}",
+        "arena": {"width": width * cell_size_m, "height": height * cell_size_m},
+        "start": {"x": sx, "y": sy, "heading": math.degrees(math.atan2(gy - sy, gx - sx))},
+        "goal": {"x": gx, "y": gy},
+        "map": {"file": str(map_path.resolve()), "format": "movingai", "cell_size": cell_size_m},
+        "seed": seed,
+        "robot": {"max_speed": max_speed_mps},
+        "grid": {"cell_size": cell_size_m / GRID_CELLS_PER_MAP_CELL},
+        "controller": {"type": controller},
+        "limits": {
+            "max_time": round(TIME_FACTOR * optimal_m / max_speed_mps + TIME_EXTRA_S, 1),
+            "goal_tolerance": min(0.4, cell_size_m / 2),
+        },
+    }
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Totals over the problems: success and collision rates, mean path ratio over successes."""
+    n = len(rows)
+    ok = [r for r in rows if r["success"]]
+    ratios = [r["path_length_m"] / r["optimal_m"] for r in ok if r["optimal_m"] > 0]
+    outcomes = {k: sum(r["outcome"] == k for r in rows)
+                for k in ("goal", "collision", "timeout", "stuck")}
+    return {
+        "summary": True,
+        "problems": n,
+        "success_rate": round(len(ok) / n, 4) if n else 0.0,
+        "successes": len(ok),
+        "collisions": sum(r["collisions"] for r in rows),
+        "outcomes": outcomes,
+        "mean_path_ratio": round(sum(ratios) / len(ratios), 4) if ratios else None,
+        "mean_sim_time_s": round(sum(r["sim_time_s"] for r in rows) / n, 2) if n else 0.0,
+        "mean_runtime_ms": round(sum(r["runtime_ms"] for r in rows) / n, 1) if n else 0.0,
+    }
+
+
+def main(args: argparse.Namespace) -> int:
+    occ = read_map(args.map, "movingai")  # MapError (exit 2) before anything runs
+    problems = read_scen(args.scen)
+    if args.limit is not None:
+        problems = problems[: args.limit]
+    h, w = occ.shape
+    jobs = []
+    for k, prob in enumerate(problems):
+        if (prob.width, prob.height) != (w, h):
+            from .maps import MapError
+
+            raise MapError(f"{args.scen}: problem {k}: made for a {prob.width}x{prob.height} map, "
+                           f"but {args.map} is {w}x{h}")
+        world = problem_world(args.map, prob, k, height=h, width=w, cell_size_m=args.cell_size,
+                              controller=args.controller, seed=args.seed)
+        jobs.append(Job(world, extra=(("problem", k), ("bucket", prob.bucket),
+                                      ("optimal_m", round(prob.optimal_length * args.cell_size, 4)),
+                                      ("start_cell", [prob.start_col, prob.start_row]),
+                                      ("goal_cell", [prob.goal_col, prob.goal_row]))))
+    rows = list(run_jobs(jobs, workers=args.workers,
+                         progress=progress_printer("movingai", enabled=not args.json)))
+    total = summarise(rows)
+    total.update(map=str(args.map), scen=str(args.scen), controller=args.controller,
+                 cell_size_m=args.cell_size, seed=args.seed)
+    if args.json:
+        print(json.dumps([*rows, total]))
+        return 0
+    print(f"{'#':>4} {'outcome':<9} {'time s':>7} {'path m':>7} {'optimal m':>9} {'ratio':>6} "
+          f"{'coll':>4}")
+    for r in rows:
+        ratio = r["path_length_m"] / r["optimal_m"] if r["optimal_m"] else float("nan")
+        print(f"{r['problem']:>4} {r['outcome']:<9} {r['sim_time_s']:>7.1f} "
+              f"{r['path_length_m']:>7.2f} {r['optimal_m']:>9.2f} {ratio:>6.2f} "
+              f"{r['collisions']:>4}")
+    ratio = total["mean_path_ratio"]
+    print(f"{args.map.name} with {args.controller}: success "
+          f"{total['successes']}/{total['problems']} ({100 * total['success_rate']:.1f}%), collisions {total['collisions']}, "
+          f"outcomes {total['outcomes']}, mean path / optimal over successes "
+          f"{'n/a' if ratio is None else f'{ratio:.3f}'}; {args.cell_size:g} m per map cell")
+    return 0

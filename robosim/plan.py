@@ -1,0 +1,615 @@
+"""The ``planner`` controller: a cost-to-go field over the evidence grid, followed locally.
+
+The evidence grid is the robot's only knowledge. Each control step its decisions (empty, obstacle,
+unknown) become a traversal cost per cell (:func:`traversal_cost`: obstacle cells grown by the
+robot's radius are impassable, empty cells cost 1, unknown cells ``unknown_cost`` > 1, so the robot
+explores but prefers what it has seen to be free), and a Dijkstra wavefront from the goal
+(:func:`cost_to_go`) gives every cell the cost of its cheapest path to the goal. The controller
+then steers, with the shared local-steering helpers of :mod:`robosim.control`, toward the
+direction in which that cost falls fastest. Since the field knows every wall the grid knows, a
+U-shaped trap is left by its mouth instead of being pushed into, as the purely local ``reactive``
+controller does.
+
+Units: the two pure functions work in grid cells (a step to a side neighbour through empty cells
+costs 1, a diagonal step sqrt 2); the controller converts metres to cells with the grid's cell
+size. Nothing here is compiled at import; the numba kernels compile (or load from numba's cache)
+on first call.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from . import control, evidence, pioneer
+from .control import Command, Observation, SteeringParams
+from .grid import EvidenceGrid
+
+__all__ = [
+    "Planner",
+    "PlannerParams",
+    "cost_to_go",
+    "disc_offsets",
+    "inflate_cells_for",
+    "traversal_cost",
+]
+
+_SQRT2 = math.sqrt(2.0)
+#: The last resort of the planner opens the decided obstacle cells whose centres lie within this
+#: distance (metres) of the goal, and the goal cell's 3 x 3 neighbourhood: far sonar readings smear
+#: the walls of a corner over about that much (the arc of a 15° beam at 4.5 m is 1.2 m wide) until
+#: the robot comes closer, and a goal in a corner must not look walled off from afar.
+GOAL_OPEN_M = 1.2
+#: How far ahead (metres; at least one cell) the planner asks a direction's corridor to be free of
+#: obstacle cells (``choose_direction``'s look-ahead): the front of the body and a margin. Echoes
+#: just ahead are checked by ``choose_direction`` as well.
+CHECK_M = 0.3
+#: Offsets of a cell's 3 x 3 neighbourhood (rows, cols).
+_SQUARE3 = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 2)
+
+
+# --- compiled kernels ---------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _inflate(blocked, offsets):  # pragma: no cover - numba
+    """``blocked (ny, nx)`` bool grown by the cell offsets ``(k, 2)`` (rows, cols)."""
+    ny, nx = blocked.shape
+    out = np.zeros((ny, nx), dtype=np.bool_)
+    for r in range(ny):
+        for c in range(nx):
+            if not blocked[r, c]:
+                continue
+            for k in range(offsets.shape[0]):
+                rr = r + offsets[k, 0]
+                cc = c + offsets[k, 1]
+                if 0 <= rr < ny and 0 <= cc < nx:
+                    out[rr, cc] = True
+    return out
+
+
+@njit(cache=True)
+def _heap_push(hd, hi, size, d, i):  # pragma: no cover - numba
+    """Push (d, i) on the binary min-heap ``hd``/``hi`` of ``size`` items; returns the new size."""
+    k = size
+    hd[k] = d
+    hi[k] = i
+    while k > 0:
+        parent = (k - 1) >> 1
+        if hd[parent] <= hd[k]:
+            break
+        hd[parent], hd[k] = hd[k], hd[parent]
+        hi[parent], hi[k] = hi[k], hi[parent]
+        k = parent
+    return size + 1
+
+
+@njit(cache=True)
+def _heap_pop(hd, hi, size):  # pragma: no cover - numba
+    """Pop the smallest item of the heap; returns (d, i, new size)."""
+    d, i = hd[0], hi[0]
+    size -= 1
+    hd[0] = hd[size]
+    hi[0] = hi[size]
+    k = 0
+    while True:
+        left = 2 * k + 1
+        if left >= size:
+            break
+        small = left
+        if left + 1 < size and hd[left + 1] < hd[left]:
+            small = left + 1
+        if hd[k] <= hd[small]:
+            break
+        hd[small], hd[k] = hd[k], hd[small]
+        hi[small], hi[k] = hi[k], hi[small]
+        k = small
+    return d, i, size
+
+
+@njit(cache=True)
+def _dijkstra(cost, gr, gc):  # pragma: no cover - numba
+    """Cost-to-go to cell (gr, gc) over ``cost (ny, nx)``: see :func:`cost_to_go`."""
+    ny, nx = cost.shape
+    dist = np.full((ny, nx), np.inf)
+    if not cost[gr, gc] < np.inf:
+        return dist
+    done = np.zeros((ny, nx), dtype=np.bool_)
+    cap = 8 * ny * nx + 1  # a cell is pushed at most once per neighbour, plus the goal
+    hd = np.empty(cap)
+    hi = np.empty(cap, dtype=np.int64)
+    dr = (0, 0, 1, -1, 1, 1, -1, -1)
+    dc = (1, -1, 0, 0, 1, -1, 1, -1)
+    dist[gr, gc] = 0.0
+    size = _heap_push(hd, hi, 0, 0.0, gr * nx + gc)
+    while size > 0:
+        d, idx, size = _heap_pop(hd, hi, size)
+        r = idx // nx
+        c = idx - r * nx
+        if done[r, c]:
+            continue
+        done[r, c] = True
+        cr = cost[r, c]
+        for k in range(8):
+            rr = r + dr[k]
+            cc = c + dc[k]
+            if rr < 0 or rr >= ny or cc < 0 or cc >= nx or done[rr, cc]:
+                continue
+            cn = cost[rr, cc]
+            if not cn < np.inf:
+                continue
+            if k >= 4:  # diagonal: both side cells must be passable (no corner cutting)
+                if not (cost[r, cc] < np.inf and cost[rr, c] < np.inf):
+                    continue
+                step = _SQRT2 * 0.5 * (cr + cn)
+            else:
+                step = 0.5 * (cr + cn)
+            nd = d + step
+            if nd < dist[rr, cc]:
+                dist[rr, cc] = nd
+                size = _heap_push(hd, hi, size, nd, rr * nx + cc)
+    return dist
+
+
+@njit(cache=True)
+def _field_at(field, fr, fc):  # pragma: no cover - numba
+    """The field at fractional cell coordinates (row, col; cell centres at integers): ``inf`` when
+    the point's own cell is ``inf`` or outside the grid, else the bilinear interpolation over the
+    finite ones of the four nearest cell centres (weights renormalised)."""
+    ny, nx = field.shape
+    r = int(math.floor(fr + 0.5))
+    c = int(math.floor(fc + 0.5))
+    if r < 0 or r >= ny or c < 0 or c >= nx or not field[r, c] < np.inf:
+        return np.inf
+    r0 = int(math.floor(fr))
+    c0 = int(math.floor(fc))
+    tr = fr - r0
+    tc = fc - c0
+    num = 0.0
+    den = 0.0
+    for dr in range(2):
+        wr = tr if dr == 1 else 1.0 - tr
+        rr = r0 + dr
+        if rr < 0 or rr >= ny:
+            continue
+        for dc in range(2):
+            wc = tc if dc == 1 else 1.0 - tc
+            cc = c0 + dc
+            if cc < 0 or cc >= nx:
+                continue
+            v = field[rr, cc]
+            if v < np.inf:
+                num += wr * wc * v
+                den += wr * wc
+    return num / den if den > 1e-12 else field[r, c]
+
+
+@njit(cache=True)
+def _ray_fall(field, fr0, fc0, dirs, step, n):  # pragma: no cover - numba
+    """Per direction, the largest fall of the field from (fr0, fc0) over the points at
+    ``step, 2 step, ... n step`` (cells) along the ray, up to the first impassable point;
+    ``-inf`` when the first point is impassable."""
+    f0 = _field_at(field, fr0, fc0)
+    out = np.full(dirs.shape[0], -np.inf)
+    for k in range(dirs.shape[0]):
+        dr = math.sin(dirs[k]) * step
+        dc = math.cos(dirs[k]) * step
+        best = -np.inf
+        for i in range(1, n + 1):
+            v = _field_at(field, fr0 + i * dr, fc0 + i * dc)
+            if not v < np.inf:
+                break
+            best = max(best, f0 - v)
+        out[k] = best
+    return out
+
+
+# --- the pure functions -------------------------------------------------------------------------
+
+
+def disc_offsets(radius_cells: int) -> np.ndarray:
+    """Offsets ``(k, 2)`` (rows, cols) of the cells whose centres lie within ``radius_cells``
+    cell widths of a cell's centre, the cell itself included."""
+    r = int(radius_cells)
+    d = np.arange(-r, r + 1)
+    di, dj = np.meshgrid(d, d, indexing="ij")
+    keep = di**2 + dj**2 <= r * r
+    return np.ascontiguousarray(np.stack([di[keep], dj[keep]], axis=1).astype(np.int64))
+
+
+def inflate_cells_for(inflate_m: float, cell_size_m: float) -> int:
+    """Obstacle growth in cells for a robot radius ``inflate_m`` (metres) on cells of
+    ``cell_size_m``: ``ceil(inflate_m / cell_size_m - 0.5)``, at least 0.
+
+    A cell is blocked when its centre lies within k cell widths of an obstacle cell's centre,
+    k = this value. The obstacle may lie anywhere in its cell, so the worst case is its near
+    edge, (k - 1/2) cells from the neighbour's centre: a robot of radius R at the centre of a
+    cell k cells away keeps clear of the whole obstacle cell iff (k - 1/2) cs >= R. This rounding
+    therefore blocks exactly the cells whose centre is closer than R to some point of an obstacle
+    cell, and no more: on the paper's 0.8 m cells a 0.28 m robot gives 0 (a neighbour's centre is
+    0.4 m from the shared edge), so no real passage of one free cell is closed; on 0.15 m cells
+    it gives 2, on 0.1 m cells 3."""
+    if not (math.isfinite(inflate_m) and inflate_m >= 0.0):
+        raise ValueError(f"inflate_m: must be a finite number >= 0, got {inflate_m}")
+    if not (math.isfinite(cell_size_m) and cell_size_m > 0.0):
+        raise ValueError(f"cell_size_m: must be a finite number > 0, got {cell_size_m}")
+    return max(0, math.ceil(inflate_m / cell_size_m - 0.5 - 1e-9))
+
+
+def traversal_cost(decisions: np.ndarray, *, inflate_cells: int,
+                   unknown_cost: float) -> np.ndarray:
+    """Cost of entering each cell, ``(ny, nx)`` float64, in units of one empty cell.
+
+    ``decisions (ny, nx)`` int8 holds ``evidence.EMPTY``, ``OBSTACLE`` or ``UNKNOWN`` per cell.
+    Obstacle cells grown by a disc of ``inflate_cells`` (>= 0) cells (every cell whose centre lies
+    within that many cell widths of an obstacle cell's centre) are ``inf``; the other cells cost
+    1.0 when empty and ``unknown_cost`` (>= 1) when unknown. See :func:`inflate_cells_for` for the
+    number of cells that fits a robot radius."""
+    dec = np.asarray(decisions)
+    if dec.ndim != 2:
+        raise ValueError(f"decisions: expected a 2-D array (ny, nx), got shape {dec.shape}")
+    if not np.isin(dec, (evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN)).all():
+        raise ValueError("decisions: values must be evidence.EMPTY, OBSTACLE or UNKNOWN")
+    k = int(inflate_cells)
+    if k != inflate_cells or k < 0:
+        raise ValueError(f"inflate_cells: must be an integer >= 0, got {inflate_cells}")
+    if not (math.isfinite(unknown_cost) and unknown_cost >= 1.0):
+        raise ValueError(f"unknown_cost: must be a finite number >= 1, got {unknown_cost}")
+    cost = np.where(dec == evidence.UNKNOWN, float(unknown_cost), 1.0)
+    obstacle = np.ascontiguousarray(dec == evidence.OBSTACLE)
+    blocked = _inflate(obstacle, disc_offsets(k)) if k > 0 else obstacle
+    cost[blocked] = np.inf
+    return cost
+
+
+def cost_to_go(cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:
+    """Cost of the cheapest 8-connected path from each cell to the goal cell, ``(ny, nx)``
+    float64, in units of ``cost`` (a side step through empty cells costs 1).
+
+    ``cost (ny, nx)`` is the cost of each cell (>= 0, ``inf`` = impassable), as
+    :func:`traversal_cost` makes it. A step between side neighbours costs the mean of the two
+    cells' costs, a diagonal step sqrt 2 times that mean (so on a uniform grid of cost 1 the field
+    is the octile distance, and the cost is symmetric: from a to b as from b to a). A diagonal step
+    is allowed only when both cells beside it are passable (no cutting past a blocked corner).
+    The goal cell is 0 when passable; cells that cannot reach it, impassable cells, and every
+    cell when the goal cell itself is impassable, are ``inf``. A Dijkstra wavefront with a binary
+    heap, compiled with numba: O(n log n) in the number of cells."""
+    c = np.ascontiguousarray(cost, dtype=np.float64)
+    if c.ndim != 2:
+        raise ValueError(f"cost: expected a 2-D array (ny, nx), got shape {c.shape}")
+    if np.isnan(c).any() or (c < 0.0).any():
+        raise ValueError("cost: values must be >= 0 or inf (no NaN)")
+    gr, gc = (int(v) for v in goal_rc)
+    ny, nx = c.shape
+    if not (0 <= gr < ny and 0 <= gc < nx):
+        raise ValueError(f"goal_rc: {goal_rc} lies outside the grid of shape {c.shape}")
+    return _dijkstra(c, gr, gc)
+
+
+# --- the controller -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PlannerParams(SteeringParams):
+    """The local steering's parameters (:class:`robosim.control.SteeringParams`, all accepted so a
+    shared params dict works) plus the planner's own:
+
+    ``unknown_cost``: traversal cost of an unknown cell relative to an empty one (>= 1: the robot
+    explores, but prefers what it has seen to be free); ``inflate_m``: how far obstacle cells are
+    grown, metres (default the footprint's radius), rounded to cells by
+    :func:`inflate_cells_for`; ``w_cost``: weight of the fall of the cost-to-go along a direction,
+    per look-ahead length (following the field through empty cells for the whole look-ahead scores
+    1); ``stuck_after_s``: how long, seconds, the goal must stay unreachable on the grid before the
+    run is reported stuck (so that one noisy step cannot end a run).
+
+    ``w_empty`` and ``w_heading`` weigh the same terms as for ``reactive`` (mean m_E ahead; keeping
+    the direction chosen last step). ``w_goal`` (the cosine to the goal) is used only while the
+    goal is unreachable on the grid, before the stuck report, when the planner steers like
+    ``reactive``.
+    """
+
+    unknown_cost: float = 2.0
+    inflate_m: float = pioneer.FOOTPRINT_RADIUS_M
+    w_cost: float = 1.0
+    stuck_after_s: float = 2.0
+    echo_block_m: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.unknown_cost < 1.0:
+            raise ValueError(
+                f"controller.params.unknown_cost: must be >= 1, got {self.unknown_cost}")
+
+
+class _GridView:
+    """An :class:`EvidenceGrid` read through other decisions (everything else delegated), so that
+    the shared helpers of :mod:`robosim.control` can be told to ignore some cells."""
+
+    def __init__(self, grid: EvidenceGrid, decisions: np.ndarray) -> None:
+        self._grid = grid
+        self._decisions = decisions
+
+    def decisions(self) -> np.ndarray:
+        return self._decisions
+
+    def __getattr__(self, name: str):
+        return getattr(self._grid, name)
+
+
+class Planner:
+    """Follow the cost-to-go field of the evidence grid toward the goal.
+
+    Each step the grid's decisions become :func:`traversal_cost` and :func:`cost_to_go` from the
+    goal cell (recomputed only when the decisions or the goal cell changed, or when the robot's
+    cell matters, see below). Each candidate direction is scored
+
+    ``w_cost * fall / L + w_empty * mean m_E ahead + w_heading * cos(dir - last choice)``
+
+    where ``fall`` is the largest drop of the field (bilinearly interpolated between cell
+    centres) from the robot to a point of the ray out to ``lookahead_m``, the ray stopping at the
+    first impassable point, and ``L`` the look-ahead in cells; the best direction that
+    :func:`robosim.control.choose_direction` allows (corridor free of obstacle cells, no echo just
+    ahead) is driven toward with :func:`~robosim.control.drive_toward`, and
+    :func:`~robosim.control.escape_turn` turns in place when none is. Within 1.5 cells of the
+    goal, with a passable straight line to it, the robot steers straight at it.
+
+    The robot's cell and the goal cell are never blocked, nor are the grown (not the decided)
+    obstacle cells within the growth radius of them when they lie in a grown obstacle: the robot
+    can always leave a cell that growth closed, and reach a goal beside a wall. When the goal
+    cannot be reached with the full growth, the growth is reduced cell by cell down to none (a
+    passage the sonars' wide beams narrowed is tried rather than given up), and last the decided
+    obstacle cells next to the robot and the goal are opened (a goal in a corner, whose two side
+    cells hold the walls). If the goal is unreachable even so for ``stuck_after_s`` seconds, the
+    controller reports ``stuck``; meanwhile it steers like ``reactive``.
+    """
+
+    name = "planner"
+    params_class = PlannerParams
+
+    def __init__(self, **params: float) -> None:
+        self.p = PlannerParams(**params)
+        self.dirs = control.candidate_directions(self.p)
+        self.last_choice: float | None = None
+        self._dec: np.ndarray | None = None
+        self._goal_rc: tuple[int, int] | None = None
+        self._opened_at: tuple[int, int] | None = None  # the robot cell the field depends on
+        self._field: np.ndarray | None = None
+        self._clear: np.ndarray | None = None  # decided obstacle cells the field goes through
+        self._held: np.ndarray | None = None  # cells the field holds as obstacles (hysteresis)
+        self._plan_dec: np.ndarray | None = None  # the decisions the field was planned on
+        self._unreachable_since: float | None = None
+        #: Diagnostics: fields computed, the obstacle growth (cells) of the current field,
+        #: whether it was planned on the held decisions, and whether it needed the cells by the
+        #: robot or the goal opened.
+        self.replans = 0
+        self.inflate_used = 0
+        self.held_used = True
+        self.last_resort = False
+
+    # -- the field
+    def field(self, obs: Observation) -> np.ndarray:
+        """The cost-to-go field (cells) for this observation, ``(ny, nx)``; cached."""
+        grid = obs.grid
+        dec = grid.decisions()
+        robot_rc = _clip_cell(grid, obs.x_m, obs.y_m)
+        goal_rc = _clip_cell(grid, *obs.goal_xy)
+        changed = self._dec is None or self._dec.shape != dec.shape or not np.array_equal(
+            self._dec, dec)
+        if changed:
+            self._update_held(dec)
+        plan_dec = dec.copy()
+        plan_dec[self._held | self._echo_cells(obs)] = evidence.OBSTACLE
+        f = self._field
+        stale = (
+            f is None
+            or changed
+            or goal_rc != self._goal_rc
+            or not np.array_equal(plan_dec, self._plan_dec)
+            or not np.isfinite(f[robot_rc])
+            or (self._opened_at is not None and self._opened_at != robot_rc)
+        )
+        if stale:
+            self._compute(dec, plan_dec, robot_rc, goal_rc, grid, obs.goal_xy)
+        return self._field
+
+    def _echo_cells(self, obs: Observation) -> np.ndarray:
+        """The cells, ``(ny, nx)`` bool, holding a remembered echo point within ``echo_block_m``
+        of the robot: a wall the sonars see there, whatever the (coarse) cells were decided."""
+        grid = obs.grid
+        out = np.zeros(grid.shape, dtype=bool)
+        pts = np.asarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)
+        if self.p.echo_block_m <= 0.0 or len(pts) == 0:
+            return out
+        near = np.hypot(pts[:, 0] - obs.x_m, pts[:, 1] - obs.y_m) <= self.p.echo_block_m
+        rows, cols = grid.cell_of(pts[near, 0], pts[near, 1])
+        ok = grid.inside(rows, cols)
+        out[rows[ok], cols[ok]] = True
+        return out
+
+    def _update_held(self, dec: np.ndarray) -> None:
+        """Hysteresis on the decisions the field plans on: a cell decided an obstacle stays one
+        while it is decided unknown, until it is decided empty. Under DSmH a conflicting reading
+        turns an obstacle cell unknown (the conflict goes to E ∪ O), and on coarse cells a thin
+        wall's cells flip between the two from one reading to the next; planning through every
+        flip would open and close a way through the wall each step."""
+        obstacle = dec == evidence.OBSTACLE
+        if self._held is None or self._held.shape != dec.shape:
+            self._held = obstacle
+        else:
+            self._held = obstacle | (self._held & (dec == evidence.UNKNOWN))
+
+    def _compute(self, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, int],
+                 goal_rc: tuple[int, int], grid: EvidenceGrid,
+                 goal_xy: tuple[float, float]) -> None:
+        """Compute the field on ``plan_dec`` (the decisions with the held and the echo cells as
+        obstacles) with the full obstacle growth, then less growth cell by cell down to none,
+        until the robot's cell reaches the goal; failing that on the current decisions ``dec``
+        with no growth, and last with the decided obstacle cells next to the robot and near the
+        goal opened."""
+        p = self.p
+        full = inflate_cells_for(p.inflate_m, grid.cell_size_m)
+        stages = [(plan_dec, k, False) for k in range(full, -1, -1)]
+        if not np.array_equal(plan_dec, dec):
+            stages.append((dec, 0, False))
+        stages.append((dec, 0, True))
+        goal_near = _near_goal(grid, goal_rc, goal_xy)
+        for stage_dec, k, last_resort in stages:
+            obstacle = stage_dec == evidence.OBSTACLE
+            # The cost of an opened cell: its own, or an unknown cell's for an obstacle cell.
+            base = np.where(stage_dec == evidence.EMPTY, 1.0, p.unknown_cost)
+            cost = traversal_cost(stage_dec, inflate_cells=k, unknown_cost=p.unknown_cost)
+            robot_dependent = False
+            for rc in (robot_rc, goal_rc):
+                opened = False
+                if not np.isfinite(cost[rc]):
+                    _open(cost, base, ~obstacle, rc, disc_offsets(k))
+                    opened = True
+                if last_resort:
+                    near = _SQUARE3 if rc == robot_rc else goal_near
+                    _open(cost, base, np.ones_like(obstacle), rc, near)
+                    opened = True
+                robot_dependent |= opened and rc == robot_rc
+            field = cost_to_go(cost, goal_rc)
+            self.replans += 1
+            if np.isfinite(field[robot_rc]):
+                break
+        self.inflate_used, self.last_resort = k, last_resort
+        self.held_used = stage_dec is plan_dec
+        self._clear = (dec == evidence.OBSTACLE) & np.isfinite(cost)
+        self._dec = dec.copy()
+        self._plan_dec = plan_dec
+        self._goal_rc = goal_rc
+        self._opened_at = robot_rc if robot_dependent else None
+        self._field = field
+
+    # -- steering
+    def __call__(self, obs: Observation) -> Command:
+        p = self.p
+        grid = obs.grid
+        cs = grid.cell_size_m
+        field = self.field(obs)
+        robot_rc = _clip_cell(grid, obs.x_m, obs.y_m)
+        gx, gy = obs.goal_xy
+        dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
+        goal_dir = math.atan2(gy - obs.y_m, gx - obs.x_m)
+        if self._clear.any():  # the local checks go through the cells the field goes through
+            dec = self._dec.copy()
+            dec[self._clear] = evidence.UNKNOWN
+            obs = dataclasses.replace(obs, grid=_GridView(grid, dec))
+        keep = p.w_heading * np.cos(self.dirs - control.keep_direction(obs, self.last_choice))
+
+        if not np.isfinite(field[robot_rc]):
+            if self._unreachable_since is None:
+                self._unreachable_since = obs.time_s
+            if obs.time_s - self._unreachable_since >= p.stuck_after_s - 1e-9:
+                return Command(0.0, 0.0, stuck=True, reason="goal unreachable on the evidence grid")
+            score = p.w_goal * np.cos(self.dirs - goal_dir) + self._empty_ahead(obs) + keep
+        else:
+            self._unreachable_since = None
+            if dist_goal <= 1.5 * cs and _clear_line(field, grid, obs.x_m, obs.y_m, gx, gy):
+                score = np.cos(self.dirs - goal_dir) + keep
+            else:
+                score = p.w_cost * self.progress(obs, field) + self._empty_ahead(obs) + keep
+        best = self.choose(obs, score)
+        self.last_choice = best
+        if best is None:
+            return control.escape_turn(obs)
+        return control.drive_toward(obs, best, p)
+
+    def choose(self, obs: Observation, score: np.ndarray) -> float | None:
+        """The best-scoring candidate direction whose centre line is free of obstacle cells for
+        the next :data:`CHECK_M` (at least a cell; half that if none is) and whose body-wide
+        corridor (half the robot's width plus ``clearance_m``) holds no remembered echo within
+        the front of the body plus ``clearance_m`` + 0.1 m; ``None`` when there is none.
+
+        This is :func:`robosim.control.choose_direction` with two differences, both because the
+        field already routes round every obstacle cell: only the next stretch is checked (a
+        direction free for the whole look-ahead must not win over the field's direction merely
+        for being long and free), and the grid is checked along the centre line, the body being
+        kept clear by the echoes (a coarse cell holding a wall is far wider than the wall: a
+        body-wide check against it blocks every direction along a maze's corridor)."""
+        p = self.p
+        half_w = control.HALF_WIDTH_M + p.clearance_m
+        echo_ok = control.echo_free_distance(obs, self.dirs, half_w) > (
+            control.FRONT_M + p.clearance_m + 0.1)
+        check = min(p.lookahead_m, max(obs.grid.cell_size_m, CHECK_M))
+        free = control.grid_free_length(obs, self.dirs, check, 0.0)
+        dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
+        for need in (check, check / 2.0):
+            ok = echo_ok & (free >= min(need, dist_goal) - 1e-9)
+            if ok.any():
+                return float(self.dirs[np.argmax(np.where(ok, score, -np.inf))])
+        return None
+
+    def progress(self, obs: Observation, field: np.ndarray | None = None) -> np.ndarray:
+        """Per candidate direction, the largest fall of the field along its ray (out to
+        ``lookahead_m``, up to the first impassable point) per look-ahead length, both in cells:
+        1 when following the field through empty cells, about -1 straight away from it, and
+        ``-lookahead`` (-1 ... ) for a direction whose first point is impassable."""
+        grid = obs.grid
+        field = self.field(obs) if field is None else field
+        cs = grid.cell_size_m
+        step = min(0.5, 0.1 / cs)  # cells: half a cell, at most 0.1 m
+        n = max(1, int(self.p.lookahead_m / cs / step + 1e-9))
+        fr0 = (obs.y_m - grid.y_min_m) / cs - 0.5
+        fc0 = (obs.x_m - grid.x_min_m) / cs - 0.5
+        fall = _ray_fall(field, fr0, fc0, self.dirs, step, n)
+        f0 = float(_field_at(field, fr0, fc0))
+        # Near the goal the field cannot fall by a whole look-ahead: normalise by what it can.
+        length = max(min(self.p.lookahead_m / cs, f0), 0.5)
+        return np.where(np.isfinite(fall), fall, -length) / length
+
+    def _empty_ahead(self, obs: Observation) -> np.ndarray:
+        return self.p.w_empty * control.mean_along(obs, obs.grid.masses[..., evidence.E],
+                                                   self.dirs, self.p.lookahead_m)
+
+
+def _clip_cell(grid: EvidenceGrid, x: float, y: float) -> tuple[int, int]:
+    """(row, col) of the cell holding (x, y), metres, clipped into the grid."""
+    r, c = grid.cell_of(x, y)
+    ny, nx = grid.shape
+    return int(np.clip(r, 0, ny - 1)), int(np.clip(c, 0, nx - 1))
+
+
+def _near_goal(grid: EvidenceGrid, goal_rc: tuple[int, int],
+               goal_xy: tuple[float, float]) -> np.ndarray:
+    """Offsets ``(k, 2)`` from the goal cell of the cells the last resort opens: the 3 x 3 block
+    round it and every cell whose centre lies within :data:`GOAL_OPEN_M` of the goal point."""
+    reach = math.ceil(GOAL_OPEN_M / grid.cell_size_m) + 1
+    d = np.arange(-reach, reach + 1)
+    di, dj = (a.ravel() for a in np.meshgrid(d, d, indexing="ij"))
+    x, y = grid.cell_center(goal_rc[0] + di, goal_rc[1] + dj)
+    keep = np.hypot(x - goal_xy[0], y - goal_xy[1]) <= GOAL_OPEN_M
+    keep |= (np.abs(di) <= 1) & (np.abs(dj) <= 1)
+    return np.stack([di[keep], dj[keep]], axis=1).astype(np.int64)
+
+
+def _open(cost: np.ndarray, base: np.ndarray, may_open: np.ndarray, rc: tuple[int, int],
+          offsets: np.ndarray) -> None:
+    """Make the cell ``rc`` passable, and the impassable cells at ``offsets (k, 2)`` from it
+    where ``may_open``, at their ``base`` cost; in place."""
+    ny, nx = cost.shape
+    rr, cc = offsets[:, 0] + rc[0], offsets[:, 1] + rc[1]
+    ok = (rr >= 0) & (rr < ny) & (cc >= 0) & (cc < nx)
+    rr, cc = rr[ok], cc[ok]
+    sel = ~np.isfinite(cost[rr, cc]) & may_open[rr, cc]
+    cost[rr[sel], cc[sel]] = base[rr[sel], cc[sel]]
+    cost[rc] = base[rc]
+
+
+def _clear_line(field: np.ndarray, grid: EvidenceGrid, x: float, y: float, gx: float,
+                gy: float) -> bool:
+    """Whether the straight segment from (x, y) to (gx, gy), metres, crosses only cells where
+    the field is finite (sampled every quarter cell)."""
+    n = max(2, math.ceil(math.hypot(gx - x, gy - y) / (grid.cell_size_m / 4)))
+    t = np.linspace(0.0, 1.0, n + 1)
+    row, col = grid.cell_of(x + t * (gx - x), y + t * (gy - y))
+    ny, nx = grid.shape
+    return bool(np.isfinite(field[np.clip(row, 0, ny - 1), np.clip(col, 0, nx - 1)]).all())
+
+
+control.register("planner")(Planner)

@@ -1,0 +1,388 @@
+"""The planner: traversal cost, the cost-to-go wavefront, and the controller on hand-made grids."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from robosim import control, evidence, pioneer, plan
+from robosim.control import Observation
+from robosim.grid import EvidenceGrid
+
+E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
+SQ2 = math.sqrt(2.0)
+
+
+def octile(shape: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
+    r, c = np.mgrid[: shape[0], : shape[1]]
+    dr, dc = np.abs(r - goal[0]), np.abs(c - goal[1])
+    return np.maximum(dr, dc) + (SQ2 - 1.0) * np.minimum(dr, dc)
+
+
+def descend(field: np.ndarray, start: tuple[int, int]) -> list[tuple[int, int]]:
+    """The cells of steepest descent on ``field`` from ``start`` to its zero (the goal), moving
+    only as the wavefront may (no corner cutting past impassable cells)."""
+    path = [start]
+    ny, nx = field.shape
+    while field[path[-1]] > 0.0:
+        r, c = path[-1]
+        best = None
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                rr, cc = r + dr, c + dc
+                if (dr, dc) == (0, 0) or not (0 <= rr < ny and 0 <= cc < nx):
+                    continue
+                if dr and dc and not (np.isfinite(field[r, cc]) and np.isfinite(field[rr, c])):
+                    continue
+                if best is None or field[rr, cc] < field[best]:
+                    best = (rr, cc)
+        assert field[best] < field[path[-1]], "descent must reach the goal"
+        path.append(best)
+    return path
+
+
+def cost_of(dec: np.ndarray, unknown_cost: float = 2.0, inflate: int = 0) -> np.ndarray:
+    return plan.traversal_cost(np.asarray(dec, dtype=np.int8), inflate_cells=inflate,
+                               unknown_cost=unknown_cost)
+
+
+# --- traversal_cost -----------------------------------------------------------------------------
+
+
+def test_traversal_cost_values_and_inflation_disc():
+    dec = np.full((11, 11), E, dtype=np.int8)
+    dec[0, :] = U
+    dec[5, 5] = OB
+    cost = plan.traversal_cost(dec, inflate_cells=2, unknown_cost=3.5)
+    r, c = np.mgrid[:11, :11]
+    disc = (r - 5) ** 2 + (c - 5) ** 2 <= 4
+    assert np.all(np.isinf(cost[disc]))
+    assert np.all(np.isfinite(cost[~disc]))
+    assert np.all(cost[0] == 3.5)
+    assert np.all(cost[1:][~disc[1:]] == 1.0)
+    assert cost.dtype == np.float64
+
+
+def test_traversal_cost_no_inflation_blocks_only_obstacle_cells():
+    dec = np.array([[E, OB, U]], dtype=np.int8)
+    assert plan.traversal_cost(dec, inflate_cells=0, unknown_cost=2.0).tolist() == [
+        [1.0, math.inf, 2.0]]
+
+
+def test_traversal_cost_rejects_bad_input():
+    dec = np.zeros((3, 3), dtype=np.int8)
+    with pytest.raises(ValueError, match="unknown_cost"):
+        plan.traversal_cost(dec, inflate_cells=0, unknown_cost=0.5)
+    with pytest.raises(ValueError, match="inflate_cells"):
+        plan.traversal_cost(dec, inflate_cells=-1, unknown_cost=2.0)
+    with pytest.raises(ValueError, match="decisions"):
+        plan.traversal_cost(np.full((2, 2), 7, dtype=np.int8), inflate_cells=0, unknown_cost=2.0)
+
+
+@pytest.mark.parametrize(("cell", "want"), [(0.8, 0), (0.5, 1), (0.4, 1), (0.2, 1), (0.15, 2),
+                                           (0.1, 3)])
+def test_inflation_rounding(cell, want):
+    # ceil(R / cell - 1/2) for the Pioneer's 0.275 m: the paper's 0.8 m cells are not grown.
+    assert plan.inflate_cells_for(pioneer.FOOTPRINT_RADIUS_M, cell) == want
+
+
+def test_inflation_rounding_is_exact_on_the_boundary():
+    # A cell k cells from an obstacle cell keeps (k - 1/2) cells to its near edge.
+    assert plan.inflate_cells_for(0.5, 1.0) == 0  # (1 - 1/2) * 1.0 = 0.5 >= 0.5: not blocked
+    assert plan.inflate_cells_for(0.51, 1.0) == 1
+
+
+# --- cost_to_go ---------------------------------------------------------------------------------
+
+
+def test_open_grid_is_octile_distance():
+    for shape, goal in (((7, 9), (3, 4)), ((45, 100), (0, 99)), ((5, 5), (4, 0))):
+        field = plan.cost_to_go(np.ones(shape), goal)
+        np.testing.assert_allclose(field, octile(shape, goal), atol=1e-12)
+
+
+def test_uniform_cost_scales_the_field():
+    field = plan.cost_to_go(np.full((6, 6), 2.0), (0, 0))
+    np.testing.assert_allclose(field, 2.0 * octile((6, 6), (0, 0)), atol=1e-12)
+
+
+def test_diagonal_step_is_sqrt2_times_mean_of_the_two_cells():
+    cost = np.array([[1.0, 1.0], [1.0, 3.0]])
+    field = plan.cost_to_go(cost, (0, 0))
+    # Diagonal: sqrt2 * (1 + 3) / 2 = 2.83 < two side steps 1 + 2 = 3.
+    assert field[1, 1] == pytest.approx(SQ2 * 2.0)
+    assert field[0, 1] == pytest.approx(1.0)
+
+
+def test_wall_with_one_gap_goes_through_the_gap():
+    dec = np.full((9, 9), E, dtype=np.int8)
+    dec[:, 4] = OB
+    dec[7, 4] = E  # the gap
+    field = plan.cost_to_go(cost_of(dec), (1, 1))
+    assert np.all(np.isinf(field[dec == OB]))
+    start = (1, 7)
+    assert field[start] > octile((9, 9), (1, 1))[start] + 1.0  # a detour, not through the wall
+    assert (7, 4) in descend(field, start)
+    # Exactly: no corner cutting past the wall's cells, so the gap is crossed straight, from
+    # (7, 5) to (7, 3); octile distances on either side.
+    via_gap = octile((9, 9), (7, 5))[start] + 2.0 + octile((9, 9), (1, 1))[7, 3]
+    assert field[start] == pytest.approx(via_gap)
+
+
+def test_blocked_cells_and_unreachable_cells_are_inf():
+    dec = np.full((7, 7), E, dtype=np.int8)
+    dec[2:5, 2] = OB
+    dec[2:5, 4] = OB
+    dec[2, 2:5] = OB
+    dec[4, 2:5] = OB  # a closed box round (3, 3)
+    field = plan.cost_to_go(cost_of(dec), (0, 0))
+    assert np.isinf(field[3, 3])
+    assert np.all(np.isinf(field[dec == OB]))
+    assert np.isfinite(field[6, 6])
+
+
+def test_enclosed_goal_is_unreachable_everywhere():
+    dec = np.full((7, 7), E, dtype=np.int8)
+    dec[1:6, 1] = OB
+    dec[1:6, 5] = OB
+    dec[1, 1:6] = OB
+    dec[5, 1:6] = OB
+    field = plan.cost_to_go(cost_of(dec), (3, 3))
+    inside = np.zeros((7, 7), dtype=bool)
+    inside[2:5, 2:5] = True
+    assert np.all(np.isfinite(field[inside]))
+    assert np.all(np.isinf(field[~inside]))
+
+
+def test_blocked_goal_gives_inf_everywhere():
+    cost = np.ones((3, 3))
+    cost[1, 1] = np.inf
+    assert np.all(np.isinf(plan.cost_to_go(cost, (1, 1))))
+
+
+def test_no_corner_cutting():
+    dec = np.full((3, 3), E, dtype=np.int8)
+    dec[0, 1] = OB
+    dec[1, 0] = OB
+    field = plan.cost_to_go(cost_of(dec), (0, 0))
+    assert np.isinf(field[1, 1])  # only a diagonal past two blocked corners leads there
+    assert np.all(np.isinf(field[dec != OB][1:]))
+    # One blocked side cell is enough to forbid the diagonal: round by the side instead.
+    dec[1, 0] = E
+    field = plan.cost_to_go(cost_of(dec), (0, 0))
+    assert field[1, 1] == pytest.approx(2.0)
+
+
+def test_diagonal_wall_is_a_wall():
+    dec = np.full((6, 6), E, dtype=np.int8)
+    for i in range(6):
+        dec[i, 5 - i] = OB  # cells touching only at their corners
+    field = plan.cost_to_go(cost_of(dec), (0, 0))
+    assert np.isinf(field[5, 5])
+
+
+def test_unknown_costs_more_and_an_empty_detour_wins_when_cheaper():
+    # Straight from S to G through 5 unknown cells, or round through empty cells (2 rows up).
+    dec = np.full((4, 11), OB, dtype=np.int8)
+    dec[0, :] = U
+    dec[1, 0] = dec[1, 10] = E
+    dec[2, 0] = dec[2, 10] = E
+    dec[3, :] = E
+    start, goal = (0, 0), (0, 10)
+    dec[start] = dec[goal] = E
+    field = plan.cost_to_go(cost_of(dec, unknown_cost=2.0), goal)
+    path = descend(field, start)
+    assert all(r >= 1 for r, _ in path[1:-1])  # the empty detour
+    detour = field[start]
+    assert detour == pytest.approx(16.0)  # 3 down, 10 across, 3 up (no corner cutting)
+    # The straight row costs 1.5 + 8 x 2 + 1.5 = 19 (each step: the mean of its two cells).
+    straight = dec.copy()
+    straight[1:, :] = OB
+    straight[start] = straight[goal] = E
+    assert plan.cost_to_go(cost_of(straight), goal)[start] == pytest.approx(19.0)
+    # With unknown as cheap as empty, the straight row is shorter.
+    field1 = plan.cost_to_go(cost_of(dec, unknown_cost=1.0), goal)
+    assert field1[start] == pytest.approx(10.0)
+    assert all(r == 0 for r, _ in descend(field1, start))
+    # And with a high unknown cost the detour is still what it was.
+    assert plan.cost_to_go(cost_of(dec, unknown_cost=5.0), goal)[start] == pytest.approx(detour)
+
+
+def test_cost_to_go_rejects_bad_input():
+    with pytest.raises(ValueError, match="goal_rc"):
+        plan.cost_to_go(np.ones((3, 3)), (3, 0))
+    with pytest.raises(ValueError, match="NaN"):
+        plan.cost_to_go(np.array([[1.0, np.nan]]), (0, 0))
+    with pytest.raises(ValueError, match="2-D"):
+        plan.cost_to_go(np.ones(3), (0, 0))
+
+
+def test_nothing_compiles_at_import():
+    code = ("import robosim.plan as p; "
+            "print(sum(len(k.signatures) for k in (p._dijkstra, p._inflate, p._ray_fall)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"
+
+
+# --- the controller -----------------------------------------------------------------------------
+
+
+def grid_with_walls(width_m: float, height_m: float, cell_m: float,
+                    walls: list[tuple[tuple[float, float], tuple[float, float]]],
+                    rest: tuple[float, float, float] = (1.0, 0.0, 0.0)) -> EvidenceGrid:
+    """A grid whose cells are ``rest`` (default: empty) except the cells the wall segments
+    (metres) cross, which are obstacle cells."""
+    nx, ny = round(width_m / cell_m), round(height_m / cell_m)
+    m = np.empty((ny, nx, 3))
+    m[...] = rest
+    for (x0, y0), (x1, y1) in walls:
+        n = max(2, math.ceil(math.hypot(x1 - x0, y1 - y0) / (cell_m / 4)))
+        t = np.linspace(0.0, 1.0, n + 1)
+        cols = np.floor((x0 + t * (x1 - x0)) / cell_m).astype(int).clip(0, nx - 1)
+        rows = np.floor((y0 + t * (y1 - y0)) / cell_m).astype(int).clip(0, ny - 1)
+        m[rows, cols] = (0.0, 1.0, 0.0)
+    return EvidenceGrid.from_masses(m, cell_size_m=cell_m)
+
+
+def observe(grid: EvidenceGrid, x: float, y: float, heading: float,
+            goal: tuple[float, float], t: float = 0.0) -> Observation:
+    return Observation(
+        x_m=x, y_m=y, heading_rad=heading, goal_xy=goal, goal_tolerance_m=0.4, grid=grid,
+        ranges_m=np.full(16, math.inf), sonar_poses=pioneer.sonar_world_poses(x, y, heading),
+        time_s=t, dt_s=0.1, max_speed_mps=0.5, max_turn_rate_radps=math.radians(90.0),
+    )
+
+
+#: A U open toward -x: arms along y = 2 and y = 6 from x = 3 to 9, closed end at x = 9.
+U_WALLS = [((3.0, 6.0), (9.0, 6.0)), ((9.0, 6.0), (9.0, 2.0)), ((9.0, 2.0), (3.0, 2.0))]
+
+
+@pytest.mark.parametrize("cell", [0.8, 0.4, 0.2])
+def test_planner_leaves_a_u_trap_by_its_mouth(cell):
+    grid = grid_with_walls(14.4, 8.0, cell, U_WALLS)
+    # Inside the U near its closed end, facing it; the goal right behind it.
+    obs = observe(grid, 7.6, 4.2, 0.0, (11.6, 4.2))
+    planner = control.make("planner")
+    cmd = planner(obs)
+    assert not cmd.stuck
+    assert planner.last_choice is not None
+    assert math.cos(planner.last_choice) < -0.5  # out through the mouth (-x), not into the end
+    # And a few steps on, still heading out.
+    for _ in range(5):
+        cmd = planner(dataclasses.replace(obs, time_s=obs.time_s + 0.1))
+    assert math.cos(planner.last_choice) < -0.5
+    assert cmd.omega_radps != 0.0  # turning round
+
+
+def test_planner_heads_for_the_goal_in_the_open():
+    grid = grid_with_walls(8.0, 8.0, 0.2, [])
+    cases = (((7.0, 7.0), math.pi / 4), ((1.0, 4.0), math.pi), ((4.0, 1.0), -math.pi / 2))
+    for goal, want in cases:
+        planner = control.make("planner")
+        planner(observe(grid, 4.0, 4.0, want, goal))
+        assert math.cos(planner.last_choice - want) > math.cos(math.radians(25))
+
+
+def test_planner_reports_stuck_after_stuck_after_s_and_not_before():
+    # The goal in a closed room, its walls 2 m from the goal (beyond the goal's opening).
+    room = [((8.0, 2.0), (12.0, 2.0)), ((12.0, 2.0), (12.0, 6.0)), ((12.0, 6.0), (8.0, 6.0)),
+            ((8.0, 6.0), (8.0, 2.0))]
+    grid = grid_with_walls(14.4, 8.0, 0.4, room)
+    planner = control.make("planner", {"stuck_after_s": 2.0})
+    goal = (10.0, 4.0)
+    for t in (5.0, 5.1, 6.0, 6.9):
+        cmd = planner(observe(grid, 3.0, 4.0, 0.0, goal, t=t))
+        assert not cmd.stuck, t
+    cmd = planner(observe(grid, 3.0, 4.0, 0.0, goal, t=7.0))
+    assert cmd.stuck
+    assert cmd.reason == "goal unreachable on the evidence grid"
+    assert (cmd.v_mps, cmd.omega_radps) == (0.0, 0.0)
+
+
+def test_stuck_timer_restarts_when_the_goal_becomes_reachable():
+    room = [((8.0, 2.0), (12.0, 2.0)), ((12.0, 2.0), (12.0, 6.0)), ((12.0, 6.0), (8.0, 6.0)),
+            ((8.0, 6.0), (8.0, 2.0))]
+    closed = grid_with_walls(14.4, 8.0, 0.4, room)
+    door = grid_with_walls(14.4, 8.0, 0.4, room[:3] + [((8.0, 6.0), (8.0, 4.8)),
+                                                      ((8.0, 3.2), (8.0, 2.0))])
+    planner = control.make("planner", {"stuck_after_s": 1.0})
+    goal = (10.0, 4.0)
+    assert not planner(observe(closed, 3.0, 4.0, 0.0, goal, t=0.0)).stuck
+    assert not planner(observe(door, 3.0, 4.0, 0.0, goal, t=0.9)).stuck  # reachable: reset
+    assert not planner(observe(closed, 3.0, 4.0, 0.0, goal, t=1.5)).stuck
+    assert planner(observe(closed, 3.0, 4.0, 0.0, goal, t=2.5)).stuck
+
+
+def test_robot_in_a_grown_obstacle_can_leave_it():
+    # 0.1 m cells grow obstacles by 3 cells; the robot stands 0.2 m from a wall's cells.
+    grid = grid_with_walls(6.0, 6.0, 0.1, [((3.0, 0.5), (3.0, 5.5))])
+    planner = control.make("planner")
+    obs = observe(grid, 2.75, 3.0, 0.0, (1.0, 3.0))
+    cost = plan.traversal_cost(grid.decisions(), inflate_cells=3, unknown_cost=2.0)
+    assert np.isinf(cost[grid.cell_of(2.75, 3.0)])
+    cmd = planner(obs)
+    assert not cmd.stuck
+    assert planner.inflate_used == 3 and not planner.last_resort
+    assert math.cos(planner.last_choice - math.pi) > 0.7  # away from the wall, to the goal
+
+
+def test_a_narrow_passage_is_tried_with_less_growth():
+    # A 0.6 m door in a wall: closed by a 3-cell growth at 0.1 m cells, open with less.
+    walls = [((3.0, 0.0), (3.0, 2.7)), ((3.0, 3.3), (3.0, 6.0))]
+    grid = grid_with_walls(6.0, 6.0, 0.1, walls)
+    planner = control.make("planner")
+    cmd = planner(observe(grid, 1.0, 3.0, 0.0, (5.0, 3.0)))
+    assert not cmd.stuck
+    assert planner.inflate_used < 3
+    assert math.cos(planner.last_choice) > 0.9
+
+
+def test_goal_in_a_corner_with_obstacle_side_cells_is_reachable():
+    # The paper's default goal: the centre of the upper-right 0.8 m cell, whose two side
+    # neighbours hold the arena's border walls and are decided obstacles.
+    m = np.zeros((15, 20, 3))
+    m[..., 0] = 1.0
+    for r, c in ((14, 18), (13, 19), (14, 17), (12, 19)):
+        m[r, c] = (0.0, 1.0, 0.0)
+    grid = EvidenceGrid.from_masses(m, cell_size_m=0.8)
+    planner = control.make("planner")
+    cmd = planner(observe(grid, 12.0, 9.0, 0.0, (15.6, 11.6)))
+    assert not cmd.stuck
+    assert planner.last_resort
+    goal_dir = math.atan2(11.6 - 9.0, 15.6 - 12.0)
+    assert math.cos(planner.last_choice - goal_dir) > 0.7
+
+
+def test_field_is_recomputed_only_when_the_decisions_or_goal_change():
+    grid = grid_with_walls(8.0, 8.0, 0.4, U_WALLS[:1])
+    planner = control.make("planner")
+    planner(observe(grid, 2.0, 2.0, 0.0, (7.0, 7.0)))
+    n = planner.replans
+    planner(observe(grid, 2.1, 2.05, 0.1, (7.0, 7.0), t=0.1))
+    assert planner.replans == n
+    planner(observe(grid, 2.1, 2.05, 0.1, (6.0, 7.0), t=0.2))  # another goal cell
+    assert planner.replans == n + 1
+    other = grid_with_walls(8.0, 8.0, 0.4, U_WALLS)
+    planner(observe(other, 2.1, 2.05, 0.1, (6.0, 7.0), t=0.3))
+    assert planner.replans == n + 2
+
+
+def test_params_accept_every_steering_name_and_check_their_own():
+    shared = {f.name: getattr(control.SteeringParams(), f.name)
+              for f in dataclasses.fields(control.SteeringParams)}
+    assert control.make("planner", shared).p.lookahead_m == shared["lookahead_m"]
+    p = control.make("planner", {"unknown_cost": 3.0, "w_cost": 2.0, "inflate_m": 0.3,
+                                 "stuck_after_s": 5.0}).p
+    assert (p.unknown_cost, p.w_cost, p.inflate_m, p.stuck_after_s) == (3.0, 2.0, 0.3, 5.0)
+    assert plan.PlannerParams().inflate_m == pioneer.FOOTPRINT_RADIUS_M
+    with pytest.raises(ValueError, match="unknown_cost"):
+        control.make("planner", {"unknown_cost": 0.5})
+    with pytest.raises(ValueError, match="stuck_after_s"):
+        control.make("planner", {"stuck_after_s": -1.0})
+    assert control.CONTROLLERS["planner"] is plan.Planner
+    assert control.params_class("planner") is plan.PlannerParams
