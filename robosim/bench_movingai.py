@@ -107,7 +107,8 @@ def main(args: argparse.Namespace) -> int:
               f"{r['collisions']:>4}")
     ratio = total["mean_path_ratio"]
     print(f"{args.map.name} with {args.controller}: success "
-          f"{total['successes']}/{total['problems']} ({100 * total['success_rate']:.1f}%), collisions {total['collisions']}, "
+          f"{total['successes']}/{total['problems']} ({100 * total['success_rate']:.1f}%), "
+          f"collisions {total['collisions']}, "
           f"outcomes {total['outcomes']}, mean path / optimal over successes "
           f"{'n/a' if ratio is None else f'{ratio:.3f}'}; {args.cell_size:g} m per map cell")
     return 0
