@@ -159,18 +159,41 @@ def validate_masses(m: np.ndarray, *, name: str = "masses", atol: float = 1e-9) 
     return arr
 
 
-def combine(prev: np.ndarray, new: np.ndarray, rule: str = "dsmh") -> np.ndarray:
+def combine(prev: np.ndarray, new: np.ndarray, rule: str = "dsmh", *,
+            out: np.ndarray | None = None) -> np.ndarray:
     """Fuse ``new`` into ``prev`` (both ``(..., 3)``, broadcastable) by ``rule``:
-    ``dsmh`` (alias ``yager``), ``dempster``, ``pcr5`` or ``logodds``."""
-    fn = RULES[canonical_rule(rule)]
-    a = validate_masses(prev, name="prev")
-    b = validate_masses(new, name="new")
-    out = fn(a, b)
+    ``dsmh`` (alias ``yager``), ``dempster``, ``pcr5`` or ``logodds``. Both are validated
+    (``ValueError`` naming which is bad). ``out``, if given, receives the result.
+
+    Same-shape float64 arrays take a compiled single pass (``robosim.kernels``: the same
+    formulas, validation included); other inputs, and rules registered only here, the numpy
+    functions of this module."""
+    key = canonical_rule(rule)
+    a = np.asarray(prev, dtype=np.float64)
+    b = np.asarray(new, dtype=np.float64)
+    if (a.ndim >= 1 and a.shape == b.shape and a.shape[-1] == 3 and a.size >= 3 * 64
+            and a.flags.c_contiguous and b.flags.c_contiguous):
+        from . import kernels  # lazily: numba compiles on first use only
+
+        if key in kernels.RULE_IDS:
+            if out is None:
+                out = np.empty_like(a)
+            bad = kernels.combine_into(a, b, out, key, 1e-9)
+            if bad:  # let the numpy validation name the problem
+                validate_masses(a, name="prev")
+                validate_masses(b, name="new")
+            return out
+    a = validate_masses(a, name="prev")
+    b = validate_masses(b, name="new")
+    res = RULES[key](a, b)
     # Rounding can leave a sum 1 ± 1 ulp or a mass at -0.0: renormalise so the invariant is exact
     # enough (1e-12) for any number of sequential fusions.
-    np.clip(out, 0.0, 1.0, out=out)
-    out /= out.sum(axis=-1, keepdims=True)
-    return out
+    np.clip(res, 0.0, 1.0, out=res)
+    res /= res.sum(axis=-1, keepdims=True)
+    if out is not None:
+        out[...] = res
+        return out
+    return res
 
 
 def decide(m: np.ndarray) -> np.ndarray:

@@ -18,12 +18,8 @@ import math
 import numpy as np
 from numba import njit
 
-from . import evidence
+from . import evidence, kernels
 from .sonar import InverseModel, validate_range
-
-_L_MAX = evidence.LOGODDS_L_MAX
-_RULE_IDS = {"dsmh": 0, "dempster": 1, "pcr5": 2, "logodds": 3}
-
 
 # --- compiled kernels ---------------------------------------------------------------------------
 
@@ -145,47 +141,11 @@ def _model(d, r, no_echo, eps, h, kappa, literal, max_range):
 
 
 @njit(cache=True)
-def _frac(num, den):
-    return num / den if den > 0.0 else 0.0
-
-
-@njit(cache=True)
 def _fuse(m, i, j, be, bo, rule):
-    """Fuse (be, bo, 1 - be - bo) into cell (i, j) of ``m`` in place; twin of ``evidence``."""
-    ae, ao, au = m[i, j, 0], m[i, j, 1], m[i, j, 2]
-    bu = 1.0 - be - bo
-    if rule == 0:  # dsmh
-        me = ae * (be + bu) + au * be
-        mo = ao * (bo + bu) + au * bo
-        mu = au * bu + ae * bo + ao * be
-    elif rule == 1:  # dempster
-        norm = 1.0 - (ae * bo + ao * be)
-        if norm <= 0.0:
-            me, mo, mu = 0.0, 0.0, 1.0
-        else:
-            me = (ae * (be + bu) + au * be) / norm
-            mo = (ao * (bo + bu) + au * bo) / norm
-            mu = au * bu / norm
-    elif rule == 2:  # pcr5
-        me = ae * (be + bu) + au * be + _frac(ae * ae * bo, ae + bo) + _frac(be * be * ao, be + ao)
-        mo = ao * (bo + bu) + au * bo + _frac(ao * ao * be, ao + be) + _frac(bo * bo * ae, bo + ae)
-        mu = au * bu
-    else:  # logodds
-        pa = min(max(ao + 0.5 * au, 0.0), 1.0)
-        pb = min(max(bo + 0.5 * bu, 0.02), 0.98)
-        if 0.0 < pa < 1.0:
-            la = math.log(pa) - math.log1p(-pa)
-        else:
-            la = -math.inf if pa <= 0.0 else math.inf
-        la = min(max(la, -_L_MAX), _L_MAX)
-        lsum = min(max(la + (math.log(pb) - math.log1p(-pb)), -_L_MAX), _L_MAX)
-        p = 0.5 * (1.0 + math.tanh(0.5 * lsum))
-        me = min(max(1.0 - 2.0 * p, 0.0), 1.0)
-        mo = min(max(2.0 * p - 1.0, 0.0), 1.0)
-        mu = 1.0 - me - mo
-    me, mo, mu = min(max(me, 0.0), 1.0), min(max(mo, 0.0), 1.0), min(max(mu, 0.0), 1.0)
-    s = me + mo + mu
-    m[i, j, 0], m[i, j, 1], m[i, j, 2] = me / s, mo / s, mu / s
+    """Fuse the sensor masses (be, bo, 1 - be - bo) into cell (i, j) of ``m`` in place."""
+    fe, fo, fu = kernels.fuse(m[i, j, 0], m[i, j, 1], m[i, j, 2], be, bo, 1.0 - be - bo, rule)
+    m[i, j, 0], m[i, j, 1], m[i, j, 2] = fe, fo, fu
+    return fe, fo, fu
 
 
 @njit(cache=True)
@@ -212,9 +172,10 @@ def _reach(r, no_echo, eps, h, max_range):
 
 
 @njit(cache=True)
-def _update_beams(m, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
+def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
                   angw, rule):
-    """Fuse each reading (poses[k], ranges[k]) into ``m`` in order; returns cells updated."""
+    """Fuse each reading (poses[k], ranges[k]) into ``m`` in order, keeping the decisions
+    ``dec`` of the cells it changes up to date; returns the number of cell fusions."""
     ny, nx = m.shape[0], m.shape[1]
     h = 0.5 * cs
     count = 0
@@ -234,10 +195,10 @@ def _update_beams(m, x_min, y_min, cs, poses, ranges, eps, half, max_range, kapp
                 continue
             ja = max(j0, int(math.floor((lo - x_min) / cs)))
             jb = min(j1, int(math.floor((hi - x_min) / cs)))
+            dy = y0 + h - oy
             for j in range(ja, jb + 1):
-                x0 = x_min + j * cs
-                dx, dy = x0 + h - ox, y0 + h - oy
-                d = math.hypot(dx, dy)
+                dx = x_min + j * cs + h - ox
+                d = math.sqrt(dx * dx + dy * dy)
                 me, mo = _model(d, r, no_echo, eps, h, kappa, literal, max_range)
                 if angw:
                     dist = max(d, 1e-12)
@@ -246,7 +207,8 @@ def _update_beams(m, x_min, y_min, cs, poses, ranges, eps, half, max_range, kapp
                     me, mo = me * w, mo * w
                 if me == 0.0 and mo == 0.0:
                     continue  # vacuous: neutral under every rule
-                _fuse(m, i, j, me, mo, rule)
+                fe, fo, fu = _fuse(m, i, j, me, mo, rule)
+                dec[i, j] = kernels.decide(fe, fo, fu)
                 count += 1
     return count
 
@@ -303,6 +265,9 @@ class EvidenceGrid:
         ny = max(1, math.ceil(height_m / cell_size_m - 1e-9))
         self._m = np.zeros((ny, nx, 3))
         self._m[..., 2] = 1.0
+        # The decisions, kept up to date cell by cell as readings are fused: a controller reads
+        # them every step, and recomputing them over a large grid would cost more than the step.
+        self._dec = np.full((ny, nx), evidence.UNKNOWN, dtype=np.int8)
         self.updates = 0  # cell fusions applied so far
 
     @classmethod
@@ -317,6 +282,7 @@ class EvidenceGrid:
         grid = cls(width_m=nx * cell_size_m, height_m=ny * cell_size_m, x_min_m=x_min_m,
                    y_min_m=y_min_m, cell_size_m=cell_size_m, rule=rule, model=model)
         grid._m[...] = m
+        grid._dec[...] = evidence.decide(m)
         return grid
 
     # -- shape and transforms
@@ -383,16 +349,20 @@ class EvidenceGrid:
         if not np.all(np.isfinite(poses)):
             raise ValueError("update: sonar poses must be finite")
         mdl = self.model
-        n = _update_beams(self._m, self.x_min_m, self.y_min_m, self.cell_size_m, poses, ranges,
-                          mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m, self.kappa,
-                          mdl.variant == "literal", mdl.angular_weighting, _RULE_IDS[self.rule])
+        n = _update_beams(self._m, self._dec, self.x_min_m, self.y_min_m, self.cell_size_m,
+                          poses, ranges, mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m,
+                          self.kappa, mdl.variant == "literal", mdl.angular_weighting,
+                          kernels.RULE_IDS[self.rule])
         self.updates += n
         return n
 
     # -- reading the map
     def decisions(self) -> np.ndarray:
-        """The paper's three states per cell, ``(ny, nx)`` int8 (``evidence.EMPTY`` etc.)."""
-        return evidence.decide(self._m)
+        """The paper's three states per cell, ``(ny, nx)`` int8 (``evidence.EMPTY`` etc.): a
+        read-only view, kept up to date by :meth:`update` (no recomputation)."""
+        view = self._dec.view()
+        view.setflags(write=False)
+        return view
 
     def betp_occupied(self) -> np.ndarray:
         """BetP(O) per cell, ``(ny, nx)``."""

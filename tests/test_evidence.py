@@ -173,3 +173,28 @@ def test_many_sequential_fusions_stay_normalised():
             w = rng.random((50, 3)) ** 3
             m = combine(m, w / w.sum(axis=1, keepdims=True), rule)
         assert np.abs(m.sum(axis=1) - 1.0).max() < 1e-12
+
+
+@pytest.mark.parametrize("rule", ["dsmh", "dempster", "pcr5", "logodds"])
+def test_compiled_whole_grid_path_matches_the_numpy_rules(rule):
+    rng = np.random.default_rng(11)
+    w = rng.random((2, 40, 30, 3)) ** 3
+    w[:, :5] = np.eye(3)[rng.integers(0, 3, size=(2, 5, 30))]  # categorical cells too
+    prev, new = w / w.sum(axis=-1, keepdims=True)
+    fast = combine(prev, new, rule)  # 1200 same-shape cells: the compiled pass
+    ref = evidence.RULES[rule](prev, new)
+    ref = np.clip(ref, 0, 1) / np.clip(ref, 0, 1).sum(axis=-1, keepdims=True)
+    np.testing.assert_allclose(fast, ref, atol=1e-12, rtol=0)
+    out = np.empty_like(prev)
+    assert combine(prev, new, rule, out=out) is out
+
+
+def test_compiled_path_still_rejects_bad_masses():
+    prev = np.tile(evidence.VACUOUS, (500, 1))
+    new = prev.copy()
+    new[321] = [0.7, 0.7, 0.0]
+    with pytest.raises(ValueError, match="new: masses must lie|new: masses must sum"):
+        combine(prev, new)
+    new[321] = [np.nan, 0.0, 1.0]
+    with pytest.raises(ValueError, match="new: masses must be finite"):
+        combine(prev, new)

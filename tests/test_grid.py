@@ -139,6 +139,8 @@ def test_compiled_update_matches_the_numpy_reference(rule, variant, cell):
         expected = _reference_update(g, pose, r, rule)
         g.update(np.array([pose]), np.array([r]))
         np.testing.assert_allclose(g.masses, expected, atol=1e-12, rtol=0)
+        # The decisions kept up to date by the kernel are those of the masses.
+        np.testing.assert_array_equal(g.decisions(), evidence.decide(g.masses))
 
 
 def test_only_cells_in_the_beam_change():
