@@ -56,7 +56,8 @@ def main() -> None:
             g = EvidenceGrid(width_m=16.0, height_m=12.0, cell_size_m=cell)
             g.update(poses, ranges)  # warm up
             reps = 200
-            def ring(g=g, r=ranges):
+
+            def ring(g=g, r=ranges, reps=reps):
                 for _ in range(reps):
                     g.update(poses, r)
 

@@ -44,6 +44,16 @@ _SQRT2 = math.sqrt(2.0)
 #: the walls of a corner over about that much (the arc of a 15° beam at 4.5 m is 1.2 m wide) until
 #: the robot comes closer, and a goal in a corner must not look walled off from afar.
 GOAL_OPEN_M = 1.2
+#: When the goal is unreachable on every stage, the planner steers on a field where obstacle cells
+#: cost this much (cells of empty travel each) and reports stuck only once the first obstacle
+#: cell on that field's way, the cheapest breach, lies within this distance (metres; at least
+#: two cells) of the robot: a passage closed by readings from afar is gone to and looked at
+#: before the run is given up.
+SOFT_OBSTACLE_COST = 50.0
+BREACH_NEAR_M = 1.5
+#: A cell decided an obstacle is held as one by the planner until it has been decided empty for
+#: this long, seconds (see ``Planner._update_held``).
+HOLD_RELEASE_S = 1.0
 #: How far ahead (metres; at least one cell) the planner asks a direction's corridor to be free of
 #: obstacle cells (``choose_direction``'s look-ahead): the front of the body and a margin. Echoes
 #: just ahead are checked by ``choose_direction`` as well.
@@ -206,6 +216,27 @@ def _ray_fall(field, fr0, fc0, dirs, step, n):  # pragma: no cover - numba
             best = max(best, f0 - v)
         out[k] = best
     return out
+
+
+@njit(cache=True)
+def _first_blocked(field, blocked, r, c):  # pragma: no cover - numba
+    """The first ``blocked`` cell met walking the steepest descent of ``field`` (8-connected, no
+    corner cutting past blocked cells) from (r, c) to its minimum; (-1, -1) if none."""
+    ny, nx = field.shape
+    while True:
+        if blocked[r, c]:
+            return r, c
+        best_r, best_c, best_v = -1, -1, field[r, c]
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                rr, cc = r + dr, c + dc
+                if (dr == 0 and dc == 0) or rr < 0 or rr >= ny or cc < 0 or cc >= nx:
+                    continue
+                if field[rr, cc] < best_v:
+                    best_r, best_c, best_v = rr, cc, field[rr, cc]
+        if best_r < 0:
+            return -1, -1
+        r, c = best_r, best_c
 
 
 # --- the pure functions -------------------------------------------------------------------------
@@ -380,6 +411,7 @@ class Planner:
         self._field: np.ndarray | None = None
         self._clear: np.ndarray | None = None  # decided obstacle cells the field goes through
         self._held: np.ndarray | None = None  # cells the field holds as obstacles (hysteresis)
+        self._empty_since: np.ndarray | None = None  # since when each cell is decided empty, s
         self._plan_dec: np.ndarray | None = None  # the decisions the field was planned on
         self._unreachable_since: float | None = None
         #: Diagnostics: fields computed, the obstacle growth (cells) of the current field,
@@ -389,6 +421,7 @@ class Planner:
         self.inflate_used = 0
         self.held_used = True
         self.last_resort = False
+        self.breach_m = math.nan  # while unreachable: the distance to the cheapest breach, m
 
     # -- the field
     def field(self, obs: Observation) -> np.ndarray:
@@ -399,8 +432,7 @@ class Planner:
         goal_rc = _clip_cell(grid, *obs.goal_xy)
         changed = self._dec is None or self._dec.shape != dec.shape or not np.array_equal(
             self._dec, dec)
-        if changed:
-            self._update_held(dec)
+        self._update_held(dec, obs.time_s)
         plan_dec = dec.copy()
         plan_dec[self._held | self._echo_cells(obs)] = evidence.OBSTACLE
         f = self._field
@@ -430,17 +462,21 @@ class Planner:
         out[rows[ok], cols[ok]] = True
         return out
 
-    def _update_held(self, dec: np.ndarray) -> None:
-        """Hysteresis on the decisions the field plans on: a cell decided an obstacle stays one
-        while it is decided unknown, until it is decided empty. Under DSmH a conflicting reading
-        turns an obstacle cell unknown (the conflict goes to E ∪ O), and on coarse cells a thin
-        wall's cells flip between the two from one reading to the next; planning through every
-        flip would open and close a way through the wall each step."""
+    def _update_held(self, dec: np.ndarray, time_s: float) -> None:
+        """Hysteresis on the decisions the field plans on: a cell decided an obstacle is held as
+        one until it has been decided empty, without a break, for :data:`HOLD_RELEASE_S`
+        (unknown does not release it). Under DSmH a conflicting reading turns an obstacle cell
+        unknown (the conflict goes to E ∪ O), and a coarse cell that a wall only crosses flips
+        between obstacle, unknown and empty from one reading to the next; planning on every flip
+        would open and close a way through the wall, and the robot would dither at it."""
         obstacle = dec == evidence.OBSTACLE
+        empty = dec == evidence.EMPTY
         if self._held is None or self._held.shape != dec.shape:
             self._held = obstacle
-        else:
-            self._held = obstacle | (self._held & (dec == evidence.UNKNOWN))
+            self._empty_since = np.full(dec.shape, np.inf)
+        self._empty_since = np.where(empty, np.minimum(self._empty_since, time_s), np.inf)
+        released = empty & (time_s - self._empty_since >= HOLD_RELEASE_S - 1e-9)
+        self._held = obstacle | (self._held & ~released)
 
     def _compute(self, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, int],
                  goal_rc: tuple[int, int], grid: EvidenceGrid,
@@ -503,11 +539,19 @@ class Planner:
         keep = p.w_heading * np.cos(self.dirs - control.keep_direction(obs, self.last_choice))
 
         if not np.isfinite(field[robot_rc]):
-            if self._unreachable_since is None:
-                self._unreachable_since = obs.time_s
-            if obs.time_s - self._unreachable_since >= p.stuck_after_s - 1e-9:
-                return Command(0.0, 0.0, stuck=True, reason="goal unreachable on the evidence grid")
-            score = p.w_goal * np.cos(self.dirs - goal_dir) + self._empty_ahead(obs) + keep
+            # Unreachable on every stage: head for the cheapest breach of what closes the goal
+            # off; only once the robot stands at it (and it still holds) does the clock run.
+            soft, breach_m = self._soft_field(obs, robot_rc)
+            self.breach_m = breach_m
+            if breach_m <= max(BREACH_NEAR_M, 2.0 * cs):
+                if self._unreachable_since is None:
+                    self._unreachable_since = obs.time_s
+                if obs.time_s - self._unreachable_since >= p.stuck_after_s - 1e-9:
+                    return Command(0.0, 0.0, stuck=True,
+                                   reason="goal unreachable on the evidence grid")
+            else:
+                self._unreachable_since = None
+            score = p.w_cost * self.progress(obs, soft) + self._empty_ahead(obs) + keep
         else:
             self._unreachable_since = None
             if dist_goal <= 1.5 * cs and _clear_line(field, grid, obs.x_m, obs.y_m, gx, gy):
@@ -519,6 +563,23 @@ class Planner:
         if best is None:
             return control.escape_turn(obs)
         return control.drive_toward(obs, best, p)
+
+    def _soft_field(self, obs: Observation, robot_rc: tuple[int, int]) -> tuple[np.ndarray, float]:
+        """The field with every obstacle cell passable at :data:`SOFT_OBSTACLE_COST` (no growth),
+        and the distance, metres, from the robot to the first obstacle cell on its steepest
+        descent: the cheapest breach of what closes the goal off (0 if there is none)."""
+        grid = obs.grid
+        dec = self._dec
+        cost = traversal_cost(dec, inflate_cells=0, unknown_cost=self.p.unknown_cost)
+        cost[~np.isfinite(cost)] = SOFT_OBSTACLE_COST
+        goal_rc = _clip_cell(grid, *obs.goal_xy)
+        soft = cost_to_go(cost, goal_rc)
+        self.replans += 1
+        r, c = _first_blocked(soft, dec == evidence.OBSTACLE, robot_rc[0], robot_rc[1])
+        if r < 0:
+            return soft, 0.0
+        bx, by = grid.cell_center(r, c)
+        return soft, float(math.hypot(float(bx) - obs.x_m, float(by) - obs.y_m))
 
     def choose(self, obs: Observation, score: np.ndarray) -> float | None:
         """The best-scoring candidate direction whose centre line is free of obstacle cells for

@@ -288,34 +288,47 @@ def test_planner_heads_for_the_goal_in_the_open():
         assert math.cos(planner.last_choice - want) > math.cos(math.radians(25))
 
 
+#: A closed room round (10, 4), its walls 2 m from its centre (beyond the goal's opening).
+ROOM = [((8.0, 2.0), (12.0, 2.0)), ((12.0, 2.0), (12.0, 6.0)), ((12.0, 6.0), (8.0, 6.0)),
+        ((8.0, 6.0), (8.0, 2.0))]
+
+
 def test_planner_reports_stuck_after_stuck_after_s_and_not_before():
-    # The goal in a closed room, its walls 2 m from the goal (beyond the goal's opening).
-    room = [((8.0, 2.0), (12.0, 2.0)), ((12.0, 2.0), (12.0, 6.0)), ((12.0, 6.0), (8.0, 6.0)),
-            ((8.0, 6.0), (8.0, 2.0))]
-    grid = grid_with_walls(14.4, 8.0, 0.4, room)
+    # The goal walled off; the robot stands 1 m from the wall, at the cheapest breach.
+    grid = grid_with_walls(14.4, 8.0, 0.4, ROOM)
     planner = control.make("planner", {"stuck_after_s": 2.0})
     goal = (10.0, 4.0)
     for t in (5.0, 5.1, 6.0, 6.9):
-        cmd = planner(observe(grid, 3.0, 4.0, 0.0, goal, t=t))
+        cmd = planner(observe(grid, 7.0, 4.0, 0.0, goal, t=t))
         assert not cmd.stuck, t
-    cmd = planner(observe(grid, 3.0, 4.0, 0.0, goal, t=7.0))
+    cmd = planner(observe(grid, 7.0, 4.0, 0.0, goal, t=7.0))
     assert cmd.stuck
     assert cmd.reason == "goal unreachable on the evidence grid"
     assert (cmd.v_mps, cmd.omega_radps) == (0.0, 0.0)
 
 
+def test_walled_off_goal_seen_from_afar_is_gone_to_before_giving_up():
+    # 5 m from the room, the robot goes and looks rather than reporting stuck.
+    grid = grid_with_walls(14.4, 8.0, 0.4, ROOM)
+    planner = control.make("planner", {"stuck_after_s": 2.0})
+    for t in np.arange(0.0, 10.0, 0.5):
+        cmd = planner(observe(grid, 3.0, 4.0, 0.0, (10.0, 4.0), t=float(t)))
+        assert not cmd.stuck
+    assert planner.breach_m == pytest.approx(8.2 - 3.0)  # the wall's cell, straight ahead
+    assert math.cos(planner.last_choice) > 0.9
+    assert cmd.v_mps > 0.0
+
+
 def test_stuck_timer_restarts_when_the_goal_becomes_reachable():
-    room = [((8.0, 2.0), (12.0, 2.0)), ((12.0, 2.0), (12.0, 6.0)), ((12.0, 6.0), (8.0, 6.0)),
-            ((8.0, 6.0), (8.0, 2.0))]
-    closed = grid_with_walls(14.4, 8.0, 0.4, room)
-    door = grid_with_walls(14.4, 8.0, 0.4, room[:3] + [((8.0, 6.0), (8.0, 4.8)),
+    closed = grid_with_walls(14.4, 8.0, 0.4, ROOM)
+    door = grid_with_walls(14.4, 8.0, 0.4, ROOM[:3] + [((8.0, 6.0), (8.0, 4.8)),
                                                       ((8.0, 3.2), (8.0, 2.0))])
     planner = control.make("planner", {"stuck_after_s": 1.0})
     goal = (10.0, 4.0)
-    assert not planner(observe(closed, 3.0, 4.0, 0.0, goal, t=0.0)).stuck
-    assert not planner(observe(door, 3.0, 4.0, 0.0, goal, t=0.9)).stuck  # reachable: reset
-    assert not planner(observe(closed, 3.0, 4.0, 0.0, goal, t=1.5)).stuck
-    assert planner(observe(closed, 3.0, 4.0, 0.0, goal, t=2.5)).stuck
+    assert not planner(observe(closed, 7.0, 4.0, 0.0, goal, t=0.0)).stuck
+    assert not planner(observe(door, 7.0, 4.0, 0.0, goal, t=0.9)).stuck  # reachable: reset
+    assert not planner(observe(closed, 7.0, 4.0, 0.0, goal, t=1.5)).stuck
+    assert planner(observe(closed, 7.0, 4.0, 0.0, goal, t=2.5)).stuck
 
 
 def test_robot_in_a_grown_obstacle_can_leave_it():
