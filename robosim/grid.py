@@ -112,6 +112,17 @@ def _row_span(ox, oy, th, half, reach, y0, y1):
 
 
 @njit(cache=True)
+def _row_cols(ox, oy, th, half, reach, x_min, y0, cs, j0, j1):
+    """Columns (ja, jb), within [j0, j1], of the row of cells from y0 that the sector meets
+    (ja > jb: none)."""
+    lo, hi = _row_span(ox, oy, th, half, reach, y0, y0 + cs)
+    if lo > hi:
+        return 1, 0
+    return (max(j0, int(math.floor((lo - x_min) / cs))),
+            min(j1, int(math.floor((hi - x_min) / cs))))
+
+
+@njit(cache=True)
 def _model(d, r, no_echo, eps, h, kappa, literal, max_range):
     """(m_E, m_O) of the inverse model; the scalar twin of ``sonar.inverse_model``."""
     me = 0.0
@@ -190,11 +201,7 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
         i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
         for i in range(i0, i1 + 1):
             y0 = y_min + i * cs
-            lo, hi = _row_span(ox, oy, th, half, reach, y0, y0 + cs)
-            if lo > hi:
-                continue
-            ja = max(j0, int(math.floor((lo - x_min) / cs)))
-            jb = min(j1, int(math.floor((hi - x_min) / cs)))
+            ja, jb = _row_cols(ox, oy, th, half, reach, x_min, y0, cs, j0, j1)
             dy = y0 + h - oy
             for j in range(ja, jb + 1):
                 dx = x_min + j * cs + h - ox
@@ -220,12 +227,7 @@ def _beam_cells(x_min, y_min, cs, ny, nx, ox, oy, th, half, reach):
     i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
     rows, cols = [], []
     for i in range(i0, i1 + 1):
-        y0 = y_min + i * cs
-        lo, hi = _row_span(ox, oy, th, half, reach, y0, y0 + cs)
-        if lo > hi:
-            continue
-        ja = max(j0, int(math.floor((lo - x_min) / cs)))
-        jb = min(j1, int(math.floor((hi - x_min) / cs)))
+        ja, jb = _row_cols(ox, oy, th, half, reach, x_min, y_min + i * cs, cs, j0, j1)
         for j in range(ja, jb + 1):
             rows.append(i)
             cols.append(j)
