@@ -299,12 +299,13 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)  # exits 2 with a message on bad arguments
+    from .barn import BarnError
     from .maps import MapError
     from .world import WorldError
 
     try:
         return COMMANDS[args.command](args)
-    except (WorldError, MapError, UsageError) as exc:
+    except (WorldError, MapError, BarnError, UsageError) as exc:
         print(f"robosim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
