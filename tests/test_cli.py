@@ -74,3 +74,35 @@ def test_table1_json():
     for r in rows:
         assert KEYS <= set(r) and "paper_runtime_ms" in r and "description" in r
     assert sum(r["success"] for r in rows) == 10 and not rows[9]["success"]
+
+
+def test_run_writes_gif_mp4_png(tmp_path):
+    import imageio.v3 as iio
+
+    gif, mp4, png = tmp_path / "a.gif", tmp_path / "a.mp4", tmp_path / "a.png"
+    p = robosim("run", str(SCENE), "--gif", str(gif), "--mp4", str(mp4), "--png", str(png),
+                "--every", "10", "--width", "320", "--json")
+    assert p.returncode == 0, p.stderr
+    steps = json.loads(p.stdout)["steps"]
+    frames = iio.imread(gif, index=None)
+    assert frames.shape[1:3] == iio.imread(png).shape[:2] and frames.shape[2] == 320
+    assert steps // 10 - 2 <= len(frames) <= steps // 10 + 2  # every 10th step, plus the last
+    video = iio.imread(mp4, index=None, plugin="FFMPEG")
+    assert len(video) >= len(frames) and video.shape[2] == 320  # the GIF merges repeats
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.gif", "a.mp4", "a.png"]
+
+
+def test_ctrl_c_leaves_no_partial_output(tmp_path):
+    import signal
+    import time
+
+    gif = tmp_path / "deep.gif"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "robosim", "run", str(PAPER / "10_deep_u_trap.yaml"), "--gif",
+         str(gif), "--every", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # well into the 3000-step run
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # neither the GIF nor its temporary file
