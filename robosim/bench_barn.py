@@ -18,11 +18,11 @@ from .barn import BarnSet, barn_score, barn_world_dict, load_barn
 from .batch import Job, progress_printer, run_jobs
 from .cli import UsageError
 
-#: Settings for every BARN world: sonars with narrower beams (so a beam fits a 0.75 m gap
-#: between posts at a few metres) and a fine grid; the inverse model's range error is one cell.
+#: Settings for every BARN world: sonars with narrower beams (8°: a beam is 0.42 m wide at
+#: 3 m, so it fits the gaps between posts), 5 rays each; the grid's cell size is --cell-size
+#: and the inverse model's range error one cell (the model scales with the cell).
 BARN_SETTINGS: dict[str, dict[str, Any]] = {
     "sonar": {"divergence": 8.0, "rays": 5},
-    "grid": {"eps": 0.15},
 }
 TOP_SPEED_MPS = 0.5
 
@@ -99,7 +99,7 @@ def main(args: argparse.Namespace) -> int:
             world["seed"] = seed
             world["controller"] = {"type": args.controller}
             world["sonar"] = dict(BARN_SETTINGS["sonar"])
-            world["grid"] = {**world["grid"], **BARN_SETTINGS["grid"], "cell_size": args.cell_size}
+            world["grid"] = {"cell_size": args.cell_size, "eps": args.cell_size}
             jobs.append(Job(world, extra=(("world_id", int(barn.world_ids[i])), ("index", i),
                                           ("t_opt_s", round(t_opt, 3)),
                                           ("density", round(density(barn, i), 4)))))

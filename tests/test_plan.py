@@ -314,7 +314,9 @@ def test_walled_off_goal_seen_from_afar_is_gone_to_before_giving_up():
     for t in np.arange(0.0, 10.0, 0.5):
         cmd = planner(observe(grid, 3.0, 4.0, 0.0, (10.0, 4.0), t=float(t)))
         assert not cmd.stuck
-    assert planner.breach_m == pytest.approx(8.2 - 3.0)  # the wall's cell, straight ahead
+    # The wall's cell straight ahead: its near edge at x = 8.2, within a tenth of a 0.4 m cell
+    # (the breach is measured along the field's path, which need not be the straight line).
+    assert planner.breach_m == pytest.approx(8.2 - 3.0, abs=0.04)
     assert math.cos(planner.last_choice) > 0.9
     assert cmd.v_mps > 0.0
 
