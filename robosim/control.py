@@ -248,12 +248,6 @@ def grid_free_length(obs: Observation, directions_rad: np.ndarray, length_m: flo
     return np.maximum(first, 0.0)
 
 
-def corridor_blocked(obs: Observation, directions_rad: np.ndarray, length_m: float) -> np.ndarray:
-    """Whether the corridor of the robot's width along each direction, out to ``length_m``,
-    meets a cell decided to be an obstacle."""
-    return grid_free_length(obs, directions_rad, length_m, HALF_WIDTH_M + 0.05) < length_m
-
-
 def mean_along(obs: Observation, field: np.ndarray, directions_rad: np.ndarray,
                length_m: float) -> np.ndarray:
     """Mean of a per-cell ``field (ny, nx)`` along each direction, out to ``length_m``."""
