@@ -117,7 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
     mai.add_argument("--cell-size", type=_positive_float, default=1.0, metavar="M",
                      help="metres per map cell (default 1.0)")
     mai.add_argument("--limit", type=_positive_int, metavar="N", help="run the first N problems")
-    mai.add_argument("--controller", type=_controller, default="planner")
+    mai.add_argument("--controller", type=_controller, default="planner",
+                     help="controller (default planner)")
     mai.add_argument("--seed", type=_seed, default=0)
     mai.add_argument("--workers", type=_positive_int, default=1, metavar="N",
                      help="parallel processes (default 1)")
@@ -126,10 +127,12 @@ def build_parser() -> argparse.ArgumentParser:
     barn = bsub.add_parser("barn", help="BARN worlds from an npz file")
     barn.add_argument("npz", type=Path, help="a BARN npz file (the format of shared/datasets/barn)")
     barn.add_argument("--worlds", metavar="SPEC",
-                      help="BARN world numbers, e.g. '0-49,120' (default: every world in the file)")
+                      help="BARN world numbers (not indices into the file), e.g. '0-49,120'; a "
+                           "range takes the numbers the file holds (default: every world)")
     barn.add_argument("--runs", type=_positive_int, default=1, metavar="N",
                       help="runs per world, seeds 0..N-1 (default 1)")
-    barn.add_argument("--controller", type=_controller, default="planner")
+    barn.add_argument("--controller", type=_controller, default="planner",
+                      help="controller (default planner)")
     barn.add_argument("--cell-size", type=_positive_float, default=0.15, metavar="M",
                       help="grid cell size in metres (default 0.15)")
     barn.add_argument("--workers", type=_positive_int, default=1, metavar="N",
