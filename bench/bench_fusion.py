@@ -3,6 +3,10 @@ a plain numpy copy of the same arrays measured in the same run (ratio = fusion r
 rate; goal >= 0.5); then the time to update a grid from one full 16-sonar ring at 0.8 m and at
 0.1 m cells.
 
+Two layouts of the same (1000, 1000, 3) masses: "planes", the grid's own (three contiguous
+planes, ``evidence.plane_masses``), and "interleaved" (an ordinary C-contiguous array), each
+against a copy of arrays of its own layout. One thread throughout.
+
     python bench/bench_fusion.py [--repeat R]
 """
 
@@ -37,16 +41,24 @@ def main() -> None:
     a = ap.parse_args()
     rng = np.random.default_rng(0)
     n = 1000 * 1000
-    prev = random_masses(rng, (1000, 1000))
-    new = random_masses(rng, (1000, 1000))
-    out = np.empty_like(prev)
-    t_copy = best_of(lambda: np.copyto(out, prev), a.repeat)
-    print(f"whole-grid fusion, 1000 x 1000 cells (copy: {n / t_copy / 1e6:.1f} M cells/s)")
-    print(f"{'rule':<10} {'M cells/s':>10} {'vs copy':>8}")
-    for rule in ("dsmh", "dempster", "pcr5", "logodds"):
-        evidence.combine(prev[:2], new[:2], rule)  # warm up
-        t = best_of(lambda r=rule: evidence.combine(prev, new, r, out=out), a.repeat)
-        print(f"{rule:<10} {n / t / 1e6:>10.1f} {t_copy / t:>8.2f}")
+    inter = [random_masses(rng, (1000, 1000)) for _ in range(2)]
+    planes = []
+    for m in inter:
+        p = evidence.plane_masses((1000, 1000))
+        p[...] = m
+        planes.append(p)
+    for layout, (prev, new), out in (
+            ("planes", planes, evidence.plane_masses((1000, 1000))),
+            ("interleaved", inter, np.empty_like(inter[0]))):
+        t_copy = best_of(lambda o=out, p=prev: np.copyto(o, p), a.repeat)
+        print(f"whole-grid fusion, 1000 x 1000 cells, {layout} "
+              f"(copy: {n / t_copy / 1e6:.1f} M cells/s)")
+        print(f"  {'rule':<10} {'M cells/s':>10} {'vs copy':>8}")
+        for rule in ("dsmh", "dempster", "pcr5", "logodds"):
+            evidence.combine(prev, new, rule, out=out)  # warm up (compiles on first use)
+            t = best_of(lambda r=rule, p=prev, q=new, o=out: evidence.combine(p, q, r, out=o),
+                        a.repeat)
+            print(f"  {rule:<10} {n / t / 1e6:>10.1f} {t_copy / t:>8.2f}")
 
     print("\none full 16-sonar ring into the grid (a 16 x 12 m field)")
     poses = pioneer.sonar_world_poses(8.0, 6.0, 0.4)

@@ -159,6 +159,24 @@ def validate_masses(m: np.ndarray, *, name: str = "masses", atol: float = 1e-9) 
     return arr
 
 
+def plane_masses(shape: tuple[int, ...], fill: tuple[float, float, float] = (0.0, 0.0, 1.0)
+                 ) -> np.ndarray:
+    """A ``(*shape, 3)`` mass array (default vacuous) stored as three planes, one per mass: a
+    view of a C-contiguous ``(3, *shape)`` block. It is an ordinary array to every function
+    here; :func:`combine` fuses such arrays about three times faster than interleaved ones
+    (contiguous loads vectorise), and the evidence grid stores its masses so."""
+    block = np.empty((3, *shape))
+    for c in range(3):
+        block[c] = fill[c]
+    return np.moveaxis(block, 0, -1)
+
+
+def _planes(m: np.ndarray) -> np.ndarray | None:
+    """The ``(3, ...)`` block behind a plane-stored ``(..., 3)`` array, else None."""
+    block = np.moveaxis(m, -1, 0)
+    return block if block.flags.c_contiguous else None
+
+
 def combine(prev: np.ndarray, new: np.ndarray, rule: str = "dsmh", *,
             out: np.ndarray | None = None) -> np.ndarray:
     """Fuse ``new`` into ``prev`` (both ``(..., 3)``, broadcastable) by ``rule``:
@@ -166,19 +184,32 @@ def combine(prev: np.ndarray, new: np.ndarray, rule: str = "dsmh", *,
     (``ValueError`` naming which is bad). ``out``, if given, receives the result.
 
     Same-shape float64 arrays take a compiled single pass (``robosim.kernels``: the same
-    formulas, validation included); other inputs, and rules registered only here, the numpy
-    functions of this module."""
+    formulas, validation included), the faster when all of them (``out`` too) are stored as
+    planes (:func:`plane_masses`); other inputs, and rules registered only here, the numpy
+    functions of this module. A new ``out`` is stored as planes when both inputs are."""
     key = canonical_rule(rule)
     a = np.asarray(prev, dtype=np.float64)
     b = np.asarray(new, dtype=np.float64)
-    if (a.ndim >= 1 and a.shape == b.shape and a.shape[-1] == 3 and a.size >= 3 * 64
-            and a.flags.c_contiguous and b.flags.c_contiguous):
+    if a.ndim >= 1 and a.shape == b.shape and a.shape[-1] == 3 and a.size >= 3 * 64:
         from . import kernels  # lazily: numba compiles on first use only
 
-        if key in kernels.RULE_IDS:
+        compiled = key in kernels.RULE_IDS
+        same_out = out is None or (out.shape == a.shape and out.dtype == np.float64)
+        pa, pb = _planes(a), _planes(b)
+        po = None if out is None else _planes(out)
+        bad = None
+        if compiled and same_out and pa is not None and pb is not None and (
+                out is None or po is not None):
+            if out is None:
+                out = plane_masses(a.shape[:-1])
+                po = _planes(out)
+            bad = kernels.combine_into(pa, pb, po, key, 1e-9, planes=True)
+        elif compiled and same_out and a.flags.c_contiguous and b.flags.c_contiguous and (
+                out is None or out.flags.c_contiguous):
             if out is None:
                 out = np.empty_like(a)
             bad = kernels.combine_into(a, b, out, key, 1e-9)
+        if bad is not None:
             if bad:  # let the numpy validation name the problem
                 validate_masses(a, name="prev")
                 validate_masses(b, name="new")

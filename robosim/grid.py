@@ -154,8 +154,8 @@ def _model(d, r, no_echo, eps, h, kappa, literal, max_range):
 @njit(cache=True)
 def _fuse(m, i, j, be, bo, rule):
     """Fuse the sensor masses (be, bo, 1 - be - bo) into cell (i, j) of ``m`` in place."""
-    fe, fo, fu = kernels.fuse(m[i, j, 0], m[i, j, 1], m[i, j, 2], be, bo, 1.0 - be - bo, rule)
-    m[i, j, 0], m[i, j, 1], m[i, j, 2] = fe, fo, fu
+    fe, fo, fu = kernels.fuse(m[0, i, j], m[1, i, j], m[2, i, j], be, bo, 1.0 - be - bo, rule)
+    m[0, i, j], m[1, i, j], m[2, i, j] = fe, fo, fu
     return fe, fo, fu
 
 
@@ -185,9 +185,10 @@ def _reach(r, no_echo, eps, h, max_range):
 @njit(cache=True)
 def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
                   angw, rule):
-    """Fuse each reading (poses[k], ranges[k]) into ``m`` in order, keeping the decisions
-    ``dec`` of the cells it changes up to date; returns the number of cell fusions."""
-    ny, nx = m.shape[0], m.shape[1]
+    """Fuse each reading (poses[k], ranges[k]) into ``m`` (the masses as planes, ``(3, ny, nx)``)
+    in order, keeping the decisions ``dec`` of the cells it changes up to date; returns the
+    number of cell fusions."""
+    ny, nx = m.shape[1], m.shape[2]
     h = 0.5 * cs
     count = 0
     for k in range(poses.shape[0]):
@@ -265,8 +266,9 @@ class EvidenceGrid:
             self.kappa = min(self.kappa, evidence.DEMPSTER_KAPPA_MAX)
         nx = max(1, math.ceil(width_m / cell_size_m - 1e-9))
         ny = max(1, math.ceil(height_m / cell_size_m - 1e-9))
-        self._m = np.zeros((ny, nx, 3))
-        self._m[..., 2] = 1.0
+        # The masses as three planes (3, ny, nx): whole-grid fusion over contiguous planes
+        # vectorises (evidence.plane_masses); ``masses`` shows them as (ny, nx, 3).
+        self._m = np.moveaxis(evidence.plane_masses((ny, nx)), -1, 0)
         # The decisions, kept up to date cell by cell as readings are fused: a controller reads
         # them every step, and recomputing them over a large grid would cost more than the step.
         self._dec = np.full((ny, nx), evidence.UNKNOWN, dtype=np.int8)
@@ -283,7 +285,7 @@ class EvidenceGrid:
         ny, nx = m.shape[:2]
         grid = cls(width_m=nx * cell_size_m, height_m=ny * cell_size_m, x_min_m=x_min_m,
                    y_min_m=y_min_m, cell_size_m=cell_size_m, rule=rule, model=model)
-        grid._m[...] = m
+        grid._m[...] = np.moveaxis(m, -1, 0)
         grid._dec[...] = evidence.decide(m)
         return grid
 
@@ -291,18 +293,19 @@ class EvidenceGrid:
     @property
     def shape(self) -> tuple[int, int]:
         """(ny, nx): rows along +y, columns along +x."""
-        return self._m.shape[0], self._m.shape[1]
+        return self._m.shape[1], self._m.shape[2]
 
     @property
     def masses(self) -> np.ndarray:
-        """A read-only view of the masses ``(ny, nx, 3)`` (no copy; see :meth:`copy_masses`)."""
-        view = self._m.view()
+        """A read-only view of the masses ``(ny, nx, 3)`` (no copy; see :meth:`copy_masses`),
+        stored as planes (see :func:`robosim.evidence.plane_masses`)."""
+        view = np.moveaxis(self._m, 0, -1)
         view.setflags(write=False)
         return view
 
     def copy_masses(self) -> np.ndarray:
-        """A copy of the masses as a numpy array ``(ny, nx, 3)``."""
-        return self._m.copy()
+        """A copy of the masses as a C-contiguous numpy array ``(ny, nx, 3)``."""
+        return np.ascontiguousarray(np.moveaxis(self._m, 0, -1))
 
     def cell_of(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
         """(row, col) of the cells holding world points (may lie outside the grid)."""
@@ -368,4 +371,4 @@ class EvidenceGrid:
 
     def betp_occupied(self) -> np.ndarray:
         """BetP(O) per cell, ``(ny, nx)``."""
-        return evidence.betp_occupied(self._m)
+        return evidence.betp_occupied(self.masses)

@@ -187,14 +187,44 @@ def test_compiled_whole_grid_path_matches_the_numpy_rules(rule):
     np.testing.assert_allclose(fast, ref, atol=1e-12, rtol=0)
     out = np.empty_like(prev)
     assert combine(prev, new, rule, out=out) is out
+    # The same cells stored as planes take the vectorised kernel: the same result.
+    pp, pn, po = (evidence.plane_masses(prev.shape[:-1]) for _ in range(3))
+    pp[...], pn[...] = prev, new
+    assert combine(pp, pn, rule, out=po) is po
+    np.testing.assert_allclose(po, ref, atol=1e-12, rtol=0)
+    fresh = combine(pp, pn, rule)
+    assert np.moveaxis(fresh, -1, 0).flags.c_contiguous  # a new out is stored as planes too
+    np.testing.assert_allclose(fresh, ref, atol=1e-12, rtol=0)
+    mixed = combine(pp, new, rule)  # one of each layout: still right (the numpy path)
+    np.testing.assert_allclose(mixed, ref, atol=1e-12, rtol=0)
 
 
-def test_compiled_path_still_rejects_bad_masses():
+def test_every_compiled_rule_has_a_planes_kernel():
+    from robosim import kernels
+
+    assert set(kernels._PLANES) == set(kernels.RULE_IDS)
+
+
+def test_plane_masses_layout_and_fill():
+    m = evidence.plane_masses((4, 5))
+    assert m.shape == (4, 5, 3) and np.moveaxis(m, -1, 0).flags.c_contiguous
+    np.testing.assert_array_equal(m[..., 2], 1.0)
+    np.testing.assert_array_equal(m[..., :2], 0.0)
+
+
+@pytest.mark.parametrize("layout", ["interleaved", "planes"])
+def test_compiled_path_still_rejects_bad_masses(layout):
     prev = np.tile(evidence.VACUOUS, (500, 1))
-    new = prev.copy()
+    if layout == "planes":
+        prev = evidence.plane_masses((500,))
+    new = prev.copy() if layout == "interleaved" else evidence.plane_masses((500,))
     new[321] = [0.7, 0.7, 0.0]
     with pytest.raises(ValueError, match="new: masses must lie|new: masses must sum"):
         combine(prev, new)
     new[321] = [np.nan, 0.0, 1.0]
     with pytest.raises(ValueError, match="new: masses must be finite"):
+        combine(prev, new)
+    new[321] = evidence.VACUOUS
+    prev[7] = [0.5, 0.2, 0.2]  # sums to 0.9
+    with pytest.raises(ValueError, match="prev: masses must sum"):
         combine(prev, new)
