@@ -333,14 +333,19 @@ class PlannerParams(SteeringParams):
     explores, but prefers what it has seen to be free); ``inflate_m``: how far obstacle cells are
     grown, metres (default the footprint's radius), rounded to cells by
     :func:`inflate_cells_for`; ``w_cost``: weight of the fall of the cost-to-go along a direction,
-    per look-ahead length (following the field through empty cells for the whole look-ahead scores
-    1); ``stuck_after_s``: how long, seconds, the goal must stay unreachable on the grid before the
-    run is reported stuck (so that one noisy step cannot end a run).
+    per look-ahead length (following the field through empty cells scores 1); ``stuck_after_s``:
+    how long, seconds, the goal must stay unreachable with the robot at the cheapest breach (see
+    :class:`Planner`) before the run is reported stuck, so that one noisy step cannot end a run;
+    ``echo_block_m``: cells holding a remembered echo within this distance of the robot, metres,
+    are planned as obstacles whatever they were decided (0 turns this off);
+    ``field_lookahead_m``: how far along each candidate direction the field is read, metres
+    (short, so that the robot follows the field's slope, which keeps it off walls and at speed,
+    rather than the longest straight run).
 
-    ``w_empty`` and ``w_heading`` weigh the same terms as for ``reactive`` (mean m_E ahead; keeping
-    the direction chosen last step). ``w_goal`` (the cosine to the goal) is used only while the
-    goal is unreachable on the grid, before the stuck report, when the planner steers like
-    ``reactive``.
+    ``w_empty`` and ``w_heading`` weigh the same terms as for ``reactive`` (mean m_E out to
+    ``lookahead_m``; keeping the direction chosen last step); ``lookahead_m`` also caps the
+    corridor check of :meth:`Planner.choose`. ``w_goal`` is not used: the field replaces the
+    cosine to the goal.
     """
 
     unknown_cost: float = 2.0
@@ -348,6 +353,7 @@ class PlannerParams(SteeringParams):
     w_cost: float = 1.0
     stuck_after_s: float = 2.0
     echo_block_m: float = 1.0
+    field_lookahead_m: float = 1.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -374,28 +380,44 @@ class _GridView:
 class Planner:
     """Follow the cost-to-go field of the evidence grid toward the goal.
 
-    Each step the grid's decisions become :func:`traversal_cost` and :func:`cost_to_go` from the
-    goal cell (recomputed only when the decisions or the goal cell changed, or when the robot's
-    cell matters, see below). Each candidate direction is scored
-
-    ``w_cost * fall / L + w_empty * mean m_E ahead + w_heading * cos(dir - last choice)``
-
-    where ``fall`` is the largest drop of the field (bilinearly interpolated between cell
-    centres) from the robot to a point of the ray out to ``lookahead_m``, the ray stopping at the
-    first impassable point, and ``L`` the look-ahead in cells; the best direction that
-    :func:`robosim.control.choose_direction` allows (corridor free of obstacle cells, no echo just
-    ahead) is driven toward with :func:`~robosim.control.drive_toward`, and
-    :func:`~robosim.control.escape_turn` turns in place when none is. Within 1.5 cells of the
-    goal, with a passable straight line to it, the robot steers straight at it.
+    **The field.** Each step the grid's decisions, with the *held* cells and the echo cells as
+    obstacles, become :func:`traversal_cost` and :func:`cost_to_go` from the goal cell
+    (recomputed only when those changed, the goal cell changed, or the robot's cell matters, see
+    below). A cell decided an obstacle is held as one until it has been decided empty, without
+    a break, for :data:`HOLD_RELEASE_S` (see ``_update_held``: under DSmH a coarse cell that a
+    wall only crosses flips between the three states from one reading to the next). A cell
+    holding a remembered echo within ``echo_block_m`` of the robot is an obstacle whatever it was
+    decided (a wall the sonars see there, in a coarse cell decided empty).
 
     The robot's cell and the goal cell are never blocked, nor are the grown (not the decided)
     obstacle cells within the growth radius of them when they lie in a grown obstacle: the robot
     can always leave a cell that growth closed, and reach a goal beside a wall. When the goal
     cannot be reached with the full growth, the growth is reduced cell by cell down to none (a
-    passage the sonars' wide beams narrowed is tried rather than given up), and last the decided
-    obstacle cells next to the robot and the goal are opened (a goal in a corner, whose two side
-    cells hold the walls). If the goal is unreachable even so for ``stuck_after_s`` seconds, the
-    controller reports ``stuck``; meanwhile it steers like ``reactive``.
+    passage the sonars' wide beams narrowed is tried rather than given up); failing that the
+    field is planned on the current decisions (without the held and echo cells), and last with
+    the decided obstacle cells next to the robot and within :data:`GOAL_OPEN_M` of the goal
+    opened (a goal in a corner, whose side cells hold the walls, smeared by readings from afar).
+
+    **Steering.** Each candidate direction is scored
+
+    ``w_cost * fall / L + w_empty * mean m_E ahead + w_heading * cos(dir - last choice)``
+
+    where ``fall`` is the largest drop of the field (bilinearly interpolated between cell
+    centres) from the robot to a point of the ray out to ``field_lookahead_m``, the ray stopping
+    at the first impassable point, and ``L`` that length in cells, or the field's value at the
+    robot when that is less (near the goal). The best direction :meth:`choose` allows (centre
+    line free of obstacle cells just ahead, no echo just ahead of the body) is driven toward
+    with :func:`robosim.control.drive_toward`; :func:`~robosim.control.escape_turn` turns in
+    place when none is. Within 1.5 cells of the goal, with a passable straight line to it, the
+    robot steers straight at it.
+
+    **Unreachable.** When even the last stage cannot reach the goal, the robot steers on a *soft*
+    field, where obstacle cells cost :data:`SOFT_OBSTACLE_COST` instead of being impassable (its
+    rays stopping at obstacle cells): toward the cheapest breach of what closes the goal off, a
+    passage that readings from afar may have smeared shut. Only while that breach (the first
+    obstacle cell down the soft field from the robot) lies within :data:`BREACH_NEAR_M` (at
+    least two cells) does the clock run: after ``stuck_after_s`` the controller reports
+    ``stuck``.
     """
 
     name = "planner"
@@ -551,7 +573,10 @@ class Planner:
                                    reason="goal unreachable on the evidence grid")
             else:
                 self._unreachable_since = None
-            score = p.w_cost * self.progress(obs, soft) + self._empty_ahead(obs) + keep
+            # Rays stop at obstacle cells: on the soft field they would cross a wall for free
+            # and see the low values beyond it.
+            score = (p.w_cost * self.progress(obs, soft, self._dec == evidence.OBSTACLE)
+                     + self._empty_ahead(obs) + keep)
         else:
             self._unreachable_since = None
             if dist_goal <= 1.5 * cs and _clear_line(field, grid, obs.x_m, obs.y_m, gx, gy):
@@ -606,22 +631,29 @@ class Planner:
                 return float(self.dirs[np.argmax(np.where(ok, score, -np.inf))])
         return None
 
-    def progress(self, obs: Observation, field: np.ndarray | None = None) -> np.ndarray:
-        """Per candidate direction, the largest fall of the field along its ray (out to
-        ``lookahead_m``, up to the first impassable point) per look-ahead length, both in cells:
-        1 when following the field through empty cells, about -1 straight away from it, and
-        ``-lookahead`` (-1 ... ) for a direction whose first point is impassable."""
+    def progress(self, obs: Observation, field: np.ndarray | None = None,
+                 blocked: np.ndarray | None = None) -> np.ndarray:
+        """Per candidate direction, the largest fall of ``field`` (default: the planner's) along
+        its ray, out to ``field_lookahead_m`` and up to the first impassable point (or cell where
+        ``blocked``), per that length in cells (or per the field's value at the robot when that
+        is less): 1 when following the field through empty cells, negative for a direction in
+        which it only rises, -1 for one whose first point is impassable."""
         grid = obs.grid
         field = self.field(obs) if field is None else field
+        if blocked is not None:  # rays stop at these cells (not at the robot's own)
+            robot_rc = _clip_cell(grid, obs.x_m, obs.y_m)
+            f0 = field[robot_rc]
+            field = np.where(blocked, np.inf, field)
+            field[robot_rc] = f0
         cs = grid.cell_size_m
         step = min(0.5, 0.1 / cs)  # cells: half a cell, at most 0.1 m
-        n = max(1, int(self.p.lookahead_m / cs / step + 1e-9))
+        n = max(1, int(self.p.field_lookahead_m / cs / step + 1e-9))
         fr0 = (obs.y_m - grid.y_min_m) / cs - 0.5
         fc0 = (obs.x_m - grid.x_min_m) / cs - 0.5
         fall = _ray_fall(field, fr0, fc0, self.dirs, step, n)
         f0 = float(_field_at(field, fr0, fc0))
         # Near the goal the field cannot fall by a whole look-ahead: normalise by what it can.
-        length = max(min(self.p.lookahead_m / cs, f0), 0.5)
+        length = max(min(n * step, f0), 0.5)
         return np.where(np.isfinite(fall), fall, -length) / length
 
     def _empty_ahead(self, obs: Observation) -> np.ndarray:

@@ -401,3 +401,42 @@ def test_params_accept_every_steering_name_and_check_their_own():
         control.make("planner", {"stuck_after_s": -1.0})
     assert control.CONTROLLERS["planner"] is plan.Planner
     assert control.params_class("planner") is plan.PlannerParams
+
+
+def test_field_is_read_over_field_lookahead_not_lookahead():
+    # Open ground, goal far to the east: following the field scores 1 whatever the look-ahead,
+    # and the score depends on field_lookahead_m, not on the shared lookahead_m.
+    grid = grid_with_walls(12.0, 4.0, 0.2, [])
+    obs = observe(grid, 2.1, 2.1, 0.0, (11.1, 2.1))  # cell centres
+    for look in (0.6, 1.0, 2.0):
+        planner = control.make("planner", {"field_lookahead_m": look})
+        prog = planner.progress(obs)
+        east = int(np.argmin(np.abs(planner.dirs)))
+        assert prog[east] == pytest.approx(1.0, abs=0.02)
+        assert prog.argmax() == east
+        assert prog[int(np.argmin(np.abs(planner.dirs - math.pi)))] < 0.0
+    a = control.make("planner", {"lookahead_m": 1.0}).progress(obs)
+    b = control.make("planner", {"lookahead_m": 5.0}).progress(obs)
+    np.testing.assert_allclose(a, b)
+
+
+def test_soft_field_rays_do_not_cross_walls():
+    # Walled in (the goal unreachable) in a 5 m box, 0.5 m from its west wall, the goal east.
+    # On the soft field a ray would cross a near wall for free and see the lower values outside
+    # it (the way round the box); it must stop at the wall, and the robot head east, for the
+    # cheapest breach. (Without the stop the robot turned 60 degrees, toward the north wall.)
+    box = [((2.0, 1.5), (7.0, 1.5)), ((7.0, 1.5), (7.0, 6.5)), ((7.0, 6.5), (2.0, 6.5)),
+           ((2.0, 6.5), (2.0, 1.5))]
+    grid = grid_with_walls(14.4, 8.0, 0.2, box)
+    obs = observe(grid, 2.5, 4.0, math.pi / 2, (12.0, 4.0))
+    planner = control.make("planner")
+    cmd = planner(obs)
+    assert not cmd.stuck
+    assert math.cos(planner.last_choice) > 0.9
+    soft, _ = planner._soft_field(obs, grid.cell_of(2.5, 4.0))
+    west = int(np.argmin(np.abs(planner.dirs - math.pi)))
+    east = int(np.argmin(np.abs(planner.dirs)))
+    free_rays = planner.progress(obs, soft)
+    assert free_rays[west] > free_rays[east]  # the flaw the blocked cells remove
+    stopped = planner.progress(obs, soft, grid.decisions() == evidence.OBSTACLE)
+    assert stopped[east] > 0.0 > stopped[west]
