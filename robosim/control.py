@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from numba import njit
 
 from . import evidence, pioneer
 from .grid import EvidenceGrid
@@ -122,6 +123,19 @@ def check_params(name: str, params: dict) -> dict:
     return dict(params)
 
 
+@njit(cache=True)
+def _echo_points(sonar_poses, ranges, offsets, frame):
+    """Into ``frame (n * k, 2)``: for each sonar, ``k`` points across its beam (``offsets``,
+    radians off the axis) at its range; NaN where it had no echo."""
+    k = offsets.shape[0]
+    for i in range(ranges.shape[0]):
+        r = ranges[i] if math.isfinite(ranges[i]) else math.nan
+        for j in range(k):
+            a = sonar_poses[i, 2] + offsets[j]
+            frame[i * k + j, 0] = sonar_poses[i, 0] + r * math.cos(a)
+            frame[i * k + j, 1] = sonar_poses[i, 1] + r * math.sin(a)
+
+
 class EchoMemory:
     """World points of recent sonar echoes: for each echo, points across the beam at the
     measured range, kept for ``duration_s``. The robot's pose is known (simulated odometry)."""
@@ -139,11 +153,9 @@ class EchoMemory:
         per = len(ranges_m) * len(self.offsets)
         if self._buf is None:
             self._buf = np.full((self.keep, per, 2), np.nan)
-        ang = sonar_poses[:, 2:3] + self.offsets[None, :]
-        r = np.where(np.isfinite(ranges_m), ranges_m, np.nan)[:, None]
-        frame = self._buf[self._next % self.keep]
-        frame[:, 0] = (sonar_poses[:, 0:1] + r * np.cos(ang)).ravel()
-        frame[:, 1] = (sonar_poses[:, 1:2] + r * np.sin(ang)).ravel()
+        _echo_points(np.asarray(sonar_poses, dtype=np.float64),
+                     np.asarray(ranges_m, dtype=np.float64), self.offsets,
+                     self._buf[self._next % self.keep])
         self._next += 1
         return self._buf[: min(self._next, self.keep)].reshape(-1, 2)
 

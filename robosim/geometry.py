@@ -155,7 +155,7 @@ class RayHits(NamedTuple):
     cos_incidence: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):
     """Distance along the unit ray ``o + t u`` (t >= 0) to where it first enters the capsule
     ``a -> b`` of radius ``r``, and ``|cos|`` of the incidence there; ``(inf, nan)`` on a miss.
@@ -249,7 +249,7 @@ def _finite_rays(o, ang):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cast_brute(o, ang, a, b, rad, max_range):
     n = ang.shape[0]
     m = rad.shape[0]
@@ -277,7 +277,7 @@ def _cast_brute(o, ang, a, b, rad, max_range):
     return out_d, out_id, out_cos
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items):
     n = ang.shape[0]
     m = rad.shape[0]

@@ -75,19 +75,39 @@ def _wedge_box(ox, oy, ux, uy, cos_h, sin_h, reach, x0, y0, x1, y1):
     return best <= reach
 
 
-@njit(cache=True)
-def _row_span(ox, oy, th, half, reach, y0, y1):
-    """The x-extent (lo, hi) of the sector (apex (ox, oy), axis th, half angle < 90°, radius
-    ``reach``) within the band y0 <= y <= y1; lo > hi when they do not meet. The slice of a
-    convex sector by a band is convex, so every cell of the band whose x-range meets [lo, hi]
-    meets the sector: the scan needs no per-cell test."""
+_FAST = {"cache": True, "error_model": "numpy"}  # no branch per division (see kernels)
+
+
+@njit(**_FAST)
+def _sector(ox, oy, th, half, reach):
+    """What the row scan needs of a sector (apex (ox, oy), axis th, half angle < 90°, radius
+    ``reach``), computed once per beam: the apex, the radius, the axis, cos(half), the
+    directions and ends of the two straight edges, and the x of the arc's rightmost and
+    leftmost points (+-inf where those points are not on the arc)."""
+    ux, uy = math.cos(th), math.sin(th)
+    ca0, sa0 = math.cos(th - half), math.sin(th - half)
+    ca1, sa1 = math.cos(th + half), math.sin(th + half)
+    cos_half = math.cos(half)
+    # The points at angle 0 and pi lie on the arc when those directions are within half of th.
+    x_right = ox + reach if ux >= cos_half else -math.inf
+    x_left = ox - reach if -ux >= cos_half else math.inf
+    return (ox, oy, reach, ux, uy, cos_half, ca0, sa0, ca1, sa1, x_right, x_left)
+
+
+@njit(**_FAST)
+def _row_span(sec, y0, y1):
+    """The x-extent (lo, hi) of the sector ``sec`` (see :func:`_sector`) within the band
+    y0 <= y <= y1; lo > hi when they do not meet. The slice of a convex sector by a band is
+    convex, so every cell of the band whose x-range meets [lo, hi] meets the sector: the scan
+    needs no per-cell test."""
+    ox, oy, reach, ux, uy, cos_half, ca0, sa0, ca1, sa1, x_right, x_left = sec
     lo, hi = math.inf, -math.inf
     if y0 <= oy <= y1:
-        lo, hi = min(lo, ox), max(hi, ox)
-    for a in (th - half, th + half):  # the two straight edges, apex to arc
-        ca, sa = math.cos(a), math.sin(a)
-        ex, ey = ox + reach * ca, oy + reach * sa
+        lo, hi = min(lo, ox, x_left), max(hi, ox, x_right)
+    for ca, sa in ((ca0, sa0), (ca1, sa1)):  # the two straight edges, apex to arc
+        ey = oy + reach * sa
         if y0 <= ey <= y1:
+            ex = ox + reach * ca
             lo, hi = min(lo, ex), max(hi, ex)
         if abs(sa) > 1e-15:
             for yb in (y0, y1):
@@ -95,63 +115,70 @@ def _row_span(ox, oy, th, half, reach, y0, y1):
                 if 0.0 <= t <= reach:
                     x = ox + t * ca
                     lo, hi = min(lo, x), max(hi, x)
-    for yb in (y0, y1):  # the arc meeting the band's edges
+    # The arc meeting the band's edges: a point of the circle is on the arc when its direction
+    # is within half of the axis, i.e. its projection on the axis is at least reach cos(half).
+    lim = reach * cos_half
+    for yb in (y0, y1):
         dy = yb - oy
         if abs(dy) <= reach:
             dx = math.sqrt(reach * reach - dy * dy)
-            for x in (ox - dx, ox + dx):
-                rel = (math.atan2(dy, x - ox) - th + math.pi) % (2.0 * math.pi) - math.pi
-                if abs(rel) <= half:
-                    lo, hi = min(lo, x), max(hi, x)
-    if y0 <= oy <= y1:  # the arc's own leftmost and rightmost points
-        for a, x in ((0.0, ox + reach), (math.pi, ox - reach)):
-            rel = (a - th + math.pi) % (2.0 * math.pi) - math.pi
-            if abs(rel) <= half:
-                lo, hi = min(lo, x), max(hi, x)
+            along = dy * uy
+            if -dx * ux + along >= lim:
+                lo, hi = min(lo, ox - dx), max(hi, ox - dx)
+            if dx * ux + along >= lim:
+                lo, hi = min(lo, ox + dx), max(hi, ox + dx)
     return lo, hi
 
 
-@njit(cache=True)
-def _row_cols(ox, oy, th, half, reach, x_min, y0, cs, j0, j1):
-    """Columns (ja, jb), within [j0, j1], of the row of cells from y0 that the sector meets
-    (ja > jb: none)."""
-    lo, hi = _row_span(ox, oy, th, half, reach, y0, y0 + cs)
+@njit(**_FAST)
+def _row_cols(sec, x_min, y0, cs, j0, j1):
+    """Columns (ja, jb), within [j0, j1], of the row of cells from y0 that the sector ``sec``
+    meets (ja > jb: none)."""
+    lo, hi = _row_span(sec, y0, y0 + cs)
     if lo > hi:
         return 1, 0
     return (max(j0, int(math.floor((lo - x_min) / cs))),
             min(j1, int(math.floor((hi - x_min) / cs))))
 
 
-@njit(cache=True)
-def _model(d, r, no_echo, eps, h, kappa, literal, max_range):
-    """(m_E, m_O) of the inverse model; the scalar twin of ``sonar.inverse_model``."""
-    me = 0.0
-    mo = 0.0
+@njit(inline="always", **_FAST)
+def _model_constants(r, no_echo, eps, h, literal, max_range):
+    """Per-reading constants of :func:`_model`: (lo, hi, lo^2, 1/lo^2, 1/eps, the tail's
+    shift, 1 if there is an echo else 0), so that the per-cell work multiplies instead of
+    dividing. No echo is an empty region out to max_range - eps and nothing beyond."""
     if no_echo:
-        lo_free = max_range - eps
-        if lo_free > 0.0 and d < lo_free:
-            me = 1.0 - (d / lo_free) ** 2
+        lo, hi = max_range - eps, max_range
     else:
         lo, hi = r - eps, r + eps
-        if d < lo and lo > 0.0:
-            me = 1.0 - (d / lo) ** 2
-        elif lo <= d <= hi:
-            mo = 1.0 - ((d - r) / eps) ** 2
-        elif d > hi:
-            s = d - (0.5 if literal else h)
-            if s < lo:
-                mo = 1.0
-            elif s <= hi:
-                if literal:
-                    mo = 1.0 - ((d - 0.25 - lo) / eps) ** 2
-                else:
-                    mo = 1.0 - ((s - lo) / (2.0 * eps)) ** 2
+    lo2 = lo * lo if lo > 0.0 else 0.0
+    inv_lo2 = 1.0 / lo2 if lo2 > 0.0 else 0.0
+    return lo, hi, lo2, inv_lo2, 1.0 / eps, 0.5 if literal else h, 0.0 if no_echo else 1.0
+
+
+@njit(inline="always", **_FAST)
+def _model(d2, r, c, kappa, literal):
+    """(m_E, m_O) of the inverse model at squared distance ``d2`` (m^2) from the sonar, with
+    the reading's constants ``c`` (:func:`_model_constants`); the scalar twin of
+    ``sonar.inverse_model``. Squared, because most cells of a beam lie in its empty part,
+    where 1 - (d / lo)^2 needs no square root; without data-dependent branches (every region's
+    value is computed and the right one selected), so that the loop over a row vectorises."""
+    lo, hi, lo2, inv_lo2, inv_eps, shift, echo = c
+    empty = d2 < lo2
+    me = 1.0 - d2 * inv_lo2 if empty else 0.0
+    d = math.sqrt(d2)
+    s = d - shift
+    band = 1.0 - ((d - r) * inv_eps) ** 2
+    tail_lit = 1.0 - ((d - 0.25 - lo) * inv_eps) ** 2
+    tail = 1.0 - ((s - lo) * (0.5 * inv_eps)) ** 2
+    beyond = 1.0 if s < lo else ((tail_lit if literal else tail) if s <= hi else 0.0)
+    mo = 0.0 if empty else (band if (lo <= d) & (d <= hi) else (beyond if d > hi else 0.0))
+    mo = mo if echo > 0.0 else 0.0
     me = kappa * min(max(me, 0.0), 1.0)
     mo = kappa * min(max(mo, 0.0), 1.0)
     return me, mo
 
 
-@njit(cache=True)
+@njit(**_FAST)
 def _fuse(m, i, j, be, bo, rule):
     """Fuse the sensor masses (be, bo, 1 - be - bo) into cell (i, j) of ``m`` in place."""
     fe, fo, fu = kernels.fuse(m[0, i, j], m[1, i, j], m[2, i, j], be, bo, 1.0 - be - bo, rule)
@@ -159,21 +186,24 @@ def _fuse(m, i, j, be, bo, rule):
     return fe, fo, fu
 
 
-@njit(cache=True)
+@njit(**_FAST)
 def _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx):
     """Index ranges (i0, i1, j0, j1) of the cells under the tight bounding box of the sector."""
-    xs = [ox, ox + reach * math.cos(th - half), ox + reach * math.cos(th + half)]
-    ys = [oy, oy + reach * math.sin(th - half), oy + reach * math.sin(th + half)]
+    xa, ya = ox + reach * math.cos(th - half), oy + reach * math.sin(th - half)
+    xb, yb = ox + reach * math.cos(th + half), oy + reach * math.sin(th + half)
+    x_lo, x_hi = min(ox, xa, xb), max(ox, xa, xb)
+    y_lo, y_hi = min(oy, ya, yb), max(oy, ya, yb)
     for k in range(-4, 5):  # axis directions inside the arc extend the box
         a = k * 0.5 * math.pi
         rel = (a - th + math.pi) % (2.0 * math.pi) - math.pi
         if abs(rel) <= half:
-            xs.append(ox + reach * math.cos(a))
-            ys.append(oy + reach * math.sin(a))
-    j0 = max(0, int(math.floor((min(xs) - x_min) / cs)))
-    j1 = min(nx - 1, int(math.floor((max(xs) - x_min) / cs)))
-    i0 = max(0, int(math.floor((min(ys) - y_min) / cs)))
-    i1 = min(ny - 1, int(math.floor((max(ys) - y_min) / cs)))
+            x, y = ox + reach * math.cos(a), oy + reach * math.sin(a)
+            x_lo, x_hi = min(x_lo, x), max(x_hi, x)
+            y_lo, y_hi = min(y_lo, y), max(y_hi, y)
+    j0 = max(0, int(math.floor((x_lo - x_min) / cs)))
+    j1 = min(nx - 1, int(math.floor((x_hi - x_min) / cs)))
+    i0 = max(0, int(math.floor((y_lo - y_min) / cs)))
+    i1 = min(ny - 1, int(math.floor((y_hi - y_min) / cs)))
     return i0, i1, j0, j1
 
 
@@ -182,15 +212,22 @@ def _reach(r, no_echo, eps, h, max_range):
     return max_range - eps if no_echo else min(r + eps + h, max_range)
 
 
-@njit(cache=True)
+@njit(inline="always", **_FAST)
 def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
                   angw, rule):
     """Fuse each reading (poses[k], ranges[k]) into ``m`` (the masses as planes, ``(3, ny, nx)``)
     in order, keeping the decisions ``dec`` of the cells it changes up to date; returns the
-    number of cell fusions."""
+    number of cell fusions. A vacuous sensor mass leaves its cell untouched (it is neutral
+    under every rule, and log-odds would round it).
+
+    Each row of a beam's cells is done in two straight loops, the sensor masses into a buffer,
+    then the fusion, so that both vectorise (the rule is a constant of each compiled
+    variant, see ``_UPDATE``)."""
     ny, nx = m.shape[1], m.shape[2]
     h = 0.5 * cs
     count = 0
+    buf_e = np.empty(nx)
+    buf_o = np.empty(nx)
     for k in range(poses.shape[0]):
         ox, oy, th = poses[k, 0], poses[k, 1], poses[k, 2]
         r = ranges[k]
@@ -200,25 +237,80 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
             continue
         ux, uy = math.cos(th), math.sin(th)
         i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
+        sec = _sector(ox, oy, th, half, reach)
+        consts = _model_constants(r, no_echo, eps, h, literal, max_range)
         for i in range(i0, i1 + 1):
             y0 = y_min + i * cs
-            ja, jb = _row_cols(ox, oy, th, half, reach, x_min, y0, cs, j0, j1)
+            ja, jb = _row_cols(sec, x_min, y0, cs, j0, j1)
             dy = y0 + h - oy
             for j in range(ja, jb + 1):
                 dx = x_min + j * cs + h - ox
-                d = math.sqrt(dx * dx + dy * dy)
-                me, mo = _model(d, r, no_echo, eps, h, kappa, literal, max_range)
-                if angw:
-                    dist = max(d, 1e-12)
+                me, mo = _model(dx * dx + dy * dy, r, consts, kappa, literal)
+                buf_e[j], buf_o[j] = me, mo
+            if angw:
+                for j in range(ja, jb + 1):
+                    dx = x_min + j * cs + h - ox
+                    dist = max(math.sqrt(dx * dx + dy * dy), 1e-12)
                     cos_t = min(1.0, max(-1.0, (dx * ux + dy * uy) / dist))
                     w = max(0.0, 1.0 - (2.0 * math.acos(cos_t) / (2.0 * half)) ** 2)
-                    me, mo = me * w, mo * w
-                if me == 0.0 and mo == 0.0:
-                    continue  # vacuous: neutral under every rule
-                fe, fo, fu = _fuse(m, i, j, me, mo, rule)
-                dec[i, j] = kernels.decide(fe, fo, fu)
-                count += 1
+                    buf_e[j], buf_o[j] = buf_e[j] * w, buf_o[j] * w
+            for j in range(ja, jb + 1):
+                be, bo = buf_e[j], buf_o[j]
+                ae, ao, au = m[0, i, j], m[1, i, j], m[2, i, j]
+                fe, fo, fu = kernels.fuse(ae, ao, au, be, bo, 1.0 - be - bo, rule)
+                vacuous = (be == 0.0) & (bo == 0.0)
+                m[0, i, j] = ae if vacuous else fe
+                m[1, i, j] = ao if vacuous else fo
+                m[2, i, j] = au if vacuous else fu
+                dec[i, j] = dec[i, j] if vacuous else kernels.decide(fe, fo, fu)
+                count += 0 if vacuous else 1
     return count
+
+
+# One compiled update per rule, the rule a constant in each (see ``kernels._PLANES``).
+@njit(**_FAST)
+def _update_dsmh(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
+                 angw):
+    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                         literal, angw, 0)
+
+
+@njit(**_FAST)
+def _update_dempster(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                     literal, angw):
+    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                         literal, angw, 1)
+
+
+@njit(**_FAST)
+def _update_pcr5(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
+                 angw):
+    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                         literal, angw, 2)
+
+
+@njit(**_FAST)
+def _update_logodds(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                    literal, angw):
+    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                         literal, angw, 3)
+
+
+_UPDATE = {"dsmh": _update_dsmh, "dempster": _update_dempster, "pcr5": _update_pcr5,
+           "logodds": _update_logodds}
+
+
+@njit(cache=True)
+def _readings_ok(poses, ranges):
+    """Whether every pose is finite and every range > 0 (inf allowed, NaN not): the checks of
+    ``sonar.validate_range`` and ``update``, without allocating."""
+    for k in range(ranges.shape[0]):
+        if not ranges[k] > 0.0:  # NaN fails too
+            return False
+        for c in range(3):
+            if not math.isfinite(poses[k, c]):
+                return False
+    return True
 
 
 @njit(cache=True)
@@ -226,9 +318,10 @@ def _beam_cells(x_min, y_min, cs, ny, nx, ox, oy, th, half, reach):
     """Rows, cols of the cells the sector covers (any part of the cell), by the same row scan
     as the update."""
     i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
+    sec = _sector(ox, oy, th, half, reach)
     rows, cols = [], []
     for i in range(i0, i1 + 1):
-        ja, jb = _row_cols(ox, oy, th, half, reach, x_min, y_min + i * cs, cs, j0, j1)
+        ja, jb = _row_cols(sec, x_min, y_min + i * cs, cs, j0, j1)
         for j in range(ja, jb + 1):
             rows.append(i)
             cols.append(j)
@@ -347,17 +440,17 @@ class EvidenceGrid:
         (x m, y m, heading rad) and ``ranges_m (n,)`` (inf = no echo). Returns the number of cell
         fusions. NaN, zero and negative readings raise ``ValueError``."""
         poses = np.ascontiguousarray(poses, dtype=np.float64).reshape(-1, 3)
-        ranges = np.ascontiguousarray(validate_range(ranges_m, name="ranges_m"),
-                                      dtype=np.float64).reshape(-1)
+        ranges = np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1)
         if len(poses) != len(ranges):
             raise ValueError(f"update: {len(poses)} poses but {len(ranges)} ranges")
-        if not np.all(np.isfinite(poses)):
+        if not _readings_ok(poses, ranges):  # one compiled pass; numpy names the problem
+            validate_range(ranges, name="ranges_m")
             raise ValueError("update: sonar poses must be finite")
         mdl = self.model
-        n = _update_beams(self._m, self._dec, self.x_min_m, self.y_min_m, self.cell_size_m,
-                          poses, ranges, mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m,
-                          self.kappa, mdl.variant == "literal", mdl.angular_weighting,
-                          kernels.RULE_IDS[self.rule])
+        n = _UPDATE[self.rule](self._m, self._dec, self.x_min_m, self.y_min_m,
+                               self.cell_size_m, poses, ranges, mdl.eps_m,
+                               0.5 * mdl.divergence_rad, mdl.max_range_m, self.kappa,
+                               mdl.variant == "literal", mdl.angular_weighting)
         self.updates += n
         return n
 

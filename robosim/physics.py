@@ -22,6 +22,11 @@ from .geometry import Capsules
 _ROBOT, _WALL = 1, 2
 
 
+def _clamp(value: float, bound: float) -> float:
+    """``value`` clamped to [-bound, bound] (plain floats: np.clip costs microseconds here)."""
+    return min(max(value, -bound), bound)
+
+
 @dataclass(frozen=True)
 class DriveLimits:
     """Speed and acceleration limits of the differential drive (m/s, rad/s, m/s², rad/s²)."""
@@ -128,6 +133,7 @@ class Physics:
         self.shape.collision_type = _ROBOT
         self.shape.friction = 0.5
         self.space.add(self.body, self.shape)
+        self._read_pose()
         #: Clearance (m) of the footprint to the nearest wall, after the last step.
         self.clearance = self.clearance_m()
         self.time_s = 0.0
@@ -155,20 +161,22 @@ class Physics:
 
     @property
     def pose(self) -> tuple[float, float, float]:
-        """(x m, y m, heading rad) of the centre of rotation."""
+        """(x m, y m, heading rad) of the centre of rotation (read from the body after each
+        step: only :meth:`step` moves it)."""
+        return self._pose
+
+    def _read_pose(self) -> None:
         x, y = self.body.position
-        return float(x), float(y), float(self.body.angle)
+        self._pose = (float(x), float(y), float(self.body.angle))
 
     def step(self, v_cmd_mps: float, omega_cmd_radps: float, dt_s: float) -> float:
         """Advance ``dt_s`` under a (v, omega) command, within the speed and acceleration limits.
         Returns the distance the centre travelled (m)."""
         lim = self.limits
-        v_cmd = float(np.clip(v_cmd_mps, -lim.max_speed_mps, lim.max_speed_mps))
-        w_cmd = float(np.clip(omega_cmd_radps, -lim.max_turn_rate_radps, lim.max_turn_rate_radps))
-        dv = lim.max_accel_mps2 * dt_s
-        dw = lim.max_turn_accel_radps2 * dt_s
-        self.v_mps += float(np.clip(v_cmd - self.v_mps, -dv, dv))
-        self.omega_radps += float(np.clip(w_cmd - self.omega_radps, -dw, dw))
+        v_cmd = _clamp(float(v_cmd_mps), lim.max_speed_mps)
+        w_cmd = _clamp(float(omega_cmd_radps), lim.max_turn_rate_radps)
+        self.v_mps += _clamp(v_cmd - self.v_mps, lim.max_accel_mps2 * dt_s)
+        self.omega_radps += _clamp(w_cmd - self.omega_radps, lim.max_turn_accel_radps2 * dt_s)
         # The footprint's farthest point moves at most |v| + |omega| * R: far from every wall
         # one step is exact and safe; near one, sub-steps of at most max_substep_m.
         speed = abs(self.v_mps) + abs(self.omega_radps) * pioneer.FOOTPRINT_RADIUS_M
@@ -202,6 +210,7 @@ class Physics:
             self.time_s += h
             x1, y1 = body.position
             travelled += math.hypot(x1 - x0, y1 - y0)
+        self._read_pose()
         self.clearance = self.clearance_m()
         return travelled
 

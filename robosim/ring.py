@@ -30,9 +30,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from robosim import pioneer
-from robosim.geometry import CapsuleIndex, Capsules, RayHits, ray_cast
+from robosim.geometry import CapsuleIndex, Capsules, RayHits, _cast_indexed, ray_cast
 
 
 @dataclass(frozen=True)
@@ -171,19 +172,69 @@ class SonarRing:
     ) -> np.ndarray:
         """One reading of every sonar for a robot pose: ``(n,)`` float64 ranges in metres,
         ``math.inf`` for no echo. Draws exactly ``3 * n`` variates from ``rng``."""
+        return self.sense(x_m, y_m, heading_rad, rng)[1]
+
+    def sense(
+        self, x_m: float, y_m: float, heading_rad: float, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The sonars' world poses ``(n, 3)`` (as :meth:`world_poses`) and one reading of every
+        sonar (as :meth:`read`), in one compiled pass: cast, nearest echo per fan, noise."""
+        if not (math.isfinite(x_m) and math.isfinite(y_m) and math.isfinite(heading_rad)):
+            raise ValueError("SonarRing: the robot pose must be finite")
         p = self.params
-        true = self.true_ranges(x_m, y_m, heading_rad)
         n = self.n_sonars
         # Fixed draws, whatever the hits and parameters.
         u = rng.uniform(-1.0, 1.0, n)
         g = rng.standard_normal(n)
         lost = rng.random(n) < p.dropout_prob
+        ix = self.index
+        poses = np.empty((n, 3))
+        ranges = np.empty(n)
+        _sense(float(x_m), float(y_m), float(heading_rad), self._xy, self._heading,
+               self._ray_xy, self._ray_angle, p.rays_per_sonar, self.caps.a, self.caps.b,
+               self.caps.radius, p.max_range_m, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny,
+               ix.starts, ix.items, p.specular, self._cos_specular, u, g, lost, p.noise_prop,
+               p.noise_std_m, p.min_range_m, poses, ranges)
+        return poses, ranges
 
-        echo = np.isfinite(true)
-        t = np.where(echo, true, 0.0)
-        noisy = t + t * p.noise_prop * u + p.noise_std_m * g
-        out = np.maximum(noisy, p.min_range_m)
-        out[noisy >= p.max_range_m] = math.inf
-        out[t < p.min_range_m] = p.min_range_m  # true echoes closer than the minimum range
-        out[~echo | lost] = math.inf
-        return out
+
+@njit(cache=True)
+def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, x0, y0, h, nx, ny,
+           starts, items, specular, cos_specular, u, g, lost, noise_prop, noise_std, min_range,
+           poses, ranges):
+    """The compiled body of :meth:`SonarRing.sense`: the same arithmetic, in the same order, as
+    :meth:`SonarRing.world_poses` and :meth:`SonarRing.true_ranges` then the noise model of
+    the module's docstring, written into ``poses (n, 3)`` and ``ranges (n,)``."""
+    c, s = math.cos(th), math.sin(th)
+    n = xy.shape[0]
+    for i in range(n):
+        poses[i, 0] = x + c * xy[i, 0] - s * xy[i, 1]
+        poses[i, 1] = y + s * xy[i, 0] + c * xy[i, 1]
+        poses[i, 2] = th + heading[i]
+    m = ray_xy.shape[0]
+    origins = np.empty((m, 2))
+    angles = np.empty(m)
+    for i in range(m):
+        origins[i, 0] = x + c * ray_xy[i, 0] - s * ray_xy[i, 1]
+        origins[i, 1] = y + s * ray_xy[i, 0] + c * ray_xy[i, 1]
+        angles[i] = th + ray_angle[i]
+    d, _, cos_inc = _cast_indexed(origins, angles, a, b, rad, max_range, x0, y0, h, nx, ny,
+                                  starts, items)
+    for i in range(n):
+        true = math.inf
+        for j in range(i * k, (i + 1) * k):
+            dj = d[j]
+            if specular and cos_inc[j] < cos_specular:  # NaN (no hit) compares False
+                dj = math.inf
+            true = min(true, dj)
+        echo = true < math.inf
+        t = true if echo else 0.0
+        noisy = t + t * noise_prop * u[i] + noise_std * g[i]
+        r = max(noisy, min_range)
+        if noisy >= max_range:
+            r = math.inf
+        if t < min_range:  # true echoes closer than the minimum range
+            r = min_range
+        if not echo or lost[i]:
+            r = math.inf
+        ranges[i] = r

@@ -161,8 +161,7 @@ class Simulation:
     def sense(self) -> None:
         """Read the ring at the current pose and fuse it into the grid."""
         x, y, th = self.pose
-        self.sonar_poses = self.ring.world_poses(x, y, th)
-        self.ranges_m = self.ring.read(x, y, th, self.rng)
+        self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
         self.grid.update(self.sonar_poses, self.ranges_m)
         self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
 

@@ -314,3 +314,45 @@ def test_custom_sonar_poses_and_single_ray() -> None:
     r = ring.read(1.0, 2.0, 0.0, np.random.default_rng(11))
     np.testing.assert_allclose(r, [2.95, 0.95], atol=1e-12)
     assert ring.world_poses(1.0, 2.0, 0.0).shape == (2, 3)
+
+
+def _reference_read(ring: SonarRing, x: float, y: float, th: float,
+                    rng: np.random.Generator) -> np.ndarray:
+    """The noise model of the ring's docstring in plain numpy, from the noise-free ranges."""
+    p = ring.params
+    true = ring.true_ranges(x, y, th)
+    n = ring.n_sonars
+    u, g = rng.uniform(-1.0, 1.0, n), rng.standard_normal(n)
+    lost = rng.random(n) < p.dropout_prob
+    echo = np.isfinite(true)
+    t = np.where(echo, true, 0.0)
+    noisy = t + t * p.noise_prop * u + p.noise_std_m * g
+    out = np.maximum(noisy, p.min_range_m)
+    out[noisy >= p.max_range_m] = math.inf
+    out[t < p.min_range_m] = p.min_range_m
+    out[~echo | lost] = math.inf
+    return out
+
+
+@pytest.mark.parametrize("params", [
+    RingParams(noise_std_m=0.05, noise_prop=0.1, dropout_prob=0.2),
+    RingParams(specular=True, noise_std_m=0.02, specular_max_incidence_rad=math.radians(40)),
+])
+def test_compiled_sense_equals_the_numpy_reference(params: RingParams) -> None:
+    """``sense`` (one compiled pass) gives bit for bit the poses of ``world_poses`` and the
+    readings of the noise model applied to ``true_ranges``, with the same draws."""
+    ring = SonarRing(square_room(6.0), params)
+    rng_a, rng_b = np.random.default_rng(3), np.random.default_rng(3)
+    poses_rng = np.random.default_rng(4)
+    for _ in range(50):
+        x, y = poses_rng.uniform(0.3, 5.7, 2)
+        th = poses_rng.uniform(-math.pi, math.pi)
+        poses, ranges = ring.sense(x, y, th, rng_a)
+        np.testing.assert_array_equal(poses, ring.world_poses(x, y, th))
+        np.testing.assert_array_equal(ranges, _reference_read(ring, x, y, th, rng_b))
+
+
+def test_sense_rejects_a_non_finite_pose() -> None:
+    ring = SonarRing(ROOM4, EXACT)
+    with pytest.raises(ValueError, match="pose must be finite"):
+        ring.sense(math.nan, 1.0, 0.0, np.random.default_rng(0))
