@@ -18,6 +18,10 @@ from numba import njit
 
 from . import evidence
 
+#: Masses below this are flushed to 0 after each fusion (far above the subnormal range, ~2e-308;
+#: far below anything that could change a decision).
+TINY = 1e-200
+
 #: Rule codes of the compiled rules; a rule registered only in ``evidence.RULES`` has none and
 #: runs on the numpy path.
 RULE_IDS = {"dsmh": 0, "dempster": 1, "pcr5": 2, "logodds": 3}
@@ -65,8 +69,11 @@ def fuse(ae, ao, au, be, bo, bu, rule):
         mo = max(2.0 * p - 1.0, 0.0)
         mu = 1.0 - me - mo
     # Only the lower clip is needed: with all three >= 0, each divided by their (correctly
-    # rounded) sum is <= 1 exactly.
-    me, mo, mu = max(me, 0.0), max(mo, 0.0), max(mu, 0.0)
+    # rounded) sum is <= 1 exactly. It flushes masses below TINY to 0: a cell seen hundreds of
+    # times holds masses that shrink geometrically, and subnormal floats cost the CPU ~100x.
+    me = me if me >= TINY else 0.0
+    mo = mo if mo >= TINY else 0.0
+    mu = mu if mu >= TINY else 0.0
     s = me + mo + mu
     return me / s, mo / s, mu / s
 

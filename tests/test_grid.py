@@ -201,3 +201,22 @@ def test_from_masses():
     m[1, 2] = [0, 1, 0]
     g = EvidenceGrid.from_masses(m, cell_size_m=0.5)
     assert g.shape == (3, 4) and g.decisions()[1, 2] == evidence.OBSTACLE
+
+
+@pytest.mark.parametrize("rule", ["dsmh", "dempster", "pcr5", "logodds"])
+def test_masses_of_a_cell_seen_thousands_of_times_never_go_subnormal(rule):
+    """A cell seen again and again holds masses that shrink geometrically; they are flushed to
+    0 below kernels.TINY instead of passing through the subnormal range (where every
+    operation costs the CPU about a hundred times more), and they still sum to 1."""
+    from robosim import kernels
+
+    g = EvidenceGrid(width_m=6.0, height_m=6.0, cell_size_m=0.1, rule=rule)
+    poses = pioneer.sonar_world_poses(3.0, 3.0, 0.0)
+    ranges = np.full(len(poses), 2.0)
+    for _ in range(1500):
+        g.update(poses, ranges)
+    m = g.masses
+    tiny = (m > 0.0) & (m < kernels.TINY)
+    assert not tiny.any()
+    assert np.count_nonzero(m == 0.0) > 0  # some did shrink that far and were flushed
+    np.testing.assert_allclose(m.sum(axis=-1), 1.0, atol=1e-12)
