@@ -167,6 +167,14 @@ def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):
     dx = bx - ax
     dy = by - ay
     l2 = dx * dx + dy * dy
+    # Cheap rejection first (most tests miss): the circle about the segment's midpoint holding
+    # the capsule lies wholly off the ray's line, or wholly behind its origin. An origin inside
+    # the capsule is inside that circle, so it is never rejected here.
+    reach = 0.5 * math.sqrt(l2) + r
+    mx = 0.5 * (ax + bx) - ox
+    my = 0.5 * (ay + by) - oy
+    if abs(ux * my - uy * mx) > reach or ux * mx + uy * my < -reach:
+        return math.inf, math.nan
     wx = ox - ax
     wy = oy - ay
     # Closest point of the centre segment to the origin: inside test.
