@@ -1,7 +1,7 @@
 """The evidence grid: DSmT masses per cell, fused from sonar readings.
 
-``EvidenceGrid`` holds an ``(ny, nx, 3)`` array of masses ``(m_E, m_O, m_U)``, every cell starting
-vacuous (0, 0, 1). A reading updates only the cells its beam covers: a cell counts when the beam
+``EvidenceGrid`` holds an ``(ny, nx, 3)`` array of masses ``(m_E, m_O, m_U)`` (stored as three
+planes, see :func:`robosim.evidence.plane_masses`), every cell starting vacuous (0, 0, 1). A reading updates only the cells its beam covers: a cell counts when the beam
 (a circular sector of angle psi) covers any part of it, not only its centre, so that a 15° beam
 still reaches the 80 cm cells it crosses. The test is exact (separating axes between the cell and
 the beam's wedge, then the nearest in-beam point of the cell against the reach).
@@ -176,14 +176,6 @@ def _model(d2, r, c, kappa, literal):
     me = kappa * min(max(me, 0.0), 1.0)
     mo = kappa * min(max(mo, 0.0), 1.0)
     return me, mo
-
-
-@njit(**_FAST)
-def _fuse(m, i, j, be, bo, rule):
-    """Fuse the sensor masses (be, bo, 1 - be - bo) into cell (i, j) of ``m`` in place."""
-    fe, fo, fu = kernels.fuse(m[0, i, j], m[1, i, j], m[2, i, j], be, bo, 1.0 - be - bo, rule)
-    m[0, i, j], m[1, i, j], m[2, i, j] = fe, fo, fu
-    return fe, fo, fu
 
 
 @njit(**_FAST)
