@@ -1,9 +1,10 @@
 """The evidence grid: DSmT masses per cell, fused from sonar readings.
 
 ``EvidenceGrid`` holds an ``(ny, nx, 3)`` array of masses ``(m_E, m_O, m_U)`` (stored as three
-planes, see :func:`robosim.evidence.plane_masses`), every cell starting vacuous (0, 0, 1). A reading updates only the cells its beam covers: a cell counts when the beam
-(a circular sector of angle psi) covers any part of it, not only its centre, so that a 15° beam
-still reaches the 80 cm cells it crosses. The test is exact (separating axes between the cell and
+planes, see :func:`robosim.evidence.plane_masses`), every cell starting vacuous (0, 0, 1). A
+reading updates only the cells its beam covers: a cell counts when the beam (a circular sector
+of angle psi) covers any part of it, not only its centre, so that a 15° beam still reaches the
+80 cm cells it crosses. The test is exact (separating axes between the cell and
 the beam's wedge, then the nearest in-beam point of the cell against the reach).
 
 The hot loop is compiled with numba; it applies the same formulas as
