@@ -2,9 +2,10 @@
 
 Each problem of the scenario file becomes a world: the map's blocked cells as wall outlines
 (``cell_size_m`` metres per map cell), the start at its cell's centre heading straight at the
-goal, the goal at its cell's centre. The robot knows nothing of the map: it senses it with its
-sonars, like any world. The result of each problem sits beside the scenario's optimal length
-(8-connected, scaled to metres).
+goal, the goal at its cell's centre, a time limit of :data:`TIME_FACTOR` times the optimal
+path's time at top speed plus :data:`TIME_EXTRA_S`. The robot knows nothing of the map: it senses
+it with its sonars, like any world. The result of each problem sits beside the scenario's
+optimal length (8-connected, scaled to metres).
 """
 
 from __future__ import annotations
@@ -21,8 +22,15 @@ from .maps import MovingAIProblem, cell_center_world, read_map, read_scen
 #: Grid cells per map cell: a one-cell corridor is four grid cells wide, so that walls on both
 #: sides and the robot's inflated footprint still leave free cells between them.
 GRID_CELLS_PER_MAP_CELL = 4
-#: The time limit: twice the time to drive the optimal path at top speed, plus a minute.
-TIME_FACTOR, TIME_EXTRA_S = 2.0, 60.0
+#: The time limit: four times the time to drive the optimal path at top speed, plus a minute.
+#: The robot knows nothing of the map, and the optimal path is the path of one who knows it all:
+#: on a maze's deep problems even a perfect explorer must first try the dead ends that lead
+#: toward the goal (on several of the deep problems, driving the dead ends that look closer to
+#: the goal than the way out adds more than the optimal path again), and slows for every turn.
+#: Twice the optimal time timed such runs out while they were still making progress. The limit
+#: only ends a run; the path ratio over successes is still reported, so a run that wanders does
+#: not pass as a good one.
+TIME_FACTOR, TIME_EXTRA_S = 4.0, 60.0
 
 
 def problem_world(map_path: Path, prob: MovingAIProblem, index: int, *, height: int, width: int,
