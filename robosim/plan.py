@@ -1,19 +1,20 @@
 """The ``planner`` controller: a cost-to-go field over the evidence grid, followed locally.
 
 The evidence grid is the robot's only knowledge. Each control step its decisions (empty, obstacle,
-unknown) become a traversal cost per cell (:func:`traversal_cost`: obstacle cells grown by the
-robot's radius are impassable, empty cells cost 1, unknown cells ``unknown_cost`` > 1, so the robot
-explores but prefers what it has seen to be free), and a Dijkstra wavefront from the goal
-(:func:`cost_to_go`) gives every cell the cost of its cheapest path to the goal. The controller
+unknown) become a traversal cost per cell (:func:`~robosim.field.traversal_cost`: obstacle cells
+grown by the robot's half-width are impassable and cells out to its radius cost extra, empty cells
+cost 1, unknown cells ``unknown_cost`` > 1, so the robot explores but prefers what it has seen to
+be free), and a Dijkstra wavefront from the goal (:func:`~robosim.field.cost_to_go`) gives every
+cell the cost of its cheapest path to the goal. The controller
 then steers, with the shared local-steering helpers of :mod:`robosim.control`, toward the
 direction in which that cost falls fastest. Since the field knows every wall the grid knows, a
 U-shaped trap is left by its mouth instead of being pushed into, as the purely local ``reactive``
 controller does.
 
-Units: the two pure functions work in grid cells (a step to a side neighbour through empty cells
-costs 1, a diagonal step sqrt 2); the controller converts metres to cells with the grid's cell
-size. Nothing here is compiled at import; the numba kernels compile (or load from numba's cache)
-on first call.
+Units: the pure functions (:mod:`robosim.field`, re-exported here) work in grid cells (a step to a
+side neighbour through empty cells costs 1, a diagonal step sqrt 2); the controller converts
+metres to cells with the grid's cell size. Nothing is compiled at import; the numba kernels
+compile (or load from numba's cache) on first call.
 """
 
 from __future__ import annotations
@@ -23,22 +24,33 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from . import control, evidence, pioneer
 from .control import Command, Observation, SteeringParams
+from .field import (  # noqa: F401 -- the kernels re-exported for tests and tools
+    _dijkstra,
+    _field_at,
+    _first_blocked,
+    _inflate,
+    _ray_fall,
+    block_cells_for,
+    cost_to_go,
+    disc_offsets,
+    inflate_cells_for,
+    traversal_cost,
+)
 from .grid import EvidenceGrid
 
 __all__ = [
     "Planner",
     "PlannerParams",
+    "block_cells_for",
     "cost_to_go",
     "disc_offsets",
     "inflate_cells_for",
     "traversal_cost",
 ]
 
-_SQRT2 = math.sqrt(2.0)
 #: The last resort of the planner opens the decided obstacle cells whose centres lie within this
 #: distance (metres) of the goal, and the goal cell's 3 x 3 neighbourhood: far sonar readings smear
 #: the walls of a corner over about that much (the arc of a 15° beam at 4.5 m is 1.2 m wide) until
@@ -62,265 +74,6 @@ CHECK_M = 0.3
 _SQUARE3 = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 2)
 
 
-# --- compiled kernels ---------------------------------------------------------------------------
-
-
-@njit(cache=True)
-def _inflate(blocked, offsets):  # pragma: no cover - numba
-    """``blocked (ny, nx)`` bool grown by the cell offsets ``(k, 2)`` (rows, cols)."""
-    ny, nx = blocked.shape
-    out = np.zeros((ny, nx), dtype=np.bool_)
-    for r in range(ny):
-        for c in range(nx):
-            if not blocked[r, c]:
-                continue
-            for k in range(offsets.shape[0]):
-                rr = r + offsets[k, 0]
-                cc = c + offsets[k, 1]
-                if 0 <= rr < ny and 0 <= cc < nx:
-                    out[rr, cc] = True
-    return out
-
-
-@njit(cache=True)
-def _heap_push(hd, hi, size, d, i):  # pragma: no cover - numba
-    """Push (d, i) on the binary min-heap ``hd``/``hi`` of ``size`` items; returns the new size."""
-    k = size
-    hd[k] = d
-    hi[k] = i
-    while k > 0:
-        parent = (k - 1) >> 1
-        if hd[parent] <= hd[k]:
-            break
-        hd[parent], hd[k] = hd[k], hd[parent]
-        hi[parent], hi[k] = hi[k], hi[parent]
-        k = parent
-    return size + 1
-
-
-@njit(cache=True)
-def _heap_pop(hd, hi, size):  # pragma: no cover - numba
-    """Pop the smallest item of the heap; returns (d, i, new size)."""
-    d, i = hd[0], hi[0]
-    size -= 1
-    hd[0] = hd[size]
-    hi[0] = hi[size]
-    k = 0
-    while True:
-        left = 2 * k + 1
-        if left >= size:
-            break
-        small = left
-        if left + 1 < size and hd[left + 1] < hd[left]:
-            small = left + 1
-        if hd[k] <= hd[small]:
-            break
-        hd[small], hd[k] = hd[k], hd[small]
-        hi[small], hi[k] = hi[k], hi[small]
-        k = small
-    return d, i, size
-
-
-@njit(cache=True)
-def _dijkstra(cost, gr, gc):  # pragma: no cover - numba
-    """Cost-to-go to cell (gr, gc) over ``cost (ny, nx)``: see :func:`cost_to_go`."""
-    ny, nx = cost.shape
-    dist = np.full((ny, nx), np.inf)
-    if not cost[gr, gc] < np.inf:
-        return dist
-    done = np.zeros((ny, nx), dtype=np.bool_)
-    cap = 8 * ny * nx + 1  # a cell is pushed at most once per neighbour, plus the goal
-    hd = np.empty(cap)
-    hi = np.empty(cap, dtype=np.int64)
-    dr = (0, 0, 1, -1, 1, 1, -1, -1)
-    dc = (1, -1, 0, 0, 1, -1, 1, -1)
-    dist[gr, gc] = 0.0
-    size = _heap_push(hd, hi, 0, 0.0, gr * nx + gc)
-    while size > 0:
-        d, idx, size = _heap_pop(hd, hi, size)
-        r = idx // nx
-        c = idx - r * nx
-        if done[r, c]:
-            continue
-        done[r, c] = True
-        cr = cost[r, c]
-        for k in range(8):
-            rr = r + dr[k]
-            cc = c + dc[k]
-            if rr < 0 or rr >= ny or cc < 0 or cc >= nx or done[rr, cc]:
-                continue
-            cn = cost[rr, cc]
-            if not cn < np.inf:
-                continue
-            if k >= 4:  # diagonal: both side cells must be passable (no corner cutting)
-                if not (cost[r, cc] < np.inf and cost[rr, c] < np.inf):
-                    continue
-                step = _SQRT2 * 0.5 * (cr + cn)
-            else:
-                step = 0.5 * (cr + cn)
-            nd = d + step
-            if nd < dist[rr, cc]:
-                dist[rr, cc] = nd
-                size = _heap_push(hd, hi, size, nd, rr * nx + cc)
-    return dist
-
-
-@njit(cache=True)
-def _field_at(field, fr, fc):  # pragma: no cover - numba
-    """The field at fractional cell coordinates (row, col; cell centres at integers): ``inf`` when
-    the point's own cell is ``inf`` or outside the grid, else the bilinear interpolation over the
-    finite ones of the four nearest cell centres (weights renormalised)."""
-    ny, nx = field.shape
-    r = int(math.floor(fr + 0.5))
-    c = int(math.floor(fc + 0.5))
-    if r < 0 or r >= ny or c < 0 or c >= nx or not field[r, c] < np.inf:
-        return np.inf
-    r0 = int(math.floor(fr))
-    c0 = int(math.floor(fc))
-    tr = fr - r0
-    tc = fc - c0
-    num = 0.0
-    den = 0.0
-    for dr in range(2):
-        wr = tr if dr == 1 else 1.0 - tr
-        rr = r0 + dr
-        if rr < 0 or rr >= ny:
-            continue
-        for dc in range(2):
-            wc = tc if dc == 1 else 1.0 - tc
-            cc = c0 + dc
-            if cc < 0 or cc >= nx:
-                continue
-            v = field[rr, cc]
-            if v < np.inf:
-                num += wr * wc * v
-                den += wr * wc
-    return num / den if den > 1e-12 else field[r, c]
-
-
-@njit(cache=True)
-def _ray_fall(field, fr0, fc0, dirs, step, n):  # pragma: no cover - numba
-    """Per direction, the largest fall of the field from (fr0, fc0) over the points at
-    ``step, 2 step, ... n step`` (cells) along the ray, up to the first impassable point;
-    ``-inf`` when the first point is impassable."""
-    f0 = _field_at(field, fr0, fc0)
-    out = np.full(dirs.shape[0], -np.inf)
-    for k in range(dirs.shape[0]):
-        dr = math.sin(dirs[k]) * step
-        dc = math.cos(dirs[k]) * step
-        best = -np.inf
-        for i in range(1, n + 1):
-            v = _field_at(field, fr0 + i * dr, fc0 + i * dc)
-            if not v < np.inf:
-                break
-            best = max(best, f0 - v)
-        out[k] = best
-    return out
-
-
-@njit(cache=True)
-def _first_blocked(field, blocked, r, c):  # pragma: no cover - numba
-    """The first ``blocked`` cell met walking the steepest descent of ``field`` (8-connected, no
-    corner cutting past blocked cells) from (r, c) to its minimum; (-1, -1) if none."""
-    ny, nx = field.shape
-    while True:
-        if blocked[r, c]:
-            return r, c
-        best_r, best_c, best_v = -1, -1, field[r, c]
-        for dr in range(-1, 2):
-            for dc in range(-1, 2):
-                rr, cc = r + dr, c + dc
-                if (dr == 0 and dc == 0) or rr < 0 or rr >= ny or cc < 0 or cc >= nx:
-                    continue
-                if field[rr, cc] < best_v:
-                    best_r, best_c, best_v = rr, cc, field[rr, cc]
-        if best_r < 0:
-            return -1, -1
-        r, c = best_r, best_c
-
-
-# --- the pure functions -------------------------------------------------------------------------
-
-
-def disc_offsets(radius_cells: int) -> np.ndarray:
-    """Offsets ``(k, 2)`` (rows, cols) of the cells whose centres lie within ``radius_cells``
-    cell widths of a cell's centre, the cell itself included."""
-    r = int(radius_cells)
-    d = np.arange(-r, r + 1)
-    di, dj = np.meshgrid(d, d, indexing="ij")
-    keep = di**2 + dj**2 <= r * r
-    return np.ascontiguousarray(np.stack([di[keep], dj[keep]], axis=1).astype(np.int64))
-
-
-def inflate_cells_for(inflate_m: float, cell_size_m: float) -> int:
-    """Obstacle growth in cells for a robot radius ``inflate_m`` (metres) on cells of
-    ``cell_size_m``: ``ceil(inflate_m / cell_size_m - 0.5)``, at least 0.
-
-    A cell is blocked when its centre lies within k cell widths of an obstacle cell's centre,
-    k = this value. The obstacle may lie anywhere in its cell, so the worst case is its near
-    edge, (k - 1/2) cells from the neighbour's centre: a robot of radius R at the centre of a
-    cell k cells away keeps clear of the whole obstacle cell iff (k - 1/2) cs >= R. This rounding
-    therefore blocks exactly the cells whose centre is closer than R to some point of an obstacle
-    cell, and no more: on the paper's 0.8 m cells a 0.28 m robot gives 0 (a neighbour's centre is
-    0.4 m from the shared edge), so no real passage of one free cell is closed; on 0.15 m cells
-    it gives 2, on 0.1 m cells 3."""
-    if not (math.isfinite(inflate_m) and inflate_m >= 0.0):
-        raise ValueError(f"inflate_m: must be a finite number >= 0, got {inflate_m}")
-    if not (math.isfinite(cell_size_m) and cell_size_m > 0.0):
-        raise ValueError(f"cell_size_m: must be a finite number > 0, got {cell_size_m}")
-    return max(0, math.ceil(inflate_m / cell_size_m - 0.5 - 1e-9))
-
-
-def traversal_cost(decisions: np.ndarray, *, inflate_cells: int,
-                   unknown_cost: float) -> np.ndarray:
-    """Cost of entering each cell, ``(ny, nx)`` float64, in units of one empty cell.
-
-    ``decisions (ny, nx)`` int8 holds ``evidence.EMPTY``, ``OBSTACLE`` or ``UNKNOWN`` per cell.
-    Obstacle cells grown by a disc of ``inflate_cells`` (>= 0) cells (every cell whose centre lies
-    within that many cell widths of an obstacle cell's centre) are ``inf``; the other cells cost
-    1.0 when empty and ``unknown_cost`` (>= 1) when unknown. See :func:`inflate_cells_for` for the
-    number of cells that fits a robot radius."""
-    dec = np.asarray(decisions)
-    if dec.ndim != 2:
-        raise ValueError(f"decisions: expected a 2-D array (ny, nx), got shape {dec.shape}")
-    if not np.isin(dec, (evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN)).all():
-        raise ValueError("decisions: values must be evidence.EMPTY, OBSTACLE or UNKNOWN")
-    k = int(inflate_cells)
-    if k != inflate_cells or k < 0:
-        raise ValueError(f"inflate_cells: must be an integer >= 0, got {inflate_cells}")
-    if not (math.isfinite(unknown_cost) and unknown_cost >= 1.0):
-        raise ValueError(f"unknown_cost: must be a finite number >= 1, got {unknown_cost}")
-    cost = np.where(dec == evidence.UNKNOWN, float(unknown_cost), 1.0)
-    obstacle = np.ascontiguousarray(dec == evidence.OBSTACLE)
-    blocked = _inflate(obstacle, disc_offsets(k)) if k > 0 else obstacle
-    cost[blocked] = np.inf
-    return cost
-
-
-def cost_to_go(cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:
-    """Cost of the cheapest 8-connected path from each cell to the goal cell, ``(ny, nx)``
-    float64, in units of ``cost`` (a side step through empty cells costs 1).
-
-    ``cost (ny, nx)`` is the cost of each cell (>= 0, ``inf`` = impassable), as
-    :func:`traversal_cost` makes it. A step between side neighbours costs the mean of the two
-    cells' costs, a diagonal step sqrt 2 times that mean (so on a uniform grid of cost 1 the field
-    is the octile distance, and the cost is symmetric: from a to b as from b to a). A diagonal step
-    is allowed only when both cells beside it are passable (no cutting past a blocked corner).
-    The goal cell is 0 when passable; cells that cannot reach it, impassable cells, and every
-    cell when the goal cell itself is impassable, are ``inf``. A Dijkstra wavefront with a binary
-    heap, compiled with numba: O(n log n) in the number of cells."""
-    c = np.ascontiguousarray(cost, dtype=np.float64)
-    if c.ndim != 2:
-        raise ValueError(f"cost: expected a 2-D array (ny, nx), got shape {c.shape}")
-    if np.isnan(c).any() or (c < 0.0).any():
-        raise ValueError("cost: values must be >= 0 or inf (no NaN)")
-    gr, gc = (int(v) for v in goal_rc)
-    ny, nx = c.shape
-    if not (0 <= gr < ny and 0 <= gc < nx):
-        raise ValueError(f"goal_rc: {goal_rc} lies outside the grid of shape {c.shape}")
-    return _dijkstra(c, gr, gc)
-
-
 # --- the controller -----------------------------------------------------------------------------
 
 
@@ -330,10 +83,18 @@ class PlannerParams(SteeringParams):
     shared params dict works) plus the planner's own:
 
     ``unknown_cost``: traversal cost of an unknown cell relative to an empty one (>= 1: the robot
-    explores, but prefers what it has seen to be free); ``inflate_m``: how far obstacle cells are
-    grown, metres (default the footprint's radius), rounded to cells by
-    :func:`inflate_cells_for`; ``w_cost``: weight of the fall of the cost-to-go along a direction,
-    per look-ahead length (following the field through empty cells scores 1); ``stuck_after_s``:
+    explores, but prefers what it has seen to be free); ``block_m``: how far obstacle cells are
+    grown into impassable cells, metres (default the footprint's half-width, what a straight
+    passage needs), rounded to cells by :func:`block_cells_for`; ``inflate_m``: how far they are
+    grown into the costly band, metres (default the footprint's radius, what turning in place
+    needs), rounded by :func:`inflate_cells_for`; ``near_cost``: what a band cell costs on top of
+    its own cost (a tight passage is taken when the way round is longer by more than that many
+    cells per cell of it); ``confirm_m``: an obstacle cell is *confirmed* once the arc of an
+    echo from within this range, metres, has crossed it (the arc of a 15° beam is then at most
+    0.52 m wide), and unconfirmed obstacle cells cost ``unconfirmed_cost`` cells of empty travel
+    instead of being impassable (see :class:`Planner`); ``w_cost``: weight of the fall of the
+    cost-to-go along a direction, per look-ahead length (following the field through empty cells
+    scores 1); ``stuck_after_s``:
     how long, seconds, the goal must stay unreachable with the robot at the cheapest breach (see
     :class:`Planner`) before the run is reported stuck, so that one noisy step cannot end a run;
     ``echo_block_m``: cells holding a remembered echo within this distance of the robot, metres,
@@ -354,12 +115,19 @@ class PlannerParams(SteeringParams):
     stuck_after_s: float = 2.0
     echo_block_m: float = 1.0
     field_lookahead_m: float = 1.0
+    block_m: float = control.HALF_WIDTH_M
+    near_cost: float = 3.0
+    confirm_m: float = 2.0
+    unconfirmed_cost: float = 20.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.unknown_cost < 1.0:
             raise ValueError(
                 f"controller.params.unknown_cost: must be >= 1, got {self.unknown_cost}")
+        if not self.unconfirmed_cost >= 1.0:
+            raise ValueError("controller.params.unconfirmed_cost: must be >= 1 (inf allowed), "
+                             f"got {self.unconfirmed_cost}")
 
 
 class _GridView:
@@ -382,21 +150,30 @@ class Planner:
 
     **The field.** Each step the grid's decisions, with the *held* cells and the echo cells as
     obstacles, become :func:`traversal_cost` and :func:`cost_to_go` from the goal cell
-    (recomputed only when those changed, the goal cell changed, or the robot's cell matters, see
-    below). A cell decided an obstacle is held as one until it has been decided empty, without
-    a break, for :data:`HOLD_RELEASE_S` (see ``_update_held``: under DSmH a coarse cell that a
-    wall only crosses flips between the three states from one reading to the next). A cell
-    holding a remembered echo within ``echo_block_m`` of the robot is an obstacle whatever it was
-    decided (a wall the sonars see there, in a coarse cell decided empty).
+    (recomputed only when those changed, the goal cell changed, the unconfirmed cells changed,
+    or the robot's cell matters, see below). Obstacle cells are grown into impassable cells by
+    ``block_m`` and into the costly band by ``inflate_m``: a passage as wide as the robot needs
+    to drive straight through stays open, at a price, and cells near walls are avoided where
+    there is room. Obstacle cells that no echo from within ``confirm_m`` has put on its arc
+    (see ``_update_confirmed``) cost ``unconfirmed_cost`` and are not grown: a beam along a
+    narrow passage grazes its walls and its arc marks the passage's whole width at that range,
+    and the occupied band is deeper than a quarter-metre cell, so a passage may look shut; the
+    field then goes through it when the way round is long, and up close the sonars either
+    empty it or confirm it. A cell decided an obstacle is held as one until it has been
+    decided empty, without a break, for :data:`HOLD_RELEASE_S` (see ``_update_held``: under DSmH
+    a coarse cell that a wall only crosses flips between the three states from one reading to
+    the next). A cell holding a remembered echo within ``echo_block_m`` of the robot is an
+    obstacle whatever it was decided (a wall the sonars see there, in a coarse cell decided empty).
 
     The robot's cell and the goal cell are never blocked, nor are the grown (not the decided)
     obstacle cells within the growth radius of them when they lie in a grown obstacle: the robot
     can always leave a cell that growth closed, and reach a goal beside a wall. When the goal
-    cannot be reached with the full growth, the growth is reduced cell by cell down to none (a
-    passage the sonars' wide beams narrowed is tried rather than given up); failing that the
-    field is planned on the current decisions (without the held and echo cells), and last with
-    the decided obstacle cells next to the robot and within :data:`GOAL_OPEN_M` of the goal
-    opened (a goal in a corner, whose side cells hold the walls, smeared by readings from afar).
+    cannot be reached with the full growth (``block_m``), the growth is reduced cell by cell
+    down to none (a passage the sonars' wide beams narrowed is tried rather than given up);
+    failing that the field is planned on the current decisions (without the held and echo
+    cells), and last with the decided obstacle cells next to the robot and within
+    :data:`GOAL_OPEN_M` of the goal opened (a goal in a corner, whose side cells hold the walls,
+    smeared by readings from afar).
 
     **Steering.** Each candidate direction is scored
 
@@ -436,6 +213,10 @@ class Planner:
         self._empty_since: np.ndarray | None = None  # since when each cell is decided empty, s
         self._plan_dec: np.ndarray | None = None  # the decisions the field was planned on
         self._unreachable_since: float | None = None
+        #: Cells the arc of an echo from within ``confirm_m`` crossed, and cells any echo's
+        #: occupied band covered (see ``_update_confirmed``).
+        self._confirmed: np.ndarray | None = None
+        self._marked: np.ndarray | None = None
         #: Diagnostics: fields computed, the obstacle growth (cells) of the current field,
         #: whether it was planned on the held decisions, and whether it needed the cells by the
         #: robot or the goal opened.
@@ -455,6 +236,7 @@ class Planner:
         changed = self._dec is None or self._dec.shape != dec.shape or not np.array_equal(
             self._dec, dec)
         self._update_held(dec, obs.time_s)
+        conf_changed = self._update_confirmed(obs, dec)
         plan_dec = dec.copy()
         plan_dec[self._held | self._echo_cells(obs)] = evidence.OBSTACLE
         f = self._field
@@ -465,6 +247,7 @@ class Planner:
             or not np.array_equal(plan_dec, self._plan_dec)
             or not np.isfinite(f[robot_rc])
             or (self._opened_at is not None and self._opened_at != robot_rc)
+            or conf_changed
         )
         if stale:
             self._compute(dec, plan_dec, robot_rc, goal_rc, grid, obs.goal_xy)
@@ -483,6 +266,66 @@ class Planner:
         ok = grid.inside(rows, cols)
         out[rows[ok], cols[ok]] = True
         return out
+
+    def _update_confirmed(self, obs: Observation, dec: np.ndarray) -> bool:
+        """Mark the cells this step's echoes can have made obstacles (*marked*: the beam's width,
+        from the grid's model's divergence, at the echo's range, as deep as the model's occupied
+        band, its range error either side plus half a cell), and *confirm* the cells the arc
+        itself crosses for the echoes from within ``confirm_m``; a cell decided empty loses both
+        marks. Returns whether the set of unconfirmed cells (see :meth:`unconfirmed`) changed.
+
+        Only there, up close and on the arc, does a reading say where a wall is: a far echo's
+        arc is wide (a beam along a narrow passage grazes its walls and marks the whole width at
+        that range), and the occupied band is deep, so the obstacle cells round a wall's cells
+        may be a passage smeared shut. Cells no echo marked (a grid made by hand) stay hard."""
+        grid = obs.grid
+        if self._confirmed is None or self._confirmed.shape != dec.shape:
+            self._confirmed = np.zeros(dec.shape, dtype=bool)
+            self._marked = np.zeros(dec.shape, dtype=bool)
+        obstacle = dec == evidence.OBSTACLE
+        before = obstacle & self._marked & ~self._confirmed
+        empty = dec == evidence.EMPTY
+        self._confirmed &= ~empty
+        self._marked &= ~empty
+        r = np.asarray(obs.ranges_m, dtype=np.float64)
+        poses = np.asarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
+        ok = np.isfinite(r)
+        if ok.any():
+            model = getattr(grid, "model", None)
+            div = float(getattr(model, "divergence_rad",
+                                math.radians(pioneer.SONAR_DIVERGENCE_DEG)))
+            depth = float(getattr(model, "eps_m", 0.2)) + grid.cell_size_m / 2.0
+            step = grid.cell_size_m / 2.0  # metres between the points, across and along
+            r_max = float(r[ok].max())
+            n_across = max(3, math.ceil(div * r_max / step) + 1)
+            across = np.linspace(-div / 2.0, div / 2.0, n_across)
+            along = np.linspace(-depth, depth, max(3, math.ceil(2.0 * depth / step) + 1) | 1)
+            rr = r[ok][:, None, None] + along[None, None, :]
+            a = poses[ok, 2][:, None, None] + across[None, :, None]
+            x = poses[ok, 0][:, None, None] + rr * np.cos(a)
+            y = poses[ok, 1][:, None, None] + rr * np.sin(a)
+            near = np.broadcast_to((r[ok] <= self.p.confirm_m)[:, None, None], x.shape)
+            # Confirmed: only the cells the echo's arc itself crosses (the middle of the band).
+            mid = np.zeros(x.shape, dtype=bool)
+            mid[:, :, len(along) // 2] = True
+            rows, cols = grid.cell_of(x.ravel(), y.ravel())
+            inside = grid.inside(rows, cols)
+            near = near.ravel()
+            sel = inside & near & mid.ravel()
+            self._confirmed[rows[sel], cols[sel]] = True
+            # The model credits every cell that reaches into the beam, by up to half a cell
+            # beyond the sampled cone and band: a cell round each sample is marked too.
+            step_marks = np.zeros(dec.shape, dtype=bool)
+            step_marks[rows[inside], cols[inside]] = True
+            self._marked |= _inflate(step_marks, _SQUARE3)
+        return not np.array_equal(before, obstacle & self._marked & ~self._confirmed)
+
+    def unconfirmed(self, decisions: np.ndarray) -> np.ndarray:
+        """The obstacle cells of ``decisions`` that echoes marked but none confirmed,
+        ``(ny, nx)`` bool: the cells the field passes at ``unconfirmed_cost``."""
+        if self._marked is None or self._marked.shape != decisions.shape:
+            return np.zeros(decisions.shape, dtype=bool)
+        return (decisions == evidence.OBSTACLE) & self._marked & ~self._confirmed
 
     def _update_held(self, dec: np.ndarray, time_s: float) -> None:
         """Hysteresis on the decisions the field plans on: a cell decided an obstacle is held as
@@ -504,12 +347,14 @@ class Planner:
                  goal_rc: tuple[int, int], grid: EvidenceGrid,
                  goal_xy: tuple[float, float]) -> None:
         """Compute the field on ``plan_dec`` (the decisions with the held and the echo cells as
-        obstacles) with the full obstacle growth, then less growth cell by cell down to none,
+        obstacles; the band and the unconfirmed cells' cost on every stage) with the full
+        obstacle growth (``block_m``), then less growth cell by cell down to none,
         until the robot's cell reaches the goal; failing that on the current decisions ``dec``
         with no growth, and last with the decided obstacle cells next to the robot and near the
         goal opened."""
         p = self.p
-        full = inflate_cells_for(p.inflate_m, grid.cell_size_m)
+        band = inflate_cells_for(p.inflate_m, grid.cell_size_m)
+        full = min(band, block_cells_for(p.block_m, grid.cell_size_m))
         stages = [(plan_dec, k, False) for k in range(full, -1, -1)]
         if not np.array_equal(plan_dec, dec):
             stages.append((dec, 0, False))
@@ -519,7 +364,10 @@ class Planner:
             obstacle = stage_dec == evidence.OBSTACLE
             # The cost of an opened cell: its own, or an unknown cell's for an obstacle cell.
             base = np.where(stage_dec == evidence.EMPTY, 1.0, p.unknown_cost)
-            cost = traversal_cost(stage_dec, inflate_cells=k, unknown_cost=p.unknown_cost)
+            cost = traversal_cost(stage_dec, inflate_cells=k, unknown_cost=p.unknown_cost,
+                                  band_cells=band, band_cost=p.near_cost,
+                                  soft=self._marked & ~self._confirmed,
+                                  soft_cost=p.unconfirmed_cost)
             robot_dependent = False
             for rc in (robot_rc, goal_rc):
                 opened = False

@@ -97,6 +97,82 @@ def test_inflation_rounding_is_exact_on_the_boundary():
     assert plan.inflate_cells_for(0.51, 1.0) == 1
 
 
+@pytest.mark.parametrize(("cell", "want"), [(0.8, 0), (0.4, 0), (0.25, 0), (0.2, 0), (0.15, 1),
+                                           (0.1, 1), (0.05, 3)])
+def test_block_rounding(cell, want):
+    # ceil(h / cell) - 1 for the Pioneer's 0.19 m half-width: a cell is impassable when its
+    # centre lies within h of an obstacle cell's centre.
+    assert plan.block_cells_for(control.HALF_WIDTH_M, cell) == want
+    assert plan.block_cells_for(control.HALF_WIDTH_M, cell) <= plan.inflate_cells_for(
+        pioneer.FOOTPRINT_RADIUS_M, cell)
+    with pytest.raises(ValueError, match="block_m"):
+        plan.block_cells_for(-0.1, cell)
+
+
+def test_band_costs_extra_and_blocks_nothing():
+    # One obstacle cell, no growth, a band of 2 cells costing 3 more: the disc of radius 2 round
+    # it costs 1 + 3 (4 + 3 where unknown), the obstacle cell alone is impassable.
+    dec = np.full((9, 9), E, dtype=np.int8)
+    dec[4, 6:] = U
+    dec[4, 4] = OB
+    cost = plan.traversal_cost(dec, inflate_cells=0, unknown_cost=4.0, band_cells=2,
+                               band_cost=3.0)
+    r, c = np.mgrid[:9, :9]
+    band = ((r - 4) ** 2 + (c - 4) ** 2 <= 4) & ~((r == 4) & (c == 4))
+    assert np.isinf(cost[4, 4]) and np.isfinite(cost).sum() == 80
+    assert np.all(cost[band & (dec == E)] == 4.0)
+    assert cost[4, 6] == 7.0  # unknown and in the band
+    assert np.all(cost[~band & (dec == E)] == 1.0) and cost[4, 7] == 4.0
+    # With growth the grown cells are impassable and the band lies beyond them.
+    grown = plan.traversal_cost(dec, inflate_cells=1, unknown_cost=4.0, band_cells=2,
+                                band_cost=3.0)
+    assert np.isinf(grown[3:6, 4]).all() and np.isinf(grown[4, 3:6]).all()
+    assert grown[4, 2] == 4.0 and grown[2, 4] == 4.0 and grown[4, 1] == 1.0
+    with pytest.raises(ValueError, match="band_cost"):
+        plan.traversal_cost(dec, inflate_cells=0, unknown_cost=2.0, band_cells=1, band_cost=-1.0)
+
+
+def test_soft_obstacle_cells_cost_and_are_not_grown():
+    dec = np.full((7, 7), E, dtype=np.int8)
+    dec[3, 1] = OB
+    dec[3, 5] = OB
+    soft = np.zeros((7, 7), dtype=bool)
+    soft[3, 5] = True
+    cost = plan.traversal_cost(dec, inflate_cells=1, unknown_cost=2.0, soft=soft, soft_cost=20.0)
+    assert cost[3, 5] == 20.0
+    assert np.isfinite(cost[2:5, 4:7]).all()  # no growth round the soft cell
+    assert np.isinf(cost[3, 0:3]).all() and np.isinf(cost[2:5, 1]).all()  # the hard cell grown
+    # Without soft the same cell is a wall.
+    assert np.isinf(plan.traversal_cost(dec, inflate_cells=1, unknown_cost=2.0)[3, 5])
+
+
+def test_a_one_metre_passage_at_quarter_metre_cells_stays_open():
+    # The walls' cells of a 1 m passage (clear 0.94 m) leave two free 0.25 m cells: the
+    # footprint's radius would grow them shut (one cell each side), its half-width does not.
+    # The planner's field goes through, at the band's price.
+    walls = [((0.0, 3.03), (3.03, 3.03)), ((3.97, 3.03), (6.0, 3.03)),
+             ((3.03, 3.03), (3.03, 0.0)), ((3.97, 3.03), (3.97, 0.0))]
+    grid = grid_with_walls(6.0, 6.0, 0.25, walls)
+    dec = grid.decisions()
+    assert np.isinf(plan.traversal_cost(dec, inflate_cells=1, unknown_cost=2.0)).sum() > 0
+    planner = control.make("planner")
+    goal = (3.5, 0.5)
+    obs = observe(grid, 3.5, 5.0, -math.pi / 2, goal)
+    field = planner.field(obs)
+    assert planner.inflate_used == 0 and not planner.last_resort
+    r, c = grid.cell_of(3.4, 1.5)
+    assert np.isfinite(field[r, c])
+    assert (dec[r, grid.cell_of(3.1, 1.5)[1]], dec[r, grid.cell_of(3.9, 1.5)[1]]) == (OB, OB)
+    # Closed with the old growth: the goal unreachable from above.
+    closed = plan.cost_to_go(plan.traversal_cost(dec, inflate_cells=1, unknown_cost=2.0),
+                             grid.cell_of(*goal))
+    assert np.isinf(closed[grid.cell_of(3.5, 5.0)])
+    # The passage's cells are in the band: they cost extra.
+    cost = plan.traversal_cost(dec, inflate_cells=0, unknown_cost=2.0,
+                               band_cells=1, band_cost=planner.p.near_cost)
+    assert cost[r, c] == 1.0 + planner.p.near_cost
+
+
 # --- cost_to_go ---------------------------------------------------------------------------------
 
 
@@ -334,26 +410,31 @@ def test_stuck_timer_restarts_when_the_goal_becomes_reachable():
 
 
 def test_robot_in_a_grown_obstacle_can_leave_it():
-    # 0.1 m cells grow obstacles by 3 cells; the robot stands 0.2 m from a wall's cells.
+    # 0.1 m cells make the cells next to an obstacle cell impassable (the half-width's growth);
+    # the robot stands in one, next to a wall's cells.
     grid = grid_with_walls(6.0, 6.0, 0.1, [((3.0, 0.5), (3.0, 5.5))])
     planner = control.make("planner")
-    obs = observe(grid, 2.75, 3.0, 0.0, (1.0, 3.0))
-    cost = plan.traversal_cost(grid.decisions(), inflate_cells=3, unknown_cost=2.0)
-    assert np.isinf(cost[grid.cell_of(2.75, 3.0)])
+    obs = observe(grid, 2.95, 3.0, 0.0, (1.0, 3.0))
+    k = plan.block_cells_for(control.HALF_WIDTH_M, 0.1)
+    assert k == 1
+    cost = plan.traversal_cost(grid.decisions(), inflate_cells=k, unknown_cost=2.0)
+    assert np.isinf(cost[grid.cell_of(2.95, 3.0)])
     cmd = planner(obs)
     assert not cmd.stuck
-    assert planner.inflate_used == 3 and not planner.last_resort
+    assert planner.inflate_used == k and not planner.last_resort
     assert math.cos(planner.last_choice - math.pi) > 0.7  # away from the wall, to the goal
 
 
 def test_a_narrow_passage_is_tried_with_less_growth():
-    # A 0.6 m door in a wall: closed by a 3-cell growth at 0.1 m cells, open with less.
-    walls = [((3.0, 0.0), (3.0, 2.7)), ((3.0, 3.3), (3.0, 6.0))]
+    # A door in a wall one free 0.1 m cell wide: closed by the half-width's growth (1 cell),
+    # tried with none rather than given up.
+    walls = [((3.0, 0.0), (3.0, 2.95)), ((3.0, 3.15), (3.0, 6.0))]
     grid = grid_with_walls(6.0, 6.0, 0.1, walls)
     planner = control.make("planner")
     cmd = planner(observe(grid, 1.0, 3.0, 0.0, (5.0, 3.0)))
     assert not cmd.stuck
-    assert planner.inflate_used < 3
+    assert plan.block_cells_for(planner.p.block_m, 0.1) == 1
+    assert planner.inflate_used == 0 and not planner.last_resort
     assert math.cos(planner.last_choice) > 0.9
 
 
@@ -440,3 +521,34 @@ def test_soft_field_rays_do_not_cross_walls():
     assert free_rays[west] > free_rays[east]  # the flaw the blocked cells remove
     stopped = planner.progress(obs, soft, grid.decisions() == evidence.OBSTACLE)
     assert stopped[east] > 0.0 > stopped[west]
+
+
+def test_a_wall_seen_only_from_afar_is_passable_at_a_cost_until_seen_up_close():
+    # A wall across the way, x = 5 m; the goal behind it. Its cells hit by echoes from 3.9 m
+    # (arcs 1 m wide, which smear narrow passages shut) cost unconfirmed_cost: the goal is
+    # reachable through them, and the robot goes to look. The arc of an echo from within
+    # confirm_m confirms the cells it crosses: they are impassable again.
+    grid = grid_with_walls(8.0, 4.0, 0.25, [((5.05, 0.0), (5.05, 4.0))])
+    planner = control.make("planner")
+    goal = (7.0, 2.0)
+    ranges = np.full(16, math.inf)
+    ranges[[3, 4]] = (5.0 - 1.0 - 0.166) / math.cos(math.radians(10.0))
+    obs = dataclasses.replace(observe(grid, 1.0, 2.0, 0.0, goal), ranges_m=ranges)
+    field = planner.field(obs)
+    soft = planner.unconfirmed(grid.decisions())
+    ahead = grid.cell_of(5.1, 2.0)
+    assert soft[ahead] and not soft[grid.cell_of(5.1, 3.9)]  # only where the arcs fell
+    assert np.isfinite(field[grid.cell_of(1.0, 2.0)])
+    assert not planner(obs).stuck
+    assert math.cos(planner.last_choice) > 0.9  # toward the wall, to look
+    # The same without any echo: a hand-made wall is a wall.
+    assert np.isinf(control.make("planner").field(observe(grid, 1.0, 2.0, 0.0, goal))[
+        grid.cell_of(1.0, 2.0)])
+    # Up close (1.3 m) the arcs confirm the cells straight ahead.
+    near = ranges.copy()
+    near[[3, 4]] = (5.0 - 3.6 - 0.166) / math.cos(math.radians(10.0))
+    planner.field(dataclasses.replace(observe(grid, 3.6, 2.0, 0.0, goal, t=1.0), ranges_m=near))
+    assert not planner.unconfirmed(grid.decisions())[ahead]
+    cost = plan.traversal_cost(grid.decisions(), inflate_cells=0, unknown_cost=2.0,
+                               soft=planner.unconfirmed(grid.decisions()), soft_cost=20.0)
+    assert np.isinf(cost[ahead]) and cost[grid.cell_of(5.1, 1.0)] == 20.0
