@@ -180,10 +180,12 @@ def _model(d2, r, c, kappa, literal):
 
 
 @njit(**_FAST)
-def _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx):
-    """Index ranges (i0, i1, j0, j1) of the cells under the tight bounding box of the sector."""
-    xa, ya = ox + reach * math.cos(th - half), oy + reach * math.sin(th - half)
-    xb, yb = ox + reach * math.cos(th + half), oy + reach * math.sin(th + half)
+def _beam_window(sec, th, half, x_min, y_min, cs, ny, nx):
+    """Index ranges (i0, i1, j0, j1) of the cells under the tight bounding box of the sector
+    ``sec`` (see :func:`_sector`; ``th``, ``half`` its axis and half angle)."""
+    ox, oy, reach, _, _, _, ca0, sa0, ca1, sa1, _, _ = sec
+    xa, ya = ox + reach * ca0, oy + reach * sa0
+    xb, yb = ox + reach * ca1, oy + reach * sa1
     x_lo, x_hi = min(ox, xa, xb), max(ox, xa, xb)
     y_lo, y_hi = min(oy, ya, yb), max(oy, ya, yb)
     for k in range(-4, 5):  # axis directions inside the arc extend the box
@@ -228,9 +230,9 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
         reach = _reach(r, no_echo, eps, h, max_range)
         if reach <= 0.0:
             continue
-        ux, uy = math.cos(th), math.sin(th)
-        i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
         sec = _sector(ox, oy, th, half, reach)
+        ux, uy = sec[3], sec[4]
+        i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
         consts = _model_constants(r, no_echo, eps, h, literal, max_range)
         for i in range(i0, i1 + 1):
             y0 = y_min + i * cs
@@ -310,8 +312,8 @@ def _readings_ok(poses, ranges):
 def _beam_cells(x_min, y_min, cs, ny, nx, ox, oy, th, half, reach):
     """Rows, cols of the cells the sector covers (any part of the cell), by the same row scan
     as the update."""
-    i0, i1, j0, j1 = _beam_window(ox, oy, th, half, reach, x_min, y_min, cs, ny, nx)
     sec = _sector(ox, oy, th, half, reach)
+    i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
     rows, cols = [], []
     for i in range(i0, i1 + 1):
         ja, jb = _row_cols(sec, x_min, y_min + i * cs, cs, j0, j1)
