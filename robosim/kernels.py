@@ -128,7 +128,8 @@ def _combine_planes(a, b, out, rule, atol):
 
 # One compiled function per rule, the rule a constant in each (a runtime rule keeps its branches
 # in the loop, which stops vectorisation: measured 0.26x against 0.60x of a copy for DSmH).
-# Written out, not made by a factory: numba's cache would give the closures one entry.
+# Written out, not made by a factory: numba's cache would give the closures one entry; and
+# not numba.literally(rule), whose dispatch retries every call (measured 25x slower here).
 @njit(**_OPTS)
 def _planes_dsmh(a, b, out, atol):
     return _combine_planes(a, b, out, 0, atol)
