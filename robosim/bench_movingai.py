@@ -5,7 +5,10 @@ Each problem of the scenario file becomes a world: the map's blocked cells as wa
 goal, the goal at its cell's centre, a time limit of :data:`TIME_FACTOR` times the optimal
 path's time at top speed plus :data:`TIME_EXTRA_S`. The robot knows nothing of the map: it senses
 it with its sonars, like any world. The result of each problem sits beside the scenario's
-optimal length (8-connected, scaled to metres).
+optimal length (8-connected, scaled to metres), and beside the path of an idealised explorer
+(:mod:`robosim.explorer`: perfect all-round sight out to the sonars' maximum range, perfect
+control, the free-space assumption), which knows nothing of the map either: the optimum is the
+path of one who knows it all, and on the deep problems no explorer drives it.
 """
 
 from __future__ import annotations
@@ -16,7 +19,9 @@ import math
 from pathlib import Path
 from typing import Any
 
+from . import pioneer
 from .batch import Job, progress_printer, run_jobs
+from .explorer import explorer_length
 from .maps import MovingAIProblem, cell_center_world, read_map, read_scen
 
 #: Grid cells per map cell: a one-cell corridor is four grid cells wide, so that walls on both
@@ -64,6 +69,9 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     n = len(rows)
     ok = [r for r in rows if r["success"]]
     ratios = [r["path_length_m"] / r["optimal_m"] for r in ok if r["optimal_m"] > 0]
+    explorer = [r["explorer_m"] / r["optimal_m"] for r in rows
+                if r.get("explorer_m") is not None and r["optimal_m"] > 0]
+    vs_explorer = [r["path_length_m"] / r["explorer_m"] for r in ok if r.get("explorer_m")]
     outcomes = {k: sum(r["outcome"] == k for r in rows)
                 for k in ("goal", "collision", "timeout", "stuck")}
     return {
@@ -74,6 +82,12 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "collisions": sum(r["collisions"] for r in rows),
         "outcomes": outcomes,
         "mean_path_ratio": round(sum(ratios) / len(ratios), 4) if ratios else None,
+        # The idealised explorer's path / optimal over all problems, and the robot's path / the
+        # explorer's over the successes: what knowing nothing costs, and what the robot adds.
+        "mean_explorer_ratio": (round(sum(explorer) / len(explorer), 4) if explorer
+                                else None),
+        "mean_path_vs_explorer": (round(sum(vs_explorer) / len(vs_explorer), 4) if vs_explorer
+                                  else None),
         "mean_sim_time_s": round(sum(r["sim_time_s"] for r in rows) / n, 2) if n else 0.0,
         "mean_runtime_ms": round(sum(r["runtime_ms"] for r in rows) / n, 1) if n else 0.0,
     }
@@ -94,8 +108,13 @@ def main(args: argparse.Namespace) -> int:
                            f"but {args.map} is {w}x{h}")
         world = problem_world(args.map, prob, k, height=h, width=w, cell_size_m=args.cell_size,
                               controller=args.controller, seed=args.seed)
+        explorer = explorer_length(occ, (prob.start_row, prob.start_col),
+                                   (prob.goal_row, prob.goal_col),
+                                   range_cells=pioneer.SONAR_MAX_RANGE_M / args.cell_size)
         jobs.append(Job(world, extra=(("problem", k), ("bucket", prob.bucket),
                                       ("optimal_m", round(prob.optimal_length * args.cell_size, 4)),
+                                      ("explorer_m", round(explorer * args.cell_size, 4)
+                                       if math.isfinite(explorer) else None),
                                       ("start_cell", [prob.start_col, prob.start_row]),
                                       ("goal_cell", [prob.goal_col, prob.goal_row]))))
     rows = list(run_jobs(jobs, workers=args.workers,
@@ -107,16 +126,21 @@ def main(args: argparse.Namespace) -> int:
         print(json.dumps([*rows, total]))
         return 0
     print(f"{'#':>4} {'outcome':<9} {'time s':>7} {'path m':>7} {'optimal m':>9} {'ratio':>6} "
-          f"{'coll':>4}")
+          f"{'explorer m':>10} {'coll':>4}")
     for r in rows:
         ratio = r["path_length_m"] / r["optimal_m"] if r["optimal_m"] else float("nan")
+        explorer = math.nan if r["explorer_m"] is None else r["explorer_m"]
         print(f"{r['problem']:>4} {r['outcome']:<9} {r['sim_time_s']:>7.1f} "
               f"{r['path_length_m']:>7.2f} {r['optimal_m']:>9.2f} {ratio:>6.2f} "
-              f"{r['collisions']:>4}")
+              f"{explorer:>10.2f} {r['collisions']:>4}")
     ratio = total["mean_path_ratio"]
+    e_ratio, vs_e = total["mean_explorer_ratio"], total["mean_path_vs_explorer"]
     print(f"{args.map.name} with {args.controller}: success "
           f"{total['successes']}/{total['problems']} ({100 * total['success_rate']:.1f}%), "
           f"collisions {total['collisions']}, "
           f"outcomes {total['outcomes']}, mean path / optimal over successes "
           f"{'n/a' if ratio is None else f'{ratio:.3f}'}; {args.cell_size:g} m per map cell")
+    print(f"idealised explorer (sight {pioneer.SONAR_MAX_RANGE_M:g} m): path / optimal "
+          f"{'n/a' if e_ratio is None else f'{e_ratio:.3f}'} on average; the robot's path / "
+          f"the explorer's over successes {'n/a' if vs_e is None else f'{vs_e:.3f}'}")
     return 0

@@ -73,6 +73,9 @@ def test_movingai_command(shared_datasets):
         assert {"success", "outcome", "path_length_m", "optimal_m"} <= set(r)
         assert r["success"], r  # an empty map: the goal in plain sight
         assert r["path_length_m"] < 1.5 * r["optimal_m"] + 1.0
+        # Nothing to explore: the idealised explorer drives the optimum.
+        assert r["explorer_m"] == pytest.approx(r["optimal_m"], abs=1e-3)
+    assert rows[-1]["mean_explorer_ratio"] == pytest.approx(1.0, abs=1e-3)
 
 
 def test_movingai_bad_files(shared_datasets, tmp_path):
