@@ -327,6 +327,14 @@ def _cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items
         iy = min(max(iy, 0), ny - 1)
         sx = 1 if dx > 0.0 else -1
         sy = 1 if dy > 0.0 else -1
+        # The far boundary of the bucket along each axis is ix + bx (bx = 1 moving up, 0
+        # moving down); tmx, tmy are the ray parameters where it leaves through them. A step
+        # changes one index, so only that axis's parameter is computed again (the other, the
+        # same expression of the same values, would come out the same).
+        bx = 1 if dx > 0.0 else 0
+        by = 1 if dy > 0.0 else 0
+        tmx = (x0 + (ix + bx) * h - pox) / dx if dx != 0.0 else math.inf
+        tmy = (y0 + (iy + by) * h - poy) / dy if dy != 0.0 else math.inf
         best = math.inf
         best_id = -1
         best_cos = math.nan
@@ -343,19 +351,6 @@ def _cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items
                     best = t
                     best_id = j
                     best_cos = c
-            # Parameters at which the ray leaves this bucket through an x or a y boundary.
-            if dx > 0.0:
-                tmx = (x0 + (ix + 1) * h - pox) / dx
-            elif dx < 0.0:
-                tmx = (x0 + ix * h - pox) / dx
-            else:
-                tmx = math.inf
-            if dy > 0.0:
-                tmy = (y0 + (iy + 1) * h - poy) / dy
-            elif dy < 0.0:
-                tmy = (y0 + iy * h - poy) / dy
-            else:
-                tmy = math.inf
             t_next = min(tmx, tmy)
             # Every point before t_next lies in a visited bucket: a hit before it is final.
             if best < t_next or t_next > t1:
@@ -364,10 +359,12 @@ def _cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items
                 ix += sx
                 if ix < 0 or ix >= nx:
                     break
+                tmx = (x0 + (ix + bx) * h - pox) / dx
             else:
                 iy += sy
                 if iy < 0 or iy >= ny:
                     break
+                tmy = (y0 + (iy + by) * h - poy) / dy
         if best <= max_range:
             out_d[i] = best
             out_id[i] = best_id
