@@ -50,16 +50,26 @@ class Collision:
 def _footprint_clearance(body, cx, cy, th, radius, a, b, r):
     """Smallest distance between the outline of polygon ``body`` (robot frame) placed at pose
     (cx, cy, th) and capsule surfaces (m). A capsule whose surface is farther from the centre
-    than ``radius`` (the polygon's reach) plus the best so far cannot be nearer: skipped."""
+    than ``radius`` (the polygon's reach) plus the best so far cannot be nearer: skipped. The
+    capsule nearest the centre is measured first, so that the bound prunes the others from the
+    start (in capsule order, every capsule nearer than the first ones would be measured)."""
     k = body.shape[0]
+    n = a.shape[0]
     c, s = math.cos(th), math.sin(th)
     poly = np.empty((k, 2))
     for i in range(k):
         poly[i, 0] = cx + c * body[i, 0] - s * body[i, 1]
         poly[i, 1] = cy + s * body[i, 0] + c * body[i, 1]
+    bound = np.empty(n)
+    first = 0
+    for m in range(n):
+        bound[m] = _pt_seg(cx, cy, a[m, 0], a[m, 1], b[m, 0], b[m, 1]) - r[m] - radius
+        if bound[m] < bound[first]:
+            first = m
     best = math.inf
-    for m in range(a.shape[0]):
-        if _pt_seg(cx, cy, a[m, 0], a[m, 1], b[m, 0], b[m, 1]) - r[m] - radius >= best:
+    for q in range(-1, n):
+        m = first if q < 0 else q
+        if bound[m] >= best or (q == first):
             continue
         for i in range(k):
             p0x, p0y = poly[i, 0], poly[i, 1]
@@ -195,8 +205,12 @@ class Physics:
             fwd, side = self.v_mps, 0.0
         body = self.body
         travelled = 0.0
+        # Only space.step moves the body: the position after one sub-step is the start of the
+        # next, and the pose at the end (each read of body.position costs ~0.5 us).
+        x1, y1 = body.position
         for _ in range(n):
-            c, s = math.cos(body.angle), math.sin(body.angle)
+            angle = body.angle
+            c, s = math.cos(angle), math.sin(angle)
             vx, vy = fwd * c - side * s, fwd * s + side * c
             for nx, ny in self._normals:
                 into = vx * nx + vy * ny
@@ -205,12 +219,12 @@ class Physics:
             body.velocity = (vx, vy)
             body.angular_velocity = self.omega_radps if not self._normals else 0.0
             self._normals = []
-            x0, y0 = body.position
+            x0, y0 = x1, y1
             self.space.step(h)
             self.time_s += h
             x1, y1 = body.position
             travelled += math.hypot(x1 - x0, y1 - y0)
-        self._read_pose()
+        self._pose = (float(x1), float(y1), float(body.angle))
         self.clearance = self.clearance_m()
         return travelled
 
