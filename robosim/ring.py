@@ -186,22 +186,22 @@ class SonarRing:
         # Fixed draws, whatever the hits and parameters.
         u = rng.uniform(-1.0, 1.0, n)
         g = rng.standard_normal(n)
-        lost = rng.random(n) < p.dropout_prob
+        drop = rng.random(n)  # a reading is lost where drop < dropout_prob
         ix = self.index
         poses = np.empty((n, 3))
         ranges = np.empty(n)
         _sense(float(x_m), float(y_m), float(heading_rad), self._xy, self._heading,
                self._ray_xy, self._ray_angle, p.rays_per_sonar, self.caps.a, self.caps.b,
                self.caps.radius, p.max_range_m, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny,
-               ix.starts, ix.items, p.specular, self._cos_specular, u, g, lost, p.noise_prop,
-               p.noise_std_m, p.min_range_m, poses, ranges)
+               ix.starts, ix.items, p.specular, self._cos_specular, u, g, drop, p.dropout_prob,
+               p.noise_prop, p.noise_std_m, p.min_range_m, poses, ranges)
         return poses, ranges
 
 
 @njit(cache=True)
 def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, x0, y0, h, nx, ny,
-           starts, items, specular, cos_specular, u, g, lost, noise_prop, noise_std, min_range,
-           poses, ranges):
+           starts, items, specular, cos_specular, u, g, drop, dropout_prob, noise_prop, noise_std,
+           min_range, poses, ranges):
     """The compiled body of :meth:`SonarRing.sense`: the same arithmetic, in the same order, as
     :meth:`SonarRing.world_poses` and :meth:`SonarRing.true_ranges` then the noise model of
     the module's docstring, written into ``poses (n, 3)`` and ``ranges (n,)``."""
@@ -235,6 +235,6 @@ def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, x0
             r = math.inf
         if t < min_range:  # true echoes closer than the minimum range
             r = min_range
-        if not echo or lost[i]:
+        if not echo or drop[i] < dropout_prob:
             r = math.inf
         ranges[i] = r
