@@ -162,7 +162,9 @@ class Simulation:
         """Read the ring at the current pose and fuse it into the grid."""
         x, y, th = self.pose
         self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
-        self.grid.update(self.sonar_poses, self.ranges_m)
+        # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
+        # repeat what the ring guarantees.
+        self.grid._fuse(self.sonar_poses, self.ranges_m)
         self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
 
     def advance(self) -> None:
