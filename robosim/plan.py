@@ -63,6 +63,12 @@ GOAL_OPEN_M = 1.2
 #: before the run is given up.
 SOFT_OBSTACLE_COST = 50.0
 BREACH_NEAR_M = 1.5
+#: On that field, an obstacle cell that echoes marked but none from within ``inspect_m``
+#: crossed with its arc (a cell not yet looked at up close) costs this much instead: the
+#: breaches that are only readings from afar are tried first, and the clock does not run at one.
+#: A one-metre gap beside a maze's border is smeared shut by every beam that grazes it from a
+#: distance; the walls round the robot, which it has driven along, have been looked at.
+SOFT_UNINSPECTED_COST = 10.0
 #: A cell decided an obstacle is held as one by the planner until it has been decided empty for
 #: this long, seconds (see ``Planner._update_held``).
 HOLD_RELEASE_S = 1.0
@@ -92,7 +98,11 @@ class PlannerParams(SteeringParams):
     cells per cell of it); ``confirm_m``: an obstacle cell is *confirmed* once the arc of an
     echo from within this range, metres, has crossed it (the arc of a 15° beam is then at most
     0.52 m wide), and unconfirmed obstacle cells cost ``unconfirmed_cost`` cells of empty travel
-    instead of being impassable (see :class:`Planner`); ``w_cost``: weight of the fall of the
+    instead of being impassable (see :class:`Planner`); ``inspect_m``: an obstacle cell is
+    *inspected* once the arc of an echo from within this range, metres, has crossed it (the arc
+    of a 15° beam at 1 m is 0.26 m wide, about a cell of a maze's grid): while the goal is
+    unreachable, breaches not yet inspected are gone to first, and the run is reported stuck
+    only at an inspected one (see :class:`Planner`); ``w_cost``: weight of the fall of the
     cost-to-go along a direction, per look-ahead length (following the field through empty cells
     scores 1); ``stuck_after_s``:
     how long, seconds, the goal must stay unreachable with the robot at the cheapest breach (see
@@ -119,12 +129,16 @@ class PlannerParams(SteeringParams):
     near_cost: float = 3.0
     confirm_m: float = 2.0
     unconfirmed_cost: float = 20.0
+    inspect_m: float = 1.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.unknown_cost < 1.0:
             raise ValueError(
                 f"controller.params.unknown_cost: must be >= 1, got {self.unknown_cost}")
+        if not (math.isfinite(self.inspect_m) and self.inspect_m >= 0.0):
+            raise ValueError("controller.params.inspect_m: must be a finite number >= 0, "
+                             f"got {self.inspect_m}")
         if not self.unconfirmed_cost >= 1.0:
             raise ValueError("controller.params.unconfirmed_cost: must be >= 1 (inf allowed), "
                              f"got {self.unconfirmed_cost}")
@@ -164,6 +178,9 @@ class Planner:
     a coarse cell that a wall only crosses flips between the three states from one reading to
     the next). A cell holding a remembered echo within ``echo_block_m`` of the robot is an
     obstacle whatever it was decided (a wall the sonars see there, in a coarse cell decided empty).
+    A cell the robot's centre has come within half a cell of (see ``_update_visited``) is
+    planned as empty whatever the grid says: the robot stood there; in a one-metre passage the
+    arcs of grazing echoes close the way behind it otherwise.
 
     The robot's cell and the goal cell are never blocked, nor are the grown (not the decided)
     obstacle cells within the growth radius of them when they lie in a grown obstacle: the robot
@@ -193,8 +210,11 @@ class Planner:
     rays stopping at obstacle cells): toward the cheapest breach of what closes the goal off, a
     passage that readings from afar may have smeared shut. Only while that breach (the first
     obstacle cell down the soft field from the robot) lies within :data:`BREACH_NEAR_M` (at
-    least two cells) does the clock run: after ``stuck_after_s`` the controller reports
-    ``stuck``.
+    least two cells), and has been inspected (an echo from within ``inspect_m`` crossed it, or
+    no echo ever marked it: a grid made by hand), does the clock run: after ``stuck_after_s``
+    the controller reports ``stuck``. Cells echoes marked but none inspected cost only
+    :data:`SOFT_UNINSPECTED_COST` on the soft field, so the robot goes to look at the breaches
+    it has seen only from afar first.
     """
 
     name = "planner"
@@ -204,7 +224,9 @@ class Planner:
         self.p = PlannerParams(**params)
         self.dirs = control.candidate_directions(self.p)
         self.last_choice: float | None = None
-        self._dec: np.ndarray | None = None
+        self._dec: np.ndarray | None = None  # the decisions planned on (visited cells empty)
+        self._raw: np.ndarray | None = None  # the grid's own decisions the field was made from
+        self._visited: np.ndarray | None = None  # cells the robot stood in (_update_visited)
         self._goal_rc: tuple[int, int] | None = None
         self._opened_at: tuple[int, int] | None = None  # the robot cell the field depends on
         self._field: np.ndarray | None = None
@@ -217,6 +239,8 @@ class Planner:
         #: occupied band covered (see ``_update_confirmed``).
         self._confirmed: np.ndarray | None = None
         self._marked: np.ndarray | None = None
+        #: Cells the arc of an echo from within ``inspect_m`` crossed.
+        self._inspected: np.ndarray | None = None
         #: Diagnostics: fields computed, the obstacle growth (cells) of the current field,
         #: whether it was planned on the held decisions, and whether it needed the cells by the
         #: robot or the goal opened.
@@ -225,24 +249,29 @@ class Planner:
         self.held_used = True
         self.last_resort = False
         self.breach_m = math.nan  # while unreachable: the distance to the cheapest breach, m
+        self.breach_inspected = True  # ... and whether it was looked at up close
 
     # -- the field
     def field(self, obs: Observation) -> np.ndarray:
         """The cost-to-go field (cells) for this observation, ``(ny, nx)``; cached."""
         grid = obs.grid
-        dec = grid.decisions()
+        raw = grid.decisions()
         robot_rc = _clip_cell(grid, obs.x_m, obs.y_m)
         goal_rc = _clip_cell(grid, *obs.goal_xy)
-        changed = self._dec is None or self._dec.shape != dec.shape or not np.array_equal(
-            self._dec, dec)
-        self._update_held(dec, obs.time_s)
-        conf_changed = self._update_confirmed(obs, dec)
+        changed = self._raw is None or self._raw.shape != raw.shape or not np.array_equal(
+            self._raw, raw)
+        visited_changed = self._update_visited(obs, raw)
+        self._update_held(raw, obs.time_s)
+        conf_changed = self._update_confirmed(obs, raw)
+        dec = raw.copy()
+        dec[self._visited] = evidence.EMPTY
         plan_dec = dec.copy()
-        plan_dec[self._held | self._echo_cells(obs)] = evidence.OBSTACLE
+        plan_dec[(self._held | self._echo_cells(obs)) & ~self._visited] = evidence.OBSTACLE
         f = self._field
         stale = (
             f is None
             or changed
+            or visited_changed
             or goal_rc != self._goal_rc
             or not np.array_equal(plan_dec, self._plan_dec)
             or not np.isfinite(f[robot_rc])
@@ -250,8 +279,34 @@ class Planner:
             or conf_changed
         )
         if stale:
+            self._raw = raw.copy()
             self._compute(dec, plan_dec, robot_rc, goal_rc, grid, obs.goal_xy)
         return self._field
+
+    def _update_visited(self, obs: Observation, raw: np.ndarray) -> bool:
+        """Mark the cells whose centres the robot's centre has come within half a cell of (the
+        cell holding it at least): the robot stood there, so it fits there, whatever the sonars
+        later say. Returns whether a newly marked cell is not decided empty (the field changes).
+
+        In a one-metre passage every beam along it grazes its walls, and the arcs of those
+        echoes close the passage behind the robot that drove through it: without this, a robot
+        in a dead-end pocket finds its way in shut and the goal unreachable. (A planner's map
+        clearing the robot's footprint is common practice, e.g. ROS costmaps' footprint
+        clearing.)"""
+        grid = obs.grid
+        if self._visited is None or self._visited.shape != raw.shape:
+            self._visited = np.zeros(raw.shape, dtype=bool)
+        r0, c0 = _clip_cell(grid, obs.x_m, obs.y_m)
+        rows, cols = r0 + _SQUARE3[:, 0], c0 + _SQUARE3[:, 1]
+        ok = grid.inside(rows, cols)
+        rows, cols = rows[ok], cols[ok]
+        x, y = grid.cell_center(rows, cols)
+        near = np.hypot(x - obs.x_m, y - obs.y_m) <= grid.cell_size_m / 2.0
+        near |= (rows == r0) & (cols == c0)
+        rows, cols = rows[near], cols[near]
+        new = ~self._visited[rows, cols]
+        self._visited[rows, cols] = True
+        return bool((new & (raw[rows, cols] != evidence.EMPTY)).any())
 
     def _echo_cells(self, obs: Observation) -> np.ndarray:
         """The cells, ``(ny, nx)`` bool, holding a remembered echo point within ``echo_block_m``
@@ -271,8 +326,9 @@ class Planner:
         """Mark the cells this step's echoes can have made obstacles (*marked*: the beam's width,
         from the grid's model's divergence, at the echo's range, as deep as the model's occupied
         band, its range error either side plus half a cell), and *confirm* the cells the arc
-        itself crosses for the echoes from within ``confirm_m``; a cell decided empty loses both
-        marks. Returns whether the set of unconfirmed cells (see :meth:`unconfirmed`) changed.
+        itself crosses for the echoes from within ``confirm_m`` (and *inspect* those of them
+        from within ``inspect_m``); a cell decided empty loses every mark. Returns whether the
+        set of unconfirmed cells (see :meth:`unconfirmed`) changed.
 
         Only there, up close and on the arc, does a reading say where a wall is: a far echo's
         arc is wide (a beam along a narrow passage grazes its walls and marks the whole width at
@@ -282,11 +338,13 @@ class Planner:
         if self._confirmed is None or self._confirmed.shape != dec.shape:
             self._confirmed = np.zeros(dec.shape, dtype=bool)
             self._marked = np.zeros(dec.shape, dtype=bool)
+            self._inspected = np.zeros(dec.shape, dtype=bool)
         obstacle = dec == evidence.OBSTACLE
         before = obstacle & self._marked & ~self._confirmed
         empty = dec == evidence.EMPTY
         self._confirmed &= ~empty
         self._marked &= ~empty
+        self._inspected &= ~empty
         r = np.asarray(obs.ranges_m, dtype=np.float64)
         poses = np.asarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
         ok = np.isfinite(r)
@@ -313,6 +371,9 @@ class Planner:
             near = near.ravel()
             sel = inside & near & mid.ravel()
             self._confirmed[rows[sel], cols[sel]] = True
+            close = np.broadcast_to((r[ok] <= self.p.inspect_m)[:, None, None], x.shape)
+            sel &= close.ravel()
+            self._inspected[rows[sel], cols[sel]] = True
             # The model credits every cell that reaches into the beam, by up to half a cell
             # beyond the sampled cone and band: a cell round each sample is marked too.
             step_marks = np.zeros(dec.shape, dtype=bool)
@@ -413,7 +474,7 @@ class Planner:
             # off; only once the robot stands at it (and it still holds) does the clock run.
             soft, breach_m = self._soft_field(obs, robot_rc)
             self.breach_m = breach_m
-            if breach_m <= max(BREACH_NEAR_M, 2.0 * cs):
+            if breach_m <= max(BREACH_NEAR_M, 2.0 * cs) and self.breach_inspected:
                 if self._unreachable_since is None:
                     self._unreachable_since = obs.time_s
                 if obs.time_s - self._unreachable_since >= p.stuck_after_s - 1e-9:
@@ -445,14 +506,25 @@ class Planner:
         dec = self._dec
         cost = traversal_cost(dec, inflate_cells=0, unknown_cost=self.p.unknown_cost)
         cost[~np.isfinite(cost)] = SOFT_OBSTACLE_COST
+        far = self.uninspected(dec)
+        cost[far] = SOFT_UNINSPECTED_COST
         goal_rc = _clip_cell(grid, *obs.goal_xy)
         soft = cost_to_go(cost, goal_rc)
         self.replans += 1
         r, c = _first_blocked(soft, dec == evidence.OBSTACLE, robot_rc[0], robot_rc[1])
+        self.breach_inspected = r < 0 or not far[r, c]
         if r < 0:
             return soft, 0.0
         bx, by = grid.cell_center(r, c)
         return soft, float(math.hypot(float(bx) - obs.x_m, float(by) - obs.y_m))
+
+    def uninspected(self, decisions: np.ndarray) -> np.ndarray:
+        """The obstacle cells of ``decisions`` that echoes marked but none from within
+        ``inspect_m`` crossed with its arc, ``(ny, nx)`` bool: readings from afar, which the
+        unreachable robot goes to look at before it gives up."""
+        if self._marked is None or self._marked.shape != decisions.shape:
+            return np.zeros(decisions.shape, dtype=bool)
+        return (decisions == evidence.OBSTACLE) & self._marked & ~self._inspected
 
     def choose(self, obs: Observation, score: np.ndarray) -> float | None:
         """The best-scoring candidate direction whose centre line is free of obstacle cells for

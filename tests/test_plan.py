@@ -552,3 +552,58 @@ def test_a_wall_seen_only_from_afar_is_passable_at_a_cost_until_seen_up_close():
     cost = plan.traversal_cost(grid.decisions(), inflate_cells=0, unknown_cost=2.0,
                                soft=planner.unconfirmed(grid.decisions()), soft_cost=20.0)
     assert np.isinf(cost[ahead]) and cost[grid.cell_of(5.1, 1.0)] == 20.0
+
+
+def test_cells_the_robot_stood_in_stay_open_behind_it():
+    # A closed box; the robot drove in through its left wall at y = 3 m (the sonars smeared the
+    # one-metre way in shut after it had passed: here the grid simply holds the wall there).
+    grid = grid_with_walls(8.0, 6.0, 0.25, [((3.0, 1.0), (6.0, 1.0)), ((6.0, 1.0), (6.0, 5.0)),
+                                            ((6.0, 5.0), (3.0, 5.0)), ((3.0, 5.0), (3.0, 1.0))])
+    goal = (1.0, 3.0)
+    inside = observe(grid, 4.5, 3.0, 0.0, goal)
+    robot_rc = grid.cell_of(4.5, 3.0)
+    fresh = control.make("planner")
+    assert not np.isfinite(fresh.field(inside)[robot_rc])  # no way out on the grid alone
+    planner = control.make("planner")
+    for k, x in enumerate(np.arange(2.0, 4.5, 0.05)):
+        planner(observe(grid, float(x), 3.0, 0.0, goal, t=0.1 * k))
+    field = planner.field(dataclasses.replace(inside, time_s=3.0))
+    assert np.isfinite(field[robot_rc])  # out the way it came
+    cmd = planner(dataclasses.replace(inside, time_s=3.0))
+    assert not cmd.stuck
+    assert math.cos(planner.last_choice) < -0.9
+
+
+def with_front_echo(obs: Observation, wall_x: float) -> Observation:
+    """``obs`` with the two front sonars (±10°) reading the wall x = ``wall_x`` ahead."""
+    ranges = np.full(16, math.inf)
+    for i in (3, 4):
+        sx, _, th = obs.sonar_poses[i]
+        ranges[i] = (wall_x - sx) / math.cos(th)
+    return dataclasses.replace(obs, ranges_m=ranges)
+
+
+def test_an_echo_from_within_inspect_m_inspects_the_cells_on_its_arc():
+    grid = grid_with_walls(14.4, 8.0, 0.4, ROOM)
+    goal = (10.0, 4.0)
+    wall = grid.decisions() == evidence.OBSTACLE
+    planner = control.make("planner")
+    planner(with_front_echo(observe(grid, 6.75, 4.0, 0.0, goal), 8.0))  # echoes from 1.10 m
+    arc = planner._confirmed & wall
+    assert arc.any()
+    assert (planner.uninspected(grid.decisions()) & arc).sum() == arc.sum()
+    planner(with_front_echo(observe(grid, 7.0, 4.0, 0.0, goal, t=0.1), 8.0))  # from 0.85 m
+    assert not (planner.uninspected(grid.decisions()) & arc).any()
+
+
+def test_no_stuck_clock_at_a_breach_seen_only_from_afar():
+    # The goal walled off (unconfirmed cells impassable too); the robot 1.45 m from the wall's
+    # cells, which an echo from 1.1 m (beyond inspect_m) marked: it must go and look first.
+    grid = grid_with_walls(14.4, 8.0, 0.4, ROOM)
+    planner = plan.Planner(stuck_after_s=2.0, unconfirmed_cost=math.inf)
+    for t in np.arange(0.0, 5.0, 0.5):
+        cmd = planner(with_front_echo(observe(grid, 6.75, 4.0, 0.0, (10.0, 4.0), t=float(t)),
+                                      8.0))
+        assert not cmd.stuck
+        assert planner.breach_m <= 1.5 and not planner.breach_inspected
+    assert math.cos(planner.last_choice) > 0.9 and cmd.v_mps > 0.0  # toward it
