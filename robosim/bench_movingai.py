@@ -2,9 +2,9 @@
 
 Each problem of the scenario file becomes a world: the map's blocked cells as wall outlines
 (``cell_size_m`` metres per map cell), the start at its cell's centre heading straight at the
-goal, the goal at its cell's centre, a time limit of :data:`TIME_FACTOR` times the optimal
-path's time at top speed plus :data:`TIME_EXTRA_S`. The robot knows nothing of the map: it senses
-it with its sonars, like any world. The result of each problem sits beside the scenario's
+goal, the goal at its cell's centre, a time limit from the times of the optimal path and of an
+idealised explorer's (see :data:`TIME_FACTOR`). The robot knows nothing of the map: it senses it
+with its sonars, like any world. The result of each problem sits beside the scenario's
 optimal length (8-connected, scaled to metres), and beside the path of an idealised explorer
 (:mod:`robosim.explorer`: perfect all-round sight out to the sonars' maximum range, perfect
 control, the free-space assumption), which knows nothing of the map either: the optimum is the
@@ -27,26 +27,32 @@ from .maps import MovingAIProblem, cell_center_world, read_map, read_scen
 #: Grid cells per map cell: a one-cell corridor is four grid cells wide, so that walls on both
 #: sides and the robot's inflated footprint still leave free cells between them.
 GRID_CELLS_PER_MAP_CELL = 4
-#: The time limit: four times the time to drive the optimal path at top speed, plus a minute.
-#: The robot knows nothing of the map, and the optimal path is the path of one who knows it all:
-#: on a maze's deep problems even a perfect explorer must first try the dead ends that lead
-#: toward the goal (on several of the deep problems, driving the dead ends that look closer to
-#: the goal than the way out adds more than the optimal path again), and slows for every turn.
-#: Twice the optimal time timed such runs out while they were still making progress. The limit
-#: only ends a run; the path ratio over successes is still reported, so a run that wanders does
-#: not pass as a good one.
-TIME_FACTOR, TIME_EXTRA_S = 4.0, 60.0
+#: The time limit: four times the time to drive the optimal path at top speed, or twice the
+#: time to drive the idealised explorer's path (:mod:`robosim.explorer`) where that is longer,
+#: plus a minute. The robot knows nothing of the map, and the optimal path is the path of one who
+#: knows it all: on a maze's deep problems even a perfect explorer must first try the dead ends
+#: that lead toward the goal, and a robot slows for every turn. Twice the optimal time timed
+#: such runs out while they were still making progress; on problem 17 of the deep mazes the
+#: idealised explorer's own path is 3.46 times the optimum, so four times the optimal time left
+#: a robot that slows in turns no chance even on the explorer's path. The limit only ends a
+#: run; the path ratios over successes are still reported, so a run that wanders does not pass
+#: as a good one.
+TIME_FACTOR, EXPLORER_TIME_FACTOR, TIME_EXTRA_S = 4.0, 2.0, 60.0
 
 
 def problem_world(map_path: Path, prob: MovingAIProblem, index: int, *, height: int, width: int,
-                  cell_size_m: float, controller: str, seed: int,
-                  max_speed_mps: float = 0.5) -> dict[str, Any]:
-    """A world dict for one problem (the world-file schema)."""
+                  cell_size_m: float, controller: str, seed: int, max_speed_mps: float = 0.5,
+                  explorer_m: float | None = None) -> dict[str, Any]:
+    """A world dict for one problem (the world-file schema); ``explorer_m``, the idealised
+    explorer's path (metres), raises the time limit where it is long (see :data:`TIME_FACTOR`)."""
     sx, sy = cell_center_world(prob.start_row, prob.start_col, height=height,
                                cell_size_m=cell_size_m)
     gx, gy = cell_center_world(prob.goal_row, prob.goal_col, height=height,
                                cell_size_m=cell_size_m)
     optimal_m = prob.optimal_length * cell_size_m
+    drive_m = TIME_FACTOR * optimal_m
+    if explorer_m is not None and math.isfinite(explorer_m):
+        drive_m = max(drive_m, EXPLORER_TIME_FACTOR * explorer_m)
     return {
         "name": f"{map_path.stem} problem {index}",
         "arena": {"width": width * cell_size_m, "height": height * cell_size_m},
@@ -58,7 +64,7 @@ def problem_world(map_path: Path, prob: MovingAIProblem, index: int, *, height: 
         "grid": {"cell_size": cell_size_m / GRID_CELLS_PER_MAP_CELL},
         "controller": {"type": controller},
         "limits": {
-            "max_time": round(TIME_FACTOR * optimal_m / max_speed_mps + TIME_EXTRA_S, 1),
+            "max_time": round(drive_m / max_speed_mps + TIME_EXTRA_S, 1),
             "goal_tolerance": min(0.4, cell_size_m / 2),
         },
     }
@@ -106,11 +112,12 @@ def main(args: argparse.Namespace) -> int:
 
             raise MapError(f"{args.scen}: problem {k}: made for a {prob.width}x{prob.height} map, "
                            f"but {args.map} is {w}x{h}")
-        world = problem_world(args.map, prob, k, height=h, width=w, cell_size_m=args.cell_size,
-                              controller=args.controller, seed=args.seed)
         explorer = explorer_length(occ, (prob.start_row, prob.start_col),
                                    (prob.goal_row, prob.goal_col),
                                    range_cells=pioneer.SONAR_MAX_RANGE_M / args.cell_size)
+        world = problem_world(args.map, prob, k, height=h, width=w, cell_size_m=args.cell_size,
+                              controller=args.controller, seed=args.seed,
+                              explorer_m=explorer * args.cell_size)
         jobs.append(Job(world, extra=(("problem", k), ("bucket", prob.bucket),
                                       ("optimal_m", round(prob.optimal_length * args.cell_size, 4)),
                                       ("explorer_m", round(explorer * args.cell_size, 4)
