@@ -100,7 +100,8 @@ class PlannerParams(SteeringParams):
     0.52 m wide), and unconfirmed obstacle cells cost ``unconfirmed_cost`` cells of empty travel
     instead of being impassable (see :class:`Planner`); ``inspect_m``: an obstacle cell is
     *inspected* once the arc of an echo from within this range, metres, has crossed it (the arc
-    of a 15° beam at 1 m is 0.26 m wide, about a cell of a maze's grid): while the goal is
+    of a 15° beam at 1 m is 0.26 m wide, about a cell of a maze's grid; only cells confirmed as
+    well count, so a value above ``confirm_m`` acts as ``confirm_m``): while the goal is
     unreachable, breaches not yet inspected are gone to first, and the run is reported stuck
     only at an inspected one (see :class:`Planner`); ``w_cost``: weight of the fall of the
     cost-to-go along a direction, per look-ahead length (following the field through empty cells
