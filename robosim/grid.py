@@ -441,9 +441,9 @@ class EvidenceGrid:
         if not _readings_ok(poses, ranges):  # one compiled pass; numpy names the problem
             validate_range(ranges, name="ranges_m")
             raise ValueError("update: sonar poses must be finite")
-        return self._fuse(poses, ranges)
+        return self.update_unchecked(poses, ranges)
 
-    def _fuse(self, poses: np.ndarray, ranges: np.ndarray) -> int:
+    def update_unchecked(self, poses: np.ndarray, ranges: np.ndarray) -> int:
         """:meth:`update` without its checks, for readings already known to pass them: ``poses
         (n, 3)`` and ``ranges (n,)`` C-contiguous float64, poses finite, ranges > 0 (what
         ``SonarRing.sense`` returns). Unchecked input could index outside the grid."""

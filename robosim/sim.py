@@ -164,7 +164,7 @@ class Simulation:
         self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
         # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
         # repeat what the ring guarantees.
-        self.grid._fuse(self.sonar_poses, self.ranges_m)
+        self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
         self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
 
     def advance(self) -> None:
