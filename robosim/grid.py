@@ -323,6 +323,43 @@ def _beam_cells(x_min, y_min, cs, ny, nx, ox, oy, th, half, reach):
     return np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64)
 
 
+@njit(cache=True)
+def _mark_clear(out, x_min, y_min, cs, poses, ranges, eps, half, max_range):
+    """Set ``out[i, j]`` for every cell lying wholly inside the empty zone of a reading with an
+    echo: within the beam's angle and nearer the sonar than ``r - eps``. The sector is convex
+    (half angle < 90°), so a cell is inside when its four corners are."""
+    ny, nx = out.shape
+    cos_h, sin_h = math.cos(half), math.sin(half)
+    for k in range(poses.shape[0]):
+        r = ranges[k]
+        if not (r < max_range):
+            continue  # no echo: a lost reading says nothing sure
+        lo = r - eps
+        if lo <= cs:
+            continue
+        ox, oy, th = poses[k, 0], poses[k, 1], poses[k, 2]
+        sec = _sector(ox, oy, th, half, lo)
+        ux, uy = sec[3], sec[4]
+        # Outward normals of the wedge's two straight sides.
+        lx, ly = ux * cos_h - uy * sin_h, ux * sin_h + uy * cos_h
+        rx, ry = ux * cos_h + uy * sin_h, -ux * sin_h + uy * cos_h
+        nlx, nly, nrx, nry = -ly, lx, ry, -rx
+        i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
+        lo2 = lo * lo
+        for i in range(i0, i1 + 1):
+            ya, yb = y_min + i * cs - oy, y_min + (i + 1) * cs - oy
+            for j in range(j0, j1 + 1):
+                xa, xb = x_min + j * cs - ox, x_min + (j + 1) * cs - ox
+                inside = True
+                for cx in (xa, xb):
+                    for cy in (ya, yb):
+                        if (cx * cx + cy * cy >= lo2 or nlx * cx + nly * cy > 0.0
+                                or nrx * cx + nry * cy > 0.0):
+                            inside = False
+                if inside:
+                    out[i, j] = True
+
+
 # --- the grid -----------------------------------------------------------------------------------
 
 
@@ -428,6 +465,21 @@ class EvidenceGrid:
         ny, nx = self.shape
         return _beam_cells(self.x_min_m, self.y_min_m, self.cell_size_m, ny, nx,
                            float(x_m), float(y_m), float(heading_rad), half, float(reach_m))
+
+    def mark_clear(self, out: np.ndarray, poses: np.ndarray, ranges_m: np.ndarray) -> None:
+        """Set, in ``out (ny, nx)`` bool, the cells that lie wholly inside the empty zone of one
+        of the readings (``poses (n, 3)``, ``ranges_m (n,)`` as for :meth:`update`): within the
+        beam's angle, nearer the sonar than the range less the model's range error. A sonar
+        reports its nearest echo, so nothing the beam meets lies there; readings with no echo
+        mark nothing (a lost echo is not proof of free space)."""
+        mdl = self.model
+        if out.shape != self.shape or out.dtype != np.bool_:
+            raise ValueError(f"out: expected a {self.shape} bool array, got {out.shape} "
+                             f"{out.dtype}")
+        _mark_clear(out, self.x_min_m, self.y_min_m, self.cell_size_m,
+                    np.ascontiguousarray(poses, dtype=np.float64).reshape(-1, 3),
+                    np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1),
+                    mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m)
 
     # -- fusion
     def update(self, poses: np.ndarray, ranges_m: np.ndarray) -> int:

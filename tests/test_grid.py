@@ -220,3 +220,79 @@ def test_masses_of_a_cell_seen_thousands_of_times_never_go_subnormal(rule):
     assert not tiny.any()
     assert np.count_nonzero(m == 0.0) > 0  # some did shrink that far and were flushed
     np.testing.assert_allclose(m.sum(axis=-1), 1.0, atol=1e-12)
+
+
+def _wholly_in_sector(g: EvidenceGrid, ox, oy, th, half, reach) -> np.ndarray:
+    """Brute force: the cells whose four corners lie strictly nearer than ``reach`` and within
+    ``half`` of the axis (a convex sector holds the cell then)."""
+    cs = g.cell_size_m
+    ny, nx = g.shape
+    ok = np.ones((ny, nx), dtype=bool)
+    for di in (0, 1):
+        for dj in (0, 1):
+            cx = g.x_min_m + (np.arange(nx)[None, :] + dj) * cs
+            cy = g.y_min_m + (np.arange(ny)[:, None] + di) * cs
+            dist = np.hypot(cx - ox, cy - oy)
+            ang = np.abs((np.arctan2(cy - oy, cx - ox) - th + np.pi) % (2 * np.pi) - np.pi)
+            ok &= (dist < reach) & (ang <= half)
+    return ok
+
+
+def test_mark_clear_marks_exactly_the_cells_wholly_in_the_empty_zone():
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        cs = float(rng.choice([0.1, 0.25, 0.8]))
+        model = InverseModel(eps_m=float(rng.uniform(0.05, 0.3)),
+                             divergence_rad=math.radians(rng.uniform(5.0, 40.0)))
+        g = EvidenceGrid(width_m=8.0, height_m=6.0, x_min_m=-1.0, y_min_m=0.5,
+                         cell_size_m=cs, model=model)
+        ox, oy = rng.uniform(-2.0, 8.0), rng.uniform(-0.5, 7.5)
+        th = float(rng.uniform(-np.pi, np.pi))
+        r = float(rng.uniform(0.2, 4.9))
+        out = np.zeros(g.shape, dtype=bool)
+        g.mark_clear(out, np.array([[ox, oy, th]]), np.array([r]))
+        want = _wholly_in_sector(g, ox, oy, th, model.divergence_rad / 2, r - model.eps_m)
+        if r - model.eps_m <= cs:
+            want[:] = False  # too short to hold a whole cell: skipped
+        np.testing.assert_array_equal(out, want)
+
+
+def test_mark_clear_ors_into_the_mask_and_skips_lost_echoes():
+    g = EvidenceGrid(width_m=6.0, height_m=2.0, cell_size_m=0.25)
+    out = np.zeros(g.shape, dtype=bool)
+    out[0, 0] = True
+    g.mark_clear(out, np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]]),
+                 np.array([math.inf, g.model.max_range_m]))
+    assert out.sum() == 1 and out[0, 0]  # no echo proves nothing; the mask is only added to
+    g.mark_clear(out, np.array([[0.0, 1.0, 0.0]]), np.array([4.0]))
+    # A 15° beam along y = 1 to 4 m: the two rows beside the axis, from where the beam is half
+    # a metre wide (x = 0.25 / tan 7.5° = 1.9 m) to the last cell nearer than 3.8 m.
+    rows, cols = np.nonzero(out[:, 1:])
+    assert set(rows.tolist()) == {3, 4}
+    assert cols.min() + 1 == 8 and cols.max() + 1 == 14
+    with pytest.raises(ValueError, match="out"):
+        g.mark_clear(np.zeros((2, 2), dtype=bool), np.zeros((1, 3)), np.ones(1))
+
+
+def test_cells_marked_clear_by_the_ring_hold_no_wall():
+    # The sonar reports its nearest echo: in a one-metre corridor no cell it marks clear may
+    # reach into a wall, and the corridor's middle is marked clear ahead of the robot.
+    from robosim.geometry import Capsules
+    from robosim.ring import RingParams, SonarRing
+
+    walls = Capsules(np.array([[-1.0, 0.0], [-1.0, 1.0]]), np.array([[20.0, 0.0], [20.0, 1.0]]),
+                     np.full(2, 0.02))
+    ring = SonarRing(walls, RingParams())
+    g = EvidenceGrid(width_m=12.0, height_m=3.0, x_min_m=-1.0, y_min_m=-1.0, cell_size_m=0.25)
+    rng = np.random.default_rng(3)
+    out = np.zeros(g.shape, dtype=bool)
+    for x in np.arange(0.5, 6.0, 0.5):
+        for y in (0.4, 0.5, 0.6):
+            for th in np.radians([-20.0, -5.0, 0.0, 5.0, 20.0]):
+                poses, ranges = ring.sense(x, y, th, rng)
+                g.mark_clear(out, poses, ranges)
+    rows, cols = np.nonzero(out)
+    _, y0 = g.cell_center(rows, cols)
+    assert (np.abs(y0 - 0.5) <= 0.5 - 0.02 - 0.125 + 1e-9).all()  # inside the corridor
+    ahead = (np.abs(y0 - 0.5) < 0.25)
+    assert ahead.sum() >= 20
