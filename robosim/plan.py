@@ -174,14 +174,18 @@ class Planner:
     narrow passage grazes its walls and its arc marks the passage's whole width at that range,
     and the occupied band is deeper than a quarter-metre cell, so a passage may look shut; the
     field then goes through it when the way round is long, and up close the sonars either
-    empty it or confirm it. A cell decided an obstacle is held as one until it has been
+    empty it or confirm it; a confirmed cell stays confirmed (a wall seen up close stays a
+    wall when a grazing beam turns its cell empty for a step) until a beam proves it free (see
+    below). A cell decided an obstacle is held as one until it has been
     decided empty, without a break, for :data:`HOLD_RELEASE_S` (see ``_update_held``: under DSmH
     a coarse cell that a wall only crosses flips between the three states from one reading to
     the next). A cell holding a remembered echo within ``echo_block_m`` of the robot is an
     obstacle whatever it was decided (a wall the sonars see there, in a coarse cell decided empty).
     A cell the robot's centre has come within half a cell of (see ``_update_visited``) is
     planned as empty whatever the grid says: the robot stood there; in a one-metre passage the
-    arcs of grazing echoes close the way behind it otherwise.
+    arcs of grazing echoes close the way behind it otherwise. So is a cell that has lain wholly
+    inside the empty part of a beam, nearer than its echo (see ``_update_carved``): the sonar
+    reports its nearest echo, so no wall lies there, whatever the arcs of other beams put on it.
 
     The robot's cell and the goal cell are never blocked, nor are the grown (not the decided)
     obstacle cells within the growth radius of them when they lie in a grown obstacle: the robot
@@ -228,6 +232,7 @@ class Planner:
         self._dec: np.ndarray | None = None  # the decisions planned on (visited cells empty)
         self._raw: np.ndarray | None = None  # the grid's own decisions the field was made from
         self._visited: np.ndarray | None = None  # cells the robot stood in (_update_visited)
+        self._carved: np.ndarray | None = None  # cells a beam reached past (_update_carved)
         self._goal_rc: tuple[int, int] | None = None
         self._opened_at: tuple[int, int] | None = None  # the robot cell the field depends on
         self._field: np.ndarray | None = None
@@ -262,12 +267,14 @@ class Planner:
         changed = self._raw is None or self._raw.shape != raw.shape or not np.array_equal(
             self._raw, raw)
         visited_changed = self._update_visited(obs, raw)
+        visited_changed |= self._update_carved(obs, raw)
         self._update_held(raw, obs.time_s)
         conf_changed = self._update_confirmed(obs, raw)
+        free = self._visited | self._carved
         dec = raw.copy()
-        dec[self._visited] = evidence.EMPTY
+        dec[free] = evidence.EMPTY
         plan_dec = dec.copy()
-        plan_dec[(self._held | self._echo_cells(obs)) & ~self._visited] = evidence.OBSTACLE
+        plan_dec[(self._held | self._echo_cells(obs)) & ~free] = evidence.OBSTACLE
         f = self._field
         stale = (
             f is None
@@ -309,6 +316,22 @@ class Planner:
         self._visited[rows, cols] = True
         return bool((new & (raw[rows, cols] != evidence.EMPTY)).any())
 
+    def _update_carved(self, obs: Observation, raw: np.ndarray) -> bool:
+        """Mark the cells lying wholly inside the empty zone of one of this step's readings
+        (:meth:`EvidenceGrid.mark_clear`): the sonar's nearest echo lies beyond them, so no wall
+        does. Returns whether a newly marked cell is not decided empty (the field changes).
+
+        The inverse model spreads an echo over its beam's whole arc, and DSmH turns the
+        conflict between that arc and the beams that pass through it into unknown mass: the
+        cells of a one-metre passage flip between the three states, and the field's route
+        through the passage with them. A beam reaching past a cell is proof it is free."""
+        if self._carved is None or self._carved.shape != raw.shape:
+            self._carved = np.zeros(raw.shape, dtype=bool)
+        before = self._carved.copy()
+        obs.grid.mark_clear(self._carved, obs.sonar_poses, obs.ranges_m)
+        new = self._carved & ~before
+        return bool((new & (raw != evidence.EMPTY)).any())
+
     def _echo_cells(self, obs: Observation) -> np.ndarray:
         """The cells, ``(ny, nx)`` bool, holding a remembered echo point within ``echo_block_m``
         of the robot: a wall the sonars see there, whatever the (coarse) cells were decided."""
@@ -328,8 +351,9 @@ class Planner:
         from the grid's model's divergence, at the echo's range, as deep as the model's occupied
         band, its range error either side plus half a cell), and *confirm* the cells the arc
         itself crosses for the echoes from within ``confirm_m`` (and *inspect* those of them
-        from within ``inspect_m``); a cell decided empty loses every mark. Returns whether the
-        set of unconfirmed cells (see :meth:`unconfirmed`) changed.
+        from within ``inspect_m``); a cell decided empty loses its mark, and only a cell
+        marked clear (see ``_update_carved``) loses its confirmation and inspection. Returns
+        whether the set of unconfirmed cells (see :meth:`unconfirmed`) changed.
 
         Only there, up close and on the arc, does a reading say where a wall is: a far echo's
         arc is wide (a beam along a narrow passage grazes its walls and marks the whole width at
@@ -343,9 +367,11 @@ class Planner:
         obstacle = dec == evidence.OBSTACLE
         before = obstacle & self._marked & ~self._confirmed
         empty = dec == evidence.EMPTY
-        self._confirmed &= ~empty
+        # Confirmation and inspection are lost only to proof of free space: a wall's cell that
+        # a grazing beam turns empty for a step is still the wall seen up close.
+        self._confirmed &= ~self._carved
         self._marked &= ~empty
-        self._inspected &= ~empty
+        self._inspected &= ~self._carved
         r = np.asarray(obs.ranges_m, dtype=np.float64)
         poses = np.asarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
         ok = np.isfinite(r)

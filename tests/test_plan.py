@@ -607,3 +607,43 @@ def test_no_stuck_clock_at_a_breach_seen_only_from_afar():
         assert not cmd.stuck
         assert planner.breach_m <= 1.5 and not planner.breach_inspected
     assert math.cos(planner.last_choice) > 0.9 and cmd.v_mps > 0.0  # toward it
+
+
+def test_cells_a_beam_reached_past_are_open_whatever_the_grid_says():
+    # A wall of obstacle cells across the way at x = 3 m, the goal behind it: the hand-made wall
+    # closes the goal off. The front sonars then read 4 m: their beams passed through the wall's
+    # cells, which hold no wall, and the field goes through them.
+    grid = grid_with_walls(8.0, 4.0, 0.25, [((3.1, 0.0), (3.1, 4.0))])
+    goal = (6.0, 2.0)
+    robot_rc = grid.cell_of(1.0, 2.0)
+    blind = observe(grid, 1.0, 2.0, 0.0, goal)
+    assert np.isinf(control.make("planner").field(blind)[robot_rc])
+    ranges = np.full(16, math.inf)
+    ranges[[3, 4]] = 4.0
+    planner = control.make("planner")
+    field = planner.field(dataclasses.replace(blind, ranges_m=ranges))
+    assert np.isfinite(field[robot_rc])
+    opened = planner._carved & (grid.decisions() == evidence.OBSTACLE)
+    assert opened.any() and (grid.cell_center(*np.nonzero(opened))[0] == 3.125).all()
+    # Remembered: the next step, with no echo at all, the way stays open.
+    field = planner.field(dataclasses.replace(blind, time_s=0.1))
+    assert np.isfinite(field[robot_rc])
+
+
+def test_a_wall_seen_up_close_stays_confirmed_when_its_cells_flip_empty():
+    # Under DSmH a wall's coarse cells flip to empty for a step under grazing beams; losing the
+    # confirmation then made the wall soft again, and the field sent the robot back into it.
+    grid = grid_with_walls(14.4, 8.0, 0.4, ROOM)
+    goal = (10.0, 4.0)
+    wall = grid.decisions() == evidence.OBSTACLE
+    planner = control.make("planner")
+    planner(with_front_echo(observe(grid, 6.75, 4.0, 0.0, goal), 8.0))
+    arc = planner._confirmed & wall
+    assert arc.any()
+    m = grid.copy_masses()
+    m[arc] = (1.0, 0.0, 0.0)
+    flipped = EvidenceGrid.from_masses(m, cell_size_m=grid.cell_size_m)
+    planner(observe(flipped, 6.75, 4.0, 0.0, goal, t=0.1))
+    planner(observe(grid, 6.75, 4.0, 0.0, goal, t=0.2))
+    assert not (planner.unconfirmed(grid.decisions()) & arc).any()
+    assert (planner._confirmed & arc).sum() == arc.sum()
