@@ -174,8 +174,11 @@ class SteeringParams:
     emptiness along the direction (mean m_E) and keeping the current heading; ``clearance_m``:
     the gap kept on each side of the robot's body to obstacle cells and remembered echoes;
     ``slow_m``: within this distance of an echo ahead of its front the robot slows down
-    linearly; ``turn_gain``: rad/s per rad of heading error; ``step_m``: how far ahead the
-    place the robot steers to lies (two of the paper's cells).
+    linearly; ``brake_mps2``: when > 0, the robot instead drives near an echo ahead no faster
+    than it can stop from, decelerating at this rate (m/s², below the drive's limit for a
+    margin), short of ``clearance_m`` and of one step's travel at top speed; ``turn_gain``:
+    rad/s per rad of heading error; ``step_m``: how far ahead the place the robot steers to
+    lies (two of the paper's cells).
     """
 
     lookahead_m: float = 3.2
@@ -185,6 +188,7 @@ class SteeringParams:
     w_heading: float = 0.25
     clearance_m: float = 0.12
     slow_m: float = 1.0
+    brake_mps2: float = 0.0
     turn_gain: float = 2.0
     step_m: float = 1.6
 
@@ -280,8 +284,13 @@ def drive_toward(obs: Observation, direction_rad: float, p: SteeringParams) -> C
     omega = float(np.clip(p.turn_gain * err, -obs.max_turn_rate_radps, obs.max_turn_rate_radps))
     ahead = float(echo_free_distance(obs, np.array([obs.heading_rad]),
                                      HALF_WIDTH_M + p.clearance_m)[0]) - FRONT_M
-    room = (ahead - p.clearance_m) / max(p.slow_m, 1e-6)
-    v = obs.max_speed_mps * float(np.clip(room, 0.0, 1.0)) * max(0.0, math.cos(err)) ** 2
+    gap = ahead - p.clearance_m
+    if p.brake_mps2 > 0.0:
+        gap -= obs.max_speed_mps * obs.dt_s  # the command holds for a step before the next
+        v = min(obs.max_speed_mps, math.sqrt(2.0 * p.brake_mps2 * max(gap, 0.0)))
+    else:
+        v = obs.max_speed_mps * float(np.clip(gap / max(p.slow_m, 1e-6), 0.0, 1.0))
+    v *= max(0.0, math.cos(err)) ** 2
     dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
     v = min(v, max(dist_goal, 0.05))  # arrive, do not overshoot
     return Command(v, omega)

@@ -114,6 +114,11 @@ class PlannerParams(SteeringParams):
     (short, so that the robot follows the field's slope, which keeps it off walls and at speed,
     rather than the longest straight run).
 
+    ``brake_mps2`` (0.5 m/s², half the Pioneer's acceleration limit, where ``reactive`` keeps
+    the paper-era linear ``slow_m`` ramp): the robot drives near an echo ahead no faster than
+    it can stop from (:func:`robosim.control.drive_toward`); the ramp kept it below top speed
+    within 1.1 m of every wall ahead: 48% of the steps of one deep maze problem (number 3).
+
     ``w_empty`` and ``w_heading`` weigh the same terms as for ``reactive`` (mean m_E out to
     ``lookahead_m``; keeping the direction chosen last step); ``lookahead_m`` also caps the
     corridor check of :meth:`Planner.choose`. ``w_goal`` is not used: the field replaces the
@@ -121,6 +126,7 @@ class PlannerParams(SteeringParams):
     """
 
     unknown_cost: float = 2.0
+    brake_mps2: float = 0.5
     inflate_m: float = pioneer.FOOTPRINT_RADIUS_M
     w_cost: float = 1.0
     stuck_after_s: float = 2.0

@@ -647,3 +647,31 @@ def test_a_wall_seen_up_close_stays_confirmed_when_its_cells_flip_empty():
     planner(observe(grid, 6.75, 4.0, 0.0, goal, t=0.2))
     assert not (planner.unconfirmed(grid.decisions()) & arc).any()
     assert (planner._confirmed & arc).sum() == arc.sum()
+
+
+def test_braking_profile_near_an_echo_ahead_and_the_linear_ramp_kept_for_reactive():
+    grid = grid_with_walls(8.0, 4.0, 0.25, [])
+    front, cl = control.FRONT_M, 0.12
+
+    def v_at(params, gap_m):  # gap: from the robot's front to the echo, less the clearance
+        obs = dataclasses.replace(observe(grid, 1.0, 2.0, 0.0, (7.5, 2.0)),
+                                  echo_points=np.array([[1.0 + front + cl + gap_m, 2.0]]))
+        return control.drive_toward(obs, 0.0, params).v_mps
+
+    braking = plan.PlannerParams()
+    assert braking.brake_mps2 == 0.5 and control.SteeringParams().brake_mps2 == 0.0
+    for gap in (0.06, 0.1, 0.2, 0.3):
+        want = min(0.5, math.sqrt(2 * 0.5 * (gap - 0.5 * 0.1)))
+        assert v_at(braking, gap) == pytest.approx(want)
+        assert v_at(control.SteeringParams(), gap) == pytest.approx(0.5 * gap / 1.0)
+    assert v_at(braking, 0.04) == 0.0 and v_at(braking, 1.0) == 0.5
+
+    # Driven by it at top speed toward a wall, with the drive's own acceleration limit
+    # (1 m/s²) and one step's delay, the front stops short of the clearance, not far short.
+    wall_x, x, v = 5.0, 1.0, 0.5
+    for _ in range(100):
+        obs = dataclasses.replace(observe(grid, x, 2.0, 0.0, (7.5, 2.0)),
+                                  echo_points=np.array([[wall_x, 2.0]]))
+        x += v * 0.1
+        v += float(np.clip(control.drive_toward(obs, 0.0, braking).v_mps - v, -0.1, 0.1))
+    assert wall_x - cl - 0.06 < x + front <= wall_x - cl  # within one step's travel of it
