@@ -272,8 +272,8 @@ class Planner:
         goal_rc = _clip_cell(grid, *obs.goal_xy)
         changed = self._raw is None or self._raw.shape != raw.shape or not np.array_equal(
             self._raw, raw)
-        visited_changed = self._update_visited(obs, raw)
-        visited_changed |= self._update_carved(obs, raw)
+        free_changed = self._update_visited(obs, raw)
+        free_changed |= self._update_carved(obs, raw)
         self._update_held(raw, obs.time_s)
         conf_changed = self._update_confirmed(obs, raw)
         free = self._visited | self._carved
@@ -285,7 +285,7 @@ class Planner:
         stale = (
             f is None
             or changed
-            or visited_changed
+            or free_changed
             or goal_rc != self._goal_rc
             or not np.array_equal(plan_dec, self._plan_dec)
             or not np.isfinite(f[robot_rc])
@@ -330,7 +330,9 @@ class Planner:
         The inverse model spreads an echo over its beam's whole arc, and DSmH turns the
         conflict between that arc and the beams that pass through it into unknown mass: the
         cells of a one-metre passage flip between the three states, and the field's route
-        through the passage with them. A beam reaching past a cell is proof it is free."""
+        through the passage with them. A beam reaching past a cell is proof it is free (unless
+        the sonar missed a wall at grazing incidence, the ring's ``specular`` option, which the
+        inverse model takes for free space too)."""
         if self._carved is None or self._carved.shape != raw.shape:
             self._carved = np.zeros(raw.shape, dtype=bool)
         before = self._carved.copy()
