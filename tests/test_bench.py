@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -96,3 +97,34 @@ def test_deep_trap_solved_by_planner_not_reactive(controller, expected):
     world = load_world(PAPER / "10_deep_u_trap.yaml").with_overrides(controller=controller)
     r = sim.run(world)
     assert r.success == expected and not r.collisions
+
+
+#: Two rooms side by side, joined only by a 1 m corridor along the map's bottom border, entered
+#: and left through 1 m gaps: the passages of the deep mazes' borders, small.
+BORDER_PASSAGE = ["############",
+                  "#....##....#",
+                  "#....##....#",
+                  "#....##....#",
+                  "#....##....#",
+                  "#....##....#",
+                  "#.########.#",
+                  "#..........#",
+                  "############"]
+
+
+@pytest.mark.parametrize("controller, expected", [("reactive", False), ("planner", True)])
+def test_a_one_metre_border_passage_is_found_and_driven(tmp_path, controller, expected):
+    from robosim import sim
+    from robosim.bench_movingai import problem_world
+    from robosim.maps import MovingAIProblem
+    from robosim.world import world_from_dict
+
+    path = tmp_path / "rooms.map"
+    rows = "\n".join(BORDER_PASSAGE).replace("#", "@")
+    path.write_text(f"type octile\nheight 9\nwidth 12\nmap\n{rows}\n")
+    # Row 3, col 2 to row 3, col 9: a diagonal step, down, along, up, a diagonal, one step.
+    prob = MovingAIProblem(0, "rooms.map", 12, 9, 2, 3, 9, 3, 15.0 + 2.0 * math.sqrt(2.0))
+    world = world_from_dict(problem_world(path, prob, 0, height=9, width=12, cell_size_m=1.0,
+                                          controller=controller, seed=0), source="rooms")
+    r = sim.run(world)
+    assert r.success == expected and not r.collisions, r.reason
