@@ -224,15 +224,26 @@ def echo_free_distance(obs: Observation, directions_rad: np.ndarray,
                        half_width_m: float) -> np.ndarray:
     """Distance (m, from the robot's centre) along each direction to the nearest remembered
     echo inside the corridor of half width ``half_width_m``; ``inf`` where there is none."""
-    pts = obs.echo_points
-    if len(pts) == 0:
-        return np.full(len(directions_rad), np.inf)
-    dx, dy = pts[:, 0] - obs.x_m, pts[:, 1] - obs.y_m
-    c, s = np.cos(directions_rad)[:, None], np.sin(directions_rad)[:, None]
-    along = c * dx[None, :] + s * dy[None, :]
-    lateral = np.abs(-s * dx[None, :] + c * dy[None, :])
-    inside = (along > 0.0) & (lateral <= half_width_m)
-    return np.where(inside, along, np.inf).min(axis=1)
+    dirs = np.asarray(directions_rad, dtype=np.float64).reshape(-1)
+    out = np.full(len(dirs), np.inf)
+    pts = np.asarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)
+    if len(pts):
+        _echo_free(float(obs.x_m), float(obs.y_m), pts, np.cos(dirs), np.sin(dirs),
+                   float(half_width_m), out)
+    return out
+
+
+@njit(cache=True)
+def _echo_free(x, y, pts, c, s, half_w, out):
+    """The loop of :func:`echo_free_distance`, into ``out``: compiled, since the memory holds
+    about 1,400 points and the planner asks for 72 directions twice a step (numpy's
+    temporaries made it a quarter of the step). NaN points fail every test."""
+    for k in range(pts.shape[0]):
+        dx, dy = pts[k, 0] - x, pts[k, 1] - y
+        for i in range(c.shape[0]):
+            along = c[i] * dx + s[i] * dy
+            if along > 0.0 and abs(-s[i] * dx + c[i] * dy) <= half_w and along < out[i]:
+                out[i] = along
 
 
 def grid_free_length(obs: Observation, directions_rad: np.ndarray, length_m: float,
