@@ -76,6 +76,11 @@ HOLD_RELEASE_S = 1.0
 #: obstacle cells (``choose_direction``'s look-ahead): the front of the body and a margin. Echoes
 #: just ahead are checked by ``choose_direction`` as well.
 CHECK_M = 0.3
+#: Echoes confirm the cells their arc crosses this far (metres) beyond the range: a wall's
+#: material lies behind the surface the echo came from, and where a wall's surface lies on a
+#: cell boundary (a grid map's walls) the arc at the range itself falls in the free cell in
+#: front of it. Five times the sonars' default range noise.
+CONFIRM_BEYOND_M = 0.05
 #: Offsets of a cell's 3 x 3 neighbourhood (rows, cols).
 _SQUARE3 = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 2)
 
@@ -358,7 +363,8 @@ class Planner:
         """Mark the cells this step's echoes can have made obstacles (*marked*: the beam's width,
         from the grid's model's divergence, at the echo's range, as deep as the model's occupied
         band, its range error either side plus half a cell), and *confirm* the cells the arc
-        itself crosses for the echoes from within ``confirm_m`` (and *inspect* those of them
+        crosses :data:`CONFIRM_BEYOND_M` beyond the range for the echoes from within
+        ``confirm_m`` (and *inspect* those of them
         from within ``inspect_m``); a cell decided empty loses its mark, and only a cell
         marked clear (see ``_update_carved``) loses its confirmation and inspection. Returns
         whether the set of unconfirmed cells (see :meth:`unconfirmed`) changed.
@@ -393,14 +399,15 @@ class Planner:
             n_across = max(3, math.ceil(div * r_max / step) + 1)
             across = np.linspace(-div / 2.0, div / 2.0, n_across)
             along = np.linspace(-depth, depth, max(3, math.ceil(2.0 * depth / step) + 1) | 1)
+            along = np.append(along, CONFIRM_BEYOND_M)  # the confirming arc, last
             rr = r[ok][:, None, None] + along[None, None, :]
             a = poses[ok, 2][:, None, None] + across[None, :, None]
             x = poses[ok, 0][:, None, None] + rr * np.cos(a)
             y = poses[ok, 1][:, None, None] + rr * np.sin(a)
             near = np.broadcast_to((r[ok] <= self.p.confirm_m)[:, None, None], x.shape)
-            # Confirmed: only the cells the echo's arc itself crosses (the middle of the band).
+            # Confirmed: only the cells the arc just beyond the echo's range crosses.
             mid = np.zeros(x.shape, dtype=bool)
-            mid[:, :, len(along) // 2] = True
+            mid[:, :, -1] = True
             rows, cols = grid.cell_of(x.ravel(), y.ravel())
             inside = grid.inside(rows, cols)
             near = near.ravel()

@@ -675,3 +675,21 @@ def test_braking_profile_near_an_echo_ahead_and_the_linear_ramp_kept_for_reactiv
         x += v * 0.1
         v += float(np.clip(control.drive_toward(obs, 0.0, braking).v_mps - v, -0.1, 0.1))
     assert wall_x - cl - 0.06 < x + front <= wall_x - cl  # within one step's travel of it
+
+
+def test_an_echo_from_a_wall_on_a_cell_boundary_confirms_the_wall_cell():
+    # A grid map's walls lie on cell boundaries: the arc at the echo's range falls in the free
+    # cell in front of the wall; the wall's own cell, just beyond the range, is the one to
+    # confirm (else it stays soft, and the field runs through the wall's unseen inside).
+    grid = grid_with_walls(8.0, 4.0, 0.25, [((5.1, 0.0), (5.1, 4.0))])  # cells x 5.0-5.25
+    planner = control.make("planner")
+    obs = observe(grid, 3.5, 2.0, 0.0, (7.0, 2.0))
+    ranges = np.full(16, math.inf)
+    for i in (3, 4):  # the ±10° sonars: the nearest echo comes along the fan's inner edge
+        sx, _, th = obs.sonar_poses[i]
+        ranges[i] = (5.0 - sx) / math.cos(abs(th) - math.radians(7.5))
+    planner(dataclasses.replace(obs, ranges_m=ranges))
+    wall_cell, in_front = grid.cell_of(5.1, 2.0), grid.cell_of(4.9, 2.0)
+    assert planner._confirmed[wall_cell]
+    assert not planner._confirmed[in_front]
+    assert not planner.unconfirmed(grid.decisions())[wall_cell]
