@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from robosim import evidence, pioneer
+from robosim.geometry import Capsules
 from robosim.grid import EvidenceGrid, _wedge_box
+from robosim.ring import RingParams, SonarRing
 from robosim.sonar import InverseModel, inverse_model
 
 RULES = ["dsmh", "dempster", "pcr5", "logodds"]
@@ -277,9 +279,6 @@ def test_mark_clear_ors_into_the_mask_and_skips_lost_echoes():
 def test_cells_marked_clear_by_the_ring_hold_no_wall():
     # The sonar reports its nearest echo: in a one-metre corridor no cell it marks clear may
     # reach into a wall, and the corridor's middle is marked clear ahead of the robot.
-    from robosim.geometry import Capsules
-    from robosim.ring import RingParams, SonarRing
-
     walls = Capsules(np.array([[-1.0, 0.0], [-1.0, 1.0]]), np.array([[20.0, 0.0], [20.0, 1.0]]),
                      np.full(2, 0.02))
     ring = SonarRing(walls, RingParams())
@@ -294,5 +293,4 @@ def test_cells_marked_clear_by_the_ring_hold_no_wall():
     rows, cols = np.nonzero(out)
     _, y0 = g.cell_center(rows, cols)
     assert (np.abs(y0 - 0.5) <= 0.5 - 0.02 - 0.125 + 1e-9).all()  # inside the corridor
-    ahead = (np.abs(y0 - 0.5) < 0.25)
-    assert ahead.sum() >= 20
+    assert (np.abs(y0 - 0.5) < 0.25).sum() >= 20  # the corridor's middle, ahead
