@@ -93,25 +93,25 @@ class PlannerParams(SteeringParams):
     """The local steering's parameters (:class:`robosim.control.SteeringParams`, all accepted so a
     shared params dict works) plus the planner's own:
 
-    ``unknown_cost``: traversal cost of an unknown cell relative to an empty one (>= 1: the robot
-    explores, but prefers what it has seen to be free); ``block_m``: how far obstacle cells are
-    grown into impassable cells, metres (default the footprint's half-width, what a straight
-    passage needs), rounded to cells by :func:`block_cells_for`; ``inflate_m``: how far they are
-    grown into the costly band, metres (default the footprint's radius, what turning in place
-    needs), rounded by :func:`inflate_cells_for`; ``near_cost``: what a band cell costs on top of
-    its own cost (a tight passage is taken when the way round is longer by more than that many
-    cells per cell of it); ``confirm_m``: an obstacle cell is *confirmed* once the arc of an
-    echo from within this range, metres, has crossed it (the arc of a 15° beam is then at most
-    0.52 m wide), and unconfirmed obstacle cells cost ``unconfirmed_cost`` cells of empty travel
-    instead of being impassable (see :class:`Planner`); ``inspect_m``: an obstacle cell is
-    *inspected* once the arc of an echo from within this range, metres, has crossed it (the arc
-    of a 15° beam at 1 m is 0.26 m wide, about a cell of a maze's grid; only cells confirmed as
-    well count, so a value above ``confirm_m`` acts as ``confirm_m``): while the goal is
-    unreachable, breaches not yet inspected are gone to first, and the run is reported stuck
-    only at an inspected one (see :class:`Planner`); ``w_cost``: weight of the fall of the
-    cost-to-go along a direction, per look-ahead length (following the field through empty cells
-    scores 1); ``stuck_after_s``:
-    how long, seconds, the goal must stay unreachable with the robot at the cheapest breach (see
+    ``unknown_cost``: traversal cost of an unknown cell relative to an empty one (>= 1: the
+    robot explores, but prefers what it has seen to be free); ``block_m``: how far obstacle
+    cells are grown into impassable cells, metres (default the footprint's half-width, what a
+    straight passage needs), rounded to cells by :func:`block_cells_for`; ``inflate_m``: how far
+    they are grown into the costly band, metres (default the footprint's radius, what turning in
+    place needs), rounded by :func:`inflate_cells_for`; ``near_cost``: what a band cell costs on
+    top of its own cost (a tight passage is taken when the way round is longer by more than that
+    many cells per cell of it); ``confirm_m``: an obstacle cell is *confirmed* once the arc of
+    an echo from within this range, metres, has crossed it, :data:`CONFIRM_BEYOND_M` beyond the
+    echo's range (the arc of a 15° beam is then at most 0.52 m wide), and unconfirmed obstacle
+    cells cost ``unconfirmed_cost`` cells of empty travel instead of being impassable (see
+    :class:`Planner`); ``inspect_m``: an obstacle cell is *inspected* once the arc of an echo
+    from within this range, metres, has crossed it (the arc of a 15° beam at 1 m is 0.26 m wide,
+    about a cell of a maze's grid; only cells confirmed as well count, so a value above
+    ``confirm_m`` acts as ``confirm_m``): while the goal is unreachable, breaches not yet
+    inspected are gone to first, and the run is reported stuck only at an inspected one (see
+    :class:`Planner`); ``w_cost``: weight of the fall of the cost-to-go along a direction, per
+    look-ahead length (following the field through empty cells scores 1); ``stuck_after_s``: how
+    long, seconds, the goal must stay unreachable with the robot at the cheapest breach (see
     :class:`Planner`) before the run is reported stuck, so that one noisy step cannot end a run;
     ``echo_block_m``: cells holding a remembered echo within this distance of the robot, metres,
     are planned as obstacles whatever they were decided (0 turns this off);
@@ -364,10 +364,10 @@ class Planner:
         from the grid's model's divergence, at the echo's range, as deep as the model's occupied
         band, its range error either side plus half a cell), and *confirm* the cells the arc
         crosses :data:`CONFIRM_BEYOND_M` beyond the range for the echoes from within
-        ``confirm_m`` (and *inspect* those of them
-        from within ``inspect_m``); a cell decided empty loses its mark, and only a cell
-        marked clear (see ``_update_carved``) loses its confirmation and inspection. Returns
-        whether the set of unconfirmed cells (see :meth:`unconfirmed`) changed.
+        ``confirm_m`` (and *inspect* those of them from within ``inspect_m``); a cell decided
+        empty loses its mark, and only a cell marked clear (see ``_update_carved``) loses its
+        confirmation and inspection. Returns whether the set of unconfirmed cells (see
+        :meth:`unconfirmed`) changed.
 
         Only there, up close and on the arc, does a reading say where a wall is: a far echo's
         arc is wide (a beam along a narrow passage grazes its walls and marks the whole width at
