@@ -25,18 +25,22 @@ from .sonar import InverseModel, validate_range
 # --- compiled kernels ---------------------------------------------------------------------------
 
 
+@njit(inline="always", cache=True)
+def _wedge_edges(ux, uy, cos_h, sin_h):
+    """The edge directions of a wedge with axis (ux, uy) and half angle h (the axis rotated by
+    +h, left, and -h, right), then the outward normals of its two sides."""
+    lx, ly = ux * cos_h - uy * sin_h, ux * sin_h + uy * cos_h
+    rx, ry = ux * cos_h + uy * sin_h, -ux * sin_h + uy * cos_h
+    return lx, ly, rx, ry, -ly, lx, ry, -rx  # left of the left edge, right of the right one
+
+
 @njit(cache=True)
 def _wedge_box(ox, oy, ux, uy, cos_h, sin_h, reach, x0, y0, x1, y1):
     """Whether the box [x0,x1]x[y0,y1] meets the sector at (ox, oy) with axis (ux, uy), half angle
     h (< 90°) and radius ``reach``."""
     if x0 <= ox <= x1 and y0 <= oy <= y1:
         return True
-    # Edge directions of the wedge: the axis rotated by +h (left) and -h (right).
-    lx, ly = ux * cos_h - uy * sin_h, ux * sin_h + uy * cos_h
-    rx, ry = ux * cos_h + uy * sin_h, -ux * sin_h + uy * cos_h
-    # Outward normals of the wedge's two sides.
-    nlx, nly = -ly, lx  # left of the left edge
-    nrx, nry = ry, -rx  # right of the right edge
+    lx, ly, rx, ry, nlx, nly, nrx, nry = _wedge_edges(ux, uy, cos_h, sin_h)
     min_l = math.inf
     min_r = math.inf
     for cx in (x0, x1):
@@ -340,10 +344,7 @@ def _mark_clear(out, x_min, y_min, cs, poses, ranges, eps, half, max_range):
         ox, oy, th = poses[k, 0], poses[k, 1], poses[k, 2]
         sec = _sector(ox, oy, th, half, lo)
         ux, uy = sec[3], sec[4]
-        # Outward normals of the wedge's two straight sides.
-        lx, ly = ux * cos_h - uy * sin_h, ux * sin_h + uy * cos_h
-        rx, ry = ux * cos_h + uy * sin_h, -ux * sin_h + uy * cos_h
-        nlx, nly, nrx, nry = -ly, lx, ry, -rx
+        nlx, nly, nrx, nry = _wedge_edges(ux, uy, cos_h, sin_h)[4:]
         i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
         lo2 = lo * lo
         for i in range(i0, i1 + 1):
