@@ -1,4 +1,5 @@
-"""The command line: ``robosim run``, ``robosim table1``, ``robosim bench movingai|barn``.
+"""The command line: ``robosim run``, ``robosim table1``, ``robosim worlds``,
+``robosim bench movingai|barn``, ``robosim --version``.
 
 Bad input (a world file, an argument) gets one message on stderr naming what is wrong and where,
 and exit status 2; no traceback. Ctrl-C exits with status 130 and leaves no partial output file.
@@ -13,15 +14,8 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from . import control, evidence
-
-EXIT_BAD_INPUT = 2
-#: The bundled worlds (``worlds/`` beside the package in a checkout).
-WORLDS_DIR = Path(__file__).resolve().parents[1] / "worlds"
-
-
-class UsageError(Exception):
-    """Bad input found after argument parsing; its message is shown as is."""
+from robosim import control, evidence
+from robosim.errors import EXIT_BAD_INPUT, RobosimError
 
 
 def _positive_float(text: str) -> float:
@@ -60,10 +54,10 @@ def _rule(text: str) -> str:
 
 
 def _controller(text: str) -> str:
-    control._ensure_registered()
-    if text not in control.CONTROLLERS:
-        known = ", ".join(sorted(control.CONTROLLERS))
-        raise argparse.ArgumentTypeError(f"unknown controller {text!r} (known: {known})")
+    try:
+        control.CONTROLLERS.canonical(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
     return text
 
 
@@ -92,10 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Evidential (DSmT) sonar mapping and obstacle avoidance for a simulated "
                     "Pioneer 2 DX.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="run one world headless and summarise it")
-    run.add_argument("world", type=Path, help="a world file (YAML)")
+    run.add_argument("world", type=Path,
+                     help="a world file (YAML), or a bundled world by name, e.g. paper/07")
     _add_run_options(run)
     run.add_argument("--gif", type=Path, metavar="PATH", help="write a GIF of the run")
     run.add_argument("--mp4", type=Path, metavar="PATH", help="write an MP4 of the run")
@@ -104,10 +100,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     t1 = sub.add_parser("table1", help="reproduce the paper's Table 1 (the eleven scenes)")
     _add_run_options(t1)
-    t1.add_argument("--worlds-dir", type=Path, default=WORLDS_DIR / "paper", metavar="DIR",
-                    help="folder of the eleven scene files (default: the bundled worlds/paper)")
+    t1.add_argument("--worlds-dir", type=Path, metavar="DIR",
+                    help="folder of the eleven scene files (default: the bundled paper/)")
     t1.add_argument("--gif-dir", type=Path, metavar="DIR", help="write one GIF per scene here")
     _add_video_options(t1)
+
+    sub.add_parser("worlds", help="list the bundled worlds, which run by name")
 
     bench = sub.add_parser("bench", help="benchmarks on worlds nobody here made")
     bsub = bench.add_subparsers(dest="bench", required=True, metavar="SET")
@@ -124,8 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="parallel processes (default 1)")
     mai.add_argument("--json", action="store_true")
 
-    barn = bsub.add_parser("barn", help="BARN worlds from an npz file")
-    barn.add_argument("npz", type=Path, help="a BARN npz file (the format of shared/datasets/barn)")
+    barn = bsub.add_parser("barn", help="BARN worlds, from BARN's own files or an npz")
+    barn.add_argument("npz", type=Path, metavar="SOURCE",
+                      help="a folder in BARN's published layout (world_files/world_N.world, "
+                           "path_files/path_N.npy) or an npz (see docs/benchmarks.md)")
     barn.add_argument("--worlds", metavar="SPEC",
                       help="BARN world numbers (not indices into the file), e.g. '0-49,120'; a "
                            "range takes the numbers the file holds (default: every world)")
@@ -145,7 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _load(path: Path, args: argparse.Namespace):
-    from .world import load_world
+    from robosim.world.loading import load_world
 
     world = load_world(path)
     return world.with_overrides(seed=args.seed, rule=args.rule, cell_size=args.cell_size,
@@ -155,12 +155,12 @@ def _load(path: Path, args: argparse.Namespace):
 def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
               args: argparse.Namespace, progress: bool | None):
     """Run ``world``, recording it if asked; returns the RunResult."""
-    from . import sim
+    from robosim.sim.simulation import run
 
     if not (gif or mp4 or png):
-        return sim.run(world)
-    from .record import Recording
-    from .render import Renderer
+        return run(world)
+    from robosim.viz.renderer import Renderer
+    from robosim.viz.writers import Recording
 
     renderer = Renderer(width_px=args.width)
     frames_max = math.ceil(world.limits.max_time / world.limits.dt / args.every) + 2
@@ -172,7 +172,7 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
             last["sim"] = s
             rec.offer(s.step, lambda: renderer.draw(s))
 
-        result = sim.run(world, on_step=on_step)
+        result = run(world, on_step=on_step)
         rec.final(renderer.draw(last["sim"]))
     return result
 
@@ -208,40 +208,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 # --- table1 -------------------------------------------------------------------------------------
 
-#: The paper's Table 1: runtime in ms (None = failure) and the scene's description.
-PAPER_TABLE1: dict[int, tuple[int | None, str]] = {
-    1: (640, "Wall with a right angle: 2 (number)"),
-    2: (375, "A wall with two right angles"),
-    3: (328, "A straight wall"),
-    4: (453, "A wall with a certain curved shape"),
-    5: (328, "A straight wall; a wall with a right angle (adjacent)"),
-    6: (313, "A straight wall; a wall with an angle of about 45 degrees (adjacent)"),
-    7: (688, "A wall with a right angle; a Z-shaped wall"),
-    8: (359, "A shallow U-shaped trap"),
-    9: (469, "A shallow U-shaped trap"),
-    10: (None, "A deep U-shaped trap"),
-    11: (454, "A shallow U-shaped trap; a straight wall"),
-}
-
-
-def scene_files(folder: Path) -> dict[int, Path]:
-    """The scene files ``NN_*.yaml`` of ``folder`` by number; ``UsageError`` if any is missing."""
-    if not folder.is_dir():
-        raise UsageError(f"--worlds-dir: {folder}: not a folder")
-    found: dict[int, Path] = {}
-    for p in sorted(folder.glob("*.yaml")):
-        head = p.name.split("_", 1)[0]
-        if head.isdigit() and int(head) in PAPER_TABLE1:
-            found[int(head)] = p
-    missing = sorted(set(PAPER_TABLE1) - set(found))
-    if missing:
-        raise UsageError(f"--worlds-dir: {folder}: no scene file for scene(s) "
-                         f"{', '.join(map(str, missing))} (expected NN_name.yaml)")
-    return found
-
-
 def cmd_table1(args: argparse.Namespace) -> int:
-    files = scene_files(args.worlds_dir)
+    from robosim.benchmarks.table1 import PAPER_TABLE1, format_table1, scene_files
+    from robosim.world.bundled import bundled_root
+
+    files = scene_files(args.worlds_dir or bundled_root() / "paper")
     worlds = {n: _load(p, args) for n, p in files.items()}  # validate all before running any
     if args.gif_dir is not None:
         args.gif_dir.mkdir(parents=True, exist_ok=True)
@@ -261,54 +232,46 @@ def cmd_table1(args: argparse.Namespace) -> int:
     return 0
 
 
-def format_table1(rows: list[dict]) -> str:
-    head = (f"{'scene':>5}  {'description':<62} {'outcome':<9} {'ours ms':>8} {'paper ms':>8} "
-            f"{'steps':>6} {'path m':>7} {'coll':>4}")
-    out = [head, "-" * len(head)]
-    for r in rows:
-        paper = "failure" if r["paper_runtime_ms"] is None else str(r["paper_runtime_ms"])
-        out.append(f"{r['scene']:>5}  {r['description'][:62]:<62} {r['outcome']:<9} "
-                   f"{r['runtime_ms']:>8.0f} {paper:>8} {r['steps']:>6} "
-                   f"{r['path_length_m']:>7.2f} {r['collisions']:>4}")
-    ours = sum(r["success"] for r in rows)
-    paper = sum(r["paper_success"] for r in rows)
-    agree = sum(r["success"] == r["paper_success"] for r in rows)
-    ctrl = rows[0]["controller"] if rows else "?"
-    out.append(f"succeeded: {ours} of {len(rows)} with {ctrl} (the paper: {paper} of "
-               f"{len(PAPER_TABLE1)}, scene 10 failing); outcome as the paper's in {agree} of "
-               f"{len(rows)}. Our runtime is wall-clock ms on this machine; the paper's was "
-               f"measured on its own (unknown) hardware.")
-    return "\n".join(out)
-
-
 # --- bench --------------------------------------------------------------------------------------
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
     if args.bench == "movingai":
-        from .bench_movingai import main as run_movingai
+        from robosim.benchmarks.movingai import main as run_movingai
 
         return run_movingai(args)
-    from .bench_barn import main as run_barn
+    from robosim.benchmarks.barn_bench import main as run_barn
 
     return run_barn(args)
 
 
+def cmd_worlds(args: argparse.Namespace) -> int:
+    from robosim.world.bundled import bundled_root, bundled_worlds
+
+    for name in bundled_worlds():
+        print(name)
+    print(f"({bundled_root()}; run one with `robosim run NAME`, e.g. `robosim run paper/07`)",
+          file=sys.stderr)
+    return 0
+
+
+def _version() -> str:
+    import robosim
+
+    return str(robosim.__version__)
+
+
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
-    "run": cmd_run, "table1": cmd_table1, "bench": cmd_bench,
+    "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
 }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)  # exits 2 with a message on bad arguments
-    from .barn import BarnError
-    from .maps import MapError
-    from .world import WorldError
-
     try:
         return COMMANDS[args.command](args)
-    except (WorldError, MapError, BarnError, UsageError) as exc:
+    except RobosimError as exc:
         print(f"robosim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

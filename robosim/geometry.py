@@ -12,7 +12,8 @@ from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
 import numpy as np
-from numba import njit
+
+from robosim._jit import njit
 
 
 @dataclass(frozen=True)
@@ -139,6 +140,25 @@ def point_in_polygon(p: np.ndarray, poly: np.ndarray) -> bool:
 # arguments and reduce with the same tie-break (smallest distance, then smallest capsule id), so
 # the two paths agree bit for bit. The kernels are compiled lazily by numba on first call
 # (``cache=True`` keeps the machine code between processes); nothing compiles at import.
+
+
+@njit(cache=True, inline="always")
+def to_world(x, y, c, s, lx, ly):
+    """The world point of ``(lx, ly)`` in the frame of a robot at ``(x, y)`` whose heading has
+    cosine ``c`` and sine ``s`` (metres): the one robot-to-world transform, compiled."""
+    return x + c * lx - s * ly, y + s * lx + c * ly
+
+
+@njit(cache=True)
+def poses_to_world(x, y, th, local_xy, local_heading, out):
+    """Into ``out (n, 3)``: the world poses ``(x m, y m, heading rad)`` of ``n`` mounts at
+    ``local_xy (n, 2)`` (metres) and ``local_heading (n,)`` (radians) on a robot at
+    ``(x, y, th)``."""
+    c, s = math.cos(th), math.sin(th)
+    for i in range(local_xy.shape[0]):
+        out[i, 0], out[i, 1] = to_world(x, y, c, s, local_xy[i, 0], local_xy[i, 1])
+        out[i, 2] = th + local_heading[i]
+    return out
 
 
 class RayHits(NamedTuple):
@@ -286,7 +306,7 @@ def _cast_brute(o, ang, a, b, rad, max_range):
 
 
 @njit(cache=True, error_model="numpy")
-def _cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items):
+def cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items):
     n = ang.shape[0]
     m = rad.shape[0]
     out_d = np.full(n, math.inf)
@@ -510,7 +530,7 @@ def ray_cast(
             raise ValueError(
                 f"ray_cast: index built for {index.n_capsules} capsules, given {len(caps)}"
             )
-        d, j, c = _cast_indexed(
+        d, j, c = cast_indexed(
             o, ang, caps.a, caps.b, caps.radius, max_range, index.x0_m, index.y0_m,
             index.bucket_m, index.nx, index.ny, index.starts, index.items,
         )  # fmt: skip

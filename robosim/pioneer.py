@@ -28,11 +28,18 @@ FOOTPRINT_M.setflags(write=False)
 #: Radius of the smallest circle about the centre of rotation that holds the footprint, metres.
 FOOTPRINT_RADIUS_M: float = float(np.max(np.hypot(FOOTPRINT_M[:, 0], FOOTPRINT_M[:, 1])))
 
+#: Half the body's width, and how far its front (the nose) reaches ahead of the centre, metres.
+HALF_WIDTH_M: float = float(FOOTPRINT_M[:, 1].max())
+FRONT_M: float = float(FOOTPRINT_M[:, 0].max())
+
 MASS_KG: float = 23.0
 
 #: Stage's speed limits for the P2DX.
 MAX_SPEED_MPS: float = 0.5
 MAX_TURN_RATE_DPS: float = 90.0
+#: The drive's acceleration limits used here, m/s² and deg/s².
+MAX_ACCEL_MPS2: float = 1.0
+MAX_TURN_ACCEL_DPS2: float = 360.0
 
 #: Sonar poses (x m, y m, heading deg), numbered 0-15 clockwise from the left front.
 SONAR_POSES: np.ndarray = np.array(
@@ -65,13 +72,11 @@ SONAR_DIVERGENCE_DEG: float = 15.0
 
 def sonar_world_poses(x_m: float, y_m: float, heading_rad: float) -> np.ndarray:
     """World poses ``(16, 3)`` of the sonars, as ``(x m, y m, heading rad)``, for a robot pose."""
-    c, s = np.cos(heading_rad), np.sin(heading_rad)
-    sx, sy = SONAR_POSES[:, 0], SONAR_POSES[:, 1]
-    out = np.empty((len(SONAR_POSES), 3))
-    out[:, 0] = x_m + c * sx - s * sy
-    out[:, 1] = y_m + s * sx + c * sy
-    out[:, 2] = heading_rad + np.deg2rad(SONAR_POSES[:, 2])
-    return out
+    from robosim.geometry import poses_to_world  # compiled: loads numba only when asked
+
+    return poses_to_world(float(x_m), float(y_m), float(heading_rad),
+                          np.ascontiguousarray(SONAR_POSES[:, :2]),
+                          np.deg2rad(SONAR_POSES[:, 2]), np.empty((len(SONAR_POSES), 3)))
 
 
 def footprint_world(x_m: float, y_m: float, heading_rad: float) -> np.ndarray:

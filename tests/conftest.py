@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-WORLDS = REPO / "worlds"
+WORLDS = REPO / "robosim" / "data" / "worlds"
 PAPER = WORLDS / "paper"
 SHARED = REPO.parent / "shared" / "datasets"
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robosim.barn import (
+from robosim.benchmarks.barn import (
     BARN_TOP_SPEED_M_S,
     BarnError,
     BarnSet,

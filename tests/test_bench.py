@@ -39,7 +39,7 @@ def test_barn_workers_give_the_same_results_as_one(shared_datasets):
 
 def test_barn_short_run_is_deterministic_under_a_seed(shared_datasets):
     from robosim import sim
-    from robosim.barn import barn_world_dict, load_barn
+    from robosim.benchmarks.barn import barn_world_dict, load_barn
     from robosim.world import world_from_dict
 
     barn = load_barn(shared_datasets / "barn" / "barn_dev_250.npz")
@@ -115,9 +115,9 @@ BORDER_PASSAGE = ["############",
 @pytest.mark.parametrize("controller, expected", [("reactive", False), ("planner", True)])
 def test_a_one_metre_border_passage_is_found_and_driven(tmp_path, controller, expected):
     from robosim import sim
-    from robosim.bench_movingai import problem_world
-    from robosim.maps import MovingAIProblem
+    from robosim.benchmarks.movingai import problem_world
     from robosim.world import world_from_dict
+    from robosim.world.maps import MovingAIProblem
 
     path = tmp_path / "rooms.map"
     rows = "\n".join(BORDER_PASSAGE).replace("#", "@")

@@ -182,7 +182,7 @@ def test_compiled_whole_grid_path_matches_the_numpy_rules(rule):
     w[:, :5] = np.eye(3)[rng.integers(0, 3, size=(2, 5, 30))]  # categorical cells too
     prev, new = w / w.sum(axis=-1, keepdims=True)
     fast = combine(prev, new, rule)  # 1200 same-shape cells: the compiled pass
-    ref = evidence.RULES[rule](prev, new)
+    ref = evidence.RULES.get(rule)(prev, new)
     ref = np.clip(ref, 0, 1) / np.clip(ref, 0, 1).sum(axis=-1, keepdims=True)
     np.testing.assert_allclose(fast, ref, atol=1e-12, rtol=0)
     out = np.empty_like(prev)
@@ -200,7 +200,7 @@ def test_compiled_whole_grid_path_matches_the_numpy_rules(rule):
 
 
 def test_every_compiled_rule_has_a_planes_kernel():
-    from robosim import kernels
+    from robosim.evidence import kernels
 
     assert set(kernels._PLANES) == set(kernels.RULE_IDS)
 

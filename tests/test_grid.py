@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from robosim import evidence, pioneer
+from robosim.evidence.grid import EvidenceGrid, _wedge_box
+from robosim.evidence.inverse_model import InverseModel, inverse_model
 from robosim.geometry import Capsules
-from robosim.grid import EvidenceGrid, _wedge_box
-from robosim.ring import RingParams, SonarRing
-from robosim.sonar import InverseModel, inverse_model
+from robosim.sensing.base import RingParams
+from robosim.sensing.ring import SonarRing
 
 RULES = ["dsmh", "dempster", "pcr5", "logodds"]
 
@@ -210,7 +211,7 @@ def test_masses_of_a_cell_seen_thousands_of_times_never_go_subnormal(rule):
     """A cell seen again and again holds masses that shrink geometrically; they are flushed to
     0 below kernels.TINY instead of passing through the subnormal range (where every
     operation costs the CPU about a hundred times more), and they still sum to 1."""
-    from robosim import kernels
+    from robosim.evidence import kernels
 
     g = EvidenceGrid(width_m=6.0, height_m=6.0, cell_size_m=0.1, rule=rule)
     poses = pioneer.sonar_world_poses(3.0, 3.0, 0.0)

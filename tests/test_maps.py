@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robosim.geometry import Capsules
-from robosim.maps import (
+from robosim.world.maps import (
     MAP_FORMATS,
     MapError,
     MovingAIProblem,

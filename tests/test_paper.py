@@ -6,7 +6,7 @@ import pytest
 from conftest import PAPER
 
 from robosim import sim
-from robosim.cli import PAPER_TABLE1, scene_files
+from robosim.benchmarks.table1 import PAPER_TABLE1, scene_files
 from robosim.world import load_world
 
 SCENES = scene_files(PAPER)

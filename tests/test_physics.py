@@ -9,7 +9,8 @@ import pytest
 
 from robosim import pioneer
 from robosim.geometry import Capsules
-from robosim.physics import DriveLimits, Physics
+from robosim.sim.base import DriveLimits
+from robosim.sim.physics import Physics
 
 
 def wall(a, b, thickness):

@@ -10,9 +10,12 @@ import sys
 import numpy as np
 import pytest
 
-from robosim import control, evidence, pioneer, plan
-from robosim.control import Observation
-from robosim.grid import EvidenceGrid
+from robosim import control, evidence, pioneer
+from robosim.control import steering
+from robosim.control.base import Observation
+from robosim.control.field import block_cells_for, cost_to_go, inflate_cells_for, traversal_cost
+from robosim.control.planner import Planner, PlannerParams
+from robosim.evidence.grid import EvidenceGrid
 
 E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
 SQ2 = math.sqrt(2.0)
@@ -47,7 +50,7 @@ def descend(field: np.ndarray, start: tuple[int, int]) -> list[tuple[int, int]]:
 
 
 def cost_of(dec: np.ndarray, unknown_cost: float = 2.0, inflate: int = 0) -> np.ndarray:
-    return plan.traversal_cost(np.asarray(dec, dtype=np.int8), inflate_cells=inflate,
+    return traversal_cost(np.asarray(dec, dtype=np.int8), inflate_cells=inflate,
                                unknown_cost=unknown_cost)
 
 
@@ -58,7 +61,7 @@ def test_traversal_cost_values_and_inflation_disc():
     dec = np.full((11, 11), E, dtype=np.int8)
     dec[0, :] = U
     dec[5, 5] = OB
-    cost = plan.traversal_cost(dec, inflate_cells=2, unknown_cost=3.5)
+    cost = traversal_cost(dec, inflate_cells=2, unknown_cost=3.5)
     r, c = np.mgrid[:11, :11]
     disc = (r - 5) ** 2 + (c - 5) ** 2 <= 4
     assert np.all(np.isinf(cost[disc]))
@@ -70,31 +73,31 @@ def test_traversal_cost_values_and_inflation_disc():
 
 def test_traversal_cost_no_inflation_blocks_only_obstacle_cells():
     dec = np.array([[E, OB, U]], dtype=np.int8)
-    assert plan.traversal_cost(dec, inflate_cells=0, unknown_cost=2.0).tolist() == [
+    assert traversal_cost(dec, inflate_cells=0, unknown_cost=2.0).tolist() == [
         [1.0, math.inf, 2.0]]
 
 
 def test_traversal_cost_rejects_bad_input():
     dec = np.zeros((3, 3), dtype=np.int8)
     with pytest.raises(ValueError, match="unknown_cost"):
-        plan.traversal_cost(dec, inflate_cells=0, unknown_cost=0.5)
+        traversal_cost(dec, inflate_cells=0, unknown_cost=0.5)
     with pytest.raises(ValueError, match="inflate_cells"):
-        plan.traversal_cost(dec, inflate_cells=-1, unknown_cost=2.0)
+        traversal_cost(dec, inflate_cells=-1, unknown_cost=2.0)
     with pytest.raises(ValueError, match="decisions"):
-        plan.traversal_cost(np.full((2, 2), 7, dtype=np.int8), inflate_cells=0, unknown_cost=2.0)
+        traversal_cost(np.full((2, 2), 7, dtype=np.int8), inflate_cells=0, unknown_cost=2.0)
 
 
 @pytest.mark.parametrize(("cell", "want"), [(0.8, 0), (0.5, 1), (0.4, 1), (0.2, 1), (0.15, 2),
                                            (0.1, 3)])
 def test_inflation_rounding(cell, want):
     # ceil(R / cell - 1/2) for the Pioneer's 0.275 m: the paper's 0.8 m cells are not grown.
-    assert plan.inflate_cells_for(pioneer.FOOTPRINT_RADIUS_M, cell) == want
+    assert inflate_cells_for(pioneer.FOOTPRINT_RADIUS_M, cell) == want
 
 
 def test_inflation_rounding_is_exact_on_the_boundary():
     # A cell k cells from an obstacle cell keeps (k - 1/2) cells to its near edge.
-    assert plan.inflate_cells_for(0.5, 1.0) == 0  # (1 - 1/2) * 1.0 = 0.5 >= 0.5: not blocked
-    assert plan.inflate_cells_for(0.51, 1.0) == 1
+    assert inflate_cells_for(0.5, 1.0) == 0  # (1 - 1/2) * 1.0 = 0.5 >= 0.5: not blocked
+    assert inflate_cells_for(0.51, 1.0) == 1
 
 
 @pytest.mark.parametrize(("cell", "want"), [(0.8, 0), (0.4, 0), (0.25, 0), (0.2, 0), (0.15, 1),
@@ -102,11 +105,11 @@ def test_inflation_rounding_is_exact_on_the_boundary():
 def test_block_rounding(cell, want):
     # ceil(h / cell) - 1 for the Pioneer's 0.19 m half-width: a cell is impassable when its
     # centre lies within h of an obstacle cell's centre.
-    assert plan.block_cells_for(control.HALF_WIDTH_M, cell) == want
-    assert plan.block_cells_for(control.HALF_WIDTH_M, cell) <= plan.inflate_cells_for(
+    assert block_cells_for(pioneer.HALF_WIDTH_M, cell) == want
+    assert block_cells_for(pioneer.HALF_WIDTH_M, cell) <= inflate_cells_for(
         pioneer.FOOTPRINT_RADIUS_M, cell)
     with pytest.raises(ValueError, match="block_m"):
-        plan.block_cells_for(-0.1, cell)
+        block_cells_for(-0.1, cell)
 
 
 def test_band_costs_extra_and_blocks_nothing():
@@ -115,7 +118,7 @@ def test_band_costs_extra_and_blocks_nothing():
     dec = np.full((9, 9), E, dtype=np.int8)
     dec[4, 6:] = U
     dec[4, 4] = OB
-    cost = plan.traversal_cost(dec, inflate_cells=0, unknown_cost=4.0, band_cells=2,
+    cost = traversal_cost(dec, inflate_cells=0, unknown_cost=4.0, band_cells=2,
                                band_cost=3.0)
     r, c = np.mgrid[:9, :9]
     band = ((r - 4) ** 2 + (c - 4) ** 2 <= 4) & ~((r == 4) & (c == 4))
@@ -124,12 +127,12 @@ def test_band_costs_extra_and_blocks_nothing():
     assert cost[4, 6] == 7.0  # unknown and in the band
     assert np.all(cost[~band & (dec == E)] == 1.0) and cost[4, 7] == 4.0
     # With growth the grown cells are impassable and the band lies beyond them.
-    grown = plan.traversal_cost(dec, inflate_cells=1, unknown_cost=4.0, band_cells=2,
+    grown = traversal_cost(dec, inflate_cells=1, unknown_cost=4.0, band_cells=2,
                                 band_cost=3.0)
     assert np.isinf(grown[3:6, 4]).all() and np.isinf(grown[4, 3:6]).all()
     assert grown[4, 2] == 4.0 and grown[2, 4] == 4.0 and grown[4, 1] == 1.0
     with pytest.raises(ValueError, match="band_cost"):
-        plan.traversal_cost(dec, inflate_cells=0, unknown_cost=2.0, band_cells=1, band_cost=-1.0)
+        traversal_cost(dec, inflate_cells=0, unknown_cost=2.0, band_cells=1, band_cost=-1.0)
 
 
 def test_soft_obstacle_cells_cost_and_are_not_grown():
@@ -138,12 +141,12 @@ def test_soft_obstacle_cells_cost_and_are_not_grown():
     dec[3, 5] = OB
     soft = np.zeros((7, 7), dtype=bool)
     soft[3, 5] = True
-    cost = plan.traversal_cost(dec, inflate_cells=1, unknown_cost=2.0, soft=soft, soft_cost=20.0)
+    cost = traversal_cost(dec, inflate_cells=1, unknown_cost=2.0, soft=soft, soft_cost=20.0)
     assert cost[3, 5] == 20.0
     assert np.isfinite(cost[2:5, 4:7]).all()  # no growth round the soft cell
     assert np.isinf(cost[3, 0:3]).all() and np.isinf(cost[2:5, 1]).all()  # the hard cell grown
     # Without soft the same cell is a wall.
-    assert np.isinf(plan.traversal_cost(dec, inflate_cells=1, unknown_cost=2.0)[3, 5])
+    assert np.isinf(traversal_cost(dec, inflate_cells=1, unknown_cost=2.0)[3, 5])
 
 
 def test_a_one_metre_passage_at_quarter_metre_cells_stays_open():
@@ -154,7 +157,7 @@ def test_a_one_metre_passage_at_quarter_metre_cells_stays_open():
              ((3.03, 3.03), (3.03, 0.0)), ((3.97, 3.03), (3.97, 0.0))]
     grid = grid_with_walls(6.0, 6.0, 0.25, walls)
     dec = grid.decisions()
-    assert np.isinf(plan.traversal_cost(dec, inflate_cells=1, unknown_cost=2.0)).sum() > 0
+    assert np.isinf(traversal_cost(dec, inflate_cells=1, unknown_cost=2.0)).sum() > 0
     planner = control.make("planner")
     goal = (3.5, 0.5)
     obs = observe(grid, 3.5, 5.0, -math.pi / 2, goal)
@@ -164,11 +167,11 @@ def test_a_one_metre_passage_at_quarter_metre_cells_stays_open():
     assert np.isfinite(field[r, c])
     assert (dec[r, grid.cell_of(3.1, 1.5)[1]], dec[r, grid.cell_of(3.9, 1.5)[1]]) == (OB, OB)
     # Closed with the old growth: the goal unreachable from above.
-    closed = plan.cost_to_go(plan.traversal_cost(dec, inflate_cells=1, unknown_cost=2.0),
+    closed = cost_to_go(traversal_cost(dec, inflate_cells=1, unknown_cost=2.0),
                              grid.cell_of(*goal))
     assert np.isinf(closed[grid.cell_of(3.5, 5.0)])
     # The passage's cells are in the band: they cost extra.
-    cost = plan.traversal_cost(dec, inflate_cells=0, unknown_cost=2.0,
+    cost = traversal_cost(dec, inflate_cells=0, unknown_cost=2.0,
                                band_cells=1, band_cost=planner.p.near_cost)
     assert cost[r, c] == 1.0 + planner.p.near_cost
 
@@ -178,18 +181,18 @@ def test_a_one_metre_passage_at_quarter_metre_cells_stays_open():
 
 def test_open_grid_is_octile_distance():
     for shape, goal in (((7, 9), (3, 4)), ((45, 100), (0, 99)), ((5, 5), (4, 0))):
-        field = plan.cost_to_go(np.ones(shape), goal)
+        field = cost_to_go(np.ones(shape), goal)
         np.testing.assert_allclose(field, octile(shape, goal), atol=1e-12)
 
 
 def test_uniform_cost_scales_the_field():
-    field = plan.cost_to_go(np.full((6, 6), 2.0), (0, 0))
+    field = cost_to_go(np.full((6, 6), 2.0), (0, 0))
     np.testing.assert_allclose(field, 2.0 * octile((6, 6), (0, 0)), atol=1e-12)
 
 
 def test_diagonal_step_is_sqrt2_times_mean_of_the_two_cells():
     cost = np.array([[1.0, 1.0], [1.0, 3.0]])
-    field = plan.cost_to_go(cost, (0, 0))
+    field = cost_to_go(cost, (0, 0))
     # Diagonal: sqrt2 * (1 + 3) / 2 = 2.83 < two side steps 1 + 2 = 3.
     assert field[1, 1] == pytest.approx(SQ2 * 2.0)
     assert field[0, 1] == pytest.approx(1.0)
@@ -199,7 +202,7 @@ def test_wall_with_one_gap_goes_through_the_gap():
     dec = np.full((9, 9), E, dtype=np.int8)
     dec[:, 4] = OB
     dec[7, 4] = E  # the gap
-    field = plan.cost_to_go(cost_of(dec), (1, 1))
+    field = cost_to_go(cost_of(dec), (1, 1))
     assert np.all(np.isinf(field[dec == OB]))
     start = (1, 7)
     assert field[start] > octile((9, 9), (1, 1))[start] + 1.0  # a detour, not through the wall
@@ -216,7 +219,7 @@ def test_blocked_cells_and_unreachable_cells_are_inf():
     dec[2:5, 4] = OB
     dec[2, 2:5] = OB
     dec[4, 2:5] = OB  # a closed box round (3, 3)
-    field = plan.cost_to_go(cost_of(dec), (0, 0))
+    field = cost_to_go(cost_of(dec), (0, 0))
     assert np.isinf(field[3, 3])
     assert np.all(np.isinf(field[dec == OB]))
     assert np.isfinite(field[6, 6])
@@ -228,7 +231,7 @@ def test_enclosed_goal_is_unreachable_everywhere():
     dec[1:6, 5] = OB
     dec[1, 1:6] = OB
     dec[5, 1:6] = OB
-    field = plan.cost_to_go(cost_of(dec), (3, 3))
+    field = cost_to_go(cost_of(dec), (3, 3))
     inside = np.zeros((7, 7), dtype=bool)
     inside[2:5, 2:5] = True
     assert np.all(np.isfinite(field[inside]))
@@ -238,19 +241,19 @@ def test_enclosed_goal_is_unreachable_everywhere():
 def test_blocked_goal_gives_inf_everywhere():
     cost = np.ones((3, 3))
     cost[1, 1] = np.inf
-    assert np.all(np.isinf(plan.cost_to_go(cost, (1, 1))))
+    assert np.all(np.isinf(cost_to_go(cost, (1, 1))))
 
 
 def test_no_corner_cutting():
     dec = np.full((3, 3), E, dtype=np.int8)
     dec[0, 1] = OB
     dec[1, 0] = OB
-    field = plan.cost_to_go(cost_of(dec), (0, 0))
+    field = cost_to_go(cost_of(dec), (0, 0))
     assert np.isinf(field[1, 1])  # only a diagonal past two blocked corners leads there
     assert np.all(np.isinf(field[dec != OB][1:]))
     # One blocked side cell is enough to forbid the diagonal: round by the side instead.
     dec[1, 0] = E
-    field = plan.cost_to_go(cost_of(dec), (0, 0))
+    field = cost_to_go(cost_of(dec), (0, 0))
     assert field[1, 1] == pytest.approx(2.0)
 
 
@@ -258,7 +261,7 @@ def test_diagonal_wall_is_a_wall():
     dec = np.full((6, 6), E, dtype=np.int8)
     for i in range(6):
         dec[i, 5 - i] = OB  # cells touching only at their corners
-    field = plan.cost_to_go(cost_of(dec), (0, 0))
+    field = cost_to_go(cost_of(dec), (0, 0))
     assert np.isinf(field[5, 5])
 
 
@@ -271,7 +274,7 @@ def test_unknown_costs_more_and_an_empty_detour_wins_when_cheaper():
     dec[3, :] = E
     start, goal = (0, 0), (0, 10)
     dec[start] = dec[goal] = E
-    field = plan.cost_to_go(cost_of(dec, unknown_cost=2.0), goal)
+    field = cost_to_go(cost_of(dec, unknown_cost=2.0), goal)
     path = descend(field, start)
     assert all(r >= 1 for r, _ in path[1:-1])  # the empty detour
     detour = field[start]
@@ -280,27 +283,27 @@ def test_unknown_costs_more_and_an_empty_detour_wins_when_cheaper():
     straight = dec.copy()
     straight[1:, :] = OB
     straight[start] = straight[goal] = E
-    assert plan.cost_to_go(cost_of(straight), goal)[start] == pytest.approx(19.0)
+    assert cost_to_go(cost_of(straight), goal)[start] == pytest.approx(19.0)
     # With unknown as cheap as empty, the straight row is shorter.
-    field1 = plan.cost_to_go(cost_of(dec, unknown_cost=1.0), goal)
+    field1 = cost_to_go(cost_of(dec, unknown_cost=1.0), goal)
     assert field1[start] == pytest.approx(10.0)
     assert all(r == 0 for r, _ in descend(field1, start))
     # And with a high unknown cost the detour is still what it was.
-    assert plan.cost_to_go(cost_of(dec, unknown_cost=5.0), goal)[start] == pytest.approx(detour)
+    assert cost_to_go(cost_of(dec, unknown_cost=5.0), goal)[start] == pytest.approx(detour)
 
 
 def test_cost_to_go_rejects_bad_input():
     with pytest.raises(ValueError, match="goal_rc"):
-        plan.cost_to_go(np.ones((3, 3)), (3, 0))
+        cost_to_go(np.ones((3, 3)), (3, 0))
     with pytest.raises(ValueError, match="NaN"):
-        plan.cost_to_go(np.array([[1.0, np.nan]]), (0, 0))
+        cost_to_go(np.array([[1.0, np.nan]]), (0, 0))
     with pytest.raises(ValueError, match="2-D"):
-        plan.cost_to_go(np.ones(3), (0, 0))
+        cost_to_go(np.ones(3), (0, 0))
 
 
 def test_nothing_compiles_at_import():
-    code = ("import robosim.plan as p; "
-            "print(sum(len(k.signatures) for k in (p._dijkstra, p._inflate, p._ray_fall)))")
+    code = ("import robosim.control.planner, robosim.control.field as p; "
+            "print(sum(len(k.signatures) for k in (p.dijkstra, p.inflate_blocked, p.ray_fall)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
 
@@ -415,9 +418,9 @@ def test_robot_in_a_grown_obstacle_can_leave_it():
     grid = grid_with_walls(6.0, 6.0, 0.1, [((3.0, 0.5), (3.0, 5.5))])
     planner = control.make("planner")
     obs = observe(grid, 2.95, 3.0, 0.0, (1.0, 3.0))
-    k = plan.block_cells_for(control.HALF_WIDTH_M, 0.1)
+    k = block_cells_for(pioneer.HALF_WIDTH_M, 0.1)
     assert k == 1
-    cost = plan.traversal_cost(grid.decisions(), inflate_cells=k, unknown_cost=2.0)
+    cost = traversal_cost(grid.decisions(), inflate_cells=k, unknown_cost=2.0)
     assert np.isinf(cost[grid.cell_of(2.95, 3.0)])
     cmd = planner(obs)
     assert not cmd.stuck
@@ -433,7 +436,7 @@ def test_a_narrow_passage_is_tried_with_less_growth():
     planner = control.make("planner")
     cmd = planner(observe(grid, 1.0, 3.0, 0.0, (5.0, 3.0)))
     assert not cmd.stuck
-    assert plan.block_cells_for(planner.p.block_m, 0.1) == 1
+    assert block_cells_for(planner.p.block_m, 0.1) == 1
     assert planner.inflate_used == 0 and not planner.last_resort
     assert math.cos(planner.last_choice) > 0.9
 
@@ -469,19 +472,19 @@ def test_field_is_recomputed_only_when_the_decisions_or_goal_change():
 
 
 def test_params_accept_every_steering_name_and_check_their_own():
-    shared = {f.name: getattr(control.SteeringParams(), f.name)
-              for f in dataclasses.fields(control.SteeringParams)}
+    shared = {f.name: getattr(steering.SteeringParams(), f.name)
+              for f in dataclasses.fields(steering.SteeringParams)}
     assert control.make("planner", shared).p.lookahead_m == shared["lookahead_m"]
     p = control.make("planner", {"unknown_cost": 3.0, "w_cost": 2.0, "inflate_m": 0.3,
                                  "stuck_after_s": 5.0}).p
     assert (p.unknown_cost, p.w_cost, p.inflate_m, p.stuck_after_s) == (3.0, 2.0, 0.3, 5.0)
-    assert plan.PlannerParams().inflate_m == pioneer.FOOTPRINT_RADIUS_M
+    assert PlannerParams().inflate_m == pioneer.FOOTPRINT_RADIUS_M
     with pytest.raises(ValueError, match="unknown_cost"):
         control.make("planner", {"unknown_cost": 0.5})
     with pytest.raises(ValueError, match="stuck_after_s"):
         control.make("planner", {"stuck_after_s": -1.0})
-    assert control.CONTROLLERS["planner"] is plan.Planner
-    assert control.params_class("planner") is plan.PlannerParams
+    assert control.CONTROLLERS.get("planner") is Planner
+    assert control.params_class("planner") is PlannerParams
 
 
 def test_field_is_read_over_field_lookahead_not_lookahead():
@@ -549,7 +552,7 @@ def test_a_wall_seen_only_from_afar_is_passable_at_a_cost_until_seen_up_close():
     near[[3, 4]] = (5.0 - 3.6 - 0.166) / math.cos(math.radians(10.0))
     planner.field(dataclasses.replace(observe(grid, 3.6, 2.0, 0.0, goal, t=1.0), ranges_m=near))
     assert not planner.unconfirmed(grid.decisions())[ahead]
-    cost = plan.traversal_cost(grid.decisions(), inflate_cells=0, unknown_cost=2.0,
+    cost = traversal_cost(grid.decisions(), inflate_cells=0, unknown_cost=2.0,
                                soft=planner.unconfirmed(grid.decisions()), soft_cost=20.0)
     assert np.isinf(cost[ahead]) and cost[grid.cell_of(5.1, 1.0)] == 20.0
 
@@ -600,7 +603,7 @@ def test_no_stuck_clock_at_a_breach_seen_only_from_afar():
     # The goal walled off (unconfirmed cells impassable too); the robot 1.45 m from the wall's
     # cells, which an echo from 1.1 m (beyond inspect_m) marked: it must go and look first.
     grid = grid_with_walls(14.4, 8.0, 0.4, ROOM)
-    planner = plan.Planner(stuck_after_s=2.0, unconfirmed_cost=math.inf)
+    planner = Planner(stuck_after_s=2.0, unconfirmed_cost=math.inf)
     for t in np.arange(0.0, 5.0, 0.5):
         cmd = planner(with_front_echo(observe(grid, 6.75, 4.0, 0.0, (10.0, 4.0), t=float(t)),
                                       8.0))
@@ -651,19 +654,19 @@ def test_a_wall_seen_up_close_stays_confirmed_when_its_cells_flip_empty():
 
 def test_braking_profile_near_an_echo_ahead_and_the_linear_ramp_kept_for_reactive():
     grid = grid_with_walls(8.0, 4.0, 0.25, [])
-    front, cl = control.FRONT_M, 0.12
+    front, cl = pioneer.FRONT_M, 0.12
 
     def v_at(params, gap_m):  # gap: from the robot's front to the echo, less the clearance
         obs = dataclasses.replace(observe(grid, 1.0, 2.0, 0.0, (7.5, 2.0)),
                                   echo_points=np.array([[1.0 + front + cl + gap_m, 2.0]]))
-        return control.drive_toward(obs, 0.0, params).v_mps
+        return steering.drive_toward(obs, 0.0, params).v_mps
 
-    braking = plan.PlannerParams()
-    assert braking.brake_mps2 == 0.5 and control.SteeringParams().brake_mps2 == 0.0
+    braking = PlannerParams()
+    assert braking.brake_mps2 == 0.5 and steering.SteeringParams().brake_mps2 == 0.0
     for gap in (0.06, 0.1, 0.2, 0.3):
         want = min(0.5, math.sqrt(2 * 0.5 * (gap - 0.5 * 0.1)))
         assert v_at(braking, gap) == pytest.approx(want)
-        assert v_at(control.SteeringParams(), gap) == pytest.approx(0.5 * gap / 1.0)
+        assert v_at(steering.SteeringParams(), gap) == pytest.approx(0.5 * gap / 1.0)
     assert v_at(braking, 0.04) == 0.0 and v_at(braking, 1.0) == 0.5
 
     # Driven by it at top speed toward a wall, with the drive's own acceleration limit
@@ -673,7 +676,7 @@ def test_braking_profile_near_an_echo_ahead_and_the_linear_ramp_kept_for_reactiv
         obs = dataclasses.replace(observe(grid, x, 2.0, 0.0, (7.5, 2.0)),
                                   echo_points=np.array([[wall_x, 2.0]]))
         x += v * 0.1
-        v += float(np.clip(control.drive_toward(obs, 0.0, braking).v_mps - v, -0.1, 0.1))
+        v += float(np.clip(steering.drive_toward(obs, 0.0, braking).v_mps - v, -0.1, 0.1))
     assert wall_x - cl - 0.06 < x + front <= wall_x - cl  # within one step's travel of it
 
 

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from robosim import record
-from robosim.record import GifWriter, Mp4Writer, PngWriter, Recording
-from robosim.render import gif_palette
+from robosim.viz import gif, writers
+from robosim.viz.colours import gif_palette
+from robosim.viz.gif import GifWriter
+from robosim.viz.writers import Mp4Writer, PngWriter, Recording
 
 W, H = 64, 48
 
@@ -93,7 +94,7 @@ def test_gif_maps_other_colours_to_near_ones(tmp_path):
 def test_renderer_palette_colours_are_in_distinct_bins():
     """Every palette colour gets its own table entry, so the GIF shows them exactly."""
     pal = gif_palette()
-    assert len(np.unique(record._bin_of(pal))) == len(pal)
+    assert len(np.unique(gif._bin_of(pal))) == len(pal)
 
 
 def test_gif_rejects_bad_frames_and_empty_output(tmp_path):
@@ -261,20 +262,20 @@ def test_progress_bar_only_on_a_terminal(tmp_path, monkeypatch, capsys):
         def flush(self) -> None:
             pass
 
-    monkeypatch.setattr(record.sys, "stderr", Tty(False))
-    assert not record._progress_wanted(True, 1000, 10)
-    assert not record._progress_wanted(None, 1000, 10)
-    monkeypatch.setattr(record.sys, "stderr", Tty(True))
-    assert record._progress_wanted(True, 5, 10)
-    assert not record._progress_wanted(False, 1000, 10)
-    assert record._progress_wanted(None, 31, 10)
-    assert not record._progress_wanted(None, 30, 10)
-    assert not record._progress_wanted(None, None, 10)
+    monkeypatch.setattr(writers.sys, "stderr", Tty(False))
+    assert not writers._progress_wanted(True, 1000, 10)
+    assert not writers._progress_wanted(None, 1000, 10)
+    monkeypatch.setattr(writers.sys, "stderr", Tty(True))
+    assert writers._progress_wanted(True, 5, 10)
+    assert not writers._progress_wanted(False, 1000, 10)
+    assert writers._progress_wanted(None, 31, 10)
+    assert not writers._progress_wanted(None, 30, 10)
+    assert not writers._progress_wanted(None, None, 10)
     # On a terminal a long recording shows a bar.
     written: list[str] = []
     tty = Tty(True)
     tty.write = lambda s: written.append(s) or len(s)  # type: ignore[method-assign]
-    monkeypatch.setattr(record.sys, "stderr", tty)
+    monkeypatch.setattr(writers.sys, "stderr", tty)
     with Recording(gif=tmp_path / "bar.gif", fps=10, progress_total=40) as rec:
         for k in range(40):
             rec.offer(k, lambda k=k: frame(k))

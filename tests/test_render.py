@@ -11,10 +11,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pytest
 
-from robosim import evidence, pioneer, render
+from robosim import evidence, pioneer
+from robosim.evidence.grid import EvidenceGrid
 from robosim.geometry import Capsules, ray_cast
-from robosim.grid import EvidenceGrid
-from robosim.render import FrameView, Renderer, mass_colors
+from robosim.viz import colours, layout
+from robosim.viz.base import FrameView
+from robosim.viz.colours import mass_colors
+from robosim.viz.renderer import Renderer
 
 ARENA = (6.0, 4.0)
 POSE = (1.4, 2.0, 0.3)
@@ -96,9 +99,9 @@ def test_mass_colors_of_categorical_masses_are_the_three_legend_colours():
     m = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     c = mass_colors(m)
     assert c.dtype == np.uint8 and c.shape == (3, 3)
-    assert tuple(c[0]) == render.EMPTY_RGB
-    assert tuple(c[1]) == render.OBSTACLE_RGB
-    assert tuple(c[2]) == render.UNKNOWN_RGB
+    assert tuple(c[0]) == colours.EMPTY_RGB
+    assert tuple(c[1]) == colours.OBSTACLE_RGB
+    assert tuple(c[2]) == colours.UNKNOWN_RGB
     assert len({tuple(v) for v in c}) == 3
     # Lightness orders empty > unknown > obstacle.
     assert c[0].sum() > c[2].sum() > c[1].sum()
@@ -110,27 +113,27 @@ def test_mass_colors_blend_and_keep_the_shape():
     m[1, 2] = (0.5, 0.0, 0.5)
     c = mass_colors(m)
     assert c.shape == (2, 5, 3)
-    want = np.rint((np.array(render.EMPTY_RGB) + np.array(render.UNKNOWN_RGB)) / 2)
+    want = np.rint((np.array(colours.EMPTY_RGB) + np.array(colours.UNKNOWN_RGB)) / 2)
     np.testing.assert_allclose(c[1, 2], want, atol=1)
-    assert np.all(c[0] == render.UNKNOWN_RGB)
+    assert np.all(c[0] == colours.UNKNOWN_RGB)
     # Rounded to steps of 1/MASS_LEVELS: a few flat colours, whatever the masses.
     rng = np.random.default_rng(0)
     d = rng.dirichlet([1.0, 1.0, 1.0], size=5000)
-    assert len(np.unique(mass_colors(d), axis=0)) <= (render.MASS_LEVELS + 1) * (
-        render.MASS_LEVELS + 2) // 2
+    assert len(np.unique(mass_colors(d), axis=0)) <= (colours.MASS_LEVELS + 1) * (
+        colours.MASS_LEVELS + 2) // 2
     with pytest.raises(ValueError):
         mass_colors(np.zeros((4, 2)))
 
 
 def test_palette_fits_a_gif_and_holds_the_map_colours():
-    pal = render.gif_palette()
+    pal = colours.gif_palette()
     assert pal.dtype == np.uint8 and pal.shape[1] == 3 and len(pal) <= 255
     assert len(np.unique(pal, axis=0)) == len(pal)
     have = {tuple(c) for c in pal}
-    codes = np.unique(render._mass_lut(), axis=0)
+    codes = np.unique(colours.mass_lut(), axis=0)
     assert all(tuple(c) in have for c in codes)
-    assert all(tuple(c) in have for c in render._tint(codes))
-    for c in (render.WALL_RGB, render.PATH_RGB, render.ROBOT_RGB, render.BACKGROUND_RGB):
+    assert all(tuple(c) in have for c in colours.tint_colors(codes))
+    for c in (colours.WALL_RGB, colours.PATH_RGB, colours.ROBOT_RGB, colours.BACKGROUND_RGB):
         assert c in have
 
 
@@ -140,7 +143,7 @@ def test_palette_fits_a_gif_and_holds_the_map_colours():
 def test_import_does_nothing_and_renderer_prints_nothing_without_a_display():
     code = (
         "import sys\n"
-        "import robosim.render as r\n"
+        "import robosim.viz.renderer as r\n"
         "assert 'pygame' not in sys.modules, 'pygame imported at import time'\n"
         "rnd = r.Renderer(width_px=300)\n"
         "assert 'pygame' in sys.modules\n"
@@ -184,21 +187,21 @@ def test_robot_is_drawn_at_its_pose(drawn):
     c, s = math.cos(h), math.sin(h)
     for fx, fy in [(-0.15, 0.1), (-0.15, -0.1), (0.05, 0.12), (-0.2, 0.0)]:
         wx, wy = x + c * fx - s * fy, y + s * fx + c * fy
-        assert tuple(px_at(frame, rnd, wx, wy)) == render.ROBOT_RGB, (fx, fy)
+        assert tuple(px_at(frame, rnd, wx, wy)) == colours.ROBOT_RGB, (fx, fy)
     # and nowhere near the goal
-    assert not near(frame, rnd, *view.goal_xy, render.ROBOT_RGB, radius=6)
+    assert not near(frame, rnd, *view.goal_xy, colours.ROBOT_RGB, radius=6)
 
 
 def test_walls_are_drawn_along_their_centre_lines(drawn):
     rnd, view, frame = drawn
     for y in np.linspace(0.3, 3.7, 12):
-        assert near(frame, rnd, 3.0, float(y), render.WALL_RGB), y
-        assert near(frame, rnd, 6.0, float(y), render.WALL_RGB), y
+        assert near(frame, rnd, 3.0, float(y), colours.WALL_RGB), y
+        assert near(frame, rnd, 6.0, float(y), colours.WALL_RGB), y
     for x in np.linspace(3.5, 5.5, 6):  # the walls of the unseen room
-        assert near(frame, rnd, float(x), 0.0, render.WALL_RGB), x
-        assert near(frame, rnd, float(x), 4.0, render.WALL_RGB), x
+        assert near(frame, rnd, float(x), 0.0, colours.WALL_RGB), x
+        assert near(frame, rnd, float(x), 4.0, colours.WALL_RGB), x
     # no wall colour in the middle of the right room
-    assert not near(frame, rnd, 4.5, 2.0, render.WALL_RGB, radius=10)
+    assert not near(frame, rnd, 4.5, 2.0, colours.WALL_RGB, radius=10)
 
 
 def test_unseen_cells_show_unknown_and_page_is_background(drawn):
@@ -206,10 +209,10 @@ def test_unseen_cells_show_unknown_and_page_is_background(drawn):
     g = view.grid
     r, c = g.cell_of(4.6, 2.2)
     assert np.all(g.masses[r, c] == (0.0, 0.0, 1.0))  # never touched by a beam
-    assert tuple(px_at(frame, rnd, 4.6, 2.2)) == render.UNKNOWN_RGB
+    assert tuple(px_at(frame, rnd, 4.6, 2.2)) == colours.UNKNOWN_RGB
     px, py, pw, ph = rnd.plot_rect
-    assert tuple(frame[py + ph // 2, 2 * rnd.margin_px // 3]) == render.BACKGROUND_RGB
-    assert tuple(frame[-1, -1]) == render.BACKGROUND_RGB
+    assert tuple(frame[py + ph // 2, 2 * rnd.margin_px // 3]) == colours.BACKGROUND_RGB
+    assert tuple(frame[-1, -1]) == colours.BACKGROUND_RGB
 
 
 def test_each_cell_is_painted_with_its_own_mass_colour(drawn):
@@ -220,7 +223,7 @@ def test_each_cell_is_painted_with_its_own_mass_colour(drawn):
     rows, cols = np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij")
     cx, cy = g.cell_center(rows.ravel(), cols.ravel())
     want = mass_colors(g.masses).reshape(-1, 3)
-    tinted = render._tint(want)
+    tinted = colours.tint_colors(want)
     got = np.array([px_at(frame, rnd, float(a), float(b)) for a, b in zip(cx, cy, strict=True)])
     ok = np.all(got == want, axis=1) | np.all(got == tinted, axis=1)
     assert ok.mean() > 0.85
@@ -233,9 +236,9 @@ def test_each_cell_is_painted_with_its_own_mass_colour(drawn):
 
 def test_path_start_goal_and_beams(drawn):
     rnd, view, frame = drawn
-    assert near(frame, rnd, 0.8, 1.05, render.PATH_RGB, radius=2)  # on START -> (1.0, 1.5)
-    assert near(frame, rnd, *view.goal_xy, render.GOAL_RGB, radius=3)
-    assert near(frame, rnd, *view.start_xy, render.START_RGB, radius=1)
+    assert near(frame, rnd, 0.8, 1.05, colours.PATH_RGB, radius=2)  # on START -> (1.0, 1.5)
+    assert near(frame, rnd, *view.goal_xy, colours.GOAL_RGB, radius=3)
+    assert near(frame, rnd, *view.start_xy, colours.START_RGB, radius=1)
     # a sonar wedge tints the cells between the robot and the wall it faces
     x, y, h = view.pose
     sp = view.sonar_poses[3]  # front, 10 deg left
@@ -243,17 +246,17 @@ def test_path_start_goal_and_beams(drawn):
     g = view.grid
     cell = g.cell_of(p[0], p[1])
     under = mass_colors(g.masses[cell[0], cell[1]])
-    assert tuple(px_at(frame, rnd, *p)) == tuple(render._tint(under))
+    assert tuple(px_at(frame, rnd, *p)) == tuple(colours.tint_colors(under))
 
 
 def test_caption_changes_with_the_state(drawn):
     rnd, view, frame = drawn
     px, py, pw, ph = rnd.plot_rect
     cap = frame[:py]
-    assert np.any(np.all(cap == render.TEXT_RGB, axis=-1))  # text was drawn above the plot
+    assert np.any(np.all(cap == colours.TEXT_RGB, axis=-1))  # text was drawn above the plot
     later = rnd.draw(replace(view, time_s=99.0, step=990, outcome="collision"))
     assert not np.array_equal(later[:py], cap)
-    assert np.any(np.all(later[:py] == render.OUTCOME_RGB["collision"], axis=-1))
+    assert np.any(np.all(later[:py] == colours.OUTCOME_RGB["collision"], axis=-1))
     np.testing.assert_array_equal(later[py:py + ph], frame[py:py + ph])  # plot unchanged
 
 
@@ -262,7 +265,7 @@ def test_redraw_is_deterministic_and_trace_can_restart(drawn):
     np.testing.assert_array_equal(rnd.draw(view), frame)
     short = replace(view, trace=np.array([view.start_xy]))
     f2 = rnd.draw(short)
-    assert not near(f2, rnd, 0.8, 1.05, render.PATH_RGB, radius=2)  # the old path is gone
+    assert not near(f2, rnd, 0.8, 1.05, colours.PATH_RGB, radius=2)  # the old path is gone
     np.testing.assert_array_equal(rnd.draw(view), frame)
 
 
@@ -283,7 +286,7 @@ def test_no_echo_and_empty_readings_are_drawn_without_error():
     v = make_view()
     ranges = np.full(16, np.inf)
     f = rnd.draw(replace(v, ranges_m=ranges, trace=np.zeros((0, 2))))
-    assert np.any(np.all(f == render.NO_ECHO_RGB, axis=-1))
+    assert np.any(np.all(f == colours.NO_ECHO_RGB, axis=-1))
     rnd.draw(replace(v, sonar_poses=np.zeros((0, 3)), ranges_m=np.zeros(0)))
 
 
@@ -300,8 +303,8 @@ def test_a_different_arena_is_laid_out_again_on_the_same_canvas():
 
 
 def test_tick_steps_are_1_2_or_5():
-    assert render._tick_step(16.0, 9) == 2.0
-    assert render._tick_step(6.0, 10) == 1.0
-    assert render._tick_step(60.0, 10) == 10.0
-    assert render._tick_step(40.0, 9) == 5.0
-    assert render._tick_step(0.9, 5) == 0.2
+    assert layout.tick_step(16.0, 9) == 2.0
+    assert layout.tick_step(6.0, 10) == 1.0
+    assert layout.tick_step(60.0, 10) == 10.0
+    assert layout.tick_step(40.0, 9) == 5.0
+    assert layout.tick_step(0.9, 5) == 0.2

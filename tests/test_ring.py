@@ -9,7 +9,8 @@ import pytest
 
 from robosim import pioneer
 from robosim.geometry import Capsules
-from robosim.ring import RingParams, SonarRing, fan_offsets_rad
+from robosim.sensing.base import RingParams
+from robosim.sensing.ring import SonarRing, fan_offsets_rad
 
 # shared/notes/pioneer2.md: (x m, y m, heading deg), numbered 0-15 clockwise from the left front.
 TABLE = [

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robosim.sonar import InverseModel, inverse_model
+from robosim.evidence.inverse_model import InverseModel, inverse_model
 
 CELL = 0.8  # the paper's cells
 EPS = 0.2

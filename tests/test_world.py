@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -10,18 +9,10 @@ import numpy as np
 import pytest
 
 from robosim import geometry, pioneer
-from robosim.world import (
-    ARC_SAGITTA_M,
-    BORDER_RADIUS_M,
-    World,
-    WorldError,
-    load_world,
-    world_from_dict,
-)
+from robosim.world import World, WorldError, load_world, world_from_dict
+from robosim.world.walls import ARC_SAGITTA_M, BORDER_RADIUS_M
 
-WORLDS = Path(__file__).resolve().parent.parent / "worlds"
-HAVE_MAPS = importlib.util.find_spec("robosim.maps") is not None
-needs_maps = pytest.mark.skipif(not HAVE_MAPS, reason="robosim.maps is not written yet")
+WORLDS = Path(__file__).resolve().parent.parent / "robosim" / "data" / "worlds"
 
 MINIMAL = """\
 name: test room
@@ -384,7 +375,6 @@ def test_default_goal_is_the_upper_right_80cm_cell_or_the_coarser_grid_cell():
 # ------------------------------------------------------------------------------------ map
 
 
-@needs_maps
 def test_map_walls_join_the_capsules(tmp_path):
     occ = np.zeros((4, 6), dtype=bool)
     occ[0, 5] = True  # the top-right map cell
@@ -398,7 +388,6 @@ def test_map_walls_join_the_capsules(tmp_path):
     assert world.wall_label(4).startswith("the map")
 
 
-@needs_maps
 def test_start_and_goal_in_a_blocked_map_cell(tmp_path):
     np.save(tmp_path / "m.npy", np.ones((3, 3), dtype=np.int8))
     text = MINIMAL + "map: {file: m.npy, cell_size: 1.0, origin: [3.0, 2.0]}\n"
@@ -408,7 +397,6 @@ def test_start_and_goal_in_a_blocked_map_cell(tmp_path):
     assert "goal: (4.5, 3.5) lies in a blocked cell of the map" in msg
 
 
-@needs_maps
 def test_unreadable_map(tmp_path):
     (tmp_path / "m.txt").write_text("nonsense\n")
     msg = load_error(tmp_path, MINIMAL + "map: {file: m.txt}\n")

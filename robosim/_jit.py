@@ -1,0 +1,210 @@
+"""``njit``: numba's ``njit`` whose on-disk cache goes stale when any file of the package changes.
+
+numba's own ``cache=True`` stamps each function's cache with its defining file only. Compiled
+code here depends on other files too: a compiled callee from another module is linked or
+inlined into its caller, and numba freezes the globals a function reads (constants of other
+modules included) into the machine code. An edit to such a file left stale code in use.
+
+With ``cache=True`` this ``njit`` stamps the cache with one digest of every ``.py`` file of the
+package (the folder of the top-level package that contains this module, recursively), so an
+edit to any of them recompiles every cached function in the next process, and nothing is
+recompiled while nothing changes. Without ``cache=True`` it is ``numba.njit`` unchanged.
+
+Nothing is done at import: the digest is computed on the first load or save of a compiled
+function, once per process. numba itself is not modified: each function's dispatcher gets its
+own cache object, so functions compiled with ``numba.njit`` elsewhere keep numba's behaviour.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import sys
+from typing import Any
+
+import numba
+from numba.core import caching, sigutils, typeinfer
+from numba.core.dispatcher import Dispatcher
+
+__all__ = ["njit"]
+
+
+def njit(signature_or_function: Any = None, **options: Any) -> Any:
+    """Compile like ``numba.njit``, used bare (``@njit``) or with options (``@njit(...)``).
+
+    Every option goes to ``numba.njit``. ``cache=True`` caches on disk where numba would
+    (``NUMBA_CACHE_DIR`` if set, else the module's ``__pycache__``, else the user-wide cache
+    folder when the tree is not writable), but a cached function is valid only while no ``.py``
+    file of the package has changed. Eager signatures (``@njit("f8(f8)", cache=True)``) work.
+    """
+    if not options.pop("cache", False):
+        return numba.njit(signature_or_function, **options)
+    # The same rule as numba.jit for telling signatures from the function to compile.
+    if signature_or_function is None:
+        sigs = None
+    elif isinstance(signature_or_function, list):
+        sigs = signature_or_function
+    elif sigutils.is_signature(signature_or_function):
+        sigs = [signature_or_function]
+    else:
+        return _compile_cached(signature_or_function, None, options)
+
+    def decorate(py_func: Any) -> Any:
+        return _compile_cached(py_func, sigs, options)
+
+    return decorate
+
+
+def _compile_cached(py_func: Any, sigs: list[Any] | None, options: dict[str, Any]) -> Any:
+    """Return the dispatcher of ``py_func`` with the package-stamped cache in place."""
+    # No signatures here: numba would compile them before the cache could be swapped in.
+    disp = numba.njit(**options)(py_func)
+    if not isinstance(disp, Dispatcher):
+        return disp  # NUMBA_DISABLE_JIT=1: numba handed back the Python function
+    disp._cache = _LazyPackageCache(disp.py_func)
+    if sigs is not None:
+        # What numba.jit does with eager signatures (register_dispatcher lets a function
+        # that calls itself be typed before the decorator has returned).
+        with typeinfer.register_dispatcher(disp):
+            for sig in sigs:
+                disp.compile(sig)
+            disp.disable_compile()
+    return disp
+
+
+@functools.cache
+def _package_root() -> str:
+    """The folder of the top-level package that contains this module (real path)."""
+    top = sys.modules[__name__.partition(".")[0]]
+    return os.path.realpath(os.path.dirname(top.__file__ or __file__))
+
+
+@functools.cache
+def _package_digest(root: str) -> str:
+    """SHA-256 of the relative path and content of every ``.py`` file under ``root``.
+
+    Contents, not (size, mtime): a checkout, a copy or an install gives the same files new
+    mtimes (a stat stamp would recompile for nothing), and an edit that keeps the size and
+    lands within the file system's mtime granularity, or a tool that restores mtimes, would
+    go unnoticed by a stat stamp. Memoised: once per process, so that every function of a run
+    is stamped alike.
+    """
+    paths = []
+    for folder, dirs, files in os.walk(root):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]  # never holds sources
+        rel = os.path.relpath(folder, root)
+        paths.extend(os.path.normpath(os.path.join(rel, f)) for f in files if f.endswith(".py"))
+    digest = hashlib.sha256()
+    for rel in sorted(p.replace(os.sep, "/") for p in paths):
+        try:
+            with open(os.path.join(root, rel), "rb") as f:
+                data = f.read()
+        except OSError:  # removed while we walked: stamp it as gone rather than fail a compile
+            data = b"\0unreadable"
+        name = rel.encode()
+        # Length prefixes, so that no two different trees can feed the same byte stream.
+        for part in (name, data):
+            digest.update(len(part).to_bytes(8, "little"))
+            digest.update(part)
+    return digest.hexdigest()
+
+
+def _numba_locator(name: str) -> type:
+    """numba's locator class ``name``: public since numba 0.62, ``_name`` in 0.59 to 0.61."""
+    found = getattr(caching, name, None) or getattr(caching, "_" + name, None)
+    if found is None:
+        raise ImportError(f"numba {numba.__version__} has no cache locator {name}")
+    return found
+
+
+class _PackageStamp:
+    """Locator mixin: the source stamp is the package digest, not the defining file's."""
+
+    _py_file: str
+
+    def get_source_stamp(self) -> Any:
+        """The package digest; for a function defined outside the package, numba's stamp too."""
+        root = _package_root()
+        package = _package_digest(root)
+        if os.path.realpath(self._py_file).startswith(root + os.sep):
+            return package
+        return (package, super().get_source_stamp())  # type: ignore[misc]
+
+
+# The locators numba tries for a plain module, in numba's order: NUMBA_CACHE_DIR if set, the
+# module's __pycache__ if writable, else the user-wide cache folder (read-only site-packages).
+class _UserProvidedLocator(_PackageStamp, _numba_locator("UserProvidedCacheLocator")):
+    """``NUMBA_CACHE_DIR``, stamped with the package digest."""
+
+
+class _InTreeLocator(_PackageStamp, _numba_locator("InTreeCacheLocator")):
+    """The module's ``__pycache__``, stamped with the package digest."""
+
+
+class _UserWideLocator(_PackageStamp, _numba_locator("UserWideCacheLocator")):
+    """The user-wide numba cache folder, stamped with the package digest."""
+
+
+class _PackageCacheImpl(caching.CompileResultCacheImpl):
+    """numba's compile-result cache, with the package-stamped locators only."""
+
+    # numba >= 0.62 lets NUMBA_CACHE_LOCATOR_CLASSES replace this list; whoever sets it gets
+    # the stamps of the locators named there.
+    _locator_classes = [_UserProvidedLocator, _InTreeLocator, _UserWideLocator]
+
+
+class _PackageFunctionCache(caching.FunctionCache):
+    """numba's function cache (index and data files), located by the locators above."""
+
+    _impl_class = _PackageCacheImpl
+
+
+class _LazyPackageCache(caching._Cache):
+    """Opens a function's ``_PackageFunctionCache`` on its first use.
+
+    numba opens a cache when the function is decorated: it creates the cache folder and
+    computes the stamp, i.e. at import. Deferring it keeps importing a module free of file
+    system work and of the package digest until a compiled function is first called.
+    """
+
+    def __init__(self, py_func: Any) -> None:
+        self._py_func = py_func
+        self._opened: _PackageFunctionCache | None = None
+        self._enabled = True
+
+    def _open(self) -> _PackageFunctionCache:
+        if self._opened is None:
+            self._opened = _PackageFunctionCache(self._py_func)
+            if not self._enabled:
+                self._opened.disable()
+        return self._opened
+
+    @property
+    def cache_path(self) -> str:
+        """The folder that holds this function's index and data files."""
+        return self._open().cache_path
+
+    def load_overload(self, sig: Any, target_context: Any) -> Any:
+        """The cached compile result for ``sig``, or None."""
+        return self._open().load_overload(sig, target_context)
+
+    def save_overload(self, sig: Any, data: Any) -> None:
+        """Store the compile result for ``sig``."""
+        self._open().save_overload(sig, data)
+
+    def enable(self) -> None:
+        """Use the cache again."""
+        self._enabled = True
+        if self._opened is not None:
+            self._opened.enable()
+
+    def disable(self) -> None:
+        """Neither load from nor save to the cache."""
+        self._enabled = False
+        if self._opened is not None:
+            self._opened.disable()
+
+    def flush(self) -> None:
+        """Empty this function's index."""
+        self._open().flush()

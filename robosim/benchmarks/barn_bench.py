@@ -1,0 +1,131 @@
+"""``robosim bench barn NPZ``: the BARN benchmark worlds, sensed with the 16 sonars.
+
+Each world keeps BARN's geometry, start, goal, 100 s limit and success rule (within 1 m of the
+goal, no collision). The sensing and grid settings below are the same for every world (they are
+the benchmark's configuration, not tuned per world). The score follows BARN:
+``success * t_opt / clip(t, 2 t_opt, 8 t_opt)`` with ``t_opt`` the reference path's length over
+the robot's top speed (0.5 m/s for the Pioneer 2 DX, not BARN's 2 m/s Jackal), so the best score
+is 0.5 as in BARN.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from robosim.benchmarks.barn import BarnSet, barn_score, barn_world_dict
+from robosim.benchmarks.barn_original import read_barn
+from robosim.errors import UsageError
+from robosim.sim.batch import Job, progress_printer, run_jobs
+
+#: Settings for every BARN world: sonars with narrower beams (8°: a beam is 0.42 m wide at
+#: 3 m, so it fits the gaps between posts), 5 rays each; the grid's cell size is --cell-size
+#: and the inverse model's range error one cell (the model scales with the cell).
+BARN_SETTINGS: dict[str, dict[str, Any]] = {
+    "sonar": {"divergence": 8.0, "rays": 5},
+}
+TOP_SPEED_MPS = 0.5
+
+
+def parse_worlds(spec: str | None, barn: BarnSet) -> list[int]:
+    """Indices into the file for a spec of BARN world numbers (not indices into the file):
+    ``"0-49,120"`` takes the numbers of each range that the file holds (``None``: all)."""
+    if spec is None:
+        return list(range(len(barn)))
+    out: list[int] = []
+    for part in spec.split(","):
+        part = part.strip()
+        try:
+            if "-" in part:
+                lo, hi = (int(v) for v in part.split("-", 1))
+                numbers = range(lo, hi + 1)
+            else:
+                numbers = range(int(part), int(part) + 1)
+        except ValueError:
+            raise UsageError(f"--worlds: {part!r} is not a world number or a range like 0-49") \
+                from None
+        present = set(int(v) for v in barn.world_ids)
+        found = [barn.index_of(n) for n in numbers if n in present]
+        if not found:
+            what = f"BARN world {part}" if len(numbers) == 1 else f"no BARN world of {part}"
+            raise UsageError(f"--worlds: {what} is not in the file")
+        out.extend(found)
+    return list(dict.fromkeys(out))
+
+
+def density(barn: BarnSet, i: int) -> float:
+    """Fraction of the field's interior cells (side walls excluded) that hold a post."""
+    return float(barn.grid(i)[1:-1].mean())
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    n = len(rows)
+
+    def rate(key: str, value: Any) -> float:
+        return round(sum(r[key] == value for r in rows) / n, 4) if n else 0.0
+
+    return {
+        "summary": True,
+        "runs": n,
+        "success_rate": rate("success", True),
+        "collision_rate": rate("outcome", "collision"),
+        "timeout_rate": rate("outcome", "timeout"),
+        "stuck_rate": rate("outcome", "stuck"),
+        "mean_score": round(sum(r["score"] for r in rows) / n, 4) if n else 0.0,
+        "top_speed_mps": TOP_SPEED_MPS,
+    }
+
+
+def by_density(rows: list[dict[str, Any]], bins: int = 5) -> list[dict[str, Any]]:
+    """Success per obstacle-density quintile (BARN orders nothing by difficulty)."""
+    order = sorted(rows, key=lambda r: r["density"])
+    out = []
+    for k in range(bins):
+        part = order[k * len(order) // bins:(k + 1) * len(order) // bins]
+        if part:
+            out.append({"density_from": part[0]["density"], "density_to": part[-1]["density"],
+                        **{key: v for key, v in summarise(part).items() if key != "summary"}})
+    return out
+
+
+def main(args: argparse.Namespace) -> int:
+    barn = read_barn(args.npz)  # the npz or BARN's own folder; BarnError -> exit 2
+    indices = parse_worlds(args.worlds, barn)
+    jobs = []
+    for i in indices:
+        t_opt = barn.optimal_time_s(i, TOP_SPEED_MPS)
+        for seed in range(args.runs):
+            world = barn_world_dict(barn, i)
+            world["seed"] = seed
+            world["controller"] = {"type": args.controller}
+            world["sonar"] = dict(BARN_SETTINGS["sonar"])
+            world["grid"] = {"cell_size": args.cell_size, "eps": args.cell_size}
+            jobs.append(Job(world, extra=(("world_id", int(barn.world_ids[i])), ("index", i),
+                                          ("t_opt_s", round(t_opt, 3)),
+                                          ("density", round(density(barn, i), 4)))))
+    rows = list(run_jobs(jobs, workers=args.workers,
+                         progress=progress_printer("barn", enabled=not args.json)))
+    for r in rows:
+        r["time_s"] = r["sim_time_s"]
+        r["score"] = round(barn_score(r["success"], r["time_s"], r["t_opt_s"]), 4)
+    total = summarise(rows)
+    total.update(npz=str(args.npz), controller=args.controller, cell_size_m=args.cell_size,
+                 worlds=len(indices), runs_per_world=args.runs, settings=BARN_SETTINGS,
+                 by_density=by_density(rows))
+    if args.json:
+        print(json.dumps([*rows, total]))
+        return 0
+    print(f"{'world':>5} {'seed':>4} {'density':>7} {'outcome':<9} {'time s':>7} {'score':>6}")
+    for r in rows:
+        print(f"{r['world_id']:>5} {r['seed']:>4} {r['density']:>7.3f} {r['outcome']:<9} "
+              f"{r['time_s']:>7.1f} {r['score']:>6.3f}")
+    print(f"BARN, {len(indices)} worlds x {args.runs} run(s), controller {args.controller}, "
+          f"cells {args.cell_size:g} m: success {total['success_rate']:.3f}, collision "
+          f"{total['collision_rate']:.3f}, timeout {total['timeout_rate']:.3f}, stuck "
+          f"{total['stuck_rate']:.3f}, mean score {total['mean_score']:.3f} "
+          f"(t_opt at the robot's top speed, {TOP_SPEED_MPS} m/s)")
+    for b in total["by_density"]:
+        print(f"  density {b['density_from']:.3f}-{b['density_to']:.3f}: success "
+              f"{b['success_rate']:.3f} over {b['runs']} runs, mean score {b['mean_score']:.3f}")
+    return 0

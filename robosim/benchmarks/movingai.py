@@ -1,0 +1,153 @@
+"""``robosim bench movingai MAP SCEN``: Moving AI grid problems as robosim worlds.
+
+Each problem of the scenario file becomes a world: the map's blocked cells as wall outlines
+(``cell_size_m`` metres per map cell), the start at its cell's centre heading straight at the
+goal, the goal at its cell's centre, a time limit from the times of the optimal path and of an
+idealised explorer's (see :data:`TIME_FACTOR`). The robot knows nothing of the map: it senses it
+with its sonars, like any world. The result of each problem sits beside the scenario's
+optimal length (8-connected, scaled to metres), and beside the path of an idealised explorer
+(:mod:`robosim.explorer`: perfect all-round sight out to the sonars' maximum range, perfect
+control, the free-space assumption), which knows nothing of the map either: the optimum is the
+path of one who knows it all, and on the deep problems no explorer drives it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from robosim import pioneer
+from robosim.benchmarks.explorer import explorer_length
+from robosim.sim.batch import Job, progress_printer, run_jobs
+from robosim.world.maps import MovingAIProblem, cell_center_world, read_map, read_scen
+
+#: Grid cells per map cell: a one-cell corridor is four grid cells wide, so that walls on both
+#: sides and the robot's inflated footprint still leave free cells between them.
+GRID_CELLS_PER_MAP_CELL = 4
+#: The time limit: four times the time to drive the optimal path at top speed, or twice the
+#: time to drive the idealised explorer's path (:mod:`robosim.explorer`) where that is longer,
+#: plus a minute. The robot knows nothing of the map, and the optimal path is the path of one who
+#: knows it all: on a maze's deep problems even a perfect explorer must first try the dead ends
+#: that lead toward the goal, and a robot slows for every turn. Twice the optimal time timed
+#: such runs out while they were still making progress; on problem 17 of the deep mazes the
+#: idealised explorer's own path is 3.46 times the optimum, so four times the optimal time left
+#: a robot that slows in turns no chance even on the explorer's path. The limit only ends a
+#: run; the path ratios over successes are still reported, so a run that wanders does not pass
+#: as a good one.
+TIME_FACTOR, EXPLORER_TIME_FACTOR, TIME_EXTRA_S = 4.0, 2.0, 60.0
+
+
+def problem_world(map_path: Path, prob: MovingAIProblem, index: int, *, height: int, width: int,
+                  cell_size_m: float, controller: str, seed: int, max_speed_mps: float = 0.5,
+                  explorer_m: float | None = None) -> dict[str, Any]:
+    """A world dict for one problem (the world-file schema); ``explorer_m``, the idealised
+    explorer's path (metres), raises the time limit where it is long (see :data:`TIME_FACTOR`)."""
+    sx, sy = cell_center_world(prob.start_row, prob.start_col, height=height,
+                               cell_size_m=cell_size_m)
+    gx, gy = cell_center_world(prob.goal_row, prob.goal_col, height=height,
+                               cell_size_m=cell_size_m)
+    optimal_m = prob.optimal_length * cell_size_m
+    drive_m = TIME_FACTOR * optimal_m
+    if explorer_m is not None and math.isfinite(explorer_m):
+        drive_m = max(drive_m, EXPLORER_TIME_FACTOR * explorer_m)
+    return {
+        "name": f"{map_path.stem} problem {index}",
+        "arena": {"width": width * cell_size_m, "height": height * cell_size_m},
+        "start": {"x": sx, "y": sy, "heading": math.degrees(math.atan2(gy - sy, gx - sx))},
+        "goal": {"x": gx, "y": gy},
+        "map": {"file": str(map_path.resolve()), "format": "movingai", "cell_size": cell_size_m},
+        "seed": seed,
+        "robot": {"max_speed": max_speed_mps},
+        "grid": {"cell_size": cell_size_m / GRID_CELLS_PER_MAP_CELL},
+        "controller": {"type": controller},
+        "limits": {
+            "max_time": round(drive_m / max_speed_mps + TIME_EXTRA_S, 1),
+            "goal_tolerance": min(0.4, cell_size_m / 2),
+        },
+    }
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Totals over the problems: success and collision rates, mean path ratio over successes."""
+    n = len(rows)
+    ok = [r for r in rows if r["success"]]
+    ratios = [r["path_length_m"] / r["optimal_m"] for r in ok if r["optimal_m"] > 0]
+    explorer = [r["explorer_m"] / r["optimal_m"] for r in rows
+                if r.get("explorer_m") is not None and r["optimal_m"] > 0]
+    vs_explorer = [r["path_length_m"] / r["explorer_m"] for r in ok if r.get("explorer_m")]
+    outcomes = {k: sum(r["outcome"] == k for r in rows)
+                for k in ("goal", "collision", "timeout", "stuck")}
+    return {
+        "summary": True,
+        "problems": n,
+        "success_rate": round(len(ok) / n, 4) if n else 0.0,
+        "successes": len(ok),
+        "collisions": sum(r["collisions"] for r in rows),
+        "outcomes": outcomes,
+        "mean_path_ratio": round(sum(ratios) / len(ratios), 4) if ratios else None,
+        # The idealised explorer's path / optimal over all problems, and the robot's path / the
+        # explorer's over the successes: what knowing nothing costs, and what the robot adds.
+        "mean_explorer_ratio": (round(sum(explorer) / len(explorer), 4) if explorer
+                                else None),
+        "mean_path_vs_explorer": (round(sum(vs_explorer) / len(vs_explorer), 4) if vs_explorer
+                                  else None),
+        "mean_sim_time_s": round(sum(r["sim_time_s"] for r in rows) / n, 2) if n else 0.0,
+        "mean_runtime_ms": round(sum(r["runtime_ms"] for r in rows) / n, 1) if n else 0.0,
+    }
+
+
+def main(args: argparse.Namespace) -> int:
+    occ = read_map(args.map, "movingai")  # MapError (exit 2) before anything runs
+    problems = read_scen(args.scen)
+    if args.limit is not None:
+        problems = problems[: args.limit]
+    h, w = occ.shape
+    jobs = []
+    for k, prob in enumerate(problems):
+        if (prob.width, prob.height) != (w, h):
+            from robosim.errors import MapError
+
+            raise MapError(f"{args.scen}: problem {k}: made for a {prob.width}x{prob.height} map, "
+                           f"but {args.map} is {w}x{h}")
+        explorer = explorer_length(occ, (prob.start_row, prob.start_col),
+                                   (prob.goal_row, prob.goal_col),
+                                   range_cells=pioneer.SONAR_MAX_RANGE_M / args.cell_size)
+        world = problem_world(args.map, prob, k, height=h, width=w, cell_size_m=args.cell_size,
+                              controller=args.controller, seed=args.seed,
+                              explorer_m=explorer * args.cell_size)
+        jobs.append(Job(world, extra=(("problem", k), ("bucket", prob.bucket),
+                                      ("optimal_m", round(prob.optimal_length * args.cell_size, 4)),
+                                      ("explorer_m", round(explorer * args.cell_size, 4)
+                                       if math.isfinite(explorer) else None),
+                                      ("start_cell", [prob.start_col, prob.start_row]),
+                                      ("goal_cell", [prob.goal_col, prob.goal_row]))))
+    rows = list(run_jobs(jobs, workers=args.workers,
+                         progress=progress_printer("movingai", enabled=not args.json)))
+    total = summarise(rows)
+    total.update(map=str(args.map), scen=str(args.scen), controller=args.controller,
+                 cell_size_m=args.cell_size, seed=args.seed)
+    if args.json:
+        print(json.dumps([*rows, total]))
+        return 0
+    print(f"{'#':>4} {'outcome':<9} {'time s':>7} {'path m':>7} {'optimal m':>9} {'ratio':>6} "
+          f"{'explorer m':>10} {'coll':>4}")
+    for r in rows:
+        ratio = r["path_length_m"] / r["optimal_m"] if r["optimal_m"] else float("nan")
+        explorer = math.nan if r["explorer_m"] is None else r["explorer_m"]
+        print(f"{r['problem']:>4} {r['outcome']:<9} {r['sim_time_s']:>7.1f} "
+              f"{r['path_length_m']:>7.2f} {r['optimal_m']:>9.2f} {ratio:>6.2f} "
+              f"{explorer:>10.2f} {r['collisions']:>4}")
+    ratio = total["mean_path_ratio"]
+    e_ratio, vs_e = total["mean_explorer_ratio"], total["mean_path_vs_explorer"]
+    print(f"{args.map.name} with {args.controller}: success "
+          f"{total['successes']}/{total['problems']} ({100 * total['success_rate']:.1f}%), "
+          f"collisions {total['collisions']}, "
+          f"outcomes {total['outcomes']}, mean path / optimal over successes "
+          f"{'n/a' if ratio is None else f'{ratio:.3f}'}; {args.cell_size:g} m per map cell")
+    print(f"idealised explorer (sight {pioneer.SONAR_MAX_RANGE_M:g} m): path / optimal "
+          f"{'n/a' if e_ratio is None else f'{e_ratio:.3f}'} on average; the robot's path / "
+          f"the explorer's over successes {'n/a' if vs_e is None else f'{vs_e:.3f}'}")
+    return 0

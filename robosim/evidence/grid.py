@@ -1,0 +1,602 @@
+"""The evidence grid: DSmT masses per cell, fused from sonar readings.
+
+``EvidenceGrid`` holds an ``(ny, nx, 3)`` array of masses ``(m_E, m_O, m_U)`` (stored as three
+planes, see :func:`robosim.evidence.base.plane_masses`), every cell starting vacuous (0, 0, 1). A
+reading updates only the cells its beam covers: a cell counts when the beam (a circular sector
+of angle psi) covers any part of it, not only its centre, so that a 15° beam still reaches the
+80 cm cells it crosses. The test is exact (separating axes between the cell and
+the beam's wedge, then the nearest in-beam point of the cell against the reach).
+
+The hot loop is compiled with numba; it applies the same formulas as
+:func:`robosim.evidence.inverse_model.inverse_model` and :mod:`robosim.evidence.rules` (tests
+check they agree), fusing each covered cell in place. A rule registered from outside the package (no
+compiled twin) is applied beam by beam with its numpy function, to the same cells and sensor masses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from robosim._jit import njit
+from robosim.evidence import kernels
+from robosim.evidence.base import (
+    PAPER_CELL_M,
+    UNKNOWN,
+    betp_occupied,
+    canonical_rule,
+    decide,
+    plane_masses,
+    stack_masses,
+    validate_masses,
+)
+from robosim.evidence.fusion import combine
+from robosim.evidence.inverse_model import (
+    LITERAL_HALF_CELL_M,
+    LITERAL_QUARTER_M,
+    InverseModel,
+    validate_range,
+)
+from robosim.evidence.rules import DEMPSTER_KAPPA_MAX
+
+# --- compiled kernels ---------------------------------------------------------------------------
+
+
+@njit(inline="always", cache=True)
+def _wedge_edges(ux, uy, cos_h, sin_h):
+    """The edge directions of a wedge with axis (ux, uy) and half angle h (the axis rotated by
+    +h, left, and -h, right), then the outward normals of its two sides."""
+    lx, ly = ux * cos_h - uy * sin_h, ux * sin_h + uy * cos_h
+    rx, ry = ux * cos_h + uy * sin_h, -ux * sin_h + uy * cos_h
+    return lx, ly, rx, ry, -ly, lx, ry, -rx  # left of the left edge, right of the right one
+
+
+@njit(cache=True)
+def _wedge_box(ox, oy, ux, uy, cos_h, sin_h, reach, x0, y0, x1, y1):
+    """Whether the box [x0,x1]x[y0,y1] meets the sector at (ox, oy) with axis (ux, uy), half angle
+    h (< 90°) and radius ``reach``."""
+    if x0 <= ox <= x1 and y0 <= oy <= y1:
+        return True
+    lx, ly, rx, ry, nlx, nly, nrx, nry = _wedge_edges(ux, uy, cos_h, sin_h)
+    min_l = math.inf
+    min_r = math.inf
+    for cx in (x0, x1):
+        for cy in (y0, y1):
+            pl = nlx * (cx - ox) + nly * (cy - oy)
+            pr = nrx * (cx - ox) + nry * (cy - oy)
+            min_l = min(min_l, pl)
+            min_r = min(min_r, pr)
+    if min_l > 0.0 or min_r > 0.0:
+        return False
+    # The wedge's extent along x and y, from the signs of its edge directions.
+    if (lx >= 0.0 and rx >= 0.0 and x1 < ox) or (lx <= 0.0 and rx <= 0.0 and x0 > ox):
+        return False
+    if (ly >= 0.0 and ry >= 0.0 and y1 < oy) or (ly <= 0.0 and ry <= 0.0 and y0 > oy):
+        return False
+    # Nearest point of the box; if inside the wedge it is the nearest in-beam point.
+    px = min(max(ox, x0), x1)
+    py = min(max(oy, y0), y1)
+    if nlx * (px - ox) + nly * (py - oy) <= 0.0 and nrx * (px - ox) + nry * (py - oy) <= 0.0:
+        return math.hypot(px - ox, py - oy) <= reach
+    # Otherwise the nearest in-beam point lies on one of the wedge's edges (convexity).
+    best = math.inf
+    for ex, ey in ((lx, ly), (rx, ry)):
+        t0, t1 = 0.0, math.inf
+        ok = True
+        for o, e, lo, hi in ((ox, ex, x0, x1), (oy, ey, y0, y1)):
+            if abs(e) < 1e-300:
+                if o < lo or o > hi:
+                    ok = False
+            else:
+                ta, tb = (lo - o) / e, (hi - o) / e
+                if ta > tb:
+                    ta, tb = tb, ta
+                t0, t1 = max(t0, ta), min(t1, tb)
+        if ok and t0 <= t1:
+            best = min(best, t0)
+    return best <= reach
+
+
+_FAST = {"cache": True, "error_model": "numpy"}  # no branch per division (see kernels)
+
+
+@njit(**_FAST)
+def _sector(ox, oy, th, half, reach):
+    """What the row scan needs of a sector (apex (ox, oy), axis th, half angle < 90°, radius
+    ``reach``), computed once per beam: the apex, the radius, the axis, cos(half), the
+    directions and ends of the two straight edges, and the x of the arc's rightmost and
+    leftmost points (+-inf where those points are not on the arc)."""
+    ux, uy = math.cos(th), math.sin(th)
+    ca0, sa0 = math.cos(th - half), math.sin(th - half)
+    ca1, sa1 = math.cos(th + half), math.sin(th + half)
+    cos_half = math.cos(half)
+    # The points at angle 0 and pi lie on the arc when those directions are within half of th.
+    x_right = ox + reach if ux >= cos_half else -math.inf
+    x_left = ox - reach if -ux >= cos_half else math.inf
+    return (ox, oy, reach, ux, uy, cos_half, ca0, sa0, ca1, sa1, x_right, x_left)
+
+
+@njit(**_FAST)
+def _row_span(sec, y0, y1):
+    """The x-extent (lo, hi) of the sector ``sec`` (see :func:`_sector`) within the band
+    y0 <= y <= y1; lo > hi when they do not meet. The slice of a convex sector by a band is
+    convex, so every cell of the band whose x-range meets [lo, hi] meets the sector: the scan
+    needs no per-cell test."""
+    ox, oy, reach, ux, uy, cos_half, ca0, sa0, ca1, sa1, x_right, x_left = sec
+    lo, hi = math.inf, -math.inf
+    if y0 <= oy <= y1:
+        lo, hi = min(lo, ox, x_left), max(hi, ox, x_right)
+    for ca, sa in ((ca0, sa0), (ca1, sa1)):  # the two straight edges, apex to arc
+        ey = oy + reach * sa
+        if y0 <= ey <= y1:
+            ex = ox + reach * ca
+            lo, hi = min(lo, ex), max(hi, ex)
+        if abs(sa) > 1e-15:
+            for yb in (y0, y1):
+                t = (yb - oy) / sa
+                if 0.0 <= t <= reach:
+                    x = ox + t * ca
+                    lo, hi = min(lo, x), max(hi, x)
+    # The arc meeting the band's edges: a point of the circle is on the arc when its direction
+    # is within half of the axis, i.e. its projection on the axis is at least reach cos(half).
+    lim = reach * cos_half
+    for yb in (y0, y1):
+        dy = yb - oy
+        if abs(dy) <= reach:
+            dx = math.sqrt(reach * reach - dy * dy)
+            along = dy * uy
+            if -dx * ux + along >= lim:
+                lo, hi = min(lo, ox - dx), max(hi, ox - dx)
+            if dx * ux + along >= lim:
+                lo, hi = min(lo, ox + dx), max(hi, ox + dx)
+    return lo, hi
+
+
+@njit(**_FAST)
+def _row_cols(sec, x_min, y0, cs, j0, j1):
+    """Columns (ja, jb), within [j0, j1], of the row of cells from y0 that the sector ``sec``
+    meets (ja > jb: none)."""
+    lo, hi = _row_span(sec, y0, y0 + cs)
+    if lo > hi:
+        return 1, 0
+    return (max(j0, int(math.floor((lo - x_min) / cs))),
+            min(j1, int(math.floor((hi - x_min) / cs))))
+
+
+@njit(inline="always", **_FAST)
+def _model_constants(r, no_echo, eps, h, literal, max_range):
+    """Per-reading constants of :func:`_model`: (lo, hi, lo^2, 1/lo^2, 1/eps, the tail's
+    shift, 1 if there is an echo else 0), so that the per-cell work multiplies instead of
+    dividing. No echo is an empty region out to max_range - eps and nothing beyond."""
+    if no_echo:
+        lo, hi = max_range - eps, max_range
+    else:
+        lo, hi = r - eps, r + eps
+    lo2 = lo * lo if lo > 0.0 else 0.0
+    inv_lo2 = 1.0 / lo2 if lo2 > 0.0 else 0.0
+    shift = LITERAL_HALF_CELL_M if literal else h
+    return lo, hi, lo2, inv_lo2, 1.0 / eps, shift, 0.0 if no_echo else 1.0
+
+
+@njit(inline="always", **_FAST)
+def _model(d2, r, c, kappa, literal):
+    """(m_E, m_O) of the inverse model at squared distance ``d2`` (m^2) from the sonar, with
+    the reading's constants ``c`` (:func:`_model_constants`); the scalar twin of
+    ``sonar.inverse_model``. Squared, because most cells of a beam lie in its empty part,
+    where 1 - (d / lo)^2 needs no square root; without data-dependent branches (every region's
+    value is computed and the right one selected), so that the loop over a row vectorises."""
+    lo, hi, lo2, inv_lo2, inv_eps, shift, echo = c
+    empty = d2 < lo2
+    me = 1.0 - d2 * inv_lo2 if empty else 0.0
+    d = math.sqrt(d2)
+    s = d - shift
+    band = 1.0 - ((d - r) * inv_eps) ** 2
+    tail_lit = 1.0 - ((d - LITERAL_QUARTER_M - lo) * inv_eps) ** 2
+    tail = 1.0 - ((s - lo) * (0.5 * inv_eps)) ** 2
+    beyond = 1.0 if s < lo else ((tail_lit if literal else tail) if s <= hi else 0.0)
+    mo = 0.0 if empty else (band if (lo <= d) & (d <= hi) else (beyond if d > hi else 0.0))
+    mo = mo if echo > 0.0 else 0.0
+    me = kappa * min(max(me, 0.0), 1.0)
+    mo = kappa * min(max(mo, 0.0), 1.0)
+    return me, mo
+
+
+@njit(**_FAST)
+def _beam_window(sec, th, half, x_min, y_min, cs, ny, nx):
+    """Index ranges (i0, i1, j0, j1) of the cells under the tight bounding box of the sector
+    ``sec`` (see :func:`_sector`; ``th``, ``half`` its axis and half angle)."""
+    ox, oy, reach, _, _, _, ca0, sa0, ca1, sa1, _, _ = sec
+    xa, ya = ox + reach * ca0, oy + reach * sa0
+    xb, yb = ox + reach * ca1, oy + reach * sa1
+    x_lo, x_hi = min(ox, xa, xb), max(ox, xa, xb)
+    y_lo, y_hi = min(oy, ya, yb), max(oy, ya, yb)
+    for k in range(-4, 5):  # axis directions inside the arc extend the box
+        a = k * 0.5 * math.pi
+        rel = (a - th + math.pi) % (2.0 * math.pi) - math.pi
+        if abs(rel) <= half:
+            x, y = ox + reach * math.cos(a), oy + reach * math.sin(a)
+            x_lo, x_hi = min(x_lo, x), max(x_hi, x)
+            y_lo, y_hi = min(y_lo, y), max(y_hi, y)
+    j0 = max(0, int(math.floor((x_lo - x_min) / cs)))
+    j1 = min(nx - 1, int(math.floor((x_hi - x_min) / cs)))
+    i0 = max(0, int(math.floor((y_lo - y_min) / cs)))
+    i1 = min(ny - 1, int(math.floor((y_hi - y_min) / cs)))
+    return i0, i1, j0, j1
+
+
+@njit(cache=True)
+def _reach(r, no_echo, eps, h, max_range):
+    return max_range - eps if no_echo else min(r + eps + h, max_range)
+
+
+@njit(inline="always", **_FAST)
+def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
+                  angw, rule):
+    """Fuse each reading (poses[k], ranges[k]) into ``m`` (the masses as planes, ``(3, ny, nx)``)
+    in order, keeping the decisions ``dec`` of the cells it changes up to date; returns the
+    number of cell fusions. A vacuous sensor mass leaves its cell untouched (it is neutral
+    under every rule, and log-odds would round it).
+
+    Each row of a beam's cells is done in two straight loops, the sensor masses into a buffer,
+    then the fusion, so that both vectorise (the rule is a constant of each compiled
+    variant, see ``_UPDATE``)."""
+    ny, nx = m.shape[1], m.shape[2]
+    h = 0.5 * cs
+    count = 0
+    buf_e = np.empty(nx)
+    buf_o = np.empty(nx)
+    for k in range(poses.shape[0]):
+        ox, oy, th = poses[k, 0], poses[k, 1], poses[k, 2]
+        r = ranges[k]
+        no_echo = not (r < max_range)
+        reach = _reach(r, no_echo, eps, h, max_range)
+        if reach <= 0.0:
+            continue
+        sec = _sector(ox, oy, th, half, reach)
+        ux, uy = sec[3], sec[4]
+        i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
+        consts = _model_constants(r, no_echo, eps, h, literal, max_range)
+        for i in range(i0, i1 + 1):
+            y0 = y_min + i * cs
+            ja, jb = _row_cols(sec, x_min, y0, cs, j0, j1)
+            dy = y0 + h - oy
+            for j in range(ja, jb + 1):
+                dx = x_min + j * cs + h - ox
+                me, mo = _model(dx * dx + dy * dy, r, consts, kappa, literal)
+                buf_e[j], buf_o[j] = me, mo
+            if angw:
+                for j in range(ja, jb + 1):
+                    dx = x_min + j * cs + h - ox
+                    dist = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+                    cos_t = min(1.0, max(-1.0, (dx * ux + dy * uy) / dist))
+                    w = max(0.0, 1.0 - (2.0 * math.acos(cos_t) / (2.0 * half)) ** 2)
+                    buf_e[j], buf_o[j] = buf_e[j] * w, buf_o[j] * w
+            for j in range(ja, jb + 1):
+                be, bo = buf_e[j], buf_o[j]
+                ae, ao, au = m[0, i, j], m[1, i, j], m[2, i, j]
+                fe, fo, fu = kernels.fuse(ae, ao, au, be, bo, 1.0 - be - bo, rule)
+                vacuous = (be == 0.0) & (bo == 0.0)
+                m[0, i, j] = ae if vacuous else fe
+                m[1, i, j] = ao if vacuous else fo
+                m[2, i, j] = au if vacuous else fu
+                dec[i, j] = dec[i, j] if vacuous else kernels.decide(fe, fo, fu)
+                count += 0 if vacuous else 1
+    return count
+
+
+# One compiled update per rule, the rule a constant in each (see ``kernels._PLANES``).
+@njit(**_FAST)
+def _update_dsmh(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
+                 angw):
+    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                         literal, angw, 0)
+
+
+@njit(**_FAST)
+def _update_dempster(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                     literal, angw):
+    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                         literal, angw, 1)
+
+
+@njit(**_FAST)
+def _update_pcr5(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
+                 angw):
+    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                         literal, angw, 2)
+
+
+@njit(**_FAST)
+def _update_logodds(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                    literal, angw):
+    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                         literal, angw, 3)
+
+
+_UPDATE = {"dsmh": _update_dsmh, "dempster": _update_dempster, "pcr5": _update_pcr5,
+           "logodds": _update_logodds}
+
+
+@njit(**_FAST)
+def _beam_masses(x_min, y_min, cs, ny, nx, ox, oy, th, r, eps, half, max_range, kappa, literal,
+                 angw):
+    """Rows, cols and sensor masses (m_E, m_O) of the cells one reading changes (the vacuous
+    ones left out), in the order the compiled update visits them: the update's loop without
+    the fusion, for rules that have no compiled twin."""
+    h = 0.5 * cs
+    no_echo = not (r < max_range)
+    reach = _reach(r, no_echo, eps, h, max_range)
+    rows, cols, mes, mos = [], [], [], []
+    if reach <= 0.0:
+        return (np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64),
+                np.array(mes, dtype=np.float64), np.array(mos, dtype=np.float64))
+    sec = _sector(ox, oy, th, half, reach)
+    ux, uy = sec[3], sec[4]
+    i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
+    consts = _model_constants(r, no_echo, eps, h, literal, max_range)
+    for i in range(i0, i1 + 1):
+        y0 = y_min + i * cs
+        ja, jb = _row_cols(sec, x_min, y0, cs, j0, j1)
+        dy = y0 + h - oy
+        for j in range(ja, jb + 1):
+            dx = x_min + j * cs + h - ox
+            me, mo = _model(dx * dx + dy * dy, r, consts, kappa, literal)
+            if angw:
+                dist = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+                cos_t = min(1.0, max(-1.0, (dx * ux + dy * uy) / dist))
+                w = max(0.0, 1.0 - (2.0 * math.acos(cos_t) / (2.0 * half)) ** 2)
+                me, mo = me * w, mo * w
+            if me != 0.0 or mo != 0.0:
+                rows.append(i)
+                cols.append(j)
+                mes.append(me)
+                mos.append(mo)
+    return (np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64),
+            np.array(mes, dtype=np.float64), np.array(mos, dtype=np.float64))
+
+
+@njit(cache=True)
+def _readings_ok(poses, ranges):
+    """Whether every pose is finite and every range > 0 (inf allowed, NaN not): the checks of
+    ``sonar.validate_range`` and ``update``, without allocating."""
+    for k in range(ranges.shape[0]):
+        if not ranges[k] > 0.0:  # NaN fails too
+            return False
+        for c in range(3):
+            if not math.isfinite(poses[k, c]):
+                return False
+    return True
+
+
+@njit(cache=True)
+def _beam_cells(x_min, y_min, cs, ny, nx, ox, oy, th, half, reach):
+    """Rows, cols of the cells the sector covers (any part of the cell), by the same row scan
+    as the update."""
+    sec = _sector(ox, oy, th, half, reach)
+    i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
+    rows, cols = [], []
+    for i in range(i0, i1 + 1):
+        ja, jb = _row_cols(sec, x_min, y_min + i * cs, cs, j0, j1)
+        for j in range(ja, jb + 1):
+            rows.append(i)
+            cols.append(j)
+    return np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64)
+
+
+@njit(cache=True)
+def _mark_clear(out, x_min, y_min, cs, poses, ranges, eps, half, max_range):
+    """Set ``out[i, j]`` for every cell lying wholly inside the empty zone of a reading with an
+    echo: within the beam's angle and nearer the sonar than ``r - eps``. The sector is convex
+    (half angle < 90°), so a cell is inside when its four corners are."""
+    ny, nx = out.shape
+    cos_h, sin_h = math.cos(half), math.sin(half)
+    for k in range(poses.shape[0]):
+        r = ranges[k]
+        if not (r < max_range):
+            continue  # no echo: a lost reading says nothing sure
+        lo = r - eps
+        if lo <= cs:
+            continue
+        ox, oy, th = poses[k, 0], poses[k, 1], poses[k, 2]
+        sec = _sector(ox, oy, th, half, lo)
+        ux, uy = sec[3], sec[4]
+        nlx, nly, nrx, nry = _wedge_edges(ux, uy, cos_h, sin_h)[4:]
+        i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
+        lo2 = lo * lo
+        for i in range(i0, i1 + 1):
+            ya, yb = y_min + i * cs - oy, y_min + (i + 1) * cs - oy
+            for j in range(j0, j1 + 1):
+                xa, xb = x_min + j * cs - ox, x_min + (j + 1) * cs - ox
+                inside = True
+                for cx in (xa, xb):
+                    for cy in (ya, yb):
+                        if (cx * cx + cy * cy >= lo2 or nlx * cx + nly * cy > 0.0
+                                or nrx * cx + nry * cy > 0.0):
+                            inside = False
+                if inside:
+                    out[i, j] = True
+
+
+# --- the grid -----------------------------------------------------------------------------------
+
+
+class EvidenceGrid:
+    """DSmT masses over a rectangle ``[x_min_m, x_min_m + width_m] x [y_min_m, y_min_m + height_m]``
+    cut into square cells of ``cell_size_m``; ``masses[row, col]`` with rows along +y."""
+
+    def __init__(
+        self,
+        *,
+        width_m: float,
+        height_m: float,
+        x_min_m: float = 0.0,
+        y_min_m: float = 0.0,
+        cell_size_m: float = PAPER_CELL_M,
+        rule: str = "dsmh",
+        model: InverseModel | None = None,
+    ) -> None:
+        for name, v in (("width_m", width_m), ("height_m", height_m), ("cell_size_m", cell_size_m)):
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name}: must be a finite number > 0, got {v}")
+        self.x_min_m, self.y_min_m = float(x_min_m), float(y_min_m)
+        self.cell_size_m = float(cell_size_m)
+        self.rule = canonical_rule(rule)
+        self.model = model or InverseModel()
+        # Dempster is undefined at total conflict: feed it committed masses below 1.
+        self.kappa = self.model.kappa
+        if self.rule == "dempster":
+            self.kappa = min(self.kappa, DEMPSTER_KAPPA_MAX)
+        nx = max(1, math.ceil(width_m / cell_size_m - 1e-9))
+        ny = max(1, math.ceil(height_m / cell_size_m - 1e-9))
+        # The masses as three planes (3, ny, nx): whole-grid fusion over contiguous planes
+        # vectorises (robosim.evidence.base.plane_masses); ``masses`` shows them as (ny, nx, 3).
+        self._m = np.moveaxis(plane_masses((ny, nx)), -1, 0)
+        # The decisions, kept up to date cell by cell as readings are fused: a controller reads
+        # them every step, and recomputing them over a large grid would cost more than the step.
+        self._dec = np.full((ny, nx), UNKNOWN, dtype=np.int8)
+        self.updates = 0  # cell fusions applied so far
+
+    @classmethod
+    def from_masses(cls, masses: np.ndarray, *, x_min_m: float = 0.0, y_min_m: float = 0.0,
+                    cell_size_m: float = PAPER_CELL_M, rule: str = "dsmh",
+                    model: InverseModel | None = None) -> EvidenceGrid:
+        """A grid holding a copy of ``masses (ny, nx, 3)`` (validated), e.g. a hand-made map."""
+        m = validate_masses(masses)
+        if m.ndim != 3:
+            raise ValueError(f"masses: expected shape (ny, nx, 3), got {m.shape}")
+        ny, nx = m.shape[:2]
+        grid = cls(width_m=nx * cell_size_m, height_m=ny * cell_size_m, x_min_m=x_min_m,
+                   y_min_m=y_min_m, cell_size_m=cell_size_m, rule=rule, model=model)
+        grid._m[...] = np.moveaxis(m, -1, 0)
+        grid._dec[...] = decide(m)
+        return grid
+
+    # -- shape and transforms
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(ny, nx): rows along +y, columns along +x."""
+        return self._m.shape[1], self._m.shape[2]
+
+    @property
+    def masses(self) -> np.ndarray:
+        """A read-only view of the masses ``(ny, nx, 3)`` (no copy; see :meth:`copy_masses`),
+        stored as planes (see :func:`robosim.evidence.base.plane_masses`)."""
+        view = np.moveaxis(self._m, 0, -1)
+        view.setflags(write=False)
+        return view
+
+    def copy_masses(self) -> np.ndarray:
+        """A copy of the masses as a C-contiguous numpy array ``(ny, nx, 3)``."""
+        return np.ascontiguousarray(np.moveaxis(self._m, 0, -1))
+
+    def cell_of(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
+        """(row, col) of the cells holding world points (may lie outside the grid)."""
+        col = np.floor((np.asarray(x_m, float) - self.x_min_m) / self.cell_size_m).astype(np.int64)
+        row = np.floor((np.asarray(y_m, float) - self.y_min_m) / self.cell_size_m).astype(np.int64)
+        return row, col
+
+    def cell_center(self, row, col) -> tuple[np.ndarray, np.ndarray]:
+        """World (x, y) in metres of the centres of cells (row, col)."""
+        cs = self.cell_size_m
+        return (self.x_min_m + (np.asarray(col) + 0.5) * cs,
+                self.y_min_m + (np.asarray(row) + 0.5) * cs)
+
+    def inside(self, row, col) -> np.ndarray:
+        ny, nx = self.shape
+        row, col = np.asarray(row), np.asarray(col)
+        return (row >= 0) & (row < ny) & (col >= 0) & (col < nx)
+
+    # -- beams
+    def reach_m(self, range_m: float) -> float:
+        """How far from the sonar a reading of ``range_m`` can change a cell, metres."""
+        mdl = self.model
+        no_echo = not (range_m < mdl.max_range_m)
+        return float(_reach(float(range_m), no_echo, mdl.eps_m, 0.5 * self.cell_size_m,
+                            mdl.max_range_m))
+
+    def beam_cells(self, x_m: float, y_m: float, heading_rad: float, *, reach_m: float,
+                   divergence_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) of the cells that a beam from (x_m, y_m) along ``heading_rad`` covers,
+        any part of the cell counting, out to ``reach_m``."""
+        half = 0.5 * (self.model.divergence_rad if divergence_rad is None else divergence_rad)
+        ny, nx = self.shape
+        return _beam_cells(self.x_min_m, self.y_min_m, self.cell_size_m, ny, nx,
+                           float(x_m), float(y_m), float(heading_rad), half, float(reach_m))
+
+    def mark_clear(self, out: np.ndarray, poses: np.ndarray, ranges_m: np.ndarray) -> None:
+        """Set, in ``out (ny, nx)`` bool, the cells that lie wholly inside the empty zone of one
+        of the readings (``poses (n, 3)``, ``ranges_m (n,)`` as for :meth:`update`): within the
+        beam's angle, nearer the sonar than the range less the model's range error. A sonar
+        reports its nearest echo, so nothing the beam meets lies there; readings with no echo
+        mark nothing (a lost echo is not proof of free space)."""
+        mdl = self.model
+        if out.shape != self.shape or out.dtype != np.bool_:
+            raise ValueError(f"out: expected a {self.shape} bool array, got {out.shape} "
+                             f"{out.dtype}")
+        _mark_clear(out, self.x_min_m, self.y_min_m, self.cell_size_m,
+                    np.ascontiguousarray(poses, dtype=np.float64).reshape(-1, 3),
+                    np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1),
+                    mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m)
+
+    # -- fusion
+    def update(self, poses: np.ndarray, ranges_m: np.ndarray) -> int:
+        """Fuse readings into the grid, in order: ``poses (n, 3)`` sonar world poses
+        (x m, y m, heading rad) and ``ranges_m (n,)`` (inf = no echo). Returns the number of cell
+        fusions. NaN, zero and negative readings raise ``ValueError``."""
+        poses = np.ascontiguousarray(poses, dtype=np.float64).reshape(-1, 3)
+        ranges = np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1)
+        if len(poses) != len(ranges):
+            raise ValueError(f"update: {len(poses)} poses but {len(ranges)} ranges")
+        if not _readings_ok(poses, ranges):  # one compiled pass; numpy names the problem
+            validate_range(ranges, name="ranges_m")
+            raise ValueError("update: sonar poses must be finite")
+        return self.update_unchecked(poses, ranges)
+
+    def update_unchecked(self, poses: np.ndarray, ranges: np.ndarray) -> int:
+        """:meth:`update` without its checks, for readings already known to pass them: ``poses
+        (n, 3)`` and ``ranges (n,)`` C-contiguous float64, poses finite, ranges > 0 (what
+        ``SonarRing.sense`` returns). Unchecked input could index outside the grid."""
+        mdl = self.model
+        if self.rule not in _UPDATE:
+            return self._update_numpy(poses, ranges)
+        n = _UPDATE[self.rule](self._m, self._dec, self.x_min_m, self.y_min_m,
+                               self.cell_size_m, poses, ranges, mdl.eps_m,
+                               0.5 * mdl.divergence_rad, mdl.max_range_m, self.kappa,
+                               mdl.variant == "literal", mdl.angular_weighting)
+        self.updates += n
+        return n
+
+    def _update_numpy(self, poses: np.ndarray, ranges: np.ndarray) -> int:
+        """The update for a rule with no compiled twin: each reading's cells and sensor masses
+        from the compiled scan, fused by the rule's numpy function (readings in order; a
+        reading's cells are distinct, so each reading is one vectorised fusion)."""
+        mdl = self.model
+        ny, nx = self.shape
+        n = 0
+        for k in range(len(ranges)):
+            rows, cols, me, mo = _beam_masses(
+                self.x_min_m, self.y_min_m, self.cell_size_m, ny, nx, poses[k, 0], poses[k, 1],
+                poses[k, 2], ranges[k], mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m,
+                self.kappa, mdl.variant == "literal", mdl.angular_weighting)
+            if len(rows) == 0:
+                continue
+            prev = np.moveaxis(self._m[:, rows, cols], 0, -1)
+            fused = combine(prev, stack_masses(me, mo, 1.0 - me - mo), self.rule)
+            self._m[:, rows, cols] = np.moveaxis(fused, -1, 0)
+            self._dec[rows, cols] = decide(fused)
+            n += len(rows)
+        self.updates += n
+        return n
+
+    # -- reading the map
+    def decisions(self) -> np.ndarray:
+        """The paper's three states per cell, ``(ny, nx)`` int8 (``evidence.EMPTY`` etc.): a
+        read-only view, kept up to date by :meth:`update` (no recomputation)."""
+        view = self._dec.view()
+        view.setflags(write=False)
+        return view
+
+    def betp_occupied(self) -> np.ndarray:
+        """BetP(O) per cell, ``(ny, nx)``."""
+        return betp_occupied(self.masses)

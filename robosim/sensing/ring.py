@@ -1,0 +1,188 @@
+"""The Pioneer 2 DX's 16-sonar ring as a sensor: fans of rays, noise, dropouts, specular misses.
+
+Each sonar is modelled as a fan of ``rays_per_sonar`` rays spread evenly over its beam
+(``divergence_rad`` wide, centred on the sonar's heading; with an odd count the middle ray is the
+axis). Its reading is the nearest echo among its rays, then:
+
+* noise on real echoes only, Stage's ranger model:
+  ``r + r * noise_prop * U(-1, 1) + N(0, noise_std_m)``;
+* a noisy value ``>= max_range_m`` is no echo (``math.inf``); nothing beyond ``max_range_m`` is
+  ever sensed (rays are cast to ``max_range_m``);
+* a true echo closer than ``min_range_m`` reports ``min_range_m`` (the sensor clamps: the obstacle
+  is reported as close as it can be, the conservative choice), and so does a noisy value below
+  ``min_range_m``: readings are never zero or negative;
+* ``specular``: a ray meeting a surface at an incidence above ``specular_max_incidence_rad`` (from
+  the normal) returns no echo, so the sonar reports what its other rays see, or nothing;
+* ``dropout_prob``: the reading is lost (``math.inf``).
+
+The ring owns nothing but its parameters and precomputed geometry; all randomness comes from the
+generator passed to :meth:`SonarRing.read`, which draws a fixed number of variates per call
+(``3 * n_sonars``: uniforms, normals, dropout uniforms) whatever the sonars see, so a run is
+bit-for-bit reproducible from its seed and streams never drift between worlds.
+
+Units: metres, radians (sonar poses are given as in :data:`robosim.pioneer.SONAR_POSES`:
+``(x m, y m, heading deg)`` in the robot frame).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from robosim import pioneer
+from robosim._jit import njit
+from robosim.geometry import (
+    CapsuleIndex,
+    Capsules,
+    RayHits,
+    cast_indexed,
+    poses_to_world,
+    ray_cast,
+    to_world,
+)
+from robosim.sensing.base import RingParams
+
+
+def fan_offsets_rad(divergence_rad: float, rays: int) -> np.ndarray:
+    """Angular offsets ``(rays,)`` of a fan's rays from the sonar axis, radians: evenly spaced from
+    ``-divergence/2`` to ``+divergence/2`` (just the axis for a single ray)."""
+    if rays == 1:
+        return np.zeros(1)
+    return np.linspace(-0.5 * divergence_rad, 0.5 * divergence_rad, rays)
+
+
+class SonarRing:
+    """The sonar ring of one robot in one world (fixed capsules).
+
+    ``sonar_poses (k, 3)``: ``(x m, y m, heading deg)`` per sonar in the robot frame (x forward,
+    y left), default the Pioneer 2 DX's 16. The capsule index is built once here (or pass one
+    built from the same ``caps``).
+    """
+
+    def __init__(
+        self,
+        caps: Capsules,
+        params: RingParams,
+        *,
+        sonar_poses: np.ndarray = pioneer.SONAR_POSES,
+        index: CapsuleIndex | None = None,
+    ) -> None:
+        poses = np.array(sonar_poses, dtype=np.float64).reshape(-1, 3)
+        if not np.all(np.isfinite(poses)):
+            raise ValueError("SonarRing: sonar poses must be finite")
+        self.caps = caps
+        self.params = params
+        self.index = CapsuleIndex.build(caps) if index is None else index
+        if self.index.n_capsules != len(caps):
+            raise ValueError("SonarRing: the index was built for other capsules")
+        self.n_sonars = len(poses)
+        k = params.rays_per_sonar
+        self._xy = poses[:, :2].copy()  # (n, 2) robot frame, metres
+        self._heading = np.deg2rad(poses[:, 2])  # (n,) robot frame, radians
+        #: Robot-frame ray origins (n*k, 2) and ray angles (n*k,), sonar-major.
+        self._ray_xy = np.repeat(self._xy, k, axis=0)
+        self._ray_angle = np.repeat(self._heading, k) + np.tile(
+            fan_offsets_rad(params.divergence_rad, k), self.n_sonars
+        )
+        self._cos_specular = math.cos(params.specular_max_incidence_rad)
+        for arr in (self._xy, self._heading, self._ray_xy, self._ray_angle):
+            arr.setflags(write=False)
+
+    def world_poses(self, x_m: float, y_m: float, heading_rad: float) -> np.ndarray:
+        """World poses ``(n, 3)`` of the sonars, ``(x m, y m, heading rad)``, for a robot pose."""
+        return poses_to_world(float(x_m), float(y_m), float(heading_rad), self._xy,
+                              self._heading, np.empty((self.n_sonars, 3)))
+
+    def cast(self, x_m: float, y_m: float, heading_rad: float) -> RayHits:
+        """The noise-free hits of all ``n * rays_per_sonar`` rays (sonar-major) for a robot pose,
+        cast to ``max_range_m``."""
+        rays = poses_to_world(float(x_m), float(y_m), float(heading_rad), self._ray_xy,
+                              self._ray_angle, np.empty((len(self._ray_xy), 3)))
+        return ray_cast(
+            self.caps,
+            rays[:, :2],
+            rays[:, 2],
+            max_range_m=self.params.max_range_m,
+            index=self.index,
+        )
+
+    def true_ranges(self, x_m: float, y_m: float, heading_rad: float) -> np.ndarray:
+        """Noise-free ranges ``(n,)``, metres (``inf``: no echo): the nearest echo in each fan,
+        specular rays rejected if enabled; no clamping to the minimum range."""
+        hits = self.cast(x_m, y_m, heading_rad)
+        d = hits.dist_m
+        if self.params.specular:
+            # nan (no hit) compares False: those rays are inf already.
+            d = np.where(hits.cos_incidence < self._cos_specular, math.inf, d)
+        return d.reshape(self.n_sonars, self.params.rays_per_sonar).min(axis=1)
+
+    def read(
+        self, x_m: float, y_m: float, heading_rad: float, rng: np.random.Generator
+    ) -> np.ndarray:
+        """One reading of every sonar for a robot pose: ``(n,)`` float64 ranges in metres,
+        ``math.inf`` for no echo. Draws exactly ``3 * n`` variates from ``rng``."""
+        return self.sense(x_m, y_m, heading_rad, rng)[1]
+
+    def sense(
+        self, x_m: float, y_m: float, heading_rad: float, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The sonars' world poses ``(n, 3)`` (as :meth:`world_poses`) and one reading of every
+        sonar (as :meth:`read`), in one compiled pass: cast, nearest echo per fan, noise."""
+        if not (math.isfinite(x_m) and math.isfinite(y_m) and math.isfinite(heading_rad)):
+            raise ValueError("SonarRing: the robot pose must be finite")
+        p = self.params
+        n = self.n_sonars
+        # Fixed draws, whatever the hits and parameters.
+        u = rng.uniform(-1.0, 1.0, n)
+        g = rng.standard_normal(n)
+        drop = rng.random(n)  # a reading is lost where drop < dropout_prob
+        ix = self.index
+        poses = np.empty((n, 3))
+        ranges = np.empty(n)
+        _sense(float(x_m), float(y_m), float(heading_rad), self._xy, self._heading,
+               self._ray_xy, self._ray_angle, p.rays_per_sonar, self.caps.a, self.caps.b,
+               self.caps.radius, p.max_range_m, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny,
+               ix.starts, ix.items, p.specular, self._cos_specular, u, g, drop, p.dropout_prob,
+               p.noise_prop, p.noise_std_m, p.min_range_m, poses, ranges)
+        return poses, ranges
+
+
+@njit(cache=True)
+def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, x0, y0, h, nx, ny,
+           starts, items, specular, cos_specular, u, g, drop, dropout_prob, noise_prop, noise_std,
+           min_range, poses, ranges):
+    """The compiled body of :meth:`SonarRing.sense`: the same arithmetic, in the same order, as
+    :meth:`SonarRing.world_poses` and :meth:`SonarRing.true_ranges` then the noise model of
+    the module's docstring, written into ``poses (n, 3)`` and ``ranges (n,)``."""
+    c, s = math.cos(th), math.sin(th)
+    n = xy.shape[0]
+    for i in range(n):
+        poses[i, 0], poses[i, 1] = to_world(x, y, c, s, xy[i, 0], xy[i, 1])
+        poses[i, 2] = th + heading[i]
+    m = ray_xy.shape[0]
+    origins = np.empty((m, 2))
+    angles = np.empty(m)
+    for i in range(m):
+        origins[i, 0], origins[i, 1] = to_world(x, y, c, s, ray_xy[i, 0], ray_xy[i, 1])
+        angles[i] = th + ray_angle[i]
+    d, _, cos_inc = cast_indexed(origins, angles, a, b, rad, max_range, x0, y0, h, nx, ny,
+                                  starts, items)
+    for i in range(n):
+        true = math.inf
+        for j in range(i * k, (i + 1) * k):
+            dj = d[j]
+            if specular and cos_inc[j] < cos_specular:  # NaN (no hit) compares False
+                dj = math.inf
+            true = min(true, dj)
+        echo = true < math.inf
+        t = true if echo else 0.0
+        noisy = t + t * noise_prop * u[i] + noise_std * g[i]
+        r = max(noisy, min_range)
+        if noisy >= max_range:
+            r = math.inf
+        if t < min_range:  # true echoes closer than the minimum range
+            r = min_range
+        if not echo or drop[i] < dropout_prob:
+            r = math.inf
+        ranges[i] = r

@@ -1,0 +1,218 @@
+"""pymunk physics: static walls (capsules) and the Pioneer 2 DX as a differential-drive body.
+
+The robot is a dynamic body with the P2DX's octagonal footprint. Each sub-step its velocity is set
+from the (v, omega) command, as a differential drive with no lateral slip does; walls push back
+through the contact solver. The sub-step is chosen so the body moves at most ``max_substep_m`` per
+sub-step, far less than any wall's thickness or the robot's size, so it cannot pass through a wall.
+Every begin-contact between the robot and a wall is recorded as a :class:`Collision`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+
+from robosim import pioneer
+from robosim._jit import njit
+from robosim.geometry import Capsules
+from robosim.sim.base import Collision, DriveLimits
+
+_ROBOT, _WALL = 1, 2
+
+
+def _clamp(value: float, bound: float) -> float:
+    """``value`` clamped to [-bound, bound] (plain floats: np.clip costs microseconds here)."""
+    return min(max(value, -bound), bound)
+
+
+@njit(cache=True)
+def _footprint_clearance(body, cx, cy, th, radius, a, b, r):
+    """Smallest distance between the outline of polygon ``body`` (robot frame) placed at pose
+    (cx, cy, th) and capsule surfaces (m). A capsule whose surface is farther from the centre
+    than ``radius`` (the polygon's reach) plus the best so far cannot be nearer: skipped. The
+    capsule nearest the centre is measured first, so that the bound prunes the others from the
+    start (in capsule order, every capsule nearer than the first ones would be measured)."""
+    k = body.shape[0]
+    n = a.shape[0]
+    c, s = math.cos(th), math.sin(th)
+    poly = np.empty((k, 2))
+    for i in range(k):
+        poly[i, 0] = cx + c * body[i, 0] - s * body[i, 1]
+        poly[i, 1] = cy + s * body[i, 0] + c * body[i, 1]
+    bound = np.empty(n)
+    first = 0
+    for m in range(n):
+        bound[m] = _pt_seg(cx, cy, a[m, 0], a[m, 1], b[m, 0], b[m, 1]) - r[m] - radius
+        if bound[m] < bound[first]:
+            first = m
+    best = math.inf
+    for q in range(-1, n):
+        m = first if q < 0 else q
+        if bound[m] >= best or (q == first):
+            continue
+        for i in range(k):
+            p0x, p0y = poly[i, 0], poly[i, 1]
+            p1x, p1y = poly[(i + 1) % k, 0], poly[(i + 1) % k, 1]
+            d = _seg_seg(p0x, p0y, p1x, p1y, a[m, 0], a[m, 1], b[m, 0], b[m, 1]) - r[m]
+            if d < best:
+                best = d
+    return best
+
+
+@njit(cache=True)
+def _pt_seg(px, py, ax, ay, bx, by):
+    abx, aby = bx - ax, by - ay
+    den = abx * abx + aby * aby
+    t = 0.0
+    if den > 0.0:
+        t = min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / den))
+    return math.hypot(px - ax - t * abx, py - ay - t * aby)
+
+
+@njit(cache=True)
+def _seg_seg(p0x, p0y, p1x, p1y, ax, ay, bx, by):
+    def cross(ox, oy, ux, uy, vx, vy):
+        return (ux - ox) * (vy - oy) - (uy - oy) * (vx - ox)
+
+    d1 = cross(ax, ay, bx, by, p0x, p0y)
+    d2 = cross(ax, ay, bx, by, p1x, p1y)
+    d3 = cross(p0x, p0y, p1x, p1y, ax, ay)
+    d4 = cross(p0x, p0y, p1x, p1y, bx, by)
+    if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+        return 0.0
+    return min(
+        min(_pt_seg(p0x, p0y, ax, ay, bx, by), _pt_seg(p1x, p1y, ax, ay, bx, by)),
+        min(_pt_seg(ax, ay, p0x, p0y, p1x, p1y), _pt_seg(bx, by, p0x, p0y, p1x, p1y)),
+    )
+
+
+class Physics:
+    """A pymunk space holding the walls and the robot."""
+
+    def __init__(
+        self,
+        caps: Capsules,
+        *,
+        start_pose: tuple[float, float, float],
+        limits: DriveLimits | None = None,
+        max_substep_m: float = 0.01,
+    ) -> None:
+        self.caps = caps
+        self.limits = limits or DriveLimits()
+        self.max_substep_m = max_substep_m
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        static = self.space.static_body
+        for a, b, r in zip(caps.a, caps.b, caps.radius, strict=True):
+            if a[0] == b[0] and a[1] == b[1]:
+                shape: pymunk.Shape = pymunk.Circle(static, float(r), offset=(a[0], a[1]))
+            else:
+                shape = pymunk.Segment(static, (a[0], a[1]), (b[0], b[1]), float(r))
+            shape.collision_type = _WALL
+            shape.friction = 0.5
+            self.space.add(shape)
+        self._body_poly = np.ascontiguousarray(pioneer.FOOTPRINT_M)
+        verts = [tuple(v) for v in pioneer.FOOTPRINT_M]
+        moment = pymunk.moment_for_poly(pioneer.MASS_KG, verts)
+        self.body = pymunk.Body(pioneer.MASS_KG, moment)
+        x, y, th = start_pose
+        self.body.position = (x, y)
+        self.body.angle = th
+        self.shape = pymunk.Poly(self.body, verts)
+        self.shape.collision_type = _ROBOT
+        self.shape.friction = 0.5
+        self.space.add(self.body, self.shape)
+        self._read_pose()
+        #: Clearance (m) of the footprint to the nearest wall, after the last step.
+        self.clearance = self.clearance_m()
+        self.time_s = 0.0
+        self.v_mps = 0.0
+        self.omega_radps = 0.0
+        self.collisions: list[Collision] = []
+        self.space.on_collision(_ROBOT, _WALL, begin=self._on_contact, pre_solve=self._touching)
+        #: Normals (robot -> wall) of the contacts of the last sub-step: the drive does not push
+        #: along them, as a robot whose bumper is pressed does not, so contact resolution is
+        #: never fought by the motors and a wall can never be pushed through.
+        self._normals: list[tuple[float, float]] = []
+
+    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        pts = arbiter.contact_point_set.points
+        if pts:
+            p = pts[0].point_a
+            self.collisions.append(Collision(self.time_s, float(p.x), float(p.y)))
+        else:
+            x, y = self.body.position
+            self.collisions.append(Collision(self.time_s, float(x), float(y)))
+
+    def _touching(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        n = arbiter.contact_point_set.normal
+        self._normals.append((float(n.x), float(n.y)))
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(x m, y m, heading rad) of the centre of rotation (read from the body after each
+        step: only :meth:`step` moves it)."""
+        return self._pose
+
+    def _read_pose(self) -> None:
+        x, y = self.body.position
+        self._pose = (float(x), float(y), float(self.body.angle))
+
+    def step(self, v_cmd_mps: float, omega_cmd_radps: float, dt_s: float) -> float:
+        """Advance ``dt_s`` under a (v, omega) command, within the speed and acceleration limits.
+        Returns the distance the centre travelled (m)."""
+        lim = self.limits
+        v_cmd = _clamp(float(v_cmd_mps), lim.max_speed_mps)
+        w_cmd = _clamp(float(omega_cmd_radps), lim.max_turn_rate_radps)
+        self.v_mps += _clamp(v_cmd - self.v_mps, lim.max_accel_mps2 * dt_s)
+        self.omega_radps += _clamp(w_cmd - self.omega_radps, lim.max_turn_accel_radps2 * dt_s)
+        # The footprint's farthest point moves at most |v| + |omega| * R: far from every wall
+        # one step is exact and safe; near one, sub-steps of at most max_substep_m.
+        speed = abs(self.v_mps) + abs(self.omega_radps) * pioneer.FOOTPRINT_RADIUS_M
+        if self.clearance > speed * dt_s + 2.0 * self.max_substep_m:
+            n = 1
+        else:
+            n = max(1, math.ceil(speed * dt_s / self.max_substep_m))
+        h = dt_s / n
+        # The chord of the arc a differential drive follows at constant (v, omega) for h:
+        # moving along it at constant velocity ends exactly where the arc does.
+        wh = self.omega_radps * h
+        if abs(wh) > 1e-9:
+            fwd = self.v_mps * math.sin(wh) / wh
+            side = self.v_mps * (1.0 - math.cos(wh)) / wh
+        else:
+            fwd, side = self.v_mps, 0.0
+        body = self.body
+        travelled = 0.0
+        # Only space.step moves the body: the position after one sub-step is the start of the
+        # next, and the pose at the end (each read of body.position costs ~0.5 us).
+        x1, y1 = body.position
+        for _ in range(n):
+            angle = body.angle
+            c, s = math.cos(angle), math.sin(angle)
+            vx, vy = fwd * c - side * s, fwd * s + side * c
+            for nx, ny in self._normals:
+                into = vx * nx + vy * ny
+                if into > 0.0:
+                    vx, vy = vx - into * nx, vy - into * ny
+            body.velocity = (vx, vy)
+            body.angular_velocity = self.omega_radps if not self._normals else 0.0
+            self._normals = []
+            x0, y0 = x1, y1
+            self.space.step(h)
+            self.time_s += h
+            x1, y1 = body.position
+            travelled += math.hypot(x1 - x0, y1 - y0)
+        self._pose = (float(x1), float(y1), float(body.angle))
+        self.clearance = self.clearance_m()
+        return travelled
+
+    def clearance_m(self) -> float:
+        """Distance from the robot's footprint to the nearest wall surface (m; <= 0: touching)."""
+        if len(self.caps) == 0:
+            return math.inf
+        x, y, th = self.pose
+        return float(_footprint_clearance(self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M,
+                                          self.caps.a, self.caps.b, self.caps.radius))

@@ -1,0 +1,185 @@
+"""The run loop: sense, map, decide, move, until the goal, a collision, the time limit, or stuck.
+
+Each control step (``limits.dt`` seconds) the ring is read at the robot's pose, the readings are
+fused into the evidence grid, the controller turns what the robot knows into a (v, omega)
+command, and the physics advance by one control step in sub-steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from robosim.control.base import Controller, Observation, make
+from robosim.evidence.grid import EvidenceGrid
+from robosim.evidence.inverse_model import InverseModel
+from robosim.sensing.base import RingParams
+from robosim.sensing.echoes import EchoMemory
+from robosim.sensing.ring import SonarRing
+from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, DriveLimits, RunResult
+from robosim.sim.physics import Physics
+from robosim.world.schema import World
+
+
+def ring_params(world: World) -> RingParams:
+    s = world.sonar
+    return RingParams(
+        divergence_rad=math.radians(s.divergence),
+        rays_per_sonar=s.rays,
+        min_range_m=s.min_range,
+        max_range_m=s.max_range,
+        noise_std_m=s.noise_std,
+        noise_prop=s.noise_prop,
+        dropout_prob=s.dropout,
+        specular=s.specular,
+        specular_max_incidence_rad=math.radians(s.specular_angle),
+    )
+
+
+def make_grid(world: World) -> EvidenceGrid:
+    g, s = world.grid, world.sonar
+    model = InverseModel(
+        eps_m=g.eps,
+        divergence_rad=math.radians(s.divergence),
+        max_range_m=s.max_range,
+        kappa=g.kappa,
+        variant=g.variant,
+        angular_weighting=g.angular_weighting,
+    )
+    return EvidenceGrid(width_m=world.arena.width, height_m=world.arena.height,
+                        cell_size_m=g.cell_size, rule=g.rule, model=model)
+
+
+class Simulation:
+    """One run of a world, steppable; exposes what the renderer draws
+    (:class:`robosim.viz.base.FrameView`)."""
+
+    def __init__(self, world: World, *, controller: Controller | None = None) -> None:
+        self.world = world
+        self.name = world.name
+        self.arena_size_m = (world.arena.width, world.arena.height)
+        self.caps = world.capsules()
+        self.rng = np.random.default_rng(world.seed)
+        self.ring = SonarRing(self.caps, ring_params(world))
+        self.divergence_rad = self.ring.params.divergence_rad
+        self.max_range_m = self.ring.params.max_range_m
+        self.grid = make_grid(world)
+        self.rule = self.grid.rule
+        r = world.robot
+        self.limits = DriveLimits(
+            max_speed_mps=r.max_speed,
+            max_turn_rate_radps=math.radians(r.max_turn_rate),
+            max_accel_mps2=r.max_accel,
+            max_turn_accel_radps2=math.radians(r.max_turn_accel),
+        )
+        self.physics = Physics(self.caps, start_pose=world.start_pose, limits=self.limits)
+        self.controller = controller or make(world.controller.type,
+                                                     dict(world.controller.params))
+        self.controller_name = getattr(self.controller, "name", world.controller.type)
+        self.start_xy = world.start_pose[:2]
+        self.goal_xy = world.goal_xy
+        self.dt_s = world.limits.dt
+        self.step = 0
+        self.time_s = 0.0
+        self.outcome: str | None = None
+        self.reason = ""
+        self.path_length_m = 0.0
+        self.min_clearance_m = self.physics.clearance_m()
+        self._trace = [self.start_xy]
+        self.sonar_poses = self.ring.world_poses(*self.pose)
+        self.ranges_m = np.full(len(self.sonar_poses), math.inf)
+        #: Stuck when the robot stays within ``stall_radius_m`` for ``stall_time_s``.
+        self.stall_time_s = world.limits.stall_time
+        self.stall_radius_m = world.limits.stall_radius
+        self._anchor = (self.start_xy, 0.0)
+        self.echoes = EchoMemory(divergence_rad=self.divergence_rad, dt_s=self.dt_s)
+        self.echo_points = np.zeros((0, 2))
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return self.physics.pose
+
+    @property
+    def trace(self) -> np.ndarray:
+        return np.asarray(self._trace)
+
+    def _finish(self, outcome: str, reason: str = "") -> None:
+        self.outcome, self.reason = outcome, reason
+
+    def sense(self) -> None:
+        """Read the ring at the current pose and fuse it into the grid."""
+        x, y, th = self.pose
+        self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
+        # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
+        # repeat what the ring guarantees.
+        self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
+        self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
+
+    def advance(self) -> None:
+        """One control step (sense, decide, move), or nothing once the run has ended."""
+        if self.outcome is not None:
+            return
+        x, y, th = self.pose
+        gx, gy = self.goal_xy
+        if math.hypot(gx - x, gy - y) <= self.world.limits.goal_tolerance:
+            self._finish(GOAL)
+            return
+        if self.time_s >= self.world.limits.max_time - 1e-9:
+            self._finish(TIMEOUT, f"the time limit of {self.world.limits.max_time:g} s")
+            return
+        self.sense()
+        obs = Observation(
+            x_m=x, y_m=y, heading_rad=th, goal_xy=self.goal_xy,
+            goal_tolerance_m=self.world.limits.goal_tolerance, grid=self.grid,
+            ranges_m=self.ranges_m, sonar_poses=self.sonar_poses, time_s=self.time_s,
+            dt_s=self.dt_s, max_speed_mps=self.limits.max_speed_mps,
+            max_turn_rate_radps=self.limits.max_turn_rate_radps, echo_points=self.echo_points,
+        )
+        cmd = self.controller(obs)
+        if cmd.stuck:
+            self._finish(STUCK, cmd.reason)
+            return
+        self.path_length_m += self.physics.step(cmd.v_mps, cmd.omega_radps, self.dt_s)
+        self.step += 1
+        self.time_s = self.step * self.dt_s
+        x, y, _ = self.pose
+        self._trace.append((x, y))
+        self.min_clearance_m = min(self.min_clearance_m, self.physics.clearance)
+        if self.physics.collisions:
+            c = self.physics.collisions[0]
+            self._finish(COLLISION, f"touched a wall at ({c.x_m:.2f}, {c.y_m:.2f})")
+            return
+        (ax, ay), t0 = self._anchor
+        if math.hypot(x - ax, y - ay) > self.stall_radius_m:
+            self._anchor = ((x, y), self.time_s)
+        elif self.time_s - t0 >= self.stall_time_s:
+            self._finish(STUCK, f"no progress: stayed within {self.stall_radius_m} m "
+                                  f"for {self.stall_time_s:g} s")
+
+    def result(self, runtime_ms: float) -> RunResult:
+        return RunResult(
+            world=self.name, outcome=self.outcome or TIMEOUT, sim_time_s=self.time_s,
+            steps=self.step, path_length_m=self.path_length_m,
+            collisions=tuple(self.physics.collisions), min_clearance_m=self.min_clearance_m,
+            runtime_ms=runtime_ms, seed=self.world.seed, rule=self.rule,
+            controller=self.controller_name, cell_size_m=self.grid.cell_size_m,
+            reason=self.reason, kappa=self.grid.kappa, trace=self.trace,
+        )
+
+
+def run(world: World, *, controller: Controller | None = None,
+        on_step: Callable[[Simulation], None] | None = None) -> RunResult:
+    """Run ``world`` to its end; ``on_step(sim)`` is called after every control step (and once
+    at the start) — a recorder hooks in there."""
+    t0 = time.perf_counter()
+    sim = Simulation(world, controller=controller)
+    if on_step is not None:
+        on_step(sim)
+    while sim.outcome is None:
+        sim.advance()
+        if on_step is not None:
+            on_step(sim)
+    return sim.result((time.perf_counter() - t0) * 1e3)

@@ -1,0 +1,132 @@
+"""Writing an output file atomically: into a temporary file beside it, renamed over the target
+only when complete, so that an interrupted run never leaves a partial file and never destroys
+the old output. The base of every writer (:mod:`.gif`, :mod:`.writers`)."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+from pathlib import Path
+from types import TracebackType
+
+import numpy as np
+
+
+def temp_path_for(target: Path) -> Path:
+    """A new, unused temporary path beside ``target``: ``.<name>.tmp-<hex><suffix>``; the file is
+    created empty (exclusively) to reserve the name."""
+    target = Path(target)
+    while True:
+        tmp = target.with_name(f".{target.name}.tmp-{secrets.token_hex(4)}{target.suffix}")
+        try:
+            with open(tmp, "xb"):
+                return tmp
+        except FileExistsError:  # pragma: no cover - 2**-32
+            continue
+
+
+def fsync_file(path: Path) -> None:
+    """Flush a file's data to the disk, so that the rename cannot expose an empty file after a
+    crash; skipped where the file system does not support it."""
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDWR)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def check_frame(frame: np.ndarray) -> np.ndarray:
+    f = np.asarray(frame)
+    if f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
+        raise ValueError(f"frame must be an (H, W, 3) uint8 RGB array, got {f.dtype} {f.shape}")
+    if f.shape[0] < 1 or f.shape[1] < 1:
+        raise ValueError(f"frame is empty: {f.shape}")
+    return np.ascontiguousarray(f)
+
+
+class AtomicWriter:
+    """Base of the writers: a temporary file beside ``path``, moved into place by :meth:`commit`.
+
+    Life cycle: ``append``/``write`` frames, then :meth:`finish` (complete the temporary file) and
+    :meth:`commit` (``os.replace`` onto the target), or :meth:`abort` at any point. :meth:`close`
+    is finish + commit. As a context manager it closes on success and aborts on an exception.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self.tmp_path: Path | None = temp_path_for(self.path)
+        self._finished = False
+        self._done = False
+
+    def _finish(self) -> None:  # pragma: no cover - overridden
+        pass
+
+    def _cleanup(self) -> None:
+        """Release the encoder after an abort (must not raise)."""
+
+    def finish(self) -> None:
+        """Complete the temporary file (flush, close, fsync); on failure the writer aborts."""
+        if self._done or self._finished:
+            return
+        try:
+            self._finish()
+            assert self.tmp_path is not None
+            fsync_file(self.tmp_path)
+        except BaseException:
+            self.abort()
+            raise
+        self._finished = True
+
+    def commit(self) -> None:
+        """Move the finished temporary file onto the target, atomically."""
+        if self._done:
+            return
+        self.finish()
+        assert self.tmp_path is not None
+        try:
+            os.replace(self.tmp_path, self.path)
+        except BaseException:
+            self.abort()
+            raise
+        self.tmp_path = None
+        self._done = True
+
+    def close(self) -> None:
+        """Finish and commit."""
+        self.finish()
+        self.commit()
+
+    def abort(self) -> None:
+        """Stop and delete the temporary file; the target is not touched. Never raises."""
+        if self._done:
+            return
+        self._done = True
+        with contextlib.suppress(BaseException):  # best effort: the file goes anyway
+            self._cleanup()
+        if self.tmp_path is not None:
+            with contextlib.suppress(OSError):
+                self.tmp_path.unlink(missing_ok=True)
+            self.tmp_path = None
+
+    @property
+    def closed(self) -> bool:
+        return self._done
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def __del__(self) -> None:  # an abandoned writer leaves no temporary file
+        with contextlib.suppress(Exception):  # also when __init__ failed half way
+            if not self._done:
+                self.abort()
+
+

@@ -1,0 +1,145 @@
+"""Loading worlds: YAML files and dicts validated into :class:`~robosim.world.schema.World`.
+
+Bad input raises :class:`~robosim.errors.WorldError`: one message naming the source file, the key
+path (``walls[2].arc.radius``) and what was expected.
+"""
+
+from __future__ import annotations
+
+import difflib
+import typing
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from robosim.errors import WorldError
+from robosim.world.checks import check_world
+from robosim.world.schema import Geometry, World, WorldCache, _show
+
+
+def _key_path(loc: tuple[int | str, ...]) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
+    def find(tp: Any) -> type[BaseModel] | None:
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            return tp
+        return next((m for m in map(find, typing.get_args(tp)) if m is not None), None)
+
+    model: type[BaseModel] | None = World
+    for part in loc:
+        if isinstance(part, str):
+            field = model.model_fields.get(part) if model else None
+            model = find(field.annotation) if field else None
+    return model
+
+
+def _from_validation(exc: ValidationError, source: str) -> WorldError:
+    errors = exc.errors(include_url=False)
+    e = errors[0]
+    loc, kind = tuple(e["loc"]), e["type"]
+    if kind == "extra_forbidden":
+        model = _model_at(loc[:-1])
+        keys = list(model.model_fields) if model else []
+        near = difflib.get_close_matches(str(loc[-1]), keys, n=1)
+        msg = "unknown key; " + (
+            f"did you mean {near[0]!r}?" if near else f"expected one of: {', '.join(keys)}"
+        )
+    elif kind == "missing":
+        msg = "required key missing"
+    elif kind in ("model_type", "model_attributes_type", "dict_type"):
+        msg = f"expected a mapping, got {_show(e['input'])}"
+    elif kind == "value_error":
+        msg = str(e["ctx"]["error"])
+    else:
+        msg = e["msg"].replace("Input should be", "should be") + f", got {_show(e['input'])}"
+    if len(errors) > 1:
+        msg += f" (and {len(errors) - 1} more)"
+    return WorldError(source, _key_path(loc), msg)
+
+
+def make_world(data: Any, source: str, base_dir: Path | None,
+               geom: Geometry | None = None) -> World:
+    """Validate ``data`` (a world file's contents) from ``source`` into a :class:`World`;
+    ``geom``, when given, is its wall geometry already built. Raises :class:`WorldError`."""
+    if not isinstance(data, dict):
+        raise WorldError(source, "", f"expected a mapping of world keys, got {_show(data)}")
+    try:
+        world = World.model_validate(data)
+    except ValidationError as exc:
+        raise _from_validation(exc, source) from None
+    world._source, world._base_dir, world._cache = source, base_dir, WorldCache(geom)
+    check_world(world)
+    return world
+
+
+def world_from_dict(data: dict, *, source: str = "<dict>", base_dir: Path | None = None) -> World:
+    """Validate a world given as a dict (the YAML file's contents). ``base_dir`` resolves a
+    relative ``map.file`` (default: the working directory). Raises :class:`WorldError`."""
+    return make_world(data, source, None if base_dir is None else Path(base_dir))
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that rejects a key given twice in one mapping."""
+
+
+def _mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: set = set()
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue
+        key = loader.construct_object(key_node, deep=deep)
+        if not isinstance(key, typing.Hashable):
+            continue  # construct_mapping reports it
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
+
+
+def resolve_world_path(path: str | Path) -> Path:
+    """``path`` itself when it exists, else the bundled world it names (``paper/07``, see
+    :mod:`robosim.world.bundled`), else ``path`` (whose loading then reports it missing)."""
+    p = Path(path)
+    if p.exists():
+        return p
+    from robosim.world.bundled import find_bundled
+
+    return find_bundled(str(path)) or p
+
+
+def load_world(path: str | Path) -> World:
+    """Load and validate a world file (YAML), or a bundled world by name (``"paper/07"``).
+    Raises :class:`WorldError`."""
+    path = resolve_world_path(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise WorldError(source, "", "world file not found (nor a bundled world: "
+                                     "`robosim worlds` lists them)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise WorldError(source, "", f"cannot read world file: {exc}") from None
+    try:
+        data = yaml.load(text, Loader=_Loader)  # a SafeLoader
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        ctx, note = exc.context_mark, ""
+        if exc.context and ctx and mark and ctx.line != mark.line:
+            note = f" ({exc.context} at line {ctx.line + 1})"
+        raise WorldError(source, "", f"{where}invalid YAML: {exc.problem or exc}{note}") from None
+    except yaml.YAMLError as exc:
+        raise WorldError(source, "", f"invalid YAML: {exc}") from None
+    return make_world(data, source, path.parent)

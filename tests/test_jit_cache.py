@@ -1,0 +1,127 @@
+"""robosim._jit: an edit to any file of the package invalidates the compiled-code cache.
+
+A copy of the package gets two probe modules: ``_probe_a`` holds a constant and a compiled
+function that reads it, ``_probe_b`` a compiled function that calls the first. numba freezes
+the constant into ``_probe_b``'s machine code, so only a cache stamped with the whole package
+notices an edit to ``_probe_a``. The same pair compiled with plain ``numba.njit(cache=True)``
+is the control: it must come back stale, or the test could not tell the two apart.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import robosim
+
+PROBE_A = """\
+import numba
+
+from robosim._jit import njit
+
+SCALE = {scale}
+
+
+@njit(cache=True)
+def scaled(x):
+    return x * SCALE
+
+
+@numba.njit(cache=True)
+def scaled_plain(x):
+    return x * SCALE
+"""
+
+PROBE_B = """\
+import numba
+
+from robosim._jit import njit
+from robosim._probe_a import scaled, scaled_plain
+
+
+@njit(cache=True)
+def probe(x):
+    return scaled(x) + 1.0
+
+
+@numba.njit(cache=True)
+def probe_plain(x):
+    return scaled_plain(x) + 1.0
+"""
+
+# Prints where robosim came from, each probe's value and its dispatcher's cache statistics.
+SCRIPT = """\
+import json
+import robosim
+from robosim import _probe_b
+
+out = {"file": robosim.__file__}
+for name in ("probe", "probe_plain"):
+    disp = getattr(_probe_b, name)
+    value = disp(10.0)
+    stats = disp.stats
+    out[name] = {
+        "value": value,
+        "hits": sum(stats.cache_hits.values()),
+        "misses": sum(stats.cache_misses.values()),
+        "path": stats.cache_path,
+    }
+print(json.dumps(out))
+"""
+
+
+def _run(root: Path) -> dict:
+    """Run SCRIPT in a new interpreter that imports the copy of robosim under ``root``."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["PYTHONPATH"] = str(root)
+    done = subprocess.run(
+        [sys.executable, "-c", SCRIPT],
+        env=env,
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def test_an_edit_to_another_module_recompiles_and_nothing_else_does(tmp_path: Path) -> None:
+    package = tmp_path / "robosim"
+    shutil.copytree(
+        Path(robosim.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    probe_a = package / "_probe_a.py"
+    probe_a.write_text(PROBE_A.format(scale=2.0))
+    (package / "_probe_b.py").write_text(PROBE_B)
+
+    first = _run(tmp_path)
+    assert Path(first["file"]).parent == package  # the copy, not the installed package
+    assert first["probe"]["path"] == str(package / "__pycache__")
+    for name in ("probe", "probe_plain"):
+        assert first[name]["value"] == 21.0
+        assert (first[name]["hits"], first[name]["misses"]) == (0, 1), first[name]
+    assert list((package / "__pycache__").glob("_probe_b.probe-*.nbi"))
+
+    # Nothing changed: both load from the cache, nothing is compiled.
+    second = _run(tmp_path)
+    for name in ("probe", "probe_plain"):
+        assert second[name]["value"] == 21.0
+        assert (second[name]["hits"], second[name]["misses"]) == (1, 0), second[name]
+
+    # Another size and content, and a later mtime (Python's own .pyc check is by mtime and size).
+    probe_a.write_text(PROBE_A.format(scale=3.25))
+    stat = probe_a.stat()
+    os.utime(probe_a, ns=(stat.st_atime_ns, stat.st_mtime_ns + 5_000_000_000))
+
+    third = _run(tmp_path)
+    assert third["probe"]["value"] == 33.5  # recompiled with the new constant
+    assert (third["probe"]["hits"], third["probe"]["misses"]) == (0, 1), third["probe"]
+    # The control: numba's per-file stamp sees _probe_b unchanged and loads the old code.
+    assert third["probe_plain"]["value"] == 21.0, "plain numba no longer goes stale here"
+    assert (third["probe_plain"]["hits"], third["probe_plain"]["misses"]) == (1, 0)
