@@ -15,6 +15,7 @@ from robosim.control import steering
 from robosim.control.base import Observation
 from robosim.control.field import block_cells_for, cost_to_go, inflate_cells_for, traversal_cost
 from robosim.control.planner import Planner, PlannerParams
+from robosim.control.planner_field import soft_field
 from robosim.evidence.grid import EvidenceGrid
 
 E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
@@ -517,7 +518,9 @@ def test_soft_field_rays_do_not_cross_walls():
     cmd = planner(obs)
     assert not cmd.stuck
     assert math.cos(planner.last_choice) > 0.9
-    soft, _ = planner._soft_field(obs, grid.cell_of(2.5, 4.0))
+    soft, _, _ = soft_field(obs=obs, robot_rc=grid.cell_of(2.5, 4.0), dec=planner._dec,
+                            uninspected=planner.memory.uninspected(planner._dec),
+                            unknown_cost=planner.p.unknown_cost)
     west = int(np.argmin(np.abs(planner.dirs - math.pi)))
     east = int(np.argmin(np.abs(planner.dirs)))
     free_rays = planner.progress(obs, soft)
@@ -538,7 +541,7 @@ def test_a_wall_seen_only_from_afar_is_passable_at_a_cost_until_seen_up_close():
     ranges[[3, 4]] = (5.0 - 1.0 - 0.166) / math.cos(math.radians(10.0))
     obs = dataclasses.replace(observe(grid, 1.0, 2.0, 0.0, goal), ranges_m=ranges)
     field = planner.field(obs)
-    soft = planner.unconfirmed(grid.decisions())
+    soft = planner.memory.unconfirmed(grid.decisions())
     ahead = grid.cell_of(5.1, 2.0)
     assert soft[ahead] and not soft[grid.cell_of(5.1, 3.9)]  # only where the arcs fell
     assert np.isfinite(field[grid.cell_of(1.0, 2.0)])
@@ -551,9 +554,9 @@ def test_a_wall_seen_only_from_afar_is_passable_at_a_cost_until_seen_up_close():
     near = ranges.copy()
     near[[3, 4]] = (5.0 - 3.6 - 0.166) / math.cos(math.radians(10.0))
     planner.field(dataclasses.replace(observe(grid, 3.6, 2.0, 0.0, goal, t=1.0), ranges_m=near))
-    assert not planner.unconfirmed(grid.decisions())[ahead]
+    assert not planner.memory.unconfirmed(grid.decisions())[ahead]
     cost = traversal_cost(grid.decisions(), inflate_cells=0, unknown_cost=2.0,
-                               soft=planner.unconfirmed(grid.decisions()), soft_cost=20.0)
+                               soft=planner.memory.unconfirmed(grid.decisions()), soft_cost=20.0)
     assert np.isinf(cost[ahead]) and cost[grid.cell_of(5.1, 1.0)] == 20.0
 
 
@@ -592,11 +595,11 @@ def test_an_echo_from_within_inspect_m_inspects_the_cells_on_its_arc():
     wall = grid.decisions() == evidence.OBSTACLE
     planner = control.make("planner")
     planner(with_front_echo(observe(grid, 6.75, 4.0, 0.0, goal), 8.0))  # echoes from 1.10 m
-    arc = planner._confirmed & wall
+    arc = planner.memory.confirmed & wall
     assert arc.any()
-    assert (planner.uninspected(grid.decisions()) & arc).sum() == arc.sum()
+    assert (planner.memory.uninspected(grid.decisions()) & arc).sum() == arc.sum()
     planner(with_front_echo(observe(grid, 7.0, 4.0, 0.0, goal, t=0.1), 8.0))  # from 0.85 m
-    assert not (planner.uninspected(grid.decisions()) & arc).any()
+    assert not (planner.memory.uninspected(grid.decisions()) & arc).any()
 
 
 def test_no_stuck_clock_at_a_breach_seen_only_from_afar():
@@ -626,7 +629,7 @@ def test_cells_a_beam_reached_past_are_open_whatever_the_grid_says():
     planner = control.make("planner")
     field = planner.field(dataclasses.replace(blind, ranges_m=ranges))
     assert np.isfinite(field[robot_rc])
-    opened = planner._carved & (grid.decisions() == evidence.OBSTACLE)
+    opened = planner.memory.carved & (grid.decisions() == evidence.OBSTACLE)
     assert opened.any() and (grid.cell_center(*np.nonzero(opened))[0] == 3.125).all()
     # Remembered: the next step, with no echo at all, the way stays open.
     field = planner.field(dataclasses.replace(blind, time_s=0.1))
@@ -641,15 +644,15 @@ def test_a_wall_seen_up_close_stays_confirmed_when_its_cells_flip_empty():
     wall = grid.decisions() == evidence.OBSTACLE
     planner = control.make("planner")
     planner(with_front_echo(observe(grid, 6.75, 4.0, 0.0, goal), 8.0))
-    arc = planner._confirmed & wall
+    arc = planner.memory.confirmed & wall
     assert arc.any()
     m = grid.copy_masses()
     m[arc] = (1.0, 0.0, 0.0)
     flipped = EvidenceGrid.from_masses(m, cell_size_m=grid.cell_size_m)
     planner(observe(flipped, 6.75, 4.0, 0.0, goal, t=0.1))
     planner(observe(grid, 6.75, 4.0, 0.0, goal, t=0.2))
-    assert not (planner.unconfirmed(grid.decisions()) & arc).any()
-    assert (planner._confirmed & arc).sum() == arc.sum()
+    assert not (planner.memory.unconfirmed(grid.decisions()) & arc).any()
+    assert (planner.memory.confirmed & arc).sum() == arc.sum()
 
 
 def test_braking_profile_near_an_echo_ahead_and_the_linear_ramp_kept_for_reactive():
@@ -693,6 +696,6 @@ def test_an_echo_from_a_wall_on_a_cell_boundary_confirms_the_wall_cell():
         ranges[i] = (5.0 - sx) / math.cos(abs(th) - math.radians(7.5))
     planner(dataclasses.replace(obs, ranges_m=ranges))
     wall_cell, in_front = grid.cell_of(5.1, 2.0), grid.cell_of(4.9, 2.0)
-    assert planner._confirmed[wall_cell]
-    assert not planner._confirmed[in_front]
-    assert not planner.unconfirmed(grid.decisions())[wall_cell]
+    assert planner.memory.confirmed[wall_cell]
+    assert not planner.memory.confirmed[in_front]
+    assert not planner.memory.unconfirmed(grid.decisions())[wall_cell]

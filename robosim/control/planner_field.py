@@ -1,0 +1,165 @@
+"""The planner's field staging: the cost-to-go field planned in stages of less obstacle growth,
+then on the raw decisions, then with cells by the robot and the goal opened; and the soft field
+the robot steers on when none reaches the goal."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from robosim.control.base import Observation
+from robosim.control.field import (
+    block_cells_for,
+    cost_to_go,
+    disc_offsets,
+    first_blocked,
+    inflate_cells_for,
+    traversal_cost,
+)
+from robosim.control.planner_memory import SQUARE3, clip_cell
+from robosim.evidence.base import EMPTY, OBSTACLE
+from robosim.evidence.grid import EvidenceGrid
+
+if TYPE_CHECKING:
+    from robosim.control.planner import PlannerParams
+
+#: The last resort of the planner opens the decided obstacle cells whose centres lie within this
+#: distance (metres) of the goal, and the goal cell's 3 x 3 neighbourhood: far sonar readings smear
+#: the walls of a corner over about that much (the arc of a 15° beam at 4.5 m is 1.2 m wide) until
+#: the robot comes closer, and a goal in a corner must not look walled off from afar.
+GOAL_OPEN_M = 1.2
+#: When the goal is unreachable on every stage, the planner steers on a field where obstacle cells
+#: cost this much (cells of empty travel each) and reports stuck only once the first obstacle
+#: cell on that field's way, the cheapest breach, lies within ``BREACH_NEAR_M`` of the robot
+#: (:mod:`robosim.control.planner`): a passage closed by readings from afar is gone to and
+#: looked at before the run is given up.
+SOFT_OBSTACLE_COST = 50.0
+#: On that field, an obstacle cell that echoes marked but none from within ``inspect_m``
+#: crossed with its arc (a cell not yet looked at up close) costs this much instead: the
+#: breaches that are only readings from afar are tried first, and the clock does not run at one.
+#: A one-metre gap beside a maze's border is smeared shut by every beam that grazes it from a
+#: distance; the walls round the robot, which it has driven along, have been looked at.
+SOFT_UNINSPECTED_COST = 10.0
+
+
+@dataclass(frozen=True)
+class StagedField:
+    """A planned field, ``(ny, nx)`` cells of cost to the goal (inf: unreachable), and how it was
+    made: ``clear``, the decided obstacle cells it goes through; ``inflate_used``, the obstacle
+    growth of its stage (cells); ``last_resort``, whether cells by the robot and the goal were
+    opened; ``held_used``, whether it was planned on the held decisions; ``opened_at``, the robot
+    cell it depends on (None: none); ``replans``, the fields computed to find it."""
+
+    field: np.ndarray
+    clear: np.ndarray
+    inflate_used: int
+    last_resort: bool
+    held_used: bool
+    opened_at: tuple[int, int] | None
+    replans: int
+
+
+def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, int],
+            goal_rc: tuple[int, int], grid: EvidenceGrid, goal_xy: tuple[float, float],
+            soft: np.ndarray, p: PlannerParams) -> StagedField:
+    """Compute the field on ``plan_dec`` (the decisions with the held and the echo cells as
+    obstacles; the band and the unconfirmed cells' cost on every stage) with the full
+    obstacle growth (``p.block_m``), then less growth cell by cell down to none,
+    until the robot's cell reaches the goal; failing that on the current decisions ``dec``
+    with no growth, and last with the decided obstacle cells next to the robot and near the
+    goal opened."""
+    band = inflate_cells_for(p.inflate_m, grid.cell_size_m)
+    full = min(band, block_cells_for(p.block_m, grid.cell_size_m))
+    stages = [(plan_dec, k, False) for k in range(full, -1, -1)]
+    if not np.array_equal(plan_dec, dec):
+        stages.append((dec, 0, False))
+    stages.append((dec, 0, True))
+    goal_near = near_goal(grid, goal_rc, goal_xy)
+    replans = 0
+    for stage_dec, k, last_resort in stages:
+        obstacle = stage_dec == OBSTACLE
+        # The cost of an opened cell: its own, or an unknown cell's for an obstacle cell.
+        base = np.where(stage_dec == EMPTY, 1.0, p.unknown_cost)
+        cost = traversal_cost(stage_dec, inflate_cells=k, unknown_cost=p.unknown_cost,
+                              band_cells=band, band_cost=p.near_cost,
+                              soft=soft,
+                              soft_cost=p.unconfirmed_cost)
+        robot_dependent = False
+        for rc in (robot_rc, goal_rc):
+            opened = False
+            if not np.isfinite(cost[rc]):
+                open_cells(cost, base, ~obstacle, rc, disc_offsets(k))
+                opened = True
+            if last_resort:
+                near = SQUARE3 if rc == robot_rc else goal_near
+                open_cells(cost, base, np.ones_like(obstacle), rc, near)
+                opened = True
+            robot_dependent |= opened and rc == robot_rc
+        field = cost_to_go(cost, goal_rc)
+        replans += 1
+        if np.isfinite(field[robot_rc]):
+            break
+    return StagedField(field=field, clear=(dec == OBSTACLE) & np.isfinite(cost),
+                       inflate_used=k, last_resort=last_resort,
+                       held_used=stage_dec is plan_dec,
+                       opened_at=robot_rc if robot_dependent else None, replans=replans)
+
+
+def soft_field(*, obs: Observation, robot_rc: tuple[int, int], dec: np.ndarray,
+           uninspected: np.ndarray, unknown_cost: float) -> tuple[np.ndarray, float, bool]:
+    """The field with every obstacle cell passable at :data:`SOFT_OBSTACLE_COST` (no growth),
+    and the distance, metres, from the robot to the first obstacle cell on its steepest
+    descent: the cheapest breach of what closes the goal off (0 if there is none)."""
+    grid = obs.grid
+    cost = traversal_cost(dec, inflate_cells=0, unknown_cost=unknown_cost)
+    cost[~np.isfinite(cost)] = SOFT_OBSTACLE_COST
+    far = uninspected
+    cost[far] = SOFT_UNINSPECTED_COST
+    goal_rc = clip_cell(grid, *obs.goal_xy)
+    soft = cost_to_go(cost, goal_rc)
+    r, c = first_blocked(soft, dec == OBSTACLE, robot_rc[0], robot_rc[1])
+    inspected = bool(r < 0 or not far[r, c])
+    if r < 0:
+        return soft, 0.0, inspected
+    bx, by = grid.cell_center(r, c)
+    return soft, float(math.hypot(float(bx) - obs.x_m, float(by) - obs.y_m)), inspected
+
+
+def near_goal(grid: EvidenceGrid, goal_rc: tuple[int, int],
+               goal_xy: tuple[float, float]) -> np.ndarray:
+    """Offsets ``(k, 2)`` from the goal cell of the cells the last resort opens: the 3 x 3 block
+    round it and every cell whose centre lies within :data:`GOAL_OPEN_M` of the goal point."""
+    reach = math.ceil(GOAL_OPEN_M / grid.cell_size_m) + 1
+    d = np.arange(-reach, reach + 1)
+    di, dj = (a.ravel() for a in np.meshgrid(d, d, indexing="ij"))
+    x, y = grid.cell_center(goal_rc[0] + di, goal_rc[1] + dj)
+    keep = np.hypot(x - goal_xy[0], y - goal_xy[1]) <= GOAL_OPEN_M
+    keep |= (np.abs(di) <= 1) & (np.abs(dj) <= 1)
+    return np.stack([di[keep], dj[keep]], axis=1).astype(np.int64)
+
+
+def open_cells(cost: np.ndarray, base: np.ndarray, may_open: np.ndarray, rc: tuple[int, int],
+          offsets: np.ndarray) -> None:
+    """Make the cell ``rc`` passable, and the impassable cells at ``offsets (k, 2)`` from it
+    where ``may_open``, at their ``base`` cost; in place."""
+    ny, nx = cost.shape
+    rr, cc = offsets[:, 0] + rc[0], offsets[:, 1] + rc[1]
+    ok = (rr >= 0) & (rr < ny) & (cc >= 0) & (cc < nx)
+    rr, cc = rr[ok], cc[ok]
+    sel = ~np.isfinite(cost[rr, cc]) & may_open[rr, cc]
+    cost[rr[sel], cc[sel]] = base[rr[sel], cc[sel]]
+    cost[rc] = base[rc]
+
+
+def clear_line(field: np.ndarray, grid: EvidenceGrid, x: float, y: float, gx: float,
+                gy: float) -> bool:
+    """Whether the straight segment from (x, y) to (gx, gy), metres, crosses only cells where
+    the field is finite (sampled every quarter cell)."""
+    n = max(2, math.ceil(math.hypot(gx - x, gy - y) / (grid.cell_size_m / 4)))
+    t = np.linspace(0.0, 1.0, n + 1)
+    row, col = grid.cell_of(x + t * (gx - x), y + t * (gy - y))
+    ny, nx = grid.shape
+    return bool(np.isfinite(field[np.clip(row, 0, ny - 1), np.clip(col, 0, nx - 1)]).all())
