@@ -44,11 +44,13 @@ class Registry(Generic[T]):
     def register(self, name: str, entry: T | str, *, aliases: tuple[str, ...] = ()) -> None:
         """Register ``entry`` (an object or a ``"module:attr"`` string) under ``name`` and
         ``aliases``; :class:`RegistryError` if any of them is taken."""
+        seen: set[str] = set()
         for key in (name, *aliases):
             if not isinstance(key, str) or not key:
                 raise RegistryError(f"{self.kind} names must be non-empty strings, got {key!r}")
-            if key in self._entries or key in self._aliases:
+            if key in self._entries or key in self._aliases or key in seen:
                 raise RegistryError(f"{self.kind} {key!r} is already registered")
+            seen.add(key)
         if isinstance(entry, str) and ":" not in entry:
             raise RegistryError(f"{self.kind} {name!r}: entry point {entry!r}: expected "
                                 "'package.module:attr'")

@@ -327,14 +327,16 @@ def _beam_masses(x_min, y_min, cs, ny, nx, ox, oy, th, r, eps, half, max_range, 
     h = 0.5 * cs
     no_echo = not (r < max_range)
     reach = _reach(r, no_echo, eps, h, max_range)
-    rows, cols, mes, mos = [], [], [], []
     if reach <= 0.0:
-        return (np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64),
-                np.array(mes, dtype=np.float64), np.array(mos, dtype=np.float64))
+        return (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0), np.empty(0))
     sec = _sector(ox, oy, th, half, reach)
     ux, uy = sec[3], sec[4]
     i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
+    size = max(0, i1 - i0 + 1) * max(0, j1 - j0 + 1)
+    rows, cols = np.empty(size, np.int64), np.empty(size, np.int64)
+    mes, mos = np.empty(size), np.empty(size)
     consts = _model_constants(r, no_echo, eps, h, literal, max_range)
+    n = 0
     for i in range(i0, i1 + 1):
         y0 = y_min + i * cs
         ja, jb = _row_cols(sec, x_min, y0, cs, j0, j1)
@@ -348,12 +350,9 @@ def _beam_masses(x_min, y_min, cs, ny, nx, ox, oy, th, r, eps, half, max_range, 
                 w = max(0.0, 1.0 - (2.0 * math.acos(cos_t) / (2.0 * half)) ** 2)
                 me, mo = me * w, mo * w
             if me != 0.0 or mo != 0.0:
-                rows.append(i)
-                cols.append(j)
-                mes.append(me)
-                mos.append(mo)
-    return (np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64),
-            np.array(mes, dtype=np.float64), np.array(mos, dtype=np.float64))
+                rows[n], cols[n], mes[n], mos[n] = i, j, me, mo
+                n += 1
+    return rows[:n], cols[:n], mes[:n], mos[:n]
 
 
 @njit(cache=True)

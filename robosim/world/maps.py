@@ -29,6 +29,7 @@ from robosim.registry import Registry
 __all__ = [
     "MAP_FORMATS",
     "register_map_format",
+    "unregister_map_format",
     "MOVINGAI_BLOCKED",
     "MOVINGAI_FREE",
     "MovingAIProblem",
@@ -179,6 +180,13 @@ def register_map_format(name: str, reader: MapReader | str, *,
             raise RegistryError(f"map format {name!r}: extension {e!r} is taken or has no dot")
     MAP_FORMATS.register(name, reader)
     _EXTENSIONS.update(dict.fromkeys(exts, name))
+
+
+def unregister_map_format(name: str) -> None:
+    """Remove the map format ``name`` and its extensions (for tests and interactive sessions)."""
+    MAP_FORMATS.unregister(name)
+    for ext in [e for e, n in _EXTENSIONS.items() if n == name]:
+        del _EXTENSIONS[ext]
 
 
 register_map_format("movingai", "robosim.world.maps:read_movingai", extensions=(".map",))
