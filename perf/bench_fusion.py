@@ -7,7 +7,7 @@ Two layouts of the same (1000, 1000, 3) masses: "planes", the grid's own (three 
 planes, ``evidence.plane_masses``), and "interleaved" (an ordinary C-contiguous array), each
 against a copy of arrays of its own layout. One thread throughout.
 
-    python bench/bench_fusion.py [--repeat R]
+    python perf/bench_fusion.py [--repeat R]
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Ray-casting throughput: one sonar ring's worth of rays (16 sonars x 11 rays = 176) against 50
 and 2000 capsules in a 10 x 10 m room, brute force vs the bucket index, all in one run.
 
-Usage: ``python bench/bench_raycast.py [--seconds S]`` (S per measurement, default 0.5; the whole
+Usage: ``python perf/bench_raycast.py [--seconds S]`` (S per measurement, default 0.5; the whole
 run, compilation included, stays well under 30 s).
 """
 

@@ -15,7 +15,7 @@ only drawing and encoding are timed, not the simulation), then prints:
 
 Timings are the best of ``--repeat`` runs (the machine may be shared).
 
-Run: ``/tmp/venv/bin/python bench/bench_render.py [--frames 200] [--out DIR] [--keep]
+Run: ``/tmp/venv/bin/python perf/bench_render.py [--frames 200] [--out DIR] [--keep]
 [--imageio-baseline]`` (``--json`` prints the numbers as one JSON object instead).
 """
 

@@ -3,7 +3,7 @@ the physics, in a 10 x 10 m room with about 50 wall segments; then with 2000 seg
 100 x 100 m grid. Each rate is printed beside the physics alone, measured in the same run (the
 machine is noisy: compare ratios, not seconds).
 
-    python bench/bench_sim.py [--steps N] [--repeat R]
+    python perf/bench_sim.py [--steps N] [--repeat R]
 
 For comparison (not measured here): the Python simulator ir-sim runs about 1,800 steps/s with a
 16-beam lidar and no mapping on this kind of machine.
