@@ -115,6 +115,19 @@ def build_parser() -> argparse.ArgumentParser:
     mai.add_argument("--cell-size", type=_positive_float, default=1.0, metavar="M",
                      help="metres per map cell (default 1.0)")
     mai.add_argument("--limit", type=_positive_int, metavar="N", help="run the first N problems")
+
+    def _cells(text: str) -> float:  # --min-backtrack: a finite number >= 0
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not (math.isfinite(v) and v >= 0):
+            raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+        return v
+
+    mai.add_argument("--min-backtrack", type=_cells, metavar="CELLS",
+                     help="only the problems whose optimal path backs away from the goal by "
+                          "CELLS map cells or more; --limit counts those (default: all)")
     mai.add_argument("--controller", type=_controller, default="planner",
                      help="controller (default planner)")
     mai.add_argument("--seed", type=_seed, default=0)

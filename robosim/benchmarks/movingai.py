@@ -9,6 +9,10 @@ optimal length (8-connected, scaled to metres), and beside the path of an ideali
 (:mod:`robosim.explorer`: perfect all-round sight out to the sonars' maximum range, perfect
 control, the free-space assumption), which knows nothing of the map either: the optimum is the
 path of one who knows it all, and on the deep problems no explorer drives it.
+
+``--min-backtrack CELLS`` keeps only the problems whose optimal path backs away from the goal by
+``CELLS`` or more (:func:`backtrack_cells`): at 8 on ``maze-32-32-4-random-1.scen``, the 90 deep
+problems, in the file's order and numbered 0-89 as in a file that holds just them.
 """
 
 from __future__ import annotations
@@ -19,8 +23,12 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from robosim import pioneer
 from robosim.benchmarks.explorer import explorer_length
+from robosim.control.field import cost_to_go
+from robosim.errors import MapError
 from robosim.sim.batch import Job, progress_printer, run_jobs
 from robosim.world.maps import MovingAIProblem, cell_center_world, read_map, read_scen
 
@@ -38,6 +46,110 @@ GRID_CELLS_PER_MAP_CELL = 4
 #: run; the path ratios over successes are still reported, so a run that wanders does not pass
 #: as a good one.
 TIME_FACTOR, EXPLORER_TIME_FACTOR, TIME_EXTRA_S = 4.0, 2.0, 60.0
+
+#: The eight steps (rows, cols) of the optimal path, in the order that settles the ties
+#: :func:`optimal_path` leaves: east, west, south, north (row 0 at the top), then the diagonals.
+_STEPS = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+def optimal_path(blocked: np.ndarray, start_rc: tuple[int, int],
+                 goal_rc: tuple[int, int]) -> np.ndarray:
+    """The optimal path from ``start_rc`` to ``goal_rc`` (cells, (row, col)) on ``blocked
+    (rows, cols)`` (True = blocked), as ``(n, 2)`` int (row, col) cells, start and goal included.
+
+    Shortest as Moving AI defines it: 8-connected, a side step 1 cell, a diagonal sqrt 2, no
+    diagonal past a blocked cell (both cells beside it free). The path is the steepest descent of
+    the goal's cost-to-go field (:func:`robosim.control.field.cost_to_go`): from each cell, the
+    step to the neighbour of lowest cost-to-go among those on a shortest path. Where a diagonal
+    and a side step are both optimal, that is the diagonal (it falls sqrt 2, the side step 1);
+    neighbours whose cost-to-go is equal (to 1e-9 relative) go by the order of :data:`_STEPS`.
+    Raises ``ValueError`` when a cell lies off the map or is blocked, or the goal cannot be
+    reached."""
+    occ = np.asarray(blocked, dtype=bool)
+    if occ.ndim != 2:
+        raise ValueError(f"blocked: expected a 2-D map, got shape {occ.shape}")
+    ny, nx = occ.shape
+    (sr, sc), (gr, gc) = ((int(a), int(b)) for a, b in (start_rc, goal_rc))
+    for what, r, c in (("start", sr, sc), ("goal", gr, gc)):
+        if not (0 <= r < ny and 0 <= c < nx):
+            raise ValueError(f"{what} cell (row {r}, col {c}) lies off the {nx}x{ny} map")
+        if occ[r, c]:
+            raise ValueError(f"{what} cell (row {r}, col {c}) is blocked")
+    field = cost_to_go(np.where(occ, np.inf, 1.0), (gr, gc))
+    if not math.isfinite(field[sr, sc]):
+        raise ValueError(f"no path from (row {sr}, col {sc}) to the goal (row {gr}, col {gc})")
+    path = [(sr, sc)]
+    r, c = sr, sc
+    while (r, c) != (gr, gc):
+        here = float(field[r, c])
+        tol = 1e-9 * max(1.0, here)
+        best: tuple[int, int] | None = None
+        best_v = math.inf
+        for dr, dc in _STEPS:
+            rr, cc = r + dr, c + dc
+            if not (0 <= rr < ny and 0 <= cc < nx) or occ[rr, cc]:
+                continue
+            if dr and dc and (occ[r, cc] or occ[rr, c]):
+                continue  # no corner cutting
+            v = float(field[rr, cc])
+            if abs(v + (math.sqrt(2.0) if dr and dc else 1.0) - here) > tol:
+                continue  # not on a shortest path
+            if v < best_v - tol:
+                best, best_v = (rr, cc), v
+        if best is None or len(path) > occ.size:  # pragma: no cover - a broken field
+            raise ValueError(f"no descent from (row {r}, col {c}) in the cost-to-go field")
+        r, c = best
+        path.append(best)
+    return np.array(path, dtype=np.int64)
+
+
+def backtrack_cells(blocked: np.ndarray, start_rc: tuple[int, int],
+                    goal_rc: tuple[int, int]) -> float:
+    """How far (cells) the optimal path from ``start_rc`` to ``goal_rc`` ((row, col) cells of
+    ``blocked (rows, cols)``, True = blocked) backs away from the goal: the largest rise, along
+    the path of :func:`optimal_path`, of the straight-line distance from a cell's centre to the
+    goal's above the smallest distance reached so far (start included). 0 when the distance
+    never grows (a straight corridor, an open field); a U-trap's depth when the path must leave
+    the trap's bottom to go round its wall. Raises ``ValueError`` as :func:`optimal_path` does.
+
+    The ties of :func:`optimal_path` matter: on ``maze-32-32-4-random-1.scen``, 10 of the 395
+    problems cross 8 cells or not depending on which shortest path is taken; the diagonal-first
+    descent gives exactly the 90 problems of ``maze-32-32-4-deep.scen``."""
+    path = optimal_path(blocked, start_rc, goal_rc)
+    d = np.hypot(path[:, 0] - int(goal_rc[0]), path[:, 1] - int(goal_rc[1]))
+    return float(np.max(d - np.minimum.accumulate(d)))
+
+
+def _check_size(prob: MovingAIProblem, k: int, occ: np.ndarray, scen: Path,
+                map_path: Path) -> None:
+    """``MapError`` unless problem ``k`` of ``scen`` is made for a map of ``occ``'s size."""
+    h, w = occ.shape
+    if (prob.width, prob.height) != (w, h):
+        raise MapError(f"{scen}: problem {k}: made for a {prob.width}x{prob.height} map, "
+                       f"but {map_path} is {w}x{h}")
+
+
+def keep_backtracking(occ: np.ndarray, problems: list[MovingAIProblem], min_cells: float, *,
+                      scen: Path, map_path: Path,
+                      limit: int | None = None) -> list[MovingAIProblem]:
+    """The problems of ``scen`` (in their order) whose optimal path on ``occ`` (the map
+    ``map_path``) backs away from the goal by ``min_cells`` cells or more
+    (:func:`backtrack_cells`), at most ``limit`` of them (the rest of the file is not looked at).
+    ``MapError`` naming problem ``k`` (its index in the file) when it is made for another map
+    size or has no path."""
+    kept: list[MovingAIProblem] = []
+    for k, prob in enumerate(problems):
+        if limit is not None and len(kept) >= limit:
+            break
+        _check_size(prob, k, occ, scen, map_path)
+        try:
+            back = backtrack_cells(occ, (prob.start_row, prob.start_col),
+                                   (prob.goal_row, prob.goal_col))
+        except ValueError as exc:
+            raise MapError(f"{scen}: problem {k}: {exc} on {map_path}") from None
+        if back >= min_cells:
+            kept.append(prob)
+    return kept
 
 
 def problem_world(map_path: Path, prob: MovingAIProblem, index: int, *, height: int, width: int,
@@ -102,16 +214,17 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 def main(args: argparse.Namespace) -> int:
     occ = read_map(args.map, "movingai")  # MapError (exit 2) before anything runs
     problems = read_scen(args.scen)
+    min_back = getattr(args, "min_backtrack", None)
+    if min_back is not None:
+        # Numbered from 0 among the problems kept, as in a file that holds just them.
+        problems = keep_backtracking(occ, problems, min_back, scen=args.scen,
+                                     map_path=args.map, limit=args.limit)
     if args.limit is not None:
         problems = problems[: args.limit]
     h, w = occ.shape
     jobs = []
     for k, prob in enumerate(problems):
-        if (prob.width, prob.height) != (w, h):
-            from robosim.errors import MapError
-
-            raise MapError(f"{args.scen}: problem {k}: made for a {prob.width}x{prob.height} map, "
-                           f"but {args.map} is {w}x{h}")
+        _check_size(prob, k, occ, args.scen, args.map)
         explorer = explorer_length(occ, (prob.start_row, prob.start_col),
                                    (prob.goal_row, prob.goal_col),
                                    range_cells=pioneer.SONAR_MAX_RANGE_M / args.cell_size)
@@ -128,7 +241,7 @@ def main(args: argparse.Namespace) -> int:
                          progress=progress_printer("movingai", enabled=not args.json)))
     total = summarise(rows)
     total.update(map=str(args.map), scen=str(args.scen), controller=args.controller,
-                 cell_size_m=args.cell_size, seed=args.seed)
+                 cell_size_m=args.cell_size, seed=args.seed, min_backtrack_cells=min_back)
     if args.json:
         print(json.dumps([*rows, total]))
         return 0
@@ -147,6 +260,9 @@ def main(args: argparse.Namespace) -> int:
           f"collisions {total['collisions']}, "
           f"outcomes {total['outcomes']}, mean path / optimal over successes "
           f"{'n/a' if ratio is None else f'{ratio:.3f}'}; {args.cell_size:g} m per map cell")
+    if min_back is not None:
+        print(f"only the problems whose optimal path backs away from the goal by {min_back:g} "
+              "cells or more (--min-backtrack)")
     print(f"idealised explorer (sight {pioneer.SONAR_MAX_RANGE_M:g} m): path / optimal "
           f"{'n/a' if e_ratio is None else f'{e_ratio:.3f}'} on average; the robot's path / "
           f"the explorer's over successes {'n/a' if vs_e is None else f'{vs_e:.3f}'}")

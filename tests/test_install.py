@@ -1,0 +1,96 @@
+"""The wheel works outside the checkout: bundled worlds, the command, its version.
+
+The wheel is built from this checkout and installed into a fresh virtual environment, without
+its dependencies, which the new environment borrows from the one running the tests (a path
+line, not the editable install's finder): what is tested is the wheel's own content and entry
+point. That the declared dependencies suffice is what CI's run against the lowest allowed
+versions checks.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+import sysconfig
+import venv
+import zipfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _can_build_here() -> bool:
+    """Whether this environment has the build backend pyproject.toml asks for (setuptools >= 68
+    with a bdist_wheel command): then the wheel is built offline, else in pip's isolated build
+    environment, which downloads the backend."""
+    if importlib.util.find_spec("setuptools") is None:
+        return False
+    import setuptools
+
+    major = int(setuptools.__version__.split(".")[0])
+    return major >= 70 or (major >= 68 and importlib.util.find_spec("wheel") is not None)
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ``bin`` folder of a fresh venv holding the wheel of this checkout."""
+    root = tmp_path_factory.mktemp("install")
+    dist = root / "dist"
+    isolation = ["--no-build-isolation"] if _can_build_here() else []
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", *isolation,
+                    "-w", str(dist), str(REPO)], check=True, timeout=600)
+    (wheel,) = dist.glob("robosim_dsmt-*.whl")
+    with zipfile.ZipFile(wheel) as z:
+        names = z.namelist()
+    assert "robosim/data/worlds/paper/07_right_angle_and_z_wall.yaml" in names
+    assert not any(n.startswith(("tests/", "perf/", "docs/")) for n in names)
+    env = root / "venv"
+    venv.EnvBuilder(with_pip=True).create(env)
+    py = env / "bin" / "python"
+    subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", "--no-index",
+                    str(wheel)], check=True, timeout=600)
+    # The dependencies of the running environment, by a plain path line: no editable finder.
+    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()"
+                           "['purelib'])"], capture_output=True, text=True, check=True)
+    deps = sysconfig.get_paths()["purelib"]
+    Path(site.stdout.strip(), "zz_test_deps.pth").write_text(deps + "\n")
+    return env / "bin"
+
+
+def robosim(bin_dir: Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([str(bin_dir / "robosim"), *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_the_installed_package_is_the_wheel(installed: Path, tmp_path: Path) -> None:
+    done = subprocess.run([str(installed / "python"), "-c",
+                           "import robosim; print(robosim.__file__); print(robosim.__version__)"],
+                          cwd=tmp_path, capture_output=True, text=True, check=True)
+    where, version = done.stdout.split()
+    assert Path(where).is_relative_to(installed.parent) and not Path(where).is_relative_to(REPO)
+    from importlib.metadata import version as meta_version
+
+    assert version == meta_version("robosim-dsmt") != "0+unknown"
+    v = robosim(installed, "--version", cwd=tmp_path)
+    assert v.returncode == 0 and v.stdout.strip() == f"robosim {version}"
+
+
+def test_table1_and_a_named_world_run_from_outside_the_checkout(installed: Path,
+                                                                tmp_path: Path) -> None:
+    t1 = robosim(installed, "table1", "--json", cwd=tmp_path)
+    assert t1.returncode == 0, t1.stderr
+    rows = json.loads(t1.stdout)
+    assert [r["scene"] for r in rows] == list(range(1, 12))
+    assert sum(r["success"] for r in rows) == 10 and not rows[9]["success"]  # as the paper
+    run = robosim(installed, "run", "paper/07", "--gif", "x.gif", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert "outcome        goal (success)" in run.stdout
+    assert (tmp_path / "x.gif").read_bytes()[:6] == b"GIF89a"
+    listed = robosim(installed, "worlds", cwd=tmp_path)
+    assert "paper/07_right_angle_and_z_wall" in listed.stdout.split()
+    missing = robosim(installed, "run", "paper/77", cwd=tmp_path)
+    assert missing.returncode == 2 and "robosim worlds" in missing.stderr
