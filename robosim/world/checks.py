@@ -7,7 +7,7 @@ import numpy as np
 from robosim import geometry, pioneer
 from robosim.errors import WorldError
 from robosim.world.schema import World
-from robosim.world.walls import arc_span_rad, in_map_block
+from robosim.world.walls import arc_span_rad, build_geometry, in_map_block
 
 
 def _check_controller(w: World) -> None:
@@ -58,7 +58,9 @@ def check_world(w: World) -> None:
         )
     if w.map is not None and not w.map_path.is_file():
         raise err("map.file", f"map file not found: {w.map_path}")
-    caps, _, occ = w._geometry()
+    if w._cache.geom is None:  # built here, once the checks it needs have passed
+        w._cache.geom = build_geometry(w)
+    caps, _, occ = w._cache.geom
     W, H = w.arena.width, w.arena.height
     x, y, h = w.start_pose
     if not (0 <= x <= W and 0 <= y <= H):

@@ -74,7 +74,8 @@ def make_world(data: Any, source: str, base_dir: Path | None,
         world = World.model_validate(data)
     except ValidationError as exc:
         raise _from_validation(exc, source) from None
-    world._source, world._base_dir, world._cache = source, base_dir, WorldCache(geom)
+    world._source, world._base_dir = source, base_dir
+    world._cache = WorldCache(geom, remake=make_world)
     check_world(world)
     return world
 

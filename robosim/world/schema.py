@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -66,11 +67,15 @@ Geometry = tuple[geometry.Capsules, list[tuple[int, str]], "np.ndarray | None"]
 
 
 class WorldCache:
-    """Derived data of a World (its wall geometry), computed once; not part of its value, so
-    it compares equal to any other cache."""
+    """What the loader attaches to a World: its wall geometry (computed once, by the checks)
+    and the function that validates a world dict (``remake``, for :meth:`World.with_overrides`),
+    handed in so that the schema imports neither the walls nor the loader. Not part of the
+    World's value: it compares equal to any other cache."""
 
-    def __init__(self, geom: Geometry | None = None) -> None:
+    def __init__(self, geom: Geometry | None = None,
+                 remake: Callable[..., World] | None = None) -> None:
         self.geom = geom
+        self.remake = remake
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, WorldCache)
@@ -269,9 +274,8 @@ class World(_Spec):
 
     def _geometry(self) -> Geometry:
         if self._cache.geom is None:
-            from robosim.world.walls import build_geometry  # the walls need the model
-
-            self._cache.geom = build_geometry(self)
+            raise RuntimeError("a World is made by robosim.world.load_world or world_from_dict, "
+                               "which validate it and build its walls")
         return self._cache.geom
 
     def wall_label(self, index: int) -> str:
@@ -299,9 +303,10 @@ class World(_Spec):
         if controller is not None and controller != self.controller.type:
             data["controller"] = {"type": controller, "params": {}}
         # The overridable settings never move a wall: the copy reuses the geometry.
-        from robosim.world.loading import make_world  # loading validates with this model
-
-        new = make_world(data, f"{self.source} (with overrides)", self._base_dir, self._cache.geom)
+        if self._cache.remake is None:
+            raise RuntimeError("a World is made by robosim.world.load_world or world_from_dict")
+        new = self._cache.remake(data, f"{self.source} (with overrides)", self._base_dir,
+                                 self._cache.geom)
         new._source = self._source
         return new
 
