@@ -17,6 +17,7 @@ from typing import Any
 from robosim.benchmarks.barn import BarnSet, barn_score, barn_world_dict
 from robosim.benchmarks.barn_original import read_barn
 from robosim.errors import UsageError
+from robosim.sim.base import COLLISION, STUCK, TIMEOUT
 from robosim.sim.batch import Job, progress_printer, run_jobs
 
 #: Settings for every BARN world: sonars with narrower beams (8°: a beam is 0.42 m wide at
@@ -69,9 +70,9 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "summary": True,
         "runs": n,
         "success_rate": rate("success", True),
-        "collision_rate": rate("outcome", "collision"),
-        "timeout_rate": rate("outcome", "timeout"),
-        "stuck_rate": rate("outcome", "stuck"),
+        "collision_rate": rate("outcome", COLLISION),
+        "timeout_rate": rate("outcome", TIMEOUT),
+        "stuck_rate": rate("outcome", STUCK),
         "mean_score": round(sum(r["score"] for r in rows) / n, 4) if n else 0.0,
         "top_speed_mps": TOP_SPEED_MPS,
     }

@@ -29,6 +29,7 @@ from robosim import pioneer
 from robosim.benchmarks.explorer import explorer_length
 from robosim.control.field import cost_to_go
 from robosim.errors import MapError
+from robosim.sim.base import OUTCOMES
 from robosim.sim.batch import Job, progress_printer, run_jobs
 from robosim.world.maps import MovingAIProblem, cell_center_world, read_map, read_scen
 
@@ -191,7 +192,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
                 if r.get("explorer_m") is not None and r["optimal_m"] > 0]
     vs_explorer = [r["path_length_m"] / r["explorer_m"] for r in ok if r.get("explorer_m")]
     outcomes = {k: sum(r["outcome"] == k for r in rows)
-                for k in ("goal", "collision", "timeout", "stuck")}
+                for k in OUTCOMES}
     return {
         "summary": True,
         "problems": n,

@@ -24,6 +24,9 @@ E, O, U = 0, 1, 2  # noqa: E741 -- column indices, named as the frame names them
 #: Decision codes of :func:`decide`.
 EMPTY, OBSTACLE, UNKNOWN = np.int8(0), np.int8(1), np.int8(2)
 
+#: The paper's rule, the default everywhere a rule is chosen (world files, grids, ``combine``).
+DEFAULT_RULE = "dsmh"
+
 #: The paper's cell size, metres: the grid's default, and the cell the default goal is centred in.
 PAPER_CELL_M = 0.8
 

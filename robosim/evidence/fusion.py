@@ -4,10 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from robosim.evidence.base import RULES, canonical_rule, plane_masses, planes_of, validate_masses
+from robosim.evidence.base import (
+    DEFAULT_RULE,
+    RULES,
+    canonical_rule,
+    plane_masses,
+    planes_of,
+    validate_masses,
+)
 
 
-def combine(prev: np.ndarray, new: np.ndarray, rule: str = "dsmh", *,
+def combine(prev: np.ndarray, new: np.ndarray, rule: str = DEFAULT_RULE, *,
             out: np.ndarray | None = None) -> np.ndarray:
     """Fuse ``new`` into ``prev`` (both ``(..., 3)``, broadcastable) by ``rule``:
     ``dsmh`` (alias ``yager``), ``dempster``, ``pcr5`` or ``logodds``. Both are validated

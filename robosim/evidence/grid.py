@@ -22,6 +22,7 @@ import numpy as np
 from robosim._jit import njit
 from robosim.evidence import kernels
 from robosim.evidence.base import (
+    DEFAULT_RULE,
     PAPER_CELL_M,
     UNKNOWN,
     betp_occupied,
@@ -432,7 +433,7 @@ class EvidenceGrid:
         x_min_m: float = 0.0,
         y_min_m: float = 0.0,
         cell_size_m: float = PAPER_CELL_M,
-        rule: str = "dsmh",
+        rule: str = DEFAULT_RULE,
         model: InverseModel | None = None,
     ) -> None:
         for name, v in (("width_m", width_m), ("height_m", height_m), ("cell_size_m", cell_size_m)):
@@ -458,7 +459,7 @@ class EvidenceGrid:
 
     @classmethod
     def from_masses(cls, masses: np.ndarray, *, x_min_m: float = 0.0, y_min_m: float = 0.0,
-                    cell_size_m: float = PAPER_CELL_M, rule: str = "dsmh",
+                    cell_size_m: float = PAPER_CELL_M, rule: str = DEFAULT_RULE,
                     model: InverseModel | None = None) -> EvidenceGrid:
         """A grid holding a copy of ``masses (ny, nx, 3)`` (validated), e.g. a hand-made map."""
         m = validate_masses(masses)

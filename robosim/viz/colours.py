@@ -6,6 +6,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT
+
 RGB = tuple[int, int, int]
 
 # --- colours ------------------------------------------------------------------------------------
@@ -33,10 +35,10 @@ NO_ECHO_RGB: RGB = (150, 212, 226)  # the faint line of a beam without echo
 START_RGB: RGB = (0, 120, 0)
 GOAL_RGB: RGB = (208, 0, 176)
 OUTCOME_RGB: dict[str, RGB] = {
-    "goal": (0, 130, 40),
-    "collision": (200, 0, 0),
-    "timeout": (200, 110, 0),
-    "stuck": (200, 110, 0),
+    GOAL: (0, 130, 40),
+    COLLISION: (200, 0, 0),
+    TIMEOUT: (200, 110, 0),
+    STUCK: (200, 110, 0),
 }
 # --- the colour map -----------------------------------------------------------------------------
 

@@ -34,7 +34,7 @@ from pydantic import (
 )
 
 from robosim import geometry, pioneer
-from robosim.evidence.base import PAPER_CELL_M, canonical_rule
+from robosim.evidence.base import DEFAULT_RULE, PAPER_CELL_M, canonical_rule
 from robosim.evidence.inverse_model import InverseModel
 from robosim.sensing.base import SPECULAR_MAX_INCIDENCE_DEG, RingParams
 
@@ -187,7 +187,7 @@ class Sonar(_Spec):
 
 class Grid(_Spec):
     cell_size: Num = Field(PAPER_CELL_M, gt=0)  #: m
-    rule: StrictStr = "dsmh"  #: a name or alias of robosim.evidence.RULES
+    rule: StrictStr = DEFAULT_RULE  #: a name or alias of robosim.evidence.RULES
     eps: Num = Field(_default(InverseModel, "eps_m"), gt=0)  #: m
     kappa: Num = Field(_default(InverseModel, "kappa"), gt=0, le=1)
     variant: Literal["corrected", "literal"] = _default(InverseModel, "variant")
