@@ -104,3 +104,25 @@ def test_every_rule_runs():
         r = sim.run(room().with_overrides(rule=rule))
         assert r.outcome == "goal", rule
         assert np.all(np.isfinite(sim.Simulation(room()).grid.masses))
+
+
+def test_observe_and_step_with_are_advance_in_two_halves():
+    # A command from outside the loop (what robosim.gym drives) gives the run advance() gives.
+    w = room(walls=[{"points": [[3.0, 1.0], [3.0, 3.0]]}])
+    ref = sim.run(w)
+    s = sim.Simulation(w)
+    ctl = control.make(w.controller.type)
+    while (obs := s.observe()) is not None:
+        s.step_with(ctl(obs))
+    np.testing.assert_array_equal(s.trace, ref.trace)
+    assert (s.outcome, s.step) == (ref.outcome, ref.steps)
+
+
+def test_step_with_needs_a_step_begun():
+    s = sim.Simulation(room())
+    with pytest.raises(RuntimeError, match="observe"):
+        s.step_with(control.Command(0.1, 0.0))
+    assert s.observe() is not None
+    s.step_with(control.Command(0.1, 0.0))
+    with pytest.raises(RuntimeError, match="observe"):  # one command per observation
+        s.step_with(control.Command(0.1, 0.0))

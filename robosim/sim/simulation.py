@@ -3,6 +3,11 @@
 Each control step (``limits.dt`` seconds) the ring is read at the robot's pose, the readings are
 fused into the evidence grid, the controller turns what the robot knows into a (v, omega)
 command, and the physics advance by one control step in sub-steps.
+
+A step is two halves, :meth:`Simulation.observe` (the end checks, sensing, fusion: what a
+controller sees) and :meth:`Simulation.step_with` (a command driven, the end checks after
+moving); :meth:`Simulation.advance` joins them with the world's controller between, and a
+command from outside (a learning agent's, ``robosim.gym``) goes to ``step_with`` directly.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from robosim.control.base import Controller, Observation, make
+from robosim.control.base import Command, Controller, Observation, make
 from robosim.evidence.grid import EvidenceGrid
 from robosim.evidence.inverse_model import InverseModel
 from robosim.sensing.base import RingParams
@@ -97,6 +102,7 @@ class Simulation:
         self._anchor = (self.start_xy, 0.0)
         self.echoes = EchoMemory(divergence_rad=self.divergence_rad, dt_s=self.dt_s)
         self.echo_points = np.zeros((0, 2))
+        self._observed = False  # observe() began a step that step_with() has not ended
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -118,27 +124,40 @@ class Simulation:
         self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
         self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
 
-    def advance(self) -> None:
-        """One control step (sense, decide, move), or nothing once the run has ended."""
+    def observe(self) -> Observation | None:
+        """Begin a control step: end the run at the goal or at the time limit, else read the
+        ring at the current pose, fuse it into the grid and return what a controller sees now.
+        ``None`` when the run has ended (now or before); else :meth:`step_with` must follow."""
         if self.outcome is not None:
-            return
+            return None
         x, y, th = self.pose
         gx, gy = self.goal_xy
         if math.hypot(gx - x, gy - y) <= self.world.limits.goal_tolerance:
             self._finish(GOAL)
-            return
+            return None
         if self.time_s >= self.world.limits.max_time - 1e-9:
             self._finish(TIMEOUT, f"the time limit of {self.world.limits.max_time:g} s")
-            return
+            return None
         self.sense()
-        obs = Observation(
+        self._observed = True
+        return Observation(
             x_m=x, y_m=y, heading_rad=th, goal_xy=self.goal_xy,
             goal_tolerance_m=self.world.limits.goal_tolerance, grid=self.grid,
             ranges_m=self.ranges_m, sonar_poses=self.sonar_poses, time_s=self.time_s,
             dt_s=self.dt_s, max_speed_mps=self.limits.max_speed_mps,
             max_turn_rate_radps=self.limits.max_turn_rate_radps, echo_points=self.echo_points,
         )
-        cmd = self.controller(obs)
+
+    def step_with(self, cmd: Command) -> None:
+        """End the control step that :meth:`observe` began by driving ``cmd`` (m/s, rad/s,
+        within the drive's limits) for ``dt_s`` seconds; the run may end here (the command's
+        ``stuck``, a collision, no progress). The hook for a command from outside the run
+        loop, e.g. a learning agent's (``robosim.gym``). ``RuntimeError`` without a step
+        begun: driving on without sensing would skip the goal and time checks."""
+        if not self._observed:
+            raise RuntimeError("step_with() needs observe() first, once per control step "
+                               "(and a run that has not ended)")
+        self._observed = False
         if cmd.stuck:
             self._finish(STUCK, cmd.reason)
             return
@@ -158,6 +177,12 @@ class Simulation:
         elif self.time_s - t0 >= self.stall_time_s:
             self._finish(STUCK, f"no progress: stayed within {self.stall_radius_m} m "
                                   f"for {self.stall_time_s:g} s")
+
+    def advance(self) -> None:
+        """One control step (sense, decide, move), or nothing once the run has ended."""
+        obs = self.observe()
+        if obs is not None:
+            self.step_with(self.controller(obs))
 
     def result(self, runtime_ms: float) -> RunResult:
         return RunResult(
