@@ -46,6 +46,16 @@ def test_masses_view_is_read_only_and_copy_is_a_copy():
     assert g.masses[0, 0, 2] == 1.0
 
 
+def test_planes_are_the_masses_by_plane_read_only():
+    g = EvidenceGrid.from_masses(np.random.default_rng(1).dirichlet([1, 1, 1], size=(3, 4)),
+                                 cell_size_m=0.5)
+    p = g.planes
+    assert p.shape == (3, 3, 4) and p.flags.c_contiguous and p is g.planes
+    np.testing.assert_array_equal(np.moveaxis(p, 0, -1), g.masses)
+    with pytest.raises(ValueError):
+        p[0, 0, 0] = 1.0
+
+
 def _sector_contains(px, py, ox, oy, th, half, reach):
     dx, dy = px - ox, py - oy
     dist = np.hypot(dx, dy)

@@ -362,6 +362,9 @@ def test_with_overrides_applies_and_validates():
         world.with_overrides(cell_size=-1.0)
     with pytest.raises(WorldError, match=r"seed: should be greater than or equal to 0"):
         world.with_overrides(seed=-1)
+    assert world.with_overrides(max_time=12.5).limits.max_time == 12.5
+    with pytest.raises(WorldError, match=r"limits\.max_time: should be greater than 0"):
+        world.with_overrides(max_time=0.0)
 
 
 def test_default_goal_is_the_upper_right_80cm_cell_or_the_coarser_grid_cell():

@@ -28,9 +28,10 @@ BARN_SETTINGS: dict[str, dict[str, Any]] = {
 TOP_SPEED_MPS = 0.5
 
 
-def parse_worlds(spec: str | None, barn: BarnSet) -> list[int]:
+def parse_worlds(spec: str | None, barn: BarnSet, *, option: str = "--worlds") -> list[int]:
     """Indices into the file for a spec of BARN world numbers (not indices into the file):
-    ``"0-49,120"`` takes the numbers of each range that the file holds (``None``: all)."""
+    ``"0-49,120"`` takes the numbers of each range that the file holds (``None``: all).
+    ``option`` names the spec in messages (``--worlds`` on the command line)."""
     if spec is None:
         return list(range(len(barn)))
     out: list[int] = []
@@ -43,15 +44,28 @@ def parse_worlds(spec: str | None, barn: BarnSet) -> list[int]:
             else:
                 numbers = range(int(part), int(part) + 1)
         except ValueError:
-            raise UsageError(f"--worlds: {part!r} is not a world number or a range like 0-49") \
+            raise UsageError(f"{option}: {part!r} is not a world number or a range like 0-49") \
                 from None
         present = set(int(v) for v in barn.world_ids)
         found = [barn.index_of(n) for n in numbers if n in present]
         if not found:
             what = f"BARN world {part}" if len(numbers) == 1 else f"no BARN world of {part}"
-            raise UsageError(f"--worlds: {what} is not in the file")
+            raise UsageError(f"{option}: {what} is not in the file")
         out.extend(found)
     return list(dict.fromkeys(out))
+
+
+def bench_world_dict(barn: BarnSet, i: int, *, seed: int = 0, controller: str = "planner",
+                     cell_size_m: float = 0.15) -> dict[str, Any]:
+    """The i-th world of ``barn`` as this benchmark runs it: BARN's geometry, start, goal and
+    limits (``barn_world_dict``) with :data:`BARN_SETTINGS`, a grid of ``cell_size_m`` metres
+    and an inverse model whose range error is one cell."""
+    world = barn_world_dict(barn, i)
+    world["seed"] = seed
+    world["controller"] = {"type": controller}
+    world["sonar"] = dict(BARN_SETTINGS["sonar"])
+    world["grid"] = {"cell_size": cell_size_m, "eps": cell_size_m}
+    return world
 
 
 def density(barn: BarnSet, i: int) -> float:
@@ -96,11 +110,8 @@ def main(args: argparse.Namespace) -> int:
     for i in indices:
         t_opt = barn.optimal_time_s(i, TOP_SPEED_MPS)
         for seed in range(args.runs):
-            world = barn_world_dict(barn, i)
-            world["seed"] = seed
-            world["controller"] = {"type": args.controller}
-            world["sonar"] = dict(BARN_SETTINGS["sonar"])
-            world["grid"] = {"cell_size": args.cell_size, "eps": args.cell_size}
+            world = bench_world_dict(barn, i, seed=seed, controller=args.controller,
+                                     cell_size_m=args.cell_size)
             jobs.append(Job(world, extra=(("world_id", int(barn.world_ids[i])), ("index", i),
                                           ("t_opt_s", round(t_opt, 3)),
                                           ("density", round(density(barn, i), 4)))))

@@ -452,6 +452,8 @@ class EvidenceGrid:
         # The masses as three planes (3, ny, nx): whole-grid fusion over contiguous planes
         # vectorises (robosim.evidence.base.plane_masses); ``masses`` shows them as (ny, nx, 3).
         self._m = np.moveaxis(plane_masses((ny, nx)), -1, 0)
+        self._planes = self._m.view()  # what `planes` shows: one read-only view, made once
+        self._planes.setflags(write=False)
         # The decisions, kept up to date cell by cell as readings are fused: a controller reads
         # them every step, and recomputing them over a large grid would cost more than the step.
         self._dec = np.full((ny, nx), UNKNOWN, dtype=np.int8)
@@ -485,6 +487,12 @@ class EvidenceGrid:
         view = np.moveaxis(self._m, 0, -1)
         view.setflags(write=False)
         return view
+
+    @property
+    def planes(self) -> np.ndarray:
+        """A read-only view of the masses as their three planes ``(3, ny, nx)``, m_E, m_O, m_U
+        (C-contiguous, no copy): what a compiled reader of the whole grid takes as it is."""
+        return self._planes
 
     def copy_masses(self) -> np.ndarray:
         """A copy of the masses as a C-contiguous numpy array ``(ny, nx, 3)``."""

@@ -286,9 +286,11 @@ class World(_Spec):
         rule: str | None = None,
         cell_size: float | None = None,
         controller: str | None = None,
+        max_time: float | None = None,
     ) -> World:
-        """A validated copy with some settings replaced (``None``: keep). A new controller
-        type starts with empty ``params`` (the old ones belong to the old controller)."""
+        """A validated copy with some settings replaced (``None``: keep; ``max_time`` is
+        ``limits.max_time``, seconds). A new controller type starts with empty ``params`` (the
+        old ones belong to the old controller)."""
         data = self.model_dump(exclude_none=True)
         if seed is not None:
             data["seed"] = seed
@@ -298,6 +300,8 @@ class World(_Spec):
             data["grid"]["cell_size"] = cell_size
         if controller is not None and controller != self.controller.type:
             data["controller"] = {"type": controller, "params": {}}
+        if max_time is not None:
+            data["limits"]["max_time"] = max_time
         # The overridable settings never move a wall: the copy reuses the geometry.
         from robosim.world.loading import make_world  # loading validates with this model
 
