@@ -65,13 +65,24 @@ _KEY_RGB: RGB = (255, 0, 255)  # colour key of the overlay layers (never drawn)
 
 _PYGAME: Any = None
 _FONTS: dict[tuple[int, bool], Any] = {}
+#: Whether SDL_VIDEODRIVER=dummy was set here (no driver chosen by the user), so that a live
+#: window (:mod:`robosim.viz.window`) opened later in the process may choose the real one.
+_DUMMY_VIDEO_SET_HERE = False
+
+
+def dummy_video_set_here() -> bool:
+    """Whether SDL_VIDEODRIVER=dummy in this process is this module's headless default rather
+    than the user's choice."""
+    return _DUMMY_VIDEO_SET_HERE and os.environ.get("SDL_VIDEODRIVER") == "dummy"
 
 
 def _pygame() -> Any:
     """Import pygame headless (dummy video and audio drivers, no prompt) and initialise only its
     font module; called when the first Renderer is created."""
-    global _PYGAME
+    global _PYGAME, _DUMMY_VIDEO_SET_HERE
     if _PYGAME is None:
+        if "SDL_VIDEODRIVER" not in os.environ:
+            _DUMMY_VIDEO_SET_HERE = True
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
         os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
         os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
