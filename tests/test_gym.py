@@ -1,5 +1,5 @@
 """robosim.gym: registration, Gymnasium's checker, spaces, rewards, outcomes, seeding, vectors,
-rendering and the BARN environment."""
+rendering, the baseline policy and the BARN environment."""
 
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ from robosim.benchmarks.barn import load_barn  # noqa: E402
 from robosim.control.base import Command  # noqa: E402
 from robosim.errors import BarnError, UsageError  # noqa: E402
 from robosim.evidence.grid import EvidenceGrid  # noqa: E402
+from robosim.gym.baseline import GoalSeeker  # noqa: E402
 from robosim.gym.patch import egocentric_patch, egocentric_patch_numpy  # noqa: E402
 from robosim.world import world_from_dict  # noqa: E402
 
@@ -461,6 +462,22 @@ def test_unknown_reset_options_are_named() -> None:
     env = gym.make("robosim/Sonar-v0", world=room())
     with pytest.raises(ValueError, match="options"):
         env.reset(options={"world_id": 3})
+
+
+# -- the baseline policy --------------------------------------------------------------------------
+
+def test_baseline_reaches_the_goal_of_scene_7() -> None:
+    env = gym.make("robosim/Sonar-v0", world="paper/07")
+    policy = GoalSeeker.for_env(env)
+    _, _, info, terminated, _ = episode(env, policy, seed=0)
+    assert terminated and info["outcome"] == "goal" and info["collisions"] == 0, info["reason"]
+
+
+def test_baseline_avoids_the_wall_a_straight_drive_hits() -> None:
+    w = room(walls=[{"points": [[2.5, 1.2], [2.5, 2.8]]}], arena={"width": 6.0, "height": 5.0})
+    env = gym.make("robosim/Sonar-v0", world=w)
+    assert episode(env, const(0.5), seed=0)[2]["outcome"] == "collision"
+    assert episode(env, GoalSeeker.for_env(env), seed=0)[2]["outcome"] == "goal"
 
 
 # -- BARN -----------------------------------------------------------------------------------------
