@@ -28,7 +28,9 @@ def _key_path(loc: tuple[int | str, ...]) -> str:
 
 def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
     def find(tp: Any) -> type[BaseModel] | None:
-        if isinstance(tp, type) and issubclass(tp, BaseModel):
+        # get_origin: on Python 3.10 list[Wall] is an instance of type, and issubclass of it
+        # raises (pydantic before 2.11 did not hide that).
+        if isinstance(tp, type) and typing.get_origin(tp) is None and issubclass(tp, BaseModel):
             return tp
         return next((m for m in map(find, typing.get_args(tp)) if m is not None), None)
 
