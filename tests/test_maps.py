@@ -58,8 +58,8 @@ def seg(p: tuple[float, float], q: tuple[float, float]) -> frozenset[tuple[float
 # Readers
 
 
-def test_registry_has_both_formats() -> None:
-    assert set(MAP_FORMATS) == {"movingai", "npy"}
+def test_registry_has_every_format() -> None:
+    assert set(MAP_FORMATS) == {"movingai", "npy", "ros"}
 
 
 def test_read_movingai(tmp_path: Path) -> None:
@@ -88,11 +88,12 @@ def test_read_npy(tmp_path: Path) -> None:
 
 def test_unknown_format_lists_known_ones(tmp_path: Path) -> None:
     p = write_map(tmp_path, ["."])
-    with pytest.raises(MapError, match=r"unknown map format 'png'; known formats: movingai, npy"):
+    with pytest.raises(MapError,
+                       match=r"unknown map format 'png'; known formats: movingai, npy, ros"):
         read_map(p, fmt="png")
-    q = tmp_path / "m.png"
+    q = tmp_path / "m.tif"
     q.write_text("x")
-    with pytest.raises(MapError, match=r"m\.png.*extension '\.png'.*movingai, npy"):
+    with pytest.raises(MapError, match=r"m\.tif.*extension '\.tif'.*movingai, npy, ros"):
         read_map(q)
 
 

@@ -49,8 +49,9 @@ def make_grid(world: World) -> EvidenceGrid:
         variant=g.variant,
         angular_weighting=g.angular_weighting,
     )
-    return EvidenceGrid(width_m=world.arena.width, height_m=world.arena.height,
-                        cell_size_m=g.cell_size, rule=g.rule, model=model)
+    x0, y0 = world.arena.origin
+    return EvidenceGrid(width_m=world.arena.width, height_m=world.arena.height, x_min_m=x0,
+                        y_min_m=y0, cell_size_m=g.cell_size, rule=g.rule, model=model)
 
 
 class Simulation:
@@ -61,6 +62,7 @@ class Simulation:
         self.world = world
         self.name = world.name
         self.arena_size_m = (world.arena.width, world.arena.height)
+        self.arena_origin_m = world.arena.origin
         self.caps = world.capsules()
         self.rng = np.random.default_rng(world.seed)
         self.ring = SonarRing(self.caps, ring_params(world))

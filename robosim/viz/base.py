@@ -17,7 +17,8 @@ class FrameView(Protocol):
     radians, world frame: origin lower left, +x right, +y up)."""
 
     name: str  #: world name
-    arena_size_m: tuple[float, float]  #: (width, height); the world spans [0, w] x [0, h]
+    arena_size_m: tuple[float, float]  #: (width, height); the world spans [x0, x0 + w] x ...
+    #: ``arena_origin_m``, optional (default (0, 0)): (x0, y0), the arena's lower-left corner
     caps: Capsules  #: the true walls
     grid: EvidenceGrid  #: the evidence grid (masses m_E, m_O, m_U per cell)
     pose: tuple[float, float, float]  #: robot (x m, y m, heading rad)

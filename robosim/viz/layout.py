@@ -42,21 +42,26 @@ class Layout:
 
     def __init__(self, width_px: int, height_px: int | None, margin_px: int,
                  arena_m: tuple[float, float], cap_font: Any, small: Any,
-                 legend_widths: Sequence[int]) -> None:
+                 legend_widths: Sequence[int], *,
+                 origin_m: tuple[float, float] = (0.0, 0.0)) -> None:
         w_m, h_m = (float(v) for v in arena_m)
         if not (w_m > 0 and h_m > 0 and math.isfinite(w_m) and math.isfinite(h_m)):
             raise ValueError(f"arena_size_m must be finite and > 0, got {arena_m}")
         self.arena_m = (w_m, h_m)
+        #: The arena's lower-left corner (metres): it spans [x0, x0 + w] x [y0, y0 + h].
+        self.origin_m = (float(origin_m[0]), float(origin_m[1]))
+        x0, y0 = self.origin_m
         # The view shows the arena with a small margin so walls on its border stay visible.
         pad_m = 0.02 * max(w_m, h_m)
-        self.view_m = (-pad_m, -pad_m, w_m + pad_m, h_m + pad_m)  # x0, y0, x1, y1
+        self.view_m = (x0 - pad_m, y0 - pad_m, x0 + w_m + pad_m, y0 + h_m + pad_m)  # x0 y0 x1 y1
         vw, vh = w_m + 2 * pad_m, h_m + 2 * pad_m
         lh = small.get_linesize()
         self.line_h = lh
         self.margin_px = margin_px
         self.caption_h = cap_font.get_linesize() + 6
         self.tick_len = 4
-        label_w = max(small.size(f"{v:.0f}")[0] for v in (w_m, h_m, 0.0)) + 2
+        label_w = max(small.size(f"{v:.0f}")[0]
+                      for v in (x0 + w_m, y0 + h_m, x0, y0, 0.0)) + 2
         self.legend_gap = max(6, lh // 2)
         self.legend_x = (margin_px + lh + 4, width_px - margin_px)
         self.legend = flow_row(legend_widths, *self.legend_x, self.legend_gap)

@@ -220,6 +220,7 @@ class Renderer:
     def _ensure_static(self, view: FrameView) -> None:
         pg = self._pg
         arena = (float(view.arena_size_m[0]), float(view.arena_size_m[1]))
+        origin = tuple(float(v) for v in getattr(view, "arena_origin_m", (0.0, 0.0)))
         g = view.grid
         geom = (tuple(g.shape), float(g.cell_size_m), float(g.x_min_m), float(g.y_min_m))
         caps = view.caps
@@ -227,14 +228,15 @@ class Renderer:
             self._caps is not None and len(caps) == len(self._caps)
             and np.array_equal(caps.a, self._caps.a) and np.array_equal(caps.b, self._caps.b)
             and np.array_equal(caps.radius, self._caps.radius))
-        key = (arena, geom)
+        key = (arena, origin, geom)
         if same_caps and key == self._static_key:
             return
-        if self._layout is None or arena != self._layout.arena_m:
+        if (self._layout is None or arena != self._layout.arena_m
+                or origin != self._layout.origin_m):
             height = self.height_px if self._layout is None else self._layout.size[1]
             widths = [i.get_width() + 3 + t.get_width() for i, t in self._legend_items]
             self._layout = Layout(self.width_px, height, self.margin_px, arena,
-                                   self._cap_font, self._small, widths)
+                                   self._cap_font, self._small, widths, origin_m=origin)
         lay = self._layout
         if self._surface is None or self._surface.get_size() != lay.size:
             self._surface = pg.Surface(lay.size, 0, 32, (0xFF0000, 0xFF00, 0xFF, 0))
@@ -259,16 +261,18 @@ class Renderer:
         px, py, pw, ph = lay.plot
         pg.draw.rect(surf, FRAME_RGB, (px - 1, py - 1, pw + 2, ph + 2), 1)
         w_m, h_m = lay.arena_m
+        x0, y0 = lay.origin_m
         label_w = small.size("00.0")[0] + 8
         step = max(tick_step(w_m, max(1, int(pw // max(40, 1.6 * label_w)))),
                    tick_step(h_m, max(1, int(ph // 40))))
         tl = lay.tick_len
-        for v in np.arange(0.0, w_m + 1e-9, step):
+        # Ticks at the multiples of the step inside the arena (from 0 when it starts at 0).
+        for v in step * np.arange(math.ceil(x0 / step - 1e-9), (x0 + w_m) / step + 1e-9):
             c = int(round(float(lay.to_px(v, 0.0)[0])))
             pg.draw.line(surf, FRAME_RGB, (c, py + ph), (c, py + ph + tl))
             t = small.render(format_tick(v, step), True, TEXT_RGB, BACKGROUND_RGB)
             surf.blit(t, (c - t.get_width() // 2, py + ph + tl + 3))
-        for v in np.arange(0.0, h_m + 1e-9, step):
+        for v in step * np.arange(math.ceil(y0 / step - 1e-9), (y0 + h_m) / step + 1e-9):
             r = int(round(float(lay.to_px(0.0, v)[1])))
             pg.draw.line(surf, FRAME_RGB, (px - 1 - tl, r), (px - 1, r))
             t = small.render(format_tick(v, step), True, TEXT_RGB, BACKGROUND_RGB)

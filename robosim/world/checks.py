@@ -58,11 +58,12 @@ def check_world(w: World) -> None:
         )
     if w.map is not None and not w.map_path.is_file():
         raise err("map.file", f"map file not found: {w.map_path}")
-    caps, _, occ = w._geometry()
-    W, H = w.arena.width, w.arena.height
+    caps, _, placed = w._geometry()
+    x0, y0, x1, y1 = w.arena.bounds
+    box = f"[{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]"
     x, y, h = w.start_pose
-    if not (0 <= x <= W and 0 <= y <= H):
-        raise err("start", f"({x}, {y}) lies outside the arena [0, {W}] x [0, {H}]")
+    if not (x0 <= x <= x1 and y0 <= y <= y1):
+        raise err("start", f"({x}, {y}) lies outside the arena {box}")
     fp = pioneer.footprint_world(x, y, h)
     if len(caps) and geometry.polygon_clearance(fp, caps) < 0:
         p0, p1 = fp[:, None, :], np.roll(fp, -1, axis=0)[:, None, :]
@@ -71,18 +72,18 @@ def check_world(w: World) -> None:
         raise err("start", f"the robot's footprint at ({x}, {y}) overlaps {w.wall_label(k)}")
     near = np.flatnonzero(np.hypot(*(caps.a - (x, y)).T) < pioneer.FOOTPRINT_RADIUS_M)
     inside = [k for k in near if geometry.point_in_polygon(caps.a[k], fp)]
-    if inside or in_map_block(w, occ, x, y):
+    if inside or in_map_block(placed, x, y):
         what = w.wall_label(inside[0]) if inside else "a blocked cell of the map"
         raise err("start", f"the robot's footprint at ({x}, {y}) overlaps {what}")
     gx, gy = w.goal_xy
     what = f"({gx}, {gy})" if w.goal else f"the default goal ({gx}, {gy}), the top-right cell,"
-    if not (0 <= gx <= W and 0 <= gy <= H):
-        raise err("goal", f"{what} lies outside the arena [0, {W}] x [0, {H}]")
+    if not (x0 <= gx <= x1 and y0 <= gy <= y1):
+        raise err("goal", f"{what} lies outside the arena {box}")
     if len(caps):
         d = geometry.point_segment_distance(np.array([gx, gy]), caps.a, caps.b) - caps.radius
         if d.min() < 0:
             raise err("goal", f"{what} lies inside {w.wall_label(int(np.argmin(d)))}")
-    if in_map_block(w, occ, gx, gy):
+    if in_map_block(placed, gx, gy):
         raise err("goal", f"{what} lies in a blocked cell of the map")
 
 

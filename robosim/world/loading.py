@@ -16,7 +16,11 @@ from pydantic import BaseModel, ValidationError
 
 from robosim.errors import WorldError
 from robosim.world.checks import check_world
-from robosim.world.schema import Geometry, World, WorldCache, _show
+from robosim.world.schema import Geometry, MapSpec, World, WorldCache, _show
+from robosim.world.walls import load_placed_map
+
+if typing.TYPE_CHECKING:
+    from robosim.world.maps import PlacedMap
 
 
 def _key_path(loc: tuple[int | str, ...]) -> str:
@@ -40,10 +44,11 @@ def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
     return model
 
 
-def _from_validation(exc: ValidationError, source: str) -> WorldError:
+def _from_validation(exc: ValidationError, source: str,
+                     prefix: tuple[int | str, ...] = ()) -> WorldError:
     errors = exc.errors(include_url=False)
     e = errors[0]
-    loc, kind = tuple(e["loc"]), e["type"]
+    loc, kind = prefix + tuple(e["loc"]), e["type"]
     if kind == "extra_forbidden":
         model = _model_at(loc[:-1])
         keys = list(model.model_fields) if model else []
@@ -65,18 +70,35 @@ def _from_validation(exc: ValidationError, source: str) -> WorldError:
 
 
 def make_world(data: Any, source: str, base_dir: Path | None,
-               geom: Geometry | None = None) -> World:
+               geom: Geometry | None = None, *, placed: PlacedMap | None = None) -> World:
     """Validate ``data`` (a world file's contents) from ``source`` into a :class:`World`;
-    ``geom``, when given, is its wall geometry already built. Raises :class:`WorldError`."""
+    ``geom``, when given, is its wall geometry already built, ``placed`` its map already read
+    and placed (as ``data["map"]`` says). Raises :class:`WorldError`."""
     if not isinstance(data, dict):
         raise WorldError(source, "", f"expected a mapping of world keys, got {_show(data)}")
+    if "arena" not in data and isinstance(data.get("map"), dict) and geom is None:
+        placed = placed or _map_for_arena(data, source, base_dir)
+        x0, y0, x1, y1 = placed.bounds()
+        data = {**data, "arena": {"width": x1 - x0, "height": y1 - y0, "origin": [x0, y0]}}
     try:
         world = World.model_validate(data)
     except ValidationError as exc:
         raise _from_validation(exc, source) from None
-    world._source, world._base_dir, world._cache = source, base_dir, WorldCache(geom)
+    world._source, world._base_dir, world._cache = source, base_dir, WorldCache(geom, placed)
     check_world(world)
     return world
+
+
+def _map_for_arena(data: dict, source: str, base_dir: Path | None) -> PlacedMap:
+    """The map of a world that gives no ``arena``, read and placed (its extent is the arena)."""
+    try:
+        spec = MapSpec.model_validate(data["map"])
+    except ValidationError as exc:
+        raise _from_validation(exc, source, ("map",)) from None
+    path = (base_dir or Path(".")) / spec.file
+    if not path.is_file():
+        raise WorldError(source, "map.file", f"map file not found: {path}")
+    return load_placed_map(spec, path, source=source)
 
 
 def world_from_dict(data: dict, *, source: str = "<dict>", base_dir: Path | None = None) -> World:

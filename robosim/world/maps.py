@@ -1,4 +1,5 @@
-"""Occupancy maps (Moving AI ``.map``, numpy ``.npy``) as wall geometry.
+"""Occupancy maps (Moving AI ``.map``, numpy ``.npy``, ROS map_server ``.yaml``) as wall
+geometry.
 
 A map is a 2-D bool array ``occ[row, col]``, True = blocked, row 0 = the top row as written in
 the file. ``occupancy_capsules`` turns it into the outlines of its blocked regions: capsules on
@@ -7,7 +8,14 @@ see and what the robot hits.
 
 Cell (row i, col j) of an ``H``-row map with cell size ``c`` and origin ``(ox, oy)`` covers
 ``x in [ox + j c, ox + (j+1) c]``, ``y in [oy + (H-1-i) c, oy + (H-i) c]`` (metres): row 0 at
-the top, the world's +y up.
+the top, the world's +y up. A map may be rotated by ``yaw`` about its origin, and its cells may
+be wider than tall (a Stage bitmap stretched to its model's size): see :class:`PlacedMap`.
+
+A reader (registered with :func:`register_map_format`) returns either the bool array or a
+:class:`MapData`: the blocked cells, the cells it could not tell (unknown), and what the file
+says of its own placement (a ROS map's resolution and origin); :func:`place_map` turns that,
+with the world file's ``map`` keys, into a :class:`PlacedMap`, cleaned as docs/buildings.md
+describes (unknown cells solid or free, speckles removed).
 
 Errors are ``MapError`` (a ``ValueError``) with one message naming the file and, where it helps,
 the line and column (1-based, as an editor shows them).
@@ -19,9 +27,11 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from robosim._jit import njit
 from robosim.errors import MapError, RegistryError
 from robosim.geometry import Capsules
 from robosim.registry import Registry
@@ -29,6 +39,11 @@ from robosim.registry import Registry
 __all__ = [
     "MAP_FORMATS",
     "register_map_format",
+    "MapData",
+    "PlacedMap",
+    "place_map",
+    "read_map_data",
+    "remove_speckles",
     "MOVINGAI_BLOCKED",
     "MOVINGAI_FREE",
     "MovingAIProblem",
@@ -159,10 +174,48 @@ def read_npy(path: Path) -> np.ndarray:
     return np.ascontiguousarray(arr != 0)
 
 
-MapReader = Callable[[Path], np.ndarray]
+@dataclass(frozen=True)
+class MapData:
+    """What a map file holds, as a reader returns it.
 
-#: Map readers by format name; each takes a path and returns ``(rows, cols)`` bool, True =
-#: blocked, row 0 = the top row, or raises :class:`~robosim.errors.MapError`.
+    ``blocked``: ``(rows, cols)`` bool, True = occupied, row 0 = the top row. ``unknown``: the
+    same shape, True where the file says neither free nor occupied (a ROS map's grey pixels),
+    or ``None`` when every cell is one or the other; a cell is never both. ``cell_size_m``
+    (metres per cell), ``origin_m`` (world position of the lower-left corner, metres) and
+    ``yaw_rad`` (rotation about that corner, counter-clockwise): the placement the file itself
+    gives (a ROS map's ``resolution`` and ``origin``), ``None`` when it gives none; the world
+    file's ``map`` keys override them. ``speckle_m2``: the default area (m²) below which
+    :func:`remove_speckles` removes a blocked component or fills a free one, for this kind of
+    file (0: keep every cell)."""
+
+    blocked: np.ndarray
+    unknown: np.ndarray | None = None
+    cell_size_m: float | None = None
+    origin_m: tuple[float, float] | None = None
+    yaw_rad: float | None = None
+    speckle_m2: float = 0.0
+
+    def __post_init__(self) -> None:
+        blocked = np.ascontiguousarray(self.blocked, dtype=bool)
+        if blocked.ndim != 2 or blocked.size == 0:
+            raise ValueError(f"MapData: blocked must be a non-empty 2-D array, got shape "
+                             f"{blocked.shape}")
+        object.__setattr__(self, "blocked", blocked)
+        if self.unknown is not None:
+            unknown = np.ascontiguousarray(self.unknown, dtype=bool)
+            if unknown.shape != blocked.shape:
+                raise ValueError(f"MapData: unknown has shape {unknown.shape}, blocked "
+                                 f"{blocked.shape}")
+            if (unknown & blocked).any():
+                raise ValueError("MapData: a cell cannot be both blocked and unknown")
+            object.__setattr__(self, "unknown", unknown)
+
+
+MapReader = Callable[[Path], "np.ndarray | MapData"]
+
+#: Map readers by format name; each takes a path and returns either ``(rows, cols)`` bool
+#: (True = blocked, row 0 = the top row) or a :class:`MapData`, or raises
+#: :class:`~robosim.errors.MapError`.
 MAP_FORMATS: Registry[MapReader] = Registry("map format")
 #: File extensions (lower case, with the dot) that ``read_map(fmt="auto")`` recognises.
 _EXTENSIONS: dict[str, str] = {}
@@ -183,13 +236,12 @@ def register_map_format(name: str, reader: MapReader | str, *,
 
 register_map_format("movingai", "robosim.world.maps:read_movingai", extensions=(".map",))
 register_map_format("npy", "robosim.world.maps:read_npy", extensions=(".npy",))
+register_map_format("ros", "robosim.world.ros:read_ros_map", extensions=(".yaml", ".yml"))
 
 
-def read_map(path: str | Path, fmt: str = "auto") -> np.ndarray:
-    """Read an occupancy map: ``(rows, cols)`` bool, True = blocked, row 0 = the top row.
-
-    ``fmt`` is a key of ``MAP_FORMATS`` or ``"auto"`` (by extension: ``.map`` -> movingai,
-    ``.npy`` -> npy). Raises ``MapError``."""
+def map_format_for(path: str | Path, fmt: str = "auto") -> str:
+    """The registered format name that reads ``path``: ``fmt`` itself, or for ``"auto"`` the
+    one its extension names. Raises ``MapError``."""
     path = Path(path)
     known = ", ".join(MAP_FORMATS.names())
     if fmt == "auto":
@@ -200,11 +252,235 @@ def read_map(path: str | Path, fmt: str = "auto") -> np.ndarray:
                 f"{path}: cannot tell the map format from the extension {path.suffix!r}; "
                 f"known extensions: {exts}; or pass fmt= one of: {known}"
             )
-    elif fmt in MAP_FORMATS:
-        fmt_name = fmt
+        return fmt_name
+    if fmt in MAP_FORMATS:
+        return fmt
+    raise MapError(f"{path}: unknown map format {fmt!r}; known formats: {known}")
+
+
+def read_map_data(path: str | Path, fmt: str = "auto") -> MapData:
+    """Read a map file as :class:`MapData` (a reader's bare array becomes ``MapData(array)``).
+
+    ``fmt`` is a key of ``MAP_FORMATS`` or ``"auto"`` (by extension, see :func:`map_format_for`).
+    Raises ``MapError``."""
+    path = Path(path)
+    out = MAP_FORMATS.get(map_format_for(path, fmt))(path)
+    if isinstance(out, MapData):
+        return out
+    return MapData(np.asarray(out, dtype=bool))
+
+
+def read_map(path: str | Path, fmt: str = "auto") -> np.ndarray:
+    """Read an occupancy map: ``(rows, cols)`` bool, True = blocked, row 0 = the top row; cells
+    a file leaves unknown count as blocked, and nothing is cleaned (see :func:`place_map`).
+
+    ``fmt`` is a key of ``MAP_FORMATS`` or ``"auto"`` (by extension: ``.map`` -> movingai,
+    ``.npy`` -> npy, ``.yaml``/``.yml`` -> ros). Raises
+    ``MapError``."""
+    data = read_map_data(path, fmt)
+    if data.unknown is None:
+        return data.blocked
+    return data.blocked | data.unknown
+
+
+def load_image(path: Path, *, where: str) -> Any:
+    """The image at ``path`` opened and decoded by Pillow (a ``PIL.Image.Image``). Raises
+    ``MapError`` starting ``where`` (e.g. ``"m.yaml: image"``) when it is missing or is not an
+    image Pillow can decode."""
+    from PIL import Image, UnidentifiedImageError
+
+    if not path.exists():
+        raise MapError(f"{where}: no such file: {path}")
+    if not path.is_file():
+        raise MapError(f"{where}: not a file: {path}")
+    try:
+        im = Image.open(path)
+        im.load()
+    except UnidentifiedImageError:
+        raise MapError(f"{where}: not an image Pillow can read: {path}") from None
+    except Exception as exc:  # Pillow's decoders raise many kinds of error on bad data
+        raise MapError(f"{where}: cannot read the image {path}: {exc}") from None
+    return im
+
+
+# --------------------------------------------------------------------------------------------
+# Cleaning and placement
+
+
+@njit(cache=True)
+def _label(mask, diagonal):  # pragma: no cover - numba
+    """Connected components of the True cells of ``mask (h, w)``: labels (0 = not in ``mask``,
+    else 1..n), the size of each (index = label) and whether it touches the map's edge;
+    8-connected with ``diagonal``, else 4-connected. A flood fill with an explicit stack."""
+    h, w = mask.shape
+    labels = np.zeros((h, w), np.int64)
+    sizes = [0]
+    edge = [False]
+    stack = np.empty(h * w, np.int64)
+    n = 0
+    for i0 in range(h):
+        for j0 in range(w):
+            if not mask[i0, j0] or labels[i0, j0] != 0:
+                continue
+            n += 1
+            labels[i0, j0] = n
+            top = 0
+            stack[0] = i0 * w + j0
+            top = 1
+            size = 0
+            touches = False
+            while top > 0:
+                top -= 1
+                k = stack[top]
+                i, j = k // w, k % w
+                size += 1
+                if i == 0 or j == 0 or i == h - 1 or j == w - 1:
+                    touches = True
+                for di in range(-1, 2):
+                    for dj in range(-1, 2):
+                        if di == 0 and dj == 0:
+                            continue
+                        if not diagonal and di != 0 and dj != 0:
+                            continue
+                        a, b = i + di, j + dj
+                        if 0 <= a < h and 0 <= b < w and mask[a, b] and labels[a, b] == 0:
+                            labels[a, b] = n
+                            stack[top] = a * w + b
+                            top += 1
+            sizes.append(size)
+            edge.append(touches)
+    return labels, np.array(sizes, np.int64), np.array(edge)
+
+
+def remove_speckles(blocked: np.ndarray, *, min_cells: int) -> np.ndarray:
+    """``blocked (rows, cols)`` bool with its specks removed and its pinholes filled: blocked
+    components (8-connected) of fewer than ``min_cells`` cells become free, then free
+    components (4-connected; 8 and 4 so that a diagonal line of blocked cells still closes a
+    region) of fewer than ``min_cells`` cells that do not touch the map's edge become blocked.
+    A new array; ``min_cells <= 1`` returns a copy unchanged."""
+    occ = np.array(blocked, dtype=bool)
+    if min_cells <= 1 or occ.size == 0:
+        return occ
+    labels, sizes, _ = _label(occ, True)
+    small = sizes < min_cells
+    small[0] = False
+    occ[small[labels]] = False
+    labels, sizes, edge = _label(~occ, False)
+    small = (sizes < min_cells) & ~edge
+    small[0] = False
+    occ[small[labels]] = True
+    return occ
+
+
+@dataclass(frozen=True)
+class PlacedMap:
+    """A map's blocked cells placed in the world: ``blocked (rows, cols)`` bool (row 0 = top),
+    cells ``cell_w_m`` wide (along the map's columns) and ``cell_h_m`` tall (metres), the
+    lower-left corner of the map at ``origin_m`` (world, metres) and the map turned by
+    ``yaw_rad`` (counter-clockwise) about that corner."""
+
+    blocked: np.ndarray
+    cell_w_m: float
+    cell_h_m: float
+    origin_m: tuple[float, float] = (0.0, 0.0)
+    yaw_rad: float = 0.0
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        """(width, height) of the map, metres (before the rotation)."""
+        rows, cols = self.blocked.shape
+        return (cols * self.cell_w_m, rows * self.cell_h_m)
+
+    def to_world(self, u_m: np.ndarray | float, v_m: np.ndarray | float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """World (x, y) of map-frame points (u along the columns, v up the rows from the
+        lower-left corner), metres."""
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        u, v = np.asarray(u_m, float), np.asarray(v_m, float)
+        return (self.origin_m[0] + c * u - s * v, self.origin_m[1] + s * u + c * v)
+
+    def to_map(self, x_m: np.ndarray | float, y_m: np.ndarray | float
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Map-frame (u, v) of world points, metres: the inverse of :meth:`to_world`."""
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        dx = np.asarray(x_m, float) - self.origin_m[0]
+        dy = np.asarray(y_m, float) - self.origin_m[1]
+        return (c * dx + s * dy, -s * dx + c * dy)
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) of the map's four corners in the world, metres."""
+        w, h = self.size_m
+        x, y = self.to_world(np.array([0.0, w, w, 0.0]), np.array([0.0, 0.0, h, h]))
+        return (float(x.min()), float(y.min()), float(x.max()), float(y.max()))
+
+    def cell_of(self, x_m: float, y_m: float) -> tuple[int, int] | None:
+        """(row, col) of the map cell holding world point (x, y), metres; ``None`` outside."""
+        u, v = self.to_map(x_m, y_m)
+        col = math.floor(float(u) / self.cell_w_m)
+        row = self.blocked.shape[0] - 1 - math.floor(float(v) / self.cell_h_m)
+        if 0 <= row < self.blocked.shape[0] and 0 <= col < self.blocked.shape[1]:
+            return row, col
+        return None
+
+    def blocked_at(self, x_m: float, y_m: float) -> bool:
+        """Whether world point (x, y), metres, lies in a blocked cell."""
+        rc = self.cell_of(x_m, y_m)
+        return rc is not None and bool(self.blocked[rc])
+
+    def cell_center(self, row: int, col: int) -> tuple[float, float]:
+        """World (x, y) of the centre of cell (row, col), metres."""
+        u = (col + 0.5) * self.cell_w_m
+        v = (self.blocked.shape[0] - row - 0.5) * self.cell_h_m
+        x, y = self.to_world(u, v)
+        return float(x), float(y)
+
+    def capsules(self, *, radius_m: float = 0.01) -> Capsules:
+        """The outlines of the blocked regions (:func:`occupancy_capsules`) in the world."""
+        caps = occupancy_capsules(self.blocked, cell_size_m=self.cell_w_m,
+                                  cell_height_m=self.cell_h_m, radius_m=radius_m)
+        ax, ay = self.to_world(caps.a[:, 0], caps.a[:, 1])
+        bx, by = self.to_world(caps.b[:, 0], caps.b[:, 1])
+        return Capsules(np.column_stack([ax, ay]), np.column_stack([bx, by]), caps.radius)
+
+
+def place_map(
+    data: MapData,
+    *,
+    cell_size_m: float | None = None,
+    size_m: tuple[float, float] | None = None,
+    origin_m: tuple[float, float] | None = None,
+    yaw_rad: float | None = None,
+    unknown_solid: bool = True,
+    speckle_m2: float | None = None,
+) -> PlacedMap:
+    """Place and clean ``data``: each of ``cell_size_m`` (square cells, metres), ``size_m``
+    (the map's (width, height), metres: cells stretched to fit, as Stage does; not with
+    ``cell_size_m``), ``origin_m`` and ``yaw_rad`` overrides what the file gives (``None``:
+    the file's, else 1 m cells, origin (0, 0), no rotation). Unknown cells become blocked when
+    ``unknown_solid``, free otherwise; then :func:`remove_speckles` with components smaller
+    than ``speckle_m2`` (m²; ``None``: the file's default, ``data.speckle_m2``)."""
+    rows, cols = data.blocked.shape
+    if size_m is not None and cell_size_m is not None:
+        raise ValueError("give the map's cell size or its size, not both")
+    if size_m is not None:
+        cw, ch = float(size_m[0]) / cols, float(size_m[1]) / rows
     else:
-        raise MapError(f"{path}: unknown map format {fmt!r}; known formats: {known}")
-    return MAP_FORMATS.get(fmt_name)(path)
+        c = cell_size_m if cell_size_m is not None else data.cell_size_m
+        cw = ch = float(1.0 if c is None else c)
+    origin = origin_m if origin_m is not None else data.origin_m
+    yaw = yaw_rad if yaw_rad is not None else data.yaw_rad
+    blocked = data.blocked
+    if data.unknown is not None and unknown_solid:
+        blocked = blocked | data.unknown
+    area = data.speckle_m2 if speckle_m2 is None else speckle_m2
+    if area > 0.0:
+        # Cells of that area or more stay: the count rounds up, so that a component exactly
+        # the threshold's size (a 10 cm post at a 0.01 m² threshold) is kept.
+        blocked = remove_speckles(blocked, min_cells=math.ceil(area / (cw * ch) - 1e-9))
+    blocked = np.array(blocked, dtype=bool)
+    blocked.setflags(write=False)
+    return PlacedMap(blocked, cw, ch, (0.0, 0.0) if origin is None else
+                     (float(origin[0]), float(origin[1])), float(yaw or 0.0))
 
 
 # --------------------------------------------------------------------------------------------
@@ -231,6 +507,7 @@ def occupancy_capsules(
     cell_size_m: float,
     origin_m: tuple[float, float] = (0.0, 0.0),
     radius_m: float = 0.01,
+    cell_height_m: float | None = None,
 ) -> Capsules:
     """The outlines of the blocked regions of ``occ (rows, cols)`` (True/nonzero = blocked) as
     capsules of radius ``radius_m`` (metres) lying on the cell boundaries.
@@ -239,8 +516,9 @@ def occupancy_capsules(
     as free) is covered; edges between two blocked cells give nothing. Collinear edges are merged
     into maximal runs that keep the blocked side on the same side, so a straight wall face of
     10 cells is one capsule. Each capsule runs with the blocked cells on its left (outer outlines
-    counter-clockwise, holes clockwise). ``cell_size_m`` is the side of a cell and ``origin_m``
-    the world position (metres) of the map's lower-left corner."""
+    counter-clockwise, holes clockwise). ``cell_size_m`` is the side of a cell (its width when
+    ``cell_height_m`` is given: cells ``cell_size_m`` wide and ``cell_height_m`` tall) and
+    ``origin_m`` the world position (metres) of the map's lower-left corner."""
     occ = np.asarray(occ)
     if occ.ndim != 2:
         raise ValueError(f"occupancy_capsules: expected a 2-D map, got shape {occ.shape}")
@@ -248,17 +526,20 @@ def occupancy_capsules(
         raise ValueError(f"occupancy_capsules: cell_size_m must be > 0, got {cell_size_m}")
     if not (math.isfinite(radius_m) and radius_m >= 0.0):
         raise ValueError(f"occupancy_capsules: radius_m must be >= 0, got {radius_m}")
+    ch = float(cell_size_m if cell_height_m is None else cell_height_m)
+    if not (math.isfinite(ch) and ch > 0.0):
+        raise ValueError(f"occupancy_capsules: cell_height_m must be > 0, got {cell_height_m}")
     ox, oy = (float(v) for v in origin_m)
     h, w = occ.shape
     c = float(cell_size_m)
     pad = np.zeros((h + 2, w + 2), dtype=np.int8)
     pad[1:-1, 1:-1] = occ != 0
 
-    # Horizontal boundary line k (0..h) lies between map rows k-1 and k, at y = oy + (h-k) c.
+    # Horizontal boundary line k (0..h) lies between map rows k-1 and k, at y = oy + (h-k) ch.
     # +1: blocked below (row k) and free above; -1: blocked above.
     hk = pad[1:, 1:-1] - pad[:-1, 1:-1]  # (h+1, w)
     k, j0, j1 = _runs(hk)
-    y = oy + (h - k) * c
+    y = oy + (h - k) * ch
     xl, xr = ox + j0 * c, ox + (j1 + 1) * c
     below = hk[k, j0] > 0
     # Blocked on the left of a->b: blocked below -> run towards -x; blocked above -> +x.
@@ -270,7 +551,7 @@ def occupancy_capsules(
     vk = pad[1:-1, 1:] - pad[1:-1, :-1]  # (h, w+1)
     k, i0, i1 = _runs(vk.T)
     x = ox + k * c
-    y_top, y_bot = oy + (h - i0) * c, oy + (h - 1 - i1) * c
+    y_top, y_bot = oy + (h - i0) * ch, oy + (h - 1 - i1) * ch
     right = vk[i0, k] > 0
     # Blocked on the right -> run towards -y; blocked on the left -> +y.
     v_a = np.column_stack([x, np.where(right, y_top, y_bot)])

@@ -14,9 +14,8 @@ from __future__ import annotations
 import bisect
 import math
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-import numpy as np
 from pydantic import (
     AllowInfNan,
     BaseModel,
@@ -36,6 +35,9 @@ from robosim import geometry, pioneer
 from robosim.evidence.base import PAPER_CELL_M, canonical_rule
 from robosim.evidence.inverse_model import InverseModel
 from robosim.sensing.base import SPECULAR_MAX_INCIDENCE_DEG, RingParams
+
+if TYPE_CHECKING:
+    from robosim.world.maps import PlacedMap
 
 #: The default goal is the centre of the upper-right cell this size (or the grid's, if coarser).
 DEFAULT_GOAL_CELL_M = PAPER_CELL_M
@@ -62,15 +64,18 @@ def _scalar(v: Any) -> bool | int | float:
     raise ValueError(f"expected a finite number or a bool, got {_show(v)}")
 
 
-Geometry = tuple[geometry.Capsules, list[tuple[int, str]], "np.ndarray | None"]
+#: A world's walls as capsules, the label of each item's last capsule, and its placed map.
+Geometry = tuple[geometry.Capsules, list[tuple[int, str]], "PlacedMap | None"]
 
 
 class WorldCache:
     """Derived data of a World (its wall geometry), computed once; not part of its value, so
     it compares equal to any other cache."""
 
-    def __init__(self, geom: Geometry | None = None) -> None:
+    def __init__(self, geom: Geometry | None = None, placed: PlacedMap | None = None) -> None:
         self.geom = geom
+        #: The map, read and placed before the world was validated (to size its arena).
+        self.placed = placed
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, WorldCache)
@@ -83,9 +88,19 @@ class _Spec(BaseModel):
 
 
 class Arena(_Spec):
+    """The rectangle the robot moves in: ``[x0, x0 + width] x [y0, y0 + height]`` with
+    ``(x0, y0) = origin``. A world with a map may leave it out: it is then the map's extent."""
+
     width: Num = Field(gt=0)  #: m
     height: Num = Field(gt=0)  #: m
     border: StrictBool = True  #: closed walls along the four edges
+    origin: Point = (0.0, 0.0)  #: m, world position of the lower-left corner
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max), metres."""
+        x0, y0 = self.origin
+        return (x0, y0, x0 + self.width, y0 + self.height)
 
 
 class Start(_Spec):
@@ -141,12 +156,29 @@ class Wall(_Spec):
 
 
 class MapSpec(_Spec):
+    """An occupancy map's file and placement. ``cell_size``, ``origin`` and ``yaw`` default to
+    what the file itself says (a ROS map's ``resolution`` and ``origin``), else 1 m, (0, 0) and
+    0. ``size`` stretches the map to that extent instead of ``cell_size`` (Stage's floorplan
+    ``size``; cells may then be wider than tall). How pixels become walls: docs/buildings.md."""
+
     file: StrictStr = Field(min_length=1)  #: relative to the world file's folder
     #: ``auto`` (by the file's extension) or a name in robosim.world.maps.MAP_FORMATS
     format: StrictStr = "auto"
-    cell_size: Num = Field(1.0, gt=0)  #: m per map cell
-    origin: Point = (0.0, 0.0)  #: m, world position of the map's lower-left corner
+    cell_size: Num | None = Field(None, gt=0)  #: m per map cell
+    size: tuple[Annotated[Num, Field(gt=0)], Annotated[Num, Field(gt=0)]] | None = None  #: m
+    origin: Point | None = None  #: m, world position of the map's lower-left corner
+    yaw: Num | None = None  #: degrees, CCW, the map turned about its origin
+    #: what a cell the file leaves unknown (a ROS map's grey) is: a wall or free space
+    unknown: Literal["solid", "free"] = "solid"
+    #: m²: blocked specks and free pinholes smaller than this are removed (default: the
+    #: format's, 0.01 for ros maps, 0 for the others)
+    speckle: Num | None = Field(None, ge=0)
 
+    @model_validator(mode="after")
+    def _size_or_cell(self) -> MapSpec:
+        if self.size is not None and self.cell_size is not None:
+            raise ValueError("give 'cell_size' or 'size', not both")
+        return self
 
     @field_validator("format")
     @classmethod
@@ -230,6 +262,13 @@ class World(_Spec):
     _source: str = PrivateAttr("<dict>")
     _base_dir: Path | None = PrivateAttr(None)
     _cache: WorldCache = PrivateAttr(default_factory=lambda: WorldCache())
+    _ignored: tuple[str, ...] = PrivateAttr(())
+
+    @property
+    def ignored(self) -> tuple[str, ...]:
+        """What the file held that robosim does not use (a Stage world's sensors, other
+        models, GUI settings...), one short phrase each; empty for a robosim world file."""
+        return self._ignored
 
     @property
     def source(self) -> str:
@@ -249,7 +288,8 @@ class World(_Spec):
         # The paper's 80 cm cell (or the grid's, if coarser): a finer grid must not move the
         # goal into the border wall's corner.
         c = max(self.grid.cell_size, DEFAULT_GOAL_CELL_M)
-        return (self.arena.width - c / 2, self.arena.height - c / 2)
+        _, _, x1, y1 = self.arena.bounds
+        return (x1 - c / 2, y1 - c / 2)
 
     @property
     def start_pose(self) -> tuple[float, float, float]:
@@ -286,10 +326,17 @@ class World(_Spec):
         rule: str | None = None,
         cell_size: float | None = None,
         controller: str | None = None,
+        start: tuple[float, float, float] | None = None,
+        goal: tuple[float, float] | None = None,
     ) -> World:
         """A validated copy with some settings replaced (``None``: keep). A new controller
-        type starts with empty ``params`` (the old ones belong to the old controller)."""
+        type starts with empty ``params`` (the old ones belong to the old controller).
+        ``start`` is (x m, y m, heading degrees), ``goal`` (x m, y m)."""
         data = self.model_dump(exclude_none=True)
+        if start is not None:
+            data["start"] = {"x": start[0], "y": start[1], "heading": start[2]}
+        if goal is not None:
+            data["goal"] = {"x": goal[0], "y": goal[1]}
         if seed is not None:
             data["seed"] = seed
         if rule is not None:
@@ -302,7 +349,7 @@ class World(_Spec):
         from robosim.world.loading import make_world  # loading validates with this model
 
         new = make_world(data, f"{self.source} (with overrides)", self._base_dir, self._cache.geom)
-        new._source = self._source
+        new._source, new._ignored = self._source, self._ignored
         return new
 
 

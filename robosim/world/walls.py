@@ -12,7 +12,10 @@ from robosim.errors import WorldError
 from robosim.world.schema import Arc, Geometry
 
 if TYPE_CHECKING:
-    from robosim.world.schema import World
+    from pathlib import Path
+
+    from robosim.world.maps import PlacedMap
+    from robosim.world.schema import MapSpec, World
 
 BORDER_RADIUS_M = 0.05  #: half-thickness of the arena's border walls, metres
 ARC_SAGITTA_M = 0.01  #: largest gap between an arc and the chords that stand in for it, metres
@@ -58,9 +61,10 @@ def build_geometry(w: World) -> Geometry:
         ends.append((n, label))
 
     if w.arena.border:
-        W, H = w.arena.width, w.arena.height
+        x0, y0, x1, y1 = w.arena.bounds
         add(
-            chain(np.array([(0, 0), (W, 0), (W, H), (0, H)], float), BORDER_RADIUS_M, True),
+            chain(np.array([(x0, y0), (x1, y0), (x1, y1), (x0, y1)], float), BORDER_RADIUS_M,
+                  True),
             "the arena border",
         )
     for i, wall in enumerate(w.walls):
@@ -72,28 +76,31 @@ def build_geometry(w: World) -> Geometry:
         elif wall.circle is not None:
             c = np.array([wall.circle.center], float)
             add(geometry.Capsules(c, c, np.array([wall.circle.radius])), f"walls[{i}]")
-    occ = None
+    placed = None
     if w.map is not None:
-        from robosim.world import maps  # lazily: only worlds with a map need it
-
-        try:
-            occ = maps.read_map(w.map_path, w.map.format)
-        except ValueError as exc:
-            raise WorldError(w.source, "map.file", str(exc)) from None
-        add(
-            maps.occupancy_capsules(occ, cell_size_m=w.map.cell_size, origin_m=w.map.origin),
-            f"the map ({w.map.file})",
-        )
-    return geometry.Capsules.concat(parts), ends, occ
+        placed = w._cache.placed or load_placed_map(w.map, w.map_path, source=w.source)
+        add(placed.capsules(), f"the map ({w.map.file})")
+    return geometry.Capsules.concat(parts), ends, placed
 
 
-def in_map_block(w: World, occ: np.ndarray | None, x: float, y: float) -> bool:
-    """Whether (x, y) lies in a blocked cell of the world's map."""
-    if occ is None or w.map is None:
-        return False
-    c = w.map.cell_size
-    col = math.floor((x - w.map.origin[0]) / c)
-    row = occ.shape[0] - 1 - math.floor((y - w.map.origin[1]) / c)
-    return 0 <= row < occ.shape[0] and 0 <= col < occ.shape[1] and bool(occ[row, col])
+def load_placed_map(spec: MapSpec, path: Path, *, source: str) -> PlacedMap:
+    """The map ``spec`` names (its file at ``path``) read, cleaned and placed as its keys say
+    (see :func:`robosim.world.maps.place_map`). Raises :class:`WorldError` for ``map.file``
+    naming ``source``, the world file."""
+    from robosim.world import maps  # lazily: only worlds with a map need it
+
+    try:
+        data = maps.read_map_data(path, spec.format)
+    except ValueError as exc:
+        raise WorldError(source, "map.file", str(exc)) from None
+    return maps.place_map(
+        data, cell_size_m=spec.cell_size, size_m=spec.size, origin_m=spec.origin,
+        yaw_rad=None if spec.yaw is None else math.radians(spec.yaw),
+        unknown_solid=spec.unknown == "solid", speckle_m2=spec.speckle)
+
+
+def in_map_block(placed: PlacedMap | None, x: float, y: float) -> bool:
+    """Whether (x, y), metres, lies in a blocked cell of the world's placed map."""
+    return placed is not None and placed.blocked_at(x, y)
 
 
