@@ -41,6 +41,16 @@ def _int_at_least(minimum: int, what: str) -> Callable[[str], int]:
     return parse
 
 
+def _finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
 _positive_int = _int_at_least(1, "a whole number")
 _seed = _int_at_least(0, "a seed")
 
@@ -91,8 +101,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run one world headless and summarise it")
     run.add_argument("world", type=Path,
-                     help="a world file (YAML), or a bundled world by name, e.g. paper/07")
+                     help="a world file (YAML), a Player/Stage world file (.world), or a "
+                          "bundled world by name, e.g. paper/07")
     _add_run_options(run)
+    run.add_argument("--start", type=_finite_float, nargs=3, metavar=("X", "Y", "HEADING"),
+                     help="start pose: metres, metres, degrees (default: the world's; for a "
+                          "Stage world, its first Pioneer 2 DX's pose)")
+    run.add_argument("--goal", type=_finite_float, nargs=2, metavar=("X", "Y"),
+                     help="goal, metres (default: the world's; for a Stage world, the free "
+                          "point farthest by path from the start)")
+    run.add_argument("--robot", metavar="NAME",
+                     help="Stage worlds: start at the pose of the model of this name")
     run.add_argument("--gif", type=Path, metavar="PATH", help="write a GIF of the run")
     run.add_argument("--mp4", type=Path, metavar="PATH", help="write an MP4 of the run")
     run.add_argument("--png", type=Path, metavar="PATH", help="write a PNG of the final frame")
@@ -145,11 +164,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _load(path: Path, args: argparse.Namespace):
-    from robosim.world.loading import load_world
+    from robosim.errors import UsageError
+    from robosim.world.loading import load_world, resolve_world_path
 
-    world = load_world(path)
+    start = getattr(args, "start", None)
+    goal = getattr(args, "goal", None)
+    robot = getattr(args, "robot", None)
+    start = tuple(start) if start is not None else None
+    goal = tuple(goal) if goal is not None else None
+    if resolve_world_path(path).suffix.lower() == ".world":
+        from robosim.world.stage import load_stage_world
+
+        # The Stage loader takes the start and goal itself: its default goal and time limit
+        # depend on the start.
+        world = load_stage_world(resolve_world_path(path), start=start, goal=goal, robot=robot)
+        start = goal = None
+    else:
+        if robot is not None:
+            raise UsageError(f"--robot NAME: only for Stage world files (.world), not {path}")
+        world = load_world(path)
     return world.with_overrides(seed=args.seed, rule=args.rule, cell_size=args.cell_size,
-                                controller=args.controller)
+                                controller=args.controller, start=start, goal=goal)
 
 
 def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
@@ -202,7 +237,12 @@ def cmd_run(args: argparse.Namespace) -> int:
                        progress=False if args.json else None)
     summary = result.summary()
     summary["world_file"] = str(args.world)
-    print(json.dumps(summary) if args.json else _summary_text(result))
+    if world.ignored:
+        summary["ignored"] = list(world.ignored)
+    text = _summary_text(result)
+    if world.ignored:
+        text += "\nignored        " + "; ".join(world.ignored)
+    print(json.dumps(summary) if args.json else text)
     return 0
 
 

@@ -59,7 +59,7 @@ def seg(p: tuple[float, float], q: tuple[float, float]) -> frozenset[tuple[float
 
 
 def test_registry_has_every_format() -> None:
-    assert set(MAP_FORMATS) == {"movingai", "npy", "ros"}
+    assert set(MAP_FORMATS) == {"movingai", "npy", "ros", "stage"}
 
 
 def test_read_movingai(tmp_path: Path) -> None:
@@ -89,11 +89,11 @@ def test_read_npy(tmp_path: Path) -> None:
 def test_unknown_format_lists_known_ones(tmp_path: Path) -> None:
     p = write_map(tmp_path, ["."])
     with pytest.raises(MapError,
-                       match=r"unknown map format 'png'; known formats: movingai, npy, ros"):
+                       match=r"unknown map format 'png'; known formats: movingai, npy, ros, stage"):
         read_map(p, fmt="png")
     q = tmp_path / "m.tif"
     q.write_text("x")
-    with pytest.raises(MapError, match=r"m\.tif.*extension '\.tif'.*movingai, npy, ros"):
+    with pytest.raises(MapError, match=r"m\.tif.*extension '\.tif'.*movingai, npy, ros, stage"):
         read_map(q)
 
 

@@ -142,9 +142,14 @@ def resolve_world_path(path: str | Path) -> Path:
 
 
 def load_world(path: str | Path) -> World:
-    """Load and validate a world file (YAML), or a bundled world by name (``"paper/07"``).
-    Raises :class:`WorldError`."""
+    """Load and validate a world file (YAML), a Player/Stage world file (``.world``, see
+    :mod:`robosim.world.stage`), or a bundled world by name (``"paper/07"``). Raises
+    :class:`WorldError`."""
     path = resolve_world_path(path)
+    if path.suffix.lower() == ".world":
+        from robosim.world.stage import load_stage_world
+
+        return load_stage_world(path)
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")

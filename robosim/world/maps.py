@@ -1,5 +1,5 @@
-"""Occupancy maps (Moving AI ``.map``, numpy ``.npy``, ROS map_server ``.yaml``) as wall
-geometry.
+"""Occupancy maps (Moving AI ``.map``, numpy ``.npy``, ROS map_server ``.yaml``, Stage
+bitmaps) as wall geometry.
 
 A map is a 2-D bool array ``occ[row, col]``, True = blocked, row 0 = the top row as written in
 the file. ``occupancy_capsules`` turns it into the outlines of its blocked regions: capsules on
@@ -237,6 +237,8 @@ def register_map_format(name: str, reader: MapReader | str, *,
 register_map_format("movingai", "robosim.world.maps:read_movingai", extensions=(".map",))
 register_map_format("npy", "robosim.world.maps:read_npy", extensions=(".npy",))
 register_map_format("ros", "robosim.world.ros:read_ros_map", extensions=(".yaml", ".yml"))
+register_map_format("stage", "robosim.world.stage:read_stage_bitmap",
+                    extensions=(".png", ".pgm", ".ppm", ".pnm", ".bmp", ".gif", ".jpg", ".jpeg"))
 
 
 def map_format_for(path: str | Path, fmt: str = "auto") -> str:
@@ -275,7 +277,7 @@ def read_map(path: str | Path, fmt: str = "auto") -> np.ndarray:
     a file leaves unknown count as blocked, and nothing is cleaned (see :func:`place_map`).
 
     ``fmt`` is a key of ``MAP_FORMATS`` or ``"auto"`` (by extension: ``.map`` -> movingai,
-    ``.npy`` -> npy, ``.yaml``/``.yml`` -> ros). Raises
+    ``.npy`` -> npy, ``.yaml``/``.yml`` -> ros, ``.png`` and other images -> stage). Raises
     ``MapError``."""
     data = read_map_data(path, fmt)
     if data.unknown is None:
