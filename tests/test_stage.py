@@ -400,3 +400,31 @@ def test_hospital_loads_in_under_5_s(shared_datasets: Path) -> None:
     assert w.arena.bounds == pytest.approx((-70.0, -29.5, 70.0, 30.5))
     assert w._geometry()[2].blocked.shape == (1188, 3116)  # cropped by one row and column
     assert elapsed < 5.0, f"{elapsed:.2f} s"
+
+
+# ------------------------------------------------------------------------------------ large maps
+
+
+def test_indexed_clearance_equals_the_full_scan() -> None:
+    """Physics measures the footprint's clearance through a bucket index from 512 capsules on:
+    the same value as over every capsule, near walls and far from them."""
+    from robosim import pioneer
+    from robosim.sim import physics
+    from robosim.world.maps import occupancy_capsules
+
+    rng = np.random.default_rng(3)
+    occ = rng.random((60, 80)) < 0.04
+    caps = occupancy_capsules(occ, cell_size_m=0.25)
+    assert len(caps) >= physics.INDEX_MIN_CAPSULES
+    body = np.ascontiguousarray(pioneer.FOOTPRINT_M)
+    p = physics.Physics(caps, start_pose=(-30.0, -30.0, 0.0))  # outside the map: no contact
+    ix = p._index
+    assert ix is not None
+    for x, y, th in np.column_stack([rng.uniform(-5, 25, 300), rng.uniform(-5, 20, 300),
+                                     rng.uniform(-3, 3, 300)]):
+        full = physics._footprint_clearance(body, x, y, th, pioneer.FOOTPRINT_RADIUS_M,
+                                            caps.a, caps.b, caps.radius)
+        fast = physics._footprint_clearance_indexed(
+            body, x, y, th, pioneer.FOOTPRINT_RADIUS_M, caps.a, caps.b, caps.radius, ix.x0_m,
+            ix.y0_m, ix.bucket_m, ix.nx, ix.ny, ix.starts, ix.items)
+        assert fast == full

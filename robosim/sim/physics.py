@@ -16,7 +16,7 @@ import pymunk
 
 from robosim import pioneer
 from robosim._jit import njit
-from robosim.geometry import Capsules
+from robosim.geometry import CapsuleIndex, Capsules
 from robosim.sim.base import Collision, DriveLimits
 
 _ROBOT, _WALL = 1, 2
@@ -62,6 +62,49 @@ def _footprint_clearance(body, cx, cy, th, radius, a, b, r):
 
 
 @njit(cache=True)
+def _footprint_clearance_indexed(body, cx, cy, th, radius, a, b, r, x0, y0, h, nx, ny, starts,
+                                 items):
+    """:func:`_footprint_clearance` through a :class:`~robosim.geometry.CapsuleIndex` (``x0``,
+    ``y0``, ``h``, ``nx``, ``ny``, ``starts``, ``items``): the same value, measured over the
+    capsules listed in the buckets of a square window round the centre, half a side ``L`` from
+    the reach plus one bucket, doubled until the nearest found is within ``L - radius`` (every
+    capsule the window's buckets do not list lies wholly outside the square, so no farther than
+    ``L`` from the centre) or the window holds every bucket. A wall map of 16,000 capsules then
+    costs what one of a few hundred does."""
+    k = body.shape[0]
+    c, s = math.cos(th), math.sin(th)
+    poly = np.empty((k, 2))
+    for i in range(k):
+        poly[i, 0] = cx + c * body[i, 0] - s * body[i, 1]
+        poly[i, 1] = cy + s * body[i, 0] + c * body[i, 1]
+    half = radius + h
+    best = math.inf
+    while True:
+        i0 = min(max(int(math.floor((cx - half - x0) / h)), 0), nx - 1)
+        i1 = min(max(int(math.floor((cx + half - x0) / h)), 0), nx - 1)
+        j0 = min(max(int(math.floor((cy - half - y0) / h)), 0), ny - 1)
+        j1 = min(max(int(math.floor((cy + half - y0) / h)), 0), ny - 1)
+        for iy in range(j0, j1 + 1):
+            for ix in range(i0, i1 + 1):
+                cell = iy * nx + ix
+                for q in range(starts[cell], starts[cell + 1]):
+                    m = items[q]
+                    bound = _pt_seg(cx, cy, a[m, 0], a[m, 1], b[m, 0], b[m, 1]) - r[m] - radius
+                    if bound >= best:
+                        continue
+                    for i in range(k):
+                        p0x, p0y = poly[i, 0], poly[i, 1]
+                        p1x, p1y = poly[(i + 1) % k, 0], poly[(i + 1) % k, 1]
+                        d = _seg_seg(p0x, p0y, p1x, p1y, a[m, 0], a[m, 1], b[m, 0],
+                                     b[m, 1]) - r[m]
+                        if d < best:
+                            best = d
+        if best <= half - radius or (i0 == 0 and j0 == 0 and i1 == nx - 1 and j1 == ny - 1):
+            return best
+        half *= 2.0
+
+
+@njit(cache=True)
 def _pt_seg(px, py, ax, ay, bx, by):
     abx, aby = bx - ax, by - ay
     den = abx * abx + aby * aby
@@ -88,6 +131,11 @@ def _seg_seg(p0x, p0y, p1x, p1y, ax, ay, bx, by):
     )
 
 
+#: From this many capsules on, the clearance is measured through a bucket index (below it,
+#: over all capsules: a room's few hundred cost less than the index's bookkeeping).
+INDEX_MIN_CAPSULES = 512
+
+
 class Physics:
     """A pymunk space holding the walls and the robot."""
 
@@ -100,6 +148,7 @@ class Physics:
         max_substep_m: float = 0.01,
     ) -> None:
         self.caps = caps
+        self._index = CapsuleIndex.build(caps) if len(caps) >= INDEX_MIN_CAPSULES else None
         self.limits = limits or DriveLimits()
         self.max_substep_m = max_substep_m
         self.space = pymunk.Space()
@@ -214,5 +263,11 @@ class Physics:
         if len(self.caps) == 0:
             return math.inf
         x, y, th = self.pose
+        ix = self._index
+        if ix is not None:
+            return float(_footprint_clearance_indexed(
+                self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M, self.caps.a, self.caps.b,
+                self.caps.radius, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny, ix.starts,
+                ix.items))
         return float(_footprint_clearance(self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M,
                                           self.caps.a, self.caps.b, self.caps.radius))

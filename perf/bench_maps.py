@@ -1,0 +1,140 @@
+"""Large maps: the load time of Stage's hospital (140 x 60 m, 3117 x 1189 pixels) and its step
+rate beside the 16 x 16 m cave of simple.world, measured in the same run; prints the ratio.
+
+    python perf/bench_maps.py [--stage DIR] [--steps N] [--repeat R]
+
+DIR is Stage's ``worlds`` folder (default ``../shared/datasets/stage/worlds`` beside the
+repository). The issue's goals: the hospital loads in under 5 s and runs at no less than half
+the step rate of the 16 x 16 m map. Each rate is the best of R runs of N control steps: the
+robot drives a 1 m circle, clear of every wall, in the clear spot nearest its start (found on
+the raster of :mod:`robosim.world.reach`), with the full 16-sonar ring (11 rays each) and a
+0.1 m evidence grid, under a fixed, tiny controller: what sensing, mapping and the physics cost.
+Then ``reactive`` and ``planner`` decide, with the world's grid (0.8 m; ``--planner-cell M``:
+the planner's grid instead, e.g. 0.2), driving from that spot toward the free point farthest
+by path from it (a rate over the steps done if the run ends first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from robosim import control, pioneer, sim
+from robosim.control.field import disc_offsets, inflate_blocked
+from robosim.world.loading import make_world
+from robosim.world.reach import REACH_STEP_M, _raster, reach_from
+from robosim.world.stage import stage_world
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_STAGE = HERE.parent.parent / "shared" / "datasets" / "stage" / "worlds"
+CIRCLE_M = 1.0  #: the circle's radius, metres
+#: (world file, start (Stage's frame: x, y, heading)): the hospital's has no Pioneer.
+CASES = {
+    "cave 16 x 16 m": ("simple.world", None),
+    "hospital 140 x 60 m": ("benchmark/hospital.world", (-40.0, -14.0, 0.0)),
+}
+
+
+class Circle:
+    """Drives a circle of :data:`CIRCLE_M` at 0.5 m/s: a fixed, tiny controller cost."""
+
+    name = "circle"
+
+    def __call__(self, obs: control.Observation) -> control.Command:
+        return control.Command(0.5, 0.5 / CIRCLE_M)
+
+
+def clear_spot(placed, start_xy: tuple[float, float]) -> tuple[float, float]:
+    """The centre of the raster cell nearest ``start_xy`` by path from which the whole circle
+    (plus the footprint's radius and 0.3 m) is clear of walls."""
+    reach = reach_from(placed, start_xy)
+    blocked = np.pad(_raster(placed, REACH_STEP_M), 1, constant_values=True)  # the edge
+    need = (CIRCLE_M + pioneer.FOOTPRINT_RADIUS_M + 0.3) / REACH_STEP_M
+    room = ~inflate_blocked(blocked, disc_offsets(math.ceil(need)))[1:-1, 1:-1]
+    pool = np.isfinite(reach.length_m) & room
+    if not pool.any():
+        raise RuntimeError("no clear spot for the circle")
+    k = int(np.argmin(np.where(pool, reach.length_m, np.inf)))
+    return reach.cell_center(*divmod(k, pool.shape[1]))
+
+
+def world_for(stage_dir: Path, name: str, start):
+    """The world and its load time (s), and two copies with a 0.1 m grid and no time limit or
+    stall: for the circle (its start on the circle in the clear spot, heading along it) and
+    for the controllers (starting at the clear spot, the goal the free point farthest by path
+    from it)."""
+    path = stage_dir / name
+    t0 = time.perf_counter()
+    data, _, placed = stage_world(path, start=start)
+    world = make_world(data, str(path), path.parent, placed=placed)
+    world.capsules()
+    load_s = time.perf_counter() - t0
+    cx, cy = clear_spot(placed, (data["start"]["x"], data["start"]["y"]))
+    common = dict(sonar={"rays": 11}, limits={"max_time": 1e6, "stall_time": 1e6})
+    circle = dict(data, start={"x": cx, "y": cy - CIRCLE_M, "heading": 0.0},
+                  goal={"x": cx, "y": cy}, grid={"cell_size": 0.1}, **common)
+    far, _ = reach_from(placed, (cx, cy)).farthest()
+    drive = dict(data, start={"x": cx, "y": cy, "heading": 0.0},
+                 goal={"x": far[0], "y": far[1]}, **common)  # the world's grid (0.8 m)
+    return (world, load_s, make_world(circle, str(path), path.parent, placed=placed),
+            make_world(drive, str(path), path.parent, placed=placed))
+
+
+def rate(world, steps: int, controller, *, min_steps: int = 200) -> float:
+    """Control steps per second over ``steps`` steps after a short warm-up, or over those
+    done when the run ends first (at least ``min_steps``)."""
+    s = sim.Simulation(world, controller=controller)
+    for _ in range(20):
+        s.advance()
+    t0 = time.perf_counter()
+    first = s.step
+    while s.step - first < steps and s.outcome is None:
+        s.advance()
+    dt = time.perf_counter() - t0
+    done = s.step - first
+    if done < min(steps, min_steps):
+        raise RuntimeError(f"{world.name}: the bench run ended after {done} steps: "
+                           f"{s.outcome} {s.reason}")
+    return done / dt
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--stage", type=Path, default=DEFAULT_STAGE, help="Stage's worlds folder")
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--repeat", type=int, default=3, help="best of R (default 3)")
+    ap.add_argument("--planner-cell", type=float, metavar="M",
+                    help="the planner's grid cell, metres (default: the world's, 0.8)")
+    a = ap.parse_args()
+    worlds = {}
+    for label, (name, start) in CASES.items():
+        world_for(a.stage, name, start)  # compile (or load) the kernels first
+        loads = []
+        for _ in range(a.repeat):
+            world, load_s, circle, drive = world_for(a.stage, name, start)
+            loads.append(load_s)
+        worlds[label] = (circle, drive)
+        print(f"{label:<22} {len(world.capsules()):>6} capsules   load {min(loads):.2f} s "
+              f"(best of {a.repeat}: {', '.join(f'{v:.2f}' for v in loads)})")
+    controllers = {"circle (sensing, mapping, physics)": (Circle, 0),
+                   "reactive": (lambda: control.make("reactive"), 1),
+                   "planner": (lambda: control.make("planner"), 1)}
+    (small, w_small), (big, w_big) = worlds.items()
+    print(f"\n{'controller':<36} {small + ' steps/s':>24} {big + ' steps/s':>28} {'ratio':>6}")
+    for label, (make, which) in controllers.items():
+        ws, wb = w_small[which], w_big[which]
+        if label == "planner" and a.planner_cell is not None:
+            ws, wb = (w.with_overrides(cell_size=a.planner_cell) for w in (ws, wb))
+            label += f", {a.planner_cell:g} m grid"
+        r_small = max(rate(ws, a.steps, make()) for _ in range(a.repeat))
+        r_big = max(rate(wb, a.steps, make()) for _ in range(a.repeat))
+        print(f"{label:<36} {r_small:>24.0f} {r_big:>28.0f} {r_big / r_small:>6.2f}")
+    print("goal: the hospital loads in < 5 s; ratio >= 0.5")
+
+
+if __name__ == "__main__":
+    main()
