@@ -246,8 +246,12 @@ def test_defaults_applied(tmp_path):
         70.0,
     )
     g = world.grid
+    # No cell size given: the controller's default, the paper's 0.8 m for reactive, 0.2 m for
+    # the planner (robosim.control.default_cell_size_m).
+    assert world.grid_cell_m == 0.8
+    assert world.with_overrides(controller="planner").grid_cell_m == 0.2
     assert (g.cell_size, g.rule, g.eps, g.kappa, g.variant, g.angular_weighting) == (
-        0.8,
+        None,
         "dsmh",
         0.2,
         1.0,

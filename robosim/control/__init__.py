@@ -15,6 +15,7 @@ from robosim.control.base import (
     ControllerFactory,
     Observation,
     check_params,
+    default_cell_size_m,
     make,
     params_class,
     register,
@@ -22,5 +23,5 @@ from robosim.control.base import (
 
 __all__ = [
     "CONTROLLERS", "Command", "Controller", "ControllerFactory", "Observation", "check_params",
-    "make", "params_class", "register",
+    "default_cell_size_m", "make", "params_class", "register",
 ]

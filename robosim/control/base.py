@@ -68,12 +68,32 @@ ControllerFactory = Callable[..., Controller]
 CONTROLLERS: Registry[ControllerFactory] = Registry("controller")
 CONTROLLERS.register("reactive", "robosim.control.reactive:Reactive")
 CONTROLLERS.register("planner", "robosim.control.planner:Planner")
+#: The evidence grid's cell, metres, that a controller gets when the world file gives none
+#: (``grid.cell_size``); a controller not listed gets the paper's 0.8 m
+#: (:data:`robosim.evidence.base.PAPER_CELL_M`). The planner plans on the evidence grid, and a
+#: door must be a row of free cells on it: a 0.9 m door between walls smeared over 0.8 m cells
+#: never is, and the planner timed out in 4 of 6 of Stage's floor plans at 0.8 m (5 of 6 reached
+#: the goal at 0.2 m; docs/buildings.md). ``reactive`` keeps the paper's cell, and Table 1.
+_DEFAULT_CELL_M: dict[str, float] = {"planner": 0.2}
 
 
-def register(name: str, factory: ControllerFactory | str) -> None:
+def register(name: str, factory: ControllerFactory | str, *,
+             default_cell_size_m: float | None = None) -> None:
     """Register a controller factory (or its ``"module:attr"`` entry point) under ``name``; a
-    taken name is refused. The factory needs a ``params_class`` (see :func:`check_params`)."""
+    taken name is refused. The factory needs a ``params_class`` (see :func:`check_params`).
+    ``default_cell_size_m``: the grid cell its worlds get when they give none (default: the
+    paper's 0.8 m)."""
     CONTROLLERS.register(name, factory)
+    if default_cell_size_m is not None:
+        _DEFAULT_CELL_M[name] = float(default_cell_size_m)
+
+
+def default_cell_size_m(name: str) -> float:
+    """The evidence grid's cell, metres, for the controller ``name`` in a world file that gives
+    no ``grid.cell_size``: 0.2 m for ``planner``, the paper's 0.8 m for ``reactive``."""
+    from robosim.evidence.base import PAPER_CELL_M
+
+    return _DEFAULT_CELL_M.get(CONTROLLERS.canonical(name), PAPER_CELL_M)
 
 
 def make(name: str, params: dict | None = None) -> Controller:

@@ -51,7 +51,7 @@ def make_grid(world: World) -> EvidenceGrid:
     )
     x0, y0 = world.arena.origin
     return EvidenceGrid(width_m=world.arena.width, height_m=world.arena.height, x_min_m=x0,
-                        y_min_m=y0, cell_size_m=g.cell_size, rule=g.rule, model=model)
+                        y_min_m=y0, cell_size_m=world.grid_cell_m, rule=g.rule, model=model)
 
 
 class Simulation:

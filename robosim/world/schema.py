@@ -213,7 +213,9 @@ class Sonar(_Spec):
 
 
 class Grid(_Spec):
-    cell_size: Num = Field(PAPER_CELL_M, gt=0)  #: m
+    #: m; default: the controller's (robosim.control.default_cell_size_m: 0.2 for planner,
+    #: the paper's 0.8 for reactive), see :attr:`World.grid_cell_m`
+    cell_size: Num | None = Field(None, gt=0)
     rule: StrictStr = "dsmh"  #: a name or alias of robosim.evidence.RULES
     eps: Num = Field(_default(InverseModel, "eps_m"), gt=0)  #: m
     kappa: Num = Field(_default(InverseModel, "kappa"), gt=0, le=1)
@@ -287,9 +289,19 @@ class World(_Spec):
             return (self.goal.x, self.goal.y)
         # The paper's 80 cm cell (or the grid's, if coarser): a finer grid must not move the
         # goal into the border wall's corner.
-        c = max(self.grid.cell_size, DEFAULT_GOAL_CELL_M)
+        c = max(self.grid_cell_m, DEFAULT_GOAL_CELL_M)
         _, _, x1, y1 = self.arena.bounds
         return (x1 - c / 2, y1 - c / 2)
+
+    @property
+    def grid_cell_m(self) -> float:
+        """The evidence grid's cell, metres: ``grid.cell_size``, or the controller's default
+        (:func:`robosim.control.default_cell_size_m`) when the file gives none."""
+        if self.grid.cell_size is not None:
+            return self.grid.cell_size
+        from robosim.control import default_cell_size_m
+
+        return default_cell_size_m(self.controller.type)
 
     @property
     def start_pose(self) -> tuple[float, float, float]:
