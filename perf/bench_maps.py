@@ -9,9 +9,9 @@ the step rate of the 16 x 16 m map. Each rate is the best of R runs of N control
 robot drives a 1 m circle, clear of every wall, in the clear spot nearest its start (found on
 the raster of :mod:`robosim.world.reach`), with the full 16-sonar ring (11 rays each) and a
 0.1 m evidence grid, under a fixed, tiny controller: what sensing, mapping and the physics cost.
-Then ``reactive`` and ``planner`` decide, with the world's grid (0.8 m; ``--planner-cell M``:
-the planner's grid instead, e.g. 0.2), driving from that spot toward the free point farthest
-by path from it (a rate over the steps done if the run ends first).
+Then ``reactive`` and ``planner`` decide, each with its default grid (0.8 m and 0.2 m;
+``--planner-cell M``: the planner's grid instead, e.g. 0.8), driving from that spot toward the
+free point farthest by path from it (a rate over the steps done if the run ends first).
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def world_for(stage_dir: Path, name: str, start):
                   goal={"x": cx, "y": cy}, grid={"cell_size": 0.1}, **common)
     far, _ = reach_from(placed, (cx, cy)).farthest()
     drive = dict(data, start={"x": cx, "y": cy, "heading": 0.0},
-                 goal={"x": far[0], "y": far[1]}, **common)  # the world's grid (0.8 m)
+                 goal={"x": far[0], "y": far[1]}, **common)  # the controller's grid
     return (world, load_s, make_world(circle, str(path), path.parent, placed=placed),
             make_world(drive, str(path), path.parent, placed=placed))
 
@@ -108,7 +108,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=3, help="best of R (default 3)")
     ap.add_argument("--planner-cell", type=float, metavar="M",
-                    help="the planner's grid cell, metres (default: the world's, 0.8)")
+                    help="the planner's grid cell, metres (default: its own, 0.2)")
     a = ap.parse_args()
     worlds = {}
     for label, (name, start) in CASES.items():
@@ -123,16 +123,19 @@ def main() -> None:
     controllers = {"circle (sensing, mapping, physics)": (Circle, 0),
                    "reactive": (lambda: control.make("reactive"), 1),
                    "planner": (lambda: control.make("planner"), 1)}
+    kinds = {"reactive": "reactive", "planner": "planner"}
     (small, w_small), (big, w_big) = worlds.items()
-    print(f"\n{'controller':<36} {small + ' steps/s':>24} {big + ' steps/s':>28} {'ratio':>6}")
+    print(f"\n{'controller':<48} {small + ' steps/s':>24} {big + ' steps/s':>28} {'ratio':>6}")
     for label, (make, which) in controllers.items():
         ws, wb = w_small[which], w_big[which]
+        if label in kinds:  # the world's controller: its default grid applies
+            ws, wb = (w.with_overrides(controller=kinds[label]) for w in (ws, wb))
         if label == "planner" and a.planner_cell is not None:
             ws, wb = (w.with_overrides(cell_size=a.planner_cell) for w in (ws, wb))
-            label += f", {a.planner_cell:g} m grid"
+        label += f", {ws.grid_cell_m:g} m grid"
         r_small = max(rate(ws, a.steps, make()) for _ in range(a.repeat))
         r_big = max(rate(wb, a.steps, make()) for _ in range(a.repeat))
-        print(f"{label:<36} {r_small:>24.0f} {r_big:>28.0f} {r_big / r_small:>6.2f}")
+        print(f"{label:<48} {r_small:>24.0f} {r_big:>28.0f} {r_big / r_small:>6.2f}")
     print("goal: the hospital loads in < 5 s; ratio >= 0.5")
 
 
