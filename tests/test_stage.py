@@ -150,6 +150,13 @@ def test_syntax_errors_name_the_line(tmp_path: Path, text: str, message: str) ->
         parse_stage(write_world(tmp_path, text))
 
 
+def test_a_gazebo_world_is_not_a_stage_world(tmp_path: Path) -> None:
+    p = tmp_path / "g.world"
+    p.write_text('<?xml version="1.0"?>\n<sdf version="1.6"><world name="x"/></sdf>\n')
+    with pytest.raises(WorldError, match=r"g\.world: an XML file \(a Gazebo SDF world\?\)"):
+        load_world(p)
+
+
 def test_an_error_in_an_include_names_its_file(tmp_path: Path) -> None:
     write_world(tmp_path, "")
     (tmp_path / "bad.inc").write_text("\n\ndefine broken model (\n")

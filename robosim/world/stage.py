@@ -367,6 +367,9 @@ def parse_stage(path: str | Path) -> StageWorldFile:
         raise WorldError(str(path), "", "not a file")
     tz = _Tokenizer(path)
     try:
+        if _read_text(path).lstrip().startswith("<"):  # Gazebo's .world files are SDF (XML)
+            raise WorldError(str(path), "", "an XML file (a Gazebo SDF world?), not a "
+                                            "Player/Stage world file")
         toks = tz.tokens(path)
     except OSError as exc:
         raise WorldError(str(path), "", f"cannot read: {exc}") from None
