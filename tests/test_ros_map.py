@@ -182,6 +182,13 @@ def test_bad_map_is_the_world_loaders_message_and_exit_2(tmp_path: Path, capsys)
     assert len(err) == 1 and err[0].startswith("robosim: error: ") and "negate" in err[0]
 
 
+def test_a_map_yaml_run_as_a_world_says_what_it_is(tmp_path: Path) -> None:
+    y = ros_map(tmp_path, room_pixels())
+    with pytest.raises(WorldError, match=r"building\.yaml: a ROS map_server map, not a world "
+                                         r"file: .*map: \{file: building\.yaml\}"):
+        load_world(y)
+
+
 # ------------------------------------------------------------------------------------ worlds
 
 

@@ -169,4 +169,7 @@ def load_world(path: str | Path) -> World:
         raise WorldError(source, "", f"{where}invalid YAML: {exc.problem or exc}{note}") from None
     except yaml.YAMLError as exc:
         raise WorldError(source, "", f"invalid YAML: {exc}") from None
+    if isinstance(data, dict) and {"image", "resolution"} <= data.keys() and "name" not in data:
+        raise WorldError(source, "", "a ROS map_server map, not a world file: name it in a "
+                                     f"world file's map key (map: {{file: {path.name}}})")
     return make_world(data, source, path.parent)
