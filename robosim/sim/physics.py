@@ -16,7 +16,7 @@ import pymunk
 
 from robosim import pioneer
 from robosim._jit import njit
-from robosim.geometry import CapsuleIndex, Capsules
+from robosim.geometry import CapsuleIndex, Capsules, to_world
 from robosim.sim.base import Collision, DriveLimits
 
 _ROBOT, _WALL = 1, 2
@@ -39,8 +39,7 @@ def _footprint_clearance(body, cx, cy, th, radius, a, b, r):
     c, s = math.cos(th), math.sin(th)
     poly = np.empty((k, 2))
     for i in range(k):
-        poly[i, 0] = cx + c * body[i, 0] - s * body[i, 1]
-        poly[i, 1] = cy + s * body[i, 0] + c * body[i, 1]
+        poly[i, 0], poly[i, 1] = to_world(cx, cy, c, s, body[i, 0], body[i, 1])
     bound = np.empty(n)
     first = 0
     for m in range(n):
@@ -75,8 +74,7 @@ def _footprint_clearance_indexed(body, cx, cy, th, radius, a, b, r, x0, y0, h, n
     c, s = math.cos(th), math.sin(th)
     poly = np.empty((k, 2))
     for i in range(k):
-        poly[i, 0] = cx + c * body[i, 0] - s * body[i, 1]
-        poly[i, 1] = cy + s * body[i, 0] + c * body[i, 1]
+        poly[i, 0], poly[i, 1] = to_world(cx, cy, c, s, body[i, 0], body[i, 1])
     half = radius + h
     best = math.inf
     while True:
