@@ -37,3 +37,18 @@ class BarnError(RobosimError):
 
 class RegistryError(RobosimError):
     """An unknown name asked of a registry, or a name registered twice."""
+
+
+# --- experiments (robosim sweep, robosim report) -------------------------------------------------
+
+
+class SpecError(RobosimError):
+    """An invalid sweep spec: ``str()`` is ``"<spec file>: <key path>: <what was expected>"``."""
+
+    def __init__(self, source: str, path: str, message: str) -> None:
+        self.source, self.path, self.message = source, path, message
+        super().__init__(f"{source}: {path}: {message}" if path else f"{source}: {message}")
+
+
+class StoreError(RobosimError):
+    """A results store that cannot be used (a folder, unwritable, not a robosim store)."""

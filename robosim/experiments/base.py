@@ -1,0 +1,146 @@
+"""The contract of a sweep: a job, its key, what running it gave, and the store's fixed columns.
+
+A sweep is a list of :class:`SweepJob`: a world dict (already validated by the coordinator and
+validated again where it runs), the job's parameters and the result keys its source adds. Its
+key is the SHA-256 of the canonical JSON of its parameters (:func:`job_key`): the same
+parameters give the same key in any sweep, on any machine, so a store knows which jobs it holds
+whatever spec they came from. Running a job gives a :class:`JobOutcome`: ``ok`` with the result
+dict (every key of ``robosim run --json``), or ``failed`` with the error. Nothing here runs or
+stores anything; :mod:`.runner` runs, :mod:`.store` stores.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+#: A job's status in the store.
+OK, FAILED = "ok", "failed"
+STATUSES = (OK, FAILED)
+
+#: The kinds of job source; a source's kind decides what the runner adds to the result (a BARN
+#: run gets BARN's score).
+KIND_WORLD, KIND_BARN, KIND_MOVINGAI = "world", "barn", "movingai"
+
+#: Columns whose values depend on the wall clock or the machine, not on the job: they differ
+#: between two runs of the same job, every other column does not.
+WALL_CLOCK_COLUMNS = ("runtime_ms", "worker", "started_at", "finished_at", "wall_s",
+                      "robosim_version", "source_commit")
+
+
+def canonical_json(value: Any) -> str:
+    """``value`` as JSON with sorted keys and no spaces: one text for one value (NaN refused)."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def job_key(params: dict[str, Any]) -> str:
+    """The job key: the SHA-256 (hex) of the canonical JSON of the job's parameters."""
+    return hashlib.sha256(canonical_json(params).encode("utf-8")).hexdigest()
+
+
+_NOT_IDENT = re.compile(r"[^0-9A-Za-z_]+")
+
+
+def param_column(name: str) -> str:
+    """The store column of parameter ``name``: ``p_`` and the name with every run of other
+    characters than letters, digits and ``_`` made one ``_`` (``sonar.dropout`` ->
+    ``p_sonar_dropout``, ``walls[0].thickness`` -> ``p_walls_0_thickness``): a plain SQL name."""
+    return "p_" + _NOT_IDENT.sub("_", name).strip("_")
+
+
+_KEY_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
+
+
+def parse_key(key: str) -> list[str | int]:
+    """A world key's path as the world file's messages print it, split:
+    ``"walls[0].thickness"`` -> ``["walls", 0, "thickness"]``; ``ValueError`` if malformed."""
+    parts: list[str | int] = []
+    for name in key.split("."):
+        m = _KEY_PART.fullmatch(name)
+        if m is None:
+            raise ValueError(f"malformed key {key!r}: expected names joined by dots, list items "
+                             "as [index] (e.g. sonar.dropout, walls[0].thickness)")
+        parts.append(m.group(1))
+        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    return parts
+
+
+def apply_overrides(world: dict[str, Any],
+                    overrides: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
+    """A deep copy of the world dict ``world`` with each ``(key, value)`` of ``overrides``
+    set in order (``key`` as :func:`parse_key` reads it); mappings missing on the way are
+    made. ``ValueError`` when the path runs through a value that is not a mapping or a list,
+    or past a list's end. ``world`` itself is never changed (jobs share it)."""
+    out = copy.deepcopy(world)
+    for key, value in overrides:
+        parts = parse_key(key)
+        node: Any = out
+        for depth, p in enumerate(parts):
+            if isinstance(p, int):
+                if not isinstance(node, list) or p >= len(node):
+                    raise ValueError(f"{key}: no item [{p}] to set")
+            elif not isinstance(node, dict):
+                raise ValueError(f"{key}: {p!r} cannot be set in a value that is not a mapping")
+            if depth == len(parts) - 1:
+                node[p] = copy.deepcopy(value)
+            else:
+                nxt = node[p] if isinstance(p, int) else node.get(p)
+                if nxt is None:  # a section the world leaves out
+                    nxt = node[p] = {}
+                node = nxt
+    return out
+
+
+@dataclass(frozen=True)
+class SweepJob:
+    """One run of a sweep.
+
+    ``params``: the canonical parameters (``world``, ``controller``, ``rule``, ``seed``, one
+    entry per ``set`` key, and what a source adds), JSON-ready, whose hash is ``key``.
+    ``world``: the world dict its source validated, shared by all the jobs of that world and
+    never changed; ``overrides``: the ``(key, value)`` pairs that make it this job's world
+    (:meth:`world_dict`), so that ten thousand jobs do not hold ten thousand copies of a world.
+    ``base_dir``: where the world's relative paths resolve. ``extra``: result keys the source
+    adds (a BARN world's ``world_id``...). ``world_file``: the ``world_file`` result key (the
+    world as the spec names it). ``index``: the job's place in the sweep's order.
+    ``map_metrics``: score the final map where the map metrics exist."""
+
+    key: str
+    index: int
+    params: dict[str, Any] = field(hash=False)
+    world: dict[str, Any] = field(hash=False, repr=False)
+    overrides: tuple[tuple[str, Any], ...] = ()
+    base_dir: str | None = None
+    extra: tuple[tuple[str, Any], ...] = ()
+    world_file: str | None = None
+    kind: str = KIND_WORLD
+    map_metrics: bool = True
+
+    def world_dict(self) -> dict[str, Any]:
+        """This job's world: :attr:`world` with :attr:`overrides` applied (a new dict)."""
+        return apply_overrides(self.world, self.overrides)
+
+
+@dataclass(frozen=True)
+class JobOutcome:
+    """What running one job gave. ``result``: the result dict (empty when failed); ``error``:
+    ``"Type: message"`` of a failure and ``traceback`` its full text; ``worker``: host and
+    process that ran it; times in UTC ISO 8601 and ``wall_s`` in seconds (wall clock);
+    ``robosim_version`` and ``source_commit`` of the code that ran it."""
+
+    key: str
+    index: int
+    status: str
+    result: dict[str, Any]
+    error: str | None = None
+    traceback: str | None = None
+    worker: str = ""
+    started_at: str = ""
+    finished_at: str = ""
+    wall_s: float = 0.0
+    robosim_version: str = ""
+    source_commit: str | None = None

@@ -1,0 +1,469 @@
+"""The sweep spec: a YAML file validated as strictly as a world file, made into jobs.
+
+Its keys are exactly these (every one optional but for a source of worlds)::
+
+    worlds: [paper/01, paper/02, "my_worlds/*.yaml"]   # files, globs, bundled worlds by name
+    controllers: [reactive, planner]                   # default: each world's own
+    rules: [dsmh, dempster, pcr5, logodds]             # default: each world's own
+    seeds: [0, 1, 2]                                   # or a range string "0-9" ("0-4,10")
+    set: {sonar.dropout: [0.0, 0.05], grid.cell_size: [0.8]}   # world key -> values
+    barn: {file: barn_dev_250.npz, worlds: "1-50"}     # BARN worlds, as `robosim bench barn`
+    movingai: {map: maze.map, scen: maze.scen, limit: 10}      # as `robosim bench movingai`
+
+Paths are relative to the spec file's folder. The jobs are the cartesian product, in this
+order: world (the ``worlds`` in their order, then BARN's, then Moving AI's), controller, rule,
+``set`` values (the keys in their order, the last varying fastest), seed. Everything is checked
+before anything runs: the spec's keys (an unknown one gets a did-you-mean), every world, and every
+world with every combination of ``set`` values, by the world schema. A bad spec raises
+:class:`~robosim.errors.SpecError`: ``"<spec file>: <key path>: <what was expected>"``.
+
+A job's parameters are what it runs, not how the spec asked for it: the controller, rule and seed
+actually used (a world's own when the spec leaves them out, a rule by its canonical name) and
+each ``set`` value as the schema reads it (``0`` for a float key is ``0.0``). So a spec that
+leaves ``rules`` out and one that lists the world's own rule make the same jobs, with the same
+keys, and a store holding one holds the other.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import itertools
+import typing
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    StrictStr,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from robosim.errors import RobosimError, SpecError, WorldError
+from robosim.experiments.base import (
+    SweepJob,
+    apply_overrides,
+    canonical_json,
+    job_key,
+    param_column,
+    parse_key,
+)
+from robosim.experiments.sources import (
+    BARN_CELL_M,
+    MOVINGAI_MAP_CELL_M,
+    BaseWorld,
+    barn_worlds,
+    file_worlds,
+    movingai_worlds,
+)
+
+#: World keys a ``set`` may not sweep, and the spec key that sweeps them instead.
+_RESERVED = {"seed": "seeds", "controller": "controllers", "controller.type": "controllers",
+             "grid.rule": "rules"}
+#: A parameter name a ``set`` key may not take (it would shadow the job's own).
+_PARAM_NAMES = ("world", "controller", "rule", "seed")
+
+
+def _show(v: Any) -> str:
+    text = repr(v)
+    return (text if len(text) <= 40 else text[:37] + "...") + f" ({type(v).__name__})"
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-9"`` -> ``[0, ..., 9]``; ``"0,3,5-7"`` -> ``[0, 3, 5, 6, 7]``. ``ValueError``
+    saying what is wrong (a seed is a whole number >= 0; a range runs upward)."""
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        lo, dash, hi = part.partition("-")
+        try:
+            a = int(lo)
+            b = int(hi) if dash else a
+        except ValueError:
+            raise ValueError(f"expected seeds like '0-9' or '0,3,5-7', got {text!r}") from None
+        if a < 0 or b < a:
+            raise ValueError(f"{part!r}: expected seeds >= 0 and a range running upward")
+        out.extend(range(a, b + 1))
+    return out
+
+
+def _no_duplicates(values: list[Any], what: str) -> list[Any]:
+    seen: set[str] = set()
+    for v in values:
+        k = canonical_json(v)
+        if k in seen:
+            raise ValueError(f"{v!r} is listed twice: each {what} once")
+        seen.add(k)
+    return values
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class BarnEntry(_Strict):
+    """BARN worlds, as ``robosim bench barn`` runs them."""
+
+    file: StrictStr = Field(min_length=1)  #: an npz or BARN's own folder
+    worlds: StrictStr | None = None  #: BARN world numbers, "1-50,120" (default: all)
+
+
+class MovingAIEntry(_Strict):
+    """Moving AI problems, as ``robosim bench movingai`` runs them (1 m per map cell)."""
+
+    map: StrictStr = Field(min_length=1)  #: a .map file
+    scen: StrictStr = Field(min_length=1)  #: its .scen file
+    limit: StrictInt | None = Field(None, ge=1)  #: the first N problems (default: all)
+
+
+Seed = Annotated[StrictInt, Field(ge=0)]
+
+
+class SweepSpec(_Strict):
+    """A validated sweep spec (see the module's docstring)."""
+
+    worlds: list[StrictStr] = Field(default_factory=list)
+    controllers: list[StrictStr] | None = Field(None, min_length=1)
+    rules: list[StrictStr] | None = Field(None, min_length=1)
+    seeds: list[Seed] | StrictStr | None = None
+    set: dict[StrictStr, list[Any]] = Field(default_factory=dict)
+    barn: BarnEntry | None = None
+    movingai: MovingAIEntry | None = None
+
+    @field_validator("worlds")
+    @classmethod
+    def _worlds(cls, v: list[str]) -> list[str]:
+        for w in v:
+            if not w.strip():
+                raise ValueError("a world entry is empty")
+        return _no_duplicates(v, "world")
+
+    @field_validator("controllers")
+    @classmethod
+    def _controllers(cls, v: list[str] | None) -> list[str] | None:
+        from robosim import control
+
+        if v is None:
+            return v
+        canon = [control.CONTROLLERS.canonical(c) for c in v]  # ValueError names the known
+        _no_duplicates(canon, "controller")
+        return canon
+
+    @field_validator("rules")
+    @classmethod
+    def _rules(cls, v: list[str] | None) -> list[str] | None:
+        from robosim.evidence.base import canonical_rule
+
+        if v is None:
+            return v
+        canon = [canonical_rule(r) for r in v]  # ValueError names the known rules
+        _no_duplicates(canon, "rule (aliases count: yager is dsmh)")
+        return canon
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v: list[int] | str | None) -> list[int] | None:
+        if v is None:
+            return v
+        seeds = parse_seeds(v) if isinstance(v, str) else v
+        if not seeds:
+            raise ValueError("expected at least one seed")
+        return _no_duplicates(seeds, "seed")
+
+    @field_validator("set")
+    @classmethod
+    def _sets(cls, v: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        columns: dict[str, str] = {}
+        for key, values in v.items():
+            parse_key(key)  # ValueError: malformed
+            if key in _RESERVED:
+                raise ValueError(f"{key!r}: sweep it with the spec's {_RESERVED[key]!r} key")
+            if key in _PARAM_NAMES:
+                raise ValueError(f"{key!r}: the name of a job parameter")
+            for other in columns:
+                if key.startswith(other + ".") or key.startswith(other + "[") \
+                        or other.startswith(key + ".") or other.startswith(key + "["):
+                    raise ValueError(f"{key!r} and {other!r}: one lies inside the other")
+            col = param_column(key)
+            if col in columns.values():
+                raise ValueError(f"{key!r}: its store column {col!r} is another key's too")
+            columns[key] = col
+            if not values:
+                raise ValueError(f"{key!r}: expected a list of at least one value")
+            _no_duplicates(values, f"value of {key}")
+        return v
+
+    @model_validator(mode="after")
+    def _some_world(self, info: ValidationInfo) -> SweepSpec:
+        given = bool(info.context and info.context.get("worlds_given"))
+        if not (self.worlds or self.barn or self.movingai or given):
+            raise ValueError("no worlds: expected 'worlds', 'barn' or 'movingai'")
+        return self
+
+
+def _key_path(loc: tuple[int | str, ...]) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
+    def find(tp: Any) -> type[BaseModel] | None:
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            return tp
+        return next((m for m in map(find, typing.get_args(tp)) if m is not None), None)
+
+    model: type[BaseModel] | None = SweepSpec
+    for part in loc:
+        if isinstance(part, str):
+            f = model.model_fields.get(part) if model else None
+            model = find(f.annotation) if f else None
+    return model
+
+
+def _from_validation(exc: ValidationError, source: str) -> SpecError:
+    errors = exc.errors(include_url=False)
+    e = errors[0]
+    # A union (a list of seeds or a range string) reports each branch; its first says it.
+    loc = tuple(p for p in e["loc"] if not (isinstance(p, str) and p.startswith(("list[",
+                                                                               "str"))))
+    kind = e["type"]
+    if kind == "extra_forbidden":
+        model = _model_at(loc[:-1])
+        keys = list(model.model_fields) if model else []
+        near = difflib.get_close_matches(str(loc[-1]), keys, n=1)
+        msg = "unknown key; " + (
+            f"did you mean {near[0]!r}?" if near else f"expected one of: {', '.join(keys)}")
+    elif kind == "missing":
+        msg = "required key missing"
+    elif kind in ("model_type", "model_attributes_type", "dict_type"):
+        msg = f"expected a mapping, got {_show(e['input'])}"
+    elif kind == "value_error":
+        msg = str(e["ctx"]["error"])
+    elif loc and loc[0] == "seeds":
+        msg = f"expected a list of seeds (whole numbers >= 0) or a range like '0-9', " \
+              f"got {_show(e['input'])}"
+    else:
+        msg = e["msg"].replace("Input should be", "should be") + f", got {_show(e['input'])}"
+    return SpecError(source, _key_path(loc), msg)
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that refuses a key given twice in one mapping."""
+
+
+def _mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: set = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if isinstance(key, typing.Hashable):
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}",
+                                                        key_node.start_mark)
+            seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
+
+
+def read_spec_file(path: str | Path) -> dict[str, Any]:
+    """The spec file's contents, a mapping; ``SpecError`` naming the file otherwise."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SpecError(source, "", "spec file not found") from None
+    except IsADirectoryError:
+        raise SpecError(source, "", "is a folder, expected a spec file (YAML)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError(source, "", f"cannot read the spec file: {exc}") from None
+    try:
+        data = yaml.load(text, Loader=_Loader)  # a SafeLoader
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        raise SpecError(source, "", f"{where}invalid YAML: {exc.problem or exc}") from None
+    except yaml.YAMLError as exc:
+        raise SpecError(source, "", f"invalid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise SpecError(source, "", f"expected a mapping of spec keys, got {_show(data)}")
+    return data
+
+
+@dataclass(frozen=True)
+class SourceOptions:
+    """What the benchmark commands set that a spec file does not: BARN's grid cell (m) and
+    Moving AI's metres per map cell and ``--min-backtrack``. A spec file gets the defaults."""
+
+    barn_cell_size_m: float = BARN_CELL_M
+    movingai_cell_size_m: float = MOVINGAI_MAP_CELL_M
+    movingai_min_backtrack: float | None = None
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated spec made into jobs: ``source`` (the spec file), ``spec`` (its canonical
+    JSON), ``spec_hash`` (its SHA-256) and the ``jobs`` in the sweep's order."""
+
+    source: str
+    spec: str
+    spec_hash: str
+    jobs: tuple[SweepJob, ...]
+
+
+def _value_at(data: Any, parts: list[str | int]) -> Any:
+    for p in parts:
+        data = data[p]
+    return data
+
+
+def _worlds(spec: SweepSpec, base: Path, source: str,
+            options: SourceOptions) -> list[BaseWorld]:
+    out: list[BaseWorld] = []
+    try:
+        out += file_worlds(spec.worlds, base=base)
+    except WorldError as exc:
+        raise SpecError(source, "worlds", str(exc)) from None
+    except RobosimError as exc:
+        path, _, msg = str(exc).partition(": ")
+        raise SpecError(source, path, msg) from None
+    if spec.barn is not None:
+        try:
+            out += barn_worlds(spec.barn.file, spec.barn.worlds, base=base,
+                               cell_size_m=options.barn_cell_size_m)
+        except RobosimError as exc:
+            path, _, msg = str(exc).partition(": ")
+            if path != "barn.worlds":
+                path, msg = "barn.file", str(exc)
+            raise SpecError(source, path, msg) from None
+    if spec.movingai is not None:
+        m = spec.movingai
+        try:
+            out += movingai_worlds(m.map, m.scen, m.limit, base=base,
+                                   cell_size_m=options.movingai_cell_size_m,
+                                   min_backtrack=options.movingai_min_backtrack)
+        except RobosimError as exc:
+            raise SpecError(source, "movingai", str(exc)) from None
+    return out
+
+
+def _check_sets(bw: BaseWorld, combos: list[tuple[tuple[str, Any], ...]],
+                controllers: list[str | None], source: str) -> list[tuple[tuple[str, Any], ...]]:
+    """Validate ``bw`` with each ``set`` combination (and each controller, when a ``set`` key
+    lies under ``controller``) by the world schema; the combinations with their values as the
+    schema reads them. ``SpecError`` naming the ``set`` key and the world otherwise."""
+    from robosim.world.loading import world_from_dict
+
+    if combos == [()]:
+        return combos
+    touches_controller = any(k.startswith("controller.") for k, _ in combos[0])
+    canonical = []
+    for combo in combos:
+        for c in (controllers if touches_controller else [None]):
+            over = (() if c is None else _controller_override(bw, c)) + combo
+            try:
+                data = apply_overrides(bw.world, over)
+            except ValueError as exc:
+                raise SpecError(source, f"set.{str(exc).partition(': ')[0]}",
+                                f"{str(exc).partition(': ')[2]} (world {bw.ref})") from None
+            try:
+                world = world_from_dict(data, source=bw.ref, base_dir=bw.base_dir)
+            except WorldError as exc:
+                for key, value in combo:
+                    label = _key_path(tuple(parse_key(key)))
+                    if exc.path and (exc.path == label or label.startswith(exc.path + ".")
+                                     or exc.path.startswith((label + ".", label + "["))):
+                        raise SpecError(source, f"set.{key}",
+                                        f"{value!r}: {exc.path}: {exc.message} "
+                                        f"(world {bw.ref})") from None
+                raise SpecError(source, "set", f"{exc} (with {dict(combo)})") from None
+        dump = world.model_dump(exclude_none=True)
+        canonical.append(tuple((k, _value_at(dump, parse_key(k))) for k, _ in combo))
+    return canonical
+
+
+def _controller_override(bw: BaseWorld, controller: str) -> tuple[tuple[str, Any], ...]:
+    # A new controller starts with no params (the old ones belong to the old controller), as
+    # World.with_overrides does.
+    if controller == bw.world["controller"]["type"]:
+        return ()
+    return (("controller", {"type": controller, "params": {}}),)
+
+
+def sweep_from_dict(data: dict[str, Any], *, source: str = "<spec>",
+                    base_dir: str | Path | None = None, options: SourceOptions | None = None,
+                    map_metrics: bool = True,
+                    worlds: Sequence[BaseWorld] | None = None) -> Sweep:
+    """Validate a spec given as a dict (a spec file's contents) and make its jobs; relative
+    paths resolve against ``base_dir`` (default: the working directory). ``map_metrics``:
+    each job scores its final map where the map metrics exist. ``worlds``: worlds made by the
+    caller from :mod:`.sources` (the benchmark commands, which report bad data sets in their
+    own words), before the spec's own. ``SpecError`` before any job when anything is wrong."""
+    from robosim.evidence.base import canonical_rule
+
+    try:
+        spec = SweepSpec.model_validate(data, context={"worlds_given": bool(worlds)})
+    except ValidationError as exc:
+        raise _from_validation(exc, source) from None
+    options = options or SourceOptions()
+    base = Path(base_dir) if base_dir is not None else Path(".")
+    given = list(worlds or ())
+    worlds = given + _worlds(spec, base, source, options)
+    set_keys = list(spec.set)
+    combos = [tuple(zip(set_keys, values, strict=True))
+              for values in itertools.product(*(spec.set[k] for k in set_keys))]
+    controllers: list[str | None] = list(spec.controllers or [None])
+    rules: list[str | None] = list(spec.rules or [None])
+    seeds: list[int | None] = list(spec.seeds or [None])
+    jobs: list[SweepJob] = []
+    seen: dict[str, str] = {}
+    for bw in worlds:
+        checked = _check_sets(bw, combos, controllers, source)
+        for c, r, combo, s in itertools.product(controllers, rules, checked, seeds):
+            over = (() if c is None else _controller_override(bw, c))
+            if r is not None:
+                over += (("grid.rule", r),)
+            if s is not None:
+                over += (("seed", s),)
+            over += combo
+            params: dict[str, Any] = {
+                "world": bw.ref,
+                "controller": c if c is not None else bw.world["controller"]["type"],
+                "rule": r if r is not None else canonical_rule(bw.world["grid"]["rule"]),
+                "seed": s if s is not None else bw.world["seed"],
+            }
+            params.update(bw.params)
+            params.update(combo)
+            key = job_key(params)
+            if key in seen:  # two spec entries naming one world file, say
+                continue
+            seen[key] = bw.ref
+            jobs.append(SweepJob(key=key, index=len(jobs), params=params, world=bw.world,
+                                 overrides=over, base_dir=bw.base_dir, extra=bw.extra,
+                                 world_file=bw.world_file, kind=bw.kind,
+                                 map_metrics=map_metrics))
+    content: Any = spec.model_dump(mode="json")
+    if given:  # the spec alone does not say which worlds: their names do
+        content = {"spec": content, "worlds": [bw.ref for bw in given]}
+    text = canonical_json(content)
+    return Sweep(source=source, spec=text,
+                 spec_hash=hashlib.sha256(text.encode("utf-8")).hexdigest(), jobs=tuple(jobs))
+
+
+def load_sweep(path: str | Path, *, map_metrics: bool = True) -> Sweep:
+    """Read, validate and expand the spec file ``path`` (see the module's docstring)."""
+    path = Path(path)
+    data = read_spec_file(path)
+    return sweep_from_dict(data, source=str(path), base_dir=path.parent,
+                           map_metrics=map_metrics)
