@@ -1,0 +1,510 @@
+"""Running a sweep's jobs: in this process, in local worker processes, or on a Dask cluster,
+each outcome written to the store as it arrives.
+
+:func:`execute_job` runs one job anywhere (a worker process, a Dask worker) and never raises for
+the job's own failure: an exception becomes a ``failed`` outcome with its error. The backends:
+
+- one worker: the jobs run in this process, one after another;
+- ``N`` local workers (:class:`LocalPool`): ``N`` spawned processes, each given one job at a
+  time over a pipe, so that at most ``N`` jobs are in flight. A worker that dies (killed, out of
+  memory, a crash in compiled code) is replaced and its job given again; a job in flight at two
+  deaths is recorded as failed, so that a job that kills its worker cannot stop the sweep;
+- Dask (:func:`dask_outcomes`): the jobs go to a ``dask.distributed`` scheduler, a bounded number
+  at a time; Dask itself reruns a task whose worker died (up to its ``allowed-failures``).
+
+Only this process writes the store, one transaction per outcome (:mod:`.store`): a row is either
+written whole or not at all, whatever kills what.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import datetime as _dt
+import functools
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from robosim.errors import UsageError
+from robosim.experiments.base import FAILED, KIND_BARN, OK, JobOutcome, SweepJob
+
+#: A job in flight when its worker process died this many times is recorded as failed.
+MAX_WORKER_DEATHS = 2
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds")
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> tuple[str, str | None]:
+    """robosim's version and the git commit of its source (``-dirty`` appended when the work
+    tree has uncommitted changes to tracked files), or ``None`` outside a git checkout."""
+    import robosim
+
+    here = Path(__file__).resolve().parents[1]
+    commit: str | None = None
+    try:
+        done = subprocess.run(["git", "-C", str(here), "describe", "--always", "--dirty",
+                               "--abbrev=40", "--match=NO-TAG-MATCHES"], capture_output=True,
+                              text=True, timeout=10)
+        if done.returncode == 0 and done.stdout.strip():
+            commit = done.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    return str(robosim.__version__), commit
+
+
+@functools.lru_cache(maxsize=1)
+def _map_metrics() -> Callable[[Any, Any], dict[str, Any]] | None:
+    """The map metrics of a finished run's (world, simulation), where robosim provides them
+    (``robosim.evidence.metrics`` and ``robosim.world.truth``), else ``None``."""
+    try:
+        from robosim.evidence.metrics import grid_metrics  # type: ignore[import-not-found]
+        from robosim.world.truth import grid_truth  # type: ignore[import-not-found]
+    except ImportError:
+        return None
+
+    def metrics(world, sim) -> dict[str, Any]:
+        return dict(grid_metrics(sim.grid, grid_truth(world, sim.grid)))
+
+    return metrics
+
+
+def _json_number(v: Any) -> Any:
+    # NaN and inf have no JSON and no SQL value: a rate with an empty denominator is null.
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def run_result(job: SweepJob) -> dict[str, Any]:
+    """Run ``job`` in this process: its result dict (every key of ``robosim run --json``,
+    the source's extra keys, BARN's score for a BARN world, the map metrics where they exist).
+    Raises whatever the run raises."""
+    import inspect
+
+    from robosim.sim.simulation import run
+    from robosim.world.loading import world_from_dict
+
+    world = world_from_dict(job.world_dict(), source=str(job.params.get("world", "<job>")),
+                            base_dir=None if job.base_dir is None else Path(job.base_dir))
+    metrics = _map_metrics() if job.map_metrics else None
+    last: dict[str, Any] = {}
+    if metrics is None:
+        result = run(world)
+    else:
+        kwargs: dict[str, Any] = {}
+        if "track_conflict" in inspect.signature(run).parameters:
+            kwargs["track_conflict"] = True  # the mean conflict metric needs it
+        result = run(world, on_step=lambda s: last.__setitem__("sim", s), **kwargs)
+    row = result.summary()
+    row["world_file"] = job.world_file
+    row.update(dict(job.extra))
+    if job.kind == KIND_BARN:
+        from robosim.benchmarks.barn_bench import score_row
+
+        score_row(row)
+    if metrics is not None and "sim" in last:
+        row.update({k: _json_number(v) for k, v in metrics(world, last["sim"]).items()})
+    return {k: _json_number(v) for k, v in row.items()}
+
+
+def execute_job(job: SweepJob) -> JobOutcome:
+    """Run ``job`` and say how it went; an exception of the job is a ``failed`` outcome, never
+    raised (a ``KeyboardInterrupt`` or ``SystemExit`` is). Module-level: worker processes and
+    Dask workers import it."""
+    version, commit = code_version()
+    started, t0 = _now(), time.perf_counter()
+    status, result, error, tb = OK, {}, None, None
+    try:
+        result = run_result(job)
+    except Exception as exc:  # noqa: BLE001 - the job's failure is data, not the sweep's
+        status, error = FAILED, f"{type(exc).__name__}: {exc}"
+        tb = traceback.format_exc()
+    return JobOutcome(key=job.key, index=job.index, status=status, result=result, error=error,
+                      traceback=tb, worker=f"{socket.gethostname()}:{os.getpid()}",
+                      started_at=started, finished_at=_now(),
+                      wall_s=round(time.perf_counter() - t0, 6), robosim_version=version,
+                      source_commit=commit)
+
+
+def _lost(job: SweepJob, what: str) -> JobOutcome:
+    version, commit = code_version()
+    now = _now()
+    return JobOutcome(key=job.key, index=job.index, status=FAILED, result={}, error=what,
+                      worker="", started_at=now, finished_at=now, robosim_version=version,
+                      source_commit=commit)
+
+
+# --- local processes ------------------------------------------------------------------------
+
+
+def _worker_main(conn) -> None:
+    """A worker process: run each job received, send back its outcome; stop on ``None`` or
+    when the coordinator has gone (the pipe closed)."""
+    # Ctrl-C on a terminal reaches the whole process group; the coordinator decides what stops.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        try:
+            conn.send(execute_job(job))
+        except (BrokenPipeError, OSError):
+            return
+
+
+@dataclass
+class _Worker:
+    process: Any
+    conn: Any
+    job: SweepJob | None = None
+
+
+class LocalPool:
+    """``workers`` spawned processes (clean: no inherited compiled state, the same on every
+    platform), each running one job at a time. :meth:`run` yields outcomes as they complete."""
+
+    def __init__(self, *, workers: int) -> None:
+        import multiprocessing
+
+        self.ctx = multiprocessing.get_context("spawn")
+        self.n = workers
+        self.workers: list[_Worker] = []
+        self.deaths: dict[str, int] = {}
+
+    def _start(self) -> _Worker:
+        parent, child = self.ctx.Pipe(duplex=True)
+        p = self.ctx.Process(target=_worker_main, args=(child,), daemon=True,
+                             name="robosim-sweep-worker")
+        p.start()
+        child.close()
+        w = _Worker(p, parent)
+        self.workers.append(w)
+        return w
+
+    def run(self, jobs: Iterable[SweepJob]) -> Iterator[JobOutcome]:
+        from multiprocessing.connection import wait
+
+        todo = deque(jobs)
+        try:
+            for _ in range(min(self.n, len(todo))):
+                self._start()
+            for w in self.workers:
+                self._give(w, todo)
+            while any(w.job is not None for w in self.workers):
+                busy = {w.conn: w for w in self.workers if w.job is not None}
+                sentinels = {w.process.sentinel: w for w in busy.values()}
+                for ready in wait([*busy, *sentinels]):
+                    w = busy.get(ready) or sentinels[ready]
+                    if w.job is None:
+                        continue  # its result and its death in one wake-up
+                    outcome = self._receive(w)
+                    if outcome is not None:
+                        yield outcome
+                        self._give(w, todo)
+                        continue
+                    # The worker died with a job: give the job again, or record it failed.
+                    job, w.job = w.job, None
+                    code = w.process.exitcode
+                    self._drop(w)
+                    n = self.deaths[job.key] = self.deaths.get(job.key, 0) + 1
+                    if n >= MAX_WORKER_DEATHS:
+                        yield _lost(job, f"WorkerDied: the worker process died while running "
+                                         f"this job {n} times (last exit status {code})")
+                    else:
+                        todo.appendleft(job)
+                    if todo:
+                        self._give(self._start(), todo)
+        finally:
+            self.close()
+
+    def _give(self, w: _Worker, todo: deque) -> None:
+        w.job = None
+        if todo:
+            job = todo.popleft()
+            try:
+                w.conn.send(job)
+                w.job = job
+            except (BrokenPipeError, OSError):
+                todo.appendleft(job)  # dead already: its sentinel fires, none is lost
+
+    def _receive(self, w: _Worker) -> JobOutcome | None:
+        try:
+            if w.conn.poll():
+                return w.conn.recv()
+        except (EOFError, OSError):
+            return None
+        return None
+
+    def _drop(self, w: _Worker) -> None:
+        with contextlib.suppress(OSError):
+            w.conn.close()
+        w.process.join(timeout=1)
+        self.workers.remove(w)
+
+    def close(self) -> None:
+        """Stop the workers now: a job in flight is lost (it has no row, so it runs again on
+        the next run of the sweep)."""
+        for w in self.workers:
+            with contextlib.suppress(OSError):
+                w.conn.close()
+            if w.process.is_alive():
+                w.process.terminate()
+        for w in self.workers:
+            w.process.join(timeout=5)
+            if w.process.is_alive():
+                w.process.kill()
+                w.process.join(timeout=5)
+        self.workers.clear()
+
+
+def local_outcomes(jobs: Sequence[SweepJob], *, workers: int) -> Iterator[JobOutcome]:
+    """Each job's outcome as it completes: in this process with one worker, else in a
+    :class:`LocalPool` of ``workers`` processes (never more than the jobs)."""
+    if workers <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            yield execute_job(job)
+        return
+    yield from LocalPool(workers=min(workers, len(jobs))).run(jobs)
+
+
+# --- Dask -----------------------------------------------------------------------------------
+
+
+def connect_dask(address: str, *, timeout_s: float = 10.0):
+    """A ``dask.distributed`` client of the scheduler at ``address``; ``UsageError`` when Dask
+    is not installed or the scheduler cannot be reached (before any job runs)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise UsageError("--scheduler needs Dask: pip install 'robosim-dsmt[dask]'") from None
+    try:
+        return Client(address, timeout=timeout_s, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise UsageError(f"--scheduler {address}: cannot reach the Dask scheduler: "
+                         f"{exc}") from None
+
+
+def dask_outcomes(jobs: Sequence[SweepJob], client, *,
+                  in_flight: int | None = None) -> Iterator[JobOutcome]:
+    """Each job's outcome as it completes on the cluster of ``client``. At most ``in_flight``
+    jobs are submitted at a time (default: four per worker thread, at least 64), so that the
+    scheduler holds a window of the sweep, not all of it. Each task's key is the job's key: a
+    second coordinator of the same sweep attaches to the same tasks instead of doubling them."""
+    from distributed import as_completed
+
+    if in_flight is None:
+        threads = sum(client.nthreads().values())
+        in_flight = max(64, 4 * threads)
+    todo = deque(jobs)
+    pending: dict[str, SweepJob] = {}
+    ac = as_completed()
+
+    def submit() -> None:
+        job = todo.popleft()
+        fut = client.submit(execute_job, job, key=f"robosim-job-{job.key}", pure=False)
+        pending[fut.key] = job
+        ac.add(fut)
+
+    try:
+        while todo and len(pending) < in_flight:
+            submit()
+        for fut in ac:
+            job = pending.pop(fut.key)
+            try:
+                outcome = fut.result()
+            except Exception as exc:  # noqa: BLE001 - KilledWorker and the like: the job failed
+                outcome = _lost(job, f"{type(exc).__name__}: {exc}")
+            fut.release()
+            yield outcome
+            if todo:
+                submit()
+    finally:
+        for fut in list(getattr(ac, "futures", ())):
+            with contextlib.suppress(Exception):
+                fut.cancel()
+
+
+# --- the sweep ------------------------------------------------------------------------------
+
+
+class Progress:
+    """Progress on a terminal (stderr): a tqdm bar with done / total, rate, ETA and failures;
+    nothing elsewhere (or when not ``enabled``)."""
+
+    def __init__(self, label: str, *, total: int, done: int, enabled: bool) -> None:
+        self.bar = None
+        self.failed = 0
+        if enabled and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=done, desc=label, unit="job", file=sys.stderr,
+                            leave=False, dynamic_ncols=True)
+            self.bar.set_postfix(failed=0)
+
+    def update(self, outcome: JobOutcome) -> None:
+        if outcome.status == FAILED:
+            self.failed += 1
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(failed=self.failed)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def outcome_line(job: SweepJob, outcome: JobOutcome) -> str:
+    """The ``--json`` line of a finished job: its result keys, then ``job_key``, ``status``,
+    ``error`` and ``params``."""
+    return json.dumps({**outcome.result, "job_key": outcome.key, "status": outcome.status,
+                       "error": outcome.error, "params": job.params})
+
+
+@dataclass
+class SweepCounts:
+    """What a sweep did: ``total`` jobs, ``skipped`` (a row already), ``ran``, ``failed`` of
+    those, and ``failed_kept`` (failed rows left as they were, without ``--retry-failed``)."""
+
+    total: int = 0
+    skipped: int = 0
+    ran: int = 0
+    failed: int = 0
+    failed_kept: int = 0
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as an interrupt so that the same clean-up runs as for Ctrl-C."""
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises :class:`KeyboardInterrupt` (a subclass saying so)."""
+    def handler(signum, frame) -> None:
+        raise _Terminated()
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave the signal alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def is_sigterm(exc: BaseException) -> bool:
+    return isinstance(exc, _Terminated)
+
+
+def run_sweep(jobs: Sequence[SweepJob], store, *, spec_hash: str | None = None,
+              workers: int = 1, client=None, retry_failed: bool = False,
+              on_outcome: Callable[[SweepJob, JobOutcome], None] | None = None,
+              label: str = "sweep", progress: bool = True) -> SweepCounts:
+    """Run the ``jobs`` that have no row in ``store`` (nor a failed one, unless
+    ``retry_failed``), on ``client`` (a Dask client) if given, else on ``workers`` local
+    processes, writing each outcome as it completes; ``on_outcome(job, outcome)`` after each
+    write. An interrupt (Ctrl-C, SIGTERM within :func:`sigterm_as_interrupt`) stops the
+    workers and propagates: the rows written stay, the jobs in flight are lost."""
+    have = store.statuses([j.key for j in jobs])
+    counts = SweepCounts(total=len(jobs))
+    todo = []
+    for j in jobs:
+        status = have.get(j.key)
+        if status is None or (status == FAILED and retry_failed):
+            todo.append(j)
+        elif status == FAILED:
+            counts.failed_kept += 1
+        else:
+            counts.skipped += 1
+    by_key = {j.key: j for j in todo}
+    bar = Progress(label, total=len(jobs), done=len(jobs) - len(todo), enabled=progress)
+    outcomes = (dask_outcomes(todo, client) if client is not None
+                else local_outcomes(todo, workers=workers))
+    try:
+        for outcome in outcomes:
+            job = by_key[outcome.key]
+            store.write(job, outcome, spec_hash=spec_hash)
+            counts.ran += 1
+            counts.failed += outcome.status == FAILED
+            bar.update(outcome)
+            if on_outcome is not None:
+                on_outcome(job, outcome)
+    finally:
+        outcomes.close()  # stops the workers now, on an interrupt too
+        bar.close()
+    return counts
+
+
+def sweep_main(args: argparse.Namespace) -> int:
+    """``robosim sweep SPEC --store DB``: validate the spec and the store (exit 2 on bad input,
+    before anything runs), run the jobs without a row, write each as it completes. Exit 0 when
+    every job of the spec has an ``ok`` row, 1 when some failed, 130 on Ctrl-C, 143 on
+    SIGTERM (the rows written stay; the same command resumes)."""
+    from robosim.experiments.spec import load_sweep
+    from robosim.experiments.store import Store
+
+    sweep = load_sweep(args.spec)  # SpecError: exit 2
+    if args.scheduler and args.workers is not None:
+        raise UsageError("--workers and --scheduler: give one (the cluster has its own workers)")
+    store = Store(args.store)  # StoreError: exit 2
+    written = 0
+    try:
+        client = connect_dask(args.scheduler) if args.scheduler else None
+        try:
+            store.add_sweep(spec_hash=sweep.spec_hash, spec=sweep.spec, source=sweep.source,
+                            at=_now())
+
+            def on_outcome(job: SweepJob, outcome: JobOutcome) -> None:
+                nonlocal written
+                written += 1
+                if args.json:
+                    print(outcome_line(job, outcome), flush=True)
+
+            where = (f"Dask at {args.scheduler}" if client is not None
+                     else f"{args.workers or 1} local worker(s)")
+            have = store.statuses([j.key for j in sweep.jobs])
+            n_ok = sum(s == OK for s in have.values())
+            n_failed = len(have) - n_ok
+            todo = len(sweep.jobs) - n_ok - (0 if args.retry_failed else n_failed)
+            again = "run again" if args.retry_failed else "kept; --retry-failed runs them"
+            print(f"robosim sweep: {len(sweep.jobs)} jobs, {n_ok} done already"
+                  + (f", {n_failed} failed ({again})" if n_failed else "")
+                  + f"; running {todo} on {where}", file=sys.stderr)
+            with sigterm_as_interrupt():
+                counts = run_sweep(sweep.jobs, store, spec_hash=sweep.spec_hash,
+                                   workers=args.workers or 1, client=client,
+                                   retry_failed=args.retry_failed, on_outcome=on_outcome,
+                                   progress=not args.json)
+        finally:
+            if client is not None:
+                client.close()
+    except KeyboardInterrupt as exc:
+        what = "terminated (SIGTERM)" if is_sigterm(exc) else "interrupted"
+        print(f"robosim sweep: {what}; {written} rows written in this run are kept in "
+              f"{args.store}; the same command runs the rest", file=sys.stderr)
+        return 143 if is_sigterm(exc) else 130
+    finally:
+        store.close()
+    left = counts.failed + counts.failed_kept
+    print(f"robosim sweep: ran {counts.ran} ({counts.failed} failed), {counts.skipped} done "
+          f"before; {args.store}"
+          + (f"; {left} failed jobs: `robosim report {args.store}` lists them" if left else ""),
+          file=sys.stderr)
+    return 1 if left else 0
