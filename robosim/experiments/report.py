@@ -1,0 +1,291 @@
+"""``robosim report results.db``: tables and plots from a results store, running nothing.
+
+Rows with status ``ok`` are grouped (default: by rule, controller, world and every swept ``set``
+parameter that takes more than one value) and each measure is summarised by its mean and a 95%
+confidence interval over the group's rows (its seeds): ``mean ± t(0.975, n-1) s / sqrt(n)``,
+Student's t, ``s`` the sample standard deviation. The interval assumes values near enough to
+normal; for a 0/1 outcome (``success``) it is a rough one, printed the same way so that every
+column reads alike. A group of one row has no interval. The failed jobs are listed after the
+table (``--json``: under ``failed``).
+
+``--where`` filters rows with a small grammar, never SQL: ``NAME OP VALUE`` with ``OP`` one of
+``= == != < <= > >=``; ``NAME`` a column of the store, a parameter (``sonar.dropout``, the column
+``p_sonar_dropout``) or a result key; ``VALUE`` a number, ``true``/``false``, ``null`` (with
+``=``/``!=`` only) or text (quotes optional). The name is checked against the store's columns and
+the value is passed to SQLite as a parameter, so no text of the user's becomes SQL.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import difflib
+import io
+import json
+import math
+import re
+import sqlite3
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from robosim.errors import UsageError
+from robosim.experiments.base import FAILED, OK, param_column
+from robosim.experiments.store import Store, quote, result_column
+
+#: The measures summarised, in the order printed, where the store has them: navigation, BARN's
+#: score, then the map metrics (``robosim.evidence.metrics``, where robosim provides them).
+MEASURES = ("success", "collisions", "path_length_m", "sim_time_s", "min_clearance_m", "score",
+            "coverage", "accuracy", "false_free_rate", "unobservable_decided_empty",
+            "false_obstacle_rate", "brier", "log_loss", "mean_conflict", "mean_unknown")
+DEFAULT_GROUP = ("rule", "controller", "world")
+
+#: Student's t, the 0.975 quantile, for 1..30 degrees of freedom.
+_T975 = (12.7062, 4.3027, 3.1824, 2.7764, 2.5706, 2.4469, 2.3646, 2.3060, 2.2622, 2.2281,
+         2.2010, 2.1788, 2.1604, 2.1448, 2.1314, 2.1199, 2.1098, 2.1009, 2.0930, 2.0860,
+         2.0796, 2.0739, 2.0687, 2.0639, 2.0595, 2.0555, 2.0518, 2.0484, 2.0452, 2.0423)
+
+
+def t975(df: int) -> float:
+    """The 0.975 quantile of Student's t with ``df`` degrees of freedom: a table to 30, then
+    the Cornish-Fisher expansion about the normal quantile (within 1e-4 beyond 30)."""
+    if df < 1:
+        raise ValueError(f"df must be >= 1, got {df}")
+    if df <= len(_T975):
+        return _T975[df - 1]
+    z = 1.959963984540054
+    return (z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+            + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * df**3))
+
+
+def mean_ci(values: Sequence[float | None]) -> tuple[float, float, float, int]:
+    """``(mean, lo, hi, n)`` of the values that are numbers (NULL left out): the mean and its
+    95% t interval; NaN for no value (all three) or one (the bounds)."""
+    xs = [float(v) for v in values if v is not None and math.isfinite(float(v))]
+    n = len(xs)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    mean = math.fsum(xs) / n
+    if n == 1:
+        return mean, math.nan, math.nan, 1
+    sd = math.sqrt(math.fsum((x - mean) ** 2 for x in xs) / (n - 1))
+    half = t975(n - 1) * sd / math.sqrt(n)
+    return mean, mean - half, mean + half, n
+
+
+# --- names and --where ------------------------------------------------------------------------
+
+
+def resolve(name: str, columns: Sequence[str], *, option: str) -> str:
+    """The store column that ``name`` means: the column itself, a parameter's (``seed`` as
+    parameter is ``p_seed``; ``sonar.dropout`` is ``p_sonar_dropout``), or a result key's.
+    ``UsageError`` with a did-you-mean otherwise."""
+    for cand in (name, result_column(name), param_column(name)):
+        if cand in columns:
+            return cand
+    near = difflib.get_close_matches(name, list(columns), n=1)
+    hint = f"did you mean {near[0]!r}?" if near else "`sqlite3 DB '.schema runs'` lists them"
+    raise UsageError(f"{option} {name!r}: no such column in the store; {hint}")
+
+
+_COND = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_.\[\]]*)\s*(==|!=|<=|>=|=|<|>)\s*(.*?)\s*$")
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
+def parse_where(text: str, columns: Sequence[str]) -> tuple[str, list[Any]]:
+    """One ``--where`` condition as SQL with ``?`` parameters (see the module's docstring)."""
+    m = _COND.match(text)
+    if m is None:
+        raise UsageError(f"--where {text!r}: expected NAME=VALUE, NAME!=VALUE, NAME<VALUE, "
+                         "NAME<=VALUE, NAME>VALUE or NAME>=VALUE")
+    name, op, raw = m.groups()
+    col = quote(resolve(name, columns, option="--where"))
+    op = "=" if op == "==" else op
+    if raw.lower() == "null":
+        if op not in ("=", "!="):
+            raise UsageError(f"--where {text!r}: null compares with = or != only")
+        return f"{col} IS {'NOT ' if op == '!=' else ''}NULL", []
+    value: Any
+    if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "'\"":
+        value = raw[1:-1]
+    elif raw.lower() in ("true", "false"):
+        value = int(raw.lower() == "true")
+    elif _NUMBER.match(raw):
+        value = float(raw) if any(c in raw for c in ".eE") else int(raw)
+    else:
+        value = raw
+    return f"{col} {op} ?", [value]
+
+
+# --- reading and grouping ---------------------------------------------------------------------
+
+
+def _select(store: Store, status: str, where: Sequence[str]) -> list[dict[str, Any]]:
+    clauses, values = ["status = ?"], [status]
+    for w in where:
+        sql, vals = parse_where(w, store.columns)
+        clauses.append(sql)
+        values += vals
+    store.conn.row_factory = sqlite3.Row
+    try:
+        cur = store.conn.execute(f"SELECT * FROM runs WHERE {' AND '.join(clauses)} "
+                                 "ORDER BY job_index, job_key", values)
+        return [dict(r) for r in cur]
+    finally:
+        store.conn.row_factory = None
+
+
+def default_group(store: Store, rows: list[dict[str, Any]]) -> list[str]:
+    """Rule, controller, world, and each ``set`` parameter taking more than one value."""
+    keys = [k for k in DEFAULT_GROUP if k in store.columns]
+    fixed = {param_column(k) for k in ("world", "controller", "rule", "seed")}
+    for col in store.columns:
+        if col.startswith("p_") and col not in fixed:
+            if len({r.get(col) for r in rows}) > 1:
+                keys.append(col)
+    return keys
+
+
+def summarise(rows: list[dict[str, Any]], keys: Sequence[str],
+              measures: Sequence[str]) -> list[dict[str, Any]]:
+    """One dict per group of ``rows`` (by the values of ``keys``, in the order groups first
+    appear): the keys' values, ``n`` and, per measure, ``<m>_mean``, ``<m>_ci_lo``,
+    ``<m>_ci_hi`` (NaN where undefined)."""
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r.get(k) for k in keys), []).append(r)
+    out = []
+    for values, members in groups.items():
+        g: dict[str, Any] = dict(zip(keys, values, strict=True))
+        g["n"] = len(members)
+        for m in measures:
+            mean, lo, hi, _ = mean_ci([r.get(m) for r in members])
+            g[f"{m}_mean"], g[f"{m}_ci_lo"], g[f"{m}_ci_hi"] = mean, lo, hi
+        out.append(g)
+    return out
+
+
+def _fmt(v: float) -> str:
+    if not math.isfinite(v):
+        return "-"
+    return f"{v:.3f}" if abs(v) < 1000 else f"{v:.0f}"
+
+
+def format_table(groups: list[dict[str, Any]], keys: Sequence[str],
+                 measures: Sequence[str]) -> str:
+    """A plain text table: the group keys, ``n``, and ``mean ± half-width`` per measure."""
+    head = [*keys, "n", *measures]
+    body = []
+    for g in groups:
+        cells = ["" if g[k] is None else str(g[k]) for k in keys] + [str(g["n"])]
+        for m in measures:
+            mean, lo, hi = g[f"{m}_mean"], g[f"{m}_ci_lo"], g[f"{m}_ci_hi"]
+            half = "" if not math.isfinite(lo) else f" ± {_fmt((hi - lo) / 2)}"
+            cells.append(_fmt(mean) + half)
+        body.append(cells)
+    widths = [max(len(c) for c in col) for col in zip(head, *body, strict=True)]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(head, widths, strict=True)).rstrip()]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
+              for row in body]
+    return "\n".join(lines)
+
+
+def _json_ready(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in d.items()}
+
+
+def to_csv(groups: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    if groups:
+        w = csv.DictWriter(buf, fieldnames=list(groups[0]), lineterminator="\n")
+        w.writeheader()
+        for g in groups:
+            w.writerow({k: "" if v is None else v for k, v in _json_ready(g).items()})
+    return buf.getvalue()
+
+
+def _need_matplotlib():
+    try:
+        import matplotlib
+    except ImportError:
+        raise UsageError("--plot needs matplotlib: pip install 'robosim-dsmt[plot]'") from None
+    matplotlib.use("Agg")  # files only, no display
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot(groups: list[dict[str, Any]], keys: Sequence[str], measures: Sequence[str],
+         folder: Path) -> list[Path]:
+    """One bar chart per measure (the groups' means with their 95% intervals) as
+    ``folder/<measure>.png``; the files written."""
+    plt = _need_matplotlib()
+    folder.mkdir(parents=True, exist_ok=True)
+    labels = [", ".join(str(g[k]) for k in keys) or "all" for g in groups]
+    written = []
+    for m in measures:
+        means = [g[f"{m}_mean"] for g in groups]
+        err = [[0.0 if not math.isfinite(g[f"{m}_ci_lo"]) else g[f"{m}_mean"] - g[f"{m}_ci_lo"]
+                for g in groups],
+               [0.0 if not math.isfinite(g[f"{m}_ci_hi"]) else g[f"{m}_ci_hi"] - g[f"{m}_mean"]
+                for g in groups]]
+        fig, ax = plt.subplots(figsize=(max(4.0, 0.6 * len(groups) + 2), 4.0))
+        ax.bar(range(len(groups)), [0.0 if not math.isfinite(v) else v for v in means],
+               yerr=err, capsize=3, color="#4c72b0")
+        ax.set_xticks(range(len(groups)), labels, rotation=45, ha="right", fontsize=7)
+        ax.set_ylabel(m)
+        ax.set_title(f"{m}: mean and 95% CI over seeds")
+        fig.tight_layout()
+        path = folder / f"{m}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def report_main(args: argparse.Namespace) -> int:
+    """``robosim report``: see the module's docstring. Exit 2 on a bad store, name or
+    condition, before printing anything."""
+    if args.plot is not None:
+        _need_matplotlib()  # say so before reading anything
+        if args.plot.exists() and not args.plot.is_dir():
+            raise UsageError(f"--plot {args.plot}: not a folder")
+    with Store(args.store, readonly=True, option="report:") as store:
+        where = args.where or []
+        rows = _select(store, OK, where)
+        failed = _select(store, FAILED, where)
+        if args.group_by:
+            keys = [resolve(k.strip(), store.columns, option="--group-by")
+                    for k in args.group_by.split(",") if k.strip()]
+        else:
+            keys = default_group(store, rows)
+        measures = [m for m in MEASURES if m in store.columns
+                    and any(r.get(m) is not None for r in rows)]
+        groups = summarise(rows, keys, measures)
+    fails = [{"job_key": r["job_key"], "params": json.loads(r["params"]), "error": r["error"],
+              "worker": r["worker"]} for r in failed]
+    if args.json:
+        print(json.dumps({"store": str(args.store), "group_by": keys, "measures": measures,
+                          "groups": [_json_ready(g) for g in groups], "failed": fails}))
+    elif args.csv:
+        sys.stdout.write(to_csv(groups))
+        if fails:
+            print(f"robosim report: {len(fails)} failed jobs (not in the CSV; the table or "
+                  "--json lists them)", file=sys.stderr)
+    else:
+        print(f"{len(rows)} runs in {len(groups)} groups; mean ± half-width of the 95% "
+              "t interval over each group's runs")
+        print(format_table(groups, keys, measures) if groups else "(no runs)")
+        if fails:
+            print(f"\nfailed jobs ({len(fails)}; `robosim sweep SPEC --store DB "
+                  "--retry-failed` runs them again):")
+            for f in fails:
+                p = f["params"]
+                print(f"  {f['job_key'][:12]}  {p.get('world')} controller {p.get('controller')} "
+                      f"rule {p.get('rule')} seed {p.get('seed')}: {f['error']}")
+    if args.plot is not None and groups:
+        for path in plot(groups, keys, measures, args.plot):
+            print(f"wrote {path}", file=sys.stderr)
+    return 0
