@@ -6,6 +6,9 @@ the benchmark's configuration, not tuned per world). The score follows BARN:
 ``success * t_opt / clip(t, 2 t_opt, 8 t_opt)`` with ``t_opt`` the reference path's length over
 the robot's top speed (0.5 m/s for the Pioneer 2 DX, not BARN's 2 m/s Jackal), so the best score
 is 0.5 as in BARN.
+
+The command runs as a sweep (:mod:`robosim.experiments.bench`): this module says which worlds
+and how they are scored and printed.
 """
 
 from __future__ import annotations
@@ -15,10 +18,8 @@ import json
 from typing import Any
 
 from robosim.benchmarks.barn import BarnSet, barn_score, barn_world_dict
-from robosim.benchmarks.barn_original import read_barn
 from robosim.errors import UsageError
 from robosim.sim.base import COLLISION, STUCK, TIMEOUT
-from robosim.sim.batch import Job, progress_printer, run_jobs
 
 #: Settings for every BARN world: sonars with narrower beams (8°: a beam is 0.42 m wide at
 #: 3 m, so it fits the gaps between posts), 5 rays each; the grid's cell size is --cell-size
@@ -104,35 +105,45 @@ def by_density(rows: list[dict[str, Any]], bins: int = 5) -> list[dict[str, Any]
     return out
 
 
-def main(args: argparse.Namespace) -> int:
-    barn = read_barn(args.npz)  # the npz or BARN's own folder; BarnError -> exit 2
-    indices = parse_worlds(args.worlds, barn)
-    jobs = []
+def bench_worlds(barn: BarnSet, indices: list[int], *, controller: str = "planner",
+                 cell_size_m: float = 0.15) -> list[tuple[int, dict[str, Any], tuple]]:
+    """The benchmark's worlds for the indices ``indices`` of ``barn``: ``(index, world dict
+    (seed 0), extra result keys)`` each, the extra keys being ``world_id``, ``index``,
+    ``t_opt_s`` and ``density``. A run's seed is set by the sweep that runs it."""
+    out = []
     for i in indices:
         t_opt = barn.optimal_time_s(i, TOP_SPEED_MPS)
-        for seed in range(args.runs):
-            world = bench_world_dict(barn, i, seed=seed, controller=args.controller,
-                                     cell_size_m=args.cell_size)
-            jobs.append(Job(world, extra=(("world_id", int(barn.world_ids[i])), ("index", i),
-                                          ("t_opt_s", round(t_opt, 3)),
-                                          ("density", round(density(barn, i), 4)))))
-    rows = list(run_jobs(jobs, workers=args.workers,
-                         progress=progress_printer("barn", enabled=not args.json)))
-    for r in rows:
-        r["time_s"] = r["sim_time_s"]
-        r["score"] = round(barn_score(r["success"], r["time_s"], r["t_opt_s"]), 4)
+        world = bench_world_dict(barn, i, seed=0, controller=controller, cell_size_m=cell_size_m)
+        out.append((i, world, (("world_id", int(barn.world_ids[i])), ("index", i),
+                               ("t_opt_s", round(t_opt, 3)),
+                               ("density", round(density(barn, i), 4)))))
+    return out
+
+
+def score_row(row: dict[str, Any]) -> None:
+    """Add BARN's ``time_s`` and ``score`` to a run's result ``row`` (which has ``t_opt_s``)."""
+    row["time_s"] = row["sim_time_s"]
+    row["score"] = round(barn_score(row["success"], row["time_s"], row["t_opt_s"]), 4)
+
+
+def print_results(rows: list[dict[str, Any]], args: argparse.Namespace, *,
+                  n_worlds: int) -> None:
+    """Print the runs ``rows`` (scored by :func:`score_row`, in the order of the worlds then
+    the seeds) and their totals as ``robosim bench barn`` does: a table, or JSON with
+    ``args.json``. ``args`` holds the command's options (``npz``, ``controller``,
+    ``cell_size``, ``runs``)."""
     total = summarise(rows)
     total.update(npz=str(args.npz), controller=args.controller, cell_size_m=args.cell_size,
-                 worlds=len(indices), runs_per_world=args.runs, settings=BARN_SETTINGS,
+                 worlds=n_worlds, runs_per_world=args.runs, settings=BARN_SETTINGS,
                  by_density=by_density(rows))
     if args.json:
         print(json.dumps([*rows, total]))
-        return 0
+        return
     print(f"{'world':>5} {'seed':>4} {'density':>7} {'outcome':<9} {'time s':>7} {'score':>6}")
     for r in rows:
         print(f"{r['world_id']:>5} {r['seed']:>4} {r['density']:>7.3f} {r['outcome']:<9} "
               f"{r['time_s']:>7.1f} {r['score']:>6.3f}")
-    print(f"BARN, {len(indices)} worlds x {args.runs} run(s), controller {args.controller}, "
+    print(f"BARN, {n_worlds} worlds x {args.runs} run(s), controller {args.controller}, "
           f"cells {args.cell_size:g} m: success {total['success_rate']:.3f}, collision "
           f"{total['collision_rate']:.3f}, timeout {total['timeout_rate']:.3f}, stuck "
           f"{total['stuck_rate']:.3f}, mean score {total['mean_score']:.3f} "
@@ -140,4 +151,3 @@ def main(args: argparse.Namespace) -> int:
     for b in total["by_density"]:
         print(f"  density {b['density_from']:.3f}-{b['density_to']:.3f}: success "
               f"{b['success_rate']:.3f} over {b['runs']} runs, mean score {b['mean_score']:.3f}")
-    return 0

@@ -13,6 +13,9 @@ path of one who knows it all, and on the deep problems no explorer drives it.
 ``--min-backtrack CELLS`` keeps only the problems whose optimal path backs away from the goal by
 ``CELLS`` or more (:func:`backtrack_cells`): at 8 on ``maze-32-32-4-random-1.scen``, the 90 deep
 problems, in the file's order and numbered 0-89 as in a file that holds just them.
+
+The command runs as a sweep (:mod:`robosim.experiments.bench`): this module says which worlds
+and how they are printed.
 """
 
 from __future__ import annotations
@@ -30,7 +33,6 @@ from robosim.benchmarks.explorer import explorer_length
 from robosim.control.field import cost_to_go
 from robosim.errors import MapError
 from robosim.sim.base import OUTCOMES
-from robosim.sim.batch import Job, progress_printer, run_jobs
 from robosim.world.maps import MovingAIProblem, cell_center_world, read_map, read_scen
 
 #: Grid cells per map cell: a one-cell corridor is four grid cells wide, so that walls on both
@@ -212,40 +214,54 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def main(args: argparse.Namespace) -> int:
-    occ = read_map(args.map, "movingai")  # MapError (exit 2) before anything runs
-    problems = read_scen(args.scen)
-    min_back = getattr(args, "min_backtrack", None)
-    if min_back is not None:
+def bench_problems(map_path: Path, scen: Path, *, cell_size_m: float = 1.0,
+                   limit: int | None = None, min_backtrack: float | None = None,
+                   controller: str = "planner",
+                   seed: int = 0) -> list[tuple[int, dict[str, Any], tuple]]:
+    """The benchmark's problems of ``scen`` on the map ``map_path`` as worlds, in the file's
+    order: ``(k, world dict, extra result keys)`` each, ``k`` numbering the problems kept
+    (the first ``limit``, of those backing away by ``min_backtrack`` cells or more if given).
+    The extra keys are ``problem``, ``bucket``, ``optimal_m``, ``explorer_m``, ``start_cell``
+    and ``goal_cell``. ``MapError`` (before anything runs) for a bad map or scenario."""
+    occ = read_map(map_path, "movingai")
+    problems = read_scen(scen)
+    if min_backtrack is not None:
         # Numbered from 0 among the problems kept, as in a file that holds just them.
-        problems = keep_backtracking(occ, problems, min_back, scen=args.scen,
-                                     map_path=args.map, limit=args.limit)
-    if args.limit is not None:
-        problems = problems[: args.limit]
+        problems = keep_backtracking(occ, problems, min_backtrack, scen=scen,
+                                     map_path=map_path, limit=limit)
+    if limit is not None:
+        problems = problems[:limit]
     h, w = occ.shape
-    jobs = []
+    out = []
     for k, prob in enumerate(problems):
-        _check_size(prob, k, occ, args.scen, args.map)
+        _check_size(prob, k, occ, scen, map_path)
         explorer = explorer_length(occ, (prob.start_row, prob.start_col),
                                    (prob.goal_row, prob.goal_col),
-                                   range_cells=pioneer.SONAR_MAX_RANGE_M / args.cell_size)
-        world = problem_world(args.map, prob, k, height=h, width=w, cell_size_m=args.cell_size,
-                              controller=args.controller, seed=args.seed,
-                              explorer_m=explorer * args.cell_size)
-        jobs.append(Job(world, extra=(("problem", k), ("bucket", prob.bucket),
-                                      ("optimal_m", round(prob.optimal_length * args.cell_size, 4)),
-                                      ("explorer_m", round(explorer * args.cell_size, 4)
-                                       if math.isfinite(explorer) else None),
-                                      ("start_cell", [prob.start_col, prob.start_row]),
-                                      ("goal_cell", [prob.goal_col, prob.goal_row]))))
-    rows = list(run_jobs(jobs, workers=args.workers,
-                         progress=progress_printer("movingai", enabled=not args.json)))
+                                   range_cells=pioneer.SONAR_MAX_RANGE_M / cell_size_m)
+        world = problem_world(map_path, prob, k, height=h, width=w, cell_size_m=cell_size_m,
+                              controller=controller, seed=seed,
+                              explorer_m=explorer * cell_size_m)
+        out.append((k, world, (("problem", k), ("bucket", prob.bucket),
+                               ("optimal_m", round(prob.optimal_length * cell_size_m, 4)),
+                               ("explorer_m", round(explorer * cell_size_m, 4)
+                                if math.isfinite(explorer) else None),
+                               ("start_cell", [prob.start_col, prob.start_row]),
+                               ("goal_cell", [prob.goal_col, prob.goal_row]))))
+    return out
+
+
+def print_results(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
+    """Print the problems' results ``rows`` (in the order of the problems) and their totals as
+    ``robosim bench movingai`` does: a table, or JSON with ``args.json``. ``args`` holds the
+    command's options (``map``, ``scen``, ``controller``, ``cell_size``, ``seed``,
+    ``min_backtrack``)."""
+    min_back = getattr(args, "min_backtrack", None)
     total = summarise(rows)
     total.update(map=str(args.map), scen=str(args.scen), controller=args.controller,
                  cell_size_m=args.cell_size, seed=args.seed, min_backtrack_cells=min_back)
     if args.json:
         print(json.dumps([*rows, total]))
-        return 0
+        return
     print(f"{'#':>4} {'outcome':<9} {'time s':>7} {'path m':>7} {'optimal m':>9} {'ratio':>6} "
           f"{'explorer m':>10} {'coll':>4}")
     for r in rows:
@@ -267,4 +283,3 @@ def main(args: argparse.Namespace) -> int:
     print(f"idealised explorer (sight {pioneer.SONAR_MAX_RANGE_M:g} m): path / optimal "
           f"{'n/a' if e_ratio is None else f'{e_ratio:.3f}'} on average; the robot's path / "
           f"the explorer's over successes {'n/a' if vs_e is None else f'{vs_e:.3f}'}")
-    return 0
