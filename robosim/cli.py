@@ -1,5 +1,5 @@
 """The command line: ``robosim run``, ``robosim table1``, ``robosim worlds``,
-``robosim bench movingai|barn``, ``robosim --version``.
+``robosim bench movingai|barn``, ``robosim sweep``, ``robosim report``, ``robosim --version``.
 
 Bad input (a world file, an argument) gets one message on stderr naming what is wrong and where,
 and exit status 2; no traceback. Ctrl-C exits with status 130 and leaves no partial output file.
@@ -151,6 +151,10 @@ def build_parser() -> argparse.ArgumentParser:
     barn.add_argument("--workers", type=_positive_int, default=1, metavar="N",
                       help="parallel processes (default 1)")
     barn.add_argument("--json", action="store_true")
+    _add_engine_options(mai)  # robosim.experiments: the benchmarks run as sweeps
+    _add_engine_options(barn)
+
+    _add_sweep_parsers(sub)
     return parser
 
 
@@ -250,12 +254,12 @@ def cmd_table1(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     if args.bench == "movingai":
-        from robosim.benchmarks.movingai import main as run_movingai
+        from robosim.experiments.bench import movingai_main
 
-        return run_movingai(args)
-    from robosim.benchmarks.barn_bench import main as run_barn
+        return movingai_main(args)
+    from robosim.experiments.bench import barn_main
 
-    return run_barn(args)
+    return barn_main(args)
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:
@@ -268,6 +272,66 @@ def cmd_worlds(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- sweep, report (robosim.experiments) ---------------------------------------------------------
+
+
+def _add_engine_options(p: argparse.ArgumentParser) -> None:
+    """What a sweep's engine adds to a command: the store, resuming, Dask."""
+    p.add_argument("--store", type=Path, metavar="DB",
+                   help="keep each run as a row of this SQLite file as it completes; run again "
+                        "to run only what has no row (docs/scale.md)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on a Dask cluster, e.g. tcp://10.0.0.1:8786 (the 'dask' extra)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run again the jobs the store holds as failed")
+
+
+def _add_sweep_parsers(sub) -> None:
+    sw = sub.add_parser("sweep", help="run worlds x controllers x rules x settings x seeds into "
+                                      "a results store, resumable, locally or on Dask")
+    sw.add_argument("spec", type=Path, metavar="SPEC.yaml", help="the sweep spec (docs/scale.md)")
+    sw.add_argument("--store", type=Path, metavar="DB", required=True,
+                    help="the results store, an SQLite file (made if absent)")
+    engine = sw.add_mutually_exclusive_group()
+    engine.add_argument("--workers", type=_positive_int, metavar="N",
+                        help="local worker processes (default 1: in this process)")
+    engine.add_argument("--scheduler", metavar="ADDRESS",
+                        help="a Dask scheduler, e.g. tcp://10.0.0.1:8786 (the 'dask' extra)")
+    sw.add_argument("--retry-failed", action="store_true",
+                    help="run again the jobs the store holds as failed")
+    sw.add_argument("--json", action="store_true",
+                    help="print one JSON line per finished job instead of a progress bar")
+
+    rep = sub.add_parser("report", help="tables and plots from a results store (runs nothing)")
+    rep.add_argument("store", type=Path, metavar="DB", help="a results store (robosim sweep)")
+    rep.add_argument("--group-by", metavar="KEYS",
+                     help="comma-separated columns or parameters to group by (default: rule, "
+                          "controller, world and every swept 'set' key)")
+    rep.add_argument("--where", action="append", metavar="COND",
+                     help="keep the rows where COND holds: NAME=VALUE, NAME!=VALUE, NAME<VALUE, "
+                          "<=, >, >= (repeatable: all must hold)")
+    fmt = rep.add_mutually_exclusive_group()
+    fmt.add_argument("--csv", action="store_true", help="print CSV instead of tables")
+    fmt.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    rep.add_argument("--plot", type=Path, metavar="DIR",
+                     help="write a figure per measure here (needs matplotlib: the 'plot' extra)")
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from robosim.experiments.runner import sweep_main
+
+    return sweep_main(args)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from robosim.experiments.report import report_main
+
+    return report_main(args)
+
+
+# -------------------------------------------------------------------------------------------------
+
+
 def _version() -> str:
     import robosim
 
@@ -276,6 +340,7 @@ def _version() -> str:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
+    "sweep": cmd_sweep, "report": cmd_report,
 }
 
 
