@@ -1,0 +1,145 @@
+"""Killing a sweep: real signals to a real `robosim sweep` process and to its workers.
+
+Each sweep runs 16 jobs of a tiny world whose controller sleeps 8 ms a step for 40 steps, so a
+job takes about 0.4 s on any machine and two are always in flight. After a few rows are written
+the test signals the coordinator (SIGINT, SIGTERM, SIGKILL) or kills a worker, then checks that
+the store is readable and whole, that no written row was lost or changed, and that running the
+same command again completes the sweep with exactly one row per job.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+psutil = pytest.importorskip("psutil")  # comes with distributed (the test extra)
+
+PLUGINS = Path(__file__).resolve().parent / "sweep_plugins"
+WORLD = """\
+name: sleepy room
+arena: {width: 3.0, height: 3.0}
+start: {x: 0.6, y: 0.6}
+goal: {x: 2.4, y: 2.4}
+grid: {cell_size: 0.25}
+controller: {type: sleepy, params: {sleep_s: 0.008}}
+limits: {max_time: 4.0}
+"""
+N_JOBS = 16
+
+
+def env() -> dict:
+    e = dict(os.environ)
+    e["PYTHONPATH"] = os.pathsep.join([str(PLUGINS), e.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return e
+
+
+def _default_sigint() -> None:  # a child of a shell that ignores Ctrl-C must still get it
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def start(spec: Path, db: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "robosim", "sweep", str(spec), "--store",
+                             str(db), "--workers", "2", *extra], env=env(), text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=_default_sigint)
+
+
+def rows(db: Path) -> list[tuple]:
+    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=30)
+    try:
+        assert con.execute("PRAGMA integrity_check").fetchone() == ("ok",)
+        return con.execute("SELECT job_key, status, result, finished_at FROM runs "
+                           "ORDER BY job_key").fetchall()
+    finally:
+        con.close()
+
+
+def wait_for_rows(db: Path, proc: subprocess.Popen, n: int, timeout_s: float = 120) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        assert proc.poll() is None, proc.communicate()
+        try:
+            if len(rows(db)) >= n:
+                return
+        except sqlite3.OperationalError:
+            pass  # not made yet
+        time.sleep(0.05)
+    raise AssertionError(f"no {n} rows after {timeout_s} s")
+
+
+@pytest.fixture
+def sweep(tmp_path) -> tuple[Path, Path]:
+    (tmp_path / "room.yaml").write_text(WORLD)
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(f"worlds: [room.yaml]\nseeds: '0-{N_JOBS - 1}'\n")
+    return spec, tmp_path / "results.db"
+
+
+def check_then_resume(spec: Path, db: Path, before: list[tuple]) -> None:
+    assert 2 <= len(before) < N_JOBS
+    for _, status, result, _ in before:
+        assert status == "ok" and json.loads(result)["steps"] == 40  # whole rows only
+    done = subprocess.run([sys.executable, "-m", "robosim", "sweep", str(spec), "--store",
+                           str(db), "--workers", "2"], env=env(), capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"{N_JOBS} jobs, {len(before)} done already" in done.stderr
+    after = rows(db)
+    assert len(after) == N_JOBS and len({r[0] for r in after}) == N_JOBS
+    assert {r[1] for r in after} == {"ok"}
+    assert set(before) <= set(after)  # no written row lost or rewritten
+
+
+def children(pid: int) -> list:
+    return [c for c in psutil.Process(pid).children(recursive=True)
+            if "resource_tracker" not in " ".join(c.cmdline())]
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sigint_and_sigterm_stop_cleanly_and_keep_every_row(sweep, sig, status):
+    spec, db = sweep
+    proc = start(spec, db)
+    wait_for_rows(db, proc, 2)
+    workers = children(proc.pid)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == status, err
+    assert "Traceback" not in err and "the same command runs the rest" in err
+    psutil.wait_procs(workers, timeout=10)
+    assert not [w for w in workers if w.is_running() and w.status() != psutil.STATUS_ZOMBIE]
+    check_then_resume(spec, db, rows(db))
+
+
+def test_kill_9_of_the_coordinator_loses_only_jobs_in_flight(sweep):
+    spec, db = sweep
+    proc = start(spec, db)
+    wait_for_rows(db, proc, 3)
+    workers = children(proc.pid)
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    # The orphaned workers notice the closed pipe and leave after their job.
+    gone, alive = psutil.wait_procs(workers, timeout=30)
+    assert not alive
+    check_then_resume(spec, db, rows(db))
+
+
+def test_kill_9_of_a_worker_is_survived_with_one_row_per_job(sweep):
+    spec, db = sweep
+    proc = start(spec, db)
+    wait_for_rows(db, proc, 2)
+    victim = next(c for c in children(proc.pid) if "spawn" in " ".join(c.cmdline()))
+    victim.kill()
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    got = rows(db)
+    assert len(got) == N_JOBS and len({r[0] for r in got}) == N_JOBS
+    assert {r[1] for r in got} == {"ok"}
