@@ -313,7 +313,7 @@ def dask_outcomes(jobs: Sequence[SweepJob], client, *,
         in_flight = max(64, 4 * threads)
     todo = deque(jobs)
     pending: dict[str, SweepJob] = {}
-    ac = as_completed()
+    ac = as_completed(loop=client.loop)  # not the default client: set_as_default=False
 
     def submit() -> None:
         job = todo.popleft()
