@@ -28,7 +28,7 @@ KIND_WORLD, KIND_BARN, KIND_MOVINGAI = "world", "barn", "movingai"
 
 #: Columns whose values depend on the wall clock or the machine, not on the job: they differ
 #: between two runs of the same job, every other column does not.
-WALL_CLOCK_COLUMNS = ("runtime_ms", "worker", "started_at", "finished_at", "wall_s",
+WALL_CLOCK_COLUMNS = ("runtime_ms", "worker", "started_at", "finished_at", "wall_s", "cpu_s",
                       "robosim_version", "source_commit")
 
 
@@ -129,8 +129,9 @@ class SweepJob:
 class JobOutcome:
     """What running one job gave. ``result``: the result dict (empty when failed); ``error``:
     ``"Type: message"`` of a failure and ``traceback`` its full text; ``worker``: host and
-    process that ran it; times in UTC ISO 8601 and ``wall_s`` in seconds (wall clock);
-    ``robosim_version`` and ``source_commit`` of the code that ran it."""
+    process that ran it; times in UTC ISO 8601, ``wall_s`` (wall clock) and ``cpu_s`` (the
+    worker's CPU time) in seconds; ``robosim_version`` and ``source_commit`` of the code that
+    ran it."""
 
     key: str
     index: int
@@ -142,5 +143,6 @@ class JobOutcome:
     started_at: str = ""
     finished_at: str = ""
     wall_s: float = 0.0
+    cpu_s: float = 0.0
     robosim_version: str = ""
     source_commit: str | None = None

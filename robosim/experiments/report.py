@@ -77,11 +77,15 @@ def mean_ci(values: Sequence[float | None]) -> tuple[float, float, float, int]:
 # --- names and --where ------------------------------------------------------------------------
 
 
-def resolve(name: str, columns: Sequence[str], *, option: str) -> str:
-    """The store column that ``name`` means: the column itself, a parameter's (``seed`` as
-    parameter is ``p_seed``; ``sonar.dropout`` is ``p_sonar_dropout``), or a result key's.
-    ``UsageError`` with a did-you-mean otherwise."""
-    for cand in (name, result_column(name), param_column(name)):
+def resolve(name: str, columns: Sequence[str], *, option: str,
+            params_first: bool = False) -> str:
+    """The store column that ``name`` means: the column itself, a result key's, or a
+    parameter's (``sonar.dropout`` is ``p_sonar_dropout``); with ``params_first``, a
+    parameter's before a result key's (``seed`` is then ``p_seed``: a failed job has no
+    result). ``UsageError`` with a did-you-mean otherwise."""
+    order = ((param_column(name), name, result_column(name)) if params_first
+             else (name, result_column(name), param_column(name)))
+    for cand in order:
         if cand in columns:
             return cand
     near = difflib.get_close_matches(name, list(columns), n=1)
@@ -93,14 +97,16 @@ _COND = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_.\[\]]*)\s*(==|!=|<=|>=|=|<|>)\s*(
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
 
 
-def parse_where(text: str, columns: Sequence[str]) -> tuple[str, list[Any]]:
-    """One ``--where`` condition as SQL with ``?`` parameters (see the module's docstring)."""
+def parse_where(text: str, columns: Sequence[str], *,
+                params_first: bool = False) -> tuple[str, list[Any]]:
+    """One ``--where`` condition as SQL with ``?`` parameters (see the module's docstring);
+    ``params_first``: as :func:`resolve`."""
     m = _COND.match(text)
     if m is None:
         raise UsageError(f"--where {text!r}: expected NAME=VALUE, NAME!=VALUE, NAME<VALUE, "
                          "NAME<=VALUE, NAME>VALUE or NAME>=VALUE")
     name, op, raw = m.groups()
-    col = quote(resolve(name, columns, option="--where"))
+    col = quote(resolve(name, columns, option="--where", params_first=params_first))
     op = "=" if op == "==" else op
     if raw.lower() == "null":
         if op not in ("=", "!="):
@@ -124,7 +130,8 @@ def parse_where(text: str, columns: Sequence[str]) -> tuple[str, list[Any]]:
 def _select(store: Store, status: str, where: Sequence[str]) -> list[dict[str, Any]]:
     clauses, values = ["status = ?"], [status]
     for w in where:
-        sql, vals = parse_where(w, store.columns)
+        # A failed job has no result: its conditions read its parameters where they can.
+        sql, vals = parse_where(w, store.columns, params_first=status == FAILED)
         clauses.append(sql)
         values += vals
     store.conn.row_factory = sqlite3.Row

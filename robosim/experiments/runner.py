@@ -10,7 +10,8 @@ the job's own failure: an exception becomes a ``failed`` outcome with its error.
   memory, a crash in compiled code) is replaced and its job given again; a job in flight at two
   deaths is recorded as failed, so that a job that kills its worker cannot stop the sweep;
 - Dask (:func:`dask_outcomes`): the jobs go to a ``dask.distributed`` scheduler, a bounded number
-  at a time; Dask itself reruns a task whose worker died (up to its ``allowed-failures``).
+  of tasks at a time, each task a few jobs once their duration is known (:data:`DASK_TASK_S`);
+  Dask itself reruns a task whose worker died (up to its ``allowed-failures``).
 
 Only this process writes the store, one transaction per outcome (:mod:`.store`): a row is either
 written whole or not at all, whatever kills what.
@@ -125,7 +126,7 @@ def execute_job(job: SweepJob) -> JobOutcome:
     raised (a ``KeyboardInterrupt`` or ``SystemExit`` is). Module-level: worker processes and
     Dask workers import it."""
     version, commit = code_version()
-    started, t0 = _now(), time.perf_counter()
+    started, t0, c0 = _now(), time.perf_counter(), time.process_time()
     status, result, error, tb = OK, {}, None, None
     try:
         result = run_result(job)
@@ -135,7 +136,8 @@ def execute_job(job: SweepJob) -> JobOutcome:
     return JobOutcome(key=job.key, index=job.index, status=status, result=result, error=error,
                       traceback=tb, worker=f"{socket.gethostname()}:{os.getpid()}",
                       started_at=started, finished_at=_now(),
-                      wall_s=round(time.perf_counter() - t0, 6), robosim_version=version,
+                      wall_s=round(time.perf_counter() - t0, 6),
+                      cpu_s=round(time.process_time() - c0, 6), robosim_version=version,
                       source_commit=commit)
 
 
@@ -300,38 +302,66 @@ def connect_dask(address: str, *, timeout_s: float = 10.0):
                          f"{exc}") from None
 
 
-def dask_outcomes(jobs: Sequence[SweepJob], client, *,
-                  in_flight: int | None = None) -> Iterator[JobOutcome]:
-    """Each job's outcome as it completes on the cluster of ``client``. At most ``in_flight``
-    jobs are submitted at a time (default: four per worker thread, at least 64), so that the
-    scheduler holds a window of the sweep, not all of it. Each task's key is the job's key: a
-    second coordinator of the same sweep attaches to the same tasks instead of doubling them."""
+def execute_jobs(jobs: Sequence[SweepJob]) -> list[JobOutcome]:
+    """:func:`execute_job` for each of ``jobs``, in order: one Dask task of several jobs."""
+    return [execute_job(j) for j in jobs]
+
+
+#: A Dask task holds jobs for about this many seconds (of the jobs' own wall time so far).
+#: Every task costs the scheduler and the coordinator a few milliseconds of CPU whatever it
+#: holds (measured: about 3 ms each on a loaded 2-core machine, perf/bench_sweep.py); jobs of a
+#: tenth of a second one to a task would make them the bottleneck long before 100 workers.
+DASK_TASK_S = 2.0
+#: The most jobs in one Dask task (a worker's death reruns them all).
+DASK_MAX_CHUNK = 32
+
+
+def dask_outcomes(jobs: Sequence[SweepJob], client, *, in_flight: int | None = None,
+                  task_s: float = DASK_TASK_S) -> Iterator[JobOutcome]:
+    """Each job's outcome as its task completes on the cluster of ``client``.
+
+    The first tasks hold one job each; then each task holds as many as take about ``task_s``
+    seconds by the mean wall time of the jobs done so far (at most :data:`DASK_MAX_CHUNK`).
+    At most ``in_flight`` tasks are submitted at a time (default: two per worker thread, at
+    least 16), so that the scheduler holds a window of the sweep, not all of it. A task's key
+    is a hash of its jobs' keys: a second coordinator of the same sweep attaches to the same
+    tasks instead of doubling them. Dask reruns a task whose worker died (its
+    ``allowed-failures`` times); after that, its jobs are recorded as failed."""
+    import hashlib
+
     from distributed import as_completed
 
     if in_flight is None:
         threads = sum(client.nthreads().values())
-        in_flight = max(64, 4 * threads)
+        in_flight = max(16, 2 * threads)
     todo = deque(jobs)
-    pending: dict[str, SweepJob] = {}
+    pending: dict[str, list[SweepJob]] = {}
     ac = as_completed(loop=client.loop)  # not the default client: set_as_default=False
+    done_s, done_n = 0.0, 0
 
     def submit() -> None:
-        job = todo.popleft()
-        fut = client.submit(execute_job, job, key=f"robosim-job-{job.key}", pure=False)
-        pending[fut.key] = job
+        mean_s = done_s / done_n if done_n else math.inf
+        n = max(1, min(DASK_MAX_CHUNK, int(task_s / mean_s) if mean_s > 0 else DASK_MAX_CHUNK))
+        chunk = [todo.popleft() for _ in range(min(n, len(todo)))]
+        digest = hashlib.sha256("".join(j.key for j in chunk).encode()).hexdigest()
+        fut = client.submit(execute_jobs, chunk, key=f"robosim-jobs-{digest}", pure=False)
+        pending[fut.key] = chunk
         ac.add(fut)
 
     try:
         while todo and len(pending) < in_flight:
             submit()
         for fut in ac:
-            job = pending.pop(fut.key)
+            chunk = pending.pop(fut.key)
             try:
-                outcome = fut.result()
-            except Exception as exc:  # noqa: BLE001 - KilledWorker and the like: the job failed
-                outcome = _lost(job, f"{type(exc).__name__}: {exc}")
+                outcomes = fut.result()
+            except Exception as exc:  # noqa: BLE001 - KilledWorker and the like: jobs failed
+                outcomes = [_lost(j, f"{type(exc).__name__}: {exc}") for j in chunk]
             fut.release()
-            yield outcome
+            for o in outcomes:
+                done_s += o.wall_s
+                done_n += 1
+                yield o
             if todo:
                 submit()
     finally:

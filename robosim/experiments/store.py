@@ -11,10 +11,15 @@ columns ``params`` and ``result`` hold every value exactly as the job gave it (a
 ``true``, a list as a list); the plain columns hold them as SQL values (a bool as 0/1, a list or
 a mapping as its JSON text, NaN as NULL).
 
-Safety: write-ahead logging (``journal_mode=WAL``), ``synchronous=FULL`` (a row that is written
-is on the disk) and one transaction per row: a process killed at any point, even by SIGKILL,
-leaves every committed row and a readable file; the row being written is there whole or not at
-all. An ``ok`` row is never replaced; a ``failed`` one is, by the job's next outcome.
+Safety: write-ahead logging (``journal_mode=WAL``) and one transaction per row: a process killed
+at any point, even by SIGKILL, leaves every committed row and a readable file; the row being
+written is there whole or not at all. ``synchronous=NORMAL``: a commit reaches the operating
+system at once (which keeps it whatever happens to the process) and the disk at the next
+checkpoint; only a crash of the machine itself (power, kernel) can roll back the last commits,
+and the file stays consistent even then, so those jobs simply run again on the next run.
+``FULL`` would make every commit wait for the disk: measured 4.1 ms a row against 0.24 ms
+(``perf/bench_sweep.py``), the coordinator's largest cost per job. An ``ok`` row is never
+replaced; a ``failed`` one is, by the job's next outcome.
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ FIXED_COLUMNS: tuple[tuple[str, str], ...] = (
     ("started_at", "TEXT"),  # UTC, ISO 8601
     ("finished_at", "TEXT"),
     ("wall_s", "REAL"),  # wall-clock seconds of the job where it ran
+    ("cpu_s", "REAL"),  # CPU seconds of the job in its worker (a machine's load aside)
 )
 _FIXED = {name for name, _ in FIXED_COLUMNS}
 _SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -135,7 +141,7 @@ class Store:
                                  f"(it has tables {', '.join(sorted(tables))}, no 'runs')")
             if not readonly:
                 self.conn.execute("PRAGMA journal_mode = WAL")
-                self.conn.execute("PRAGMA synchronous = FULL")
+                self.conn.execute("PRAGMA synchronous = NORMAL")  # see the module's docstring
                 self._create()
             elif "runs" not in tables:
                 raise StoreError(f"{self.path}: an empty SQLite file, not a results store")
@@ -198,6 +204,7 @@ class Store:
             "robosim_version": outcome.robosim_version, "source_commit": outcome.source_commit,
             "worker": outcome.worker, "started_at": outcome.started_at,
             "finished_at": outcome.finished_at, "wall_s": outcome.wall_s,
+            "cpu_s": outcome.cpu_s,
         }
         for k, v in job.params.items():
             row[param_column(k)] = sql_value(v)
