@@ -148,7 +148,9 @@ def default_group(store: Store, rows: list[dict[str, Any]]) -> list[str]:
     keys = [k for k in DEFAULT_GROUP if k in store.columns]
     fixed = {param_column(k) for k in ("world", "controller", "rule", "seed")}
     for col in store.columns:
-        if col.startswith("p_") and col not in fixed:
+        # A BARN or Moving AI source's own parameters go with its worlds: not a setting swept.
+        if col.startswith("p_") and col not in fixed \
+                and not col.startswith(("p_barn_", "p_movingai_")):
             if len({r.get(col) for r in rows}) > 1:
                 keys.append(col)
     return keys
