@@ -7,6 +7,7 @@ metres, radians, seconds); the controllers (:mod:`.reactive`, :mod:`.planner`) c
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -76,15 +77,23 @@ def echo_free_distance(obs: Observation, directions_rad: np.ndarray,
     echo inside the corridor of half width ``half_width_m``; ``inf`` where there is none."""
     dirs = np.asarray(directions_rad, dtype=np.float64).reshape(-1)
     out = np.full(len(dirs), np.inf)
-    pts = np.asarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)
-    if len(pts):
-        _echo_free(float(obs.x_m), float(obs.y_m), pts, np.cos(dirs), np.sin(dirs),
-                   float(half_width_m), out)
+    _echo_into(obs, np.cos(dirs), np.sin(dirs), half_width_m, out)
     return out
 
 
+def _echo_into(obs: Observation, c: np.ndarray, s: np.ndarray, half_width_m: float,
+               out: np.ndarray) -> None:
+    """:func:`echo_free_distance` for the directions of cosines ``c`` and sines ``s``, into
+    ``out`` (filled with ``inf`` by the caller)."""
+    pts = obs.echo_points
+    if pts.dtype != np.float64 or pts.ndim != 2:
+        pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    if len(pts):
+        _echo_free(float(obs.x_m), float(obs.y_m), pts, c, s, float(half_width_m), out)
+
+
 @njit(cache=True)
-def _echo_free(x, y, pts, c, s, half_w, out):
+def _echo_free(x, y, pts, c, s, half_w, out):  # pragma: no cover - numba
     """The loop of :func:`echo_free_distance`, into ``out``: compiled, since the memory holds
     about 1,400 points and the planner asks for 72 directions twice a step (numpy's
     temporaries made it a quarter of the step). NaN points fail every test."""
@@ -96,65 +105,249 @@ def _echo_free(x, y, pts, c, s, half_w, out):
                 out[i] = along
 
 
+@functools.lru_cache(maxsize=64)
+def _lateral(half_width_m: float, cell_size_m: float) -> np.ndarray:
+    """The offsets (m) across a corridor at which :func:`grid_free_length` samples it: at most
+    a cell apart, at least three (read-only; made once per corridor width and cell size)."""
+    n = max(3, math.ceil(2 * half_width_m / cell_size_m) + 1)
+    out = np.linspace(-half_width_m, half_width_m, n)
+    out.setflags(write=False)
+    return out
+
+
+@njit(cache=True)
+def _grid_free(dec, x0, y0, cs, x, y, gx, gy, c, s, length, step, lateral,
+               out):  # pragma: no cover - numba
+    """The sampling of :func:`grid_free_length`, into ``out``: per direction (cosine ``c[k]``,
+    sine ``s[k]``) the points ``step, 2 step, ...`` (m) out to ``length`` (those of
+    ``np.arange(step, length + 1e-9, step)``, computed as numpy does: ``step + i * step``) at
+    each of the ``lateral`` offsets, walked outward and stopped at the first obstacle cell
+    (a direction's whole corridor was sampled before: compiled, with the early exit, the
+    reactive step's checks cost a tenth of what they did). Every coordinate is computed in
+    numpy's order (``(x + c * s_i) - s * lat``), so the result is bit for bit numpy's."""
+    ny, nx = dec.shape
+    own_r = math.floor((y - y0) / cs)
+    own_c = math.floor((x - x0) / cs)
+    goal_r = math.floor((gy - y0) / cs)
+    goal_c = math.floor((gx - x0) / cs)
+    n = math.ceil(((length + 1e-9) - step) / step)  # np.arange's length
+    for k in range(c.shape[0]):
+        first = length
+        for i in range(n):
+            si = step + i * step
+            hit = False
+            for j in range(lateral.shape[0]):
+                px = x + c[k] * si - s[k] * lateral[j]
+                py = y + s[k] * si + c[k] * lateral[j]
+                col = math.floor((px - x0) / cs)
+                row = math.floor((py - y0) / cs)
+                if row < 0 or row >= ny or col < 0 or col >= nx or dec[row, col] != OBSTACLE:
+                    continue
+                if (row == own_r and col == own_c) or (row == goal_r and col == goal_c):
+                    continue
+                hit = True
+                break
+            if hit:
+                first = si - step
+                break
+        out[k] = first if first >= 0.0 else 0.0
+
+
+def _free_into(obs: Observation, c: np.ndarray, s: np.ndarray, length_m: float,
+               half_width_m: float, out: np.ndarray) -> None:
+    """:func:`grid_free_length` for the directions of cosines ``c`` and sines ``s``, into
+    ``out``."""
+    grid = obs.grid
+    cs = grid.cell_size_m
+    gx, gy = obs.goal_xy
+    _grid_free(grid.decisions(), float(grid.x_min_m), float(grid.y_min_m), float(cs),
+               float(obs.x_m), float(obs.y_m), float(gx), float(gy), c, s, float(length_m),
+               min(cs / 2.0, 0.1), _lateral(float(half_width_m), float(cs)), out)
+
+
 def grid_free_length(obs: Observation, directions_rad: np.ndarray, length_m: float,
                      half_width_m: float) -> np.ndarray:
     """How far (m, up to ``length_m``) the corridor of half width ``half_width_m`` along each
-    direction runs before meeting a cell decided to be an obstacle. The robot's own cell is
-    ignored: it cannot leave it anyway, and a coarse cell may hold a wall the robot is beside."""
-    grid = obs.grid
-    dec = grid.decisions()
-    cs = grid.cell_size_m
-    step = min(cs / 2.0, 0.1)
-    s = np.arange(step, length_m + 1e-9, step)
-    lateral = np.linspace(-half_width_m, half_width_m, max(3, math.ceil(2 * half_width_m / cs) + 1))
-    c, si = np.cos(directions_rad), np.sin(directions_rad)
-    px = obs.x_m + c[:, None, None] * s[None, :, None] - si[:, None, None] * lateral[None, None, :]
-    py = obs.y_m + si[:, None, None] * s[None, :, None] + c[:, None, None] * lateral[None, None, :]
-    rows, cols = grid.cell_of(px, py)
-    own_r, own_c = grid.cell_of(obs.x_m, obs.y_m)
-    ny, nx = grid.shape
-    rr, cc = np.clip(rows, 0, ny - 1), np.clip(cols, 0, nx - 1)
-    hit = grid.inside(rows, cols) & (dec[rr, cc] == OBSTACLE)
-    hit &= ~((rows == own_r) & (cols == own_c))
-    # Nor is the goal's cell: the goal may lie near a wall (a corner of the arena) that makes
-    # its coarse cell an obstacle cell, and the robot must still be able to arrive.
-    goal_r, goal_c = grid.cell_of(*obs.goal_xy)
-    hit &= ~((rows == goal_r) & (cols == goal_c))
-    hit = hit.any(axis=2)
-    first = np.where(hit.any(axis=1), s[np.argmax(hit, axis=1)] - step, length_m)
-    return np.maximum(first, 0.0)
+    direction runs before meeting a cell decided to be an obstacle: sampled every half cell
+    (at most 0.1 m) along it, at most a cell apart across it, and the distance to the last
+    sample before the first obstacle cell returned. The robot's own cell is ignored: it cannot
+    leave it anyway, and a coarse cell may hold a wall the robot is beside. Nor is the goal's
+    cell: the goal may lie near a wall (a corner of the arena) that makes its coarse cell an
+    obstacle cell, and the robot must still be able to arrive. Compiled (``_grid_free``);
+    ``tests/test_steering_kernels.py`` holds the numpy reference it equals."""
+    dirs = np.asarray(directions_rad, dtype=np.float64).reshape(-1)
+    out = np.empty(len(dirs))
+    _free_into(obs, np.cos(dirs), np.sin(dirs), length_m, half_width_m, out)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _pairwise_block(a, lo, n):  # pragma: no cover - numba
+    """numpy's pairwise sum of ``a[lo:lo + n]`` for ``n <= 128``: a plain loop below 8 items,
+    else eight running sums over the multiples of 8, combined as a tree, then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _pairwise_sum(a, lo, n):  # pragma: no cover - numba
+    """Sum of ``a[lo:lo + n]`` added in the order of numpy's pairwise summation (what
+    ``ndarray.sum`` and ``mean`` do along a contiguous axis): blocks of up to 128 items
+    (:func:`_pairwise_block`), and above that the sum of the two halves (the first a multiple
+    of 8 long), so that a compiled mean equals numpy's bit for bit. numpy recurses; this walks
+    the same tree with a stack, because numba's cache does not keep recursive functions
+    (loaded from the cache, one jumped to address 0)."""
+    if n <= 128:
+        return _pairwise_block(a, lo, n)
+    # Tasks (lo, n, children done?) and the partial sums, post-order: left + right.
+    t_lo = np.empty(128, dtype=np.int64)
+    t_n = np.empty(128, dtype=np.int64)
+    t_done = np.empty(128, dtype=np.bool_)
+    vals = np.empty(128)
+    nt = 1
+    nv = 0
+    t_lo[0], t_n[0], t_done[0] = lo, n, False
+    while nt > 0:
+        nt -= 1
+        tl, tn, td = t_lo[nt], t_n[nt], t_done[nt]
+        if tn <= 128:
+            vals[nv] = _pairwise_block(a, tl, tn)
+            nv += 1
+        elif td:
+            nv -= 1
+            vals[nv - 1] = vals[nv - 1] + vals[nv]
+        else:
+            n2 = tn // 2
+            n2 -= n2 % 8
+            t_lo[nt], t_n[nt], t_done[nt] = tl, tn, True
+            t_lo[nt + 1], t_n[nt + 1], t_done[nt + 1] = tl + n2, tn - n2, False  # right
+            t_lo[nt + 2], t_n[nt + 2], t_done[nt + 2] = tl, n2, False  # left, first
+            nt += 3
+    return vals[0]
+
+
+@njit(cache=True)
+def _mean_along(field, x0, y0, cs, x, y, c, s, length, step, out):  # pragma: no cover - numba
+    """The sampling of :func:`mean_along`, into ``out``: per direction the mean of ``field`` at
+    the points ``step, 2 step, ...`` (m) out to ``length`` (0 outside the grid), summed in
+    numpy's pairwise order (:func:`_pairwise_sum`)."""
+    ny, nx = field.shape
+    n = max(0, math.ceil(((length + 1e-9) - step) / step))  # np.arange's length
+    vals = np.empty(n)
+    for k in range(c.shape[0]):
+        for i in range(n):
+            si = step + i * step
+            col = math.floor((x + c[k] * si - x0) / cs)
+            row = math.floor((y + s[k] * si - y0) / cs)
+            if 0 <= row < ny and 0 <= col < nx:
+                vals[i] = field[row, col]
+            else:
+                vals[i] = 0.0
+        out[k] = _pairwise_sum(vals, 0, n) / n
 
 
 def mean_along(obs: Observation, field: np.ndarray, directions_rad: np.ndarray,
                length_m: float) -> np.ndarray:
-    """Mean of a per-cell ``field (ny, nx)`` along each direction, out to ``length_m``."""
+    """Mean of a per-cell ``field (ny, nx)`` along each direction, sampled every half cell (at
+    most 0.2 m) out to ``length_m`` (0 outside the grid). Compiled (``_mean_along``);
+    ``tests/test_steering_kernels.py`` holds the numpy reference it equals."""
     grid = obs.grid
-    step = min(grid.cell_size_m / 2.0, 0.2)
-    s = np.arange(step, length_m + 1e-9, step)
-    px = obs.x_m + np.cos(directions_rad)[:, None] * s[None, :]
-    py = obs.y_m + np.sin(directions_rad)[:, None] * s[None, :]
-    rows, cols = grid.cell_of(px, py)
-    ny, nx = grid.shape
-    vals = field[np.clip(rows, 0, ny - 1), np.clip(cols, 0, nx - 1)]
-    return np.where(grid.inside(rows, cols), vals, 0.0).mean(axis=1)
+    dirs = np.asarray(directions_rad, dtype=np.float64).reshape(-1)
+    out = np.empty(len(dirs))
+    _mean_along(field, float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
+                float(obs.x_m), float(obs.y_m), np.cos(dirs), np.sin(dirs), float(length_m),
+                min(grid.cell_size_m / 2.0, 0.2), out)
+    return out
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    """``float(np.clip(v, lo, hi))`` for a float ``v`` and bounds that are not NaN, without
+    numpy's cost on scalars: numpy's rule, ``v`` kept unless a bound lies beyond it (so
+    ``-0.0`` stays ``-0.0`` at a bound of ``0.0``), NaN kept."""
+    if lo > v:
+        return lo
+    if hi < v:
+        return hi
+    return v
+
+
+def _wrap(a: float) -> float:
+    """:func:`wrap_angle` of a float: Python's float ``%`` follows the same rule as numpy's
+    (the remainder takes the divisor's sign), so the result is the same."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def drive_toward(obs: Observation, direction_rad: float, p: SteeringParams) -> Command:
     """(v, omega) to turn onto ``direction_rad`` and advance, slowing near echoes ahead."""
-    err = float(wrap_angle(direction_rad - obs.heading_rad))
-    omega = float(np.clip(p.turn_gain * err, -obs.max_turn_rate_radps, obs.max_turn_rate_radps))
-    ahead = float(echo_free_distance(obs, np.array([obs.heading_rad]),
-                                     pioneer.HALF_WIDTH_M + p.clearance_m)[0]) - pioneer.FRONT_M
+    # Scalar arithmetic in place of numpy's on 1-element arrays (a tenth of the cost), rule
+    # for rule the same (see _wrap and _clip): the same commands, bit for bit.
+    err = _wrap(float(direction_rad - obs.heading_rad))
+    omega = _clip(p.turn_gain * err, -obs.max_turn_rate_radps, obs.max_turn_rate_radps)
+    d = np.array([obs.heading_rad], dtype=np.float64)
+    ahead_arr = np.full(1, np.inf)
+    _echo_into(obs, np.cos(d), np.sin(d), pioneer.HALF_WIDTH_M + p.clearance_m, ahead_arr)
+    ahead = float(ahead_arr[0]) - pioneer.FRONT_M
     gap = ahead - p.clearance_m
     if p.brake_mps2 > 0.0:
         gap -= obs.max_speed_mps * obs.dt_s  # the command holds for a step before the next
         v = min(obs.max_speed_mps, math.sqrt(2.0 * p.brake_mps2 * max(gap, 0.0)))
     else:
-        v = obs.max_speed_mps * float(np.clip(gap / max(p.slow_m, 1e-6), 0.0, 1.0))
+        v = obs.max_speed_mps * _clip(gap / max(p.slow_m, 1e-6), 0.0, 1.0)
     v *= max(0.0, math.cos(err)) ** 2
     dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
     v = min(v, max(dist_goal, 0.05))  # arrive, do not overshoot
     return Command(v, omega)
+
+
+@njit(cache=True)
+def _pick(score, free, near_ok, needs):  # pragma: no cover - numba
+    """The choice of :func:`choose_direction`: for the first of ``needs`` (m) that some
+    direction meets (``near_ok`` and ``free >= need``), the index ``np.argmax`` gives over the
+    scores of those directions (the others at ``-inf``): the first maximum, or the first NaN;
+    -1 when no need is met."""
+    for m in range(needs.shape[0]):
+        best_i = -1
+        best = 0.0
+        for i in range(score.shape[0]):
+            v = score[i] if (near_ok[i] and free[i] >= needs[m]) else -np.inf
+            if best_i < 0:
+                best_i, best = i, v
+                if math.isnan(v):
+                    break
+            elif math.isnan(v):
+                best_i = i
+                break
+            elif v > best:
+                best_i, best = i, v
+        ok = False
+        for i in range(score.shape[0]):
+            if near_ok[i] and free[i] >= needs[m]:
+                ok = True
+                break
+        if ok:
+            return best_i
+    return -1
 
 
 def choose_direction(obs: Observation, score: np.ndarray, dirs: np.ndarray,
@@ -164,15 +357,20 @@ def choose_direction(obs: Observation, score: np.ndarray, dirs: np.ndarray,
     is none, for half of it, then for one cell — and free of remembered echoes just ahead of the
     robot's front. ``None`` when every direction is blocked."""
     half_w = pioneer.HALF_WIDTH_M + p.clearance_m
-    free = grid_free_length(obs, dirs, p.lookahead_m, half_w)
-    near_ok = echo_free_distance(obs, dirs, half_w) > pioneer.FRONT_M + p.clearance_m + 0.1
+    dirs = np.asarray(dirs, dtype=np.float64)
+    c, s = np.cos(dirs), np.sin(dirs)
+    free = np.empty(len(dirs))
+    _free_into(obs, c, s, p.lookahead_m, half_w, free)
+    echo = np.full(len(dirs), np.inf)
+    _echo_into(obs, c, s, half_w, echo)
+    near_ok = echo > pioneer.FRONT_M + p.clearance_m + 0.1
     # Near the goal, no direction needs to be free beyond it.
     dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
-    for need in (p.lookahead_m, p.lookahead_m / 2, min(obs.grid.cell_size_m, p.lookahead_m / 4)):
-        ok = near_ok & (free >= min(need, dist_goal) - 1e-9)
-        if ok.any():
-            return float(dirs[np.argmax(np.where(ok, score, -np.inf))])
-    return None
+    needs = np.array([min(need, dist_goal) - 1e-9 for need in
+                      (p.lookahead_m, p.lookahead_m / 2,
+                       min(obs.grid.cell_size_m, p.lookahead_m / 4))])
+    best = _pick(np.asarray(score, dtype=np.float64), free, near_ok, needs)
+    return None if best < 0 else float(dirs[best])
 
 
 def keep_direction(obs: Observation, last_choice: float | None) -> float:
@@ -204,10 +402,15 @@ def target_done(obs: Observation, target: tuple[float, float], since_s: float,
     if obs.time_s - since_s > 2.0 * p.step_m / obs.max_speed_mps + 3.0:
         return True
     d = np.array([math.atan2(ty - obs.y_m, tx - obs.x_m)])
+    c, s = np.cos(d), np.sin(d)
     half_w = pioneer.HALF_WIDTH_M + p.clearance_m
-    if grid_free_length(obs, d, dist, half_w)[0] < dist - 1e-9:
+    out = np.empty(1)
+    _free_into(obs, c, s, dist, half_w, out)
+    if out[0] < dist - 1e-9:
         return True
-    return bool(echo_free_distance(obs, d, half_w)[0] <= pioneer.FRONT_M + p.clearance_m + 0.1)
+    out[0] = np.inf
+    _echo_into(obs, c, s, half_w, out)
+    return bool(out[0] <= pioneer.FRONT_M + p.clearance_m + 0.1)
 
 
 def candidate_directions(p: SteeringParams) -> np.ndarray:
