@@ -21,11 +21,14 @@ from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN
 
 __all__ = [
     "block_cells_for",
+    "CostToGo",
+    "RATIO_MIN",
     "dijkstra",
     "field_at",
     "first_blocked",
     "inflate_blocked",
     "ray_fall",
+    "repair_field",
     "cost_to_go",
     "disc_offsets",
     "inflate_cells_for",
@@ -136,6 +139,256 @@ def dijkstra(cost, gr, gc):  # pragma: no cover - numba
                 dist[rr, cc] = nd
                 size = _heap_push(hd, hi, size, nd, rr * nx + cc)
     return dist
+
+
+#: The repair (:func:`repair_field`) works only on costs whose every finite value lies within
+#: this factor of the largest: then every step is long enough that ``fl(d + step) > d`` for every
+#: distance ``d`` on the grid (the field is the one fixed point, see :func:`repair_field`), and its
+#: bucket queue needs at most ``sqrt 2 / RATIO_MIN + 2`` buckets. Other costs (zeros, a cell a
+#: million times dearer than another) are computed afresh by :func:`dijkstra`.
+RATIO_MIN = 1e-4
+
+
+@njit(cache=True)
+def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
+                 keys):  # pragma: no cover - numba
+    """The cost-to-go of ``cost (ny, nx)`` to the cell ``goal`` (a flat index into the padded
+    arrays), by repairing the last one (``fresh`` False) or afresh: bit for bit
+    :func:`dijkstra`'s field. Used through :class:`CostToGo`.
+
+    The arrays are flat and padded by one impassable cell on every side (``n = (ny + 2) * (nx
+    + 2)``, so that no neighbour needs a bounds check): ``old_pc`` the costs the field ``pd`` and
+    the parents ``pp`` (the padded index of the neighbour whose step gave each cell its value,
+    -1 for none) were made for; ``pc`` receives ``cost``, and ``pd`` and ``pp`` are repaired in
+    place. Scratch space, kept by the caller (allocating it for each call cost more than a
+    small repair): ``marks (2, n)`` uint8, zero (and left zero), ``idx (3, n)`` int64, ``skey
+    (n,)`` float64, ``links (2, q)`` int64 and ``keys (q,)`` float64, ``q = 9 n + 16``.
+    Returns the cells set again (the work), or -1 (a NaN or negative cost), -2 (costs this
+    cannot repair, see :data:`RATIO_MIN`, or the queue's space ran out: compute with
+    :func:`dijkstra`) or -3 (the goal's passability changed: call again with ``fresh``).
+
+    The repair: only cells whose step to their parent became dearer (or impassable) lose their
+    value, with every cell whose parent chain runs through them (their values may rise); those
+    cells, and every cell within one step of a cell whose cost changed (its steps may have
+    become cheaper), take the best value their neighbours offer, and a wavefront spreads the
+    lowered values from there. Why that is exactly the full computation: :func:`dijkstra`'s
+    field is the one solution of ``D[goal] = 0, D[v] = min over v's allowed steps of
+    fl(D[u] + step(u, v))`` (float addition is monotone and every step is long enough that
+    ``fl(d + step) > d``, so the least cell where two solutions differ would prove itself
+    wrong); the cells kept hold sums along real paths under the new costs, never below the
+    solution; and every cell whose value must fall is either seeded from a neighbour that holds
+    its final value or reached by the wavefront from one. The same argument frees the order of
+    the wavefront: it is a bucket queue (Dial's, buckets as wide as the cheapest step), two to
+    three times faster than a binary heap, with the same result. ``tests/test_field_repair.py``
+    checks it against :func:`dijkstra` on random sequences of changes."""
+    ny, nx = cost.shape
+    W = nx + 2
+    n = (ny + 2) * W
+    # No array is reassigned below: numba then keeps them in registers (growing the queue's
+    # arrays on demand made the wavefront five times slower).
+    near = marks[0]
+    invalid = marks[1]
+    seeds = idx[0]
+    stack = idx[1]
+    sidx = idx[2]
+    e_next = links[0]
+    e_cell = links[1]
+    cap = keys.shape[0]
+    # 1. The new costs in; their range; the cells within one step of a changed cost ("near").
+    ns = 0
+    lo = np.inf
+    hi = 0.0
+    for r in range(ny):
+        base = (r + 1) * W + 1
+        for c in range(nx):
+            v = cost[r, c]
+            if not v >= 0.0:
+                for s in range(ns):
+                    near[seeds[s]] = 0
+                return -1
+            i = base + c
+            pc[i] = v
+            if v < np.inf:
+                lo = min(lo, v)
+                hi = max(hi, v)
+            if fresh or v == old_pc[i]:
+                continue
+            for j in (i - W - 1, i - W, i - W + 1, i - 1, i, i + 1, i + W - 1, i + W, i + W + 1):
+                if near[j] == 0:
+                    near[j] = 1
+                    seeds[ns] = j
+                    ns += 1
+    status = 0
+    if not (pc[goal] < np.inf):
+        if fresh:
+            pd[:] = np.inf
+            pp[:] = -1
+        elif old_pc[goal] < np.inf:
+            status = -3
+        # else: impassable before and now, the field is inf everywhere already
+        status = -4 if status == 0 else status  # done: nothing reaches an impassable goal
+    elif not fresh and not (old_pc[goal] < np.inf):
+        status = -3
+    # Every step at least lo: the distances stay below n * hi * 2, whose spacing must be finer
+    # than half the shortest step for fl(d + step) > d.
+    elif not (lo > 0.0 and lo >= RATIO_MIN * hi) or n * hi * 2.0 * 2.0 ** -50 >= lo:
+        status = -2
+    if status != 0:
+        for s in range(ns):
+            near[seeds[s]] = 0
+        return 0 if status == -4 else status
+    D = (1, -1, W, -W, W + 1, W - 1, -W + 1, -W - 1)
+    sq = _SQRT2 * 0.5
+    # 2.-4. The cells whose values may rise lose them; the seeds of the wavefront.
+    m = 0
+    work = 0
+    if fresh:
+        pd[:] = np.inf
+        pp[:] = -1
+        pd[goal] = 0.0
+        skey[0] = 0.0
+        sidx[0] = goal
+        m = 1
+    else:
+        top = 0
+        for s in range(ns):
+            v = seeds[s]
+            if v == goal or not pd[v] < np.inf:
+                continue
+            u = pp[v]
+            if _padded_step(pc, u, v - u, W, sq) > _padded_step(old_pc, u, v - u, W, sq):
+                invalid[v] = 1
+                stack[top] = v
+                top += 1
+        while top > 0:  # the subtrees of the roots
+            top -= 1
+            u = stack[top]
+            pd[u] = np.inf
+            pp[u] = -1
+            work += 1
+            for q in range(8):
+                j = u + D[q]
+                if pp[j] == u and invalid[j] == 0:
+                    invalid[j] = 1
+                    stack[top] = j
+                    top += 1
+                    if near[j] == 0:  # a seed too
+                        near[j] = 1
+                        seeds[ns] = j
+                        ns += 1
+        for s in range(ns):
+            v = seeds[s]
+            near[v] = 0  # the marks left zero for the next call
+            invalid[v] = 0
+            if v == goal:
+                continue
+            if not pc[v] < np.inf:
+                pd[v] = np.inf
+                pp[v] = -1
+                continue
+            best = pd[v]
+            best_u = -1
+            for q in range(8):
+                u = v + D[q]
+                if not pd[u] < np.inf:
+                    continue
+                nd = pd[u] + _padded_step(pc, u, v - u, W, sq)
+                if nd < best:
+                    best = nd
+                    best_u = u
+            if best_u >= 0:
+                pd[v] = best
+                pp[v] = best_u
+                skey[m] = best
+                sidx[m] = v
+                m += 1
+    if m == 0:
+        return work
+    # 5. The wavefront: a circular bucket queue, buckets lo wide (no step is shorter, so a cell
+    # popped from the current bucket pushes its neighbours into later ones); the seeds, sorted,
+    # go in as the queue comes within one lap of them.
+    inv = 1.0 / lo
+    nb = int(math.ceil(_SQRT2 * hi * inv)) + 3
+    head = np.full(nb, -1, dtype=np.int64)
+    ne = 0
+    live = 0
+    order = np.argsort(skey[:m])
+    sp = 0
+    cur = int(math.floor(skey[order[0]] * inv))
+    while True:
+        while sp < m:  # the seeds within one lap of the current bucket
+            k = order[sp]
+            b = int(math.floor(skey[k] * inv))
+            if b >= cur + nb - 1:
+                break
+            if ne == cap:
+                return -2
+            e_cell[ne] = sidx[k]
+            keys[ne] = skey[k]
+            e_next[ne] = head[b % nb]
+            head[b % nb] = ne
+            ne += 1
+            live += 1
+            sp += 1
+        if live == 0:
+            if sp == m:
+                break
+            cur = int(math.floor(skey[order[sp]] * inv))
+            continue
+        slot = cur % nb
+        e = head[slot]
+        if e < 0:
+            cur += 1
+            continue
+        head[slot] = e_next[e]
+        live -= 1
+        u = e_cell[e]
+        d = keys[e]
+        if d > pd[u]:
+            continue  # lowered again since
+        work += 1
+        cu = pc[u]
+        for q in range(8):
+            v = u + D[q]
+            cv = pc[v]
+            if not cv < np.inf:
+                continue
+            if q >= 4:  # diagonal: both side cells must be passable (no corner cutting)
+                dr = W if q < 6 else -W
+                if not (pc[u + D[q] - dr] < np.inf and pc[u + dr] < np.inf):
+                    continue
+                nd = d + sq * (cu + cv)
+            else:
+                nd = d + 0.5 * (cu + cv)
+            if nd < pd[v]:
+                pd[v] = nd
+                pp[v] = u
+                if ne == cap:
+                    return -2
+                b = int(math.floor(nd * inv)) % nb
+                e_cell[ne] = v
+                keys[ne] = nd
+                e_next[ne] = head[b]
+                head[b] = ne
+                ne += 1
+                live += 1
+    return work
+
+
+@njit(cache=True, inline="always")
+def _padded_step(pc, u, d, W, sq):  # pragma: no cover - numba
+    """The cost of the step from the padded cell ``u`` to ``u + d`` (a neighbour), in
+    :func:`dijkstra`'s arithmetic (``sq`` is sqrt 2 / 2), ``inf`` where it is not allowed."""
+    cu = pc[u]
+    cv = pc[u + d]
+    if not (cu < np.inf and cv < np.inf):
+        return np.inf
+    if d == 1 or d == -1 or d == W or d == -W:
+        return 0.5 * (cu + cv)
+    dr = W if d > 1 else -W  # the row step of a diagonal (W + 1, W - 1, -W + 1, -W - 1)
+    if not (pc[u + d - dr] < np.inf and pc[u + dr] < np.inf):
+        return np.inf
+    return sq * (cu + cv)
 
 
 @njit(cache=True)
@@ -318,6 +571,13 @@ def cost_to_go(cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:
     The goal cell is 0 when passable; cells that cannot reach it, impassable cells, and every
     cell when the goal cell itself is impassable, are ``inf``. A Dijkstra wavefront with a binary
     heap, compiled with numba: O(n log n) in the number of cells."""
+    c, gr, gc = _checked(cost, goal_rc)
+    return dijkstra(c, gr, gc)
+
+
+def _checked(cost: np.ndarray, goal_rc: tuple[int, int]) -> tuple[np.ndarray, int, int]:
+    """``cost`` as a C-contiguous float64 array and the goal's (row, col), checked as
+    :func:`cost_to_go` documents; ``ValueError`` naming what is wrong."""
     c = np.ascontiguousarray(cost, dtype=np.float64)
     if c.ndim != 2:
         raise ValueError(f"cost: expected a 2-D array (ny, nx), got shape {c.shape}")
@@ -327,4 +587,74 @@ def cost_to_go(cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:
     ny, nx = c.shape
     if not (0 <= gr < ny and 0 <= gc < nx):
         raise ValueError(f"goal_rc: {goal_rc} lies outside the grid of shape {c.shape}")
-    return dijkstra(c, gr, gc)
+    return c, gr, gc
+
+
+class CostToGo:
+    """:func:`cost_to_go` kept between calls and repaired where the costs changed.
+
+    Each call with a cost array and a goal gives the field :func:`cost_to_go` would, bit for
+    bit; when the goal and the grid's shape are those of the last call, the last field is
+    repaired (:func:`repair_field`: only the cells a change can reach are computed again)
+    instead of computed over the whole grid. Why: the planner's costs change each step only
+    round the robot, where the sonars see, and the wavefront over the whole grid was most of
+    its step. The field returned is the caller's (a copy); the costs are copied too, so the
+    caller may change its array afterwards.
+
+    Diagnostics: ``full`` (fields computed afresh), ``repairs`` (fields repaired) and
+    ``repaired_cells`` (cells set again by the repairs, in all).
+    """
+
+    def __init__(self) -> None:
+        self._pc: np.ndarray | None = None  # padded costs, flat, of the field kept
+        self._spare: np.ndarray | None = None  # the other padded cost buffer
+        self._pd: np.ndarray | None = None  # padded field, flat
+        self._pp: np.ndarray | None = None  # padded parents, flat
+        self._scratch: tuple[np.ndarray, ...] = ()  # repair_field's scratch space
+        self._key: tuple[int, int, int, int] | None = None  # (ny, nx, goal row, goal col)
+        self.full = 0
+        self.repairs = 0
+        self.repaired_cells = 0
+
+    def __call__(self, cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:
+        """The cost-to-go field of ``cost (ny, nx)`` to ``goal_rc`` (see :func:`cost_to_go`)."""
+        c = np.ascontiguousarray(cost, dtype=np.float64)
+        if c.ndim != 2:
+            raise ValueError(f"cost: expected a 2-D array (ny, nx), got shape {c.shape}")
+        ny, nx = c.shape
+        gr, gc = (int(v) for v in goal_rc)
+        if not (0 <= gr < ny and 0 <= gc < nx):
+            raise ValueError(f"goal_rc: {goal_rc} lies outside the grid of shape {c.shape}")
+        key = (ny, nx, gr, gc)
+        fresh = key != self._key
+        if fresh:
+            size = (ny + 2) * (nx + 2)
+            if self._pc is None or self._pc.shape[0] != size:
+                self._scratch = (np.zeros((2, size), dtype=np.uint8),
+                                 np.empty((3, size), dtype=np.int64), np.empty(size),
+                                 np.empty((2, 9 * size + 16), dtype=np.int64),
+                                 np.empty(9 * size + 16))
+            self._pc = np.full(size, np.inf)
+            self._spare = np.full(size, np.inf)
+            self._pd = np.full(size, np.inf)
+            self._pp = np.full(size, -1, dtype=np.int64)
+            self._key = None  # until a field is made for it
+        goal = (gr + 1) * (nx + 2) + gc + 1
+        work = repair_field(c, self._pc, self._spare, self._pd, self._pp, goal, fresh,
+                            *self._scratch)
+        if work == -3:  # the goal's passability changed
+            fresh = True
+            work = repair_field(c, self._pc, self._spare, self._pd, self._pp, goal, True,
+                                *self._scratch)
+        if work < 0:  # NaN or negative costs (the message), or costs only dijkstra takes
+            self._key = None
+            self.full += 1
+            return cost_to_go(c, (gr, gc))
+        self._pc, self._spare = self._spare, self._pc
+        self._key = key
+        if fresh:
+            self.full += 1
+        else:
+            self.repairs += 1
+            self.repaired_cells += work
+        return self._pd.reshape(ny + 2, nx + 2)[1:-1, 1:-1].copy()

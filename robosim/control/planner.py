@@ -34,7 +34,7 @@ from robosim.control.field import (
     field_at,
     ray_fall,
 )
-from robosim.control.planner_field import clear_line, soft_field, stage_field
+from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
 from robosim.control.planner_memory import CellMemory, clip_cell
 from robosim.control.steering import SteeringParams
 from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN, E
@@ -212,6 +212,7 @@ class Planner:
         self._goal_rc: tuple[int, int] | None = None
         self._opened_at: tuple[int, int] | None = None  # the robot cell the field depends on
         self._field: np.ndarray | None = None
+        self.fields = StageFields()  # each stage's last field, repaired rather than recomputed
         self._clear: np.ndarray | None = None  # decided obstacle cells the field goes through
         self._plan_dec: np.ndarray | None = None  # the decisions the field was planned on
         self._unreachable_since: float | None = None
@@ -259,7 +260,8 @@ class Planner:
             self._raw = raw.copy()
             staged = stage_field(dec=dec, plan_dec=plan_dec, robot_rc=robot_rc, goal_rc=goal_rc,
                                  grid=grid, goal_xy=obs.goal_xy,
-                                 soft=mem.marked & ~mem.confirmed, p=self.p)
+                                 soft=mem.marked & ~mem.confirmed, p=self.p,
+                                 fields=self.fields)
             self.replans += staged.replans
             self.inflate_used, self.last_resort = staged.inflate_used, staged.last_resort
             self.held_used = staged.held_used
@@ -292,7 +294,8 @@ class Planner:
             # off; only once the robot stands at it (and it still holds) does the clock run.
             soft, breach_m, self.breach_inspected = soft_field(
                 obs=obs, robot_rc=robot_rc, dec=self._dec,
-                uninspected=self.memory.uninspected(self._dec), unknown_cost=p.unknown_cost)
+                uninspected=self.memory.uninspected(self._dec), unknown_cost=p.unknown_cost,
+                fields=self.fields)
             self.replans += 1
             self.breach_m = breach_m
             if breach_m <= max(BREACH_NEAR_M, 2.0 * cs) and self.breach_inspected:

@@ -12,6 +12,7 @@ import numpy as np
 
 from robosim.control.base import Observation
 from robosim.control.field import (
+    CostToGo,
     block_cells_for,
     cost_to_go,
     disc_offsets,
@@ -45,6 +46,40 @@ SOFT_OBSTACLE_COST = 50.0
 SOFT_UNINSPECTED_COST = 10.0
 
 
+class StageFields:
+    """The planner's cost-to-go fields kept from step to step, one :class:`CostToGo` per stage
+    (obstacle growth, held decisions or not, last resort) and one for the soft field: each
+    step's field is a repair of the same stage's last one, equal to it computed afresh (see
+    :func:`~robosim.control.field.repair_field`). Why per stage: a stage's costs change from
+    one step to the next only where the sonars saw, while two stages' costs differ
+    everywhere near an obstacle."""
+
+    def __init__(self) -> None:
+        self._by_stage: dict[tuple, CostToGo] = {}
+
+    def __call__(self, stage: tuple, cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:
+        """The cost-to-go of ``cost`` to ``goal_rc`` (:func:`cost_to_go`), for ``stage``."""
+        field = self._by_stage.get(stage)
+        if field is None:
+            field = self._by_stage[stage] = CostToGo()
+        return field(cost, goal_rc)
+
+    @property
+    def full(self) -> int:
+        """Fields computed afresh so far, over the stages."""
+        return sum(f.full for f in self._by_stage.values())
+
+    @property
+    def repairs(self) -> int:
+        """Fields repaired so far, over the stages."""
+        return sum(f.repairs for f in self._by_stage.values())
+
+    @property
+    def repaired_cells(self) -> int:
+        """Cells the repairs set again, over the stages."""
+        return sum(f.repaired_cells for f in self._by_stage.values())
+
+
 @dataclass(frozen=True)
 class StagedField:
     """A planned field, ``(ny, nx)`` cells of cost to the goal (inf: unreachable), and how it was
@@ -64,13 +99,15 @@ class StagedField:
 
 def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, int],
             goal_rc: tuple[int, int], grid: EvidenceGrid, goal_xy: tuple[float, float],
-            soft: np.ndarray, p: PlannerParams) -> StagedField:
+            soft: np.ndarray, p: PlannerParams,
+            fields: StageFields | None = None) -> StagedField:
     """Compute the field on ``plan_dec`` (the decisions with the held and the echo cells as
     obstacles; the band and the unconfirmed cells' cost on every stage) with the full
     obstacle growth (``p.block_m``), then less growth cell by cell down to none,
     until the robot's cell reaches the goal; failing that on the current decisions ``dec``
     with no growth, and last with the decided obstacle cells next to the robot and near the
-    goal opened."""
+    goal opened. With ``fields``, each stage's field is repaired from that stage's last one
+    (:class:`StageFields`: the same field, faster) instead of computed afresh."""
     band = inflate_cells_for(p.inflate_m, grid.cell_size_m)
     full = min(band, block_cells_for(p.block_m, grid.cell_size_m))
     stages = [(plan_dec, k, False) for k in range(full, -1, -1)]
@@ -98,7 +135,10 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
                 open_cells(cost, base, np.ones_like(obstacle), rc, near)
                 opened = True
             robot_dependent |= opened and rc == robot_rc
-        field = cost_to_go(cost, goal_rc)
+        if fields is None:
+            field = cost_to_go(cost, goal_rc)
+        else:
+            field = fields((k, stage_dec is plan_dec, last_resort), cost, goal_rc)
         replans += 1
         if np.isfinite(field[robot_rc]):
             break
@@ -109,17 +149,19 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
 
 
 def soft_field(*, obs: Observation, robot_rc: tuple[int, int], dec: np.ndarray,
-           uninspected: np.ndarray, unknown_cost: float) -> tuple[np.ndarray, float, bool]:
+           uninspected: np.ndarray, unknown_cost: float,
+           fields: StageFields | None = None) -> tuple[np.ndarray, float, bool]:
     """The field with every obstacle cell passable at :data:`SOFT_OBSTACLE_COST` (no growth),
     and the distance, metres, from the robot to the first obstacle cell on its steepest
-    descent: the cheapest breach of what closes the goal off (0 if there is none)."""
+    descent: the cheapest breach of what closes the goal off (0 if there is none). With
+    ``fields``, the field is repaired from the last soft field (see :func:`stage_field`)."""
     grid = obs.grid
     cost = traversal_cost(dec, inflate_cells=0, unknown_cost=unknown_cost)
     cost[~np.isfinite(cost)] = SOFT_OBSTACLE_COST
     far = uninspected
     cost[far] = SOFT_UNINSPECTED_COST
     goal_rc = clip_cell(grid, *obs.goal_xy)
-    soft = cost_to_go(cost, goal_rc)
+    soft = cost_to_go(cost, goal_rc) if fields is None else fields(("soft",), cost, goal_rc)
     r, c = first_blocked(soft, dec == OBSTACLE, robot_rc[0], robot_rc[1])
     inspected = bool(r < 0 or not far[r, c])
     if r < 0:

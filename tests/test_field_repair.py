@@ -1,0 +1,163 @@
+"""The planner's incremental cost-to-go: a field repaired after any sequence of cost changes
+equals the field computed afresh, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosim import evidence
+from robosim.control.field import RATIO_MIN, CostToGo, cost_to_go, dijkstra, traversal_cost
+
+E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
+#: Cell costs as the planner makes them: empty, unknown, empty or unknown in the band,
+#: an unconfirmed obstacle cell, impassable.
+COSTS = np.array([1.0, 2.0, 4.0, 5.0, 20.0, np.inf])
+
+
+def bits(a: np.ndarray) -> bytes:
+    return np.ascontiguousarray(a, dtype=np.float64).tobytes()
+
+
+def random_cost(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
+    p = rng.dirichlet(np.ones(len(COSTS)))
+    return rng.choice(COSTS, size=shape, p=p)
+
+
+def change(rng: np.random.Generator, cost: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    """One step's change: a disc round a random point re-drawn (what a ring of sonars does),
+    scattered cells, a wall drawn or erased, the goal's own cost, or nothing."""
+    c = cost.copy()
+    ny, nx = c.shape
+    kind = rng.integers(0, 7)
+    if kind == 0:  # a disc re-drawn
+        r0, c0 = rng.integers(0, ny), rng.integers(0, nx)
+        rad = rng.uniform(0.5, max(1.0, max(ny, nx) / 3))
+        rr, cc = np.mgrid[:ny, :nx]
+        disc = (rr - r0) ** 2 + (cc - c0) ** 2 <= rad ** 2
+        c[disc] = random_cost(rng, (int(disc.sum()),))
+    elif kind == 1:  # scattered cells
+        k = int(rng.integers(1, max(2, c.size // 10)))
+        c.flat[rng.integers(0, c.size, k)] = rng.choice(COSTS, k)
+    elif kind == 2:  # a wall, or a gap in one
+        r0 = rng.integers(0, ny)
+        a, b = sorted(rng.integers(0, nx, 2))
+        c[r0, a:b + 1] = np.inf if rng.random() < 0.6 else 1.0
+    elif kind == 3:  # the goal's cost (kept passable)
+        c[goal] = rng.choice(COSTS[:-1])
+    elif kind == 4:  # cells next to the goal closed or opened
+        r, q = goal
+        c[max(r - 1, 0):r + 2, max(q - 1, 0):q + 2] = rng.choice([1.0, np.inf])
+        c[goal] = 1.0
+    elif kind == 5:  # a single cell
+        c[rng.integers(0, ny), rng.integers(0, nx)] = rng.choice(COSTS)
+    return c
+
+
+def test_a_field_computed_afresh_is_dijkstras() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        shape = tuple(int(v) for v in rng.integers(1, 30, 2))
+        cost = random_cost(rng, shape)
+        goal = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
+        assert bits(CostToGo()(cost, goal)) == bits(dijkstra(cost, *goal))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_repaired_field_equals_the_field_computed_afresh(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    shape = tuple(int(v) for v in rng.integers(2, 45, 2))
+    goal = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
+    cost = random_cost(rng, shape)
+    cost[goal] = 1.0
+    field = CostToGo()
+    for _ in range(60):
+        got = field(cost, goal)
+        assert bits(got) == bits(cost_to_go(cost, goal))
+        cost = change(rng, cost, goal)
+    assert field.repairs > 40 and field.full >= 1
+    assert field.repaired_cells > 0
+
+
+def test_the_goal_closed_and_opened_and_moved_computes_afresh() -> None:
+    rng = np.random.default_rng(11)
+    cost = random_cost(rng, (20, 25))
+    goal = (3, 4)
+    cost[goal] = 1.0
+    field = CostToGo()
+    for new_goal, goal_cost in [((3, 4), np.inf), ((3, 4), np.inf), ((3, 4), 2.0),
+                                ((10, 10), 1.0)]:
+        cost = cost.copy()
+        cost[new_goal] = goal_cost
+        assert bits(field(cost, new_goal)) == bits(cost_to_go(cost, new_goal))
+    # Afresh: the first field (goal closed), the goal reopened, the goal moved; the second
+    # call (nothing changed) is a repair.
+    assert field.full == 3 and field.repairs == 1
+
+
+def test_the_caller_may_change_its_arrays_afterwards() -> None:
+    cost = np.ones((10, 10))
+    field = CostToGo()
+    first = field(cost, (0, 0))
+    kept = first.copy()
+    cost[5, :8] = np.inf  # the caller's array changed in place
+    first[:] = -1.0  # and the field handed out
+    again = field(cost, (0, 0))
+    assert bits(again) == bits(cost_to_go(cost, (0, 0)))
+    field2 = CostToGo()
+    field2(np.ones((10, 10)), (0, 0))
+    assert bits(field2(np.ones((10, 10)), (0, 0))) == bits(kept)
+
+
+def test_bad_costs_are_refused_as_cost_to_go_refuses_them() -> None:
+    field = CostToGo()
+    field(np.ones((4, 4)), (0, 0))
+    bad = np.ones((4, 4))
+    bad[2, 2] = np.nan
+    with pytest.raises(ValueError, match="no NaN"):
+        field(bad, (0, 0))
+    bad[2, 2] = -1.0
+    with pytest.raises(ValueError, match=">= 0"):
+        field(bad, (0, 0))
+    with pytest.raises(ValueError, match="outside"):
+        field(np.ones((4, 4)), (4, 0))
+    assert bits(field(np.ones((4, 4)), (0, 0))) == bits(cost_to_go(np.ones((4, 4)), (0, 0)))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_repairs_on_the_planners_own_costs(seed: int) -> None:
+    """Decisions that change round a moving point, made into costs as the planner makes them
+    (obstacle growth, the band, soft cells): every repaired field equals the fresh one."""
+    rng = np.random.default_rng(100 + seed)
+    ny, nx = 40, 48
+    dec = np.full((ny, nx), U, dtype=np.int8)
+    goal = (int(rng.integers(0, ny)), int(rng.integers(0, nx)))
+    fields = {k: CostToGo() for k in (0, 1, 2)}
+    r0, c0 = ny / 2, nx / 2
+    rr, cc = np.mgrid[:ny, :nx]
+    for _ in range(40):
+        r0 = float(np.clip(r0 + rng.normal(0, 2), 0, ny - 1))
+        c0 = float(np.clip(c0 + rng.normal(0, 2), 0, nx - 1))
+        seen = (rr - r0) ** 2 + (cc - c0) ** 2 <= rng.uniform(4, 12) ** 2
+        dec[seen] = rng.choice([E, OB, U], size=int(seen.sum()), p=[0.7, 0.2, 0.1])
+        soft = rng.random((ny, nx)) < 0.3
+        for k, field in fields.items():
+            cost = traversal_cost(dec, inflate_cells=k, unknown_cost=2.0, band_cells=2,
+                                  band_cost=3.0, soft=soft, soft_cost=20.0)
+            cost[goal] = 1.0
+            assert bits(field(cost, goal)) == bits(cost_to_go(cost, goal))
+
+
+@pytest.mark.parametrize("low", [0.0, 1e-9, RATIO_MIN / 2])
+def test_costs_the_repair_cannot_take_are_computed_by_dijkstra(low: float) -> None:
+    """Zero costs (steps that add nothing: the field is no longer the one fixed point) and
+    ranges wider than RATIO_MIN (too many buckets) go to dijkstra, every call."""
+    rng = np.random.default_rng(3)
+    cost = random_cost(rng, (15, 17))
+    goal = (7, 8)
+    field = CostToGo()
+    for _ in range(5):
+        cost = change(rng, cost, goal)
+        cost[rng.integers(0, 15), rng.integers(0, 17)] = low
+        assert bits(field(cost, goal)) == bits(dijkstra(cost, *goal))
+    assert field.repairs == 0 and field.full == 5
