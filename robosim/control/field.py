@@ -12,6 +12,7 @@ import; the numba kernels compile (or load from numba's cache) on first call.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -36,6 +37,9 @@ __all__ = [
 ]
 
 _SQRT2 = math.sqrt(2.0)
+#: The lowest and highest decision code: they are consecutive integers, so a range holds them.
+_CODES_RUN = (min(EMPTY, OBSTACLE, UNKNOWN), max(EMPTY, OBSTACLE, UNKNOWN))
+assert sorted((EMPTY, OBSTACLE, UNKNOWN)) == list(range(_CODES_RUN[0], _CODES_RUN[1] + 1))
 
 
 # --- compiled kernels ---------------------------------------------------------------------------
@@ -471,11 +475,19 @@ def first_blocked(field, blocked, r, c):  # pragma: no cover - numba
 def disc_offsets(radius_cells: int) -> np.ndarray:
     """Offsets ``(k, 2)`` (rows, cols) of the cells whose centres lie within ``radius_cells``
     cell widths of a cell's centre, the cell itself included."""
-    r = int(radius_cells)
+    return _disc_offsets(int(radius_cells)).copy()
+
+
+@functools.lru_cache(maxsize=32)
+def _disc_offsets(r: int) -> np.ndarray:
+    """:func:`disc_offsets`, made once per radius and read-only: the planner asks for the same
+    few discs every step (two to four times), and making one cost more than using it."""
     d = np.arange(-r, r + 1)
     di, dj = np.meshgrid(d, d, indexing="ij")
     keep = di**2 + dj**2 <= r * r
-    return np.ascontiguousarray(np.stack([di[keep], dj[keep]], axis=1).astype(np.int64))
+    out = np.ascontiguousarray(np.stack([di[keep], dj[keep]], axis=1).astype(np.int64))
+    out.setflags(write=False)
+    return out
 
 
 def inflate_cells_for(inflate_m: float, cell_size_m: float) -> int:
@@ -532,7 +544,13 @@ def traversal_cost(decisions: np.ndarray, *, inflate_cells: int, unknown_cost: f
     dec = np.asarray(decisions)
     if dec.ndim != 2:
         raise ValueError(f"decisions: expected a 2-D array (ny, nx), got shape {dec.shape}")
-    if not np.isin(dec, (EMPTY, OBSTACLE, UNKNOWN)).all():
+    if dec.dtype == np.int8:
+        # The grid's own decisions: two reductions instead of np.isin's sort (a tenth of the
+        # cost); the codes are the integers 0, 1, 2 (_CODES_RUN), so a range check suffices.
+        bad = dec.size > 0 and (dec.min() < _CODES_RUN[0] or dec.max() > _CODES_RUN[1])
+    else:
+        bad = not np.isin(dec, (EMPTY, OBSTACLE, UNKNOWN)).all()
+    if bad:
         raise ValueError("decisions: values must be evidence.EMPTY, OBSTACLE or UNKNOWN")
     k = int(inflate_cells)
     if k != inflate_cells or k < 0:
@@ -547,16 +565,55 @@ def traversal_cost(decisions: np.ndarray, *, inflate_cells: int, unknown_cost: f
         raise ValueError(f"soft_cost: must be >= 1 (inf allowed), got {soft_cost}")
     if soft is not None and np.shape(soft) != dec.shape:
         raise ValueError(f"soft: expected shape {dec.shape}, got {np.shape(soft)}")
-    cost = np.where(dec == UNKNOWN, float(unknown_cost), 1.0)
-    obstacle = np.ascontiguousarray(dec == OBSTACLE)
-    hard = obstacle if soft is None else np.ascontiguousarray(obstacle & ~np.asarray(soft))
-    blocked = inflate_blocked(hard, disc_offsets(k)) if k > 0 else hard
-    if band_cells > 0 and band_cost > 0.0:
-        cost[inflate_blocked(obstacle, disc_offsets(int(band_cells)))] += band_cost
-    if soft is not None:
-        cost[obstacle & ~hard] = soft_cost
-    cost[blocked] = np.inf
+    # One compiled pass (what were ten whole-grid numpy operations): the same values.
+    band = int(band_cells) if band_cells > 0 and band_cost > 0.0 else 0
+    cost = np.empty(dec.shape)
+    _traversal_cost(np.ascontiguousarray(dec, dtype=np.int8), float(unknown_cost),
+                    _disc_offsets(k), _disc_offsets(band), band > 0, float(band_cost),
+                    np.zeros((1, 1), dtype=np.bool_) if soft is None
+                    else np.ascontiguousarray(soft, dtype=np.bool_),
+                    soft is not None, float(soft_cost), cost)
     return cost
+
+
+@njit(cache=True)
+def _traversal_cost(dec, unknown_cost, grow, band_offsets, use_band, band_cost, soft, use_soft,
+                    soft_cost, out):  # pragma: no cover - numba
+    """:func:`traversal_cost`'s arithmetic, into ``out``: 1 or ``unknown_cost``, plus
+    ``band_cost`` within ``band_offsets`` of an obstacle cell (if ``use_band``), ``soft_cost``
+    on the obstacle cells where ``soft`` holds (if ``use_soft``), ``inf`` within ``grow`` of
+    the other obstacle cells, in that order of precedence (numpy's order of assignment)."""
+    ny, nx = dec.shape
+    banded = np.zeros((ny, nx), dtype=np.bool_)
+    blocked = np.zeros((ny, nx), dtype=np.bool_)
+    for r in range(ny):
+        for c in range(nx):
+            if dec[r, c] != OBSTACLE:
+                continue
+            if use_band:
+                for k in range(band_offsets.shape[0]):
+                    rr = r + band_offsets[k, 0]
+                    cc = c + band_offsets[k, 1]
+                    if 0 <= rr < ny and 0 <= cc < nx:
+                        banded[rr, cc] = True
+            if use_soft and soft[r, c]:
+                continue
+            for k in range(grow.shape[0]):
+                rr = r + grow[k, 0]
+                cc = c + grow[k, 1]
+                if 0 <= rr < ny and 0 <= cc < nx:
+                    blocked[rr, cc] = True
+    for r in range(ny):
+        for c in range(nx):
+            d = dec[r, c]
+            v = unknown_cost if d == UNKNOWN else 1.0
+            if banded[r, c]:
+                v = v + band_cost
+            if use_soft and d == OBSTACLE and soft[r, c]:
+                v = soft_cost
+            if blocked[r, c]:
+                v = np.inf
+            out[r, c] = v
 
 
 def cost_to_go(cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:

@@ -13,9 +13,9 @@ import numpy as np
 from robosim.control.base import Observation
 from robosim.control.field import (
     CostToGo,
+    _disc_offsets,
     block_cells_for,
     cost_to_go,
-    disc_offsets,
     first_blocked,
     inflate_cells_for,
     traversal_cost,
@@ -114,24 +114,27 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
     if not np.array_equal(plan_dec, dec):
         stages.append((dec, 0, False))
     stages.append((dec, 0, True))
-    goal_near = near_goal(grid, goal_rc, goal_xy)
     replans = 0
     for stage_dec, k, last_resort in stages:
-        obstacle = stage_dec == OBSTACLE
-        # The cost of an opened cell: its own, or an unknown cell's for an obstacle cell.
-        base = np.where(stage_dec == EMPTY, 1.0, p.unknown_cost)
         cost = traversal_cost(stage_dec, inflate_cells=k, unknown_cost=p.unknown_cost,
                               band_cells=band, band_cost=p.near_cost,
                               soft=soft,
                               soft_cost=p.unconfirmed_cost)
         robot_dependent = False
+        # Made only when a cell is opened (most steps open none): whole-grid arrays.
+        base = obstacle = None
         for rc in (robot_rc, goal_rc):
             opened = False
-            if not np.isfinite(cost[rc]):
-                open_cells(cost, base, ~obstacle, rc, disc_offsets(k))
+            blocked_rc = not np.isfinite(cost[rc])
+            if (blocked_rc or last_resort) and base is None:
+                obstacle = stage_dec == OBSTACLE
+                # The cost of an opened cell: its own, or an unknown cell's for an obstacle cell.
+                base = np.where(stage_dec == EMPTY, 1.0, p.unknown_cost)
+            if blocked_rc:
+                open_cells(cost, base, ~obstacle, rc, _disc_offsets(k))
                 opened = True
             if last_resort:
-                near = SQUARE3 if rc == robot_rc else goal_near
+                near = SQUARE3 if rc == robot_rc else near_goal(grid, goal_rc, goal_xy)
                 open_cells(cost, base, np.ones_like(obstacle), rc, near)
                 opened = True
             robot_dependent |= opened and rc == robot_rc

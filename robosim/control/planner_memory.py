@@ -8,13 +8,14 @@ an echo from close by confirmed them (see :class:`~robosim.control.planner.Plann
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from robosim import pioneer
+from robosim._jit import njit
 from robosim.control.base import Observation
-from robosim.control.field import inflate_blocked
 from robosim.evidence.base import EMPTY, OBSTACLE
 from robosim.evidence.grid import EvidenceGrid
 
@@ -31,11 +32,152 @@ SQUARE3 = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).resha
 
 
 
+@functools.lru_cache(maxsize=64)
+def _arc_samples(div: float, n_across: int, depth: float,
+                 step: float) -> tuple[np.ndarray, np.ndarray]:
+    """The offsets of :meth:`CellMemory.update_confirmed`'s samples: ``n_across`` angles
+    (rad) across a beam of divergence ``div``, and ranges (m) through the occupied band of
+    half-depth ``depth`` every ``step`` or less, then :data:`CONFIRM_BEYOND_M` (the confirming
+    arc, last). Made once per set of values (read-only): they change only with the longest
+    echo's sample count."""
+    across = np.linspace(-div / 2.0, div / 2.0, n_across)
+    along = np.linspace(-depth, depth, max(3, math.ceil(2.0 * depth / step) + 1) | 1)
+    along = np.append(along, CONFIRM_BEYOND_M)
+    across.setflags(write=False)
+    along.setflags(write=False)
+    return across, along
+
+
+@njit(cache=True)
+def _visit(visited, raw, r0, c0, x, y, x0, y0, cs):  # pragma: no cover - numba
+    """:meth:`CellMemory.update_visited`'s marking, compiled (numpy's cost on nine cells was
+    most of it): the cells of the 3 x 3 block round (r0, c0) whose centres lie within half a
+    cell of (x, y), metres, and (r0, c0) itself; whether a newly marked one is not empty."""
+    ny, nx = visited.shape
+    changed = False
+    for r in range(r0 - 1, r0 + 2):
+        for c in range(c0 - 1, c0 + 2):
+            if r < 0 or r >= ny or c < 0 or c >= nx:
+                continue
+            # grid.cell_center's arithmetic; math.hypot compiles to the C library's hypot,
+            # numpy's too (Python's own math.hypot rounds differently).
+            cx = x0 + (c + 0.5) * cs
+            cy = y0 + (r + 0.5) * cs
+            if not (math.hypot(cx - x, cy - y) <= cs / 2.0 or (r == r0 and c == c0)):
+                continue
+            if not visited[r, c] and raw[r, c] != EMPTY:
+                changed = True
+            visited[r, c] = True
+    return changed
+
+
+@njit(cache=True)
+def _any_new(before, after, raw):  # pragma: no cover - numba
+    """Whether a cell set in ``after`` but not in ``before`` is not decided empty."""
+    for r in range(raw.shape[0]):
+        for c in range(raw.shape[1]):
+            if after[r, c] and not before[r, c] and raw[r, c] != EMPTY:
+                return True
+    return False
+
+
+@njit(cache=True)
+def _echo_cells(out, pts, x, y, reach, x0, y0, cs):  # pragma: no cover - numba
+    """:meth:`CellMemory.echo_cells`'s marking, into ``out``: the cells (grid.cell_of's
+    arithmetic) of the points within ``reach`` (m, the C library's hypot, as numpy's) of
+    (x, y); NaN points are never within."""
+    ny, nx = out.shape
+    for k in range(pts.shape[0]):
+        px, py = pts[k, 0], pts[k, 1]
+        if not math.hypot(px - x, py - y) <= reach:
+            continue
+        col = math.floor((px - x0) / cs)
+        row = math.floor((py - y0) / cs)
+        if 0 <= row < ny and 0 <= col < nx:
+            out[row, col] = True
+
+
+@njit(cache=True)
+def _update_held(dec, held, empty_since, time_s, release_s):  # pragma: no cover - numba
+    """:meth:`CellMemory.update_held`'s arithmetic, in place, cell by cell: ``empty_since``
+    becomes ``min(empty_since, time_s)`` where the cell is decided empty, else ``inf``; a cell
+    is released once it has been empty ``release_s`` (seconds) and held while an obstacle."""
+    for r in range(dec.shape[0]):
+        for c in range(dec.shape[1]):
+            d = dec[r, c]
+            if d == EMPTY:
+                since = min(empty_since[r, c], time_s)
+                empty_since[r, c] = since
+                if time_s - since >= release_s:
+                    held[r, c] = False
+            else:
+                empty_since[r, c] = np.inf
+            if d == OBSTACLE:
+                held[r, c] = True
+
+
+@njit(cache=True)
+def _update_confirmed(dec, carved, marked, confirmed, inspected, r, px, py, ca, sa, along,
+                      confirm_m, inspect_m, x0, y0, cs):  # pragma: no cover - numba
+    """:meth:`CellMemory.update_confirmed`'s work, in place, compiled (it was a tenth of the
+    planner's step in numpy): per echo ``k`` (range ``r[k]``, sonar at ``px[k], py[k]``, m),
+    the points at the ranges ``r[k] + along[j]`` in the directions of cosines ``ca[k, i]`` and
+    sines ``sa[k, i]``, computed in numpy's order (``px + rr * ca``); the last ``along`` is the
+    confirming arc. Returns whether the unconfirmed obstacle cells changed."""
+    ny, nx = dec.shape
+    before = np.empty((ny, nx), dtype=np.bool_)
+    for row in range(ny):
+        for col in range(nx):
+            d = dec[row, col]
+            before[row, col] = d == OBSTACLE and marked[row, col] and not confirmed[row, col]
+            # Confirmation and inspection are lost only to proof of free space: a wall's cell
+            # that a grazing beam turns empty for a step is still the wall seen up close.
+            if carved[row, col]:
+                confirmed[row, col] = False
+                inspected[row, col] = False
+            if d == EMPTY:
+                marked[row, col] = False
+    last = along.shape[0] - 1
+    for k in range(r.shape[0]):
+        near = r[k] <= confirm_m
+        close = r[k] <= inspect_m
+        for i in range(ca.shape[1]):
+            prev_r, prev_c = -1, -1
+            for j in range(along.shape[0]):
+                rr = r[k] + along[j]
+                col = math.floor((px[k] + rr * ca[k, i] - x0) / cs)
+                row = math.floor((py[k] + rr * sa[k, i] - y0) / cs)
+                if row < 0 or row >= ny or col < 0 or col >= nx:
+                    continue
+                if j == last and near:  # confirmed: only the cells of the arc beyond the echo
+                    confirmed[row, col] = True
+                    if close:
+                        inspected[row, col] = True
+                if row == prev_r and col == prev_c:
+                    continue  # the samples are half a cell apart: its block is marked already
+                prev_r, prev_c = row, col
+                # The model credits every cell that reaches into the beam, by up to half a
+                # cell beyond the sampled cone and band: a cell round each sample is marked.
+                for rr2 in range(max(row - 1, 0), min(row + 2, ny)):
+                    for cc2 in range(max(col - 1, 0), min(col + 2, nx)):
+                        marked[rr2, cc2] = True
+    for row in range(ny):
+        for col in range(nx):
+            now = dec[row, col] == OBSTACLE and marked[row, col] and not confirmed[row, col]
+            if now != before[row, col]:
+                return True
+    return False
+
+
 def clip_cell(grid: EvidenceGrid, x: float, y: float) -> tuple[int, int]:
     """(row, col) of the cell holding (x, y), metres, clipped into the grid."""
-    r, c = grid.cell_of(x, y)
+    # grid.cell_of's arithmetic on floats (the same floor of the same quotient), without
+    # numpy's cost on scalars: the planner asks for a cell several times a step.
+    cs = grid.cell_size_m
+    r = math.floor((float(y) - grid.y_min_m) / cs)
+    c = math.floor((float(x) - grid.x_min_m) / cs)
     ny, nx = grid.shape
-    return int(np.clip(r, 0, ny - 1)), int(np.clip(c, 0, nx - 1))
+    return min(max(r, 0), ny - 1), min(max(c, 0), nx - 1)
 
 
 class CellMemory:
@@ -69,16 +211,9 @@ class CellMemory:
         if self.visited is None or self.visited.shape != raw.shape:
             self.visited = np.zeros(raw.shape, dtype=bool)
         r0, c0 = clip_cell(grid, obs.x_m, obs.y_m)
-        rows, cols = r0 + SQUARE3[:, 0], c0 + SQUARE3[:, 1]
-        ok = grid.inside(rows, cols)
-        rows, cols = rows[ok], cols[ok]
-        x, y = grid.cell_center(rows, cols)
-        near = np.hypot(x - obs.x_m, y - obs.y_m) <= grid.cell_size_m / 2.0
-        near |= (rows == r0) & (cols == c0)
-        rows, cols = rows[near], cols[near]
-        new = ~self.visited[rows, cols]
-        self.visited[rows, cols] = True
-        return bool((new & (raw[rows, cols] != EMPTY)).any())
+        return _visit(self.visited, np.ascontiguousarray(raw), r0, c0, float(obs.x_m),
+                      float(obs.y_m), float(grid.x_min_m), float(grid.y_min_m),
+                      float(grid.cell_size_m))
 
     def update_carved(self, obs: Observation, raw: np.ndarray) -> bool:
         """Mark the cells lying wholly inside the empty zone of one of this step's readings
@@ -96,8 +231,7 @@ class CellMemory:
             self.carved = np.zeros(raw.shape, dtype=bool)
         before = self.carved.copy()
         obs.grid.mark_clear(self.carved, obs.sonar_poses, obs.ranges_m)
-        new = self.carved & ~before
-        return bool((new & (raw != EMPTY)).any())
+        return _any_new(before, self.carved, np.ascontiguousarray(raw))
 
     def echo_cells(self, obs: Observation) -> np.ndarray:
         """The cells, ``(ny, nx)`` bool, holding a remembered echo point within ``echo_block_m``
@@ -107,10 +241,8 @@ class CellMemory:
         pts = np.asarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)
         if self.echo_block_m <= 0.0 or len(pts) == 0:
             return out
-        near = np.hypot(pts[:, 0] - obs.x_m, pts[:, 1] - obs.y_m) <= self.echo_block_m
-        rows, cols = grid.cell_of(pts[near, 0], pts[near, 1])
-        ok = grid.inside(rows, cols)
-        out[rows[ok], cols[ok]] = True
+        _echo_cells(out, pts, float(obs.x_m), float(obs.y_m), float(self.echo_block_m),
+                    float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m))
         return out
 
     def update_confirmed(self, obs: Observation, dec: np.ndarray) -> bool:
@@ -132,14 +264,6 @@ class CellMemory:
             self.confirmed = np.zeros(dec.shape, dtype=bool)
             self.marked = np.zeros(dec.shape, dtype=bool)
             self.inspected = np.zeros(dec.shape, dtype=bool)
-        obstacle = dec == OBSTACLE
-        before = obstacle & self.marked & ~self.confirmed
-        empty = dec == EMPTY
-        # Confirmation and inspection are lost only to proof of free space: a wall's cell that
-        # a grazing beam turns empty for a step is still the wall seen up close.
-        self.confirmed &= ~self.carved
-        self.marked &= ~empty
-        self.inspected &= ~self.carved
         r = np.asarray(obs.ranges_m, dtype=np.float64)
         poses = np.asarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
         ok = np.isfinite(r)
@@ -151,31 +275,18 @@ class CellMemory:
             step = grid.cell_size_m / 2.0  # metres between the points, across and along
             r_max = float(r[ok].max())
             n_across = max(3, math.ceil(div * r_max / step) + 1)
-            across = np.linspace(-div / 2.0, div / 2.0, n_across)
-            along = np.linspace(-depth, depth, max(3, math.ceil(2.0 * depth / step) + 1) | 1)
-            along = np.append(along, CONFIRM_BEYOND_M)  # the confirming arc, last
-            rr = r[ok][:, None, None] + along[None, None, :]
-            a = poses[ok, 2][:, None, None] + across[None, :, None]
-            x = poses[ok, 0][:, None, None] + rr * np.cos(a)
-            y = poses[ok, 1][:, None, None] + rr * np.sin(a)
-            near = np.broadcast_to((r[ok] <= self.confirm_m)[:, None, None], x.shape)
-            # Confirmed: only the cells the arc just beyond the echo's range crosses.
-            mid = np.zeros(x.shape, dtype=bool)
-            mid[:, :, -1] = True
-            rows, cols = grid.cell_of(x.ravel(), y.ravel())
-            inside = grid.inside(rows, cols)
-            near = near.ravel()
-            sel = inside & near & mid.ravel()
-            self.confirmed[rows[sel], cols[sel]] = True
-            close = np.broadcast_to((r[ok] <= self.inspect_m)[:, None, None], x.shape)
-            sel &= close.ravel()
-            self.inspected[rows[sel], cols[sel]] = True
-            # The model credits every cell that reaches into the beam, by up to half a cell
-            # beyond the sampled cone and band: a cell round each sample is marked too.
-            step_marks = np.zeros(dec.shape, dtype=bool)
-            step_marks[rows[inside], cols[inside]] = True
-            self.marked |= inflate_blocked(step_marks, SQUARE3)
-        return not np.array_equal(before, obstacle & self.marked & ~self.confirmed)
+            across, along = _arc_samples(div, n_across, depth, step)
+            a = poses[ok, 2][:, None] + across[None, :]
+            ca, sa = np.cos(a), np.sin(a)
+            r, px, py = r[ok], poses[ok, 0].copy(), poses[ok, 1].copy()
+        else:
+            ca = sa = np.zeros((0, 0))
+            r = px = py = along = np.zeros(0)
+        return _update_confirmed(np.ascontiguousarray(dec), self.carved, self.marked,
+                                 self.confirmed, self.inspected, r, px, py, ca, sa, along,
+                                 float(self.confirm_m), float(self.inspect_m),
+                                 float(grid.x_min_m), float(grid.y_min_m),
+                                 float(grid.cell_size_m))
 
     def unconfirmed(self, decisions: np.ndarray) -> np.ndarray:
         """The obstacle cells of ``decisions`` that echoes marked but none confirmed,
@@ -199,11 +310,10 @@ class CellMemory:
         unknown (the conflict goes to E ∪ O), and a coarse cell that a wall only crosses flips
         between obstacle, unknown and empty from one reading to the next; planning on every flip
         would open and close a way through the wall, and the robot would dither at it."""
-        obstacle = dec == OBSTACLE
-        empty = dec == EMPTY
         if self.held is None or self.held.shape != dec.shape:
-            self.held = obstacle
+            self.held = dec == OBSTACLE
             self.empty_since = np.full(dec.shape, np.inf)
-        self.empty_since = np.where(empty, np.minimum(self.empty_since, time_s), np.inf)
-        released = empty & (time_s - self.empty_since >= HOLD_RELEASE_S - 1e-9)
-        self.held = obstacle | (self.held & ~released)
+        # One compiled pass in place of six whole-grid numpy operations, the same values.
+        self.held = self.held.copy()  # a new array each step: a caller may keep the last one
+        _update_held(np.ascontiguousarray(dec), self.held, self.empty_since, float(time_s),
+                     HOLD_RELEASE_S - 1e-9)

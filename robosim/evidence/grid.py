@@ -454,6 +454,9 @@ class EvidenceGrid:
         self._m = np.moveaxis(plane_masses((ny, nx)), -1, 0)
         self._planes = self._m.view()  # what `planes` shows: one read-only view, made once
         self._planes.setflags(write=False)
+        # What `masses` shows, made once too: the controllers read it every step.
+        self._masses = np.moveaxis(self._m, 0, -1)
+        self._masses.setflags(write=False)
         # The decisions, kept up to date cell by cell as readings are fused: a controller reads
         # them every step, and recomputing them over a large grid would cost more than the step.
         self._dec = np.full((ny, nx), UNKNOWN, dtype=np.int8)
@@ -484,9 +487,7 @@ class EvidenceGrid:
     def masses(self) -> np.ndarray:
         """A read-only view of the masses ``(ny, nx, 3)`` (no copy; see :meth:`copy_masses`),
         stored as planes (see :func:`robosim.evidence.base.plane_masses`)."""
-        view = np.moveaxis(self._m, 0, -1)
-        view.setflags(write=False)
-        return view
+        return self._masses
 
     @property
     def planes(self) -> np.ndarray:

@@ -1,0 +1,241 @@
+"""The planner's compiled cell memory and traversal cost against their numpy twins, bit for bit.
+
+The numpy code below is the planner's as it was before it was compiled (kept here as the
+reference): on random grids and random sequences of readings the compiled code must leave the
+same memory and give the same costs and answers, so that the planner's runs stay the same.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robosim import pioneer
+from robosim.control.base import Observation
+from robosim.control.field import disc_offsets, inflate_blocked, traversal_cost
+from robosim.control.planner_memory import (
+    CONFIRM_BEYOND_M,
+    HOLD_RELEASE_S,
+    SQUARE3,
+    CellMemory,
+    clip_cell,
+)
+from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN
+from robosim.evidence.grid import EvidenceGrid
+
+STEPS = 40
+
+
+# --- the numpy twins ----------------------------------------------------------------------------
+
+
+def ref_clip_cell(grid: EvidenceGrid, x: float, y: float) -> tuple[int, int]:
+    r, c = grid.cell_of(x, y)
+    ny, nx = grid.shape
+    return int(np.clip(r, 0, ny - 1)), int(np.clip(c, 0, nx - 1))
+
+
+def ref_traversal_cost(dec: np.ndarray, *, inflate_cells: int, unknown_cost: float,
+                       band_cells: int = 0, band_cost: float = 0.0,
+                       soft: np.ndarray | None = None, soft_cost: float = math.inf) -> np.ndarray:
+    k = int(inflate_cells)
+    cost = np.where(dec == UNKNOWN, float(unknown_cost), 1.0)
+    obstacle = np.ascontiguousarray(dec == OBSTACLE)
+    hard = obstacle if soft is None else np.ascontiguousarray(obstacle & ~np.asarray(soft))
+    blocked = inflate_blocked(hard, disc_offsets(k)) if k > 0 else hard
+    if band_cells > 0 and band_cost > 0.0:
+        cost[inflate_blocked(obstacle, disc_offsets(int(band_cells)))] += band_cost
+    if soft is not None:
+        cost[obstacle & ~hard] = soft_cost
+    cost[blocked] = np.inf
+    return cost
+
+
+class RefMemory(CellMemory):
+    """CellMemory's update methods as numpy code (the reference)."""
+
+    def update_visited(self, obs: Observation, raw: np.ndarray) -> bool:
+        grid = obs.grid
+        if self.visited is None or self.visited.shape != raw.shape:
+            self.visited = np.zeros(raw.shape, dtype=bool)
+        r0, c0 = ref_clip_cell(grid, obs.x_m, obs.y_m)
+        rows, cols = r0 + SQUARE3[:, 0], c0 + SQUARE3[:, 1]
+        ok = grid.inside(rows, cols)
+        rows, cols = rows[ok], cols[ok]
+        x, y = grid.cell_center(rows, cols)
+        near = np.hypot(x - obs.x_m, y - obs.y_m) <= grid.cell_size_m / 2.0
+        near |= (rows == r0) & (cols == c0)
+        rows, cols = rows[near], cols[near]
+        new = ~self.visited[rows, cols]
+        self.visited[rows, cols] = True
+        return bool((new & (raw[rows, cols] != EMPTY)).any())
+
+    def update_carved(self, obs: Observation, raw: np.ndarray) -> bool:
+        if self.carved is None or self.carved.shape != raw.shape:
+            self.carved = np.zeros(raw.shape, dtype=bool)
+        before = self.carved.copy()
+        obs.grid.mark_clear(self.carved, obs.sonar_poses, obs.ranges_m)
+        new = self.carved & ~before
+        return bool((new & (raw != EMPTY)).any())
+
+    def echo_cells(self, obs: Observation) -> np.ndarray:
+        grid = obs.grid
+        out = np.zeros(grid.shape, dtype=bool)
+        pts = np.asarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)
+        if self.echo_block_m <= 0.0 or len(pts) == 0:
+            return out
+        near = np.hypot(pts[:, 0] - obs.x_m, pts[:, 1] - obs.y_m) <= self.echo_block_m
+        rows, cols = grid.cell_of(pts[near, 0], pts[near, 1])
+        ok = grid.inside(rows, cols)
+        out[rows[ok], cols[ok]] = True
+        return out
+
+    def update_confirmed(self, obs: Observation, dec: np.ndarray) -> bool:
+        grid = obs.grid
+        if self.confirmed is None or self.confirmed.shape != dec.shape:
+            self.confirmed = np.zeros(dec.shape, dtype=bool)
+            self.marked = np.zeros(dec.shape, dtype=bool)
+            self.inspected = np.zeros(dec.shape, dtype=bool)
+        obstacle = dec == OBSTACLE
+        before = obstacle & self.marked & ~self.confirmed
+        empty = dec == EMPTY
+        self.confirmed &= ~self.carved
+        self.marked &= ~empty
+        self.inspected &= ~self.carved
+        r = np.asarray(obs.ranges_m, dtype=np.float64)
+        poses = np.asarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
+        ok = np.isfinite(r)
+        if ok.any():
+            model = getattr(grid, "model", None)
+            div = float(getattr(model, "divergence_rad",
+                                math.radians(pioneer.SONAR_DIVERGENCE_DEG)))
+            depth = float(getattr(model, "eps_m", 0.2)) + grid.cell_size_m / 2.0
+            step = grid.cell_size_m / 2.0
+            r_max = float(r[ok].max())
+            n_across = max(3, math.ceil(div * r_max / step) + 1)
+            across = np.linspace(-div / 2.0, div / 2.0, n_across)
+            along = np.linspace(-depth, depth, max(3, math.ceil(2.0 * depth / step) + 1) | 1)
+            along = np.append(along, CONFIRM_BEYOND_M)
+            rr = r[ok][:, None, None] + along[None, None, :]
+            a = poses[ok, 2][:, None, None] + across[None, :, None]
+            x = poses[ok, 0][:, None, None] + rr * np.cos(a)
+            y = poses[ok, 1][:, None, None] + rr * np.sin(a)
+            near = np.broadcast_to((r[ok] <= self.confirm_m)[:, None, None], x.shape)
+            mid = np.zeros(x.shape, dtype=bool)
+            mid[:, :, -1] = True
+            rows, cols = grid.cell_of(x.ravel(), y.ravel())
+            inside = grid.inside(rows, cols)
+            near = near.ravel()
+            sel = inside & near & mid.ravel()
+            self.confirmed[rows[sel], cols[sel]] = True
+            close = np.broadcast_to((r[ok] <= self.inspect_m)[:, None, None], x.shape)
+            sel &= close.ravel()
+            self.inspected[rows[sel], cols[sel]] = True
+            step_marks = np.zeros(dec.shape, dtype=bool)
+            step_marks[rows[inside], cols[inside]] = True
+            self.marked |= inflate_blocked(step_marks, SQUARE3)
+        return not np.array_equal(before, obstacle & self.marked & ~self.confirmed)
+
+    def update_held(self, dec: np.ndarray, time_s: float) -> None:
+        obstacle = dec == OBSTACLE
+        empty = dec == EMPTY
+        if self.held is None or self.held.shape != dec.shape:
+            self.held = obstacle
+            self.empty_since = np.full(dec.shape, np.inf)
+        self.empty_since = np.where(empty, np.minimum(self.empty_since, time_s), np.inf)
+        released = empty & (time_s - self.empty_since >= HOLD_RELEASE_S - 1e-9)
+        self.held = obstacle | (self.held & ~released)
+
+
+# --- random cases -------------------------------------------------------------------------------
+
+
+def random_grid(rng: np.random.Generator) -> EvidenceGrid:
+    cs = float(rng.choice([0.1, 0.15, 0.2, 0.25, 0.8, 0.173]))
+    ny, nx = (int(v) for v in rng.integers(2, 50, 2))
+    x0, y0 = (float(v) for v in rng.uniform(-3.0, 3.0, 2))
+    return EvidenceGrid(width_m=nx * cs, height_m=ny * cs, x_min_m=x0, y_min_m=y0,
+                        cell_size_m=cs)
+
+
+def random_step(rng: np.random.Generator, grid: EvidenceGrid, t: float) -> Observation:
+    """A random ring fused into ``grid`` at a random pose in or near it, echo points round the
+    robot; the observation of it."""
+    ny, nx = grid.shape
+    cs = grid.cell_size_m
+    x = grid.x_min_m + float(rng.uniform(-0.1, 1.1)) * nx * cs
+    y = grid.y_min_m + float(rng.uniform(-0.1, 1.1)) * ny * cs
+    th = float(rng.uniform(-math.pi, math.pi))
+    poses = np.column_stack([x + 0.2 * np.cos(th + np.linspace(-2, 2, 16)),
+                             y + 0.2 * np.sin(th + np.linspace(-2, 2, 16)),
+                             th + np.linspace(-1.6, 1.6, 16)])
+    ranges = rng.uniform(0.15, 5.0, 16)
+    ranges[rng.random(16) < 0.3] = np.inf
+    grid.update(poses, ranges)
+    k = int(rng.integers(0, 300))
+    pts = np.column_stack([x + rng.normal(0.0, 1.2, k), y + rng.normal(0.0, 1.2, k)])
+    pts[rng.random(k) < 0.2] = np.nan
+    return Observation(
+        x_m=x, y_m=y, heading_rad=th, goal_xy=(x + 1.0, y), goal_tolerance_m=0.3, grid=grid,
+        ranges_m=ranges, sonar_poses=poses, time_s=t, dt_s=0.1, max_speed_mps=0.5,
+        max_turn_rate_radps=1.7, echo_points=pts)
+
+
+def test_clip_cell_equals_the_numpy_twin() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        grid = random_grid(rng)
+        ny, nx = grid.shape
+        for x, y in rng.uniform(-8.0, 8.0, (20, 2)):
+            assert clip_cell(grid, x, y) == ref_clip_cell(grid, x, y)
+        # points on cell boundaries
+        c = int(rng.integers(0, nx))
+        x = grid.x_min_m + c * grid.cell_size_m
+        assert clip_cell(grid, x, grid.y_min_m) == ref_clip_cell(grid, x, grid.y_min_m)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_cell_memory_equals_the_numpy_twin(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    grid = random_grid(rng)
+    kw = dict(confirm_m=float(rng.uniform(0.5, 3.0)), inspect_m=float(rng.uniform(0.0, 2.0)),
+              echo_block_m=float(rng.choice([0.0, 1.0, rng.uniform(0.1, 3.0)])))
+    got, want = CellMemory(**kw), RefMemory(**kw)
+    answers = set()
+    for i in range(STEPS):
+        obs = random_step(rng, grid, 0.1 * i + (0.95 if rng.random() < 0.2 else 0.0))
+        raw = grid.decisions()
+        for name in ("update_visited", "update_carved"):
+            a, b = getattr(got, name)(obs, raw), getattr(want, name)(obs, raw)
+            assert a is b
+            answers.add(a)
+        got.update_held(raw, obs.time_s)
+        want.update_held(raw, obs.time_s)
+        a, b = got.update_confirmed(obs, raw), want.update_confirmed(obs, raw)
+        assert a is b
+        answers.add(a)
+        np.testing.assert_array_equal(got.echo_cells(obs), want.echo_cells(obs))
+        for name in ("visited", "carved", "held", "confirmed", "marked", "inspected"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+        assert got.empty_since.tobytes() == want.empty_since.tobytes()
+    assert answers == {True, False}
+
+
+def test_traversal_cost_equals_the_numpy_twin() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        ny, nx = (int(v) for v in rng.integers(1, 40, 2))
+        dec = rng.choice(np.array([EMPTY, OBSTACLE, UNKNOWN], dtype=np.int8), size=(ny, nx),
+                         p=rng.dirichlet([1.0, 1.0, 1.0]))
+        kw = dict(inflate_cells=int(rng.integers(0, 4)), unknown_cost=float(rng.uniform(1, 4)),
+                  band_cells=int(rng.integers(0, 4)),
+                  band_cost=float(rng.choice([0.0, 3.0, rng.uniform(0, 5)])))
+        if rng.random() < 0.6:
+            kw.update(soft=rng.random((ny, nx)) < 0.4,
+                      soft_cost=float(rng.choice([20.0, math.inf, rng.uniform(1, 50)])))
+        got = traversal_cost(dec, **kw)
+        assert got.tobytes() == ref_traversal_cost(dec, **kw).tobytes()
+        # decisions in another integer type give the same costs
+        assert traversal_cost(dec.astype(np.int64), **kw).tobytes() == got.tobytes()
