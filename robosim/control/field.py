@@ -153,7 +153,7 @@ def dijkstra(cost, gr, gc):  # pragma: no cover - numba
 RATIO_MIN = 1e-4
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
                  keys):  # pragma: no cover - numba
     """The cost-to-go of ``cost (ny, nx)`` to the cell ``goal`` (a flat index into the padded

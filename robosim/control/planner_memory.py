@@ -48,7 +48,7 @@ def _arc_samples(div: float, n_across: int, depth: float,
     return across, along
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _visit(visited, raw, r0, c0, x, y, x0, y0, cs):  # pragma: no cover - numba
     """:meth:`CellMemory.update_visited`'s marking, compiled (numpy's cost on nine cells was
     most of it): the cells of the 3 x 3 block round (r0, c0) whose centres lie within half a
@@ -81,7 +81,7 @@ def _any_new(before, after, raw):  # pragma: no cover - numba
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _echo_cells(out, pts, x, y, reach, x0, y0, cs):  # pragma: no cover - numba
     """:meth:`CellMemory.echo_cells`'s marking, into ``out``: the cells (grid.cell_of's
     arithmetic) of the points within ``reach`` (m, the C library's hypot, as numpy's) of
@@ -116,7 +116,7 @@ def _update_held(dec, held, empty_since, time_s, release_s):  # pragma: no cover
                 held[r, c] = True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _update_confirmed(dec, carved, marked, confirmed, inspected, r, px, py, ca, sa, along,
                       confirm_m, inspect_m, x0, y0, cs):  # pragma: no cover - numba
     """:meth:`CellMemory.update_confirmed`'s work, in place, compiled (it was a tenth of the

@@ -118,7 +118,7 @@ def _lateral(half_width_m: float, cell_size_m: float) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _grid_free(dec, x0, y0, cs, x, y, gx, gy, c, s, length, step, lateral,
                out):  # pragma: no cover - numba
     """The sampling of :func:`grid_free_length`, into ``out``: per direction (cosine ``c[k]``,
@@ -250,7 +250,7 @@ def _pairwise_sum(a, lo, n):  # pragma: no cover - numba
     return vals[0]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _mean_along(field, x0, y0, cs, x, y, c, s, length, step, out):  # pragma: no cover - numba
     """The sampling of :func:`mean_along`, into ``out``: per direction the mean of ``field`` at
     the points ``step, 2 step, ...`` (m) out to ``length`` (0 outside the grid), summed in
