@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import PAPER
 
+import robosim
 from robosim import evidence
+from robosim.control import planner_field
 from robosim.control.field import RATIO_MIN, CostToGo, cost_to_go, dijkstra, traversal_cost
 
 E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
@@ -161,3 +164,23 @@ def test_costs_the_repair_cannot_take_are_computed_by_dijkstra(low: float) -> No
         cost[rng.integers(0, 15), rng.integers(0, 17)] = low
         assert bits(field(cost, goal)) == bits(dijkstra(cost, *goal))
     assert field.repairs == 0 and field.full == 5
+
+
+def test_every_field_of_a_planner_run_equals_the_field_computed_afresh(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A planner's run (the paper's scene 9 at 0.2 m cells): every field its StageFields hands
+    out, repaired or not, is cost_to_go's of the same costs."""
+    calls = []
+    kept = planner_field.StageFields.__call__
+
+    def checked(self, stage, cost, goal_rc):
+        got = kept(self, stage, cost, goal_rc)
+        calls.append(stage)
+        assert bits(got) == bits(cost_to_go(cost, goal_rc)), (len(calls), stage)
+        return got
+
+    monkeypatch.setattr(planner_field.StageFields, "__call__", checked)
+    world = robosim.load_world(PAPER / "09_shallow_u_trap.yaml").with_overrides(
+        cell_size=0.2, controller="planner", max_time=20.0)
+    robosim.run(world)
+    assert len(calls) >= 150
