@@ -9,6 +9,7 @@ from conftest import PAPER
 
 import robosim
 from robosim import evidence
+from robosim.control import field as F
 from robosim.control import planner_field
 from robosim.control.field import RATIO_MIN, CostToGo, cost_to_go, dijkstra, traversal_cost
 
@@ -184,3 +185,23 @@ def test_every_field_of_a_planner_run_equals_the_field_computed_afresh(
         cell_size=0.2, controller="planner", max_time=20.0)
     robosim.run(world)
     assert len(calls) >= 150
+
+
+def test_a_queue_too_small_falls_back_to_dijkstra(monkeypatch: pytest.MonkeyPatch) -> None:
+    """repair_field stops when its queue is full (-2); CostToGo then gives dijkstra's field and
+    computes the next one afresh."""
+
+    def tiny(n: int) -> tuple[np.ndarray, ...]:
+        return (np.zeros((2, n), dtype=np.uint8), np.empty((3, n), dtype=np.int64),
+                np.empty(n), np.empty((2, 8), dtype=np.int64), np.empty(8))
+
+    rng = np.random.default_rng(5)
+    cost = random_cost(rng, (20, 20))
+    cost[3, 3] = 1.0
+    field = CostToGo()
+    monkeypatch.setattr(F, "_scratch", tiny)
+    assert bits(field(cost, (3, 3))) == bits(dijkstra(cost, 3, 3))
+    monkeypatch.undo()
+    cost = change(rng, cost, (3, 3))
+    assert bits(field(cost, (3, 3))) == bits(dijkstra(cost, 3, 3))
+    assert field.full == 2 and field.repairs == 0

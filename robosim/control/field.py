@@ -166,7 +166,8 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
     -1 for none) were made for; ``pc`` receives ``cost``, and ``pd`` and ``pp`` are repaired in
     place. Scratch space, kept by the caller (allocating it for each call cost more than a
     small repair): ``marks (2, n)`` uint8, zero (and left zero), ``idx (3, n)`` int64, ``skey
-    (n,)`` float64, ``links (2, q)`` int64 and ``keys (q,)`` float64, ``q = 9 n + 16``.
+    (n,)`` float64, ``links (2, q)`` int64 and ``keys (q,)`` float64, the queue's ``q``
+    entries.
     Returns the cells set again (the work), or -1 (a NaN or negative cost), -2 (costs this
     cannot repair, see :data:`RATIO_MIN`, or the queue's space ran out: compute with
     :func:`dijkstra`) or -3 (the goal's passability changed: call again with ``fresh``).
@@ -647,6 +648,18 @@ def _checked(cost: np.ndarray, goal_rc: tuple[int, int]) -> tuple[np.ndarray, in
     return c, gr, gc
 
 
+@functools.lru_cache(maxsize=1)
+def _scratch(n: int) -> tuple[np.ndarray, ...]:
+    """:func:`repair_field`'s scratch space for padded grids of ``n`` cells, shared by every
+    :class:`CostToGo` (a call uses it only while it runs, and leaves the marks zero): about 130
+    bytes a cell, once per process rather than once per stage of every planner. The queue holds
+    ``4 n + 1024`` entries; a wavefront that needs more (none seen: a fresh field pushes about
+    1.5 entries a cell) is computed by :func:`dijkstra` instead."""
+    q = 4 * n + 1024
+    return (np.zeros((2, n), dtype=np.uint8), np.empty((3, n), dtype=np.int64), np.empty(n),
+            np.empty((2, q), dtype=np.int64), np.empty(q))
+
+
 class CostToGo:
     """:func:`cost_to_go` kept between calls and repaired where the costs changed.
 
@@ -667,7 +680,6 @@ class CostToGo:
         self._spare: np.ndarray | None = None  # the other padded cost buffer
         self._pd: np.ndarray | None = None  # padded field, flat
         self._pp: np.ndarray | None = None  # padded parents, flat
-        self._scratch: tuple[np.ndarray, ...] = ()  # repair_field's scratch space
         self._key: tuple[int, int, int, int] | None = None  # (ny, nx, goal row, goal col)
         self.full = 0
         self.repairs = 0
@@ -686,23 +698,19 @@ class CostToGo:
         fresh = key != self._key
         if fresh:
             size = (ny + 2) * (nx + 2)
-            if self._pc is None or self._pc.shape[0] != size:
-                self._scratch = (np.zeros((2, size), dtype=np.uint8),
-                                 np.empty((3, size), dtype=np.int64), np.empty(size),
-                                 np.empty((2, 9 * size + 16), dtype=np.int64),
-                                 np.empty(9 * size + 16))
             self._pc = np.full(size, np.inf)
             self._spare = np.full(size, np.inf)
             self._pd = np.full(size, np.inf)
             self._pp = np.full(size, -1, dtype=np.int64)
             self._key = None  # until a field is made for it
         goal = (gr + 1) * (nx + 2) + gc + 1
+        scratch = _scratch((ny + 2) * (nx + 2))
         work = repair_field(c, self._pc, self._spare, self._pd, self._pp, goal, fresh,
-                            *self._scratch)
+                            *scratch)
         if work == -3:  # the goal's passability changed
             fresh = True
             work = repair_field(c, self._pc, self._spare, self._pd, self._pp, goal, True,
-                                *self._scratch)
+                                *scratch)
         if work < 0:  # NaN or negative costs (the message), or costs only dijkstra takes
             self._key = None
             self.full += 1
