@@ -5,7 +5,7 @@ every control step's sonar ranges, sonar poses, robot pose and grid masses are h
 (SHA-256, float64 bytes): two commits whose fingerprints are equal ran every step alike, bit for
 bit. Prints JSON, ``{"<scene>/<controller>": {"outcome", "steps", "path", "sha"}}``.
 
-    python perf/fingerprint.py [FOLDER] > after.json    # then compare with before.json
+    python perf/fingerprint.py [FOLDER] [--cell-size M] > after.json   # compare with before
 """
 
 from __future__ import annotations
@@ -22,9 +22,11 @@ import robosim
 from robosim.world.bundled import bundled_root
 
 
-def fingerprint(path: Path, controller: str) -> dict:
-    """The outcome, steps, path length (m) and step hash of one run of the world at ``path``."""
-    world = robosim.load_world(path).with_overrides(controller=controller)
+def fingerprint(path: Path, controller: str, cell_size_m: float | None = None) -> dict:
+    """The outcome, steps, path length (m) and step hash of one run of the world at ``path``
+    (with the grid's cells ``cell_size_m`` wide when given)."""
+    world = robosim.load_world(path).with_overrides(controller=controller,
+                                                    cell_size=cell_size_m)
     h = hashlib.sha256()
 
     def on_step(s: robosim.Simulation) -> None:
@@ -41,11 +43,13 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", nargs="?", type=Path, default=bundled_root() / "paper")
     parser.add_argument("--controllers", default="reactive,planner")
+    parser.add_argument("--cell-size", type=float, metavar="M",
+                        help="grid cells this wide for every run (default: the worlds')")
     args = parser.parse_args()
     out = {}
     for p in sorted(args.folder.glob("*.yaml")):
         for c in args.controllers.split(","):
-            out[f"{p.stem}/{c}"] = fingerprint(p, c)
+            out[f"{p.stem}/{c}"] = fingerprint(p, c, args.cell_size)
             print(p.stem, c, out[f"{p.stem}/{c}"]["outcome"], file=sys.stderr)
     print(json.dumps(out, indent=1))
     return 0
