@@ -124,9 +124,44 @@ def _reference_update(g0: EvidenceGrid, pose, r, rule):
     xc, yc = g0.cell_center(rows, cols)
     d = np.hypot(xc - pose[0], yc - pose[1])
     new = inverse_model(d, r, eps=mdl.eps_m, cell_size=g0.cell_size_m, kappa=g0.kappa,
-                        variant=mdl.variant, max_range_m=mdl.max_range_m)
+                        variant=mdl.variant, max_range_m=mdl.max_range_m,
+                        no_echo_scale=mdl.no_echo_scale)
     m[rows, cols] = evidence.combine(m[rows, cols], new, rule)
     return m
+
+
+@pytest.mark.parametrize("rule", RULES)
+@pytest.mark.parametrize("no_echo, discount", [("paper", 0.5), ("discount", 0.3),
+                                               ("ignore", 0.5)])
+def test_no_echo_treatments_match_the_numpy_reference(rule, no_echo, discount):
+    rng = np.random.default_rng(11)
+    mdl = InverseModel(eps_m=0.2, no_echo=no_echo, no_echo_discount=discount)
+    g = EvidenceGrid(width_m=10.0, height_m=8.0, cell_size_m=0.4, rule=rule, model=mdl)
+    for _ in range(30):
+        pose = (rng.uniform(1, 9), rng.uniform(1, 7), rng.uniform(-np.pi, np.pi))
+        r = float(rng.choice([rng.uniform(0.15, 4.9), np.inf]))
+        expected = _reference_update(g, pose, r, rule)
+        before = g.copy_masses()
+        g.update(np.array([pose]), np.array([r]))
+        np.testing.assert_allclose(g.masses, expected, atol=1e-12, rtol=0)
+        if no_echo == "ignore" and math.isinf(r):
+            assert g.masses.tobytes() == before.tobytes()  # nothing fused
+
+
+def test_a_discounted_no_echo_reading_commits_that_share_of_the_empty_mass():
+    pose, r = np.array([[1.0, 4.0, 0.0]]), np.array([np.inf])
+    paper = EvidenceGrid(width_m=8.0, height_m=8.0, cell_size_m=0.4)
+    disc = EvidenceGrid(width_m=8.0, height_m=8.0, cell_size_m=0.4,
+                        model=InverseModel(no_echo="discount", no_echo_discount=0.25))
+    paper.update(pose, r)
+    disc.update(pose, r)
+    # From vacuous cells every rule but log-odds returns the sensor's masses.
+    np.testing.assert_allclose(disc.masses[..., 0], 0.25 * paper.masses[..., 0], atol=1e-15)
+    assert np.all(disc.masses[..., 1] == 0.0) and paper.masses[..., 0].max() > 0.9
+    with pytest.raises(ValueError, match="no_echo"):
+        InverseModel(no_echo="sometimes")
+    with pytest.raises(ValueError, match="no_echo_discount"):
+        InverseModel(no_echo="discount", no_echo_discount=1.5)
 
 
 @pytest.mark.parametrize("rule", RULES)

@@ -232,11 +232,14 @@ def _reach(r, no_echo, eps, h, max_range):
 
 @njit(inline="always", **_FAST)
 def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
-                  angw, rule):
+                  angw, kappa_ne, track, kbuf, rule):
     """Fuse each reading (poses[k], ranges[k]) into ``m`` (the masses as planes, ``(3, ny, nx)``)
     in order, keeping the decisions ``dec`` of the cells it changes up to date; returns the
     number of cell fusions. A vacuous sensor mass leaves its cell untouched (it is neutral
-    under every rule, and log-odds would round it).
+    under every rule, and log-odds would round it). A reading with no echo has its committed
+    mass capped at ``kappa_ne`` instead of ``kappa`` (the no-echo treatment; 0: skipped). With
+    ``track``, the conflict aE·bO + aO·bE of each fusion is added to ``kbuf[col]`` (a sum per
+    column: a straight loop that vectorises, unlike one running sum; the masses are untouched).
 
     Each row of a beam's cells is done in two straight loops, the sensor masses into a buffer,
     then the fusion, so that both vectorise (the rule is a constant of each compiled
@@ -250,6 +253,9 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
         ox, oy, th = poses[k, 0], poses[k, 1], poses[k, 2]
         r = ranges[k]
         no_echo = not (r < max_range)
+        if no_echo and kappa_ne == 0.0:
+            continue  # the "ignore" treatment of a reading with no echo
+        kap = kappa_ne if no_echo else kappa
         reach = _reach(r, no_echo, eps, h, max_range)
         if reach <= 0.0:
             continue
@@ -263,7 +269,7 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
             dy = y0 + h - oy
             for j in range(ja, jb + 1):
                 dx = x_min + j * cs + h - ox
-                me, mo = _model(dx * dx + dy * dy, r, consts, kappa, literal)
+                me, mo = _model(dx * dx + dy * dy, r, consts, kap, literal)
                 buf_e[j], buf_o[j] = me, mo
             if angw:
                 for j in range(ja, jb + 1):
@@ -272,6 +278,9 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
                     cos_t = min(1.0, max(-1.0, (dx * ux + dy * uy) / dist))
                     w = max(0.0, 1.0 - (2.0 * math.acos(cos_t) / (2.0 * half)) ** 2)
                     buf_e[j], buf_o[j] = buf_e[j] * w, buf_o[j] * w
+            if track:  # before the fusion overwrites the cell's masses; vacuous adds 0
+                for j in range(ja, jb + 1):
+                    kbuf[j] += m[0, i, j] * buf_o[j] + m[1, i, j] * buf_e[j]
             for j in range(ja, jb + 1):
                 be, bo = buf_e[j], buf_o[j]
                 ae, ao, au = m[0, i, j], m[1, i, j], m[2, i, j]
@@ -287,31 +296,31 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
 
 # One compiled update per rule, the rule a constant in each (see ``kernels._PLANES``).
 @njit(**_FAST)
-def _update_dsmh(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
-                 angw):
+def _update_dsmh(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                 literal, angw, kappa_ne, track, kbuf):
     return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                         literal, angw, 0)
+                         literal, angw, kappa_ne, track, kbuf, 0)
 
 
 @njit(**_FAST)
 def _update_dempster(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                     literal, angw):
+                     literal, angw, kappa_ne, track, kbuf):
     return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                         literal, angw, 1)
+                         literal, angw, kappa_ne, track, kbuf, 1)
 
 
 @njit(**_FAST)
-def _update_pcr5(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
-                 angw):
+def _update_pcr5(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
+                 literal, angw, kappa_ne, track, kbuf):
     return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                         literal, angw, 2)
+                         literal, angw, kappa_ne, track, kbuf, 2)
 
 
 @njit(**_FAST)
 def _update_logodds(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                    literal, angw):
+                    literal, angw, kappa_ne, track, kbuf):
     return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                         literal, angw, 3)
+                         literal, angw, kappa_ne, track, kbuf, 3)
 
 
 _UPDATE = {"dsmh": _update_dsmh, "dempster": _update_dempster, "pcr5": _update_pcr5,
@@ -320,14 +329,20 @@ _UPDATE = {"dsmh": _update_dsmh, "dempster": _update_dempster, "pcr5": _update_p
 
 @njit(**_FAST)
 def _beam_masses(x_min, y_min, cs, ny, nx, ox, oy, th, r, eps, half, max_range, kappa, literal,
-                 angw):
+                 angw, kappa_ne):
     """Rows, cols and sensor masses (m_E, m_O) of the cells one reading changes (the vacuous
     ones left out), in the order the compiled update visits them: the update's loop without
     the fusion, for rules that have no compiled twin."""
     h = 0.5 * cs
     no_echo = not (r < max_range)
-    reach = _reach(r, no_echo, eps, h, max_range)
-    rows, cols, mes, mos = [], [], [], []
+    if no_echo:
+        kappa = kappa_ne
+    reach = _reach(r, no_echo, eps, h, max_range) if kappa > 0.0 else 0.0
+    # Typed from the start (numba cannot type an empty list returned before any append).
+    rows = [np.int64(0) for _ in range(0)]
+    cols = [np.int64(0) for _ in range(0)]
+    mes = [0.0 for _ in range(0)]
+    mos = [0.0 for _ in range(0)]
     if reach <= 0.0:
         return (np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64),
                 np.array(mes, dtype=np.float64), np.array(mos, dtype=np.float64))
@@ -435,6 +450,7 @@ class EvidenceGrid:
         cell_size_m: float = PAPER_CELL_M,
         rule: str = "dsmh",
         model: InverseModel | None = None,
+        track_conflict: bool = False,
     ) -> None:
         for name, v in (("width_m", width_m), ("height_m", height_m), ("cell_size_m", cell_size_m)):
             if not (math.isfinite(v) and v > 0.0):
@@ -447,6 +463,9 @@ class EvidenceGrid:
         self.kappa = self.model.kappa
         if self.rule == "dempster":
             self.kappa = min(self.kappa, DEMPSTER_KAPPA_MAX)
+        # The cap of a reading with no echo: the model's treatment (paper: the same kappa, so the
+        # paper's runs are unchanged bit for bit; discount: a fraction of it; ignore: 0).
+        self.kappa_no_echo = self.kappa * self.model.no_echo_scale
         nx = max(1, math.ceil(width_m / cell_size_m - 1e-9))
         ny = max(1, math.ceil(height_m / cell_size_m - 1e-9))
         # The masses as three planes (3, ny, nx): whole-grid fusion over contiguous planes
@@ -456,6 +475,17 @@ class EvidenceGrid:
         # them every step, and recomputing them over a large grid would cost more than the step.
         self._dec = np.full((ny, nx), UNKNOWN, dtype=np.int8)
         self.updates = 0  # cell fusions applied so far
+        #: Whether the conflict of each fusion is recorded (:attr:`conflict_sum`); off by
+        #: default, when the update does not touch the per-column sums at all.
+        self.track_conflict = bool(track_conflict)
+        self._kbuf = np.zeros(nx)  # the conflict summed per column (see _update_beams)
+
+    @property
+    def conflict_sum(self) -> float:
+        """The conflict K = aE·bO + aO·bE summed over every cell fusion so far (dimensionless;
+        divide by :attr:`updates` for the mean), NaN unless the grid was made with
+        ``track_conflict=True``."""
+        return float(self._kbuf.sum()) if self.track_conflict else math.nan
 
     @classmethod
     def from_masses(cls, masses: np.ndarray, *, x_min_m: float = 0.0, y_min_m: float = 0.0,
@@ -563,7 +593,8 @@ class EvidenceGrid:
         n = _UPDATE[self.rule](self._m, self._dec, self.x_min_m, self.y_min_m,
                                self.cell_size_m, poses, ranges, mdl.eps_m,
                                0.5 * mdl.divergence_rad, mdl.max_range_m, self.kappa,
-                               mdl.variant == "literal", mdl.angular_weighting)
+                               mdl.variant == "literal", mdl.angular_weighting,
+                               self.kappa_no_echo, self.track_conflict, self._kbuf)
         self.updates += n
         return n
 
@@ -578,10 +609,12 @@ class EvidenceGrid:
             rows, cols, me, mo = _beam_masses(
                 self.x_min_m, self.y_min_m, self.cell_size_m, ny, nx, poses[k, 0], poses[k, 1],
                 poses[k, 2], ranges[k], mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m,
-                self.kappa, mdl.variant == "literal", mdl.angular_weighting)
+                self.kappa, mdl.variant == "literal", mdl.angular_weighting, self.kappa_no_echo)
             if len(rows) == 0:
                 continue
             prev = np.moveaxis(self._m[:, rows, cols], 0, -1)
+            if self.track_conflict:
+                np.add.at(self._kbuf, cols, prev[:, 0] * mo + prev[:, 1] * me)
             fused = combine(prev, stack_masses(me, mo, 1.0 - me - mo), self.rule)
             self._m[:, rows, cols] = np.moveaxis(fused, -1, 0)
             self._dec[rows, cols] = decide(fused)

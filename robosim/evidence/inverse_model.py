@@ -24,6 +24,12 @@ from robosim import pioneer
 
 VARIANTS = ("corrected", "literal")
 
+#: Treatments of a reading with no echo: ``paper`` empties the beam out to max range - eps as
+#: the paper does; ``discount`` does the same with its committed mass scaled by
+#: ``no_echo_discount``; ``ignore`` fuses nothing. A specular miss and a lost reading both read
+#: ``inf``: the model cannot tell them apart, so the treatment applies to both.
+NO_ECHO_MODES = ("paper", "discount", "ignore")
+
 #: The literal variant's printed constants (paper eqs 6-7), metres.
 LITERAL_HALF_CELL_M = 0.50
 LITERAL_QUARTER_M = 0.25
@@ -52,6 +58,7 @@ def inverse_model(
     kappa: float = 1.0,
     variant: str = "corrected",
     max_range_m: float | None = None,
+    no_echo_scale: float = 1.0,
 ) -> np.ndarray:
     """Masses ``(..., 3)`` = (m_E, m_O, m_U) for cells at distance ``d`` (metres, from the sonar
     to the cell centre) given the measured range ``r`` (metres; ``inf`` = no echo).
@@ -59,7 +66,9 @@ def inverse_model(
     ``eps`` is the range error (m), ``cell_size`` the cell side (m; the model's h is half of it),
     ``kappa`` in (0, 1] caps the committed mass, ``variant`` is ``"corrected"`` or ``"literal"``
     (the printed constants 50 cm and 25 cm, masses clamped to [0, 1]). A reading at or beyond
-    ``max_range_m`` (or ``inf``) counts as no echo; ``inf`` needs ``max_range_m``.
+    ``max_range_m`` (or ``inf``) counts as no echo; ``inf`` needs ``max_range_m``. The masses
+    of a reading with no echo are scaled by ``no_echo_scale`` in [0, 1] (the no-echo treatment,
+    :data:`NO_ECHO_MODES`; 1 is the paper's).
     """
     if variant not in VARIANTS:
         raise ValueError(f"variant: expected one of {VARIANTS}, got {variant!r}")
@@ -88,7 +97,7 @@ def inverse_model(
         lo_free = (max_range_m or 0.0) - eps
         if lo_free > 0.0:
             sel = no_echo & (d < lo_free)
-            me[sel] = 1.0 - (d[sel] / lo_free) ** 2
+            me[sel] = (1.0 - (d[sel] / lo_free) ** 2) * no_echo_scale
 
     echo = ~no_echo
     re = np.where(echo, r, 1.0)  # placeholder where no echo, masked out below
@@ -122,7 +131,9 @@ class InverseModel:
 
     ``eps_m``: range error; ``divergence_rad``: full beam angle psi; ``max_range_m``: readings at or
     beyond it are "no echo"; ``kappa``: mass cap; ``angular_weighting``: Elfes' factor
-    ``1 - (2 theta / psi)**2`` on the committed mass, theta the bearing off the beam axis.
+    ``1 - (2 theta / psi)**2`` on the committed mass, theta the bearing off the beam axis;
+    ``no_echo``: the treatment of a reading with no echo (:data:`NO_ECHO_MODES`), with
+    ``no_echo_discount`` in [0, 1] the factor on its committed mass under ``discount``.
     """
 
     eps_m: float = 0.2
@@ -131,6 +142,15 @@ class InverseModel:
     kappa: float = 1.0
     variant: str = "corrected"
     angular_weighting: bool = False
+    no_echo: str = "paper"
+    no_echo_discount: float = 0.5
+
+    @property
+    def no_echo_scale(self) -> float:
+        """The factor on the committed mass of a reading with no echo: 1 (paper), the discount,
+        or 0 (ignore)."""
+        return {"paper": 1.0, "discount": float(self.no_echo_discount), "ignore": 0.0}[
+            self.no_echo]
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -143,3 +163,7 @@ class InverseModel:
             raise ValueError(f"max_range_m: must be finite and > eps_m, got {self.max_range_m}")
         if not (0.0 < self.kappa <= 1.0):
             raise ValueError(f"kappa: must lie in (0, 1], got {self.kappa}")
+        if self.no_echo not in NO_ECHO_MODES:
+            raise ValueError(f"no_echo: expected one of {NO_ECHO_MODES}, got {self.no_echo!r}")
+        if not (0.0 <= self.no_echo_discount <= 1.0):
+            raise ValueError(f"no_echo_discount: must lie in [0, 1], got {self.no_echo_discount}")

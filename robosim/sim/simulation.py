@@ -39,7 +39,10 @@ def ring_params(world: World) -> RingParams:
     )
 
 
-def make_grid(world: World) -> EvidenceGrid:
+def make_grid(world: World, *, rule: str | None = None,
+              track_conflict: bool = False) -> EvidenceGrid:
+    """The world's evidence grid, empty (``rule``: another fusion rule than the world's;
+    ``track_conflict``: record the conflict of every fusion, for the map metrics)."""
     g, s = world.grid, world.sonar
     model = InverseModel(
         eps_m=g.eps,
@@ -48,16 +51,20 @@ def make_grid(world: World) -> EvidenceGrid:
         kappa=g.kappa,
         variant=g.variant,
         angular_weighting=g.angular_weighting,
+        no_echo=g.no_echo,
+        no_echo_discount=g.no_echo_discount,
     )
     return EvidenceGrid(width_m=world.arena.width, height_m=world.arena.height,
-                        cell_size_m=g.cell_size, rule=g.rule, model=model)
+                        cell_size_m=g.cell_size, rule=rule or g.rule, model=model,
+                        track_conflict=track_conflict)
 
 
 class Simulation:
     """One run of a world, steppable; exposes what the renderer draws
     (:class:`robosim.viz.base.FrameView`)."""
 
-    def __init__(self, world: World, *, controller: Controller | None = None) -> None:
+    def __init__(self, world: World, *, controller: Controller | None = None,
+                 track_conflict: bool = False) -> None:
         self.world = world
         self.name = world.name
         self.arena_size_m = (world.arena.width, world.arena.height)
@@ -66,7 +73,7 @@ class Simulation:
         self.ring = SonarRing(self.caps, ring_params(world))
         self.divergence_rad = self.ring.params.divergence_rad
         self.max_range_m = self.ring.params.max_range_m
-        self.grid = make_grid(world)
+        self.grid = make_grid(world, track_conflict=track_conflict)
         self.rule = self.grid.rule
         r = world.robot
         self.limits = DriveLimits(
@@ -97,6 +104,12 @@ class Simulation:
         self._anchor = (self.start_xy, 0.0)
         self.echoes = EchoMemory(divergence_rad=self.divergence_rad, dt_s=self.dt_s)
         self.echo_points = np.zeros((0, 2))
+        #: Ring readings fused so far, the robot's pose at the last one (x m, y m, heading rad)
+        #: and the command that followed it ((v m/s, omega rad/s), NaN until one is issued):
+        #: what a trace records (robosim.sim.trace).
+        self.readings = 0
+        self.sensed_pose = self.pose
+        self.command = (math.nan, math.nan)
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -112,11 +125,14 @@ class Simulation:
     def sense(self) -> None:
         """Read the ring at the current pose and fuse it into the grid."""
         x, y, th = self.pose
+        self.sensed_pose = (x, y, th)
+        self.command = (math.nan, math.nan)
         self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
         # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
         # repeat what the ring guarantees.
         self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
         self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
+        self.readings += 1
 
     def advance(self) -> None:
         """One control step (sense, decide, move), or nothing once the run has ended."""
@@ -139,6 +155,7 @@ class Simulation:
             max_turn_rate_radps=self.limits.max_turn_rate_radps, echo_points=self.echo_points,
         )
         cmd = self.controller(obs)
+        self.command = (cmd.v_mps, cmd.omega_radps)
         if cmd.stuck:
             self._finish(STUCK, cmd.reason)
             return
@@ -171,11 +188,13 @@ class Simulation:
 
 
 def run(world: World, *, controller: Controller | None = None,
-        on_step: Callable[[Simulation], None] | None = None) -> RunResult:
+        on_step: Callable[[Simulation], None] | None = None,
+        track_conflict: bool = False) -> RunResult:
     """Run ``world`` to its end; ``on_step(sim)`` is called after every control step (and once
-    at the start) — a recorder hooks in there."""
+    at the start) — a recorder hooks in there. ``track_conflict``: the grid records the
+    conflict of its fusions (for the map metrics; the masses are the same either way)."""
     t0 = time.perf_counter()
-    sim = Simulation(world, controller=controller)
+    sim = Simulation(world, controller=controller, track_conflict=track_conflict)
     if on_step is not None:
         on_step(sim)
     while sim.outcome is None:

@@ -187,6 +187,10 @@ class Grid(_Spec):
     kappa: Num = Field(_default(InverseModel, "kappa"), gt=0, le=1)
     variant: Literal["corrected", "literal"] = _default(InverseModel, "variant")
     angular_weighting: StrictBool = _default(InverseModel, "angular_weighting")
+    #: a reading with no echo: paper (empty to max range), discount, ignore
+    no_echo: Literal["paper", "discount", "ignore"] = _default(InverseModel, "no_echo")
+    #: factor on a no-echo reading's committed mass under ``no_echo: discount``
+    no_echo_discount: Num = Field(_default(InverseModel, "no_echo_discount"), ge=0, le=1)
 
     @field_validator("rule")
     @classmethod
