@@ -37,13 +37,16 @@ def run_job(job: Job) -> dict[str, Any]:
     return summary
 
 
-def run_jobs(jobs: Sequence[Job], *, workers: int = 1,
-             progress: Callable[[int, int], None] | None = None) -> Iterator[dict[str, Any]]:
-    """Yield each job's summary, in the order of ``jobs``; ``progress(done, total)`` after each."""
+def run_jobs(jobs: Sequence[Any], *, workers: int = 1,
+             progress: Callable[[int, int], None] | None = None,
+             fn: Callable[[Any], Any] = run_job) -> Iterator[Any]:
+    """Yield ``fn(job)`` for each job (default :func:`run_job`: its summary), in the order of
+    ``jobs``; ``progress(done, total)`` after each. ``fn`` must be a module-level function (the
+    spawned workers import it) and its results picklable."""
     total = len(jobs)
     if workers <= 1 or total <= 1:
         for k, job in enumerate(jobs):
-            yield run_job(job)
+            yield fn(job)
             if progress:
                 progress(k + 1, total)
         return
@@ -54,7 +57,7 @@ def run_jobs(jobs: Sequence[Job], *, workers: int = 1,
 
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        for k, summary in enumerate(pool.map(run_job, jobs, chunksize=1)):
+        for k, summary in enumerate(pool.map(fn, jobs, chunksize=1)):
             yield summary
             if progress:
                 progress(k + 1, total)

@@ -130,3 +130,37 @@ class AtomicWriter:
                 self.abort()
 
 
+def check_output_path(path: str | os.PathLike, *, option: str) -> Path:
+    """``path`` as a Path if a file can be written there: its folder exists and it is not a
+    folder, a device or anything but a regular file. Otherwise a ``UsageError`` naming
+    ``option``: checked before a run, so that a long run never ends unable to save."""
+    from robosim.errors import UsageError
+
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise UsageError(f"{option}: {p}: is a folder, expected a file path")
+    if p.exists() and not p.is_file():
+        raise UsageError(f"{option}: {p}: not a regular file (a device or a pipe?)")
+    if not parent.is_dir():
+        raise UsageError(f"{option}: {p}: the folder {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"{option}: {p}: the folder {parent} is not writable")
+    return p
+
+
+def save_npz_atomic(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``arrays`` as a compressed ``.npz`` at ``path`` (no suffix added) atomically: into a
+    temporary file beside it, fsynced, then renamed over ``path``; on any failure the temporary
+    file is deleted and ``path`` is untouched."""
+    target = Path(path)
+    tmp = temp_path_for(target)
+    try:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+        fsync_file(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise
