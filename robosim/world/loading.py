@@ -122,6 +122,14 @@ def resolve_world_path(path: str | Path) -> Path:
 def load_world(path: str | Path) -> World:
     """Load and validate a world file (YAML), or a bundled world by name (``"paper/07"``).
     Raises :class:`WorldError`."""
+    data, source, base_dir = read_world_file(path)
+    return make_world(data, source, base_dir)
+
+
+def read_world_file(path: str | Path) -> tuple[Any, str, Path]:
+    """The parsed YAML of a world file (or a bundled world by name), unvalidated, with its
+    source (the path as a string) and folder. Raises :class:`WorldError` if it cannot be read
+    or parsed."""
     path = resolve_world_path(path)
     source = str(path)
     try:
@@ -142,4 +150,4 @@ def load_world(path: str | Path) -> World:
         raise WorldError(source, "", f"{where}invalid YAML: {exc.problem or exc}{note}") from None
     except yaml.YAMLError as exc:
         raise WorldError(source, "", f"invalid YAML: {exc}") from None
-    return make_world(data, source, path.parent)
+    return data, source, path.parent
