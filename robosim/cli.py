@@ -1,4 +1,4 @@
-"""The command line: ``robosim run``, ``robosim table1``, ``robosim worlds``,
+"""The command line: ``robosim run``, ``robosim table1``, ``robosim compare``, ``robosim worlds``,
 ``robosim bench movingai|barn``, ``robosim --version``.
 
 Bad input (a world file, an argument) gets one message on stderr naming what is wrong and where,
@@ -13,6 +13,8 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+
+import numpy as np
 
 from robosim import control, evidence
 from robosim.errors import EXIT_BAD_INPUT, RobosimError
@@ -97,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--mp4", type=Path, metavar="PATH", help="write an MP4 of the run")
     run.add_argument("--png", type=Path, metavar="PATH", help="write a PNG of the final frame")
     _add_video_options(run)
+    _add_set_option(run)
+    _add_map_output_options(run)
 
     t1 = sub.add_parser("table1", help="reproduce the paper's Table 1 (the eleven scenes)")
     _add_run_options(t1)
@@ -104,6 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="folder of the eleven scene files (default: the bundled paper/)")
     t1.add_argument("--gif-dir", type=Path, metavar="DIR", help="write one GIF per scene here")
     _add_video_options(t1)
+
+    _add_compare_parser(sub)
 
     sub.add_parser("worlds", help="list the bundled worlds, which run by name")
 
@@ -145,20 +151,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _load(path: Path, args: argparse.Namespace):
-    from robosim.world.loading import load_world
+    """The world file with its ``--set`` overrides, then the named options (which win)."""
+    from robosim.world.overrides import load_world_with_sets
 
-    world = load_world(path)
+    world = load_world_with_sets(path, getattr(args, "sets", None) or ())
     return world.with_overrides(seed=args.seed, rule=args.rule, cell_size=args.cell_size,
                                 controller=args.controller)
 
 
 def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
-              args: argparse.Namespace, progress: bool | None):
-    """Run ``world``, recording it if asked; returns the RunResult."""
+              args: argparse.Namespace, progress: bool | None,
+              hooks: Sequence[Callable] = (), track_conflict: bool = False):
+    """Run ``world``, recording it if asked; ``hooks``: more ``on_step`` callables (the map
+    outputs); returns the RunResult."""
     from robosim.sim.simulation import run
 
     if not (gif or mp4 or png):
-        return run(world)
+        if not hooks:
+            return run(world)
+
+        def each(s) -> None:
+            for h in hooks:
+                h(s)
+
+        return run(world, on_step=each, track_conflict=track_conflict)
     from robosim.viz.renderer import Renderer
     from robosim.viz.writers import Recording
 
@@ -170,9 +186,11 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
 
         def on_step(s) -> None:
             last["sim"] = s
+            for h in hooks:
+                h(s)
             rec.offer(s.step, lambda: renderer.draw(s))
 
-        result = run(world, on_step=on_step)
+        result = run(world, on_step=on_step, track_conflict=track_conflict)
         rec.final(renderer.draw(last["sim"]))
     return result
 
@@ -198,12 +216,128 @@ def _summary_text(r) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     world = _load(args.world, args)
+    outputs = _MapOutputs(args, world)  # checks the output paths before the run
     result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
-                       progress=False if args.json else None)
+                       progress=False if args.json else None, hooks=outputs.hooks,
+                       track_conflict=outputs.track_conflict)
     summary = result.summary()
     summary["world_file"] = str(args.world)
-    print(json.dumps(summary) if args.json else _summary_text(result))
+    metrics = outputs.finish()
+    if args.json:
+        if metrics is not None:
+            summary.update(_json_numbers(metrics))
+        print(json.dumps(summary))
+    else:
+        text = _summary_text(result)
+        print(text if metrics is None else text + "\n" + _metrics_text(metrics))
     return 0
+
+
+# --- run: --set (world keys from the command line) -----------------------------------------------
+
+
+def _set_argument(text: str):
+    from robosim.world.overrides import set_argument
+
+    return set_argument(text)
+
+
+def _add_set_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", dest="sets", action="append", type=_set_argument,
+                   metavar="KEY=VALUE",
+                   help="override a world-file key, e.g. --set sonar.dropout=0.05 (dotted "
+                        "path, value read as YAML; repeatable; validated as the file is)")
+
+
+# --- run: map outputs, --metrics, --save-grid, --save-trace ---------------------------------------
+
+
+def _add_map_output_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--metrics", action="store_true",
+                   help="score the final map against the ground truth (docs/maps.md)")
+    p.add_argument("--save-grid", type=Path, metavar="PATH",
+                   help="write the final masses, decisions and truth to an .npz file")
+    p.add_argument("--save-trace", type=Path, metavar="PATH",
+                   help="write every step's pose, readings and command to an .npz file "
+                        "(robosim compare --replay drives it again)")
+
+
+class _MapOutputs:
+    """What ``--metrics``, ``--save-grid`` and ``--save-trace`` add to a run: hooks that watch
+    it (none when none is asked: the run is then the plain one) and, after it, the metrics and
+    the files (written atomically)."""
+
+    def __init__(self, args: argparse.Namespace, world) -> None:
+        from robosim.viz.atomic import check_output_path
+
+        self.world = world
+        self.metrics = bool(args.metrics)
+        self.grid_path = (None if args.save_grid is None
+                          else check_output_path(args.save_grid, option="--save-grid"))
+        self.trace_path = (None if args.save_trace is None
+                           else check_output_path(args.save_trace, option="--save-trace"))
+        if self.grid_path is not None and self.grid_path == self.trace_path:
+            from robosim.errors import UsageError
+
+            raise UsageError("--save-grid and --save-trace: the same file given to both")
+        self.last: dict = {}
+        self.recorder = None
+        self.hooks: list[Callable] = []
+        if self.metrics or self.grid_path is not None or self.trace_path is not None:
+            self.hooks.append(lambda s: self.last.__setitem__("sim", s))
+        if self.trace_path is not None:
+            from robosim.sim.trace import TraceRecorder
+
+            self.recorder = TraceRecorder()
+            self.hooks.append(self.recorder)
+        #: The conflict is recorded only when the metrics are printed (the masses are the same).
+        self.track_conflict = self.metrics
+
+    def finish(self) -> dict | None:
+        """Write the files asked for; the final map metrics if ``--metrics``, else None."""
+        sim = self.last.get("sim")
+        if sim is None:
+            return None
+        from robosim.evidence.metrics import grid_metrics
+
+        truth = None
+        if self.metrics or self.grid_path is not None:
+            from robosim.world.truth import grid_truth
+
+            truth = grid_truth(self.world, sim.grid)
+        if self.grid_path is not None:
+            from robosim.viz.atomic import save_npz_atomic
+
+            g = sim.grid
+            save_npz_atomic(self.grid_path, {
+                "masses": g.copy_masses(), "decisions": np.array(g.decisions()),
+                "truth": truth, "x_min_m": np.array(g.x_min_m), "y_min_m": np.array(g.y_min_m),
+                "cell_size_m": np.array(g.cell_size_m), "rule": np.array(g.rule),
+                "world": np.array(self.world.name),
+                "codes": np.array("masses[..., k]: k = 0 m_E, 1 m_O, 2 m_U; decisions: 0 empty, "
+                                  "1 obstacle, 2 unknown; truth: 0 free, 1 occupied, "
+                                  "2 unobservable; rows along +y from y_min_m"),
+            })
+        if self.recorder is not None:
+            self.recorder.trace().save(self.trace_path)
+        return grid_metrics(sim.grid, truth) if self.metrics else None
+
+
+def _json_numbers(d: dict) -> dict:
+    return {k: (v if not isinstance(v, float) or math.isfinite(v) else None)
+            for k, v in d.items()}
+
+
+def _metrics_text(m: dict) -> str:
+    lines = [f"map            against the ground truth ({m['n_free']} free, {m['n_occupied']} "
+             f"occupied, {m['n_unobservable']} unobservable cells; docs/maps.md)"]
+    for key in ("coverage", "accuracy", "false_free_rate", "unobservable_decided_empty",
+                "false_obstacle_rate", "brier", "log_loss", "mean_conflict", "mean_unknown"):
+        v = m[key]
+        text = "-" if isinstance(v, float) and not math.isfinite(v) else (
+            f"{v}" if isinstance(v, int) else f"{v:.4f}")
+        lines.append(f"  {key:<27} {text}")
+    return "\n".join(lines)
 
 
 # --- table1 -------------------------------------------------------------------------------------
@@ -230,6 +364,60 @@ def cmd_table1(args: argparse.Namespace) -> int:
         return 0
     print(format_table1(rows))
     return 0
+
+
+# --- compare ------------------------------------------------------------------------------------
+
+
+def _add_compare_parser(sub) -> None:
+    cmp = sub.add_parser(
+        "compare", help="fusion rules side by side over worlds and seeds: navigation outcomes "
+                        "and map quality, with 95%% confidence intervals")
+    cmp.add_argument("worlds", type=Path, nargs="+", metavar="WORLD",
+                     help="world files or bundled worlds by name")
+    cmp.add_argument("--rules", type=_rule_list, default="dsmh,dempster,pcr5,logodds",
+                     help="comma-separated fusion rules (default dsmh,dempster,pcr5,logodds)")
+    cmp.add_argument("--seeds", type=_seed_list, default="0-9", metavar="SPEC",
+                     help="seeds, e.g. 0-9 or 0,3,5-7 (default 0-9)")
+    cmp.add_argument("--controller", type=_controller,
+                     help="controller (default: each world's)")
+    _add_set_option(cmp)
+    cmp.add_argument("--replay", type=Path, metavar="TRACE",
+                     help="drive every rule along this recorded trajectory (robosim run "
+                          "--save-trace), the sonars read again with each seed")
+    cmp.add_argument("--every", type=_positive_int, default=10, metavar="N",
+                     help="sample the map metrics every N control steps (default 10)")
+    cmp.add_argument("--workers", type=_positive_int, default=1, metavar="N",
+                     help="parallel processes (default 1)")
+    fmt = cmp.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    fmt.add_argument("--csv", action="store_true", help="print CSV instead of tables")
+    cmp.add_argument("--plot", type=Path, metavar="DIR",
+                     help="write figures here (needs matplotlib: the 'plot' extra)")
+
+
+def _rule_list(text: str) -> list[str]:
+    from robosim.benchmarks.compare import parse_rules
+
+    try:
+        return parse_rules(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _seed_list(text: str) -> list[int]:
+    from robosim.benchmarks.compare import parse_seeds
+
+    try:
+        return parse_seeds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from robosim.benchmarks.compare import main as run_compare
+
+    return run_compare(args)
 
 
 # --- bench --------------------------------------------------------------------------------------
@@ -263,6 +451,7 @@ def _version() -> str:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
+    "compare": cmd_compare,
 }
 
 
