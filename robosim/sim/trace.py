@@ -116,8 +116,9 @@ class Trace:
         except (OSError, KeyError, ValueError) as exc:
             if isinstance(exc, UsageError):
                 raise
-            raise UsageError(f"{path}: not a robosim trace (.npz from --save-trace): "
-                             f"{exc}") from None
+            what = "missing key " + str(exc) if isinstance(exc, KeyError) else "unreadable"
+            raise UsageError(f"{path}: not a robosim trace (an .npz from robosim run "
+                             f"--save-trace; {what})") from None
 
 
 class TraceRecorder:
