@@ -157,8 +157,8 @@ def _tally(me, mo, mu, truth, eps, out, q):
     """Counts and sums of every metric in one pass over the cells (masses as three 2-D planes);
     the decisions computed from the masses as ``evidence.decide`` does. The log loss is left to
     numpy: ``q`` receives, per cell, the clipped probability given to the truth (1 where
-    unobservable), whose logarithms numpy takes with SIMD instructions, about four times faster
-    than this loop's scalar ``log`` (measured: 0.49 ms against 0.13 ms a pass at 19,200 cells)."""
+    unobservable), whose logarithms numpy takes with SIMD instructions (measured at 19,200 cells:
+    numpy's logarithms 0.04-0.07 ms, a scalar ``log`` in this loop 0.19 ms)."""
     # Scalar accumulators, not ``out[k] += ...``: with the stores to ``q`` in the loop the
     # compiler cannot keep array slots in registers (they might alias), which made the pass
     # five times slower.
