@@ -44,7 +44,10 @@ def ring_params(world: World) -> RingParams:
     )
 
 
-def make_grid(world: World) -> EvidenceGrid:
+def make_grid(world: World, *, rule: str | None = None,
+              track_conflict: bool = False) -> EvidenceGrid:
+    """The world's evidence grid, empty (``rule``: another fusion rule than the world's;
+    ``track_conflict``: record the conflict of every fusion, for the map metrics)."""
     g, s = world.grid, world.sonar
     model = InverseModel(
         eps_m=g.eps,
@@ -53,17 +56,21 @@ def make_grid(world: World) -> EvidenceGrid:
         kappa=g.kappa,
         variant=g.variant,
         angular_weighting=g.angular_weighting,
+        no_echo=g.no_echo,
+        no_echo_discount=g.no_echo_discount,
     )
     x0, y0 = world.arena.origin
     return EvidenceGrid(width_m=world.arena.width, height_m=world.arena.height, x_min_m=x0,
-                        y_min_m=y0, cell_size_m=world.grid_cell_m, rule=g.rule, model=model)
+                        y_min_m=y0, cell_size_m=world.grid_cell_m, rule=rule or g.rule,
+                        model=model, track_conflict=track_conflict)
 
 
 class Simulation:
     """One run of a world, steppable; exposes what the renderer draws
     (:class:`robosim.viz.base.FrameView`)."""
 
-    def __init__(self, world: World, *, controller: Controller | None = None) -> None:
+    def __init__(self, world: World, *, controller: Controller | None = None,
+                 track_conflict: bool = False) -> None:
         self.world = world
         self.name = world.name
         self.arena_size_m = (world.arena.width, world.arena.height)
@@ -73,7 +80,7 @@ class Simulation:
         self.ring = SonarRing(self.caps, ring_params(world))
         self.divergence_rad = self.ring.params.divergence_rad
         self.max_range_m = self.ring.params.max_range_m
-        self.grid = make_grid(world)
+        self.grid = make_grid(world, track_conflict=track_conflict)
         self.rule = self.grid.rule
         r = world.robot
         self.limits = DriveLimits(
@@ -105,6 +112,12 @@ class Simulation:
         self.echoes = EchoMemory(divergence_rad=self.divergence_rad, dt_s=self.dt_s)
         self.echo_points = np.zeros((0, 2))
         self._observed = False  # observe() began a step that step_with() has not ended
+        #: Ring readings fused so far, the robot's pose at the last one (x m, y m, heading rad)
+        #: and the command that followed it ((v m/s, omega rad/s), NaN until one is issued):
+        #: what a trace records (robosim.sim.trace).
+        self.readings = 0
+        self.sensed_pose = self.pose
+        self.command = (math.nan, math.nan)
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -120,11 +133,14 @@ class Simulation:
     def sense(self) -> None:
         """Read the ring at the current pose and fuse it into the grid."""
         x, y, th = self.pose
+        self.sensed_pose = (x, y, th)
+        self.command = (math.nan, math.nan)
         self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
         # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
         # repeat what the ring guarantees.
         self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
         self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
+        self.readings += 1
 
     def observe(self) -> Observation | None:
         """Begin a control step: end the run at the goal or at the time limit, else read the
@@ -160,6 +176,7 @@ class Simulation:
             raise RuntimeError("step_with() needs observe() first, once per control step "
                                "(and a run that has not ended)")
         self._observed = False
+        self.command = (cmd.v_mps, cmd.omega_radps)
         if cmd.stuck:
             self._finish(STUCK, cmd.reason)
             return
@@ -198,11 +215,13 @@ class Simulation:
 
 
 def run(world: World, *, controller: Controller | None = None,
-        on_step: Callable[[Simulation], None] | None = None) -> RunResult:
+        on_step: Callable[[Simulation], None] | None = None,
+        track_conflict: bool = False) -> RunResult:
     """Run ``world`` to its end; ``on_step(sim)`` is called after every control step (and once
-    at the start) — a recorder hooks in there."""
+    at the start) — a recorder hooks in there. ``track_conflict``: the grid records the
+    conflict of its fusions (for the map metrics; the masses are the same either way)."""
     t0 = time.perf_counter()
-    sim = Simulation(world, controller=controller)
+    sim = Simulation(world, controller=controller, track_conflict=track_conflict)
     if on_step is not None:
         on_step(sim)
     while sim.outcome is None:

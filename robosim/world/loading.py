@@ -148,9 +148,21 @@ def load_world(path: str | Path) -> World:
     """Load and validate a world file (YAML), a Player/Stage world file (``.world``, see
     :mod:`robosim.world.stage`), or a bundled world by name (``"paper/07"``). Raises
     :class:`WorldError`."""
+    resolved = resolve_world_path(path)
+    if resolved.suffix.lower() == ".world":
+        return load_stage_world(resolved)
+    data, source, base_dir = read_world_file(path)
+    return make_world(data, source, base_dir)
+
+
+def read_world_file(path: str | Path) -> tuple[Any, str, Path]:
+    """The parsed YAML of a world file (or a bundled world by name), unvalidated, with its
+    source (the path as a string) and folder. Raises :class:`WorldError` if it cannot be read
+    or parsed, or is a Stage world file (which has no YAML keys)."""
     path = resolve_world_path(path)
     if path.suffix.lower() == ".world":
-        return load_stage_world(path)
+        raise WorldError(str(path), "", "a Player/Stage world file has no world-file keys to "
+                                        "read or override (--set); run it as it is")
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -173,7 +185,7 @@ def load_world(path: str | Path) -> World:
     if isinstance(data, dict) and {"image", "resolution"} <= data.keys() and "name" not in data:
         raise WorldError(source, "", "a ROS map_server map, not a world file: name it in a "
                                      f"world file's map key (map: {{file: {path.name}}})")
-    return make_world(data, source, path.parent)
+    return data, source, path.parent
 
 
 def load_stage_world(path: str | Path, *, start: tuple[float, float, float] | None = None,
