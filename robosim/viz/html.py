@@ -1,0 +1,311 @@
+"""A self-contained HTML replay of a run: one file, script and data inline, no network, no server.
+
+:func:`replay_payload` replays a :class:`~robosim.sim.trace.Trace` reading by reading into a fresh
+grid per rule (the same compiled update as the run, one sonar reading at a time, so the masses are
+the run's bit for bit) and records, compactly:
+
+- for every *frame* (a kept reading; all of them unless the file would exceed its budget), the
+  cells that changed since the previous frame, with m_E, m_O, m_U and the conflict of the cell's
+  last fusion quantised to 1e-4 (uint16) and the decision (uint8): the page rebuilds any frame by
+  applying the changes from the start;
+- every reading exactly (sonar poses and ranges, float64) and, per reading, the cells it changed
+  (what the compiled scan visits, the vacuous ones left out): the page's cell panel recomputes the
+  clicked cell's fusions from them with the same formulas as :mod:`robosim.evidence.grid` and
+  :mod:`robosim.evidence.kernels` (ported to JavaScript in ``replay.js``; a browser test checks
+  they agree with Python's to 1e-9), so its numbers are the simulation's own, not the quantised
+  ones.
+
+Binary arrays are deflated (zlib) and base64-encoded; the page inflates them with the browser's
+``DecompressionStream`` (every current browser has it). :func:`write_html` checks the size
+against a budget (:data:`DEFAULT_BUDGET_BYTES`, 3 MB) and, when over, first keeps every k-th frame
+(the exact cell panel still sees every reading), then drops the exact panel's data (the panel then
+shows the quantised masses only, and says so); each step is announced as a warning.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import warnings
+import zlib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from robosim.sim.trace import Trace
+
+#: The default size budget of a replay file, bytes (3 MB: the issue's bound for the paper scenes).
+DEFAULT_BUDGET_BYTES = 3_000_000
+#: Masses are quantised to multiples of 1/QUANT for the layers and the history plot.
+QUANT = 10_000
+
+
+class ReplayTooLarge(ValueError):
+    """The replay cannot be made to fit the budget even with its exact data dropped."""
+
+
+@dataclass
+class _RuleStream:
+    """Per-reading change records of one rule, chronological: reading index, cell index,
+    quantised (m_E, m_O, m_U, conflict) and the decision."""
+
+    reading: np.ndarray
+    cell: np.ndarray
+    q: np.ndarray  # (n, 4) uint16
+    dec: np.ndarray  # (n,) uint8
+    final: np.ndarray  # (ny, nx, 3) float64, the last masses (for checks)
+
+
+@dataclass
+class ReplayData:
+    """Everything the page needs, before encoding (see the module's docstring)."""
+
+    meta: dict[str, Any]
+    readings_cells: np.ndarray  # flattened cell indices changed, per (reading, sonar)
+    readings_off: np.ndarray  # offsets into readings_cells, n * s + 1
+    streams: dict[str, _RuleStream] = field(default_factory=dict)
+
+
+def _b64(arr: np.ndarray) -> str:
+    """Little-endian bytes of ``arr``, deflated, base64 (what ``replay.js`` decodes)."""
+    raw = np.ascontiguousarray(arr).astype(arr.dtype.newbyteorder("<"), copy=False).tobytes()
+    return base64.b64encode(zlib.compress(raw, 9)).decode("ascii")
+
+
+def _q(v: np.ndarray) -> np.ndarray:
+    return np.clip(np.rint(np.asarray(v) * QUANT), 0, QUANT).astype(np.uint16)
+
+
+def replay_payload(trace: Trace, rules: list[str] | None = None) -> ReplayData:
+    """Replay ``trace`` under each of ``rules`` (default: the run's) and collect the page's data.
+    Lengths in metres, angles in radians."""
+    from robosim.evidence.base import canonical_rule
+    from robosim.evidence.grid import _beam_masses
+    from robosim.sim.simulation import make_grid
+    from robosim.world.truth import grid_truth
+
+    world = trace.to_world()
+    rules = [canonical_rule(r) for r in (rules or [world.grid.rule])]
+    if len(set(rules)) != len(rules):
+        raise ValueError(f"rules: each rule once, got {rules}")
+    n, s = trace.ranges_m.shape
+    poses = np.ascontiguousarray(trace.sonar_poses, dtype=np.float64)
+    ranges = np.ascontiguousarray(trace.ranges_m, dtype=np.float64)
+    cells_lists: list[np.ndarray] | None = None
+    data: ReplayData | None = None
+    streams: dict[str, _RuleStream] = {}
+    kappas: dict[str, list[float]] = {}
+    grid = None
+    for rule in rules:
+        grid = make_grid(world, rule=rule)
+        mdl = grid.model
+        ny, nx = grid.shape
+        literal = mdl.variant == "literal"
+        kappas[rule] = [grid.kappa, grid.kappa_no_echo]
+        conflict = np.zeros((ny, nx))
+        rec_reading: list[np.ndarray] = []
+        rec_cell: list[np.ndarray] = []
+        rec_q: list[np.ndarray] = []
+        rec_dec: list[np.ndarray] = []
+        first = cells_lists is None
+        lists: list[np.ndarray] = []
+        planes = grid._m  # (3, ny, nx): read only here; the update writes it
+        for k in range(n):
+            changed: list[np.ndarray] = []
+            for j in range(s):
+                p = poses[k, j]
+                rows, cols, me, mo = _beam_masses(
+                    grid.x_min_m, grid.y_min_m, grid.cell_size_m, ny, nx, p[0], p[1], p[2],
+                    ranges[k, j], mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m,
+                    grid.kappa, literal, mdl.angular_weighting, grid.kappa_no_echo)
+                idx = rows * nx + cols
+                if first:
+                    lists.append(idx.astype(np.int64))
+                if len(idx):
+                    # The conflict aE.bO + aO.bE of this fusion, from the masses before it.
+                    conflict[rows, cols] = planes[0, rows, cols] * mo + planes[1, rows, cols] * me
+                    grid.update_unchecked(poses[k, j:j + 1], ranges[k, j:j + 1])
+                    changed.append(idx)
+            if changed:
+                idx = np.unique(np.concatenate(changed))
+                r, c = np.divmod(idx, nx)
+                rec_reading.append(np.full(len(idx), k, dtype=np.int32))
+                rec_cell.append(idx.astype(np.int64))
+                rec_q.append(np.stack([_q(planes[0, r, c]), _q(planes[1, r, c]),
+                                       _q(planes[2, r, c]), _q(conflict[r, c])], axis=1))
+                rec_dec.append(np.asarray(grid.decisions())[r, c].astype(np.uint8))
+        if first:
+            cells_lists = lists
+        cat = (lambda xs, dt, shape=(0,): np.concatenate(xs) if xs
+               else np.zeros(shape, dtype=dt))
+        streams[rule] = _RuleStream(
+            reading=cat(rec_reading, np.int32), cell=cat(rec_cell, np.int64),
+            q=cat(rec_q, np.uint16, (0, 4)), dec=cat(rec_dec, np.uint8),
+            final=grid.copy_masses())
+    assert grid is not None and cells_lists is not None
+    mdl = grid.model
+    ny, nx = grid.shape
+    off = np.zeros(n * s + 1, dtype=np.int64)
+    off[1:] = np.cumsum([len(x) for x in cells_lists])
+    flat = np.concatenate(cells_lists) if cells_lists else np.zeros(0, np.int64)
+    caps = world.capsules()
+    truth = grid_truth(world, grid)
+    meta = {
+        "format": 1,
+        "world": world.name, "rules": rules, "outcome": trace.outcome,
+        "success": bool(trace.success), "sim_time_s": trace.sim_time_s,
+        "path_length_m": trace.path_length_m, "dt_s": world.limits.dt,
+        "controller": world.controller.type, "seed": world.seed,
+        "arena_m": [world.arena.width, world.arena.height],
+        "grid": {"nx": nx, "ny": ny, "cs": grid.cell_size_m, "x_min": grid.x_min_m,
+                 "y_min": grid.y_min_m},
+        "model": {"eps": mdl.eps_m, "half": 0.5 * mdl.divergence_rad,
+                  "max_range": mdl.max_range_m, "literal": mdl.variant == "literal",
+                  "angw": bool(mdl.angular_weighting), "no_echo": mdl.no_echo,
+                  "kappa": {r: kappas[r][0] for r in rules},
+                  "kappa_ne": {r: kappas[r][1] for r in rules}},
+        "walls": [[float(v) for v in (*a, *b, rad)]
+                  for a, b, rad in zip(caps.a, caps.b, caps.radius, strict=True)],
+        "start": list(world.start_pose), "goal": list(world.goal_xy),
+        "n_readings": n, "n_sonars": s, "quant": QUANT,
+        "truth": truth.astype(int).ravel().tolist(),
+        "planner_cost": "not recorded: a trace holds readings and commands, not the "
+                        "planner's state",
+    }
+    return ReplayData(meta=meta, readings_cells=flat, readings_off=off, streams=streams)
+
+
+def _frames(n: int, every: int) -> np.ndarray:
+    """The kept readings: every ``every``-th one, and always the last."""
+    f = np.arange(0, n, every, dtype=np.int64)
+    if n and f[-1] != n - 1:
+        f = np.append(f, n - 1)
+    return f
+
+
+def _bucket(stream: _RuleStream, frames: np.ndarray, ncells: int) -> dict[str, np.ndarray]:
+    """The change records of one rule grouped by frame: for each frame, the cells changed since
+    the previous kept reading, with their values at the frame (the last record of each)."""
+    fid = np.searchsorted(frames, stream.reading, side="left")  # reading <= frames[fid]
+    key = fid.astype(np.int64) * ncells + stream.cell
+    # The last record of each (frame, cell): unique on the reversed array keeps first = last.
+    _, first_rev = np.unique(key[::-1], return_index=True)
+    last = len(key) - 1 - first_rev  # sorted by key, i.e. by frame then cell
+    counts = np.bincount(fid[last], minlength=len(frames))
+    off = np.zeros(len(frames) + 1, dtype=np.uint32)
+    off[1:] = np.cumsum(counts)
+    cell_t = np.uint16 if ncells <= 65536 else np.uint32
+    return {"off": off, "cell": stream.cell[last].astype(cell_t), "q": stream.q[last],
+            "dec": stream.dec[last]}
+
+
+def encode(data: ReplayData, trace: Trace, *, every: int = 1, exact: bool = True
+           ) -> dict[str, Any]:
+    """The page's JSON payload: ``meta`` plus base64 blobs, frames every ``every`` readings,
+    the exact readings and per-reading cells only with ``exact``."""
+    n = data.meta["n_readings"]
+    g = data.meta["grid"]
+    ncells = g["nx"] * g["ny"]
+    frames = _frames(n, every)
+    meta = dict(data.meta, every=every, exact=exact, n_frames=len(frames))
+    blobs: dict[str, str] = {
+        "frames": _b64(frames.astype(np.uint32)),
+        "robot": _b64(trace.robot_poses.astype(np.float32)),
+        # The beams drawn for each frame (float32 is plenty to draw them).
+        "beam_poses": _b64(trace.sonar_poses[frames].astype(np.float32)),
+        "beam_ranges": _b64(np.where(np.isfinite(trace.ranges_m[frames]),
+                                     trace.ranges_m[frames], -1.0).astype(np.float32)),
+    }
+    for i, (_rule, st) in enumerate(data.streams.items()):
+        b = _bucket(st, frames, ncells)
+        for k, v in b.items():
+            blobs[f"r{i}_{k}"] = _b64(v)
+    if exact:
+        # Exact readings: inf (no echo) stored as -1, which the page maps back to Infinity.
+        rng = np.where(np.isfinite(trace.ranges_m), trace.ranges_m, -1.0)
+        blobs["sonar"] = _b64(trace.sonar_poses.astype(np.float64))
+        blobs["ranges"] = _b64(rng.astype(np.float64))
+        cell_t = np.uint16 if ncells <= 65536 else np.uint32
+        blobs["cells"] = _b64(data.readings_cells.astype(cell_t))
+        blobs["cells_off"] = _b64(data.readings_off.astype(np.uint32))
+    meta["cell_dtype"] = "u16" if ncells <= 65536 else "u32"
+    return {"meta": meta, "blobs": blobs}
+
+
+def render_html(payload: dict[str, Any]) -> str:
+    """The page: the template with its script and the payload inline."""
+    pkg = resources.files("robosim.viz") / "templates"
+    tpl = (pkg / "replay.html").read_text(encoding="utf-8")
+    css = (pkg / "replay.css").read_text(encoding="utf-8")
+    js = (pkg / "replay.js").read_text(encoding="utf-8")
+    # "</" inside inline JSON would end the script element early.
+    blob = json.dumps(payload, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    title = f"robosim replay: {payload['meta']['world']}"
+    return (tpl.replace("{{TITLE}}", _escape(title)).replace("{{CSS}}", css)
+            .replace("{{DATA}}", blob).replace("{{JS}}", js))
+
+
+def _escape(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+def build_html(trace: Trace, rules: list[str] | None = None, *,
+               budget_bytes: int = DEFAULT_BUDGET_BYTES) -> tuple[str, dict[str, Any]]:
+    """The replay page of ``trace`` under ``rules`` within ``budget_bytes``, and how it was made
+    (``every``: frames kept, every k-th reading; ``exact``: the exact cell panel's data kept;
+    ``bytes``). Over the budget: frames are decimated (warning), then the exact data dropped
+    (warning); :class:`ReplayTooLarge` if even that does not fit."""
+    data = replay_payload(trace, rules)
+    n = max(1, data.meta["n_readings"])
+    every, exact = 1, True
+    while True:
+        html = render_html(encode(data, trace, every=every, exact=exact))
+        size = len(html.encode("utf-8"))
+        if size <= budget_bytes:
+            break
+        if every < n:
+            # Scale the frame part by the overshoot; the rest of the file stays.
+            every = min(n, max(every + 1, math.ceil(every * size / budget_bytes * 1.1)))
+            continue
+        if exact:
+            exact, every = False, 1
+            continue
+        raise ReplayTooLarge(f"the replay needs {size / 1e6:.1f} MB even with one frame and no "
+                             f"exact data; budget {budget_bytes / 1e6:.1f} MB")
+    if every > 1:
+        warnings.warn(f"replay: {data.meta['n_readings']} readings exceed the "
+                      f"{budget_bytes / 1e6:.1f} MB budget; keeping every {every}-th as a frame "
+                      f"({size / 1e6:.2f} MB)", stacklevel=2)
+    if not exact:
+        warnings.warn("replay: the exact per-reading data do not fit the budget; the cell panel "
+                      "shows quantised masses only", stacklevel=2)
+    return html, {"every": every, "exact": exact, "bytes": size,
+                  "rules": data.meta["rules"], "data": data}
+
+
+def write_html(path: str | Path, trace: Trace, rules: list[str] | None = None, *,
+               budget_bytes: int = DEFAULT_BUDGET_BYTES) -> dict[str, Any]:
+    """Write the replay page of ``trace`` to ``path`` atomically; returns :func:`build_html`'s
+    report."""
+    import contextlib
+    import os
+
+    from robosim.viz.atomic import fsync_file, temp_path_for
+
+    html, info = build_html(trace, rules, budget_bytes=budget_bytes)
+    target = Path(path)
+    tmp = temp_path_for(target)
+    try:
+        tmp.write_bytes(html.encode("utf-8"))
+        fsync_file(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise
+    return info
