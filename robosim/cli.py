@@ -1,5 +1,5 @@
-"""The command line: ``robosim run``, ``robosim table1``, ``robosim compare``, ``robosim worlds``,
-``robosim bench movingai|barn``, ``robosim --version``.
+"""The command line: ``robosim run``, ``robosim replay``, ``robosim table1``, ``robosim compare``,
+``robosim worlds``, ``robosim bench movingai|barn``, ``robosim --version``.
 
 Bad input (a world file, an argument) gets one message on stderr naming what is wrong and where,
 and exit status 2; no traceback. Ctrl-C exits with status 130 and leaves no partial output file.
@@ -101,6 +101,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_video_options(run)
     _add_set_option(run)
     _add_map_output_options(run)
+
+    rp = sub.add_parser("replay", help="a saved trace (run --save-trace) as an HTML replay")
+    rp.add_argument("trace", type=Path, help="a trace file from robosim run --save-trace")
+    rp.add_argument("--rules", type=_rule_list, metavar="RULES",
+                    help="comma-separated fusion rules side by side on the same readings, e.g. "
+                         "dsmh,dempster (default: the run's)")
+    _add_html_options(rp)
 
     t1 = sub.add_parser("table1", help="reproduce the paper's Table 1 (the eleven scenes)")
     _add_run_options(t1)
@@ -260,6 +267,16 @@ def _add_map_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--save-trace", type=Path, metavar="PATH",
                    help="write every step's pose, readings and command to an .npz file "
                         "(robosim compare --replay drives it again)")
+    _add_html_options(p)
+
+
+def _add_html_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--html", type=Path, metavar="PATH",
+                   help="write a self-contained HTML replay (open it in any browser; "
+                        "docs/replay.md)")
+    p.add_argument("--html-budget-mb", type=_positive_float, default=3.0, metavar="MB",
+                   help="size budget of the HTML replay; longer runs keep fewer frames "
+                        "(default 3)")
 
 
 class _MapOutputs:
@@ -276,16 +293,21 @@ class _MapOutputs:
                           else check_output_path(args.save_grid, option="--save-grid"))
         self.trace_path = (None if args.save_trace is None
                            else check_output_path(args.save_trace, option="--save-trace"))
-        if self.grid_path is not None and self.grid_path == self.trace_path:
+        self.html_path = (None if getattr(args, "html", None) is None
+                          else check_output_path(args.html, option="--html"))
+        self.html_budget = int(getattr(args, "html_budget_mb", 3.0) * 1e6)
+        paths = [q for q in (self.grid_path, self.trace_path, self.html_path) if q is not None]
+        if len(set(paths)) != len(paths):
             from robosim.errors import UsageError
 
-            raise UsageError("--save-grid and --save-trace: the same file given to both")
+            raise UsageError("--save-grid, --save-trace, --html: the same file given to two")
         self.last: dict = {}
         self.recorder = None
         self.hooks: list[Callable] = []
-        if self.metrics or self.grid_path is not None or self.trace_path is not None:
+        if (self.metrics or self.grid_path is not None or self.trace_path is not None
+                or self.html_path is not None):
             self.hooks.append(lambda s: self.last.__setitem__("sim", s))
-        if self.trace_path is not None:
+        if self.trace_path is not None or self.html_path is not None:
             from robosim.sim.trace import TraceRecorder
 
             self.recorder = TraceRecorder()
@@ -319,7 +341,11 @@ class _MapOutputs:
                                   "2 unobservable; rows along +y from y_min_m"),
             })
         if self.recorder is not None:
-            self.recorder.trace().save(self.trace_path)
+            trace = self.recorder.trace()
+            if self.trace_path is not None:
+                trace.save(self.trace_path)
+            if self.html_path is not None:
+                _write_replay(self.html_path, trace, None, self.html_budget)
         return grid_metrics(sim.grid, truth) if self.metrics else None
 
 
@@ -338,6 +364,45 @@ def _metrics_text(m: dict) -> str:
             f"{v}" if isinstance(v, int) else f"{v:.4f}")
         lines.append(f"  {key:<27} {text}")
     return "\n".join(lines)
+
+
+# --- replay: a saved trace to HTML ---------------------------------------------------------------
+
+
+def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int) -> dict:
+    """Write the HTML replay, its warnings (decimation) printed as one line each on stderr."""
+    import warnings
+
+    from robosim.viz.html import ReplayTooLarge, write_html
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            info = write_html(path, trace, rules, budget_bytes=budget_bytes)
+        except ReplayTooLarge as exc:
+            from robosim.errors import UsageError
+
+            raise UsageError(f"--html: {exc}") from None
+    for w in caught:
+        print(f"robosim: warning: {w.message}", file=sys.stderr)
+    return info
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from robosim.sim.trace import Trace
+    from robosim.viz.atomic import check_output_path
+
+    if args.html is None:
+        from robosim.errors import UsageError
+
+        raise UsageError("replay: nothing to write; give --html PATH")
+    path = check_output_path(args.html, option="--html")
+    trace = Trace.load(args.trace)
+    info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
+    frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
+    print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
+          f"{frames}{'' if info['exact'] else '; no exact cell panel'})")
+    return 0
 
 
 # --- table1 -------------------------------------------------------------------------------------
@@ -451,7 +516,7 @@ def _version() -> str:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
-    "compare": cmd_compare,
+    "compare": cmd_compare, "replay": cmd_replay,
 }
 
 
