@@ -101,11 +101,11 @@
       me = me * w; mo = mo * w;
     }
     let zone;
-    if (noEcho) zone = empty ? "no echo: empty zone (d < max range \u2212 \u03b5)" : "no echo: beyond the empty zone";
-    else if (empty) zone = "empty zone (d < r \u2212 \u03b5)";
-    else if (lo <= d && d <= hi) zone = "occupied band (|d \u2212 r| \u2264 \u03b5)";
-    else if (d > hi) zone = s < lo ? "beyond r + \u03b5, cell reaches into the band (full)" :
-      (s <= hi ? "beyond r + \u03b5, cell's near edge in the band (partial)" : "beyond the band");
+    if (noEcho) zone = empty ? "no echo: empty (d < R\u2098\u2090\u2093 \u2212 \u03b5)" : "no echo: beyond";
+    else if (empty) zone = "empty: d < r \u2212 \u03b5";
+    else if (lo <= d && d <= hi) zone = "occupied band: |d \u2212 r| \u2264 \u03b5";
+    else if (d > hi) zone = s < lo ? "beyond r + \u03b5; cell spans the band" :
+      (s <= hi ? "beyond r + \u03b5; near edge in band" : "beyond the band");
     else zone = "in front of the band (r \u2212 \u03b5 \u2264 0)";
     return { me: me, mo: mo, mu: 1.0 - me - mo, d: d, ang: ang, zone: zone, noEcho: noEcho,
              kap: kap, w: w };
@@ -473,8 +473,8 @@
           s += '<p class="note" data-key="r' + ri + '-none">No reading of this step changed this cell' +
             (X.lastK >= 0 ? " (its last fusion was at step " + X.lastK + ")." : " (no reading has reached it yet).") + "</p>";
         } else {
-          s += '<table class="fusion"><tr><th>sonar</th><th>range (m)</th><th>d (m)</th><th>angle (\u00b0)</th><th class="txt">zone of the inverse model</th>' +
-            "<th>b: m_E</th><th>m_O</th><th>m_U</th><th>K</th><th>result m_E</th><th>m_O</th><th>m_U</th></tr>";
+          s += '<table class="fusion"><tr><th colspan="5"></th><th colspan="3">the reading&rsquo;s masses b</th><th>conflict</th><th colspan="3">result</th></tr><tr><th>sonar</th><th>range (m)</th><th>d (m)</th><th>angle (\u00b0)</th><th class="txt">zone of the inverse model</th>' +
+            "<th>b_E</th><th>b_O</th><th>b_U</th><th>K</th><th>m_E</th><th>m_O</th><th>m_U</th></tr>";
           X.steps.forEach((st, n) => {
             const key = "r" + ri + "-s" + n;
             s += '<tr data-sonar="' + st.j + '"><td>' + st.j + "</td><td>" + (st.sm.noEcho ? "no echo" : st.r.toFixed(4)) + "</td><td>" +
@@ -546,8 +546,8 @@
       CS + " m (" + NX + " \u00d7 " + NY + ") \u00b7 " + M.n_readings + " ring readings of " + S + " sonars";
     document.getElementById("footer").textContent = "Made by robosim from a trace of the run; the layers show masses " +
       "rounded to 1e-4, the cell panel recomputes them exactly from the recorded readings. Planner cost-to-go: " + M.planner_cost + ".";
-    const avail = Math.max(320, Math.min(1400, window.innerWidth - 420));
-    const width = Math.round(Math.min(720, (avail - 10 * (RULES.length - 1)) / RULES.length));
+    const avail = Math.max(320, Math.min(1400, window.innerWidth - 600));
+    const width = Math.round(Math.min(640, (avail - 10 * (RULES.length - 1)) / RULES.length));
     for (let i = 0; i < RULES.length; i++) state.views.push(makeView(i, width));
     const slider = document.getElementById("slider");
     slider.max = String(M.n_frames - 1);
