@@ -73,9 +73,19 @@ def _add_run_options(p: argparse.ArgumentParser, *, cell_default: str = "the wor
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
 
 
+#: The size over which a GIF written gets a warning naming the ``--every`` that fits, bytes (a
+#: 300 s run at --every 2 made 1,500 frames, 7.5 MB).
+GIF_BYTES_BUDGET = 3_000_000
+
+
 def _add_video_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--every", type=_positive_int, default=2, metavar="N",
-                   help="record every N-th control step (default 2)")
+    p.add_argument("--every", type=_positive_int, default=None, metavar="N",
+                   help="record every N-th control step (default 2; a GIF over "
+                        f"{GIF_BYTES_BUDGET // 1_000_000} MB gets a warning naming the N that "
+                        "fits)")
+    p.add_argument("--layer", choices=("masses", "betp", "decisions"), default="masses",
+                   help="what the recorded grid shows: masses (shade = strength of belief, "
+                        "default), betp (BetP(O)) or decisions")
     p.add_argument("--fps", type=_positive_float, default=10.0,
                    help="frames per second of GIF/MP4 (default 10)")
     p.add_argument("--width", type=_positive_int, default=600, metavar="PX",
@@ -185,9 +195,10 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
     from robosim.viz.renderer import Renderer
     from robosim.viz.writers import Recording
 
-    renderer = Renderer(width_px=args.width)
-    frames_max = math.ceil(world.limits.max_time / world.limits.dt / args.every) + 2
-    with Recording(gif=gif, mp4=mp4, png=png, fps=args.fps, every=args.every,
+    renderer = Renderer(width_px=args.width, layer=getattr(args, "layer", "masses"))
+    every = _frame_every(args)
+    frames_max = math.ceil(world.limits.max_time / world.limits.dt / every) + 2
+    with Recording(gif=gif, mp4=mp4, png=png, fps=args.fps, every=every,
                    progress_total=frames_max, progress=progress) as rec:
         last = {}
 
@@ -199,7 +210,26 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
 
         result = run(world, on_step=on_step, track_conflict=track_conflict)
         rec.final(renderer.draw(last["sim"]))
+    _check_gif_size(gif, every)
     return result
+
+
+def _frame_every(args: argparse.Namespace) -> int:
+    """``--every`` (default 2)."""
+    return 2 if args.every is None else int(args.every)
+
+
+def _check_gif_size(gif: Path | None, every: int) -> None:
+    """Warn on stderr when the GIF written exceeds :data:`GIF_BYTES_BUDGET`, with the
+    ``--every`` that would have kept it within (the size scales with the frame count)."""
+    if gif is None or not gif.is_file():
+        return
+    size = gif.stat().st_size
+    if size > GIF_BYTES_BUDGET:
+        k = math.ceil(every * size / GIF_BYTES_BUDGET)
+        print(f"robosim: warning: {gif} is {size / 1e6:.1f} MB, over the "
+              f"{GIF_BYTES_BUDGET / 1e6:g} MB budget; --every {k} (or a smaller --width) keeps "
+              "it within", file=sys.stderr)
 
 
 def _summary_text(r) -> str:

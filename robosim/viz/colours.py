@@ -68,6 +68,31 @@ def mass_codes(masses: np.ndarray) -> np.ndarray:
     return qe * (lvl + 1) + qo
 
 
+#: What a recording's grid shows (``robosim run --layer``): ``masses`` the blend of the three
+#: masses (shade = strength of belief), ``betp`` BetP(O) = m_O + m_U / 2 from white (0) to dark
+#: red (1), ``decisions`` the three decided states in their pure colours.
+LAYERS = ("masses", "betp", "decisions")
+
+
+def layer_codes(masses: np.ndarray, layer: str = "masses") -> np.ndarray:
+    """Index into :func:`mass_lut` of each cell for ``layer`` (:data:`LAYERS`). Every layer uses
+    the same 66 colours, so recordings keep their fixed GIF palette: BetP(O) = p is drawn as the
+    masses (1 - p, p, 0), a decision as its pure state."""
+    if layer == "masses":
+        return mass_codes(masses)
+    m = np.asarray(masses, dtype=np.float64)
+    lvl = MASS_LEVELS
+    if layer == "betp":
+        qo = np.clip(np.rint((m[..., 1] + 0.5 * m[..., 2]) * lvl), 0, lvl).astype(np.intp)
+        return (lvl - qo) * (lvl + 1) + qo
+    if layer == "decisions":
+        from robosim.evidence.base import decide
+
+        d = decide(m)
+        return np.where(d == 0, lvl * (lvl + 1), np.where(d == 1, lvl, 0)).astype(np.intp)
+    raise ValueError(f"layer: expected one of {LAYERS}, got {layer!r}")
+
+
 def mass_colors(masses: np.ndarray) -> np.ndarray:
     """RGB colours ``(..., 3)`` uint8 of cells with masses ``(..., 3)`` = (m_E, m_O, m_U).
 

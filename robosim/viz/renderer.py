@@ -39,6 +39,7 @@ from robosim.viz.colours import (
     FRAME_RGB,
     GOAL_RGB,
     GRIDLINE_RGB,
+    LAYERS,
     NO_ECHO_RGB,
     OBSTACLE_RGB,
     OUTCOME_RGB,
@@ -50,7 +51,7 @@ from robosim.viz.colours import (
     TEXT_RGB,
     UNKNOWN_RGB,
     WALL_RGB,
-    mass_codes,
+    layer_codes,
     mass_lut,
     pack_pixels,
 )
@@ -112,7 +113,11 @@ class Renderer:
     """
 
     def __init__(self, *, width_px: int = 600, height_px: int | None = None,
-                 margin_px: int = 8) -> None:
+                 margin_px: int = 8, layer: str = "masses") -> None:
+        if layer not in LAYERS:
+            raise ValueError(f"layer: expected one of {LAYERS}, got {layer!r}")
+        #: What the grid shows (:data:`robosim.viz.colours.LAYERS`).
+        self.layer = layer
         if width_px < 120 or (height_px is not None and height_px < 120):
             raise ValueError(f"canvas too small: {width_px} x {height_px} px (>= 120 each)")
         if margin_px < 0:
@@ -210,10 +215,37 @@ class Renderer:
         wedge = blank(2 * sw)
         pg.draw.polygon(wedge, BEAM_TINT, [(0, sw // 2), (2 * sw - 1, 0), (2 * sw - 1, sw - 1)])
         pg.draw.line(wedge, ECHO_RGB, (2 * sw - 2, 0), (2 * sw - 2, sw - 1), 2)
+        no_echo = blank(2 * sw)
+        for k in range(0, sw, 3):  # the dotted arc of a reading without echo
+            no_echo.set_at((2 * sw - 3, k), NO_ECHO_RGB)
+            no_echo.set_at((2 * sw - 4, k), NO_ECHO_RGB)
+
+        def ramp(cols: list[RGB]) -> Any:
+            # A small colour bar: what the shade of a cell means.
+            s = blank(3 * sw)
+            w = 3 * sw
+            for x in range(w):
+                t = x / (w - 1) * (len(cols) - 1)
+                i = min(int(t), len(cols) - 2)
+                f = t - i
+                c = tuple(int(round(a + (b - a) * f)) for a, b in zip(cols[i], cols[i + 1],
+                                                                          strict=True))
+                pg.draw.line(s, c, (x, 0), (x, sw - 1))
+            pg.draw.rect(s, FRAME_RGB, (0, 0, w, sw), 1)
+            return s
+
+        if self.layer == "masses":
+            cells = [(ramp([EMPTY_RGB, UNKNOWN_RGB, OBSTACLE_RGB]),
+                      "shade = strength of belief: empty / unknown / obstacle")]
+        elif self.layer == "betp":
+            cells = [(ramp([EMPTY_RGB, OBSTACLE_RGB]), "BetP(O) from 0 to 1")]
+        else:
+            cells = [(swatch(EMPTY_RGB), "empty"), (swatch(OBSTACLE_RGB), "obstacle"),
+                     (swatch(UNKNOWN_RGB), "unknown (decided)")]
         items = [
-            (swatch(EMPTY_RGB), "empty"), (swatch(OBSTACLE_RGB), "obstacle"),
-            (swatch(UNKNOWN_RGB), "unknown"), (line(WALL_RGB), "wall"), (line(PATH_RGB), "path"),
-            (robot, "robot"), (wedge, "sonar"), (start, "start"), (goal, "goal"),
+            *cells, (line(WALL_RGB), "wall"), (line(PATH_RGB), "path"),
+            (robot, "robot"), (wedge, "echo"), (no_echo, "no echo"), (start, "start"),
+            (goal, "goal"),
         ]
         return [(icon, small.render(text, True, TEXT_RGB, BACKGROUND_RGB)) for icon, text in items]
 
@@ -353,7 +385,7 @@ class Renderer:
         """The plot background, the grid's colours and the cell lines, into the canvas."""
         lay = self._layout
         assert lay is not None
-        codes = mass_codes(g.masses)
+        codes = layer_codes(g.masses, self.layer)
         if self._grid_img is None or self._grid_codes is None or not np.array_equal(
                 codes, self._grid_codes):
             counts_x, counts_y = self._grid_counts
@@ -416,13 +448,15 @@ class Renderer:
             for arc in arcs.tolist():
                 pg.draw.lines(surf, ECHO_RGB, False, arc, 2)
         if not np.all(echo):
-            # No echo: a faint centre line to the maximum range.
+            # No echo: only a dotted arc at the maximum range, no line from the sonar, so that
+            # a reading that found nothing does not look like a ray that hit something.
             p = poses[~echo]
-            sx, sy = lay.to_px(p[:, 0], p[:, 1])
-            ex, ey = lay.to_px(p[:, 0] + rmax * np.cos(p[:, 2]), p[:, 1] + rmax * np.sin(p[:, 2]))
-            for a, b, c, d in zip(sx.tolist(), sy.tolist(), ex.tolist(), ey.tolist(),
-                                  strict=True):
-                pg.draw.line(surf, NO_ECHO_RGB, (a, b), (c, d))
+            n_dots = max(3, int(rmax * 2.0 * half * lay.scale / 5.0))  # a dot every ~5 px
+            t = np.linspace(-1.0, 1.0, n_dots)
+            ang = p[:, 2:3] + t[None, :] * half
+            dx, dy = lay.to_px(p[:, 0:1] + rmax * np.cos(ang), p[:, 1:2] + rmax * np.sin(ang))
+            for x, y in zip(dx.ravel().tolist(), dy.ravel().tolist(), strict=True):
+                pg.draw.rect(surf, NO_ECHO_RGB, (int(x), int(y), 2, 2))
 
     def _update_path(self, view: FrameView) -> None:
         """Draw the new part of the path on the overlay (all of it again if it changed)."""
