@@ -342,8 +342,22 @@ class _MapOutputs:
 
             self.recorder = TraceRecorder()
             self.hooks.append(self.recorder)
+        #: The planner's cost-to-go after each reading, for the HTML replay (cheap: the planner
+        #: keeps its field; a copy is taken only when it changed).
+        self.cost_fields: dict[int, np.ndarray] = {}
+        if self.html_path is not None:
+            self.hooks.append(self._record_cost)
         #: The conflict is recorded only when the metrics are printed (the masses are the same).
         self.track_conflict = self.metrics
+
+    def _record_cost(self, sim) -> None:
+        f = getattr(sim.controller, "_field", None)
+        if f is None or sim.readings == 0:
+            return
+        k = sim.readings - 1
+        last = self.cost_fields.get(max(self.cost_fields)) if self.cost_fields else None
+        if k not in self.cost_fields and (last is None or not np.array_equal(last, f)):
+            self.cost_fields[k] = np.array(f, dtype=np.float64)
 
     def finish(self) -> dict | None:
         """Write the files asked for; the final map metrics if ``--metrics``, else None."""
@@ -375,7 +389,8 @@ class _MapOutputs:
             if self.trace_path is not None:
                 trace.save(self.trace_path)
             if self.html_path is not None:
-                _write_replay(self.html_path, trace, None, self.html_budget)
+                _write_replay(self.html_path, trace, None, self.html_budget,
+                              cost_fields=self.cost_fields or None)
         return grid_metrics(sim.grid, truth) if self.metrics else None
 
 
@@ -399,7 +414,8 @@ def _metrics_text(m: dict) -> str:
 # --- replay: a saved trace to HTML ---------------------------------------------------------------
 
 
-def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int) -> dict:
+def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int,
+                  cost_fields: dict | None = None) -> dict:
     """Write the HTML replay, its warnings (decimation) printed as one line each on stderr."""
     import warnings
 
@@ -408,7 +424,8 @@ def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            info = write_html(path, trace, rules, budget_bytes=budget_bytes)
+            info = write_html(path, trace, rules, budget_bytes=budget_bytes,
+                              cost_fields=cost_fields)
         except ReplayTooLarge as exc:
             from robosim.errors import UsageError
 

@@ -130,7 +130,7 @@ def test_paper_scene_within_3_mb_even_for_a_full_length_run(trace):
 def test_over_budget_decimates_then_drops_exact_data_with_warnings(trace):
     html, info = rhtml.build_html(trace)
     full = info["bytes"]
-    with pytest.warns(UserWarning, match="every"):
+    with pytest.warns(UserWarning, match="one reading in"):
         _, info = rhtml.build_html(trace, budget_bytes=int(full * 0.8))
     assert info["every"] > 1 and info["exact"] and info["bytes"] <= full * 0.8
     with pytest.warns(UserWarning, match="quantised masses only"):
@@ -279,5 +279,22 @@ def test_browser_page_without_exact_data_says_so(browser, trace, tmp_path):
     page, errors = _open(browser, path)
     page.evaluate("window.__replay.select(3, 3)")
     assert "quantised to 1e-4" in page.inner_text("#cell")
+    assert errors == []
+    page.close()
+
+
+def test_planner_cost_to_go_is_a_layer_of_run_html(browser, tmp_path):
+    from robosim import cli
+
+    page_path = tmp_path / "p.html"
+    assert cli.main(["run", "paper/10", "--controller", "planner", "--set",
+                     "limits.max_time=3", "--html", str(page_path), "--json"]) == 0
+    assert '"cost_off"' in page_path.read_text()
+    page, errors = _open(browser, page_path)
+    assert page.get_attribute("#footer", "data-cost") == "1"
+    page.select_option("#layer", "cost")
+    page.evaluate("window.__replay.goFrame(20)")
+    assert "cost-to-go" in page.inner_text("#legend")
+    assert float(page.inner_text("#cost-max")) > 0
     assert errors == []
     page.close()

@@ -81,9 +81,17 @@ def _q(v: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(np.asarray(v) * QUANT), 0, QUANT).astype(np.uint16)
 
 
-def replay_payload(trace: Trace, rules: list[str] | None = None) -> ReplayData:
+#: The planner's cost-to-go is stored as round(cost * COST_SCALE) in uint16 (cells of empty
+#: travel, to 0.1); COST_INF marks unreachable cells and costs beyond the range.
+COST_SCALE, COST_INF = 10.0, 65535
+
+
+def replay_payload(trace: Trace, rules: list[str] | None = None, *,
+                   cost_fields: dict[int, np.ndarray] | None = None) -> ReplayData:
     """Replay ``trace`` under each of ``rules`` (default: the run's) and collect the page's data.
-    Lengths in metres, angles in radians."""
+    ``cost_fields``: the planner's cost-to-go ``(ny, nx)`` (cells) after reading k, for the
+    readings where it was recorded (``robosim run --html`` with the planner). Lengths in
+    metres, angles in radians."""
     from robosim.evidence.base import canonical_rule
     from robosim.evidence.grid import _beam_masses
     from robosim.sim.simulation import make_grid
@@ -97,7 +105,6 @@ def replay_payload(trace: Trace, rules: list[str] | None = None) -> ReplayData:
     poses = np.ascontiguousarray(trace.sonar_poses, dtype=np.float64)
     ranges = np.ascontiguousarray(trace.ranges_m, dtype=np.float64)
     cells_lists: list[np.ndarray] | None = None
-    data: ReplayData | None = None
     streams: dict[str, _RuleStream] = {}
     kappas: dict[str, list[float]] = {}
     grid = None
@@ -141,11 +148,9 @@ def replay_payload(trace: Trace, rules: list[str] | None = None) -> ReplayData:
                 rec_dec.append(np.asarray(grid.decisions())[r, c].astype(np.uint8))
         if first:
             cells_lists = lists
-        cat = (lambda xs, dt, shape=(0,): np.concatenate(xs) if xs
-               else np.zeros(shape, dtype=dt))
         streams[rule] = _RuleStream(
-            reading=cat(rec_reading, np.int32), cell=cat(rec_cell, np.int64),
-            q=cat(rec_q, np.uint16, (0, 4)), dec=cat(rec_dec, np.uint8),
+            reading=_cat(rec_reading, np.int32), cell=_cat(rec_cell, np.int64),
+            q=_cat(rec_q, np.uint16, (0, 4)), dec=_cat(rec_dec, np.uint8),
             final=grid.copy_masses())
     assert grid is not None and cells_lists is not None
     mdl = grid.model
@@ -155,8 +160,12 @@ def replay_payload(trace: Trace, rules: list[str] | None = None) -> ReplayData:
     flat = np.concatenate(cells_lists) if cells_lists else np.zeros(0, np.int64)
     caps = world.capsules()
     truth = grid_truth(world, grid)
+    cost = None
+    if cost_fields:
+        cost = _cost_stream(cost_fields, (ny, nx))
     meta = {
         "format": 1,
+        "run_rule": canonical_rule(world.grid.rule),
         "world": world.name, "rules": rules, "outcome": trace.outcome,
         "success": bool(trace.success), "sim_time_s": trace.sim_time_s,
         "path_length_m": trace.path_length_m, "dt_s": world.limits.dt,
@@ -174,10 +183,40 @@ def replay_payload(trace: Trace, rules: list[str] | None = None) -> ReplayData:
         "start": list(world.start_pose), "goal": list(world.goal_xy),
         "n_readings": n, "n_sonars": s, "quant": QUANT,
         "truth": truth.astype(int).ravel().tolist(),
-        "planner_cost": "not recorded: a trace holds readings and commands, not the "
-                        "planner's state",
+        "planner_cost": ("recorded" if cost is not None else
+                         "not recorded (only robosim run --html with the planner records it: a "
+                         "trace holds readings and commands, not the planner's state)"),
     }
-    return ReplayData(meta=meta, readings_cells=flat, readings_off=off, streams=streams)
+    data = ReplayData(meta=meta, readings_cells=flat, readings_off=off, streams=streams)
+    if cost is not None:
+        data.streams["__cost__"] = cost
+    return data
+
+
+def _cost_stream(fields: dict[int, np.ndarray], shape: tuple[int, int]) -> _RuleStream:
+    """The cost-to-go fields as change records (like a rule's masses; the value in ``q[:, 0]``)."""
+    prev = np.full(shape[0] * shape[1], -1, dtype=np.int64)
+    rr, cc, qq = [], [], []
+    for k in sorted(fields):
+        f = np.asarray(fields[k], dtype=np.float64).reshape(-1)
+        if f.size != prev.size:
+            raise ValueError(f"cost field of reading {k}: {f.size} cells, grid has {prev.size}")
+        q = np.where(np.isfinite(f), np.clip(np.rint(f * COST_SCALE), 0, COST_INF - 1),
+                     COST_INF).astype(np.int64)
+        idx = np.nonzero(q != prev)[0]
+        prev = q
+        if len(idx):
+            rr.append(np.full(len(idx), k, dtype=np.int32))
+            cc.append(idx.astype(np.int64))
+            qq.append(np.stack([q[idx], np.zeros_like(idx), np.zeros_like(idx),
+                                np.zeros_like(idx)], axis=1).astype(np.uint16))
+    return _RuleStream(reading=_cat(rr, np.int32), cell=_cat(cc, np.int64),
+                       q=_cat(qq, np.uint16, (0, 4)), dec=np.zeros(sum(map(len, cc)), np.uint8),
+                       final=np.zeros((0, 3)))
+
+
+def _cat(xs: list[np.ndarray], dtype: Any, shape: tuple[int, ...] = (0,)) -> np.ndarray:
+    return np.concatenate(xs) if xs else np.zeros(shape, dtype=dtype)
 
 
 def _frames(n: int, every: int) -> np.ndarray:
@@ -221,10 +260,15 @@ def encode(data: ReplayData, trace: Trace, *, every: int = 1, exact: bool = True
         "beam_ranges": _b64(np.where(np.isfinite(trace.ranges_m[frames]),
                                      trace.ranges_m[frames], -1.0).astype(np.float32)),
     }
-    for i, (_rule, st) in enumerate(data.streams.items()):
-        b = _bucket(st, frames, ncells)
+    for i, rule in enumerate(data.meta["rules"]):
+        b = _bucket(data.streams[rule], frames, ncells)
         for k, v in b.items():
             blobs[f"r{i}_{k}"] = _b64(v)
+    if "__cost__" in data.streams:
+        b = _bucket(data.streams["__cost__"], frames, ncells)
+        blobs["cost_off"], blobs["cost_cell"] = _b64(b["off"]), _b64(b["cell"])
+        blobs["cost_q"] = _b64(np.ascontiguousarray(b["q"][:, 0]))
+        meta["cost_scale"], meta["cost_inf"] = COST_SCALE, COST_INF
     if exact:
         # Exact readings: inf (no echo) stored as -1, which the page maps back to Infinity.
         rng = np.where(np.isfinite(trace.ranges_m), trace.ranges_m, -1.0)
@@ -255,12 +299,13 @@ def _escape(text: str) -> str:
 
 
 def build_html(trace: Trace, rules: list[str] | None = None, *,
-               budget_bytes: int = DEFAULT_BUDGET_BYTES) -> tuple[str, dict[str, Any]]:
+               budget_bytes: int = DEFAULT_BUDGET_BYTES,
+               cost_fields: dict[int, np.ndarray] | None = None) -> tuple[str, dict[str, Any]]:
     """The replay page of ``trace`` under ``rules`` within ``budget_bytes``, and how it was made
     (``every``: frames kept, every k-th reading; ``exact``: the exact cell panel's data kept;
     ``bytes``). Over the budget: frames are decimated (warning), then the exact data dropped
     (warning); :class:`ReplayTooLarge` if even that does not fit."""
-    data = replay_payload(trace, rules)
+    data = replay_payload(trace, rules, cost_fields=cost_fields)
     n = max(1, data.meta["n_readings"])
     every, exact = 1, True
     while True:
@@ -279,8 +324,8 @@ def build_html(trace: Trace, rules: list[str] | None = None, *,
                              f"exact data; budget {budget_bytes / 1e6:.1f} MB")
     if every > 1:
         warnings.warn(f"replay: {data.meta['n_readings']} readings exceed the "
-                      f"{budget_bytes / 1e6:.1f} MB budget; keeping every {every}-th as a frame "
-                      f"({size / 1e6:.2f} MB)", stacklevel=2)
+                      f"{budget_bytes / 1e6:.1f} MB budget; keeping one reading in {every} as "
+                      f"a frame ({size / 1e6:.2f} MB)", stacklevel=2)
     if not exact:
         warnings.warn("replay: the exact per-reading data do not fit the budget; the cell panel "
                       "shows quantised masses only", stacklevel=2)
@@ -289,7 +334,8 @@ def build_html(trace: Trace, rules: list[str] | None = None, *,
 
 
 def write_html(path: str | Path, trace: Trace, rules: list[str] | None = None, *,
-               budget_bytes: int = DEFAULT_BUDGET_BYTES) -> dict[str, Any]:
+               budget_bytes: int = DEFAULT_BUDGET_BYTES,
+               cost_fields: dict[int, np.ndarray] | None = None) -> dict[str, Any]:
     """Write the replay page of ``trace`` to ``path`` atomically; returns :func:`build_html`'s
     report."""
     import contextlib
@@ -297,7 +343,7 @@ def write_html(path: str | Path, trace: Trace, rules: list[str] | None = None, *
 
     from robosim.viz.atomic import fsync_file, temp_path_for
 
-    html, info = build_html(trace, rules, budget_bytes=budget_bytes)
+    html, info = build_html(trace, rules, budget_bytes=budget_bytes, cost_fields=cost_fields)
     target = Path(path)
     tmp = temp_path_for(target)
     try:

@@ -167,6 +167,10 @@
       sw(ERR.fo, "false obstacle") + "</div><div>" + sw(ERR.ue, "unobservable decided empty") + sw(ERR.ok_e, "right: empty") +
       sw(ERR.ok_o, "right: obstacle") + sw(ERR.und, "undecided") + "</div>",
   };
+  LEGENDS.cost = () => '<div class="title">The planner\u2019s cost-to-go to the goal (cells of empty travel)</div>' +
+    '<div class="bar" style="background:' + bar([[255, 236, 110], [20, 40, 130]]) + '"></div><div class="ticks"><span>0 (goal)</span><span id="cost-max">the largest this step</span></div>' +
+    "<div>" + sw([60, 60, 60], "unreachable") + "</div><p>The field the run's planner followed (it steers where the cost falls fastest). " +
+    "It belongs to the run's rule (" + M.run_rule + "); other rules' maps are left blank.</p>";
   function seqLegend(title, c) {
     return '<div class="title">' + title + '</div><div class="bar" style="background:' +
       bar([[255, 255, 255], c]) + '"></div><div class="ticks"><span>0</span><span>0.5</span><span>1</span></div>';
@@ -192,6 +196,10 @@
         dec: new Uint8Array(await inflate(B["r" + i + "_dec"])),
       });
     }
+    if (B.cost_off) {
+      D.cost = { off: new Uint32Array(await inflate(B.cost_off)), cell: new CELLT(await inflate(B.cost_cell)),
+                 q: new Uint16Array(await inflate(B.cost_q)) };
+    }
     if (M.exact) {
       D.sonar = new Float64Array(await inflate(B.sonar));
       D.ranges = new Float64Array(await inflate(B.ranges)).map((r) => (r < 0 ? Infinity : r));
@@ -203,7 +211,8 @@
   // Cell state per rule at the current frame, rebuilt from the change stream.
   function makeCur() {
     return { f: -1, e: new Uint16Array(NC), o: new Uint16Array(NC), u: new Uint16Array(NC).fill(Q),
-             k: new Uint16Array(NC), dec: new Uint8Array(NC).fill(2) };
+             k: new Uint16Array(NC), dec: new Uint8Array(NC).fill(2),
+             cost: new Uint16Array(NC).fill(M.cost_inf || 65535) };
   }
   function advanceTo(cur, R, f) {
     if (f < cur.f) { Object.assign(cur, makeCur()); }
@@ -213,6 +222,7 @@
         cur.e[c] = R.q[4 * x]; cur.o[c] = R.q[4 * x + 1]; cur.u[c] = R.q[4 * x + 2];
         cur.k[c] = R.q[4 * x + 3]; cur.dec[c] = R.dec[x];
       }
+      if (D.cost) for (let x = D.cost.off[g]; x < D.cost.off[g + 1]; x++) cur.cost[D.cost.cell[x]] = D.cost.q[x];
     }
     cur.f = f;
   }
@@ -265,7 +275,17 @@
       if (wy >= 0 && wy <= M.arena_m[1] && r >= 0 && r < NY) rows[y] = r;
     }
     const colour = new Array(NC);
-    for (let c = 0; c < NC; c++) {
+    if (state.layer === "cost") {
+      // The run's planner field: only meaningful on the view of the run's own rule.
+      let mx = 0;
+      for (let c = 0; c < NC; c++) if (cur.cost[c] !== M.cost_inf) mx = Math.max(mx, cur.cost[c]);
+      const own = RULES[v.i] === M.run_rule;
+      for (let c = 0; c < NC; c++) {
+        const q = cur.cost[c];
+        colour[c] = !own ? [235, 235, 235] : (q === M.cost_inf ? [60, 60, 60] : mix([255, 236, 110], [20, 40, 130], mx > 0 ? q / mx : 0));
+      }
+      state.costMax = mx / (M.cost_scale || 10);
+    } else for (let c = 0; c < NC; c++) {
       colour[c] = cellColour(state.layer, cur.e[c] / Q, cur.o[c] / Q, cur.u[c] / Q, cur.k[c] / Q, cur.dec[c], M.truth[c]);
     }
     for (let y = 0; y < v.cv.height; y++) {
@@ -485,7 +505,9 @@
         }
         s += '<table class="fusion"><tr><td class="txt">after this step</td>' + triple(X.after, "r" + ri + "-after") + "</tr></table>";
         s += '<p class="note">\u03b5 = ' + MD.eps + " m, \u03ba = " + MD.kappa[rule] + (MD.angw ? ", angular weighting on" : "") +
-          "; readings in the sonars' order, each fused into the result of the one before.</p>";
+          "; readings in the sonars' order, each fused into the result of the one before. " +
+          "d and the angle are those of the cell's centre from the sonar and off the beam's axis: a cell counts when " +
+          "any part of it lies in the beam, so its centre can be outside.</p>";
         t.innerHTML = s;
       }
       sec.append(t);
@@ -510,6 +532,8 @@
     for (const v of state.views) drawView(v);
     const k = D.frames[state.f];
     document.getElementById("slider").value = state.f;
+    const cm = document.getElementById("cost-max");
+    if (cm && state.layer === "cost") cm.textContent = (state.costMax || 0).toFixed(1);
     document.getElementById("stepinfo").textContent = "step " + k + " of " + (M.n_readings - 1) +
       "   t = " + (k * M.dt_s).toFixed(1) + " s" + (M.every > 1 ? "   (every " + M.every + "th step kept)" : "");
     renderCell();
@@ -546,6 +570,7 @@
       CS + " m (" + NX + " \u00d7 " + NY + ") \u00b7 " + M.n_readings + " ring readings of " + S + " sonars";
     document.getElementById("footer").textContent = "Made by robosim from a trace of the run; the layers show masses " +
       "rounded to 1e-4, the cell panel recomputes them exactly from the recorded readings. Planner cost-to-go: " + M.planner_cost + ".";
+    document.getElementById("footer").dataset.cost = D.cost ? "1" : "0";
     const avail = Math.max(320, Math.min(1400, window.innerWidth - 600));
     const width = Math.round(Math.min(640, (avail - 10 * (RULES.length - 1)) / RULES.length));
     for (let i = 0; i < RULES.length; i++) state.views.push(makeView(i, width));
@@ -558,6 +583,10 @@
     document.getElementById("play").onclick = () => play(!state.playing);
     document.getElementById("layer").onchange = (e) => setLayer(e.target.value);
     for (const id of ["show-beams", "show-noecho", "show-path", "show-walls"]) document.getElementById(id).onchange = redraw;
+    if (D.cost) {
+      const o = document.createElement("option"); o.value = "cost"; o.textContent = "the planner's cost-to-go";
+      document.getElementById("layer").append(o);
+    }
     const layers = Array.from(document.getElementById("layer").options).map((o) => o.value);
     document.addEventListener("keydown", (e) => {
       if (e.target.tagName === "SELECT" || e.target.tagName === "INPUT") return;
