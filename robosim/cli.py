@@ -112,6 +112,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set_option(run)
     _add_map_output_options(run)
 
+    vw = sub.add_parser("view", help="the run in a live window (needs a display)")
+    vw.add_argument("world", type=Path, help="a world file or a bundled world by name")
+    _add_run_options(vw)
+    _add_set_option(vw)
+    vw.add_argument("--layer", choices=("masses", "betp", "decisions"), default="masses",
+                    help="what the grid shows at first (keys m, b, d switch)")
+    vw.add_argument("--width", type=_positive_int, default=700, metavar="PX",
+                    help="window width in pixels (default 700)")
+
     rp = sub.add_parser("replay", help="a saved trace (run --save-trace) as an HTML replay")
     rp.add_argument("trace", type=Path, help="a trace file from robosim run --save-trace")
     rp.add_argument("--rules", type=_rule_list, metavar="RULES",
@@ -435,6 +444,16 @@ def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int,
     return info
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from robosim.viz.live import display_available, view
+
+    ok, why = display_available()  # before loading anything: one line, exit 2
+    if not ok:
+        print(f"robosim: error: {why}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return view(_load(args.world, args), width_px=args.width, layer=args.layer)
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     from robosim.sim.trace import Trace
     from robosim.viz.atomic import check_output_path
@@ -563,7 +582,7 @@ def _version() -> str:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
-    "compare": cmd_compare, "replay": cmd_replay,
+    "compare": cmd_compare, "replay": cmd_replay, "view": cmd_view,
 }
 
 
