@@ -133,9 +133,11 @@ def test_over_budget_decimates_then_drops_exact_data_with_warnings(trace):
     with pytest.warns(UserWarning, match="one reading in"):
         _, info = rhtml.build_html(trace, budget_bytes=int(full * 0.8))
     assert info["every"] > 1 and info["exact"] and info["bytes"] <= full * 0.8
-    with pytest.warns(UserWarning, match="quantised masses only"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         _, info = rhtml.build_html(trace, budget_bytes=int(full * 0.3))
     assert not info["exact"]
+    assert any("quantised masses only" in str(w.message) for w in caught)
     with pytest.raises(rhtml.ReplayTooLarge):
         rhtml.build_html(trace, budget_bytes=10_000)
 
