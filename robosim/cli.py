@@ -1,5 +1,6 @@
-"""The command line: ``robosim run``, ``robosim table1``, ``robosim compare``, ``robosim worlds``,
-``robosim bench movingai|barn``, ``robosim sweep``, ``robosim report``, ``robosim --version``.
+"""The command line: ``robosim run``, ``robosim replay``, ``robosim view``, ``robosim table1``,
+``robosim compare``, ``robosim worlds``, ``robosim bench movingai|barn``, ``robosim sweep``,
+``robosim report``, ``robosim --version``.
 
 Bad input (a world file, an argument) gets one message on stderr naming what is wrong and where,
 and exit status 2; no traceback. Ctrl-C exits with status 130 and leaves no partial output file.
@@ -83,9 +84,19 @@ def _add_run_options(p: argparse.ArgumentParser, *, cell_default: str = "the wor
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
 
 
+#: The size over which a GIF written gets a warning naming the ``--every`` that fits, bytes (a
+#: 300 s run at --every 2 made 1,500 frames, 7.5 MB).
+GIF_BYTES_BUDGET = 3_000_000
+
+
 def _add_video_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--every", type=_positive_int, default=2, metavar="N",
-                   help="record every N-th control step (default 2)")
+    p.add_argument("--every", type=_positive_int, default=None, metavar="N",
+                   help="record every N-th control step (default 2; a GIF over "
+                        f"{GIF_BYTES_BUDGET // 1_000_000} MB gets a warning naming the N that "
+                        "fits)")
+    p.add_argument("--layer", choices=("masses", "betp", "decisions"), default="masses",
+                   help="what the recorded grid shows: masses (shade = strength of belief, "
+                        "default), betp (BetP(O)) or decisions")
     p.add_argument("--fps", type=_positive_float, default=10.0,
                    help="frames per second of GIF/MP4 (default 10)")
     p.add_argument("--width", type=_positive_int, default=600, metavar="PX",
@@ -120,6 +131,22 @@ def build_parser() -> argparse.ArgumentParser:
     _add_video_options(run)
     _add_set_option(run)
     _add_map_output_options(run)
+
+    vw = sub.add_parser("view", help="the run in a live window (needs a display)")
+    vw.add_argument("world", type=Path, help="a world file or a bundled world by name")
+    _add_run_options(vw)
+    _add_set_option(vw)
+    vw.add_argument("--layer", choices=("masses", "betp", "decisions"), default="masses",
+                    help="what the grid shows at first (keys m, b, d switch)")
+    vw.add_argument("--width", type=_positive_int, default=700, metavar="PX",
+                    help="window width in pixels (default 700)")
+
+    rp = sub.add_parser("replay", help="a saved trace (run --save-trace) as an HTML replay")
+    rp.add_argument("trace", type=Path, help="a trace file from robosim run --save-trace")
+    rp.add_argument("--rules", type=_rule_list, metavar="RULES",
+                    help="comma-separated fusion rules side by side on the same readings, e.g. "
+                         "dsmh,dempster (default: the run's)")
+    _add_html_options(rp)
 
     t1 = sub.add_parser("table1", help="reproduce the paper's Table 1 (the eleven scenes)")
     _add_run_options(t1)
@@ -233,9 +260,10 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
     from robosim.viz.renderer import Renderer
     from robosim.viz.writers import Recording
 
-    renderer = Renderer(width_px=args.width)
-    frames_max = math.ceil(world.limits.max_time / world.limits.dt / args.every) + 2
-    with Recording(gif=gif, mp4=mp4, png=png, fps=args.fps, every=args.every,
+    renderer = Renderer(width_px=args.width, layer=getattr(args, "layer", "masses"))
+    every = _frame_every(args)
+    frames_max = math.ceil(world.limits.max_time / world.limits.dt / every) + 2
+    with Recording(gif=gif, mp4=mp4, png=png, fps=args.fps, every=every,
                    progress_total=frames_max, progress=progress) as rec:
         last = {}
 
@@ -247,7 +275,26 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
 
         result = run(world, on_step=on_step, track_conflict=track_conflict)
         rec.final(renderer.draw(last["sim"]))
+    _check_gif_size(gif, every)
     return result
+
+
+def _frame_every(args: argparse.Namespace) -> int:
+    """``--every`` (default 2)."""
+    return 2 if args.every is None else int(args.every)
+
+
+def _check_gif_size(gif: Path | None, every: int) -> None:
+    """Warn on stderr when the GIF written exceeds :data:`GIF_BYTES_BUDGET`, with the
+    ``--every`` that would have kept it within (the size scales with the frame count)."""
+    if gif is None or not gif.is_file():
+        return
+    size = gif.stat().st_size
+    if size > GIF_BYTES_BUDGET:
+        k = math.ceil(every * size / GIF_BYTES_BUDGET)
+        print(f"robosim: warning: {gif} is {size / 1e6:.1f} MB, over the "
+              f"{GIF_BYTES_BUDGET / 1e6:g} MB budget; --every {k} (or a smaller --width) keeps "
+              "it within", file=sys.stderr)
 
 
 def _summary_text(r) -> str:
@@ -319,6 +366,16 @@ def _add_map_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--save-trace", type=Path, metavar="PATH",
                    help="write every step's pose, readings and command to an .npz file "
                         "(robosim compare --replay drives it again)")
+    _add_html_options(p)
+
+
+def _add_html_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--html", type=Path, metavar="PATH",
+                   help="write a self-contained HTML replay (open it in any browser; "
+                        "docs/replay.md)")
+    p.add_argument("--html-budget-mb", type=_positive_float, default=3.0, metavar="MB",
+                   help="size budget of the HTML replay; longer runs keep fewer frames "
+                        "(default 3)")
 
 
 class _MapOutputs:
@@ -335,22 +392,41 @@ class _MapOutputs:
                           else check_output_path(args.save_grid, option="--save-grid"))
         self.trace_path = (None if args.save_trace is None
                            else check_output_path(args.save_trace, option="--save-trace"))
-        if self.grid_path is not None and self.grid_path == self.trace_path:
+        self.html_path = (None if getattr(args, "html", None) is None
+                          else check_output_path(args.html, option="--html"))
+        self.html_budget = int(getattr(args, "html_budget_mb", 3.0) * 1e6)
+        paths = [q for q in (self.grid_path, self.trace_path, self.html_path) if q is not None]
+        if len(set(paths)) != len(paths):
             from robosim.errors import UsageError
 
-            raise UsageError("--save-grid and --save-trace: the same file given to both")
+            raise UsageError("--save-grid, --save-trace, --html: the same file given to two")
         self.last: dict = {}
         self.recorder = None
         self.hooks: list[Callable] = []
-        if self.metrics or self.grid_path is not None or self.trace_path is not None:
+        if (self.metrics or self.grid_path is not None or self.trace_path is not None
+                or self.html_path is not None):
             self.hooks.append(lambda s: self.last.__setitem__("sim", s))
-        if self.trace_path is not None:
+        if self.trace_path is not None or self.html_path is not None:
             from robosim.sim.trace import TraceRecorder
 
             self.recorder = TraceRecorder()
             self.hooks.append(self.recorder)
+        #: The planner's cost-to-go after each reading, for the HTML replay (cheap: the planner
+        #: keeps its field; a copy is taken only when it changed).
+        self.cost_fields: dict[int, np.ndarray] = {}
+        if self.html_path is not None:
+            self.hooks.append(self._record_cost)
         #: The conflict is recorded only when the metrics are printed (the masses are the same).
         self.track_conflict = self.metrics
+
+    def _record_cost(self, sim) -> None:
+        f = getattr(sim.controller, "_field", None)
+        if f is None or sim.readings == 0:
+            return
+        k = sim.readings - 1
+        last = self.cost_fields.get(max(self.cost_fields)) if self.cost_fields else None
+        if k not in self.cost_fields and (last is None or not np.array_equal(last, f)):
+            self.cost_fields[k] = np.array(f, dtype=np.float64)
 
     def finish(self) -> dict | None:
         """Write the files asked for; the final map metrics if ``--metrics``, else None."""
@@ -378,7 +454,12 @@ class _MapOutputs:
                                   "2 unobservable; rows along +y from y_min_m"),
             })
         if self.recorder is not None:
-            self.recorder.trace().save(self.trace_path)
+            trace = self.recorder.trace()
+            if self.trace_path is not None:
+                trace.save(self.trace_path)
+            if self.html_path is not None:
+                _write_replay(self.html_path, trace, None, self.html_budget,
+                              cost_fields=self.cost_fields or None)
         return grid_metrics(sim.grid, truth) if self.metrics else None
 
 
@@ -397,6 +478,57 @@ def _metrics_text(m: dict) -> str:
             f"{v}" if isinstance(v, int) else f"{v:.4f}")
         lines.append(f"  {key:<27} {text}")
     return "\n".join(lines)
+
+
+# --- replay: a saved trace to HTML ---------------------------------------------------------------
+
+
+def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int,
+                  cost_fields: dict | None = None) -> dict:
+    """Write the HTML replay, its warnings (decimation) printed as one line each on stderr."""
+    import warnings
+
+    from robosim.viz.html import ReplayTooLarge, write_html
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            info = write_html(path, trace, rules, budget_bytes=budget_bytes,
+                              cost_fields=cost_fields)
+        except ReplayTooLarge as exc:
+            from robosim.errors import UsageError
+
+            raise UsageError(f"--html: {exc}") from None
+    for w in caught:
+        print(f"robosim: warning: {w.message}", file=sys.stderr)
+    return info
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from robosim.viz.live import display_available, view
+
+    ok, why = display_available()  # before loading anything: one line, exit 2
+    if not ok:
+        print(f"robosim: error: {why}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return view(_load(args.world, args), width_px=args.width, layer=args.layer)
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from robosim.sim.trace import Trace
+    from robosim.viz.atomic import check_output_path
+
+    if args.html is None:
+        from robosim.errors import UsageError
+
+        raise UsageError("replay: nothing to write; give --html PATH")
+    path = check_output_path(args.html, option="--html")
+    trace = Trace.load(args.trace)
+    info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
+    frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
+    print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
+          f"{frames}{'' if info['exact'] else '; no exact cell panel'})")
+    return 0
 
 
 # --- table1 -------------------------------------------------------------------------------------
@@ -570,7 +702,8 @@ def _version() -> str:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
-    "sweep": cmd_sweep, "report": cmd_report, "compare": cmd_compare,
+    "sweep": cmd_sweep, "report": cmd_report, "compare": cmd_compare, "replay": cmd_replay,
+    "view": cmd_view,
 }
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from robosim.evidence import metrics as mx
 from robosim.evidence.base import decide
-from robosim.evidence.grid import EvidenceGrid, _beam_masses
+from robosim.evidence.grid import EvidenceGrid, beam_masses
 from robosim.evidence.metrics import FREE, OCCUPIED, UNOBSERVABLE
 
 F, O, X = FREE, OCCUPIED, UNOBSERVABLE  # noqa: E741 -- short names for the tables below
@@ -112,7 +112,7 @@ def test_recorded_conflict_is_the_sum_over_fusions_and_masses_are_unchanged(rule
     mdl = tracked.model
     for k in range(n):
         # The conflict each fusion meets, from the cells and sensor masses the update uses.
-        rows, cols, me, mo = _beam_masses(
+        rows, cols, me, mo = beam_masses(
             tracked.x_min_m, tracked.y_min_m, tracked.cell_size_m, *tracked.shape,
             poses[k, 0], poses[k, 1], poses[k, 2], ranges[k], mdl.eps_m,
             0.5 * mdl.divergence_rad, mdl.max_range_m, tracked.kappa, False, False,

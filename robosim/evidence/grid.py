@@ -329,7 +329,7 @@ _UPDATE = {"dsmh": _update_dsmh, "dempster": _update_dempster, "pcr5": _update_p
 
 
 @njit(**_FAST)
-def _beam_masses(x_min, y_min, cs, ny, nx, ox, oy, th, r, eps, half, max_range, kappa, literal,
+def beam_masses(x_min, y_min, cs, ny, nx, ox, oy, th, r, eps, half, max_range, kappa, literal,
                  angw, kappa_ne):
     """Rows, cols and sensor masses (m_E, m_O) of the cells one reading changes (the vacuous
     ones left out), in the order the compiled update visits them: the update's loop without
@@ -611,7 +611,7 @@ class EvidenceGrid:
         ny, nx = self.shape
         n = 0
         for k in range(len(ranges)):
-            rows, cols, me, mo = _beam_masses(
+            rows, cols, me, mo = beam_masses(
                 self.x_min_m, self.y_min_m, self.cell_size_m, ny, nx, poses[k, 0], poses[k, 1],
                 poses[k, 2], ranges[k], mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m,
                 self.kappa, mdl.variant == "literal", mdl.angular_weighting, self.kappa_no_echo)
