@@ -2,6 +2,10 @@
 
 import sys
 
-from robosim.cli import main
+try:
+    from robosim.cli import main
+except KeyboardInterrupt:  # Ctrl-C while the libraries load: nothing was written yet
+    print("robosim: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 sys.exit(main())

@@ -15,7 +15,6 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from robosim import control, evidence
-from robosim.errors import EXIT_BAD_INPUT, RobosimError
 
 
 def _positive_float(text: str) -> float:
@@ -97,6 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "Pioneer 2 DX.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an unexpected error, show the full traceback")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="run one world headless and summarise it")
@@ -207,21 +208,25 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
 
     if not (gif or mp4 or png):
         return run(world)
+    from robosim.outputs import output_error, outputs_named
     from robosim.viz.renderer import Renderer
     from robosim.viz.writers import Recording
 
     renderer = Renderer(width_px=args.width)
     frames_max = math.ceil(world.limits.max_time / world.limits.dt / args.every) + 2
-    with Recording(gif=gif, mp4=mp4, png=png, fps=args.fps, every=args.every,
-                   progress_total=frames_max, progress=progress) as rec:
-        last = {}
+    try:
+        with Recording(gif=gif, mp4=mp4, png=png, fps=args.fps, every=args.every,
+                       progress_total=frames_max, progress=progress) as rec:
+            last = {}
 
-        def on_step(s) -> None:
-            last["sim"] = s
-            rec.offer(s.step, lambda: renderer.draw(s))
+            def on_step(s) -> None:
+                last["sim"] = s
+                rec.offer(s.step, lambda: renderer.draw(s))
 
-        result = run(world, on_step=on_step)
-        rec.final(renderer.draw(last["sim"]))
+            result = run(world, on_step=on_step)
+            rec.final(renderer.draw(last["sim"]))
+    except OSError as exc:  # disk full, read-only: the Recording has removed its temporaries
+        raise output_error(exc, outputs_named(gif=gif, mp4=mp4, png=png)) from None
     return result
 
 
@@ -245,7 +250,11 @@ def _summary_text(r) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from robosim.outputs import check_run_outputs, check_world_frames
+
+    check_run_outputs(args)  # before the world loads: a bad output path fails at once
     world = _load(args.world, args)
+    check_world_frames(world, args)
     result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
                        progress=False if args.json else None)
     summary = result.summary()
@@ -263,10 +272,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_table1(args: argparse.Namespace) -> int:
     from robosim.benchmarks.table1 import PAPER_TABLE1, format_table1, scene_files
+    from robosim.outputs import check_run_outputs, check_world_frames
     from robosim.world.bundled import bundled_root
 
+    check_run_outputs(args)
     files = scene_files(args.worlds_dir or bundled_root() / "paper")
     worlds = {n: _load(p, args) for n, p in files.items()}  # validate all before running any
+    if args.gif_dir is not None:
+        for world in worlds.values():
+            check_world_frames(world, args)
     if args.gif_dir is not None:
         args.gif_dir.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -320,16 +334,16 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from robosim.guard import run_guarded
+
     parser = build_parser()
-    args = parser.parse_args(argv)  # exits 2 with a message on bad arguments
     try:
-        return COMMANDS[args.command](args)
-    except RobosimError as exc:
-        print(f"robosim: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        args = parser.parse_args(argv)  # exits 2 with a message on bad arguments
     except KeyboardInterrupt:
         print("robosim: interrupted", file=sys.stderr)
         return 130
+    # Bad input, signals, a closed stdout, a bug: each one line and an exit status.
+    return run_guarded(COMMANDS[args.command], args, debug=args.debug)
 
 
 if __name__ == "__main__":

@@ -6,19 +6,62 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import secrets
 from pathlib import Path
 from types import TracebackType
 
 import numpy as np
 
+#: A temporary file of this module: ``.<name>.tmp-<pid>-<8 hex><suffix>``; the pid is the
+#: writing process's, so that a later writer can tell a dead writer's leftovers from a live one's.
+_TEMP_RE = re.compile(r"^\.(?P<name>.+)\.tmp-(?P<pid>[0-9]+)-[0-9a-f]{8}(?P<suffix>\.[^./]*)?$")
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists on this machine (another user's counts as alive)."""
+    if pid <= 0:
+        return True  # not ours to judge
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: someone else's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder: Path) -> list[Path]:
+    """Delete the temporary files of writers that died (SIGKILL, power cut) in ``folder``: only
+    names of :data:`_TEMP_RE`'s exact pattern whose suffix is the target's and whose pid is no
+    longer alive, and only regular files. Returns what was removed; never raises."""
+    removed: list[Path] = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for e in entries:
+        m = _TEMP_RE.match(e.name)
+        if m is None or (m["suffix"] or "") != Path(m["name"]).suffix:
+            continue
+        if int(m["pid"]) == os.getpid() or _pid_alive(int(m["pid"])):
+            continue
+        with contextlib.suppress(OSError):
+            if e.is_file(follow_symlinks=False):
+                os.unlink(e.path)
+                removed.append(Path(e.path))
+    return removed
+
 
 def temp_path_for(target: Path) -> Path:
-    """A new, unused temporary path beside ``target``: ``.<name>.tmp-<hex><suffix>``; the file is
-    created empty (exclusively) to reserve the name."""
+    """A new, unused temporary path beside ``target``: ``.<name>.tmp-<pid>-<hex><suffix>``; the
+    file is created empty (exclusively) to reserve the name. Dead writers' temporaries in the
+    folder are removed first (:func:`remove_stale_temporaries`)."""
     target = Path(target)
+    remove_stale_temporaries(target.parent if str(target.parent) else Path("."))
     while True:
-        tmp = target.with_name(f".{target.name}.tmp-{secrets.token_hex(4)}{target.suffix}")
+        tmp = target.with_name(
+            f".{target.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}{target.suffix}")
         try:
             with open(tmp, "xb"):
                 return tmp

@@ -84,7 +84,15 @@ class Mp4Writer(AtomicWriter):
                              f"{self._size[0]} x {self._size[1]}")
         if h % 2 or w % 2:
             f = np.pad(f, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
-        self._w.append_data(f)
+        if self.frames_in == 0:
+            # The first frame starts ffmpeg; a signal between its start and the moment
+            # imageio can stop it would leave ffmpeg writing the file after our clean-up.
+            from robosim.signals import signals_deferred
+
+            with signals_deferred():
+                self._w.append_data(f)
+        else:
+            self._w.append_data(f)
         self.frames_in += 1
 
     def _finish(self) -> None:

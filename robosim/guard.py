@@ -1,0 +1,105 @@
+"""The command line's top-level guard: every way a command can end becomes an exit status and at
+most one line on stderr, never a traceback (unless ``--debug`` asks for it).
+
+- bad input (:class:`~robosim.errors.RobosimError`): ``robosim: error: <message>``, status 2;
+- Ctrl-C, SIGTERM, SIGHUP (:mod:`robosim.signals`): ``robosim: interrupted``, 128 + signal;
+- stdout closed or full (``BrokenPipeError``, ``ENOSPC``): one line, status 2;
+- recursion too deep or memory exhausted: one line naming the limit, status 2;
+- anything else is a bug: one line naming the exception and where it was raised, and where to
+  report it, status 70 (``EX_SOFTWARE``); with ``--debug`` the full traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import traceback
+from collections.abc import Callable
+
+from robosim.errors import EXIT_BAD_INPUT, RobosimError
+from robosim.signals import exit_status, handle_termination
+
+#: Exit status of an unexpected error (a bug): sysexits.h's EX_SOFTWARE.
+EXIT_INTERNAL = 70
+#: Where bugs are reported.
+REPORT_TO = "the robosim issue tracker (`issues` in the repository), with the command line"
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush of a closed pipe does not
+    print 'Exception ignored ... BrokenPipeError' after our message."""
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _say(text: str) -> None:
+    try:
+        print(text, file=sys.stderr)
+    except (OSError, ValueError):  # stderr closed too: the exit status must say it
+        pass
+
+
+def _where(exc: BaseException) -> str:
+    """``file:line in function`` of the innermost robosim frame of ``exc``'s traceback (else
+    the innermost frame)."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    if not frames:
+        return "an unknown place"
+    ours = [f for f in frames if f"{os.sep}robosim{os.sep}" in f.filename] or frames
+    f = ours[-1]
+    parts = f.filename.split(os.sep)
+    name = os.sep.join(parts[parts.index("robosim"):]) if "robosim" in parts else f.filename
+    return f"{name}:{f.lineno} in {f.name}"
+
+
+def run_guarded(command: Callable[[argparse.Namespace], int], args: argparse.Namespace, *,
+                debug: bool = False) -> int:
+    """Run ``command(args)`` and turn however it ends into an exit status (see the module)."""
+    try:
+        with handle_termination():
+            status = command(args)
+            sys.stdout.flush()  # a closed pipe shows here, inside the guard
+            return status
+    except RobosimError as exc:
+        _say(f"robosim: error: {exc}")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt as exc:
+        _say("robosim: interrupted")
+        return exit_status(exc)
+    except BrokenPipeError:
+        _silence_stdout()
+        _say("robosim: error: the output was closed before robosim finished writing")
+        return EXIT_BAD_INPUT
+    except RecursionError:
+        if debug:
+            raise
+        _say("robosim: error: input nested too deeply (Python's recursion limit); "
+             "see docs/limits.md")
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        if debug:
+            raise
+        _say("robosim: error: out of memory; see docs/limits.md for the sizes robosim allows")
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        if debug:
+            raise
+        if exc.errno is not None and getattr(exc, "filename", None) is None:
+            # stdout full, or another stream robosim writes to
+            _silence_stdout()
+            _say(f"robosim: error: cannot write the output: {exc.strerror or exc}")
+            return EXIT_BAD_INPUT
+        _say(f"robosim: error: {exc.filename}: {exc.strerror or exc}")
+        return EXIT_BAD_INPUT
+    except Exception as exc:
+        if debug:
+            raise
+        _say(f"robosim: internal error: {type(exc).__name__}: {str(exc)[:200]} "
+             f"(at {_where(exc)}); this is a bug: please report it to {REPORT_TO}; "
+             "--debug shows the traceback")
+        return EXIT_INTERNAL

@@ -1,0 +1,78 @@
+"""Termination signals handled like Ctrl-C, so that a run stopped by any of them cleans up.
+
+Python turns SIGINT into :class:`KeyboardInterrupt`, which every writer already answers by
+deleting its temporary file (:mod:`robosim.viz.atomic`). SIGTERM (``kill``, a batch system's
+time limit) and SIGHUP (a closed terminal) by default end the process at once and leave those
+files behind. :func:`handle_termination` makes them raise :class:`Terminated`, a
+``KeyboardInterrupt``, so the same clean-up runs; the command line then exits with status
+``128 + signal number`` (:func:`exit_status`), as a shell reports a process killed by it.
+
+SIGKILL cannot be caught: the temporaries it leaves are removed by the next writer that uses
+the folder (:func:`robosim.viz.atomic.remove_stale_temporaries`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
+from types import FrameType
+
+#: The signals handled like SIGINT (those this platform has).
+SIGNALS: tuple[int, ...] = tuple(
+    getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread when a termination signal arrives; ``signum`` is its number."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        super().__init__(f"terminated by {signal.Signals(signum).name}")
+
+
+def _raise(signum: int, frame: FrameType | None) -> None:
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def handle_termination() -> Iterator[None]:
+    """Within the block, SIGTERM and SIGHUP raise :class:`Terminated`; the old handlers are put
+    back after. Outside the main thread (where Python allows no handlers) it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {}
+    for s in SIGNALS:
+        with contextlib.suppress(OSError, ValueError):
+            old[s] = signal.signal(s, _raise)
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            with contextlib.suppress(OSError, ValueError, TypeError):
+                signal.signal(s, h)
+
+
+def exit_status(exc: KeyboardInterrupt) -> int:
+    """The exit status for an interrupt: 128 + the signal's number (130 for Ctrl-C)."""
+    return 128 + getattr(exc, "signum", int(signal.SIGINT))
+
+
+@contextlib.contextmanager
+def signals_deferred() -> Iterator[None]:
+    """Hold SIGINT, SIGTERM and SIGHUP back within the block (they arrive after it). For the
+    few steps that must not be cut in two: an ffmpeg process started but not yet in the hands
+    of the code that stops it would outlive the run and write its file after the clean-up.
+    Where signals cannot be blocked (not POSIX, not the main thread) it does nothing."""
+    block = getattr(signal, "pthread_sigmask", None)
+    if block is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {int(signal.SIGINT), *SIGNALS}
+    old = block(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        block(signal.SIG_SETMASK, old)

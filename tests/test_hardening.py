@@ -1,0 +1,209 @@
+"""Issue 18: bad input and faults. Every case ends in a result or one line and exit status 2 (an
+interrupt: 128 + signal), never a traceback, a hang, or a file left behind."""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import PAPER
+
+SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
+DEEP = PAPER / "10_deep_u_trap.yaml"
+SMALL = "name: small\narena: {width: 4, height: 4}\nstart: {x: 1, y: 1}\n"
+
+
+def robosim(*args: str, timeout: float = 120, cwd: Path | None = None,
+            env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "robosim", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=cwd, env=env)
+
+
+def one_line_error(p: subprocess.CompletedProcess, *needles: str, status: int = 2) -> None:
+    """Exit ``status``, no traceback, one line on stderr holding every needle."""
+    assert p.returncode == status, (p.returncode, p.stderr)
+    assert "Traceback" not in p.stderr
+    # argparse's own errors come after its usage lines; the message is the one line else
+    lines = [ln for ln in p.stderr.splitlines()
+             if ln.strip() and not ln.startswith(("usage:", " "))]
+    assert len(lines) == 1, p.stderr
+    for n in needles:
+        assert n in lines[0], p.stderr
+
+
+def world(tmp_path: Path, text: str, name: str = "w.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+# --- 1. outputs checked before the run --------------------------------------------------------
+
+@pytest.mark.parametrize("args, needle", [
+    (["--gif", "missing_dir/x.gif"], "the folder missing_dir does not exist"),
+    (["--gif", "."], "is a folder"),
+    (["--mp4", "out.gif"], "an MP4 file must end in .mp4"),
+    (["--gif", "x.png"], "a GIF file must end in .gif"),
+    (["--png", "x.gif"], "a PNG file must end in .png"),
+    (["--gif", "/dev/null"], "is not a regular file"),
+    (["--gif", "a.gif", "--width", "119"], "--width: expected 120..4096"),
+    (["--gif", "a.gif", "--width", "100000"], "--width: expected 120..4096"),
+    (["--gif", "a.gif", "--fps", "0.001"], "--fps: expected 0.1..100"),
+    (["--mp4", "a.mp4", "--fps", "1e300"], "--fps: expected 0.1..100"),
+    (["--gif", "a.gif", "--every", "0"], "expected a whole number >= 1"),
+])
+def test_bad_output_refused_before_the_run(tmp_path, args, needle):
+    t = time.monotonic()
+    p = robosim("run", str(DEEP), *args, cwd=tmp_path)
+    one_line_error(p, needle)
+    assert time.monotonic() - t < 30  # not after a 3000-step run
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_symlink_and_device_are_never_replaced(tmp_path):
+    target = tmp_path / "real.gif"
+    target.write_bytes(b"old")
+    (tmp_path / "link.gif").symlink_to(target)
+    one_line_error(robosim("run", str(SCENE), "--gif", "link.gif", cwd=tmp_path),
+                   "symbolic link")
+    assert target.read_bytes() == b"old" and (tmp_path / "link.gif").is_symlink()
+    assert Path("/dev/null").is_char_device()
+
+
+def test_gif_dir_that_is_a_file(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("x")
+    one_line_error(robosim("table1", "--gif-dir", str(f)), "is a file, not a folder")
+
+
+def test_frame_budget_refused_before_the_run(tmp_path):
+    w = world(tmp_path, SMALL + "limits: {max_time: 1.0e+308}\n")
+    one_line_error(robosim("run", str(w), "--gif", str(tmp_path / "a.gif")),
+                   "limits.max_time", "the limit is 100000 frames", "ROBOSIM_MAX_FRAMES")
+    w = world(tmp_path, SMALL + "limits: {max_time: 3000}\n")
+    env = {**os.environ, "ROBOSIM_MAX_FRAMES": "100"}
+    one_line_error(robosim("run", str(w), "--gif", str(tmp_path / "a.gif"), env=env),
+                   "--every 307")
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["w.yaml"]
+
+
+def test_disk_full_in_process(tmp_path, monkeypatch, capsys):
+    """ENOSPC while writing: one message, status 2, no temporary, the old file intact."""
+    from robosim import cli
+    from robosim.viz import gif as gifmod
+
+    old = tmp_path / "a.gif"
+    old.write_bytes(b"previous")
+
+    def full(self, *a, **k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(gifmod.GifWriter, "_flush_pending", full)
+    assert cli.main(["run", str(SCENE), "--gif", str(old), "--every", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "no space left on the device" in err and "Traceback" not in err
+    assert old.read_bytes() == b"previous"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.gif"]
+
+
+@pytest.fixture
+def tiny_tmpfs(tmp_path):
+    """A 64 KiB tmpfs (needs root and a kernel that lets this container mount), else a skip."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    yield mnt
+    subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_disk_full_on_a_real_tiny_filesystem(tiny_tmpfs):
+    old = tiny_tmpfs / "a.gif"
+    old.write_bytes(b"previous")
+    p = robosim("run", str(SCENE), "--gif", str(old), "--every", "1", "--width", "1200")
+    one_line_error(p, "no space left on the device")
+    assert old.read_bytes() == b"previous"
+    assert sorted(x.name for x in tiny_tmpfs.iterdir()) == ["a.gif"]
+
+
+def test_read_only_folder_refused(tiny_tmpfs):
+    subprocess.run(["mount", "-o", "remount,ro", str(tiny_tmpfs)], check=True)
+    one_line_error(robosim("run", str(SCENE), "--gif", str(tiny_tmpfs / "a.gif")),
+                   "is not writable")
+
+
+# --- 2. nothing left behind on any signal -----------------------------------------------------
+
+def _start(out: Path, kind: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "robosim", "run", str(DEEP), f"--{kind}",
+                             str(out), "--every", "1"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_temp(folder: Path, timeout: float = 60) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if any(".tmp-" in p.name for p in folder.iterdir()):
+            time.sleep(1.0)  # into the recording
+            return
+        time.sleep(0.1)
+    raise AssertionError("the run never started writing")
+
+
+@pytest.mark.parametrize("kind", ["gif", "mp4", "png"])
+def test_signals_leave_nothing_behind(tmp_path, kind):
+    sigs = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP]
+    procs = []
+    for s in sigs:
+        d = tmp_path / s.name
+        d.mkdir()
+        (d / f"old.{kind}").write_bytes(b"previous")
+        procs.append((s, d, _start(d / f"old.{kind}", kind)))
+    for s, d, proc in procs:
+        _wait_for_temp(d)
+        proc.send_signal(s)
+    for s, d, proc in procs:
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 128 + s, (s, err)
+        assert "interrupted" in err and "Traceback" not in err
+        assert [x.name for x in d.iterdir()] == [f"old.{kind}"]
+        assert (d / f"old.{kind}").read_bytes() == b"previous"
+
+
+def test_sigkill_leftovers_removed_by_the_next_writer(tmp_path):
+    proc = _start(tmp_path / "a.gif", "gif")
+    _wait_for_temp(tmp_path)
+    proc.kill()
+    proc.communicate(timeout=60)
+    stale = [p for p in tmp_path.iterdir() if ".tmp-" in p.name]
+    assert stale  # SIGKILL cannot be caught
+    alive = tmp_path / f".b.gif.tmp-{os.getpid()}-0123abcd.gif"  # a live writer's: kept
+    alive.write_bytes(b"")
+    other = tmp_path / ".notes.tmp-1-zz.txt"  # not our pattern: kept
+    other.write_bytes(b"")
+    w = world(tmp_path, SMALL + "limits: {max_time: 1}\n")
+    p = robosim("run", str(w), "--png", str(tmp_path / "c.png"))
+    assert p.returncode == 0, p.stderr
+    names = sorted(x.name for x in tmp_path.iterdir())
+    assert names == sorted([alive.name, other.name, "c.png", "w.yaml"])
+
+
+def test_remove_stale_temporaries_only_its_own(tmp_path):
+    from robosim.viz.atomic import remove_stale_temporaries
+
+    dead = 2**22 + 12345  # above pid_max's default: no such process
+    mine = tmp_path / f".a.gif.tmp-{dead}-0123abcd.gif"
+    wrong_suffix = tmp_path / f".a.gif.tmp-{dead}-0123abcd.png"
+    folder = tmp_path / f".d.gif.tmp-{dead}-0123abcd.gif"
+    for p in (mine, wrong_suffix):
+        p.write_bytes(b"")
+    folder.mkdir()
+    assert remove_stale_temporaries(tmp_path) == [mine]
+    assert wrong_suffix.exists() and folder.exists()
