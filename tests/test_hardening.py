@@ -207,3 +207,74 @@ def test_remove_stale_temporaries_only_its_own(tmp_path):
     folder.mkdir()
     assert remove_stale_temporaries(tmp_path) == [mine]
     assert wrong_suffix.exists() and folder.exists()
+
+
+# --- 3. bounded resources ---------------------------------------------------------------------
+
+BOMB = "a: &a [lol, lol, lol, lol, lol, lol, lol, lol, lol]\n" + "".join(
+    f"{c}: &{c} [{', '.join(['*' + p] * 9)}]\n"
+    for p, c in zip("abcdefgh", "bcdefghi", strict=True))
+
+
+@pytest.mark.parametrize("text, needles", [
+    (BOMB, ["expands", "ROBOSIM_MAX_YAML_NODES"]),
+    ("a: " + "[" * 100_000 + "]" * 100_000 + "\n", ["nests too deeply"]),
+    ("a: " + "[" * 200 + "]" * 200 + "\n", ["nests deeper than 64"]),
+    (SMALL + "limits: {dt: 1.0e-6}\n", ["limits.dt", "3e+06 steps would need 2.15 GiB",
+                                        "ROBOSIM_MAX_ECHO_STEPS"]),
+    (SMALL + "grid: {cell_size: 0.00001}\n", ["grid.cell_size", "cells would need",
+                                              "ROBOSIM_MAX_GRID_CELLS"]),
+    ("name: x\narena: {width: 1.0e+5, height: 1.0e+5}\nstart: {x: 1, y: 1}\n",
+     ["cells would need"]),
+])
+def test_sizes_refused_at_once(tmp_path, text, needles):
+    w = world(tmp_path, text)
+    t = time.monotonic()
+    one_line_error(robosim("run", str(w)), *needles)
+    assert time.monotonic() - t < 20
+
+
+@pytest.mark.parametrize("make", ["fifo", "device", "folder", "big"])
+def test_world_files_that_cannot_be_read(tmp_path, make):
+    p = tmp_path / "w.yaml"
+    if make == "fifo":
+        os.mkfifo(p)
+    elif make == "device":
+        p = Path("/dev/zero")
+    elif make == "folder":
+        p.mkdir()
+    else:
+        p.write_text(SMALL + "#" * 2000 + "\n")
+    env = {**os.environ, "ROBOSIM_MAX_FILE_BYTES": "1000"}
+    needle = {"fifo": "not a regular file", "device": "not a regular file",
+              "folder": "is a folder", "big": "ROBOSIM_MAX_FILE_BYTES"}[make]
+    one_line_error(robosim("run", str(p), env=env, timeout=30), needle)
+
+
+def test_map_pixels_checked_before_decoding(tmp_path):
+    import numpy as np
+
+    np.save(tmp_path / "m.npy", np.zeros((300, 400), bool))
+    w = world(tmp_path, "name: x\nmap: {file: m.npy}\nstart: {x: 1, y: 1}\n")
+    env = {**os.environ, "ROBOSIM_MAX_MAP_PIXELS": "1000"}
+    one_line_error(robosim("run", str(w), env=env), "1.2e+05 pixels", "ROBOSIM_MAX_MAP_PIXELS")
+
+
+def _npz(path: Path, grids=None, *, truncate: bool = False) -> Path:
+    import numpy as np
+
+    g = np.zeros((2, 30, 30)) if grids is None else grids
+    np.savez(path, grids=g, world_ids=np.array([3, 7]), paths=np.array([[0, 0], [1, 1]] * 2),
+             path_offsets=np.array([0, 2, 4]))
+    if truncate:
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) // 2])
+    return path
+
+
+def test_barn_huge_range_answers_at_once(tmp_path):
+    npz = _npz(tmp_path / "b.npz")
+    t = time.monotonic()
+    one_line_error(robosim("bench", "barn", str(npz), "--worlds", "100-99999999999"),
+                   "no BARN world of 100-99999999999")
+    assert time.monotonic() - t < 20

@@ -15,6 +15,7 @@ robosim's frame has its origin at the lower left, so ``barn_world_dict`` shifts 
 from __future__ import annotations
 
 import math
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -140,11 +141,17 @@ def load_barn(path: str | Path) -> BarnSet:
     """Load a BARN ``.npz`` (keys ``grids``, ``world_ids``, ``paths``, ``path_offsets``).
     Raises ``BarnError`` naming the file for a missing file, missing keys or bad shapes."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise BarnError(f"{path}: no such file")
+    from robosim.limits import LimitError, check_input_file
+
+    try:
+        check_input_file(path, "BARN npz")
+    except LimitError as exc:
+        raise BarnError(str(exc)) from None
     try:
         data = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError) as exc:
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
         raise BarnError(f"{path}: not a readable .npz archive ({exc})") from None
     if not hasattr(data, "files"):
         raise BarnError(f"{path}: expected an .npz archive, got a single array")
@@ -157,7 +164,7 @@ def load_barn(path: str | Path) -> BarnSet:
             )
         try:
             grids, ids, paths, offsets = (data[k] for k in keys)
-        except (ValueError, OSError, EOFError) as exc:
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
             raise BarnError(f"{path}: not a readable .npz archive ({exc})") from None
 
     def bad(msg: str) -> BarnError:
@@ -168,6 +175,11 @@ def load_barn(path: str | Path) -> BarnSet:
     n = grids.shape[0]
     if n == 0:
         raise bad("no worlds (grids has shape (0, 30, 30))")
+    if not (grids.dtype == np.bool_ or np.issubdtype(grids.dtype, np.number)):
+        raise bad(f"grids must be numbers (0 free, else a post), got dtype {grids.dtype}")
+    if np.issubdtype(grids.dtype, np.inexact) and not np.isfinite(grids).all():
+        # NaN != 0 would turn every such cell into a post
+        raise bad("grids holds NaN or infinite values (0 is free, any other number a post)")
     if ids.shape != (n,) or not np.issubdtype(ids.dtype, np.integer):
         raise bad(f"world_ids must be ({n},) integers, got {ids.shape} {ids.dtype}")
     if len(np.unique(ids)) != n:

@@ -41,16 +41,17 @@ def parse_worlds(spec: str | None, barn: BarnSet, *, option: str = "--worlds") -
         try:
             if "-" in part:
                 lo, hi = (int(v) for v in part.split("-", 1))
-                numbers = range(lo, hi + 1)
             else:
-                numbers = range(int(part), int(part) + 1)
+                lo = hi = int(part)
         except ValueError:
             raise UsageError(f"{option}: {part!r} is not a world number or a range like 0-49") \
                 from None
-        present = set(int(v) for v in barn.world_ids)
-        found = [barn.index_of(n) for n in numbers if n in present]
+        # The file's numbers in the range, not the range's numbers in the file: a range of
+        # 10**11 numbers is answered at once.
+        found = [barn.index_of(int(n)) for n in sorted(int(v) for v in barn.world_ids)
+                 if lo <= n <= hi]
         if not found:
-            what = f"BARN world {part}" if len(numbers) == 1 else f"no BARN world of {part}"
+            what = f"BARN world {part}" if lo == hi else f"no BARN world of {part}"
             raise UsageError(f"{option}: {what} is not in the file")
         out.extend(found)
     return list(dict.fromkeys(out))
@@ -110,6 +111,9 @@ def main(args: argparse.Namespace) -> int:
     jobs = []
     for i in indices:
         t_opt = barn.optimal_time_s(i, TOP_SPEED_MPS)
+        if not t_opt > 0:  # the score divides by it
+            raise UsageError(f"{args.npz}: BARN world {int(barn.world_ids[i])} has no reference "
+                             "path (path_files/path_N.npy or the npz's paths are empty)")
         for seed in range(args.runs):
             world = bench_world_dict(barn, i, seed=seed, controller=args.controller,
                                      cell_size_m=args.cell_size)

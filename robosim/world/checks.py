@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterator
+from typing import Any
+
 import numpy as np
 
-from robosim import geometry, pioneer
+from robosim import geometry, limits, pioneer
 from robosim.errors import WorldError
+from robosim.limits import MAX_COORD_M
 from robosim.world.schema import World
-from robosim.world.walls import arc_span_rad, build_geometry, in_map_block
+from robosim.world.walls import ARC_SAGITTA_M, arc_span_rad, build_geometry, in_map_block
 
 
 def _check_controller(w: World) -> None:
@@ -26,11 +31,73 @@ def _check_controller(w: World) -> None:
         raise WorldError(w.source, path if msg else "controller.params", msg or str(exc)) from None
 
 
+def _numbers(prefix: str, v: Any) -> Iterator[tuple[str, float]]:
+    """(key path, number) for every number in the dumped value ``v``."""
+    if isinstance(v, dict):
+        for k, x in v.items():
+            yield from _numbers(f"{prefix}.{k}" if prefix else k, x)
+    elif isinstance(v, (list, tuple)):
+        for i, x in enumerate(v):
+            yield from _numbers(f"{prefix}[{i}]", x)
+    elif isinstance(v, (int, float)) and not isinstance(v, bool):
+        yield prefix, float(v)
+
+
+def _arc_chords(arc: Any) -> float:
+    """How many chords :func:`~robosim.world.walls.arc_points` will make of ``arc``."""
+    step = 2.0 * math.acos(max(0.0, 1.0 - ARC_SAGITTA_M / arc.radius)) if arc.radius else 0.0
+    return arc_span_rad(arc) / min(step, math.pi / 2) if step > 0 else math.inf
+
+
+def check_sizes(w: World) -> None:
+    """The limits of :mod:`robosim.limits` a world can reach, checked before any wall, grid or
+    buffer is built: coordinates, grid cells, echo memory, wall capsules."""
+    def err(path: str, msg: str) -> WorldError:
+        return WorldError(w.source, path, msg)
+
+    spatial = w.model_dump(include={"arena", "start", "goal", "walls", "map"}, exclude_none=True)
+    spatial.get("start", {}).pop("heading", None)
+    spatial.get("map", {}).pop("yaw", None)
+    spatial.get("map", {}).pop("speckle", None)
+    for path, v in _numbers("", spatial):
+        if abs(v) > MAX_COORD_M:
+            raise err(path, f"{v:g} m is beyond the largest coordinate or length robosim takes, "
+                            f"{MAX_COORD_M:g} m (docs/limits.md)")
+    x0, y0, x1, y1 = w.arena.bounds
+    cell = w.grid_cell_m
+    cells = math.ceil((x1 - x0) / cell) * math.ceil((y1 - y0) / cell)
+    try:
+        limits.check("a grid of", cells, "ROBOSIM_MAX_GRID_CELLS", unit="cells",
+                     bytes_each=limits.GRID_BYTES_PER_CELL)
+    except limits.LimitError as exc:
+        raise err("grid.cell_size", f"{exc} (arena {x1 - x0:g} x {y1 - y0:g} m in cells of "
+                                    f"{cell:g} m)") from None
+    try:
+        limits.check("an echo memory of", 3.0 / w.limits.dt, "ROBOSIM_MAX_ECHO_STEPS", unit="steps",
+                     bytes_each=16 * 3 * 2 * 8)
+    except limits.LimitError as exc:
+        raise err("limits.dt", f"{exc} (3 s of steps of {w.limits.dt:g} s)") from None
+    n = 0.0
+    for wall in w.walls:
+        if wall.points is not None:
+            n += len(wall.points)
+        elif wall.arc is not None:
+            n += _arc_chords(wall.arc)
+        else:
+            n += 1
+    try:
+        limits.check("walls of", n, "ROBOSIM_MAX_WALLS", unit="capsules")
+    except limits.LimitError as exc:
+        raise err("walls", str(exc)) from None
+
+
 def check_world(w: World) -> None:
     """Semantic checks the schema cannot express; raises WorldError with the key path."""
 
     def err(path: str, msg: str) -> WorldError:
         return WorldError(w.source, path, msg)
+
+    check_sizes(w)
 
     for i, wall in enumerate(w.walls):
         if wall.points is not None:

@@ -7,6 +7,7 @@ path (``walls[2].arc.radius``) and what was expected.
 from __future__ import annotations
 
 import difflib
+import re
 import typing
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from robosim.errors import WorldError
+from robosim.limits import LimitError, check_input_file, limit
 from robosim.world.checks import check_world
 from robosim.world.schema import Geometry, MapSpec, World, WorldCache, _show
 from robosim.world.walls import load_placed_map
@@ -46,6 +48,11 @@ def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
     return model
 
 
+#: Numbers YAML 1.1 reads as text: an exponent without a dot or without a sign (``1e-1``,
+#: ``1.0e5``), and inf/nan spellings PyYAML does not know.
+_NUMBER_AS_TEXT = re.compile(r"[-+]?(\d[\d_]*\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
 def _from_validation(exc: ValidationError, source: str,
                      prefix: tuple[int | str, ...] = ()) -> WorldError:
     errors = exc.errors(include_url=False)
@@ -60,12 +67,23 @@ def _from_validation(exc: ValidationError, source: str,
         )
     elif kind == "missing":
         msg = "required key missing"
+        # A misspelt key shows as this one missing and an unknown one present.
+        given = e["input"] if isinstance(e["input"], dict) else {}
+        model = _model_at(loc[:-1])
+        known = set(model.model_fields) if model else set()
+        near = difflib.get_close_matches(str(loc[-1]), [str(k) for k in given
+                                                        if k not in known], n=1)
+        if near:
+            msg += f"; is {near[0]!r} a misspelling of {str(loc[-1])!r}?"
     elif kind in ("model_type", "model_attributes_type", "dict_type"):
         msg = f"expected a mapping, got {_show(e['input'])}"
     elif kind == "value_error":
         msg = str(e["ctx"]["error"])
     else:
         msg = e["msg"].replace("Input should be", "should be") + f", got {_show(e['input'])}"
+        if isinstance(e["input"], str) and _NUMBER_AS_TEXT.fullmatch(e["input"].strip()):
+            msg += (" (YAML reads this as text: write the number with a dot and a signed "
+                    "exponent, e.g. 1.0e-1 or 1.0e+3)")
     if len(errors) > 1:
         msg += f" (and {len(errors) - 1} more)"
     return WorldError(source, _key_path(loc), msg)
@@ -133,6 +151,82 @@ def _mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dic
 _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
 
 
+def _expanded_size(node: yaml.Node, source: str) -> None:
+    """Refuse a document whose nodes, aliases expanded, exceed ``ROBOSIM_MAX_YAML_NODES`` or
+    nest deeper than ``ROBOSIM_MAX_YAML_DEPTH``: computed on the node graph (each node once),
+    so that a billion-laughs document is answered at once instead of being built."""
+    max_nodes, max_depth = limit("ROBOSIM_MAX_YAML_NODES"), limit("ROBOSIM_MAX_YAML_DEPTH")
+    size: dict[int, int] = {}
+    depth: dict[int, int] = {}
+    # Iterative post-order walk: no recursion, whatever the nesting.
+    stack: list[tuple[yaml.Node, bool]] = [(node, False)]
+    on_path: set[int] = set()
+    while stack:
+        n, done = stack.pop()
+        key = id(n)
+        if done:
+            on_path.discard(key)
+            kids = _children(n)
+            size[key] = 1 + sum(size[id(k)] for k in kids)
+            depth[key] = 1 + max((depth[id(k)] for k in kids), default=0)
+            if size[key] > max_nodes:
+                raise WorldError(source, "", f"the YAML document expands (its aliases repeated) "
+                                 f"to more than {max_nodes:,} values; the limit is {max_nodes:,}, "
+                                 "raise it with ROBOSIM_MAX_YAML_NODES=N")
+            if depth[key] > max_depth:
+                raise WorldError(source, "", f"the YAML document nests deeper than {max_depth} "
+                                 "levels; the limit is {max_depth}, raise it with "
+                                 "ROBOSIM_MAX_YAML_DEPTH=N".replace("{max_depth}",
+                                                                      str(max_depth)))
+            continue
+        if key in size:
+            continue
+        if key in on_path:  # a recursive alias: PyYAML builds it, pydantic cannot
+            raise WorldError(source, "", "the YAML document refers to itself (a recursive alias)")
+        on_path.add(key)
+        stack.append((n, True))
+        if len(on_path) > max_depth + 1:
+            raise WorldError(source, "", f"the YAML document nests deeper than {max_depth} "
+                             f"levels; the limit is {max_depth}, raise it with "
+                             "ROBOSIM_MAX_YAML_DEPTH=N")
+        stack.extend((k, False) for k in _children(n) if id(k) not in size)
+
+
+def _children(n: yaml.Node) -> list[yaml.Node]:
+    if isinstance(n, yaml.SequenceNode):
+        return list(n.value)
+    if isinstance(n, yaml.MappingNode):
+        return [x for pair in n.value for x in pair]
+    return []
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """The YAML document ``text`` (from ``source``) as Python values, with duplicate keys,
+    aliases that expand too far and deep nesting refused. Raises :class:`WorldError`."""
+    loader = _Loader(text)
+    try:
+        try:
+            node = loader.get_single_node()
+        except RecursionError:
+            raise WorldError(source, "", "the YAML document nests too deeply to read (the "
+                             "limit is ROBOSIM_MAX_YAML_DEPTH levels)") from None
+        if node is None:
+            return None
+        _expanded_size(node, source)
+        return loader.construct_document(node)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        ctx, note = exc.context_mark, ""
+        if exc.context and ctx and mark and ctx.line != mark.line:
+            note = f" ({exc.context} at line {ctx.line + 1})"
+        raise WorldError(source, "", f"{where}invalid YAML: {exc.problem or exc}{note}") from None
+    except yaml.YAMLError as exc:
+        raise WorldError(source, "", f"invalid YAML: {exc}") from None
+    finally:
+        loader.dispose()
+
+
 def resolve_world_path(path: str | Path) -> Path:
     """``path`` itself when it exists, else the bundled world it names (``paper/07``, see
     :mod:`robosim.world.bundled`), else ``path`` (whose loading then reports it missing)."""
@@ -153,23 +247,21 @@ def load_world(path: str | Path) -> World:
         return load_stage_world(path)
     source = str(path)
     try:
+        check_input_file(path, "world file")  # a FIFO, a device, a huge file: before reading
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise WorldError(source, "", "world file not found (nor a bundled world: "
                                      "`robosim worlds` lists them)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WorldError(source, "", f"cannot read world file: {exc}") from None
-    try:
-        data = yaml.load(text, Loader=_Loader)  # a SafeLoader
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        ctx, note = exc.context_mark, ""
-        if exc.context and ctx and mark and ctx.line != mark.line:
-            note = f" ({exc.context} at line {ctx.line + 1})"
-        raise WorldError(source, "", f"{where}invalid YAML: {exc.problem or exc}{note}") from None
-    except yaml.YAMLError as exc:
-        raise WorldError(source, "", f"invalid YAML: {exc}") from None
+    except IsADirectoryError:
+        raise WorldError(source, "", "is a folder, not a world file") from None
+    except LimitError as exc:
+        raise WorldError(source, "", str(exc).removeprefix(f"{path}: ")) from None
+    except UnicodeDecodeError as exc:
+        raise WorldError(source, "", f"not a text file ({exc.reason} at byte {exc.start})") \
+            from None
+    except OSError as exc:
+        raise WorldError(source, "", f"cannot read world file: {exc.strerror or exc}") from None
+    data = parse_yaml(text, source)
     if isinstance(data, dict) and {"image", "resolution"} <= data.keys() and "name" not in data:
         raise WorldError(source, "", "a ROS map_server map, not a world file: name it in a "
                                      f"world file's map key (map: {{file: {path.name}}})")

@@ -65,11 +65,36 @@ MOVINGAI_BLOCKED: str = "@OTW"
 # Readers
 
 
+def _check_file(path: Path, what: str = "map file", where: str | None = None) -> None:
+    """Before reading ``path``: it exists and is a regular file of at most
+    ``ROBOSIM_MAX_FILE_BYTES`` (a FIFO would block, ``/dev/zero`` never end); else MapError,
+    starting ``where`` when given. Only the path goes in the message, never the content."""
+    from robosim.limits import LimitError, check_input_file
+
+    head = f"{where}: " if where else ""
+    try:
+        check_input_file(path, what)
+    except FileNotFoundError:
+        raise MapError(f"{head}{path}: no such file") from None
+    except LimitError as exc:
+        raise MapError(f"{head}{exc}") from None
+    except OSError as exc:
+        raise MapError(f"{head}{path}: cannot read it: {exc.strerror or exc}") from None
+
+
+def check_map_pixels(rows: int, cols: int, path: Path) -> None:
+    """Refuse a map of more than ``ROBOSIM_MAX_MAP_PIXELS`` cells before it is decoded."""
+    from robosim.limits import LimitError, check
+
+    try:
+        check("a map of", float(rows) * float(cols), "ROBOSIM_MAX_MAP_PIXELS", unit="pixels",
+              bytes_each=48)
+    except LimitError as exc:
+        raise MapError(f"{path}: {exc} ({cols} x {rows})") from None
+
+
 def _read_text(path: Path) -> str:
-    if not path.exists():
-        raise MapError(f"{path}: no such file")
-    if not path.is_file():
-        raise MapError(f"{path}: not a file")
+    _check_file(path)
     try:
         return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -154,12 +179,10 @@ def read_npy(path: Path) -> np.ndarray:
     """Read a 2-D numpy array (bool or integer; nonzero = blocked) from ``.npy``, without
     pickles. Returns ``(rows, cols)`` bool, row 0 the top of the map."""
     path = Path(path)
-    if not path.exists():
-        raise MapError(f"{path}: no such file")
-    if not path.is_file():
-        raise MapError(f"{path}: not a file")
+    _check_file(path)
     try:
-        arr = np.load(path, allow_pickle=False)
+        # Memory-mapped first: the shape is checked against the limit before any data is read.
+        arr = np.load(path, allow_pickle=False, mmap_mode="r")
     except (ValueError, OSError, EOFError) as exc:
         raise MapError(f"{path}: not a readable .npy array ({exc})") from None
     if not isinstance(arr, np.ndarray):  # an .npz archive
@@ -168,6 +191,11 @@ def read_npy(path: Path) -> np.ndarray:
         raise MapError(f"{path}: expected a single .npy array, got an .npz archive")
     if arr.ndim != 2:
         raise MapError(f"{path}: expected a 2-D array, got shape {arr.shape}")
+    check_map_pixels(arr.shape[0], arr.shape[1], path)
+    try:
+        arr = np.array(arr)
+    except (ValueError, OSError) as exc:  # truncated data behind a valid header
+        raise MapError(f"{path}: not a readable .npy array ({exc})") from None
     if not (arr.dtype == np.bool_ or np.issubdtype(arr.dtype, np.integer)):
         raise MapError(f"{path}: expected a bool or integer array, got dtype {arr.dtype}")
     if arr.size == 0:
@@ -299,17 +327,17 @@ def load_image(path: Path, *, where: str) -> Any:
     image Pillow can decode."""
     from PIL import Image, UnidentifiedImageError
 
-    if not path.exists():
-        raise MapError(f"{where}: no such file: {path}")
-    if not path.is_file():
-        raise MapError(f"{where}: not a file: {path}")
+    _check_file(path, "image", where)
     try:
-        im = Image.open(path)
+        im = Image.open(path)  # reads the header only
+        check_map_pixels(im.size[1], im.size[0], path)
         im.load()
     except UnidentifiedImageError:
         raise MapError(f"{where}: not an image Pillow can read: {path}") from None
+    except MapError:
+        raise
     except Exception as exc:  # Pillow's decoders raise many kinds of error on bad data
-        raise MapError(f"{where}: cannot read the image {path}: {exc}") from None
+        raise MapError(f"{where}: cannot read the image {path}: {type(exc).__name__}") from None
     return im
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import bisect
 import math
+import reprlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
@@ -53,8 +54,14 @@ Num = Annotated[float, Strict(), AllowInfNan(False)]
 Point = tuple[Num, Num]
 
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring, _REPR.maxother = 2, 4, 4, 40, 40
+
+
 def _show(v: Any) -> str:
-    text = repr(v)
+    """A short view of a value for a message: bounded, never the whole value (a YAML alias
+    bomb's repr would take minutes and gigabytes)."""
+    text = _REPR.repr(v)
     return (text if len(text) <= 40 else text[:37] + "...") + f" ({type(v).__name__})"
 
 
