@@ -97,8 +97,6 @@ def check_world(w: World) -> None:
     def err(path: str, msg: str) -> WorldError:
         return WorldError(w.source, path, msg)
 
-    check_sizes(w)
-
     for i, wall in enumerate(w.walls):
         if wall.points is not None:
             pts = wall.points
@@ -118,6 +116,7 @@ def check_world(w: World) -> None:
         elif wall.arc is not None and arc_span_rad(wall.arc) == 0.0:
             raise err(f"walls[{i}].arc.end", f"equals start ({wall.arc.start}): an empty arc")
     _check_controller(w)
+    check_sizes(w)  # after the controller: the grid's default cell is the controller's
     if w.sonar.min_range >= w.sonar.max_range:
         raise err(
             "sonar.min_range",
