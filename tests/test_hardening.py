@@ -278,3 +278,120 @@ def test_barn_huge_range_answers_at_once(tmp_path):
     one_line_error(robosim("bench", "barn", str(npz), "--worlds", "100-99999999999"),
                    "no BARN world of 100-99999999999")
     assert time.monotonic() - t < 20
+
+
+# --- 4. no traceback anywhere -----------------------------------------------------------------
+
+@pytest.mark.parametrize("extra, needle", [
+    ("walls: [{arc: {center: [1, 1], radius: 1.0e+15, start: 0, end: 90}}]",
+     "walls[0].arc.radius: 1e+15 m is beyond"),
+    ("walls: [{points: [[0, 0], [1.0e+300, 1]]}]", "walls[0].points[1][0]"),
+])
+def test_values_that_overflow_geometry(tmp_path, extra, needle):
+    one_line_error(robosim("run", str(world(tmp_path, SMALL + extra + "\n"))), needle)
+
+
+def test_arena_of_1e308(tmp_path):
+    w = world(tmp_path, "name: x\narena: {width: 1.0e+308, height: 4}\nstart: {x: 1, y: 1}\n")
+    one_line_error(robosim("run", str(w)), "arena.width: 1e+308 m is beyond")
+
+
+def test_barn_inputs(tmp_path):
+    import numpy as np
+
+    trunc = _npz(tmp_path / "t.npz", truncate=True)
+    one_line_error(robosim("bench", "barn", str(trunc)), "not a readable .npz archive")
+    g = np.zeros((2, 30, 30))
+    g[0, 3, 3] = np.nan
+    nan = _npz(tmp_path / "n.npz", g)
+    one_line_error(robosim("bench", "barn", str(nan)), "NaN")
+
+
+def test_movingai_bad_problems(tmp_path):
+    m = tmp_path / "t.map"
+    m.write_text("type octile\nheight 4\nwidth 4\nmap\n....\n.@@.\n....\n....\n")
+    empty = tmp_path / "e.scen"
+    empty.write_text("version 1\n")
+    one_line_error(robosim("bench", "movingai", str(m), str(empty)), "no problems to run")
+    blocked = tmp_path / "b.scen"
+    blocked.write_text("version 1\n0\tt.map\t4\t4\t1\t1\t3\t3\t3\n")
+    one_line_error(robosim("bench", "movingai", str(m), str(blocked)),
+                   "problem 0: the start cell (1, 1) is blocked")
+
+
+def test_full_and_closed_stdout(tmp_path):
+    with open("/dev/full", "w") as full:
+        p = subprocess.run([sys.executable, "-m", "robosim", "run", str(SCENE)], stdout=full,
+                           stderr=subprocess.PIPE, text=True, timeout=120)
+    one_line_error(p, "No space left on device")
+    proc = subprocess.Popen([sys.executable, "-m", "robosim", "run", str(SCENE), "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # the reader went away
+    err = proc.stderr.read()
+    proc.wait(timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in err and "closed" in err
+
+
+def test_guard_turns_a_bug_into_one_line(monkeypatch, capsys):
+    from robosim import cli
+
+    def boom(args):
+        raise ZeroDivisionError("float division by zero")
+
+    monkeypatch.setitem(cli.COMMANDS, "worlds", boom)
+    assert cli.main(["worlds"]) == 70
+    err = capsys.readouterr().err
+    assert "internal error: ZeroDivisionError" in err and "report" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["--debug", "worlds"])
+
+
+def test_ctrl_c_at_start_up():
+    proc = subprocess.Popen([sys.executable, "-m", "robosim", "run", str(SCENE)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)  # importing numpy, numba, pymunk
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+
+
+# --- 5. silently wrong made loud or right -----------------------------------------------------
+
+def test_heading_normalised():
+    from robosim.world import world_from_dict
+
+    w = world_from_dict({"name": "x", "arena": {"width": 4, "height": 4},
+                         "start": {"x": 1, "y": 1, "heading": 1e17}})
+    assert -360 < w.start.heading < 360
+    w = world_from_dict({"name": "x", "arena": {"width": 4, "height": 4},
+                         "start": {"x": 1, "y": 1, "heading": 270.5}})
+    assert w.start.heading == 270.5  # below 360: kept exactly (runs unchanged)
+
+
+@pytest.mark.parametrize("extra, needle", [
+    ("goal: {x: 1.2, y: 1}\n", "within limits.goal_tolerance"),
+    ("walls: [{points: [[50, 50], [60, 50]]}]\n", "walls[0]: lies wholly outside the arena"),
+])
+def test_worlds_that_would_run_wrongly(tmp_path, extra, needle):
+    one_line_error(robosim("run", str(world(tmp_path, SMALL + extra))), needle)
+
+
+def test_api_validates_its_arguments():
+    import numpy as np
+
+    from robosim.evidence import EvidenceGrid, combine
+    from robosim.evidence.inverse_model import inverse_model
+
+    a = np.tile([0.2, 0.3, 0.5], (10, 1))
+    with pytest.raises(ValueError, match="out: expected a float64"):
+        combine(a, a, out=np.zeros((10, 3), int))
+    with pytest.raises(ValueError, match="out: expected shape"):
+        combine(a, a, out=np.zeros((9, 3)))
+    with pytest.raises(ValueError, match="max_range_m"):
+        inverse_model(np.array([1.0]), 2.0, eps=0.1, cell_size=0.1, max_range_m=float("nan"))
+    with pytest.raises(ValueError, match="x_min_m"):
+        EvidenceGrid(width_m=4, height_m=4, x_min_m=float("nan"))
+    g = EvidenceGrid(width_m=4, height_m=4)
+    with pytest.raises(ValueError, match="ranges_m"):
+        g.mark_clear(np.zeros(g.shape, bool), np.zeros((1, 3)), np.array([np.nan]))

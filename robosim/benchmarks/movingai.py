@@ -130,6 +130,23 @@ def _check_size(prob: MovingAIProblem, k: int, occ: np.ndarray, scen: Path,
                        f"but {map_path} is {w}x{h}")
 
 
+def _check_cells(prob: MovingAIProblem, k: int, occ: np.ndarray, scen: Path,
+                 map_path: Path) -> None:
+    """``MapError`` unless problem ``k``'s start and goal are distinct free cells of ``occ``."""
+    h, w = occ.shape
+    for what, c, r in (("start", prob.start_col, prob.start_row),
+                       ("goal", prob.goal_col, prob.goal_row)):
+        if not (0 <= r < h and 0 <= c < w):
+            raise MapError(f"{scen}: problem {k}: the {what} cell ({c}, {r}) lies off the "
+                           f"{w}x{h} map {map_path}")
+        if occ[r, c]:
+            raise MapError(f"{scen}: problem {k}: the {what} cell ({c}, {r}) is blocked in "
+                           f"{map_path}")
+    if (prob.start_col, prob.start_row) == (prob.goal_col, prob.goal_row):
+        raise MapError(f"{scen}: problem {k}: the start is the goal ({prob.start_col}, "
+                       f"{prob.start_row})")
+
+
 def keep_backtracking(occ: np.ndarray, problems: list[MovingAIProblem], min_cells: float, *,
                       scen: Path, map_path: Path,
                       limit: int | None = None) -> list[MovingAIProblem]:
@@ -222,13 +239,20 @@ def main(args: argparse.Namespace) -> int:
                                      map_path=args.map, limit=args.limit)
     if args.limit is not None:
         problems = problems[: args.limit]
+    if not problems:  # an empty set would "succeed" with nothing run
+        what = " with --min-backtrack" if min_back is not None else ""
+        raise MapError(f"{args.scen}: no problems to run{what}")
     h, w = occ.shape
     jobs = []
     for k, prob in enumerate(problems):
         _check_size(prob, k, occ, args.scen, args.map)
-        explorer = explorer_length(occ, (prob.start_row, prob.start_col),
-                                   (prob.goal_row, prob.goal_col),
-                                   range_cells=pioneer.SONAR_MAX_RANGE_M / args.cell_size)
+        _check_cells(prob, k, occ, args.scen, args.map)
+        try:
+            explorer = explorer_length(occ, (prob.start_row, prob.start_col),
+                                       (prob.goal_row, prob.goal_col),
+                                       range_cells=pioneer.SONAR_MAX_RANGE_M / args.cell_size)
+        except ValueError as exc:
+            raise MapError(f"{args.scen}: problem {k}: {exc} on {args.map}") from None
         world = problem_world(args.map, prob, k, height=h, width=w, cell_size_m=args.cell_size,
                               controller=args.controller, seed=args.seed,
                               explorer_m=explorer * args.cell_size)

@@ -27,6 +27,19 @@ def combine(prev: np.ndarray, new: np.ndarray, rule: str = DEFAULT_RULE, *,
     key = canonical_rule(rule)
     a = np.asarray(prev, dtype=np.float64)
     b = np.asarray(new, dtype=np.float64)
+    if out is not None:
+        # An int array would take the masses truncated to zeros; a wrong shape, part of them.
+        if not isinstance(out, np.ndarray) or out.dtype != np.float64:
+            raise ValueError(f"out: expected a float64 array, got "
+                             f"{getattr(out, 'dtype', type(out).__name__)}")
+        try:
+            want = np.broadcast_shapes(a.shape, b.shape)
+        except ValueError:
+            want = None  # validate_masses names the mismatch below
+        if want is not None and out.shape != want:
+            raise ValueError(f"out: expected shape {want}, got {out.shape}")
+        if not out.flags.writeable:
+            raise ValueError("out: is read-only")
     if a.ndim >= 1 and a.shape == b.shape and a.shape[-1] == 3 and a.size >= 3 * 64:
         from robosim.evidence import kernels  # lazily: numba compiles on first use only
 

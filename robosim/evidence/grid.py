@@ -439,6 +439,9 @@ class EvidenceGrid:
         for name, v in (("width_m", width_m), ("height_m", height_m), ("cell_size_m", cell_size_m)):
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name}: must be a finite number > 0, got {v}")
+        for name, v in (("x_min_m", x_min_m), ("y_min_m", y_min_m)):
+            if not math.isfinite(v):  # NaN: no reading would ever land in a cell
+                raise ValueError(f"{name}: must be a finite number, got {v}")
         self.x_min_m, self.y_min_m = float(x_min_m), float(y_min_m)
         self.cell_size_m = float(cell_size_m)
         self.rule = canonical_rule(rule)
@@ -542,9 +545,14 @@ class EvidenceGrid:
         if out.shape != self.shape or out.dtype != np.bool_:
             raise ValueError(f"out: expected a {self.shape} bool array, got {out.shape} "
                              f"{out.dtype}")
-        _mark_clear(out, self.x_min_m, self.y_min_m, self.cell_size_m,
-                    np.ascontiguousarray(poses, dtype=np.float64).reshape(-1, 3),
-                    np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1),
+        poses = np.ascontiguousarray(poses, dtype=np.float64).reshape(-1, 3)
+        ranges = np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1)
+        if len(poses) != len(ranges):
+            raise ValueError(f"mark_clear: {len(poses)} poses but {len(ranges)} ranges")
+        if not _readings_ok(poses, ranges):  # as update: NaN, zero, negative are refused
+            validate_range(ranges, name="ranges_m")
+            raise ValueError("mark_clear: sonar poses must be finite")
+        _mark_clear(out, self.x_min_m, self.y_min_m, self.cell_size_m, poses, ranges,
                     mdl.eps_m, 0.5 * mdl.divergence_rad, mdl.max_range_m)
 
     # -- fusion

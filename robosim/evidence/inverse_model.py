@@ -69,6 +69,8 @@ def inverse_model(
         raise ValueError(f"cell_size: must be a finite number > 0 m, got {cell_size}")
     if not (0.0 < kappa <= 1.0):
         raise ValueError(f"kappa: the mass cap must lie in (0, 1], got {kappa}")
+    if max_range_m is not None and not (max_range_m > 0.0 and not math.isnan(max_range_m)):
+        raise ValueError(f"max_range_m: must be a number > 0 m (or None), got {max_range_m}")
     d = np.asarray(d, dtype=np.float64)
     if np.any(~np.isfinite(d)) or np.any(d < 0.0):
         raise ValueError("d: distances to cells must be finite and >= 0 m")

@@ -153,5 +153,27 @@ def check_world(w: World) -> None:
             raise err("goal", f"{what} lies inside {w.wall_label(int(np.argmin(d)))}")
     if in_map_block(placed, gx, gy):
         raise err("goal", f"{what} lies in a blocked cell of the map")
+    tol = w.limits.goal_tolerance
+    if math.hypot(gx - x, gy - y) <= tol:  # would "succeed" in 0 steps
+        raise err("goal", f"{what} lies within limits.goal_tolerance ({tol:g} m) of the start "
+                          f"({x}, {y}): the run would end before it begins")
+    _check_walls_inside(w, caps, err)
+
+
+def _check_walls_inside(w: World, caps: geometry.Capsules, err: Any) -> None:
+    """Refuse a wall item (``walls[i]``) that lies wholly outside the arena: a typo in a
+    coordinate, which the robot would never meet and the grid never see."""
+    x0, y0, x1, y1 = w.arena.bounds
+    start = 0
+    for end, label in w._geometry()[1]:
+        if label.startswith("walls["):
+            a, b, r = caps.a[start:end], caps.b[start:end], caps.radius[start:end]
+            lo = np.minimum(a, b).min(axis=0) - r.max()
+            hi = np.maximum(a, b).max(axis=0) + r.max()
+            if hi[0] < x0 or lo[0] > x1 or hi[1] < y0 or lo[1] > y1:
+                raise err(label, f"lies wholly outside the arena [{x0:g}, {x1:g}] x "
+                                 f"[{y0:g}, {y1:g}] (its extent [{lo[0]:g}, {hi[0]:g}] x "
+                                 f"[{lo[1]:g}, {hi[1]:g}])")
+        start = end
 
 

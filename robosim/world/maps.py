@@ -75,7 +75,8 @@ def _check_file(path: Path, what: str = "map file", where: str | None = None) ->
     try:
         check_input_file(path, what)
     except FileNotFoundError:
-        raise MapError(f"{head}{path}: no such file") from None
+        raise MapError(f"{where}: no such file: {path}" if where else f"{path}: no such file") \
+            from None
     except LimitError as exc:
         raise MapError(f"{head}{exc}") from None
     except OSError as exc:

@@ -118,7 +118,14 @@ class Arena(_Spec):
 class Start(_Spec):
     x: Num  #: m
     y: Num  #: m
-    heading: Num = 0.0  #: degrees, CCW from +x
+    #: degrees, CCW from +x; reduced modulo 360 (its sign kept), so that 1e17 is a heading and
+    #: not a number too large for the trigonometry; any |heading| < 360 is kept as given
+    heading: Num = 0.0
+
+    @field_validator("heading")
+    @classmethod
+    def _reduced(cls, v: float) -> float:
+        return math.fmod(v, 360.0)  # exact, and the identity below 360
 
 
 class Goal(_Spec):
