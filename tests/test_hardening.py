@@ -395,3 +395,30 @@ def test_api_validates_its_arguments():
     g = EvidenceGrid(width_m=4, height_m=4)
     with pytest.raises(ValueError, match="ranges_m"):
         g.mark_clear(np.zeros(g.shape, bool), np.zeros((1, 3)), np.array([np.nan]))
+
+
+# --- 6. clearer messages ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("text, needles", [
+    ("name: x\narena: {widthh: 4, height: 4}\nstart: {x: 1, y: 1}\n",
+     ["arena.width: required key missing; is 'widthh' a misspelling of 'width'?"]),
+    (SMALL + "grid: {eps: 1e-1}\n", ["grid.eps", "1.0e-1"]),
+    ("name: x\narena: {width: 4, height: 4}\nmap: {file: .}\nstart: {x: 1, y: 1}\n",
+     ["is a folder"]),
+])
+def test_clearer_messages(tmp_path, text, needles):
+    one_line_error(robosim("run", str(world(tmp_path, text))), *needles)
+
+
+def test_map_file_confined_to_the_world_folder(tmp_path):
+    secret = tmp_path / "secret.map"
+    secret.write_text("top secret line that must not be quoted\n")
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    w = world(sub, "name: x\narena: {width: 4, height: 4}\nmap: {file: ../secret.map}\n"
+                   "start: {x: 1, y: 1}\n")
+    p = robosim("run", str(w))
+    one_line_error(p, "lies outside the world file's folder", "ROBOSIM_ALLOW_MAP_OUTSIDE")
+    p = robosim("run", str(w), env={**os.environ, "ROBOSIM_ALLOW_MAP_OUTSIDE": "1"})
+    one_line_error(p, "secret.map")
+    assert "must not be quoted" not in p.stderr

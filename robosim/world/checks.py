@@ -123,7 +123,8 @@ def check_world(w: World) -> None:
             f"must be less than sonar.max_range ({w.sonar.max_range}), got {w.sonar.min_range}",
         )
     if w.map is not None and not w.map_path.is_file():
-        raise err("map.file", f"map file not found: {w.map_path}")
+        what = "is a folder, not a map file" if w.map_path.is_dir() else "map file not found"
+        raise err("map.file", f"{what}: {w.map_path}")
     if w._cache.geom is None:  # built here, once the checks it needs have passed
         w._cache.geom = build_geometry(w)
     caps, _, placed = w._cache.geom

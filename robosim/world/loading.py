@@ -118,7 +118,8 @@ def _map_for_arena(data: dict, source: str, base_dir: Path | None) -> PlacedMap:
         raise _from_validation(exc, source, ("map",)) from None
     path = (base_dir or Path(".")) / spec.file
     if not path.is_file():
-        raise WorldError(source, "map.file", f"map file not found: {path}")
+        what = "is a folder, not a map file" if path.is_dir() else "map file not found"
+        raise WorldError(source, "map.file", f"{what}: {path}")
     return load_placed_map(spec, path, source=source)
 
 
@@ -200,6 +201,28 @@ def _children(n: yaml.Node) -> list[yaml.Node]:
     return []
 
 
+#: Set to 1 to let a world file's ``map.file`` name a file outside its own folder.
+ALLOW_MAP_OUTSIDE_ENV = "ROBOSIM_ALLOW_MAP_OUTSIDE"
+
+
+def _confine_map(data: Any, source: str, folder: Path) -> None:
+    """A world file's ``map.file`` must lie in the world file's folder or below it (symbolic
+    links resolved), unless ``ROBOSIM_ALLOW_MAP_OUTSIDE=1``: a world file from elsewhere must
+    not make robosim read, and quote in its errors, any file the user can read."""
+    import os
+
+    spec = data.get("map") if isinstance(data, dict) else None
+    name = spec.get("file") if isinstance(spec, dict) else None
+    if not isinstance(name, str) or not name or os.environ.get(ALLOW_MAP_OUTSIDE_ENV) == "1":
+        return
+    root = folder.resolve()
+    target = (folder / name).resolve()
+    if target != root and root not in target.parents:
+        raise WorldError(source, "map.file", f"{name} lies outside the world file's folder "
+                                             f"{root}; move the map beside the world file, or "
+                                             f"set {ALLOW_MAP_OUTSIDE_ENV}=1 to allow it")
+
+
 def parse_yaml(text: str, source: str) -> Any:
     """The YAML document ``text`` (from ``source``) as Python values, with duplicate keys,
     aliases that expand too far and deep nesting refused. Raises :class:`WorldError`."""
@@ -262,6 +285,7 @@ def load_world(path: str | Path) -> World:
     except OSError as exc:
         raise WorldError(source, "", f"cannot read world file: {exc.strerror or exc}") from None
     data = parse_yaml(text, source)
+    _confine_map(data, source, path.parent)
     if isinstance(data, dict) and {"image", "resolution"} <= data.keys() and "name" not in data:
         raise WorldError(source, "", "a ROS map_server map, not a world file: name it in a "
                                      f"world file's map key (map: {{file: {path.name}}})")

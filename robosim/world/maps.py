@@ -94,6 +94,12 @@ def check_map_pixels(rows: int, cols: int, path: Path) -> None:
         raise MapError(f"{path}: {exc} ({cols} x {rows})") from None
 
 
+def _excerpt(text: str, n: int = 16) -> str:
+    """``text`` quoted for a message, cut to ``n`` characters: enough to recognise a typo, too
+    little to leak a file that is not a map (messages name paths, not contents)."""
+    return repr(text if len(text) <= n else text[:n] + "...")
+
+
 def _read_text(path: Path) -> str:
     _check_file(path)
     try:
@@ -125,7 +131,7 @@ def read_movingai(path: Path) -> np.ndarray:
             break
         if key not in ("type", "height", "width") or len(words) != 2:
             raise MapError(
-                f"{path}: line {n}: bad header line {raw!r}; expected 'type octile', "
+                f"{path}: line {n}: bad header line {_excerpt(raw)}; expected 'type octile', "
                 "'height H', 'width W', then 'map'"
             )
         if key in header:
@@ -646,7 +652,7 @@ def read_scen(path: str | Path) -> list[MovingAIProblem]:
     words = lines[n_first].split()
     if len(words) != 2 or words[0].lower() != "version" or words[1] not in ("1", "1.0"):
         raise MapError(
-            f"{path}: line {n_first + 1}: bad version line {lines[n_first].strip()!r}; "
+            f"{path}: line {n_first + 1}: bad version line {_excerpt(lines[n_first].strip())}; "
             "expected 'version 1'"
         )
     problems: list[MovingAIProblem] = []
