@@ -146,12 +146,50 @@ class _UserWideLocator(_PackageStamp, _numba_locator("UserWideCacheLocator")):
     """The user-wide numba cache folder, stamped with the package digest."""
 
 
+def _private_temp_cache_dir() -> str | None:
+    """``<tmp>/robosim-numba-<uid>``, made private (0700) if absent; None unless it is a real
+    folder owned by this user that nobody else can write. The cache holds pickles that numba
+    loads: a folder someone else could write to would let them run code in our process."""
+    import stat
+    import tempfile
+
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    path = os.path.join(tempfile.gettempdir(), f"robosim-numba-{uid if uid is not None else 0}")
+    try:
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        st = os.lstat(path)
+    except OSError:
+        return None
+    if not stat.S_ISDIR(st.st_mode):
+        return None
+    if uid is not None and (st.st_uid != uid or st.st_mode & 0o022):
+        return None
+    return path
+
+
+class _TempDirLocator(_PackageStamp, _numba_locator("UserWideCacheLocator")):
+    """The last resort, when neither the package's folder nor the home folder can be written
+    (a read-only install, no ``HOME``): a private folder under the system's temporary folder."""
+
+    def __init__(self, py_func: Any, py_file: str) -> None:
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        root = _private_temp_cache_dir() or os.path.join(os.sep, "nonexistent-robosim-cache")
+        self._cache_path = os.path.join(root, self.get_suitable_cache_subpath(py_file))
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> Any:
+        if _private_temp_cache_dir() is None:
+            return None
+        return super().from_function(py_func, py_file)
+
+
 class _PackageCacheImpl(caching.CompileResultCacheImpl):
     """numba's compile-result cache, with the package-stamped locators only."""
 
     # numba >= 0.62 lets NUMBA_CACHE_LOCATOR_CLASSES replace this list; whoever sets it gets
     # the stamps of the locators named there.
-    _locator_classes = [_UserProvidedLocator, _InTreeLocator, _UserWideLocator]
+    _locator_classes = [_UserProvidedLocator, _InTreeLocator, _UserWideLocator, _TempDirLocator]
 
 
 class _PackageFunctionCache(caching.FunctionCache):
@@ -170,12 +208,17 @@ class _LazyPackageCache(caching._Cache):
 
     def __init__(self, py_func: Any) -> None:
         self._py_func = py_func
-        self._opened: _PackageFunctionCache | None = None
+        self._opened: Any = None
         self._enabled = True
 
-    def _open(self) -> _PackageFunctionCache:
+    def _open(self) -> Any:
         if self._opened is None:
-            self._opened = _PackageFunctionCache(self._py_func)
+            try:
+                self._opened = _PackageFunctionCache(self._py_func)
+            except RuntimeError:
+                # No folder anywhere can be written ("no locator available"): compile in
+                # every process rather than fail.
+                self._opened = caching.NullCache()
             if not self._enabled:
                 self._opened.disable()
         return self._opened
