@@ -226,7 +226,10 @@ def _confine_map(data: Any, source: str, folder: Path) -> None:
 def parse_yaml(text: str, source: str) -> Any:
     """The YAML document ``text`` (from ``source``) as Python values, with duplicate keys,
     aliases that expand too far and deep nesting refused. Raises :class:`WorldError`."""
-    loader = _Loader(text)
+    try:
+        loader = _Loader(text)  # the reader refuses control characters here
+    except yaml.YAMLError as exc:
+        raise WorldError(source, "", f"invalid YAML: {str(exc).splitlines()[0]}") from None
     try:
         try:
             node = loader.get_single_node()
@@ -245,7 +248,7 @@ def parse_yaml(text: str, source: str) -> Any:
             note = f" ({exc.context} at line {ctx.line + 1})"
         raise WorldError(source, "", f"{where}invalid YAML: {exc.problem or exc}{note}") from None
     except yaml.YAMLError as exc:
-        raise WorldError(source, "", f"invalid YAML: {exc}") from None
+        raise WorldError(source, "", "invalid YAML: " + " ".join(str(exc).split())) from None
     finally:
         loader.dispose()
 
