@@ -461,3 +461,17 @@ def test_runs_with_nothing_writable(tmp_path, read_only_copy, tmpdir_writable):
     assert "Traceback" not in p.stderr
     cached = tmp / f"robosim-numba-{os.getuid()}"
     assert cached.is_dir() == tmpdir_writable
+
+
+@pytest.mark.parametrize("text", [BOMB, "a: " + "[" * 100_000 + "]" * 100_000 + "\n"])
+def test_memory_ceiling(tmp_path, text):
+    """The worst documents measured: answered in seconds, under the 300 MB stated in
+    docs/limits.md (peak resident size of the process)."""
+    w = world(tmp_path, text)
+    t = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "robosim", "run", str(w)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 2
+    assert time.monotonic() - t < 20
+    assert usage.ru_maxrss < 300 * 1024  # KiB on Linux
