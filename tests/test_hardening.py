@@ -234,10 +234,11 @@ def test_sizes_refused_at_once(tmp_path, text, needles):
     assert time.monotonic() - t < 20
 
 
-@pytest.mark.parametrize("make", ["fifo", "device", "folder", "big"])
+@pytest.mark.parametrize("make", ["fifo", "stage_fifo", "device", "folder", "big"])
 def test_world_files_that_cannot_be_read(tmp_path, make):
     p = tmp_path / "w.yaml"
-    if make == "fifo":
+    if make in ("fifo", "stage_fifo"):
+        p = p.with_suffix(".world") if make == "stage_fifo" else p
         os.mkfifo(p)
     elif make == "device":
         p = Path("/dev/zero")
@@ -246,8 +247,8 @@ def test_world_files_that_cannot_be_read(tmp_path, make):
     else:
         p.write_text(SMALL + "#" * 2000 + "\n")
     env = {**os.environ, "ROBOSIM_MAX_FILE_BYTES": "1000"}
-    needle = {"fifo": "not a regular file", "device": "not a regular file",
-              "folder": "is a folder", "big": "ROBOSIM_MAX_FILE_BYTES"}[make]
+    needle = {"folder": "is a folder", "big": "ROBOSIM_MAX_FILE_BYTES"}.get(
+        make, "not a regular file")
     one_line_error(robosim("run", str(p), env=env, timeout=30), needle)
 
 

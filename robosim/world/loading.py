@@ -303,6 +303,12 @@ def load_stage_world(path: str | Path, *, start: tuple[float, float, float] | No
     from robosim.world.stage import stage_world  # only Stage worlds need the parser
 
     path = Path(path)
+    try:
+        check_input_file(path, "Stage world file")  # a FIFO would block, a device never end
+    except FileNotFoundError:
+        pass  # the Stage reader names it
+    except LimitError as exc:
+        raise WorldError(str(path), "", str(exc).removeprefix(f"{path}: ")) from None
     data, ignored, placed = stage_world(path, start=start, goal=goal, robot=robot)
     world = make_world(data, str(path), path.parent, placed=placed)
     world._ignored = tuple(ignored)
