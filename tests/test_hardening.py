@@ -141,8 +141,21 @@ def test_read_only_folder_refused(tiny_tmpfs):
 
 # --- 2. nothing left behind on any signal -----------------------------------------------------
 
+def _long_world(folder: Path) -> Path:
+    """The deep U-trap with ten times its time limit and no stall rule: a run long enough to
+    be signalled even when nothing is rendered (a PNG-only run)."""
+    import yaml
+
+    doc = yaml.safe_load(DEEP.read_text())
+    doc.setdefault("limits", {}).update(max_time=3000.0, stall_time=3000.0)
+    path = folder.parent / f"{folder.name}-long.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
 def _start(out: Path, kind: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "robosim", "run", str(DEEP), f"--{kind}",
+    w = _long_world(out.parent) if kind == "png" else DEEP
+    return subprocess.Popen([sys.executable, "-m", "robosim", "run", str(w), f"--{kind}",
                              str(out), "--every", "1"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
