@@ -489,3 +489,19 @@ def test_memory_ceiling(tmp_path, text):
     assert os.waitstatus_to_exitcode(status) == 2
     assert time.monotonic() - t < 20
     assert usage.ru_maxrss < 300 * 1024  # KiB on Linux
+
+
+def test_sigterm_during_table1_gif_dir(tmp_path):
+    out = tmp_path / "gifs"
+    proc = subprocess.Popen([sys.executable, "-m", "robosim", "table1", "--gif-dir", str(out),
+                             "--every", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end and not (out.is_dir() and any(out.iterdir())):
+        time.sleep(0.1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err
+    assert not [p for p in out.iterdir() if ".tmp-" in p.name]  # finished scenes' GIFs stay
