@@ -384,7 +384,7 @@ def test_heading_normalised():
 
 
 @pytest.mark.parametrize("extra, needle", [
-    ("goal: {x: 1.2, y: 1}\n", "within limits.goal_tolerance"),
+    ("goal: {x: 1.2, y: 1}\n", "is within goal_tolerance"),
     ("walls: [{points: [[50, 50], [60, 50]]}]\n", "walls[0]: lies wholly outside the arena"),
 ])
 def test_worlds_that_would_run_wrongly(tmp_path, extra, needle):

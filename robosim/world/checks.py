@@ -156,8 +156,8 @@ def check_world(w: World) -> None:
         raise err("goal", f"{what} lies in a blocked cell of the map")
     tol = w.limits.goal_tolerance
     if math.hypot(gx - x, gy - y) <= tol:  # would "succeed" in 0 steps
-        raise err("goal", f"{what} lies within limits.goal_tolerance ({tol:g} m) of the start "
-                          f"({x}, {y}): the run would end before it begins")
+        raise err("goal", f"the start ({x}, {y}) is within goal_tolerance (limits.goal_tolerance, "
+                          f"{tol:g} m) of {what}: the run would end before it begins")
     _check_walls_inside(w, caps, err)
 
 
