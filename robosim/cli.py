@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 
 from robosim import control, evidence
-from robosim.errors import EXIT_BAD_INPUT, RobosimError
 
 
 def _positive_float(text: str) -> float:
@@ -110,6 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "Pioneer 2 DX.",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an unexpected error, show the full traceback")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="run one world headless and summarise it")
@@ -257,24 +258,28 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
                 h(s)
 
         return run(world, on_step=each, track_conflict=track_conflict)
+    from robosim.outputs import output_error, outputs_named
     from robosim.viz.renderer import Renderer
     from robosim.viz.writers import Recording
 
     renderer = Renderer(width_px=args.width, layer=getattr(args, "layer", "masses"))
     every = _frame_every(args)
     frames_max = math.ceil(world.limits.max_time / world.limits.dt / every) + 2
-    with Recording(gif=gif, mp4=mp4, png=png, fps=args.fps, every=every,
-                   progress_total=frames_max, progress=progress) as rec:
-        last = {}
+    try:
+        with Recording(gif=gif, mp4=mp4, png=png, fps=args.fps, every=every,
+                       progress_total=frames_max, progress=progress) as rec:
+            last = {}
 
-        def on_step(s) -> None:
-            last["sim"] = s
-            for h in hooks:
-                h(s)
-            rec.offer(s.step, lambda: renderer.draw(s))
+            def on_step(s) -> None:
+                last["sim"] = s
+                for h in hooks:
+                    h(s)
+                rec.offer(s.step, lambda: renderer.draw(s))
 
-        result = run(world, on_step=on_step, track_conflict=track_conflict)
-        rec.final(renderer.draw(last["sim"]))
+            result = run(world, on_step=on_step, track_conflict=track_conflict)
+            rec.final(renderer.draw(last["sim"]))
+    except OSError as exc:  # disk full, read-only: the Recording has removed its temporaries
+        raise output_error(exc, outputs_named(gif=gif, mp4=mp4, png=png)) from None
     _check_gif_size(gif, every)
     return result
 
@@ -317,7 +322,11 @@ def _summary_text(r) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from robosim.outputs import check_run_outputs, check_world_frames
+
+    check_run_outputs(args)  # before the world loads: a bad output path fails at once
     world = _load(args.world, args)
+    check_world_frames(world, args)
     outputs = _MapOutputs(args, world)  # checks the output paths before the run
     result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
                        progress=False if args.json else None, hooks=outputs.hooks,
@@ -509,6 +518,8 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     ok, why = display_available()  # before loading anything: one line, exit 2
     if not ok:
+        from robosim.errors import EXIT_BAD_INPUT
+
         print(f"robosim: error: {why}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return view(_load(args.world, args), width_px=args.width, layer=args.layer)
@@ -535,10 +546,15 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def cmd_table1(args: argparse.Namespace) -> int:
     from robosim.benchmarks.table1 import PAPER_TABLE1, format_table1, scene_files
+    from robosim.outputs import check_run_outputs, check_world_frames
     from robosim.world.bundled import bundled_root
 
+    check_run_outputs(args)
     files = scene_files(args.worlds_dir or bundled_root() / "paper")
     worlds = {n: _load(p, args) for n, p in files.items()}  # validate all before running any
+    if args.gif_dir is not None:
+        for world in worlds.values():
+            check_world_frames(world, args)
     if args.gif_dir is not None:
         args.gif_dir.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -708,16 +724,16 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from robosim.guard import run_guarded
+
     parser = build_parser()
-    args = parser.parse_args(argv)  # exits 2 with a message on bad arguments
     try:
-        return COMMANDS[args.command](args)
-    except RobosimError as exc:
-        print(f"robosim: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        args = parser.parse_args(argv)  # exits 2 with a message on bad arguments
     except KeyboardInterrupt:
         print("robosim: interrupted", file=sys.stderr)
         return 130
+    # Bad input, signals, a closed stdout, a bug: each one line and an exit status.
+    return run_guarded(COMMANDS[args.command], args, debug=args.debug)
 
 
 if __name__ == "__main__":

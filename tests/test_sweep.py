@@ -260,10 +260,11 @@ def test_a_new_result_key_gets_its_column_and_old_rows_read_null(tmp_path, monke
     tiny_worlds(tmp_path, 1)
     spec = write_spec(tmp_path / "s.yaml", "worlds: [tiny0.yaml]\nseeds: [0]\n")
     db = tmp_path / "r.db"
+    monkeypatch.setattr(runner, "_map_metrics", lambda: None)  # rows without the map metrics
     run(spec, db)
     plain = runner.run_result
 
-    def with_metrics(job):  # what a robosim with the map metrics adds
+    def with_metrics(job):  # what a robosim with (other) map metrics adds
         return {**plain(job), "coverage": 0.5, "mean_conflict": None}
 
     monkeypatch.setattr(runner, "run_result", with_metrics)

@@ -18,7 +18,7 @@ import json
 from typing import Any
 
 from robosim.benchmarks.barn import BarnSet, barn_score, barn_world_dict
-from robosim.errors import UsageError
+from robosim.errors import BarnError, UsageError
 from robosim.sim.base import COLLISION, STUCK, TIMEOUT
 
 #: Settings for every BARN world: sonars with narrower beams (8°: a beam is 0.42 m wide at
@@ -42,16 +42,17 @@ def parse_worlds(spec: str | None, barn: BarnSet, *, option: str = "--worlds") -
         try:
             if "-" in part:
                 lo, hi = (int(v) for v in part.split("-", 1))
-                numbers = range(lo, hi + 1)
             else:
-                numbers = range(int(part), int(part) + 1)
+                lo = hi = int(part)
         except ValueError:
             raise UsageError(f"{option}: {part!r} is not a world number or a range like 0-49") \
                 from None
-        present = set(int(v) for v in barn.world_ids)
-        found = [barn.index_of(n) for n in numbers if n in present]
+        # The file's numbers in the range, not the range's numbers in the file: a range of
+        # 10**11 numbers is answered at once.
+        found = [barn.index_of(int(n)) for n in sorted(int(v) for v in barn.world_ids)
+                 if lo <= n <= hi]
         if not found:
-            what = f"BARN world {part}" if len(numbers) == 1 else f"no BARN world of {part}"
+            what = f"BARN world {part}" if lo == hi else f"no BARN world of {part}"
             raise UsageError(f"{option}: {what} is not in the file")
         out.extend(found)
     return list(dict.fromkeys(out))
@@ -113,6 +114,9 @@ def bench_worlds(barn: BarnSet, indices: list[int], *, controller: str = "planne
     out = []
     for i in indices:
         t_opt = barn.optimal_time_s(i, TOP_SPEED_MPS)
+        if not t_opt > 0:  # the score divides by it
+            raise BarnError(f"BARN world {int(barn.world_ids[i])} has no reference path "
+                            "(path_files/path_N.npy or the npz's paths are empty)")
         world = bench_world_dict(barn, i, seed=0, controller=controller, cell_size_m=cell_size_m)
         out.append((i, world, (("world_id", int(barn.world_ids[i])), ("index", i),
                                ("t_opt_s", round(t_opt, 3)),

@@ -132,6 +132,23 @@ def _check_size(prob: MovingAIProblem, k: int, occ: np.ndarray, scen: Path,
                        f"but {map_path} is {w}x{h}")
 
 
+def _check_cells(prob: MovingAIProblem, k: int, occ: np.ndarray, scen: Path,
+                 map_path: Path) -> None:
+    """``MapError`` unless problem ``k``'s start and goal are distinct free cells of ``occ``."""
+    h, w = occ.shape
+    for what, c, r in (("start", prob.start_col, prob.start_row),
+                       ("goal", prob.goal_col, prob.goal_row)):
+        if not (0 <= r < h and 0 <= c < w):
+            raise MapError(f"{scen}: problem {k}: the {what} cell ({c}, {r}) lies off the "
+                           f"{w}x{h} map {map_path}")
+        if occ[r, c]:
+            raise MapError(f"{scen}: problem {k}: the {what} cell ({c}, {r}) is blocked in "
+                           f"{map_path}")
+    if (prob.start_col, prob.start_row) == (prob.goal_col, prob.goal_row):
+        raise MapError(f"{scen}: problem {k}: the start is the goal ({prob.start_col}, "
+                       f"{prob.start_row})")
+
+
 def keep_backtracking(occ: np.ndarray, problems: list[MovingAIProblem], min_cells: float, *,
                       scen: Path, map_path: Path,
                       limit: int | None = None) -> list[MovingAIProblem]:
@@ -231,13 +248,20 @@ def bench_problems(map_path: Path, scen: Path, *, cell_size_m: float = 1.0,
                                      map_path=map_path, limit=limit)
     if limit is not None:
         problems = problems[:limit]
+    if not problems:  # an empty set would "succeed" with nothing run
+        what = " with --min-backtrack" if min_backtrack is not None else ""
+        raise MapError(f"{scen}: no problems to run{what}")
     h, w = occ.shape
     out = []
     for k, prob in enumerate(problems):
         _check_size(prob, k, occ, scen, map_path)
-        explorer = explorer_length(occ, (prob.start_row, prob.start_col),
-                                   (prob.goal_row, prob.goal_col),
-                                   range_cells=pioneer.SONAR_MAX_RANGE_M / cell_size_m)
+        _check_cells(prob, k, occ, scen, map_path)
+        try:
+            explorer = explorer_length(occ, (prob.start_row, prob.start_col),
+                                       (prob.goal_row, prob.goal_col),
+                                       range_cells=pioneer.SONAR_MAX_RANGE_M / cell_size_m)
+        except ValueError as exc:
+            raise MapError(f"{scen}: problem {k}: {exc} on {map_path}") from None
         world = problem_world(map_path, prob, k, height=h, width=w, cell_size_m=cell_size_m,
                               controller=controller, seed=seed,
                               explorer_m=explorer * cell_size_m)

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterator
+from typing import Any
+
 import numpy as np
 
-from robosim import geometry, pioneer
+from robosim import geometry, limits, pioneer
 from robosim.errors import WorldError
+from robosim.limits import MAX_COORD_M
 from robosim.world.schema import World
-from robosim.world.walls import arc_span_rad, build_geometry, in_map_block
+from robosim.world.walls import ARC_SAGITTA_M, arc_span_rad, build_geometry, in_map_block
 
 
 def _check_controller(w: World) -> None:
@@ -24,6 +29,66 @@ def _check_controller(w: World) -> None:
     except ValueError as exc:
         path, _, msg = str(exc).partition(": ")
         raise WorldError(w.source, path if msg else "controller.params", msg or str(exc)) from None
+
+
+def _numbers(prefix: str, v: Any) -> Iterator[tuple[str, float]]:
+    """(key path, number) for every number in the dumped value ``v``."""
+    if isinstance(v, dict):
+        for k, x in v.items():
+            yield from _numbers(f"{prefix}.{k}" if prefix else k, x)
+    elif isinstance(v, (list, tuple)):
+        for i, x in enumerate(v):
+            yield from _numbers(f"{prefix}[{i}]", x)
+    elif isinstance(v, (int, float)) and not isinstance(v, bool):
+        yield prefix, float(v)
+
+
+def _arc_chords(arc: Any) -> float:
+    """How many chords :func:`~robosim.world.walls.arc_points` will make of ``arc``."""
+    step = 2.0 * math.acos(max(0.0, 1.0 - ARC_SAGITTA_M / arc.radius)) if arc.radius else 0.0
+    return arc_span_rad(arc) / min(step, math.pi / 2) if step > 0 else math.inf
+
+
+def check_sizes(w: World) -> None:
+    """The limits of :mod:`robosim.limits` a world can reach, checked before any wall, grid or
+    buffer is built: coordinates, grid cells, echo memory, wall capsules."""
+    def err(path: str, msg: str) -> WorldError:
+        return WorldError(w.source, path, msg)
+
+    spatial = w.model_dump(include={"arena", "start", "goal", "walls", "map"}, exclude_none=True)
+    spatial.get("start", {}).pop("heading", None)
+    spatial.get("map", {}).pop("yaw", None)
+    spatial.get("map", {}).pop("speckle", None)
+    for path, v in _numbers("", spatial):
+        if abs(v) > MAX_COORD_M:
+            raise err(path, f"{v:g} m is beyond the largest coordinate or length robosim takes, "
+                            f"{MAX_COORD_M:g} m (docs/limits.md)")
+    x0, y0, x1, y1 = w.arena.bounds
+    cell = w.grid_cell_m
+    cells = math.ceil((x1 - x0) / cell) * math.ceil((y1 - y0) / cell)
+    try:
+        limits.check("a grid of", cells, "ROBOSIM_MAX_GRID_CELLS", unit="cells",
+                     bytes_each=limits.GRID_BYTES_PER_CELL)
+    except limits.LimitError as exc:
+        raise err("grid.cell_size", f"{exc} (arena {x1 - x0:g} x {y1 - y0:g} m in cells of "
+                                    f"{cell:g} m)") from None
+    try:
+        limits.check("an echo memory of", 3.0 / w.limits.dt, "ROBOSIM_MAX_ECHO_STEPS", unit="steps",
+                     bytes_each=16 * 3 * 2 * 8)
+    except limits.LimitError as exc:
+        raise err("limits.dt", f"{exc} (3 s of steps of {w.limits.dt:g} s)") from None
+    n = 0.0
+    for wall in w.walls:
+        if wall.points is not None:
+            n += len(wall.points)
+        elif wall.arc is not None:
+            n += _arc_chords(wall.arc)
+        else:
+            n += 1
+    try:
+        limits.check("walls of", n, "ROBOSIM_MAX_WALLS", unit="capsules")
+    except limits.LimitError as exc:
+        raise err("walls", str(exc)) from None
 
 
 def check_world(w: World) -> None:
@@ -51,13 +116,15 @@ def check_world(w: World) -> None:
         elif wall.arc is not None and arc_span_rad(wall.arc) == 0.0:
             raise err(f"walls[{i}].arc.end", f"equals start ({wall.arc.start}): an empty arc")
     _check_controller(w)
+    check_sizes(w)  # after the controller: the grid's default cell is the controller's
     if w.sonar.min_range >= w.sonar.max_range:
         raise err(
             "sonar.min_range",
             f"must be less than sonar.max_range ({w.sonar.max_range}), got {w.sonar.min_range}",
         )
     if w.map is not None and not w.map_path.is_file():
-        raise err("map.file", f"map file not found: {w.map_path}")
+        what = "is a folder, not a map file" if w.map_path.is_dir() else "map file not found"
+        raise err("map.file", f"{what}: {w.map_path}")
     if w._cache.geom is None:  # built here, once the checks it needs have passed
         w._cache.geom = build_geometry(w)
     caps, _, placed = w._cache.geom
@@ -87,5 +154,27 @@ def check_world(w: World) -> None:
             raise err("goal", f"{what} lies inside {w.wall_label(int(np.argmin(d)))}")
     if in_map_block(placed, gx, gy):
         raise err("goal", f"{what} lies in a blocked cell of the map")
+    tol = w.limits.goal_tolerance
+    if math.hypot(gx - x, gy - y) <= tol:  # would "succeed" in 0 steps
+        raise err("goal", f"the start ({x}, {y}) is within goal_tolerance (limits.goal_tolerance, "
+                          f"{tol:g} m) of {what}: the run would end before it begins")
+    _check_walls_inside(w, caps, err)
+
+
+def _check_walls_inside(w: World, caps: geometry.Capsules, err: Any) -> None:
+    """Refuse a wall item (``walls[i]``) that lies wholly outside the arena: a typo in a
+    coordinate, which the robot would never meet and the grid never see."""
+    x0, y0, x1, y1 = w.arena.bounds
+    start = 0
+    for end, label in w._geometry()[1]:
+        if label.startswith("walls["):
+            a, b, r = caps.a[start:end], caps.b[start:end], caps.radius[start:end]
+            lo = np.minimum(a, b).min(axis=0) - r.max()
+            hi = np.maximum(a, b).max(axis=0) + r.max()
+            if hi[0] < x0 or lo[0] > x1 or hi[1] < y0 or lo[1] > y1:
+                raise err(label, f"lies wholly outside the arena [{x0:g}, {x1:g}] x "
+                                 f"[{y0:g}, {y1:g}] (its extent [{lo[0]:g}, {hi[0]:g}] x "
+                                 f"[{lo[1]:g}, {hi[1]:g}])")
+        start = end
 
 

@@ -1,0 +1,512 @@
+"""Issue 18: bad input and faults. Every case ends in a result or one line and exit status 2 (an
+interrupt: 128 + signal), never a traceback, a hang, or a file left behind."""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import PAPER
+
+SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
+DEEP = PAPER / "10_deep_u_trap.yaml"
+SMALL = "name: small\narena: {width: 4, height: 4}\nstart: {x: 1, y: 1}\n"
+
+
+def robosim(*args: str, timeout: float = 120, cwd: Path | None = None,
+            env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "robosim", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=cwd, env=env)
+
+
+def one_line_error(p: subprocess.CompletedProcess, *needles: str, status: int = 2) -> None:
+    """Exit ``status``, no traceback, one line on stderr holding every needle."""
+    assert p.returncode == status, (p.returncode, p.stderr)
+    assert "Traceback" not in p.stderr
+    # argparse's own errors come after its usage lines; the message is the one line else
+    lines = [ln for ln in p.stderr.splitlines()
+             if ln.strip() and not ln.startswith(("usage:", " "))]
+    assert len(lines) == 1, p.stderr
+    for n in needles:
+        assert n in lines[0], p.stderr
+
+
+def world(tmp_path: Path, text: str, name: str = "w.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+# --- 1. outputs checked before the run --------------------------------------------------------
+
+@pytest.mark.parametrize("args, needle", [
+    (["--gif", "missing_dir/x.gif"], "the folder missing_dir does not exist"),
+    (["--gif", "."], "is a folder"),
+    (["--mp4", "out.gif"], "an MP4 file must end in .mp4"),
+    (["--gif", "x.png"], "a GIF file must end in .gif"),
+    (["--png", "x.gif"], "a PNG file must end in .png"),
+    (["--gif", "/dev/null"], "is not a regular file"),
+    (["--gif", "a.gif", "--width", "119"], "--width: expected 120..4096"),
+    (["--gif", "a.gif", "--width", "100000"], "--width: expected 120..4096"),
+    (["--gif", "a.gif", "--fps", "0.001"], "--fps: expected 0.1..100"),
+    (["--mp4", "a.mp4", "--fps", "1e300"], "--fps: expected 0.1..100"),
+    (["--gif", "a.gif", "--every", "0"], "expected a whole number >= 1"),
+])
+def test_bad_output_refused_before_the_run(tmp_path, args, needle):
+    t = time.monotonic()
+    p = robosim("run", str(DEEP), *args, cwd=tmp_path)
+    one_line_error(p, needle)
+    assert time.monotonic() - t < 30  # not after a 3000-step run
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_symlink_and_device_are_never_replaced(tmp_path):
+    target = tmp_path / "real.gif"
+    target.write_bytes(b"old")
+    (tmp_path / "link.gif").symlink_to(target)
+    one_line_error(robosim("run", str(SCENE), "--gif", "link.gif", cwd=tmp_path),
+                   "symbolic link")
+    assert target.read_bytes() == b"old" and (tmp_path / "link.gif").is_symlink()
+    assert Path("/dev/null").is_char_device()
+
+
+def test_gif_dir_that_is_a_file(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("x")
+    one_line_error(robosim("table1", "--gif-dir", str(f)), "is a file, not a folder")
+
+
+def test_frame_budget_refused_before_the_run(tmp_path):
+    w = world(tmp_path, SMALL + "limits: {max_time: 1.0e+308}\n")
+    one_line_error(robosim("run", str(w), "--gif", str(tmp_path / "a.gif")),
+                   "limits.max_time", "the limit is 100000 frames", "ROBOSIM_MAX_FRAMES")
+    w = world(tmp_path, SMALL + "limits: {max_time: 3000}\n")
+    env = {**os.environ, "ROBOSIM_MAX_FRAMES": "100"}
+    one_line_error(robosim("run", str(w), "--gif", str(tmp_path / "a.gif"), env=env),
+                   "--every 307")
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["w.yaml"]
+
+
+def test_disk_full_in_process(tmp_path, monkeypatch, capsys):
+    """ENOSPC while writing: one message, status 2, no temporary, the old file intact."""
+    from robosim import cli
+    from robosim.viz import gif as gifmod
+
+    old = tmp_path / "a.gif"
+    old.write_bytes(b"previous")
+
+    def full(self, *a, **k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(gifmod.GifWriter, "_flush_pending", full)
+    assert cli.main(["run", str(SCENE), "--gif", str(old), "--every", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "no space left on the device" in err and "Traceback" not in err
+    assert old.read_bytes() == b"previous"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.gif"]
+
+
+@pytest.fixture
+def tiny_tmpfs(tmp_path):
+    """A 64 KiB tmpfs (needs root and a kernel that lets this container mount), else a skip."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    yield mnt
+    subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_disk_full_on_a_real_tiny_filesystem(tiny_tmpfs):
+    old = tiny_tmpfs / "a.gif"
+    old.write_bytes(b"previous")
+    p = robosim("run", str(SCENE), "--gif", str(old), "--every", "1", "--width", "1200")
+    one_line_error(p, "no space left on the device")
+    assert old.read_bytes() == b"previous"
+    assert sorted(x.name for x in tiny_tmpfs.iterdir()) == ["a.gif"]
+
+
+def test_read_only_folder_refused(tiny_tmpfs):
+    subprocess.run(["mount", "-o", "remount,ro", str(tiny_tmpfs)], check=True)
+    one_line_error(robosim("run", str(SCENE), "--gif", str(tiny_tmpfs / "a.gif")),
+                   "is not writable")
+
+
+# --- 2. nothing left behind on any signal -----------------------------------------------------
+
+def _long_world(folder: Path) -> Path:
+    """The deep U-trap with ten times its time limit and no stall rule: a run long enough to
+    be signalled even when nothing is rendered (a PNG-only run)."""
+    import yaml
+
+    doc = yaml.safe_load(DEEP.read_text())
+    doc.setdefault("limits", {}).update(max_time=3000.0, stall_time=3000.0)
+    path = folder.parent / f"{folder.name}-long.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def _start(out: Path, kind: str) -> subprocess.Popen:
+    w = _long_world(out.parent) if kind == "png" else DEEP
+    return subprocess.Popen([sys.executable, "-m", "robosim", "run", str(w), f"--{kind}",
+                             str(out), "--every", "1"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_temp(folder: Path, timeout: float = 60) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if any(".tmp-" in p.name for p in folder.iterdir()):
+            time.sleep(1.0)  # into the recording
+            return
+        time.sleep(0.1)
+    raise AssertionError("the run never started writing")
+
+
+@pytest.mark.parametrize("kind", ["gif", "mp4", "png"])
+def test_signals_leave_nothing_behind(tmp_path, kind):
+    sigs = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP]
+    procs = []
+    for s in sigs:
+        d = tmp_path / s.name
+        d.mkdir()
+        (d / f"old.{kind}").write_bytes(b"previous")
+        procs.append((s, d, _start(d / f"old.{kind}", kind)))
+    for s, d, proc in procs:
+        _wait_for_temp(d)
+        proc.send_signal(s)
+    for s, d, proc in procs:
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 128 + s, (s, err)
+        assert "interrupted" in err and "Traceback" not in err
+        assert [x.name for x in d.iterdir()] == [f"old.{kind}"]
+        assert (d / f"old.{kind}").read_bytes() == b"previous"
+
+
+def test_sigkill_leftovers_removed_by_the_next_writer(tmp_path):
+    proc = _start(tmp_path / "a.gif", "gif")
+    _wait_for_temp(tmp_path)
+    proc.kill()
+    proc.communicate(timeout=60)
+    stale = [p for p in tmp_path.iterdir() if ".tmp-" in p.name]
+    assert stale  # SIGKILL cannot be caught
+    alive = tmp_path / f".b.gif.tmp-{os.getpid()}-0123abcd.gif"  # a live writer's: kept
+    alive.write_bytes(b"")
+    other = tmp_path / ".notes.tmp-1-zz.txt"  # not our pattern: kept
+    other.write_bytes(b"")
+    w = world(tmp_path, SMALL + "limits: {max_time: 1}\n")
+    p = robosim("run", str(w), "--png", str(tmp_path / "c.png"))
+    assert p.returncode == 0, p.stderr
+    names = sorted(x.name for x in tmp_path.iterdir())
+    assert names == sorted([alive.name, other.name, "c.png", "w.yaml"])
+
+
+def test_remove_stale_temporaries_only_its_own(tmp_path):
+    from robosim.viz.atomic import remove_stale_temporaries
+
+    dead = 2**22 + 12345  # above pid_max's default: no such process
+    mine = tmp_path / f".a.gif.tmp-{dead}-0123abcd.gif"
+    wrong_suffix = tmp_path / f".a.gif.tmp-{dead}-0123abcd.png"
+    folder = tmp_path / f".d.gif.tmp-{dead}-0123abcd.gif"
+    for p in (mine, wrong_suffix):
+        p.write_bytes(b"")
+    folder.mkdir()
+    assert remove_stale_temporaries(tmp_path) == [mine]
+    assert wrong_suffix.exists() and folder.exists()
+
+
+# --- 3. bounded resources ---------------------------------------------------------------------
+
+BOMB = "a: &a [lol, lol, lol, lol, lol, lol, lol, lol, lol]\n" + "".join(
+    f"{c}: &{c} [{', '.join(['*' + p] * 9)}]\n"
+    for p, c in zip("abcdefgh", "bcdefghi", strict=True))
+
+
+@pytest.mark.parametrize("text, needles", [
+    (BOMB, ["expands", "ROBOSIM_MAX_YAML_NODES"]),
+    ("a: " + "[" * 100_000 + "]" * 100_000 + "\n", ["nests too deeply"]),
+    ("a: " + "[" * 200 + "]" * 200 + "\n", ["nests deeper than 64"]),
+    (SMALL + "limits: {dt: 1.0e-6}\n", ["limits.dt", "3e+06 steps would need 2.15 GiB",
+                                        "ROBOSIM_MAX_ECHO_STEPS"]),
+    (SMALL + "grid: {cell_size: 0.00001}\n", ["grid.cell_size", "cells would need",
+                                              "ROBOSIM_MAX_GRID_CELLS"]),
+    ("name: x\narena: {width: 1.0e+5, height: 1.0e+5}\nstart: {x: 1, y: 1}\n",
+     ["cells would need"]),
+])
+def test_sizes_refused_at_once(tmp_path, text, needles):
+    w = world(tmp_path, text)
+    t = time.monotonic()
+    one_line_error(robosim("run", str(w)), *needles)
+    assert time.monotonic() - t < 20
+
+
+@pytest.mark.parametrize("make", ["fifo", "stage_fifo", "device", "folder", "big"])
+def test_world_files_that_cannot_be_read(tmp_path, make):
+    p = tmp_path / "w.yaml"
+    if make in ("fifo", "stage_fifo"):
+        p = p.with_suffix(".world") if make == "stage_fifo" else p
+        os.mkfifo(p)
+    elif make == "device":
+        p = Path("/dev/zero")
+    elif make == "folder":
+        p.mkdir()
+    else:
+        p.write_text(SMALL + "#" * 2000 + "\n")
+    env = {**os.environ, "ROBOSIM_MAX_FILE_BYTES": "1000"}
+    needle = {"folder": "is a folder", "big": "ROBOSIM_MAX_FILE_BYTES"}.get(
+        make, "not a regular file")
+    one_line_error(robosim("run", str(p), env=env, timeout=30), needle)
+
+
+def test_map_pixels_checked_before_decoding(tmp_path):
+    import numpy as np
+
+    np.save(tmp_path / "m.npy", np.zeros((300, 400), bool))
+    w = world(tmp_path, "name: x\nmap: {file: m.npy}\nstart: {x: 1, y: 1}\n")
+    env = {**os.environ, "ROBOSIM_MAX_MAP_PIXELS": "1000"}
+    one_line_error(robosim("run", str(w), env=env), "1.2e+05 pixels", "ROBOSIM_MAX_MAP_PIXELS")
+
+
+def _npz(path: Path, grids=None, *, truncate: bool = False) -> Path:
+    import numpy as np
+
+    g = np.zeros((2, 30, 30)) if grids is None else grids
+    np.savez(path, grids=g, world_ids=np.array([3, 7]), paths=np.array([[0, 0], [1, 1]] * 2),
+             path_offsets=np.array([0, 2, 4]))
+    if truncate:
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) // 2])
+    return path
+
+
+def test_barn_huge_range_answers_at_once(tmp_path):
+    npz = _npz(tmp_path / "b.npz")
+    t = time.monotonic()
+    one_line_error(robosim("bench", "barn", str(npz), "--worlds", "100-99999999999"),
+                   "no BARN world of 100-99999999999")
+    assert time.monotonic() - t < 20
+
+
+# --- 4. no traceback anywhere -----------------------------------------------------------------
+
+@pytest.mark.parametrize("extra, needle", [
+    ("walls: [{arc: {center: [1, 1], radius: 1.0e+15, start: 0, end: 90}}]",
+     "walls[0].arc.radius: 1e+15 m is beyond"),
+    ("walls: [{points: [[0, 0], [1.0e+300, 1]]}]", "walls[0].points[1][0]"),
+])
+def test_values_that_overflow_geometry(tmp_path, extra, needle):
+    one_line_error(robosim("run", str(world(tmp_path, SMALL + extra + "\n"))), needle)
+
+
+def test_arena_of_1e308(tmp_path):
+    w = world(tmp_path, "name: x\narena: {width: 1.0e+308, height: 4}\nstart: {x: 1, y: 1}\n")
+    one_line_error(robosim("run", str(w)), "arena.width: 1e+308 m is beyond")
+
+
+def test_barn_inputs(tmp_path):
+    import numpy as np
+
+    trunc = _npz(tmp_path / "t.npz", truncate=True)
+    one_line_error(robosim("bench", "barn", str(trunc)), "not a readable .npz archive")
+    g = np.zeros((2, 30, 30))
+    g[0, 3, 3] = np.nan
+    nan = _npz(tmp_path / "n.npz", g)
+    one_line_error(robosim("bench", "barn", str(nan)), "NaN")
+
+
+def test_movingai_bad_problems(tmp_path):
+    m = tmp_path / "t.map"
+    m.write_text("type octile\nheight 4\nwidth 4\nmap\n....\n.@@.\n....\n....\n")
+    empty = tmp_path / "e.scen"
+    empty.write_text("version 1\n")
+    one_line_error(robosim("bench", "movingai", str(m), str(empty)), "no problems to run")
+    blocked = tmp_path / "b.scen"
+    blocked.write_text("version 1\n0\tt.map\t4\t4\t1\t1\t3\t3\t3\n")
+    one_line_error(robosim("bench", "movingai", str(m), str(blocked)),
+                   "problem 0: the start cell (1, 1) is blocked")
+
+
+def test_full_and_closed_stdout(tmp_path):
+    with open("/dev/full", "w") as full:
+        p = subprocess.run([sys.executable, "-m", "robosim", "run", str(SCENE)], stdout=full,
+                           stderr=subprocess.PIPE, text=True, timeout=120)
+    one_line_error(p, "No space left on device")
+    proc = subprocess.Popen([sys.executable, "-m", "robosim", "run", str(SCENE), "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # the reader went away
+    err = proc.stderr.read()
+    proc.wait(timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in err and "closed" in err
+
+
+def test_guard_turns_a_bug_into_one_line(monkeypatch, capsys):
+    from robosim import cli
+
+    def boom(args):
+        raise ZeroDivisionError("float division by zero")
+
+    monkeypatch.setitem(cli.COMMANDS, "worlds", boom)
+    assert cli.main(["worlds"]) == 70
+    err = capsys.readouterr().err
+    assert "internal error: ZeroDivisionError" in err and "report" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["--debug", "worlds"])
+
+
+def test_ctrl_c_at_start_up():
+    proc = subprocess.Popen([sys.executable, "-m", "robosim", "run", str(SCENE)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)  # importing numpy, numba, pymunk
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+
+
+# --- 5. silently wrong made loud or right -----------------------------------------------------
+
+def test_heading_normalised():
+    from robosim.world import world_from_dict
+
+    w = world_from_dict({"name": "x", "arena": {"width": 4, "height": 4},
+                         "start": {"x": 1, "y": 1, "heading": 1e17}})
+    assert -360 < w.start.heading < 360
+    w = world_from_dict({"name": "x", "arena": {"width": 4, "height": 4},
+                         "start": {"x": 1, "y": 1, "heading": 270.5}})
+    assert w.start.heading == 270.5  # below 360: kept exactly (runs unchanged)
+
+
+@pytest.mark.parametrize("extra, needle", [
+    ("goal: {x: 1.2, y: 1}\n", "is within goal_tolerance"),
+    ("walls: [{points: [[50, 50], [60, 50]]}]\n", "walls[0]: lies wholly outside the arena"),
+])
+def test_worlds_that_would_run_wrongly(tmp_path, extra, needle):
+    one_line_error(robosim("run", str(world(tmp_path, SMALL + extra))), needle)
+
+
+def test_api_validates_its_arguments():
+    import numpy as np
+
+    from robosim.evidence import EvidenceGrid, combine
+    from robosim.evidence.inverse_model import inverse_model
+
+    a = np.tile([0.2, 0.3, 0.5], (10, 1))
+    with pytest.raises(ValueError, match="out: expected a float64"):
+        combine(a, a, out=np.zeros((10, 3), int))
+    with pytest.raises(ValueError, match="out: expected shape"):
+        combine(a, a, out=np.zeros((9, 3)))
+    with pytest.raises(ValueError, match="max_range_m"):
+        inverse_model(np.array([1.0]), 2.0, eps=0.1, cell_size=0.1, max_range_m=float("nan"))
+    with pytest.raises(ValueError, match="x_min_m"):
+        EvidenceGrid(width_m=4, height_m=4, x_min_m=float("nan"))
+    g = EvidenceGrid(width_m=4, height_m=4)
+    with pytest.raises(ValueError, match="ranges_m"):
+        g.mark_clear(np.zeros(g.shape, bool), np.zeros((1, 3)), np.array([np.nan]))
+
+
+# --- 6. clearer messages ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("text, needles", [
+    ("name: x\narena: {widthh: 4, height: 4}\nstart: {x: 1, y: 1}\n",
+     ["arena.width: required key missing; is 'widthh' a misspelling of 'width'?"]),
+    (SMALL + "grid: {eps: 1e-1}\n", ["grid.eps", "1.0e-1"]),
+    ("name: x\narena: {width: 4, height: 4}\nmap: {file: .}\nstart: {x: 1, y: 1}\n",
+     ["is a folder"]),
+])
+def test_clearer_messages(tmp_path, text, needles):
+    one_line_error(robosim("run", str(world(tmp_path, text))), *needles)
+
+
+def test_map_file_confined_to_the_world_folder(tmp_path):
+    secret = tmp_path / "secret.map"
+    secret.write_text("top secret line that must not be quoted\n")
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    w = world(sub, "name: x\narena: {width: 4, height: 4}\nmap: {file: ../secret.map}\n"
+                   "start: {x: 1, y: 1}\n")
+    p = robosim("run", str(w))
+    one_line_error(p, "lies outside the world file's folder", "ROBOSIM_ALLOW_MAP_OUTSIDE")
+    p = robosim("run", str(w), env={**os.environ, "ROBOSIM_ALLOW_MAP_OUTSIDE": "1"})
+    one_line_error(p, "secret.map")
+    assert "must not be quoted" not in p.stderr
+
+
+# --- 7. no writable package folder or home ----------------------------------------------------
+
+@pytest.fixture
+def read_only_copy(tmp_path):
+    """A copy of the package on a read-only bind mount (root and mount rights), else a skip."""
+    import shutil
+
+    src = tmp_path / "src"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "robosim", src / "robosim",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    if subprocess.run(["mount", "--bind", str(src), str(ro)], capture_output=True).returncode:
+        pytest.skip("cannot bind-mount here")
+    try:
+        subprocess.run(["mount", "-o", "remount,bind,ro", str(ro)], check=True,
+                       capture_output=True)
+        yield ro
+    finally:
+        subprocess.run(["umount", str(ro)], capture_output=True)
+
+
+@pytest.mark.parametrize("tmpdir_writable", [True, False])
+def test_runs_with_nothing_writable(tmp_path, read_only_copy, tmpdir_writable):
+    w = world(tmp_path, SMALL + "limits: {max_time: 1}\n")
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("HOME", "XDG_CACHE_HOME", "NUMBA_CACHE_DIR")}
+    env.update(PYTHONPATH=str(read_only_copy), PYTHONDONTWRITEBYTECODE="1",
+               HOME=str(read_only_copy),  # exists, and cannot be written
+               TMPDIR=str(tmp if tmpdir_writable else read_only_copy))
+    p = robosim("run", str(w), "--json", env=env, cwd=tmp_path, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "Traceback" not in p.stderr
+    cached = tmp / f"robosim-numba-{os.getuid()}"
+    assert cached.is_dir() == tmpdir_writable
+
+
+@pytest.mark.parametrize("text", [BOMB, "a: " + "[" * 100_000 + "]" * 100_000 + "\n"])
+def test_memory_ceiling(tmp_path, text):
+    """The worst documents measured: answered in seconds, under the 300 MB stated in
+    docs/limits.md (peak resident size of the process)."""
+    w = world(tmp_path, text)
+    # Through a small launcher: a child forked straight from this (large) test process would
+    # count the pages it shared with it in its peak size, which exec does not reset.
+    launch = ("import resource, subprocess, sys; rc = subprocess.call(sys.argv[1:], "
+              "stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL); "
+              "print(rc, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    t = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", launch, sys.executable, "-m", "robosim", "run",
+                           str(w)], capture_output=True, text=True, check=True, timeout=60)
+    rc, maxrss_kib = map(int, done.stdout.split())
+    assert rc == 2
+    assert time.monotonic() - t < 20
+    assert maxrss_kib < 300 * 1024  # KiB on Linux
+
+
+def test_sigterm_during_table1_gif_dir(tmp_path):
+    out = tmp_path / "gifs"
+    proc = subprocess.Popen([sys.executable, "-m", "robosim", "table1", "--gif-dir", str(out),
+                             "--every", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    end = time.monotonic() + 60
+    while time.monotonic() < end and not (out.is_dir() and any(out.iterdir())):
+        time.sleep(0.1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err
+    assert not [p for p in out.iterdir() if ".tmp-" in p.name]  # finished scenes' GIFs stay
