@@ -1,11 +1,34 @@
-"""``python -m robosim``: the command line."""
+"""``python -m robosim`` and the ``robosim`` command: the command line, with Ctrl-C at any
+moment (the libraries loading, the parser being built) one line and exit status 130."""
 
+import os
 import sys
 
-try:
-    from robosim.cli import main
-except KeyboardInterrupt:  # Ctrl-C while the libraries load: nothing was written yet
-    print("robosim: interrupted", file=sys.stderr)
-    sys.exit(130)
+#: The exit statuses of a run ended by SIGHUP, SIGINT or SIGTERM (128 + the signal's number).
+_INTERRUPTED = (129, 130, 143)
 
-sys.exit(main())
+
+def entry() -> int:
+    """The ``robosim`` command: :func:`robosim.cli.main`, interruptible from the first import."""
+    try:
+        from robosim.cli import main
+
+        status = main()
+    except KeyboardInterrupt:  # before main's own handling began: nothing was written yet
+        print("robosim: interrupted", file=sys.stderr)
+        status = 130
+    if status in _INTERRUPTED:
+        # A signal can land inside a native library's start-up (numba's LLVM), whose half-made
+        # state then crashes the interpreter's own shutdown (seen: SIGSEGV after the message).
+        # The writers have cleaned up already; leave without that shutdown.
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(status)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(entry())

@@ -726,8 +726,8 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 def main(argv: Sequence[str] | None = None) -> int:
     from robosim.guard import run_guarded
 
-    parser = build_parser()
     try:
+        parser = build_parser()
         args = parser.parse_args(argv)  # exits 2 with a message on bad arguments
     except KeyboardInterrupt:
         print("robosim: interrupted", file=sys.stderr)

@@ -239,7 +239,9 @@ BOMB = "a: &a [lol, lol, lol, lol, lol, lol, lol, lol, lol]\n" + "".join(
                                               "ROBOSIM_MAX_GRID_CELLS"]),
     ("name: x\narena: {width: 1.0e+5, height: 1.0e+5}\nstart: {x: 1, y: 1}\n",
      ["cells would need"]),
-])
+# Short ids: pytest puts the test's id in the environment of every child (PYTEST_CURRENT_TEST),
+# and a 200 kB id makes exec fail with E2BIG.
+], ids=["alias-bomb", "nesting-100000", "nesting-200", "dt-1e-6", "cell-1e-5", "arena-100km"])
 def test_sizes_refused_at_once(tmp_path, text, needles):
     w = world(tmp_path, text)
     t = time.monotonic()
@@ -477,7 +479,8 @@ def test_runs_with_nothing_writable(tmp_path, read_only_copy, tmpdir_writable):
     assert cached.is_dir() == tmpdir_writable
 
 
-@pytest.mark.parametrize("text", [BOMB, "a: " + "[" * 100_000 + "]" * 100_000 + "\n"])
+@pytest.mark.parametrize("text", [BOMB, "a: " + "[" * 100_000 + "]" * 100_000 + "\n"],
+                         ids=["alias-bomb", "nesting-100000"])
 def test_memory_ceiling(tmp_path, text):
     """The worst documents measured: answered in seconds, under the 300 MB stated in
     docs/limits.md (peak resident size of the process)."""

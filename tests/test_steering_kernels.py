@@ -25,6 +25,8 @@ from robosim.evidence.grid import EvidenceGrid
 
 CASES = 300
 
+NUMPY_MAJOR = int(np.__version__.split(".")[0])
+
 
 # --- the numpy twins (the steering's code before it was compiled) -------------------------------
 
@@ -262,7 +264,13 @@ def test_scalar_helpers_follow_numpys_rules() -> None:
             want = float(steering.wrap_angle(v))
         assert bits(steering._wrap(v)) == bits(want)
         for lo, hi in ((-1.7, 1.7), (0.0, 1.0)):
-            assert bits(steering._clip(v, lo, hi)) == bits(float(np.clip(v, lo, hi)))
+            ref = float(np.clip(v, lo, hi))
+            if v == 0.0 and ref == 0.0 and NUMPY_MAJOR < 2:
+                # numpy 1.x gives the bound's +0.0 for -0.0 at a bound of 0.0, numpy 2 keeps
+                # -0.0 (the rule _clip follows); the two zeros are equal.
+                assert steering._clip(v, lo, hi) == ref
+                continue
+            assert bits(steering._clip(v, lo, hi)) == bits(ref)
 
 
 def test_the_kernels_load_from_numbas_cache(tmp_path: Path) -> None:
