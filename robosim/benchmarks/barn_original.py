@@ -42,8 +42,9 @@ see, only the grid (and the obstacle density reported per world). ``load_barn_fo
 pockets by default, so a folder gives exactly the npz's worlds; ``fill_enclosed=False`` gives
 the posts alone.
 
-The reference paths are the files' arrays unchanged (equal to the npz's for all 250 worlds).
-The start, goal and limits are not in these files: they are BARN's constants (``robosim.barn``).
+The reference paths are the files' arrays unchanged (equal to the npz's for all 250 worlds). The
+start, goal and limits are not in these files: they are BARN's constants
+(``robosim.benchmarks.barn``).
 """
 
 from __future__ import annotations
@@ -237,7 +238,7 @@ def _read_path(file: Path) -> np.ndarray:
 
 
 def _frozen(a: np.ndarray, dtype: type) -> np.ndarray:
-    # The same dtypes, layout and read-only flag as robosim.barn.load_barn gives.
+    # The same dtypes, layout and read-only flag as robosim.benchmarks.barn.load_barn gives.
     a = np.ascontiguousarray(a, dtype=dtype)
     a.setflags(write=False)
     return a
@@ -247,8 +248,8 @@ def load_barn_folder(path: str | Path, *, fill_enclosed: bool = True) -> BarnSet
     """Load the BARN worlds of a folder in BARN's own layout (``world_files/world_N.world``,
     ``path_files/path_N.npy``; see the module's docstring), ordered by world number.
 
-    The result equals what ``robosim.barn.load_barn`` gives from the npz for the same worlds,
-    array for array. ``fill_enclosed=False`` leaves enclosed pockets free (the posts alone).
+    The result equals what ``robosim.benchmarks.barn.load_barn`` gives from the npz for the same
+    worlds, array for array. ``fill_enclosed=False`` leaves enclosed pockets free (the posts alone).
     Raises ``BarnError`` naming the file for a missing folder, no world files, a malformed SDF,
     a post off the cells, a bad path file, or world and path files whose numbers differ."""
     folder = Path(path)

@@ -6,8 +6,8 @@ goal, the goal at its cell's centre, a time limit from the times of the optimal 
 idealised explorer's (see :data:`TIME_FACTOR`). The robot knows nothing of the map: it senses it
 with its sonars, like any world. The result of each problem sits beside the scenario's
 optimal length (8-connected, scaled to metres), and beside the path of an idealised explorer
-(:mod:`robosim.explorer`: perfect all-round sight out to the sonars' maximum range, perfect
-control, the free-space assumption), which knows nothing of the map either: the optimum is the
+(:mod:`robosim.benchmarks.explorer`: perfect all-round sight out to the sonars' maximum range,
+perfect control, the free-space assumption), which knows nothing of the map either: the optimum is the
 path of one who knows it all, and on the deep problems no explorer drives it.
 
 ``--min-backtrack CELLS`` keeps only the problems whose optimal path backs away from the goal by
@@ -39,8 +39,8 @@ from robosim.world.maps import MovingAIProblem, cell_center_world, read_map, rea
 #: sides and the robot's inflated footprint still leave free cells between them.
 GRID_CELLS_PER_MAP_CELL = 4
 #: The time limit: four times the time to drive the optimal path at top speed, or twice the
-#: time to drive the idealised explorer's path (:mod:`robosim.explorer`) where that is longer,
-#: plus a minute. The robot knows nothing of the map, and the optimal path is the path of one who
+#: time to drive the idealised explorer's path (:mod:`~robosim.benchmarks.explorer`) where that
+#: is longer, plus a minute. The robot knows nothing of the map, and the optimal path is the path of one who
 #: knows it all: on a maze's deep problems even a perfect explorer must first try the dead ends
 #: that lead toward the goal, and a robot slows for every turn. Twice the optimal time timed
 #: such runs out while they were still making progress; on problem 17 of the deep mazes the

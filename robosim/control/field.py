@@ -2,8 +2,8 @@
 
 The evidence grid's decisions (empty, obstacle, unknown) become a traversal cost per cell
 (:func:`traversal_cost`), and a Dijkstra wavefront from the goal (:func:`cost_to_go`) gives every
-cell the cost of its cheapest path to the goal; :mod:`robosim.plan` steers on that field. The
-compiled kernels that read the field along rays live here too.
+cell the cost of its cheapest path to the goal; :mod:`robosim.control.planner` steers on that
+field. The compiled kernels that read the field along rays live here too.
 
 Units: grid cells throughout (a step to a side neighbour through empty cells costs 1, a diagonal
 step sqrt 2); the helpers ``*_cells_for`` turn metres into cells. Nothing here is compiled at

@@ -20,10 +20,11 @@ def combine(prev: np.ndarray, new: np.ndarray, rule: str = DEFAULT_RULE, *,
     ``dsmh`` (alias ``yager``), ``dempster``, ``pcr5`` or ``logodds``. Both are validated
     (``ValueError`` naming which is bad). ``out``, if given, receives the result.
 
-    Same-shape float64 arrays take a compiled single pass (``robosim.kernels``: the same
-    formulas, validation included), the faster when all of them (``out`` too) are stored as
-    planes (:func:`plane_masses`); other inputs, and rules registered only here, the numpy
-    functions of this module. A new ``out`` is stored as planes when both inputs are."""
+    Same-shape float64 arrays take a compiled single pass (``robosim.evidence.kernels``: the
+    same formulas, validation included), the faster when all of them (``out`` too) are stored
+    as planes (:func:`plane_masses`); other inputs, and rules registered from outside (no
+    compiled twin), the rule's numpy function. A new ``out`` is stored as planes when both
+    inputs are."""
     key = canonical_rule(rule)
     a = np.asarray(prev, dtype=np.float64)
     b = np.asarray(new, dtype=np.float64)
