@@ -7,8 +7,8 @@ idealised explorer's (see :data:`TIME_FACTOR`). The robot knows nothing of the m
 with its sonars, like any world. The result of each problem sits beside the scenario's
 optimal length (8-connected, scaled to metres), and beside the path of an idealised explorer
 (:mod:`robosim.benchmarks.explorer`: perfect all-round sight out to the sonars' maximum range,
-perfect control, the free-space assumption), which knows nothing of the map either: the optimum is the
-path of one who knows it all, and on the deep problems no explorer drives it.
+perfect control, the free-space assumption), which knows nothing of the map either: the optimum
+is the path of one who knows it all, and on the deep problems no explorer drives it.
 
 ``--min-backtrack CELLS`` keeps only the problems whose optimal path backs away from the goal by
 ``CELLS`` or more (:func:`backtrack_cells`): at 8 on ``maze-32-32-4-random-1.scen``, the 90 deep
@@ -38,16 +38,15 @@ from robosim.world.maps import MovingAIProblem, cell_center_world, read_map, rea
 #: Grid cells per map cell: a one-cell corridor is four grid cells wide, so that walls on both
 #: sides and the robot's inflated footprint still leave free cells between them.
 GRID_CELLS_PER_MAP_CELL = 4
-#: The time limit: four times the time to drive the optimal path at top speed, or twice the
-#: time to drive the idealised explorer's path (:mod:`~robosim.benchmarks.explorer`) where that
-#: is longer, plus a minute. The robot knows nothing of the map, and the optimal path is the path of one who
-#: knows it all: on a maze's deep problems even a perfect explorer must first try the dead ends
-#: that lead toward the goal, and a robot slows for every turn. Twice the optimal time timed
-#: such runs out while they were still making progress; on problem 17 of the deep mazes the
-#: idealised explorer's own path is 3.46 times the optimum, so four times the optimal time left
-#: a robot that slows in turns no chance even on the explorer's path. The limit only ends a
-#: run; the path ratios over successes are still reported, so a run that wanders does not pass
-#: as a good one.
+#: The time limit: four times the time to drive the optimal path at top speed, or twice the time to
+#: drive the idealised explorer's path (:mod:`~robosim.benchmarks.explorer`) where that is longer,
+#: plus a minute. The robot knows nothing of the map, and the optimal path is the path of one who
+#: knows it all: on a maze's deep problems even a perfect explorer must first try the dead ends that
+#: lead toward the goal, and a robot slows for every turn. Twice the optimal time timed such runs
+#: out while they were still making progress; on problem 17 of the deep mazes the idealised
+#: explorer's own path is 3.46 times the optimum, so four times the optimal time left a robot that
+#: slows in turns no chance even on the explorer's path. The limit only ends a run; the path ratios
+#: over successes are still reported, so a run that wanders does not pass as a good one.
 TIME_FACTOR, EXPLORER_TIME_FACTOR, TIME_EXTRA_S = 4.0, 2.0, 60.0
 
 #: The eight steps (rows, cols) of the optimal path, in the order that settles the ties
