@@ -20,15 +20,9 @@ def imports_of(path: Path) -> list[tuple[str, list[str], bool]]:
     """(module imported, names taken from it, at module level?) for each robosim import."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     top = set(map(id, tree.body))
-    # Imports under `if TYPE_CHECKING:` are for the type checker only.
-    type_only = set()
-    for node in tree.body:
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            type_only.update(id(n) for n in ast.walk(node))
+    # Imports under `if TYPE_CHECKING:` count too: a circle for the type checker is a circle.
     out = []
     for node in ast.walk(tree):
-        if id(node) in type_only:
-            continue
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
                 and node.module.split(".")[0] == "robosim":
             out.append((node.module, [a.name for a in node.names], id(node) in top))

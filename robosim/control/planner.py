@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -36,7 +35,7 @@ from robosim.control.field import (
 )
 from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
 from robosim.control.planner_memory import CellMemory, clip_cell
-from robosim.control.steering import SteeringParams
+from robosim.control.planner_params import PlannerParams
 from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN, E
 from robosim.evidence.grid import EvidenceGrid
 
@@ -52,73 +51,6 @@ BREACH_NEAR_M = 1.5
 #: just ahead are checked by ``choose_direction`` as well.
 CHECK_M = 0.3
 # --- the controller -----------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class PlannerParams(SteeringParams):
-    """The local steering's parameters (:class:`robosim.control.steering.SteeringParams`, all
-    accepted so a shared params dict works) plus the planner's own:
-
-    ``unknown_cost``: traversal cost of an unknown cell relative to an empty one (>= 1: the robot
-    explores, but prefers what it has seen to be free); ``block_m``: how far obstacle cells are
-    grown into impassable cells, metres (default the footprint's half-width, what a straight passage
-    needs), rounded to cells by :func:`block_cells_for`; ``inflate_m``: how far they are grown into
-    the costly band, metres (default the footprint's radius, what turning in place needs), rounded
-    by :func:`inflate_cells_for`; ``near_cost``: what a band cell costs on top of its own cost (a
-    tight passage is taken when the way round is longer by more than that many cells per cell of
-    it); ``confirm_m``: an obstacle cell is *confirmed* once the arc of an echo from within this
-    range, metres, has crossed it, :data:`~robosim.control.planner_memory.CONFIRM_BEYOND_M` beyond
-    the echo's range (the arc of a 15° beam is then at most 0.52 m wide), and unconfirmed obstacle
-    cells cost ``unconfirmed_cost`` cells of empty travel instead of being impassable (see
-    :class:`Planner`); ``inspect_m``: an obstacle cell is *inspected* once the arc of an echo from
-    within this range, metres, has crossed it (the arc of a 15° beam at 1 m is 0.26 m wide, about a
-    cell of a maze's grid; only cells confirmed as well count, so a value above ``confirm_m`` acts
-    as ``confirm_m``): while the goal is unreachable, breaches not yet inspected are gone to first,
-    and the run is reported stuck only at an inspected one (see :class:`Planner`); ``w_cost``:
-    weight of the fall of the cost-to-go along a direction, per look-ahead length (following the
-    field through empty cells scores 1); ``stuck_after_s``: how long, seconds, the goal must stay
-    unreachable with the robot at the cheapest breach (see :class:`Planner`) before the run is
-    reported stuck, so that one noisy step cannot end a run; ``echo_block_m``: cells holding a
-    remembered echo within this distance of the robot, metres, are planned as obstacles whatever
-    they were decided (0 turns this off); ``field_lookahead_m``: how far along each candidate
-    direction the field is read, metres (short, so that the robot follows the field's slope, which
-    keeps it off walls and at speed, rather than the longest straight run).
-
-    ``brake_mps2`` (0.5 m/s², half the Pioneer's acceleration limit, where ``reactive`` keeps the
-    paper-era linear ``slow_m`` ramp): the robot drives near an echo ahead no faster than it can
-    stop from (:func:`robosim.control.steering.drive_toward`); the ramp kept it below top speed
-    within 1.1 m of every wall ahead: 48% of the steps of one deep maze problem (number 3).
-
-    ``w_empty`` and ``w_heading`` weigh the same terms as for ``reactive`` (mean m_E out to
-    ``lookahead_m``; keeping the direction chosen last step); ``lookahead_m`` also caps the
-    corridor check of :meth:`Planner.choose`. ``w_goal`` is not used: the field replaces the
-    cosine to the goal.
-    """
-
-    unknown_cost: float = 2.0
-    brake_mps2: float = 0.5
-    inflate_m: float = pioneer.FOOTPRINT_RADIUS_M
-    w_cost: float = 1.0
-    stuck_after_s: float = 2.0
-    echo_block_m: float = 1.0
-    field_lookahead_m: float = 1.0
-    block_m: float = pioneer.HALF_WIDTH_M
-    near_cost: float = 3.0
-    confirm_m: float = 2.0
-    unconfirmed_cost: float = 20.0
-    inspect_m: float = 1.0
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.unknown_cost < 1.0:
-            raise ValueError(
-                f"controller.params.unknown_cost: must be >= 1, got {self.unknown_cost}")
-        if not (math.isfinite(self.inspect_m) and self.inspect_m >= 0.0):
-            raise ValueError("controller.params.inspect_m: must be a finite number >= 0, "
-                             f"got {self.inspect_m}")
-        if not self.unconfirmed_cost >= 1.0:
-            raise ValueError("controller.params.unconfirmed_cost: must be >= 1 (inf allowed), "
-                             f"got {self.unconfirmed_cost}")
 
 
 class _GridView:

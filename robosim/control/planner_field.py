@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,11 +20,9 @@ from robosim.control.field import (
     traversal_cost,
 )
 from robosim.control.planner_memory import SQUARE3, clip_cell
+from robosim.control.planner_params import PlannerParams
 from robosim.evidence.base import EMPTY, OBSTACLE
 from robosim.evidence.grid import EvidenceGrid
-
-if TYPE_CHECKING:
-    from robosim.control.planner import PlannerParams
 
 #: The last resort of the planner opens the decided obstacle cells whose centres lie within this
 #: distance (metres) of the goal, and the goal cell's 3 x 3 neighbourhood: far sonar readings smear
