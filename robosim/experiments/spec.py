@@ -29,13 +29,11 @@ from __future__ import annotations
 import difflib
 import hashlib
 import itertools
-import typing
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
-import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -65,6 +63,7 @@ from robosim.experiments.sources import (
     file_worlds,
     movingai_worlds,
 )
+from robosim.world.loading import key_path, model_at, parse_yaml
 
 #: World keys a ``set`` may not sweep, and the spec key that sweeps them instead.
 _RESERVED = {"seed": "seeds", "controller": "controllers", "controller.type": "controllers",
@@ -210,27 +209,6 @@ class SweepSpec(_Strict):
         return self
 
 
-def _key_path(loc: tuple[int | str, ...]) -> str:
-    out = ""
-    for part in loc:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
-    return out
-
-
-def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
-    def find(tp: Any) -> type[BaseModel] | None:
-        if isinstance(tp, type) and issubclass(tp, BaseModel):
-            return tp
-        return next((m for m in map(find, typing.get_args(tp)) if m is not None), None)
-
-    model: type[BaseModel] | None = SweepSpec
-    for part in loc:
-        if isinstance(part, str):
-            f = model.model_fields.get(part) if model else None
-            model = find(f.annotation) if f else None
-    return model
-
-
 def _from_validation(exc: ValidationError, source: str) -> SpecError:
     errors = exc.errors(include_url=False)
     e = errors[0]
@@ -239,7 +217,7 @@ def _from_validation(exc: ValidationError, source: str) -> SpecError:
                                                                                "str"))))
     kind = e["type"]
     if kind == "extra_forbidden":
-        model = _model_at(loc[:-1])
+        model = model_at(loc[:-1], SweepSpec)
         keys = list(model.model_fields) if model else []
         near = difflib.get_close_matches(str(loc[-1]), keys, n=1)
         msg = "unknown key; " + (
@@ -255,26 +233,7 @@ def _from_validation(exc: ValidationError, source: str) -> SpecError:
               f"got {_show(e['input'])}"
     else:
         msg = e["msg"].replace("Input should be", "should be") + f", got {_show(e['input'])}"
-    return SpecError(source, _key_path(loc), msg)
-
-
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that refuses a key given twice in one mapping."""
-
-
-def _mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    seen: set = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if isinstance(key, typing.Hashable):
-            if key in seen:
-                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}",
-                                                        key_node.start_mark)
-            seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
+    return SpecError(source, key_path(loc), msg)
 
 
 def read_spec_file(path: str | Path) -> dict[str, Any]:
@@ -289,13 +248,10 @@ def read_spec_file(path: str | Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as exc:
         raise SpecError(source, "", f"cannot read the spec file: {exc}") from None
     try:
-        data = yaml.load(text, Loader=_Loader)  # a SafeLoader
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise SpecError(source, "", f"{where}invalid YAML: {exc.problem or exc}") from None
-    except yaml.YAMLError as exc:
-        raise SpecError(source, "", f"invalid YAML: {exc}") from None
+        # The world files' parser: duplicate keys, alias bombs and deep nesting refused.
+        data = parse_yaml(text, source)
+    except WorldError as exc:
+        raise SpecError(source, exc.path, exc.message) from None
     if not isinstance(data, dict):
         raise SpecError(source, "", f"expected a mapping of spec keys, got {_show(data)}")
     return data
@@ -381,7 +337,7 @@ def _check_sets(bw: BaseWorld, combos: list[tuple[tuple[str, Any], ...]],
                 world = world_from_dict(data, source=bw.ref, base_dir=bw.base_dir)
             except WorldError as exc:
                 for key, value in combo:
-                    label = _key_path(tuple(parse_key(key)))
+                    label = key_path(tuple(parse_key(key)))
                     if exc.path and (exc.path == label or label.startswith(exc.path + ".")
                                      or exc.path.startswith((label + ".", label + "["))):
                         raise SpecError(source, f"set.{key}",

@@ -25,14 +25,16 @@ if typing.TYPE_CHECKING:
     from robosim.world.maps import PlacedMap
 
 
-def _key_path(loc: tuple[int | str, ...]) -> str:
+def key_path(loc: tuple[int | str, ...]) -> str:
+    """A pydantic error location as a key path: ``walls[2].arc.radius``."""
     out = ""
     for part in loc:
         out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
     return out
 
 
-def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
+def model_at(loc: tuple[int | str, ...], root: type[BaseModel] = World) -> type[BaseModel] | None:
+    """The model (of ``root``'s tree) a pydantic error location points into, if any."""
     def find(tp: Any) -> type[BaseModel] | None:
         # get_origin: on Python 3.10 list[Wall] is an instance of type, and issubclass of it
         # raises (pydantic before 2.11 did not hide that).
@@ -40,7 +42,7 @@ def _model_at(loc: tuple[int | str, ...]) -> type[BaseModel] | None:
             return tp
         return next((m for m in map(find, typing.get_args(tp)) if m is not None), None)
 
-    model: type[BaseModel] | None = World
+    model: type[BaseModel] | None = root
     for part in loc:
         if isinstance(part, str):
             field = model.model_fields.get(part) if model else None
@@ -59,7 +61,7 @@ def _from_validation(exc: ValidationError, source: str,
     e = errors[0]
     loc, kind = prefix + tuple(e["loc"]), e["type"]
     if kind == "extra_forbidden":
-        model = _model_at(loc[:-1])
+        model = model_at(loc[:-1])
         keys = list(model.model_fields) if model else []
         near = difflib.get_close_matches(str(loc[-1]), keys, n=1)
         msg = "unknown key; " + (
@@ -69,7 +71,7 @@ def _from_validation(exc: ValidationError, source: str,
         msg = "required key missing"
         # A misspelt key shows as this one missing and an unknown one present.
         given = e["input"] if isinstance(e["input"], dict) else {}
-        model = _model_at(loc[:-1])
+        model = model_at(loc[:-1])
         known = set(model.model_fields) if model else set()
         near = difflib.get_close_matches(str(loc[-1]), [str(k) for k in given
                                                         if k not in known], n=1)
@@ -86,7 +88,7 @@ def _from_validation(exc: ValidationError, source: str,
                     "exponent, e.g. 1.0e-1 or 1.0e+3)")
     if len(errors) > 1:
         msg += f" (and {len(errors) - 1} more)"
-    return WorldError(source, _key_path(loc), msg)
+    return WorldError(source, key_path(loc), msg)
 
 
 def make_world(data: Any, source: str, base_dir: Path | None,
