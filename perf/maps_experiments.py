@@ -1,16 +1,20 @@
 """The experiments behind docs/maps.md: no-echo treatments and fusion rules, measured over the
-paper's eleven scenes with clean sonars, 5% dropout, specular walls and heavy noise.
+paper's eleven scenes, BARN worlds and the deep problems of a Moving AI maze, with clean sonars,
+5% dropout, specular walls and heavy noise.
 
 Each experiment is a list of ``robosim compare`` runs (the same jobs, through the same spawn
-pool); the runs are saved as JSON under ``--out`` and summarised as markdown tables, pooled over
-the scenes and seeds: the mean and a 95% Student's t interval over all those runs (runs of one
-scene are not independent draws of "a scene", so read the intervals as a measure of spread,
-not of generalisation).
+pool: every missing run of one invocation in one pool); the runs are cached as JSON under
+``--out``, a file per rule, treatment, scenario and cell (so the DSmH row of ``rules`` and the
+paper's row of ``no_echo`` are one group, run once), and summarised as markdown tables pooled
+over the worlds and seeds: the mean and a 95% Student's t interval over all those runs (runs of
+one scene are not independent draws of "a scene", so read the intervals as a measure of spread,
+not of generalisation). ``rules`` and ``replay`` also print each rule's difference from DSmH
+(``--paired``), paired by world and seed, with the t interval of the differences.
 
     python perf/maps_experiments.py no_echo --controller planner --seeds 0-2 --workers 2
-    python perf/maps_experiments.py rules --cells 0.8 --seeds 0-2 --workers 2
-    python perf/maps_experiments.py rules --cells 0.4,0.2 --scenarios clean,dropout --seeds 0-1
-    python perf/maps_experiments.py no_echo --worlds barn --seeds 0-2   # 10 BARN worlds
+    python perf/maps_experiments.py rules --cells 0.8,0.4,0.2 --seeds 0-2 --workers 2
+    python perf/maps_experiments.py no_echo --worlds barn --seeds 0-2      # 10 BARN worlds
+    python perf/maps_experiments.py rules --worlds movingai --n-worlds 9 --seeds 0-2
     python perf/maps_experiments.py replay --cells 0.8,0.4,0.2 --seeds 0-2
 
 ``replay`` compares the rules by fusion alone: per scene and scenario one route is recorded
@@ -18,18 +22,24 @@ not of generalisation).
 with each seed's sonar noise (``robosim compare SCENE --replay TRACE``); the navigation columns
 are then those of the recorded route, the same for every rule.
 
-``--worlds barn`` takes BARN worlds 0, 25, ..., 225 of ``../shared/datasets/barn/barn_dev_250.npz``
-(posts of 7.5 cm radius on a 15 cm lattice, 15 cm cells: the planner's benchmark) instead of the
-paper's scenes.
+``--worlds barn`` takes ``--n-worlds`` worlds spread evenly over the 250 of
+``../shared/datasets/barn/barn_dev_250.npz`` (indices 0, 25, ..., 225 for 10), as ``robosim
+bench barn`` runs them (its sonar fan of 5 rays over 8°, 15 cm cells, an inverse model whose range
+error is one cell); ``--worlds barn-default`` the same worlds with robosim's default sonar (the
+first version of this study). ``--worlds movingai`` takes ``--n-worlds`` of the 90 deep problems
+of ``maze-32-32-4`` (``robosim bench movingai maze-32-32-4.map maze-32-32-4-random-1.scen
+--min-backtrack 8``, numbered as it numbers them; 0, 10, ..., 80 for 9), each as that command
+runs it (1 m map cells, 25 cm grid cells, its time limit).
 
-Every run is the command ``robosim compare robosim/data/worlds/paper/*.yaml --rules R --seeds S
---controller C --set KEY=VALUE...`` for one row of the tables.
+Every run is the job ``robosim compare WORLD... --rules R --seeds S --controller C --set
+KEY=VALUE...`` runs for one row of the tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -57,36 +67,76 @@ COLUMNS = ("success", "coverage", "false_free_rate", "unobservable_decided_empty
            "false_obstacle_rate", "accuracy", "brier", "log_loss", "mean_conflict")
 
 
-BARN_NPZ = Path(__file__).resolve().parents[1].parent / "shared/datasets/barn/barn_dev_250.npz"
+DATA = Path(__file__).resolve().parents[1].parent / "shared/datasets"
+BARN_NPZ = DATA / "barn/barn_dev_250.npz"
+MOVINGAI_MAP = DATA / "movingai/maps/maze-32-32-4.map"
+MOVINGAI_SCEN = DATA / "movingai/scen/maze-32-32-4-random-1.scen"
+#: ``robosim bench movingai MAP SCEN --min-backtrack 8``: the 90 deep problems of the maze.
+MOVINGAI_MIN_BACKTRACK = 8.0
+#: The worlds each set holds, and the grid cell (m) it is run at when ``--cells`` is not given:
+#: the paper's 80 cm; BARN's 15 cm (its posts' lattice, ``robosim bench barn``); a quarter of
+#: the maze's 1 m map cell (``robosim bench movingai``).
+WORLD_SETS = {"paper": (11, 0.8), "barn": (250, 0.15), "barn-default": (250, 0.15),
+              "movingai": (90, 0.25)}
 
 
-def _barn_worlds(sets: list[tuple[str, Any]]) -> list[tuple[str, Any]]:
+def picked(total: int, n: int) -> list[int]:
+    """``n`` indices spread evenly over ``range(total)`` (all of them when ``n >= total``):
+    ``i * total // n``, so BARN's 250 worlds give 0, 25, ..., 225 and the maze's 90 problems
+    0, 9, ..., 81 for ``n = 10``."""
+    if n >= total:
+        return list(range(total))
+    return [i * total // n for i in range(n)]
+
+
+def _barn_worlds(sets: list[tuple[str, Any]], indices: list[int], *, bench: bool,
+                 controller: str) -> list[tuple[str, Any]]:
+    """BARN worlds ``indices`` of ``barn_dev_250.npz`` with ``sets`` applied. ``bench``: as
+    ``robosim bench barn`` runs them (its sonar fan, an inverse model whose range error is one
+    cell); otherwise robosim's default sonar (the first version of this study)."""
     from robosim.benchmarks.barn import barn_world_dict, load_barn
+    from robosim.benchmarks.barn_bench import bench_world_dict
     from robosim.world.loading import make_world
     from robosim.world.overrides import apply_sets
 
     barn = load_barn(BARN_NPZ)
     out = []
-    for i in range(0, 250, 25):
-        d = barn_world_dict(barn, i)
+    for i in indices:
+        d = (bench_world_dict(barn, i, controller=controller) if bench
+             else barn_world_dict(barn, i))
         out.append((d["name"], make_world(apply_sets(d, sets, source="barn"), d["name"], None)))
     return out
 
 
-def _runs(sets: list[tuple[str, Any]], *, rules: list[str], seeds: list[int],
-          controller: str, workers: int, world_set: str = "paper") -> list[dict[str, Any]]:
-    if world_set == "barn":
-        worlds = _barn_worlds(sets)
-    else:
-        files = sorted((bundled_root() / "paper").glob("*.yaml"))
-        worlds = [(p.stem, load_world_with_sets(p, sets)) for p in files]
-    jobs = build_jobs(worlds, rules=rules, seeds=seeds, controller=controller, every=10 ** 9,
-                      keep_maps=False, replay=None)
+def _movingai_worlds(sets: list[tuple[str, Any]], indices: list[int], *,
+                     controller: str) -> list[tuple[str, Any]]:
+    """The deep maze problems ``indices`` (numbered 0-89 as ``robosim bench movingai ...
+    --min-backtrack 8`` numbers them), each as that command runs it, with ``sets`` applied."""
+    from robosim.benchmarks.movingai import bench_problems
+    from robosim.world.loading import make_world
+    from robosim.world.overrides import apply_sets
+
+    problems = bench_problems(MOVINGAI_MAP, MOVINGAI_SCEN, min_backtrack=MOVINGAI_MIN_BACKTRACK,
+                              controller=controller)
     out = []
-    for r in run_jobs(jobs, workers=workers, fn=run_compare_job):
-        r.pop("series", None)
-        out.append(r)
+    for k in indices:
+        _, d, _ = problems[k]
+        out.append((d["name"], make_world(apply_sets(d, sets, source="movingai"), d["name"],
+                                          None)))
     return out
+
+
+def _worlds(sets: list[tuple[str, Any]], *, world_set: str, n_worlds: int,
+            controller: str) -> list[tuple[str, Any]]:
+    """(label, World) of the set ``world_set`` with ``sets`` applied."""
+    total, _ = WORLD_SETS[world_set]
+    if world_set == "paper":
+        files = sorted((bundled_root() / "paper").glob("*.yaml"))
+        return [(p.stem, load_world_with_sets(p, sets)) for p in files]
+    indices = picked(total, n_worlds)
+    if world_set == "movingai":
+        return _movingai_worlds(sets, indices, controller=controller)
+    return _barn_worlds(sets, indices, bench=world_set == "barn", controller=controller)
 
 
 def _replay_runs(sets: list[tuple[str, Any]], *, rules: list[str], seeds: list[int],
@@ -147,66 +197,143 @@ def table(rows: list[tuple[str, str, dict[str, dict[str, float]]]], heads: tuple
     return "\n".join(out)
 
 
+def paired(runs: list[dict[str, Any]], base: str, other: str
+           ) -> dict[str, dict[str, float]]:
+    """Mean and 95% t interval of ``base`` minus ``other`` over the runs of the two rules
+    paired by world and seed (the same scene and the same seed's noise), per column: tighter
+    than comparing the two pooled intervals, since the scenes' own spread cancels."""
+    by = {(r["label"], r["seed"], r["rule"]): r for r in runs}
+    pairs = [(by[(w, s, base)], by[(w, s, other)]) for (w, s, rule) in by
+             if rule == base and (w, s, other) in by]
+
+    def diff(a: Any, b: Any) -> float | None:
+        if a is None or b is None:
+            return None
+        return float(a) - float(b)
+
+    out = {"success": mean_ci(float(a["summary"]["success"]) - float(b["summary"]["success"])
+                              for a, b in pairs)}
+    for c in COLUMNS[1:]:
+        out[c] = mean_ci(diff(a["final"][c], b["final"][c]) for a, b in pairs)
+    return out
+
+
+def _cache_key(a: argparse.Namespace, scen: str, cell: float, treatment: str, rule: str) -> str:
+    """One group of runs (one rule, one treatment, one scenario and cell, every world and seed):
+    a no-echo row with DSmH and the paper's treatment is the rules row of DSmH, run once."""
+    head = "" if a.worlds == "paper" else f"{a.worlds}{a.n_worlds}_"
+    return f"{head}{a.controller}_{scen}_{cell:g}_{treatment}_{rule}_{a.seeds}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("experiment", choices=("no_echo", "rules", "replay"))
     ap.add_argument("--controller", default="planner")
     ap.add_argument("--seeds", default="0-2")
-    ap.add_argument("--cells", default="0.8")
+    ap.add_argument("--cells", default=None,
+                    help="grid cells, m, comma-separated (default: the world set's own: paper "
+                         "0.8, barn 0.15, movingai 0.25)")
     ap.add_argument("--rules", default="dsmh,dempster,pcr5,logodds")
     ap.add_argument("--scenarios", default="clean,dropout,specular,noise")
     ap.add_argument("--treatments", default="paper,discount,ignore")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--worlds", choices=("paper", "barn"), default="paper")
+    ap.add_argument("--worlds", choices=tuple(WORLD_SETS), default="paper",
+                    help="paper: the 11 scenes; barn: BARN worlds as `robosim bench barn` runs "
+                         "them; barn-default: the same with robosim's default sonar; movingai: "
+                         "the deep problems of maze-32-32-4 as `robosim bench movingai ... "
+                         "--min-backtrack 8` runs them")
+    ap.add_argument("--n-worlds", type=int, default=10,
+                    help="BARN worlds or maze problems, spread evenly over the set (default 10)")
+    ap.add_argument("--paired", default="dsmh",
+                    help="rules experiment: also print this rule minus each other, paired by "
+                         "world and seed ('' for none)")
     ap.add_argument("--out", type=Path, default=Path("perf/results"))
     a = ap.parse_args()
+    if a.experiment == "replay" and a.worlds != "paper":
+        ap.error("replay runs on the paper's scenes only")
     a.out.mkdir(parents=True, exist_ok=True)
     seeds = parse_seeds(a.seeds)
-    rows = []
-    computed = 0.0
-    cells = a.cells
-    if a.worlds == "barn" and cells == "0.8":
-        cells = "0.15"  # BARN's own cell (its posts' lattice)
+    cells_text = a.cells or f"{WORLD_SETS[a.worlds][1]:g}"
+    cells = [float(c) for c in cells_text.split(",")]
+    # (label, variant, path, sets, rules): a table row each, except replay (a row per rule).
+    groups: list[tuple[str, str, Path, list[tuple[str, Any]], list[str]]] = []
     for scen in a.scenarios.split(","):
-        for cell in (float(c) for c in cells.split(",")):
+        for cell in cells:
+            label = SCENARIO_TEXT[scen] + (f", {cell:g} m" if len(cells) > 1 else "")
             if a.experiment == "no_echo":
-                variants = [(t, TREATMENTS[t], ["dsmh"]) for t in a.treatments.split(",")]
-            elif a.experiment == "replay":
-                variants = [("all", TREATMENTS["paper"], a.rules.split(","))]
+                variants = [(t, t, "dsmh") for t in a.treatments.split(",")]
+            elif a.experiment == "rules":
+                variants = [(r, "paper", r) for r in a.rules.split(",")]
             else:
-                variants = [(r, TREATMENTS["paper"], [r]) for r in a.rules.split(",")]
-            for name, extra, rules in variants:
-                sets = [*SCENARIOS[scen], *extra, ("grid.cell_size", cell)]
-                key = f"{a.experiment}_{a.controller}_{scen}_{cell:g}_{name}_{a.seeds}"
-                if a.worlds == "barn":
-                    key = "barn_" + key
-                path = a.out / f"{key}.json"
-                if path.exists():
-                    runs = json.loads(path.read_text())
-                else:
-                    t1 = time.perf_counter()
-                    if a.experiment == "replay":
-                        runs = _replay_runs(sets, rules=rules, seeds=seeds,
-                                            controller=a.controller, workers=a.workers,
-                                            trace_dir=a.out / "traces")
-                    else:
-                        runs = _runs(sets, rules=rules, seeds=seeds, controller=a.controller,
-                                     workers=a.workers, world_set=a.worlds)
-                    computed += time.perf_counter() - t1
-                    path.write_text(json.dumps(runs, default=float))
-                label = SCENARIO_TEXT[scen] + (f", {cell:g} m" if "," in cells else "")
+                variants = [("all", "paper", "all")]
+            for name, treatment, rule in variants:
+                sets = [*SCENARIOS[scen], *TREATMENTS[treatment], ("grid.cell_size", cell)]
+                if a.worlds == "barn" and cell != WORLD_SETS["barn"][1]:
+                    sets.append(("grid.eps", cell))  # the bench's range error: one cell
                 if a.experiment == "replay":
-                    for rule in rules:
-                        rows.append((label, rule, pooled([r for r in runs
-                                                          if r["rule"] == rule])))
+                    path = a.out / f"replay_{a.controller}_{scen}_{cell:g}_all_{a.seeds}.json"
+                    rules = a.rules.split(",")
                 else:
-                    rows.append((label, name, pooled(runs)))
+                    path = a.out / f"{_cache_key(a, scen, cell, treatment, rule)}.json"
+                    rules = [rule]
+                groups.append((label, name, path, sets, rules))
+
+    t0 = time.perf_counter()
+    missing = [g for g in groups if not g[2].exists()]
+    if a.experiment == "replay":
+        for _, _, path, sets, rules in missing:
+            runs = _replay_runs(sets, rules=rules, seeds=seeds, controller=a.controller,
+                                workers=a.workers, trace_dir=a.out / "traces")
+            path.write_text(json.dumps(runs, default=float))
+    elif missing:
+        # Every missing group's jobs through one pool: the workers start (and load the compiled
+        # code) once, and the pool stays busy across groups.
+        jobs, owner = [], []
+        for k, (_, _, _, sets, rules) in enumerate(missing):
+            worlds = _worlds(sets, world_set=a.worlds, n_worlds=a.n_worlds,
+                             controller=a.controller)
+            new = build_jobs(worlds, rules=rules, seeds=seeds, controller=a.controller,
+                             every=10 ** 9, keep_maps=False, replay=None)
+            jobs += new
+            owner += [k] * len(new)
+        print(f"running {len(jobs)} runs in {len(missing)} groups", file=sys.stderr)
+        results: list[list[dict[str, Any]]] = [[] for _ in missing]
+        for k, r in zip(owner, run_jobs(jobs, workers=a.workers, fn=run_compare_job),
+                        strict=True):
+            r.pop("series", None)
+            results[k].append(r)
+        for g, runs in zip(missing, results, strict=True):
+            g[2].write_text(json.dumps(runs, default=float))
+    computed = time.perf_counter() - t0 if missing else 0.0
+
+    rows = []
+    everything: dict[str, list[dict[str, Any]]] = {}
+    for label, name, path, _, rules in groups:
+        runs = json.loads(path.read_text())
+        everything.setdefault(label, []).extend(runs)
+        if a.experiment == "replay":
+            rows += [(label, rule, pooled([r for r in runs if r["rule"] == rule]))
+                     for rule in rules]
+        else:
+            rows.append((label, name, pooled(runs)))
     head = ("scenario", "no echo" if a.experiment == "no_echo" else "rule")
     print(table(rows, head))
-    scenes = "10 BARN worlds" if a.worlds == "barn" else "11 scenes"
+    n_w = WORLD_SETS[a.worlds][0] if a.worlds == "paper" else min(a.n_worlds,
+                                                                   WORLD_SETS[a.worlds][0])
+    scenes = {"paper": "11 scenes", "barn": f"{n_w} BARN worlds (bench settings)",
+              "barn-default": f"{n_w} BARN worlds (default sonar)",
+              "movingai": f"{n_w} deep maze problems"}[a.worlds]
     print(f"\n{len(seeds)} seeds ({a.seeds}) x {scenes} per row, controller {a.controller}; "
           f"mean ± half-width of the 95% t interval over the runs; computed in "
           f"{computed:.0f} s wall clock on a shared 2-core machine (0: read from --out)")
+    rules = a.rules.split(",")
+    if a.experiment != "no_echo" and a.paired and a.paired in rules:
+        prows = [(label, f"{a.paired} − {other}", paired(runs, a.paired, other))
+                 for label, runs in everything.items() for other in rules if other != a.paired]
+        print()
+        print(table(prows, ("scenario", "difference")))
+        print(f"\n{a.paired} minus each rule, paired by world and seed: mean ± half-width of "
+              "the 95% t interval of the differences (an interval that holds 0: within noise)")
 
 
 if __name__ == "__main__":
