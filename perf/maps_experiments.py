@@ -218,6 +218,43 @@ def paired(runs: list[dict[str, Any]], base: str, other: str
     return out
 
 
+#: Which way is better for each column (+1 higher, -1 lower, 0 neither: the conflict met is a
+#: property of the rule, not a quality).
+BETTER = {"success": 1, "coverage": 1, "false_free_rate": -1, "unobservable_decided_empty": -1,
+          "false_obstacle_rate": -1, "accuracy": 1, "brier": -1, "log_loss": -1,
+          "mean_conflict": 0}
+
+
+def verdicts(prows: list[tuple[str, str, dict[str, dict[str, float]]]]) -> str:
+    """A markdown table counting, per column and per rule compared, the rows where the paired
+    difference's 95% interval lies wholly on the better side ("wins"), wholly on the worse side
+    ("loses"), or holds 0 ("within noise", also when every difference is 0)."""
+    others = list(dict.fromkeys(name for _, name, _ in prows))
+    out = ["| column | " + " | ".join(f"{o}: wins / loses / within noise" for o in others)
+           + " |", "|" + "---|" * (len(others) + 1)]
+    names = dict(zip(COLUMNS, ("success", "coverage", "false-free rate", "unobs. empty",
+                               "false-obstacle", "accuracy", "Brier", "log loss"), strict=False))
+    for c in COLUMNS:
+        if not BETTER[c]:
+            continue
+        cells = []
+        for o in others:
+            w = lose = noise = 0
+            for _, name, p in prows:
+                if name != o or p[c]["n"] == 0:
+                    continue
+                lo, hi = p[c]["lo"], p[c]["hi"]
+                if p[c]["n"] < 2 or lo != lo or lo <= 0.0 <= hi:
+                    noise += 1
+                elif (lo > 0) == (BETTER[c] > 0):
+                    w += 1
+                else:
+                    lose += 1
+            cells.append(f"{w} / {lose} / {noise}")
+        out.append(f"| {names[c]} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 def _cache_key(a: argparse.Namespace, scen: str, cell: float, treatment: str, rule: str) -> str:
     """One group of runs (one rule, one treatment, one scenario and cell, every world and seed):
     a no-echo row with DSmH and the paper's treatment is the rules row of DSmH, run once."""
@@ -334,6 +371,10 @@ def main() -> None:
         print(table(prows, ("scenario", "difference")))
         print(f"\n{a.paired} minus each rule, paired by world and seed: mean ± half-width of "
               "the 95% t interval of the differences (an interval that holds 0: within noise)")
+        print()
+        print(verdicts(prows))
+        print(f"\nrows (scenario x cell) where {a.paired} is better / worse than the rule, or "
+              "within noise, by the paired interval above")
 
 
 if __name__ == "__main__":
