@@ -9,7 +9,8 @@ paper's row of ``no_echo`` are one group, run once), and summarised as markdown 
 over the worlds and seeds: the mean and a 95% Student's t interval over all those runs (runs of
 one scene are not independent draws of "a scene", so read the intervals as a measure of spread,
 not of generalisation). ``rules`` and ``replay`` also print each rule's difference from DSmH
-(``--paired``), paired by world and seed, with the t interval of the differences.
+(``--paired``), paired by world and seed, with the t interval of the differences;
+``no_echo`` the paper's treatment minus each other treatment, the same way.
 
     python perf/maps_experiments.py no_echo --controller planner --seeds 0-2 --workers 2
     python perf/maps_experiments.py rules --cells 0.8,0.4,0.2 --seeds 0-2 --workers 2
@@ -282,8 +283,8 @@ def main() -> None:
     ap.add_argument("--n-worlds", type=int, default=10,
                     help="BARN worlds or maze problems, spread evenly over the set (default 10)")
     ap.add_argument("--paired", default="dsmh",
-                    help="rules experiment: also print this rule minus each other, paired by "
-                         "world and seed ('' for none)")
+                    help="also print this rule minus each other, paired by world and seed "
+                         "(no_echo: the paper's treatment minus each other; '' for none)")
     ap.add_argument("--out", type=Path, default=Path("perf/results"))
     a = ap.parse_args()
     if a.experiment == "replay" and a.worlds != "paper":
@@ -347,7 +348,9 @@ def main() -> None:
     everything: dict[str, list[dict[str, Any]]] = {}
     for label, name, path, _, rules in groups:
         runs = json.loads(path.read_text())
-        everything.setdefault(label, []).extend(runs)
+        # no_echo pairs treatments, not rules: each run is tagged with its treatment.
+        tagged = [{**r, "rule": name} for r in runs] if a.experiment == "no_echo" else runs
+        everything.setdefault(label, []).extend(tagged)
         if a.experiment == "replay":
             rows += [(label, rule, pooled([r for r in runs if r["rule"] == rule]))
                      for rule in rules]
@@ -364,12 +367,15 @@ def main() -> None:
           f"mean ± half-width of the 95% t interval over the runs; computed in "
           f"{computed:.0f} s wall clock on a shared 2-core machine (0: read from --out)")
     rules = a.rules.split(",")
-    if a.experiment != "no_echo" and a.paired and a.paired in rules:
+    if a.experiment == "no_echo" and a.paired:
+        # The treatments against the paper's, run by run (same world, same seed, DSmH).
+        a.paired, rules = "paper", a.treatments.split(",")
+    if a.paired and a.paired in rules:
         prows = [(label, f"{a.paired} − {other}", paired(runs, a.paired, other))
                  for label, runs in everything.items() for other in rules if other != a.paired]
         print()
         print(table(prows, ("scenario", "difference")))
-        print(f"\n{a.paired} minus each rule, paired by world and seed: mean ± half-width of "
+        print(f"\n{a.paired} minus each other, paired by world and seed: mean ± half-width of "
               "the 95% t interval of the differences (an interval that holds 0: within noise)")
         print()
         print(verdicts(prows))
