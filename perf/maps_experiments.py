@@ -379,7 +379,7 @@ def main() -> None:
               "the 95% t interval of the differences (an interval that holds 0: within noise)")
         print()
         print(verdicts(prows))
-        print(f"\nrows (scenario x cell) where {a.paired} is better / worse than the rule, or "
+        print(f"\nrows (scenario x cell) where {a.paired} is better / worse than the other, or "
               "within noise, by the paired interval above")
 
 
