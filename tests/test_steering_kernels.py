@@ -200,6 +200,31 @@ def test_echo_free_distance_equals_the_numpy_twin() -> None:
             ref_echo_free_distance(obs, dirs, half_w))
 
 
+def test_echo_blocked_is_the_free_distance_within_reach() -> None:
+    """``echo_blocked`` skips far points: its answer must still be the free distance's, also
+    for points on the corridor's edge and at the reach (made to lie there below)."""
+    rng = np.random.default_rng(12)
+    answers = set()
+    for _ in range(CASES):
+        obs = random_obs(rng)
+        dirs = random_dirs(rng)
+        half_w = float(rng.uniform(0.0, 0.8))
+        reach = float(rng.choice([pioneer.FRONT_M + 0.22, rng.uniform(0.0, 3.0)]))
+        pts = np.asarray(obs.echo_points, dtype=np.float64)
+        if rng.random() < 0.5 and len(pts) and len(dirs):  # points at the edges
+            k = len(pts) // 2
+            d = dirs[rng.integers(0, len(dirs), k)]
+            along = reach * rng.choice([1.0, 1.0 - 1e-12, 1.0 + 1e-12], k)
+            lat = half_w * rng.choice([-1.0, 1.0, 1.0 - 1e-12, 1.0 + 1e-12], k)
+            pts[:k, 0] = obs.x_m + np.cos(d) * along - np.sin(d) * lat
+            pts[:k, 1] = obs.y_m + np.sin(d) * along + np.cos(d) * lat
+        want = ref_echo_free_distance(obs, dirs, half_w) <= reach
+        got = steering.echo_blocked(obs, dirs, half_w, reach)
+        assert got.dtype == np.bool_ and np.array_equal(got, want)
+        answers.update(want.tolist())
+    assert answers == {True, False}
+
+
 def test_mean_along_equals_the_numpy_twin() -> None:
     rng = np.random.default_rng(3)
     for _ in range(CASES):

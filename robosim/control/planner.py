@@ -268,8 +268,8 @@ class Planner:
         body-wide check against it blocks every direction along a maze's corridor)."""
         p = self.p
         half_w = pioneer.HALF_WIDTH_M + p.clearance_m
-        echo_ok = steering.echo_free_distance(obs, self.dirs, half_w) > (
-            pioneer.FRONT_M + p.clearance_m + 0.1)
+        echo_ok = ~steering.echo_blocked(obs, self.dirs, half_w,
+                                         pioneer.FRONT_M + p.clearance_m + 0.1)
         check = min(p.lookahead_m, max(obs.grid.cell_size_m, CHECK_M))
         free = steering.grid_free_length(obs, self.dirs, check, 0.0)
         dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)

@@ -108,6 +108,51 @@ def _echo_free(x, y, pts, c, s, half_w, out):  # pragma: no cover - numba
             out[i] = min(out[i], v)
 
 
+def echo_blocked(obs: Observation, directions_rad: np.ndarray, half_width_m: float,
+                 reach_m: float) -> np.ndarray:
+    """Per direction, whether a remembered echo lies inside the corridor of half width
+    ``half_width_m`` within ``reach_m`` (m, from the robot's centre) ahead: ``(n,)`` bool,
+    exactly ``echo_free_distance(obs, directions_rad, half_width_m) <= reach_m``.
+
+    Why apart from :func:`echo_free_distance`: the checks ask only this, and only points
+    within ``hypot(reach_m, half_width_m)`` of the robot can answer it; the memory holds about
+    1,400 points, and testing each against 72 directions was most of the planner's choice."""
+    dirs = np.asarray(directions_rad, dtype=np.float64).reshape(-1)
+    out = np.zeros(len(dirs), dtype=np.bool_)
+    _blocked_into(obs, np.cos(dirs), np.sin(dirs), half_width_m, reach_m, out)
+    return out
+
+
+def _blocked_into(obs: Observation, c: np.ndarray, s: np.ndarray, half_width_m: float,
+                  reach_m: float, out: np.ndarray) -> None:
+    """:func:`echo_blocked` for the directions of cosines ``c`` and sines ``s``, into ``out``
+    (``False`` filled by the caller)."""
+    pts = obs.echo_points
+    if pts.dtype != np.float64 or pts.ndim != 2:
+        pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    if len(pts):
+        _echo_within(float(obs.x_m), float(obs.y_m), pts, c, s, float(half_width_m),
+                     float(reach_m), out)
+
+
+@njit(cache=True)
+def _echo_within(x, y, pts, c, s, half_w, reach, out):  # pragma: no cover - numba
+    """The loop of :func:`echo_blocked`, into ``out``. A point in a corridor within ``reach``
+    lies within ``hypot(reach, half_w)`` of the robot (along and across are its coordinates in
+    the direction's frame): the others are skipped on a distance test, with a margin far above
+    the rounding of along and across, and the rest tested as :func:`_echo_free` tests them
+    (the same expressions), so the answer is ``_echo_free``'s, compared with ``reach``."""
+    r2 = (reach * reach + half_w * half_w) * (1.0 + 1e-9) + 1e-12
+    for k in range(pts.shape[0]):
+        dx, dy = pts[k, 0] - x, pts[k, 1] - y
+        if not dx * dx + dy * dy <= r2:
+            continue  # too far to matter, or NaN (a sonar without an echo)
+        for i in range(c.shape[0]):
+            along = c[i] * dx + s[i] * dy
+            if along > 0.0 and along <= reach and abs(-s[i] * dx + c[i] * dy) <= half_w:
+                out[i] = True
+
+
 @functools.lru_cache(maxsize=64)
 def _lateral(half_width_m: float, cell_size_m: float) -> np.ndarray:
     """The offsets (m) across a corridor at which :func:`grid_free_length` samples it: at most
@@ -364,9 +409,9 @@ def choose_direction(obs: Observation, score: np.ndarray, dirs: np.ndarray,
     c, s = np.cos(dirs), np.sin(dirs)
     free = np.empty(len(dirs))
     _free_into(obs, c, s, p.lookahead_m, half_w, free)
-    echo = np.full(len(dirs), np.inf)
-    _echo_into(obs, c, s, half_w, echo)
-    near_ok = echo > pioneer.FRONT_M + p.clearance_m + 0.1
+    near = np.zeros(len(dirs), dtype=np.bool_)
+    _blocked_into(obs, c, s, half_w, pioneer.FRONT_M + p.clearance_m + 0.1, near)
+    near_ok = ~near
     # Near the goal, no direction needs to be free beyond it.
     dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
     needs = np.array([min(need, dist_goal) - 1e-9 for need in
@@ -411,9 +456,9 @@ def target_done(obs: Observation, target: tuple[float, float], since_s: float,
     _free_into(obs, c, s, dist, half_w, out)
     if out[0] < dist - 1e-9:
         return True
-    out[0] = np.inf
-    _echo_into(obs, c, s, half_w, out)
-    return bool(out[0] <= pioneer.FRONT_M + p.clearance_m + 0.1)
+    near = np.zeros(1, dtype=np.bool_)
+    _blocked_into(obs, c, s, half_w, pioneer.FRONT_M + p.clearance_m + 0.1, near)
+    return bool(near[0])
 
 
 def candidate_directions(p: SteeringParams) -> np.ndarray:

@@ -1,0 +1,140 @@
+"""Where the planner's step goes: the CPU time of each part of a control step, per step, on
+``perf/bench_control.py``'s worlds at 0.2 m cells (its room, and Moving AI's maze-32-32-4 deep
+problem 0 when the data set is found), with how much of the field each step's repair sets again.
+
+    python perf/profile_planner.py [--steps N] [--movingai DIR]
+
+Each part is timed by a wrapper (``time.process_time`` before and after; the wrappers cost about
+a microsecond a call, so the parts add up to a little more than the step). The parts nest:
+``Planner.field`` holds ``stage_field`` and the memory's updates, ``stage_field`` holds
+``traversal_cost`` and the field's repair (``CostToGo``). The last lines count the field's
+cells the repairs set again per step, and, of the cells whose value changed, those within the
+robot's own value plus 3 m of travel (the values the steering reads) and those beyond.
+
+This is a profile, not a benchmark: compare the parts with each other and with the step, not
+with another run's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_control import MOVINGAI, maze_world, room_world, with_controller  # noqa: E402
+
+from robosim import control, sim  # noqa: E402
+from robosim.control import field as field_mod  # noqa: E402
+from robosim.control import planner as planner_mod  # noqa: E402
+from robosim.control import planner_field, planner_memory  # noqa: E402
+from robosim.control.planner_memory import clip_cell  # noqa: E402
+
+#: (owner, attribute, label) of the parts timed; ``owner`` a class or module.
+PARTS = [
+    (sim.Simulation, "advance", "the whole step"),
+    (sim.Simulation, "sense", "  sensing + fusion"),
+    (planner_mod.Planner, "__call__", "  the planner"),
+    (planner_mod.Planner, "field", "    Planner.field"),
+    (planner_mod, "stage_field", "      stage_field"),
+    (planner_field, "traversal_cost", "        traversal_cost"),
+    (field_mod.CostToGo, "__call__", "        the field's repair (CostToGo)"),
+    (planner_memory.CellMemory, "update_confirmed", "      memory: update_confirmed"),
+    (planner_memory.CellMemory, "update_carved", "      memory: update_carved"),
+    (planner_memory.CellMemory, "echo_cells", "      memory: echo_cells"),
+    (planner_memory.CellMemory, "update_held", "      memory: update_held"),
+    (planner_memory.CellMemory, "update_visited", "      memory: update_visited"),
+    (planner_mod.Planner, "choose", "    Planner.choose"),
+    (planner_mod.Planner, "progress", "    Planner.progress"),
+    (planner_mod.Planner, "_empty_ahead", "    Planner._empty_ahead"),
+    (planner_mod.steering, "drive_toward", "    steering.drive_toward"),
+]
+
+
+def timed(acc: collections.Counter, label: str, f: Callable) -> Callable:
+    def wrapper(*args, **kwargs):
+        t0 = time.process_time()
+        try:
+            return f(*args, **kwargs)
+        finally:
+            acc[label] += time.process_time() - t0
+    return wrapper
+
+
+def profile(make: Callable[[], sim.Simulation], steps: int) -> tuple[dict, dict]:
+    """Per-part CPU seconds per step, and the repair's counts per step, over ``steps`` steps
+    (a run that ends is followed by a new one)."""
+    acc: collections.Counter = collections.Counter()
+    saved = [(owner, name, getattr(owner, name)) for owner, name, _ in PARTS]
+    s = make()
+    for _ in range(20):  # compiled code loaded
+        s.advance()
+    for owner, name, label in PARTS:
+        setattr(owner, name, timed(acc, label, getattr(owner, name)))
+    counts = collections.Counter()
+    try:
+        done, s, prev = 0, make(), None
+        while done < steps:
+            if s.outcome is not None:
+                counts += _repair_counts(s)
+                s, prev = make(), None
+            s.advance()
+            done += 1
+            f = getattr(s.controller, "_field", None)
+            if f is not None and prev is not None and prev.shape == f.shape:
+                rc = clip_cell(s.grid, *s.pose[:2])
+                limit = f[rc] + 3.0 / s.grid.cell_size_m
+                changed = f != prev
+                low = np.fmin(f, prev)
+                counts["near"] += int((changed & (low <= limit)).sum())
+                counts["far"] += int((changed & ~(low <= limit)).sum())
+            prev = None if f is None else f.copy()
+        counts += _repair_counts(s)
+    finally:
+        for owner, name, f in saved:
+            setattr(owner, name, f)
+    return ({label: acc[label] / steps for _, _, label in PARTS},
+            {k: v / steps for k, v in counts.items()})
+
+
+def _repair_counts(s: sim.Simulation) -> collections.Counter:
+    f = getattr(s.controller, "fields", None)
+    if f is None:
+        return collections.Counter()
+    return collections.Counter({"repaired": f.repaired_cells, "repairs": f.repairs,
+                                "full": f.full})
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=2000, help="control steps per world (2000)")
+    ap.add_argument("--movingai", type=Path, default=MOVINGAI,
+                    help="the Moving AI data set's folder (maps/, scen/)")
+    args = ap.parse_args()
+    worlds = [("room 0.2 m", room_world(0.2))]
+    maze = maze_world(args.movingai, "planner")
+    if maze is None:
+        print(f"(maze skipped: no maze-32-32-4 in {args.movingai})")
+    else:
+        worlds.append(("maze 0.2 m", maze))
+    for name, world in worlds:
+        reactive = profile(lambda w=world: sim.Simulation(w, controller=control.make("reactive")),
+                           args.steps)[0]["the whole step"]
+        parts, counts = profile(with_controller(world, "planner"), args.steps)
+        print(f"{name}, grid {sim.Simulation(world).grid.shape}: CPU us per step")
+        for label, v in parts.items():
+            print(f"  {label:44s} {v * 1e6:8.1f}")
+        print(f"  {'the reactive step, for comparison':44s} {reactive * 1e6:8.1f}")
+        print(f"  field cells set again by the repairs        {counts.get('repaired', 0):8.0f}"
+              f"  (fields computed afresh in all: {counts.get('full', 0) * args.steps:.0f})")
+        print(f"  field cells changed, within robot + 3 m     {counts.get('near', 0):8.0f}")
+        print(f"  field cells changed, beyond                 {counts.get('far', 0):8.0f}")
+
+
+if __name__ == "__main__":
+    main()
