@@ -88,3 +88,45 @@ def test_no_scheduler_or_no_dask_is_exit_2_before_anything_runs(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)
     with pytest.raises(UsageError, match=r"needs Dask: pip install 'robosim-dsmt\[dask\]'"):
         runner.connect_dask("tcp://127.0.0.1:9")
+
+
+def test_task_sizes_follow_the_jobs_durations_and_shrink_at_the_end():
+    size = runner.dask_chunk_size
+    assert size(None, 100, 2) == 1  # no duration known yet
+    assert size(0.1, 1000, 2, task_s=2.0) == 20  # about task_s of jobs
+    assert size(0.001, 10_000, 2, task_s=2.0) == runner.DASK_MAX_CHUNK
+    assert size(5.0, 1000, 2, task_s=2.0) == 1  # a job longer than task_s: alone
+    # The tail: never more than a quarter of what is left with 2 threads, so no worker is
+    # left with a long last task while the other has nothing.
+    assert size(0.1, 18, 2, task_s=2.0) == 5
+    assert size(0.1, 3, 2, task_s=2.0) == 1
+    assert size(0.1, 0, 2) == 1
+
+
+class _Spy:
+    """A client that records the jobs of each task submitted."""
+
+    def __init__(self, client) -> None:
+        self.client, self.chunks = client, []
+
+    def __getattr__(self, name):
+        return getattr(self.client, name)
+
+    def submit(self, fn, chunk, **kw):
+        self.chunks.append([j.key for j in chunk])
+        return self.client.submit(fn, chunk, **kw)
+
+
+def test_only_the_first_two_tasks_per_thread_are_single_jobs(cluster, tmp_path):
+    from robosim.experiments.spec import load_sweep
+
+    tiny_worlds(tmp_path, 2)
+    sweep = load_sweep(write_spec(tmp_path / "s.yaml",
+                                  "worlds: ['tiny*.yaml']\nseeds: '0-9'\n"))
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        spy = _Spy(client)
+        got = [o.key for o in runner.dask_outcomes(sweep.jobs, spy)]
+    assert sorted(got) == sorted(j.key for j in sweep.jobs)  # each job once
+    assert [len(c) for c in spy.chunks[:4]] == [1, 1, 1, 1]  # 2 workers x 1 thread x 2
+    assert max(len(c) for c in spy.chunks) > 1 and len(spy.chunks) < len(sweep.jobs)
+    assert len(spy.chunks[-1]) == 1  # the sweep's end: small tasks

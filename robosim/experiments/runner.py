@@ -10,7 +10,8 @@ the job's own failure: an exception becomes a ``failed`` outcome with its error.
   memory, a crash in compiled code) is replaced and its job given again; a job in flight at two
   deaths is recorded as failed, so that a job that kills its worker cannot stop the sweep;
 - Dask (:func:`dask_outcomes`): the jobs go to a ``dask.distributed`` scheduler, a bounded number
-  of tasks at a time, each task a few jobs once their duration is known (:data:`DASK_TASK_S`);
+  of tasks at a time, each task a few jobs once their duration is known (:data:`DASK_TASK_S`,
+  smaller as the sweep ends: :func:`dask_chunk_size`);
   Dask itself reruns a task whose worker died (up to its ``allowed-failures``).
 
 Only this process writes the store, one transaction per outcome (:mod:`.store`): a row is either
@@ -308,40 +309,65 @@ def execute_jobs(jobs: Sequence[SweepJob]) -> list[JobOutcome]:
 
 
 #: A Dask task holds jobs for about this many seconds (of the jobs' own wall time so far).
-#: Every task costs the scheduler and the coordinator a few milliseconds of CPU whatever it
-#: holds (measured: about 3 ms each on a loaded 2-core machine, perf/bench_sweep.py); jobs of a
-#: tenth of a second one to a task would make them the bottleneck long before 100 workers.
+#: Every task costs the scheduler, the coordinator and the worker's event loop a few
+#: milliseconds of CPU whatever it holds (perf/bench_sweep.py measures them per process); jobs
+#: of a tenth of a second one to a task would make them the bottleneck long before 100 workers.
 DASK_TASK_S = 2.0
 #: The most jobs in one Dask task (a worker's death reruns them all).
 DASK_MAX_CHUNK = 32
+#: Task sizes follow the median wall time of this many of the latest jobs: a cold worker's
+#: first job (imports, compiled kernels loaded: a second or more) does not shrink the tasks
+#: after it, as a mean over all jobs would.
+DASK_RECENT_JOBS = 64
+
+
+def dask_chunk_size(job_s: float | None, todo: int, threads: int, *,
+                    task_s: float = DASK_TASK_S) -> int:
+    """How many jobs the next Dask task holds: as many as take about ``task_s`` seconds at
+    ``job_s`` seconds a job (``None``: not known yet, one job), never more than
+    :data:`DASK_MAX_CHUNK`, and never more than ``todo / (2 * threads)`` (rounded up) of the
+    ``todo`` jobs not yet submitted. The last bound is guided self-scheduling: the tasks
+    shrink as the sweep ends, so that no worker runs a long last task while the others have
+    nothing left (with 2 workers and 22 jobs of 0.1 s, one task of 20 would leave one worker
+    alone for 2 s at the end)."""
+    if job_s is None or todo <= 0:
+        return 1
+    by_time = int(task_s / job_s) if job_s > 0 else DASK_MAX_CHUNK
+    by_tail = -(-todo // (2 * max(1, threads)))
+    return max(1, min(DASK_MAX_CHUNK, by_time, by_tail))
 
 
 def dask_outcomes(jobs: Sequence[SweepJob], client, *, in_flight: int | None = None,
                   task_s: float = DASK_TASK_S) -> Iterator[JobOutcome]:
     """Each job's outcome as its task completes on the cluster of ``client``.
 
-    The first tasks hold one job each; then each task holds as many as take about ``task_s``
-    seconds by the mean wall time of the jobs done so far (at most :data:`DASK_MAX_CHUNK`).
-    At most ``in_flight`` tasks are submitted at a time (default: two per worker thread, at
-    least 16), so that the scheduler holds a window of the sweep, not all of it. A task's key
-    is a hash of its jobs' keys: a second coordinator of the same sweep attaches to the same
-    tasks instead of doubling them. Dask reruns a task whose worker died (its
+    Until a job's duration is known, two single-job tasks per worker thread are submitted
+    (every worker busy, one task queued behind it); from the first outcome on, the window is
+    filled up to ``in_flight`` tasks (default: two per worker thread, at least 16), each of
+    :func:`dask_chunk_size` jobs by the median wall time of the latest jobs. The scheduler
+    thus holds a window of the sweep, not all of it, and a short sweep is not all single-job
+    tasks. A task's key is a hash of its jobs' keys: the same chunk of the same sweep is one
+    task, so a second coordinator started with the same sweep attaches to the first one's
+    single-job tasks (later chunks depend on measured durations and may differ: the store
+    then keeps the first ``ok`` row). Dask reruns a task whose worker died (its
     ``allowed-failures`` times); after that, its jobs are recorded as failed."""
     import hashlib
+    import statistics
 
     from distributed import as_completed
 
+    threads = max(1, sum(client.nthreads().values()))
     if in_flight is None:
-        threads = sum(client.nthreads().values())
         in_flight = max(16, 2 * threads)
+    probes = min(in_flight, 2 * threads)
     todo = deque(jobs)
     pending: dict[str, list[SweepJob]] = {}
     ac = as_completed(loop=client.loop)  # not the default client: set_as_default=False
-    done_s, done_n = 0.0, 0
+    recent: deque[float] = deque(maxlen=DASK_RECENT_JOBS)
 
     def submit() -> None:
-        mean_s = done_s / done_n if done_n else math.inf
-        n = max(1, min(DASK_MAX_CHUNK, int(task_s / mean_s) if mean_s > 0 else DASK_MAX_CHUNK))
+        job_s = statistics.median(recent) if recent else None
+        n = dask_chunk_size(job_s, len(todo), threads, task_s=task_s)
         chunk = [todo.popleft() for _ in range(min(n, len(todo)))]
         digest = hashlib.sha256("".join(j.key for j in chunk).encode()).hexdigest()
         fut = client.submit(execute_jobs, chunk, key=f"robosim-jobs-{digest}", pure=False)
@@ -349,7 +375,7 @@ def dask_outcomes(jobs: Sequence[SweepJob], client, *, in_flight: int | None = N
         ac.add(fut)
 
     try:
-        while todo and len(pending) < in_flight:
+        while todo and len(pending) < probes:
             submit()
         for fut in ac:
             chunk = pending.pop(fut.key)
@@ -359,10 +385,10 @@ def dask_outcomes(jobs: Sequence[SweepJob], client, *, in_flight: int | None = N
                 outcomes = [_lost(j, f"{type(exc).__name__}: {exc}") for j in chunk]
             fut.release()
             for o in outcomes:
-                done_s += o.wall_s
-                done_n += 1
+                if o.status == OK:  # a lost job's zero seconds say nothing of the others
+                    recent.append(o.wall_s)
                 yield o
-            if todo:
+            while todo and len(pending) < (in_flight if recent else probes):
                 submit()
     finally:
         for fut in list(getattr(ac, "futures", ())):
