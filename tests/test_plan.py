@@ -699,3 +699,41 @@ def test_an_echo_from_a_wall_on_a_cell_boundary_confirms_the_wall_cell():
     assert planner.memory.confirmed[wall_cell]
     assert not planner.memory.confirmed[in_front]
     assert not planner.memory.unconfirmed(grid.decisions())[wall_cell]
+
+
+
+def _door(gap_m: float, wall_x: float = 1.45) -> tuple[EvidenceGrid, np.ndarray]:
+    """A wall across x = ``wall_x`` with a door of ``gap_m`` centred on y = 2, on 0.2 m cells
+    (its cells leave two free cells, 1.8-2.2 m, whatever the gap), and the echo points its
+    jambs leave in the memory (every 2 cm along the wall)."""
+    h = gap_m / 2.0
+    grid = grid_with_walls(4.0, 4.0, 0.2, [((wall_x, 0.0), (wall_x, 1.7)),
+                                          ((wall_x, 2.3), (wall_x, 4.0))])
+    ys = np.arange(0.0, 4.0 + 1e-9, 0.02)
+    ys = ys[np.abs(ys - 2.0) >= h - 1e-9]
+    return grid, np.stack([np.full(len(ys), wall_x), ys], axis=1)
+
+
+def test_a_door_the_echoes_narrow_is_squeezed_through_only_down_the_field():
+    # The UoA lab's door: its jambs' echoes left 0.60 m, less than the body (0.38 m) and the
+    # clearance (2 x 0.12 m); every direction keeping the clearance led away, the robot spun.
+    def planned(gap_m: float, params: dict | None = None) -> tuple[Planner, float]:
+        grid, echoes = _door(gap_m)
+        obs = dataclasses.replace(observe(grid, 1.2, 2.0, 0.0, (3.5, 2.0)), echo_points=echoes)
+        planner = control.make("planner", params)
+        return planner, planner(obs).v_mps
+
+    planner, v = planned(0.60)
+    assert planner.squeezed and abs(planner.last_choice) <= math.radians(10.0)  # through it
+    assert v > 0.0  # and drives, with the squeezed clearance
+    # With no squeeze (squeeze_m = clearance_m) the choice is the old one: away from the door.
+    planner, v = planned(0.60, {"squeeze_m": 0.12})
+    assert not planner.squeezed and v == 0.0
+    assert planner.last_choice is None or math.cos(planner.last_choice) < 0.5
+    # Through a door too narrow even for the squeeze (0.38 + 2 x 0.04 m) it does not head.
+    planner, v = planned(0.44)
+    assert planner.last_choice is None or abs(planner.last_choice) > math.radians(25.0)
+    assert v == 0.0
+    # Where a direction keeping the clearance goes down the field, nothing changes.
+    planner, v = planned(0.66)
+    assert not planner.squeezed and abs(planner.last_choice) <= math.radians(10.0) and v > 0.0

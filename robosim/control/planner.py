@@ -53,6 +53,15 @@ CHECK_M = 0.3
 # --- the controller -----------------------------------------------------------------------------
 
 
+def descending(fall: np.ndarray) -> np.ndarray:
+    """Per candidate direction, whether it goes down the field: its ``fall``
+    (:meth:`Planner.progress`) is at least half the steepest (in open space, the directions within
+    60 degrees of the way down). Not merely > 0: near a wall's band the bilinear field falls by a
+    hair along directions that lead away (0.005-0.1 against 1.6 beside a door)."""
+    top = float(fall.max())
+    return fall >= 0.5 * top if top > 0.0 else np.zeros(fall.shape, dtype=bool)
+
+
 class _GridView:
     """An :class:`EvidenceGrid` read through other decisions (everything else delegated), so that
     the shared helpers of :mod:`robosim.control.steering` can be told to ignore some cells."""
@@ -157,6 +166,13 @@ class Planner:
         self.last_resort = False
         self.breach_m = math.nan  # while unreachable: the distance to the cheapest breach, m
         self.breach_inspected = True  # ... and whether it was looked at up close
+        #: Whether the last step's direction was allowed only at ``squeeze_m`` (see
+        #: :meth:`choose`), and how many steps so far were.
+        self.squeezed = False
+        self.squeezes = 0
+        # The steering's parameters with the squeezed clearance, for drive_toward's corridor.
+        self._p_squeeze = dataclasses.replace(
+            self.p, clearance_m=min(self.p.squeeze_m, self.p.clearance_m))
 
     # -- the field
     def field(self, obs: Observation) -> np.ndarray:
@@ -240,25 +256,44 @@ class Planner:
                 self._unreachable_since = None
             # Rays stop at obstacle cells: on the soft field they would cross a wall for free
             # and see the low values beyond it.
-            score = (p.w_cost * self.progress(obs, soft, self._dec == OBSTACLE)
-                     + self._empty_ahead(obs) + keep)
+            fall = self.progress(obs, soft, self._dec == OBSTACLE)
+            score = p.w_cost * fall + self._empty_ahead(obs) + keep
         else:
             self._unreachable_since = None
             if dist_goal <= 1.5 * cs and clear_line(field, grid, obs.x_m, obs.y_m, gx, gy):
+                fall = None
                 score = np.cos(self.dirs - goal_dir) + keep
             else:
-                score = p.w_cost * self.progress(obs, field) + self._empty_ahead(obs) + keep
-        best = self.choose(obs, score)
+                fall = self.progress(obs, field)
+                score = p.w_cost * fall + self._empty_ahead(obs) + keep
+        best = self.choose(obs, score, None if fall is None else descending(fall))
         self.last_choice = best
+        self.squeezes += self.squeezed
         if best is None:
             return steering.escape_turn(obs)
-        return steering.drive_toward(obs, best, p)
+        return steering.drive_toward(obs, best, self._p_squeeze if self.squeezed else p)
 
-    def choose(self, obs: Observation, score: np.ndarray) -> float | None:
+    def choose(self, obs: Observation, score: np.ndarray,
+               descends: np.ndarray | None = None) -> float | None:
         """The best-scoring candidate direction whose centre line is free of obstacle cells for
         the next :data:`CHECK_M` (at least a cell; half that if none is) and whose body-wide
         corridor (half the robot's width plus ``clearance_m``) holds no remembered echo within
         the front of the body plus ``clearance_m`` + 0.1 m; ``None`` when there is none.
+
+        With ``descends`` (per direction, whether it goes down the field, :func:`descending`):
+        when none of the directions allowed so goes down the field (or none is allowed), the
+        best-scoring descending direction the same checks allow with ``squeeze_m`` in place of
+        ``clearance_m``, if there is one (sets :attr:`squeezed`; the robot then drives with that
+        clearance too); else the choice as before: the squeeze never takes the robot nearer
+        echoes except down the field.
+
+        Why: the clearance is a margin kept where there is room, and the echoes narrow a door.
+        A 15-degree beam's echo is placed on its axis at the range of the nearest surface in the
+        beam, so the echoes of a door's jambs from beams that only graze them lie up to
+        ``range * sin 7.5°`` inside the opening: in the UoA lab's 0.745 m door they lay up to
+        0.1 m inside, the echo-free gap was 0.60-0.62 m, and 0.38 m of body with 0.12 m of
+        clearance a side needs 0.62 m. Every direction keeping the clearance led away from the
+        door, and the robot turned on the spot until the run stalled.
 
         This is :func:`robosim.control.steering.choose_direction` with two differences, both
         because the field already routes round every obstacle cell: only the next stretch is checked
@@ -267,16 +302,36 @@ class Planner:
         kept clear by the echoes (a coarse cell holding a wall is far wider than the wall: a
         body-wide check against it blocks every direction along a maze's corridor)."""
         p = self.p
-        half_w = pioneer.HALF_WIDTH_M + p.clearance_m
-        echo_ok = steering.echo_free_distance(obs, self.dirs, half_w) > (
-            pioneer.FRONT_M + p.clearance_m + 0.1)
+        self.squeezed = False
         check = min(p.lookahead_m, max(obs.grid.cell_size_m, CHECK_M))
         free = steering.grid_free_length(obs, self.dirs, check, 0.0)
         dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
+        best = self._allowed(obs, score, p.clearance_m, free, check, dist_goal)
+        if (descends is not None and p.squeeze_m < p.clearance_m
+                and (best is None or not best[1][descends].any())):
+            # Nothing keeping the clearance goes down the field: squeeze, if that does.
+            squeezed = self._allowed(obs, score, p.squeeze_m, free, check, dist_goal, descends)
+            if squeezed is not None:
+                self.squeezed = True
+                return float(self.dirs[squeezed[0]])
+        return None if best is None else float(self.dirs[best[0]])
+
+    def _allowed(self, obs: Observation, score: np.ndarray, clearance_m: float, free: np.ndarray,
+                 check: float, dist_goal: float, among: np.ndarray | None = None
+                 ) -> tuple[int, np.ndarray] | None:
+        """For :meth:`choose`: the index of the best-scoring direction (among those where
+        ``among``) whose corridor holds no echo for ``clearance_m`` and whose centre line is
+        ``free`` for ``check`` m (or half that when none is), and the directions so allowed;
+        ``None`` when there is none."""
+        half_w = pioneer.HALF_WIDTH_M + clearance_m
+        echo_ok = steering.echo_free_distance(obs, self.dirs, half_w) > (
+            pioneer.FRONT_M + clearance_m + 0.1)
+        if among is not None:
+            echo_ok &= among
         for need in (check, check / 2.0):
             ok = echo_ok & (free >= min(need, dist_goal) - 1e-9)
             if ok.any():
-                return float(self.dirs[np.argmax(np.where(ok, score, -np.inf))])
+                return int(np.argmax(np.where(ok, score, -np.inf))), ok
         return None
 
     def progress(self, obs: Observation, field: np.ndarray | None = None,

@@ -40,7 +40,11 @@ class PlannerParams(SteeringParams):
     echo within this distance of the robot, metres, are planned as obstacles whatever they were
     decided (0 turns this off); ``field_lookahead_m``: how far along each candidate direction the
     field is read, metres (short, so that the robot follows the field's slope, which keeps it off
-    walls and at speed, rather than the longest straight run).
+    walls and at speed, rather than the longest straight run); ``squeeze_m``: the gap, metres,
+    kept on each side of the body to remembered echoes when no direction that keeps
+    ``clearance_m`` goes down the field (a door the sonars narrow: see
+    :meth:`~robosim.control.planner.Planner.choose`; a value above ``clearance_m`` acts as
+    ``clearance_m``).
 
     ``brake_mps2`` (0.5 m/s², half the Pioneer's acceleration limit, where ``reactive`` keeps the
     paper-era linear ``slow_m`` ramp): the robot drives near an echo ahead no faster than it can
@@ -65,6 +69,10 @@ class PlannerParams(SteeringParams):
     confirm_m: float = 2.0
     unconfirmed_cost: float = 20.0
     inspect_m: float = 1.0
+    #: Four times the range noise's standard deviation (1 cm): an echo point lies on its beam's
+    #: axis at the range of the nearest surface in the beam, in free space at or before that
+    #: surface, so the margin is for the noise, not for the beam's width.
+    squeeze_m: float = 0.04
 
     def __post_init__(self) -> None:
         super().__post_init__()
