@@ -4,12 +4,20 @@ shortest path, and the wall-clock time.
 
     python perf/bench_buildings.py [--stage DIR] [--controller NAME] [--cell-size M]
                                    [--seed N] [--cases A,B] [--png-dir DIR]
+                                   [--map-png DIR] [--explorer]
 
 DIR is Stage's ``worlds`` folder (default ``../shared/datasets/stage/worlds`` beside the
 repository). Without ``--cell-size`` each world keeps its own grid (the default, 0.8 m). The
 shortest path is measured on the raster of :mod:`robosim.world.reach` (0.1 m cells, walls grown
 by the robot's half-width): a lower bound for a robot that knows the map. The time limit is the
 Stage loader's: four times the shortest path's driving time plus a minute, at least 300 s.
+
+``--explorer`` adds the path of the idealised explorer of :mod:`robosim.benchmarks.explorer` on
+the same raster (the cells a robot's centre may occupy; sight 5 m, the sonars' range, all
+round, without noise): what knowing nothing of the plan costs an explorer with perfect sensing.
+``--map-png DIR`` writes a small picture of each run: the robot's own evidence grid at the end
+(its decisions) and its path, without the plan's true walls (Stage's bitmaps are GPL-2.0; the
+picture is robosim's output, what the robot mapped).
 """
 
 from __future__ import annotations
@@ -21,9 +29,13 @@ import operator
 import time
 from pathlib import Path
 
-from robosim.sim.simulation import run
+import numpy as np
+
+from robosim import pioneer
+from robosim.benchmarks.explorer import explorer_length
+from robosim.sim.simulation import Simulation, run
 from robosim.world.loading import load_stage_world
-from robosim.world.reach import reach_from
+from robosim.world.reach import REACH_STEP_M, closed_raster, reach_from
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_STAGE = HERE.parent.parent / "shared" / "datasets" / "stage" / "worlds"
@@ -48,6 +60,51 @@ CASES: dict[str, tuple[str, tuple[float, float, float] | None, tuple[float, floa
 }
 
 
+def explorer_m(placed, reach, start_xy: tuple[float, float],
+               goal_xy: tuple[float, float]) -> float:
+    """The idealised explorer's path (metres) from start to goal on ``reach``'s raster: the
+    cells the robot's centre may occupy, sight :data:`robosim.pioneer.SONAR_MAX_RANGE_M`."""
+    closed = closed_raster(placed)
+    s, g = reach.cell_of(*start_xy), reach.cell_of(*goal_xy)
+    closed[s] = closed[g] = False  # as reach_from opens the start's cell
+    cells = explorer_length(closed, s, g, range_cells=pioneer.SONAR_MAX_RANGE_M / REACH_STEP_M)
+    return cells * REACH_STEP_M
+
+
+def map_png(sim: Simulation, path, title: str) -> None:
+    """A small PNG of the robot's evidence grid at the end of a run (obstacle dark, unknown grey,
+    empty white) with its path, start and goal; no true walls."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from robosim.evidence.base import EMPTY, OBSTACLE
+
+    g = sim.grid
+    dec = g.decisions()
+    img = np.full(dec.shape, 0.75)
+    img[dec == EMPTY] = 1.0
+    img[dec == OBSTACLE] = 0.1
+    x0, y0 = g.x_min_m, g.y_min_m
+    x1, y1 = x0 + dec.shape[1] * g.cell_size_m, y0 + dec.shape[0] * g.cell_size_m
+    aspect = (y1 - y0) / (x1 - x0)
+    w_in = 4.0
+    fig, ax = plt.subplots(figsize=(w_in, max(1.6, min(8.0, w_in * aspect)) + 0.5), dpi=100)
+    ax.imshow(img, origin="lower", cmap="gray", vmin=0, vmax=1, extent=(x0, x1, y0, y1),
+              interpolation="nearest")
+    tr = sim.trace
+    ax.plot(tr[:, 0], tr[:, 1], color="tab:blue", lw=1.2)
+    ax.plot(*sim.world.start_pose[:2], "o", color="tab:green", ms=5)
+    ax.plot(*sim.world.goal_xy, "*", color="tab:red", ms=9)
+    ax.set_title(title, fontsize=8)
+    ax.tick_params(labelsize=6)
+    ax.set_xlabel("x (m)", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stage", type=Path, default=DEFAULT_STAGE, help="Stage's worlds folder")
@@ -57,6 +114,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cases", help=f"comma-separated, of: {', '.join(CASES)} (default: all)")
     ap.add_argument("--png-dir", type=Path, help="write a PNG of each run's last frame here")
+    ap.add_argument("--map-png", type=Path, metavar="DIR",
+                    help="write a small PNG of each run's evidence grid and path here")
+    ap.add_argument("--explorer", action="store_true",
+                    help="also the idealised explorer's path (robosim.benchmarks.explorer)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     names = a.cases.split(",") if a.cases else list(CASES)
@@ -67,7 +128,8 @@ def main() -> None:
         world = world.with_overrides(controller=a.controller, cell_size=a.cell_size,
                                      seed=a.seed)
         placed = world._geometry()[2]
-        shortest = reach_from(placed, world.start_pose[:2]).length_to(*world.goal_xy)
+        reach = reach_from(placed, world.start_pose[:2])
+        shortest = reach.length_to(*world.goal_xy)
         t0 = time.perf_counter()
         if a.png_dir is not None:
             from robosim.viz.renderer import Renderer
@@ -79,13 +141,26 @@ def main() -> None:
             with Recording(png=a.png_dir / f"{name}.png", progress=False) as rec:
                 r = run(world, on_step=functools.partial(operator.setitem, last, 0))
                 rec.final(renderer.draw(last[0]))  # the simulation, in its last state
+        elif a.map_png is not None:
+            a.map_png.mkdir(parents=True, exist_ok=True)
+            end: list = [None]
+            r = run(world, on_step=functools.partial(operator.setitem, end, 0))
         else:
             r = run(world)
         wall_s = time.perf_counter() - t0
+        if a.map_png is not None and a.png_dir is None:
+            map_png(end[0], a.map_png / f"{name}.png",
+                    f"{name} ({file}): {r.outcome} in {r.sim_time_s:.1f} s, {r.path_length_m:.1f} m"
+                    f" ({r.controller}, seed {r.seed})")
+        explorer = explorer_m(placed, reach, world.start_pose[:2], world.goal_xy) if (
+            a.explorer) else None
         row = {"case": name, "world": file, "outcome": r.outcome, "success": r.success,
                "sim_time_s": round(r.sim_time_s, 1), "max_time_s": world.limits.max_time,
                "path_m": round(r.path_length_m, 1), "shortest_m": round(shortest, 1),
                "path_ratio": round(r.path_length_m / shortest, 2) if r.success else None,
+               "explorer_m": None if explorer is None else round(explorer, 1),
+               "vs_explorer": (round(r.path_length_m / explorer, 2)
+                               if r.success and explorer else None),
                "collisions": len(r.collisions), "wall_s": round(wall_s, 1),
                "steps_per_s": round(r.steps / wall_s), "cell_size_m": r.cell_size_m,
                "controller": r.controller, "seed": r.seed, "reason": r.reason}
@@ -94,6 +169,8 @@ def main() -> None:
             print(f"{name:<14} {r.outcome:<9} t {r.sim_time_s:6.1f} s of {world.limits.max_time:g}"
                   f"  path {r.path_length_m:6.1f} m (shortest {shortest:5.1f} m"
                   + (f", x{r.path_length_m / shortest:.2f})" if r.success else ")")
+                  + ("" if explorer is None else f" explorer {explorer:5.1f} m"
+                     + (f" (x{r.path_length_m / explorer:.2f})" if r.success else ""))
                   + f"  collisions {len(r.collisions)}  wall {wall_s:6.1f} s "
                   f"({r.steps / wall_s:.0f} steps/s)  cells {r.cell_size_m:g} m", flush=True)
     if a.json:

@@ -22,7 +22,7 @@ from robosim import pioneer
 from robosim.control.field import cost_to_go, disc_offsets, inflate_blocked, inflate_cells_for
 from robosim.world.maps import PlacedMap
 
-__all__ = ["REACH_STEP_M", "Reach", "reach_from"]
+__all__ = ["REACH_STEP_M", "Reach", "closed_raster", "reach_from"]
 
 #: The raster's cell, metres: a tenth of a metre is finer than a door's margin (a 0.9 m door
 #: leaves 0.52 m for the 0.38 m robot) and coarse enough for a 140 x 60 m hospital (0.84 M cells).
@@ -97,6 +97,22 @@ def _raster(placed: PlacedMap, step_m: float) -> np.ndarray:
     return out
 
 
+def closed_raster(placed: PlacedMap, *, step_m: float = REACH_STEP_M,
+                  half_width_m: float = pioneer.HALF_WIDTH_M,
+                  blocked: np.ndarray | None = None) -> np.ndarray:
+    """``(ny, nx)`` bool, row 0 at the map's top: the raster's cells of ``step_m`` that the
+    centre of a robot of half-width ``half_width_m`` cannot occupy (the blocked cells, and the
+    map's edge, grown by the half-width; see the module's docstring). ``blocked``: the raster
+    itself, if already made."""
+    blocked = _raster(placed, step_m) if blocked is None else blocked
+    ny, nx = blocked.shape
+    # A ring of blocked cells round the map: its edge is a wall (the arena's border, or the
+    # end of what is known of the building).
+    ring = np.ones((ny + 2, nx + 2), dtype=bool)
+    ring[1:-1, 1:-1] = blocked
+    return inflate_blocked(ring, disc_offsets(inflate_cells_for(half_width_m, step_m)))[1:-1, 1:-1]
+
+
 def reach_from(placed: PlacedMap, start_xy: tuple[float, float], *,
                step_m: float = REACH_STEP_M,
                half_width_m: float = pioneer.HALF_WIDTH_M) -> Reach:
@@ -105,12 +121,10 @@ def reach_from(placed: PlacedMap, start_xy: tuple[float, float], *,
     and the open cells round it within the growth, are opened if the growth closed them."""
     blocked = _raster(placed, step_m)
     ny, nx = blocked.shape
-    # A ring of blocked cells round the map: its edge is a wall (the arena's border, or the
-    # end of what is known of the building).
     ring = np.ones((ny + 2, nx + 2), dtype=bool)
     ring[1:-1, 1:-1] = blocked
     grow = disc_offsets(inflate_cells_for(half_width_m, step_m))
-    closed = inflate_blocked(ring, grow)[1:-1, 1:-1]
+    closed = closed_raster(placed, step_m=step_m, half_width_m=half_width_m, blocked=blocked)
     turn = disc_offsets(inflate_cells_for(pioneer.FOOTPRINT_RADIUS_M + TURN_MARGIN_M, step_m))
     roomy = ~inflate_blocked(ring, turn)[1:-1, 1:-1]
     cost = np.where(closed, np.inf, 1.0)
