@@ -717,12 +717,20 @@ def _door(gap_m: float, wall_x: float = 1.45) -> tuple[EvidenceGrid, np.ndarray]
 def test_a_door_the_echoes_narrow_is_squeezed_through_only_down_the_field():
     # The UoA lab's door: its jambs' echoes left 0.60 m, less than the body (0.38 m) and the
     # clearance (2 x 0.12 m); every direction keeping the clearance led away, the robot spun.
-    def planned(gap_m: float, params: dict | None = None) -> tuple[Planner, float]:
+    def planned(gap_m: float, params: dict | None = None,
+                steps: int = 11) -> tuple[Planner, float]:
+        # The same observation for ``steps`` steps of 0.1 s: the robot held before the door.
         grid, echoes = _door(gap_m)
         obs = dataclasses.replace(observe(grid, 1.2, 2.0, 0.0, (3.5, 2.0)), echo_points=echoes)
         planner = control.make("planner", params)
-        return planner, planner(obs).v_mps
+        for k in range(steps):
+            v = planner(dataclasses.replace(obs, time_s=0.1 * k)).v_mps
+        return planner, v
 
+    # Not at once: a corner is turned within squeeze_after_s (1 s) ...
+    planner, v = planned(0.60, steps=10)
+    assert not planner.squeezed and v == 0.0
+    # ... but once the clearance has blocked every way down the field for that long.
     planner, v = planned(0.60)
     assert planner.squeezed and abs(planner.last_choice) <= math.radians(10.0)  # through it
     assert v > 0.0  # and drives, with the squeezed clearance

@@ -170,6 +170,7 @@ class Planner:
         #: :meth:`choose`), and how many steps so far were.
         self.squeezed = False
         self.squeezes = 0
+        self._blocked_since: float | None = None  # since when the clearance blocks every descent
         # The steering's parameters with the squeezed clearance, for drive_toward's corridor.
         self._p_squeeze = dataclasses.replace(
             self.p, clearance_m=min(self.p.squeeze_m, self.p.clearance_m))
@@ -284,14 +285,15 @@ class Planner:
         when none of the directions allowed so goes down the field (or none is allowed), the
         best-scoring descending direction the same checks allow with ``squeeze_m`` in place of
         ``clearance_m``, if there is one (sets :attr:`squeezed`; the robot then drives with that
-        clearance too); else the choice as before: the squeeze never takes the robot nearer
-        echoes except down the field.
+        clearance too), once that has lasted ``squeeze_after_s`` without a break; else the choice
+        as before: the squeeze never takes the robot nearer echoes except down the field, and
+        not in a corner it turns within that time.
 
         Why: the clearance is a margin kept where there is room, and the echoes narrow a door.
         A 15-degree beam's echo is placed on its axis at the range of the nearest surface in the
         beam, so the echoes of a door's jambs from beams that only graze them lie up to
         ``range * sin 7.5°`` inside the opening: in the UoA lab's 0.745 m door they lay up to
-        0.1 m inside, the echo-free gap was 0.60-0.62 m, and 0.38 m of body with 0.12 m of
+        0.09 m inside, the echo-free gap was 0.57-0.63 m, and 0.38 m of body with 0.12 m of
         clearance a side needs 0.62 m. Every direction keeping the clearance led away from the
         door, and the robot turned on the spot until the run stalled.
 
@@ -307,9 +309,15 @@ class Planner:
         free = steering.grid_free_length(obs, self.dirs, check, 0.0)
         dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
         best = self._allowed(obs, score, p.clearance_m, free, check, dist_goal)
-        if (descends is not None and p.squeeze_m < p.clearance_m
-                and (best is None or not best[1][descends].any())):
-            # Nothing keeping the clearance goes down the field: squeeze, if that does.
+        blocked = (descends is not None and p.squeeze_m < p.clearance_m
+                   and (best is None or not best[1][descends].any()))
+        if not blocked:
+            self._blocked_since = None
+        elif self._blocked_since is None:
+            self._blocked_since = obs.time_s
+        if blocked and obs.time_s - self._blocked_since >= p.squeeze_after_s - 1e-9:
+            # Nothing keeping the clearance has gone down the field for squeeze_after_s:
+            # squeeze, if that does.
             squeezed = self._allowed(obs, score, p.squeeze_m, free, check, dist_goal, descends)
             if squeezed is not None:
                 self.squeezed = True

@@ -44,7 +44,10 @@ class PlannerParams(SteeringParams):
     kept on each side of the body to remembered echoes when no direction that keeps
     ``clearance_m`` goes down the field (a door the sonars narrow: see
     :meth:`~robosim.control.planner.Planner.choose`; a value above ``clearance_m`` acts as
-    ``clearance_m``).
+    ``clearance_m``); ``squeeze_after_s``: for how long, seconds, that must have lasted first (a
+    maze's corner is turned within it; at the UoA lab's door the robot turned on the spot for a
+    minute). Without the wait the squeeze took 83 of the 90 deep maze runs' corners closer,
+    down to 0.040 m from a wall (0.137 m without any squeeze).
 
     ``brake_mps2`` (0.5 m/s², half the Pioneer's acceleration limit, where ``reactive`` keeps the
     paper-era linear ``slow_m`` ramp): the robot drives near an echo ahead no faster than it can
@@ -73,6 +76,7 @@ class PlannerParams(SteeringParams):
     #: axis at the range of the nearest surface in the beam, in free space at or before that
     #: surface, so the margin is for the noise, not for the beam's width.
     squeeze_m: float = 0.04
+    squeeze_after_s: float = 1.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
