@@ -150,8 +150,8 @@ def main() -> None:
         wall_s = time.perf_counter() - t0
         if a.map_png is not None and a.png_dir is None:
             map_png(end[0], a.map_png / f"{name}.png",
-                    f"{name} ({file}): {r.outcome} in {r.sim_time_s:.1f} s, {r.path_length_m:.1f} m"
-                    f" ({r.controller}, seed {r.seed})")
+                    f"{name} ({file})\n{r.outcome} in {r.sim_time_s:.1f} s, "
+                    f"{r.path_length_m:.1f} m ({r.controller}, seed {r.seed})")
         explorer = explorer_m(placed, reach, world.start_pose[:2], world.goal_xy) if (
             a.explorer) else None
         row = {"case": name, "world": file, "outcome": r.outcome, "success": r.success,
