@@ -73,21 +73,27 @@ def explorer_m(placed, reach, start_xy: tuple[float, float],
 
 def map_png(sim: Simulation, path, title: str) -> None:
     """A small PNG of the robot's evidence grid at the end of a run (obstacle dark, unknown grey,
-    empty white) with its path, start and goal; no true walls."""
+    empty white), cropped to what it mapped, with its path, start and goal; no true walls."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from robosim.evidence.base import EMPTY, OBSTACLE
+    from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN
 
     g = sim.grid
     dec = g.decisions()
     img = np.full(dec.shape, 0.75)
     img[dec == EMPTY] = 1.0
     img[dec == OBSTACLE] = 0.1
-    x0, y0 = g.x_min_m, g.y_min_m
-    x1, y1 = x0 + dec.shape[1] * g.cell_size_m, y0 + dec.shape[0] * g.cell_size_m
+    # Cropped to what the robot mapped, plus a metre: a wing of the hospital is a speck of it.
+    rows, cols = np.nonzero(dec != UNKNOWN)
+    pad = int(round(1.0 / g.cell_size_m))
+    r0, r1 = max(0, rows.min() - pad), min(dec.shape[0], rows.max() + 1 + pad)
+    c0, c1 = max(0, cols.min() - pad), min(dec.shape[1], cols.max() + 1 + pad)
+    img = img[r0:r1, c0:c1]
+    x0, y0 = g.x_min_m + c0 * g.cell_size_m, g.y_min_m + r0 * g.cell_size_m
+    x1, y1 = g.x_min_m + c1 * g.cell_size_m, g.y_min_m + r1 * g.cell_size_m
     aspect = (y1 - y0) / (x1 - x0)
     w_in = 4.0
     fig, ax = plt.subplots(figsize=(w_in, max(1.6, min(8.0, w_in * aspect)) + 0.5), dpi=100)
