@@ -22,8 +22,8 @@ import time
 from pathlib import Path
 
 from robosim.sim.simulation import run
+from robosim.world.loading import load_stage_world
 from robosim.world.reach import reach_from
-from robosim.world.stage import load_stage_world
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_STAGE = HERE.parent.parent / "shared" / "datasets" / "stage" / "worlds"

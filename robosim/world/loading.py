@@ -18,6 +18,7 @@ from pydantic import BaseModel, ValidationError
 from robosim.errors import WorldError
 from robosim.limits import LimitError, check_input_file, limit
 from robosim.world.checks import check_world
+from robosim.world.confine import allowed_outside, outside, outside_message
 from robosim.world.schema import Geometry, MapSpec, World, WorldCache, _show
 from robosim.world.walls import load_placed_map
 
@@ -122,7 +123,7 @@ def _map_for_arena(data: dict, source: str, base_dir: Path | None) -> PlacedMap:
     if not path.is_file():
         what = "is a folder, not a map file" if path.is_dir() else "map file not found"
         raise WorldError(source, "map.file", f"{what}: {path}")
-    return load_placed_map(spec, path, source=source)
+    return load_placed_map(spec, path, source=source, root=base_dir)
 
 
 def world_from_dict(data: dict, *, source: str = "<dict>", base_dir: Path | None = None) -> World:
@@ -203,26 +204,18 @@ def _children(n: yaml.Node) -> list[yaml.Node]:
     return []
 
 
-#: Set to 1 to let a world file's ``map.file`` name a file outside its own folder.
-ALLOW_MAP_OUTSIDE_ENV = "ROBOSIM_ALLOW_MAP_OUTSIDE"
-
-
 def _confine_map(data: Any, source: str, folder: Path) -> None:
     """A world file's ``map.file`` must lie in the world file's folder or below it (symbolic
     links resolved), unless ``ROBOSIM_ALLOW_MAP_OUTSIDE=1``: a world file from elsewhere must
-    not make robosim read, and quote in its errors, any file the user can read."""
-    import os
-
+    not make robosim read, and quote in its errors, any file the user can read
+    (:mod:`robosim.world.confine`)."""
     spec = data.get("map") if isinstance(data, dict) else None
     name = spec.get("file") if isinstance(spec, dict) else None
-    if not isinstance(name, str) or not name or os.environ.get(ALLOW_MAP_OUTSIDE_ENV) == "1":
+    if not isinstance(name, str) or not name or allowed_outside():
         return
-    root = folder.resolve()
-    target = (folder / name).resolve()
-    if target != root and root not in target.parents:
-        raise WorldError(source, "map.file", f"{name} lies outside the world file's folder "
-                                             f"{root}; move the map beside the world file, or "
-                                             f"set {ALLOW_MAP_OUTSIDE_ENV}=1 to allow it")
+    if outside(folder / name, folder):
+        raise WorldError(source, "map.file",
+                         outside_message(name, folder, "the world file's folder"))
 
 
 def parse_yaml(text: str, source: str) -> Any:

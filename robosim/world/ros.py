@@ -61,10 +61,9 @@ def _number(path: Path, key: str, v: Any) -> float:
 
 
 def _load_yaml(path: Path) -> dict:
-    if not path.exists():
-        raise MapError(f"{path}: no such file")
-    if not path.is_file():
-        raise MapError(f"{path}: not a file")
+    from robosim.world.maps import _check_file  # a FIFO, a device, a huge file: refused
+
+    _check_file(path, "map YAML")
     from robosim.world.loading import _Loader  # a SafeLoader that rejects duplicate keys
 
     try:
@@ -81,6 +80,24 @@ def _load_yaml(path: Path) -> dict:
         raise MapError(f"{path}: expected a mapping of map_server keys ({', '.join(ROS_KEYS)}), "
                        f"got {type(data).__name__}")
     return data
+
+
+def _confine_image(path: Path, name: str, image: Path) -> None:
+    """Read for a world, the image must lie in the world's folder (or below), or, for a YAML
+    the world was allowed to read outside it, in the YAML's own folder: a map from elsewhere
+    must not make robosim read any image the user can (robosim.world.confine). A YAML read by
+    itself (``read_ros_map``, the Python API) is the caller's own choice, as is a world dict's
+    ``map.file``."""
+    from robosim.world.confine import allowed_outside, current_root, outside, outside_message
+
+    root = current_root()
+    if root is None or allowed_outside():
+        return
+    what = "the world file's folder"
+    if outside(path, root):
+        root, what = path.parent, "the map YAML's folder"
+    if outside(image, root):
+        raise MapError(f"{path}: image: {outside_message(name, root, what)}")
 
 
 def _check_keys(path: Path, data: dict) -> None:
@@ -179,7 +196,9 @@ def read_ros_map(path: str | Path) -> MapData:
     if mode not in ROS_MODES:
         raise MapError(f"{path}: mode: expected one of {', '.join(ROS_MODES)}, got {mode!r}")
     img = Path(image)
-    colour, alpha = _read_image(path, img if img.is_absolute() else path.parent / img)
+    img = img if img.is_absolute() else path.parent / img
+    _confine_image(path, image, img)
+    colour, alpha = _read_image(path, img)
     if colour.shape[0] == 0 or colour.shape[1] == 0:
         raise MapError(f"{path}: image: empty image ({colour.shape[1]} x {colour.shape[0]})")
     occupied, unknown = occupancy_classes(colour, alpha, negate=bool(negate),

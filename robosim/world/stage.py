@@ -42,6 +42,8 @@ from typing import Any
 import numpy as np
 
 from robosim.errors import MapError, WorldError
+from robosim.limits import LimitError, check_input_file
+from robosim.world.confine import allowed_outside, outside, outside_message, stage_root
 from robosim.world.maps import MapData, load_image
 
 __all__ = [
@@ -112,6 +114,7 @@ class _Tokenizer:
     def __init__(self, main: Path) -> None:
         self.main = main
         self.missing: list[str] = []  # include files not found
+        self.root = stage_root(main)  # include files must lie in it (robosim.world.confine)
 
     def error(self, file: Path, line: int, msg: str) -> WorldError:
         where = f"line {line}" if file == self.main else f"{file.name} line {line}"
@@ -166,18 +169,26 @@ class _Tokenizer:
             raise self.error(path, line, f"include {name!r}: includes nested more than "
                                          f"{_MAX_INCLUDE_DEPTH} deep (a file including itself?)")
         target = Path(name).expanduser()
-        if not target.is_absolute():
-            # Stage resolves every include against the main world file's folder; the including
-            # file's folder is tried next, for include files kept beside each other.
-            for base in (self.main.parent, path.parent):
-                if (base / target).is_file():
-                    target = base / target
-                    break
-        if not target.is_file():
+        # Stage resolves every include against the main world file's folder; the including
+        # file's folder is tried next, for include files kept beside each other.
+        candidates = [target] if target.is_absolute() else \
+            [self.main.parent / target, path.parent / target]
+        if not allowed_outside():
+            inside = [c for c in candidates if not outside(c, self.root)]
+            if not inside:  # refused whether or not it exists: no probing for files outside
+                raise self.error(path, line, "include " + outside_message(
+                    repr(name), self.root, "the Stage world's folder"))
+            candidates = inside
+        found = next((c for c in candidates if c.is_file()), None)
+        if found is None:
             where = "" if path == self.main else f" (from {path.name})"
             self.missing.append(f"include {name!r}{where}: not found, skipped")
             return []
-        return self.tokens(target, depth + 1)
+        try:
+            check_input_file(found, "Stage include file")  # a FIFO would block for ever
+        except LimitError as exc:
+            raise self.error(path, line, f"include {name!r}: {exc}") from None
+        return self.tokens(found, depth + 1)
 
 
 # --- syntax -------------------------------------------------------------------------------------
@@ -333,6 +344,8 @@ class StageWorldFile:
     globals: dict[str, Prop]
     models: list[StageModel]
     missing_includes: list[str] = field(default_factory=list)
+    #: the folder its include files and bitmap must lie in (robosim.world.confine.stage_root)
+    root: Path = Path(".")
 
 
 def _expand(use: Use, macros: dict[str, Define], tz: _Tokenizer) -> StageModel:
@@ -382,7 +395,7 @@ def parse_stage(path: str | Path) -> StageWorldFile:
             glob[st.name.text] = st
         else:
             models.append(_expand(st, macros, tz))
-    return StageWorldFile(path, glob, models, tz.missing)
+    return StageWorldFile(path, glob, models, tz.missing, tz.root)
 
 
 # --- values ---------------------------------------------------------------------------------------
@@ -582,8 +595,11 @@ def stage_world(path: str | Path, *, start: tuple[float, float, float] | None = 
     spec = {"file": bitmap, "format": "stage", "size": [sx, sy], "origin": [llx, lly]}
     if yaw != 0.0:
         spec["yaw"] = yaw
+    if not allowed_outside() and outside(path.parent / bitmap, wf.root):
+        raise WorldError(str(path), f"{label}.bitmap", outside_message(
+            repr(bitmap), wf.root, "the Stage world's folder"))
     placed = load_placed_map(MapSpec.model_validate(spec), path.parent / bitmap,
-                             source=str(path))
+                             source=str(path), root=wf.root)
     x0, y0, x1, y1 = placed.bounds()
 
     rob = _robot(wf, robot)

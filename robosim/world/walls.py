@@ -78,19 +78,24 @@ def build_geometry(w: World) -> Geometry:
             add(geometry.Capsules(c, c, np.array([wall.circle.radius])), f"walls[{i}]")
     placed = None
     if w.map is not None:
-        placed = w._cache.placed or load_placed_map(w.map, w.map_path, source=w.source)
+        placed = w._cache.placed or load_placed_map(w.map, w.map_path, source=w.source,
+                                                         root=w.base_dir)
         add(placed.capsules(), f"the map ({w.map.file})")
     return geometry.Capsules.concat(parts), ends, placed
 
 
-def load_placed_map(spec: MapSpec, path: Path, *, source: str) -> PlacedMap:
+def load_placed_map(spec: MapSpec, path: Path, *, source: str,
+                    root: Path | None = None) -> PlacedMap:
     """The map ``spec`` names (its file at ``path``) read, cleaned and placed as its keys say
-    (see :func:`robosim.world.maps.place_map`). Raises :class:`WorldError` for ``map.file``
-    naming ``source``, the world file."""
+    (see :func:`robosim.world.maps.place_map`); the files the map itself names (a ROS map's
+    image) must lie in ``root``, the world's folder (:mod:`robosim.world.confine`). Raises
+    :class:`WorldError` for ``map.file`` naming ``source``, the world file."""
     from robosim.world import maps  # lazily: only worlds with a map need it
+    from robosim.world.confine import confinement_root
 
     try:
-        data = maps.read_map_data(path, spec.format)
+        with confinement_root(root if root is not None else Path(".")):
+            data = maps.read_map_data(path, spec.format)
     except ValueError as exc:
         raise WorldError(source, "map.file", str(exc)) from None
     return maps.place_map(
