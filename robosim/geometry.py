@@ -113,11 +113,36 @@ def polygon_clearance(poly: np.ndarray, caps: Capsules) -> float:
     footprints this is used for are far smaller than any wall."""
     if len(caps) == 0:
         return float("inf")
+    return polygon_nearest(poly, caps)[0]
+
+
+def polygon_nearest(poly: np.ndarray, caps: Capsules) -> tuple[float, int]:
+    """:func:`polygon_clearance` of ``poly (k, 2)`` (metres) and the index of the capsule that
+    gives it (the first such). ``caps`` must not be empty.
+
+    Only the capsules that can be the nearest are measured exactly: a capsule's distance is at
+    least the gap between its bounding box and the polygon's, so every capsule whose gap exceeds
+    one measured clearance is skipped. Each capsule's distance is computed by the same
+    element-wise expression as over all of them, so the result is the same float; a map of a
+    million capsules costs a few box gaps per capsule instead of 4 k segment distances."""
     poly = np.asarray(poly, float)
+    lo = np.minimum(caps.a, caps.b)
+    hi = np.maximum(caps.a, caps.b)
+    plo, phi = poly.min(axis=0), poly.max(axis=0)
+    gap = np.maximum(np.maximum(lo - phi, plo - hi), 0.0)
+    bound = np.hypot(gap[:, 0], gap[:, 1]) - caps.radius  # <= the exact clearance
+    first = int(np.argmin(bound))
     p0 = poly[:, None, :]
     p1 = np.roll(poly, -1, axis=0)[:, None, :]
-    d = segment_segment_distance(p0, p1, caps.a[None], caps.b[None]) - caps.radius[None]
-    return float(d.min())
+    ub = float((segment_segment_distance(p0, p1, caps.a[first], caps.b[first])
+                - caps.radius[first]).min())
+    # The slack covers rounding in the bound (a few ulps of the coordinates).
+    slack = 1e-9 * (1.0 + float(np.abs(poly).max()) + float(np.abs(hi).max()))
+    cand = np.flatnonzero(bound <= ub + slack)
+    d = (segment_segment_distance(p0, p1, caps.a[cand][None], caps.b[cand][None])
+         - caps.radius[cand][None]).min(axis=0)
+    k = int(np.argmin(d))
+    return float(d[k]), int(cand[k])
 
 
 def point_in_polygon(p: np.ndarray, poly: np.ndarray) -> bool:

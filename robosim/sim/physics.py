@@ -134,8 +134,30 @@ def _seg_seg(p0x, p0y, p1x, p1y, ax, ay, bx, by):
 INDEX_MIN_CAPSULES = 512
 
 
+#: From this many capsules on, the pymunk space holds only the walls in a window round the
+#: robot (:attr:`WINDOW_HALF_M`), moved as the robot goes. chipmunk's static tree is never
+#: rebalanced, so adding a map's million wall capsules in the map's order took ~40 s of CPU
+#: (a 5000 x 5000 map, docs/limits.md); below this the whole map costs under a second.
+WINDOW_MIN_CAPSULES = 100_000
+#: Half the side of the square window of walls in the space (metres): a move of the window
+#: adds the walls of a few square metres, every few metres the robot travels.
+WINDOW_HALF_M = 4.0
+
+
+def _wall_shape(static: pymunk.Body, a: np.ndarray, b: np.ndarray, r: float) -> pymunk.Shape:
+    """The pymunk shape of one wall capsule (a circle when its ends coincide)."""
+    if a[0] == b[0] and a[1] == b[1]:
+        shape: pymunk.Shape = pymunk.Circle(static, float(r), offset=(a[0], a[1]))
+    else:
+        shape = pymunk.Segment(static, (a[0], a[1]), (b[0], b[1]), float(r))
+    shape.collision_type = _WALL
+    shape.friction = 0.5
+    return shape
+
+
 class Physics:
-    """A pymunk space holding the walls and the robot."""
+    """A pymunk space holding the walls (all, or a window of them round the robot on a map
+    of :data:`WINDOW_MIN_CAPSULES` or more) and the robot."""
 
     def __init__(
         self,
@@ -152,14 +174,15 @@ class Physics:
         self.space = pymunk.Space()
         self.space.gravity = (0.0, 0.0)
         static = self.space.static_body
-        for a, b, r in zip(caps.a, caps.b, caps.radius, strict=True):
-            if a[0] == b[0] and a[1] == b[1]:
-                shape: pymunk.Shape = pymunk.Circle(static, float(r), offset=(a[0], a[1]))
-            else:
-                shape = pymunk.Segment(static, (a[0], a[1]), (b[0], b[1]), float(r))
-            shape.collision_type = _WALL
-            shape.friction = 0.5
-            self.space.add(shape)
+        #: The walls in the space by capsule id, and the window's centre (x, y m), when only a
+        #: window of them is (``None``: all of them, always).
+        self._walls: dict[int, pymunk.Shape] = {}
+        self._window: tuple[float, float] | None = None
+        if self._index is not None and len(caps) >= WINDOW_MIN_CAPSULES:
+            self._move_window(start_pose[0], start_pose[1])
+        else:
+            for a, b, r in zip(caps.a, caps.b, caps.radius, strict=True):
+                self.space.add(_wall_shape(static, a, b, r))
         self._body_poly = np.ascontiguousarray(pioneer.FOOTPRINT_M)
         verts = [tuple(v) for v in pioneer.FOOTPRINT_M]
         moment = pymunk.moment_for_poly(pioneer.MASS_KG, verts)
@@ -231,6 +254,8 @@ class Physics:
             side = self.v_mps * (1.0 - math.cos(wh)) / wh
         else:
             fwd, side = self.v_mps, 0.0
+        if self._window is not None:
+            self._keep_in_window(speed * dt_s)
         body = self.body
         travelled = 0.0
         # Only space.step moves the body: the position after one sub-step is the start of the
@@ -255,6 +280,42 @@ class Physics:
         self._pose = (float(x1), float(y1), float(body.angle))
         self.clearance = self.clearance_m()
         return travelled
+
+    def _keep_in_window(self, reach_m: float) -> None:
+        """Move the window of walls when a wall the footprint may reach within ``reach_m``
+        (metres) this step could lie outside it: every capsule touching the square of the
+        robot's radius plus ``reach_m`` round its centre is then in the space."""
+        x, y, _ = self._pose
+        cx, cy = self._window  # type: ignore[misc]
+        if max(abs(x - cx), abs(y - cy)) + pioneer.FOOTPRINT_RADIUS_M + reach_m \
+                + self.max_substep_m > WINDOW_HALF_M:
+            self._move_window(x, y)
+
+    def _move_window(self, x: float, y: float) -> None:
+        """Hold in the space exactly the walls listed in the index's buckets that overlap the
+        square of half side :data:`WINDOW_HALF_M` round (x, y), metres: walls leaving it are
+        removed, walls entering it added in capsule order (the same every run)."""
+        ix = self._index
+        assert ix is not None
+        h = WINDOW_HALF_M
+        i0 = min(max(math.floor((x - h - ix.x0_m) / ix.bucket_m), 0), ix.nx - 1)
+        i1 = min(max(math.floor((x + h - ix.x0_m) / ix.bucket_m), 0), ix.nx - 1)
+        j0 = min(max(math.floor((y - h - ix.y0_m) / ix.bucket_m), 0), ix.ny - 1)
+        j1 = min(max(math.floor((y + h - ix.y0_m) / ix.bucket_m), 0), ix.ny - 1)
+        parts = [ix.items[ix.starts[j * ix.nx + i0]:ix.starts[j * ix.nx + i1 + 1]]
+                 for j in range(j0, j1 + 1)]
+        ids = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
+        keep = set(ids.tolist())
+        gone = [k for k in self._walls if k not in keep]
+        if gone:
+            self.space.remove(*(self._walls.pop(k) for k in gone))
+        static, caps = self.space.static_body, self.caps
+        new = [k for k in keep if k not in self._walls]
+        for k in sorted(new):
+            shape = _wall_shape(static, caps.a[k], caps.b[k], caps.radius[k])
+            self._walls[k] = shape
+            self.space.add(shape)
+        self._window = (x, y)
 
     def clearance_m(self) -> float:
         """Distance from the robot's footprint to the nearest wall surface (m; <= 0: touching)."""

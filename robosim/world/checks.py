@@ -134,10 +134,8 @@ def check_world(w: World) -> None:
     if not (x0 <= x <= x1 and y0 <= y <= y1):
         raise err("start", f"({x}, {y}) lies outside the arena {box}")
     fp = pioneer.footprint_world(x, y, h)
-    if len(caps) and geometry.polygon_clearance(fp, caps) < 0:
-        p0, p1 = fp[:, None, :], np.roll(fp, -1, axis=0)[:, None, :]
-        d = geometry.segment_segment_distance(p0, p1, caps.a[None], caps.b[None]).min(axis=0)
-        k = int(np.argmin(d - caps.radius))
+    clear, k = geometry.polygon_nearest(fp, caps) if len(caps) else (math.inf, -1)
+    if clear < 0:
         raise err("start", f"the robot's footprint at ({x}, {y}) overlaps {w.wall_label(k)}")
     near = np.flatnonzero(np.hypot(*(caps.a - (x, y)).T) < pioneer.FOOTPRINT_RADIUS_M)
     inside = [k for k in near if geometry.point_in_polygon(caps.a[k], fp)]
