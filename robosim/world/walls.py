@@ -94,7 +94,7 @@ def load_placed_map(spec: MapSpec, path: Path, *, source: str,
     from robosim.world.confine import confinement_root
 
     try:
-        with confinement_root(root if root is not None else Path(".")):
+        with confinement_root(root):  # None: a world dict of the Python API, not confined
             data = maps.read_map_data(path, spec.format)
     except ValueError as exc:
         raise WorldError(source, "map.file", str(exc)) from None
