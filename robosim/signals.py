@@ -76,3 +76,29 @@ def signals_deferred() -> Iterator[None]:
         yield
     finally:
         block(signal.SIG_SETMASK, old)
+
+
+
+@contextlib.contextmanager
+def shielded_children() -> Iterator[None]:
+    """Block SIGINT and SIGHUP in this thread within the block, for starting worker processes
+    (and multiprocessing's resource tracker): a process started within inherits the mask
+    through fork and exec, so it never sees them, from its first instruction.
+
+    A terminal's Ctrl-C and hang-up reach the whole process group. Without this, each worker
+    raised KeyboardInterrupt wherever it was (importing numpy, say) and printed a traceback,
+    and a hang-up killed the resource tracker, whose successor then printed a traceback for
+    every semaphore it had never seen. The coordinator alone decides what stops: it catches
+    these signals and terminates its workers (SIGTERM, not blocked). A signal that arrives
+    within the block reaches this process after it. Where signals cannot be blocked (not POSIX,
+    not the main thread) it does nothing."""
+    block = getattr(signal, "pthread_sigmask", None)
+    if block is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {int(signal.SIGINT)} | ({int(signal.SIGHUP)} if hasattr(signal, "SIGHUP") else set())
+    old = block(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        block(signal.SIG_SETMASK, old)

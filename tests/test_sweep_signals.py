@@ -41,7 +41,10 @@ def env() -> dict:
     return e
 
 
-def _default_sigint() -> None:  # a child of a shell that ignores Ctrl-C must still get it
+def _default_sigint() -> None:
+    """A session and process group of its own (so a test can signal and inspect exactly it),
+    with Ctrl-C at its default: a child of a shell that ignores Ctrl-C must still get it."""
+    os.setsid()
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
@@ -103,18 +106,46 @@ def children(pid: int) -> list:
             if "resource_tracker" not in " ".join(c.cmdline())]
 
 
-@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_sigint_and_sigterm_stop_cleanly_and_keep_every_row(sweep, sig, status):
+def group_left(pgid: int) -> list:
+    """The processes of group ``pgid`` still running (not zombies: this container's init may
+    never reap an orphan's)."""
+    left = []
+    for p in psutil.process_iter(["status"]):
+        try:
+            if os.getpgid(p.pid) == pgid and p.info["status"] != psutil.STATUS_ZOMBIE:
+                left.append(p)
+        except (ProcessLookupError, psutil.Error):
+            continue
+    return left
+
+
+@pytest.mark.parametrize("sig, to", [
+    (signal.SIGINT, "coordinator"), (signal.SIGTERM, "coordinator"),
+    (signal.SIGHUP, "coordinator"),
+    # a terminal's Ctrl-C and hang-up, a batch system's scancel: the whole process group
+    (signal.SIGINT, "group"), (signal.SIGHUP, "group"), (signal.SIGTERM, "group"),
+], ids=lambda v: v if isinstance(v, str) else signal.Signals(v).name)
+def test_signals_stop_cleanly_and_keep_every_row(sweep, sig, to):
     spec, db = sweep
+    before = set(db.parent.iterdir())
     proc = start(spec, db)
     wait_for_rows(db, proc, 2)
     workers = children(proc.pid)
-    proc.send_signal(sig)
+    if to == "group":
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == status, err
-    assert "Traceback" not in err and "the same command runs the rest" in err
+    assert proc.returncode == 128 + sig, err
+    assert "Traceback" not in err and "Warning" not in err, err
+    assert "the same command runs the rest" in err
     psutil.wait_procs(workers, timeout=10)
     assert not [w for w in workers if w.is_running() and w.status() != psutil.STATUS_ZOMBIE]
+    end = time.monotonic() + 10
+    while group_left(proc.pid) and time.monotonic() < end:
+        time.sleep(0.1)
+    assert not group_left(proc.pid)  # by process group: nothing the sweep started survives
+    assert set(db.parent.iterdir()) - before == {db}  # no journal or temporary file left
     check_then_resume(spec, db, rows(db))
 
 

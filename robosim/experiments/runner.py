@@ -40,6 +40,7 @@ from typing import Any
 
 from robosim.errors import UsageError
 from robosim.experiments.base import FAILED, KIND_BARN, OK, JobOutcome, SweepJob
+from robosim.signals import Terminated, exit_status, shielded_children
 
 #: A job in flight when its worker process died this many times is recorded as failed.
 MAX_WORKER_DEATHS = 2
@@ -193,7 +194,11 @@ class LocalPool:
         parent, child = self.ctx.Pipe(duplex=True)
         p = self.ctx.Process(target=_worker_main, args=(child,), daemon=True,
                              name="robosim-sweep-worker")
-        p.start()
+        with shielded_children():  # Ctrl-C and hang-up are for the coordinator alone
+            from multiprocessing import resource_tracker
+
+            resource_tracker.ensure_running()
+            p.start()
         child.close()
         w = _Worker(p, parent)
         self.workers.append(w)
@@ -418,15 +423,13 @@ class SweepCounts:
     failed_kept: int = 0
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised as an interrupt so that the same clean-up runs as for Ctrl-C."""
-
-
 @contextlib.contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
-    """Within the block, SIGTERM raises :class:`KeyboardInterrupt` (a subclass saying so)."""
+    """Within the block, SIGTERM raises :class:`KeyboardInterrupt` (a
+    :class:`robosim.signals.Terminated` saying so). The command line's guard handles SIGHUP
+    the same way (:func:`robosim.signals.handle_termination`)."""
     def handler(signum, frame) -> None:
-        raise _Terminated()
+        raise Terminated(signal.SIGTERM)
 
     try:
         old = signal.signal(signal.SIGTERM, handler)
@@ -440,7 +443,7 @@ def sigterm_as_interrupt() -> Iterator[None]:
 
 
 def is_sigterm(exc: BaseException) -> bool:
-    return isinstance(exc, _Terminated)
+    return isinstance(exc, Terminated) and exc.signum == signal.SIGTERM
 
 
 def run_sweep(jobs: Sequence[SweepJob], store, *, spec_hash: str | None = None,
@@ -485,8 +488,8 @@ def run_sweep(jobs: Sequence[SweepJob], store, *, spec_hash: str | None = None,
 def sweep_main(args: argparse.Namespace) -> int:
     """``robosim sweep SPEC --store DB``: validate the spec and the store (exit 2 on bad input,
     before anything runs), run the jobs without a row, write each as it completes. Exit 0 when
-    every job of the spec has an ``ok`` row, 1 when some failed, 130 on Ctrl-C, 143 on
-    SIGTERM (the rows written stay; the same command resumes)."""
+    every job of the spec has an ``ok`` row, 1 when some failed, 128 + n on signal n (130
+    Ctrl-C, 143 SIGTERM, 129 SIGHUP; the rows written stay; the same command resumes)."""
     from robosim.experiments.spec import load_sweep
     from robosim.experiments.store import Store
 
@@ -526,10 +529,11 @@ def sweep_main(args: argparse.Namespace) -> int:
             if client is not None:
                 client.close()
     except KeyboardInterrupt as exc:
-        what = "terminated (SIGTERM)" if is_sigterm(exc) else "interrupted"
+        what = (f"terminated ({signal.Signals(exc.signum).name})"
+                if isinstance(exc, Terminated) else "interrupted")
         print(f"robosim sweep: {what}; {written} rows written in this run are kept in "
               f"{args.store}; the same command runs the rest", file=sys.stderr)
-        return 143 if is_sigterm(exc) else 130
+        return exit_status(exc)  # 128 + the signal: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP
     finally:
         store.close()
     left = counts.failed + counts.failed_kept

@@ -54,13 +54,49 @@ def run_jobs(jobs: Sequence[Any], *, workers: int = 1,
     # Forked workers would inherit compiled kernels and state; spawn starts them clean, the same
     # on every platform.
     import multiprocessing
+    from multiprocessing import resource_tracker
+
+    from robosim.signals import shielded_children
 
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        for k, summary in enumerate(pool.map(fn, jobs, chunksize=1)):
+    # Within the shield: the resource tracker (started by the pool's first queue, if not
+    # running) and the workers (map submits every job, and each submit may start one).
+    with shielded_children():
+        resource_tracker.ensure_running()
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
+        with shielded_children():
+            results = pool.map(fn, jobs, chunksize=1)
+        for k, summary in enumerate(results):
             yield summary
             if progress:
                 progress(k + 1, total)
+    except BaseException:  # an interrupt, a failed job, the caller closing the generator
+        _stop_workers(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Stop ``pool``'s workers now, their jobs in flight abandoned. ``shutdown`` alone waits
+    for every job in flight to finish: a SIGTERM would take as long as the slowest run, and a
+    batch system's grace period may be shorter."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # no public handle
+    manager = getattr(pool, "_executor_manager_thread", None)
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=5)
+    # The pool's thread sees its workers gone and closes the queues; joined, the queues'
+    # semaphores are freed (unlinked) here. The command then leaves by os._exit, which runs no
+    # clean-up: left to the resource tracker, they made it warn of "leaked semaphore objects".
+    if manager is not None:
+        manager.join(timeout=5)
 
 
 def progress_printer(label: str, *, enabled: bool) -> Callable[[int, int], None] | None:
