@@ -24,6 +24,7 @@ replaced; a ``failed`` one is, by the job's next outcome.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -123,6 +124,7 @@ class Store:
                  option: str = "--store") -> None:
         self.path = None if path is None else check_store_path(path, option=option)
         self.option = option
+        self.readonly = readonly
         if self.path is not None and readonly and not self.path.exists():
             raise StoreError(f"{self.path}: no such results store")
         try:
@@ -171,6 +173,13 @@ class Store:
         return [r[1] for r in self.conn.execute("PRAGMA table_info(runs)")]
 
     def close(self) -> None:
+        """Close the store. A writer that is the file's last user turns it back from WAL to a
+        rollback journal first: a WAL file's reader must make ``-wal`` and ``-shm`` files
+        beside it, and a read-only one (``robosim report``) cannot remove them, so every
+        report left two files behind. The next writer turns WAL on again."""
+        if self.path is not None and not self.readonly:
+            with contextlib.suppress(sqlite3.Error):  # busy: another process has it open
+                self.conn.execute("PRAGMA journal_mode = DELETE")
         self.conn.close()
 
     def __enter__(self) -> Store:

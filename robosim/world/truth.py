@@ -332,8 +332,9 @@ def world_truth(world, *, shape: tuple[int, int] | None = None, x_min_m: float =
                 max_range: bool = True, **kwargs) -> np.ndarray:
     """:func:`ground_truth` of a :class:`~robosim.world.schema.World` (its capsules, its start,
     its sonars' maximum range unless ``max_range`` is false) over a grid: by default the one
-    the world's run maps (the arena from the origin, ``grid.cell_size``)."""
-    cs = float(cell_size_m if cell_size_m is not None else world.grid.cell_size)
+    the world's run maps (the arena from the origin, its grid cell: ``grid.cell_size`` or the
+    controller's default)."""
+    cs = float(cell_size_m if cell_size_m is not None else world.grid_cell_m)
     if shape is None:
         shape = (max(1, math.ceil(world.arena.height / cs - 1e-9)),
                  max(1, math.ceil(world.arena.width / cs - 1e-9)))
