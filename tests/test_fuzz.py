@@ -1,9 +1,10 @@
 """Fuzzing (issue 18, item 8): random world documents and command lines. Every outcome is a
 result or one line and exit status 2, never a traceback, a hang or a file left behind.
 
-Bounded in CI: 50 examples per test (profile ``ci``, the default). The longer run:
+Bounded in CI: 50 examples per test (profile ``ci``, the default), 12 per subcommand for the
+command lines of every subcommand (about 25 s of CPU in all). The longer run:
 
-    HYPOTHESIS_PROFILE=long python -m pytest tests/test_fuzz.py      # 2,000 examples each
+    HYPOTHESIS_PROFILE=long python -m pytest tests/test_fuzz.py   # 2,000 each, 400 a subcommand
 """
 
 from __future__ import annotations
@@ -25,7 +26,11 @@ settings.register_profile("ci", max_examples=50, deadline=None,
 settings.register_profile("long", max_examples=2000, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow,
                                                  HealthCheck.function_scoped_fixture])
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
+settings.load_profile(PROFILE)
+#: Examples per subcommand in test_every_subcommand (ten subcommands; a valid command line runs
+#: for real, up to seconds): 12 in CI, 400 in the long profile, or FUZZ_CLI_EXAMPLES.
+CLI_EXAMPLES = int(os.environ.get("FUZZ_CLI_EXAMPLES", "12" if PROFILE == "ci" else "400"))
 
 # Numbers of every kind a file can hold: ordinary, huge, tiny, negative, and text that looks
 # like a number.
@@ -144,3 +149,138 @@ def test_command_lines(tmp_path_factory, argv, capsys):
     assert status in (0, 2), (argv, err)
     assert "Traceback" not in err
     assert not [p for p in folder.iterdir() if ".tmp-" in p.name]
+
+
+# --- every subcommand's command lines ---------------------------------------------------------
+#
+# Each subcommand gets random argument lists drawn from its own options and from values of every
+# kind (valid, missing, a folder, a device, out of range, not a number). Every example runs in a
+# fresh folder holding small valid inputs (a world, a trace, a sweep spec, a results store, a
+# two-world BARN npz, a 10 x 10 Moving AI map and scenario), so that valid command lines run
+# quickly, and must end in a result (status 0; 1 for a sweep or bench with failed jobs) or one
+# line with status 2, with no traceback, within ALARM_S seconds, leaving no temporary file.
+
+ALARM_S = 60
+MAI_MAP = "type octile\nheight 10\nwidth 10\nmap\n" + "." * 10 + "\n" + \
+    ("." * 10 + "\n") * 8 + "." * 10 + "\n"
+MAI_SCEN = "version 1\n0\tm.map\t10\t10\t1\t1\t4\t4\t4.24264069\n" \
+           "0\tm.map\t10\t10\t2\t7\t5\t7\t3.00000000\n"
+COMMON = ["", "x", "0", "1", "-1", "2", "0.5", "nan", "inf", "1e300", "-1e-300", "0-1", "0,1",
+          ".", "/dev/null", "/dev/zero", "missing.yaml", "a.gif", "out", "dsmh", "pcr5",
+          "planner", "reactive", "w.yaml", "--debug", "-h"]
+SUBCOMMANDS: dict[str, tuple[list[str], list[str], list[str]]] = {
+    # name: (positionals, options, values peculiar to it)
+    "run": (["w.yaml", "paper/07", "missing.yaml", ".", "/dev/null"],
+            ["--controller", "--rule", "--seed", "--cell-size", "--json", "--start", "--goal",
+             "--robot", "--gif", "--mp4", "--png", "--every", "--layer", "--fps", "--width",
+             "--set", "--metrics", "--save-grid", "--save-trace", "--html", "--html-budget-mb"],
+            ["a.mp4", "a.png", "g.npz", "t.json", "r.html", "betp", "limits.max_time=1",
+             "grid.rule=x", "120"]),
+    "view": (["w.yaml", "missing.yaml"],
+             ["--controller", "--rule", "--seed", "--cell-size", "--json", "--set", "--layer",
+              "--width"], ["masses", "120"]),
+    "replay": (["t.json", "w.yaml", "missing.json", "."],
+               ["--rules", "--html", "--html-budget-mb"], ["dsmh,pcr5", "r.html", "1"]),
+    "table1": ([], ["--controller", "--rule", "--seed", "--cell-size", "--json", "--worlds-dir",
+                    "--gif-dir", "--every", "--layer", "--fps", "--width"],
+               ["worlds", "gifs", "10", "betp"]),
+    "compare": (["w.yaml", "missing.yaml", "."],
+                ["--rules", "--seeds", "--controller", "--set", "--replay", "--every",
+                 "--workers", "--json", "--csv", "--plot"],
+                ["dsmh,pcr5", "t.json", "plots", "limits.max_time=1", "logodds"]),
+    "worlds": ([], [], []),
+    "sweep": (["spec.yaml", "w.yaml", "missing.yaml", "."],
+              ["--store", "--workers", "--scheduler", "--retry-failed", "--json"],
+              ["new.db", "store.db", "tcp://127.0.0.1:9"]),
+    "report": (["store.db", "missing.db", "w.yaml", "."],
+               ["--group-by", "--where", "--csv", "--json", "--plot"],
+               ["rule", "seed", "rule,seed", "seed=0", "rule == dsmh", "plots"]),
+    "bench barn": (["barn.npz", "missing.npz", ".", "w.yaml"],
+                   ["--worlds", "--runs", "--controller", "--cell-size", "--workers", "--json",
+                    "--store", "--scheduler", "--retry-failed"],
+                   ["1", "1-2", "0-99999999999", "new.db", "0.15"]),
+    "bench movingai": (["m.map m.scen", "m.scen m.map", "m.map missing.scen", ". m.scen"],
+                       ["--cell-size", "--limit", "--min-backtrack", "--controller", "--seed",
+                        "--workers", "--json", "--store", "--scheduler", "--retry-failed"],
+                       ["1", "3", "new.db"]),
+}
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory) -> Path:
+    """Small valid inputs for every subcommand, made once."""
+    import numpy as np
+
+    from robosim import cli
+
+    d = tmp_path_factory.mktemp("inputs")
+    (d / "w.yaml").write_text(SMALL)
+    (d / "worlds").mkdir()
+    (d / "worlds" / "s.yaml").write_text(SMALL)
+    (d / "m.map").write_text(MAI_MAP)
+    (d / "m.scen").write_text(MAI_SCEN)
+    (d / "spec.yaml").write_text("worlds: [w.yaml]\nseeds: '0-1'\nrules: [dsmh, pcr5]\n")
+    here = Path.cwd()
+    os.chdir(d)
+    try:
+        assert cli.main(["run", "w.yaml", "--save-trace", "t.json"]) == 0
+        assert cli.main(["sweep", "spec.yaml", "--store", "store.db"]) == 0
+    finally:
+        os.chdir(here)
+    src = Path(__file__).resolve().parents[2] / "shared" / "datasets" / "barn" / \
+        "barn_dev_250.npz"
+    if src.is_file():  # two of BARN's worlds; without the data set, barn.npz is missing
+        z = np.load(src)
+        k = 2
+        np.savez(d / "barn.npz", grids=z["grids"][:k], world_ids=z["world_ids"][:k],
+                 path_offsets=z["path_offsets"][:k + 1],
+                 paths=z["paths"][:z["path_offsets"][k]])
+    return d
+
+
+def _alarm(signum, frame):
+    raise TimeoutError(f"no answer within {ALARM_S} s")
+
+
+@pytest.mark.parametrize("command", list(SUBCOMMANDS))
+@settings(max_examples=CLI_EXAMPLES)
+@given(data=st.data())
+def test_every_subcommand(command, inputs, tmp_path_factory, capsys, data):
+    """Random argument lists for each subcommand: a result or one line and status 2, never a
+    traceback, a hang (ALARM_S) or a temporary file."""
+    import shutil
+    import signal
+
+    from robosim import cli
+
+    positionals, options, values = SUBCOMMANDS[command]
+    pos = data.draw(st.sampled_from(positionals)) if positionals else ""
+    rest = data.draw(st.lists(st.sampled_from(options + values + COMMON), max_size=7))
+    argv = [*command.split(), *pos.split(), *[a for a in rest if a != "--debug"]]
+    folder = tmp_path_factory.mktemp("sub")
+    for p in inputs.iterdir():
+        (shutil.copytree if p.is_dir() else shutil.copy2)(p, folder / p.name)
+    before = set(folder.rglob("*"))
+    here = Path.cwd()
+    os.chdir(folder)
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(ALARM_S)
+    try:
+        try:
+            status = cli.main(argv)
+        except SystemExit as exc:  # argparse, --help
+            status = exc.code
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+        os.chdir(here)
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, (argv, err)
+    ok = (0, 1) if command in ("sweep", "bench barn", "bench movingai") else (0,)
+    assert status in (*ok, 2), (argv, status, err)
+    if status == 2:
+        lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith(("usage:", " "))]
+        assert len(lines) == 1, (argv, err)
+    added = set(folder.rglob("*")) - before
+    assert not [p for p in added if ".tmp" in p.name or p.name.endswith(("-journal", "-wal"))], \
+        (argv, added)

@@ -827,3 +827,24 @@ def test_sigterm_during_table1_gif_dir(tmp_path):
     assert proc.returncode == 143, err
     assert "Traceback" not in err
     assert not [p for p in out.iterdir() if ".tmp-" in p.name]  # finished scenes' GIFs stay
+
+
+# --- found by the fuzz of every subcommand (tests/test_fuzz.py) -------------------------------
+
+def test_compare_of_a_world_without_a_grid_cell(tmp_path):
+    """The map truth took ``grid.cell_size`` (None when the file gives none): exit 70."""
+    w = world(tmp_path, SMALL + "limits: {max_time: 2}\n")
+    p = robosim("compare", str(w), "--seeds", "0", "--rules", "dsmh", "--json")
+    assert p.returncode == 0, p.stderr
+    assert "Traceback" not in p.stderr and "internal error" not in p.stderr
+
+
+def test_report_leaves_no_wal_files(tmp_path):
+    """A read-only reader of a WAL store made DB-wal and DB-shm and could not remove them."""
+    world(tmp_path, SMALL + "limits: {max_time: 2}\n")
+    (tmp_path / "spec.yaml").write_text("worlds: [w.yaml]\nseeds: '0-1'\n")
+    p = robosim("sweep", "spec.yaml", "--store", "s.db", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    p = robosim("report", "s.db", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["s.db", "spec.yaml", "w.yaml"]
