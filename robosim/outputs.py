@@ -164,12 +164,16 @@ def output_error(exc: OSError, what: str) -> OutputError:
 def check_run_outputs(args: object) -> None:
     """All output options of a parsed command line (``run``'s ``--gif``/``--mp4``/``--png``,
     ``table1``'s ``--gif-dir``, and the recording options ``--width``/``--fps``/``--every``)
-    checked together, before anything runs. Options a command lacks are skipped."""
+    checked together, before anything runs, and no two of them, nor ``--save-grid``,
+    ``--save-trace`` or ``--html``, on one path. Options a command lacks are skipped."""
     files = [(f"--{k}", getattr(args, k, None), k) for k in EXTENSIONS]
     files = [(opt, Path(p), k) for opt, p, k in files if p is not None]
     for opt, p, k in files:
         check_output_file(p, k, opt)
-    check_distinct([(opt, p) for opt, p, _ in files])
+    # run's other outputs too: --save-trace a.gif beside --gif a.gif kept only one of them
+    saved = [(f"--{k.replace('_', '-')}", Path(v)) for k in ("save_grid", "save_trace", "html")
+             if (v := getattr(args, k, None)) is not None]
+    check_distinct([(opt, p) for opt, p, _ in files] + saved)
     gif_dir = getattr(args, "gif_dir", None)
     if gif_dir is not None:
         check_output_dir(Path(gif_dir), "--gif-dir")

@@ -57,6 +57,8 @@ def world(tmp_path: Path, text: str, name: str = "w.yaml") -> Path:
     (["--gif", "a.gif", "--fps", "0.001"], "--fps: expected 0.1..100"),
     (["--mp4", "a.mp4", "--fps", "1e300"], "--fps: expected 0.1..100"),
     (["--gif", "a.gif", "--every", "0"], "expected a whole number >= 1"),
+    (["--gif", "a.gif", "--save-trace", "a.gif"], "the same file as --gif a.gif"),
+    (["--png", "a.png", "--html", "./a.png"], "the same file as --png a.png"),
 ])
 def test_bad_output_refused_before_the_run(tmp_path, args, needle):
     t = time.monotonic()
@@ -73,6 +75,10 @@ def test_symlink_and_device_are_never_replaced(tmp_path):
     one_line_error(robosim("run", str(SCENE), "--gif", "link.gif", cwd=tmp_path),
                    "symbolic link")
     assert target.read_bytes() == b"old" and (tmp_path / "link.gif").is_symlink()
+    for option in ("--save-trace", "--save-grid", "--html"):  # the other outputs of run too
+        one_line_error(robosim("run", str(SCENE), option, "link.gif", cwd=tmp_path),
+                       f"{option}: link.gif: is a symbolic link")
+        assert (tmp_path / "link.gif").is_symlink() and target.read_bytes() == b"old"
     assert Path("/dev/null").is_char_device()
 
 

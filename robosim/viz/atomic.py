@@ -175,12 +175,16 @@ class AtomicWriter:
 
 def check_output_path(path: str | os.PathLike, *, option: str) -> Path:
     """``path`` as a Path if a file can be written there: its folder exists and it is not a
-    folder, a device or anything but a regular file. Otherwise a ``UsageError`` naming
-    ``option``: checked before a run, so that a long run never ends unable to save."""
+    symbolic link, a folder, a device or anything but a regular file. Otherwise a
+    ``UsageError`` naming ``option``: checked before a run, so that a long run never ends
+    unable to save."""
     from robosim.errors import UsageError
 
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
+    if p.is_symlink():  # the rename would replace the link itself, silently
+        raise UsageError(f"{option}: {p}: is a symbolic link; robosim does not replace one "
+                         "(give the file it points to)")
     if p.is_dir():
         raise UsageError(f"{option}: {p}: is a folder, expected a file path")
     if p.exists() and not p.is_file():
