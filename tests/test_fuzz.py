@@ -2,7 +2,7 @@
 result or one line and exit status 2, never a traceback, a hang or a file left behind.
 
 Bounded in CI: 50 examples per test (profile ``ci``, the default), 12 per subcommand for the
-command lines of every subcommand (about 25 s of CPU in all). The longer run:
+command lines of every subcommand (about 27 s of CPU in all). The longer run:
 
     HYPOTHESIS_PROFILE=long python -m pytest tests/test_fuzz.py   # 2,000 each, 400 a subcommand
 """

@@ -854,3 +854,20 @@ def test_report_leaves_no_wal_files(tmp_path):
     p = robosim("report", "s.db", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     assert sorted(q.name for q in tmp_path.iterdir()) == ["s.db", "spec.yaml", "w.yaml"]
+
+
+@pytest.mark.parametrize("args", [["sweep", "{f}", "--store", "s.db"],
+                                  ["replay", "{f}", "--html", "r.html"],
+                                  ["compare", str(SCENE), "--replay", "{f}", "--seeds", "0"]],
+                         ids=["sweep-spec", "replay-trace", "compare-replay"])
+@pytest.mark.parametrize("make", ["fifo", "device"])
+def test_spec_and_trace_that_cannot_be_read(tmp_path, args, make):
+    """Found re-reading the issue's FIFO and /dev/zero cases for every input: a sweep spec
+    read /dev/zero until the OOM killer ended it, a FIFO spec or trace blocked for ever."""
+    f = Path("/dev/zero")
+    if make == "fifo":
+        f = tmp_path / "in.yaml"
+        os.mkfifo(f)
+    p = robosim(*[a.replace("{f}", str(f)) for a in args], cwd=tmp_path, timeout=60)
+    one_line_error(p, "is not a regular file")
+    assert sorted(q.name for q in tmp_path.iterdir()) == (["in.yaml"] if make == "fifo" else [])

@@ -238,13 +238,19 @@ def _from_validation(exc: ValidationError, source: str) -> SpecError:
 
 def read_spec_file(path: str | Path) -> dict[str, Any]:
     """The spec file's contents, a mapping; ``SpecError`` naming the file otherwise."""
+    from robosim.limits import LimitError, check_input_file
+
     source = str(path)
     try:
+        # Before reading: a FIFO blocked for ever, /dev/zero read until the OOM killer came.
+        check_input_file(Path(path), "spec file")
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise SpecError(source, "", "spec file not found") from None
     except IsADirectoryError:
         raise SpecError(source, "", "is a folder, expected a spec file (YAML)") from None
+    except LimitError as exc:
+        raise SpecError(source, "", str(exc).removeprefix(f"{path}: ")) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise SpecError(source, "", f"cannot read the spec file: {exc}") from None
     try:

@@ -96,8 +96,10 @@ class Trace:
         """Read a trace written by :meth:`save`; ``UsageError`` naming the file if it is not
         one."""
         from robosim.errors import UsageError
+        from robosim.limits import LimitError, check_input_file
 
         try:
+            check_input_file(Path(path), "trace")  # a FIFO blocked np.load for ever
             with np.load(path, allow_pickle=False) as z:
                 if int(z["format"]) != TRACE_FORMAT:
                     raise UsageError(f"{path}: trace format {int(z['format'])}, expected "
@@ -113,6 +115,8 @@ class Trace:
                 )
         except FileNotFoundError:
             raise UsageError(f"{path}: trace file not found") from None
+        except LimitError as exc:
+            raise UsageError(str(exc)) from None
         except (OSError, KeyError, ValueError) as exc:
             if isinstance(exc, UsageError):
                 raise
