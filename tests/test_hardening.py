@@ -57,6 +57,8 @@ def world(tmp_path: Path, text: str, name: str = "w.yaml") -> Path:
     (["--gif", "a.gif", "--fps", "0.001"], "--fps: expected 0.1..100"),
     (["--mp4", "a.mp4", "--fps", "1e300"], "--fps: expected 0.1..100"),
     (["--gif", "a.gif", "--every", "0"], "expected a whole number >= 1"),
+    (["--gif", "a.gif", "--save-trace", "a.gif"], "the same file as --gif a.gif"),
+    (["--png", "a.png", "--html", "./a.png"], "the same file as --png a.png"),
 ])
 def test_bad_output_refused_before_the_run(tmp_path, args, needle):
     t = time.monotonic()
@@ -73,6 +75,10 @@ def test_symlink_and_device_are_never_replaced(tmp_path):
     one_line_error(robosim("run", str(SCENE), "--gif", "link.gif", cwd=tmp_path),
                    "symbolic link")
     assert target.read_bytes() == b"old" and (tmp_path / "link.gif").is_symlink()
+    for option in ("--save-trace", "--save-grid", "--html"):  # the other outputs of run too
+        one_line_error(robosim("run", str(SCENE), option, "link.gif", cwd=tmp_path),
+                       f"{option}: link.gif: is a symbolic link")
+        assert (tmp_path / "link.gif").is_symlink() and target.read_bytes() == b"old"
     assert Path("/dev/null").is_char_device()
 
 
@@ -296,6 +302,116 @@ def test_barn_huge_range_answers_at_once(tmp_path):
     assert time.monotonic() - t < 20
 
 
+def test_polygon_nearest_is_the_brute_force_minimum():
+    """The pruned clearance is the same float, and the same capsule, as over every capsule."""
+    import numpy as np
+
+    from robosim import geometry, pioneer
+
+    rng = np.random.default_rng(7)
+    for trial in range(40):
+        n = int(rng.integers(1, 3000))
+        a = rng.uniform(-20, 20, (n, 2))
+        b = a + rng.normal(0, 1.0 if trial % 2 else 0.05, (n, 2))
+        dots = rng.random(n) < 0.1  # capsules whose ends coincide: circles
+        b[dots] = a[dots]
+        caps = geometry.Capsules(a, b, rng.uniform(0.0, 0.3, n))
+        fp = pioneer.footprint_world(*rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi))
+        p0, p1 = fp[:, None, :], np.roll(fp, -1, axis=0)[:, None, :]
+        d = geometry.segment_segment_distance(p0, p1, caps.a[None], caps.b[None]) \
+            - caps.radius[None]
+        assert geometry.polygon_nearest(fp, caps) == (float(d.min()),
+                                                      int(np.argmin(d.min(axis=0))))
+
+
+def _drive(physics, seed: int, steps: int) -> list:
+    """Drive ``physics`` on a seeded random walk of (v, omega) commands; the poses."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    poses = []
+    for i in range(steps):
+        if i % 20 == 0:
+            v, om = rng.uniform(0.2, 0.6), rng.uniform(-1.0, 1.0)
+        physics.step(v, om, 0.1)
+        poses.append(physics.pose)
+    return poses
+
+
+def test_window_of_walls_holds_every_wall_the_robot_can_reach(monkeypatch):
+    """On a map of WINDOW_MIN_CAPSULES capsules or more (lowered here), the space holds a
+    window of the walls: at every step each capsule within the footprint's radius plus a step
+    of the robot is in it, the window moves, and the same run repeats bit for bit."""
+    import numpy as np
+
+    import robosim.sim.physics as ph
+    from robosim import geometry, pioneer
+    from robosim.world.maps import occupancy_capsules
+
+    rng = np.random.default_rng(3)
+    occ = rng.random((300, 300)) < 0.004  # posts, 0.1 m cells: a 30 m square
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[140:160, 140:160] = False
+    caps = occupancy_capsules(occ, cell_size_m=0.1)
+    monkeypatch.setattr(ph, "WINDOW_MIN_CAPSULES", 1000)
+    monkeypatch.setattr(ph, "WINDOW_HALF_M", 1.5)
+    assert len(caps) > 1000
+    p = ph.Physics(caps, start_pose=(15.0, 15.0, 0.0))
+    assert 0 < len(p._walls) < len(caps)
+    reach = pioneer.FOOTPRINT_RADIUS_M + 0.7 * 0.1 + p.max_substep_m
+    centres, moves = set(), 0
+    for i in range(400):
+        if i % 20 == 0:
+            v, om = rng.uniform(0.3, 0.6), rng.uniform(-0.3, 0.3)
+        x, y, _ = p.pose
+        near = np.flatnonzero(geometry.point_segment_distance(np.array([x, y]), caps.a, caps.b)
+                              - caps.radius <= reach)
+        assert set(near.tolist()) <= set(p._walls), "a reachable wall is not in the space"
+        assert len(p.space.shapes) == len(p._walls) + 1  # the walls and the robot
+        p.step(v, om, 0.1)
+        moves += p._window not in centres
+        centres.add(p._window)
+    assert moves > 3  # the window followed the robot
+    again = [ph.Physics(caps, start_pose=(15.0, 15.0, 0.0)) for _ in range(2)]
+    assert _drive(again[0], 1, 300) == _drive(again[1], 1, 300)
+
+
+def test_below_the_window_threshold_every_wall_is_in_the_space():
+    """Every shipped world and data set is far below WINDOW_MIN_CAPSULES: its physics holds
+    all its walls, as before (their runs are unchanged, bit for bit)."""
+    import robosim.sim.physics as ph
+    from robosim.world.loading import load_world
+
+    w = load_world(SCENE)
+    p = ph.Physics(w._geometry()[0], start_pose=w.start_pose)
+    assert p._window is None and len(p.space.shapes) == len(w._geometry()[0]) + 1
+
+
+def test_a_5000_by_5000_map_answers_in_seconds(tmp_path):
+    """A 5000 x 5000 .npy map of 1% posts (977,000 wall capsules): the start checks and the
+    physics took 72 s of CPU (docs/limits.md); now a run of 1 s answers in a few seconds."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    occ = rng.random((5000, 5000)) < 0.01
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[4800:4999, 1:200] = False
+    np.save(tmp_path / "posts.npy", occ)
+    del occ
+    w = world(tmp_path, "name: big\nmap: {file: posts.npy, cell_size: 0.01}\n"
+                        "start: {x: 1, y: 1}\ngoal: {x: 40, y: 40}\nlimits: {max_time: 1}\n")
+    launch = ("import resource, subprocess, sys; rc = subprocess.call(sys.argv[1:], "
+              "stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL); "
+              "r = resource.getrusage(resource.RUSAGE_CHILDREN); "
+              "print(rc, r.ru_utime + r.ru_stime, r.ru_maxrss)")
+    done = subprocess.run([sys.executable, "-c", launch, sys.executable, "-m", "robosim", "run",
+                           str(w)], capture_output=True, text=True, check=True, timeout=300)
+    rc, cpu_s, maxrss_kib = done.stdout.split()
+    assert int(rc) == 0
+    assert float(cpu_s) < 20.0  # CPU seconds, not wall: the machine may be shared
+    assert int(maxrss_kib) < 800 * 1024
+
+
 # --- 4. no traceback anywhere -----------------------------------------------------------------
 
 @pytest.mark.parametrize("extra, needle", [
@@ -440,6 +556,210 @@ def test_map_file_confined_to_the_world_folder(tmp_path):
     assert "must not be quoted" not in p.stderr
 
 
+# Every other path a world reads is confined the same way (robosim.world.confine): a Stage
+# world's include files and bitmap, a ROS map YAML's image. Each escape: by "..", by an
+# absolute path, by a symbolic link inside the folder that points out of it.
+
+ESCAPES = ["dotdot", "absolute", "symlink"]
+
+
+def _escape(folder: Path, secret: Path, how: str) -> str:
+    """The name, as a world file would write it, that reaches ``secret`` from ``folder``."""
+    if how == "dotdot":
+        return os.path.relpath(secret, folder)
+    if how == "absolute":
+        return str(secret)
+    link = folder / ("link" + secret.suffix)
+    link.symlink_to(secret)
+    return link.name
+
+
+def _stage_folder(tmp_path: Path) -> tuple[Path, Path]:
+    """A Stage world's folder (its own include files and bitmap) below ``tmp_path``, and the
+    folder above it where the secrets lie."""
+    from test_stage import MAP_INC, PIONEER_INC, room_png
+
+    top = tmp_path / "outside"
+    top.mkdir()
+    folder = top / "world"
+    folder.mkdir()
+    (folder / "map.inc").write_text(MAP_INC)
+    (folder / "pioneer.inc").write_text(PIONEER_INC)
+    room_png(folder / "room.png")
+    return folder, top
+
+
+STAGE_BODY = ('include "map.inc"\ninclude "pioneer.inc"\n{include}'
+              'floorplan( bitmap "{bitmap}" size [5 4 1] )\npioneer2dx( pose [0 0 0 0] )\n')
+
+
+@pytest.mark.parametrize("how", ESCAPES)
+def test_stage_include_confined(tmp_path, how, monkeypatch):
+    from robosim.errors import WorldError
+    from robosim.world.loading import load_stage_world
+
+    folder, top = _stage_folder(tmp_path)
+    secret = top / "secret.inc"
+    secret.write_text("define secretmodel model ( color \"top secret\" )\n")
+    name = _escape(folder, secret, how)
+    w = folder / "w.world"
+    w.write_text(STAGE_BODY.format(include=f'include "{name}"\n', bitmap="room.png"))
+    with pytest.raises(WorldError) as e:
+        load_stage_world(w)
+    msg = str(e.value)
+    assert "line 3: include" in msg and "lies outside the Stage world's folder" in msg, msg
+    assert str(folder.resolve()) in msg and "ROBOSIM_ALLOW_MAP_OUTSIDE=1" in msg
+    assert "top secret" not in msg
+    monkeypatch.setenv("ROBOSIM_ALLOW_MAP_OUTSIDE", "1")
+    assert load_stage_world(w).arena.width == pytest.approx(5.0)  # the option lifts it
+
+
+def test_stage_include_outside_is_refused_even_when_missing(tmp_path):
+    """No probing: an include outside the tree is refused whether or not the file exists."""
+    from robosim.errors import WorldError
+    from robosim.world.loading import load_stage_world
+
+    folder, _ = _stage_folder(tmp_path)
+    w = folder / "w.world"
+    w.write_text(STAGE_BODY.format(include='include "../nowhere.inc"\n', bitmap="room.png"))
+    with pytest.raises(WorldError, match="lies outside the Stage world's folder"):
+        load_stage_world(w)
+
+
+@pytest.mark.parametrize("how", ESCAPES)
+def test_stage_bitmap_confined(tmp_path, how, monkeypatch):
+    from test_stage import room_png
+
+    from robosim.errors import WorldError
+    from robosim.world.loading import load_stage_world
+
+    folder, top = _stage_folder(tmp_path)
+    secret = room_png(top / "secret.png")
+    w = folder / "w.world"
+    w.write_text(STAGE_BODY.format(include="", bitmap=_escape(folder, secret, how)))
+    with pytest.raises(WorldError) as e:
+        load_stage_world(w)
+    msg = str(e.value)
+    assert ": floorplan.bitmap: " in msg and "lies outside the Stage world's folder" in msg, msg
+    assert "ROBOSIM_ALLOW_MAP_OUTSIDE=1" in msg
+    monkeypatch.setenv("ROBOSIM_ALLOW_MAP_OUTSIDE", "1")
+    assert load_stage_world(w).arena.width == pytest.approx(5.0)
+
+
+def test_stage_tree_rule(tmp_path):
+    """A world in a subfolder of a Stage worlds folder reaches its include files and bitmaps by
+    "..", as Stage's benchmark/hospital.world does; a world that brings its own include files,
+    or sits where no folder above holds any, cannot reach up."""
+    from test_stage import MAP_INC, PIONEER_INC, room_png
+
+    from robosim.errors import WorldError
+    from robosim.world.confine import stage_root
+    from robosim.world.loading import load_stage_world
+
+    tree = tmp_path / "worlds"
+    (tree / "bitmaps").mkdir(parents=True)
+    (tree / "map.inc").write_text(MAP_INC)
+    (tree / "pioneer.inc").write_text(PIONEER_INC)
+    room_png(tree / "bitmaps" / "room.png")
+    sub = tree / "benchmark"
+    sub.mkdir()
+    body = ('include "../map.inc"\ninclude "../pioneer.inc"\n'
+            'floorplan( bitmap "../bitmaps/room.png" size [5 4 1] )\n'
+            'pioneer2dx( pose [0 0 0 0] )\n')
+    (sub / "w.world").write_text(body)
+    assert stage_root(sub / "w.world") == tree.resolve()
+    assert load_stage_world(sub / "w.world").arena.width == pytest.approx(5.0)
+    # the same world beside an include file of its own: its folder is its tree
+    (sub / "own.inc").write_text("# nothing\n")
+    assert stage_root(sub / "w.world") == sub.resolve()
+    with pytest.raises(WorldError, match="include '../map.inc' lies outside"):
+        load_stage_world(sub / "w.world")
+    # a world with no include file anywhere above it: its own folder
+    lone = tmp_path / "downloads" / "x"
+    lone.mkdir(parents=True)
+    room_png(tmp_path / "downloads" / "photo.png")
+    (lone / "w.world").write_text('floorplan( bitmap "../photo.png" size [5 4 1] )\n')
+    assert stage_root(lone / "w.world") == lone.resolve()
+    with pytest.raises(WorldError, match="floorplan.bitmap: '../photo.png' lies outside"):
+        load_stage_world(lone / "w.world", start=(0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("how", ESCAPES)
+def test_ros_map_image_confined(tmp_path, how, monkeypatch):
+    from PIL import Image
+    from test_ros_map import YAML, room_pixels
+
+    from robosim.errors import WorldError
+    from robosim.world.loading import load_world
+
+    folder = tmp_path / "world"
+    folder.mkdir()
+    secret = tmp_path / "secret.pgm"
+    Image.fromarray(room_pixels()).save(secret)
+    (folder / "m.yaml").write_text(YAML.format(image=_escape(folder, secret, how), res=0.1,
+                                               origin="[0, 0, 0]", negate=0))
+    w = world(folder, "name: x\nmap: {file: m.yaml}\nstart: {x: 1, y: 1}\n")
+    with pytest.raises(WorldError) as e:
+        load_world(w)
+    msg = str(e.value)
+    assert "m.yaml: image: " in msg and "lies outside the world file's folder" in msg, msg
+    assert str(folder.resolve()) in msg and "ROBOSIM_ALLOW_MAP_OUTSIDE=1" in msg
+    monkeypatch.setenv("ROBOSIM_ALLOW_MAP_OUTSIDE", "1")
+    assert load_world(w).arena.width == pytest.approx(3.0)
+
+
+def test_ros_map_image_anywhere_in_the_world_folder(tmp_path):
+    """The root is the world file's folder, not the YAML's: maps/ and images/ side by side."""
+    from PIL import Image
+    from test_ros_map import YAML, room_pixels
+
+    from robosim.world.loading import load_world
+
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "images").mkdir()
+    Image.fromarray(room_pixels()).save(tmp_path / "images" / "m.pgm")
+    (tmp_path / "maps" / "m.yaml").write_text(YAML.format(image="../images/m.pgm", res=0.1,
+                                                          origin="[0, 0, 0]", negate=0))
+    w = world(tmp_path, "name: x\nmap: {file: maps/m.yaml}\nstart: {x: 1, y: 1}\n")
+    assert load_world(w).arena.width == pytest.approx(3.0)
+
+
+def test_confinement_messages_on_the_command_line(tmp_path):
+    """Through the CLI: one line, status 2, paths named, the file's content never quoted."""
+    from test_stage import room_png
+
+    folder, top = _stage_folder(tmp_path)
+    (top / "secret.inc").write_text("top secret line that must not be quoted\n")
+    w = folder / "w.world"
+    w.write_text(STAGE_BODY.format(include='include "../secret.inc"\n', bitmap="room.png"))
+    p = robosim("run", str(w))
+    one_line_error(p, "include '../secret.inc' lies outside the Stage world's folder",
+                   "ROBOSIM_ALLOW_MAP_OUTSIDE")
+    assert "must not be quoted" not in p.stderr
+    room_png(top / "secret.png")
+    w.write_text(STAGE_BODY.format(include="", bitmap="../secret.png"))
+    one_line_error(robosim("run", str(w)), "floorplan.bitmap", "lies outside")
+
+
+STAGE_WORLDS = Path(__file__).resolve().parents[2] / "shared" / "datasets" / "stage" / "worlds"
+
+
+@pytest.mark.skipif(not STAGE_WORLDS.is_dir(),
+                    reason="Stage's worlds (../shared/datasets/stage/worlds) are not here")
+def test_stages_own_worlds_still_load():
+    """Every world perf/bench_buildings.py runs loads under the confinement rule, including
+    benchmark/hospital.world, whose include files and bitmap lie in the folder above."""
+    from robosim.world.loading import load_stage_world
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    try:
+        import bench_buildings
+    finally:
+        sys.path.pop(0)
+    for file, start, goal in bench_buildings.CASES.values():
+        assert load_stage_world(STAGE_WORLDS / file, start=start, goal=goal).arena.width > 0
+
+
 # --- 7. no writable package folder or home ----------------------------------------------------
 
 @pytest.fixture
@@ -513,3 +833,41 @@ def test_sigterm_during_table1_gif_dir(tmp_path):
     assert proc.returncode == 143, err
     assert "Traceback" not in err
     assert not [p for p in out.iterdir() if ".tmp-" in p.name]  # finished scenes' GIFs stay
+
+
+# --- found by the fuzz of every subcommand (tests/test_fuzz.py) -------------------------------
+
+def test_compare_of_a_world_without_a_grid_cell(tmp_path):
+    """The map truth took ``grid.cell_size`` (None when the file gives none): exit 70."""
+    w = world(tmp_path, SMALL + "limits: {max_time: 2}\n")
+    p = robosim("compare", str(w), "--seeds", "0", "--rules", "dsmh", "--json")
+    assert p.returncode == 0, p.stderr
+    assert "Traceback" not in p.stderr and "internal error" not in p.stderr
+
+
+def test_report_leaves_no_wal_files(tmp_path):
+    """A read-only reader of a WAL store made DB-wal and DB-shm and could not remove them."""
+    world(tmp_path, SMALL + "limits: {max_time: 2}\n")
+    (tmp_path / "spec.yaml").write_text("worlds: [w.yaml]\nseeds: '0-1'\n")
+    p = robosim("sweep", "spec.yaml", "--store", "s.db", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    p = robosim("report", "s.db", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["s.db", "spec.yaml", "w.yaml"]
+
+
+@pytest.mark.parametrize("args", [["sweep", "{f}", "--store", "s.db"],
+                                  ["replay", "{f}", "--html", "r.html"],
+                                  ["compare", str(SCENE), "--replay", "{f}", "--seeds", "0"]],
+                         ids=["sweep-spec", "replay-trace", "compare-replay"])
+@pytest.mark.parametrize("make", ["fifo", "device"])
+def test_spec_and_trace_that_cannot_be_read(tmp_path, args, make):
+    """Found re-reading the issue's FIFO and /dev/zero cases for every input: a sweep spec
+    read /dev/zero until the OOM killer ended it, a FIFO spec or trace blocked for ever."""
+    f = Path("/dev/zero")
+    if make == "fifo":
+        f = tmp_path / "in.yaml"
+        os.mkfifo(f)
+    p = robosim(*[a.replace("{f}", str(f)) for a in args], cwd=tmp_path, timeout=60)
+    one_line_error(p, "is not a regular file")
+    assert sorted(q.name for q in tmp_path.iterdir()) == (["in.yaml"] if make == "fifo" else [])
