@@ -100,7 +100,10 @@ def test_ctrl_c_leaves_no_partial_output(tmp_path):
     proc = subprocess.Popen(
         [sys.executable, "-m", "robosim", "run", str(PAPER / "10_deep_u_trap.yaml"), "--gif",
          str(gif), "--every", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # well into the 3000-step run
+    end = time.monotonic() + 60  # until the recording has begun (its temporary file), then on
+    while time.monotonic() < end and not any(".tmp-" in p.name for p in tmp_path.iterdir()):
+        time.sleep(0.1)
+    time.sleep(1.0)  # well into the 3000-step run
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

@@ -479,10 +479,26 @@ def test_guard_turns_a_bug_into_one_line(monkeypatch, capsys):
         cli.main(["--debug", "worlds"])
 
 
+def _wait_for_library(pid: int, needle: str, timeout_s: float = 60) -> None:
+    """Until a shared library whose path holds ``needle`` is mapped into process ``pid``."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        try:
+            if needle in Path(f"/proc/{pid}/maps").read_text():
+                return
+        except OSError:  # ended, or no /proc
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"{needle} never loaded")
+
+
 def test_ctrl_c_at_start_up():
     proc = subprocess.Popen([sys.executable, "-m", "robosim", "run", str(SCENE)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(0.3)  # importing numpy, numba, pymunk
+    # In the libraries' loading (numpy's core is the first; numba and pymunk follow), not before
+    # robosim's own code runs: a fixed delay lands in the interpreter's start on a loaded machine,
+    # where no program can answer a signal yet.
+    _wait_for_library(proc.pid, "_multiarray_umath")
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "Traceback" not in err, err
