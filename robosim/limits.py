@@ -8,6 +8,7 @@ variable that raises it. A message states the estimate, the limit and how to rai
 | map pixels | 50,000,000 | ``ROBOSIM_MAX_MAP_PIXELS`` |
 | wall capsules | 2,000,000 | ``ROBOSIM_MAX_WALLS`` |
 | input file size (world, map, scenario) | 64 MiB | ``ROBOSIM_MAX_FILE_BYTES`` |
+| an ``.npz``'s arrays unpacked (trace, BARN set) | 1 GiB | ``ROBOSIM_MAX_UNPACKED_BYTES`` |
 | YAML nodes after alias expansion | 1,000,000 | ``ROBOSIM_MAX_YAML_NODES`` |
 | YAML nesting depth | 64 | ``ROBOSIM_MAX_YAML_DEPTH`` |
 | coordinates, lengths | 1e7 m (10,000 km) | (fixed: float precision) |
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import os
 import stat
+import zipfile
 from pathlib import Path
 
 from robosim.errors import RobosimError
@@ -36,6 +38,7 @@ _DEFAULTS: dict[str, int] = {
     "ROBOSIM_MAX_MAP_PIXELS": 50_000_000,
     "ROBOSIM_MAX_WALLS": 2_000_000,
     "ROBOSIM_MAX_FILE_BYTES": 64 * 2**20,
+    "ROBOSIM_MAX_UNPACKED_BYTES": 2**30,
     "ROBOSIM_MAX_YAML_NODES": 1_000_000,
     "ROBOSIM_MAX_YAML_DEPTH": 64,
 }
@@ -91,3 +94,21 @@ def check_input_file(path: Path, what: str) -> int:
         raise LimitError(f"{path}: {what} of {_bytes(st.st_size)}; the limit is {_bytes(cap)}, "
                          "raise it with ROBOSIM_MAX_FILE_BYTES=N (docs/limits.md)")
     return st.st_size
+
+
+def check_npz_unpacked(path: Path, what: str) -> None:
+    """Before ``np.load`` of the ``.npz`` at ``path``: its members' unpacked sizes, as the
+    archive's headers declare them (Python's zipfile never inflates a member beyond its declared
+    size), at most ``ROBOSIM_MAX_UNPACKED_BYTES`` together. A 64 MiB file of zeros deflates from
+    about 64 GiB. Raises :class:`LimitError`; a file that is no zip archive passes (``np.load``
+    then says what it is)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            total = sum(info.file_size for info in z.infolist())
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+        return
+    cap = limit("ROBOSIM_MAX_UNPACKED_BYTES")
+    if total > cap:
+        raise LimitError(f"{path}: {what} whose arrays unpack to {_bytes(total)}; the limit is "
+                         f"{_bytes(cap)}, raise it with ROBOSIM_MAX_UNPACKED_BYTES=N "
+                         "(docs/limits.md)")

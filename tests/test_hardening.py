@@ -439,6 +439,25 @@ def test_barn_inputs(tmp_path):
     one_line_error(robosim("bench", "barn", str(nan)), "NaN")
 
 
+def test_npz_that_unpacks_too_large(tmp_path):
+    """A small archive of big zero arrays is refused from its headers, before any is read: the
+    limit lowered so that a 14 kB BARN set and a trace exceed it."""
+    import numpy as np
+
+    env = {**os.environ, "ROBOSIM_MAX_UNPACKED_BYTES": "10000"}
+    barn = tmp_path / "z.npz"
+    np.savez_compressed(barn, grids=np.zeros((2, 30, 30)), world_ids=np.array([3, 7]),
+                        paths=np.array([[0, 0], [1, 1]] * 2), path_offsets=np.array([0, 2, 4]))
+    assert barn.stat().st_size < 2000  # small on disk, 14 kB unpacked
+    one_line_error(robosim("bench", "barn", str(barn), env=env),
+                   "unpack to 14", "ROBOSIM_MAX_UNPACKED_BYTES")
+    trace = tmp_path / "t.npz"
+    np.savez_compressed(trace, robot_poses=np.zeros((1000, 3)))
+    one_line_error(robosim("replay", str(trace), "--html", str(tmp_path / "r.html"), env=env),
+                   "trace whose arrays unpack to", "ROBOSIM_MAX_UNPACKED_BYTES")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.npz", "z.npz"]
+
+
 def test_movingai_bad_problems(tmp_path):
     m = tmp_path / "t.map"
     m.write_text("type octile\nheight 4\nwidth 4\nmap\n....\n.@@.\n....\n....\n")

@@ -143,10 +143,11 @@ def load_barn(path: str | Path) -> BarnSet:
     path = Path(path)
     if not path.exists():
         raise BarnError(f"{path}: no such file")
-    from robosim.limits import LimitError, check_input_file
+    from robosim.limits import LimitError, check_input_file, check_npz_unpacked
 
     try:
         check_input_file(path, "BARN npz")
+        check_npz_unpacked(path, "BARN npz")
     except LimitError as exc:
         raise BarnError(str(exc)) from None
     try:

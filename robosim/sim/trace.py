@@ -96,10 +96,11 @@ class Trace:
         """Read a trace written by :meth:`save`; ``UsageError`` naming the file if it is not
         one."""
         from robosim.errors import UsageError
-        from robosim.limits import LimitError, check_input_file
+        from robosim.limits import LimitError, check_input_file, check_npz_unpacked
 
         try:
             check_input_file(Path(path), "trace")  # a FIFO blocked np.load for ever
+            check_npz_unpacked(Path(path), "trace")
             with np.load(path, allow_pickle=False) as z:
                 if int(z["format"]) != TRACE_FORMAT:
                     raise UsageError(f"{path}: trace format {int(z['format'])}, expected "
