@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
 import pytest
@@ -18,3 +19,13 @@ def shared_datasets() -> Path:
     if not SHARED.is_dir():
         pytest.skip("needs ../shared/datasets (absent in a fresh clone)")
     return SHARED
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Children started by the signal tests must get Ctrl-C as from a terminal. A shell without
+    job control starts a background command (``pytest ... &``) with SIGINT ignored, every
+    process it starts inherits that, and an ignored SIGINT stays ignored (Python, robosim and
+    Unix alike): the tests' SIGINT would reach nobody. Python resets its own handler to the
+    default in a child, so one handler here is enough."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)

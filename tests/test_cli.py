@@ -103,7 +103,7 @@ def test_ctrl_c_leaves_no_partial_output(tmp_path):
     end = time.monotonic() + 60  # until the recording has begun (its temporary file), then on
     while time.monotonic() < end and not any(".tmp-" in p.name for p in tmp_path.iterdir()):
         time.sleep(0.1)
-    time.sleep(1.0)  # well into the 3000-step run
+    time.sleep(1.0)  # into the 3000-step run, its temporary GIF open
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
