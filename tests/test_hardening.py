@@ -148,12 +148,14 @@ def test_read_only_folder_refused(tiny_tmpfs):
 # --- 2. nothing left behind on any signal -----------------------------------------------------
 
 def _long_world(folder: Path) -> Path:
-    """The deep U-trap with ten times its time limit and no stall rule: a run long enough to
+    """The deep U-trap with a hundred times its time limit and no stall rule: a run long enough to
     be signalled even when nothing is rendered (a PNG-only run)."""
     import yaml
 
     doc = yaml.safe_load(DEEP.read_text())
-    doc.setdefault("limits", {}).update(max_time=3000.0, stall_time=3000.0)
+    # 300,000 steps: a PNG-only run does 13,000 a second on an idle machine, and must still be
+    # running when the last of the three runs is signalled.
+    doc.setdefault("limits", {}).update(max_time=30000.0, stall_time=30000.0)
     path = folder.parent / f"{folder.name}-long.yaml"
     path.write_text(yaml.safe_dump(doc))
     return path
@@ -161,9 +163,10 @@ def _long_world(folder: Path) -> Path:
 
 def _start(out: Path, kind: str) -> subprocess.Popen:
     w = _long_world(out.parent) if kind == "png" else DEEP
+    env = {**os.environ, "ROBOSIM_MAX_FRAMES": "1000000"}  # the long world's frame budget
     return subprocess.Popen([sys.executable, "-m", "robosim", "run", str(w), f"--{kind}",
                              str(out), "--every", "1"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, env=env)
 
 
 def _wait_for_temp(folder: Path, timeout: float = 60) -> None:

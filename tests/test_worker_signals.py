@@ -132,7 +132,7 @@ def test_bench_barn_with_workers(tmp_path, shared_datasets, sig, to):
     npz = shared_datasets / "barn" / "barn_dev_250.npz"
     if not npz.is_file():
         pytest.skip(f"needs BARN's worlds ({npz}): absent here")
-    _bench_twice(tmp_path, ["bench", "barn", str(npz), "--worlds", "0-19"], sig, to)
+    _bench_twice(tmp_path, ["bench", "barn", str(npz), "--worlds", "0-99"], sig, to)
 
 
 @pytest.mark.parametrize("sig, to", [(signal.SIGTERM, "coordinator"), (signal.SIGINT, "group")],
