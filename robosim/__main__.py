@@ -21,6 +21,7 @@ def entry() -> int:
         # A signal can land inside a native library's start-up (numba's LLVM), whose half-made
         # state then crashes the interpreter's own shutdown (seen: SIGSEGV after the message).
         # The writers have cleaned up already; leave without that shutdown.
+        _release_semaphores()
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
@@ -28,6 +29,22 @@ def entry() -> int:
                 pass
         os._exit(status)
     return status
+
+
+def _release_semaphores() -> None:
+    """Free the semaphores of the worker pools' queues, which ``os._exit`` would leave to
+    multiprocessing's resource tracker: it frees them too, but first prints a warning of
+    "leaked semaphore objects" after robosim's own last line (seen after a Ctrl-C to the whole
+    process group of ``compare --workers 2``, one run in several). multiprocessing registers
+    their release as finalizers of priority 0, run at a normal exit; the queues' joins (below
+    0) are not run, since a dead worker's pipe could hold them."""
+    util = sys.modules.get("multiprocessing.util")
+    run = getattr(util, "_run_finalizers", None)  # private, stable since Python 3.4
+    if run is not None:
+        try:
+            run(0)
+        except Exception:  # noqa: BLE001 - leaving anyway: the tracker then frees them
+            pass
 
 
 if __name__ == "__main__":
