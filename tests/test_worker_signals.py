@@ -40,14 +40,21 @@ def launch(args: list[str], cwd: Path) -> subprocess.Popen:
                             preexec_fn=_own_session)
 
 
+def _cmdline(p: psutil.Process) -> str:
+    """``p``'s command line, or "" for a process that ended (a zombie until reaped) meanwhile."""
+    try:
+        return " ".join(p.cmdline())
+    except psutil.Error:
+        return ""
+
+
 def workers_of(proc: subprocess.Popen, n: int = 2, timeout_s: float = 120) -> list:
     """The command's worker processes once ``n`` have run a second (they are then mid-job)."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         assert proc.poll() is None, proc.communicate()
-        kids = [c for c in psutil.Process(proc.pid).children(recursive=True)
-                if "multiprocessing" in " ".join(c.cmdline())]
-        spawned = [c for c in kids if "spawn_main" in " ".join(c.cmdline())]
+        lines = [_cmdline(c) for c in psutil.Process(proc.pid).children(recursive=True)]
+        spawned = [ln for ln in lines if "multiprocessing" in ln and "spawn_main" in ln]
         if len(spawned) >= n:
             time.sleep(1.5)
             return psutil.Process(proc.pid).children(recursive=True)
