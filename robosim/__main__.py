@@ -10,6 +10,12 @@ _INTERRUPTED = (129, 130, 143)
 
 def entry() -> int:
     """The ``robosim`` command: :func:`robosim.cli.main`, interruptible from the first import."""
+    import signal
+
+    from robosim import signals
+
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not ignored (nohup)
+        signal.signal(signal.SIGINT, signals.note_sigint)
     try:
         from robosim.cli import main
 
@@ -17,6 +23,13 @@ def entry() -> int:
     except KeyboardInterrupt:  # before main's own handling began: nothing was written yet
         print("robosim: interrupted", file=sys.stderr)
         status = 130
+    except Exception:
+        # Ctrl-C inside a library's C start-up comes out as that library's error (numpy's
+        # import raises ImportError): an interrupt all the same, and nothing was written yet.
+        if signals.interrupted_status() is None:
+            raise
+        print("robosim: interrupted", file=sys.stderr)
+        status = signals.interrupted_status()
     if status in _INTERRUPTED:
         # A signal can land inside a native library's start-up (numba's LLVM), whose half-made
         # state then crashes the interpreter's own shutdown (seen: SIGSEGV after the message).

@@ -18,7 +18,7 @@ import traceback
 from collections.abc import Callable
 
 from robosim.errors import EXIT_BAD_INPUT, RobosimError
-from robosim.signals import exit_status, handle_termination
+from robosim.signals import exit_status, handle_termination, interrupted_status
 
 #: Exit status of an unexpected error (a bug): sysexits.h's EX_SOFTWARE.
 EXIT_INTERNAL = 70
@@ -97,6 +97,9 @@ def run_guarded(command: Callable[[argparse.Namespace], int], args: argparse.Nam
         _say(f"robosim: error: {exc.filename}: {exc.strerror or exc}")
         return EXIT_BAD_INPUT
     except Exception as exc:
+        if interrupted_status() is not None:  # an interrupt a library turned into its own error
+            _say("robosim: interrupted")
+            return interrupted_status()  # type: ignore[return-value]
         if debug:
             raise
         _say(f"robosim: internal error: {type(exc).__name__}: {str(exc)[:200]} "

@@ -32,8 +32,27 @@ class Terminated(KeyboardInterrupt):
         super().__init__(f"terminated by {signal.Signals(signum).name}")
 
 
+#: The numbers of the interrupts that have reached this process, noted by robosim's handlers
+#: before they raise: a library may turn the exception into its own (a KeyboardInterrupt in
+#: numpy's C start-up comes out as an ImportError), and must not hide that one arrived.
+received: list[int] = []
+
+
 def _raise(signum: int, frame: FrameType | None) -> None:
+    received.append(signum)
     raise Terminated(signum)
+
+
+def note_sigint(signum: int, frame: FrameType | None) -> None:
+    """A SIGINT handler: Python's own (``KeyboardInterrupt``), the signal noted in
+    :data:`received` first."""
+    received.append(signum)
+    raise KeyboardInterrupt
+
+
+def interrupted_status() -> int | None:
+    """128 + the number of the first interrupt received, or None if none was."""
+    return 128 + received[0] if received else None
 
 
 @contextlib.contextmanager
