@@ -14,6 +14,7 @@ the folder (:func:`robosim.viz.atomic.remove_stale_temporaries`).
 from __future__ import annotations
 
 import contextlib
+import gc
 import signal
 import threading
 from collections.abc import Iterator
@@ -38,15 +39,24 @@ class Terminated(KeyboardInterrupt):
 received: list[int] = []
 
 
-def _raise(signum: int, frame: FrameType | None) -> None:
+def _noted(signum: int) -> None:
+    """Note an interrupt, and stop the cyclic garbage collector for the rest of the process,
+    which is now cleaning up to leave: collected there, the objects of a numba compilation the
+    signal cut short run llvmlite's ``__del__``, which fails and prints a traceback after
+    robosim's last line (seen at the lowest versions, one run in several)."""
     received.append(signum)
+    gc.disable()
+
+
+def _raise(signum: int, frame: FrameType | None) -> None:
+    _noted(signum)
     raise Terminated(signum)
 
 
 def note_sigint(signum: int, frame: FrameType | None) -> None:
     """A SIGINT handler: Python's own (``KeyboardInterrupt``), the signal noted in
-    :data:`received` first."""
-    received.append(signum)
+    :data:`received` first (see :func:`_noted`)."""
+    _noted(signum)
     raise KeyboardInterrupt
 
 
