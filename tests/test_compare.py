@@ -143,6 +143,7 @@ def test_output_paths_are_checked_before_the_run(small, tmp_path, capsys, option
     ("walls[7].thickness=1", "walls[7]: no such item: the list has 2"),
     ("sonar.dropout", "expected KEY=VALUE"),
     ("sonar..dropout=1", "malformed key"),
+    ("=1", "--set: empty key: expected names joined by dots"),
     ("arena.width=[1", "is not valid YAML"),
 ])
 def test_bad_set_exits_2_with_one_message(small, capsys, setting, message):

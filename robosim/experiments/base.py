@@ -52,29 +52,15 @@ def param_column(name: str) -> str:
     return "p_" + _NOT_IDENT.sub("_", name).strip("_")
 
 
-_KEY_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
-
-
-def parse_key(key: str) -> list[str | int]:
-    """A world key's path as the world file's messages print it, split:
-    ``"walls[0].thickness"`` -> ``["walls", 0, "thickness"]``; ``ValueError`` if malformed."""
-    parts: list[str | int] = []
-    for name in key.split("."):
-        m = _KEY_PART.fullmatch(name)
-        if m is None:
-            raise ValueError(f"malformed key {key!r}: expected names joined by dots, list items "
-                             "as [index] (e.g. sonar.dropout, walls[0].thickness)")
-        parts.append(m.group(1))
-        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
-    return parts
-
-
 def apply_overrides(world: dict[str, Any],
                     overrides: tuple[tuple[str, Any], ...]) -> dict[str, Any]:
     """A deep copy of the world dict ``world`` with each ``(key, value)`` of ``overrides``
-    set in order (``key`` as :func:`parse_key` reads it); mappings missing on the way are
-    made. ``ValueError`` when the path runs through a value that is not a mapping or a list,
-    or past a list's end. ``world`` itself is never changed (jobs share it)."""
+    set in order (``key`` as :func:`robosim.world.overrides.parse_key` reads it); mappings
+    missing on the way are made. ``ValueError`` when the path runs through a value that is not
+    a mapping or a list, or past a list's end. ``world`` itself is never changed (jobs share it)."""
+    # Here, not at the top: robosim.world loads numba, which the store and reports never need.
+    from robosim.world.overrides import parse_key
+
     out = copy.deepcopy(world)
     for key, value in overrides:
         parts = parse_key(key)

@@ -53,7 +53,6 @@ from robosim.experiments.base import (
     canonical_json,
     job_key,
     param_column,
-    parse_key,
 )
 from robosim.experiments.sources import (
     BARN_CELL_M,
@@ -64,6 +63,7 @@ from robosim.experiments.sources import (
     movingai_worlds,
 )
 from robosim.world.loading import key_path, model_at, parse_yaml
+from robosim.world.overrides import parse_key
 
 #: World keys a ``set`` may not sweep, and the spec key that sweeps them instead.
 _RESERVED = {"seed": "seeds", "controller": "controllers", "controller.type": "controllers",

@@ -23,18 +23,22 @@ from robosim.world.loading import make_world, read_world_file
 from robosim.world.schema import World
 
 _PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
+#: What a key looks like, for the messages that refuse one.
+_KEY_FORM = ("expected names joined by dots, list items as [index] "
+             "(e.g. sonar.dropout, walls[0].thickness)")
 
 
 def parse_key(key: str) -> list[str | int]:
-    """``"walls[0].thickness"`` -> ``["walls", 0, "thickness"]``; ``ValueError`` if malformed."""
-    parts: list[str | int] = []
+    """A world key's path as the world file's messages print it, split:
+    ``"walls[0].thickness"`` -> ``["walls", 0, "thickness"]``; ``ValueError`` if empty or
+    malformed. ``--set`` and the sweep spec's ``set`` both read their keys with it."""
     if not key:
-        raise ValueError("empty key")
+        raise ValueError(f"empty key: {_KEY_FORM}")
+    parts: list[str | int] = []
     for name in key.split("."):
         m = _PART.fullmatch(name)
         if m is None:
-            raise ValueError(f"malformed key {key!r}: expected names joined by dots, list items "
-                             "as [index] (e.g. sonar.dropout, walls[0].thickness)")
+            raise ValueError(f"malformed key {key!r}: {_KEY_FORM}")
         parts.append(m.group(1))
         parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
     return parts
