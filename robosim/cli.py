@@ -613,10 +613,10 @@ def _rule_list(text: str) -> list[str]:
 
 
 def _seed_list(text: str) -> list[int]:
-    from robosim.benchmarks.compare import parse_seeds
+    from robosim.experiments.spec import parse_seeds
 
     try:
-        return parse_seeds(text)
+        return parse_seeds(text, unique=True)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 

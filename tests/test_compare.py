@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from robosim import cli
-from robosim.benchmarks.compare import parse_seeds
 from robosim.benchmarks.stats import mean_ci, t_quantile
+from robosim.experiments.spec import parse_seeds
 from robosim.sim.simulation import run
 from robosim.sim.trace import Trace, TraceRecorder, replay_grid, resense
 from robosim.world import world_from_dict
@@ -249,11 +249,16 @@ def test_compare_tables_csv_and_plots(small, tmp_path, capsys):
         "small_maps.png", "small_metrics.png"]
 
 
-def test_seeds_and_intervals():
-    assert parse_seeds("0-3") == [0, 1, 2, 3] and parse_seeds("5,1-2,5") == [5, 1, 2]
+def test_seeds_and_intervals(small, capsys):
+    # --seeds reads seed ranges as a sweep spec does, each seed once.
+    assert parse_seeds("0-3", unique=True) == [0, 1, 2, 3]
+    assert parse_seeds("5,1-2,5", unique=True) == [5, 1, 2]
     for bad in ("", "a", "3-1", "-1"):
         with pytest.raises(ValueError):
-            parse_seeds(bad)
+            parse_seeds(bad, unique=True)
+    code, out, err = main("compare", small, "--seeds", "3-1", capsys=capsys)
+    assert code == 2 and out == ""
+    assert "argument --seeds: '3-1': expected seeds >= 0 and a range running upward" in err
     # Student's t quantiles (tables): df 1, 4, 9, 29.
     for df, q in ((1, 12.7062), (4, 2.7764), (9, 2.2622), (29, 2.0452)):
         assert t_quantile(0.975, df) == pytest.approx(q, abs=1e-4)

@@ -126,7 +126,8 @@ def test_a_job_key_is_what_runs_not_how_it_was_asked(tmp_path):
     assert a.jobs[0].params == {"world": "tiny0.yaml", "controller": "reactive", "rule": "dsmh",
                                 "seed": 0}
     assert a.jobs[0].key == job_key(a.jobs[0].params) and a.spec_hash != b.spec_hash
-    assert parse_seeds("0-2,5") == [0, 1, 2, 5]
+    assert parse_seeds("0-2,5", unique=False) == [0, 1, 2, 5]
+    assert parse_seeds("0-2,1", unique=False) == [0, 1, 2, 1]  # left for the spec to refuse
 
 
 @pytest.mark.parametrize("text, message", [
@@ -138,6 +139,7 @@ def test_a_job_key_is_what_runs_not_how_it_was_asked(tmp_path):
     ("worlds: [paper/03]\ncontrollers: [magic]\n", "unknown controller 'magic'"),
     ("worlds: [paper/03]\nseeds: '3-1'\n", "seeds: '3-1': expected seeds >= 0"),
     ("worlds: [paper/03]\nseeds: [-1]\n", "seeds"),
+    ("worlds: [paper/03]\nseeds: '0-2,1'\n", "seeds: 1 is listed twice: each seed once"),
     ("worlds: [paper/03]\nset: {sonar.dropuot: [0.1]}\n",
      "set.sonar.dropuot: 0.1: sonar.dropuot: unknown key; did you mean 'dropout'?"),
     ("worlds: [paper/03]\nset: {sonar.dropout: [0.0, 2.0]}\n",

@@ -42,23 +42,6 @@ HEADINGS = {
 }
 
 
-def parse_seeds(spec: str) -> list[int]:
-    """``"0-9"``, ``"3"``, ``"0,2,5-7"`` -> the seeds in order, each once; ``ValueError``."""
-    out: list[int] = []
-    for part in spec.split(","):
-        part = part.strip()
-        lo, dash, hi = part.partition("-")
-        try:
-            a = int(lo)
-            b = int(hi) if dash else a
-        except ValueError:
-            raise ValueError(f"expected seeds like 0-9 or 0,3,5-7, got {spec!r}") from None
-        if a < 0 or b < a:
-            raise ValueError(f"expected seeds >= 0 and ranges low-high, got {part!r}")
-        out.extend(s for s in range(a, b + 1) if s not in out)
-    return out
-
-
 def parse_rules(spec: str) -> list[str]:
     """``"dsmh,pcr5"`` -> the canonical rule names in order; ``ValueError`` naming a bad one."""
     from robosim.evidence.base import canonical_rule

@@ -77,8 +77,10 @@ def _show(v: Any) -> str:
     return (text if len(text) <= 40 else text[:37] + "...") + f" ({type(v).__name__})"
 
 
-def parse_seeds(text: str) -> list[int]:
-    """``"0-9"`` -> ``[0, ..., 9]``; ``"0,3,5-7"`` -> ``[0, 3, 5, 6, 7]``. ``ValueError``
+def parse_seeds(text: str, *, unique: bool) -> list[int]:
+    """``"0-9"`` -> ``[0, ..., 9]``; ``"0,3,5-7"`` -> ``[0, 3, 5, 6, 7]``, in the order given.
+    ``unique``: keep only the first of a seed listed again (``robosim compare --seeds``);
+    without it repeats stay, for the caller to refuse (a sweep spec's ``seeds``). ``ValueError``
     saying what is wrong (a seed is a whole number >= 0; a range runs upward)."""
     out: list[int] = []
     for part in text.split(","):
@@ -92,7 +94,8 @@ def parse_seeds(text: str) -> list[int]:
         if a < 0 or b < a:
             raise ValueError(f"{part!r}: expected seeds >= 0 and a range running upward")
         out.extend(range(a, b + 1))
-    return out
+    # dict keys keep the order they were first set in: the first of each seed, in place.
+    return list(dict.fromkeys(out)) if unique else out
 
 
 def _no_duplicates(values: list[Any], what: str) -> list[Any]:
@@ -173,7 +176,7 @@ class SweepSpec(_Strict):
     def _seeds(cls, v: list[int] | str | None) -> list[int] | None:
         if v is None:
             return v
-        seeds = parse_seeds(v) if isinstance(v, str) else v
+        seeds = parse_seeds(v, unique=False) if isinstance(v, str) else v
         if not seeds:
             raise ValueError("expected at least one seed")
         return _no_duplicates(seeds, "seed")
