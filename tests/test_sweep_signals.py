@@ -15,12 +15,10 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-
-psutil = pytest.importorskip("psutil")  # comes with distributed (the test extra)
+from _signals import launch, psutil, signal_and_check, store_rows, wait_until
 
 PLUGINS = Path(__file__).resolve().parent / "sweep_plugins"
 WORLD = """\
@@ -41,41 +39,22 @@ def env() -> dict:
     return e
 
 
-def _default_sigint() -> None:
-    """A session and process group of its own (so a test can signal and inspect exactly it),
-    with Ctrl-C at its default: a child of a shell that ignores Ctrl-C must still get it."""
-    os.setsid()
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def start(spec: Path, db: Path, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "robosim", "sweep", str(spec), "--store",
-                             str(db), "--workers", "2", *extra], env=env(), text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            preexec_fn=_default_sigint)
+    return launch(["sweep", str(spec), "--store", str(db), "--workers", "2", *extra], env=env())
 
 
 def rows(db: Path) -> list[tuple]:
-    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=30)
-    try:
-        assert con.execute("PRAGMA integrity_check").fetchone() == ("ok",)
-        return con.execute("SELECT job_key, status, result, finished_at FROM runs "
-                           "ORDER BY job_key").fetchall()
-    finally:
-        con.close()
+    return store_rows(db, "job_key, status, result, finished_at")
 
 
 def wait_for_rows(db: Path, proc: subprocess.Popen, n: int, timeout_s: float = 120) -> None:
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout_s:
-        assert proc.poll() is None, proc.communicate()
+    def ready() -> bool:
         try:
-            if len(rows(db)) >= n:
-                return
+            return len(rows(db)) >= n
         except sqlite3.OperationalError:
-            pass  # not made yet
-        time.sleep(0.05)
-    raise AssertionError(f"no {n} rows after {timeout_s} s")
+            return False  # not made yet
+
+    wait_until(proc, ready, what=f"{n} rows", timeout_s=timeout_s, every_s=0.05)
 
 
 @pytest.fixture
@@ -106,19 +85,6 @@ def children(pid: int) -> list:
             if "resource_tracker" not in " ".join(c.cmdline())]
 
 
-def group_left(pgid: int) -> list:
-    """The processes of group ``pgid`` still running (not zombies: this container's init may
-    never reap an orphan's)."""
-    left = []
-    for p in psutil.process_iter(["status"]):
-        try:
-            if os.getpgid(p.pid) == pgid and p.info["status"] != psutil.STATUS_ZOMBIE:
-                left.append(p)
-        except (ProcessLookupError, psutil.Error):
-            continue
-    return left
-
-
 @pytest.mark.parametrize("sig, to", [
     (signal.SIGINT, "coordinator"), (signal.SIGTERM, "coordinator"),
     (signal.SIGHUP, "coordinator"),
@@ -130,21 +96,9 @@ def test_signals_stop_cleanly_and_keep_every_row(sweep, sig, to):
     before = set(db.parent.iterdir())
     proc = start(spec, db)
     wait_for_rows(db, proc, 2)
-    workers = children(proc.pid)
-    if to == "group":
-        os.killpg(proc.pid, sig)
-    else:
-        proc.send_signal(sig)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + sig, err
-    assert "Traceback" not in err and "Warning" not in err, err
+    err = signal_and_check(proc, sig, to=to, workers=children(proc.pid),
+                           not_in_err=("Traceback", "Warning"))
     assert "the same command runs the rest" in err
-    psutil.wait_procs(workers, timeout=10)
-    assert not [w for w in workers if w.is_running() and w.status() != psutil.STATUS_ZOMBIE]
-    end = time.monotonic() + 10
-    while group_left(proc.pid) and time.monotonic() < end:
-        time.sleep(0.1)
-    assert not group_left(proc.pid)  # by process group: nothing the sweep started survives
     assert set(db.parent.iterdir()) - before == {db}  # no journal or temporary file left
     check_then_resume(spec, db, rows(db))
 
