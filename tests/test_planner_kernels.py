@@ -196,6 +196,28 @@ def test_clip_cell_equals_the_numpy_twin() -> None:
         assert clip_cell(grid, x, grid.y_min_m) == ref_clip_cell(grid, x, grid.y_min_m)
 
 
+def ref_step(mem: RefMemory, obs: Observation, raw: np.ndarray, prev_raw: np.ndarray | None,
+             prev_plan: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """CellMemory.step as the numpy methods called one by one (the planner's code before the
+    updates were fused), and its flags."""
+    flags = 0
+    if prev_raw is None or prev_raw.shape != raw.shape or not np.array_equal(prev_raw, raw):
+        flags |= 1
+    if mem.update_visited(obs, raw) | mem.update_carved(obs, raw):
+        flags |= 2
+    mem.update_held(raw, obs.time_s)
+    if mem.update_confirmed(obs, raw):
+        flags |= 4
+    free = mem.visited | mem.carved
+    dec = raw.copy()
+    dec[free] = EMPTY
+    plan = dec.copy()
+    plan[(mem.held | mem.echo_cells(obs)) & ~free] = OBSTACLE
+    if prev_plan is None or prev_plan.shape != plan.shape or not np.array_equal(prev_plan, plan):
+        flags |= 8
+    return dec, plan, mem.marked & ~mem.confirmed, flags
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_cell_memory_equals_the_numpy_twin(seed: int) -> None:
     rng = np.random.default_rng(seed)
@@ -204,23 +226,25 @@ def test_cell_memory_equals_the_numpy_twin(seed: int) -> None:
               echo_block_m=float(rng.choice([0.0, 1.0, rng.uniform(0.1, 3.0)])))
     got, want = CellMemory(**kw), RefMemory(**kw)
     answers = set()
+    prev_raw = prev_plan = None
     for i in range(STEPS):
-        obs = random_step(rng, grid, 0.1 * i + (0.95 if rng.random() < 0.2 else 0.0))
+        if i == 0 or rng.random() < 0.8:
+            obs = random_step(rng, grid, 0.1 * i + (0.95 if rng.random() < 0.2 else 0.0))
+        # else the same reading again (the decisions unchanged): the flags' unset cases
         raw = grid.decisions()
-        for name in ("update_visited", "update_carved"):
-            a, b = getattr(got, name)(obs, raw), getattr(want, name)(obs, raw)
-            assert a is b
-            answers.add(a)
-        got.update_held(raw, obs.time_s)
-        want.update_held(raw, obs.time_s)
-        a, b = got.update_confirmed(obs, raw), want.update_confirmed(obs, raw)
-        assert a is b
-        answers.add(a)
+        a = got.step(obs, raw, prev_raw, prev_plan)
+        b = ref_step(want, obs, raw, prev_raw, prev_plan)
+        for name, x, y in zip(("dec", "plan", "soft"), a[:3], b[:3], strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        assert a[3] == b[3]
+        answers |= {(k, (a[3] >> k) & 1) for k in range(4)}
         np.testing.assert_array_equal(got.echo_cells(obs), want.echo_cells(obs))
         for name in ("visited", "carved", "held", "confirmed", "marked", "inspected"):
             np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
         assert got.empty_since.tobytes() == want.empty_since.tobytes()
-    assert answers == {True, False}
+        if rng.random() < 0.7:  # as the planner: the last replan's decisions, or older ones
+            prev_raw, prev_plan = raw.copy(), a[1]
+    assert len(answers) == 8  # each flag seen set and unset
 
 
 def test_traversal_cost_equals_the_numpy_twin() -> None:

@@ -36,7 +36,7 @@ from robosim.control.field import (
 from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
 from robosim.control.planner_memory import CellMemory, clip_cell
 from robosim.control.planner_params import PlannerParams
-from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN, E
+from robosim.evidence.base import OBSTACLE, UNKNOWN, E
 from robosim.evidence.grid import EvidenceGrid
 
 __all__ = ["Planner", "PlannerParams"]
@@ -86,7 +86,7 @@ class Planner:
     cell matters, see below). Obstacle cells are grown into impassable cells by ``block_m`` and into
     the costly band by ``inflate_m``: a passage as wide as the robot needs to drive straight through
     stays open, at a price, and cells near walls are avoided where there is room. Obstacle cells
-    that no echo from within ``confirm_m`` has put on its arc (see ``CellMemory.update_confirmed``)
+    that no echo from within ``confirm_m`` has put on its arc (see ``CellMemory.step``)
     cost ``unconfirmed_cost`` and are not grown: a beam along a narrow passage grazes its walls and
     its arc marks the passage's whole width at that range, and the occupied band is deeper than a
     quarter-metre cell, so a passage may look shut; the field then goes through it when the way
@@ -94,14 +94,14 @@ class Planner:
     confirmed (a wall seen up close stays a wall when a grazing beam turns its cell empty for a
     step) until a beam proves it free (see below). A cell decided an obstacle is held as one until
     it has been decided empty, without a break, for
-    :data:`~robosim.control.planner_memory.HOLD_RELEASE_S` (see ``CellMemory.update_held``: under
+    :data:`~robosim.control.planner_memory.HOLD_RELEASE_S` (see ``CellMemory.step``: under
     DSmH a coarse cell that a wall only crosses flips between the three states from one reading to
     the next). A cell holding a remembered echo within ``echo_block_m`` of the robot is an obstacle
     whatever it was decided (a wall the sonars see there, in a coarse cell decided empty). A cell
-    the robot's centre has come within half a cell of (see ``CellMemory.update_visited``) is planned
+    the robot's centre has come within half a cell of (see ``CellMemory.step``) is planned
     as empty whatever the grid says: the robot stood there; in a one-metre passage the arcs of
     grazing echoes close the way behind it otherwise. So is a cell that has lain wholly inside the
-    empty part of a beam, nearer than its echo (see ``CellMemory.update_carved``): the sonar reports
+    empty part of a beam, nearer than its echo (see ``CellMemory.step``): the sonar reports
     its nearest echo, so no wall lies there, whatever the arcs of other beams put on it.
 
     The robot's cell and the goal cell are never blocked, nor are the grown (not the decided)
@@ -182,40 +182,27 @@ class Planner:
         raw = grid.decisions()
         robot_rc = clip_cell(grid, obs.x_m, obs.y_m)
         goal_rc = clip_cell(grid, *obs.goal_xy)
-        changed = self._raw is None or self._raw.shape != raw.shape or not np.array_equal(
-            self._raw, raw)
         mem = self.memory
-        free_changed = mem.update_visited(obs, raw)
-        free_changed |= mem.update_carved(obs, raw)
-        mem.update_held(raw, obs.time_s)
-        conf_changed = mem.update_confirmed(obs, raw)
-        free = mem.visited | mem.carved
-        dec = raw.copy()
-        dec[free] = EMPTY
-        plan_dec = dec.copy()
-        plan_dec[(mem.held | mem.echo_cells(obs)) & ~free] = OBSTACLE
+        dec, plan_dec, soft, flags = mem.step(obs, raw, self._raw, self._plan_dec)
         f = self._field
         stale = (
             f is None
-            or changed
-            or free_changed
+            or flags & (1 | 2 | 4 | 8)  # decisions, free cells, unconfirmed cells, plan
             or goal_rc != self._goal_rc
-            or not np.array_equal(plan_dec, self._plan_dec)
             or not np.isfinite(f[robot_rc])
             or (self._opened_at is not None and self._opened_at != robot_rc)
-            or conf_changed
         )
         if stale:
             self._raw = raw.copy()
             staged = stage_field(dec=dec, plan_dec=plan_dec, robot_rc=robot_rc, goal_rc=goal_rc,
                                  grid=grid, goal_xy=obs.goal_xy,
-                                 soft=mem.marked & ~mem.confirmed, p=self.p,
+                                 soft=soft, p=self.p,
                                  fields=self.fields)
             self.replans += staged.replans
             self.inflate_used, self.last_resort = staged.inflate_used, staged.last_resort
             self.held_used = staged.held_used
             self._clear = staged.clear
-            self._dec = dec.copy()
+            self._dec = dec
             self._plan_dec = plan_dec
             self._goal_rc = goal_rc
             self._opened_at = staged.opened_at

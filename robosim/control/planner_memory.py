@@ -17,10 +17,10 @@ from robosim import pioneer
 from robosim._jit import njit
 from robosim.control.base import Observation
 from robosim.evidence.base import EMPTY, OBSTACLE
-from robosim.evidence.grid import EvidenceGrid
+from robosim.evidence.grid import EvidenceGrid, _mark_clear, _readings_ok
 
 #: A cell decided an obstacle is held as one by the planner until it has been decided empty for
-#: this long, seconds (see :meth:`CellMemory.update_held`).
+#: this long, seconds (see :meth:`CellMemory.step`).
 HOLD_RELEASE_S = 1.0
 #: Echoes confirm the cells their arc crosses this far (metres) beyond the range: a wall's
 #: material lies behind the surface the echo came from, and where a wall's surface lies on a
@@ -31,11 +31,10 @@ CONFIRM_BEYOND_M = 0.05
 SQUARE3 = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 2)
 
 
-
 @functools.lru_cache(maxsize=64)
 def _arc_samples(div: float, n_across: int, depth: float,
                  step: float) -> tuple[np.ndarray, np.ndarray]:
-    """The offsets of :meth:`CellMemory.update_confirmed`'s samples: ``n_across`` angles
+    """The offsets of :meth:`CellMemory.step`'s echo samples: ``n_across`` angles
     (rad) across a beam of divergence ``div``, and ranges (m) through the occupied band of
     half-depth ``depth`` every ``step`` or less, then :data:`CONFIRM_BEYOND_M` (the confirming
     arc, last). Made once per set of values (read-only): they change only with the longest
@@ -50,7 +49,7 @@ def _arc_samples(div: float, n_across: int, depth: float,
 
 @njit(cache=True, error_model="numpy")
 def _visit(visited, raw, r0, c0, x, y, x0, y0, cs):  # pragma: no cover - numba
-    """:meth:`CellMemory.update_visited`'s marking, compiled (numpy's cost on nine cells was
+    """The visited cells of :meth:`CellMemory.step`, compiled (numpy's cost on nine cells was
     most of it): the cells of the 3 x 3 block round (r0, c0) whose centres lie within half a
     cell of (x, y), metres, and (r0, c0) itself; whether a newly marked one is not empty."""
     ny, nx = visited.shape
@@ -71,16 +70,6 @@ def _visit(visited, raw, r0, c0, x, y, x0, y0, cs):  # pragma: no cover - numba
     return changed
 
 
-@njit(cache=True)
-def _any_new(before, after, raw):  # pragma: no cover - numba
-    """Whether a cell set in ``after`` but not in ``before`` is not decided empty."""
-    for r in range(raw.shape[0]):
-        for c in range(raw.shape[1]):
-            if after[r, c] and not before[r, c] and raw[r, c] != EMPTY:
-                return True
-    return False
-
-
 @njit(cache=True, error_model="numpy")
 def _echo_cells(out, pts, x, y, reach, x0, y0, cs):  # pragma: no cover - numba
     """:meth:`CellMemory.echo_cells`'s marking, into ``out``: the cells (grid.cell_of's
@@ -97,46 +86,14 @@ def _echo_cells(out, pts, x, y, reach, x0, y0, cs):  # pragma: no cover - numba
             out[row, col] = True
 
 
-@njit(cache=True)
-def _update_held(dec, held, empty_since, time_s, release_s):  # pragma: no cover - numba
-    """:meth:`CellMemory.update_held`'s arithmetic, in place, cell by cell: ``empty_since``
-    becomes ``min(empty_since, time_s)`` where the cell is decided empty, else ``inf``; a cell
-    is released once it has been empty ``release_s`` (seconds) and held while an obstacle."""
-    for r in range(dec.shape[0]):
-        for c in range(dec.shape[1]):
-            d = dec[r, c]
-            if d == EMPTY:
-                since = min(empty_since[r, c], time_s)
-                empty_since[r, c] = since
-                if time_s - since >= release_s:
-                    held[r, c] = False
-            else:
-                empty_since[r, c] = np.inf
-            if d == OBSTACLE:
-                held[r, c] = True
-
-
 @njit(cache=True, error_model="numpy")
-def _update_confirmed(dec, carved, marked, confirmed, inspected, r, px, py, ca, sa, along,
-                      confirm_m, inspect_m, x0, y0, cs):  # pragma: no cover - numba
-    """:meth:`CellMemory.update_confirmed`'s work, in place, compiled (it was a tenth of the
-    planner's step in numpy): per echo ``k`` (range ``r[k]``, sonar at ``px[k], py[k]``, m),
-    the points at the ranges ``r[k] + along[j]`` in the directions of cosines ``ca[k, i]`` and
-    sines ``sa[k, i]``, computed in numpy's order (``px + rr * ca``); the last ``along`` is the
-    confirming arc. Returns whether the unconfirmed obstacle cells changed."""
-    ny, nx = dec.shape
-    before = np.empty((ny, nx), dtype=np.bool_)
-    for row in range(ny):
-        for col in range(nx):
-            d = dec[row, col]
-            before[row, col] = d == OBSTACLE and marked[row, col] and not confirmed[row, col]
-            # Confirmation and inspection are lost only to proof of free space: a wall's cell
-            # that a grazing beam turns empty for a step is still the wall seen up close.
-            if carved[row, col]:
-                confirmed[row, col] = False
-                inspected[row, col] = False
-            if d == EMPTY:
-                marked[row, col] = False
+def _confirm_arcs(marked, confirmed, inspected, r, px, py, ca, sa, along, confirm_m, inspect_m,
+                  x0, y0, cs):  # pragma: no cover - numba
+    """The marked, confirmed and inspected cells of :meth:`CellMemory.step`, in place: per
+    echo ``k`` (range ``r[k]``, sonar at ``px[k], py[k]``, m), the points at the ranges ``r[k] +
+    along[j]`` in the directions of cosines ``ca[k, i]`` and sines ``sa[k, i]``, computed in
+    numpy's order (``px + rr * ca``); the last ``along`` is the confirming arc."""
+    ny, nx = marked.shape
     last = along.shape[0] - 1
     for k in range(r.shape[0]):
         near = r[k] <= confirm_m
@@ -161,12 +118,75 @@ def _update_confirmed(dec, carved, marked, confirmed, inspected, r, px, py, ca, 
                 for rr2 in range(max(row - 1, 0), min(row + 2, ny)):
                     for cc2 in range(max(col - 1, 0), min(col + 2, nx)):
                         marked[rr2, cc2] = True
+
+
+@njit(cache=True, error_model="numpy")
+def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before, held,
+                 empty_since, marked, confirmed, inspected, echo, dec, plan, soft, r0, c0, x, y,
+                 x0, y0, cs, poses, ranges, eps, half_div, max_range, time_s, release_s, r, px,
+                 py, ca, sa, along, confirm_m, inspect_m, pts, echo_reach):  # pragma: no cover
+    """:meth:`CellMemory.step`'s work in one compiled call, in two passes over the grid: the
+    updates (visited, carved, held, confirmed) in that order, each cell's in that order (no
+    update reads what a later one writes to another cell), then the decisions planned on.
+    Returns the bit flags 1 (``raw`` differs from ``prev_raw``), 2 (a newly visited or carved
+    cell is not decided empty), 4 (the unconfirmed obstacle cells changed), 8 (``plan``
+    differs from ``prev_plan``). Why fused: as separate calls and passes, each with its own
+    arrays, the updates cost three times as much."""
+    ny, nx = raw.shape
+    flags = 0
+    if _visit(visited, raw, r0, c0, x, y, x0, y0, cs):
+        flags |= 2
+    fresh_carved[:, :] = False
+    _mark_clear(fresh_carved, x0, y0, cs, poses, ranges, eps, half_div, max_range)
     for row in range(ny):
         for col in range(nx):
-            now = dec[row, col] == OBSTACLE and marked[row, col] and not confirmed[row, col]
-            if now != before[row, col]:
-                return True
-    return False
+            d = raw[row, col]
+            if d != prev_raw[row, col]:
+                flags |= 1
+            if fresh_carved[row, col] and not carved[row, col]:
+                carved[row, col] = True
+                if d != EMPTY:
+                    flags |= 2
+            # Held: released once decided empty release_s without a break.
+            if d == EMPTY:
+                since = min(empty_since[row, col], time_s)
+                empty_since[row, col] = since
+                if time_s - since >= release_s:
+                    held[row, col] = False
+            else:
+                empty_since[row, col] = np.inf
+            if d == OBSTACLE:
+                held[row, col] = True
+            before[row, col] = d == OBSTACLE and marked[row, col] and not confirmed[row, col]
+            # Confirmation and inspection are lost only to proof of free space: a wall's cell
+            # that a grazing beam turns empty for a step is still the wall seen up close.
+            if carved[row, col]:
+                confirmed[row, col] = False
+                inspected[row, col] = False
+            if d == EMPTY:
+                marked[row, col] = False
+    _confirm_arcs(marked, confirmed, inspected, r, px, py, ca, sa, along, confirm_m, inspect_m,
+                  x0, y0, cs)
+    echo[:, :] = False
+    if echo_reach > 0.0:
+        _echo_cells(echo, pts, x, y, echo_reach, x0, y0, cs)
+    for row in range(ny):
+        for col in range(nx):
+            d = raw[row, col]
+            unconfirmed = marked[row, col] and not confirmed[row, col]
+            soft[row, col] = unconfirmed
+            if (d == OBSTACLE and unconfirmed) != before[row, col]:
+                flags |= 4
+            free = visited[row, col] or carved[row, col]
+            if free:
+                d = EMPTY
+            dec[row, col] = d
+            if not free and (held[row, col] or echo[row, col]):
+                d = OBSTACLE
+            plan[row, col] = d
+            if d != prev_plan[row, col]:
+                flags |= 8
+    return flags
 
 
 def clip_cell(grid: EvidenceGrid, x: float, y: float) -> tuple[int, int]:
@@ -184,7 +204,7 @@ class CellMemory:
     """Per-cell memory of one planner, ``(ny, nx)`` bool arrays made on first use:
     ``visited`` (the robot stood there), ``carved`` (a beam reached past it), ``held`` (held as
     an obstacle, with ``empty_since``, s, the hysteresis clock), ``marked``, ``confirmed`` and
-    ``inspected`` (what echoes said of obstacle cells; see :meth:`update_confirmed`).
+    ``inspected`` (what echoes said of obstacle cells); see :meth:`step`.
     ``confirm_m``, ``inspect_m`` and ``echo_block_m`` are the planner's parameters (metres)."""
 
     def __init__(self, *, confirm_m: float, inspect_m: float, echo_block_m: float) -> None:
@@ -196,42 +216,7 @@ class CellMemory:
         self.confirmed: np.ndarray | None = None
         self.marked: np.ndarray | None = None
         self.inspected: np.ndarray | None = None
-
-    def update_visited(self, obs: Observation, raw: np.ndarray) -> bool:
-        """Mark the cells whose centres the robot's centre has come within half a cell of (the
-        cell holding it at least): the robot stood there, so it fits there, whatever the sonars
-        later say. Returns whether a newly marked cell is not decided empty (the field changes).
-
-        In a one-metre passage every beam along it grazes its walls, and the arcs of those
-        echoes close the passage behind the robot that drove through it: without this, a robot
-        in a dead-end pocket finds its way in shut and the goal unreachable. (A planner's map
-        clearing the robot's footprint is common practice, e.g. ROS costmaps' footprint
-        clearing.)"""
-        grid = obs.grid
-        if self.visited is None or self.visited.shape != raw.shape:
-            self.visited = np.zeros(raw.shape, dtype=bool)
-        r0, c0 = clip_cell(grid, obs.x_m, obs.y_m)
-        return _visit(self.visited, np.ascontiguousarray(raw), r0, c0, float(obs.x_m),
-                      float(obs.y_m), float(grid.x_min_m), float(grid.y_min_m),
-                      float(grid.cell_size_m))
-
-    def update_carved(self, obs: Observation, raw: np.ndarray) -> bool:
-        """Mark the cells lying wholly inside the empty zone of one of this step's readings
-        (:meth:`robosim.evidence.grid.EvidenceGrid.mark_clear`): the sonar's nearest echo lies
-        beyond them, so no wall does. Returns whether a newly marked cell is not decided empty
-        (the field changes).
-
-        The inverse model spreads an echo over its beam's whole arc, and DSmH turns the
-        conflict between that arc and the beams that pass through it into unknown mass: the
-        cells of a one-metre passage flip between the three states, and the field's route
-        through the passage with them. A beam reaching past a cell is proof it is free (unless
-        the sonar missed a wall at grazing incidence, the ring's ``specular`` option, which the
-        inverse model takes for free space too)."""
-        if self.carved is None or self.carved.shape != raw.shape:
-            self.carved = np.zeros(raw.shape, dtype=bool)
-        before = self.carved.copy()
-        obs.grid.mark_clear(self.carved, obs.sonar_poses, obs.ranges_m)
-        return _any_new(before, self.carved, np.ascontiguousarray(raw))
+        self._scratch: tuple[np.ndarray, ...] = ()  # the kernel's work arrays
 
     def echo_cells(self, obs: Observation) -> np.ndarray:
         """The cells, ``(ny, nx)`` bool, holding a remembered echo point within ``echo_block_m``
@@ -245,48 +230,113 @@ class CellMemory:
                     float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m))
         return out
 
-    def update_confirmed(self, obs: Observation, dec: np.ndarray) -> bool:
-        """Mark the cells this step's echoes can have made obstacles (*marked*: the beam's width,
-        from the grid's model's divergence, at the echo's range, as deep as the model's occupied
-        band, its range error either side plus half a cell), and *confirm* the cells the arc
-        crosses :data:`CONFIRM_BEYOND_M` beyond the range for the echoes from within
-        ``confirm_m`` (and *inspect* those of them from within ``inspect_m``); a cell decided
-        empty loses its mark, and only a cell marked clear (see ``update_carved``) loses its
-        confirmation and inspection. Returns whether the set of unconfirmed cells (see
-        :meth:`unconfirmed`) changed.
+    def step(self, obs: Observation, raw: np.ndarray, prev_raw: np.ndarray | None,
+             prev_plan: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """One control step's updates of the memory from the grid's decisions ``raw``, and the
+        decisions the planner plans on. Returns ``dec`` (``raw`` with the visited and carved
+        cells empty), ``plan`` (``dec`` with the held cells and the :meth:`echo_cells`
+        obstacles, unless visited or carved), ``soft`` (the cells echoes marked but none
+        confirmed, see :meth:`unconfirmed`) and bit flags: 1 ``raw`` differs from ``prev_raw``,
+        2 a newly visited or carved cell is not decided empty, 4 the set of unconfirmed obstacle
+        cells changed, 8 ``plan`` differs from ``prev_plan`` (1 and 8 are set when that is None
+        or of another shape). The updates, in this order (``tests/test_planner_kernels.py``
+        holds them as numpy code, the reference):
 
-        Only there, up close and on the arc, does a reading say where a wall is: a far echo's
-        arc is wide (a beam along a narrow passage grazes its walls and marks the whole width at
-        that range), and the occupied band is deep, so the obstacle cells round a wall's cells
-        may be a passage smeared shut. Cells no echo marked (a grid made by hand) stay hard."""
+        *Visited*: the cells whose centres the robot's centre has come within half a cell of (the
+        cell holding it at least): the robot stood there, so it fits there, whatever the sonars
+        later say. In a one-metre passage every beam along it grazes its walls, and the arcs of
+        those echoes close the passage behind the robot that drove through it: without this, a
+        robot in a dead-end pocket finds its way in shut and the goal unreachable. (A planner's
+        map clearing the robot's footprint is common practice, e.g. ROS costmaps' footprint
+        clearing.)
+
+        *Carved*: the cells lying wholly inside the empty zone of one of this step's readings
+        (:meth:`robosim.evidence.grid.EvidenceGrid.mark_clear`): the sonar's nearest echo lies
+        beyond them, so no wall does. The inverse model spreads an echo over its beam's whole
+        arc, and DSmH turns the conflict between that arc and the beams that pass through it into
+        unknown mass: the cells of a one-metre passage flip between the three states, and the
+        field's route through the passage with them. A beam reaching past a cell is proof it is
+        free (unless the sonar missed a wall at grazing incidence, the ring's ``specular``
+        option, which the inverse model takes for free space too).
+
+        *Held*: hysteresis on the decisions the field plans on: a cell decided an obstacle is
+        held as one until it has been decided empty, without a break, for
+        :data:`HOLD_RELEASE_S` (unknown does not release it). Under DSmH a conflicting reading
+        turns an obstacle cell unknown (the conflict goes to E ∪ O), and a coarse cell that a
+        wall only crosses flips between obstacle, unknown and empty from one reading to the
+        next; planning on every flip would open and close a way through the wall, and the robot
+        would dither at it. (``held`` is a new array each step: a caller may keep the last one.)
+
+        *Marked, confirmed, inspected*: the cells this step's echoes can have made obstacles are
+        marked (the beam's width, from the grid's model's divergence, at the echo's range, as
+        deep as the model's occupied band, its range error either side plus half a cell); the
+        cells the arc crosses :data:`CONFIRM_BEYOND_M` beyond the range are confirmed for the
+        echoes from within ``confirm_m`` (and inspected for those from within ``inspect_m``); a
+        cell decided empty loses its mark, and only a carved cell loses its confirmation and
+        inspection. Only there, up close and on the arc, does a reading say where a wall is: a
+        far echo's arc is wide (a beam along a narrow passage grazes its walls and marks the
+        whole width at that range), and the occupied band is deep, so the obstacle cells round a
+        wall's cells may be a passage smeared shut. Cells no echo marked (a grid made by hand)
+        stay hard."""
         grid = obs.grid
-        if self.confirmed is None or self.confirmed.shape != dec.shape:
-            self.confirmed = np.zeros(dec.shape, dtype=bool)
-            self.marked = np.zeros(dec.shape, dtype=bool)
-            self.inspected = np.zeros(dec.shape, dtype=bool)
-        r = np.asarray(obs.ranges_m, dtype=np.float64)
-        poses = np.asarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
+        raw = np.ascontiguousarray(raw)
+        shape = raw.shape
+        if self.visited is None or self.visited.shape != shape:
+            self.visited = np.zeros(shape, dtype=bool)
+            self.carved = np.zeros(shape, dtype=bool)
+            self.held = raw == OBSTACLE
+            self.empty_since = np.full(shape, np.inf)
+            self.confirmed = np.zeros(shape, dtype=bool)
+            self.marked = np.zeros(shape, dtype=bool)
+            self.inspected = np.zeros(shape, dtype=bool)
+            self._scratch = tuple(np.empty(shape, dtype=bool) for _ in range(3))
+        self.held = self.held.copy()
+        poses = np.ascontiguousarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
+        ranges = np.ascontiguousarray(obs.ranges_m, dtype=np.float64).reshape(-1)
+        if len(poses) != len(ranges) or not _readings_ok(poses, ranges):
+            grid.mark_clear(self.carved, poses, ranges)  # raises, naming what is wrong
+        ca, sa, r, px, py, along = self._arcs(grid, ranges, poses)
+        pts = np.ascontiguousarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)
+        reach = float(self.echo_block_m) if self.echo_block_m > 0.0 and len(pts) else 0.0
+        flags = 0
+        if prev_raw is None or prev_raw.shape != shape:
+            prev_raw, flags = raw, flags | 1
+        if prev_plan is None or prev_plan.shape != shape:
+            prev_plan, flags = raw, flags | 8
+        dec = np.empty(shape, dtype=raw.dtype)
+        plan = np.empty(shape, dtype=raw.dtype)
+        soft = np.empty(shape, dtype=bool)
+        mdl = grid.model
+        r0, c0 = clip_cell(grid, obs.x_m, obs.y_m)
+        fresh_carved, echo, before = self._scratch
+        flags |= _memory_step(
+            raw, prev_raw, prev_plan, self.visited, self.carved, fresh_carved, before, self.held,
+            self.empty_since, self.marked, self.confirmed, self.inspected, echo, dec, plan, soft,
+            r0, c0, float(obs.x_m), float(obs.y_m), float(grid.x_min_m), float(grid.y_min_m),
+            float(grid.cell_size_m), poses, ranges, float(mdl.eps_m),
+            0.5 * float(mdl.divergence_rad), float(mdl.max_range_m), float(obs.time_s),
+            HOLD_RELEASE_S - 1e-9, r, px, py, ca, sa, along, float(self.confirm_m),
+            float(self.inspect_m), pts, reach)
+        return dec, plan, soft, flags
+
+    @staticmethod
+    def _arcs(grid: EvidenceGrid, r: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, ...]:
+        """For :func:`_confirm_arcs`: the cosines and sines ``(k, n)`` of the directions
+        sampled across each of the ``k`` echoes' beams, their ranges, the sonars' x and y (m),
+        and the range offsets along (see :func:`_arc_samples`); empty when no echo."""
         ok = np.isfinite(r)
-        if ok.any():
-            model = getattr(grid, "model", None)
-            div = float(getattr(model, "divergence_rad",
-                                math.radians(pioneer.SONAR_DIVERGENCE_DEG)))
-            depth = float(getattr(model, "eps_m", 0.2)) + grid.cell_size_m / 2.0
-            step = grid.cell_size_m / 2.0  # metres between the points, across and along
-            r_max = float(r[ok].max())
-            n_across = max(3, math.ceil(div * r_max / step) + 1)
-            across, along = _arc_samples(div, n_across, depth, step)
-            a = poses[ok, 2][:, None] + across[None, :]
-            ca, sa = np.cos(a), np.sin(a)
-            r, px, py = r[ok], poses[ok, 0].copy(), poses[ok, 1].copy()
-        else:
-            ca = sa = np.zeros((0, 0))
-            r = px = py = along = np.zeros(0)
-        return _update_confirmed(np.ascontiguousarray(dec), self.carved, self.marked,
-                                 self.confirmed, self.inspected, r, px, py, ca, sa, along,
-                                 float(self.confirm_m), float(self.inspect_m),
-                                 float(grid.x_min_m), float(grid.y_min_m),
-                                 float(grid.cell_size_m))
+        if not ok.any():
+            empty = np.zeros(0)
+            return np.zeros((0, 0)), np.zeros((0, 0)), empty, empty, empty, empty
+        model = getattr(grid, "model", None)
+        div = float(getattr(model, "divergence_rad", math.radians(pioneer.SONAR_DIVERGENCE_DEG)))
+        depth = float(getattr(model, "eps_m", 0.2)) + grid.cell_size_m / 2.0
+        step = grid.cell_size_m / 2.0  # metres between the points, across and along
+        r_max = float(r[ok].max())
+        n_across = max(3, math.ceil(div * r_max / step) + 1)
+        across, along = _arc_samples(div, n_across, depth, step)
+        a = poses[ok, 2][:, None] + across[None, :]
+        return np.cos(a), np.sin(a), r[ok], poses[ok, 0].copy(), poses[ok, 1].copy(), along
 
     def unconfirmed(self, decisions: np.ndarray) -> np.ndarray:
         """The obstacle cells of ``decisions`` that echoes marked but none confirmed,
@@ -302,18 +352,3 @@ class CellMemory:
         if self.marked is None or self.marked.shape != decisions.shape:
             return np.zeros(decisions.shape, dtype=bool)
         return (decisions == OBSTACLE) & self.marked & ~self.inspected
-
-    def update_held(self, dec: np.ndarray, time_s: float) -> None:
-        """Hysteresis on the decisions the field plans on: a cell decided an obstacle is held as
-        one until it has been decided empty, without a break, for :data:`HOLD_RELEASE_S`
-        (unknown does not release it). Under DSmH a conflicting reading turns an obstacle cell
-        unknown (the conflict goes to E ∪ O), and a coarse cell that a wall only crosses flips
-        between obstacle, unknown and empty from one reading to the next; planning on every flip
-        would open and close a way through the wall, and the robot would dither at it."""
-        if self.held is None or self.held.shape != dec.shape:
-            self.held = dec == OBSTACLE
-            self.empty_since = np.full(dec.shape, np.inf)
-        # One compiled pass in place of six whole-grid numpy operations, the same values.
-        self.held = self.held.copy()  # a new array each step: a caller may keep the last one
-        _update_held(np.ascontiguousarray(dec), self.held, self.empty_since, float(time_s),
-                     HOLD_RELEASE_S - 1e-9)
