@@ -87,23 +87,30 @@ def _echo_cells(out, pts, x, y, reach, x0, y0, cs):  # pragma: no cover - numba
 
 
 @njit(cache=True, error_model="numpy")
-def _confirm_arcs(marked, confirmed, inspected, r, px, py, ca, sa, along, confirm_m, inspect_m,
-                  x0, y0, cs):  # pragma: no cover - numba
+def _confirm_arcs(marked, confirmed, inspected, ranges, poses, across, along, confirm_m,
+                  inspect_m, x0, y0, cs):  # pragma: no cover - numba
     """The marked, confirmed and inspected cells of :meth:`CellMemory.step`, in place: per
-    echo ``k`` (range ``r[k]``, sonar at ``px[k], py[k]``, m), the points at the ranges ``r[k] +
-    along[j]`` in the directions of cosines ``ca[k, i]`` and sines ``sa[k, i]``, computed in
-    numpy's order (``px + rr * ca``); the last ``along`` is the confirming arc."""
+    echo ``k`` (a finite ``ranges[k]``, from the sonar pose ``poses[k]``: x m, y m, heading
+    rad), the points at the ranges ``ranges[k] + along[j]`` in the directions ``heading +
+    across[i]``, computed in numpy's order (``x + rr * cos``; the C library's cosine and sine,
+    as numpy's on float64); the last ``along`` is the confirming arc."""
     ny, nx = marked.shape
     last = along.shape[0] - 1
-    for k in range(r.shape[0]):
-        near = r[k] <= confirm_m
-        close = r[k] <= inspect_m
-        for i in range(ca.shape[1]):
+    for k in range(ranges.shape[0]):
+        r = ranges[k]
+        if not r < np.inf:
+            continue
+        px, py = poses[k, 0], poses[k, 1]
+        near = r <= confirm_m
+        close = r <= inspect_m
+        for i in range(across.shape[0]):
+            a = poses[k, 2] + across[i]
+            ca, sa = math.cos(a), math.sin(a)
             prev_r, prev_c = -1, -1
             for j in range(along.shape[0]):
-                rr = r[k] + along[j]
-                col = math.floor((px[k] + rr * ca[k, i] - x0) / cs)
-                row = math.floor((py[k] + rr * sa[k, i] - y0) / cs)
+                rr = r + along[j]
+                col = math.floor((px + rr * ca - x0) / cs)
+                row = math.floor((py + rr * sa - y0) / cs)
                 if row < 0 or row >= ny or col < 0 or col >= nx:
                     continue
                 if j == last and near:  # confirmed: only the cells of the arc beyond the echo
@@ -123,8 +130,8 @@ def _confirm_arcs(marked, confirmed, inspected, r, px, py, ca, sa, along, confir
 @njit(cache=True, error_model="numpy")
 def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before, held,
                  empty_since, marked, confirmed, inspected, echo, dec, plan, soft, r0, c0, x, y,
-                 x0, y0, cs, poses, ranges, eps, half_div, max_range, time_s, release_s, r, px,
-                 py, ca, sa, along, confirm_m, inspect_m, pts, echo_reach):  # pragma: no cover
+                 x0, y0, cs, poses, ranges, eps, half_div, max_range, time_s, release_s, across,
+                 along, confirm_m, inspect_m, pts, echo_reach):  # pragma: no cover
     """:meth:`CellMemory.step`'s work in one compiled call, in two passes over the grid: the
     updates (visited, carved, held, confirmed) in that order, each cell's in that order (no
     update reads what a later one writes to another cell), then the decisions planned on.
@@ -165,8 +172,8 @@ def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before
                 inspected[row, col] = False
             if d == EMPTY:
                 marked[row, col] = False
-    _confirm_arcs(marked, confirmed, inspected, r, px, py, ca, sa, along, confirm_m, inspect_m,
-                  x0, y0, cs)
+    _confirm_arcs(marked, confirmed, inspected, ranges, poses, across, along, confirm_m,
+                  inspect_m, x0, y0, cs)
     echo[:, :] = False
     if echo_reach > 0.0:
         _echo_cells(echo, pts, x, y, echo_reach, x0, y0, cs)
@@ -295,7 +302,7 @@ class CellMemory:
         ranges = np.ascontiguousarray(obs.ranges_m, dtype=np.float64).reshape(-1)
         if len(poses) != len(ranges) or not _readings_ok(poses, ranges):
             grid.mark_clear(self.carved, poses, ranges)  # raises, naming what is wrong
-        ca, sa, r, px, py, along = self._arcs(grid, ranges, poses)
+        across, along = self._arcs(grid, ranges)
         pts = np.ascontiguousarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)
         reach = float(self.echo_block_m) if self.echo_block_m > 0.0 and len(pts) else 0.0
         flags = 0
@@ -315,28 +322,24 @@ class CellMemory:
             r0, c0, float(obs.x_m), float(obs.y_m), float(grid.x_min_m), float(grid.y_min_m),
             float(grid.cell_size_m), poses, ranges, float(mdl.eps_m),
             0.5 * float(mdl.divergence_rad), float(mdl.max_range_m), float(obs.time_s),
-            HOLD_RELEASE_S - 1e-9, r, px, py, ca, sa, along, float(self.confirm_m),
+            HOLD_RELEASE_S - 1e-9, across, along, float(self.confirm_m),
             float(self.inspect_m), pts, reach)
         return dec, plan, soft, flags
 
     @staticmethod
-    def _arcs(grid: EvidenceGrid, r: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, ...]:
-        """For :func:`_confirm_arcs`: the cosines and sines ``(k, n)`` of the directions
-        sampled across each of the ``k`` echoes' beams, their ranges, the sonars' x and y (m),
-        and the range offsets along (see :func:`_arc_samples`); empty when no echo."""
-        ok = np.isfinite(r)
-        if not ok.any():
-            empty = np.zeros(0)
-            return np.zeros((0, 0)), np.zeros((0, 0)), empty, empty, empty, empty
+    def _arcs(grid: EvidenceGrid, ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For :func:`_confirm_arcs`: the angles across the beams and the range offsets along
+        them (:func:`_arc_samples`) for this step's echoes (``ranges``, m, inf: none); empty
+        when there is no echo."""
+        echoes = [v for v in ranges.tolist() if v < math.inf]  # Python floats: no numpy calls
+        if not echoes:
+            return np.zeros(0), np.zeros(0)
         model = getattr(grid, "model", None)
         div = float(getattr(model, "divergence_rad", math.radians(pioneer.SONAR_DIVERGENCE_DEG)))
         depth = float(getattr(model, "eps_m", 0.2)) + grid.cell_size_m / 2.0
         step = grid.cell_size_m / 2.0  # metres between the points, across and along
-        r_max = float(r[ok].max())
-        n_across = max(3, math.ceil(div * r_max / step) + 1)
-        across, along = _arc_samples(div, n_across, depth, step)
-        a = poses[ok, 2][:, None] + across[None, :]
-        return np.cos(a), np.sin(a), r[ok], poses[ok, 0].copy(), poses[ok, 1].copy(), along
+        n_across = max(3, math.ceil(div * max(echoes) / step) + 1)
+        return _arc_samples(div, n_across, depth, step)
 
     def unconfirmed(self, decisions: np.ndarray) -> np.ndarray:
         """The obstacle cells of ``decisions`` that echoes marked but none confirmed,
