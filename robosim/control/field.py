@@ -34,6 +34,7 @@ __all__ = [
     "disc_offsets",
     "inflate_cells_for",
     "traversal_cost",
+    "traversal_cost_unchecked",
 ]
 
 _SQRT2 = math.sqrt(2.0)
@@ -566,13 +567,27 @@ def traversal_cost(decisions: np.ndarray, *, inflate_cells: int, unknown_cost: f
         raise ValueError(f"soft_cost: must be >= 1 (inf allowed), got {soft_cost}")
     if soft is not None and np.shape(soft) != dec.shape:
         raise ValueError(f"soft: expected shape {dec.shape}, got {np.shape(soft)}")
+    return traversal_cost_unchecked(np.ascontiguousarray(dec, dtype=np.int8), inflate_cells=k,
+                                    unknown_cost=unknown_cost, band_cells=int(band_cells),
+                                    band_cost=band_cost, soft=soft, soft_cost=soft_cost)
+
+
+_NO_SOFT = np.zeros((1, 1), dtype=np.bool_)
+
+
+def traversal_cost_unchecked(decisions: np.ndarray, *, inflate_cells: int, unknown_cost: float,
+                             band_cells: int = 0, band_cost: float = 0.0,
+                             soft: np.ndarray | None = None,
+                             soft_cost: float = math.inf) -> np.ndarray:
+    """:func:`traversal_cost` of values it has checked already: ``decisions`` C-contiguous
+    int8 codes, the rest as it documents. For the planner, whose decisions come from the
+    grid: the checks' numpy calls cost more than the kernel on a small grid."""
     # One compiled pass (what were ten whole-grid numpy operations): the same values.
-    band = int(band_cells) if band_cells > 0 and band_cost > 0.0 else 0
-    cost = np.empty(dec.shape)
-    _traversal_cost(np.ascontiguousarray(dec, dtype=np.int8), float(unknown_cost),
-                    _disc_offsets(k), _disc_offsets(band), band > 0, float(band_cost),
-                    np.zeros((1, 1), dtype=np.bool_) if soft is None
-                    else np.ascontiguousarray(soft, dtype=np.bool_),
+    band = band_cells if band_cells > 0 and band_cost > 0.0 else 0
+    cost = np.empty(decisions.shape)
+    _traversal_cost(decisions, float(unknown_cost), _disc_offsets(inflate_cells),
+                    _disc_offsets(band), band > 0, float(band_cost),
+                    _NO_SOFT if soft is None else np.ascontiguousarray(soft, dtype=np.bool_),
                     soft is not None, float(soft_cost), cost)
     return cost
 

@@ -36,7 +36,7 @@ from robosim.control.field import (
 from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
 from robosim.control.planner_memory import CellMemory, clip_cell
 from robosim.control.planner_params import PlannerParams
-from robosim.evidence.base import OBSTACLE, UNKNOWN, E
+from robosim.evidence.base import OBSTACLE, E
 from robosim.evidence.grid import EvidenceGrid
 
 __all__ = ["Planner", "PlannerParams"]
@@ -75,6 +75,15 @@ class _GridView:
 
     def __getattr__(self, name: str):
         return getattr(self._grid, name)
+
+
+def _with_grid(obs: Observation, grid: object) -> Observation:
+    """``obs`` with another grid: :func:`dataclasses.replace`'s result, without its cost (its
+    ``__init__`` with every field; the planner does this every step)."""
+    new = object.__new__(Observation)
+    new.__dict__.update(obs.__dict__)
+    new.__dict__["grid"] = grid
+    return new
 
 
 class Planner:
@@ -154,7 +163,9 @@ class Planner:
         self._opened_at: tuple[int, int] | None = None  # the robot cell the field depends on
         self._field: np.ndarray | None = None
         self.fields = StageFields()  # each stage's last field, repaired rather than recomputed
-        self._clear: np.ndarray | None = None  # decided obstacle cells the field goes through
+        # The decisions the local checks read: the decided obstacle cells the field goes
+        # through made unknown (None: there are none).
+        self._checks_dec: np.ndarray | None = None
         self._plan_dec: np.ndarray | None = None  # the decisions the field was planned on
         self._unreachable_since: float | None = None
         #: Diagnostics: fields computed, the obstacle growth (cells) of the current field,
@@ -189,19 +200,19 @@ class Planner:
             f is None
             or flags & (1 | 2 | 4 | 8)  # decisions, free cells, unconfirmed cells, plan
             or goal_rc != self._goal_rc
-            or not np.isfinite(f[robot_rc])
+            or not f[robot_rc] < math.inf
             or (self._opened_at is not None and self._opened_at != robot_rc)
         )
         if stale:
             self._raw = raw.copy()
             staged = stage_field(dec=dec, plan_dec=plan_dec, robot_rc=robot_rc, goal_rc=goal_rc,
                                  grid=grid, goal_xy=obs.goal_xy,
-                                 soft=soft, p=self.p,
-                                 fields=self.fields)
+                                 soft=soft, p=self.p, fields=self.fields,
+                                 plan_is_dec=not flags & 16)
             self.replans += staged.replans
             self.inflate_used, self.last_resort = staged.inflate_used, staged.last_resort
             self.held_used = staged.held_used
-            self._clear = staged.clear
+            self._checks_dec = staged.checks_dec
             self._dec = dec
             self._plan_dec = plan_dec
             self._goal_rc = goal_rc
@@ -219,13 +230,11 @@ class Planner:
         gx, gy = obs.goal_xy
         dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
         goal_dir = math.atan2(gy - obs.y_m, gx - obs.x_m)
-        if self._clear.any():  # the local checks go through the cells the field goes through
-            dec = self._dec.copy()
-            dec[self._clear] = UNKNOWN
-            obs = dataclasses.replace(obs, grid=_GridView(grid, dec))
+        if self._checks_dec is not None:  # the local checks go where the field goes
+            obs = _with_grid(obs, _GridView(grid, self._checks_dec))
         keep = p.w_heading * np.cos(self.dirs - steering.keep_direction(obs, self.last_choice))
 
-        if not np.isfinite(field[robot_rc]):
+        if not field[robot_rc] < math.inf:
             # Unreachable on every stage: head for the cheapest breach of what closes the goal
             # off; only once the robot stands at it (and it still holds) does the clock run.
             soft, breach_m, self.breach_inspected = soft_field(

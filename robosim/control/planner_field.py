@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robosim._jit import njit
 from robosim.control.base import Observation
 from robosim.control.field import (
     CostToGo,
@@ -18,10 +19,11 @@ from robosim.control.field import (
     first_blocked,
     inflate_cells_for,
     traversal_cost,
+    traversal_cost_unchecked,
 )
 from robosim.control.planner_memory import SQUARE3, clip_cell
 from robosim.control.planner_params import PlannerParams
-from robosim.evidence.base import EMPTY, OBSTACLE
+from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN
 from robosim.evidence.grid import EvidenceGrid
 
 #: The last resort of the planner opens the decided obstacle cells whose centres lie within this
@@ -80,13 +82,15 @@ class StageFields:
 @dataclass(frozen=True)
 class StagedField:
     """A planned field, ``(ny, nx)`` cells of cost to the goal (inf: unreachable), and how it was
-    made: ``clear``, the decided obstacle cells it goes through; ``inflate_used``, the obstacle
+    made: ``checks_dec``, the decisions with the decided obstacle cells it goes through made
+    unknown, for the planner's local checks (None: it goes through none); ``inflate_used``, the
+    obstacle
     growth of its stage (cells); ``last_resort``, whether cells by the robot and the goal were
     opened; ``held_used``, whether it was planned on the held decisions; ``opened_at``, the robot
     cell it depends on (None: none); ``replans``, the fields computed to find it."""
 
     field: np.ndarray
-    clear: np.ndarray
+    checks_dec: np.ndarray | None
     inflate_used: int
     last_resort: bool
     held_used: bool
@@ -97,32 +101,36 @@ class StagedField:
 def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, int],
             goal_rc: tuple[int, int], grid: EvidenceGrid, goal_xy: tuple[float, float],
             soft: np.ndarray, p: PlannerParams,
-            fields: StageFields | None = None) -> StagedField:
+            fields: StageFields | None = None, plan_is_dec: bool | None = None) -> StagedField:
     """Compute the field on ``plan_dec`` (the decisions with the held and the echo cells as
     obstacles; the band and the unconfirmed cells' cost on every stage) with the full
     obstacle growth (``p.block_m``), then less growth cell by cell down to none,
     until the robot's cell reaches the goal; failing that on the current decisions ``dec``
     with no growth, and last with the decided obstacle cells next to the robot and near the
     goal opened. With ``fields``, each stage's field is repaired from that stage's last one
-    (:class:`StageFields`: the same field, faster) instead of computed afresh."""
+    (:class:`StageFields`: the same field, faster) instead of computed afresh. ``plan_is_dec``:
+    whether ``plan_dec`` equals ``dec``, when the caller knows (None: compared here)."""
     band = inflate_cells_for(p.inflate_m, grid.cell_size_m)
     full = min(band, block_cells_for(p.block_m, grid.cell_size_m))
     stages = [(plan_dec, k, False) for k in range(full, -1, -1)]
-    if not np.array_equal(plan_dec, dec):
+    if not (np.array_equal(plan_dec, dec) if plan_is_dec is None else plan_is_dec):
         stages.append((dec, 0, False))
     stages.append((dec, 0, True))
     replans = 0
+    # The grid's own decisions need no checking (the checks' numpy calls cost more than the
+    # kernel on a small grid); other arrays are checked.
+    trusted = all(d.dtype == np.int8 and d.flags.c_contiguous for d in (dec, plan_dec))
+    cost_of = traversal_cost_unchecked if trusted else traversal_cost
     for stage_dec, k, last_resort in stages:
-        cost = traversal_cost(stage_dec, inflate_cells=k, unknown_cost=p.unknown_cost,
-                              band_cells=band, band_cost=p.near_cost,
-                              soft=soft,
-                              soft_cost=p.unconfirmed_cost)
+        cost = cost_of(stage_dec, inflate_cells=k, unknown_cost=p.unknown_cost,
+                       band_cells=band, band_cost=p.near_cost, soft=soft,
+                       soft_cost=p.unconfirmed_cost)
         robot_dependent = False
         # Made only when a cell is opened (most steps open none): whole-grid arrays.
         base = obstacle = None
         for rc in (robot_rc, goal_rc):
             opened = False
-            blocked_rc = not np.isfinite(cost[rc])
+            blocked_rc = not cost[rc] < math.inf
             if (blocked_rc or last_resort) and base is None:
                 obstacle = stage_dec == OBSTACLE
                 # The cost of an opened cell: its own, or an unknown cell's for an obstacle cell.
@@ -140,12 +148,30 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
         else:
             field = fields((k, stage_dec is plan_dec, last_resort), cost, goal_rc)
         replans += 1
-        if np.isfinite(field[robot_rc]):
+        if field[robot_rc] < math.inf:
             break
-    return StagedField(field=field, clear=(dec == OBSTACLE) & np.isfinite(cost),
+    checks_dec = np.empty_like(dec)
+    return StagedField(field=field,
+                       checks_dec=checks_dec if _through(dec, cost, checks_dec) else None,
                        inflate_used=k, last_resort=last_resort,
                        held_used=stage_dec is plan_dec,
                        opened_at=robot_rc if robot_dependent else None, replans=replans)
+
+
+@njit(cache=True)
+def _through(dec, cost, out):  # pragma: no cover - numba
+    """``out``: ``dec`` with its obstacle cells of finite ``cost`` (those the field goes
+    through) made unknown; whether there is one."""
+    ny, nx = dec.shape
+    any_through = False
+    for r in range(ny):
+        for c in range(nx):
+            d = dec[r, c]
+            if d == OBSTACLE and cost[r, c] < np.inf:
+                d = UNKNOWN
+                any_through = True
+            out[r, c] = d
+    return any_through
 
 
 def soft_field(*, obs: Observation, robot_rc: tuple[int, int], dec: np.ndarray,

@@ -137,8 +137,8 @@ def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before
     update reads what a later one writes to another cell), then the decisions planned on.
     Returns the bit flags 1 (``raw`` differs from ``prev_raw``), 2 (a newly visited or carved
     cell is not decided empty), 4 (the unconfirmed obstacle cells changed), 8 (``plan``
-    differs from ``prev_plan``). Why fused: as separate calls and passes, each with its own
-    arrays, the updates cost three times as much."""
+    differs from ``prev_plan``), 16 (``plan`` differs from ``dec``). Why fused: as separate
+    calls and passes, each with its own arrays, the updates cost three times as much."""
     ny, nx = raw.shape
     flags = 0
     if _visit(visited, raw, r0, c0, x, y, x0, y0, cs):
@@ -188,8 +188,9 @@ def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before
             if free:
                 d = EMPTY
             dec[row, col] = d
-            if not free and (held[row, col] or echo[row, col]):
+            if not free and (held[row, col] or echo[row, col]) and d != OBSTACLE:
                 d = OBSTACLE
+                flags |= 16
             plan[row, col] = d
             if d != prev_plan[row, col]:
                 flags |= 8
@@ -246,8 +247,8 @@ class CellMemory:
         confirmed, see :meth:`unconfirmed`) and bit flags: 1 ``raw`` differs from ``prev_raw``,
         2 a newly visited or carved cell is not decided empty, 4 the set of unconfirmed obstacle
         cells changed, 8 ``plan`` differs from ``prev_plan`` (1 and 8 are set when that is None
-        or of another shape). The updates, in this order (``tests/test_planner_kernels.py``
-        holds them as numpy code, the reference):
+        or of another shape), 16 ``plan`` differs from ``dec``. The updates, in this order
+        (``tests/test_planner_kernels.py`` holds them as numpy code, the reference):
 
         *Visited*: the cells whose centres the robot's centre has come within half a cell of (the
         cell holding it at least): the robot stood there, so it fits there, whatever the sonars
