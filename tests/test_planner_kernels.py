@@ -223,7 +223,7 @@ def test_cell_memory_equals_the_numpy_twin() -> None:
     answers = set()
     for seed in range(6):
         answers |= _compare_memory(seed)
-    return answers
+    assert len(answers) == 10  # each flag seen set and unset
 
 
 def _compare_memory(seed: int) -> set[tuple[int, int]]:
