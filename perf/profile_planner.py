@@ -42,7 +42,7 @@ PARTS = [
     (planner_mod.Planner, "__call__", "  the planner"),
     (planner_mod.Planner, "field", "    Planner.field"),
     (planner_mod, "stage_field", "      stage_field"),
-    (planner_field, "traversal_cost", "        traversal_cost"),
+    (planner_field, "traversal_cost_unchecked", "        traversal_cost"),
     (field_mod.CostToGo, "__call__", "        the field's repair (CostToGo)"),
     (planner_memory.CellMemory, "step", "      memory: CellMemory.step"),
     (planner_mod.Planner, "choose", "    Planner.choose"),

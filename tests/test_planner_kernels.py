@@ -271,3 +271,45 @@ def test_traversal_cost_equals_the_numpy_twin() -> None:
         assert got.tobytes() == ref_traversal_cost(dec, **kw).tobytes()
         # decisions in another integer type give the same costs
         assert traversal_cost(dec.astype(np.int64), **kw).tobytes() == got.tobytes()
+
+
+def test_planner_scoring_kernels_equal_the_numpy_twins() -> None:
+    """The planner's per-direction score, descent, normalisation and choice kernels against
+    the numpy code they replaced (planner.py before), bit for bit."""
+    from robosim.control import planner as pl
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        n = int(rng.integers(1, 80))
+        dirs = np.sort(rng.uniform(-math.pi, math.pi, n))
+        fall = rng.normal(0.0, 1.0, n) * rng.choice([1.0, 0.0, 1e-12])
+        fall[rng.random(n) < 0.2] = -np.inf
+        length = float(rng.uniform(0.5, 10.0))
+        want_fall = np.where(np.isfinite(fall), fall, -length) / length
+        got_fall = fall.copy()
+        pl._normalise(got_fall, length)
+        assert got_fall.tobytes() == want_fall.tobytes()
+        empty = rng.random(n)
+        w_cost, w_empty, w_heading, keep_dir = (float(v) for v in rng.uniform(-2, 3, 4))
+        want = w_cost * want_fall + w_empty * empty + w_heading * np.cos(dirs - keep_dir)
+        score, descends = np.empty(n), np.empty(n, dtype=bool)
+        pl._score(want_fall, empty, dirs, w_cost, w_empty, w_heading, keep_dir, score, descends)
+        assert score.tobytes() == want.tobytes()
+        np.testing.assert_array_equal(descends, pl.descending(want_fall))
+        # the choice: the first of the best allowed, at the first need some direction meets
+        if rng.random() < 0.1:
+            score[int(rng.integers(0, n))] = np.nan
+        blocked, among = rng.random(n) < 0.3, rng.random(n) < 0.7
+        free = rng.uniform(0.0, 1.0, n)
+        need1, need2 = (float(v) for v in np.sort(rng.uniform(0.0, 1.2, 2))[::-1])
+        use_among = bool(rng.random() < 0.5)
+        want_i, want_ok = -1, None
+        for need in (need1, need2):
+            ok = ~blocked & (among if use_among else True) & (free >= need)
+            if ok.any():
+                want_i, want_ok = int(np.argmax(np.where(ok, score, -np.inf))), ok
+                break
+        got_ok = np.empty(n, dtype=bool)
+        assert pl._pick(blocked, among, use_among, free, score, need1, need2, got_ok) == want_i
+        if want_ok is not None:
+            np.testing.assert_array_equal(got_ok, want_ok)

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from robosim import pioneer
+from robosim._jit import njit
 from robosim.control import steering
 from robosim.control.base import Command, Observation
 from robosim.control.field import (
@@ -60,6 +61,55 @@ def descending(fall: np.ndarray) -> np.ndarray:
     hair along directions that lead away (0.005-0.1 against 1.6 beside a door)."""
     top = float(fall.max())
     return fall >= 0.5 * top if top > 0.0 else np.zeros(fall.shape, dtype=bool)
+
+
+@njit(cache=True)
+def _score(fall, empty, dirs, w_cost, w_empty, w_heading, keep_dir, score,
+           descends):  # pragma: no cover - numba
+    """Per candidate direction, into ``score`` and ``descends``: ``w_cost * fall + w_empty *
+    empty + w_heading * cos(dir - keep_dir)`` (numpy's order; the C library's cosine, as
+    numpy's), and :func:`descending` of ``fall``. One call for what were eight numpy calls a
+    step."""
+    top = -np.inf
+    for i in range(fall.shape[0]):
+        top = max(top, fall[i])
+    for i in range(fall.shape[0]):
+        score[i] = w_cost * fall[i] + w_empty * empty[i] + w_heading * math.cos(dirs[i] - keep_dir)
+        descends[i] = top > 0.0 and fall[i] >= 0.5 * top
+
+
+@njit(cache=True)
+def _pick(blocked, among, use_among, free, score, need1, need2, ok):  # pragma: no cover
+    """For :meth:`Planner._allowed`: the index of the best ``score`` (numpy's argmax: the first
+    of the largest, a NaN first of all) among the directions not ``blocked``, ``among`` (if
+    ``use_among``) and ``free`` for at least ``need1``, else ``need2``; ``ok`` receives the
+    directions so allowed. -1 when there is none."""
+    n = free.shape[0]
+    for need in (need1, need2):
+        best_i = -1
+        best = -np.inf
+        nan = False
+        for i in range(n):
+            ok[i] = (not blocked[i]) and (not use_among or among[i]) and free[i] >= need
+            if not ok[i] or nan:
+                continue
+            v = score[i]
+            if v != v:
+                best_i, nan = i, True
+            elif best_i < 0 or v > best:
+                best_i, best = i, v
+        if best_i >= 0:
+            return best_i
+    return -1
+
+
+@njit(cache=True)
+def _normalise(fall, length):  # pragma: no cover - numba
+    """:meth:`Planner.progress`'s last step, in place: each fall per ``length``, ``-1`` where
+    it is not finite (the first point impassable)."""
+    for i in range(fall.shape[0]):
+        v = fall[i]
+        fall[i] = (v if math.isfinite(v) else -length) / length
 
 
 class _GridView:
@@ -232,7 +282,7 @@ class Planner:
         goal_dir = math.atan2(gy - obs.y_m, gx - obs.x_m)
         if self._checks_dec is not None:  # the local checks go where the field goes
             obs = _with_grid(obs, _GridView(grid, self._checks_dec))
-        keep = p.w_heading * np.cos(self.dirs - steering.keep_direction(obs, self.last_choice))
+        keep_dir = steering.keep_direction(obs, self.last_choice)
 
         if not field[robot_rc] < math.inf:
             # Unreachable on every stage: head for the cheapest breach of what closes the goal
@@ -254,16 +304,20 @@ class Planner:
             # Rays stop at obstacle cells: on the soft field they would cross a wall for free
             # and see the low values beyond it.
             fall = self.progress(obs, soft, self._dec == OBSTACLE)
-            score = p.w_cost * fall + self._empty_ahead(obs) + keep
         else:
             self._unreachable_since = None
             if dist_goal <= 1.5 * cs and clear_line(field, grid, obs.x_m, obs.y_m, gx, gy):
                 fall = None
-                score = np.cos(self.dirs - goal_dir) + keep
             else:
                 fall = self.progress(obs, field)
-                score = p.w_cost * fall + self._empty_ahead(obs) + keep
-        best = self.choose(obs, score, None if fall is None else descending(fall))
+        if fall is None:
+            keep = p.w_heading * np.cos(self.dirs - keep_dir)
+            score, descends = np.cos(self.dirs - goal_dir) + keep, None
+        else:
+            score, descends = np.empty(len(fall)), np.empty(len(fall), dtype=bool)
+            _score(fall, self._empty_ahead(obs), self.dirs, float(p.w_cost), float(p.w_empty),
+                   float(p.w_heading), float(keep_dir), score, descends)
+        best = self.choose(obs, score, descends)
         self.last_choice = best
         self.squeezes += self.squeezed
         if best is None:
@@ -328,15 +382,12 @@ class Planner:
         ``free`` for ``check`` m (or half that when none is), and the directions so allowed;
         ``None`` when there is none."""
         half_w = pioneer.HALF_WIDTH_M + clearance_m
-        echo_ok = ~steering.echo_blocked(obs, self.dirs, half_w,
-                                         pioneer.FRONT_M + clearance_m + 0.1)
-        if among is not None:
-            echo_ok &= among
-        for need in (check, check / 2.0):
-            ok = echo_ok & (free >= min(need, dist_goal) - 1e-9)
-            if ok.any():
-                return int(np.argmax(np.where(ok, score, -np.inf))), ok
-        return None
+        blocked = steering.echo_blocked(obs, self.dirs, half_w,
+                                        pioneer.FRONT_M + clearance_m + 0.1)
+        ok = np.empty(len(free), dtype=bool)
+        best = _pick(blocked, blocked if among is None else among, among is not None, free,
+                     score, min(check, dist_goal) - 1e-9, min(check / 2.0, dist_goal) - 1e-9, ok)
+        return None if best < 0 else (best, ok)
 
     def progress(self, obs: Observation, field: np.ndarray | None = None,
                  blocked: np.ndarray | None = None) -> np.ndarray:
@@ -361,10 +412,11 @@ class Planner:
         f0 = float(field_at(field, fr0, fc0))
         # Near the goal the field cannot fall by a whole look-ahead: normalise by what it can.
         length = max(min(n * step, f0), 0.5)
-        return np.where(np.isfinite(fall), fall, -length) / length
+        _normalise(fall, length)
+        return fall
 
     def _empty_ahead(self, obs: Observation) -> np.ndarray:
-        return self.p.w_empty * steering.mean_along(obs, obs.grid.masses[..., E],
-                                                   self.dirs, self.p.lookahead_m)
+        """Per candidate direction, the mean empty mass ahead (not yet weighted)."""
+        return steering.mean_along(obs, obs.grid.masses[..., E], self.dirs, self.p.lookahead_m)
 
 
