@@ -76,9 +76,13 @@ def _echo_cells(out, pts, x, y, reach, x0, y0, cs):  # pragma: no cover - numba
     arithmetic) of the points within ``reach`` (m, the C library's hypot, as numpy's) of
     (x, y); NaN points are never within."""
     ny, nx = out.shape
+    # hypot is slow (most of this loop); a point farther than the reach along an axis, by a
+    # margin far beyond hypot's rounding, is outside without it (hypot >= max(|dx|, |dy|)).
+    far = reach * (1.0 + 1e-9) + 1e-300
     for k in range(pts.shape[0]):
         px, py = pts[k, 0], pts[k, 1]
-        if not math.hypot(px - x, py - y) <= reach:
+        dx, dy = px - x, py - y
+        if abs(dx) > far or abs(dy) > far or not math.hypot(dx, dy) <= reach:
             continue
         col = math.floor((px - x0) / cs)
         row = math.floor((py - y0) / cs)
