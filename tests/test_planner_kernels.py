@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from robosim import pioneer
 from robosim.control.base import Observation
@@ -196,31 +195,64 @@ def test_clip_cell_equals_the_numpy_twin() -> None:
         assert clip_cell(grid, x, grid.y_min_m) == ref_clip_cell(grid, x, grid.y_min_m)
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_cell_memory_equals_the_numpy_twin(seed: int) -> None:
+def ref_step(mem: RefMemory, obs: Observation, raw: np.ndarray, prev_raw: np.ndarray | None,
+             prev_plan: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """CellMemory.step as the numpy methods called one by one (the planner's code before the
+    updates were fused), and its flags."""
+    flags = 0
+    if prev_raw is None or prev_raw.shape != raw.shape or not np.array_equal(prev_raw, raw):
+        flags |= 1
+    if mem.update_visited(obs, raw) | mem.update_carved(obs, raw):
+        flags |= 2
+    mem.update_held(raw, obs.time_s)
+    if mem.update_confirmed(obs, raw):
+        flags |= 4
+    free = mem.visited | mem.carved
+    dec = raw.copy()
+    dec[free] = EMPTY
+    plan = dec.copy()
+    plan[(mem.held | mem.echo_cells(obs)) & ~free] = OBSTACLE
+    if prev_plan is None or prev_plan.shape != plan.shape or not np.array_equal(prev_plan, plan):
+        flags |= 8
+    if not np.array_equal(plan, dec):
+        flags |= 16
+    return dec, plan, mem.marked & ~mem.confirmed, flags
+
+
+def test_cell_memory_equals_the_numpy_twin() -> None:
+    answers = set()
+    for seed in range(6):
+        answers |= _compare_memory(seed)
+    assert len(answers) == 10  # each flag seen set and unset
+
+
+def _compare_memory(seed: int) -> set[tuple[int, int]]:
+    """Random steps through CellMemory.step and its numpy twin, compared; the flags seen."""
     rng = np.random.default_rng(seed)
     grid = random_grid(rng)
     kw = dict(confirm_m=float(rng.uniform(0.5, 3.0)), inspect_m=float(rng.uniform(0.0, 2.0)),
               echo_block_m=float(rng.choice([0.0, 1.0, rng.uniform(0.1, 3.0)])))
     got, want = CellMemory(**kw), RefMemory(**kw)
     answers = set()
+    prev_raw = prev_plan = None
     for i in range(STEPS):
-        obs = random_step(rng, grid, 0.1 * i + (0.95 if rng.random() < 0.2 else 0.0))
+        if i == 0 or rng.random() < 0.8:
+            obs = random_step(rng, grid, 0.1 * i + (0.95 if rng.random() < 0.2 else 0.0))
+        # else the same reading again (the decisions unchanged): the flags' unset cases
         raw = grid.decisions()
-        for name in ("update_visited", "update_carved"):
-            a, b = getattr(got, name)(obs, raw), getattr(want, name)(obs, raw)
-            assert a is b
-            answers.add(a)
-        got.update_held(raw, obs.time_s)
-        want.update_held(raw, obs.time_s)
-        a, b = got.update_confirmed(obs, raw), want.update_confirmed(obs, raw)
-        assert a is b
-        answers.add(a)
+        a = got.step(obs, raw, prev_raw, prev_plan)
+        b = ref_step(want, obs, raw, prev_raw, prev_plan)
+        for name, x, y in zip(("dec", "plan", "soft"), a[:3], b[:3], strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        assert a[3] == b[3]
+        answers |= {(k, (a[3] >> k) & 1) for k in range(5)}
         np.testing.assert_array_equal(got.echo_cells(obs), want.echo_cells(obs))
         for name in ("visited", "carved", "held", "confirmed", "marked", "inspected"):
             np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
         assert got.empty_since.tobytes() == want.empty_since.tobytes()
-    assert answers == {True, False}
+        if rng.random() < 0.7:  # as the planner: the last replan's decisions, or older ones
+            prev_raw, prev_plan = raw.copy(), a[1]
+    return answers
 
 
 def test_traversal_cost_equals_the_numpy_twin() -> None:
@@ -239,3 +271,45 @@ def test_traversal_cost_equals_the_numpy_twin() -> None:
         assert got.tobytes() == ref_traversal_cost(dec, **kw).tobytes()
         # decisions in another integer type give the same costs
         assert traversal_cost(dec.astype(np.int64), **kw).tobytes() == got.tobytes()
+
+
+def test_planner_scoring_kernels_equal_the_numpy_twins() -> None:
+    """The planner's per-direction score, descent, normalisation and choice kernels against
+    the numpy code they replaced (planner.py before), bit for bit."""
+    from robosim.control import planner as pl
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        n = int(rng.integers(1, 80))
+        dirs = np.sort(rng.uniform(-math.pi, math.pi, n))
+        fall = rng.normal(0.0, 1.0, n) * rng.choice([1.0, 0.0, 1e-12])
+        fall[rng.random(n) < 0.2] = -np.inf
+        length = float(rng.uniform(0.5, 10.0))
+        want_fall = np.where(np.isfinite(fall), fall, -length) / length
+        got_fall = fall.copy()
+        pl._normalise(got_fall, length)
+        assert got_fall.tobytes() == want_fall.tobytes()
+        empty = rng.random(n)
+        w_cost, w_empty, w_heading, keep_dir = (float(v) for v in rng.uniform(-2, 3, 4))
+        want = w_cost * want_fall + w_empty * empty + w_heading * np.cos(dirs - keep_dir)
+        score, descends = np.empty(n), np.empty(n, dtype=bool)
+        pl._score(want_fall, empty, dirs, w_cost, w_empty, w_heading, keep_dir, score, descends)
+        assert score.tobytes() == want.tobytes()
+        np.testing.assert_array_equal(descends, pl.descending(want_fall))
+        # the choice: the first of the best allowed, at the first need some direction meets
+        if rng.random() < 0.1:
+            score[int(rng.integers(0, n))] = np.nan
+        blocked, among = rng.random(n) < 0.3, rng.random(n) < 0.7
+        free = rng.uniform(0.0, 1.0, n)
+        need1, need2 = (float(v) for v in np.sort(rng.uniform(0.0, 1.2, 2))[::-1])
+        use_among = bool(rng.random() < 0.5)
+        want_i, want_ok = -1, None
+        for need in (need1, need2):
+            ok = ~blocked & (among if use_among else True) & (free >= need)
+            if ok.any():
+                want_i, want_ok = int(np.argmax(np.where(ok, score, -np.inf))), ok
+                break
+        got_ok = np.empty(n, dtype=bool)
+        assert pl._pick(blocked, among, use_among, free, score, need1, need2, got_ok) == want_i
+        if want_ok is not None:
+            np.testing.assert_array_equal(got_ok, want_ok)

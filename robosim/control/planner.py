@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from robosim import pioneer
+from robosim._jit import njit
 from robosim.control import steering
 from robosim.control.base import Command, Observation
 from robosim.control.field import (
@@ -36,7 +37,7 @@ from robosim.control.field import (
 from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
 from robosim.control.planner_memory import CellMemory, clip_cell
 from robosim.control.planner_params import PlannerParams
-from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN, E
+from robosim.evidence.base import OBSTACLE, E
 from robosim.evidence.grid import EvidenceGrid
 
 __all__ = ["Planner", "PlannerParams"]
@@ -62,6 +63,55 @@ def descending(fall: np.ndarray) -> np.ndarray:
     return fall >= 0.5 * top if top > 0.0 else np.zeros(fall.shape, dtype=bool)
 
 
+@njit(cache=True)
+def _score(fall, empty, dirs, w_cost, w_empty, w_heading, keep_dir, score,
+           descends):  # pragma: no cover - numba
+    """Per candidate direction, into ``score`` and ``descends``: ``w_cost * fall + w_empty *
+    empty + w_heading * cos(dir - keep_dir)`` (numpy's order; the C library's cosine, as
+    numpy's), and :func:`descending` of ``fall``. One call for what were eight numpy calls a
+    step."""
+    top = -np.inf
+    for i in range(fall.shape[0]):
+        top = max(top, fall[i])
+    for i in range(fall.shape[0]):
+        score[i] = w_cost * fall[i] + w_empty * empty[i] + w_heading * math.cos(dirs[i] - keep_dir)
+        descends[i] = top > 0.0 and fall[i] >= 0.5 * top
+
+
+@njit(cache=True)
+def _pick(blocked, among, use_among, free, score, need1, need2, ok):  # pragma: no cover
+    """For :meth:`Planner._allowed`: the index of the best ``score`` (numpy's argmax: the first
+    of the largest, a NaN first of all) among the directions not ``blocked``, ``among`` (if
+    ``use_among``) and ``free`` for at least ``need1``, else ``need2``; ``ok`` receives the
+    directions so allowed. -1 when there is none."""
+    n = free.shape[0]
+    for need in (need1, need2):
+        best_i = -1
+        best = -np.inf
+        nan = False
+        for i in range(n):
+            ok[i] = (not blocked[i]) and (not use_among or among[i]) and free[i] >= need
+            if not ok[i] or nan:
+                continue
+            v = score[i]
+            if v != v:
+                best_i, nan = i, True
+            elif best_i < 0 or v > best:
+                best_i, best = i, v
+        if best_i >= 0:
+            return best_i
+    return -1
+
+
+@njit(cache=True)
+def _normalise(fall, length):  # pragma: no cover - numba
+    """:meth:`Planner.progress`'s last step, in place: each fall per ``length``, ``-1`` where
+    it is not finite (the first point impassable)."""
+    for i in range(fall.shape[0]):
+        v = fall[i]
+        fall[i] = (v if math.isfinite(v) else -length) / length
+
+
 class _GridView:
     """An :class:`EvidenceGrid` read through other decisions (everything else delegated), so that
     the shared helpers of :mod:`robosim.control.steering` can be told to ignore some cells."""
@@ -77,6 +127,15 @@ class _GridView:
         return getattr(self._grid, name)
 
 
+def _with_grid(obs: Observation, grid: object) -> Observation:
+    """``obs`` with another grid: :func:`dataclasses.replace`'s result, without its cost (its
+    ``__init__`` with every field; the planner does this every step)."""
+    new = object.__new__(Observation)
+    new.__dict__.update(obs.__dict__)
+    new.__dict__["grid"] = grid
+    return new
+
+
 class Planner:
     """Follow the cost-to-go field of the evidence grid toward the goal.
 
@@ -86,7 +145,7 @@ class Planner:
     cell matters, see below). Obstacle cells are grown into impassable cells by ``block_m`` and into
     the costly band by ``inflate_m``: a passage as wide as the robot needs to drive straight through
     stays open, at a price, and cells near walls are avoided where there is room. Obstacle cells
-    that no echo from within ``confirm_m`` has put on its arc (see ``CellMemory.update_confirmed``)
+    that no echo from within ``confirm_m`` has put on its arc (see ``CellMemory.step``)
     cost ``unconfirmed_cost`` and are not grown: a beam along a narrow passage grazes its walls and
     its arc marks the passage's whole width at that range, and the occupied band is deeper than a
     quarter-metre cell, so a passage may look shut; the field then goes through it when the way
@@ -94,14 +153,14 @@ class Planner:
     confirmed (a wall seen up close stays a wall when a grazing beam turns its cell empty for a
     step) until a beam proves it free (see below). A cell decided an obstacle is held as one until
     it has been decided empty, without a break, for
-    :data:`~robosim.control.planner_memory.HOLD_RELEASE_S` (see ``CellMemory.update_held``: under
+    :data:`~robosim.control.planner_memory.HOLD_RELEASE_S` (see ``CellMemory.step``: under
     DSmH a coarse cell that a wall only crosses flips between the three states from one reading to
     the next). A cell holding a remembered echo within ``echo_block_m`` of the robot is an obstacle
     whatever it was decided (a wall the sonars see there, in a coarse cell decided empty). A cell
-    the robot's centre has come within half a cell of (see ``CellMemory.update_visited``) is planned
+    the robot's centre has come within half a cell of (see ``CellMemory.step``) is planned
     as empty whatever the grid says: the robot stood there; in a one-metre passage the arcs of
     grazing echoes close the way behind it otherwise. So is a cell that has lain wholly inside the
-    empty part of a beam, nearer than its echo (see ``CellMemory.update_carved``): the sonar reports
+    empty part of a beam, nearer than its echo (see ``CellMemory.step``): the sonar reports
     its nearest echo, so no wall lies there, whatever the arcs of other beams put on it.
 
     The robot's cell and the goal cell are never blocked, nor are the grown (not the decided)
@@ -154,7 +213,9 @@ class Planner:
         self._opened_at: tuple[int, int] | None = None  # the robot cell the field depends on
         self._field: np.ndarray | None = None
         self.fields = StageFields()  # each stage's last field, repaired rather than recomputed
-        self._clear: np.ndarray | None = None  # decided obstacle cells the field goes through
+        # The decisions the local checks read: the decided obstacle cells the field goes
+        # through made unknown (None: there are none).
+        self._checks_dec: np.ndarray | None = None
         self._plan_dec: np.ndarray | None = None  # the decisions the field was planned on
         self._unreachable_since: float | None = None
         #: Diagnostics: fields computed, the obstacle growth (cells) of the current field,
@@ -182,40 +243,27 @@ class Planner:
         raw = grid.decisions()
         robot_rc = clip_cell(grid, obs.x_m, obs.y_m)
         goal_rc = clip_cell(grid, *obs.goal_xy)
-        changed = self._raw is None or self._raw.shape != raw.shape or not np.array_equal(
-            self._raw, raw)
         mem = self.memory
-        free_changed = mem.update_visited(obs, raw)
-        free_changed |= mem.update_carved(obs, raw)
-        mem.update_held(raw, obs.time_s)
-        conf_changed = mem.update_confirmed(obs, raw)
-        free = mem.visited | mem.carved
-        dec = raw.copy()
-        dec[free] = EMPTY
-        plan_dec = dec.copy()
-        plan_dec[(mem.held | mem.echo_cells(obs)) & ~free] = OBSTACLE
+        dec, plan_dec, soft, flags = mem.step(obs, raw, self._raw, self._plan_dec)
         f = self._field
         stale = (
             f is None
-            or changed
-            or free_changed
+            or flags & (1 | 2 | 4 | 8)  # decisions, free cells, unconfirmed cells, plan
             or goal_rc != self._goal_rc
-            or not np.array_equal(plan_dec, self._plan_dec)
-            or not np.isfinite(f[robot_rc])
+            or not f[robot_rc] < math.inf
             or (self._opened_at is not None and self._opened_at != robot_rc)
-            or conf_changed
         )
         if stale:
             self._raw = raw.copy()
             staged = stage_field(dec=dec, plan_dec=plan_dec, robot_rc=robot_rc, goal_rc=goal_rc,
                                  grid=grid, goal_xy=obs.goal_xy,
-                                 soft=mem.marked & ~mem.confirmed, p=self.p,
-                                 fields=self.fields)
+                                 soft=soft, p=self.p, fields=self.fields,
+                                 plan_is_dec=not flags & 16)
             self.replans += staged.replans
             self.inflate_used, self.last_resort = staged.inflate_used, staged.last_resort
             self.held_used = staged.held_used
-            self._clear = staged.clear
-            self._dec = dec.copy()
+            self._checks_dec = staged.checks_dec
+            self._dec = dec
             self._plan_dec = plan_dec
             self._goal_rc = goal_rc
             self._opened_at = staged.opened_at
@@ -232,13 +280,11 @@ class Planner:
         gx, gy = obs.goal_xy
         dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
         goal_dir = math.atan2(gy - obs.y_m, gx - obs.x_m)
-        if self._clear.any():  # the local checks go through the cells the field goes through
-            dec = self._dec.copy()
-            dec[self._clear] = UNKNOWN
-            obs = dataclasses.replace(obs, grid=_GridView(grid, dec))
-        keep = p.w_heading * np.cos(self.dirs - steering.keep_direction(obs, self.last_choice))
+        if self._checks_dec is not None:  # the local checks go where the field goes
+            obs = _with_grid(obs, _GridView(grid, self._checks_dec))
+        keep_dir = steering.keep_direction(obs, self.last_choice)
 
-        if not np.isfinite(field[robot_rc]):
+        if not field[robot_rc] < math.inf:
             # Unreachable on every stage: head for the cheapest breach of what closes the goal
             # off; only once the robot stands at it (and it still holds) does the clock run.
             soft, breach_m, self.breach_inspected = soft_field(
@@ -258,16 +304,20 @@ class Planner:
             # Rays stop at obstacle cells: on the soft field they would cross a wall for free
             # and see the low values beyond it.
             fall = self.progress(obs, soft, self._dec == OBSTACLE)
-            score = p.w_cost * fall + self._empty_ahead(obs) + keep
         else:
             self._unreachable_since = None
             if dist_goal <= 1.5 * cs and clear_line(field, grid, obs.x_m, obs.y_m, gx, gy):
                 fall = None
-                score = np.cos(self.dirs - goal_dir) + keep
             else:
                 fall = self.progress(obs, field)
-                score = p.w_cost * fall + self._empty_ahead(obs) + keep
-        best = self.choose(obs, score, None if fall is None else descending(fall))
+        if fall is None:
+            keep = p.w_heading * np.cos(self.dirs - keep_dir)
+            score, descends = np.cos(self.dirs - goal_dir) + keep, None
+        else:
+            score, descends = np.empty(len(fall)), np.empty(len(fall), dtype=bool)
+            _score(fall, self._empty_ahead(obs), self.dirs, float(p.w_cost), float(p.w_empty),
+                   float(p.w_heading), float(keep_dir), score, descends)
+        best = self.choose(obs, score, descends)
         self.last_choice = best
         self.squeezes += self.squeezed
         if best is None:
@@ -332,15 +382,12 @@ class Planner:
         ``free`` for ``check`` m (or half that when none is), and the directions so allowed;
         ``None`` when there is none."""
         half_w = pioneer.HALF_WIDTH_M + clearance_m
-        echo_ok = ~steering.echo_blocked(obs, self.dirs, half_w,
-                                         pioneer.FRONT_M + clearance_m + 0.1)
-        if among is not None:
-            echo_ok &= among
-        for need in (check, check / 2.0):
-            ok = echo_ok & (free >= min(need, dist_goal) - 1e-9)
-            if ok.any():
-                return int(np.argmax(np.where(ok, score, -np.inf))), ok
-        return None
+        blocked = steering.echo_blocked(obs, self.dirs, half_w,
+                                        pioneer.FRONT_M + clearance_m + 0.1)
+        ok = np.empty(len(free), dtype=bool)
+        best = _pick(blocked, blocked if among is None else among, among is not None, free,
+                     score, min(check, dist_goal) - 1e-9, min(check / 2.0, dist_goal) - 1e-9, ok)
+        return None if best < 0 else (best, ok)
 
     def progress(self, obs: Observation, field: np.ndarray | None = None,
                  blocked: np.ndarray | None = None) -> np.ndarray:
@@ -365,10 +412,11 @@ class Planner:
         f0 = float(field_at(field, fr0, fc0))
         # Near the goal the field cannot fall by a whole look-ahead: normalise by what it can.
         length = max(min(n * step, f0), 0.5)
-        return np.where(np.isfinite(fall), fall, -length) / length
+        _normalise(fall, length)
+        return fall
 
     def _empty_ahead(self, obs: Observation) -> np.ndarray:
-        return self.p.w_empty * steering.mean_along(obs, obs.grid.masses[..., E],
-                                                   self.dirs, self.p.lookahead_m)
+        """Per candidate direction, the mean empty mass ahead (not yet weighted)."""
+        return steering.mean_along(obs, obs.grid.masses[..., E], self.dirs, self.p.lookahead_m)
 
 
