@@ -151,8 +151,9 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
         if field[robot_rc] < math.inf:
             break
     checks_dec = np.empty_like(dec)
-    return StagedField(field=field,
-                       checks_dec=checks_dec if _through(dec, cost, checks_dec) else None,
+    through = _through(dec, cost, checks_dec)
+    checks_dec.setflags(write=False)  # read by every step's checks until the next field
+    return StagedField(field=field, checks_dec=checks_dec if through else None,
                        inflate_used=k, last_resort=last_resort,
                        held_used=stage_dec is plan_dec,
                        opened_at=robot_rc if robot_dependent else None, replans=replans)
