@@ -417,6 +417,89 @@ def cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items)
     return out_d, out_id, out_cos
 
 
+@njit(cache=True, inline="always")
+def _surface_distance(px, py, ax, ay, bx, by, r):
+    """Distance (m) from the point ``(px, py)`` to the surface of the capsule ``a -> b`` of
+    radius ``r`` (<= 0 inside it)."""
+    abx, aby = bx - ax, by - ay
+    den = abx * abx + aby * aby
+    t = 0.0
+    if den > 0.0:
+        t = min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / den))
+    return math.hypot(px - ax - t * abx, py - ay - t * aby) - r
+
+
+@njit(cache=True, error_model="numpy")
+def cast_fans(o, ang, k, a, b, rad, max_range, out_d, out_cos):
+    """The first hits of fans of ``k`` rays that share an origin (a sonar's rays: rays
+    ``f k .. f k + k - 1`` of ``o``, ``ang``), into ``out_d`` and ``out_cos`` as
+    :func:`cast_indexed` returns them (distance, ``|cos|`` of the incidence): bit for bit
+    theirs, as the same :func:`_capsule_hit` is asked about the same capsules in ascending order
+    with the same tie-break, less those no ray of the fan can meet within ``max_range``.
+
+    Why: on a world of a few dozen capsules (the paper's scenes have 5-23) the index's buckets
+    cost as much as testing every capsule, and most capsules (the far walls of the arena) lie
+    beyond the sonars' range; one distance test per fan and capsule drops them for all ``k``
+    rays. A capsule is dropped when its surface lies farther from the fan's origin than
+    ``max_range`` plus a margin far above the rounding of a hit's distance (a hit at ``t`` is a
+    point of the surface ``t`` from the origin). A ray whose origin differs from its fan's
+    first (never, for the ring) is tested against every capsule."""
+    n = ang.shape[0]
+    m = rad.shape[0]
+    lim = max_range * (1.0 + 1e-9) + 1e-9
+    near = np.empty(m, dtype=np.int64)
+    # Per capsule within range: its ends from the fan's origin, and the reach beyond which a
+    # ray's line misses it (its radius plus a margin far above the rounding of the tests).
+    rel = np.empty((m, 5))
+    for f in range(n // k):
+        ox = o[f * k, 0]
+        oy = o[f * k, 1]
+        cnt = 0
+        for j in range(m):
+            if _surface_distance(ox, oy, a[j, 0], a[j, 1], b[j, 0], b[j, 1], rad[j]) <= lim:
+                near[cnt] = j
+                cax, cay = a[j, 0] - ox, a[j, 1] - oy
+                cbx, cby = b[j, 0] - ox, b[j, 1] - oy
+                rel[cnt, 0], rel[cnt, 1], rel[cnt, 2], rel[cnt, 3] = cax, cay, cbx, cby
+                rel[cnt, 4] = rad[j] + 1e-9 * (1.0 + rad[j] + abs(cax) + abs(cay) + abs(cbx)
+                                               + abs(cby))
+                cnt += 1
+        for i in range(f * k, f * k + k):
+            pox = o[i, 0]
+            poy = o[i, 1]
+            same = pox == ox and poy == oy
+            dx = math.cos(ang[i])
+            dy = math.sin(ang[i])
+            best = math.inf
+            best_cos = math.nan
+            for q in range(cnt if same else m):
+                j = near[q] if same else q
+                if same:
+                    # A sure miss, skipped (_capsule_hit would return inf): both ends of the
+                    # centre segment on one side of the ray's line and farther from it than
+                    # the reach, or both behind the origin by more than it (a capsule is the
+                    # hull of its end discs).
+                    reach = rel[q, 4]
+                    pa = dx * rel[q, 1] - dy * rel[q, 0]
+                    pb = dx * rel[q, 3] - dy * rel[q, 2]
+                    if (pa > reach and pb > reach) or (pa < -reach and pb < -reach):
+                        continue
+                    if (dx * rel[q, 0] + dy * rel[q, 1] < -reach
+                            and dx * rel[q, 2] + dy * rel[q, 3] < -reach):
+                        continue
+                t, c = _capsule_hit(pox, poy, dx, dy, a[j, 0], a[j, 1], b[j, 0], b[j, 1],
+                                    rad[j])
+                if t < best:  # j ascends: ties keep the smallest id
+                    best = t
+                    best_cos = c
+            if best <= max_range:
+                out_d[i] = best
+                out_cos[i] = best_cos
+            else:
+                out_d[i] = math.inf
+                out_cos[i] = math.nan
+
+
 @njit(cache=True)
 def _index_cells(a, b, rad, x0, y0, h, nx, ny, eps, counts_only, starts, items):
     """Count (``counts_only``) or fill the bucket lists: capsule ``j`` goes into every bucket its

@@ -10,7 +10,7 @@ import numpy as np
 import pymunk
 import pytest
 
-from robosim.geometry import CapsuleIndex, Capsules, RayHits, clearance, ray_cast
+from robosim.geometry import CapsuleIndex, Capsules, RayHits, cast_fans, clearance, ray_cast
 
 TOL_M = 1e-9
 
@@ -335,6 +335,62 @@ def test_index_dense_world_equals_brute_force() -> None:
     assert_same(
         ray_cast(caps, o, ang, max_range_m=5.0, index=idx), ray_cast(caps, o, ang, max_range_m=5.0)
     )
+
+
+def _fans(o: np.ndarray, ang: np.ndarray, k: int, rng: np.random.Generator):
+    """Fans of ``k`` rays, one per (origin, angle): the origin repeated, the angles spread over
+    up to 0.5 rad about it (a sonar's fan); the last fan's last ray from another origin."""
+    fo = np.repeat(o, k, axis=0)
+    spread = rng.uniform(0.0, 0.5, len(ang))
+    fa = (ang[:, None] + spread[:, None] * np.linspace(-0.5, 0.5, k)[None, :]).reshape(-1)
+    fo[-1] += 0.25
+    return fo, fa
+
+
+@pytest.mark.parametrize("k", [1, 3, 11])
+@pytest.mark.parametrize("seed", [20, 21])
+def test_cast_fans_equals_brute_force(seed: int, k: int) -> None:
+    """``cast_fans`` (the capsules out of range dropped per fan, sure misses skipped) gives
+    bit for bit the hits of the brute-force search, on random worlds, for every kind of ray of
+    ``random_rays``, at ranges that cut through the world and at a range equal to a hit's
+    distance (the boundary of ``<= max_range``)."""
+    rng = np.random.default_rng(seed)
+    caps = Capsules.concat([square_room(-1.0, -1.0, 11.0, 11.0, 0.1),
+                            random_capsules(rng, 30, 20)])
+    o, ang, _ = random_rays(rng, caps, 40)
+    fo, fa = _fans(o, ang, k, rng)
+    full = ray_cast(caps, fo, fa, max_range_m=math.inf)
+    hit = full.dist_m[np.isfinite(full.dist_m)]
+    assert len(hit) > len(fa) // 2
+    for max_range in (0.0, 0.3, 2.0, 5.0, float(np.median(hit)), math.inf):
+        d, c = np.empty(len(fa)), np.empty(len(fa))
+        cast_fans(fo, fa, k, caps.a, caps.b, caps.radius, max_range, d, c)
+        ref = ray_cast(caps, fo, fa, max_range_m=max_range)
+        np.testing.assert_array_equal(d, ref.dist_m)
+        np.testing.assert_array_equal(c, ref.cos_incidence)
+
+
+def test_cast_fans_awkward_rays() -> None:
+    """Fans along bucket-like lines, axis-aligned, into room corners (ties at shared end
+    caps), from inside walls and from far outside the room."""
+    rng = np.random.default_rng(22)
+    caps = Capsules.concat([square_room(0.0, 0.0, 4.0, 4.0, 0.1),
+                            random_capsules(rng, 0, 10, size_m=4.0)])
+    o = np.concatenate([rng.uniform(-20.0, 20.0, (100, 2)), np.zeros((8, 2)),
+                        np.full((8, 2), 2.0), np.array([[0.0, 2.0], [4.0, 1.0]])])
+    ang = np.concatenate([rng.choice([0.0, math.pi / 2, math.pi, -math.pi / 2], 100),
+                          np.linspace(0, 2 * math.pi, 8, endpoint=False),
+                          np.linspace(0, 2 * math.pi, 8, endpoint=False) + math.pi / 4,
+                          np.array([0.0, math.pi])])
+    for k in (1, 5):
+        fo, fa = _fans(o, ang, k, rng)
+        for max_range in (3.0, 100.0, math.inf):
+            d, c = np.empty(len(fa)), np.empty(len(fa))
+            cast_fans(fo, fa, k, caps.a, caps.b, caps.radius, max_range, d, c)
+            ref = ray_cast(caps, fo, fa, max_range_m=max_range)
+            np.testing.assert_array_equal(d, ref.dist_m)
+            np.testing.assert_array_equal(c, ref.cos_incidence)
+            assert np.count_nonzero(d == 0.0) >= 2  # the origins on the walls
 
 
 def test_index_lists_each_capsule_once_per_bucket_and_covers_it() -> None:

@@ -357,3 +357,29 @@ def test_sense_rejects_a_non_finite_pose() -> None:
     ring = SonarRing(ROOM4, EXACT)
     with pytest.raises(ValueError, match="pose must be finite"):
         ring.sense(math.nan, 1.0, 0.0, np.random.default_rng(0))
+
+
+def test_sense_by_fans_equals_sense_through_the_index() -> None:
+    """A world of few capsules is cast by ``cast_fans``, a larger one through the index: on
+    the same world and draws, both give the same poses and readings, bit for bit."""
+    rng = np.random.default_rng(30)
+    a = rng.uniform(0.0, 8.0, (40, 2))
+    b = a + rng.uniform(-2.0, 2.0, (40, 2))
+    caps = Capsules.concat([square_room(8.0), Capsules(a, b, rng.uniform(0.01, 0.2, 40))])
+    params = RingParams(noise_std_m=0.03, noise_prop=0.05, dropout_prob=0.1, specular=True)
+    fans, indexed = SonarRing(caps, params), SonarRing(caps, params)
+    indexed.fans = False
+    assert fans.fans
+    rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
+    echoes = 0
+    for _ in range(200):
+        x, y = rng.uniform(0.2, 7.8, 2)
+        th = rng.uniform(-math.pi, math.pi)
+        pa, ra = fans.sense(x, y, th, rng_a)
+        pb, rb = indexed.sense(x, y, th, rng_b)
+        np.testing.assert_array_equal(pa, pb)
+        np.testing.assert_array_equal(ra, rb)
+        echoes += int(np.isfinite(ra).sum())
+    assert echoes > 1000
+    big = Capsules(np.zeros((100, 2)), np.ones((100, 2)), np.full(100, 0.1))
+    assert not SonarRing(big, params).fans

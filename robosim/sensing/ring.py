@@ -36,12 +36,17 @@ from robosim.geometry import (
     CapsuleIndex,
     Capsules,
     RayHits,
+    cast_fans,
     cast_indexed,
     poses_to_world,
     ray_cast,
     to_world,
 )
 from robosim.sensing.base import RingParams
+
+#: Up to this many capsules, :meth:`SonarRing.sense` casts its fans over the capsules within
+#: range (``geometry.cast_fans``) instead of through the bucket index.
+FANS_MAX_CAPSULES = 64
 
 
 def fan_offsets_rad(divergence_rad: float, rays: int) -> np.ndarray:
@@ -88,6 +93,15 @@ class SonarRing:
         self._cos_specular = math.cos(params.specular_max_incidence_rad)
         for arr in (self._xy, self._heading, self._ray_xy, self._ray_angle):
             arr.setflags(write=False)
+        #: Whether :meth:`sense` casts the fans over every capsule within range
+        #: (``geometry.cast_fans``) rather than through the index: the same hits, and on a
+        #: world this small the index's buckets cost more than the capsules they skip.
+        self.fans = len(caps) <= FANS_MAX_CAPSULES
+        # The draws of one reading (sense), filled in place: numpy's allocation and the
+        # broadcasting of uniform(-1, 1, n) cost more than the draws (each overwritten before
+        # it is read, so a reused buffer changes nothing).
+        self._draws = (np.empty(self.n_sonars), np.empty(self.n_sonars),
+                       np.empty(self.n_sonars))
 
     def world_poses(self, x_m: float, y_m: float, heading_rad: float) -> np.ndarray:
         """World poses ``(n, 3)`` of the sonars, ``(x m, y m, heading rad)``, for a robot pose."""
@@ -133,28 +147,34 @@ class SonarRing:
             raise ValueError("SonarRing: the robot pose must be finite")
         p = self.params
         n = self.n_sonars
-        # Fixed draws, whatever the hits and parameters.
-        u = rng.uniform(-1.0, 1.0, n)
-        g = rng.standard_normal(n)
-        drop = rng.random(n)  # a reading is lost where drop < dropout_prob
+        # Fixed draws, whatever the hits and parameters: uniforms on [0, 1) that the kernel
+        # maps to [-1, 1) as rng.uniform(-1.0, 1.0, n) does (low + (high - low) * u, the same
+        # stream and the same values), normals, and the dropout uniforms (a reading is lost
+        # where drop < dropout_prob).
+        u01, g, drop = self._draws
+        rng.random(out=u01)
+        rng.standard_normal(out=g)
+        rng.random(out=drop)
         ix = self.index
         poses = np.empty((n, 3))
         ranges = np.empty(n)
         _sense(float(x_m), float(y_m), float(heading_rad), self._xy, self._heading,
                self._ray_xy, self._ray_angle, p.rays_per_sonar, self.caps.a, self.caps.b,
-               self.caps.radius, p.max_range_m, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny,
-               ix.starts, ix.items, p.specular, self._cos_specular, u, g, drop, p.dropout_prob,
-               p.noise_prop, p.noise_std_m, p.min_range_m, poses, ranges)
+               self.caps.radius, p.max_range_m, self.fans, ix.x0_m, ix.y0_m, ix.bucket_m,
+               ix.nx, ix.ny, ix.starts, ix.items, p.specular, self._cos_specular, u01, g, drop,
+               p.dropout_prob, p.noise_prop, p.noise_std_m, p.min_range_m, poses, ranges)
         return poses, ranges
 
 
 @njit(cache=True)
-def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, x0, y0, h, nx, ny,
-           starts, items, specular, cos_specular, u, g, drop, dropout_prob, noise_prop, noise_std,
-           min_range, poses, ranges):
+def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, fans, x0, y0, h,
+           nx, ny, starts, items, specular, cos_specular, u01, g, drop, dropout_prob, noise_prop,
+           noise_std, min_range, poses, ranges):
     """The compiled body of :meth:`SonarRing.sense`: the same arithmetic, in the same order, as
     :meth:`SonarRing.world_poses` and :meth:`SonarRing.true_ranges` then the noise model of
-    the module's docstring, written into ``poses (n, 3)`` and ``ranges (n,)``."""
+    the module's docstring, written into ``poses (n, 3)`` and ``ranges (n,)``. The rays are
+    cast by ``cast_fans`` when ``fans``, else through the index (the same hits); ``u01`` are
+    uniforms on [0, 1), mapped to [-1, 1) as numpy's ``uniform(-1.0, 1.0)`` maps them."""
     c, s = math.cos(th), math.sin(th)
     n = xy.shape[0]
     for i in range(n):
@@ -166,8 +186,13 @@ def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, x0
     for i in range(m):
         origins[i, 0], origins[i, 1] = to_world(x, y, c, s, ray_xy[i, 0], ray_xy[i, 1])
         angles[i] = th + ray_angle[i]
-    d, _, cos_inc = cast_indexed(origins, angles, a, b, rad, max_range, x0, y0, h, nx, ny,
-                                  starts, items)
+    if fans:
+        d = np.empty(m)
+        cos_inc = np.empty(m)
+        cast_fans(origins, angles, k, a, b, rad, max_range, d, cos_inc)
+    else:
+        d, _, cos_inc = cast_indexed(origins, angles, a, b, rad, max_range, x0, y0, h, nx, ny,
+                                      starts, items)
     for i in range(n):
         true = math.inf
         for j in range(i * k, (i + 1) * k):
@@ -177,7 +202,8 @@ def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, x0
             true = min(true, dj)
         echo = true < math.inf
         t = true if echo else 0.0
-        noisy = t + t * noise_prop * u[i] + noise_std * g[i]
+        u = -1.0 + 2.0 * u01[i]  # numpy's uniform(-1.0, 1.0): low + (high - low) * u01
+        noisy = t + t * noise_prop * u + noise_std * g[i]
         r = max(noisy, min_range)
         if noisy >= max_range:
             r = math.inf
