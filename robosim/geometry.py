@@ -220,6 +220,56 @@ def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):
     my = 0.5 * (ay + by) - oy
     if abs(ux * my - uy * mx) > reach or ux * mx + uy * my < -reach:
         return math.inf, math.nan
+    ln = math.sqrt(l2)
+    tx = 0.0
+    ty = 0.0
+    if ln > 0.0:
+        tx = dx / ln
+        ty = dy / ln
+    return _capsule_tail(ox, oy, ux, uy, ax, ay, bx, by, r, dx, dy, l2, ln, tx, ty)
+
+
+@njit(cache=True, error_model="numpy")
+def _capsule_hit_pre(ox, oy, ux, uy, ax, ay, bx, by, r, cap):
+    """:func:`_capsule_hit` with the capsule's own quantities computed before
+    (:func:`_capsule_pre`, ``cap``): the same expressions of the same values, tested in the
+    same order, so the same result; what a caller asking about one capsule for many rays
+    saves is two square roots and two divisions per ray."""
+    reach = cap[3]
+    mx = cap[4] - ox
+    my = cap[5] - oy
+    if abs(ux * my - uy * mx) > reach or ux * mx + uy * my < -reach:
+        return math.inf, math.nan
+    return _capsule_tail(ox, oy, ux, uy, ax, ay, bx, by, r, cap[0], cap[1], cap[2], cap[6],
+                         cap[7], cap[8])
+
+
+@njit(cache=True, inline="always")
+def _capsule_pre(ax, ay, bx, by, r, cap):
+    """Into ``cap (9,)``: the quantities of the capsule ``a -> b``, radius ``r``, that
+    :func:`_capsule_hit` computes whatever the ray (as it computes them): ``dx, dy, l2, reach,
+    mid x, mid y, ln, tx, ty``."""
+    dx = bx - ax
+    dy = by - ay
+    l2 = dx * dx + dy * dy
+    cap[0], cap[1], cap[2] = dx, dy, l2
+    cap[3] = 0.5 * math.sqrt(l2) + r
+    cap[4] = 0.5 * (ax + bx)
+    cap[5] = 0.5 * (ay + by)
+    ln = math.sqrt(l2)
+    cap[6] = ln
+    cap[7] = 0.0
+    cap[8] = 0.0
+    if ln > 0.0:
+        cap[7] = dx / ln
+        cap[8] = dy / ln
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _capsule_tail(ox, oy, ux, uy, ax, ay, bx, by, r, dx, dy, l2, ln, tx, ty):
+    """The part of :func:`_capsule_hit` after its cheap rejection, given the capsule's
+    ``dx, dy = b - a``, ``l2 = |b - a|^2``, ``ln = sqrt(l2)`` and the unit ``(tx, ty)`` along
+    it (0 for a post)."""
     wx = ox - ax
     wy = oy - ay
     # Closest point of the centre segment to the origin: inside test.
@@ -233,13 +283,8 @@ def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):
     qx = wx - s * dx
     qy = wy - s * dy
     q = math.sqrt(qx * qx + qy * qy)
-    ln = math.sqrt(l2)
-    tx = 0.0
-    ty = 0.0
     un = 0.0
     if ln > 0.0:
-        tx = dx / ln
-        ty = dy / ln
         un = -ux * ty + uy * tx  # u . n with n = (-ty, tx)
     if q - r <= 0.0:
         if q > 0.0:
@@ -417,18 +462,6 @@ def cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items)
     return out_d, out_id, out_cos
 
 
-@njit(cache=True, inline="always")
-def _surface_distance(px, py, ax, ay, bx, by, r):
-    """Distance (m) from the point ``(px, py)`` to the surface of the capsule ``a -> b`` of
-    radius ``r`` (<= 0 inside it)."""
-    abx, aby = bx - ax, by - ay
-    den = abx * abx + aby * aby
-    t = 0.0
-    if den > 0.0:
-        t = min(1.0, max(0.0, ((px - ax) * abx + (py - ay) * aby) / den))
-    return math.hypot(px - ax - t * abx, py - ay - t * aby) - r
-
-
 @njit(cache=True, error_model="numpy")
 def cast_fans(o, ang, k, a, b, rad, max_range, out_d, out_cos):
     """The first hits of fans of ``k`` rays that share an origin (a sonar's rays: rays
@@ -447,6 +480,10 @@ def cast_fans(o, ang, k, a, b, rad, max_range, out_d, out_cos):
     n = ang.shape[0]
     m = rad.shape[0]
     lim = max_range * (1.0 + 1e-9) + 1e-9
+    finite = math.isfinite(max_range)
+    pre = np.empty((m, 9))
+    for j in range(m):
+        _capsule_pre(a[j, 0], a[j, 1], b[j, 0], b[j, 1], rad[j], pre[j])
     near = np.empty(m, dtype=np.int64)
     # Per capsule within range: its ends from the fan's origin, and the reach beyond which a
     # ray's line misses it (its radius plus a margin far above the rounding of the tests).
@@ -456,14 +493,23 @@ def cast_fans(o, ang, k, a, b, rad, max_range, out_d, out_cos):
         oy = o[f * k, 1]
         cnt = 0
         for j in range(m):
-            if _surface_distance(ox, oy, a[j, 0], a[j, 1], b[j, 0], b[j, 1], rad[j]) <= lim:
-                near[cnt] = j
-                cax, cay = a[j, 0] - ox, a[j, 1] - oy
-                cbx, cby = b[j, 0] - ox, b[j, 1] - oy
-                rel[cnt, 0], rel[cnt, 1], rel[cnt, 2], rel[cnt, 3] = cax, cay, cbx, cby
-                rel[cnt, 4] = rad[j] + 1e-9 * (1.0 + rad[j] + abs(cax) + abs(cay) + abs(cbx)
-                                               + abs(cby))
-                cnt += 1
+            # Within range: the origin's squared distance from the centre segment against
+            # (lim + r)^2 (no square root; the margin of lim dwarfs the squares' rounding).
+            dx, dy, l2 = pre[j, 0], pre[j, 1], pre[j, 2]
+            s = 0.0
+            if l2 > 0.0:
+                s = min(1.0, max(0.0, ((ox - a[j, 0]) * dx + (oy - a[j, 1]) * dy) / l2))
+            ex = ox - a[j, 0] - s * dx
+            ey = oy - a[j, 1] - s * dy
+            if not ex * ex + ey * ey <= (lim + rad[j]) * (lim + rad[j]):
+                continue
+            near[cnt] = j
+            cax, cay = a[j, 0] - ox, a[j, 1] - oy
+            cbx, cby = b[j, 0] - ox, b[j, 1] - oy
+            rel[cnt, 0], rel[cnt, 1], rel[cnt, 2], rel[cnt, 3] = cax, cay, cbx, cby
+            rel[cnt, 4] = rad[j] + 1e-9 * (1.0 + rad[j] + abs(cax) + abs(cay) + abs(cbx)
+                                           + abs(cby))
+            cnt += 1
         for i in range(f * k, f * k + k):
             pox = o[i, 0]
             poy = o[i, 1]
@@ -474,11 +520,11 @@ def cast_fans(o, ang, k, a, b, rad, max_range, out_d, out_cos):
             best_cos = math.nan
             for q in range(cnt if same else m):
                 j = near[q] if same else q
-                if same:
-                    # A sure miss, skipped (_capsule_hit would return inf): both ends of the
-                    # centre segment on one side of the ray's line and farther from it than
-                    # the reach, or both behind the origin by more than it (a capsule is the
-                    # hull of its end discs).
+                if same and finite:
+                    # A sure miss within range, skipped (_capsule_hit would find no hit
+                    # nearer than max_range): both ends of the centre segment on one side of
+                    # the ray's line and farther from it than the reach, or both behind the
+                    # origin by more than it (a capsule is the hull of its end discs).
                     reach = rel[q, 4]
                     pa = dx * rel[q, 1] - dy * rel[q, 0]
                     pb = dx * rel[q, 3] - dy * rel[q, 2]
@@ -487,8 +533,8 @@ def cast_fans(o, ang, k, a, b, rad, max_range, out_d, out_cos):
                     if (dx * rel[q, 0] + dy * rel[q, 1] < -reach
                             and dx * rel[q, 2] + dy * rel[q, 3] < -reach):
                         continue
-                t, c = _capsule_hit(pox, poy, dx, dy, a[j, 0], a[j, 1], b[j, 0], b[j, 1],
-                                    rad[j])
+                t, c = _capsule_hit_pre(pox, poy, dx, dy, a[j, 0], a[j, 1], b[j, 0], b[j, 1],
+                                        rad[j], pre[j])
                 if t < best:  # j ascends: ties keep the smallest id
                     best = t
                     best_cos = c
