@@ -81,6 +81,14 @@ def echo_free_distance(obs: Observation, directions_rad: np.ndarray,
     return out
 
 
+def _points(obs: Observation) -> np.ndarray:
+    """The observation's echo points as the kernels take them, ``(k, 2)`` float64."""
+    pts = obs.echo_points
+    if pts.dtype != np.float64 or pts.ndim != 2:
+        pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    return pts
+
+
 def _echo_into(obs: Observation, c: np.ndarray, s: np.ndarray, half_width_m: float,
                out: np.ndarray) -> None:
     """:func:`echo_free_distance` for the directions of cosines ``c`` and sines ``s``, into
@@ -90,6 +98,24 @@ def _echo_into(obs: Observation, c: np.ndarray, s: np.ndarray, half_width_m: flo
         pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
     if len(pts):
         _echo_free(float(obs.x_m), float(obs.y_m), pts, c, s, float(half_width_m), out)
+
+
+@njit(cache=True)
+def _echo_ahead(x, y, pts, th, half_w):  # pragma: no cover - numba
+    """:func:`_echo_free` for the one direction ``th`` (rad), its cosine and sine computed
+    here (libm's, as numpy's ``cos`` and ``sin`` of a float64 are): the same tests of the same
+    expressions, so the same minimum. One compiled call for the drive's look ahead, in place of
+    four numpy calls round the kernel that cost twice what it does."""
+    c, s = math.cos(th), math.sin(th)
+    best = np.inf
+    for k in range(pts.shape[0]):
+        dx, dy = pts[k, 0] - x, pts[k, 1] - y
+        # No test for NaN (a sonar without an echo): its comparisons are False, its value inf,
+        # the minimum unchanged; without the branch the loop is a sixth faster.
+        along = c * dx + s * dy
+        v = along if (along > 0.0) & (abs(-s * dx + c * dy) <= half_w) else np.inf
+        best = min(best, v)
+    return best
 
 
 @njit(cache=True)
@@ -153,6 +179,21 @@ def _echo_within(x, y, pts, c, s, half_w, reach, out):  # pragma: no cover - num
                 out[i] = True
 
 
+@njit(cache=True, inline="always")
+def _within_one(x, y, pts, c, s, half_w, reach):  # pragma: no cover - numba
+    """:func:`_echo_within` for one direction (cosine ``c``, sine ``s``): whether a point lies
+    in its corridor within ``reach``, by the same tests."""
+    r2 = (reach * reach + half_w * half_w) * (1.0 + 1e-9) + 1e-12
+    for k in range(pts.shape[0]):
+        dx, dy = pts[k, 0] - x, pts[k, 1] - y
+        if not dx * dx + dy * dy <= r2:
+            continue
+        along = c * dx + s * dy
+        if along > 0.0 and along <= reach and abs(-s * dx + c * dy) <= half_w:
+            return True
+    return False
+
+
 @functools.lru_cache(maxsize=64)
 def _lateral(half_width_m: float, cell_size_m: float) -> np.ndarray:
     """The offsets (m) across a corridor at which :func:`grid_free_length` samples it: at most
@@ -173,32 +214,66 @@ def _grid_free(dec, x0, y0, cs, x, y, gx, gy, c, s, length, step, lateral,
     (a direction's whole corridor was sampled before: compiled, with the early exit, the
     reactive step's checks cost a tenth of what they did). Every coordinate is computed in
     numpy's order (``(x + c * s_i) - s * lat``), so the result is bit for bit numpy's."""
-    ny, nx = dec.shape
+    own_r, own_c, goal_r, goal_c, n = _free_setup(x0, y0, cs, x, y, gx, gy, length, step)
+    for k in range(c.shape[0]):
+        out[k] = _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, c[k], s[k],
+                           length, step, lateral)
+
+
+@njit(cache=True, inline="always")
+def _free_setup(x0, y0, cs, x, y, gx, gy, length, step):  # pragma: no cover - numba
+    """The robot's and the goal's cells and the number of samples of :func:`_grid_free`."""
     own_r = math.floor((y - y0) / cs)
     own_c = math.floor((x - x0) / cs)
     goal_r = math.floor((gy - y0) / cs)
     goal_c = math.floor((gx - x0) / cs)
     n = math.ceil(((length + 1e-9) - step) / step)  # np.arange's length
-    for k in range(c.shape[0]):
-        first = length
-        for i in range(n):
-            si = step + i * step
-            hit = False
-            for j in range(lateral.shape[0]):
-                px = x + c[k] * si - s[k] * lateral[j]
-                py = y + s[k] * si + c[k] * lateral[j]
-                col = math.floor((px - x0) / cs)
-                row = math.floor((py - y0) / cs)
-                if row < 0 or row >= ny or col < 0 or col >= nx or dec[row, col] != OBSTACLE:
-                    continue
-                if (row == own_r and col == own_c) or (row == goal_r and col == goal_c):
-                    continue
-                hit = True
-                break
-            if hit:
-                first = si - step
-                break
-        out[k] = first if first >= 0.0 else 0.0
+    return own_r, own_c, goal_r, goal_c, n
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, ck, sk, length, step,
+              lateral):  # pragma: no cover - numba
+    """One direction of :func:`_grid_free` (cosine ``ck``, sine ``sk``): its free length."""
+    ny, nx = dec.shape
+    first = length
+    for i in range(n):
+        si = step + i * step
+        hit = False
+        for j in range(lateral.shape[0]):
+            px = x + ck * si - sk * lateral[j]
+            py = y + sk * si + ck * lateral[j]
+            col = math.floor((px - x0) / cs)
+            row = math.floor((py - y0) / cs)
+            if row < 0 or row >= ny or col < 0 or col >= nx or dec[row, col] != OBSTACLE:
+                continue
+            if (row == own_r and col == own_c) or (row == goal_r and col == goal_c):
+                continue
+            hit = True
+            break
+        if hit:
+            first = si - step
+            break
+    return first if first >= 0.0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _target_blocked(dec, x0, y0, cs, x, y, gx, gy, tx, ty, dist, step, lateral, pts, half_w,
+                    reach):  # pragma: no cover - numba
+    """The corridor checks of :func:`target_done` in one compiled call: whether the corridor
+    to the target ``(tx, ty)``, ``dist`` away, meets an obstacle cell before it (as
+    :func:`_grid_free` samples it) or a remembered echo within ``reach`` (as
+    :func:`_echo_within` tests it). The direction's cosine and sine are libm's (numpy's for
+    float64). One call in place of two kernels and six numpy calls round them, which cost
+    four times the kernels' work."""
+    d = math.atan2(ty - y, tx - x)
+    c, s = math.cos(d), math.sin(d)
+    own_r, own_c, goal_r, goal_c, n = _free_setup(x0, y0, cs, x, y, gx, gy, dist, step)
+    free = _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, c, s, dist, step,
+                     lateral)
+    if free < dist - 1e-9:
+        return True
+    return _within_one(x, y, pts, c, s, half_w, reach)
 
 
 def _free_into(obs: Observation, c: np.ndarray, s: np.ndarray, length_m: float,
@@ -352,10 +427,8 @@ def drive_toward(obs: Observation, direction_rad: float, p: SteeringParams) -> C
     # for rule the same (see _wrap and _clip): the same commands, bit for bit.
     err = _wrap(float(direction_rad - obs.heading_rad))
     omega = _clip(p.turn_gain * err, -obs.max_turn_rate_radps, obs.max_turn_rate_radps)
-    d = np.array([obs.heading_rad], dtype=np.float64)
-    ahead_arr = np.full(1, np.inf)
-    _echo_into(obs, np.cos(d), np.sin(d), pioneer.HALF_WIDTH_M + p.clearance_m, ahead_arr)
-    ahead = float(ahead_arr[0]) - pioneer.FRONT_M
+    ahead = _echo_ahead(float(obs.x_m), float(obs.y_m), _points(obs), float(obs.heading_rad),
+                        float(pioneer.HALF_WIDTH_M + p.clearance_m)) - pioneer.FRONT_M
     gap = ahead - p.clearance_m
     if p.brake_mps2 > 0.0:
         gap -= obs.max_speed_mps * obs.dt_s  # the command holds for a step before the next
@@ -449,16 +522,15 @@ def target_done(obs: Observation, target: tuple[float, float], since_s: float,
         return True
     if obs.time_s - since_s > 2.0 * p.step_m / obs.max_speed_mps + 3.0:
         return True
-    d = np.array([math.atan2(ty - obs.y_m, tx - obs.x_m)])
-    c, s = np.cos(d), np.sin(d)
+    grid = obs.grid
+    cs = grid.cell_size_m
+    gx, gy = obs.goal_xy
     half_w = pioneer.HALF_WIDTH_M + p.clearance_m
-    out = np.empty(1)
-    _free_into(obs, c, s, dist, half_w, out)
-    if out[0] < dist - 1e-9:
-        return True
-    near = np.zeros(1, dtype=np.bool_)
-    _blocked_into(obs, c, s, half_w, pioneer.FRONT_M + p.clearance_m + 0.1, near)
-    return bool(near[0])
+    return bool(_target_blocked(
+        grid.decisions(), float(grid.x_min_m), float(grid.y_min_m), float(cs), float(obs.x_m),
+        float(obs.y_m), float(gx), float(gy), float(tx), float(ty), dist, min(cs / 2.0, 0.1),
+        _lateral(float(half_w), float(cs)), _points(obs), float(half_w),
+        float(pioneer.FRONT_M + p.clearance_m + 0.1)))
 
 
 def candidate_directions(p: SteeringParams) -> np.ndarray:
