@@ -31,16 +31,24 @@ class EchoMemory:
         self.offsets = np.linspace(-0.5, 0.5, points_per_echo) * divergence_rad
         self.keep = max(1, round(duration_s / dt_s))
         self._buf: np.ndarray | None = None  # (keep, sonars * points_per_echo, 2), NaN = none
+        self._slots: list[np.ndarray] = []  # the buffer's frames, as views made once
+        self._all: np.ndarray | None = None  # the whole buffer as (k, 2), once it is full
         self._next = 0
 
     def push(self, sonar_poses: np.ndarray, ranges_m: np.ndarray) -> np.ndarray:
         """Add one ring's echoes; returns the remembered points ``(k, 2)`` (a view, valid until
         the next push; rows of NaN where a sonar had no echo, which no distance test passes)."""
-        per = len(ranges_m) * len(self.offsets)
         if self._buf is None:
+            per = len(ranges_m) * len(self.offsets)
             self._buf = np.full((self.keep, per, 2), np.nan)
+            # Views made once (each slice costs about what the kernel does): the frames, and
+            # the whole buffer, what every push returns once the memory is full.
+            self._slots = list(self._buf)
+            self._all = self._buf.reshape(-1, 2)
         _echo_points(np.asarray(sonar_poses, dtype=np.float64),
                      np.asarray(ranges_m, dtype=np.float64), self.offsets,
-                     self._buf[self._next % self.keep])
+                     self._slots[self._next % self.keep])
         self._next += 1
-        return self._buf[: min(self._next, self.keep)].reshape(-1, 2)
+        if self._next >= self.keep:
+            return self._all
+        return self._buf[: self._next].reshape(-1, 2)

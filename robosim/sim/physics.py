@@ -22,11 +22,6 @@ from robosim.sim.base import Collision, DriveLimits
 _ROBOT, _WALL = 1, 2
 
 
-def _clamp(value: float, bound: float) -> float:
-    """``value`` clamped to [-bound, bound] (plain floats: np.clip costs microseconds here)."""
-    return min(max(value, -bound), bound)
-
-
 @njit(cache=True)
 def _footprint_clearance(body, cx, cy, th, radius, a, b, r):
     """Smallest distance between the outline of polygon ``body`` (robot frame) placed at pose
@@ -234,10 +229,16 @@ class Physics:
         """Advance ``dt_s`` under a (v, omega) command, within the speed and acceleration limits.
         Returns the distance the centre travelled (m)."""
         lim = self.limits
-        v_cmd = _clamp(float(v_cmd_mps), lim.max_speed_mps)
-        w_cmd = _clamp(float(omega_cmd_radps), lim.max_turn_rate_radps)
-        self.v_mps += _clamp(v_cmd - self.v_mps, lim.max_accel_mps2 * dt_s)
-        self.omega_radps += _clamp(w_cmd - self.omega_radps, lim.max_turn_accel_radps2 * dt_s)
+        # Each clamped to [-bound, bound] in plain floats, written out (np.clip costs
+        # microseconds, and four calls of a helper more than the rest of this arithmetic).
+        b = lim.max_speed_mps
+        v_cmd = min(max(float(v_cmd_mps), -b), b)
+        b = lim.max_turn_rate_radps
+        w_cmd = min(max(float(omega_cmd_radps), -b), b)
+        b = lim.max_accel_mps2 * dt_s
+        self.v_mps += min(max(v_cmd - self.v_mps, -b), b)
+        b = lim.max_turn_accel_radps2 * dt_s
+        self.omega_radps += min(max(w_cmd - self.omega_radps, -b), b)
         # The footprint's farthest point moves at most |v| + |omega| * R: far from every wall
         # one step is exact and safe; near one, sub-steps of at most max_substep_m.
         speed = abs(self.v_mps) + abs(self.omega_radps) * pioneer.FOOTPRINT_RADIUS_M
@@ -259,10 +260,12 @@ class Physics:
         body = self.body
         travelled = 0.0
         # Only space.step moves the body: the position after one sub-step is the start of the
-        # next, and the pose at the end (each read of body.position costs ~0.5 us).
-        x1, y1 = body.position
-        for _ in range(n):
-            angle = body.angle
+        # next, and the pose at the end (each read of body.position costs ~0.5 us); the first
+        # sub-step starts at the pose read after the last step (the same floats).
+        x1, y1, angle = self._pose
+        for i in range(n):
+            if i:
+                angle = body.angle
             c, s = math.cos(angle), math.sin(angle)
             vx, vy = fwd * c - side * s, fwd * s + side * c
             for nx, ny in self._normals:
