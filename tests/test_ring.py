@@ -367,9 +367,8 @@ def test_sense_by_fans_equals_sense_through_the_index() -> None:
     b = a + rng.uniform(-2.0, 2.0, (40, 2))
     caps = Capsules.concat([square_room(8.0), Capsules(a, b, rng.uniform(0.01, 0.2, 40))])
     params = RingParams(noise_std_m=0.03, noise_prop=0.05, dropout_prob=0.1, specular=True)
-    fans, indexed = SonarRing(caps, params), SonarRing(caps, params)
-    indexed.fans = False
-    assert fans.fans
+    fans, indexed = SonarRing(caps, params), SonarRing(caps, params, fans=False)
+    assert fans.fans and not indexed.fans
     rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
     echoes = 0
     for _ in range(200):

@@ -62,7 +62,9 @@ class SonarRing:
 
     ``sonar_poses (k, 3)``: ``(x m, y m, heading deg)`` per sonar in the robot frame (x forward,
     y left), default the Pioneer 2 DX's 16. The capsule index is built once here (or pass one
-    built from the same ``caps``).
+    built from the same ``caps``). ``fans``: whether :meth:`sense` casts each sonar's fan over
+    the capsules within range rather than through the index (the same hits; default: up to
+    :data:`FANS_MAX_CAPSULES` capsules, where it is the faster).
     """
 
     def __init__(
@@ -72,6 +74,7 @@ class SonarRing:
         *,
         sonar_poses: np.ndarray = pioneer.SONAR_POSES,
         index: CapsuleIndex | None = None,
+        fans: bool | None = None,
     ) -> None:
         poses = np.array(sonar_poses, dtype=np.float64).reshape(-1, 3)
         if not np.all(np.isfinite(poses)):
@@ -93,15 +96,31 @@ class SonarRing:
         self._cos_specular = math.cos(params.specular_max_incidence_rad)
         for arr in (self._xy, self._heading, self._ray_xy, self._ray_angle):
             arr.setflags(write=False)
-        #: Whether :meth:`sense` casts the fans over every capsule within range
-        #: (``geometry.cast_fans``) rather than through the index: the same hits, and on a
-        #: world this small the index's buckets cost more than the capsules they skip.
-        self.fans = len(caps) <= FANS_MAX_CAPSULES
+        self._fans = len(caps) <= FANS_MAX_CAPSULES if fans is None else bool(fans)
+        # What the kernel of sense takes, packed once (each argument of a compiled call costs
+        # ~0.1 us; 31 of them cost more than the ring's noise model): the sonars' and the
+        # rays' robot-frame poses as (x, y, heading) rows, and the scalars.
+        self._local = np.column_stack([self._xy, self._heading])
+        self._rays = np.column_stack([self._ray_xy, self._ray_angle])
+        ix = self.index
+        self._par = np.array([k, params.max_range_m, self._fans, ix.x0_m, ix.y0_m, ix.bucket_m,
+                              ix.nx, ix.ny, params.specular, self._cos_specular,
+                              params.dropout_prob, params.noise_prop, params.noise_std_m,
+                              params.min_range_m], dtype=np.float64)
+        for arr in (self._local, self._rays, self._par):
+            arr.setflags(write=False)
         # The draws of one reading (sense), filled in place: numpy's allocation and the
         # broadcasting of uniform(-1, 1, n) cost more than the draws (each overwritten before
-        # it is read, so a reused buffer changes nothing).
-        self._draws = (np.empty(self.n_sonars), np.empty(self.n_sonars),
-                       np.empty(self.n_sonars))
+        # it is read, so a reused buffer changes nothing). Rows as views made once.
+        self._draws = np.empty((3, self.n_sonars))
+        self._draw_rows = tuple(self._draws)
+
+    @property
+    def fans(self) -> bool:
+        """Whether :meth:`sense` casts the fans over the capsules within range
+        (``geometry.cast_fans``) rather than through the index: the same hits; on a world of
+        few capsules the index's buckets cost more than the capsules they skip."""
+        return self._fans
 
     def world_poses(self, x_m: float, y_m: float, heading_rad: float) -> np.ndarray:
         """World poses ``(n, 3)`` of the sonars, ``(x m, y m, heading rad)``, for a robot pose."""
@@ -145,47 +164,52 @@ class SonarRing:
         sonar (as :meth:`read`), in one compiled pass: cast, nearest echo per fan, noise."""
         if not (math.isfinite(x_m) and math.isfinite(y_m) and math.isfinite(heading_rad)):
             raise ValueError("SonarRing: the robot pose must be finite")
-        p = self.params
         n = self.n_sonars
         # Fixed draws, whatever the hits and parameters: uniforms on [0, 1) that the kernel
         # maps to [-1, 1) as rng.uniform(-1.0, 1.0, n) does (low + (high - low) * u, the same
         # stream and the same values), normals, and the dropout uniforms (a reading is lost
         # where drop < dropout_prob).
-        u01, g, drop = self._draws
+        u01, g, drop = self._draw_rows
         rng.random(out=u01)
         rng.standard_normal(out=g)
         rng.random(out=drop)
         ix = self.index
+        caps = self.caps
         poses = np.empty((n, 3))
         ranges = np.empty(n)
-        _sense(float(x_m), float(y_m), float(heading_rad), self._xy, self._heading,
-               self._ray_xy, self._ray_angle, p.rays_per_sonar, self.caps.a, self.caps.b,
-               self.caps.radius, p.max_range_m, self.fans, ix.x0_m, ix.y0_m, ix.bucket_m,
-               ix.nx, ix.ny, ix.starts, ix.items, p.specular, self._cos_specular, u01, g, drop,
-               p.dropout_prob, p.noise_prop, p.noise_std_m, p.min_range_m, poses, ranges)
+        _sense(float(x_m), float(y_m), float(heading_rad), self._local, self._rays, caps.a,
+               caps.b, caps.radius, ix.starts, ix.items, self._par, self._draws, poses, ranges)
         return poses, ranges
 
 
 @njit(cache=True)
-def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, fans, x0, y0, h,
-           nx, ny, starts, items, specular, cos_specular, u01, g, drop, dropout_prob, noise_prop,
-           noise_std, min_range, poses, ranges):
+def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, ranges):
     """The compiled body of :meth:`SonarRing.sense`: the same arithmetic, in the same order, as
     :meth:`SonarRing.world_poses` and :meth:`SonarRing.true_ranges` then the noise model of
-    the module's docstring, written into ``poses (n, 3)`` and ``ranges (n,)``. The rays are
-    cast by ``cast_fans`` when ``fans``, else through the index (the same hits); ``u01`` are
-    uniforms on [0, 1), mapped to [-1, 1) as numpy's ``uniform(-1.0, 1.0)`` maps them."""
+    the module's docstring, written into ``poses (n, 3)`` and ``ranges (n,)``. ``local (n, 3)``
+    and ``rays (n k, 3)``: the sonars' and the rays' robot-frame (x, y, heading); ``par``: the
+    scalars as ``SonarRing`` packs them; ``draws (3, n)``: uniforms on [0, 1) (mapped to
+    [-1, 1) as numpy's ``uniform(-1.0, 1.0)`` maps them), normals, dropout uniforms. The rays
+    are cast by ``cast_fans`` when ``fans``, else through the index (the same hits)."""
+    k = int(par[0])
+    max_range = par[1]
+    fans = par[2] != 0.0
+    x0, y0, h = par[3], par[4], par[5]
+    nx, ny = int(par[6]), int(par[7])
+    specular = par[8] != 0.0
+    cos_specular, dropout_prob, noise_prop, noise_std, min_range = (par[9], par[10], par[11],
+                                                                    par[12], par[13])
     c, s = math.cos(th), math.sin(th)
-    n = xy.shape[0]
+    n = local.shape[0]
     for i in range(n):
-        poses[i, 0], poses[i, 1] = to_world(x, y, c, s, xy[i, 0], xy[i, 1])
-        poses[i, 2] = th + heading[i]
-    m = ray_xy.shape[0]
+        poses[i, 0], poses[i, 1] = to_world(x, y, c, s, local[i, 0], local[i, 1])
+        poses[i, 2] = th + local[i, 2]
+    m = rays.shape[0]
     origins = np.empty((m, 2))
     angles = np.empty(m)
     for i in range(m):
-        origins[i, 0], origins[i, 1] = to_world(x, y, c, s, ray_xy[i, 0], ray_xy[i, 1])
-        angles[i] = th + ray_angle[i]
+        origins[i, 0], origins[i, 1] = to_world(x, y, c, s, rays[i, 0], rays[i, 1])
+        angles[i] = th + rays[i, 2]
     if fans:
         d = np.empty(m)
         cos_inc = np.empty(m)
@@ -202,13 +226,13 @@ def _sense(x, y, th, xy, heading, ray_xy, ray_angle, k, a, b, rad, max_range, fa
             true = min(true, dj)
         echo = true < math.inf
         t = true if echo else 0.0
-        u = -1.0 + 2.0 * u01[i]  # numpy's uniform(-1.0, 1.0): low + (high - low) * u01
-        noisy = t + t * noise_prop * u + noise_std * g[i]
+        u = -1.0 + 2.0 * draws[0, i]  # numpy's uniform(-1.0, 1.0): low + (high - low) * u
+        noisy = t + t * noise_prop * u + noise_std * draws[1, i]
         r = max(noisy, min_range)
         if noisy >= max_range:
             r = math.inf
         if t < min_range:  # true echoes closer than the minimum range
             r = min_range
-        if not echo or drop[i] < dropout_prob:
+        if not echo or draws[2, i] < dropout_prob:
             r = math.inf
         ranges[i] = r
