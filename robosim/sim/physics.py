@@ -189,6 +189,11 @@ class Physics:
         self.shape.collision_type = _ROBOT
         self.shape.friction = 0.5
         self.space.add(self.body, self.shape)
+        # The body's velocity setters called as the properties' own setters: `body.velocity =`
+        # goes through pymunk's typing mixin's __setattr__ first, which only passes it on
+        # (a microsecond per set, two sets per sub-step).
+        self._set_velocity = type(self.body).velocity.fset
+        self._set_angular_velocity = type(self.body).angular_velocity.fset
         self._read_pose()
         #: Clearance (m) of the footprint to the nearest wall, after the last step.
         self.clearance = self.clearance_m()
@@ -272,8 +277,8 @@ class Physics:
                 into = vx * nx + vy * ny
                 if into > 0.0:
                     vx, vy = vx - into * nx, vy - into * ny
-            body.velocity = (vx, vy)
-            body.angular_velocity = self.omega_radps if not self._normals else 0.0
+            self._set_velocity(body, (vx, vy))
+            self._set_angular_velocity(body, self.omega_radps if not self._normals else 0.0)
             self._normals = []
             x0, y0 = x1, y1
             self.space.step(h)
@@ -322,14 +327,14 @@ class Physics:
 
     def clearance_m(self) -> float:
         """Distance from the robot's footprint to the nearest wall surface (m; <= 0: touching)."""
-        if len(self.caps) == 0:
+        caps = self.caps
+        if len(caps.radius) == 0:  # the array's len: Capsules.__len__ is a Python call
             return math.inf
-        x, y, th = self.pose
+        x, y, th = self._pose
         ix = self._index
         if ix is not None:
             return float(_footprint_clearance_indexed(
-                self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M, self.caps.a, self.caps.b,
-                self.caps.radius, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny, ix.starts,
-                ix.items))
+                self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M, caps.a, caps.b,
+                caps.radius, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny, ix.starts, ix.items))
         return float(_footprint_clearance(self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M,
-                                          self.caps.a, self.caps.b, self.caps.radius))
+                                          caps.a, caps.b, caps.radius))
