@@ -163,8 +163,10 @@ def point_in_polygon(p: np.ndarray, poly: np.ndarray) -> bool:
 # The exact geometry of one ray against one capsule lives in ``_capsule_hit``; the brute-force
 # kernel and the indexed (uniform grid + Amanatides-Woo DDA) kernel both call it with the same
 # arguments and reduce with the same tie-break (smallest distance, then smallest capsule id), so
-# the two paths agree bit for bit. The kernels are compiled lazily by numba on first call
-# (``cache=True`` keeps the machine code between processes); nothing compiles at import.
+# the two paths agree bit for bit; so does ``cast_fans`` (the sonars' fans on small worlds),
+# through ``_capsule_hit_pre``, the same computation with the capsule's part done once. The
+# kernels are compiled lazily by numba on first call (``cache=True`` keeps the machine code
+# between processes); nothing compiles at import.
 
 
 @njit(cache=True, inline="always")

@@ -64,7 +64,8 @@ class SonarRing:
     y left), default the Pioneer 2 DX's 16. The capsule index is built once here (or pass one
     built from the same ``caps``). ``fans``: whether :meth:`sense` casts each sonar's fan over
     the capsules within range rather than through the index (the same hits; default: up to
-    :data:`FANS_MAX_CAPSULES` capsules, where it is the faster).
+    :data:`FANS_MAX_CAPSULES` capsules, where it is the faster). :meth:`sense` fills buffers of
+    the ring's own: one ring is not for several threads at once.
     """
 
     def __init__(
