@@ -360,14 +360,14 @@ def test_sense_rejects_a_non_finite_pose() -> None:
 
 
 def test_sense_by_fans_equals_sense_through_the_index() -> None:
-    """A world of few capsules is cast by ``cast_fans``, a larger one through the index: on
-    the same world and draws, both give the same poses and readings, bit for bit."""
+    """Cast by ``cast_fans`` or through the index: on the same world and draws, both give
+    the same poses and readings, bit for bit."""
     rng = np.random.default_rng(30)
     a = rng.uniform(0.0, 8.0, (40, 2))
     b = a + rng.uniform(-2.0, 2.0, (40, 2))
     caps = Capsules.concat([square_room(8.0), Capsules(a, b, rng.uniform(0.01, 0.2, 40))])
     params = RingParams(noise_std_m=0.03, noise_prop=0.05, dropout_prob=0.1, specular=True)
-    fans, indexed = SonarRing(caps, params), SonarRing(caps, params, fans=False)
+    fans, indexed = SonarRing(caps, params, fans=True), SonarRing(caps, params, fans=False)
     assert fans.fans and not indexed.fans
     rng_a, rng_b = np.random.default_rng(5), np.random.default_rng(5)
     echoes = 0
@@ -380,5 +380,7 @@ def test_sense_by_fans_equals_sense_through_the_index() -> None:
         np.testing.assert_array_equal(ra, rb)
         echoes += int(np.isfinite(ra).sum())
     assert echoes > 1000
+    # By default, by the number of capsules: the fans on a small world, the index on a large.
+    assert SonarRing(square_room(8.0), params).fans
     big = Capsules(np.zeros((100, 2)), np.ones((100, 2)), np.full(100, 0.1))
     assert not SonarRing(big, params).fans

@@ -45,8 +45,10 @@ from robosim.geometry import (
 from robosim.sensing.base import RingParams
 
 #: Up to this many capsules, :meth:`SonarRing.sense` casts its fans over the capsules within
-#: range (``geometry.cast_fans``) instead of through the bucket index.
-FANS_MAX_CAPSULES = 64
+#: range (``geometry.cast_fans``) instead of through the bucket index. Timed on the paper's
+#: scenes (5-23 capsules: the fans 1.3-1.9x faster) and on perf/bench_sim.py's room with 10-50
+#: walls (faster up to 30, slower from 40 on: at 50 the index is 1.4x faster).
+FANS_MAX_CAPSULES = 32
 
 
 def fan_offsets_rad(divergence_rad: float, rays: int) -> np.ndarray:
