@@ -163,8 +163,10 @@ def point_in_polygon(p: np.ndarray, poly: np.ndarray) -> bool:
 # The exact geometry of one ray against one capsule lives in ``_capsule_hit``; the brute-force
 # kernel and the indexed (uniform grid + Amanatides-Woo DDA) kernel both call it with the same
 # arguments and reduce with the same tie-break (smallest distance, then smallest capsule id), so
-# the two paths agree bit for bit. The kernels are compiled lazily by numba on first call
-# (``cache=True`` keeps the machine code between processes); nothing compiles at import.
+# the two paths agree bit for bit; so does ``cast_fans`` (the sonars' fans on small worlds),
+# through ``_capsule_hit_pre``, the same computation with the capsule's part done once. The
+# kernels are compiled lazily by numba on first call (``cache=True`` keeps the machine code
+# between processes); nothing compiles at import.
 
 
 @njit(cache=True, inline="always")
@@ -220,6 +222,56 @@ def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):
     my = 0.5 * (ay + by) - oy
     if abs(ux * my - uy * mx) > reach or ux * mx + uy * my < -reach:
         return math.inf, math.nan
+    ln = math.sqrt(l2)
+    tx = 0.0
+    ty = 0.0
+    if ln > 0.0:
+        tx = dx / ln
+        ty = dy / ln
+    return _capsule_tail(ox, oy, ux, uy, ax, ay, bx, by, r, dx, dy, l2, ln, tx, ty)
+
+
+@njit(cache=True, error_model="numpy")
+def _capsule_hit_pre(ox, oy, ux, uy, ax, ay, bx, by, r, cap):
+    """:func:`_capsule_hit` with the capsule's own quantities computed before
+    (:func:`_capsule_pre`, ``cap``): the same expressions of the same values, tested in the
+    same order, so the same result; what a caller asking about one capsule for many rays
+    saves is two square roots and two divisions per ray."""
+    reach = cap[3]
+    mx = cap[4] - ox
+    my = cap[5] - oy
+    if abs(ux * my - uy * mx) > reach or ux * mx + uy * my < -reach:
+        return math.inf, math.nan
+    return _capsule_tail(ox, oy, ux, uy, ax, ay, bx, by, r, cap[0], cap[1], cap[2], cap[6],
+                         cap[7], cap[8])
+
+
+@njit(cache=True, inline="always")
+def _capsule_pre(ax, ay, bx, by, r, cap):
+    """Into ``cap (9,)``: the quantities of the capsule ``a -> b``, radius ``r``, that
+    :func:`_capsule_hit` computes whatever the ray (as it computes them): ``dx, dy, l2, reach,
+    mid x, mid y, ln, tx, ty``."""
+    dx = bx - ax
+    dy = by - ay
+    l2 = dx * dx + dy * dy
+    cap[0], cap[1], cap[2] = dx, dy, l2
+    cap[3] = 0.5 * math.sqrt(l2) + r
+    cap[4] = 0.5 * (ax + bx)
+    cap[5] = 0.5 * (ay + by)
+    ln = math.sqrt(l2)
+    cap[6] = ln
+    cap[7] = 0.0
+    cap[8] = 0.0
+    if ln > 0.0:
+        cap[7] = dx / ln
+        cap[8] = dy / ln
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _capsule_tail(ox, oy, ux, uy, ax, ay, bx, by, r, dx, dy, l2, ln, tx, ty):
+    """The part of :func:`_capsule_hit` after its cheap rejection, given the capsule's
+    ``dx, dy = b - a``, ``l2 = |b - a|^2``, ``ln = sqrt(l2)`` and the unit ``(tx, ty)`` along
+    it (0 for a post)."""
     wx = ox - ax
     wy = oy - ay
     # Closest point of the centre segment to the origin: inside test.
@@ -233,13 +285,8 @@ def _capsule_hit(ox, oy, ux, uy, ax, ay, bx, by, r):
     qx = wx - s * dx
     qy = wy - s * dy
     q = math.sqrt(qx * qx + qy * qy)
-    ln = math.sqrt(l2)
-    tx = 0.0
-    ty = 0.0
     un = 0.0
     if ln > 0.0:
-        tx = dx / ln
-        ty = dy / ln
         un = -ux * ty + uy * tx  # u . n with n = (-ty, tx)
     if q - r <= 0.0:
         if q > 0.0:
@@ -415,6 +462,90 @@ def cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items)
             out_id[i] = best_id
             out_cos[i] = best_cos
     return out_d, out_id, out_cos
+
+
+@njit(cache=True, error_model="numpy")
+def cast_fans(o, ang, k, a, b, rad, max_range, out_d, out_cos):
+    """The first hits of fans of ``k`` rays that share an origin (a sonar's rays: rays
+    ``f k .. f k + k - 1`` of ``o``, ``ang``), into ``out_d`` and ``out_cos`` as
+    :func:`cast_indexed` returns them (distance, ``|cos|`` of the incidence): bit for bit
+    theirs, as the same :func:`_capsule_hit` is asked about the same capsules in ascending order
+    with the same tie-break, less those no ray of the fan can meet within ``max_range``.
+
+    Why: on a world of a few dozen capsules (the paper's scenes have 5-23) the index's buckets
+    cost as much as testing every capsule, and most capsules (the far walls of the arena) lie
+    beyond the sonars' range; one distance test per fan and capsule drops them for all ``k``
+    rays. A capsule is dropped when its surface lies farther from the fan's origin than
+    ``max_range`` plus a margin far above the rounding of a hit's distance (a hit at ``t`` is a
+    point of the surface ``t`` from the origin). A ray whose origin differs from its fan's
+    first (never, for the ring) is tested against every capsule."""
+    n = ang.shape[0]
+    m = rad.shape[0]
+    lim = max_range * (1.0 + 1e-9) + 1e-9
+    finite = math.isfinite(max_range)
+    pre = np.empty((m, 9))
+    for j in range(m):
+        _capsule_pre(a[j, 0], a[j, 1], b[j, 0], b[j, 1], rad[j], pre[j])
+    near = np.empty(m, dtype=np.int64)
+    # Per capsule within range: its ends from the fan's origin, and the reach beyond which a
+    # ray's line misses it (its radius plus a margin far above the rounding of the tests).
+    rel = np.empty((m, 5))
+    for f in range(n // k):
+        ox = o[f * k, 0]
+        oy = o[f * k, 1]
+        cnt = 0
+        for j in range(m):
+            # Within range: the origin's squared distance from the centre segment against
+            # (lim + r)^2 (no square root; the margin of lim dwarfs the squares' rounding).
+            dx, dy, l2 = pre[j, 0], pre[j, 1], pre[j, 2]
+            s = 0.0
+            if l2 > 0.0:
+                s = min(1.0, max(0.0, ((ox - a[j, 0]) * dx + (oy - a[j, 1]) * dy) / l2))
+            ex = ox - a[j, 0] - s * dx
+            ey = oy - a[j, 1] - s * dy
+            if not ex * ex + ey * ey <= (lim + rad[j]) * (lim + rad[j]):
+                continue
+            near[cnt] = j
+            cax, cay = a[j, 0] - ox, a[j, 1] - oy
+            cbx, cby = b[j, 0] - ox, b[j, 1] - oy
+            rel[cnt, 0], rel[cnt, 1], rel[cnt, 2], rel[cnt, 3] = cax, cay, cbx, cby
+            rel[cnt, 4] = rad[j] + 1e-9 * (1.0 + rad[j] + abs(cax) + abs(cay) + abs(cbx)
+                                           + abs(cby))
+            cnt += 1
+        for i in range(f * k, f * k + k):
+            pox = o[i, 0]
+            poy = o[i, 1]
+            same = pox == ox and poy == oy
+            dx = math.cos(ang[i])
+            dy = math.sin(ang[i])
+            best = math.inf
+            best_cos = math.nan
+            for q in range(cnt if same else m):
+                j = near[q] if same else q
+                if same and finite:
+                    # A sure miss within range, skipped (_capsule_hit would find no hit
+                    # nearer than max_range): both ends of the centre segment on one side of
+                    # the ray's line and farther from it than the reach, or both behind the
+                    # origin by more than it (a capsule is the hull of its end discs).
+                    reach = rel[q, 4]
+                    pa = dx * rel[q, 1] - dy * rel[q, 0]
+                    pb = dx * rel[q, 3] - dy * rel[q, 2]
+                    if (pa > reach and pb > reach) or (pa < -reach and pb < -reach):
+                        continue
+                    if (dx * rel[q, 0] + dy * rel[q, 1] < -reach
+                            and dx * rel[q, 2] + dy * rel[q, 3] < -reach):
+                        continue
+                t, c = _capsule_hit_pre(pox, poy, dx, dy, a[j, 0], a[j, 1], b[j, 0], b[j, 1],
+                                        rad[j], pre[j])
+                if t < best:  # j ascends: ties keep the smallest id
+                    best = t
+                    best_cos = c
+            if best <= max_range:
+                out_d[i] = best
+                out_cos[i] = best_cos
+            else:
+                out_d[i] = math.inf
+                out_cos[i] = math.nan
 
 
 @njit(cache=True)

@@ -22,11 +22,6 @@ from robosim.sim.base import Collision, DriveLimits
 _ROBOT, _WALL = 1, 2
 
 
-def _clamp(value: float, bound: float) -> float:
-    """``value`` clamped to [-bound, bound] (plain floats: np.clip costs microseconds here)."""
-    return min(max(value, -bound), bound)
-
-
 @njit(cache=True)
 def _footprint_clearance(body, cx, cy, th, radius, a, b, r):
     """Smallest distance between the outline of polygon ``body`` (robot frame) placed at pose
@@ -194,6 +189,11 @@ class Physics:
         self.shape.collision_type = _ROBOT
         self.shape.friction = 0.5
         self.space.add(self.body, self.shape)
+        # The body's velocity setters called as the properties' own setters: `body.velocity =`
+        # goes through pymunk's typing mixin's __setattr__ first, which only passes it on
+        # (a microsecond per set, two sets per sub-step).
+        self._set_velocity = type(self.body).velocity.fset
+        self._set_angular_velocity = type(self.body).angular_velocity.fset
         self._read_pose()
         #: Clearance (m) of the footprint to the nearest wall, after the last step.
         self.clearance = self.clearance_m()
@@ -234,10 +234,16 @@ class Physics:
         """Advance ``dt_s`` under a (v, omega) command, within the speed and acceleration limits.
         Returns the distance the centre travelled (m)."""
         lim = self.limits
-        v_cmd = _clamp(float(v_cmd_mps), lim.max_speed_mps)
-        w_cmd = _clamp(float(omega_cmd_radps), lim.max_turn_rate_radps)
-        self.v_mps += _clamp(v_cmd - self.v_mps, lim.max_accel_mps2 * dt_s)
-        self.omega_radps += _clamp(w_cmd - self.omega_radps, lim.max_turn_accel_radps2 * dt_s)
+        # Each clamped to [-bound, bound] in plain floats, written out (np.clip costs
+        # microseconds, and four calls of a helper more than the rest of this arithmetic).
+        b = lim.max_speed_mps
+        v_cmd = min(max(float(v_cmd_mps), -b), b)
+        b = lim.max_turn_rate_radps
+        w_cmd = min(max(float(omega_cmd_radps), -b), b)
+        b = lim.max_accel_mps2 * dt_s
+        self.v_mps += min(max(v_cmd - self.v_mps, -b), b)
+        b = lim.max_turn_accel_radps2 * dt_s
+        self.omega_radps += min(max(w_cmd - self.omega_radps, -b), b)
         # The footprint's farthest point moves at most |v| + |omega| * R: far from every wall
         # one step is exact and safe; near one, sub-steps of at most max_substep_m.
         speed = abs(self.v_mps) + abs(self.omega_radps) * pioneer.FOOTPRINT_RADIUS_M
@@ -259,18 +265,20 @@ class Physics:
         body = self.body
         travelled = 0.0
         # Only space.step moves the body: the position after one sub-step is the start of the
-        # next, and the pose at the end (each read of body.position costs ~0.5 us).
-        x1, y1 = body.position
-        for _ in range(n):
-            angle = body.angle
+        # next, and the pose at the end (each read of body.position costs ~0.5 us); the first
+        # sub-step starts at the pose read after the last step (the same floats).
+        x1, y1, angle = self._pose
+        for i in range(n):
+            if i:
+                angle = body.angle
             c, s = math.cos(angle), math.sin(angle)
             vx, vy = fwd * c - side * s, fwd * s + side * c
             for nx, ny in self._normals:
                 into = vx * nx + vy * ny
                 if into > 0.0:
                     vx, vy = vx - into * nx, vy - into * ny
-            body.velocity = (vx, vy)
-            body.angular_velocity = self.omega_radps if not self._normals else 0.0
+            self._set_velocity(body, (vx, vy))
+            self._set_angular_velocity(body, self.omega_radps if not self._normals else 0.0)
             self._normals = []
             x0, y0 = x1, y1
             self.space.step(h)
@@ -319,14 +327,14 @@ class Physics:
 
     def clearance_m(self) -> float:
         """Distance from the robot's footprint to the nearest wall surface (m; <= 0: touching)."""
-        if len(self.caps) == 0:
+        caps = self.caps
+        if len(caps.radius) == 0:  # the array's len: Capsules.__len__ is a Python call
             return math.inf
-        x, y, th = self.pose
+        x, y, th = self._pose
         ix = self._index
         if ix is not None:
             return float(_footprint_clearance_indexed(
-                self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M, self.caps.a, self.caps.b,
-                self.caps.radius, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny, ix.starts,
-                ix.items))
+                self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M, caps.a, caps.b,
+                caps.radius, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny, ix.starts, ix.items))
         return float(_footprint_clearance(self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M,
-                                          self.caps.a, self.caps.b, self.caps.radius))
+                                          caps.a, caps.b, caps.radius))
