@@ -408,3 +408,26 @@ def test_unreadable_map(tmp_path):
     (tmp_path / "m.txt").write_text("nonsense\n")
     msg = load_error(tmp_path, MINIMAL + "map: {file: m.txt}\n")
     assert "map.file:" in msg and "m.txt" in msg
+
+
+def test_size_and_wall_checks_over_many_walls():
+    """The checks made over all of a world's numbers and walls at once (check_sizes'
+    largest magnitude, _check_walls_inside's runs) name the first offender, as the item-by-item
+    checks did."""
+    from robosim.world.checks import _max_abs, _numbers
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        v = {"a": [float(x) for x in rng.normal(0, 10, 5)],
+             "b": {"c": [[int(rng.integers(-50, 50)), float(rng.normal())] for _ in range(3)],
+                   "d": True}}
+        assert _max_abs(v) == max(abs(x) for _, x in _numbers("", v))
+    walls = [{"points": [[1, 1], [2, 1]]}, {"points": [[1, 3], [1, 3.5]]},
+             {"points": [[50, 50], [60, 50]]}, {"points": [[70, 1], [80, 1]]}]
+    with pytest.raises(WorldError, match=r"walls\[2\].*wholly outside"):
+        world_from_dict({"name": "x", "arena": {"width": 4, "height": 4}, "walls": walls,
+                         "start": {"x": 3, "y": 2}, "goal": {"x": 3.5, "y": 3.5}})
+    with pytest.raises(WorldError, match=r"walls\[1\].*beyond the largest coordinate"):
+        world_from_dict({"name": "x", "arena": {"width": 4, "height": 4},
+                         "walls": [walls[0], {"points": [[1, 1], [1e12, 1]]}],
+                         "start": {"x": 3, "y": 2}, "goal": {"x": 3.5, "y": 3.5}})

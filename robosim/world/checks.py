@@ -43,6 +43,24 @@ def _numbers(prefix: str, v: Any) -> Iterator[tuple[str, float]]:
         yield prefix, float(v)
 
 
+def _max_abs(v: Any) -> float:
+    """The largest magnitude of the numbers in the dumped value ``v`` (those :func:`_numbers`
+    yields; NaN counts as larger than any), 0 when there is none."""
+    top = 0.0
+    stack = [v]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, dict):
+            stack.extend(x.values())
+        elif isinstance(x, (list, tuple)):
+            stack.extend(x)
+        elif isinstance(x, (int, float)) and not isinstance(x, bool):
+            a = abs(float(x))
+            if not a <= top:  # NaN too: it is never <= anything
+                top = a if a == a else math.inf
+    return top
+
+
 def _arc_chords(arc: Any) -> float:
     """How many chords :func:`~robosim.world.walls.arc_points` will make of ``arc``."""
     step = 2.0 * math.acos(max(0.0, 1.0 - ARC_SAGITTA_M / arc.radius)) if arc.radius else 0.0
@@ -59,10 +77,13 @@ def check_sizes(w: World) -> None:
     spatial.get("start", {}).pop("heading", None)
     spatial.get("map", {}).pop("yaw", None)
     spatial.get("map", {}).pop("speckle", None)
-    for path, v in _numbers("", spatial):
-        if abs(v) > MAX_COORD_M:
-            raise err(path, f"{v:g} m is beyond the largest coordinate or length robosim takes, "
-                            f"{MAX_COORD_M:g} m (docs/limits.md)")
+    # The paths are made only when a number is too large: walking a BARN world's ~50,000
+    # numbers with their key paths cost 6 ms, the largest magnitude alone under 2 ms.
+    if _max_abs(spatial) > MAX_COORD_M:
+        for path, v in _numbers("", spatial):
+            if abs(v) > MAX_COORD_M:
+                raise err(path, f"{v:g} m is beyond the largest coordinate or length robosim "
+                                f"takes, {MAX_COORD_M:g} m (docs/limits.md)")
     x0, y0, x1, y1 = w.arena.bounds
     cell = w.grid_cell_m
     cells = math.ceil((x1 - x0) / cell) * math.ceil((y1 - y0) / cell)
@@ -163,16 +184,24 @@ def _check_walls_inside(w: World, caps: geometry.Capsules, err: Any) -> None:
     """Refuse a wall item (``walls[i]``) that lies wholly outside the arena: a typo in a
     coordinate, which the robot would never meet and the grid never see."""
     x0, y0, x1, y1 = w.arena.bounds
-    start = 0
-    for end, label in w._geometry()[1]:
-        if label.startswith("walls["):
-            a, b, r = caps.a[start:end], caps.b[start:end], caps.radius[start:end]
-            lo = np.minimum(a, b).min(axis=0) - r.max()
-            hi = np.maximum(a, b).max(axis=0) + r.max()
-            if hi[0] < x0 or lo[0] > x1 or hi[1] < y0 or lo[1] > y1:
-                raise err(label, f"lies wholly outside the arena [{x0:g}, {x1:g}] x "
-                                 f"[{y0:g}, {y1:g}] (its extent [{lo[0]:g}, {hi[0]:g}] x "
-                                 f"[{lo[1]:g}, {hi[1]:g}])")
-        start = end
-
-
+    items = w._geometry()[1]
+    # Each item's capsules are a run [its start, its end); the runs follow one another. All
+    # items at once (reduceat over the runs): one numpy call each instead of six per item, for
+    # a BARN world's hundreds of walls 7 ms a world, a tenth of its run's CPU.
+    runs = [(start, end, label) for (start, (end, label))
+            in zip([0] + [e for e, _ in items[:-1]], items, strict=True) if end > start]
+    if not runs:
+        return
+    first = np.array([s for s, _, _ in runs], dtype=np.int64)
+    last = runs[-1][1]
+    a, b, r = caps.a[:last], caps.b[:last], caps.radius[:last]
+    r_max = np.maximum.reduceat(r, first)
+    lo = np.minimum.reduceat(np.minimum(a, b), first, axis=0) - r_max[:, None]
+    hi = np.maximum.reduceat(np.maximum(a, b), first, axis=0) + r_max[:, None]
+    wall = np.array([label.startswith("walls[") for _, _, label in runs])
+    out = wall & ((hi[:, 0] < x0) | (lo[:, 0] > x1) | (hi[:, 1] < y0) | (lo[:, 1] > y1))
+    if out.any():
+        i = int(np.argmax(out))
+        raise err(runs[i][2], f"lies wholly outside the arena [{x0:g}, {x1:g}] x "
+                              f"[{y0:g}, {y1:g}] (its extent [{lo[i, 0]:g}, {hi[i, 0]:g}] x "
+                              f"[{lo[i, 1]:g}, {hi[i, 1]:g}])")
