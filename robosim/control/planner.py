@@ -258,7 +258,7 @@ class Planner:
             staged = stage_field(dec=dec, plan_dec=plan_dec, robot_rc=robot_rc, goal_rc=goal_rc,
                                  grid=grid, goal_xy=obs.goal_xy,
                                  soft=soft, p=self.p, fields=self.fields,
-                                 plan_is_dec=not flags & 16)
+                                 plan_is_dec=not flags & 16, checked=dec.dtype == np.int8)
             self.replans += staged.replans
             self.inflate_used, self.last_resort = staged.inflate_used, staged.last_resort
             self.held_used = staged.held_used

@@ -84,10 +84,10 @@ class StagedField:
     """A planned field, ``(ny, nx)`` cells of cost to the goal (inf: unreachable), and how it was
     made: ``checks_dec``, the decisions with the decided obstacle cells it goes through made
     unknown, for the planner's local checks (None: it goes through none); ``inflate_used``, the
-    obstacle
-    growth of its stage (cells); ``last_resort``, whether cells by the robot and the goal were
-    opened; ``held_used``, whether it was planned on the held decisions; ``opened_at``, the robot
-    cell it depends on (None: none); ``replans``, the fields computed to find it."""
+    obstacle growth of its stage (cells); ``last_resort``, whether cells by the robot and the
+    goal were opened; ``held_used``, whether it was planned on the held decisions;
+    ``opened_at``, the robot cell it depends on (None: none); ``replans``, the fields computed
+    to find it."""
 
     field: np.ndarray
     checks_dec: np.ndarray | None
@@ -101,7 +101,8 @@ class StagedField:
 def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, int],
             goal_rc: tuple[int, int], grid: EvidenceGrid, goal_xy: tuple[float, float],
             soft: np.ndarray, p: PlannerParams,
-            fields: StageFields | None = None, plan_is_dec: bool | None = None) -> StagedField:
+            fields: StageFields | None = None, plan_is_dec: bool | None = None,
+            checked: bool = False) -> StagedField:
     """Compute the field on ``plan_dec`` (the decisions with the held and the echo cells as
     obstacles; the band and the unconfirmed cells' cost on every stage) with the full
     obstacle growth (``p.block_m``), then less growth cell by cell down to none,
@@ -109,7 +110,10 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
     with no growth, and last with the decided obstacle cells next to the robot and near the
     goal opened. With ``fields``, each stage's field is repaired from that stage's last one
     (:class:`StageFields`: the same field, faster) instead of computed afresh. ``plan_is_dec``:
-    whether ``plan_dec`` equals ``dec``, when the caller knows (None: compared here)."""
+    whether ``plan_dec`` equals ``dec``, when the caller knows (None: compared here);
+    ``checked``: both are C-contiguous int8 decision codes (the grid's own, through
+    :meth:`~robosim.control.planner_memory.CellMemory.step`), so the costs are made without
+    checking them again (the checks' numpy calls cost more than the kernel on a small grid)."""
     band = inflate_cells_for(p.inflate_m, grid.cell_size_m)
     full = min(band, block_cells_for(p.block_m, grid.cell_size_m))
     stages = [(plan_dec, k, False) for k in range(full, -1, -1)]
@@ -117,10 +121,7 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
         stages.append((dec, 0, False))
     stages.append((dec, 0, True))
     replans = 0
-    # The grid's own decisions need no checking (the checks' numpy calls cost more than the
-    # kernel on a small grid); other arrays are checked.
-    trusted = all(d.dtype == np.int8 and d.flags.c_contiguous for d in (dec, plan_dec))
-    cost_of = traversal_cost_unchecked if trusted else traversal_cost
+    cost_of = traversal_cost_unchecked if checked else traversal_cost
     for stage_dec, k, last_resort in stages:
         cost = cost_of(stage_dec, inflate_cells=k, unknown_cost=p.unknown_cost,
                        band_cells=band, band_cost=p.near_cost, soft=soft,
