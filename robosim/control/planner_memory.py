@@ -17,7 +17,7 @@ from robosim import pioneer
 from robosim._jit import njit
 from robosim.control.base import Observation
 from robosim.evidence.base import EMPTY, OBSTACLE
-from robosim.evidence.grid import EvidenceGrid, _mark_clear, _readings_ok
+from robosim.evidence.grid import EvidenceGrid, mark_clear_kernel, readings_ok
 
 #: A cell decided an obstacle is held as one by the planner until it has been decided empty for
 #: this long, seconds (see :meth:`CellMemory.step`).
@@ -148,7 +148,7 @@ def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before
     if _visit(visited, raw, r0, c0, x, y, x0, y0, cs):
         flags |= 2
     fresh_carved[:, :] = False
-    _mark_clear(fresh_carved, x0, y0, cs, poses, ranges, eps, half_div, max_range)
+    mark_clear_kernel(fresh_carved, x0, y0, cs, poses, ranges, eps, half_div, max_range)
     for row in range(ny):
         for col in range(nx):
             d = raw[row, col]
@@ -305,7 +305,7 @@ class CellMemory:
         self.held = self.held.copy()
         poses = np.ascontiguousarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
         ranges = np.ascontiguousarray(obs.ranges_m, dtype=np.float64).reshape(-1)
-        if len(poses) != len(ranges) or not _readings_ok(poses, ranges):
+        if len(poses) != len(ranges) or not readings_ok(poses, ranges):
             grid.mark_clear(self.carved, poses, ranges)  # raises, naming what is wrong
         across, along = self._arcs(grid, ranges)
         pts = np.ascontiguousarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)

@@ -429,6 +429,13 @@ def _mark_clear(out, x_min, y_min, cs, poses, ranges, eps, half, max_range):
                     out[i, j] = True
 
 
+#: The compiled kernels of :meth:`EvidenceGrid.mark_clear` and of its readings' check, under
+#: public names for compiled code elsewhere (the planner's memory calls them from its own
+#: kernel, on readings the grid has fused already).
+mark_clear_kernel = _mark_clear
+readings_ok = _readings_ok
+
+
 # --- the grid -----------------------------------------------------------------------------------
 
 
