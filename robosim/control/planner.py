@@ -37,6 +37,7 @@ from robosim.control.field import (
 from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
 from robosim.control.planner_memory import CellMemory, clip_cell
 from robosim.control.planner_params import PlannerParams
+from robosim.control.steering import _echo_within, _grid_free, _lateral, _mean_along
 from robosim.evidence.base import OBSTACLE, E
 from robosim.evidence.grid import EvidenceGrid
 
@@ -110,6 +111,36 @@ def _normalise(fall, length):  # pragma: no cover - numba
     for i in range(fall.shape[0]):
         v = fall[i]
         fall[i] = (v if math.isfinite(v) else -length) / length
+
+
+@njit(cache=True)
+def _steer(field, fr0, fc0, ray_step, ray_n, masses_e, empty_step, lookahead_m, checks, x0, y0,
+           cs, x, y, gx, gy, dirs, c, s, w_cost, w_empty, w_heading, keep_dir, check_m,
+           free_step, lateral, pts, half_w, reach, need1, need2, fall, empty, score, descends,
+           free, blocked, ok):  # pragma: no cover - numba
+    """The planner's steering down a reachable field in one compiled call: the calls
+    :meth:`Planner.__call__` made one by one, with their arguments, in their order.
+    :meth:`Planner.progress` (``fall``: ``ray_fall``, then ``_normalise`` by the length it
+    can fall), :meth:`Planner._empty_ahead` (``empty``: ``_mean_along`` of ``masses_e``),
+    :func:`_score` (``score``, ``descends``), and :meth:`Planner._allowed` at the clearance
+    (``free``: ``_grid_free`` of the ``checks`` decisions for ``check_m``; ``blocked``:
+    ``_echo_within``; ``ok`` and the index :func:`_pick` returns, -1 for none). ``c`` and
+    ``s`` are numpy's cosines and sines of ``dirs``. Why one call: round kernels that each
+    cost a few microseconds, the Python of the five calls (numpy's cosines of the directions
+    three times a step, its small arrays, the observation's attributes) cost three times as
+    much."""
+    fall[:] = ray_fall(field, fr0, fc0, dirs, ray_step, ray_n)
+    f0 = field_at(field, fr0, fc0)
+    # Near the goal the field cannot fall by a whole look-ahead: normalise by what it can.
+    length = max(min(ray_n * ray_step, f0), 0.5)
+    _normalise(fall, length)
+    _mean_along(masses_e, x0, y0, cs, x, y, c, s, lookahead_m, empty_step, empty)
+    _score(fall, empty, dirs, w_cost, w_empty, w_heading, keep_dir, score, descends)
+    _grid_free(checks, x0, y0, cs, x, y, gx, gy, c, s, check_m, free_step, lateral, free)
+    blocked[:] = False
+    if pts.shape[0]:
+        _echo_within(x, y, pts, c, s, half_w, reach, blocked)
+    return _pick(blocked, blocked, False, free, score, need1, need2, ok)
 
 
 class _GridView:
@@ -235,6 +266,12 @@ class Planner:
         # The steering's parameters with the squeezed clearance, for drive_toward's corridor.
         self._p_squeeze = dataclasses.replace(
             self.p, clearance_m=min(self.p.squeeze_m, self.p.clearance_m))
+        # numpy's cosines and sines of the directions (the helpers made them on every call),
+        # and the steering kernel's per-direction outputs, overwritten each step.
+        self._cos, self._sin = np.cos(self.dirs), np.sin(self.dirs)
+        n = len(self.dirs)
+        self._bufs = (np.empty(n), np.empty(n), np.empty(n), np.empty(n, dtype=bool),
+                      np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool))
 
     # -- the field
     def field(self, obs: Observation) -> np.ndarray:
@@ -309,7 +346,8 @@ class Planner:
             if dist_goal <= 1.5 * cs and clear_line(field, grid, obs.x_m, obs.y_m, gx, gy):
                 fall = None
             else:
-                fall = self.progress(obs, field)
+                best = self._steer_down(obs, grid, field, keep_dir, dist_goal)
+                return self._command(obs, best)
         if fall is None:
             keep = p.w_heading * np.cos(self.dirs - keep_dir)
             score, descends = np.cos(self.dirs - goal_dir) + keep, None
@@ -317,12 +355,44 @@ class Planner:
             score, descends = np.empty(len(fall)), np.empty(len(fall), dtype=bool)
             _score(fall, self._empty_ahead(obs), self.dirs, float(p.w_cost), float(p.w_empty),
                    float(p.w_heading), float(keep_dir), score, descends)
-        best = self.choose(obs, score, descends)
+        return self._command(obs, self.choose(obs, score, descends))
+
+    def _command(self, obs: Observation, best: float | None) -> Command:
+        """The command toward the chosen direction ``best`` (rad; None: turn in place)."""
         self.last_choice = best
         self.squeezes += self.squeezed
         if best is None:
             return steering.escape_turn(obs)
-        return steering.drive_toward(obs, best, self._p_squeeze if self.squeezed else p)
+        return steering.drive_toward(obs, best, self._p_squeeze if self.squeezed else self.p)
+
+    def _steer_down(self, obs: Observation, grid: EvidenceGrid, field: np.ndarray,
+                    keep_dir: float, dist_goal: float) -> float | None:
+        """The direction :meth:`choose` picks over the scores of :meth:`progress` down
+        ``field`` and :meth:`_empty_ahead`, with these computed by one compiled call
+        (:func:`_steer`, the same functions of the same values); ``obs`` is the observation
+        the checks read."""
+        p = self.p
+        cs = grid.cell_size_m
+        step = min(0.5, 0.1 / cs)  # cells: half a cell, at most 0.1 m
+        n = max(1, int(p.field_lookahead_m / cs / step + 1e-9))
+        check = min(p.lookahead_m, max(cs, CHECK_M))
+        half_w = pioneer.HALF_WIDTH_M + p.clearance_m
+        gx, gy = obs.goal_xy
+        fall, empty, score, descends, free, blocked, ok = self._bufs
+        x0, y0 = float(grid.x_min_m), float(grid.y_min_m)
+        x, y = float(obs.x_m), float(obs.y_m)
+        i = _steer(field, (y - y0) / cs - 0.5, (x - x0) / cs - 0.5, step, n,
+                   grid.masses[..., E], min(cs / 2.0, 0.2), float(p.lookahead_m),
+                   obs.grid.decisions(), x0, y0, float(cs), x, y, float(gx), float(gy),
+                   self.dirs, self._cos, self._sin, float(p.w_cost), float(p.w_empty),
+                   float(p.w_heading), float(keep_dir), float(check), min(cs / 2.0, 0.1),
+                   _lateral(0.0, float(cs)), steering._points(obs), float(half_w),
+                   float(pioneer.FRONT_M + p.clearance_m + 0.1), min(check, dist_goal) - 1e-9,
+                   min(check / 2.0, dist_goal) - 1e-9, fall, empty, score, descends, free,
+                   blocked, ok)
+        self.squeezed = False
+        return self._squeeze_or(obs, score, descends, None if i < 0 else (i, ok), free, check,
+                                dist_goal)
 
     def choose(self, obs: Observation, score: np.ndarray,
                descends: np.ndarray | None = None) -> float | None:
@@ -359,6 +429,15 @@ class Planner:
         free = steering.grid_free_length(obs, self.dirs, check, 0.0)
         dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
         best = self._allowed(obs, score, p.clearance_m, free, check, dist_goal)
+        return self._squeeze_or(obs, score, descends, best, free, check, dist_goal)
+
+    def _squeeze_or(self, obs: Observation, score: np.ndarray, descends: np.ndarray | None,
+                    best: tuple[int, np.ndarray] | None, free: np.ndarray, check: float,
+                    dist_goal: float) -> float | None:
+        """The rest of :meth:`choose`, from the choice at the clearance ``best``
+        (:meth:`_allowed`'s): the squeeze when that has gone down the field for none of
+        ``squeeze_after_s``, else ``best``'s direction."""
+        p = self.p
         blocked = (descends is not None and p.squeeze_m < p.clearance_m
                    and (best is None or not best[1][descends].any()))
         if not blocked:

@@ -82,7 +82,10 @@ def _echo_cells(out, pts, x, y, reach, x0, y0, cs):  # pragma: no cover - numba
     for k in range(pts.shape[0]):
         px, py = pts[k, 0], pts[k, 1]
         dx, dy = px - x, py - y
-        if abs(dx) > far or abs(dy) > far or not math.hypot(dx, dy) <= reach:
+        # NaN (a sonar without an echo, a third of the points) fails every test below, after
+        # hypot's cost: skipped first.
+        if not (dx == dx and dy == dy) or abs(dx) > far or abs(dy) > far \
+                or not math.hypot(dx, dy) <= reach:
             continue
         col = math.floor((px - x0) / cs)
         row = math.floor((py - y0) / cs)
@@ -92,14 +95,19 @@ def _echo_cells(out, pts, x, y, reach, x0, y0, cs):  # pragma: no cover - numba
 
 @njit(cache=True, error_model="numpy")
 def _confirm_arcs(marked, confirmed, inspected, ranges, poses, across, along, confirm_m,
-                  inspect_m, x0, y0, cs):  # pragma: no cover - numba
+                  inspect_m, x0, y0, cs, seen):  # pragma: no cover - numba
     """The marked, confirmed and inspected cells of :meth:`CellMemory.step`, in place: per
     echo ``k`` (a finite ``ranges[k]``, from the sonar pose ``poses[k]``: x m, y m, heading
     rad), the points at the ranges ``ranges[k] + along[j]`` in the directions ``heading +
     across[i]``, computed in numpy's order (``x + rr * cos``; the C library's cosine and sine,
-    as numpy's on float64); the last ``along`` is the confirming arc."""
+    as numpy's on float64); the last ``along`` is the confirming arc. ``seen``: scratch, as
+    ``marked``, all False (and left so)."""
     ny, nx = marked.shape
     last = along.shape[0] - 1
+    # The cells the samples fall in, each once: the samples lie half a cell apart, so most
+    # cells hold several, and marking each one's block was most of this function's time.
+    cells = np.empty(ranges.shape[0] * across.shape[0] * along.shape[0], dtype=np.int64)
+    nc = 0
     for k in range(ranges.shape[0]):
         r = ranges[k]
         if not r < np.inf:
@@ -110,7 +118,6 @@ def _confirm_arcs(marked, confirmed, inspected, ranges, poses, across, along, co
         for i in range(across.shape[0]):
             a = poses[k, 2] + across[i]
             ca, sa = math.cos(a), math.sin(a)
-            prev_r, prev_c = -1, -1
             for j in range(along.shape[0]):
                 rr = r + along[j]
                 col = math.floor((px + rr * ca - x0) / cs)
@@ -121,21 +128,25 @@ def _confirm_arcs(marked, confirmed, inspected, ranges, poses, across, along, co
                     confirmed[row, col] = True
                     if close:
                         inspected[row, col] = True
-                if row == prev_r and col == prev_c:
-                    continue  # the samples are half a cell apart: its block is marked already
-                prev_r, prev_c = row, col
-                # The model credits every cell that reaches into the beam, by up to half a
-                # cell beyond the sampled cone and band: a cell round each sample is marked.
-                for rr2 in range(max(row - 1, 0), min(row + 2, ny)):
-                    for cc2 in range(max(col - 1, 0), min(col + 2, nx)):
-                        marked[rr2, cc2] = True
+                if not seen[row, col]:
+                    seen[row, col] = True
+                    cells[nc] = row * nx + col
+                    nc += 1
+    # The model credits every cell that reaches into the beam, by up to half a cell beyond the
+    # sampled cone and band: a cell round each sample is marked.
+    for m in range(nc):
+        row, col = cells[m] // nx, cells[m] % nx
+        seen[row, col] = False
+        for rr2 in range(max(row - 1, 0), min(row + 2, ny)):
+            for cc2 in range(max(col - 1, 0), min(col + 2, nx)):
+                marked[rr2, cc2] = True
 
 
 @njit(cache=True, error_model="numpy")
 def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before, held,
                  empty_since, marked, confirmed, inspected, echo, dec, plan, soft, r0, c0, x, y,
                  x0, y0, cs, poses, ranges, eps, half_div, max_range, time_s, release_s, across,
-                 along, confirm_m, inspect_m, pts, echo_reach):  # pragma: no cover
+                 along, confirm_m, inspect_m, pts, echo_reach, seen):  # pragma: no cover
     """:meth:`CellMemory.step`'s work in one compiled call, in two passes over the grid: the
     updates (visited, carved, held, confirmed) in that order, each cell's in that order (no
     update reads what a later one writes to another cell), then the decisions planned on.
@@ -177,7 +188,7 @@ def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before
             if d == EMPTY:
                 marked[row, col] = False
     _confirm_arcs(marked, confirmed, inspected, ranges, poses, across, along, confirm_m,
-                  inspect_m, x0, y0, cs)
+                  inspect_m, x0, y0, cs, seen)
     echo[:, :] = False
     if echo_reach > 0.0:
         _echo_cells(echo, pts, x, y, echo_reach, x0, y0, cs)
@@ -301,7 +312,9 @@ class CellMemory:
             self.confirmed = np.zeros(shape, dtype=bool)
             self.marked = np.zeros(shape, dtype=bool)
             self.inspected = np.zeros(shape, dtype=bool)
-            self._scratch = tuple(np.empty(shape, dtype=bool) for _ in range(3))
+            # fresh_carved, echo, before, and _confirm_arcs's ``seen`` (all False between calls)
+            self._scratch = (*(np.empty(shape, dtype=bool) for _ in range(3)),
+                             np.zeros(shape, dtype=bool))
         self.held = self.held.copy()
         poses = np.ascontiguousarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
         ranges = np.ascontiguousarray(obs.ranges_m, dtype=np.float64).reshape(-1)
@@ -320,7 +333,7 @@ class CellMemory:
         soft = np.empty(shape, dtype=bool)
         mdl = grid.model
         r0, c0 = clip_cell(grid, obs.x_m, obs.y_m)
-        fresh_carved, echo, before = self._scratch
+        fresh_carved, echo, before, seen = self._scratch
         flags |= _memory_step(
             raw, prev_raw, prev_plan, self.visited, self.carved, fresh_carved, before, self.held,
             self.empty_since, self.marked, self.confirmed, self.inspected, echo, dec, plan, soft,
@@ -328,7 +341,7 @@ class CellMemory:
             float(grid.cell_size_m), poses, ranges, float(mdl.eps_m),
             0.5 * float(mdl.divergence_rad), float(mdl.max_range_m), float(obs.time_s),
             HOLD_RELEASE_S - 1e-9, across, along, float(self.confirm_m),
-            float(self.inspect_m), pts, reach)
+            float(self.inspect_m), pts, reach, seen)
         return dec, plan, soft, flags
 
     @staticmethod
