@@ -7,9 +7,12 @@ problem 0 when the data set is found), with how much of the field each step's re
 Each part is timed by a wrapper (``time.process_time`` before and after; the wrappers cost about
 a microsecond a call, so the parts add up to a little more than the step). The parts nest:
 ``Planner.field`` holds ``stage_field`` and the memory's updates, ``stage_field`` holds
-``traversal_cost`` and the field's repair (``CostToGo``). The last lines count the field's
-cells the repairs set again per step, and, of the cells whose value changed, those within the
-robot's own value plus 3 m of travel (the values the steering reads) and those beyond.
+``traversal_cost`` and the field's repair (``CostToGo``). The planner's compiled kernels are
+timed as one more part (each call's cost included): the whole step less the planner's Python,
+the planner's time less theirs, bounds what removing Python alone could gain. The last lines
+count the field's cells the repairs set again per step, and, of the cells whose value
+changed, those within the robot's own value plus 3 m of travel (the values the steering reads)
+and those beyond.
 
 This is a profile, not a benchmark: compare the parts with each other and with the step, not
 with another run's.
@@ -45,11 +48,21 @@ PARTS = [
     (planner_field, "traversal_cost_unchecked", "        traversal_cost"),
     (field_mod.CostToGo, "__call__", "        the field's repair (CostToGo)"),
     (planner_memory.CellMemory, "step", "      memory: CellMemory.step"),
-    (planner_mod.Planner, "choose", "    Planner.choose"),
-    (planner_mod.Planner, "progress", "    Planner.progress"),
-    (planner_mod.Planner, "_empty_ahead", "    Planner._empty_ahead"),
+    (planner_mod.Planner, "_steer_down", "    steering: progress, empty ahead, choice"),
     (planner_mod.steering, "drive_toward", "    steering.drive_toward"),
 ]
+#: The compiled kernels the planner's step calls from Python (module, attribute): their time,
+#: the call's cost included, is what the step would cost with none of the planner's Python.
+KERNELS = [
+    (planner_memory, "_memory_step"),
+    (planner_memory, "readings_ok"),
+    (planner_field, "_through"),
+    (field_mod, "_traversal_cost"),
+    (field_mod, "repair_field"),
+    (planner_mod, "_steer"),
+    (planner_mod.steering, "_echo_ahead"),
+]
+KERNELS_LABEL = "  the planner's compiled kernels, in all"
 
 
 def timed(acc: collections.Counter, label: str, f: Callable) -> Callable:
@@ -66,11 +79,12 @@ def profile(make: Callable[[], sim.Simulation], steps: int) -> tuple[dict, dict]
     """Per-part CPU seconds per step, and the repair's counts per step, over ``steps`` steps
     (a run that ends is followed by a new one)."""
     acc: collections.Counter = collections.Counter()
-    saved = [(owner, name, getattr(owner, name)) for owner, name, _ in PARTS]
+    parts = PARTS + [(owner, name, KERNELS_LABEL) for owner, name in KERNELS]
+    saved = [(owner, name, getattr(owner, name)) for owner, name, _ in parts]
     s = make()
     for _ in range(20):  # compiled code loaded
         s.advance()
-    for owner, name, label in PARTS:
+    for owner, name, label in parts:
         setattr(owner, name, timed(acc, label, getattr(owner, name)))
     counts = collections.Counter()
     try:
@@ -94,7 +108,7 @@ def profile(make: Callable[[], sim.Simulation], steps: int) -> tuple[dict, dict]
     finally:
         for owner, name, f in saved:
             setattr(owner, name, f)
-    return ({label: acc[label] / steps for _, _, label in PARTS},
+    return ({label: acc[label] / steps for _, _, label in parts},
             {k: v / steps for k, v in counts.items()})
 
 
@@ -126,6 +140,14 @@ def main() -> None:
         for label, v in parts.items():
             print(f"  {label:44s} {v * 1e6:8.1f}")
         print(f"  {'the reactive step, for comparison':44s} {reactive * 1e6:8.1f}")
+        # The bound: the whole step with every line of the planner's Python gone, its kernels
+        # kept; the rate the planner's step could reach against the reactive one's by removing
+        # Python alone.
+        bound = parts["the whole step"] - parts["  the planner"] + parts[KERNELS_LABEL]
+        label = "the whole step less the planner's Python"
+        print(f"  {label:44s} {bound * 1e6:8.1f}"
+              f"  (reactive / that: {reactive / bound:.2f}x; reactive / whole step: "
+              f"{reactive / parts['the whole step']:.2f}x)")
         print(f"  field cells set again by the repairs        {counts.get('repaired', 0):8.0f}"
               f"  (fields computed afresh in all: {counts.get('full', 0) * args.steps:.0f})")
         print(f"  field cells changed, within robot + 3 m     {counts.get('near', 0):8.0f}")

@@ -706,7 +706,7 @@ class CostToGo:
         if c.ndim != 2:
             raise ValueError(f"cost: expected a 2-D array (ny, nx), got shape {c.shape}")
         ny, nx = c.shape
-        gr, gc = (int(v) for v in goal_rc)
+        gr, gc = int(goal_rc[0]), int(goal_rc[1])
         if not (0 <= gr < ny and 0 <= gc < nx):
             raise ValueError(f"goal_rc: {goal_rc} lies outside the grid of shape {c.shape}")
         key = (ny, nx, gr, gc)

@@ -241,6 +241,7 @@ class Planner:
         self.memory = CellMemory(confirm_m=self.p.confirm_m, inspect_m=self.p.inspect_m,
                                  echo_block_m=self.p.echo_block_m)
         self._goal_rc: tuple[int, int] | None = None
+        self._robot_rc = (0, 0)  # the robot's cell at the last call of field()
         self._opened_at: tuple[int, int] | None = None  # the robot cell the field depends on
         self._field: np.ndarray | None = None
         self.fields = StageFields()  # each stage's last field, repaired rather than recomputed
@@ -278,10 +279,11 @@ class Planner:
         """The cost-to-go field (cells) for this observation, ``(ny, nx)``; cached."""
         grid = obs.grid
         raw = grid.decisions()
-        robot_rc = clip_cell(grid, obs.x_m, obs.y_m)
+        robot_rc = self._robot_rc = clip_cell(grid, obs.x_m, obs.y_m)
         goal_rc = clip_cell(grid, *obs.goal_xy)
         mem = self.memory
-        dec, plan_dec, soft, flags = mem.step(obs, raw, self._raw, self._plan_dec)
+        dec, plan_dec, soft, flags = mem.step(obs, raw, self._raw, self._plan_dec,
+                                              robot_rc=robot_rc)
         f = self._field
         stale = (
             f is None
@@ -313,7 +315,7 @@ class Planner:
         grid = obs.grid
         cs = grid.cell_size_m
         field = self.field(obs)
-        robot_rc = clip_cell(grid, obs.x_m, obs.y_m)
+        robot_rc = self._robot_rc  # the field's, of this observation
         gx, gy = obs.goal_xy
         dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
         goal_dir = math.atan2(gy - obs.y_m, gx - obs.x_m)

@@ -254,9 +254,11 @@ class CellMemory:
         return out
 
     def step(self, obs: Observation, raw: np.ndarray, prev_raw: np.ndarray | None,
-             prev_plan: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+             prev_plan: np.ndarray | None, *, robot_rc: tuple[int, int] | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """One control step's updates of the memory from the grid's decisions ``raw``, and the
-        decisions the planner plans on. Returns ``dec`` (``raw`` with the visited and carved
+        decisions the planner plans on (``robot_rc``: the robot's cell, :func:`clip_cell`'s,
+        when the caller has it). Returns ``dec`` (``raw`` with the visited and carved
         cells empty), ``plan`` (``dec`` with the held cells and the :meth:`echo_cells`
         obstacles, unless visited or carved), ``soft`` (the cells echoes marked but none
         confirmed, see :meth:`unconfirmed`) and bit flags: 1 ``raw`` differs from ``prev_raw``,
@@ -332,7 +334,7 @@ class CellMemory:
         plan = np.empty(shape, dtype=raw.dtype)
         soft = np.empty(shape, dtype=bool)
         mdl = grid.model
-        r0, c0 = clip_cell(grid, obs.x_m, obs.y_m)
+        r0, c0 = clip_cell(grid, obs.x_m, obs.y_m) if robot_rc is None else robot_rc
         fresh_carved, echo, before, seen = self._scratch
         flags |= _memory_step(
             raw, prev_raw, prev_plan, self.visited, self.carved, fresh_carved, before, self.held,
@@ -349,14 +351,17 @@ class CellMemory:
         """For :func:`_confirm_arcs`: the angles across the beams and the range offsets along
         them (:func:`_arc_samples`) for this step's echoes (``ranges``, m, inf: none); empty
         when there is no echo."""
-        echoes = [v for v in ranges.tolist() if v < math.inf]  # Python floats: no numpy calls
-        if not echoes:
+        top = -math.inf  # the longest echo; Python floats: no numpy calls
+        for v in ranges.tolist():
+            if v < math.inf and v > top:
+                top = v
+        if top == -math.inf:
             return np.zeros(0), np.zeros(0)
         model = getattr(grid, "model", None)
         div = float(getattr(model, "divergence_rad", math.radians(pioneer.SONAR_DIVERGENCE_DEG)))
         depth = float(getattr(model, "eps_m", 0.2)) + grid.cell_size_m / 2.0
         step = grid.cell_size_m / 2.0  # metres between the points, across and along
-        n_across = max(3, math.ceil(div * max(echoes) / step) + 1)
+        n_across = max(3, math.ceil(div * top / step) + 1)
         return _arc_samples(div, n_across, depth, step)
 
     def unconfirmed(self, decisions: np.ndarray) -> np.ndarray:
