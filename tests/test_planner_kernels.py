@@ -313,3 +313,88 @@ def test_planner_scoring_kernels_equal_the_numpy_twins() -> None:
         assert pl._pick(blocked, among, use_among, free, score, need1, need2, got_ok) == want_i
         if want_ok is not None:
             np.testing.assert_array_equal(got_ok, want_ok)
+
+
+def _checked_steering(monkeypatch, seen: list) -> None:
+    """Make every :meth:`Planner._steer_down` check itself against the calls it replaced:
+    :meth:`Planner.progress`, :meth:`Planner._empty_ahead`, the score in numpy and
+    :meth:`Planner.choose`, from the same state; ``seen`` gets (squeezed, chose none)."""
+    from robosim.control import planner as pl
+
+    fused = pl.Planner._steer_down
+
+    def checked(self, obs, grid, field, keep_dir, dist_goal):
+        state = (self._blocked_since, self.squeezed)
+        got = fused(self, obs, grid, field, keep_dir, dist_goal)
+        got_state = (self._blocked_since, self.squeezed)
+        got_fall, got_empty, got_score = (b.copy() for b in self._bufs[:3])
+        got_free = self._bufs[4].copy()
+        self._blocked_since, self.squeezed = state
+        p = self.p
+        fall = self.progress(obs, field)
+        empty = self._empty_ahead(obs)
+        score = p.w_cost * fall + p.w_empty * empty + p.w_heading * np.cos(self.dirs - keep_dir)
+        check = min(p.lookahead_m, max(obs.grid.cell_size_m, pl.CHECK_M))
+        free = pl.steering.grid_free_length(obs, self.dirs, check, 0.0)
+        want = self.choose(obs, score, pl.descending(fall))
+        assert got_fall.tobytes() == fall.tobytes()
+        assert got_empty.tobytes() == empty.tobytes()
+        assert got_score.tobytes() == score.tobytes()
+        assert got_free.tobytes() == free.tobytes()
+        assert got == want and got_state == (self._blocked_since, self.squeezed)
+        seen.append((self.squeezed, got is None))
+        return got
+
+    monkeypatch.setattr(pl.Planner, "_steer_down", checked)
+
+
+def test_the_planner_steering_kernel_equals_the_calls_it_replaced(monkeypatch) -> None:
+    # A run through the bundled U-trap at 0.2 m cells (walls, the goal behind the U, turns),
+    # every step's choice checked; then a door the echoes narrow, held before it until the
+    # planner squeezes through (the squeeze's path, see tests/test_plan.py's door test).
+    import dataclasses
+
+    from robosim import control, sim
+    from robosim.world.bundled import bundled_root
+    from robosim.world.overrides import load_world_with_sets
+
+    seen: list = []
+    _checked_steering(monkeypatch, seen)
+    world = load_world_with_sets(bundled_root() / "u_trap.yaml",
+                                 [("controller.type", "planner"), ("grid.cell_size", 0.2)])
+    s = sim.Simulation(world)
+    for _ in range(300):
+        if s.outcome is not None:
+            break
+        s.advance()
+    assert len(seen) > 200
+    # The door of tests/test_plan.py: a wall across x = 1.45 m with a gap at y = 1.7-2.3 m
+    # (0.2 m cells), the echoes of its jambs leaving 0.6 m, the robot before it.
+    m = np.zeros((20, 20, 3))
+    m[..., 0] = 1.0
+    col = math.floor(1.45 / 0.2)
+    for row in range(20):
+        if not 1.7 <= (row + 0.5) * 0.2 <= 2.3:
+            m[row, col] = (0.0, 1.0, 0.0)
+    grid = EvidenceGrid.from_masses(m, cell_size_m=0.2)
+    ys = np.arange(0.0, 4.0 + 1e-9, 0.02)
+    ys = ys[np.abs(ys - 2.0) >= 0.3 - 1e-9]
+    obs = Observation(x_m=1.2, y_m=2.0, heading_rad=0.0, goal_xy=(3.5, 2.0),
+                      goal_tolerance_m=0.4, grid=grid, ranges_m=np.full(16, math.inf),
+                      sonar_poses=pioneer.sonar_world_poses(1.2, 2.0, 0.0), time_s=0.0,
+                      dt_s=0.1, max_speed_mps=0.5, max_turn_rate_radps=math.radians(90.0),
+                      echo_points=np.stack([np.full(len(ys), 1.45), ys], axis=1))
+    planner = control.make("planner")
+    for k in range(12):
+        planner(dataclasses.replace(obs, time_s=0.1 * k))
+    assert any(sq for sq, _ in seen) and not all(sq for sq, _ in seen)
+    # Near the goal, where the field cannot fall by a whole look-ahead (the normalisation by
+    # the robot's own value): 0.4-1.4 m from it in the open.
+    m = np.zeros((20, 20, 3))
+    m[..., 0] = 1.0
+    grid = EvidenceGrid.from_masses(m, cell_size_m=0.2)
+    n = len(seen)
+    for dist in (0.4, 0.7, 1.0, 1.4):
+        control.make("planner")(dataclasses.replace(obs, grid=grid, goal_xy=(1.2 + dist, 2.1),
+                                                    echo_points=np.zeros((0, 2))))
+    assert len(seen) == n + 4
