@@ -159,18 +159,21 @@ def random_grid(rng: np.random.Generator) -> EvidenceGrid:
                         cell_size_m=cs)
 
 
-def random_step(rng: np.random.Generator, grid: EvidenceGrid, t: float) -> Observation:
-    """A random ring fused into ``grid`` at a random pose in or near it, echo points round the
-    robot; the observation of it."""
+def random_step(rng: np.random.Generator, grid: EvidenceGrid, t: float, *,
+                at: tuple[float, float] | None = None, short: bool = False) -> Observation:
+    """A random ring fused into ``grid`` at a random pose in or near it (or at ``at``), echo
+    points round the robot; the observation of it. ``short``: ranges of at most 3 m."""
     ny, nx = grid.shape
     cs = grid.cell_size_m
     x = grid.x_min_m + float(rng.uniform(-0.1, 1.1)) * nx * cs
     y = grid.y_min_m + float(rng.uniform(-0.1, 1.1)) * ny * cs
+    if at is not None:
+        x, y = at
     th = float(rng.uniform(-math.pi, math.pi))
     poses = np.column_stack([x + 0.2 * np.cos(th + np.linspace(-2, 2, 16)),
                              y + 0.2 * np.sin(th + np.linspace(-2, 2, 16)),
                              th + np.linspace(-1.6, 1.6, 16)])
-    ranges = rng.uniform(0.15, 5.0, 16)
+    ranges = rng.uniform(0.15, 3.0 if short else 5.0, 16)
     ranges[rng.random(16) < 0.3] = np.inf
     grid.update(poses, ranges)
     k = int(rng.integers(0, 300))
@@ -226,18 +229,43 @@ def test_cell_memory_equals_the_numpy_twin() -> None:
     assert len(answers) == 10  # each flag seen set and unset
 
 
-def _compare_memory(seed: int) -> set[tuple[int, int]]:
-    """Random steps through CellMemory.step and its numpy twin, compared; the flags seen."""
+def test_cell_memory_on_a_large_grid_equals_the_numpy_twin() -> None:
+    # A grid far larger than the readings' reach: the memory updates only the cells round the
+    # robot and those whose decision changed (see _memory_step); the robot walks, jumps now
+    # and then, and the time runs backward once in a while.
+    answers = set()
+    for seed in range(3):
+        answers |= _compare_memory(seed, large=True)
+    assert len(answers) == 10
+
+
+def _compare_memory(seed: int, *, large: bool = False) -> set[tuple[int, int]]:
+    """Random steps through CellMemory.step and its numpy twin, compared; the flags seen.
+    ``large``: a grid of 100-160 cells a side, the robot walking over it."""
     rng = np.random.default_rng(seed)
-    grid = random_grid(rng)
+    if large:
+        cs = float(rng.choice([0.1, 0.15]))
+        ny, nx = (int(v) for v in rng.integers(100, 160, 2))
+        grid = EvidenceGrid(width_m=nx * cs, height_m=ny * cs, x_min_m=-1.0, y_min_m=2.0,
+                            cell_size_m=cs)
+    else:
+        grid = random_grid(rng)
     kw = dict(confirm_m=float(rng.uniform(0.5, 3.0)), inspect_m=float(rng.uniform(0.0, 2.0)),
               echo_block_m=float(rng.choice([0.0, 1.0, rng.uniform(0.1, 3.0)])))
     got, want = CellMemory(**kw), RefMemory(**kw)
     answers = set()
     prev_raw = prev_plan = None
+    at = None
+    fewest = grid.shape[0] * grid.shape[1]
     for i in range(STEPS):
         if i == 0 or rng.random() < 0.8:
-            obs = random_step(rng, grid, 0.1 * i + (0.95 if rng.random() < 0.2 else 0.0))
+            obs = random_step(rng, grid, 0.1 * i + (0.95 if rng.random() < 0.2 else 0.0),
+                              at=at, short=large)
+            if large and rng.random() < 0.9:  # walk on, else jump
+                at = (obs.x_m + float(rng.normal(0.0, 0.15)),
+                      obs.y_m + float(rng.normal(0.0, 0.15)))
+            else:
+                at = None
         # else the same reading again (the decisions unchanged): the flags' unset cases
         raw = grid.decisions()
         a = got.step(obs, raw, prev_raw, prev_plan)
@@ -246,12 +274,15 @@ def _compare_memory(seed: int) -> set[tuple[int, int]]:
             np.testing.assert_array_equal(x, y, err_msg=name)
         assert a[3] == b[3]
         answers |= {(k, (a[3] >> k) & 1) for k in range(5)}
+        fewest = min(fewest, got.updated_cells)
         np.testing.assert_array_equal(got.echo_cells(obs), want.echo_cells(obs))
         for name in ("visited", "carved", "held", "confirmed", "marked", "inspected"):
             np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
         assert got.empty_since.tobytes() == want.empty_since.tobytes()
         if rng.random() < 0.7:  # as the planner: the last replan's decisions, or older ones
             prev_raw, prev_plan = raw.copy(), a[1]
+    if large:  # the cells round the robot only, on some steps at least
+        assert fewest < grid.shape[0] * grid.shape[1] / 4
     return answers
 
 

@@ -142,33 +142,123 @@ def _confirm_arcs(marked, confirmed, inspected, ranges, poses, across, along, co
                 marked[rr2, cc2] = True
 
 
+@njit(cache=True, inline="always")
+def _grow_box(box, px, py, rad, x0, y0, cs, ny, nx):  # pragma: no cover - numba
+    """Grow ``box`` (row0, row1, col0, col1, inclusive; row0 > row1 when empty) by the cells
+    that a disc of radius ``rad`` (m) round (px, py) overlaps, clipped into the grid."""
+    # In floats first: a huge radius must not overflow the conversion to int.
+    c_lo = min(max((px - rad - x0) / cs, -1.0), nx + 1.0)
+    c_hi = min(max((px + rad - x0) / cs, -1.0), nx + 1.0)
+    r_lo = min(max((py - rad - y0) / cs, -1.0), ny + 1.0)
+    r_hi = min(max((py + rad - y0) / cs, -1.0), ny + 1.0)
+    i0, i1 = max(int(math.floor(r_lo)), 0), min(int(math.floor(r_hi)), ny - 1)
+    j0, j1 = max(int(math.floor(c_lo)), 0), min(int(math.floor(c_hi)), nx - 1)
+    if i0 > i1 or j0 > j1:
+        return
+    if box[0] > box[1]:
+        box[0], box[1], box[2], box[3] = i0, i1, j0, j1
+    else:
+        box[0], box[1] = min(box[0], i0), max(box[1], i1)
+        box[2], box[3] = min(box[2], j0), max(box[3], j1)
+
+
 @njit(cache=True, error_model="numpy")
-def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before, held,
-                 empty_since, marked, confirmed, inspected, echo, dec, plan, soft, r0, c0, x, y,
-                 x0, y0, cs, poses, ranges, eps, half_div, max_range, time_s, release_s, across,
-                 along, confirm_m, inspect_m, pts, echo_reach, seen):  # pragma: no cover
-    """:meth:`CellMemory.step`'s work in one compiled call, in two passes over the grid: the
-    updates (visited, carved, held, confirmed) in that order, each cell's in that order (no
-    update reads what a later one writes to another cell), then the decisions planned on.
-    Returns the bit flags 1 (``raw`` differs from ``prev_raw``), 2 (a newly visited or carved
-    cell is not decided empty), 4 (the unconfirmed obstacle cells changed), 8 (``plan``
-    differs from ``prev_plan``), 16 (``plan`` differs from ``dec``). Why fused: as separate
-    calls and passes, each with its own arrays, the updates cost three times as much."""
+def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, carved,
+                 fresh_carved, before, held, empty_since, marked, confirmed, inspected, echo,
+                 dec, plan, soft, r0, c0, x, y, x0, y0, cs, poses, ranges, eps, half_div,
+                 max_range, time_s, release_s, across, along, confirm_m, inspect_m, pts,
+                 echo_reach, seen, box, stamp, segs, pending, counts):  # pragma: no cover
+    """:meth:`CellMemory.step`'s work in one compiled call: the updates (visited, carved,
+    held, confirmed) in that order, each cell's in that order (no update reads what a later one
+    writes to another cell), then the decisions planned on. Returns the bit flags 1 (``raw``
+    differs from ``prev_raw``), 2 (a newly visited or carved cell is not decided empty), 4 (the
+    unconfirmed obstacle cells changed), 8 (``plan`` differs from ``prev_plan``), 16 (``plan``
+    differs from ``dec``). Why fused: as separate calls and passes, each with its own arrays,
+    the updates cost three times as much.
+
+    With ``full``, every cell is updated and ``dec``, ``plan`` and ``soft`` are written whole.
+    Otherwise only the cells whose updates can change anything are (every other cell's would
+    leave it as it is), and ``dec``, ``plan`` and ``soft`` come holding the last call's: the
+    cells whose decision changed since the last call (``last_raw``, kept here); those this
+    call's readings, echo points and robot can reach, and those the last call's could (whose
+    marks of then this call clears): the box round both (``box``, the last call's, replaced
+    by this call's); and the held cells decided empty (``pending``), whose hold may run out.
+    ``counts``: the pending cells' number, the number of cells where ``plan`` differs from
+    ``dec``, and (set here) the number of cells updated. ``same_prev``: ``prev_plan`` is the
+    last call's ``plan``, so only the cells updated can differ from it. The caller passes
+    ``full`` after a reset and whenever the time ran backward (that moves back the clock of
+    every cell decided empty); a box over a quarter of the grid updates every cell too (the
+    test of every cell's decision then costs more than it saves). Why: on a building's grid
+    (210,000 cells) the readings reach a few thousand, and two passes over every cell a step
+    were a quarter of the planner's time.
+
+    The cells are updated row segment by row segment (``segs``: row, first and last column),
+    so that the passes index the 2-D arrays as before (flat indices made them a third
+    slower). ``fresh_carved``, ``echo``, ``seen`` and ``stamp`` are scratch, all False (zero)
+    between calls; ``before`` and ``segs`` are scratch."""
     ny, nx = raw.shape
     flags = 0
     if _visit(visited, raw, r0, c0, x, y, x0, y0, cs):
         flags |= 2
-    fresh_carved[:, :] = False
+    # This call's box: the robot's 3 x 3 cells (visited), every echo's disc out to the arcs'
+    # reach plus two cells (marked, confirmed, and carved: mark_clear's cells lie nearer than
+    # the echo), and the echo points' disc round the robot.
+    reach = 0.0
+    for j in range(along.shape[0]):
+        reach = max(reach, abs(along[j]))
+    b0, b1, b2, b3 = box[0], box[1], box[2], box[3]  # the last call's
+    box[0], box[1] = max(r0 - 1, 0), min(r0 + 1, ny - 1)
+    box[2], box[3] = max(c0 - 1, 0), min(c0 + 1, nx - 1)
+    for k in range(ranges.shape[0]):
+        if ranges[k] < np.inf:
+            _grow_box(box, poses[k, 0], poses[k, 1], ranges[k] + reach + 2.0 * cs, x0, y0, cs,
+                      ny, nx)
+    if echo_reach > 0.0:
+        _grow_box(box, x, y, echo_reach + 2.0 * cs, x0, y0, cs, ny, nx)
+    i0, i1, j0, j1 = box[0], box[1], box[2], box[3]
+    if b0 <= b1:  # the last call's box too
+        i0, i1, j0, j1 = min(b0, i0), max(b1, i1), min(b2, j0), max(b3, j1)
+    full = full or 4 * (i1 - i0 + 1) * (j1 - j0 + 1) >= ny * nx
+    if full:
+        i0, i1, j0, j1 = 0, ny - 1, 0, nx - 1
+    ns = 0
+    for row in range(i0, i1 + 1):
+        segs[0, ns], segs[1, ns], segs[2, ns] = row, j0, j1
+        ns += 1
+    if not full:
+        # The decisions changed; outside the box, a segment of their own (as the pending
+        # ones'). (When full, the update itself compares them.)
+        for row in range(ny):
+            for col in range(nx):
+                d = raw[row, col]
+                if d != prev_raw[row, col]:
+                    flags |= 1
+                if d != last_raw[row, col] and not (i0 <= row <= i1 and j0 <= col <= j1):
+                    stamp[row * nx + col] = 1
+                    segs[0, ns], segs[1, ns], segs[2, ns] = row, col, col
+                    ns += 1
+        for m in range(counts[0]):
+            i = pending[m]
+            row, col = i // nx, i % nx
+            if not (i0 <= row <= i1 and j0 <= col <= j1) and stamp[i] == 0:
+                segs[0, ns], segs[1, ns], segs[2, ns] = row, col, col
+                ns += 1
     mark_clear_kernel(fresh_carved, x0, y0, cs, poses, ranges, eps, half_div, max_range)
-    for row in range(ny):
-        for col in range(nx):
+    # Unsigned indices below: numba then omits its wraparound test of negative indices at
+    # every array access (a fifth of these loops' time).
+    unx = np.uint64(nx)
+    for s in range(ns):
+        row = np.uint64(segs[0, s])
+        for col in range(np.uint64(segs[1, s]), np.uint64(segs[2, s] + 1)):
             d = raw[row, col]
-            if d != prev_raw[row, col]:
+            if full and d != prev_raw[row, col]:
                 flags |= 1
+            last_raw[row, col] = d
             if fresh_carved[row, col] and not carved[row, col]:
                 carved[row, col] = True
                 if d != EMPTY:
                     flags |= 2
+            fresh_carved[row, col] = False
             # Held: released once decided empty release_s without a break.
             if d == EMPTY:
                 since = min(empty_since[row, col], time_s)
@@ -189,26 +279,49 @@ def _memory_step(raw, prev_raw, prev_plan, visited, carved, fresh_carved, before
                 marked[row, col] = False
     _confirm_arcs(marked, confirmed, inspected, ranges, poses, across, along, confirm_m,
                   inspect_m, x0, y0, cs, seen)
-    echo[:, :] = False
     if echo_reach > 0.0:
         _echo_cells(echo, pts, x, y, echo_reach, x0, y0, cs)
-    for row in range(ny):
-        for col in range(nx):
+    differ = 0 if full else counts[1]
+    check_prev = full or same_prev
+    npend = 0
+    for s in range(ns):
+        row = np.uint64(segs[0, s])
+        for col in range(np.uint64(segs[1, s]), np.uint64(segs[2, s] + 1)):
             d = raw[row, col]
             unconfirmed = marked[row, col] and not confirmed[row, col]
             soft[row, col] = unconfirmed
             if (d == OBSTACLE and unconfirmed) != before[row, col]:
                 flags |= 4
+            if not full and plan[row, col] != dec[row, col]:
+                differ -= 1  # the last call's, replaced
             free = visited[row, col] or carved[row, col]
             if free:
                 d = EMPTY
             dec[row, col] = d
             if not free and (held[row, col] or echo[row, col]) and d != OBSTACLE:
                 d = OBSTACLE
-                flags |= 16
+                differ += 1
             plan[row, col] = d
-            if d != prev_plan[row, col]:
+            if check_prev and d != prev_plan[row, col]:
                 flags |= 8
+            echo[row, col] = False
+            if not full:  # (no stamps are set then)
+                stamp[row * unx + col] = 0
+            if held[row, col] and raw[row, col] == EMPTY:
+                pending[npend] = row * unx + col
+                npend += 1
+    counts[0], counts[1] = npend, differ
+    cells = 0
+    for s in range(ns):
+        cells += segs[2, s] - segs[1, s] + 1
+    counts[2] = cells
+    if differ > 0:
+        flags |= 16
+    if not check_prev:
+        for row in range(ny):
+            for col in range(nx):
+                if plan[row, col] != prev_plan[row, col]:
+                    return flags | 8
     return flags
 
 
@@ -240,6 +353,13 @@ class CellMemory:
         self.marked: np.ndarray | None = None
         self.inspected: np.ndarray | None = None
         self._scratch: tuple[np.ndarray, ...] = ()  # the kernel's work arrays
+        # The last call's decisions as given, its outputs (the next call's base) and time.
+        self._last_raw = np.zeros(0, dtype=np.int8)
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._last_time_s = -math.inf
+        #: Diagnostics: the cells the last :meth:`step` updated (all, or those round the robot
+        #: and those whose decision changed; see :func:`_memory_step`).
+        self.updated_cells = 0
 
     def echo_cells(self, obs: Observation) -> np.ndarray:
         """The cells, ``(ny, nx)`` bool, holding a remembered echo point within ``echo_block_m``
@@ -306,7 +426,8 @@ class CellMemory:
         grid = obs.grid
         raw = np.ascontiguousarray(raw)
         shape = raw.shape
-        if self.visited is None or self.visited.shape != shape:
+        if (self.visited is None or self.visited.shape != shape
+                or self._last_raw.dtype != raw.dtype):
             self.visited = np.zeros(shape, dtype=bool)
             self.carved = np.zeros(shape, dtype=bool)
             self.held = raw == OBSTACLE
@@ -314,9 +435,17 @@ class CellMemory:
             self.confirmed = np.zeros(shape, dtype=bool)
             self.marked = np.zeros(shape, dtype=bool)
             self.inspected = np.zeros(shape, dtype=bool)
-            # fresh_carved, echo, before, and _confirm_arcs's ``seen`` (all False between calls)
-            self._scratch = (*(np.empty(shape, dtype=bool) for _ in range(3)),
-                             np.zeros(shape, dtype=bool))
+            n = raw.size
+            # fresh_carved, echo, _confirm_arcs's seen, the cells' stamps (all zero between
+            # calls), before; the row segments updated, the pending cells (flat indices),
+            # their counts, the box of the last call's readings (none).
+            self._scratch = (*(np.zeros(shape, dtype=bool) for _ in range(3)),
+                             np.zeros(n, dtype=np.uint8), np.empty(shape, dtype=bool),
+                             np.empty((3, n + shape[0]), dtype=np.int64),
+                             np.empty(n, dtype=np.int64), np.zeros(3, dtype=np.int64),
+                             np.array([0, -1, 0, -1], dtype=np.int64))
+            self._last_raw = np.empty(shape, dtype=raw.dtype)
+            self._last = None
         self.held = self.held.copy()
         poses = np.ascontiguousarray(obs.sonar_poses, dtype=np.float64).reshape(-1, 3)
         ranges = np.ascontiguousarray(obs.ranges_m, dtype=np.float64).reshape(-1)
@@ -330,20 +459,34 @@ class CellMemory:
             prev_raw, flags = raw, flags | 1
         if prev_plan is None or prev_plan.shape != shape:
             prev_plan, flags = raw, flags | 8
-        dec = np.empty(shape, dtype=raw.dtype)
-        plan = np.empty(shape, dtype=raw.dtype)
-        soft = np.empty(shape, dtype=bool)
+        time_s = float(obs.time_s)
+        # Every cell after a reset, or when the time ran backward (see _memory_step).
+        full = self._last is None or not time_s >= self._last_time_s
+        if full:
+            dec = np.empty(shape, dtype=raw.dtype)
+            plan = np.empty(shape, dtype=raw.dtype)
+            soft = np.empty(shape, dtype=bool)
+            same_prev = False
+        else:  # the last ones, where the kernel changes only the cells it updates
+            dec, plan, soft = (a.copy() for a in self._last)
+            same_prev = prev_plan is self._last[1]
         mdl = grid.model
         r0, c0 = clip_cell(grid, obs.x_m, obs.y_m) if robot_rc is None else robot_rc
-        fresh_carved, echo, before, seen = self._scratch
+        fresh_carved, echo, seen, stamp, before, segs, pending, counts, box = self._scratch
         flags |= _memory_step(
-            raw, prev_raw, prev_plan, self.visited, self.carved, fresh_carved, before, self.held,
-            self.empty_since, self.marked, self.confirmed, self.inspected, echo, dec, plan, soft,
-            r0, c0, float(obs.x_m), float(obs.y_m), float(grid.x_min_m), float(grid.y_min_m),
-            float(grid.cell_size_m), poses, ranges, float(mdl.eps_m),
-            0.5 * float(mdl.divergence_rad), float(mdl.max_range_m), float(obs.time_s),
-            HOLD_RELEASE_S - 1e-9, across, along, float(self.confirm_m),
-            float(self.inspect_m), pts, reach, seen)
+            raw, prev_raw, self._last_raw, prev_plan, same_prev, full, self.visited,
+            self.carved, fresh_carved, before, self.held, self.empty_since, self.marked,
+            self.confirmed, self.inspected, echo, dec, plan, soft, r0, c0, float(obs.x_m),
+            float(obs.y_m), float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
+            poses, ranges, float(mdl.eps_m), 0.5 * float(mdl.divergence_rad),
+            float(mdl.max_range_m), time_s, HOLD_RELEASE_S - 1e-9, across, along,
+            float(self.confirm_m), float(self.inspect_m), pts, reach, seen, box, stamp, segs,
+            pending, counts)
+        for a in (dec, plan, soft):  # the next call's base: nobody may change them
+            a.setflags(write=False)
+        self._last = (dec, plan, soft)
+        self._last_time_s = time_s
+        self.updated_cells = int(counts[2])
         return dec, plan, soft, flags
 
     @staticmethod
