@@ -292,7 +292,11 @@ class Planner:
             or not f[robot_rc] < math.inf
             or (self._opened_at is not None and self._opened_at != robot_rc)
         )
-        if stale:
+        if not stale:
+            # The same decisions (flag 8 unset), as the memory's own last ones: it then
+            # compares only the cells it updated.
+            self._plan_dec = plan_dec
+        else:
             self._raw = raw.copy()
             staged = stage_field(dec=dec, plan_dec=plan_dec, robot_rc=robot_rc, goal_rc=goal_rc,
                                  grid=grid, goal_xy=obs.goal_xy,

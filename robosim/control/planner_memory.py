@@ -381,7 +381,8 @@ class CellMemory:
         when the caller has it). Returns ``dec`` (``raw`` with the visited and carved
         cells empty), ``plan`` (``dec`` with the held cells and the :meth:`echo_cells`
         obstacles, unless visited or carved), ``soft`` (the cells echoes marked but none
-        confirmed, see :meth:`unconfirmed`) and bit flags: 1 ``raw`` differs from ``prev_raw``,
+        confirmed, see :meth:`unconfirmed`; the three read-only, since the next step starts from
+        them) and bit flags: 1 ``raw`` differs from ``prev_raw``,
         2 a newly visited or carved cell is not decided empty, 4 the set of unconfirmed obstacle
         cells changed, 8 ``plan`` differs from ``prev_plan`` (1 and 8 are set when that is None
         or of another shape), 16 ``plan`` differs from ``dec``. The updates, in this order
