@@ -379,8 +379,7 @@ class Planner:
         the checks read."""
         p = self.p
         cs = grid.cell_size_m
-        step = min(0.5, 0.1 / cs)  # cells: half a cell, at most 0.1 m
-        n = max(1, int(p.field_lookahead_m / cs / step + 1e-9))
+        step, n = self._ray_samples(cs)
         check = min(p.lookahead_m, max(cs, CHECK_M))
         half_w = pioneer.HALF_WIDTH_M + p.clearance_m
         gx, gy = obs.goal_xy
@@ -489,8 +488,7 @@ class Planner:
             field = np.where(blocked, np.inf, field)
             field[robot_rc] = f0
         cs = grid.cell_size_m
-        step = min(0.5, 0.1 / cs)  # cells: half a cell, at most 0.1 m
-        n = max(1, int(self.p.field_lookahead_m / cs / step + 1e-9))
+        step, n = self._ray_samples(cs)
         fr0 = (obs.y_m - grid.y_min_m) / cs - 0.5
         fc0 = (obs.x_m - grid.x_min_m) / cs - 0.5
         fall = ray_fall(field, fr0, fc0, self.dirs, step, n)
@@ -499,6 +497,12 @@ class Planner:
         length = max(min(n * step, f0), 0.5)
         _normalise(fall, length)
         return fall
+
+    def _ray_samples(self, cell_size_m: float) -> tuple[float, int]:
+        """:meth:`progress`'s rays: the step between their points (cells: half a cell, at most
+        0.1 m) and the number of points out to ``field_lookahead_m``."""
+        step = min(0.5, 0.1 / cell_size_m)
+        return step, max(1, int(self.p.field_lookahead_m / cell_size_m / step + 1e-9))
 
     def _empty_ahead(self, obs: Observation) -> np.ndarray:
         """Per candidate direction, the mean empty mass ahead (not yet weighted)."""
