@@ -17,10 +17,12 @@ own cache object, so functions compiled with ``numba.njit`` elsewhere keep numba
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
 import sys
+from collections.abc import Iterator
 from typing import Any
 
 import numba
@@ -229,12 +231,37 @@ class _LazyPackageCache(caching._Cache):
         return self._open().cache_path
 
     def load_overload(self, sig: Any, target_context: Any) -> Any:
-        """The cached compile result for ``sig``, or None."""
-        return self._open().load_overload(sig, target_context)
+        """The cached compile result for ``sig``, or None (read under a shared lock)."""
+        opened = self._open()
+        with _locked(self._lock_path(opened, create=False), exclusive=False):
+            return opened.load_overload(sig, target_context)
 
     def save_overload(self, sig: Any, data: Any) -> None:
-        """Store the compile result for ``sig``."""
-        self._open().save_overload(sig, data)
+        """Store the compile result for ``sig`` (under an exclusive lock)."""
+        opened = self._open()
+        with _locked(self._lock_path(opened, create=True), exclusive=True):
+            opened.save_overload(sig, data)
+
+    @staticmethod
+    def _lock_path(opened: Any, *, create: bool) -> str | None:
+        """The lock file beside the function's index (``<index name>.lock``), or None for no
+        cache. ``create``: make the cache folder if absent (numba makes it when it opens the cache,
+        but it may have been removed since).
+
+        Why a lock: numba writes each file whole (a temporary file, then a rename), but a save
+        is three steps (read the index, write the index, write the data file) and a load two.
+        Two processes compiling one function at once (pytest-xdist's workers, ``--workers
+        2``) can leave an index that names another signature's data, and a load between the
+        index and the data write reads a data file left from an older numba or package (its
+        numbers are reused): wrong machine code, or a failed unpickle."""
+        if not isinstance(opened, _PackageFunctionCache):
+            return None
+        if create:
+            try:
+                opened._impl.locator.ensure_cache_path()
+            except OSError:
+                return None  # numba's own save reports it
+        return os.path.join(opened.cache_path, opened._impl.filename_base + ".lock")
 
     def enable(self) -> None:
         """Use the cache again."""
@@ -251,3 +278,31 @@ class _LazyPackageCache(caching._Cache):
     def flush(self) -> None:
         """Empty this function's index."""
         self._open().flush()
+
+
+@contextlib.contextmanager
+def _locked(path: str | None, *, exclusive: bool) -> Iterator[None]:
+    """Hold an advisory lock (``flock``) on the file ``path``, exclusive or shared, made if
+    absent; no lock where there is none to take (no ``fcntl``, as on Windows, where numba's
+    own behaviour stays; a folder that cannot be written, where no process can save either;
+    ``path`` None)."""
+    try:
+        import fcntl
+    except ImportError:
+        fcntl = None
+    fd = None
+    if fcntl is not None and path is not None:
+        for flags in (os.O_RDWR | os.O_CREAT, os.O_RDONLY):
+            try:
+                fd = os.open(path, flags, 0o600)
+                break
+            except OSError:
+                continue
+    if fd is None:
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        yield
+    finally:
+        os.close(fd)  # releases the lock

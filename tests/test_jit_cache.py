@@ -16,6 +16,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import robosim
 
 PROBE_A = """\
@@ -56,6 +58,8 @@ def probe_plain(x):
 # Prints where robosim came from, each probe's value and its dispatcher's cache statistics.
 SCRIPT = """\
 import json
+import pytest
+
 import robosim
 from robosim import _probe_b
 
@@ -125,3 +129,62 @@ def test_an_edit_to_another_module_recompiles_and_nothing_else_does(tmp_path: Pa
     # The control: numba's per-file stamp sees _probe_b unchanged and loads the old code.
     assert third["probe_plain"]["value"] == 21.0, "plain numba no longer goes stale here"
     assert (third["probe_plain"]["hits"], third["probe_plain"]["misses"]) == (1, 0)
+
+
+def test_cache_files_are_read_under_a_shared_lock_and_written_under_an_exclusive_one(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two processes (pytest-xdist's workers, ``--workers 2``) compiling one function at once
+    must not interleave numba's index and data writes: a save holds the function's lock file
+    exclusively, a load holds it shared (others may load, nobody may save)."""
+    fcntl = pytest.importorskip("fcntl")  # no lock without it (Windows): numba's own way
+    import numba
+    from numba.core import caching
+
+    from robosim._jit import njit
+
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
+    seen: list[tuple[str, bool | None, bool | None]] = []
+
+    def probe(what: str) -> None:
+        """(what, could another file description share the lock, could it take it whole)."""
+        locks = list(tmp_path.rglob("*.lock"))
+        if not locks:
+            seen.append((what, None, None))
+            return
+        (lock,) = locks
+        fd = os.open(lock, os.O_RDONLY)
+        try:
+            free = []
+            for mode in (fcntl.LOCK_SH, fcntl.LOCK_EX):
+                try:
+                    fcntl.flock(fd, mode | fcntl.LOCK_NB)
+                    fcntl.flock(fd, fcntl.LOCK_UN)
+                    free.append(True)
+                except BlockingIOError:
+                    free.append(False)
+            seen.append((what, *free))
+        finally:
+            os.close(fd)
+
+    real_save, real_load = caching.IndexDataCacheFile.save, caching.IndexDataCacheFile.load
+
+    def save(self, key, data):
+        probe("save")
+        return real_save(self, key, data)
+
+    def load(self, key):
+        probe("load")
+        return real_load(self, key)
+
+    monkeypatch.setattr(caching.IndexDataCacheFile, "save", save)
+    monkeypatch.setattr(caching.IndexDataCacheFile, "load", load)
+
+    def twice(x):
+        return 2.0 * x
+
+    assert njit(cache=True)(twice)(1.5) == 3.0  # nothing cached: compiled, then saved
+    again = njit(cache=True)(twice)  # a new dispatcher, as in the next process
+    assert again(1.5) == 3.0
+    assert sum(again.stats.cache_hits.values()) == 1
+    # numba makes the cache folder when it opens the cache, so even the first load is locked.
+    assert seen == [("load", True, False), ("save", False, False), ("load", True, False)]
