@@ -522,6 +522,9 @@ def cmd_view(args: argparse.Namespace) -> int:
 
         print(f"robosim: error: {why}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    from robosim.outputs import check_width
+
+    check_width(args.width)  # the renderer's range, before the world is loaded
     return view(_load(args.world, args), width_px=args.width, layer=args.layer)
 
 

@@ -66,3 +66,16 @@ def test_without_a_display_one_line_and_status_2():
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "no display" in r.stderr
+
+
+@pytest.mark.parametrize("width", ["5", "119", "4097"])
+def test_a_width_out_of_range_is_one_line_and_status_2(monkeypatch, capsys, width):
+    """As for `run`: the window's width within the renderer's range, said before anything runs
+    (was an internal error, status 70; found by tests/test_fuzz.py)."""
+    from robosim import cli
+
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    status = cli.main(["view", str(PAPER / "07_right_angle_and_z_wall.yaml"), "--width", width])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.count("\n") == 1 and f"--width: expected 120..4096 pixels, got {width}" in err
