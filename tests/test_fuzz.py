@@ -238,20 +238,42 @@ def inputs(tmp_path_factory) -> Path:
     return d
 
 
+class _NoAnswer(BaseException):
+    """Raised by the alarm. Not an Exception: the CLI turns every Exception into one line and
+    status 2 (a TimeoutError, being an OSError, into "robosim: error: ..."), which would pass
+    a hang off as an answer."""
+
+
 def _alarm(signum, frame):
-    raise TimeoutError(f"no answer within {ALARM_S} s")
+    raise _NoAnswer
+
+
+#: Frames the live window of a valid ``view`` command line draws before it closes (it stays
+#: open until its user quits).
+VIEW_FRAMES = 3
 
 
 @pytest.mark.parametrize("command", list(SUBCOMMANDS))
 @settings(max_examples=CLI_EXAMPLES)
 @given(data=st.data())
-def test_every_subcommand(command, inputs, tmp_path_factory, capsys, data):
+def test_every_subcommand(command, inputs, tmp_path_factory, capsys, monkeypatch, data):
     """Random argument lists for each subcommand: a result or one line and status 2, never a
     traceback, a hang (ALARM_S) or a temporary file."""
     import shutil
     import signal
 
     from robosim import cli
+
+    if command == "view":
+        # The same display in every run, whatever ran before in this process (test_gym.py sets
+        # SDL_VIDEODRIVER=dummy when it is imported, and so does the renderer when it first
+        # draws): an invisible window, closed after VIEW_FRAMES frames.
+        from robosim.viz import live
+
+        monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+        loop = live.Viewer.loop
+        monkeypatch.setattr(live.Viewer, "loop", lambda self, max_frames=None, on_frame=None:
+                            loop(self, max_frames=VIEW_FRAMES, on_frame=on_frame))
 
     positionals, options, values = SUBCOMMANDS[command]
     pos = data.draw(st.sampled_from(positionals)) if positionals else ""
@@ -270,6 +292,8 @@ def test_every_subcommand(command, inputs, tmp_path_factory, capsys, data):
             status = cli.main(argv)
         except SystemExit as exc:  # argparse, --help
             status = exc.code
+        except _NoAnswer:
+            pytest.fail(f"{argv}: no answer within {ALARM_S} s")
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
