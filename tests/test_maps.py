@@ -309,9 +309,9 @@ def test_outline_property_on_random_maps() -> None:
 def test_large_map_is_fast() -> None:
     occ = np.random.default_rng(7).random((512, 512)) < 0.3
     occupancy_capsules(occ, cell_size_m=1.0)  # warm up
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU seconds, not wall: the machine may be shared
     caps = occupancy_capsules(occ, cell_size_m=1.0)
-    assert time.perf_counter() - t0 < 0.5
+    assert time.process_time() - t0 < 0.5
     assert len(caps) > 0
 
 
@@ -324,9 +324,9 @@ def test_large_map_is_fast() -> None:
 def test_shared_maps_load(name: str) -> None:
     occ = read_map(MOVINGAI / "maps" / f"{name}.map")
     assert occ.shape == (32, 32)
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU seconds, not wall: the machine may be shared
     caps = occupancy_capsules(occ, cell_size_m=1.0)
-    assert time.perf_counter() - t0 < 0.05
+    assert time.process_time() - t0 < 0.05
     check_outline(occ, caps, 1.0, (0.0, 0.0))
     if name == "empty-32-32":
         assert not occ.any() and len(caps) == 0
