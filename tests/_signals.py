@@ -82,6 +82,9 @@ def signal_and_check(proc: subprocess.Popen, sig: int, *, to: str, workers: list
     ``not_in_err`` on its stderr, and that within 10 s none of ``workers`` runs on and no
     process of its group is left. Its stderr."""
     if to == "group":
+        # The command leads a group of its own (launch's setsid), never this process's: a group
+        # signal cannot reach pytest or, under pytest-xdist, its worker and their other tests.
+        assert os.getpgid(proc.pid) == proc.pid != os.getpgrp()
         os.killpg(proc.pid, sig)
     elif to == "coordinator":
         proc.send_signal(sig)
