@@ -1,16 +1,17 @@
 """The wheel works outside the checkout: bundled worlds, the command, its version.
 
-The wheel is built from this checkout and installed into a fresh virtual environment, without
-its dependencies, which the new environment borrows from the one running the tests (a path
-line, not the editable install's finder): what is tested is the wheel's own content and entry
-point. That the declared dependencies suffice is what CI's run against the lowest allowed
-versions checks.
+The wheel is built from a copy of this checkout (its sources, without what builds leave) and
+installed into a fresh virtual environment, without its dependencies, which the new environment
+borrows from the one running the tests (a path line, not the editable install's finder): what
+is tested is the wheel's own content and entry point. That the declared dependencies suffice is
+what CI's run against the lowest allowed versions checks.
 """
 
 from __future__ import annotations
 
 import importlib.util
 import json
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -21,6 +22,18 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+#: What a copy of the checkout leaves out at its top: a checkout's git data, CI's venv, and what
+#: builds leave (setuptools' build/ would be packed into the wheel, stale modules included).
+NOT_SOURCES = {".git", ".venv", "build", "dist", "out", ".pytest_cache", ".ruff_cache",
+               ".hypothesis"}
+
+
+def _sources(folder: str, names: list[str]) -> set[str]:
+    """For ``shutil.copytree``: the names in ``folder`` not to copy."""
+    skip = {n for n in names if n == "__pycache__" or n.endswith(".egg-info")}
+    if Path(folder) == REPO:
+        skip |= NOT_SOURCES & set(names)
+    return skip
 
 
 def _can_build_here() -> bool:
@@ -40,9 +53,14 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The ``bin`` folder of a fresh venv holding the wheel of this checkout."""
     root = tmp_path_factory.mktemp("install")
     dist = root / "dist"
+    # Built from a copy: setuptools writes build/ and *.egg-info into the folder it builds,
+    # which in the checkout would race with a second build (pytest-xdist runs this fixture in
+    # each worker that gets a test of this file) and reuse the modules left in build/lib.
+    src = root / "src"
+    shutil.copytree(REPO, src, ignore=_sources)
     isolation = ["--no-build-isolation"] if _can_build_here() else []
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", *isolation,
-                    "-w", str(dist), str(REPO)], check=True, timeout=600)
+                    "-w", str(dist), str(src)], check=True, timeout=600)
     (wheel,) = dist.glob("robosim_dsmt-*.whl")
     with zipfile.ZipFile(wheel) as z:
         names = z.namelist()
