@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from types import FrameType
@@ -65,10 +66,35 @@ def interrupted_status() -> int | None:
     return 128 + received[0] if received else None
 
 
+def raise_if_lost() -> None:
+    """Raise again the first interrupt received, if one was: for the points a run must not
+    pass once one has arrived (each step of a simulation, a writer's commit). A handler's
+    exception raised while Python runs a ``__del__`` (llvmlite frees its objects in one all
+    through a numba compilation) is printed as "Exception ignored" and dropped, and the run went
+    on to the end, writing its outputs and exiting 0 (seen: SIGTERM in a cold-cache run)."""
+    if received:
+        signum = received[0]
+        raise KeyboardInterrupt if signum == signal.SIGINT else Terminated(signum)
+
+
+def _quiet_lost_interrupts(previous):
+    """An ``sys.unraisablehook`` that drops the report of an interrupt robosim noted (one
+    raised inside a ``__del__``; :func:`raise_if_lost` raises it again) and hands every other
+    report to ``previous``."""
+    def hook(unraisable) -> None:
+        if received and isinstance(unraisable.exc_value, KeyboardInterrupt):
+            return
+        previous(unraisable)
+
+    return hook
+
+
 @contextlib.contextmanager
 def handle_termination() -> Iterator[None]:
-    """Within the block, SIGTERM and SIGHUP raise :class:`Terminated`; the old handlers are put
-    back after. Outside the main thread (where Python allows no handlers) it does nothing."""
+    """Within the block, SIGTERM and SIGHUP raise :class:`Terminated`, and the report of an
+    interrupt lost in a ``__del__`` is not printed (:func:`raise_if_lost` raises it again); the
+    old handlers and hook are put back after. Outside the main thread (where Python allows no
+    handlers) it does nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -76,9 +102,12 @@ def handle_termination() -> Iterator[None]:
     for s in SIGNALS:
         with contextlib.suppress(OSError, ValueError):
             old[s] = signal.signal(s, _raise)
+    old_hook = sys.unraisablehook
+    sys.unraisablehook = _quiet_lost_interrupts(old_hook)
     try:
         yield
     finally:
+        sys.unraisablehook = old_hook
         for s, h in old.items():
             with contextlib.suppress(OSError, ValueError, TypeError):
                 signal.signal(s, h)

@@ -909,3 +909,49 @@ def test_spec_and_trace_that_cannot_be_read(tmp_path, args, make):
     p = robosim(*[a.replace("{f}", str(f)) for a in args], cwd=tmp_path, timeout=60)
     one_line_error(p, "is not a regular file")
     assert sorted(q.name for q in tmp_path.iterdir()) == (["in.yaml"] if make == "fifo" else [])
+
+
+# A real SIGTERM whose handler runs inside a __del__ (as inside llvmlite's, all through a numba
+# compilation): Python prints "Exception ignored" and drops the exception.
+LOST_IN_DEL = """\
+import os, signal, sys
+from pathlib import Path
+from robosim import signals
+from robosim.sim.simulation import run
+from robosim.viz.atomic import save_npz_atomic
+from robosim.world.loading import load_world
+import numpy as np
+
+class Bomb:
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        sys.getrefcount(self)  # a few more bytecodes: the handler runs here
+
+world, out = load_world(Path(sys.argv[1])), Path(sys.argv[2])
+with signals.handle_termination():
+    Bomb()
+    print("went on", signals.received)
+    try:
+        run(world)
+    except signals.Terminated as exc:
+        print("run:", exc)
+    try:
+        save_npz_atomic(out, {"a": np.zeros(3)})
+    except signals.Terminated as exc:
+        print("save:", exc)
+"""
+
+
+def test_an_interrupt_lost_in_a_del_still_stops_the_run_and_the_writers(tmp_path):
+    """Seen once in the whole suite on two cores: SIGTERM to `robosim run --mp4` during a
+    cold-cache compilation ran to the end, replaced the target and exited 0."""
+    w = world(tmp_path, SMALL)
+    out = tmp_path / "g.npz"
+    out.write_bytes(b"previous")
+    done = subprocess.run([sys.executable, "-c", LOST_IN_DEL, str(w), str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["went on [15]", "run: terminated by SIGTERM",
+                                        "save: terminated by SIGTERM"]
+    assert "Exception ignored" not in done.stderr and "Traceback" not in done.stderr
+    assert out.read_bytes() == b"previous" and sorted(tmp_path.iterdir()) == sorted([w, out])

@@ -24,6 +24,7 @@ from robosim.evidence.inverse_model import InverseModel
 from robosim.sensing.base import RingParams
 from robosim.sensing.echoes import EchoMemory
 from robosim.sensing.ring import SonarRing
+from robosim.signals import raise_if_lost
 from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, DriveLimits, RunResult
 from robosim.sim.physics import Physics
 from robosim.world.schema import World
@@ -225,6 +226,7 @@ def run(world: World, *, controller: Controller | None = None,
     if on_step is not None:
         on_step(sim)
     while sim.outcome is None:
+        raise_if_lost()  # an interrupt whose exception a __del__ dropped still stops the run
         sim.advance()
         if on_step is not None:
             on_step(sim)

@@ -13,6 +13,8 @@ from types import TracebackType
 
 import numpy as np
 
+from robosim.signals import raise_if_lost
+
 #: A temporary file of this module: ``.<name>.tmp-<pid>-<8 hex><suffix>``; the pid is the
 #: writing process's, so that a later writer can tell a dead writer's leftovers from a live one's.
 _TEMP_RE = re.compile(r"^\.(?P<name>.+)\.tmp-(?P<pid>[0-9]+)-[0-9a-f]{8}(?P<suffix>\.[^./]*)?$")
@@ -129,6 +131,7 @@ class AtomicWriter:
         self.finish()
         assert self.tmp_path is not None
         try:
+            raise_if_lost()  # interrupted, the exception lost in a __del__: nothing replaced
             os.replace(self.tmp_path, self.path)
         except BaseException:
             self.abort()
@@ -206,6 +209,7 @@ def save_npz_atomic(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> N
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
         fsync_file(tmp)
+        raise_if_lost()  # as in AtomicWriter.commit
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(OSError):
