@@ -1,18 +1,21 @@
 """Where the planner's step goes: the CPU time of each part of a control step, per step, on
 ``perf/bench_control.py``'s worlds at 0.2 m cells (its room, and Moving AI's maze-32-32-4 deep
-problem 0 when the data set is found), with how much of the field each step's repair sets again.
+problem 0 when the data set is found), with how much of the field each step's repair sets again
+and leaves for later.
 
     python perf/profile_planner.py [--steps N] [--movingai DIR]
 
 Each part is timed by a wrapper (``time.process_time`` before and after; the wrappers cost about
 a microsecond a call, so the parts add up to a little more than the step). The parts nest:
-``Planner.field`` holds ``stage_field`` and the memory's updates, ``stage_field`` holds
-``traversal_cost`` and the field's repair (``CostToGo``). The planner's compiled kernels are
+``Planner._step_field`` holds ``stage_field`` and the memory's updates, ``stage_field`` holds
+``traversal_cost`` and the field's repair (``CostToGo``); the steering holds the settling of
+the field where its rays read past the values made final. The planner's compiled kernels are
 timed as one more part (each call's cost included): the whole step less the planner's Python,
 the planner's time less theirs, bounds what removing Python alone could gain. The last lines
-count the field's cells the repairs set again per step, and, of the cells whose value
-changed, those within the robot's own value plus 3 m of travel (the values the steering reads)
-and those beyond.
+count the field's cells the repairs set again per step, the cells left in the repairs'
+queues for a later step (the field is made final only up to a margin above the robot's own
+value, :meth:`~robosim.control.planner.Planner._margin`), and the steps on which the steering
+read past that and settled more of the field.
 
 This is a profile, not a benchmark: compare the parts with each other and with the step, not
 with another run's.
@@ -36,19 +39,19 @@ from robosim import control, sim  # noqa: E402
 from robosim.control import field as field_mod  # noqa: E402
 from robosim.control import planner as planner_mod  # noqa: E402
 from robosim.control import planner_field, planner_memory  # noqa: E402
-from robosim.control.planner_memory import clip_cell  # noqa: E402
 
 #: (owner, attribute, label) of the parts timed; ``owner`` a class or module.
 PARTS = [
     (sim.Simulation, "advance", "the whole step"),
     (sim.Simulation, "sense", "  sensing + fusion"),
     (planner_mod.Planner, "__call__", "  the planner"),
-    (planner_mod.Planner, "field", "    Planner.field"),
+    (planner_mod.Planner, "_step_field", "    Planner._step_field"),
     (planner_mod, "stage_field", "      stage_field"),
     (planner_field, "traversal_cost_unchecked", "        traversal_cost"),
     (field_mod.CostToGo, "__call__", "        the field's repair (CostToGo)"),
     (planner_memory.CellMemory, "step", "      memory: CellMemory.step"),
     (planner_mod.Planner, "_steer_down", "    steering: progress, empty ahead, choice"),
+    (planner_field.StageFields, "settle", "      the field settled where the rays read"),
     (planner_mod.steering, "drive_toward", "    steering.drive_toward"),
 ]
 #: The compiled kernels the planner's step calls from Python (module, attribute): their time,
@@ -60,6 +63,7 @@ KERNELS = [
     (field_mod, "_traversal_cost"),
     (field_mod, "repair_field"),
     (planner_mod, "_steer"),
+    (planner_mod, "ray_unsettled"),
     (planner_mod.steering, "_echo_ahead"),
 ]
 KERNELS_LABEL = "  the planner's compiled kernels, in all"
@@ -87,23 +91,28 @@ def profile(make: Callable[[], sim.Simulation], steps: int) -> tuple[dict, dict]
     for owner, name, label in parts:
         setattr(owner, name, timed(acc, label, getattr(owner, name)))
     counts = collections.Counter()
+    settled: list[float] = []  # this step's settles' bounds
+    settle = planner_field.StageFields.settle
+
+    def counted(self, stage, bound):
+        settled.append(bound)
+        return settle(self, stage, bound)
+
+    planner_field.StageFields.settle = counted
     try:
-        done, s, prev = 0, make(), None
+        done, s = 0, make()
         while done < steps:
             if s.outcome is not None:
                 counts += _repair_counts(s)
-                s, prev = make(), None
+                s = make()
+            settled.clear()
             s.advance()
             done += 1
-            f = getattr(s.controller, "_field", None)
-            if f is not None and prev is not None and prev.shape == f.shape:
-                rc = clip_cell(s.grid, *s.pose[:2])
-                limit = f[rc] + 3.0 / s.grid.cell_size_m
-                changed = f != prev
-                low = np.fmin(f, prev)
-                counts["near"] += int((changed & (low <= limit)).sum())
-                counts["far"] += int((changed & ~(low <= limit)).sum())
-            prev = None if f is None else f.copy()
+            counts["settled"] += bool(settled)
+            counts["settled_all"] += np.inf in settled
+            fields = getattr(s.controller, "fields", None)
+            if fields is not None:
+                counts["carry"] += sum(f._ncarry for f in fields._by_stage.values())
         counts += _repair_counts(s)
     finally:
         for owner, name, f in saved:
@@ -150,8 +159,9 @@ def main() -> None:
               f"{reactive / parts['the whole step']:.2f}x)")
         print(f"  field cells set again by the repairs        {counts.get('repaired', 0):8.0f}"
               f"  (fields computed afresh in all: {counts.get('full', 0) * args.steps:.0f})")
-        print(f"  field cells changed, within robot + 3 m     {counts.get('near', 0):8.0f}")
-        print(f"  field cells changed, beyond                 {counts.get('far', 0):8.0f}")
+        print(f"  field cells left queued for a later step    {counts.get('carry', 0):8.0f}")
+        print(f"  steps settling more of the field            {counts.get('settled', 0):8.2%}"
+              f"  (all of it: {counts.get('settled_all', 0):.2%})")
 
 
 if __name__ == "__main__":

@@ -429,7 +429,8 @@ class _MapOutputs:
         self.track_conflict = self.metrics
 
     def _record_cost(self, sim) -> None:
-        f = getattr(sim.controller, "_field", None)
+        full = getattr(sim.controller, "full_field", None)
+        f = None if full is None else full()
         if f is None or sim.readings == 0:
             return
         k = sim.readings - 1

@@ -12,6 +12,7 @@ from robosim import evidence
 from robosim.control import field as F
 from robosim.control import planner_field
 from robosim.control.field import RATIO_MIN, CostToGo, cost_to_go, dijkstra, traversal_cost
+from robosim.control.planner import Planner
 
 E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
 #: Cell costs as the planner makes them: empty, unknown, empty or unknown in the band,
@@ -170,14 +171,20 @@ def test_costs_the_repair_cannot_take_are_computed_by_dijkstra(low: float) -> No
 def test_every_field_of_a_planner_run_equals_the_field_computed_afresh(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """A planner's run (the paper's scene 9 at 0.2 m cells): every field its StageFields hands
-    out, repaired or not, is cost_to_go's of the same costs."""
+    out, repaired or not, is cost_to_go's of the same costs below its ``exact_below`` (the
+    robot's value among them where it is finite), and at least that above it."""
     calls = []
     kept = planner_field.StageFields.__call__
 
-    def checked(self, stage, cost, goal_rc):
-        got = kept(self, stage, cost, goal_rc)
+    def checked(self, stage, cost, goal_rc, **bounded):
+        got = kept(self, stage, cost, goal_rc, **bounded)
         calls.append(stage)
-        assert bits(got) == bits(cost_to_go(cost, goal_rc)), (len(calls), stage)
+        fresh = cost_to_go(cost, goal_rc)
+        final = got < self.exact_below(stage)
+        assert bits(got[final]) == bits(fresh[final]), (len(calls), stage)
+        assert (got >= fresh).all(), (len(calls), stage)
+        near = bounded.get("near_rc")
+        assert near is None or not fresh[near] < np.inf or got[near] == fresh[near]
         return got
 
     monkeypatch.setattr(planner_field.StageFields, "__call__", checked)
@@ -187,13 +194,72 @@ def test_every_field_of_a_planner_run_equals_the_field_computed_afresh(
     assert len(calls) >= 150
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_the_rays_read_final_values_once_settled_to_what_ray_unsettled_asks(seed: int) -> None:
+    """On a field bounded near a cell, after changes: settled to ``ray_unsettled``'s answer
+    (none when it says -1), every value the planner's rays read is the fresh field's, bit for
+    bit: ``ray_fall`` and ``field_at`` at the robot give the same numbers."""
+    rng = np.random.default_rng(300 + seed)
+    shape = tuple(int(v) for v in rng.integers(8, 40, 2))
+    goal = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
+    cost = random_cost(rng, shape)
+    cost[goal] = 1.0
+    field = CostToGo()
+    dirs = np.linspace(-np.pi, np.pi, 16, endpoint=False)
+    asked = 0
+    for _ in range(60):
+        near = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
+        got = field(cost, goal, near_rc=near, margin=float(rng.uniform(0.0, 4.0)))
+        fresh = cost_to_go(cost, goal)
+        fr0, fc0 = near[0] + rng.uniform(-0.5, 0.5), near[1] + rng.uniform(-0.5, 0.5)
+        step, n = float(rng.uniform(0.3, 1.0)), int(rng.integers(1, 12))
+        need = F.ray_unsettled(got, cost, fr0, fc0, dirs, step, n, field.exact_below)
+        if need >= 0.0:
+            asked += 1
+            got = field.settle(need)
+        assert bits(F.ray_fall(got, fr0, fc0, dirs, step, n)) == bits(
+            F.ray_fall(fresh, fr0, fc0, dirs, step, n))
+        assert bits(F.field_at(got, fr0, fc0)) == bits(F.field_at(fresh, fr0, fc0))
+        cost = change(rng, cost, goal)
+    assert asked > 5  # the rays did read past the bound
+
+
+@pytest.mark.parametrize("margin", [None, 1.0])
+def test_a_planner_steers_as_it_would_on_the_whole_field(
+        monkeypatch: pytest.MonkeyPatch, margin: float | None) -> None:
+    """The field made final only near the robot's value changes no decision: a run whose
+    planner settles the whole field every step (as if it were never bounded) drives the same
+    poses, bit for bit (the paper's scene 9 at 0.2 m cells), with the planner's own margin
+    and with one of a single cost unit, where the steering reads past the bound most steps
+    and must settle the field itself."""
+    if margin is not None:
+        monkeypatch.setattr(Planner, "_margin", lambda self, cs: margin)
+    world = robosim.load_world(PAPER / "09_shallow_u_trap.yaml").with_overrides(
+        cell_size=0.2, controller="planner", max_time=15.0)
+    bounded = robosim.run(world)
+    used = []
+    step_field = Planner._step_field
+
+    def whole(self, obs):
+        step_field(self, obs)
+        used.append(self._exact_below < np.inf)
+        return self._settled(np.inf)
+
+    monkeypatch.setattr(Planner, "_step_field", whole)
+    settled = robosim.run(world)
+    assert sum(used) > 50  # the bounded run did leave fields unfinished
+    assert (settled.steps, settled.outcome) == (bounded.steps, bounded.outcome)
+    assert bits(settled.trace) == bits(bounded.trace)
+
+
 def test_a_queue_too_small_falls_back_to_dijkstra(monkeypatch: pytest.MonkeyPatch) -> None:
     """repair_field stops when its queue is full (-2); CostToGo then gives dijkstra's field and
     computes the next one afresh."""
 
     def tiny(n: int) -> tuple[np.ndarray, ...]:
-        return (np.zeros((2, n), dtype=np.uint8), np.empty((3, n), dtype=np.int64),
-                np.empty(n), np.empty((2, 8), dtype=np.int64), np.empty(8))
+        return (np.zeros((2, n), dtype=np.uint8), np.empty((2, n), dtype=np.int64),
+                np.empty(2 * n, dtype=np.int64), np.empty(2 * n),
+                np.empty((2, 8), dtype=np.int64), np.empty(8))
 
     rng = np.random.default_rng(5)
     cost = random_cost(rng, (20, 20))
@@ -205,3 +271,39 @@ def test_a_queue_too_small_falls_back_to_dijkstra(monkeypatch: pytest.MonkeyPatc
     cost = change(rng, cost, (3, 3))
     assert bits(field(cost, (3, 3))) == bits(dijkstra(cost, 3, 3))
     assert field.full == 2 and field.repairs == 0
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_field_bounded_near_a_cell_is_final_below_its_bound(seed: int) -> None:
+    """With ``near_rc``, after any sequence of changes and settles: the values below
+    ``exact_below`` are the fresh field's, bit for bit (the near cell's among them when it
+    reaches the goal), every other cell's fresh value is at least the bound and the value
+    held at least the fresh one; settling to a bound makes every value below it final, to inf
+    the whole field."""
+    rng = np.random.default_rng(200 + seed)
+    shape = tuple(int(v) for v in rng.integers(2, 45, 2))
+    goal = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
+    cost = random_cost(rng, shape)
+    cost[goal] = 1.0
+    field = CostToGo()
+    bounded = 0
+    for _ in range(60):
+        near = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
+        got = field(cost, goal, near_rc=near, margin=float(rng.uniform(0.0, 20.0)))
+        fresh = cost_to_go(cost, goal)
+        for _ in range(2):
+            bound = field.exact_below
+            final = got < bound
+            assert bits(got[final]) == bits(fresh[final])
+            assert (fresh[~final] >= bound).all() and (got >= fresh).all()
+            assert not fresh[near] < np.inf or got[near] == fresh[near]
+            bounded += bound < np.inf
+            if rng.random() < 0.5:
+                break
+            to = np.inf if rng.random() < 0.3 else float(rng.uniform(0.0, 100.0))
+            got = field.settle(to)
+            assert field.exact_below > to or field.exact_below == np.inf
+            if to == np.inf:
+                assert bits(got) == bits(fresh)
+        cost = change(rng, cost, goal)
+    assert bounded > 10  # the bound did stop some wavefronts short

@@ -29,6 +29,7 @@ __all__ = [
     "first_blocked",
     "inflate_blocked",
     "ray_fall",
+    "ray_unsettled",
     "repair_field",
     "cost_to_go",
     "disc_offsets",
@@ -155,23 +156,38 @@ RATIO_MIN = 1e-4
 
 
 @njit(cache=True, error_model="numpy")
-def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
-                 keys):  # pragma: no cover - numba
+def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, links,
+                 keys, carry_i, carry_k, ncarry, robot, margin, limit):  # pragma: no cover
     """The cost-to-go of ``cost (ny, nx)`` to the cell ``goal`` (a flat index into the padded
     arrays), by repairing the last one (``fresh`` False) or afresh: bit for bit
-    :func:`dijkstra`'s field. Used through :class:`CostToGo`.
+    :func:`dijkstra`'s field, wholly or below a bound (D* Lite's economy, see below). Used
+    through :class:`CostToGo`.
 
     The arrays are flat and padded by one impassable cell on every side (``n = (ny + 2) * (nx
     + 2)``, so that no neighbour needs a bounds check): ``old_pc`` the costs the field ``pd`` and
     the parents ``pp`` (the padded index of the neighbour whose step gave each cell its value,
     -1 for none) were made for; ``pc`` receives ``cost``, and ``pd`` and ``pp`` are repaired in
     place. Scratch space, kept by the caller (allocating it for each call cost more than a
-    small repair): ``marks (2, n)`` uint8, zero (and left zero), ``idx (3, n)`` int64, ``skey
-    (n,)`` float64, ``links (2, q)`` int64 and ``keys (q,)`` float64, the queue's ``q``
-    entries.
-    Returns the cells set again (the work), or -1 (a NaN or negative cost), -2 (costs this
-    cannot repair, see :data:`RATIO_MIN`, or the queue's space ran out: compute with
-    :func:`dijkstra`) or -3 (the goal's passability changed: call again with ``fresh``).
+    small repair): ``marks (2, n)`` uint8, zero (and left zero), ``idx (2, n)`` int64,
+    ``sidx (2 n,)`` int64 and ``skey (2 n,)`` float64 (the wavefront's seeds), ``links (2,
+    q)`` int64 and ``keys (q,)`` float64, the queue's ``q`` entries.
+
+    The bound: the wavefront stops once every cell whose value is below ``limit`` is final
+    (``robot`` < 0) or, with ``robot`` (a padded index), below the robot cell's value plus
+    ``margin``, as D* Lite stops once the start is settled: what lies farther from the goal
+    than the robot and the cells it reads is left for a later call. The cells then waiting in
+    the queue are kept in ``carry_i``/``carry_k`` (cells, keys; ``(n,)`` each, of which
+    ``ncarry`` hold the last call's) and go back into the next call's wavefront. Every cell
+    whose value in ``pd`` lies below the bound returned is final (equal to the full
+    computation's); every other cell's final value is at least the bound, and ``pd`` holds
+    the length of a real path from it (at least its final value). ``limit`` = inf and
+    ``robot`` < 0: the whole field.
+
+    Returns ``(status, ncarry, bound)``: ``status`` the cells set again (the work), or -1 (a
+    NaN or negative cost), -2 (costs this cannot repair, see :data:`RATIO_MIN`, or the
+    queue's space ran out: compute with :func:`dijkstra`) or -3 (the goal's passability
+    changed: call again with ``fresh``); ``ncarry`` the entries now in ``carry_i``/
+    ``carry_k``; ``bound`` the bound (inf: the whole field is final).
 
     The repair: only cells whose step to their parent became dearer (or impassable) lose their
     value, with every cell whose parent chain runs through them (their values may rise); those
@@ -196,7 +212,6 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
     invalid = marks[1]
     seeds = idx[0]
     stack = idx[1]
-    sidx = idx[2]
     e_next = links[0]
     e_cell = links[1]
     cap = keys.shape[0]
@@ -211,7 +226,7 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
             if not v >= 0.0:
                 for s in range(ns):
                     near[seeds[s]] = 0
-                return -1
+                return -1, 0, np.inf
             i = base + c
             pc[i] = v
             if v < np.inf:
@@ -242,7 +257,7 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
     if status != 0:
         for s in range(ns):
             near[seeds[s]] = 0
-        return 0 if status == -4 else status
+        return (0 if status == -4 else status), 0, np.inf
     D = (1, -1, W, -W, W + 1, W - 1, -W + 1, -W - 1)
     sq = _SQRT2 * 0.5
     # 2.-4. The cells whose values may rise lose them; the seeds of the wavefront.
@@ -308,8 +323,14 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
                 skey[m] = best
                 sidx[m] = v
                 m += 1
+        for t in range(ncarry):  # the last call's queue, where it still holds the cell's value
+            v = carry_i[t]
+            if pd[v] == carry_k[t]:
+                skey[m] = carry_k[t]
+                sidx[m] = v
+                m += 1
     if m == 0:
-        return work
+        return work, 0, np.inf
     # 5. The wavefront: a circular bucket queue, buckets lo wide (no step is shorter, so a cell
     # popped from the current bucket pushes its neighbours into later ones); the seeds, sorted,
     # go in as the queue comes within one lap of them.
@@ -328,7 +349,7 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
             if b >= cur + nb - 1:
                 break
             if ne == cap:
-                return -2
+                return -2, 0, np.inf
             e_cell[ne] = sidx[k]
             keys[ne] = skey[k]
             e_next[ne] = head[b % nb]
@@ -341,6 +362,12 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
                 break
             cur = int(math.floor(skey[order[sp]] * inv))
             continue
+        # Every bucket below cur is empty: every value below (cur - 1) * lo is final (a value
+        # in a bucket below cur, with margin for the rounding of its bucket's index).
+        bound = (cur - 1) * lo
+        if bound > (limit if robot < 0 else pd[robot] + margin):
+            return work, _carry(head, e_next, e_cell, keys, order, sidx, skey, sp, m, pd, near,
+                                carry_i, carry_k), bound
         slot = cur % nb
         e = head[slot]
         if e < 0:
@@ -370,7 +397,7 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
                 pd[v] = nd
                 pp[v] = u
                 if ne == cap:
-                    return -2
+                    return -2, 0, np.inf
                 b = int(math.floor(nd * inv)) % nb
                 e_cell[ne] = v
                 keys[ne] = nd
@@ -378,7 +405,37 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, skey, links,
                 head[b] = ne
                 ne += 1
                 live += 1
-    return work
+    return work, 0, np.inf
+
+
+@njit(cache=True)
+def _carry(head, e_next, e_cell, keys, order, sidx, skey, sp, m, pd, mark, carry_i,
+           carry_k):  # pragma: no cover - numba
+    """The entries left in :func:`repair_field`'s queue (its buckets, and the seeds from
+    ``sp`` on) that still hold their cell's value, each cell once (``mark``, zero, is left
+    zero), into ``carry_i``/``carry_k``; returns their count."""
+    nc = 0
+    for b in range(head.shape[0]):
+        e = head[b]
+        while e >= 0:
+            u = e_cell[e]
+            if keys[e] == pd[u] and mark[u] == 0:
+                mark[u] = 1
+                carry_i[nc] = u
+                carry_k[nc] = keys[e]
+                nc += 1
+            e = e_next[e]
+    for t in range(sp, m):
+        k = order[t]
+        u = sidx[k]
+        if skey[k] == pd[u] and mark[u] == 0:
+            mark[u] = 1
+            carry_i[nc] = u
+            carry_k[nc] = skey[k]
+            nc += 1
+    for t in range(nc):
+        mark[carry_i[t]] = 0
+    return nc
 
 
 @njit(cache=True, inline="always")
@@ -448,6 +505,49 @@ def ray_fall(field, fr0, fc0, dirs, step, n):  # pragma: no cover - numba
             best = max(best, f0 - v)
         out[k] = best
     return out
+
+
+@njit(cache=True)
+def _unsettled_at(field, cost, fr, fc, bound, need):  # pragma: no cover - numba
+    """``need`` raised to the largest value :func:`field_at` reads at (fr, fc) that is not
+    sure to be final (at least ``bound``, the cell's ``cost`` finite)."""
+    ny, nx = field.shape
+    r = int(math.floor(fr + 0.5))
+    c = int(math.floor(fc + 0.5))
+    if r < 0 or r >= ny or c < 0 or c >= nx:
+        return need
+    v = field[r, c]
+    if v >= bound and cost[r, c] < np.inf:
+        need = max(need, v)
+    if not v < np.inf:
+        return need
+    r0 = int(math.floor(fr))
+    c0 = int(math.floor(fc))
+    for rr in range(max(r0, 0), min(r0 + 2, ny)):
+        for cc in range(max(c0, 0), min(c0 + 2, nx)):
+            v = field[rr, cc]
+            if v >= bound and cost[rr, cc] < np.inf:
+                need = max(need, v)
+    return need
+
+
+@njit(cache=True)
+def ray_unsettled(field, cost, fr0, fc0, dirs, step, n, bound):  # pragma: no cover - numba
+    """The largest of the values ``ray_fall(field, fr0, fc0, dirs, step, n)`` reads (its
+    points' cells and their bilinear neighbours, up to each ray's stop) that is not sure to
+    be final on a field final below ``bound`` (:class:`CostToGo`): a value at least
+    ``bound`` in a cell of finite ``cost``; inf when one such is inf (the cell may be
+    reachable), -1 when every value read is final. Settling the field to it makes every
+    value ray_fall reads final: the cells read are the same, since only an inf stops a ray."""
+    need = _unsettled_at(field, cost, fr0, fc0, bound, -1.0)
+    for k in range(dirs.shape[0]):
+        dr = math.sin(dirs[k]) * step
+        dc = math.cos(dirs[k]) * step
+        for i in range(1, n + 1):
+            need = _unsettled_at(field, cost, fr0 + i * dr, fc0 + i * dc, bound, need)
+            if not field_at(field, fr0 + i * dr, fc0 + i * dc) < np.inf:
+                break
+    return need
 
 
 @njit(cache=True)
@@ -666,12 +766,13 @@ def _checked(cost: np.ndarray, goal_rc: tuple[int, int]) -> tuple[np.ndarray, in
 @functools.lru_cache(maxsize=1)
 def _scratch(n: int) -> tuple[np.ndarray, ...]:
     """:func:`repair_field`'s scratch space for padded grids of ``n`` cells, shared by every
-    :class:`CostToGo` (a call uses it only while it runs, and leaves the marks zero): about 130
+    :class:`CostToGo` (a call uses it only while it runs, and leaves the marks zero): about 150
     bytes a cell, once per process rather than once per stage of every planner. The queue holds
     ``4 n + 1024`` entries; a wavefront that needs more (none seen: a fresh field pushes about
     1.5 entries a cell) is computed by :func:`dijkstra` instead."""
     q = 4 * n + 1024
-    return (np.zeros((2, n), dtype=np.uint8), np.empty((3, n), dtype=np.int64), np.empty(n),
+    return (np.zeros((2, n), dtype=np.uint8), np.empty((2, n), dtype=np.int64),
+            np.empty(2 * n, dtype=np.int64), np.empty(2 * n),
             np.empty((2, q), dtype=np.int64), np.empty(q))
 
 
@@ -686,6 +787,11 @@ class CostToGo:
     its step. The field returned is the caller's (a copy); the costs are copied too, so the
     caller may change its array afterwards.
 
+    With ``near_rc``, only the values below that cell's own plus ``margin`` are sure to be
+    final (:attr:`exact_below` says where the final values begin to be uncertain): D* Lite's
+    economy, for a robot that reads the field only round itself. :meth:`settle` makes more of
+    the same field final.
+
     Diagnostics: ``full`` (fields computed afresh), ``repairs`` (fields repaired) and
     ``repaired_cells`` (cells set again by the repairs, in all).
     """
@@ -695,13 +801,21 @@ class CostToGo:
         self._spare: np.ndarray | None = None  # the other padded cost buffer
         self._pd: np.ndarray | None = None  # padded field, flat
         self._pp: np.ndarray | None = None  # padded parents, flat
+        self._carry: tuple[np.ndarray, np.ndarray] | None = None  # the queue left, (cells, keys)
+        self._ncarry = 0
         self._key: tuple[int, int, int, int] | None = None  # (ny, nx, goal row, goal col)
+        #: Every value of the last field below this is final, every other cell's final value
+        #: is at least this (inf: the whole field is final).
+        self.exact_below = math.inf
         self.full = 0
         self.repairs = 0
         self.repaired_cells = 0
 
-    def __call__(self, cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:
-        """The cost-to-go field of ``cost (ny, nx)`` to ``goal_rc`` (see :func:`cost_to_go`)."""
+    def __call__(self, cost: np.ndarray, goal_rc: tuple[int, int], *,
+                 near_rc: tuple[int, int] | None = None, margin: float = 0.0) -> np.ndarray:
+        """The cost-to-go field of ``cost (ny, nx)`` to ``goal_rc`` (see :func:`cost_to_go`):
+        the whole of it, or with ``near_rc`` (row, col) final below that cell's value plus
+        ``margin`` (cost units) at least, as :attr:`exact_below` then says."""
         c = np.ascontiguousarray(cost, dtype=np.float64)
         if c.ndim != 2:
             raise ValueError(f"cost: expected a 2-D array (ny, nx), got shape {c.shape}")
@@ -709,6 +823,14 @@ class CostToGo:
         gr, gc = int(goal_rc[0]), int(goal_rc[1])
         if not (0 <= gr < ny and 0 <= gc < nx):
             raise ValueError(f"goal_rc: {goal_rc} lies outside the grid of shape {c.shape}")
+        robot = -1
+        if near_rc is not None:
+            rr, rc = int(near_rc[0]), int(near_rc[1])
+            if not (0 <= rr < ny and 0 <= rc < nx):
+                raise ValueError(f"near_rc: {near_rc} lies outside the grid of shape {c.shape}")
+            if not margin >= 0.0:
+                raise ValueError(f"margin: must be >= 0, got {margin}")
+            robot = (rr + 1) * (nx + 2) + rc + 1
         key = (ny, nx, gr, gc)
         fresh = key != self._key
         if fresh:
@@ -717,24 +839,56 @@ class CostToGo:
             self._spare = np.full(size, np.inf)
             self._pd = np.full(size, np.inf)
             self._pp = np.full(size, -1, dtype=np.int64)
+            self._carry = (np.empty(size, dtype=np.int64), np.empty(size))
             self._key = None  # until a field is made for it
         goal = (gr + 1) * (nx + 2) + gc + 1
-        scratch = _scratch((ny + 2) * (nx + 2))
-        work = repair_field(c, self._pc, self._spare, self._pd, self._pp, goal, fresh,
-                            *scratch)
-        if work == -3:  # the goal's passability changed
+        status = self._repair(c, goal, fresh, robot, float(margin), math.inf)
+        if status == -3:  # the goal's passability changed
             fresh = True
-            work = repair_field(c, self._pc, self._spare, self._pd, self._pp, goal, True,
-                                *scratch)
-        if work < 0:  # NaN or negative costs (the message), or costs only dijkstra takes
+            status = self._repair(c, goal, True, robot, float(margin), math.inf)
+        if status < 0:  # NaN or negative costs (the message), or costs only dijkstra takes
             self._key = None
             self.full += 1
+            self.exact_below = math.inf
             return cost_to_go(c, (gr, gc))
-        self._pc, self._spare = self._spare, self._pc
         self._key = key
         if fresh:
             self.full += 1
         else:
             self.repairs += 1
-            self.repaired_cells += work
+            self.repaired_cells += status
+        return self._field()
+
+    def settle(self, bound: float) -> np.ndarray:
+        """The last call's field with every value below ``bound`` final at least (the whole
+        field for ``inf``); :attr:`exact_below` says how far it is. The values already final
+        do not change."""
+        if self._key is None:
+            raise ValueError("settle: no field to settle (call with costs first)")
+        if bound < self.exact_below:
+            return self._field()
+        ny, nx, gr, gc = self._key
+        # The same costs again (the kept ones, unpadded): nothing changed, nothing to undo.
+        cost = np.ascontiguousarray(self._pc.reshape(ny + 2, nx + 2)[1:-1, 1:-1])
+        status = self._repair(cost, (gr + 1) * (nx + 2) + gc + 1, False, -1, 0.0,
+                              float(bound))
+        if status < 0:  # the queue's space ran out: the whole field afresh, next call too
+            self._key = None
+            self.exact_below = math.inf
+            return cost_to_go(cost, (gr, gc))
+        self.repaired_cells += status
+        return self._field()
+
+    def _repair(self, c: np.ndarray, goal: int, fresh: bool, robot: int, margin: float,
+                limit: float) -> int:
+        scratch = _scratch(self._pd.shape[0])
+        status, self._ncarry, self.exact_below = repair_field(
+            c, self._pc, self._spare, self._pd, self._pp, goal, fresh, *scratch, *self._carry,
+            0 if fresh else self._ncarry, robot, margin, limit)
+        if status >= 0:
+            self._pc, self._spare = self._spare, self._pc
+        return status
+
+    def _field(self) -> np.ndarray:
+        ny, nx = self._key[:2]
         return self._pd.reshape(ny + 2, nx + 2)[1:-1, 1:-1].copy()

@@ -33,6 +33,7 @@ from robosim.control.base import Command, Observation
 from robosim.control.field import (
     field_at,
     ray_fall,
+    ray_unsettled,
 )
 from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
 from robosim.control.planner_memory import CellMemory, clip_cell
@@ -245,6 +246,11 @@ class Planner:
         self._opened_at: tuple[int, int] | None = None  # the robot cell the field depends on
         self._field: np.ndarray | None = None
         self.fields = StageFields()  # each stage's last field, repaired rather than recomputed
+        # The field's stage (its key in fields), its traversal cost, and below which value it
+        # is final (the steering reads only final values, settling the field where needed).
+        self._stage: tuple | None = None
+        self._cost: np.ndarray | None = None
+        self._exact_below = math.inf
         # The decisions the local checks read: the decided obstacle cells the field goes
         # through made unknown (None: there are none).
         self._checks_dec: np.ndarray | None = None
@@ -276,7 +282,28 @@ class Planner:
 
     # -- the field
     def field(self, obs: Observation) -> np.ndarray:
-        """The cost-to-go field (cells) for this observation, ``(ny, nx)``; cached."""
+        """The cost-to-go field (cells) for this observation, ``(ny, nx)``, all of it final;
+        cached."""
+        self._step_field(obs)
+        return self._settled(math.inf)
+
+    def full_field(self) -> np.ndarray | None:
+        """The last step's cost-to-go field, all of it final (None before the first step)."""
+        return None if self._field is None else self._settled(math.inf)
+
+    def _settled(self, bound: float) -> np.ndarray:
+        """The field kept, with every value below ``bound`` (inf: every value) final."""
+        below = self._exact_below
+        if self._stage is not None and not (below > bound or below == math.inf):
+            self._field = self.fields.settle(self._stage, bound)
+            self._exact_below = self.fields.exact_below(self._stage)
+        return self._field
+
+    def _step_field(self, obs: Observation) -> np.ndarray:
+        """The cost-to-go field for this observation, final where the robot's cell's value
+        plus :meth:`_margin` lies at least (``_exact_below`` says how far): D* Lite's
+        economy, the cells farther from the goal than the robot and what it reads left for
+        later; the steering settles it where it reads beyond (:meth:`_steer_down`)."""
         grid = obs.grid
         raw = grid.decisions()
         robot_rc = self._robot_rc = clip_cell(grid, obs.x_m, obs.y_m)
@@ -285,6 +312,10 @@ class Planner:
         dec, plan_dec, soft, flags = mem.step(obs, raw, self._raw, self._plan_dec,
                                               robot_rc=robot_rc)
         f = self._field
+        if f is not None and not f[robot_rc] < self._exact_below:
+            # The robot has moved to a cell whose value is not final yet: the staleness of
+            # the field, and the steering, read it.
+            f = self._settled(f[robot_rc])
         stale = (
             f is None
             or flags & (1 | 2 | 4 | 8)  # decisions, free cells, unconfirmed cells, plan
@@ -301,7 +332,8 @@ class Planner:
             staged = stage_field(dec=dec, plan_dec=plan_dec, robot_rc=robot_rc, goal_rc=goal_rc,
                                  grid=grid, goal_xy=obs.goal_xy,
                                  soft=soft, p=self.p, fields=self.fields,
-                                 plan_is_dec=not flags & 16, checked=dec.dtype == np.int8)
+                                 plan_is_dec=not flags & 16, checked=dec.dtype == np.int8,
+                                 margin=self._margin(grid.cell_size_m))
             self.replans += staged.replans
             self.inflate_used, self.last_resort = staged.inflate_used, staged.last_resort
             self.held_used = staged.held_used
@@ -311,14 +343,26 @@ class Planner:
             self._goal_rc = goal_rc
             self._opened_at = staged.opened_at
             self._field = staged.field
+            self._stage, self._cost = staged.stage, staged.cost
+            self._exact_below = staged.exact_below
         return self._field
+
+    def _margin(self, cell_size_m: float) -> float:
+        """How far above the robot's value (cost units) the field is made final: the cost of
+        a straight path through empty cells in the band out to the cells the steering's rays
+        read (their reach and a cell of interpolation). Only the work depends on it: the
+        steering settles whatever it reads beyond (on the maze and room of
+        ``perf/profile_planner.py``, reads reached past the robot's value plus 20 on 0.2-0.7%
+        of the steps, past plus 10 on 13-29%)."""
+        step, n = self._ray_samples(cell_size_m)
+        return (n * step + 1.0) * (1.0 + self.p.near_cost)
 
     # -- steering
     def __call__(self, obs: Observation) -> Command:
         p = self.p
         grid = obs.grid
         cs = grid.cell_size_m
-        field = self.field(obs)
+        field = self._step_field(obs)
         robot_rc = self._robot_rc  # the field's, of this observation
         gx, gy = obs.goal_xy
         dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
@@ -349,7 +393,8 @@ class Planner:
             fall = self.progress(obs, soft, self._dec == OBSTACLE)
         else:
             self._unreachable_since = None
-            if dist_goal <= 1.5 * cs and clear_line(field, grid, obs.x_m, obs.y_m, gx, gy):
+            if dist_goal <= 1.5 * cs and clear_line(self._settled(math.inf), grid, obs.x_m,
+                                                     obs.y_m, gx, gy):
                 fall = None
             else:
                 best = self._steer_down(obs, grid, field, keep_dir, dist_goal)
@@ -386,7 +431,13 @@ class Planner:
         fall, empty, score, descends, free, blocked, ok = self._bufs
         x0, y0 = float(grid.x_min_m), float(grid.y_min_m)
         x, y = float(obs.x_m), float(obs.y_m)
-        i = _steer(field, (y - y0) / cs - 0.5, (x - x0) / cs - 0.5, step, n,
+        fr0, fc0 = (y - y0) / cs - 0.5, (x - x0) / cs - 0.5
+        if self._exact_below < math.inf:  # the values the rays read, all final
+            need = ray_unsettled(field, self._cost, fr0, fc0, self.dirs, step, n,
+                                 self._exact_below)
+            if need >= 0.0:
+                field = self._settled(need)
+        i = _steer(field, fr0, fc0, step, n,
                    grid.masses[..., E], min(cs / 2.0, 0.2), float(p.lookahead_m),
                    obs.grid.decisions(), x0, y0, float(cs), x, y, float(gx), float(gy),
                    self.dirs, self._cos, self._sin, float(p.w_cost), float(p.w_empty),

@@ -56,12 +56,23 @@ class StageFields:
     def __init__(self) -> None:
         self._by_stage: dict[tuple, CostToGo] = {}
 
-    def __call__(self, stage: tuple, cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:
-        """The cost-to-go of ``cost`` to ``goal_rc`` (:func:`cost_to_go`), for ``stage``."""
+    def __call__(self, stage: tuple, cost: np.ndarray, goal_rc: tuple[int, int], *,
+                 near_rc: tuple[int, int] | None = None, margin: float = 0.0) -> np.ndarray:
+        """The cost-to-go of ``cost`` to ``goal_rc`` (:func:`cost_to_go`), for ``stage``:
+        the whole field, or with ``near_rc`` final below that cell's value plus ``margin``
+        (see :class:`~robosim.control.field.CostToGo`)."""
         field = self._by_stage.get(stage)
         if field is None:
             field = self._by_stage[stage] = CostToGo()
-        return field(cost, goal_rc)
+        return field(cost, goal_rc, near_rc=near_rc, margin=margin)
+
+    def exact_below(self, stage: tuple) -> float:
+        """Below which value ``stage``'s last field is final (inf: all of it)."""
+        return self._by_stage[stage].exact_below
+
+    def settle(self, stage: tuple, bound: float) -> np.ndarray:
+        """``stage``'s last field with every value below ``bound`` final (inf: all)."""
+        return self._by_stage[stage].settle(bound)
 
     @property
     def full(self) -> int:
@@ -87,7 +98,9 @@ class StagedField:
     obstacle growth of its stage (cells); ``last_resort``, whether cells by the robot and the
     goal were opened; ``held_used``, whether it was planned on the held decisions;
     ``opened_at``, the robot cell it depends on (None: none); ``replans``, the fields computed
-    to find it."""
+    to find it; ``cost``, its stage's traversal cost; ``stage``, the key of its stage's field
+    in the :class:`StageFields` (None: none was given); ``exact_below``, below which value the
+    field is final (inf: all of it; see :class:`~robosim.control.field.CostToGo`)."""
 
     field: np.ndarray
     checks_dec: np.ndarray | None
@@ -96,13 +109,16 @@ class StagedField:
     held_used: bool
     opened_at: tuple[int, int] | None
     replans: int
+    cost: np.ndarray
+    stage: tuple | None = None
+    exact_below: float = math.inf
 
 
 def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, int],
             goal_rc: tuple[int, int], grid: EvidenceGrid, goal_xy: tuple[float, float],
             soft: np.ndarray, p: PlannerParams,
             fields: StageFields | None = None, plan_is_dec: bool | None = None,
-            checked: bool = False) -> StagedField:
+            checked: bool = False, margin: float | None = None) -> StagedField:
     """Compute the field on ``plan_dec`` (the decisions with the held and the echo cells as
     obstacles; the band and the unconfirmed cells' cost on every stage) with the full
     obstacle growth (``p.block_m``), then less growth cell by cell down to none,
@@ -113,7 +129,10 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
     whether ``plan_dec`` equals ``dec``, when the caller knows (None: compared here);
     ``checked``: both are C-contiguous int8 decision codes (the grid's own, through
     :meth:`~robosim.control.planner_memory.CellMemory.step`), so the costs are made without
-    checking them again (the checks' numpy calls cost more than the kernel on a small grid)."""
+    checking them again (the checks' numpy calls cost more than the kernel on a small grid).
+    ``margin`` (with ``fields``): the field need be final only below the robot cell's value
+    plus this much (cost units), as :attr:`StagedField.exact_below` then says (None: all of
+    it); whether the robot's cell reaches the goal is decided all the same."""
     band = inflate_cells_for(p.inflate_m, grid.cell_size_m)
     full = min(band, block_cells_for(p.block_m, grid.cell_size_m))
     stages = [(plan_dec, k, False) for k in range(full, -1, -1)]
@@ -144,10 +163,14 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
                 open_cells(cost, base, np.ones_like(obstacle), rc, near)
                 opened = True
             robot_dependent |= opened and rc == robot_rc
+        stage = (k, stage_dec is plan_dec, last_resort)
         if fields is None:
             field = cost_to_go(cost, goal_rc)
         else:
-            field = fields((k, stage_dec is plan_dec, last_resort), cost, goal_rc)
+            # Bounded by the robot's value: where the robot cannot reach the goal, the
+            # wavefront runs to its end, so that is decided as in the whole field.
+            field = fields(stage, cost, goal_rc, near_rc=None if margin is None else robot_rc,
+                           margin=0.0 if margin is None else margin)
         replans += 1
         if field[robot_rc] < math.inf:
             break
@@ -157,7 +180,9 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
     return StagedField(field=field, checks_dec=checks_dec if through else None,
                        inflate_used=k, last_resort=last_resort,
                        held_used=stage_dec is plan_dec,
-                       opened_at=robot_rc if robot_dependent else None, replans=replans)
+                       opened_at=robot_rc if robot_dependent else None, replans=replans,
+                       cost=cost, stage=None if fields is None else stage,
+                       exact_below=math.inf if fields is None else fields.exact_below(stage))
 
 
 @njit(cache=True)
