@@ -63,7 +63,6 @@ KERNELS = [
     (field_mod, "_traversal_cost"),
     (field_mod, "repair_field"),
     (planner_mod, "_steer"),
-    (planner_mod, "ray_unsettled"),
     (planner_mod.steering, "_echo_ahead"),
 ]
 KERNELS_LABEL = "  the planner's compiled kernels, in all"

@@ -198,7 +198,9 @@ def test_every_field_of_a_planner_run_equals_the_field_computed_afresh(
 def test_the_rays_read_final_values_once_settled_to_what_ray_unsettled_asks(seed: int) -> None:
     """On a field bounded near a cell, after changes: settled to ``ray_unsettled``'s answer
     (none when it says -1), every value the planner's rays read is the fresh field's, bit for
-    bit: ``ray_fall`` and ``field_at`` at the robot give the same numbers."""
+    bit: ``ray_fall`` and ``field_at`` at the robot give the same numbers. The fused
+    ``ray_fall_bounded`` gives ray_fall's falls and ray_unsettled's answer, which is -1 once
+    settled."""
     rng = np.random.default_rng(300 + seed)
     shape = tuple(int(v) for v in rng.integers(8, 40, 2))
     goal = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
@@ -214,9 +216,15 @@ def test_the_rays_read_final_values_once_settled_to_what_ray_unsettled_asks(seed
         fr0, fc0 = near[0] + rng.uniform(-0.5, 0.5), near[1] + rng.uniform(-0.5, 0.5)
         step, n = float(rng.uniform(0.3, 1.0)), int(rng.integers(1, 12))
         need = F.ray_unsettled(got, cost, fr0, fc0, dirs, step, n, field.exact_below)
+        fused = np.empty(len(dirs))
+        assert F.ray_fall_bounded(got, cost, fr0, fc0, dirs, step, n, field.exact_below,
+                                  fused) == need
+        assert bits(fused) == bits(F.ray_fall(got, fr0, fc0, dirs, step, n))
         if need >= 0.0:
             asked += 1
             got = field.settle(need)
+        assert F.ray_fall_bounded(got, cost, fr0, fc0, dirs, step, n, field.exact_below,
+                                  fused) == -1.0
         assert bits(F.ray_fall(got, fr0, fc0, dirs, step, n)) == bits(
             F.ray_fall(fresh, fr0, fc0, dirs, step, n))
         assert bits(F.field_at(got, fr0, fc0)) == bits(F.field_at(fresh, fr0, fc0))

@@ -362,7 +362,8 @@ def _checked_steering(monkeypatch, seen: list) -> None:
         got_free = self._bufs[4].copy()
         self._blocked_since, self.squeezed = state
         p = self.p
-        fall = self.progress(obs, field)
+        # The field as the fused call left it: settled as far as its rays read.
+        fall = self.progress(obs, self._field)
         empty = self._empty_ahead(obs)
         score = p.w_cost * fall + p.w_empty * empty + p.w_heading * np.cos(self.dirs - keep_dir)
         check = min(p.lookahead_m, max(obs.grid.cell_size_m, pl.CHECK_M))

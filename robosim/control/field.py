@@ -29,6 +29,7 @@ __all__ = [
     "first_blocked",
     "inflate_blocked",
     "ray_fall",
+    "ray_fall_bounded",
     "ray_unsettled",
     "repair_field",
     "cost_to_go",
@@ -323,12 +324,13 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
                 skey[m] = best
                 sidx[m] = v
                 m += 1
-        for t in range(ncarry):  # the last call's queue, where it still holds the cell's value
-            v = carry_i[t]
-            if pd[v] == carry_k[t]:
-                skey[m] = carry_k[t]
-                sidx[m] = v
-                m += 1
+    m1 = m  # the new seeds, unsorted; then the last call's queue, sorted (see _carry)
+    for t in range(ncarry):  # where it still holds the cell's value
+        v = carry_i[t]
+        if pd[v] == carry_k[t]:
+            skey[m] = carry_k[t]
+            sidx[m] = v
+            m += 1
     if m == 0:
         return work, 0, np.inf
     # 5. The wavefront: a circular bucket queue, buckets lo wide (no step is shorter, so a cell
@@ -339,7 +341,7 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
     head = np.full(nb, -1, dtype=np.int64)
     ne = 0
     live = 0
-    order = np.argsort(skey[:m])
+    order = _merged_order(skey, m1, m)
     sp = 0
     cur = int(math.floor(skey[order[0]] * inv))
     while True:
@@ -366,8 +368,8 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
         # in a bucket below cur, with margin for the rounding of its bucket's index).
         bound = (cur - 1) * lo
         if bound > (limit if robot < 0 else pd[robot] + margin):
-            return work, _carry(head, e_next, e_cell, keys, order, sidx, skey, sp, m, pd, near,
-                                carry_i, carry_k), bound
+            return work, _carry(head, cur, e_next, e_cell, keys, order, sidx, skey, sp, m, pd,
+                                near, carry_i, carry_k), bound
         slot = cur % nb
         e = head[slot]
         if e < 0:
@@ -409,14 +411,18 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
 
 
 @njit(cache=True)
-def _carry(head, e_next, e_cell, keys, order, sidx, skey, sp, m, pd, mark, carry_i,
+def _carry(head, cur, e_next, e_cell, keys, order, sidx, skey, sp, m, pd, mark, carry_i,
            carry_k):  # pragma: no cover - numba
     """The entries left in :func:`repair_field`'s queue (its buckets, and the seeds from
     ``sp`` on) that still hold their cell's value, each cell once (``mark``, zero, is left
-    zero), into ``carry_i``/``carry_k``; returns their count."""
+    zero), into ``carry_i``/``carry_k``, sorted by key; returns their count. The buckets are
+    walked from the current one, so the entries come out sorted but within a bucket, and
+    the sort that follows has little to do (sorting the next call's seeds afresh cost a
+    fifth of a repair)."""
     nc = 0
-    for b in range(head.shape[0]):
-        e = head[b]
+    nb = head.shape[0]
+    for j in range(nb):
+        e = head[(cur + j) % nb]
         while e >= 0:
             u = e_cell[e]
             if keys[e] == pd[u] and mark[u] == 0:
@@ -435,7 +441,45 @@ def _carry(head, e_next, e_cell, keys, order, sidx, skey, sp, m, pd, mark, carry
             nc += 1
     for t in range(nc):
         mark[carry_i[t]] = 0
+    for t in range(1, nc):  # insertion sort: nearly sorted already
+        k = carry_k[t]
+        u = carry_i[t]
+        j = t - 1
+        while j >= 0 and carry_k[j] > k:
+            carry_k[j + 1] = carry_k[j]
+            carry_i[j + 1] = carry_i[j]
+            j -= 1
+        carry_k[j + 1] = k
+        carry_i[j + 1] = u
     return nc
+
+
+@njit(cache=True)
+def _merged_order(skey, m1, m):  # pragma: no cover - numba
+    """The indices of ``skey[:m]`` in ascending order (ties: any), where ``skey[m1:m]`` is
+    sorted already: the first part sorted, then the two merged."""
+    first = np.argsort(skey[:m1])
+    order = np.empty(m, dtype=np.int64)
+    a = 0
+    b = m1
+    t = 0
+    while a < m1 and b < m:
+        if skey[first[a]] <= skey[b]:
+            order[t] = first[a]
+            a += 1
+        else:
+            order[t] = b
+            b += 1
+        t += 1
+    while a < m1:
+        order[t] = first[a]
+        a += 1
+        t += 1
+    while b < m:
+        order[t] = b
+        b += 1
+        t += 1
+    return order
 
 
 @njit(cache=True, inline="always")
@@ -537,8 +581,12 @@ def ray_unsettled(field, cost, fr0, fc0, dirs, step, n, bound):  # pragma: no co
     points' cells and their bilinear neighbours, up to each ray's stop) that is not sure to
     be final on a field final below ``bound`` (:class:`CostToGo`): a value at least
     ``bound`` in a cell of finite ``cost``; inf when one such is inf (the cell may be
-    reachable), -1 when every value read is final. Settling the field to it makes every
-    value ray_fall reads final: the cells read are the same, since only an inf stops a ray."""
+    reachable), -1 when every value read is final (always for ``bound`` = inf). Settling the
+    field to it makes every value ray_fall reads final: the cells read are the same, since
+    only an inf stops a ray. The reference for :func:`ray_fall_bounded`, which the planner
+    calls."""
+    if not bound < np.inf:  # the whole field is final
+        return -1.0
     need = _unsettled_at(field, cost, fr0, fc0, bound, -1.0)
     for k in range(dirs.shape[0]):
         dr = math.sin(dirs[k]) * step
@@ -547,6 +595,67 @@ def ray_unsettled(field, cost, fr0, fc0, dirs, step, n, bound):  # pragma: no co
             need = _unsettled_at(field, cost, fr0 + i * dr, fc0 + i * dc, bound, need)
             if not field_at(field, fr0 + i * dr, fc0 + i * dc) < np.inf:
                 break
+    return need
+
+
+@njit(cache=True, inline="always")
+def _field_at_need(field, cost, fr, fc, bound, need):  # pragma: no cover - numba
+    """:func:`field_at` at (fr, fc), and ``need`` raised as :func:`_unsettled_at` raises it,
+    in one reading of the cells: ``(value, need)``."""
+    ny, nx = field.shape
+    r = int(math.floor(fr + 0.5))
+    c = int(math.floor(fc + 0.5))
+    if r < 0 or r >= ny or c < 0 or c >= nx:
+        return np.inf, need
+    v = field[r, c]
+    if v >= bound and cost[r, c] < np.inf:
+        need = max(need, v)
+    if not v < np.inf:
+        return np.inf, need
+    own = v
+    r0 = int(math.floor(fr))
+    c0 = int(math.floor(fc))
+    tr = fr - r0
+    tc = fc - c0
+    num = 0.0
+    den = 0.0
+    for dr in range(2):
+        wr = tr if dr == 1 else 1.0 - tr
+        rr = r0 + dr
+        if rr < 0 or rr >= ny:
+            continue
+        for dc in range(2):
+            wc = tc if dc == 1 else 1.0 - tc
+            cc = c0 + dc
+            if cc < 0 or cc >= nx:
+                continue
+            v = field[rr, cc]
+            if v >= bound and cost[rr, cc] < np.inf:
+                need = max(need, v)
+            if v < np.inf:
+                num += wr * wc * v
+                den += wr * wc
+    return (num / den if den > 1e-12 else own), need
+
+
+@njit(cache=True)
+def ray_fall_bounded(field, cost, fr0, fc0, dirs, step, n, bound, out):  # pragma: no cover
+    """:func:`ray_fall` into ``out`` and :func:`ray_unsettled`'s answer, returned, in one walk
+    of the rays (the check costs a comparison a cell read, where a walk of its own cost as
+    much as ray_fall). When the answer is not -1, ``out`` holds the falls of a field not yet
+    final there: settle it to the answer and call again."""
+    lim = bound if bound < np.inf else np.nan  # the whole field final: no value is >= NaN
+    f0, need = _field_at_need(field, cost, fr0, fc0, lim, -1.0)
+    for k in range(dirs.shape[0]):
+        dr = math.sin(dirs[k]) * step
+        dc = math.cos(dirs[k]) * step
+        best = -np.inf
+        for i in range(1, n + 1):
+            v, need = _field_at_need(field, cost, fr0 + i * dr, fc0 + i * dc, lim, need)
+            if not v < np.inf:
+                break
+            best = max(best, f0 - v)
+        out[k] = best
     return need
 
 

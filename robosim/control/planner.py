@@ -33,7 +33,7 @@ from robosim.control.base import Command, Observation
 from robosim.control.field import (
     field_at,
     ray_fall,
-    ray_unsettled,
+    ray_fall_bounded,
 )
 from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
 from robosim.control.planner_memory import CellMemory, clip_cell
@@ -115,12 +115,16 @@ def _normalise(fall, length):  # pragma: no cover - numba
 
 
 @njit(cache=True)
-def _steer(field, fr0, fc0, ray_step, ray_n, masses_e, empty_step, lookahead_m, checks, x0, y0,
-           cs, x, y, gx, gy, dirs, c, s, w_cost, w_empty, w_heading, keep_dir, check_m,
-           free_step, lateral, pts, half_w, reach, need1, need2, fall, empty, score, descends,
-           free, blocked, ok):  # pragma: no cover - numba
+def _steer(field, cost, bound, fr0, fc0, ray_step, ray_n, masses_e, empty_step, lookahead_m,
+           checks, x0, y0, cs, x, y, gx, gy, dirs, c, s, w_cost, w_empty, w_heading, keep_dir,
+           check_m, free_step, lateral, pts, half_w, reach, need1, need2, fall, empty, score,
+           descends, free, blocked, ok):  # pragma: no cover - numba
     """The planner's steering down a reachable field in one compiled call: the calls
     :meth:`Planner.__call__` made one by one, with their arguments, in their order.
+    Returns ``(index, need)``: ``need`` -1, or, when the rays read values of ``field`` not
+    yet final (it is final below ``bound``, ``cost`` its traversal cost; see
+    :func:`~robosim.control.field.ray_fall_bounded`), the bound to settle it to before
+    calling again (the index then -2).
     :meth:`Planner.progress` (``fall``: ``ray_fall``, then ``_normalise`` by the length it
     can fall), :meth:`Planner._empty_ahead` (``empty``: ``_mean_along`` of ``masses_e``),
     :func:`_score` (``score``, ``descends``), and :meth:`Planner._allowed` at the clearance
@@ -130,7 +134,9 @@ def _steer(field, fr0, fc0, ray_step, ray_n, masses_e, empty_step, lookahead_m, 
     cost a few microseconds, the Python of the five calls (numpy's cosines of the directions
     three times a step, its small arrays, the observation's attributes) cost three times as
     much."""
-    fall[:] = ray_fall(field, fr0, fc0, dirs, ray_step, ray_n)
+    need = ray_fall_bounded(field, cost, fr0, fc0, dirs, ray_step, ray_n, bound, fall)
+    if need >= 0.0:
+        return -2, need
     f0 = field_at(field, fr0, fc0)
     # Near the goal the field cannot fall by a whole look-ahead: normalise by what it can.
     length = max(min(ray_n * ray_step, f0), 0.5)
@@ -141,7 +147,7 @@ def _steer(field, fr0, fc0, ray_step, ray_n, masses_e, empty_step, lookahead_m, 
     blocked[:] = False
     if pts.shape[0]:
         _echo_within(x, y, pts, c, s, half_w, reach, blocked)
-    return _pick(blocked, blocked, False, free, score, need1, need2, ok)
+    return _pick(blocked, blocked, False, free, score, need1, need2, ok), -1.0
 
 
 class _GridView:
@@ -432,20 +438,21 @@ class Planner:
         x0, y0 = float(grid.x_min_m), float(grid.y_min_m)
         x, y = float(obs.x_m), float(obs.y_m)
         fr0, fc0 = (y - y0) / cs - 0.5, (x - x0) / cs - 0.5
-        if self._exact_below < math.inf:  # the values the rays read, all final
-            need = ray_unsettled(field, self._cost, fr0, fc0, self.dirs, step, n,
-                                 self._exact_below)
-            if need >= 0.0:
-                field = self._settled(need)
-        i = _steer(field, fr0, fc0, step, n,
-                   grid.masses[..., E], min(cs / 2.0, 0.2), float(p.lookahead_m),
-                   obs.grid.decisions(), x0, y0, float(cs), x, y, float(gx), float(gy),
-                   self.dirs, self._cos, self._sin, float(p.w_cost), float(p.w_empty),
-                   float(p.w_heading), float(keep_dir), float(check), min(cs / 2.0, 0.1),
-                   _lateral(0.0, float(cs)), steering._points(obs), float(half_w),
-                   float(pioneer.FRONT_M + p.clearance_m + 0.1), min(check, dist_goal) - 1e-9,
-                   min(check / 2.0, dist_goal) - 1e-9, fall, empty, score, descends, free,
-                   blocked, ok)
+        args = (fr0, fc0, step, n,
+                grid.masses[..., E], min(cs / 2.0, 0.2), float(p.lookahead_m),
+                obs.grid.decisions(), x0, y0, float(cs), x, y, float(gx), float(gy),
+                self.dirs, self._cos, self._sin, float(p.w_cost), float(p.w_empty),
+                float(p.w_heading), float(keep_dir), float(check), min(cs / 2.0, 0.1),
+                _lateral(0.0, float(cs)), steering._points(obs), float(half_w),
+                float(pioneer.FRONT_M + p.clearance_m + 0.1), min(check, dist_goal) - 1e-9,
+                min(check / 2.0, dist_goal) - 1e-9, fall, empty, score, descends, free,
+                blocked, ok)
+        # The rays must read final values only: where they read past what is, the field is
+        # settled that far and read again (a few steps in a hundred, see _margin).
+        i, need = _steer(field, self._cost, float(self._exact_below), *args)
+        while i == -2:
+            field = self._settled(need)
+            i, need = _steer(field, self._cost, float(self._exact_below), *args)
         self.squeezed = False
         return self._squeeze_or(obs, score, descends, None if i < 0 else (i, ok), free, check,
                                 dist_goal)
