@@ -8,7 +8,7 @@ and leaves for later.
 Each part is timed by a wrapper (``time.process_time`` before and after; the wrappers cost about
 a microsecond a call, so the parts add up to a little more than the step). The parts nest:
 ``Planner._step_field`` holds ``stage_field`` and the memory's updates, ``stage_field`` holds
-``traversal_cost`` and the field's repair (``CostToGo``); the steering holds the settling of
+the traversal cost and the field's repair (``CostToGo``); the steering holds the settling of
 the field where its rays read past the values made final. The planner's compiled kernels are
 timed as one more part (each call's cost included): the whole step less the planner's Python,
 the planner's time less theirs, bounds what removing Python alone could gain. The last lines
@@ -47,7 +47,7 @@ PARTS = [
     (planner_mod.Planner, "__call__", "  the planner"),
     (planner_mod.Planner, "_step_field", "    Planner._step_field"),
     (planner_mod, "stage_field", "      stage_field"),
-    (planner_field, "traversal_cost_unchecked", "        traversal_cost"),
+    (planner_field.StageFields, "cost", "        traversal cost (kept, updated)"),
     (field_mod.CostToGo, "__call__", "        the field's repair (CostToGo)"),
     (planner_memory.CellMemory, "step", "      memory: CellMemory.step"),
     (planner_mod.Planner, "_steer_down", "    steering: progress, empty ahead, choice"),
@@ -60,6 +60,8 @@ KERNELS = [
     (planner_memory, "_memory_step"),
     (planner_memory, "readings_ok"),
     (planner_field, "_through"),
+    (field_mod, "_changed_cells"),
+    (field_mod, "_traversal_cost_at"),
     (field_mod, "_traversal_cost"),
     (field_mod, "repair_field"),
     (planner_mod, "_steer"),

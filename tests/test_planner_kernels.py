@@ -304,6 +304,48 @@ def test_traversal_cost_equals_the_numpy_twin() -> None:
         assert traversal_cost(dec.astype(np.int64), **kw).tobytes() == got.tobytes()
 
 
+def test_a_kept_traversal_cost_equals_the_numpy_twin_after_every_change() -> None:
+    """TraversalCost, updated only round the cells that changed, over random sequences of
+    changes (a disc of cells re-drawn, scattered cells, the soft marks, now and then the
+    parameters): the numpy twin's costs every call, bit for bit, and a read-only array."""
+    from robosim.control.field import TraversalCost
+
+    codes = np.array([EMPTY, OBSTACLE, UNKNOWN], dtype=np.int8)
+    rng = np.random.default_rng(2)
+    updated = 0
+    for _ in range(30):
+        ny, nx = (int(v) for v in rng.integers(1, 40, 2))
+        dec = rng.choice(codes, size=(ny, nx), p=rng.dirichlet([1.0, 1.0, 1.0]))
+        soft = rng.random((ny, nx)) < 0.3
+        kept = TraversalCost()
+        kw: dict = {}
+        for step in range(20):
+            if step == 0 or rng.random() < 0.1:
+                kw = dict(inflate_cells=int(rng.integers(0, 4)),
+                          unknown_cost=float(rng.uniform(1, 4)),
+                          band_cells=int(rng.integers(0, 4)),
+                          band_cost=float(rng.choice([0.0, 3.0])))
+                if rng.random() < 0.6:
+                    kw.update(soft_cost=float(rng.choice([20.0, math.inf])))
+            dec = dec.copy()
+            r0, c0 = int(rng.integers(0, ny)), int(rng.integers(0, nx))
+            rad = float(rng.uniform(0.0, 4.0))
+            rr, cc = np.mgrid[:ny, :nx]
+            disc = (rr - r0) ** 2 + (cc - c0) ** 2 <= rad ** 2
+            if rng.random() < 0.7:
+                dec[disc] = rng.choice(codes, size=int(disc.sum()))
+            if rng.random() < 0.3:
+                dec.flat[rng.integers(0, ny * nx, 3)] = rng.choice(codes, 3)
+            if rng.random() < 0.3:
+                soft = soft ^ (rng.random((ny, nx)) < 0.05)
+            args = dict(kw, soft=soft) if "soft_cost" in kw else kw
+            got = kept(dec, **args)
+            assert got.tobytes() == ref_traversal_cost(dec, **args).tobytes(), step
+            assert not got.flags.writeable
+            updated += step > 0
+    assert updated > 500
+
+
 def test_planner_scoring_kernels_equal_the_numpy_twins() -> None:
     """The planner's per-direction score, descent, normalisation and choice kernels against
     the numpy code they replaced (planner.py before), bit for bit."""

@@ -35,6 +35,7 @@ __all__ = [
     "cost_to_go",
     "disc_offsets",
     "inflate_cells_for",
+    "TraversalCost",
     "traversal_cost",
     "traversal_cost_unchecked",
 ]
@@ -839,6 +840,130 @@ def _traversal_cost(dec, unknown_cost, grow, band_offsets, use_band, band_cost, 
             if blocked[r, c]:
                 v = np.inf
             out[r, c] = v
+
+
+@njit(cache=True)
+def _changed_cells(dec, last, soft, last_soft, use_soft, out):  # pragma: no cover - numba
+    """The cells (flat indices, into ``out``) where ``dec`` differs from ``last`` or (if
+    ``use_soft``) ``soft`` from ``last_soft``; returns their count. ``last`` and
+    ``last_soft`` are brought up to date."""
+    ny, nx = dec.shape
+    n = 0
+    for r in range(ny):
+        # A row's test first, branch-free (most rows have no change): 7 us a 128 x 128 grid
+        # against 19 testing each cell.
+        acc = 0
+        for c in range(nx):
+            acc |= dec[r, c] ^ last[r, c]
+        if use_soft:
+            for c in range(nx):
+                acc |= np.uint8(soft[r, c]) ^ np.uint8(last_soft[r, c])
+        if acc == 0:
+            continue
+        for c in range(nx):
+            if dec[r, c] != last[r, c] or (use_soft and soft[r, c] != last_soft[r, c]):
+                last[r, c] = dec[r, c]
+                if use_soft:
+                    last_soft[r, c] = soft[r, c]
+                out[n] = r * nx + c
+                n += 1
+    return n
+
+
+@njit(cache=True)
+def _traversal_cost_at(dec, unknown_cost, grow, band_offsets, use_band, band_cost, soft,
+                       use_soft, soft_cost, out, cells, ncells, reach,
+                       mark):  # pragma: no cover - numba
+    """:func:`_traversal_cost` into ``out`` for the cells within ``reach`` (rows and
+    columns) of the first ``ncells`` of ``cells`` (flat indices), the rest of ``out`` left
+    alone: the same values, since a cell's cost depends only on its own decision and the
+    obstacle cells within the discs (symmetric: what stamps a cell from an obstacle is an
+    obstacle found from the cell). ``mark`` (``(ny, nx)`` bool, False) is left False."""
+    ny, nx = dec.shape
+    for t in range(ncells):
+        r0 = cells[t] // nx
+        c0 = cells[t] % nx
+        for r in range(max(r0 - reach, 0), min(r0 + reach + 1, ny)):
+            for c in range(max(c0 - reach, 0), min(c0 + reach + 1, nx)):
+                if mark[r, c]:
+                    continue
+                mark[r, c] = True
+                banded = False
+                if use_band:
+                    for k in range(band_offsets.shape[0]):
+                        rr = r + band_offsets[k, 0]
+                        cc = c + band_offsets[k, 1]
+                        if 0 <= rr < ny and 0 <= cc < nx and dec[rr, cc] == OBSTACLE:
+                            banded = True
+                            break
+                blocked = False
+                for k in range(grow.shape[0]):
+                    rr = r + grow[k, 0]
+                    cc = c + grow[k, 1]
+                    if (0 <= rr < ny and 0 <= cc < nx and dec[rr, cc] == OBSTACLE
+                            and not (use_soft and soft[rr, cc])):
+                        blocked = True
+                        break
+                d = dec[r, c]
+                v = unknown_cost if d == UNKNOWN else 1.0
+                if banded:
+                    v = v + band_cost
+                if use_soft and d == OBSTACLE and soft[r, c]:
+                    v = soft_cost
+                if blocked:
+                    v = np.inf
+                out[r, c] = v
+    for t in range(ncells):
+        r0 = cells[t] // nx
+        c0 = cells[t] % nx
+        for r in range(max(r0 - reach, 0), min(r0 + reach + 1, ny)):
+            for c in range(max(c0 - reach, 0), min(c0 + reach + 1, nx)):
+                mark[r, c] = False
+
+
+class TraversalCost:
+    """:func:`traversal_cost_unchecked` kept from call to call: each call recomputes the cost
+    only round the cells whose decision or ``soft`` mark changed since the last (within the
+    discs' reach of each), bit for bit the whole computation's values. For the planner, whose
+    decisions change each step in a few cells where the sonars saw (about ten a step on a
+    maze, scattered along the beams), while the whole grid's cost took a tenth of its step.
+    The array returned is read-only and this object's own: it holds until the next call."""
+
+    def __init__(self) -> None:
+        self._key: tuple | None = None
+        self._dec = self._soft = self._cost = self._cells = self._mark = None
+
+    def __call__(self, decisions: np.ndarray, *, inflate_cells: int, unknown_cost: float,
+                 band_cells: int = 0, band_cost: float = 0.0, soft: np.ndarray | None = None,
+                 soft_cost: float = math.inf) -> np.ndarray:
+        """The cost of ``decisions`` (C-contiguous int8 codes), as
+        :func:`traversal_cost_unchecked` gives it (the same arguments, checked already)."""
+        band = band_cells if band_cells > 0 and band_cost > 0.0 else 0
+        key = (decisions.shape, inflate_cells, float(unknown_cost), band, float(band_cost),
+               soft is None, float(soft_cost))
+        use_soft = soft is not None
+        sf = _NO_SOFT if soft is None else np.ascontiguousarray(soft, dtype=np.bool_)
+        if key != self._key:
+            self._key = key
+            self._dec = decisions.copy()
+            self._soft = sf.copy()
+            self._cells = np.empty(decisions.size, dtype=np.int64)
+            self._mark = np.zeros(decisions.shape, dtype=np.bool_)
+            self._cost = traversal_cost_unchecked(
+                decisions, inflate_cells=inflate_cells, unknown_cost=unknown_cost,
+                band_cells=band, band_cost=band_cost, soft=soft, soft_cost=soft_cost)
+            self._cost.setflags(write=False)
+            return self._cost
+        n = _changed_cells(decisions, self._dec, sf, self._soft, use_soft, self._cells)
+        if n:
+            cost = self._cost
+            cost.setflags(write=True)
+            _traversal_cost_at(decisions, float(unknown_cost), _disc_offsets(inflate_cells),
+                               _disc_offsets(band), band > 0, float(band_cost), sf, use_soft,
+                               float(soft_cost), cost, self._cells, n,
+                               max(inflate_cells, band), self._mark)
+            cost.setflags(write=False)
+        return self._cost
 
 
 def cost_to_go(cost: np.ndarray, goal_rc: tuple[int, int]) -> np.ndarray:

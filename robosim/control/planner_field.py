@@ -13,6 +13,7 @@ from robosim._jit import njit
 from robosim.control.base import Observation
 from robosim.control.field import (
     CostToGo,
+    TraversalCost,
     _disc_offsets,
     block_cells_for,
     cost_to_go,
@@ -55,6 +56,17 @@ class StageFields:
 
     def __init__(self) -> None:
         self._by_stage: dict[tuple, CostToGo] = {}
+        self._costs: dict[tuple, TraversalCost] = {}
+
+    def cost(self, stage: tuple, decisions: np.ndarray, **params) -> np.ndarray:
+        """``stage``'s traversal cost of ``decisions`` (C-contiguous int8 codes), updated
+        from its last (:class:`~robosim.control.field.TraversalCost`: read-only, held until
+        the stage's next cost); ``params`` as :func:`~robosim.control.field.traversal_cost`
+        takes them."""
+        costs = self._costs.get(stage)
+        if costs is None:
+            costs = self._costs[stage] = TraversalCost()
+        return costs(decisions, **params)
 
     def __call__(self, stage: tuple, cost: np.ndarray, goal_rc: tuple[int, int], *,
                  near_rc: tuple[int, int] | None = None, margin: float = 0.0) -> np.ndarray:
@@ -142,9 +154,13 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
     replans = 0
     cost_of = traversal_cost_unchecked if checked else traversal_cost
     for stage_dec, k, last_resort in stages:
-        cost = cost_of(stage_dec, inflate_cells=k, unknown_cost=p.unknown_cost,
-                       band_cells=band, band_cost=p.near_cost, soft=soft,
-                       soft_cost=p.unconfirmed_cost)
+        stage = (k, stage_dec is plan_dec, last_resort)
+        params = dict(inflate_cells=k, unknown_cost=p.unknown_cost, band_cells=band,
+                      band_cost=p.near_cost, soft=soft, soft_cost=p.unconfirmed_cost)
+        if fields is not None and checked:  # updated where the decisions changed
+            cost = fields.cost(stage, stage_dec, **params)
+        else:
+            cost = cost_of(stage_dec, **params)
         robot_dependent = False
         # Made only when a cell is opened (most steps open none): whole-grid arrays.
         base = obstacle = None
@@ -152,6 +168,7 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
             opened = False
             blocked_rc = not cost[rc] < math.inf
             if (blocked_rc or last_resort) and base is None:
+                cost = cost.copy()  # opened for this step only (the kept one is read-only)
                 obstacle = stage_dec == OBSTACLE
                 # The cost of an opened cell: its own, or an unknown cell's for an obstacle cell.
                 base = np.where(stage_dec == EMPTY, 1.0, p.unknown_cost)
@@ -163,7 +180,6 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
                 open_cells(cost, base, np.ones_like(obstacle), rc, near)
                 opened = True
             robot_dependent |= opened and rc == robot_rc
-        stage = (k, stage_dec is plan_dec, last_resort)
         if fields is None:
             field = cost_to_go(cost, goal_rc)
         else:
