@@ -346,10 +346,14 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
     sp = 0
     cur = int(math.floor(skey[order[0]] * inv))
     while True:
+        # Where the wavefront stops (see below): the robot's value only falls while it runs.
+        target = limit if robot < 0 else pd[robot] + margin
         while sp < m:  # the seeds within one lap of the current bucket
             k = order[sp]
             b = int(math.floor(skey[k] * inv))
-            if b >= cur + nb - 1:
+            # Not those the wavefront stops before (most of the last call's queue): they
+            # stay in order for the next call, not put in and taken out of the buckets.
+            if b >= cur + nb - 1 or (b - 1) * lo > target:
                 break
             if ne == cap:
                 return -2, 0, np.inf
@@ -364,11 +368,12 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
             if sp == m:
                 break
             cur = int(math.floor(skey[order[sp]] * inv))
-            continue
+            if (cur - 1) * lo <= target:
+                continue
         # Every bucket below cur is empty: every value below (cur - 1) * lo is final (a value
         # in a bucket below cur, with margin for the rounding of its bucket's index).
         bound = (cur - 1) * lo
-        if bound > (limit if robot < 0 else pd[robot] + margin):
+        if bound > target:
             return work, _carry(head, cur, e_next, e_cell, keys, order, sidx, skey, sp, m, pd,
                                 near, carry_i, carry_k), bound
         slot = cur % nb
