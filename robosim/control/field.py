@@ -178,8 +178,9 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
     (``robot`` < 0) or, with ``robot`` (a padded index), below the robot cell's value plus
     ``margin``, as D* Lite stops once the start is settled: what lies farther from the goal
     than the robot and the cells it reads is left for a later call. The cells then waiting in
-    the queue are kept in ``carry_i``/``carry_k`` (cells, keys; ``(n,)`` each, of which
-    ``ncarry`` hold the last call's) and go back into the next call's wavefront. Every cell
+    the queue are kept in ``carry_i``/``carry_k`` (cells and keys sorted by key, ``(n,)``
+    each, of which ``ncarry`` hold the last call's) and go back into the next call's
+    wavefront. Every cell
     whose value in ``pd`` lies below the bound returned is final (equal to the full
     computation's); every other cell's final value is at least the bound, and ``pd`` holds
     the length of a real path from it (at least its final value). ``limit`` = inf and
