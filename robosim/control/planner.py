@@ -357,9 +357,9 @@ class Planner:
         """How far above the robot's value (cost units) the field is made final: the cost of
         a straight path through empty cells in the band out to the cells the steering's rays
         read (their reach and a cell of interpolation). Only the work depends on it: the
-        steering settles whatever it reads beyond (on the maze and room of
-        ``perf/profile_planner.py``, reads reached past the robot's value plus 20 on 0.2-0.7%
-        of the steps, past plus 10 on 13-29%)."""
+        steering settles whatever it reads beyond (with this margin, 24 at 0.2 m cells, on
+        0.7% of the steps in the room of ``perf/profile_planner.py`` and 1.5% in its maze;
+        with 10, reads went past it on 13-29% of the steps)."""
         step, n = self._ray_samples(cell_size_m)
         return (n * step + 1.0) * (1.0 + self.p.near_cost)
 
@@ -448,7 +448,7 @@ class Planner:
                 min(check / 2.0, dist_goal) - 1e-9, fall, empty, score, descends, free,
                 blocked, ok)
         # The rays must read final values only: where they read past what is, the field is
-        # settled that far and read again (a few steps in a hundred, see _margin).
+        # settled that far and read again (one or two steps in a hundred, see _margin).
         i, need = _steer(field, self._cost, float(self._exact_below), *args)
         while i == -2:
             field = self._settled(need)

@@ -110,9 +110,10 @@ class StagedField:
     obstacle growth of its stage (cells); ``last_resort``, whether cells by the robot and the
     goal were opened; ``held_used``, whether it was planned on the held decisions;
     ``opened_at``, the robot cell it depends on (None: none); ``replans``, the fields computed
-    to find it; ``cost``, its stage's traversal cost; ``stage``, the key of its stage's field
-    in the :class:`StageFields` (None: none was given); ``exact_below``, below which value the
-    field is final (inf: all of it; see :class:`~robosim.control.field.CostToGo`)."""
+    to find it; ``cost``, its stage's traversal cost (read-only, held until that stage's next
+    cost); ``stage``, the key of its stage's field in the :class:`StageFields` (None: none was
+    given); ``exact_below``, below which value the field is final (inf: all of it; see
+    :class:`~robosim.control.field.CostToGo`)."""
 
     field: np.ndarray
     checks_dec: np.ndarray | None
