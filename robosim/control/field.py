@@ -505,16 +505,21 @@ def _padded_step(pc, u, d, W, sq):  # pragma: no cover - numba
     return sq * (cu + cv)
 
 
-@njit(cache=True)
-def field_at(field, fr, fc):  # pragma: no cover - numba
-    """The field at fractional cell coordinates (row, col; cell centres at integers): ``inf`` when
-    the point's own cell is ``inf`` or outside the grid, else the bilinear interpolation over the
-    finite ones of the four nearest cell centres (weights renormalised)."""
+@njit(cache=True, inline="always")
+def _field_at_need(field, cost, fr, fc, bound, need):  # pragma: no cover - numba
+    """:func:`field_at` at (fr, fc), and ``need`` raised as :func:`_unsettled_at` raises it,
+    in one reading of the cells: ``(value, need)``."""
     ny, nx = field.shape
     r = int(math.floor(fr + 0.5))
     c = int(math.floor(fc + 0.5))
-    if r < 0 or r >= ny or c < 0 or c >= nx or not field[r, c] < np.inf:
-        return np.inf
+    if r < 0 or r >= ny or c < 0 or c >= nx:
+        return np.inf, need
+    v = field[r, c]
+    if v >= bound and cost[r, c] < np.inf:
+        need = max(need, v)
+    if not v < np.inf:
+        return np.inf, need
+    own = v
     r0 = int(math.floor(fr))
     c0 = int(math.floor(fc))
     tr = fr - r0
@@ -532,10 +537,21 @@ def field_at(field, fr, fc):  # pragma: no cover - numba
             if cc < 0 or cc >= nx:
                 continue
             v = field[rr, cc]
+            if v >= bound and cost[rr, cc] < np.inf:
+                need = max(need, v)
             if v < np.inf:
                 num += wr * wc * v
                 den += wr * wc
-    return num / den if den > 1e-12 else field[r, c]
+    return (num / den if den > 1e-12 else own), need
+
+
+@njit(cache=True)
+def field_at(field, fr, fc):  # pragma: no cover - numba
+    """The field at fractional cell coordinates (row, col; cell centres at integers): ``inf`` when
+    the point's own cell is ``inf`` or outside the grid, else the bilinear interpolation over the
+    finite ones of the four nearest cell centres (weights renormalised)."""
+    # No bound to check: no value is >= NaN, and the cost (the field here) is never read.
+    return _field_at_need(field, field, fr, fc, np.nan, -1.0)[0]
 
 
 @njit(cache=True)
@@ -603,46 +619,6 @@ def ray_unsettled(field, cost, fr0, fc0, dirs, step, n, bound):  # pragma: no co
             if not field_at(field, fr0 + i * dr, fc0 + i * dc) < np.inf:
                 break
     return need
-
-
-@njit(cache=True, inline="always")
-def _field_at_need(field, cost, fr, fc, bound, need):  # pragma: no cover - numba
-    """:func:`field_at` at (fr, fc), and ``need`` raised as :func:`_unsettled_at` raises it,
-    in one reading of the cells: ``(value, need)``."""
-    ny, nx = field.shape
-    r = int(math.floor(fr + 0.5))
-    c = int(math.floor(fc + 0.5))
-    if r < 0 or r >= ny or c < 0 or c >= nx:
-        return np.inf, need
-    v = field[r, c]
-    if v >= bound and cost[r, c] < np.inf:
-        need = max(need, v)
-    if not v < np.inf:
-        return np.inf, need
-    own = v
-    r0 = int(math.floor(fr))
-    c0 = int(math.floor(fc))
-    tr = fr - r0
-    tc = fc - c0
-    num = 0.0
-    den = 0.0
-    for dr in range(2):
-        wr = tr if dr == 1 else 1.0 - tr
-        rr = r0 + dr
-        if rr < 0 or rr >= ny:
-            continue
-        for dc in range(2):
-            wc = tc if dc == 1 else 1.0 - tc
-            cc = c0 + dc
-            if cc < 0 or cc >= nx:
-                continue
-            v = field[rr, cc]
-            if v >= bound and cost[rr, cc] < np.inf:
-                need = max(need, v)
-            if v < np.inf:
-                num += wr * wc * v
-                den += wr * wc
-    return (num / den if den > 1e-12 else own), need
 
 
 @njit(cache=True)
