@@ -129,6 +129,23 @@ def test_bad_costs_are_refused_as_cost_to_go_refuses_them() -> None:
     assert bits(field(np.ones((4, 4)), (0, 0))) == bits(cost_to_go(np.ones((4, 4)), (0, 0)))
 
 
+def test_a_bounded_field_refuses_bad_arguments_and_settles_only_what_it_has() -> None:
+    field = CostToGo()
+    with pytest.raises(ValueError, match="no field to settle"):
+        field.settle(10.0)
+    with pytest.raises(ValueError, match="near_rc.*outside"):
+        field(np.ones((4, 4)), (0, 0), near_rc=(0, 4), margin=1.0)
+    with pytest.raises(ValueError, match="margin: must be >= 0"):
+        field(np.ones((4, 4)), (0, 0), near_rc=(0, 1), margin=-1.0)
+    # A 1 x 40 corridor, the goal at one end: bounded near it, the far end is left for later.
+    cost = np.ones((1, 40))
+    got = field(cost, (0, 0), near_rc=(0, 1), margin=2.0)
+    fresh = cost_to_go(cost, (0, 0))
+    assert 3.0 <= field.exact_below < 39.0
+    assert bits(got[got < field.exact_below]) == bits(fresh[got < field.exact_below])
+    assert bits(field.settle(np.inf)) == bits(fresh) and field.exact_below == np.inf
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_repairs_on_the_planners_own_costs(seed: int) -> None:
     """Decisions that change round a moving point, made into costs as the planner makes them
