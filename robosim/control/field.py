@@ -907,8 +907,9 @@ class TraversalCost:
     """:func:`traversal_cost_unchecked` kept from call to call: each call recomputes the cost
     only round the cells whose decision or ``soft`` mark changed since the last (within the
     discs' reach of each), bit for bit the whole computation's values. For the planner, whose
-    decisions change each step in a few cells where the sonars saw (about ten a step on a
-    maze, scattered along the beams), while the whole grid's cost took a tenth of its step.
+    decisions and soft marks change each step in a few cells where the sonars saw (40-60 a
+    step on ``perf/profile_planner.py``'s maze and room, scattered along the beams), while the
+    whole grid's cost took a tenth of its step on the maze.
     The array returned is read-only and this object's own: it holds until the next call."""
 
     def __init__(self) -> None:
