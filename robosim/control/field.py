@@ -417,6 +417,18 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
     return work, 0, np.inf
 
 
+@njit(cache=True, inline="always")
+def _keep(u, key, pd, mark, carry_i, carry_k, nc):  # pragma: no cover - numba
+    """:func:`_carry`'s entry ``(u, key)`` appended at ``nc`` if it still holds the cell's
+    value and the cell is not kept already (``mark``); the new count."""
+    if key == pd[u] and mark[u] == 0:
+        mark[u] = 1
+        carry_i[nc] = u
+        carry_k[nc] = key
+        nc += 1
+    return nc
+
+
 @njit(cache=True)
 def _carry(head, cur, e_next, e_cell, keys, order, sidx, skey, sp, m, pd, mark, carry_i,
            carry_k):  # pragma: no cover - numba
@@ -431,21 +443,11 @@ def _carry(head, cur, e_next, e_cell, keys, order, sidx, skey, sp, m, pd, mark, 
     for j in range(nb):
         e = head[(cur + j) % nb]
         while e >= 0:
-            u = e_cell[e]
-            if keys[e] == pd[u] and mark[u] == 0:
-                mark[u] = 1
-                carry_i[nc] = u
-                carry_k[nc] = keys[e]
-                nc += 1
+            nc = _keep(e_cell[e], keys[e], pd, mark, carry_i, carry_k, nc)
             e = e_next[e]
     for t in range(sp, m):
         k = order[t]
-        u = sidx[k]
-        if skey[k] == pd[u] and mark[u] == 0:
-            mark[u] = 1
-            carry_i[nc] = u
-            carry_k[nc] = skey[k]
-            nc += 1
+        nc = _keep(sidx[k], skey[k], pd, mark, carry_i, carry_k, nc)
     for t in range(nc):
         mark[carry_i[t]] = 0
     for t in range(1, nc):  # insertion sort: nearly sorted already
