@@ -29,6 +29,21 @@ def random_cost(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:
     return rng.choice(COSTS, size=shape, p=p)
 
 
+def random_cell(rng: np.random.Generator, shape: tuple[int, ...]) -> tuple[int, int]:
+    return int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1]))
+
+
+def random_problem(rng: np.random.Generator, lo: int, hi: int
+                   ) -> tuple[tuple[int, ...], tuple[int, int], np.ndarray]:
+    """A grid of ``lo``..``hi - 1`` cells a side, a goal in it and random costs, the goal's
+    passable."""
+    shape = tuple(int(v) for v in rng.integers(lo, hi, 2))
+    goal = random_cell(rng, shape)
+    cost = random_cost(rng, shape)
+    cost[goal] = 1.0
+    return shape, goal, cost
+
+
 def change(rng: np.random.Generator, cost: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
     """One step's change: a disc round a random point re-drawn (what a ring of sonars does),
     scattered cells, a wall drawn or erased, the goal's own cost, or nothing."""
@@ -64,17 +79,14 @@ def test_a_field_computed_afresh_is_dijkstras() -> None:
     for _ in range(200):
         shape = tuple(int(v) for v in rng.integers(1, 30, 2))
         cost = random_cost(rng, shape)
-        goal = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
+        goal = random_cell(rng, shape)
         assert bits(CostToGo()(cost, goal)) == bits(dijkstra(cost, *goal))
 
 
 @pytest.mark.parametrize("seed", range(8))
 def test_a_repaired_field_equals_the_field_computed_afresh(seed: int) -> None:
     rng = np.random.default_rng(seed)
-    shape = tuple(int(v) for v in rng.integers(2, 45, 2))
-    goal = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
-    cost = random_cost(rng, shape)
-    cost[goal] = 1.0
+    shape, goal, cost = random_problem(rng, 2, 45)
     field = CostToGo()
     for _ in range(60):
         got = field(cost, goal)
@@ -219,15 +231,12 @@ def test_the_rays_read_final_values_once_settled_to_what_ray_unsettled_asks(seed
     ``ray_fall_bounded`` gives ray_fall's falls and ray_unsettled's answer, which is -1 once
     settled."""
     rng = np.random.default_rng(300 + seed)
-    shape = tuple(int(v) for v in rng.integers(8, 40, 2))
-    goal = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
-    cost = random_cost(rng, shape)
-    cost[goal] = 1.0
+    shape, goal, cost = random_problem(rng, 8, 40)
     field = CostToGo()
     dirs = np.linspace(-np.pi, np.pi, 16, endpoint=False)
     asked = 0
     for _ in range(60):
-        near = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
+        near = random_cell(rng, shape)
         got = field(cost, goal, near_rc=near, margin=float(rng.uniform(0.0, 4.0)))
         fresh = cost_to_go(cost, goal)
         fr0, fc0 = near[0] + rng.uniform(-0.5, 0.5), near[1] + rng.uniform(-0.5, 0.5)
@@ -306,14 +315,11 @@ def test_a_field_bounded_near_a_cell_is_final_below_its_bound(seed: int) -> None
     held at least the fresh one; settling to a bound makes every value below it final, to inf
     the whole field."""
     rng = np.random.default_rng(200 + seed)
-    shape = tuple(int(v) for v in rng.integers(2, 45, 2))
-    goal = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
-    cost = random_cost(rng, shape)
-    cost[goal] = 1.0
+    shape, goal, cost = random_problem(rng, 2, 45)
     field = CostToGo()
     bounded = 0
     for _ in range(60):
-        near = (int(rng.integers(0, shape[0])), int(rng.integers(0, shape[1])))
+        near = random_cell(rng, shape)
         got = field(cost, goal, near_rc=near, margin=float(rng.uniform(0.0, 20.0)))
         fresh = cost_to_go(cost, goal)
         for _ in range(2):
