@@ -58,7 +58,6 @@ def probe_plain(x):
 # Prints where robosim came from, each probe's value and its dispatcher's cache statistics.
 SCRIPT = """\
 import json
-import pytest
 
 import robosim
 from robosim import _probe_b
