@@ -300,7 +300,7 @@ class Planner:
     def _settled(self, bound: float) -> np.ndarray:
         """The field kept, with every value below ``bound`` (inf: every value) final."""
         below = self._exact_below
-        if self._stage is not None and not (below > bound or below == math.inf):
+        if self._stage is not None and below < math.inf and below <= bound:
             self._field = self.fields.settle(self._stage, bound)
             self._exact_below = self.fields.exact_below(self._stage)
         return self._field

@@ -495,11 +495,9 @@ class CellMemory:
         """For :func:`_confirm_arcs`: the angles across the beams and the range offsets along
         them (:func:`_arc_samples`) for this step's echoes (``ranges``, m, inf: none); empty
         when there is no echo."""
-        top = -math.inf  # the longest echo; Python floats: no numpy calls
-        for v in ranges.tolist():
-            if v < math.inf and v > top:
-                top = v
-        if top == -math.inf:
+        # The longest echo; Python floats: no numpy calls.
+        top = max((v for v in ranges.tolist() if v < math.inf), default=None)
+        if top is None:
             return np.zeros(0), np.zeros(0)
         model = getattr(grid, "model", None)
         div = float(getattr(model, "divergence_rad", math.radians(pioneer.SONAR_DIVERGENCE_DEG)))
