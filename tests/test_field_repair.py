@@ -338,3 +338,47 @@ def test_a_field_bounded_near_a_cell_is_final_below_its_bound(seed: int) -> None
                 assert bits(got) == bits(fresh)
         cost = change(rng, cost, goal)
     assert bounded > 10  # the bound did stop some wavefronts short
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_field_told_the_changed_cells_equals_the_field_computed_afresh(seed: int) -> None:
+    """Given the cells whose costs changed (with some unchanged ones, in any order, now and
+    then none, or after a call that compared every cell), bounded near a cell or not and
+    settled: the same field as computed afresh below its bound, and the whole of it once
+    settled."""
+    rng = np.random.default_rng(300 + seed)
+    shape, goal, cost = random_problem(rng, 2, 45)
+    field = CostToGo()
+    listed = 0
+    for _ in range(60):
+        new = change(rng, cost, goal)
+        cells = np.flatnonzero(new != cost)  # (inf equals inf)
+        extra = rng.integers(0, new.size, int(rng.integers(0, 5)))
+        changed = rng.permutation(np.concatenate([cells, extra])).astype(np.int64)
+        cost = new
+        told = None if rng.random() < 0.15 else changed
+        listed += told is not None
+        near = random_cell(rng, shape) if rng.random() < 0.5 else None
+        got = field(cost, goal, near_rc=near, margin=float(rng.uniform(0.0, 20.0)),
+                    changed=told)
+        fresh = cost_to_go(cost, goal)
+        final = got < field.exact_below
+        assert bits(got[final]) == bits(fresh[final])
+        if rng.random() < 0.3:
+            assert bits(field.settle(np.inf)) == bits(fresh)
+    assert listed > 40 and field.repairs > 30
+
+
+def test_a_changed_cell_left_out_is_a_different_field_and_a_bad_one_is_refused() -> None:
+    """The list is trusted: a changed cell left out of it is not seen (this is what the
+    test above would catch), and an index outside the grid is refused, naming the list."""
+    cost = np.ones((12, 12))
+    field = CostToGo()
+    field(cost, (0, 0))
+    wall = cost.copy()
+    wall[6, :] = np.inf
+    half = np.arange(6 * 12, 6 * 12 + 6, dtype=np.int64)  # half the wall's cells
+    assert bits(field(wall, (0, 0), changed=half)) != bits(cost_to_go(wall, (0, 0)))
+    with pytest.raises(ValueError, match="changed"):
+        field(cost, (0, 0), changed=np.array([cost.size], dtype=np.int64))
+    assert bits(field(wall, (0, 0))) == bits(cost_to_go(wall, (0, 0)))  # afresh after it

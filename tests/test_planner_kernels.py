@@ -307,12 +307,13 @@ def test_traversal_cost_equals_the_numpy_twin() -> None:
 def test_a_kept_traversal_cost_equals_the_numpy_twin_after_every_change() -> None:
     """TraversalCost, updated only round the cells that changed, over random sequences of
     changes (a disc of cells re-drawn, scattered cells, the soft marks, now and then the
-    parameters): the numpy twin's costs every call, bit for bit, and a read-only array."""
+    parameters): the numpy twin's costs every call, bit for bit, a read-only array, and
+    ``changed`` the cells whose cost the call changed."""
     from robosim.control.field import TraversalCost
 
     codes = np.array([EMPTY, OBSTACLE, UNKNOWN], dtype=np.int8)
     rng = np.random.default_rng(2)
-    updated = 0
+    updated = listed = 0
     for _ in range(30):
         ny, nx = (int(v) for v in rng.integers(1, 40, 2))
         dec = rng.choice(codes, size=(ny, nx), p=rng.dirichlet([1.0, 1.0, 1.0]))
@@ -339,11 +340,15 @@ def test_a_kept_traversal_cost_equals_the_numpy_twin_after_every_change() -> Non
             if rng.random() < 0.3:
                 soft = soft ^ (rng.random((ny, nx)) < 0.05)
             args = dict(kw, soft=soft) if "soft_cost" in kw else kw
+            before = None if kept.kept is None else kept.kept.copy()
             got = kept(dec, **args)
             assert got.tobytes() == ref_traversal_cost(dec, **args).tobytes(), step
             assert not got.flags.writeable
+            if kept.changed is not None:  # exactly the cells whose cost changed, each once
+                assert sorted(kept.changed) == list(np.flatnonzero(got != before)), step
+                listed += 1
             updated += step > 0
-    assert updated > 500
+    assert updated > 500 and listed > 400
 
 
 def test_planner_scoring_kernels_equal_the_numpy_twins() -> None:

@@ -159,7 +159,8 @@ RATIO_MIN = 1e-4
 
 @njit(cache=True, error_model="numpy")
 def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, links,
-                 keys, carry_i, carry_k, ncarry, robot, margin, limit):  # pragma: no cover
+                 keys, carry_i, carry_k, ncarry, robot, margin, limit, changed, nchanged,
+                 span):  # pragma: no cover
     """The cost-to-go of ``cost (ny, nx)`` to the cell ``goal`` (a flat index into the padded
     arrays), by repairing the last one (``fresh`` False) or afresh: bit for bit
     :func:`dijkstra`'s field, wholly or below a bound (D* Lite's economy, see below). Used
@@ -186,11 +187,23 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
     the length of a real path from it (at least its final value). ``limit`` = inf and
     ``robot`` < 0: the whole field.
 
+    The changed costs: with ``nchanged`` < 0 (and always with ``fresh``) every cell's cost is
+    compared with ``old_pc``'s and copied into ``pc``, and ``span`` receives the least and the
+    greatest finite cost. Otherwise ``pc`` must equal ``old_pc``, and only the cells
+    ``changed[:nchanged]`` (flat indices into ``cost``; every cell whose cost may differ
+    from ``old_pc``'s, a cell more is harmless) are compared and copied, both into ``pc``
+    and, once the repair is done, into ``old_pc`` (so that the two are equal again); the
+    costs' range is then ``span`` (bounds the caller kept: at most the least finite cost,
+    at least the greatest), widened by the changed cells' and returned in it. Why: on the maze
+    of ``perf/profile_planner.py`` the pass over every cell to find the few dozen the sonars
+    changed was 15-30% of a repair.
+
     Returns ``(status, ncarry, bound)``: ``status`` the cells set again (the work), or -1 (a
     NaN or negative cost), -2 (costs this cannot repair, see :data:`RATIO_MIN`, or the
-    queue's space ran out: compute with :func:`dijkstra`) or -3 (the goal's passability
-    changed: call again with ``fresh``); ``ncarry`` the entries now in ``carry_i``/
-    ``carry_k``; ``bound`` the bound (inf: the whole field is final).
+    queue's space ran out: compute with :func:`dijkstra`), -3 (the goal's passability
+    changed: call again with ``fresh``) or -5 (a changed cell outside the grid); ``ncarry``
+    the entries now in ``carry_i``/``carry_k``; ``bound`` the bound (inf: the whole field is
+    final).
 
     The repair: only cells whose step to their parent became dearer (or impassable) lose their
     value, with every cell whose parent chain runs through them (their values may rise); those
@@ -206,6 +219,34 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
     the wavefront: it is a bucket queue (Dial's, buckets as wide as the cheapest step), two to
     three times faster than a binary heap, with the same result. ``tests/test_field_repair.py``
     checks it against :func:`dijkstra` on random sequences of changes."""
+    status, nc, bound = _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx,
+                                     skey, links, keys, carry_i, carry_k, ncarry, robot,
+                                     margin, limit, changed, nchanged, span)
+    if status >= 0 and nchanged >= 0 and not fresh:
+        W = cost.shape[1] + 2
+        for t in range(nchanged):
+            i = (changed[t] // cost.shape[1] + 1) * W + 1 + changed[t] % cost.shape[1]
+            old_pc[i] = pc[i]
+    return status, nc, bound
+
+
+@njit(cache=True, inline="always")
+def _near(near, seeds, ns, i, W):  # pragma: no cover - numba
+    """The padded cell ``i``'s 3 x 3 block marked ``near`` and appended to ``seeds`` (those
+    not marked already); the new count."""
+    for j in (i - W - 1, i - W, i - W + 1, i - 1, i, i + 1, i + W - 1, i + W, i + W + 1):
+        if near[j] == 0:
+            near[j] = 1
+            seeds[ns] = j
+            ns += 1
+    return ns
+
+
+@njit(cache=True, error_model="numpy")
+def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, links, keys,
+                 carry_i, carry_k, ncarry, robot, margin, limit, changed, nchanged,
+                 span):  # pragma: no cover - numba
+    """:func:`repair_field` but for the copy of the changed costs into ``old_pc``."""
     ny, nx = cost.shape
     W = nx + 2
     n = (ny + 2) * W
@@ -220,28 +261,51 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
     cap = keys.shape[0]
     # 1. The new costs in; their range; the cells within one step of a changed cost ("near").
     ns = 0
-    lo = np.inf
-    hi = 0.0
-    for r in range(ny):
-        base = (r + 1) * W + 1
-        for c in range(nx):
+    listed = nchanged >= 0 and not fresh
+    if listed:
+        lo = span[0]
+        hi = span[1]
+        for t in range(nchanged):
+            if not 0 <= changed[t] < ny * nx:
+                for s in range(ns):
+                    near[seeds[s]] = 0
+                return -5, 0, np.inf
+            r = changed[t] // nx
+            c = changed[t] % nx
             v = cost[r, c]
             if not v >= 0.0:
                 for s in range(ns):
                     near[seeds[s]] = 0
                 return -1, 0, np.inf
-            i = base + c
+            i = (r + 1) * W + 1 + c
             pc[i] = v
             if v < np.inf:
                 lo = min(lo, v)
                 hi = max(hi, v)
-            if fresh or v == old_pc[i]:
+            if v == old_pc[i]:
                 continue
-            for j in (i - W - 1, i - W, i - W + 1, i - 1, i, i + 1, i + W - 1, i + W, i + W + 1):
-                if near[j] == 0:
-                    near[j] = 1
-                    seeds[ns] = j
-                    ns += 1
+            ns = _near(near, seeds, ns, i, W)
+    else:
+        lo = np.inf
+        hi = 0.0
+        for r in range(ny):
+            base = (r + 1) * W + 1
+            for c in range(nx):
+                v = cost[r, c]
+                if not v >= 0.0:
+                    for s in range(ns):
+                        near[seeds[s]] = 0
+                    return -1, 0, np.inf
+                i = base + c
+                pc[i] = v
+                if v < np.inf:
+                    lo = min(lo, v)
+                    hi = max(hi, v)
+                if fresh or v == old_pc[i]:
+                    continue
+                ns = _near(near, seeds, ns, i, W)
+    span[0] = lo
+    span[1] = hi
     status = 0
     if not (pc[goal] < np.inf):
         if fresh:
@@ -856,14 +920,16 @@ def _changed_cells(dec, last, soft, last_soft, use_soft, out):  # pragma: no cov
 
 @njit(cache=True)
 def _traversal_cost_at(dec, unknown_cost, grow, band_offsets, use_band, band_cost, soft,
-                       use_soft, soft_cost, out, cells, ncells, reach,
-                       mark):  # pragma: no cover - numba
+                       use_soft, soft_cost, out, cells, ncells, reach, mark,
+                       changed):  # pragma: no cover - numba
     """:func:`_traversal_cost` into ``out`` for the cells within ``reach`` (rows and
     columns) of the first ``ncells`` of ``cells`` (flat indices), the rest of ``out`` left
     alone: the same values, since a cell's cost depends only on its own decision and the
     obstacle cells within the discs (symmetric: what stamps a cell from an obstacle is an
-    obstacle found from the cell). ``mark`` (``(ny, nx)`` bool, False) is left False."""
+    obstacle found from the cell). ``mark`` (``(ny, nx)`` bool, False) is left False.
+    Returns how many cells' costs changed, their flat indices put in ``changed``."""
     ny, nx = dec.shape
+    nch = 0
     for t in range(ncells):
         r0 = cells[t] // nx
         c0 = cells[t] % nx
@@ -896,13 +962,17 @@ def _traversal_cost_at(dec, unknown_cost, grow, band_offsets, use_band, band_cos
                     v = soft_cost
                 if blocked:
                     v = np.inf
-                out[r, c] = v
+                if out[r, c] != v:
+                    changed[nch] = r * nx + c
+                    nch += 1
+                    out[r, c] = v
     for t in range(ncells):
         r0 = cells[t] // nx
         c0 = cells[t] % nx
         for r in range(max(r0 - reach, 0), min(r0 + reach + 1, ny)):
             for c in range(max(c0 - reach, 0), min(c0 + reach + 1, nx)):
                 mark[r, c] = False
+    return nch
 
 
 class TraversalCost:
@@ -912,11 +982,18 @@ class TraversalCost:
     decisions and soft marks change each step in a few cells where the sonars saw (40-60 a
     step on ``perf/profile_planner.py``'s maze and room, scattered along the beams), while the
     whole grid's cost took a tenth of its step on the maze.
-    The array returned is read-only and this object's own: it holds until the next call."""
+    The array returned is read-only and this object's own: it holds until the next call.
+
+    ``changed``: the flat indices of the cells whose cost the last call changed (None when
+    it made the whole array afresh), ``calls`` the calls so far: a :class:`CostToGo` given
+    each call's array in turn can be given these instead of comparing every cell."""
 
     def __init__(self) -> None:
         self._key: tuple | None = None
         self._dec = self._soft = self._cost = self._cells = self._mark = None
+        self._changed = np.zeros(0, dtype=np.int64)
+        self.changed: np.ndarray | None = None
+        self.calls = 0
 
     def __call__(self, decisions: np.ndarray, *, inflate_cells: int, unknown_cost: float,
                  band_cells: int = 0, band_cost: float = 0.0, soft: np.ndarray | None = None,
@@ -928,26 +1005,36 @@ class TraversalCost:
                soft is None, float(soft_cost))
         use_soft = soft is not None
         sf = _NO_SOFT if soft is None else np.ascontiguousarray(soft, dtype=np.bool_)
+        self.calls += 1
         if key != self._key:
             self._key = key
             self._dec = decisions.copy()
             self._soft = sf.copy()
             self._cells = np.empty(decisions.size, dtype=np.int64)
+            self._changed = np.empty(decisions.size, dtype=np.int64)
             self._mark = np.zeros(decisions.shape, dtype=np.bool_)
             self._cost = traversal_cost_unchecked(
                 decisions, inflate_cells=inflate_cells, unknown_cost=unknown_cost,
                 band_cells=band, band_cost=band_cost, soft=soft, soft_cost=soft_cost)
             self._cost.setflags(write=False)
+            self.changed = None
             return self._cost
         n = _changed_cells(decisions, self._dec, sf, self._soft, use_soft, self._cells)
+        nch = 0
         if n:
             cost = self._cost
             cost.setflags(write=True)
-            _traversal_cost_at(decisions, float(unknown_cost), _disc_offsets(inflate_cells),
-                               _disc_offsets(band), band > 0, float(band_cost), sf, use_soft,
-                               float(soft_cost), cost, self._cells, n,
-                               max(inflate_cells, band), self._mark)
+            nch = _traversal_cost_at(decisions, float(unknown_cost), _disc_offsets(inflate_cells),
+                                     _disc_offsets(band), band > 0, float(band_cost), sf,
+                                     use_soft, float(soft_cost), cost, self._cells, n,
+                                     max(inflate_cells, band), self._mark, self._changed)
             cost.setflags(write=False)
+        self.changed = self._changed[:nch]
+        return self._cost
+
+    @property
+    def kept(self) -> np.ndarray | None:
+        """The last call's array (None before the first call)."""
         return self._cost
 
 
@@ -1023,6 +1110,11 @@ class CostToGo:
         self._carry: tuple[np.ndarray, np.ndarray] | None = None  # the queue left, (cells, keys)
         self._ncarry = 0
         self._key: tuple[int, int, int, int] | None = None  # (ny, nx, goal row, goal col)
+        # Bounds on the kept costs' finite range (least, greatest), and whether the spare
+        # buffer equals the kept costs (a repair given the changed cells then needs it so).
+        self._span = np.array([np.inf, 0.0])
+        self._synced = False
+        self._no_change = np.zeros(0, dtype=np.int64)
         #: Every value of the last field below this is final, every other cell's final value
         #: is at least this (inf: the whole field is final).
         self.exact_below = math.inf
@@ -1031,10 +1123,14 @@ class CostToGo:
         self.repaired_cells = 0
 
     def __call__(self, cost: np.ndarray, goal_rc: tuple[int, int], *,
-                 near_rc: tuple[int, int] | None = None, margin: float = 0.0) -> np.ndarray:
+                 near_rc: tuple[int, int] | None = None, margin: float = 0.0,
+                 changed: np.ndarray | None = None) -> np.ndarray:
         """The cost-to-go field of ``cost (ny, nx)`` to ``goal_rc`` (see :func:`cost_to_go`):
         the whole of it, or with ``near_rc`` (row, col) final below that cell's value plus
-        ``margin`` (cost units) at least, as :attr:`exact_below` then says."""
+        ``margin`` (cost units) at least, as :attr:`exact_below` then says. ``changed``: the
+        flat indices (int64, into ``cost``) of every cell whose cost may differ from the last
+        call's (more are harmless; the caller vouches for it), so that only those are compared
+        (None: every cell is)."""
         c = np.ascontiguousarray(cost, dtype=np.float64)
         if c.ndim != 2:
             raise ValueError(f"cost: expected a 2-D array (ny, nx), got shape {c.shape}")
@@ -1042,6 +1138,8 @@ class CostToGo:
         gr, gc = int(goal_rc[0]), int(goal_rc[1])
         if not (0 <= gr < ny and 0 <= gc < nx):
             raise ValueError(f"goal_rc: {goal_rc} lies outside the grid of shape {c.shape}")
+        if changed is not None:
+            changed = np.ascontiguousarray(changed, dtype=np.int64).reshape(-1)
         robot = -1
         if near_rc is not None:
             rr, rc = int(near_rc[0]), int(near_rc[1])
@@ -1061,10 +1159,13 @@ class CostToGo:
             self._carry = (np.empty(size, dtype=np.int64), np.empty(size))
             self._key = None  # until a field is made for it
         goal = (gr + 1) * (nx + 2) + gc + 1
-        status = self._repair(c, goal, fresh, robot, float(margin), math.inf)
+        status = self._repair(c, goal, fresh, robot, float(margin), math.inf, changed)
         if status == -3:  # the goal's passability changed
             fresh = True
-            status = self._repair(c, goal, True, robot, float(margin), math.inf)
+            status = self._repair(c, goal, True, robot, float(margin), math.inf, None)
+        if status == -5:
+            self._key = None
+            raise ValueError(f"changed: cell indices must lie in 0..{ny * nx - 1}")
         if status < 0:  # NaN or negative costs (the message), or costs only dijkstra takes
             self._key = None
             self.full += 1
@@ -1090,7 +1191,7 @@ class CostToGo:
         # The same costs again (the kept ones, unpadded): nothing changed, nothing to undo.
         cost = np.ascontiguousarray(self._pc.reshape(ny + 2, nx + 2)[1:-1, 1:-1])
         status = self._repair(cost, (gr + 1) * (nx + 2) + gc + 1, False, -1, 0.0,
-                              float(bound))
+                              float(bound), self._no_change)
         if status < 0:  # the queue's space ran out: the whole field afresh, next call too
             self._key = None
             self.exact_below = math.inf
@@ -1099,13 +1200,21 @@ class CostToGo:
         return self._field()
 
     def _repair(self, c: np.ndarray, goal: int, fresh: bool, robot: int, margin: float,
-                limit: float) -> int:
+                limit: float, changed: np.ndarray | None) -> int:
         scratch = _scratch(self._pd.shape[0])
+        listed = changed is not None and not fresh
+        if listed and not self._synced:  # the spare buffer made the kept costs again
+            self._spare[:] = self._pc
         status, self._ncarry, self.exact_below = repair_field(
             c, self._pc, self._spare, self._pd, self._pp, goal, fresh, *scratch, *self._carry,
-            0 if fresh else self._ncarry, robot, margin, limit)
+            0 if fresh else self._ncarry, robot, margin, limit,
+            self._no_change if changed is None else changed,
+            len(changed) if listed else -1, self._span)
         if status >= 0:
             self._pc, self._spare = self._spare, self._pc
+        # Listed, the repair leaves the two buffers equal; otherwise the spare holds the
+        # costs before (or, failed, part of the new ones).
+        self._synced = listed and status >= 0
         return status
 
     def _field(self) -> np.ndarray:

@@ -46,6 +46,10 @@ SOFT_OBSTACLE_COST = 50.0
 SOFT_UNINSPECTED_COST = 10.0
 
 
+_NO_CELLS = np.zeros(0, dtype=np.int64)
+_NO_CELLS.setflags(write=False)
+
+
 class StageFields:
     """The planner's cost-to-go fields kept from step to step, one :class:`CostToGo` per stage
     (obstacle growth, held decisions or not, last resort) and one for the soft field: each
@@ -57,6 +61,10 @@ class StageFields:
     def __init__(self) -> None:
         self._by_stage: dict[tuple, CostToGo] = {}
         self._costs: dict[tuple, TraversalCost] = {}
+        # Per stage, the TraversalCost's call whose array (not an opened copy) the field was
+        # last made for: the next field, of its next call's array, needs compare only the
+        # cells that call changed.
+        self._made_for: dict[tuple, int] = {}
 
     def cost(self, stage: tuple, decisions: np.ndarray, **params) -> np.ndarray:
         """``stage``'s traversal cost of ``decisions`` (C-contiguous int8 codes), updated
@@ -76,7 +84,18 @@ class StageFields:
         field = self._by_stage.get(stage)
         if field is None:
             field = self._by_stage[stage] = CostToGo()
-        return field(cost, goal_rc, near_rc=near_rc, margin=margin)
+        costs = self._costs.get(stage)
+        changed = None
+        if costs is not None and cost is costs.kept:
+            last = self._made_for.get(stage)
+            if last == costs.calls - 1:
+                changed = costs.changed
+            elif last == costs.calls:
+                changed = _NO_CELLS
+            self._made_for[stage] = costs.calls
+        else:
+            self._made_for.pop(stage, None)
+        return field(cost, goal_rc, near_rc=near_rc, margin=margin, changed=changed)
 
     def exact_below(self, stage: tuple) -> float:
         """Below which value ``stage``'s last field is final (inf: all of it)."""
