@@ -162,6 +162,69 @@ def _grow_box(box, px, py, rad, x0, y0, cs, ny, nx):  # pragma: no cover - numba
         box[2], box[3] = min(box[2], j0), max(box[3], j1)
 
 
+@njit(cache=True, inline="always")
+def _sector_window(wins, nw, px, py, th, half, rad, back, x0, y0, cs, ny, nx):  # pragma: no cover
+    """Append to ``wins`` (at ``nw``; returns the new count) the cells (row0, row1, col0,
+    col1, clipped into the grid) under the bounding box of the sector of radius ``rad`` (m)
+    round the heading ``th`` (rad) +- ``half`` from (px, py) and of the disc of radius
+    ``back`` round (px, py), grown by two cells; nothing when that lies outside the grid."""
+    xa, ya = px + rad * math.cos(th - half), py + rad * math.sin(th - half)
+    xb, yb = px + rad * math.cos(th + half), py + rad * math.sin(th + half)
+    x_lo, x_hi = min(px - back, xa, xb), max(px + back, xa, xb)
+    y_lo, y_hi = min(py - back, ya, yb), max(py + back, ya, yb)
+    for q in range(-4, 5):  # the axis directions within the arc reach farther
+        a = q * 0.5 * math.pi
+        if abs((a - th + math.pi) % (2.0 * math.pi) - math.pi) <= half:
+            x_lo, x_hi = min(x_lo, px + rad * math.cos(a)), max(x_hi, px + rad * math.cos(a))
+            y_lo, y_hi = min(y_lo, py + rad * math.sin(a)), max(y_hi, py + rad * math.sin(a))
+    # In floats first: a pose far outside the grid must not overflow the conversion to int.
+    j0 = max(int(math.floor(min(max((x_lo - x0) / cs, -3.0), nx + 3.0))) - 2, 0)
+    j1 = min(int(math.floor(min(max((x_hi - x0) / cs, -3.0), nx + 3.0))) + 2, nx - 1)
+    i0 = max(int(math.floor(min(max((y_lo - y0) / cs, -3.0), ny + 3.0))) - 2, 0)
+    i1 = min(int(math.floor(min(max((y_hi - y0) / cs, -3.0), ny + 3.0))) + 2, ny - 1)
+    if i0 > i1 or j0 > j1:
+        return nw
+    wins[nw, 0], wins[nw, 1], wins[nw, 2], wins[nw, 3] = i0, i1, j0, j1
+    return nw + 1
+
+
+@njit(cache=True)
+def _window_segments(wins, nw, segs):  # pragma: no cover - numba
+    """The union of the windows ``wins[:nw]`` (row0, row1, col0, col1, inclusive) as row
+    segments, into ``segs`` (row, first and last column; disjoint, in row order); returns
+    their count and the cells they cover."""
+    starts = np.empty(nw, dtype=np.int64)
+    ends = np.empty(nw, dtype=np.int64)
+    lo = hi = -1
+    for w in range(nw):
+        lo = wins[w, 0] if lo < 0 else min(lo, wins[w, 0])
+        hi = max(hi, wins[w, 1])
+    ns = 0
+    cells = 0
+    for row in range(max(lo, 0), hi + 1):
+        m = 0
+        for w in range(nw):  # the windows on this row, by first column
+            if wins[w, 0] <= row <= wins[w, 1]:
+                a, b = wins[w, 2], wins[w, 3]
+                t = m
+                while t > 0 and starts[t - 1] > a:
+                    starts[t], ends[t] = starts[t - 1], ends[t - 1]
+                    t -= 1
+                starts[t], ends[t] = a, b
+                m += 1
+        t = 0
+        while t < m:  # merged where they overlap or touch
+            a, b = starts[t], ends[t]
+            t += 1
+            while t < m and starts[t] <= b + 1:
+                b = max(b, ends[t])
+                t += 1
+            segs[0, ns], segs[1, ns], segs[2, ns] = row, a, b
+            ns += 1
+            cells += b - a + 1
+    return ns, cells
+
+
 @njit(cache=True, error_model="numpy")
 def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, carved,
                  fresh_carved, before, held, empty_since, marked, confirmed, inspected, echo,
@@ -180,14 +243,16 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
     Otherwise only the cells whose updates can change anything are (every other cell's would
     leave it as it is), and ``dec``, ``plan`` and ``soft`` come holding the last call's: the
     cells whose decision changed since the last call (``last_raw``, kept here); those this
-    call's readings, echo points and robot can reach, and those the last call's could (whose
-    marks of then this call clears): the box round both (``box``, the last call's, replaced
-    by this call's); and the held cells decided empty (``pending``), whose hold may run out.
-    ``counts``: the pending cells' number, the number of cells where ``plan`` differs from
-    ``dec``, and (set here) the number of cells updated. ``same_prev``: ``prev_plan`` is the
+    call's readings, echo points and robot can reach (a window round each beam's sector,
+    the robot's cells, the echo points' disc), and the last call's windows (whose marks of
+    then this call clears; ``box``, its first ``counts[3]`` rows, replaced by this call's:
+    room for as many as the readings and two); and the held cells decided empty
+    (``pending``), whose hold may run out. ``counts``: the pending cells' number, the
+    number of cells where ``plan`` differs from ``dec``, (set here) the number of cells
+    updated, and the windows in ``box``. ``same_prev``: ``prev_plan`` is the
     last call's ``plan``, so only the cells updated can differ from it. The caller passes
     ``full`` after a reset and whenever the time ran backward (that moves back the clock of
-    every cell decided empty); a box over a quarter of the grid updates every cell too (the
+    every cell decided empty); windows over a quarter of the grid update every cell too (the
     test of every cell's decision then costs more than it saves). Why: on a building's grid
     (210,000 cells) the readings reach a few thousand, and two passes over every cell a step
     were a quarter of the planner's time.
@@ -200,48 +265,66 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
     flags = 0
     if _visit(visited, raw, r0, c0, x, y, x0, y0, cs):
         flags |= 2
-    # This call's box: the robot's 3 x 3 cells (visited), every echo's disc out to the arcs'
-    # reach plus two cells (marked, confirmed, and carved: mark_clear's cells lie nearer than
-    # the echo), and the echo points' disc round the robot.
+    # This call's cells, as windows (row0, row1, col0, col1): the robot's 3 x 3 cells
+    # (visited); per echo, the bounding box of its beam's sector out to the arcs' reach
+    # (marked, confirmed, and carved: mark_clear's cells lie nearer than the echo), grown by
+    # two cells (the 3 x 3 marks round each sample, and rounding); the echo points' disc
+    # round the robot. Then the last call's (``box``, the first ``counts[3]`` rows): the
+    # cells its arcs marked while decided empty, and its echo cells (planned as obstacles
+    # then), are cleared now.
     reach = 0.0
     for j in range(along.shape[0]):
         reach = max(reach, abs(along[j]))
-    b0, b1, b2, b3 = box[0], box[1], box[2], box[3]  # the last call's
-    box[0], box[1] = max(r0 - 1, 0), min(r0 + 1, ny - 1)
-    box[2], box[3] = max(c0 - 1, 0), min(c0 + 1, nx - 1)
+    nlast = counts[3]
+    wins = np.empty((ranges.shape[0] + 2 + nlast, 4), dtype=np.int64)
+    wins[0, 0], wins[0, 1] = max(r0 - 1, 0), min(r0 + 1, ny - 1)
+    wins[0, 2], wins[0, 3] = max(c0 - 1, 0), min(c0 + 1, nx - 1)
+    nw = 1
     for k in range(ranges.shape[0]):
         if ranges[k] < np.inf:
-            _grow_box(box, poses[k, 0], poses[k, 1], ranges[k] + reach + 2.0 * cs, x0, y0, cs,
-                      ny, nx)
+            # (An echo nearer than the band's depth puts samples behind the sonar.)
+            nw = _sector_window(wins, nw, poses[k, 0], poses[k, 1], poses[k, 2], half_div,
+                                ranges[k] + reach, max(reach - ranges[k], 0.0), x0, y0, cs,
+                                ny, nx)
     if echo_reach > 0.0:
-        _grow_box(box, x, y, echo_reach + 2.0 * cs, x0, y0, cs, ny, nx)
-    i0, i1, j0, j1 = box[0], box[1], box[2], box[3]
-    if b0 <= b1:  # the last call's box too
-        i0, i1, j0, j1 = min(b0, i0), max(b1, i1), min(b2, j0), max(b3, j1)
-    full = full or 4 * (i1 - i0 + 1) * (j1 - j0 + 1) >= ny * nx
+        wins[nw, 0], wins[nw, 1], wins[nw, 2], wins[nw, 3] = 0, -1, 0, -1
+        _grow_box(wins[nw], x, y, echo_reach + 2.0 * cs, x0, y0, cs, ny, nx)
+        nw += wins[nw, 0] <= wins[nw, 1]
+    for w in range(nlast):
+        for q in range(4):
+            wins[nw + w, q] = box[w, q]
+    for w in range(nw):  # this call's, for the next
+        for q in range(4):
+            box[w, q] = wins[w, q]
+    counts[3] = nw
+    nw += nlast
+    ns, cells = _window_segments(wins, nw, segs)
+    full = full or 4 * cells >= ny * nx
     if full:
-        i0, i1, j0, j1 = 0, ny - 1, 0, nx - 1
-    ns = 0
-    for row in range(i0, i1 + 1):
-        segs[0, ns], segs[1, ns], segs[2, ns] = row, j0, j1
-        ns += 1
-    if not full:
-        # The decisions changed; outside the box, a segment of their own (as the pending
-        # ones'). (When full, the update itself compares them.)
+        ns = 0
+        for row in range(ny):
+            segs[0, ns], segs[1, ns], segs[2, ns] = row, 0, nx - 1
+            ns += 1
+    else:
+        for s in range(ns):  # stamped: the cells below join only where not in a window
+            for col in range(segs[1, s], segs[2, s] + 1):
+                stamp[segs[0, s] * nx + col] = 1
+        # The decisions changed; outside the windows, a segment of their own (as the
+        # pending ones'). (When full, the update itself compares them.)
         for row in range(ny):
             for col in range(nx):
                 d = raw[row, col]
                 if d != prev_raw[row, col]:
                     flags |= 1
-                if d != last_raw[row, col] and not (i0 <= row <= i1 and j0 <= col <= j1):
+                if d != last_raw[row, col] and stamp[row * nx + col] == 0:
                     stamp[row * nx + col] = 1
                     segs[0, ns], segs[1, ns], segs[2, ns] = row, col, col
                     ns += 1
         for m in range(counts[0]):
             i = pending[m]
-            row, col = i // nx, i % nx
-            if not (i0 <= row <= i1 and j0 <= col <= j1) and stamp[i] == 0:
-                segs[0, ns], segs[1, ns], segs[2, ns] = row, col, col
+            if stamp[i] == 0:
+                stamp[i] = 1
+                segs[0, ns], segs[1, ns], segs[2, ns] = i // nx, i % nx, i % nx
                 ns += 1
     mark_clear_kernel(fresh_carved, x0, y0, cs, poses, ranges, eps, half_div, max_range)
     # Unsigned indices below: numba then omits its wraparound test of negative indices at
@@ -439,12 +522,12 @@ class CellMemory:
             n = raw.size
             # fresh_carved, echo, _confirm_arcs's seen, the cells' stamps (all zero between
             # calls), before; the row segments updated, the pending cells (flat indices),
-            # their counts, the box of the last call's readings (none).
+            # their counts (and the last call's windows'), the last call's windows (none).
             self._scratch = (*(np.zeros(shape, dtype=bool) for _ in range(3)),
                              np.zeros(n, dtype=np.uint8), np.empty(shape, dtype=bool),
                              np.empty((3, n + shape[0]), dtype=np.int64),
-                             np.empty(n, dtype=np.int64), np.zeros(3, dtype=np.int64),
-                             np.array([0, -1, 0, -1], dtype=np.int64))
+                             np.empty(n, dtype=np.int64), np.zeros(4, dtype=np.int64),
+                             np.empty((0, 4), dtype=np.int64))
             self._last_raw = np.empty(shape, dtype=raw.dtype)
             self._last = None
         self.held = self.held.copy()
@@ -474,6 +557,11 @@ class CellMemory:
         mdl = grid.model
         r0, c0 = clip_cell(grid, obs.x_m, obs.y_m) if robot_rc is None else robot_rc
         fresh_carved, echo, seen, stamp, before, segs, pending, counts, box = self._scratch
+        if len(box) < len(ranges) + 2:  # room for this call's windows, the last call's kept
+            grown = np.empty((len(ranges) + 2, 4), dtype=np.int64)
+            grown[:len(box)] = box
+            box = grown
+            self._scratch = (*self._scratch[:-1], box)
         flags |= _memory_step(
             raw, prev_raw, self._last_raw, prev_plan, same_prev, full, self.visited,
             self.carved, fresh_carved, before, self.held, self.empty_since, self.marked,
