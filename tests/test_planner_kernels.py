@@ -23,6 +23,7 @@ from robosim.control.planner_memory import (
 )
 from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN
 from robosim.evidence.grid import EvidenceGrid
+from robosim.evidence.inverse_model import InverseModel
 
 STEPS = 40
 
@@ -239,15 +240,25 @@ def test_cell_memory_on_a_large_grid_equals_the_numpy_twin() -> None:
     assert len(answers) == 10
 
 
-def _compare_memory(seed: int, *, large: bool = False) -> set[tuple[int, int]]:
+def test_cell_memory_with_a_deep_band_equals_the_numpy_twin() -> None:
+    # A range error of a metre: the occupied band of an echo nearer than that reaches behind
+    # the sonar, beyond the margin of the cells updated round the beam's sector.
+    for seed in range(2):
+        _compare_memory(seed, large=True, eps_m=1.0)
+
+
+def _compare_memory(seed: int, *, large: bool = False,
+                    eps_m: float | None = None) -> set[tuple[int, int]]:
     """Random steps through CellMemory.step and its numpy twin, compared; the flags seen.
-    ``large``: a grid of 100-160 cells a side, the robot walking over it."""
+    ``large``: a grid of 100-160 cells a side, the robot walking over it; ``eps_m``: the
+    grid's inverse model's range error (default its own)."""
     rng = np.random.default_rng(seed)
     if large:
         cs = float(rng.choice([0.1, 0.15]))
         ny, nx = (int(v) for v in rng.integers(100, 160, 2))
         grid = EvidenceGrid(width_m=nx * cs, height_m=ny * cs, x_min_m=-1.0, y_min_m=2.0,
-                            cell_size_m=cs)
+                            cell_size_m=cs,
+                            model=None if eps_m is None else InverseModel(eps_m=eps_m))
     else:
         grid = random_grid(rng)
     kw = dict(confirm_m=float(rng.uniform(0.5, 3.0)), inspect_m=float(rng.uniform(0.0, 2.0)),
