@@ -310,13 +310,22 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
             for col in range(segs[1, s], segs[2, s] + 1):
                 stamp[segs[0, s] * nx + col] = 1
         # The decisions changed; outside the windows, a segment of their own (as the
-        # pending ones'). (When full, the update itself compares them.)
+        # pending ones'). (When full, the update itself compares them.) A row's tests
+        # first, branch-free (few rows hold a change): a quarter of this kernel's time
+        # on the maze of perf/profile_planner.py, testing each cell.
         for row in range(ny):
+            acc_prev = 0
+            acc_last = 0
             for col in range(nx):
                 d = raw[row, col]
-                if d != prev_raw[row, col]:
-                    flags |= 1
-                if d != last_raw[row, col] and stamp[row * nx + col] == 0:
+                acc_prev |= d ^ prev_raw[row, col]
+                acc_last |= d ^ last_raw[row, col]
+            if acc_prev != 0:
+                flags |= 1
+            if acc_last == 0:
+                continue
+            for col in range(nx):
+                if raw[row, col] != last_raw[row, col] and stamp[row * nx + col] == 0:
                     stamp[row * nx + col] = 1
                     segs[0, ns], segs[1, ns], segs[2, ns] = row, col, col
                     ns += 1
