@@ -61,6 +61,7 @@ KERNELS = [
     (planner_memory, "readings_ok"),
     (planner_field, "_through"),
     (field_mod, "_changed_cells"),
+    (field_mod, "_changed_cells_at"),
     (field_mod, "_traversal_cost_at"),
     (field_mod, "_traversal_cost"),
     (field_mod, "repair_field"),

@@ -268,6 +268,8 @@ def _compare_memory(seed: int, *, large: bool = False,
     prev_raw = prev_plan = None
     at = None
     fewest = grid.shape[0] * grid.shape[1]
+    listed = 0
+    last: list[np.ndarray] = []
     for i in range(STEPS):
         if i == 0 or rng.random() < 0.8:
             obs = random_step(rng, grid, 0.1 * i + (0.95 if rng.random() < 0.2 else 0.0),
@@ -281,6 +283,13 @@ def _compare_memory(seed: int, *, large: bool = False,
         raw = grid.decisions()
         a = got.step(obs, raw, prev_raw, prev_plan)
         b = ref_step(want, obs, raw, prev_raw, prev_plan)
+        if got.changed is not None:  # exactly the cells whose outputs changed, each once
+            moved = np.zeros(raw.shape, dtype=bool)
+            for x, y in zip(a[:3], last, strict=True):
+                moved |= x != y
+            assert sorted(got.changed) == list(np.flatnonzero(moved)), i
+            listed += 1
+        last = [x.copy() for x in a[:3]]
         for name, x, y in zip(("dec", "plan", "soft"), a[:3], b[:3], strict=True):
             np.testing.assert_array_equal(x, y, err_msg=name)
         assert a[3] == b[3]
@@ -293,7 +302,7 @@ def _compare_memory(seed: int, *, large: bool = False,
         if rng.random() < 0.7:  # as the planner: the last replan's decisions, or older ones
             prev_raw, prev_plan = raw.copy(), a[1]
     if large:  # the cells round the robot only, on some steps at least
-        assert fewest < grid.shape[0] * grid.shape[1] / 4
+        assert fewest < grid.shape[0] * grid.shape[1] / 4 and listed > 0
     return answers
 
 
@@ -324,13 +333,14 @@ def test_a_kept_traversal_cost_equals_the_numpy_twin_after_every_change() -> Non
 
     codes = np.array([EMPTY, OBSTACLE, UNKNOWN], dtype=np.int8)
     rng = np.random.default_rng(2)
-    updated = listed = 0
+    updated = listed = told = 0
     for _ in range(30):
         ny, nx = (int(v) for v in rng.integers(1, 40, 2))
         dec = rng.choice(codes, size=(ny, nx), p=rng.dirichlet([1.0, 1.0, 1.0]))
         soft = rng.random((ny, nx)) < 0.3
         kept = TraversalCost()
         kw: dict = {}
+        last_dec = last_soft = None
         for step in range(20):
             if step == 0 or rng.random() < 0.1:
                 kw = dict(inflate_cells=int(rng.integers(0, 4)),
@@ -352,14 +362,21 @@ def test_a_kept_traversal_cost_equals_the_numpy_twin_after_every_change() -> Non
                 soft = soft ^ (rng.random((ny, nx)) < 0.05)
             args = dict(kw, soft=soft) if "soft_cost" in kw else kw
             before = None if kept.kept is None else kept.kept.copy()
-            got = kept(dec, **args)
+            told_cells = None
+            if last_dec is not None and rng.random() < 0.5:  # told the cells that changed
+                moved = (dec != last_dec) | (soft != last_soft if "soft_cost" in kw else False)
+                extra = rng.integers(0, ny * nx, 3)
+                told_cells = np.union1d(np.flatnonzero(moved), extra)
+                told += 1
+            last_dec, last_soft = dec, soft
+            got = kept(dec, moved=told_cells, **args)
             assert got.tobytes() == ref_traversal_cost(dec, **args).tobytes(), step
             assert not got.flags.writeable
             if kept.changed is not None:  # exactly the cells whose cost changed, each once
                 assert sorted(kept.changed) == list(np.flatnonzero(got != before)), step
                 listed += 1
             updated += step > 0
-    assert updated > 500 and listed > 400
+    assert updated > 500 and listed > 400 and told > 200
 
 
 def test_planner_scoring_kernels_equal_the_numpy_twins() -> None:

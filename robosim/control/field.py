@@ -919,6 +919,24 @@ def _changed_cells(dec, last, soft, last_soft, use_soft, out):  # pragma: no cov
 
 
 @njit(cache=True)
+def _changed_cells_at(dec, last, soft, last_soft, use_soft, cells, out):  # pragma: no cover
+    """:func:`_changed_cells` for the cells ``cells`` (flat indices, each once) only: the
+    others are known not to have changed."""
+    nx = dec.shape[1]
+    n = 0
+    for t in range(cells.shape[0]):
+        r = cells[t] // nx
+        c = cells[t] % nx
+        if dec[r, c] != last[r, c] or (use_soft and soft[r, c] != last_soft[r, c]):
+            last[r, c] = dec[r, c]
+            if use_soft:
+                last_soft[r, c] = soft[r, c]
+            out[n] = r * nx + c
+            n += 1
+    return n
+
+
+@njit(cache=True)
 def _traversal_cost_at(dec, unknown_cost, grow, band_offsets, use_band, band_cost, soft,
                        use_soft, soft_cost, out, cells, ncells, reach, mark,
                        changed):  # pragma: no cover - numba
@@ -997,9 +1015,12 @@ class TraversalCost:
 
     def __call__(self, decisions: np.ndarray, *, inflate_cells: int, unknown_cost: float,
                  band_cells: int = 0, band_cost: float = 0.0, soft: np.ndarray | None = None,
-                 soft_cost: float = math.inf) -> np.ndarray:
+                 soft_cost: float = math.inf, moved: np.ndarray | None = None) -> np.ndarray:
         """The cost of ``decisions`` (C-contiguous int8 codes), as
-        :func:`traversal_cost_unchecked` gives it (the same arguments, checked already)."""
+        :func:`traversal_cost_unchecked` gives it (the same arguments, checked already).
+        ``moved``: the flat indices (int64, each once, within the grid) of every cell whose
+        decision or ``soft`` mark may differ from the last call's (the caller vouches for it;
+        None: every cell is compared)."""
         band = band_cells if band_cells > 0 and band_cost > 0.0 else 0
         key = (decisions.shape, inflate_cells, float(unknown_cost), band, float(band_cost),
                soft is None, float(soft_cost))
@@ -1019,7 +1040,11 @@ class TraversalCost:
             self._cost.setflags(write=False)
             self.changed = None
             return self._cost
-        n = _changed_cells(decisions, self._dec, sf, self._soft, use_soft, self._cells)
+        if moved is None:
+            n = _changed_cells(decisions, self._dec, sf, self._soft, use_soft, self._cells)
+        else:
+            n = _changed_cells_at(decisions, self._dec, sf, self._soft, use_soft, moved,
+                                  self._cells)
         nch = 0
         if n:
             cost = self._cost

@@ -339,7 +339,8 @@ class Planner:
                                  grid=grid, goal_xy=obs.goal_xy,
                                  soft=soft, p=self.p, fields=self.fields,
                                  plan_is_dec=not flags & 16, checked=dec.dtype == np.int8,
-                                 margin=self._margin(grid.cell_size_m))
+                                 margin=self._margin(grid.cell_size_m),
+                                 moved=(mem.calls, mem.changed))
             self.replans += staged.replans
             self.inflate_used, self.last_resort = staged.inflate_used, staged.last_resort
             self.held_used = staged.held_used

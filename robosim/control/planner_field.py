@@ -65,16 +65,29 @@ class StageFields:
         # last made for: the next field, of its next call's array, needs compare only the
         # cells that call changed.
         self._made_for: dict[tuple, int] = {}
+        # Per stage, the memory's call whose decisions its TraversalCost was last given.
+        self._cost_for: dict[tuple, int] = {}
 
-    def cost(self, stage: tuple, decisions: np.ndarray, **params) -> np.ndarray:
+    def cost(self, stage: tuple, decisions: np.ndarray, *,
+             moved: tuple[int, np.ndarray | None] | None = None, **params) -> np.ndarray:
         """``stage``'s traversal cost of ``decisions`` (C-contiguous int8 codes), updated
         from its last (:class:`~robosim.control.field.TraversalCost`: read-only, held until
         the stage's next cost); ``params`` as :func:`~robosim.control.field.traversal_cost`
-        takes them."""
+        takes them. ``moved``: the number of the memory's call that made ``decisions`` and
+        ``params['soft']``, and the cells where they differ from its call before
+        (:attr:`~robosim.control.planner_memory.CellMemory.changed`): when the stage's last
+        cost was of that call's, only those cells are compared."""
         costs = self._costs.get(stage)
         if costs is None:
             costs = self._costs[stage] = TraversalCost()
-        return costs(decisions, **params)
+        cells = None
+        if moved is not None:
+            if self._cost_for.get(stage) == moved[0] - 1:
+                cells = moved[1]
+            self._cost_for[stage] = moved[0]
+        else:
+            self._cost_for.pop(stage, None)
+        return costs(decisions, moved=cells, **params)
 
     def __call__(self, stage: tuple, cost: np.ndarray, goal_rc: tuple[int, int], *,
                  near_rc: tuple[int, int] | None = None, margin: float = 0.0) -> np.ndarray:
@@ -150,7 +163,8 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
             goal_rc: tuple[int, int], grid: EvidenceGrid, goal_xy: tuple[float, float],
             soft: np.ndarray, p: PlannerParams,
             fields: StageFields | None = None, plan_is_dec: bool | None = None,
-            checked: bool = False, margin: float | None = None) -> StagedField:
+            checked: bool = False, margin: float | None = None,
+            moved: tuple[int, np.ndarray | None] | None = None) -> StagedField:
     """Compute the field on ``plan_dec`` (the decisions with the held and the echo cells as
     obstacles; the band and the unconfirmed cells' cost on every stage) with the full
     obstacle growth (``p.block_m``), then less growth cell by cell down to none,
@@ -164,7 +178,9 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
     checking them again (the checks' numpy calls cost more than the kernel on a small grid).
     ``margin`` (with ``fields``): the field need be final only below the robot cell's value
     plus this much (cost units), as :attr:`StagedField.exact_below` then says (None: all of
-    it); whether the robot's cell reaches the goal is decided all the same."""
+    it); whether the robot's cell reaches the goal is decided all the same. ``moved`` (with
+    ``fields``): which of the memory's calls made ``dec``, ``plan_dec`` and ``soft``, and
+    the cells where they changed (see :meth:`StageFields.cost`)."""
     band = inflate_cells_for(p.inflate_m, grid.cell_size_m)
     full = min(band, block_cells_for(p.block_m, grid.cell_size_m))
     stages = [(plan_dec, k, False) for k in range(full, -1, -1)]
@@ -178,7 +194,7 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
         params = dict(inflate_cells=k, unknown_cost=p.unknown_cost, band_cells=band,
                       band_cost=p.near_cost, soft=soft, soft_cost=p.unconfirmed_cost)
         if fields is not None and checked:  # updated where the decisions changed
-            cost = fields.cost(stage, stage_dec, **params)
+            cost = fields.cost(stage, stage_dec, moved=moved, **params)
         else:
             cost = cost_of(stage_dec, **params)
         robot_dependent = False

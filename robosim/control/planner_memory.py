@@ -230,7 +230,7 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
                  fresh_carved, before, held, empty_since, marked, confirmed, inspected, echo,
                  dec, plan, soft, r0, c0, x, y, x0, y0, cs, poses, ranges, eps, half_div,
                  max_range, time_s, release_s, across, along, confirm_m, inspect_m, pts,
-                 echo_reach, seen, box, stamp, segs, pending, counts):  # pragma: no cover
+                 echo_reach, seen, box, stamp, segs, pending, counts, moved):  # pragma: no cover
     """:meth:`CellMemory.step`'s work in one compiled call: the updates (visited, carved,
     held, confirmed) in that order, each cell's in that order (no update reads what a later one
     writes to another cell), then the decisions planned on. Returns the bit flags 1 (``raw``
@@ -249,7 +249,9 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
     room for as many as the readings and two); and the held cells decided empty
     (``pending``), whose hold may run out. ``counts``: the pending cells' number, the
     number of cells where ``plan`` differs from ``dec``, (set here) the number of cells
-    updated, and the windows in ``box``. ``same_prev``: ``prev_plan`` is the
+    updated, the windows in ``box``, and (set here) the number of cells where ``dec``,
+    ``plan`` or ``soft`` changed, their flat indices put in ``moved`` (-1 when ``full``:
+    any may have). ``same_prev``: ``prev_plan`` is the
     last call's ``plan``, so only the cells updated can differ from it. The caller passes
     ``full`` after a reset and whenever the time ran backward (that moves back the clock of
     every cell decided empty); windows over a quarter of the grid update every cell too (the
@@ -376,10 +378,12 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
     differ = 0 if full else counts[1]
     check_prev = full or same_prev
     npend = 0
+    nmoved = 0
     for s in range(ns):
         row = np.uint64(segs[0, s])
         for col in range(np.uint64(segs[1, s]), np.uint64(segs[2, s] + 1)):
             d = raw[row, col]
+            was_d, was_p, was_s = dec[row, col], plan[row, col], soft[row, col]
             unconfirmed = marked[row, col] and not confirmed[row, col]
             soft[row, col] = unconfirmed
             if (d == OBSTACLE and unconfirmed) != before[row, col]:
@@ -402,7 +406,11 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
             if held[row, col] and raw[row, col] == EMPTY:
                 pending[npend] = row * unx + col
                 npend += 1
+            if not full and (dec[row, col] != was_d or d != was_p or unconfirmed != was_s):
+                moved[nmoved] = row * unx + col
+                nmoved += 1
     counts[0], counts[1] = npend, differ
+    counts[4] = -1 if full else nmoved
     cells = 0
     for s in range(ns):
         cells += segs[2, s] - segs[1, s] + 1
@@ -452,6 +460,11 @@ class CellMemory:
         #: Diagnostics: the cells the last :meth:`step` updated (all, or those round the robot
         #: and those whose decision changed; see :func:`_memory_step`).
         self.updated_cells = 0
+        #: The calls of :meth:`step` so far, and the flat indices of the cells where the last
+        #: one's ``dec``, ``plan`` or ``soft`` differ from the call's before (None: any may,
+        #: after a pass over every cell); valid until the next call.
+        self.calls = 0
+        self.changed: np.ndarray | None = None
 
     def echo_cells(self, obs: Observation) -> np.ndarray:
         """The cells, ``(ny, nx)`` bool, holding a remembered echo point within ``echo_block_m``
@@ -531,12 +544,13 @@ class CellMemory:
             n = raw.size
             # fresh_carved, echo, _confirm_arcs's seen, the cells' stamps (all zero between
             # calls), before; the row segments updated, the pending cells (flat indices),
-            # their counts (and the last call's windows'), the last call's windows (none).
+            # their counts (and the last call's windows'), the cells whose outputs changed,
+            # the last call's windows (none).
             self._scratch = (*(np.zeros(shape, dtype=bool) for _ in range(3)),
                              np.zeros(n, dtype=np.uint8), np.empty(shape, dtype=bool),
                              np.empty((3, n + shape[0]), dtype=np.int64),
-                             np.empty(n, dtype=np.int64), np.zeros(4, dtype=np.int64),
-                             np.empty((0, 4), dtype=np.int64))
+                             np.empty(n, dtype=np.int64), np.zeros(5, dtype=np.int64),
+                             np.empty(n, dtype=np.int64), np.empty((0, 4), dtype=np.int64))
             self._last_raw = np.empty(shape, dtype=raw.dtype)
             self._last = None
         self.held = self.held.copy()
@@ -565,7 +579,8 @@ class CellMemory:
             same_prev = prev_plan is self._last[1]
         mdl = grid.model
         r0, c0 = clip_cell(grid, obs.x_m, obs.y_m) if robot_rc is None else robot_rc
-        fresh_carved, echo, seen, stamp, before, segs, pending, counts, box = self._scratch
+        fresh_carved, echo, seen, stamp, before, segs, pending, counts, moved, box = \
+            self._scratch
         if len(box) < len(ranges) + 2:  # room for this call's windows, the last call's kept
             grown = np.empty((len(ranges) + 2, 4), dtype=np.int64)
             grown[:len(box)] = box
@@ -579,12 +594,14 @@ class CellMemory:
             poses, ranges, float(mdl.eps_m), 0.5 * float(mdl.divergence_rad),
             float(mdl.max_range_m), time_s, HOLD_RELEASE_S - 1e-9, across, along,
             float(self.confirm_m), float(self.inspect_m), pts, reach, seen, box, stamp, segs,
-            pending, counts)
+            pending, counts, moved)
         for a in (dec, plan, soft):  # the next call's base: nobody may change them
             a.setflags(write=False)
         self._last = (dec, plan, soft)
         self._last_time_s = time_s
         self.updated_cells = int(counts[2])
+        self.calls += 1
+        self.changed = None if counts[4] < 0 else moved[:counts[4]]
         return dec, plan, soft, flags
 
     @staticmethod
