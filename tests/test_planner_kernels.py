@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from robosim import pioneer
 from robosim.control.base import Observation
@@ -377,6 +378,17 @@ def test_a_kept_traversal_cost_equals_the_numpy_twin_after_every_change() -> Non
                 listed += 1
             updated += step > 0
     assert updated > 500 and listed > 400 and told > 200
+
+
+def test_a_kept_traversal_cost_refuses_a_moved_cell_outside_the_grid() -> None:
+    from robosim.control.field import TraversalCost
+
+    kept = TraversalCost()
+    dec = np.zeros((4, 5), dtype=np.int8)
+    kept(dec, inflate_cells=0, unknown_cost=2.0)
+    for bad in (20, -1):
+        with pytest.raises(ValueError, match="moved"):
+            kept(dec, inflate_cells=0, unknown_cost=2.0, moved=np.array([3, bad]))
 
 
 def test_planner_scoring_kernels_equal_the_numpy_twins() -> None:

@@ -920,9 +920,12 @@ def _changed_cells(dec, last, soft, last_soft, use_soft, out):  # pragma: no cov
 
 @njit(cache=True)
 def _changed_cells_at(dec, last, soft, last_soft, use_soft, cells, out):  # pragma: no cover
-    """:func:`_changed_cells` for the cells ``cells`` (flat indices, each once) only: the
-    others are known not to have changed."""
+    """:func:`_changed_cells` for the cells ``cells`` (flat indices) only: the others are
+    known not to have changed. -1 (nothing changed) for an index outside the grid."""
     nx = dec.shape[1]
+    for t in range(cells.shape[0]):
+        if not 0 <= cells[t] < dec.size:
+            return -1
     n = 0
     for t in range(cells.shape[0]):
         r = cells[t] // nx
@@ -1018,9 +1021,9 @@ class TraversalCost:
                  soft_cost: float = math.inf, moved: np.ndarray | None = None) -> np.ndarray:
         """The cost of ``decisions`` (C-contiguous int8 codes), as
         :func:`traversal_cost_unchecked` gives it (the same arguments, checked already).
-        ``moved``: the flat indices (int64, each once, within the grid) of every cell whose
-        decision or ``soft`` mark may differ from the last call's (the caller vouches for it;
-        None: every cell is compared)."""
+        ``moved``: the flat indices (int64) of every cell whose decision or ``soft`` mark may
+        differ from the last call's (more are harmless; the caller vouches for it; None:
+        every cell is compared); ``ValueError`` for one outside the grid."""
         band = band_cells if band_cells > 0 and band_cost > 0.0 else 0
         key = (decisions.shape, inflate_cells, float(unknown_cost), band, float(band_cost),
                soft is None, float(soft_cost))
@@ -1043,8 +1046,10 @@ class TraversalCost:
         if moved is None:
             n = _changed_cells(decisions, self._dec, sf, self._soft, use_soft, self._cells)
         else:
-            n = _changed_cells_at(decisions, self._dec, sf, self._soft, use_soft, moved,
-                                  self._cells)
+            n = _changed_cells_at(decisions, self._dec, sf, self._soft, use_soft,
+                                  np.ascontiguousarray(moved, dtype=np.int64), self._cells)
+            if n < 0:
+                raise ValueError(f"moved: cell indices must lie in 0..{decisions.size - 1}")
         nch = 0
         if n:
             cost = self._cost
