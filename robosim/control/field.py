@@ -909,12 +909,20 @@ def _changed_cells(dec, last, soft, last_soft, use_soft, out):  # pragma: no cov
         if acc == 0:
             continue
         for c in range(nx):
-            if dec[r, c] != last[r, c] or (use_soft and soft[r, c] != last_soft[r, c]):
-                last[r, c] = dec[r, c]
-                if use_soft:
-                    last_soft[r, c] = soft[r, c]
-                out[n] = r * nx + c
-                n += 1
+            n = _note_change(dec, last, soft, last_soft, use_soft, r, c, out, n)
+    return n
+
+
+@njit(cache=True, inline="always")
+def _note_change(dec, last, soft, last_soft, use_soft, r, c, out, n):  # pragma: no cover
+    """For :func:`_changed_cells`: the cell (r, c) appended to ``out`` at ``n`` and brought
+    up to date in ``last`` and ``last_soft`` if it changed; the new count."""
+    if dec[r, c] != last[r, c] or (use_soft and soft[r, c] != last_soft[r, c]):
+        last[r, c] = dec[r, c]
+        if use_soft:
+            last_soft[r, c] = soft[r, c]
+        out[n] = r * dec.shape[1] + c
+        n += 1
     return n
 
 
@@ -928,14 +936,8 @@ def _changed_cells_at(dec, last, soft, last_soft, use_soft, cells, out):  # prag
             return -1
     n = 0
     for t in range(cells.shape[0]):
-        r = cells[t] // nx
-        c = cells[t] % nx
-        if dec[r, c] != last[r, c] or (use_soft and soft[r, c] != last_soft[r, c]):
-            last[r, c] = dec[r, c]
-            if use_soft:
-                last_soft[r, c] = soft[r, c]
-            out[n] = r * nx + c
-            n += 1
+        n = _note_change(dec, last, soft, last_soft, use_soft, cells[t] // nx, cells[t] % nx,
+                         out, n)
     return n
 
 
