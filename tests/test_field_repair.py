@@ -382,3 +382,27 @@ def test_a_changed_cell_left_out_is_a_different_field_and_a_bad_one_is_refused()
     with pytest.raises(ValueError, match="changed"):
         field(cost, (0, 0), changed=np.array([cost.size], dtype=np.int64))
     assert bits(field(wall, (0, 0))) == bits(cost_to_go(wall, (0, 0)))  # afresh after it
+
+
+def test_a_field_told_the_changed_cells_takes_costs_it_cannot_repair_to_dijkstra() -> None:
+    """Told a changed cell whose cost the repair cannot take (a range wider than RATIO_MIN),
+    the field is dijkstra's; once that cost is gone the field is repaired again, told the
+    changed cells, and is still the fresh one's."""
+    rng = np.random.default_rng(5)
+    cost = random_cost(rng, (15, 17))
+    goal = (7, 8)
+    cost[goal] = 1.0
+    field = CostToGo()
+    field(cost, goal)
+    for low in (RATIO_MIN / 2, 1.0):
+        new = cost.copy()
+        new[3, 4] = low
+        got = field(new, goal, changed=np.array([3 * 17 + 4], dtype=np.int64))
+        assert bits(got) == bits(dijkstra(new, *goal))
+        cost = new
+    for _ in range(5):
+        new = change(rng, cost, goal)
+        got = field(new, goal, changed=np.flatnonzero(new != cost).astype(np.int64))
+        assert bits(got) == bits(cost_to_go(new, goal))
+        cost = new
+    assert field.repairs >= 4

@@ -216,8 +216,9 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
     wrong); the cells kept hold sums along real paths under the new costs, never below the
     solution; and every cell whose value must fall is either seeded from a neighbour that holds
     its final value or reached by the wavefront from one. The same argument frees the order of
-    the wavefront: it is a bucket queue (Dial's, buckets as wide as the cheapest step), two to
-    three times faster than a binary heap, with the same result. ``tests/test_field_repair.py``
+    the wavefront: it is a bucket queue (Dial's, buckets as wide as the least cost, or
+    the bound on it kept, so no wider than the cheapest step), two to three times faster
+    than a binary heap, with the same result. ``tests/test_field_repair.py``
     checks it against :func:`dijkstra` on random sequences of changes."""
     status, nc, bound = _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx,
                                      skey, links, keys, carry_i, carry_k, ncarry, robot,
