@@ -832,6 +832,10 @@ def traversal_cost(decisions: np.ndarray, *, inflate_cells: int, unknown_cost: f
 
 
 _NO_SOFT = np.zeros((1, 1), dtype=np.bool_)
+#: No cells, for :class:`CostToGo`'s ``changed`` (nothing changed). Writable (it has no
+#: element to write): a read-only array would be another type to numba, and the repair
+#: compiled once more for it.
+_NO_CELLS = np.zeros(0, dtype=np.int64)
 
 
 def traversal_cost_unchecked(decisions: np.ndarray, *, inflate_cells: int, unknown_cost: float,
@@ -1147,7 +1151,6 @@ class CostToGo:
         # buffer equals the kept costs (a repair given the changed cells then needs it so).
         self._span = np.array([np.inf, 0.0])
         self._synced = False
-        self._no_change = np.zeros(0, dtype=np.int64)
         #: Every value of the last field below this is final, every other cell's final value
         #: is at least this (inf: the whole field is final).
         self.exact_below = math.inf
@@ -1224,7 +1227,7 @@ class CostToGo:
         # The same costs again (the kept ones, unpadded): nothing changed, nothing to undo.
         cost = np.ascontiguousarray(self._pc.reshape(ny + 2, nx + 2)[1:-1, 1:-1])
         status = self._repair(cost, (gr + 1) * (nx + 2) + gc + 1, False, -1, 0.0,
-                              float(bound), self._no_change)
+                              float(bound), _NO_CELLS)
         if status < 0:  # the queue's space ran out: the whole field afresh, next call too
             self._key = None
             self.exact_below = math.inf
@@ -1241,7 +1244,7 @@ class CostToGo:
         status, self._ncarry, self.exact_below = repair_field(
             c, self._pc, self._spare, self._pd, self._pp, goal, fresh, *scratch, *self._carry,
             0 if fresh else self._ncarry, robot, margin, limit,
-            self._no_change if changed is None else changed,
+            _NO_CELLS if changed is None else changed,
             len(changed) if listed else -1, self._span)
         if status >= 0:
             self._pc, self._spare = self._spare, self._pc

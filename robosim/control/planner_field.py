@@ -12,6 +12,7 @@ import numpy as np
 from robosim._jit import njit
 from robosim.control.base import Observation
 from robosim.control.field import (
+    _NO_CELLS,
     CostToGo,
     TraversalCost,
     _disc_offsets,
@@ -44,10 +45,6 @@ SOFT_OBSTACLE_COST = 50.0
 #: A one-metre gap beside a maze's border is smeared shut by every beam that grazes it from a
 #: distance; the walls round the robot, which it has driven along, have been looked at.
 SOFT_UNINSPECTED_COST = 10.0
-
-
-_NO_CELLS = np.zeros(0, dtype=np.int64)
-_NO_CELLS.setflags(write=False)
 
 
 class StageFields:
