@@ -400,9 +400,12 @@ def test_a_field_told_the_changed_cells_takes_costs_it_cannot_repair_to_dijkstra
         got = field(new, goal, changed=np.array([3 * 17 + 4], dtype=np.int64))
         assert bits(got) == bits(dijkstra(new, *goal))
         cost = new
+    # Afresh: the first field, dijkstra's for the cost it cannot take, then the field after
+    # it (none of them a repair).
+    assert field.full == 3 and field.repairs == 0
     for _ in range(5):
         new = change(rng, cost, goal)
         got = field(new, goal, changed=np.flatnonzero(new != cost).astype(np.int64))
         assert bits(got) == bits(cost_to_go(new, goal))
         cost = new
-    assert field.repairs >= 4
+    assert field.repairs == 5
