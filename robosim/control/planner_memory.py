@@ -251,7 +251,8 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
     number of cells where ``plan`` differs from ``dec``, (set here) the number of cells
     updated, the windows in ``box``, and (set here) the number of cells where ``dec``,
     ``plan`` or ``soft`` changed, their flat indices put in ``moved`` (-1 when ``full``:
-    any may have). ``same_prev``: ``prev_plan`` is the
+    any may have; windows over a quarter of the grid list them too, from the last call's
+    outputs). ``same_prev``: ``prev_plan`` is the
     last call's ``plan``, so only the cells updated can differ from it. The caller passes
     ``full`` after a reset and whenever the time ran backward (that moves back the clock of
     every cell decided empty); windows over a quarter of the grid update every cell too (the
@@ -301,6 +302,9 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
     counts[3] = nw
     nw += nlast
     ns, cells = _window_segments(wins, nw, segs)
+    # After a reset dec, plan and soft come unwritten: nothing to compare with. Otherwise they
+    # hold the last call's, and the cells that change are listed, whole grid or not.
+    listed = not full
     full = full or 4 * cells >= ny * nx
     if full:
         ns = 0
@@ -406,11 +410,11 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
             if held[row, col] and raw[row, col] == EMPTY:
                 pending[npend] = row * unx + col
                 npend += 1
-            if not full and (dec[row, col] != was_d or d != was_p or unconfirmed != was_s):
+            if listed and (dec[row, col] != was_d or d != was_p or unconfirmed != was_s):
                 moved[nmoved] = row * unx + col
                 nmoved += 1
     counts[0], counts[1] = npend, differ
-    counts[4] = -1 if full else nmoved
+    counts[4] = nmoved if listed else -1
     cells = 0
     for s in range(ns):
         cells += segs[2, s] - segs[1, s] + 1
@@ -462,7 +466,7 @@ class CellMemory:
         self.updated_cells = 0
         #: The calls of :meth:`step` so far, and the flat indices of the cells where the last
         #: one's ``dec``, ``plan`` or ``soft`` differ from the call's before (None: any may,
-        #: after a pass over every cell); valid until the next call.
+        #: after a reset or when the time ran backward); valid until the next call.
         self.calls = 0
         self.changed: np.ndarray | None = None
 
