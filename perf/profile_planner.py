@@ -11,7 +11,9 @@ a microsecond a call, so the parts add up to a little more than the step). The p
 the traversal cost and the field's repair (``CostToGo``); the steering holds the settling of
 the field where its rays read past the values made final. The planner's compiled kernels are
 timed as one more part (each call's cost included): the whole step less the planner's Python,
-the planner's time less theirs, bounds what removing Python alone could gain. The last lines
+the planner's time less theirs, bounds what removing Python alone could gain; the whole step less
+``Planner._step_field`` (the memory, the traversal cost and the repair) bounds what any cheaper
+upkeep of the field could, the steering down it kept. The last lines
 count the field's cells the repairs set again per step, the cells left in the repairs'
 queues for a later step (the field is made final only up to a margin above the robot's own
 value, :meth:`~robosim.control.planner.Planner._margin`), and the steps on which the steering
@@ -69,6 +71,8 @@ KERNELS = [
     (planner_mod.steering, "_echo_ahead"),
 ]
 KERNELS_LABEL = "  the planner's compiled kernels, in all"
+#: The part that keeps the field: the memory, the traversal cost and the repair.
+UPKEEP = "    Planner._step_field"
 
 
 def timed(acc: collections.Counter, label: str, f: Callable) -> Callable:
@@ -81,11 +85,14 @@ def timed(acc: collections.Counter, label: str, f: Callable) -> Callable:
     return wrapper
 
 
-def profile(make: Callable[[], sim.Simulation], steps: int) -> tuple[dict, dict]:
+def profile(make: Callable[[], sim.Simulation], steps: int,
+            parts: list[tuple[object, str, str]] | None = None) -> tuple[dict, dict]:
     """Per-part CPU seconds per step, and the repair's counts per step, over ``steps`` steps
-    (a run that ends is followed by a new one)."""
+    (a run that ends is followed by a new one); ``parts`` those timed (default: all of
+    :data:`PARTS` and :data:`KERNELS`)."""
     acc: collections.Counter = collections.Counter()
-    parts = PARTS + [(owner, name, KERNELS_LABEL) for owner, name in KERNELS]
+    if parts is None:
+        parts = PARTS + [(owner, name, KERNELS_LABEL) for owner, name in KERNELS]
     saved = [(owner, name, getattr(owner, name)) for owner, name, _ in parts]
     s = make()
     for _ in range(20):  # compiled code loaded
@@ -159,6 +166,17 @@ def main() -> None:
         print(f"  {label:44s} {bound * 1e6:8.1f}"
               f"  (reactive / that: {reactive / bound:.2f}x; reactive / whole step: "
               f"{reactive / parts['the whole step']:.2f}x)")
+        # The second bound: the whole step with the field's upkeep (the memory, the traversal
+        # cost and the repair, all of Planner._step_field) free, the steering kept as it is:
+        # what the planner's step could reach however cheaply its field were kept. Timed in a
+        # run of its own with only these two parts wrapped, so that the other wrappers' cost
+        # (a microsecond each, some fifteen a step) does not lower it.
+        two = profile(with_controller(world, "planner"), args.steps,
+                      [p for p in PARTS if p[2] in ("the whole step", UPKEEP)])[0]
+        free_field = two["the whole step"] - two[UPKEEP]
+        label = "the whole step less the field's upkeep"
+        print(f"  {label:44s} {free_field * 1e6:8.1f}  (reactive / that: "
+              f"{reactive / free_field:.2f}x)")
         print(f"  field cells set again by the repairs        {counts.get('repaired', 0):8.0f}"
               f"  (fields computed afresh in all: {counts.get('full', 0) * args.steps:.0f})")
         print(f"  field cells left queued for a later step    {counts.get('carry', 0):8.0f}")
