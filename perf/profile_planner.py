@@ -3,7 +3,7 @@
 problem 0 when the data set is found), with how much of the field each step's repair sets again
 and leaves for later.
 
-    python perf/profile_planner.py [--steps N] [--movingai DIR]
+    python perf/profile_planner.py [--steps N] [--repeat K] [--movingai DIR]
 
 Each part is timed by a wrapper (``time.process_time`` before and after; the wrappers cost about
 a microsecond a call, so the parts add up to a little more than the step). The parts nest:
@@ -13,7 +13,9 @@ the field where its rays read past the values made final. The planner's compiled
 timed as one more part (each call's cost included): the whole step less the planner's Python,
 the planner's time less theirs, bounds what removing Python alone could gain; the whole step less
 ``Planner._step_field`` (the memory, the traversal cost and the repair) bounds what any cheaper
-upkeep of the field could, the steering down it kept. The last lines
+upkeep of the field could, the steering down it kept; and sensing, fusion and physics with the
+field's kernels alone (the steering and all Python free) say whether the upkeep's compiled work
+by itself fits in the planner's share of a step. The last lines
 count the field's cells the repairs set again per step, the cells left in the repairs'
 queues for a later step (the field is made final only up to a margin above the robot's own
 value, :meth:`~robosim.control.planner.Planner._margin`), and the steps on which the steering
@@ -56,19 +58,22 @@ PARTS = [
     (planner_field.StageFields, "settle", "      the field settled where the rays read"),
     (planner_mod.steering, "drive_toward", "    steering.drive_toward"),
 ]
-#: The compiled kernels the planner's step calls from Python (module, attribute): their time,
-#: the call's cost included, is what the step would cost with none of the planner's Python.
+#: The compiled kernels the planner's step calls from Python (module, attribute, label): their
+#: time, the call's cost included, is what the step would cost with none of the planner's
+#: Python; those of the field's upkeep and those of the steering apart.
+FIELD_KERNELS = "    the field's (memory, cost, repair)"
+STEER_KERNELS = "    the steering's"
 KERNELS = [
-    (planner_memory, "_memory_step"),
-    (planner_memory, "readings_ok"),
-    (planner_field, "_through"),
-    (field_mod, "_changed_cells"),
-    (field_mod, "_changed_cells_at"),
-    (field_mod, "_traversal_cost_at"),
-    (field_mod, "_traversal_cost"),
-    (field_mod, "repair_field"),
-    (planner_mod, "_steer"),
-    (planner_mod.steering, "_echo_ahead"),
+    (planner_memory, "_memory_step", FIELD_KERNELS),
+    (planner_memory, "readings_ok", FIELD_KERNELS),
+    (planner_field, "_through", FIELD_KERNELS),
+    (field_mod, "_changed_cells", FIELD_KERNELS),
+    (field_mod, "_changed_cells_at", FIELD_KERNELS),
+    (field_mod, "_traversal_cost_at", FIELD_KERNELS),
+    (field_mod, "_traversal_cost", FIELD_KERNELS),
+    (field_mod, "repair_field", FIELD_KERNELS),
+    (planner_mod, "_steer", STEER_KERNELS),
+    (planner_mod.steering, "_echo_ahead", STEER_KERNELS),
 ]
 KERNELS_LABEL = "  the planner's compiled kernels, in all"
 #: The part that keeps the field: the memory, the traversal cost and the repair.
@@ -92,7 +97,7 @@ def profile(make: Callable[[], sim.Simulation], steps: int,
     :data:`PARTS` and :data:`KERNELS`)."""
     acc: collections.Counter = collections.Counter()
     if parts is None:
-        parts = PARTS + [(owner, name, KERNELS_LABEL) for owner, name in KERNELS]
+        parts = PARTS + KERNELS
     saved = [(owner, name, getattr(owner, name)) for owner, name, _ in parts]
     s = make()
     for _ in range(20):  # compiled code loaded
@@ -130,6 +135,14 @@ def profile(make: Callable[[], sim.Simulation], steps: int,
             {k: v / steps for k, v in counts.items()})
 
 
+def best(repeat: int, make: Callable[[], sim.Simulation], steps: int,
+         parts: list[tuple[object, str, str]] | None = None) -> tuple[dict, dict]:
+    """:func:`profile` ``repeat`` times: the run whose whole step cost least (the machine's
+    noise only adds time; its parts, not each part's least, so that they still add up)."""
+    runs = [profile(make, steps, parts) for _ in range(max(1, repeat))]
+    return min(runs, key=lambda run: run[0]["the whole step"])
+
+
 def _repair_counts(s: sim.Simulation) -> collections.Counter:
     f = getattr(s.controller, "fields", None)
     if f is None:
@@ -141,6 +154,8 @@ def _repair_counts(s: sim.Simulation) -> collections.Counter:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=2000, help="control steps per world (2000)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="runs of each profile, the least costly kept (3)")
     ap.add_argument("--movingai", type=Path, default=MOVINGAI,
                     help="the Moving AI data set's folder (maps/, scen/)")
     args = ap.parse_args()
@@ -151,17 +166,21 @@ def main() -> None:
     else:
         worlds.append(("maze 0.2 m", maze))
     for name, world in worlds:
-        reactive = profile(lambda w=world: sim.Simulation(w, controller=control.make("reactive")),
-                           args.steps)[0]["the whole step"]
-        parts, counts = profile(with_controller(world, "planner"), args.steps)
+        reactive = best(args.repeat, lambda w=world: sim.Simulation(
+            w, controller=control.make("reactive")), args.steps)[0]["the whole step"]
+        parts, counts = best(args.repeat, with_controller(world, "planner"), args.steps)
         print(f"{name}, grid {sim.Simulation(world).grid.shape}: CPU us per step")
+        kernels = parts[FIELD_KERNELS] + parts[STEER_KERNELS]
         for label, v in parts.items():
+            if label == FIELD_KERNELS:
+                print(f"  {KERNELS_LABEL:44s} {kernels * 1e6:8.1f}")
             print(f"  {label:44s} {v * 1e6:8.1f}")
         print(f"  {'the reactive step, for comparison':44s} {reactive * 1e6:8.1f}")
         # The bound: the whole step with every line of the planner's Python gone, its kernels
         # kept; the rate the planner's step could reach against the reactive one's by removing
         # Python alone.
-        bound = parts["the whole step"] - parts["  the planner"] + parts[KERNELS_LABEL]
+        rest = parts["the whole step"] - parts["  the planner"]  # sensing, fusion, physics
+        bound = rest + kernels
         label = "the whole step less the planner's Python"
         print(f"  {label:44s} {bound * 1e6:8.1f}"
               f"  (reactive / that: {reactive / bound:.2f}x; reactive / whole step: "
@@ -171,12 +190,17 @@ def main() -> None:
         # what the planner's step could reach however cheaply its field were kept. Timed in a
         # run of its own with only these two parts wrapped, so that the other wrappers' cost
         # (a microsecond each, some fifteen a step) does not lower it.
-        two = profile(with_controller(world, "planner"), args.steps,
-                      [p for p in PARTS if p[2] in ("the whole step", UPKEEP)])[0]
+        two = best(args.repeat, with_controller(world, "planner"), args.steps,
+                   [p for p in PARTS if p[2] in ("the whole step", UPKEEP)])[0]
         free_field = two["the whole step"] - two[UPKEEP]
         label = "the whole step less the field's upkeep"
         print(f"  {label:44s} {free_field * 1e6:8.1f}  (reactive / that: "
               f"{reactive / free_field:.2f}x)")
+        # The third: what is left of the step with the steering and every line of Python
+        # free, only the field's kernels kept: the field's upkeep alone against the goal.
+        only = rest + parts[FIELD_KERNELS]
+        label = "sensing, physics and the field's kernels"
+        print(f"  {label:44s} {only * 1e6:8.1f}  (reactive / that: {reactive / only:.2f}x)")
         print(f"  field cells set again by the repairs        {counts.get('repaired', 0):8.0f}"
               f"  (fields computed afresh in all: {counts.get('full', 0) * args.steps:.0f})")
         print(f"  field cells left queued for a later step    {counts.get('carry', 0):8.0f}")
