@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _args import controllers, names_from, positive_float, seed
 
 from robosim import pioneer
 from robosim.benchmarks.explorer import explorer_length
@@ -114,11 +115,12 @@ def map_png(sim: Simulation, path, title: str) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stage", type=Path, default=DEFAULT_STAGE, help="Stage's worlds folder")
-    ap.add_argument("--controller", default="planner")
-    ap.add_argument("--cell-size", type=float, metavar="M", help="grid cell (default: the "
-                                                                 "world's, 0.8 m)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--cases", help=f"comma-separated, of: {', '.join(CASES)} (default: all)")
+    ap.add_argument("--controller", type=controllers, default="planner")
+    ap.add_argument("--cell-size", type=positive_float, metavar="M",
+                    help="grid cell (default: the world's, 0.8 m)")
+    ap.add_argument("--seed", type=seed, default=0)
+    ap.add_argument("--cases", type=names_from(CASES),
+                    help=f"comma-separated, of: {', '.join(CASES)} (default: all)")
     ap.add_argument("--png-dir", type=Path, help="write a PNG of each run's last frame here")
     ap.add_argument("--map-png", type=Path, metavar="DIR",
                     help="write a small PNG of each run's evidence grid and path here")

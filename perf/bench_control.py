@@ -43,6 +43,7 @@ from robosim.world import World, world_from_dict
 from robosim.world.bundled import bundled_root
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _args import positive_int  # noqa: E402  (perf/_args.py: the options' types)
 from bench_sim import Circle, room  # noqa: E402  (the same room and baseline controller)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -203,12 +204,13 @@ def irsim_rate(python: str, steps: int) -> tuple[float | None, str]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=2000, help="control steps per case (2000)")
-    ap.add_argument("--repeat", type=int, default=3, help="rounds; the best of each (3)")
+    ap.add_argument("--steps", type=positive_int, default=2000,
+                    help="control steps per case (2000)")
+    ap.add_argument("--repeat", type=positive_int, default=3, help="rounds; the best of each (3)")
     ap.add_argument("--movingai", type=Path, default=MOVINGAI,
                     help="Moving AI data set folder (maps/, scen/)")
     ap.add_argument("--irsim-python", help="a Python with ir-sim installed (its own venv)")
-    ap.add_argument("--table1-rounds", type=int, default=1,
+    ap.add_argument("--table1-rounds", type=positive_int, default=1,
                     help="table1 runs per round (1: ~11,000 steps)")
     a = ap.parse_args()
 

@@ -16,6 +16,7 @@ import argparse
 import time
 
 import numpy as np
+from _args import positive_int
 
 from robosim import evidence, pioneer
 from robosim.evidence.grid import EvidenceGrid
@@ -37,7 +38,7 @@ def random_masses(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarra
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=5, help="best of R (default 5)")
+    ap.add_argument("--repeat", type=positive_int, default=5, help="best of R (default 5)")
     a = ap.parse_args()
     rng = np.random.default_rng(0)
     n = 1000 * 1000

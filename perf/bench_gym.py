@@ -24,6 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import gymnasium as gym  # noqa: E402
+from _args import positive_int  # noqa: E402  (perf/_args.py: the options' types)
 from bench_sim import Circle, room  # noqa: E402  (the same world as the step-rate figures)
 
 import robosim.gym  # noqa: E402, F401  (registers the environments)
@@ -94,8 +95,8 @@ class Vector:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=200, help="steps per block (default 200)")
-    ap.add_argument("--rounds", type=int, default=15, help="blocks per case (default 15)")
+    ap.add_argument("--steps", type=positive_int, default=200, help="steps per block (default 200)")
+    ap.add_argument("--rounds", type=positive_int, default=15, help="blocks per case (default 15)")
     a = ap.parse_args()
     world = room(50)
     cases = {

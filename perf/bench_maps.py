@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _args import positive_float, positive_int
 
 from robosim import control, pioneer, sim
 from robosim.control.field import disc_offsets, inflate_blocked
@@ -105,9 +106,9 @@ def rate(world, steps: int, controller, *, min_steps: int = 200) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stage", type=Path, default=DEFAULT_STAGE, help="Stage's worlds folder")
-    ap.add_argument("--steps", type=int, default=2000)
-    ap.add_argument("--repeat", type=int, default=3, help="best of R (default 3)")
-    ap.add_argument("--planner-cell", type=float, metavar="M",
+    ap.add_argument("--steps", type=positive_int, default=2000)
+    ap.add_argument("--repeat", type=positive_int, default=3, help="best of R (default 3)")
+    ap.add_argument("--planner-cell", type=positive_float, metavar="M",
                     help="the planner's grid cell, metres (default: its own, 0.2)")
     a = ap.parse_args()
     worlds = {}

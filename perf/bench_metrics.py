@@ -17,6 +17,7 @@ import argparse
 import time
 
 import numpy as np
+from _args import positive_int
 
 from robosim.evidence.metrics import grid_metrics
 from robosim.sim.evaluation import evaluate
@@ -58,8 +59,8 @@ def _update_ratio(world, repeat: int) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", default="paper/07")
-    ap.add_argument("--repeat", type=int, default=5, help="best of R (default 5)")
-    ap.add_argument("--every", type=int, default=10)
+    ap.add_argument("--repeat", type=positive_int, default=5, help="best of R (default 5)")
+    ap.add_argument("--every", type=positive_int, default=10)
     a = ap.parse_args()
     base = load_world(a.world)
     print(f"{a.world}: CPU time, best of {a.repeat}, alternated; metrics every {a.every} steps")

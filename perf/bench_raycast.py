@@ -12,6 +12,7 @@ import math
 import time
 
 import numpy as np
+from _args import positive_float
 
 from robosim import pioneer
 from robosim.geometry import CapsuleIndex, Capsules, clearance, ray_cast
@@ -77,7 +78,7 @@ def rate(fn, rays, seconds: float) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=0.5, help="time per measurement, s")
+    ap.add_argument("--seconds", type=positive_float, default=0.5, help="time per measurement, s")
     args = ap.parse_args()
     rng = np.random.default_rng(2024)
 

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from _args import int_at_least, positive_int
 
 from robosim import pioneer
 from robosim.evidence.grid import EvidenceGrid
@@ -131,9 +132,12 @@ def _best2(fn, repeat: int) -> tuple[float, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=200)
-    ap.add_argument("--size", type=int, default=600, help="canvas width and height, px")
-    ap.add_argument("--repeat", type=int, default=3, help="timings repeated, best kept")
+    ap.add_argument("--frames", type=positive_int, default=200)
+    # The renderer refuses a canvas under 120 px a side (robosim/viz/renderer.py): refused
+    # here too, at parse time, rather than with a traceback after the scene is built.
+    ap.add_argument("--size", type=int_at_least(120), default=600,
+                    help="canvas width and height, px (>= 120)")
+    ap.add_argument("--repeat", type=positive_int, default=3, help="timings repeated, best kept")
     ap.add_argument("--out", type=Path, default=None, help="folder for the files (default: tmp)")
     ap.add_argument("--keep", action="store_true", help="keep the files (with --out)")
     ap.add_argument("--imageio-baseline", action="store_true",

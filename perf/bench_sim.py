@@ -16,6 +16,7 @@ import math
 import time
 
 import numpy as np
+from _args import positive_int
 
 from robosim import control, sim
 from robosim.world import world_from_dict
@@ -86,8 +87,8 @@ def rate(world_dict: dict, steps: int, *, controller=None, physics_only: bool = 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=2000)
-    ap.add_argument("--repeat", type=int, default=3, help="best of R (default 3)")
+    ap.add_argument("--steps", type=positive_int, default=2000)
+    ap.add_argument("--repeat", type=positive_int, default=3, help="best of R (default 3)")
     a = ap.parse_args()
     cases = [
         ("physics alone (baseline)", room(50), {"physics_only": True}),

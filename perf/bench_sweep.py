@@ -49,6 +49,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _args import positive_int
+
 from robosim.experiments import runner
 from robosim.experiments.spec import sweep_from_dict
 from robosim.experiments.store import Store
@@ -215,9 +217,9 @@ def null_tasks(cluster: Cluster, job, outcome, k: int = 300) -> dict[str, float]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", type=int, default=5, help="seeds per scene (default 5)")
-    ap.add_argument("--repeat", type=int, default=3, help="rounds (default 3); medians")
-    ap.add_argument("--short", type=int, default=22,
+    ap.add_argument("--seeds", type=positive_int, default=5, help="seeds per scene (default 5)")
+    ap.add_argument("--repeat", type=positive_int, default=3, help="rounds (default 3); medians")
+    ap.add_argument("--short", type=positive_int, default=22,
                     help="jobs of the short sweep, from a cold start (default 22)")
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask measurements")
     args = ap.parse_args()

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from _args import controllers, positive_float
 
 import robosim
 from robosim.world.bundled import bundled_root
@@ -42,8 +43,8 @@ def fingerprint(path: Path, controller: str, cell_size_m: float | None = None) -
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", nargs="?", type=Path, default=bundled_root() / "paper")
-    parser.add_argument("--controllers", default="reactive,planner")
-    parser.add_argument("--cell-size", type=float, metavar="M",
+    parser.add_argument("--controllers", type=controllers, default="reactive,planner")
+    parser.add_argument("--cell-size", type=positive_float, metavar="M",
                         help="grid cells this wide for every run (default: the worlds')")
     args = parser.parse_args()
     out = {}

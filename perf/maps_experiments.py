@@ -45,8 +45,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from robosim.benchmarks.compare import build_jobs, parse_seeds, run_compare_job
+from _args import controllers, names_from, positive_float, positive_int
+
+from robosim.benchmarks.compare import build_jobs, parse_rules, run_compare_job
 from robosim.benchmarks.stats import mean_ci
+from robosim.experiments.spec import parse_seeds
 from robosim.sim.batch import run_jobs
 from robosim.world.bundled import bundled_root
 from robosim.world.overrides import load_world_with_sets
@@ -263,24 +266,50 @@ def _cache_key(a: argparse.Namespace, scen: str, cell: float, treatment: str, ru
     return f"{head}{a.controller}_{scen}_{cell:g}_{treatment}_{rule}_{a.seeds}"
 
 
+def _seed_spec(text: str) -> str:
+    """``--seeds``: the text as given (it names the cached files), once it reads as seeds."""
+    try:
+        parse_seeds(text, unique=True)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _rule_list(text: str) -> str:
+    """``--rules``: the text as given, once every name is a fusion rule robosim knows."""
+    try:
+        parse_rules(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _cell_list(text: str) -> str:
+    """``--cells``: the text as given, once each comma-separated cell is a finite number > 0."""
+    for part in text.split(","):
+        positive_float(part)
+    return text
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("experiment", choices=("no_echo", "rules", "replay"))
-    ap.add_argument("--controller", default="planner")
-    ap.add_argument("--seeds", default="0-2")
-    ap.add_argument("--cells", default=None,
+    ap.add_argument("--controller", type=controllers, default="planner")
+    ap.add_argument("--seeds", type=_seed_spec, default="0-2")
+    ap.add_argument("--cells", type=_cell_list, default=None,
                     help="grid cells, m, comma-separated (default: the world set's own: paper "
                          "0.8, barn 0.15, movingai 0.25)")
-    ap.add_argument("--rules", default="dsmh,dempster,pcr5,logodds")
-    ap.add_argument("--scenarios", default="clean,dropout,specular,noise")
-    ap.add_argument("--treatments", default="paper,discount,ignore")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--rules", type=_rule_list, default="dsmh,dempster,pcr5,logodds")
+    ap.add_argument("--scenarios", type=names_from(SCENARIOS),
+                    default="clean,dropout,specular,noise")
+    ap.add_argument("--treatments", type=names_from(TREATMENTS), default="paper,discount,ignore")
+    ap.add_argument("--workers", type=positive_int, default=2)
     ap.add_argument("--worlds", choices=tuple(WORLD_SETS), default="paper",
                     help="paper: the 11 scenes; barn: BARN worlds as `robosim bench barn` runs "
                          "them; barn-default: the same with robosim's default sonar; movingai: "
                          "the deep problems of maze-32-32-4 as `robosim bench movingai ... "
                          "--min-backtrack 8` runs them")
-    ap.add_argument("--n-worlds", type=int, default=10,
+    ap.add_argument("--n-worlds", type=positive_int, default=10,
                     help="BARN worlds or maze problems, spread evenly over the set (default 10)")
     ap.add_argument("--paired", default="dsmh",
                     help="also print this rule minus each other, paired by world and seed "
@@ -290,7 +319,7 @@ def main() -> None:
     if a.experiment == "replay" and a.worlds != "paper":
         ap.error("replay runs on the paper's scenes only")
     a.out.mkdir(parents=True, exist_ok=True)
-    seeds = parse_seeds(a.seeds)
+    seeds = parse_seeds(a.seeds, unique=True)
     cells_text = a.cells or f"{WORLD_SETS[a.worlds][1]:g}"
     cells = [float(c) for c in cells_text.split(",")]
     # (label, variant, path, sets, rules): a table row each, except replay (a row per rule).

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _args import positive_int  # noqa: E402  (perf/_args.py: the options' types)
 from bench_control import MOVINGAI, maze_world, room_world, with_controller  # noqa: E402
 
 from robosim import control, sim  # noqa: E402
@@ -139,7 +140,7 @@ def best(repeat: int, make: Callable[[], sim.Simulation], steps: int,
          parts: list[tuple[object, str, str]] | None = None) -> tuple[dict, dict]:
     """:func:`profile` ``repeat`` times: the run whose whole step cost least (the machine's
     noise only adds time; its parts, not each part's least, so that they still add up)."""
-    runs = [profile(make, steps, parts) for _ in range(max(1, repeat))]
+    runs = [profile(make, steps, parts) for _ in range(repeat)]
     return min(runs, key=lambda run: run[0]["the whole step"])
 
 
@@ -153,8 +154,9 @@ def _repair_counts(s: sim.Simulation) -> collections.Counter:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--steps", type=int, default=2000, help="control steps per world (2000)")
-    ap.add_argument("--repeat", type=int, default=3,
+    ap.add_argument("--steps", type=positive_int, default=2000,
+                    help="control steps per world (2000)")
+    ap.add_argument("--repeat", type=positive_int, default=3,
                     help="runs of each profile, the least costly kept (3)")
     ap.add_argument("--movingai", type=Path, default=MOVINGAI,
                     help="the Moving AI data set's folder (maps/, scen/)")

@@ -1,0 +1,198 @@
+"""The benchmark scripts' numeric options (perf/_args.py): a bad value gets one message naming
+the option and what it expected, exit status 2 and no traceback, at parse time (no benchmark
+starts: nothing on stdout)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+PERF = REPO / "perf"
+
+
+def _load_args():
+    """perf/_args.py as a module of its own name, with sys.path left alone."""
+    spec = importlib.util.spec_from_file_location("perf_args_under_test", PERF / "_args.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+args = _load_args()
+
+
+# --- the types themselves ------------------------------------------------------------------
+
+@pytest.mark.parametrize(("text", "value"), [("1", 1), ("7", 7), ("2000", 2000), (" 3 ", 3)])
+def test_positive_int_takes(text, value):
+    assert args.positive_int(text) == value
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("0", "expected a whole number >= 1, got '0'"),
+    ("-1", "expected a whole number >= 1, got '-1'"),
+    ("1.5", "expected a whole number, got '1.5'"),
+    ("nan", "expected a whole number, got 'nan'"),
+    ("inf", "expected a whole number, got 'inf'"),
+    ("1e3", "expected a whole number, got '1e3'"),
+    ("", "expected a whole number, got ''"),
+    ("three", "expected a whole number, got 'three'"),
+])
+def test_positive_int_refuses(text, expected):
+    with pytest.raises(argparse.ArgumentTypeError) as exc:
+        args.positive_int(text)
+    assert str(exc.value) == expected
+
+
+@pytest.mark.parametrize(("text", "value"), [("0", 0), ("1", 1), ("4294967296", 2 ** 32)])
+def test_seed_takes(text, value):
+    assert args.seed(text) == value
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("-1", "expected a whole number >= 0, got '-1'"),
+    ("1.5", "expected a whole number, got '1.5'"),
+    ("nan", "expected a whole number, got 'nan'"),
+    ("inf", "expected a whole number, got 'inf'"),
+    ("x", "expected a whole number, got 'x'"),
+])
+def test_seed_refuses(text, expected):
+    with pytest.raises(argparse.ArgumentTypeError) as exc:
+        args.seed(text)
+    assert str(exc.value) == expected
+
+
+@pytest.mark.parametrize(("text", "value"), [("0.1", 0.1), ("2", 2.0), ("1e-3", 1e-3),
+                                             ("0.5", 0.5)])
+def test_positive_float_takes(text, value):
+    assert args.positive_float(text) == value
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("0", "expected a finite number > 0, got '0'"),
+    ("-0.0", "expected a finite number > 0, got '-0.0'"),
+    ("-1", "expected a finite number > 0, got '-1'"),
+    ("nan", "expected a finite number > 0, got 'nan'"),
+    ("inf", "expected a finite number > 0, got 'inf'"),
+    ("-inf", "expected a finite number > 0, got '-inf'"),
+    ("", "expected a number, got ''"),
+    ("0.8m", "expected a number, got '0.8m'"),
+])
+def test_positive_float_refuses(text, expected):
+    with pytest.raises(argparse.ArgumentTypeError) as exc:
+        args.positive_float(text)
+    assert str(exc.value) == expected
+
+
+def test_int_at_least():
+    at_least_120 = args.int_at_least(120)
+    assert at_least_120("120") == 120 and at_least_120("600") == 600
+    with pytest.raises(argparse.ArgumentTypeError, match=r"^expected a whole number >= 120, "
+                                                         r"got '119'$"):
+        at_least_120("119")
+    with pytest.raises(argparse.ArgumentTypeError, match="^expected a whole number, got '1.5'$"):
+        at_least_120("1.5")
+
+
+def test_names_from():
+    parse = args.names_from(("clean", "noise"))
+    assert parse("clean") == "clean" and parse("noise,clean") == "noise,clean"
+    for bad, name in (("fog", "fog"), ("clean,", ""), ("clean,Noise", "Noise")):
+        with pytest.raises(argparse.ArgumentTypeError, match=f"^unknown '{name}'; expected "
+                                                              "comma-separated names from: "
+                                                              "clean, noise$"):
+            parse(bad)
+
+
+def test_controllers_reads_the_registry():
+    assert args.controllers("planner,reactive") == "planner,reactive"
+    with pytest.raises(argparse.ArgumentTypeError, match="unknown controller 'bug2'"):
+        args.controllers("planner,bug2")
+
+
+def test_parser_exits_2_with_the_option_named(capsys):
+    ap = argparse.ArgumentParser(prog="bench")
+    ap.add_argument("--repeat", type=args.positive_int, default=3)
+    ap.add_argument("--cell-size", type=args.positive_float)
+    assert ap.parse_args([]).repeat == 3
+    assert ap.parse_args(["--repeat", "2", "--cell-size", "0.2"]).cell_size == 0.2
+    with pytest.raises(SystemExit) as exc:
+        ap.parse_args(["--cell-size", "nan"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --cell-size: expected a finite number > 0, got 'nan'" in err
+
+
+# --- every script, run as a user runs it ---------------------------------------------------
+
+#: (script, its arguments, the option named in the message, what the message says it expected).
+BAD = [
+    ("bench_control.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("bench_control.py", ["--table1-rounds", "0"], "--table1-rounds",
+     "expected a whole number >= 1, got '0'"),
+    ("bench_sim.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("bench_fusion.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("profile_planner.py", ["--steps", "-3"], "--steps",
+     "expected a whole number >= 1, got '-3'"),
+    ("bench_render.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("bench_render.py", ["--size", "100"], "--size", "expected a whole number >= 120, got '100'"),
+    ("bench_sweep.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("bench_gym.py", ["--steps", "1.5"], "--steps", "expected a whole number, got '1.5'"),
+    ("bench_maps.py", ["--planner-cell", "nan"], "--planner-cell",
+     "expected a finite number > 0, got 'nan'"),
+    ("bench_metrics.py", ["--every", "0"], "--every", "expected a whole number >= 1, got '0'"),
+    ("bench_raycast.py", ["--seconds", "inf"], "--seconds",
+     "expected a finite number > 0, got 'inf'"),
+    ("bench_buildings.py", ["--seed", "-1"], "--seed", "expected a whole number >= 0, got '-1'"),
+    ("fingerprint.py", ["--cell-size", "0"], "--cell-size",
+     "expected a finite number > 0, got '0'"),
+    ("maps_experiments.py", ["rules", "--workers", "0"], "--workers",
+     "expected a whole number >= 1, got '0'"),
+    ("maps_experiments.py", ["rules", "--cells", "0.8,nan"], "--cells",
+     "expected a finite number > 0, got 'nan'"),
+    ("maps_experiments.py", ["rules", "--seeds", "3-1"], "--seeds",
+     "expected seeds >= 0 and a range running upward"),
+    ("maps_experiments.py", ["rules", "--rules", "dsmh,nope"], "--rules",
+     "unknown fusion rule 'nope'"),
+    ("maps_experiments.py", ["rules", "--scenarios", "clean,fog"], "--scenarios",
+     "unknown 'fog'; expected comma-separated names from: clean, dropout"),
+    ("bench_buildings.py", ["--cases", "cave,attic"], "--cases", "unknown 'attic'"),
+    ("fingerprint.py", ["--controllers", "reactive,bug2"], "--controllers",
+     "unknown controller 'bug2'"),
+]
+
+
+@pytest.mark.parametrize(("script", "argv", "option", "expected"), BAD,
+                         ids=[f"{s}{' ' + ' '.join(a)}" for s, a, _, _ in BAD])
+def test_script_refuses_a_bad_value(script, argv, option, expected):
+    p = subprocess.run([sys.executable, f"perf/{script}", *argv], cwd=REPO,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr, p.stderr
+    assert f"error: argument {option}: " in p.stderr, p.stderr
+    assert expected in p.stderr, p.stderr
+    assert p.stderr.count("error:") == 1, p.stderr
+    assert p.stdout == ""  # refused at parse time: no benchmark started
+
+
+def test_every_script_has_a_bad_value_case():
+    """Each perf/*.py script with numeric options is run above with a bad one."""
+    scripts = {p.name for p in PERF.glob("*.py") if not p.name.startswith("_")}
+    assert scripts == {s for s, *_ in BAD}
+
+
+def test_the_types_import_when_perf_is_not_the_scripts_folder(tmp_path):
+    """tests/test_hardening.py imports perf/bench_buildings.py as a module, perf/ put on
+    sys.path first, from another folder: its ``from _args import ...`` resolves there too."""
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import bench_buildings; "
+            "print(bench_buildings.positive_float('0.5'))")
+    p = subprocess.run([sys.executable, "-c", code, str(PERF)], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "0.5"
