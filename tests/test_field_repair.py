@@ -13,6 +13,7 @@ from robosim.control import field as F
 from robosim.control import planner_field
 from robosim.control.field import RATIO_MIN, CostToGo, cost_to_go, dijkstra, traversal_cost
 from robosim.control.planner import Planner
+from robosim.sim import Simulation
 
 E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
 #: Cell costs as the planner makes them: empty, unknown, empty or unknown in the band,
@@ -221,6 +222,43 @@ def test_every_field_of_a_planner_run_equals_the_field_computed_afresh(
         cell_size=0.2, controller="planner", max_time=20.0)
     robosim.run(world)
     assert len(calls) >= 150
+
+
+def test_a_view_of_the_field_kept_and_the_callers_copies() -> None:
+    """CostToGo(copy=False) and settle(copy=False) hand out a read-only view of the field kept,
+    which the next call changes in place (the planner's own use: it reads a field only until
+    the stage's next call); by default, and from Planner.field and full_field, the caller's
+    copy, which no later step changes."""
+    rng = np.random.default_rng(3)
+    cost = rng.choice([1.0, 2.0, np.inf], size=(30, 40), p=[0.6, 0.3, 0.1])
+    cost[5, 5] = 1.0
+    field = CostToGo()
+    view = field(cost, (5, 5), copy=False)
+    assert not view.flags.writeable and bits(view) == bits(dijkstra(cost, 5, 5))
+    mine = field(cost, (5, 5))
+    assert mine.flags.writeable
+    before = mine.copy()
+    cost2 = cost.copy()
+    cost2[10:20, 10:12] = np.inf
+    fresh2 = dijkstra(cost2, 5, 5)
+    field(cost2, (5, 5), copy=False)
+    assert bits(view) == bits(fresh2)  # the view follows the field kept
+    assert bits(mine) == bits(before)  # the copy does not
+    assert not field.settle(np.inf, copy=False).flags.writeable
+    assert field.settle(np.inf).flags.writeable
+
+    world = robosim.load_world(PAPER / "09_shallow_u_trap.yaml").with_overrides(
+        cell_size=0.2, controller="planner")
+    s = Simulation(world)
+    for _ in range(5):
+        s.advance()
+    planner = s.controller
+    full = planner.full_field()
+    kept = full.copy()
+    for _ in range(40):
+        s.advance()
+    assert bits(full) == bits(kept)
+    assert not bits(planner.full_field()) == bits(kept)  # the field did change meanwhile
 
 
 @pytest.mark.parametrize("seed", range(6))

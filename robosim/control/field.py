@@ -1127,8 +1127,9 @@ class CostToGo:
     repaired (:func:`repair_field`: only the cells a change can reach are computed again)
     instead of computed over the whole grid. Why: the planner's costs change each step only
     round the robot, where the sonars see, and the wavefront over the whole grid was most of
-    its step. The field returned is the caller's (a copy); the costs are copied too, so the
-    caller may change its array afterwards.
+    its step. The field returned is the caller's (a copy; with ``copy=False`` a read-only view
+    of the one kept, which the next call or :meth:`settle` changes in place); the costs are
+    copied too, so the caller may change its array afterwards.
 
     With ``near_rc``, only the values below that cell's own plus ``margin`` are sure to be
     final (:attr:`exact_below` says where the final values begin to be uncertain): D* Lite's
@@ -1160,13 +1161,13 @@ class CostToGo:
 
     def __call__(self, cost: np.ndarray, goal_rc: tuple[int, int], *,
                  near_rc: tuple[int, int] | None = None, margin: float = 0.0,
-                 changed: np.ndarray | None = None) -> np.ndarray:
+                 changed: np.ndarray | None = None, copy: bool = True) -> np.ndarray:
         """The cost-to-go field of ``cost (ny, nx)`` to ``goal_rc`` (see :func:`cost_to_go`):
         the whole of it, or with ``near_rc`` (row, col) final below that cell's value plus
         ``margin`` (cost units) at least, as :attr:`exact_below` then says. ``changed``: the
         flat indices (int64, into ``cost``) of every cell whose cost may differ from the last
         call's (more are harmless; the caller vouches for it), so that only those are compared
-        (None: every cell is)."""
+        (None: every cell is). ``copy``: see the class's docstring."""
         c = np.ascontiguousarray(cost, dtype=np.float64)
         if c.ndim != 2:
             raise ValueError(f"cost: expected a 2-D array (ny, nx), got shape {c.shape}")
@@ -1213,16 +1214,16 @@ class CostToGo:
         else:
             self.repairs += 1
             self.repaired_cells += status
-        return self._field()
+        return self._field(copy)
 
-    def settle(self, bound: float) -> np.ndarray:
+    def settle(self, bound: float, *, copy: bool = True) -> np.ndarray:
         """The last call's field with every value below ``bound`` final at least (the whole
         field for ``inf``); :attr:`exact_below` says how far it is. The values already final
-        do not change."""
+        do not change. ``copy``: as for a call."""
         if self._key is None:
             raise ValueError("settle: no field to settle (call with costs first)")
         if bound < self.exact_below:
-            return self._field()
+            return self._field(copy)
         ny, nx, gr, gc = self._key
         # The same costs again (the kept ones, unpadded): nothing changed, nothing to undo.
         cost = np.ascontiguousarray(self._pc.reshape(ny + 2, nx + 2)[1:-1, 1:-1])
@@ -1233,7 +1234,7 @@ class CostToGo:
             self.exact_below = math.inf
             return cost_to_go(cost, (gr, gc))
         self.repaired_cells += status
-        return self._field()
+        return self._field(copy)
 
     def _repair(self, c: np.ndarray, goal: int, fresh: bool, robot: int, margin: float,
                 limit: float, changed: np.ndarray | None) -> int:
@@ -1253,6 +1254,13 @@ class CostToGo:
         self._synced = listed and status >= 0
         return status
 
-    def _field(self) -> np.ndarray:
+    def _field(self, copy: bool) -> np.ndarray:
         ny, nx = self._key[:2]
-        return self._pd.reshape(ny + 2, nx + 2)[1:-1, 1:-1].copy()
+        field = self._pd.reshape(ny + 2, nx + 2)[1:-1, 1:-1]
+        if copy:
+            return field.copy()
+        # Why a view: on Stage's hospital (300 x 700 cells) the copy was a tenth of the
+        # planner's step (61 us of CPU timed alone); read-only, so that no holder writes it.
+        field = field.view()
+        field.setflags(write=False)
+        return field

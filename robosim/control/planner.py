@@ -289,13 +289,14 @@ class Planner:
     # -- the field
     def field(self, obs: Observation) -> np.ndarray:
         """The cost-to-go field (cells) for this observation, ``(ny, nx)``, all of it final;
-        cached."""
+        the caller's copy."""
         self._step_field(obs)
-        return self._settled(math.inf)
+        return self._settled(math.inf).copy()
 
     def full_field(self) -> np.ndarray | None:
-        """The last step's cost-to-go field, all of it final (None before the first step)."""
-        return None if self._field is None else self._settled(math.inf)
+        """The last step's cost-to-go field, all of it final (None before the first step);
+        the caller's copy."""
+        return None if self._field is None else self._settled(math.inf).copy()
 
     def _settled(self, bound: float) -> np.ndarray:
         """The field kept, with every value below ``bound`` (inf: every value) final."""

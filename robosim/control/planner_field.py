@@ -90,7 +90,8 @@ class StageFields:
                  near_rc: tuple[int, int] | None = None, margin: float = 0.0) -> np.ndarray:
         """The cost-to-go of ``cost`` to ``goal_rc`` (:func:`cost_to_go`), for ``stage``:
         the whole field, or with ``near_rc`` final below that cell's value plus ``margin``
-        (see :class:`~robosim.control.field.CostToGo`)."""
+        (see :class:`~robosim.control.field.CostToGo`). Read-only, and the stage's own: the
+        stage's next call or :meth:`settle` changes it in place (copy it to keep it)."""
         field = self._by_stage.get(stage)
         if field is None:
             field = self._by_stage[stage] = CostToGo()
@@ -105,15 +106,17 @@ class StageFields:
             self._made_for[stage] = costs.calls
         else:
             self._made_for.pop(stage, None)
-        return field(cost, goal_rc, near_rc=near_rc, margin=margin, changed=changed)
+        return field(cost, goal_rc, near_rc=near_rc, margin=margin, changed=changed,
+                     copy=False)
 
     def exact_below(self, stage: tuple) -> float:
         """Below which value ``stage``'s last field is final (inf: all of it)."""
         return self._by_stage[stage].exact_below
 
     def settle(self, stage: tuple, bound: float) -> np.ndarray:
-        """``stage``'s last field with every value below ``bound`` final (inf: all)."""
-        return self._by_stage[stage].settle(bound)
+        """``stage``'s last field with every value below ``bound`` final (inf: all), as
+        :meth:`__call__` gives it (read-only, changed in place by the stage's next call)."""
+        return self._by_stage[stage].settle(bound, copy=False)
 
     @property
     def full(self) -> int:
@@ -133,16 +136,17 @@ class StageFields:
 
 @dataclass(frozen=True)
 class StagedField:
-    """A planned field, ``(ny, nx)`` cells of cost to the goal (inf: unreachable), and how it was
-    made: ``checks_dec``, the decisions with the decided obstacle cells it goes through made
-    unknown, for the planner's local checks (None: it goes through none); ``inflate_used``, the
-    obstacle growth of its stage (cells); ``last_resort``, whether cells by the robot and the
-    goal were opened; ``held_used``, whether it was planned on the held decisions;
-    ``opened_at``, the robot cell it depends on (None: none); ``replans``, the fields computed
-    to find it; ``cost``, its stage's traversal cost (read-only, held until that stage's next
-    cost); ``stage``, the key of its stage's field in the :class:`StageFields` (None: none was
-    given); ``exact_below``, below which value the field is final (inf: all of it; see
-    :class:`~robosim.control.field.CostToGo`)."""
+    """A planned field, ``(ny, nx)`` cells of cost to the goal (inf: unreachable; with
+    :class:`StageFields`, read-only and its stage's own, see :meth:`StageFields.__call__`),
+    and how it was made: ``checks_dec``, the decisions with the decided obstacle cells it
+    goes through made unknown, for the planner's local checks (None: it goes through none);
+    ``inflate_used``, the obstacle growth of its stage (cells); ``last_resort``, whether
+    cells by the robot and the goal were opened; ``held_used``, whether it was planned on the
+    held decisions; ``opened_at``, the robot cell it depends on (None: none); ``replans``,
+    the fields computed to find it; ``cost``, its stage's traversal cost (read-only, held
+    until that stage's next cost); ``stage``, the key of its stage's field in the
+    :class:`StageFields` (None: none was given); ``exact_below``, below which value the field
+    is final (inf: all of it; see :class:`~robosim.control.field.CostToGo`)."""
 
     field: np.ndarray
     checks_dec: np.ndarray | None
