@@ -224,6 +224,73 @@ def test_every_field_of_a_planner_run_equals_the_field_computed_afresh(
     assert len(calls) >= 150
 
 
+def ref_checks(dec: np.ndarray, cost: np.ndarray) -> np.ndarray | None:
+    """The numpy twin of planner_field.checks_decisions: the obstacle cells of finite cost made
+    unknown (None when there is none)."""
+    through = (dec == evidence.OBSTACLE) & np.isfinite(cost)
+    return np.where(through, np.int8(evidence.UNKNOWN), dec) if through.any() else None
+
+
+def test_the_checks_decisions_equal_the_numpy_twin() -> None:
+    rng = np.random.default_rng(5)
+    codes = np.array([evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN], dtype=np.int8)
+    for _ in range(200):
+        shape = tuple(int(v) for v in rng.integers(1, 30, 2))
+        dec = rng.choice(codes, size=shape, p=rng.dirichlet([1.0, 1.0, 1.0]))
+        cost = np.where(rng.random(shape) < rng.random(), np.inf, 1.0)
+        got, want = planner_field.checks_decisions(dec, cost), ref_checks(dec, cost)
+        assert (got is None) == (want is None)
+        if got is not None:
+            np.testing.assert_array_equal(got, want)
+            assert not got.flags.writeable
+
+
+@pytest.mark.parametrize("scene", ["09_shallow_u_trap.yaml", "10_deep_u_trap.yaml"])
+def test_the_checks_decisions_of_a_planner_run_equal_the_twin_step_by_step(
+        monkeypatch: pytest.MonkeyPatch, scene: str) -> None:
+    """StageFields.through, updated only where the memory's decisions and the stage's cost
+    changed, gives at every step of a planner's run what the whole computation gives; and it
+    did update most steps so, not compute afresh."""
+    kept = planner_field.StageFields.through
+    calls = {"all": 0, "listed": 0}
+    listed = planner_field._through_at
+
+    def counted(*args):
+        calls["listed"] += 1
+        return listed(*args)
+
+    def checked(self, stage, dec, cost, moved):
+        got = kept(self, stage, dec, cost, moved)
+        calls["all"] += 1
+        want = ref_checks(dec, cost)
+        assert (got is None) == (want is None), calls
+        if got is not None:
+            np.testing.assert_array_equal(got, want, err_msg=str(calls))
+        return got
+
+    monkeypatch.setattr(planner_field.StageFields, "through", checked)
+    monkeypatch.setattr(planner_field, "_through_at", counted)
+    world = robosim.load_world(PAPER / scene).with_overrides(
+        cell_size=0.2, controller="planner", max_time=40.0)
+    robosim.run(world)
+    assert calls["all"] >= 150 and calls["listed"] >= calls["all"]  # two lists a listed call
+
+
+def test_the_checks_decisions_refuse_a_bad_cell_list_and_start_afresh() -> None:
+    fields = planner_field.StageFields()
+    dec = np.full((4, 5), evidence.OBSTACLE, dtype=np.int8)
+    stage = (0, True, False)
+    cost = fields.cost(stage, dec, moved=(1, None), inflate_cells=0, unknown_cost=2.0)
+    assert fields.through(stage, dec, cost, (1, None)) is None  # every obstacle impassable
+    dec2 = dec.copy()
+    dec2[1, 1] = evidence.EMPTY
+    cost2 = fields.cost(stage, dec2, moved=(2, np.array([6])), inflate_cells=0,
+                        unknown_cost=2.0)
+    with pytest.raises(ValueError, match="cell indices"):
+        fields.through(stage, dec2, cost2, (2, np.array([20])))
+    assert fields.through(stage, dec2, cost2, (2, np.array([6]))) is None
+
+
 def test_a_view_of_the_field_kept_and_the_callers_copies() -> None:
     """CostToGo(copy=False) and settle(copy=False) hand out a read-only view of the field kept,
     which the next call changes in place (the planner's own use: it reads a field only until

@@ -64,6 +64,11 @@ class StageFields:
         self._made_for: dict[tuple, int] = {}
         # Per stage, the memory's call whose decisions its TraversalCost was last given.
         self._cost_for: dict[tuple, int] = {}
+        # The checks' decisions (see through()): the array, the cells it makes unknown and
+        # their number, and what it was made of: (stage, its TraversalCost's call, the
+        # memory's call; None where not those), or None.
+        self._checks: tuple[np.ndarray, np.ndarray, int] | None = None
+        self._checks_of: tuple | None = None
 
     def cost(self, stage: tuple, decisions: np.ndarray, *,
              moved: tuple[int, np.ndarray | None] | None = None, **params) -> np.ndarray:
@@ -108,6 +113,39 @@ class StageFields:
             self._made_for.pop(stage, None)
         return field(cost, goal_rc, near_rc=near_rc, margin=margin, changed=changed,
                      copy=False)
+
+    def through(self, stage: tuple, dec: np.ndarray, cost: np.ndarray,
+                moved: tuple[int, np.ndarray | None] | None) -> np.ndarray | None:
+        """:func:`checks_decisions` of ``dec`` (the memory's, of its call ``moved[0]``) and
+        ``stage``'s ``cost``, updated from the last call's where both are one call on from
+        it: only the cells ``moved[1]`` (the memory's changed cells) and the cost's
+        ``changed`` list name are computed again (an opened copy of the cost, another stage
+        or a break in either chain: every cell). The array is this object's own, read-only,
+        changed in place by the next call."""
+        costs = self._costs.get(stage)
+        kept = costs is not None and cost is costs.kept
+        made = (stage, costs.calls if kept else None,
+                None if moved is None else moved[0], dec.shape, dec.dtype)
+        last, self._checks_of = self._checks_of, made
+        checks = self._checks
+        if (checks is not None and last is not None and kept and moved is not None
+                and moved[1] is not None and costs.changed is not None
+                and last[0] == stage and last[1] == made[1] - 1 and last[2] == made[2] - 1
+                and last[3:] == made[3:]):
+            out, thru, count = checks
+            out.setflags(write=True)
+            count = _through_at(dec, cost, out, thru, moved[1], count)
+            if count >= 0:
+                count = _through_at(dec, cost, out, thru, costs.changed, count)
+            if count < 0:  # the next call starts afresh
+                self._checks = self._checks_of = None
+                raise ValueError(f"through: cell indices must lie in 0..{dec.size - 1}")
+        else:
+            out, thru = np.empty_like(dec), np.empty(dec.shape, dtype=np.bool_)
+            count = _through(dec, cost, out, thru)
+        out.setflags(write=False)
+        self._checks = (out, thru, count)
+        return out if count else None
 
     def exact_below(self, stage: tuple) -> float:
         """Below which value ``stage``'s last field is final (inf: all of it)."""
@@ -227,10 +265,11 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
         replans += 1
         if field[robot_rc] < math.inf:
             break
-    checks_dec = np.empty_like(dec)
-    through = _through(dec, cost, checks_dec)
-    checks_dec.setflags(write=False)  # read by every step's checks until the next field
-    return StagedField(field=field, checks_dec=checks_dec if through else None,
+    if fields is not None and checked:
+        checks_dec = fields.through(stage, dec, cost, moved)
+    else:
+        checks_dec = checks_decisions(dec, cost)
+    return StagedField(field=field, checks_dec=checks_dec,
                        inflate_used=k, last_resort=last_resort,
                        held_used=stage_dec is plan_dec,
                        opened_at=robot_rc if robot_dependent else None, replans=replans,
@@ -239,19 +278,52 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
 
 
 @njit(cache=True)
-def _through(dec, cost, out):  # pragma: no cover - numba
-    """``out``: ``dec`` with its obstacle cells of finite ``cost`` (those the field goes
-    through) made unknown; whether there is one."""
+def _through(dec, cost, out, thru):  # pragma: no cover - numba
+    """:func:`checks_decisions` into ``out``, and into ``thru`` the cells it made unknown;
+    returns their number."""
     ny, nx = dec.shape
-    any_through = False
+    count = 0
     for r in range(ny):
         for c in range(nx):
             d = dec[r, c]
-            if d == OBSTACLE and cost[r, c] < np.inf:
+            t = d == OBSTACLE and cost[r, c] < np.inf
+            thru[r, c] = t
+            if t:
                 d = UNKNOWN
-                any_through = True
+                count += 1
             out[r, c] = d
-    return any_through
+    return count
+
+
+@njit(cache=True)
+def _through_at(dec, cost, out, thru, cells, count):  # pragma: no cover - numba
+    """:func:`_through` for the cells ``cells`` (flat indices) only, the others known to be
+    as ``out`` and ``thru`` hold them from the last call, ``count`` that call's number;
+    returns the new number (-1 for an index outside the grid; nothing is changed then)."""
+    nx = dec.shape[1]
+    for t in range(cells.shape[0]):
+        if not 0 <= cells[t] < dec.size:
+            return -1
+    for t in range(cells.shape[0]):
+        r = cells[t] // nx
+        c = cells[t] % nx
+        d = dec[r, c]
+        now = d == OBSTACLE and cost[r, c] < np.inf
+        if now != thru[r, c]:
+            count += 1 if now else -1
+            thru[r, c] = now
+        out[r, c] = UNKNOWN if now else d
+    return count
+
+
+def checks_decisions(dec: np.ndarray, cost: np.ndarray) -> np.ndarray | None:
+    """The decisions the planner's local checks read: ``dec`` (int8 codes) with its obstacle
+    cells of finite ``cost`` (those the field goes through) made unknown, read-only; None
+    when there is none (the checks then read ``dec`` itself)."""
+    out = np.empty_like(dec)
+    count = _through(dec, cost, out, np.empty(dec.shape, dtype=np.bool_))
+    out.setflags(write=False)  # read by every step's checks until the next field
+    return out if count else None
 
 
 def soft_field(*, obs: Observation, robot_rc: tuple[int, int], dec: np.ndarray,
