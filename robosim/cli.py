@@ -17,44 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from robosim import control, evidence
+from robosim import argtypes, control, evidence
 
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return v
-
-
-def _int_at_least(minimum: int, what: str) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"expected {what} >= {minimum}, got {text!r}")
-        return v
-
-    return parse
-
-
-def _finite_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return v
-
-
-_positive_int = _int_at_least(1, "a whole number")
-_seed = _int_at_least(0, "a seed")
+# The shared numeric types (robosim.argtypes), under this module's own names.
+_finite_float = argtypes.finite_float
+_positive_float = argtypes.positive_float
+_positive_int = argtypes.positive_int
+_seed = argtypes.seed
 
 
 def _rule(text: str) -> str:

@@ -56,7 +56,7 @@ def test_seed_takes(text, value):
 
 
 @pytest.mark.parametrize(("text", "expected"), [
-    ("-1", "expected a whole number >= 0, got '-1'"),
+    ("-1", "expected a seed >= 0, got '-1'"),
     ("1.5", "expected a whole number, got '1.5'"),
     ("nan", "expected a whole number, got 'nan'"),
     ("inf", "expected a whole number, got 'inf'"),
@@ -75,12 +75,12 @@ def test_positive_float_takes(text, value):
 
 
 @pytest.mark.parametrize(("text", "expected"), [
-    ("0", "expected a finite number > 0, got '0'"),
-    ("-0.0", "expected a finite number > 0, got '-0.0'"),
-    ("-1", "expected a finite number > 0, got '-1'"),
-    ("nan", "expected a finite number > 0, got 'nan'"),
-    ("inf", "expected a finite number > 0, got 'inf'"),
-    ("-inf", "expected a finite number > 0, got '-inf'"),
+    ("0", "expected a number > 0, got '0'"),
+    ("-0.0", "expected a number > 0, got '-0.0'"),
+    ("-1", "expected a number > 0, got '-1'"),
+    ("nan", "expected a number > 0, got 'nan'"),
+    ("inf", "expected a number > 0, got 'inf'"),
+    ("-inf", "expected a number > 0, got '-inf'"),
     ("", "expected a number, got ''"),
     ("0.8m", "expected a number, got '0.8m'"),
 ])
@@ -126,7 +126,7 @@ def test_parser_exits_2_with_the_option_named(capsys):
         ap.parse_args(["--cell-size", "nan"])
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert "argument --cell-size: expected a finite number > 0, got 'nan'" in err
+    assert "argument --cell-size: expected a number > 0, got 'nan'" in err
 
 
 # --- every script, run as a user runs it ---------------------------------------------------
@@ -145,17 +145,17 @@ BAD = [
     ("bench_sweep.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
     ("bench_gym.py", ["--steps", "1.5"], "--steps", "expected a whole number, got '1.5'"),
     ("bench_maps.py", ["--planner-cell", "nan"], "--planner-cell",
-     "expected a finite number > 0, got 'nan'"),
+     "expected a number > 0, got 'nan'"),
     ("bench_metrics.py", ["--every", "0"], "--every", "expected a whole number >= 1, got '0'"),
     ("bench_raycast.py", ["--seconds", "inf"], "--seconds",
-     "expected a finite number > 0, got 'inf'"),
-    ("bench_buildings.py", ["--seed", "-1"], "--seed", "expected a whole number >= 0, got '-1'"),
+     "expected a number > 0, got 'inf'"),
+    ("bench_buildings.py", ["--seed", "-1"], "--seed", "expected a seed >= 0, got '-1'"),
     ("fingerprint.py", ["--cell-size", "0"], "--cell-size",
-     "expected a finite number > 0, got '0'"),
+     "expected a number > 0, got '0'"),
     ("maps_experiments.py", ["rules", "--workers", "0"], "--workers",
      "expected a whole number >= 1, got '0'"),
     ("maps_experiments.py", ["rules", "--cells", "0.8,nan"], "--cells",
-     "expected a finite number > 0, got 'nan'"),
+     "expected a number > 0, got 'nan'"),
     ("maps_experiments.py", ["rules", "--seeds", "3-1"], "--seeds",
      "expected seeds >= 0 and a range running upward"),
     ("maps_experiments.py", ["rules", "--rules", "dsmh,nope"], "--rules",
