@@ -406,10 +406,12 @@ def test_a_queue_too_small_falls_back_to_dijkstra(monkeypatch: pytest.MonkeyPatc
     field = CostToGo()
     monkeypatch.setattr(F, "_scratch", tiny)
     assert bits(field(cost, (3, 3))) == bits(dijkstra(cost, 3, 3))
+    view = field(cost, (3, 3), copy=False)  # afresh too, and read-only as a view would be
+    assert bits(view) == bits(dijkstra(cost, 3, 3)) and not view.flags.writeable
     monkeypatch.undo()
     cost = change(rng, cost, (3, 3))
     assert bits(field(cost, (3, 3))) == bits(dijkstra(cost, 3, 3))
-    assert field.full == 2 and field.repairs == 0
+    assert field.full == 3 and field.repairs == 0
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -1119,6 +1119,14 @@ def _scratch(n: int) -> tuple[np.ndarray, ...]:
             np.empty((2, q), dtype=np.int64), np.empty(q))
 
 
+def _read_only(a: np.ndarray, read_only: bool) -> np.ndarray:
+    """``a``, made read-only if ``read_only`` (a field computed afresh where a view was asked
+    for: the same contract)."""
+    if read_only:
+        a.setflags(write=False)
+    return a
+
+
 class CostToGo:
     """:func:`cost_to_go` kept between calls and repaired where the costs changed.
 
@@ -1207,7 +1215,7 @@ class CostToGo:
             self._key = None
             self.full += 1
             self.exact_below = math.inf
-            return cost_to_go(c, (gr, gc))
+            return _read_only(cost_to_go(c, (gr, gc)), not copy)
         self._key = key
         if fresh:
             self.full += 1
@@ -1232,7 +1240,7 @@ class CostToGo:
         if status < 0:  # the queue's space ran out: the whole field afresh, next call too
             self._key = None
             self.exact_below = math.inf
-            return cost_to_go(cost, (gr, gc))
+            return _read_only(cost_to_go(cost, (gr, gc)), not copy)
         self.repaired_cells += status
         return self._field(copy)
 
