@@ -29,64 +29,49 @@ args = _load_args()
 
 # --- the types themselves ------------------------------------------------------------------
 
-@pytest.mark.parametrize(("text", "value"), [("1", 1), ("7", 7), ("2000", 2000), (" 3 ", 3)])
-def test_positive_int_takes(text, value):
-    assert args.positive_int(text) == value
+#: (type, text, the value it reads): values each type takes.
+TAKES = [
+    ("positive_int", "1", 1), ("positive_int", "7", 7), ("positive_int", "2000", 2000),
+    ("positive_int", " 3 ", 3),
+    ("seed", "0", 0), ("seed", "1", 1), ("seed", "4294967296", 2 ** 32),
+    ("positive_float", "0.1", 0.1), ("positive_float", "2", 2.0),
+    ("positive_float", "1e-3", 1e-3), ("positive_float", "0.5", 0.5),
+]
+#: (type, text, the whole message): values each type refuses.
+REFUSES = [
+    ("positive_int", "0", "expected a whole number >= 1, got '0'"),
+    ("positive_int", "-1", "expected a whole number >= 1, got '-1'"),
+    ("positive_int", "1.5", "expected a whole number, got '1.5'"),
+    ("positive_int", "nan", "expected a whole number, got 'nan'"),
+    ("positive_int", "inf", "expected a whole number, got 'inf'"),
+    ("positive_int", "1e3", "expected a whole number, got '1e3'"),
+    ("positive_int", "", "expected a whole number, got ''"),
+    ("positive_int", "three", "expected a whole number, got 'three'"),
+    ("seed", "-1", "expected a seed >= 0, got '-1'"),
+    ("seed", "1.5", "expected a whole number, got '1.5'"),
+    ("seed", "nan", "expected a whole number, got 'nan'"),
+    ("seed", "inf", "expected a whole number, got 'inf'"),
+    ("seed", "x", "expected a whole number, got 'x'"),
+    ("positive_float", "0", "expected a number > 0, got '0'"),
+    ("positive_float", "-0.0", "expected a number > 0, got '-0.0'"),
+    ("positive_float", "-1", "expected a number > 0, got '-1'"),
+    ("positive_float", "nan", "expected a number > 0, got 'nan'"),
+    ("positive_float", "inf", "expected a number > 0, got 'inf'"),
+    ("positive_float", "-inf", "expected a number > 0, got '-inf'"),
+    ("positive_float", "", "expected a number, got ''"),
+    ("positive_float", "0.8m", "expected a number, got '0.8m'"),
+]
 
 
-@pytest.mark.parametrize(("text", "expected"), [
-    ("0", "expected a whole number >= 1, got '0'"),
-    ("-1", "expected a whole number >= 1, got '-1'"),
-    ("1.5", "expected a whole number, got '1.5'"),
-    ("nan", "expected a whole number, got 'nan'"),
-    ("inf", "expected a whole number, got 'inf'"),
-    ("1e3", "expected a whole number, got '1e3'"),
-    ("", "expected a whole number, got ''"),
-    ("three", "expected a whole number, got 'three'"),
-])
-def test_positive_int_refuses(text, expected):
+@pytest.mark.parametrize(("kind", "text", "value"), TAKES)
+def test_a_type_takes(kind, text, value):
+    assert getattr(args, kind)(text) == value
+
+
+@pytest.mark.parametrize(("kind", "text", "expected"), REFUSES)
+def test_a_type_refuses(kind, text, expected):
     with pytest.raises(argparse.ArgumentTypeError) as exc:
-        args.positive_int(text)
-    assert str(exc.value) == expected
-
-
-@pytest.mark.parametrize(("text", "value"), [("0", 0), ("1", 1), ("4294967296", 2 ** 32)])
-def test_seed_takes(text, value):
-    assert args.seed(text) == value
-
-
-@pytest.mark.parametrize(("text", "expected"), [
-    ("-1", "expected a seed >= 0, got '-1'"),
-    ("1.5", "expected a whole number, got '1.5'"),
-    ("nan", "expected a whole number, got 'nan'"),
-    ("inf", "expected a whole number, got 'inf'"),
-    ("x", "expected a whole number, got 'x'"),
-])
-def test_seed_refuses(text, expected):
-    with pytest.raises(argparse.ArgumentTypeError) as exc:
-        args.seed(text)
-    assert str(exc.value) == expected
-
-
-@pytest.mark.parametrize(("text", "value"), [("0.1", 0.1), ("2", 2.0), ("1e-3", 1e-3),
-                                             ("0.5", 0.5)])
-def test_positive_float_takes(text, value):
-    assert args.positive_float(text) == value
-
-
-@pytest.mark.parametrize(("text", "expected"), [
-    ("0", "expected a number > 0, got '0'"),
-    ("-0.0", "expected a number > 0, got '-0.0'"),
-    ("-1", "expected a number > 0, got '-1'"),
-    ("nan", "expected a number > 0, got 'nan'"),
-    ("inf", "expected a number > 0, got 'inf'"),
-    ("-inf", "expected a number > 0, got '-inf'"),
-    ("", "expected a number, got ''"),
-    ("0.8m", "expected a number, got '0.8m'"),
-])
-def test_positive_float_refuses(text, expected):
-    with pytest.raises(argparse.ArgumentTypeError) as exc:
-        args.positive_float(text)
+        getattr(args, kind)(text)
     assert str(exc.value) == expected
 
 
