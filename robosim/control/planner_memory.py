@@ -250,9 +250,9 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
     (``pending``), whose hold may run out. ``counts``: the pending cells' number, the
     number of cells where ``plan`` differs from ``dec``, (set here) the number of cells
     updated, the windows in ``box``, and (set here) the number of cells where ``dec``,
-    ``plan`` or ``soft`` changed, their flat indices put in ``moved`` (-1 when ``full``:
-    any may have; windows over a quarter of the grid list them too, from the last call's
-    outputs). ``same_prev``: ``prev_plan`` is the
+    ``plan`` or ``soft`` changed, their flat indices put in ``moved`` (-1 when the caller
+    passes ``full``: any may have; an update of every cell because the windows cover a
+    quarter of the grid lists them too). ``same_prev``: ``prev_plan`` is the
     last call's ``plan``, so only the cells updated can differ from it. The caller passes
     ``full`` after a reset and whenever the time ran backward (that moves back the clock of
     every cell decided empty); windows over a quarter of the grid update every cell too (the
