@@ -362,7 +362,7 @@ class _MapOutputs:
     the files (written atomically)."""
 
     def __init__(self, args: argparse.Namespace, world) -> None:
-        from robosim.viz.atomic import check_output_path
+        from robosim.atomic import check_output_path
 
         self.world = world
         self.metrics = bool(args.metrics)
@@ -420,7 +420,7 @@ class _MapOutputs:
 
             truth = grid_truth(self.world, sim.grid)
         if self.grid_path is not None:
-            from robosim.viz.atomic import save_npz_atomic
+            from robosim.atomic import save_npz_atomic
 
             g = sim.grid
             save_npz_atomic(self.grid_path, {
@@ -499,8 +499,8 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
+    from robosim.atomic import check_output_path
     from robosim.sim.trace import Trace
-    from robosim.viz.atomic import check_output_path
 
     if args.html is None:
         from robosim.errors import UsageError

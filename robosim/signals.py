@@ -1,14 +1,14 @@
 """Termination signals handled like Ctrl-C, so that a run stopped by any of them cleans up.
 
 Python turns SIGINT into :class:`KeyboardInterrupt`, which every writer already answers by
-deleting its temporary file (:mod:`robosim.viz.atomic`). SIGTERM (``kill``, a batch system's
+deleting its temporary file (:mod:`robosim.atomic`). SIGTERM (``kill``, a batch system's
 time limit) and SIGHUP (a closed terminal) by default end the process at once and leave those
 files behind. :func:`handle_termination` makes them raise :class:`Terminated`, a
 ``KeyboardInterrupt``, so the same clean-up runs; the command line then exits with status
 ``128 + signal number`` (:func:`exit_status`), as a shell reports a process killed by it.
 
 SIGKILL cannot be caught: the temporaries it leaves are removed by the next writer that uses
-the folder (:func:`robosim.viz.atomic.remove_stale_temporaries`).
+the folder (:func:`robosim.atomic.remove_stale_temporaries`).
 """
 
 from __future__ import annotations

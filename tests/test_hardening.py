@@ -218,7 +218,7 @@ def test_sigkill_leftovers_removed_by_the_next_writer(tmp_path):
 
 
 def test_remove_stale_temporaries_only_its_own(tmp_path):
-    from robosim.viz.atomic import remove_stale_temporaries
+    from robosim.atomic import remove_stale_temporaries
 
     dead = 2**22 + 12345  # above pid_max's default: no such process
     mine = tmp_path / f".a.gif.tmp-{dead}-0123abcd.gif"
@@ -918,7 +918,7 @@ import os, signal, sys
 from pathlib import Path
 from robosim import signals
 from robosim.sim.simulation import run
-from robosim.viz.atomic import save_npz_atomic
+from robosim.atomic import save_npz_atomic
 from robosim.world.loading import load_world
 import numpy as np
 

@@ -87,7 +87,7 @@ class Trace:
 
     def save(self, path: str | Path) -> None:
         """Write the trace to ``path`` (``.npz``), atomically."""
-        from robosim.viz.atomic import save_npz_atomic
+        from robosim.atomic import save_npz_atomic
 
         save_npz_atomic(path, self.arrays())
 

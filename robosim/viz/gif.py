@@ -11,7 +11,7 @@ from typing import IO, Any
 import numpy as np
 
 from robosim._jit import njit
-from robosim.viz.atomic import AtomicWriter, check_frame
+from robosim.atomic import AtomicWriter, check_frame
 
 _TRANSPARENT = 255  # GIF palette index kept for "unchanged since the previous frame"
 _MAX_DELAY_CS = 0xFFFF

@@ -341,7 +341,7 @@ def write_html(path: str | Path, trace: Trace, rules: list[str] | None = None, *
     import contextlib
     import os
 
-    from robosim.viz.atomic import fsync_file, temp_path_for
+    from robosim.atomic import fsync_file, temp_path_for
 
     html, info = build_html(trace, rules, budget_bytes=budget_bytes, cost_fields=cost_fields)
     target = Path(path)

@@ -29,9 +29,9 @@ matplotlib.use("Agg")  # headless: never open a window, whatever the environment
 from matplotlib import pyplot as plt  # noqa: E402 -- after choosing the backend
 from matplotlib.colors import ListedColormap  # noqa: E402
 
+from robosim.atomic import fsync_file, temp_path_for  # noqa: E402
 from robosim.evidence.base import EMPTY  # noqa: E402
 from robosim.evidence.metrics import FREE, METRIC_NAMES, OCCUPIED, UNOBSERVABLE  # noqa: E402
-from robosim.viz.atomic import fsync_file, temp_path_for  # noqa: E402
 from robosim.viz.colours import mass_colors  # noqa: E402
 
 #: Titles of the metric panels.

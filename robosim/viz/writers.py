@@ -5,8 +5,8 @@ Frames are RGB ``(H, W, 3)`` uint8 arrays, row 0 at the top (what
 come (no writer keeps the frames; the GIF writer keeps only the previous frame's palette indices,
 to encode what changed, and the last encoded frame until its delay is known) and writes to a
 temporary file beside the target (same folder, ``.<name>.tmp-<random><ext>``, the extension kept
-so the encoder picks the format). :meth:`~robosim.viz.atomic.AtomicWriter.commit` moves it into
-place with ``os.replace``; :meth:`~robosim.viz.atomic.AtomicWriter.abort` (on any exception,
+so the encoder picks the format). :meth:`~robosim.atomic.AtomicWriter.commit` moves it into
+place with ``os.replace``; :meth:`~robosim.atomic.AtomicWriter.abort` (on any exception,
 KeyboardInterrupt included) deletes it, leaving nothing under the requested name and a file
 already there untouched.
 
@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from robosim.viz.atomic import AtomicWriter, check_frame
+from robosim.atomic import AtomicWriter, check_frame
 from robosim.viz.gif import GifWriter
 
 __all__ = ["Mp4Writer", "PngWriter", "Recording"]

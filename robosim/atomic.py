@@ -1,6 +1,8 @@
 """Writing an output file atomically: into a temporary file beside it, renamed over the target
 only when complete, so that an interrupted run never leaves a partial file and never destroys
-the old output. The base of every writer (:mod:`.gif`, :mod:`.writers`)."""
+the old output. The base of every writer (:mod:`robosim.viz.gif`, :mod:`robosim.viz.writers`)
+and of the trace and grid files (:mod:`robosim.sim.trace`, the command line); at the top level
+because stages from ``sim`` down write files."""
 
 from __future__ import annotations
 
