@@ -28,10 +28,9 @@ _seed = argtypes.seed
 
 def _rule(text: str) -> str:
     try:
-        evidence.canonical_rule(text)
+        return evidence.canonical_rule(text)  # once, here: past the edge names are canonical
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
 
 
 def _controller(text: str) -> str:

@@ -175,34 +175,43 @@ def test_many_sequential_fusions_stay_normalised():
         assert np.abs(m.sum(axis=1) - 1.0).max() < 1e-12
 
 
-@pytest.mark.parametrize("rule", ["dsmh", "dempster", "pcr5", "logodds"])
+#: Every registered rule with a compiled twin: each spec's twin is held to its twin_atol.
+TWINNED = [name for name in evidence.RULES.names() if evidence.RULES.get(name).kernel]
+
+
+@pytest.mark.parametrize("rule", TWINNED)
 def test_compiled_whole_grid_path_matches_the_numpy_rules(rule):
     rng = np.random.default_rng(11)
     w = rng.random((2, 40, 30, 3)) ** 3
     w[:, :5] = np.eye(3)[rng.integers(0, 3, size=(2, 5, 30))]  # categorical cells too
     prev, new = w / w.sum(axis=-1, keepdims=True)
     fast = combine(prev, new, rule)  # 1200 same-shape cells: the compiled pass
-    ref = evidence.RULES.get(rule)(prev, new)
+    spec = evidence.RULES.get(rule)
+    ref = spec.numpy_fn(prev, new)
     ref = np.clip(ref, 0, 1) / np.clip(ref, 0, 1).sum(axis=-1, keepdims=True)
-    np.testing.assert_allclose(fast, ref, atol=1e-12, rtol=0)
+    atol = spec.twin_atol
+    np.testing.assert_allclose(fast, ref, atol=atol, rtol=0)
     out = np.empty_like(prev)
     assert combine(prev, new, rule, out=out) is out
     # The same cells stored as planes take the vectorised kernel: the same result.
     pp, pn, po = (evidence.plane_masses(prev.shape[:-1]) for _ in range(3))
     pp[...], pn[...] = prev, new
     assert combine(pp, pn, rule, out=po) is po
-    np.testing.assert_allclose(po, ref, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(po, ref, atol=atol, rtol=0)
     fresh = combine(pp, pn, rule)
     assert np.moveaxis(fresh, -1, 0).flags.c_contiguous  # a new out is stored as planes too
-    np.testing.assert_allclose(fresh, ref, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(fresh, ref, atol=atol, rtol=0)
     mixed = combine(pp, new, rule)  # one of each layout: still right (the numpy path)
-    np.testing.assert_allclose(mixed, ref, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(mixed, ref, atol=atol, rtol=0)
 
 
-def test_every_compiled_rule_has_a_planes_kernel():
-    from robosim.evidence import kernels
-
-    assert set(kernels._PLANES) == set(kernels.RULE_IDS)
+def test_the_built_in_rules_are_known_by_their_specs():
+    specs = {name: evidence.RULES.get(name) for name in ("dsmh", "dempster", "pcr5", "logodds")}
+    assert {n: (s.conflict, s.kernel is not None) for n, s in specs.items()} == {
+        "dempster": ("normalise", True), "dsmh": ("ignorance", True),
+        "logodds": ("none", True), "pcr5": ("redistribute", True)}
+    assert evidence.RULES.get("yager") is specs["dsmh"] and specs["dsmh"].aliases == ("yager",)
+    assert [n for n, s in specs.items() if s.caps_committed_mass] == ["dempster"]
 
 
 def test_plane_masses_layout_and_fill():

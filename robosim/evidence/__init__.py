@@ -19,6 +19,7 @@ from robosim.evidence.base import (
     E,
     O,
     Rule,
+    RuleSpec,
     U,
     betp_occupied,
     canonical_rule,
@@ -47,7 +48,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEMPSTER_KAPPA_MAX", "EMPTY", "LOGODDS_L_MAX", "LOGODDS_P_MAX", "LOGODDS_P_MIN", "OBSTACLE",
-    "RULES", "UNKNOWN", "VACUOUS", "E", "EvidenceGrid", "InverseModel", "O", "Rule", "U",
+    "RULES", "UNKNOWN", "VACUOUS", "E", "EvidenceGrid", "InverseModel", "O", "Rule", "RuleSpec",
+    "U",
     "betp_occupied", "canonical_rule", "combine", "decide", "dempster", "dsmh",
     "inverse_model", "logodds", "pcr5", "plane_masses", "probability_to_masses",
     "register_rule", "stack_masses", "validate_masses", "validate_range",

@@ -9,8 +9,9 @@ the beam's wedge, then the nearest in-beam point of the cell against the reach).
 
 The hot loop is compiled with numba; it applies the same formulas as
 :func:`robosim.evidence.inverse_model.inverse_model` and :mod:`robosim.evidence.rules` (tests
-check they agree), fusing each covered cell in place. A rule registered from outside the package (no
-compiled twin) is applied beam by beam with its numpy function, to the same cells and sensor masses.
+check they agree), fusing each covered cell in place, by the rule's compiled twin (its spec's
+``kernel``). A rule without one is applied beam by beam with its numpy function, to the same
+cells and sensor masses.
 """
 
 from __future__ import annotations
@@ -24,9 +25,9 @@ from robosim.evidence import kernels
 from robosim.evidence.base import (
     DEFAULT_RULE,
     PAPER_CELL_M,
+    RULES,
     UNKNOWN,
     betp_occupied,
-    canonical_rule,
     decide,
     plane_masses,
     stack_masses,
@@ -231,9 +232,12 @@ def _reach(r, no_echo, eps, h, max_range):
     return max_range - eps if no_echo else min(r + eps + h, max_range)
 
 
-@njit(inline="always", **_FAST)
+#: What :func:`_update_beams` calls as the rule's kernel; ``kernels.specialise`` binds it per rule.
+_rule = kernels._unbound
+
+
 def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
-                  angw, kappa_ne, track, kbuf, rule):
+                  angw, kappa_ne, track, kbuf):
     """Fuse each reading (poses[k], ranges[k]) into ``m`` (the masses as planes, ``(3, ny, nx)``)
     in order, keeping the decisions ``dec`` of the cells it changes up to date; returns the
     number of cell fusions. A vacuous sensor mass leaves its cell untouched (it is neutral
@@ -243,8 +247,8 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
     column: a straight loop that vectorises, unlike one running sum; the masses are untouched).
 
     Each row of a beam's cells is done in two straight loops, the sensor masses into a buffer,
-    then the fusion, so that both vectorise (the rule is a constant of each compiled
-    variant, see ``_UPDATE``)."""
+    then the fusion, so that both vectorise (a template: compiled once per rule, its kernel
+    ``_rule`` a constant of each, see ``kernels.specialise``)."""
     ny, nx = m.shape[1], m.shape[2]
     h = 0.5 * cs
     count = 0
@@ -285,7 +289,8 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
             for j in range(ja, jb + 1):
                 be, bo = buf_e[j], buf_o[j]
                 ae, ao, au = m[0, i, j], m[1, i, j], m[2, i, j]
-                fe, fo, fu = kernels.fuse(ae, ao, au, be, bo, 1.0 - be - bo, rule)
+                fe, fo, fu = _rule(ae, ao, au, be, bo, 1.0 - be - bo)
+                fe, fo, fu = kernels.finish(fe, fo, fu)
                 vacuous = (be == 0.0) & (bo == 0.0)
                 m[0, i, j] = ae if vacuous else fe
                 m[1, i, j] = ao if vacuous else fo
@@ -293,39 +298,6 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
                 dec[i, j] = dec[i, j] if vacuous else kernels.decide(fe, fo, fu)
                 count += 0 if vacuous else 1
     return count
-
-
-# One compiled update per rule, the rule a constant in each (see ``kernels._PLANES``).
-@njit(**_FAST)
-def _update_dsmh(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                 literal, angw, kappa_ne, track, kbuf):
-    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                         literal, angw, kappa_ne, track, kbuf, 0)
-
-
-@njit(**_FAST)
-def _update_dempster(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                     literal, angw, kappa_ne, track, kbuf):
-    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                         literal, angw, kappa_ne, track, kbuf, 1)
-
-
-@njit(**_FAST)
-def _update_pcr5(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                 literal, angw, kappa_ne, track, kbuf):
-    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                         literal, angw, kappa_ne, track, kbuf, 2)
-
-
-@njit(**_FAST)
-def _update_logodds(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                    literal, angw, kappa_ne, track, kbuf):
-    return _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa,
-                         literal, angw, kappa_ne, track, kbuf, 3)
-
-
-_UPDATE = {"dsmh": _update_dsmh, "dempster": _update_dempster, "pcr5": _update_pcr5,
-           "logodds": _update_logodds}
 
 
 @njit(**_FAST)
@@ -463,11 +435,13 @@ class EvidenceGrid:
                 raise ValueError(f"{name}: must be a finite number, got {v}")
         self.x_min_m, self.y_min_m = float(x_min_m), float(y_min_m)
         self.cell_size_m = float(cell_size_m)
-        self.rule = canonical_rule(rule)
+        self._spec = RULES.get(rule)
+        self.rule = self._spec.name  # the canonical name
         self.model = model or InverseModel()
-        # Dempster is undefined at total conflict: feed it committed masses below 1.
+        # A rule that divides the conflict out (Dempster) is undefined at total conflict: feed
+        # it committed masses below 1.
         self.kappa = self.model.kappa
-        if self.rule == "dempster":
+        if self._spec.caps_committed_mass:
             self.kappa = min(self.kappa, DEMPSTER_KAPPA_MAX)
         # The cap of a reading with no echo: the model's treatment (paper: the same kappa, so the
         # paper's runs are unchanged bit for bit; discount: a fraction of it; ignore: 0).
@@ -608,9 +582,10 @@ class EvidenceGrid:
         (n, 3)`` and ``ranges (n,)`` C-contiguous float64, poses finite, ranges > 0 (what
         ``SonarRing.sense`` returns). Unchecked input could index outside the grid."""
         mdl = self.model
-        if self.rule not in _UPDATE:
+        if self._spec.kernel is None:
             return self._update_numpy(poses, ranges)
-        n = _UPDATE[self.rule](self._m, self._dec, self.x_min_m, self.y_min_m,
+        run = kernels.specialise(_update_beams, self._spec, **_FAST)
+        n = run(self._m, self._dec, self.x_min_m, self.y_min_m,
                                self.cell_size_m, poses, ranges, mdl.eps_m,
                                0.5 * mdl.divergence_rad, mdl.max_range_m, self.kappa,
                                mdl.variant == "literal", mdl.angular_weighting,
@@ -635,7 +610,7 @@ class EvidenceGrid:
             prev = np.moveaxis(self._m[:, rows, cols], 0, -1)
             if self.track_conflict:
                 np.add.at(self._kbuf, cols, prev[:, 0] * mo + prev[:, 1] * me)
-            fused = combine(prev, stack_masses(me, mo, 1.0 - me - mo), self.rule)
+            fused = combine(prev, stack_masses(me, mo, 1.0 - me - mo), self._spec.name)
             self._m[:, rows, cols] = np.moveaxis(fused, -1, 0)
             self._dec[rows, cols] = decide(fused)
             n += len(rows)

@@ -64,6 +64,7 @@ from robosim.experiments.sources import (
 )
 from robosim.world.loading import key_path, model_at, parse_yaml
 from robosim.world.overrides import parse_key
+from robosim.world.schema import RuleName
 
 #: World keys a ``set`` may not sweep, and the spec key that sweeps them instead.
 _RESERVED = {"seed": "seeds", "controller": "controllers", "controller.type": "controllers",
@@ -135,7 +136,7 @@ class SweepSpec(_Strict):
 
     worlds: list[StrictStr] = Field(default_factory=list)
     controllers: list[StrictStr] | None = Field(None, min_length=1)
-    rules: list[StrictStr] | None = Field(None, min_length=1)
+    rules: list[RuleName] | None = Field(None, min_length=1)  #: held as canonical names
     seeds: list[Seed] | StrictStr | None = None
     set: dict[StrictStr, list[Any]] = Field(default_factory=dict)
     barn: BarnEntry | None = None
@@ -163,13 +164,10 @@ class SweepSpec(_Strict):
     @field_validator("rules")
     @classmethod
     def _rules(cls, v: list[str] | None) -> list[str] | None:
-        from robosim.evidence.base import canonical_rule
-
         if v is None:
             return v
-        canon = [canonical_rule(r) for r in v]  # ValueError names the known rules
-        _no_duplicates(canon, "rule (aliases count: yager is dsmh)")
-        return canon
+        _no_duplicates(v, "rule (aliases count: yager is dsmh)")  # canonical names already
+        return v
 
     @field_validator("seeds")
     @classmethod
@@ -375,8 +373,6 @@ def sweep_from_dict(data: dict[str, Any], *, source: str = "<spec>",
     each job scores its final map where the map metrics exist. ``worlds``: worlds made by the
     caller from :mod:`.sources` (the benchmark commands, which report bad data sets in their
     own words), before the spec's own. ``SpecError`` before any job when anything is wrong."""
-    from robosim.evidence.base import canonical_rule
-
     try:
         spec = SweepSpec.model_validate(data, context={"worlds_given": bool(worlds)})
     except ValidationError as exc:
@@ -405,7 +401,7 @@ def sweep_from_dict(data: dict[str, Any], *, source: str = "<spec>",
             params: dict[str, Any] = {
                 "world": bw.ref,
                 "controller": c if c is not None else bw.world["controller"]["type"],
-                "rule": r if r is not None else canonical_rule(bw.world["grid"]["rule"]),
+                "rule": r if r is not None else bw.world["grid"]["rule"],
                 "seed": s if s is not None else bw.world["seed"],
             }
             params.update(bw.params)

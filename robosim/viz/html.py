@@ -88,17 +88,17 @@ COST_SCALE, COST_INF = 10.0, 65535
 
 def replay_payload(trace: Trace, rules: list[str] | None = None, *,
                    cost_fields: dict[int, np.ndarray] | None = None) -> ReplayData:
-    """Replay ``trace`` under each of ``rules`` (default: the run's) and collect the page's data.
+    """Replay ``trace`` under each of ``rules`` (canonical names; default: the run's) and collect
+    the page's data.
     ``cost_fields``: the planner's cost-to-go ``(ny, nx)`` (cells) after reading k, for the
     readings where it was recorded (``robosim run --html`` with the planner). Lengths in
     metres, angles in radians."""
-    from robosim.evidence.base import canonical_rule
     from robosim.evidence.grid import beam_masses
     from robosim.sim.simulation import make_grid
     from robosim.world.truth import grid_truth
 
     world = trace.to_world()
-    rules = [canonical_rule(r) for r in (rules or [world.grid.rule])]
+    rules = list(rules or [world.grid.rule])  # canonical names (the world's: by its schema)
     if len(set(rules)) != len(rules):
         raise ValueError(f"rules: each rule once, got {rules}")
     n, s = trace.ranges_m.shape
@@ -165,7 +165,7 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
         cost = _cost_stream(cost_fields, (ny, nx))
     meta = {
         "format": 1,
-        "run_rule": canonical_rule(world.grid.rule),
+        "run_rule": world.grid.rule,
         "world": world.name, "rules": rules, "outcome": trace.outcome,
         "success": bool(trace.success), "sim_time_s": trace.sim_time_s,
         "path_length_m": trace.path_length_m, "dt_s": world.limits.dt,

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     AllowInfNan,
     BaseModel,
     ConfigDict,
@@ -64,6 +65,15 @@ def _show(v: Any) -> str:
     text = _REPR.repr(v)
     return (text if len(text) <= 40 else text[:37] + "...") + f" ({type(v).__name__})"
 
+
+
+def _rule_name(v: str) -> str:
+    return canonical_rule(v)  # RegistryError (a ValueError) names the known rules
+
+
+#: A fusion rule's name or alias (``robosim.evidence.RULES``), held as its canonical name: past
+#: the schema no one resolves an alias again.
+RuleName = Annotated[StrictStr, AfterValidator(_rule_name)]
 
 
 def _scalar(v: Any) -> bool | int | float:
@@ -235,7 +245,8 @@ class Grid(_Spec):
     #: m; default: the controller's (robosim.control.default_cell_size_m: 0.2 for planner,
     #: the paper's 0.8 for reactive), see :attr:`World.grid_cell_m`
     cell_size: Num | None = Field(None, gt=0)
-    rule: StrictStr = DEFAULT_RULE  #: a name or alias of robosim.evidence.RULES
+    #: a name or alias of robosim.evidence.RULES, held as the canonical name (yager: dsmh)
+    rule: RuleName = DEFAULT_RULE
     eps: Num = Field(_default(InverseModel, "eps_m"), gt=0)  #: m
     kappa: Num = Field(_default(InverseModel, "kappa"), gt=0, le=1)
     variant: Literal["corrected", "literal"] = _default(InverseModel, "variant")
@@ -244,12 +255,6 @@ class Grid(_Spec):
     no_echo: Literal["paper", "discount", "ignore"] = _default(InverseModel, "no_echo")
     #: factor on a no-echo reading's committed mass under ``no_echo: discount``
     no_echo_discount: Num = Field(_default(InverseModel, "no_echo_discount"), ge=0, le=1)
-
-    @field_validator("rule")
-    @classmethod
-    def _known_rule(cls, v: str) -> str:
-        canonical_rule(v)  # ValueError names the known rules
-        return v
 
 
 class Controller(_Spec):
