@@ -10,6 +10,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -126,6 +127,86 @@ def test_an_unknown_rule_in_a_world_names_the_known_ones() -> None:
     with pytest.raises(WorldError, match=r"grid\.rule: unknown fusion rule 'dsmhh'; did you "
                                          r"mean 'dsmh'\?"):
         world_from_dict(world)
+
+
+# --- a rule from outside with its own compiled twin ---------------------------------------------
+
+
+MEAN_CALLS: list[int] = []
+
+
+def counted_mean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The toy mean rule's numpy function, counting its calls."""
+    MEAN_CALLS.append(len(np.atleast_2d(a)))
+    return averaging(a, b)
+
+
+@numba.njit
+def mean_kernel(ae, ao, au, be, bo, bu):
+    """The toy mean rule's compiled twin, one cell."""
+    return 0.5 * (ae + be), 0.5 * (ao + bo), 0.5 * (au + bu)
+
+
+@pytest.fixture
+def twinned_mean() -> Iterator[evidence.RuleSpec]:
+    # One registration each, the only place either rule is named: the spec is the whole rule.
+    spec = evidence.register_rule("test_mean_twin", f"{__name__}:counted_mean",
+                                  aliases=("test_mean_alias",), kernel=f"{__name__}:mean_kernel",
+                                  conflict="normalise")
+    evidence.register_rule("test_mean_numpy", counted_mean, conflict="normalise")
+    yield spec
+    evidence.RULES.unregister("test_mean_twin")
+    evidence.RULES.unregister("test_mean_numpy")
+
+
+def test_a_rule_registered_with_a_kernel_runs_compiled_in_combine_and_the_grid(
+        twinned_mean: evidence.RuleSpec) -> None:
+    rng = np.random.default_rng(8)
+    w = rng.random((2, 300, 3))
+    prev, new = w / w.sum(axis=-1, keepdims=True)
+    MEAN_CALLS.clear()
+    fast = evidence.combine(prev, new, "test_mean_alias")  # 300 cells: the compiled pass
+    pp, pn = evidence.plane_masses((300,)), evidence.plane_masses((300,))
+    pp[...], pn[...] = prev, new
+    planes = evidence.combine(pp, pn, "test_mean_twin")  # the planes layout's compiled pass
+    assert MEAN_CALLS == []  # the kernel fused them, not the function
+    np.testing.assert_allclose(fast, averaging(prev, new), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(planes, averaging(prev, new), rtol=0, atol=1e-15)
+    evidence.combine(prev[:3], new[:3], "test_mean_twin")  # too few for the compiled pass
+    assert MEAN_CALLS == [3]
+
+    # The grid fuses by the kernel too, and caps committed mass as the spec's conflict says.
+    kw = {"width_m": 8.0, "height_m": 6.0, "cell_size_m": 0.2,
+          "model": evidence.InverseModel(kappa=1.0)}
+    grid = EvidenceGrid(**kw, rule="test_mean_alias")
+    numpy_path = EvidenceGrid(**kw, rule="test_mean_numpy")
+    assert grid.rule == "test_mean_twin"
+    assert grid.kappa == numpy_path.kappa == evidence.DEMPSTER_KAPPA_MAX
+    assert EvidenceGrid(**kw, rule="dsmh").kappa == 1.0  # DSmH: no cap
+    MEAN_CALLS.clear()
+    for poses, ranges in ring_readings(5)[:6]:
+        assert grid.update(poses, ranges) > 0
+    assert MEAN_CALLS == []
+    for poses, ranges in ring_readings(5)[:6]:
+        numpy_path.update(poses, ranges)
+    assert MEAN_CALLS  # the spec with no kernel ran its function
+    np.testing.assert_allclose(grid.masses, numpy_path.masses, rtol=0, atol=1e-12)
+    assert np.array_equal(grid.decisions(), numpy_path.decisions())
+
+    # A world naming it by its alias holds the canonical name.
+    world = world_from_dict({"name": "w", "arena": {"width": 4.0, "height": 4.0},
+                             "start": {"x": 1.0, "y": 1.0}, "grid": {"rule": "test_mean_alias"}})
+    assert world.grid.rule == "test_mean_twin"
+
+
+def test_a_rule_spec_refuses_what_it_cannot_use() -> None:
+    with pytest.raises(RegistryError, match="conflict 'moved': expected one of normalise"):
+        evidence.RuleSpec(name="x", function=rules.dsmh, conflict="moved")  # type: ignore[arg-type]
+    with pytest.raises(RegistryError, match="kernel 'x.y': expected 'package.module:attr'"):
+        evidence.RuleSpec(name="x", function=rules.dsmh, kernel="x.y")
+    with pytest.raises(RegistryError, match="already registered"):
+        evidence.register_rule("test_shadow", rules.dsmh, aliases=("yager",))
+    assert "test_shadow" not in evidence.RULES
 
 
 # --- a controller from outside ------------------------------------------------------------------

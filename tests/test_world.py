@@ -146,6 +146,12 @@ def test_bad_rule_name(tmp_path):
     assert "grid.rule: unknown fusion rule 'dsmt'" in msg and "pcr5" in msg
 
 
+def test_a_rule_alias_in_a_world_file_comes_out_canonical(tmp_path):
+    world = load_world(write(tmp_path, MINIMAL + "grid: {rule: yager}\n"))
+    assert world.grid.rule == "dsmh" and world.model_dump()["grid"]["rule"] == "dsmh"
+    assert world.with_overrides(rule="pcr5").with_overrides(rule="yager").grid.rule == "dsmh"
+
+
 def test_min_range_not_below_max_range(tmp_path):
     msg = load_error(tmp_path, MINIMAL + "sonar: {min_range: 5.0, max_range: 5.0}\n")
     assert "sonar.min_range: must be less than sonar.max_range" in msg
