@@ -1,7 +1,8 @@
 "use strict";
 // robosim replay page: decodes the inline payload (robosim/viz/html.py), draws the frames, and
 // recomputes a clicked cell's fusions exactly from the recorded readings with the same formulas
-// as robosim.evidence.grid (_model, beam_masses) and robosim.evidence.kernels (fuse).
+// as robosim.evidence.grid (_model, beam_masses) and robosim.evidence.kernels (the rules' twins,
+// finish).
 (function () {
   const ERRORS = [];
   window.__replayErrors = ERRORS;
