@@ -207,6 +207,13 @@ def test_a_rule_spec_refuses_what_it_cannot_use() -> None:
     with pytest.raises(RegistryError, match="already registered"):
         evidence.register_rule("test_shadow", rules.dsmh, aliases=("yager",))
     assert "test_shadow" not in evidence.RULES
+    evidence.register_rule("test_plain_kernel", rules.dsmh, kernel=averaging)  # not compiled
+    try:
+        vacuous = np.tile(evidence.VACUOUS, (300, 1))
+        with pytest.raises(RegistryError, match="'test_plain_kernel': kernel .* is not a numba"):
+            evidence.combine(vacuous, vacuous, "test_plain_kernel")
+    finally:
+        evidence.RULES.unregister("test_plain_kernel")
 
 
 # --- a controller from outside ------------------------------------------------------------------

@@ -22,9 +22,11 @@ import types
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+import numba
 import numpy as np
 
 from robosim._jit import njit
+from robosim.errors import RegistryError
 from robosim.evidence.rules import LOGODDS_L_MAX, LOGODDS_P_MAX, LOGODDS_P_MIN
 
 if TYPE_CHECKING:
@@ -191,8 +193,10 @@ def specialise(template: Callable[..., Any], spec: RuleSpec, **options: Any) -> 
     Cached on disk (``options["cache"]``) only for a kernel defined in the package: the cache's
     stamp covers the package's files, so an edit elsewhere would leave stale code in use."""
     kernel = spec.kernel_fn
-    if kernel is None:
-        raise ValueError(f"fusion rule {spec.name!r} has no compiled kernel")
+    if kernel is None or not (hasattr(kernel, "py_func") or numba.config.DISABLE_JIT):
+        # A plain function would fail deep inside numba's typing, naming neither rule nor kernel.
+        raise RegistryError(f"fusion rule {spec.name!r}: kernel {spec.kernel!r} is not a "
+                            "numba-compiled function (numba.njit)")
     key = (template, kernel)
     compiled = _VARIANTS.get(key)
     if compiled is None:
