@@ -1,12 +1,12 @@
-"""argparse ``type=`` callables for numeric options, shared by :mod:`robosim.cli` and the
-benchmark scripts of ``perf/``: a bad value gets argparse's one line naming the option and what
+"""argparse ``type=`` callables for numeric options and name lists, shared by :mod:`robosim.cli`
+and the benchmarks of ``perf/``: a bad value gets argparse's one line naming the option and what
 it expected, and exit status 2, at parse time (before any long run), with no traceback."""
 
 from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 
 def positive_float(text: str) -> float:
@@ -51,3 +51,33 @@ def int_at_least(minimum: int, what: str = "a whole number") -> Callable[[str], 
 positive_int = int_at_least(1)
 #: A random seed (>= 0).
 seed = int_at_least(0, "a seed")
+
+
+def names_from(choices: Iterable[str]) -> Callable[[str], str]:
+    """A callable reading a comma-separated list of names, each one of ``choices``: the text as
+    given once every name is known ("unknown 'fog'; expected comma-separated names from: clean,
+    noise" otherwise)."""
+    known = tuple(choices)
+
+    def parse(text: str) -> str:
+        for name in text.split(","):
+            if name not in known:
+                raise argparse.ArgumentTypeError(
+                    f"unknown {name!r}; expected comma-separated names from: {', '.join(known)}")
+        return text
+
+    return parse
+
+
+def controllers(text: str) -> str:
+    """``text``, a comma-separated list of controller names, as given once robosim's registry
+    (:data:`robosim.control.CONTROLLERS`, read when called) knows every one; else the
+    registry's message."""
+    from robosim.control import CONTROLLERS  # here: the controllers import far more than this
+
+    for name in text.split(","):
+        try:
+            CONTROLLERS.canonical(name)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return text

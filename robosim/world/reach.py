@@ -22,7 +22,7 @@ from robosim import pioneer
 from robosim.control.field import cost_to_go, disc_offsets, inflate_blocked, inflate_cells_for
 from robosim.world.maps import PlacedMap
 
-__all__ = ["REACH_STEP_M", "Reach", "closed_raster", "reach_from"]
+__all__ = ["REACH_STEP_M", "Reach", "blocked_raster", "closed_raster", "reach_from"]
 
 #: The raster's cell, metres: a tenth of a metre is finer than a door's margin (a 0.9 m door
 #: leaves 0.52 m for the 0.38 m robot) and coarse enough for a 140 x 60 m hospital (0.84 M cells).
@@ -95,6 +95,13 @@ def _raster(placed: PlacedMap, step_m: float) -> np.ndarray:
     out[(r + 1) * step_m > h_m + 1e-9, :] = True  # the last row or column may stick out
     out[:, (c + 1) * step_m > w_m + 1e-9] = True
     return out
+
+
+def blocked_raster(placed: PlacedMap, *, step_m: float = REACH_STEP_M) -> np.ndarray:
+    """``(ny, nx)`` bool, row 0 at the map's top: the raster's cells of ``step_m`` (metres)
+    that a blocked map cell overlaps or that reach beyond the map's edge, not grown by any
+    robot's width (:func:`closed_raster` grows them)."""
+    return _raster(placed, step_m)
 
 
 def closed_raster(placed: PlacedMap, *, step_m: float = REACH_STEP_M,

@@ -342,6 +342,12 @@ class World(_Spec):
         """All walls as capsules, metres, in order: border, ``walls`` (item by item), map."""
         return self._geometry()[0]
 
+    @property
+    def placed_map(self) -> PlacedMap | None:
+        """The world's map placed in its frame (metres), as its walls were made from it, or
+        ``None`` for a world without a map."""
+        return self._geometry()[2]
+
     def _geometry(self) -> Geometry:
         if self._cache.geom is None:
             raise RuntimeError("a World is made by robosim.world.load_world or world_from_dict, "
