@@ -2,9 +2,9 @@
 doors, on Stage's own worlds; per plan the outcome, the simulated time, the path beside the
 shortest path, and the wall-clock time.
 
-    python perf/bench_buildings.py [--stage DIR] [--controller NAME] [--cell-size M]
-                                   [--seed N] [--cases A,B] [--png-dir DIR]
-                                   [--map-png DIR] [--explorer]
+    python -m perf.bench_buildings [--stage DIR] [--controller NAME] [--cell-size M]
+                                      [--seed N] [--cases A,B] [--png-dir DIR]
+                                      [--map-png DIR] [--explorer]
 
 DIR is Stage's ``worlds`` folder (default ``../shared/datasets/stage/worlds`` beside the
 repository). Without ``--cell-size`` each world keeps its own grid (the default, 0.8 m). The
@@ -30,9 +30,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _args import controllers, names_from, positive_float, seed
 
 from robosim import pioneer
+from robosim.argtypes import controllers, names_from, positive_float, seed
 from robosim.benchmarks.explorer import explorer_length
 from robosim.sim.simulation import Simulation, run
 from robosim.world.loading import load_stage_world
@@ -59,6 +59,9 @@ CASES: dict[str, tuple[str, tuple[float, float, float] | None, tuple[float, floa
     # The cave of simple.world, 16 x 16 m: no doors, the file's robot to the farthest point.
     "cave": ("simple.world", None, None),
 }
+#: The suite's smoke sizes (that it runs, not how fast): the cave, 5 s of simulated time, no
+#: explorer (pure Python: some 10 s on the cave).
+SMOKE = {"cases": ("cave",), "max_time_s": 5.0}
 
 
 def explorer_m(placed, reach, start_xy: tuple[float, float],
@@ -112,7 +115,90 @@ def map_png(sim: Simulation, path, title: str) -> None:
     plt.close(fig)
 
 
-def main() -> None:
+def measure(*, stage: Path = DEFAULT_STAGE, controller: str = "planner",
+            cell_size: float | None = None, seed: int = 0,
+            cases: tuple[str, ...] | None = None, explorer: bool = False,
+            max_time_s: float | None = None, png_dir: Path | None = None,
+            map_png_dir: Path | None = None, on_row=None) -> dict:
+    """One run of ``controller`` per case of :data:`CASES` (those named in ``cases``, else
+    all) on Stage's worlds in ``stage`` (skipped when they are not there): per case the
+    simulated and wall time (s), the path and the shortest path (m), the steps per second,
+    and the path over the shortest (and over the idealised explorer's, with ``explorer``)
+    when the goal is reached; ``max_time_s`` cuts each run's simulated time. ``on_row`` is
+    called with each case's row as it is done."""
+    stage = Path(stage)
+    names = list(cases) if cases else list(CASES)
+    missing = [CASES[n][0] for n in names if not (stage / CASES[n][0]).is_file()]
+    if missing:
+        return {"figures": {}, "ratios": {},
+                "info": {"skipped": f"Stage's worlds are not in {stage} ({missing[0]})"}}
+    rows = []
+    figures: dict[str, float] = {}
+    ratios: dict[str, float] = {}
+    for name in names:
+        file, start, goal = CASES[name]
+        world = load_stage_world(stage / file, start=start, goal=goal)
+        world = world.with_overrides(controller=controller, cell_size=cell_size, seed=seed,
+                                     max_time=max_time_s)
+        placed = world.placed_map
+        reach = reach_from(placed, world.start_pose[:2])
+        shortest = reach.length_to(*world.goal_xy)
+        t0 = time.perf_counter()
+        if png_dir is not None:
+            from robosim.viz.renderer import Renderer
+            from robosim.viz.writers import Recording
+
+            png_dir.mkdir(parents=True, exist_ok=True)
+            renderer = Renderer(width_px=900)
+            last: list = [None]
+            with Recording(png=png_dir / f"{name}.png", progress=False) as rec:
+                r = run(world, on_step=functools.partial(operator.setitem, last, 0))
+                rec.final(renderer.draw(last[0]))  # the simulation, in its last state
+        elif map_png_dir is not None:
+            map_png_dir.mkdir(parents=True, exist_ok=True)
+            end: list = [None]
+            r = run(world, on_step=functools.partial(operator.setitem, end, 0))
+        else:
+            r = run(world)
+        wall_s = time.perf_counter() - t0
+        if map_png_dir is not None and png_dir is None:
+            map_png(end[0], map_png_dir / f"{name}.png",
+                    f"{name} ({file})\n{r.outcome} in {r.sim_time_s:.1f} s, "
+                    f"{r.path_length_m:.1f} m ({r.controller}, seed {r.seed})")
+        explorer_path = explorer_m(placed, reach, world.start_pose[:2], world.goal_xy) if (
+            explorer) else None
+        row = {"case": name, "world": file, "outcome": r.outcome, "success": r.success,
+               "sim_time_s": round(r.sim_time_s, 1), "max_time_s": world.limits.max_time,
+               "path_m": round(r.path_length_m, 1), "shortest_m": round(shortest, 1),
+               "path_ratio": round(r.path_length_m / shortest, 2) if r.success else None,
+               "explorer_m": None if explorer_path is None else round(explorer_path, 1),
+               "vs_explorer": (round(r.path_length_m / explorer_path, 2)
+                               if r.success and explorer_path else None),
+               "collisions": len(r.collisions), "wall_s": round(wall_s, 1),
+               "steps_per_s": round(r.steps / wall_s), "cell_size_m": r.cell_size_m,
+               "controller": r.controller, "seed": r.seed, "reason": r.reason}
+        rows.append(row)
+        figures[f"{name}: simulated s"] = r.sim_time_s
+        figures[f"{name}: path m"] = r.path_length_m
+        figures[f"{name}: shortest path m"] = shortest
+        if explorer_path is not None:
+            figures[f"{name}: explorer's path m"] = explorer_path
+        figures[f"{name}: collisions"] = len(r.collisions)
+        figures[f"{name}: wall s"] = wall_s
+        figures[f"{name}: steps/s"] = r.steps / wall_s
+        figures[f"{name}: reached the goal"] = float(r.success)
+        if r.success:
+            ratios[f"{name}: path / shortest"] = r.path_length_m / shortest
+            if explorer_path:
+                ratios[f"{name}: path / explorer's"] = r.path_length_m / explorer_path
+        if on_row is not None:
+            on_row(row, shortest, explorer_path)
+    return {"figures": figures, "ratios": ratios,
+            "info": {"controller": controller, "seed": seed, "cell_size_m": cell_size,
+                     "max_time_s": max_time_s, "clock": "wall", "rows": rows}}
+
+
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stage", type=Path, default=DEFAULT_STAGE, help="Stage's worlds folder")
     ap.add_argument("--controller", type=controllers, default="planner")
@@ -127,60 +213,25 @@ def main() -> None:
     ap.add_argument("--explorer", action="store_true",
                     help="also the idealised explorer's path (robosim.benchmarks.explorer)")
     ap.add_argument("--json", action="store_true")
-    a = ap.parse_args()
-    names = a.cases.split(",") if a.cases else list(CASES)
-    rows = []
-    for name in names:
-        file, start, goal = CASES[name]
-        world = load_stage_world(a.stage / file, start=start, goal=goal)
-        world = world.with_overrides(controller=a.controller, cell_size=a.cell_size,
-                                     seed=a.seed)
-        placed = world._geometry()[2]
-        reach = reach_from(placed, world.start_pose[:2])
-        shortest = reach.length_to(*world.goal_xy)
-        t0 = time.perf_counter()
-        if a.png_dir is not None:
-            from robosim.viz.renderer import Renderer
-            from robosim.viz.writers import Recording
+    a = ap.parse_args(argv)
 
-            a.png_dir.mkdir(parents=True, exist_ok=True)
-            renderer = Renderer(width_px=900)
-            last: list = [None]
-            with Recording(png=a.png_dir / f"{name}.png", progress=False) as rec:
-                r = run(world, on_step=functools.partial(operator.setitem, last, 0))
-                rec.final(renderer.draw(last[0]))  # the simulation, in its last state
-        elif a.map_png is not None:
-            a.map_png.mkdir(parents=True, exist_ok=True)
-            end: list = [None]
-            r = run(world, on_step=functools.partial(operator.setitem, end, 0))
-        else:
-            r = run(world)
-        wall_s = time.perf_counter() - t0
-        if a.map_png is not None and a.png_dir is None:
-            map_png(end[0], a.map_png / f"{name}.png",
-                    f"{name} ({file})\n{r.outcome} in {r.sim_time_s:.1f} s, "
-                    f"{r.path_length_m:.1f} m ({r.controller}, seed {r.seed})")
-        explorer = explorer_m(placed, reach, world.start_pose[:2], world.goal_xy) if (
-            a.explorer) else None
-        row = {"case": name, "world": file, "outcome": r.outcome, "success": r.success,
-               "sim_time_s": round(r.sim_time_s, 1), "max_time_s": world.limits.max_time,
-               "path_m": round(r.path_length_m, 1), "shortest_m": round(shortest, 1),
-               "path_ratio": round(r.path_length_m / shortest, 2) if r.success else None,
-               "explorer_m": None if explorer is None else round(explorer, 1),
-               "vs_explorer": (round(r.path_length_m / explorer, 2)
-                               if r.success and explorer else None),
-               "collisions": len(r.collisions), "wall_s": round(wall_s, 1),
-               "steps_per_s": round(r.steps / wall_s), "cell_size_m": r.cell_size_m,
-               "controller": r.controller, "seed": r.seed, "reason": r.reason}
-        rows.append(row)
-        if not a.json:
-            print(f"{name:<14} {r.outcome:<9} t {r.sim_time_s:6.1f} s of {world.limits.max_time:g}"
-                  f"  path {r.path_length_m:6.1f} m (shortest {shortest:5.1f} m"
-                  + (f", x{r.path_length_m / shortest:.2f})" if r.success else ")")
-                  + ("" if explorer is None else f" explorer {explorer:5.1f} m"
-                     + (f" (x{r.path_length_m / explorer:.2f})" if r.success else ""))
-                  + f"  collisions {len(r.collisions)}  wall {wall_s:6.1f} s "
-                  f"({r.steps / wall_s:.0f} steps/s)  cells {r.cell_size_m:g} m", flush=True)
+    def show(row: dict, shortest: float, explorer: float | None) -> None:
+        ok, path = row["success"], row["path_m"]
+        print(f"{row['case']:<14} {row['outcome']:<9} t {row['sim_time_s']:6.1f} s of "
+              f"{row['max_time_s']:g}  path {path:6.1f} m (shortest {shortest:5.1f} m"
+              + (f", x{row['path_ratio']:.2f})" if ok else ")")
+              + ("" if explorer is None else f" explorer {explorer:5.1f} m"
+                 + (f" (x{row['vs_explorer']:.2f})" if ok else ""))
+              + f"  collisions {row['collisions']}  wall {row['wall_s']:6.1f} s "
+              f"({row['steps_per_s']:.0f} steps/s)  cells {row['cell_size_m']:g} m", flush=True)
+
+    res = measure(stage=a.stage, controller=a.controller, cell_size=a.cell_size, seed=a.seed,
+                  cases=tuple(a.cases.split(",")) if a.cases else None, explorer=a.explorer,
+                  png_dir=a.png_dir, map_png_dir=a.map_png, on_row=None if a.json else show)
+    if "skipped" in res["info"]:
+        print(res["info"]["skipped"])
+        return
+    rows = res["info"]["rows"]
     if a.json:
         print(json.dumps(rows))
     else:

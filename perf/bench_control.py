@@ -2,10 +2,10 @@
 every rate measured in the same run (CPU time of this process, best of R rounds; the machine
 may be shared: compare the ratios, not the rates).
 
-    python perf/bench_control.py [--steps N] [--repeat R] [--movingai DIR]
+    python -m perf.bench_control [--steps N] [--repeat R] [--movingai DIR]
                                  [--irsim-python PYTHON] [--table1-rounds K]
 
-1. ``perf/bench_sim.py``'s room (50 wall segments, the full ring, 0.1 m cells): the step with
+1. :mod:`perf.bench_sim`'s room (50 wall segments, the full ring, 0.1 m cells): the step with
    the Circle controller (sensing + fusion + physics alone, a controller of no cost), with
    ``reactive`` and with ``planner``; the controllers' steps over the Circle's.
 2. The planner's step beside the reactive step on the same worlds at 0.2 m cells: the room, and
@@ -37,17 +37,18 @@ from collections.abc import Callable
 from pathlib import Path
 
 import robosim
+from perf.bench_sim import Circle, room  # the same room and baseline controller
 from robosim import control, sim
+from robosim.argtypes import positive_int
 from robosim.benchmarks.table1 import scene_files
 from robosim.world import World, world_from_dict
 from robosim.world.bundled import bundled_root
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _args import positive_int  # noqa: E402  (perf/_args.py: the options' types)
-from bench_sim import Circle, room  # noqa: E402  (the same room and baseline controller)
-
 REPO = Path(__file__).resolve().parents[1]
 MOVINGAI = REPO.parent / "shared" / "datasets" / "movingai"
+#: The suite's smoke sizes (that it runs, not how fast): one table1 scene, no ir-sim unless
+#: it imports here.
+SMOKE = {"steps": 20, "repeat": 1, "table1_scenes": 1}
 
 #: ir-sim's world: 10 x 10 m, a square block, a post and the four walls, a differential-drive
 #: robot dashing to its goal with a 16-beam lidar (5 m) and no display.
@@ -157,11 +158,12 @@ def maze_world(folder: Path, controller: str) -> World | None:
     return world_from_dict(wd)
 
 
-def table1_rate() -> tuple[float, int, float]:
-    """``robosim table1``'s runs (the eleven scenes as their files say: reactive, 0.8 m cells),
-    each timed whole (``robosim.run``): (steps per CPU second, steps, CPU seconds)."""
+def table1_rate(scenes: int | None = None) -> tuple[float, int, float]:
+    """``robosim table1``'s runs (the eleven scenes as their files say: reactive, 0.8 m cells;
+    the first ``scenes`` of them when given), each timed whole (``robosim.run``): (steps per
+    CPU second, steps, CPU seconds)."""
     steps, cpu = 0, 0.0
-    for path in scene_files(bundled_root() / "paper").values():
+    for path in list(scene_files(bundled_root() / "paper").values())[:scenes]:
         world = robosim.load_world(path)
         t0 = time.process_time()
         r = robosim.run(world)
@@ -170,7 +172,7 @@ def table1_rate() -> tuple[float, int, float]:
     return steps / cpu, steps, cpu
 
 
-def irsim_python(arg: str | None) -> tuple[str | None, str]:
+def irsim_python_for(arg: str | None) -> tuple[str | None, str]:
     """The Python that runs ir-sim and why, or None and why not."""
     if arg:
         return arg, f"ir-sim in {arg}"
@@ -202,7 +204,66 @@ def irsim_rate(python: str, steps: int) -> tuple[float | None, str]:
     return float(res["steps_per_s"]), str(res["version"])
 
 
-def main() -> None:
+def measure(*, steps: int = 2000, repeat: int = 3, movingai: Path = MOVINGAI,
+            irsim_python: str | None = None, table1_rounds: int = 1,
+            table1_scenes: int | None = None) -> dict:
+    """Each case's control steps per CPU second (best of ``repeat`` rounds of ``steps``), the
+    table1 rate (``table1_rounds`` runs a round, of its first ``table1_scenes`` scenes when
+    given) and ir-sim's when it runs, with the ratios of section 1-3 of the module's
+    docstring."""
+    movingai = Path(movingai)
+    cases: list[tuple[str, Callable[[], sim.Simulation]]] = []
+    r01 = room_world(0.1)
+    for label, name in (("circle", None), ("reactive", "reactive"), ("planner", "planner")):
+        cases.append((f"room 0.1 m, {label}", with_controller(r01, name)))
+    r02 = room_world(0.2)
+    for name in ("reactive", "planner"):
+        cases.append((f"room 0.2 m, {name}", with_controller(r02, name)))
+    maze = {name: maze_world(movingai, name) for name in ("reactive", "planner")}
+    if maze["planner"] is not None:
+        for name in ("reactive", "planner"):
+            # The world's own controller (the problem's world names it).
+            cases.append((f"maze 0.2 m, {name}", lambda w=maze[name]: sim.Simulation(w)))
+    py, irsim_note = irsim_python_for(irsim_python)
+
+    best: dict[str, float] = {}
+    t1_best = 0.0
+    t1_steps = 0
+    irsim_best: float | None = None
+    irsim_version = ""
+    for _ in range(repeat):
+        for label, make_sim in cases:
+            best[label] = max(best.get(label, 0.0), step_rate(make_sim, steps))
+        for _ in range(table1_rounds):
+            rate, t1_steps, _cpu = table1_rate(table1_scenes)
+            t1_best = max(t1_best, rate)
+        if py is not None:
+            rate_or_none, info = irsim_rate(py, steps)
+            if rate_or_none is None:
+                irsim_note, py = info, None
+            else:
+                irsim_best = max(irsim_best or 0.0, rate_or_none)
+                irsim_version = info
+    figures = {f"{label}: steps/s": r for label, r in best.items()}
+    figures["table1: steps/s"] = t1_best
+    ratios = {f"room 0.1 m, {c} / circle": best[f"room 0.1 m, {c}"] / best["room 0.1 m, circle"]
+              for c in ("reactive", "planner")}
+    for where in ("room", "maze"):
+        if f"{where} 0.2 m, planner" in best:
+            ratios[f"{where} 0.2 m, planner / reactive"] = (
+                best[f"{where} 0.2 m, planner"] / best[f"{where} 0.2 m, reactive"])
+    info: dict = {"steps": steps, "repeat": repeat, "clock": "cpu", "table1_steps": t1_steps,
+                  "table1_scenes": table1_scenes or 11, "irsim": irsim_note}
+    if "maze 0.2 m, planner" not in best:
+        info["maze"] = f"skipped: no maze-32-32-4 in {movingai}"
+    if irsim_best is not None:
+        figures["ir-sim, 16-beam lidar: steps/s"] = irsim_best
+        ratios["table1 / ir-sim"] = t1_best / irsim_best
+        info["irsim_version"] = irsim_version
+    return {"figures": figures, "ratios": ratios, "info": info}
+
+
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=positive_int, default=2000,
                     help="control steps per case (2000)")
@@ -212,40 +273,11 @@ def main() -> None:
     ap.add_argument("--irsim-python", help="a Python with ir-sim installed (its own venv)")
     ap.add_argument("--table1-rounds", type=positive_int, default=1,
                     help="table1 runs per round (1: ~11,000 steps)")
-    a = ap.parse_args()
-
-    cases: list[tuple[str, Callable[[], sim.Simulation]]] = []
-    r01 = room_world(0.1)
-    for label, name in (("circle", None), ("reactive", "reactive"), ("planner", "planner")):
-        cases.append((f"room 0.1 m, {label}", with_controller(r01, name)))
-    r02 = room_world(0.2)
-    for name in ("reactive", "planner"):
-        cases.append((f"room 0.2 m, {name}", with_controller(r02, name)))
-    maze = {name: maze_world(a.movingai, name) for name in ("reactive", "planner")}
-    if maze["planner"] is not None:
-        for name in ("reactive", "planner"):
-            # The world's own controller (the problem's world names it).
-            cases.append((f"maze 0.2 m, {name}", lambda w=maze[name]: sim.Simulation(w)))
-    py, irsim_note = irsim_python(a.irsim_python)
-
-    best: dict[str, float] = {}
-    t1_best = 0.0
-    t1_steps = 0
-    irsim_best: float | None = None
-    irsim_version = ""
-    for _ in range(a.repeat):
-        for label, make_sim in cases:
-            best[label] = max(best.get(label, 0.0), step_rate(make_sim, a.steps))
-        for _ in range(a.table1_rounds):
-            rate, t1_steps, _cpu = table1_rate()
-            t1_best = max(t1_best, rate)
-        if py is not None:
-            rate_or_none, info = irsim_rate(py, a.steps)
-            if rate_or_none is None:
-                irsim_note, py = info, None
-            else:
-                irsim_best = max(irsim_best or 0.0, rate_or_none)
-                irsim_version = info
+    a = ap.parse_args(argv)
+    res = measure(steps=a.steps, repeat=a.repeat, movingai=a.movingai,
+                  irsim_python=a.irsim_python, table1_rounds=a.table1_rounds)
+    best = {k.removesuffix(": steps/s"): v for k, v in res["figures"].items()}
+    info = res["info"]
 
     def show(label: str, rate: float, ref: str | None = None) -> None:
         ratio = f"{rate / best[ref]:8.3f}x {ref}" if ref else ""
@@ -258,19 +290,21 @@ def main() -> None:
     print("2. the planner's step beside the reactive step, 0.2 m cells")
     show("room 0.2 m, reactive", best["room 0.2 m, reactive"])
     show("room 0.2 m, planner", best["room 0.2 m, planner"], "room 0.2 m, reactive")
-    if "maze 0.2 m, planner" in best:
+    if "maze" in info:
+        print(f"  maze {info['maze']}")
+    else:
         show("maze 0.2 m, reactive", best["maze 0.2 m, reactive"])
         show("maze 0.2 m, planner", best["maze 0.2 m, planner"], "maze 0.2 m, reactive")
-    else:
-        print(f"  maze skipped: no maze-32-32-4 in {a.movingai}")
     print("3. robosim table1 (11 scenes, reactive, 0.8 m cells), steps over run time")
-    print(f"  {'table1':<28} {t1_best:>9.0f} steps/s  ({t1_steps} steps a round)")
-    if irsim_best is not None:
-        print(f"  {'ir-sim ' + irsim_version + ', 16-beam lidar':<28} {irsim_best:>9.0f} "
-              f"steps/s  table1 / ir-sim = {t1_best / irsim_best:.2f}x  ({irsim_note})")
+    t1 = best["table1"]
+    print(f"  {'table1':<28} {t1:>9.0f} steps/s  ({info['table1_steps']} steps a round)")
+    if "irsim_version" in info:
+        ir = best["ir-sim, 16-beam lidar"]
+        print(f"  {'ir-sim ' + info['irsim_version'] + ', 16-beam lidar':<28} {ir:>9.0f} "
+              f"steps/s  table1 / ir-sim = {t1 / ir:.2f}x  ({info['irsim']})")
     else:
-        print(f"  {irsim_note}")
-    print("goals (issue 20): reactive >= 0.5x circle; planner >= 0.5x reactive at 0.2 m; "
+        print(f"  {info['irsim']}")
+    print("goals: reactive >= 0.5x circle; planner >= 0.5x reactive at 0.2 m; "
           "table1 >= 6x ir-sim")
 
 

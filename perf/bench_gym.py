@@ -1,7 +1,7 @@
 """Environment steps per second of ``robosim/Sonar-v0``, beside the bare simulation step on the
 same world measured in the same run (the machine is noisy: compare ratios, not seconds).
 
-The world is ``bench_sim.py``'s: a 10 x 10 m room with about 50 wall segments, the full ring
+The world is :mod:`perf.bench_sim`'s: a 10 x 10 m room with about 50 wall segments, the full ring
 (16 sonars, 11 rays each), a 0.1 m grid; the robot drives a 1 m circle clear of every wall, so
 no episode ends. The bare step is ``Simulation.advance()`` with a fixed (v, omega) controller;
 the environment steps the same (v, omega) as its action, through ``gymnasium.make``'s wrappers
@@ -9,28 +9,28 @@ the environment steps the same (v, omega) as its action, through ``gymnasium.mak
 the steps of both. Cases run in interleaved blocks timed in CPU time (wall time for
 the async vector, whose work is in its subprocesses); each figure is the median block.
 
-    python perf/bench_gym.py [--steps N] [--rounds R]
+    python -m perf.bench_gym [--steps N] [--rounds R]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import gymnasium as gym  # noqa: E402
-from _args import positive_int  # noqa: E402  (perf/_args.py: the options' types)
-from bench_sim import Circle, room  # noqa: E402  (the same world as the step-rate figures)
+import robosim.gym  # noqa: F401  (registers the environments)
+from perf.bench_sim import Circle, room  # the same world as the step-rate figures
+from robosim import sim
+from robosim.argtypes import positive_int
+from robosim.world import world_from_dict
 
-import robosim.gym  # noqa: E402, F401  (registers the environments)
-from robosim import sim  # noqa: E402
-from robosim.world import world_from_dict  # noqa: E402
-
+#: The suite's smoke sizes: that it runs, not how fast.
+SMOKE = {"steps": 3, "rounds": 1}
+ASYNC = "vector of 2, async (both counted)"
 ACTION = np.array([0.5, 0.5], dtype=np.float32)  # Circle's command
 
 
@@ -93,18 +93,16 @@ class Vector:
         self.env.close()
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=positive_int, default=200, help="steps per block (default 200)")
-    ap.add_argument("--rounds", type=positive_int, default=15, help="blocks per case (default 15)")
-    a = ap.parse_args()
+def measure(*, steps: int = 200, rounds: int = 15) -> dict:
+    """Steps per second of each case (median of ``rounds`` blocks of ``steps``) and its ratio
+    to the bare step; the async vector's steps per CPU second of all its processes."""
     world = room(50)
     cases = {
         "bare Simulation.advance() (baseline)": Bare(world),
         "env.step, unwrapped": Env(world, unwrapped=True),
         "env.step, gymnasium.make": Env(world),
         "env.step, gymnasium.make, grid_obs (32 x 32)": Env(world, grid_obs=True),
-        "vector of 2, async (both counted)": Vector(world, n=2, mode="async"),
+        ASYNC: Vector(world, n=2, mode="async"),
         "vector of 2, sync (both counted)": Vector(world, n=2, mode="sync"),
     }
     for c in cases.values():  # warm-up: compile, fill caches
@@ -115,36 +113,60 @@ def main() -> None:
     # of its blocks. The async vector's work is in its subprocesses: wall time for it alone.
     cpu: dict[str, list[float]] = {k: [] for k in cases}
     wall: dict[str, list[float]] = {k: [] for k in cases}
-    async_label = "vector of 2, async (both counted)"
+    async_label = ASYNC
     vec = cases[async_label]
     assert isinstance(vec, Vector)
     workers0, main_async_s = vec.worker_cpu_s(), 0.0
-    for _ in range(a.rounds):
+    for _ in range(rounds):
         for label, c in cases.items():
             t0, w0 = time.process_time(), time.perf_counter()
-            for _ in range(a.steps):
+            for _ in range(steps):
                 c.step()
-            n = a.steps * c.n
+            n = steps * c.n
             cpu[label].append((time.process_time() - t0) / n)
             if label == async_label:
                 main_async_s += time.process_time() - t0
             wall[label].append((time.perf_counter() - w0) / n)
     # The whole CPU cost of the async vector's steps: this process's and its workers' (the
     # tick counters are coarse: totals over every round).
-    async_cpu_s = (main_async_s + vec.worker_cpu_s() - workers0) / (a.rounds * a.steps * 2)
+    async_cpu_s = (main_async_s + vec.worker_cpu_s() - workers0) / (rounds * steps * 2)
     for c in cases.values():
         c.close()
     base = float(np.median(cpu[next(iter(cases))]))
-    print(f"{'case':<46} {'steps/s':>9} {'/bare':>7} {'overhead':>9}  {'wall steps/s':>12}")
+    figures, ratios = {}, {}
     for label in cases:
-        t = float(np.median(wall[label] if "async" in label else cpu[label]))
-        clock = "wall" if "async" in label else "cpu"
-        print(f"{label:<46} {1 / t:>9.0f} {base / t:>7.3f} {t / base - 1:>+9.1%}  "
-              f"{1 / float(np.median(wall[label])):>12.0f}  ({clock})")
+        t = float(np.median(wall[label] if label == ASYNC else cpu[label]))
+        figures[f"{label}: steps/s"] = 1 / t
+        figures[f"{label}: wall steps/s"] = 1 / float(np.median(wall[label]))
+        if label != next(iter(cases)):
+            ratios[f"{label} / bare"] = base / t
     if async_cpu_s > 0:
-        print(f"async vector, CPU of the main process and both workers: {1 / async_cpu_s:.0f} "
-              f"steps per CPU-second ({base / async_cpu_s:.3f} of bare; the rest of its wall "
-              "time is waiting for a core)")
+        figures[f"{ASYNC}: steps per CPU second, every process"] = 1 / async_cpu_s
+        ratios[f"{ASYNC}, CPU of every process / bare"] = base / async_cpu_s
+    return {"figures": figures, "ratios": ratios,
+            "info": {"steps": steps, "rounds": rounds, "cores": os.cpu_count(),
+                     "clock": f"cpu (wall for {ASYNC})"}}
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=positive_int, default=200, help="steps per block (default 200)")
+    ap.add_argument("--rounds", type=positive_int, default=15, help="blocks per case (default 15)")
+    a = ap.parse_args(argv)
+    res = measure(steps=a.steps, rounds=a.rounds)
+    f, r = res["figures"], res["ratios"]
+    labels = [k.removesuffix(": wall steps/s") for k in f if k.endswith(": wall steps/s")]
+    print(f"{'case':<46} {'steps/s':>9} {'/bare':>7} {'overhead':>9}  {'wall steps/s':>12}")
+    for label in labels:
+        ratio = r.get(f"{label} / bare", 1.0)
+        clock = "wall" if label == ASYNC else "cpu"
+        print(f"{label:<46} {f[f'{label}: steps/s']:>9.0f} {ratio:>7.3f} {1 / ratio - 1:>+9.1%}  "
+              f"{f[f'{label}: wall steps/s']:>12.0f}  ({clock})")
+    every = f"{ASYNC}: steps per CPU second, every process"
+    if every in f:
+        print(f"async vector, CPU of the main process and both workers: {f[every]:.0f} "
+              f"steps per CPU-second ({r[f'{ASYNC}, CPU of every process / bare']:.3f} of bare; "
+              "the rest of its wall time is waiting for a core)")
     print(f"({os.cpu_count()} cores; median of {a.rounds} blocks of {a.steps} steps per case; "
           "overhead = time per step beyond the bare step; goal: env.step at most +15%)")
 

@@ -1,7 +1,7 @@
 """Large maps: the load time of Stage's hospital (140 x 60 m, 3117 x 1189 pixels) and its step
 rate beside the 16 x 16 m cave of simple.world, measured in the same run; prints the ratio.
 
-    python perf/bench_maps.py [--stage DIR] [--steps N] [--repeat R]
+    python -m perf.bench_maps [--stage DIR] [--steps N] [--repeat R]
 
 DIR is Stage's ``worlds`` folder (default ``../shared/datasets/stage/worlds`` beside the
 repository). The issue's goals: the hospital loads in under 5 s and runs at no less than half
@@ -22,12 +22,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _args import positive_float, positive_int
 
 from robosim import control, pioneer, sim
+from robosim.argtypes import positive_float, positive_int
 from robosim.control.field import disc_offsets, inflate_blocked
 from robosim.world.loading import make_world
-from robosim.world.reach import REACH_STEP_M, _raster, reach_from
+from robosim.world.reach import REACH_STEP_M, blocked_raster, reach_from
 from robosim.world.stage import stage_world
 
 HERE = Path(__file__).resolve().parent
@@ -38,6 +38,8 @@ CASES = {
     "cave 16 x 16 m": ("simple.world", None),
     "hospital 140 x 60 m": ("benchmark/hospital.world", (-40.0, -14.0, 0.0)),
 }
+#: The suite's smoke sizes (that it runs, not how fast): each map loaded once, no warm-up load.
+SMOKE = {"steps": 20, "repeat": 1, "warm": False}
 
 
 class Circle:
@@ -53,7 +55,8 @@ def clear_spot(placed, start_xy: tuple[float, float]) -> tuple[float, float]:
     """The centre of the raster cell nearest ``start_xy`` by path from which the whole circle
     (plus the footprint's radius and 0.3 m) is clear of walls."""
     reach = reach_from(placed, start_xy)
-    blocked = np.pad(_raster(placed, REACH_STEP_M), 1, constant_values=True)  # the edge
+    # Padded with blocked cells: the map's edge is a wall.
+    blocked = np.pad(blocked_raster(placed, step_m=REACH_STEP_M), 1, constant_values=True)
     need = (CIRCLE_M + pioneer.FOOTPRINT_RADIUS_M + 0.3) / REACH_STEP_M
     room = ~inflate_blocked(blocked, disc_offsets(math.ceil(need)))[1:-1, 1:-1]
     pool = np.isfinite(reach.length_m) & room
@@ -103,40 +106,76 @@ def rate(world, steps: int, controller, *, min_steps: int = 200) -> float:
     return done / dt
 
 
-def main() -> None:
+def measure(*, stage: Path = DEFAULT_STAGE, steps: int = 2000, repeat: int = 3,
+            planner_cell: float | None = None, warm: bool = True) -> dict:
+    """Each map's load time (s, best of ``repeat``; ``warm``: after a first load that compiles
+    or loads the kernels) and each controller's steps per second on both maps (best of
+    ``repeat`` runs of ``steps``), with the hospital's rate over the cave's; skipped when
+    Stage's worlds are not in ``stage``."""
+    stage = Path(stage)
+    missing = [f for f, _ in CASES.values() if not (stage / f).is_file()]
+    if missing:
+        return {"figures": {}, "ratios": {},
+                "info": {"skipped": f"Stage's worlds are not in {stage} ({missing[0]})"}}
+    figures: dict[str, float] = {}
+    ratios: dict[str, float] = {}
+    info: dict = {"steps": steps, "repeat": repeat, "clock": "wall", "capsules": {},
+                  "loads_s": {}}
+    worlds = {}
+    for label, (name, start) in CASES.items():
+        if warm:
+            world_for(stage, name, start)  # compile (or load) the kernels first
+        loads = []
+        for _ in range(repeat):
+            world, load_s, circle, drive = world_for(stage, name, start)
+            loads.append(load_s)
+        worlds[label] = (circle, drive)
+        figures[f"{label}: load s"] = min(loads)
+        info["capsules"][label] = len(world.capsules())
+        info["loads_s"][label] = [round(v, 3) for v in loads]
+    controllers = {"circle (sensing, mapping, physics)": (Circle, 0),
+                   "reactive": (lambda: control.make("reactive"), 1),
+                   "planner": (lambda: control.make("planner"), 1)}
+    kinds = {"reactive": "reactive", "planner": "planner"}
+    (small, w_small), (big, w_big) = worlds.items()
+    for label, (make, which) in controllers.items():
+        ws, wb = w_small[which], w_big[which]
+        if label in kinds:  # the world's controller: its default grid applies
+            ws, wb = (w.with_overrides(controller=kinds[label]) for w in (ws, wb))
+        if label == "planner" and planner_cell is not None:
+            ws, wb = (w.with_overrides(cell_size=planner_cell) for w in (ws, wb))
+        label += f", {ws.grid_cell_m:g} m grid"
+        r_small = max(rate(ws, steps, make()) for _ in range(repeat))
+        r_big = max(rate(wb, steps, make()) for _ in range(repeat))
+        figures[f"{label}, {small}: steps/s"] = r_small
+        figures[f"{label}, {big}: steps/s"] = r_big
+        ratios[f"{label}: hospital / cave"] = r_big / r_small
+    return {"figures": figures, "ratios": ratios, "info": info}
+
+
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stage", type=Path, default=DEFAULT_STAGE, help="Stage's worlds folder")
     ap.add_argument("--steps", type=positive_int, default=2000)
     ap.add_argument("--repeat", type=positive_int, default=3, help="best of R (default 3)")
     ap.add_argument("--planner-cell", type=positive_float, metavar="M",
                     help="the planner's grid cell, metres (default: its own, 0.2)")
-    a = ap.parse_args()
-    worlds = {}
-    for label, (name, start) in CASES.items():
-        world_for(a.stage, name, start)  # compile (or load) the kernels first
-        loads = []
-        for _ in range(a.repeat):
-            world, load_s, circle, drive = world_for(a.stage, name, start)
-            loads.append(load_s)
-        worlds[label] = (circle, drive)
-        print(f"{label:<22} {len(world.capsules()):>6} capsules   load {min(loads):.2f} s "
-              f"(best of {a.repeat}: {', '.join(f'{v:.2f}' for v in loads)})")
-    controllers = {"circle (sensing, mapping, physics)": (Circle, 0),
-                   "reactive": (lambda: control.make("reactive"), 1),
-                   "planner": (lambda: control.make("planner"), 1)}
-    kinds = {"reactive": "reactive", "planner": "planner"}
-    (small, w_small), (big, w_big) = worlds.items()
+    a = ap.parse_args(argv)
+    res = measure(stage=a.stage, steps=a.steps, repeat=a.repeat, planner_cell=a.planner_cell)
+    f, info = res["figures"], res["info"]
+    if "skipped" in info:
+        print(info["skipped"])
+        return
+    small, big = CASES
+    for label in CASES:
+        print(f"{label:<22} {info['capsules'][label]:>6} capsules   load "
+              f"{f[f'{label}: load s']:.2f} s (best of {a.repeat}: "
+              f"{', '.join(f'{v:.2f}' for v in info['loads_s'][label])})")
     print(f"\n{'controller':<48} {small + ' steps/s':>24} {big + ' steps/s':>28} {'ratio':>6}")
-    for label, (make, which) in controllers.items():
-        ws, wb = w_small[which], w_big[which]
-        if label in kinds:  # the world's controller: its default grid applies
-            ws, wb = (w.with_overrides(controller=kinds[label]) for w in (ws, wb))
-        if label == "planner" and a.planner_cell is not None:
-            ws, wb = (w.with_overrides(cell_size=a.planner_cell) for w in (ws, wb))
-        label += f", {ws.grid_cell_m:g} m grid"
-        r_small = max(rate(ws, a.steps, make()) for _ in range(a.repeat))
-        r_big = max(rate(wb, a.steps, make()) for _ in range(a.repeat))
-        print(f"{label:<48} {r_small:>24.0f} {r_big:>28.0f} {r_big / r_small:>6.2f}")
+    for key, ratio in res["ratios"].items():
+        label = key.removesuffix(": hospital / cave")
+        print(f"{label:<48} {f[f'{label}, {small}: steps/s']:>24.0f} "
+              f"{f[f'{label}, {big}: steps/s']:>28.0f} {ratio:>6.2f}")
     print("goal: the hospital loads in < 5 s; ratio >= 0.5")
 
 

@@ -1,7 +1,7 @@
 """Ray-casting throughput: one sonar ring's worth of rays (16 sonars x 11 rays = 176) against 50
 and 2000 capsules in a 10 x 10 m room, brute force vs the bucket index, all in one run.
 
-Usage: ``python perf/bench_raycast.py [--seconds S]`` (S per measurement, default 0.5; the whole
+Usage: ``python -m perf.bench_raycast [--seconds S]`` (S per measurement, default 0.5; the whole
 run, compilation included, stays well under 30 s).
 """
 
@@ -12,9 +12,9 @@ import math
 import time
 
 import numpy as np
-from _args import positive_float
 
 from robosim import pioneer
+from robosim.argtypes import positive_float
 from robosim.geometry import CapsuleIndex, Capsules, clearance, ray_cast
 from robosim.sensing.base import RingParams
 from robosim.sensing.ring import SonarRing, fan_offsets_rad
@@ -22,6 +22,8 @@ from robosim.sensing.ring import SonarRing, fan_offsets_rad
 ROOM_M = 10.0
 RAYS_PER_SONAR = 11
 MAX_RANGE_M = 5.0
+#: The suite's smoke sizes: that it runs, not how fast.
+SMOKE = {"seconds": 0.01, "poses": 3}
 
 
 def room(n_caps: int, rng: np.random.Generator) -> Capsules:
@@ -76,66 +78,84 @@ def rate(fn, rays, seconds: float) -> float:
     return best
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=positive_float, default=0.5, help="time per measurement, s")
-    args = ap.parse_args()
+def measure(*, seconds: float = 0.5, poses: int = 50) -> dict:
+    """Rays per second, brute force and indexed, and ring reads per second, at 50 and 2000
+    capsules (``poses`` robot poses, ``seconds`` per measurement), with the 2000-capsule
+    rates over the 50-capsule ones and the index's gain at 2000."""
     rng = np.random.default_rng(2024)
-
     t0 = time.perf_counter()
     warm = room(50, rng)
     ray_cast(warm, np.zeros((1, 2)), np.zeros(1), max_range_m=1.0)
     ray_cast(warm, np.zeros((1, 2)), np.zeros(1), max_range_m=1.0, index=CapsuleIndex.build(warm))
-    print(f"numba compile/load: {time.perf_counter() - t0:.2f} s")
-
+    figures: dict[str, float] = {"numba compile/load: s": time.perf_counter() - t0}
+    info: dict = {"seconds": seconds, "poses": poses, "clock": "wall"}
     results: dict[tuple[int, str], float] = {}
     for n_caps in (50, 2000):
         caps = room(n_caps, rng)
-        rays = robot_rays(caps, rng, 50)
+        rays = robot_rays(caps, rng, poses)
         t0 = time.perf_counter()
         idx = CapsuleIndex.build(caps)
-        t_build = time.perf_counter() - t0
+        figures[f"{n_caps} capsules, index build: ms"] = (time.perf_counter() - t0) * 1e3
         dists = []
         for origins, angles, _ in rays:  # the two paths agree
             h1 = ray_cast(caps, origins, angles, max_range_m=MAX_RANGE_M)
             h2 = ray_cast(caps, origins, angles, max_range_m=MAX_RANGE_M, index=idx)
-            assert np.array_equal(h1.dist_m, h2.dist_m) and np.array_equal(h1.capsule, h2.capsule)
+            if not (np.array_equal(h1.dist_m, h2.dist_m)
+                    and np.array_equal(h1.capsule, h2.capsule)):
+                raise RuntimeError(f"{n_caps} capsules: the indexed cast differs from brute force")
             dists.append(h1.dist_m)
         d = np.concatenate(dists)
         results[n_caps, "brute"] = rate(
-            lambda o, a, c=caps: ray_cast(c, o, a, max_range_m=MAX_RANGE_M), rays, args.seconds
+            lambda o, a, c=caps: ray_cast(c, o, a, max_range_m=MAX_RANGE_M), rays, seconds
         )
         results[n_caps, "indexed"] = rate(
             lambda o, a, c=caps, i=idx: ray_cast(c, o, a, max_range_m=MAX_RANGE_M, index=i),
             rays,
-            args.seconds,
+            seconds,
         )
         ring = SonarRing(caps, RingParams(), index=idx)
         ring_rng = np.random.default_rng(0)
         n_reads, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < args.seconds / 2:
+        while True:
             for _, _, (x, y) in rays:
                 ring.read(x, y, 0.0, ring_rng)
             n_reads += len(rays)
+            if time.perf_counter() - t0 >= seconds / 2:
+                break
         results[n_caps, "ring"] = n_reads / (time.perf_counter() - t0)
-        print(
-            f"{n_caps:5d} capsules: index {idx.nx}x{idx.ny} buckets of {idx.bucket_m} m, "
-            f"{len(idx.items) / len(caps):.1f} buckets/capsule, built in {t_build * 1e3:.1f} ms; "
-            f"rays: {np.mean(np.isinf(d)):.0%} no hit, "
-            f"median hit {np.median(d[np.isfinite(d)]):.2f} m"
-        )
+        hits = d[np.isfinite(d)]
+        info[f"{n_caps} capsules"] = (
+            f"index {idx.nx}x{idx.ny} buckets of {idx.bucket_m} m, "
+            f"{len(idx.items) / len(caps):.1f} buckets/capsule; rays: {np.mean(np.isinf(d)):.0%} "
+            f"no hit, median hit {np.median(hits) if hits.size else float('nan'):.2f} m")
+    ratios: dict[str, float] = {}
+    for kind, what in (("brute", "rays/s"), ("indexed", "rays/s"), ("ring", "reads/s")):
+        for n_caps in (50, 2000):
+            figures[f"{kind}, {n_caps} capsules: {what}"] = results[n_caps, kind]
+        ratios[f"{kind}, 2000 / 50 capsules"] = results[2000, kind] / results[50, kind]
+    ratios["indexed / brute, 2000 capsules"] = results[2000, "indexed"] / results[2000, "brute"]
+    return {"figures": figures, "ratios": ratios, "info": info}
 
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=positive_float, default=0.5, help="time per measurement, s")
+    args = ap.parse_args(argv)
+    res = measure(seconds=args.seconds)
+    f, r, info = res["figures"], res["ratios"], res["info"]
+    print(f"numba compile/load: {f['numba compile/load: s']:.2f} s")
+    for n_caps in (50, 2000):
+        print(f"{n_caps:5d} capsules: {info[f'{n_caps} capsules']}, built in "
+              f"{f[f'{n_caps} capsules, index build: ms']:.1f} ms")
     print()
     print(f"{'rays/s (176 per call)':<24}{'50 capsules':>14}{'2000 capsules':>16}{'2000/50':>10}")
-    for kind in ("brute", "indexed"):
-        r50, r2000 = results[50, kind], results[2000, kind]
-        print(f"{kind:<24}{r50:>14,.0f}{r2000:>16,.0f}{r2000 / r50:>10.3f}")
-    r50, r2000 = results[50, "ring"], results[2000, "ring"]
-    print(f"{'SonarRing.read /s':<24}{r50:>14,.0f}{r2000:>16,.0f}{r2000 / r50:>10.3f}")
-    print(
-        f"indexed / brute at 2000 capsules: "
-        f"{results[2000, 'indexed'] / results[2000, 'brute']:.1f}x"
-    )
+    for kind, label in (("brute", "brute"), ("indexed", "indexed"),
+                        ("ring", "SonarRing.read /s")):
+        what = "reads/s" if kind == "ring" else "rays/s"
+        print(f"{label:<24}{f[f'{kind}, 50 capsules: {what}']:>14,.0f}"
+              f"{f[f'{kind}, 2000 capsules: {what}']:>16,.0f}"
+              f"{r[f'{kind}, 2000 / 50 capsules']:>10.3f}")
+    print(f"indexed / brute at 2000 capsules: {r['indexed / brute, 2000 capsules']:.1f}x")
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ only drawing and encoding are timed, not the simulation), then prints:
 
 Timings are the best of ``--repeat`` runs (the machine may be shared).
 
-Run: ``/tmp/venv/bin/python perf/bench_render.py [--frames 200] [--out DIR] [--keep]
+Run: ``python -m perf.bench_render [--frames 200] [--out DIR] [--keep]
 [--imageio-baseline]`` (``--json`` prints the numbers as one JSON object instead).
 """
 
@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from _args import int_at_least, positive_int
 
 from robosim import pioneer
+from robosim.argtypes import int_at_least, positive_int
 from robosim.evidence.grid import EvidenceGrid
 from robosim.geometry import Capsules, ray_cast
 from robosim.viz.renderer import Renderer
@@ -42,6 +42,8 @@ from robosim.viz.writers import Recording
 
 IR_SIM_GIF_200_S = 19.0  # ir-sim, 200-frame GIF (the comparison in the brief)
 GOAL_S = IR_SIM_GIF_200_S / 20.0
+#: The suite's smoke sizes: that it runs, not how fast.
+SMOKE = {"frames": 3, "size": 120, "repeat": 1}
 
 
 @dataclass
@@ -130,22 +132,14 @@ def _best2(fn, repeat: int) -> tuple[float, float]:
     return best, cpu
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=positive_int, default=200)
-    # The renderer refuses a canvas under 120 px a side (robosim/viz/renderer.py): refused
-    # here too, at parse time, rather than with a traceback after the scene is built.
-    ap.add_argument("--size", type=int_at_least(120), default=600,
-                    help="canvas width and height, px (>= 120)")
-    ap.add_argument("--repeat", type=positive_int, default=3, help="timings repeated, best kept")
-    ap.add_argument("--out", type=Path, default=None, help="folder for the files (default: tmp)")
-    ap.add_argument("--keep", action="store_true", help="keep the files (with --out)")
-    ap.add_argument("--imageio-baseline", action="store_true",
-                    help="also time imageio's v3 pillow plugin writing the same GIF")
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args(argv)
-    n, size = args.frames, args.size
-
+def measure(*, frames: int = 200, size: int = 600, repeat: int = 3,
+            out_dir: Path | None = None, keep: bool = False,
+            imageio_baseline: bool = False) -> dict:
+    """Seconds to render ``frames`` frames of ``size`` x ``size`` px, to record them as a GIF
+    and an MP4 (drawing and encoding, and encoding alone), the files' sizes, and each time over
+    ``np.copy`` of the frames (the same-run baseline); best of ``repeat``. The files go to a
+    temporary folder, or ``out_dir`` (deleted unless ``keep``)."""
+    n = frames
     views = paper_scene(n)
     rnd = Renderer(width_px=size, height_px=size)
     rnd.draw(views[0])  # layout, static layers, first-use costs
@@ -153,17 +147,17 @@ def main(argv: list[str] | None = None) -> int:
     def render_all() -> list[np.ndarray]:
         return [rnd.draw(v) for v in views]
 
-    t_render = _best(render_all, args.repeat)
+    t_render = _best(render_all, repeat)
     frames = render_all()
 
     def copy_all() -> None:
         for f in frames:
             np.copy(f)
 
-    t_copy = _best(copy_all, args.repeat)
+    t_copy = _best(copy_all, repeat)
 
-    tmp = tempfile.TemporaryDirectory() if args.out is None else None
-    out = Path(tmp.name) if tmp else args.out
+    tmp = tempfile.TemporaryDirectory() if out_dir is None else None
+    out = Path(tmp.name) if tmp else Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     gif, mp4, png = out / "bench.gif", out / "bench.mp4", out / "bench.png"
 
@@ -174,21 +168,21 @@ def main(argv: list[str] | None = None) -> int:
                 rec.offer(k, (lambda v=v: rnd.draw(v)) if draw else (lambda k=k: frames[k]))
             rec.final(rnd.draw(views[-1]) if draw else frames[-1])
 
-    gif_s, gif_cpu_s = _best2(lambda: record("gif", True), args.repeat)
+    gif_s, gif_cpu_s = _best2(lambda: record("gif", True), repeat)
     res = {
         "frames": n, "size_px": [size, size],
         "render_fps": n / t_render, "render_s": t_render, "copy_s": t_copy,
         "gif_s": gif_s, "gif_cpu_s": gif_cpu_s,
-        "gif_encode_only_s": _best(lambda: record("gif", False), args.repeat),
+        "gif_encode_only_s": _best(lambda: record("gif", False), repeat),
         "gif_mb": gif.stat().st_size / 1e6,
-        "mp4_s": _best(lambda: record("mp4", True), args.repeat),
-        "mp4_encode_only_s": _best(lambda: record("mp4", False), args.repeat),
+        "mp4_s": _best(lambda: record("mp4", True), repeat),
+        "mp4_encode_only_s": _best(lambda: record("mp4", False), repeat),
         "mp4_mb": mp4.stat().st_size / 1e6,
     }
     with Recording(gif=None, mp4=None, png=png, progress=False) as rec:
         rec.final(frames[-1])
     res["png_kb"] = png.stat().st_size / 1e3
-    if args.imageio_baseline:
+    if imageio_baseline:
         import imageio.v3 as iio
 
         naive = out / "bench-imageio.gif"
@@ -204,10 +198,48 @@ def main(argv: list[str] | None = None) -> int:
     res["gif_vs_ir_sim"] = IR_SIM_GIF_200_S / res["gif_s"]
     if tmp is not None:
         tmp.cleanup()
-    elif not args.keep:
+    elif not keep:
         for p in (gif, mp4, png):
             p.unlink(missing_ok=True)
 
+    c = res["copy_s"]
+    figures = {"render: frames/s": res["render_fps"], "render: s": res["render_s"],
+               "np.copy of the frames: s": c, "GIF record: s": res["gif_s"],
+               "GIF record: CPU s": res["gif_cpu_s"],
+               "GIF encode only: s": res["gif_encode_only_s"], "GIF: MB": res["gif_mb"],
+               "MP4 record: s": res["mp4_s"], "MP4 encode only: s": res["mp4_encode_only_s"],
+               "MP4: MB": res["mp4_mb"], "PNG of the final frame: kB": res["png_kb"],
+               "GIF record, ir-sim's quoted 19 s over it: x": res["gif_vs_ir_sim"]}
+    ratios = {"render / copy": res["render_s"] / c, "GIF record / copy": res["gif_s"] / c,
+              "GIF encode only / copy": res["gif_encode_only_s"] / c,
+              "MP4 record / copy": res["mp4_s"] / c,
+              "MP4 encode only / copy": res["mp4_encode_only_s"] / c}
+    if "imageio_gif_mb" in res:
+        figures["imageio v3 pillow GIF, encode only: s"] = res["imageio_gif_encode_only_s"]
+        figures["imageio v3 pillow GIF: MB"] = res["imageio_gif_mb"]
+        ratios["imageio v3 pillow GIF, encode only / copy"] = res["imageio_gif_encode_only_s"] / c
+    return {"figures": figures, "ratios": ratios,
+            "info": {"frames": n, "size_px": [size, size], "repeat": repeat, "clock": "wall",
+                     "raw": res}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=positive_int, default=200)
+    # The renderer refuses a canvas under 120 px a side (robosim/viz/renderer.py): refused
+    # here too, at parse time, rather than with a traceback after the scene is built.
+    ap.add_argument("--size", type=int_at_least(120), default=600,
+                    help="canvas width and height, px (>= 120)")
+    ap.add_argument("--repeat", type=positive_int, default=3, help="timings repeated, best kept")
+    ap.add_argument("--out", type=Path, default=None, help="folder for the files (default: tmp)")
+    ap.add_argument("--keep", action="store_true", help="keep the files (with --out)")
+    ap.add_argument("--imageio-baseline", action="store_true",
+                    help="also time imageio's v3 pillow plugin writing the same GIF")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    res = measure(frames=args.frames, size=args.size, repeat=args.repeat, out_dir=args.out,
+                  keep=args.keep, imageio_baseline=args.imageio_baseline)["info"]["raw"]
+    n, size, t_render = args.frames, args.size, res["render_s"]
     if args.json:
         print(json.dumps(res, indent=1))
         return 0

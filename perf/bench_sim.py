@@ -3,7 +3,7 @@ the physics, in a 10 x 10 m room with about 50 wall segments; then with 2000 seg
 100 x 100 m grid. Each rate is printed beside the physics alone, measured in the same run (the
 machine is noisy: compare ratios, not seconds).
 
-    python perf/bench_sim.py [--steps N] [--repeat R]
+    python -m perf.bench_sim [--steps N] [--repeat R]
 
 For comparison (not measured here): the Python simulator ir-sim runs about 1,800 steps/s with a
 16-beam lidar and no mapping on this kind of machine.
@@ -16,10 +16,15 @@ import math
 import time
 
 import numpy as np
-from _args import positive_int
 
 from robosim import control, sim
+from robosim.argtypes import positive_int
 from robosim.world import world_from_dict
+
+#: The suite's smoke sizes: that it runs, not how fast.
+SMOKE = {"steps": 20, "repeat": 1}
+BASELINE = "physics alone (baseline)"
+FULL = "ring + grid 0.1 m + physics, 50 segments"
 
 
 class Circle:
@@ -85,29 +90,43 @@ def rate(world_dict: dict, steps: int, *, controller=None, physics_only: bool = 
     return done / dt
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=positive_int, default=2000)
-    ap.add_argument("--repeat", type=positive_int, default=3, help="best of R (default 3)")
-    a = ap.parse_args()
+def measure(*, steps: int = 2000, repeat: int = 3) -> dict:
+    """Each case's control steps per second (best of ``repeat`` runs of ``steps``), and its
+    ratios to the physics alone and to the 50-segment room, measured in the same run."""
     cases = [
-        ("physics alone (baseline)", room(50), {"physics_only": True}),
-        ("ring + grid 0.1 m + physics, 50 segments", room(50), {}),
+        (BASELINE, room(50), {"physics_only": True}),
+        (FULL, room(50), {}),
         ("same, 2000 segments", room(2000), {}),
         ("same, 50 segments, 100 x 100 m grid", room(50, grid_m=100.0), {}),
         ("same, 50 segments, reactive controller", room(50), {"controller": "reactive"}),
     ]
-    results = []
+    rates: dict[str, float] = {}
     for label, wd, kw in cases:
         kw = dict(kw)
         if kw.get("controller") == "reactive":
             kw["controller"] = control.make("reactive")
-        best = max(rate(wd, a.steps, **kw) for _ in range(a.repeat))
-        results.append((label, best))
-    base = results[0][1]
-    full = results[1][1]
+        rates[label] = max(rate(wd, steps, **kw) for _ in range(repeat))
+    figures = {f"{label}: steps/s": r for label, r in rates.items()}
+    ratios = {}
+    for label, r in rates.items():
+        if label != BASELINE:
+            ratios[f"{label} / physics"] = r / rates[BASELINE]
+        if label not in (BASELINE, FULL):
+            ratios[f"{label} / 50 segments"] = r / rates[FULL]
+    return {"figures": figures, "ratios": ratios,
+            "info": {"steps": steps, "repeat": repeat, "clock": "wall"}}
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=positive_int, default=2000)
+    ap.add_argument("--repeat", type=positive_int, default=3, help="best of R (default 3)")
+    a = ap.parse_args(argv)
+    res = measure(steps=a.steps, repeat=a.repeat)
+    rates = {k.removesuffix(": steps/s"): v for k, v in res["figures"].items()}
+    base, full = rates[BASELINE], rates[FULL]
     print(f"{'case':<45} {'steps/s':>10} {'/physics':>9} {'/50 seg':>8}")
-    for label, r in results:
+    for label, r in rates.items():
         print(f"{label:<45} {r:>10.0f} {r / base:>9.3f} {r / full:>8.3f}")
     print("ir-sim, quoted: ~1800 steps/s (16-beam lidar, no mapping); goal >= 9000 steps/s with "
           "the full ring and mapping")

@@ -3,7 +3,7 @@ plain in-process loop, the store, local worker processes (1 and 2) and Dask (1 a
 all in the same run, round after round (the machine is shared: compare ratios of one round, and
 CPU seconds, not seconds across runs).
 
-    python perf/bench_sweep.py [--seeds N] [--repeat R] [--short N] [--no-dask]
+    python -m perf.bench_sweep [--seeds N] [--repeat R] [--short N] [--no-dask]
 
 Each round measures, in this order:
 
@@ -41,6 +41,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -49,8 +50,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _args import positive_int
-
+from robosim.argtypes import positive_int
 from robosim.experiments import runner
 from robosim.experiments.spec import sweep_from_dict
 from robosim.experiments.store import Store
@@ -63,6 +63,12 @@ LEAN = {"DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False",
         "DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL": "1s",
         "DASK_DISTRIBUTED__WORKER__MEMORY__MONITOR_INTERVAL": "1s"}
 ROLES = ("coordinator", "scheduler", "nanny", "worker tasks", "worker other")
+#: Every Dask setting measured: (workers, "default" or "lean").
+DASK_CONFIGS = tuple((w, s) for s in ("default", "lean") for w in (1, 2))
+#: The suite's smoke sizes (that it runs, not how fast): three jobs, one worker process, Dask
+#: with one worker.
+SMOKE = {"seeds": 1, "repeat": 1, "short": 2, "jobs": 3, "pools": (1,),
+         "dask": ((1, "lean"),), "null_task_count": 20, "idle_s": 0.5}
 
 
 def paper_jobs(seeds: int):
@@ -215,25 +221,19 @@ def null_tasks(cluster: Cluster, job, outcome, k: int = 300) -> dict[str, float]
     return Cluster.per_job(a, cluster.cpu(), k)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", type=positive_int, default=5, help="seeds per scene (default 5)")
-    ap.add_argument("--repeat", type=positive_int, default=3, help="rounds (default 3); medians")
-    ap.add_argument("--short", type=positive_int, default=22,
-                    help="jobs of the short sweep, from a cold start (default 22)")
-    ap.add_argument("--no-dask", action="store_true", help="skip the Dask measurements")
-    args = ap.parse_args()
-    jobs = paper_jobs(args.seeds)
-    n, short = len(jobs), jobs[:args.short]
-    print(f"{n} jobs: the 11 paper scenes x {args.seeds} seeds, reactive; short sweep "
-          f"{len(short)} jobs; {os.cpu_count()} cores; load average at the start "
-          f"{os.getloadavg()[0]:.1f} (shared: compare within a round)", flush=True)
+def collect(jobs, short, dask_cfgs, repeat: int, *, pools: tuple[int, ...] = (1, 2),
+            null_k: int = 300, idle_s: float = 3.0, progress: bool = True) -> list[dict]:
+    """``repeat`` rounds of the measurements of the module's docstring on ``jobs`` (the short
+    sweep: ``short``), local pools of each of ``pools`` workers, Dask in each of
+    ``dask_cfgs`` ((workers, "default" or "lean")),
+    ``null_k`` null tasks in the first round, each fresh cluster left idle ``idle_s`` seconds:
+    each round's raw figures."""
+    n = len(jobs)
     for j in jobs[:2]:
         runner.execute_job(j)  # warm-up: imports, compiled kernels, the source commit
-    dask_cfgs = [] if args.no_dask else [(w, s) for s in ("default", "lean") for w in (1, 2)]
     rounds: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
-        for r in range(args.repeat):
+        for r in range(repeat):
             got: dict = {}
             t0, c0 = time.perf_counter(), time.process_time()
             outcomes = [runner.execute_job(j) for j in jobs]
@@ -255,22 +255,109 @@ def main() -> None:
                 t0 = time.perf_counter()
                 runner.run_sweep(jobs, store, progress=False)
                 got["sweep"] = {"wall_s": time.perf_counter() - t0}
-            for w in (1, 2):
+            for w in pools:
                 got[f"local {w}"] = local(jobs, w)
                 got[f"local {w}"]["short_s"] = local(short, w)["whole_s"]
             for w, setting in dask_cfgs:
                 with Cluster(w, LEAN if setting == "lean" else {}) as c:
-                    idle = c.idle()
+                    idle = c.idle(idle_s)
                     cold = c.sweep(short)
                     warm = c.sweep(jobs)
                     got[f"dask {w} {setting}"] = {"idle": idle, "short_s": cold["wall_s"],
                                                   "wall_s": warm["wall_s"], "cpu": warm["cpu"]}
                     if w == 1 and r == 0:
-                        got[f"null {setting}"] = null_tasks(c, jobs[0], outcomes[0])
+                        got[f"null {setting}"] = null_tasks(c, jobs[0], outcomes[0], null_k)
             got["load"] = os.getloadavg()[0]
             rounds.append(got)
-            print(f"round {r + 1}: plain {n / got['plain']['wall_s']:.2f} jobs/s, load "
-                  f"{got['load']:.1f}", flush=True)
+            if progress:
+                print(f"round {r + 1}: plain {n / got['plain']['wall_s']:.2f} jobs/s, load "
+                      f"{got['load']:.1f}", flush=True)
+    return rounds
+
+
+def summarize(rounds: list[dict], n: int, dask_cfgs, pools: tuple[int, ...] = (1, 2)) -> dict:
+    """The suite's figures and ratios of ``rounds`` (medians over the rounds): the plain
+    loop's rate, the store's write, each backend's rate, overhead per job and short sweep."""
+    med = statistics.median
+    figures: dict[str, float] = {}
+    ratios: dict[str, float] = {}
+    plain_s = med(r["plain"]["wall_s"] for r in rounds)
+    figures["plain loop: jobs/s"] = n / plain_s
+    figures["plain loop: CPU ms/job"] = med(r["plain"]["cpu_ms"] for r in rounds)
+    figures["plain loop, short sweep: s"] = med(r["plain"]["short_s"] for r in rounds)
+    for sync in ("NORMAL", "FULL"):
+        w = med(r[f"write {sync}"][0] for r in rounds)
+        figures[f"store write, WAL, {sync}: ms/row"] = w
+        ratios[f"store write, WAL, {sync} / a plain job"] = w / (plain_s / n * 1e3)
+    ratios["sweep, 1 worker, the store / plain loop"] = med(
+        r["sweep"]["wall_s"] / r["plain"]["wall_s"] for r in rounds)
+    for w in pools:
+        name = f"local {w}"
+        rates = [r[name]["rate"] for r in rounds if math.isfinite(r[name]["rate"])]
+        if rates:  # a steady rate needs more jobs than workers
+            figures[f"{name} (steady): jobs/s"] = med(rates)
+            ratios[f"{name} (steady) / plain loop"] = med(
+                r[name]["rate"] * r["plain"]["wall_s"] / n for r in rounds
+                if math.isfinite(r[name]["rate"]))
+        figures[f"{name}, short sweep: s"] = med(r[name]["short_s"] for r in rounds)
+        ratios[f"{name}, short sweep / plain"] = med(
+            r[name]["short_s"] / r["plain"]["short_s"] for r in rounds)
+    for w, setting in dask_cfgs:
+        name = f"dask {w} {setting}"
+        figures[f"{name}: jobs/s"] = med(n / r[name]["wall_s"] for r in rounds)
+        ratios[f"{name} / plain loop, wall per job"] = med(
+            r[name]["wall_s"] / r["plain"]["wall_s"] for r in rounds)
+        figures[f"{name}, short sweep: s"] = med(r[name]["short_s"] for r in rounds)
+        figures[f"{name}, every process: CPU ms/job"] = med(
+            sum(r[name]["cpu"].values()) for r in rounds)
+        ratios[f"{name}, every process's CPU / plain CPU"] = med(
+            sum(r[name]["cpu"].values()) / r["plain"]["cpu_ms"] for r in rounds)
+    return {"figures": figures, "ratios": ratios}
+
+
+def measure(*, seeds: int = 5, repeat: int = 3, short: int = 22, jobs: int | None = None,
+            pools: tuple[int, ...] = (1, 2), dask: tuple[tuple[int, str], ...] = DASK_CONFIGS,
+            null_task_count: int = 300, idle_s: float = 3.0, progress: bool = False) -> dict:
+    """The paper's eleven scenes x ``seeds`` seeds (the first ``jobs`` of them when given),
+    ``repeat`` rounds, the short sweep's first ``short`` jobs, local pools of each of
+    ``pools`` workers, Dask in each of ``dask`` ((workers, "default" or "lean"); none when
+    distributed is not installed), ``null_task_count`` null tasks, ``idle_s`` seconds idle:
+    the medians of :func:`summarize`."""
+    all_jobs = paper_jobs(seeds)[:jobs]
+    cfgs = list(dask)
+    note = None
+    if cfgs:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            cfgs, note = [], "Dask skipped: distributed is not installed"
+    rounds = collect(all_jobs, all_jobs[:short], cfgs, repeat, pools=pools,
+                     null_k=null_task_count, idle_s=idle_s, progress=progress)
+    res = summarize(rounds, len(all_jobs), cfgs, pools)
+    res["info"] = {"jobs": len(all_jobs), "short": len(all_jobs[:short]), "repeat": repeat,
+                   "pools": list(pools), "dask": [list(c) for c in cfgs],
+                   "clock": "wall (CPU where named)",
+                   "load_after_each_round": [r["load"] for r in rounds]}
+    if note:
+        res["info"]["dask_note"] = note
+    return res
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=positive_int, default=5, help="seeds per scene (default 5)")
+    ap.add_argument("--repeat", type=positive_int, default=3, help="rounds (default 3); medians")
+    ap.add_argument("--short", type=positive_int, default=22,
+                    help="jobs of the short sweep, from a cold start (default 22)")
+    ap.add_argument("--no-dask", action="store_true", help="skip the Dask measurements")
+    args = ap.parse_args(argv)
+    jobs = paper_jobs(args.seeds)
+    n, short = len(jobs), jobs[:args.short]
+    print(f"{n} jobs: the 11 paper scenes x {args.seeds} seeds, reactive; short sweep "
+          f"{len(short)} jobs; {os.cpu_count()} cores; load average at the start "
+          f"{os.getloadavg()[0]:.1f} (shared: compare within a round)", flush=True)
+    dask_cfgs = [] if args.no_dask else list(DASK_CONFIGS)
+    rounds = collect(jobs, short, dask_cfgs, args.repeat)
     report(rounds, jobs, short, dask_cfgs)
 
 

@@ -5,7 +5,7 @@ every control step's sonar ranges, sonar poses, robot pose and grid masses are h
 (SHA-256, float64 bytes): two commits whose fingerprints are equal ran every step alike, bit for
 bit. Prints JSON, ``{"<scene>/<controller>": {"outcome", "steps", "path", "sha"}}``.
 
-    python perf/fingerprint.py [FOLDER] [--cell-size M] > after.json   # compare with before
+    python -m perf.fingerprint [FOLDER] [--cell-size M] > after.json   # compare with before
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from _args import controllers, positive_float
 
 import robosim
+from robosim.argtypes import controllers, positive_float
 from robosim.world.bundled import bundled_root
 
 
@@ -40,13 +40,13 @@ def fingerprint(path: Path, controller: str, cell_size_m: float | None = None) -
     return {"outcome": r.outcome, "steps": r.steps, "path": r.path_length_m, "sha": h.hexdigest()}
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", nargs="?", type=Path, default=bundled_root() / "paper")
     parser.add_argument("--controllers", type=controllers, default="reactive,planner")
     parser.add_argument("--cell-size", type=positive_float, metavar="M",
                         help="grid cells this wide for every run (default: the worlds')")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     out = {}
     for p in sorted(args.folder.glob("*.yaml")):
         for c in args.controllers.split(","):

@@ -12,11 +12,11 @@ not of generalisation). ``rules`` and ``replay`` also print each rule's differen
 (``--paired``), paired by world and seed, with the t interval of the differences;
 ``no_echo`` the paper's treatment minus each other treatment, the same way.
 
-    python perf/maps_experiments.py no_echo --controller planner --seeds 0-2 --workers 2
-    python perf/maps_experiments.py rules --cells 0.8,0.4,0.2 --seeds 0-2 --workers 2
-    python perf/maps_experiments.py no_echo --worlds barn --seeds 0-2      # 10 BARN worlds
-    python perf/maps_experiments.py rules --worlds movingai --n-worlds 9 --seeds 0-2
-    python perf/maps_experiments.py replay --cells 0.8,0.4,0.2 --seeds 0-2
+    python -m perf.maps_experiments no_echo --controller planner --seeds 0-2 --workers 2
+    python -m perf.maps_experiments rules --cells 0.8,0.4,0.2 --seeds 0-2 --workers 2
+    python -m perf.maps_experiments no_echo --worlds barn --seeds 0-2      # 10 BARN worlds
+    python -m perf.maps_experiments rules --worlds movingai --n-worlds 9 --seeds 0-2
+    python -m perf.maps_experiments replay --cells 0.8,0.4,0.2 --seeds 0-2
 
 ``replay`` compares the rules by fusion alone: per scene and scenario one route is recorded
 (DSmH, the planner, seed 0; ``robosim run --save-trace``), then every rule is driven along it
@@ -45,8 +45,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _args import controllers, names_from, positive_float, positive_int
-
+from robosim.argtypes import controllers, names_from, positive_float, positive_int
 from robosim.benchmarks.compare import build_jobs, parse_rules, run_compare_job
 from robosim.benchmarks.stats import mean_ci
 from robosim.experiments.spec import parse_seeds

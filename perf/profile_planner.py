@@ -1,12 +1,13 @@
 """Where the planner's step goes: the CPU time of each part of a control step, per step, on
-``perf/bench_control.py``'s worlds at 0.2 m cells (its room, and Moving AI's maze-32-32-4 deep
+:mod:`perf.bench_control`'s worlds at 0.2 m cells (its room, and Moving AI's maze-32-32-4 deep
 problem 0 when the data set is found), with how much of the field each step's repair sets again
 and leaves for later.
 
-    python perf/profile_planner.py [--steps N] [--repeat K] [--movingai DIR]
+    python -m perf.profile_planner [--steps N] [--repeat K] [--movingai DIR]
 
-Each part is timed by a wrapper (``time.process_time`` before and after; the wrappers cost about
-a microsecond a call, so the parts add up to a little more than the step). The parts nest:
+The parts are those :mod:`robosim.control.profiling` names. Each is timed by a wrapper
+(``time.process_time`` before and after; the wrappers cost about a microsecond a call, so the
+parts add up to a little more than the step). The parts nest:
 ``Planner._step_field`` holds ``stage_field`` and the memory's updates, ``stage_field`` holds
 the traversal cost and the field's repair (``CostToGo``); the steering holds the settling of
 the field where its rays read past the values made final. The planner's compiled kernels are
@@ -29,56 +30,29 @@ from __future__ import annotations
 
 import argparse
 import collections
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _args import positive_int  # noqa: E402  (perf/_args.py: the options' types)
-from bench_control import MOVINGAI, maze_world, room_world, with_controller  # noqa: E402
+from perf.bench_control import MOVINGAI, maze_world, room_world, with_controller
+from robosim import control, sim
+from robosim.argtypes import positive_int
+from robosim.control import planner_field
+from robosim.control.profiling import (
+    FIELD_KERNELS,
+    KERNELS,
+    PARTS,
+    STEER_KERNELS,
+    UPKEEP,
+    WHOLE_STEP,
+    queued_cells,
+)
 
-from robosim import control, sim  # noqa: E402
-from robosim.control import field as field_mod  # noqa: E402
-from robosim.control import planner as planner_mod  # noqa: E402
-from robosim.control import planner_field, planner_memory  # noqa: E402
-
-#: (owner, attribute, label) of the parts timed; ``owner`` a class or module.
-PARTS = [
-    (sim.Simulation, "advance", "the whole step"),
-    (sim.Simulation, "sense", "  sensing + fusion"),
-    (planner_mod.Planner, "__call__", "  the planner"),
-    (planner_mod.Planner, "_step_field", "    Planner._step_field"),
-    (planner_mod, "stage_field", "      stage_field"),
-    (planner_field.StageFields, "cost", "        traversal cost (kept, updated)"),
-    (field_mod.CostToGo, "__call__", "        the field's repair (CostToGo)"),
-    (planner_memory.CellMemory, "step", "      memory: CellMemory.step"),
-    (planner_mod.Planner, "_steer_down", "    steering: progress, empty ahead, choice"),
-    (planner_field.StageFields, "settle", "      the field settled where the rays read"),
-    (planner_mod.steering, "drive_toward", "    steering.drive_toward"),
-]
-#: The compiled kernels the planner's step calls from Python (module, attribute, label): their
-#: time, the call's cost included, is what the step would cost with none of the planner's
-#: Python; those of the field's upkeep and those of the steering apart.
-FIELD_KERNELS = "    the field's (memory, cost, repair)"
-STEER_KERNELS = "    the steering's"
-KERNELS = [
-    (planner_memory, "_memory_step", FIELD_KERNELS),
-    (planner_memory, "readings_ok", FIELD_KERNELS),
-    (planner_field, "_through", FIELD_KERNELS),
-    (field_mod, "_changed_cells", FIELD_KERNELS),
-    (field_mod, "_changed_cells_at", FIELD_KERNELS),
-    (field_mod, "_traversal_cost_at", FIELD_KERNELS),
-    (field_mod, "_traversal_cost", FIELD_KERNELS),
-    (field_mod, "repair_field", FIELD_KERNELS),
-    (planner_mod, "_steer", STEER_KERNELS),
-    (planner_mod.steering, "_echo_ahead", STEER_KERNELS),
-]
 KERNELS_LABEL = "  the planner's compiled kernels, in all"
-#: The part that keeps the field: the memory, the traversal cost and the repair.
-UPKEEP = "    Planner._step_field"
+#: The suite's smoke sizes: that it runs, not what it shows.
+SMOKE = {"steps": 20, "repeat": 1}
 
 
 def timed(acc: collections.Counter, label: str, f: Callable) -> Callable:
@@ -127,7 +101,7 @@ def profile(make: Callable[[], sim.Simulation], steps: int,
             counts["settled_all"] += np.inf in settled
             fields = getattr(s.controller, "fields", None)
             if fields is not None:
-                counts["carry"] += sum(f._ncarry for f in fields._by_stage.values())
+                counts["carry"] += queued_cells(fields)
         counts += _repair_counts(s)
     finally:
         for owner, name, f in saved:
@@ -141,7 +115,7 @@ def best(repeat: int, make: Callable[[], sim.Simulation], steps: int,
     """:func:`profile` ``repeat`` times: the run whose whole step cost least (the machine's
     noise only adds time; its parts, not each part's least, so that they still add up)."""
     runs = [profile(make, steps, parts) for _ in range(repeat)]
-    return min(runs, key=lambda run: run[0]["the whole step"])
+    return min(runs, key=lambda run: run[0][WHOLE_STEP])
 
 
 def _repair_counts(s: sim.Simulation) -> collections.Counter:
@@ -152,7 +126,66 @@ def _repair_counts(s: sim.Simulation) -> collections.Counter:
                                 "full": f.full})
 
 
-def main() -> None:
+def measure(*, steps: int = 2000, repeat: int = 3, movingai: Path = MOVINGAI) -> dict:
+    """Per world (the room at 0.2 m cells, and the maze when found in ``movingai``): each
+    part's CPU microseconds per step (the least costly of ``repeat`` profiles of ``steps``
+    steps), the reactive step's, the three bounds of the module's docstring and the reactive
+    step over each, and the repairs' counts per step."""
+    worlds = [("room 0.2 m", room_world(0.2))]
+    info: dict = {"steps": steps, "repeat": repeat, "clock": "cpu", "grids": {}}
+    maze = maze_world(Path(movingai), "planner")
+    if maze is None:
+        info["maze"] = f"skipped: no maze-32-32-4 in {movingai}"
+    else:
+        worlds.append(("maze 0.2 m", maze))
+    figures: dict[str, float] = {}
+    ratios: dict[str, float] = {}
+    for name, world in worlds:
+        reactive = best(repeat, lambda w=world: sim.Simulation(
+            w, controller=control.make("reactive")), steps)[0][WHOLE_STEP]
+        parts, counts = best(repeat, with_controller(world, "planner"), steps)
+        info["grids"][name] = list(sim.Simulation(world).grid.shape)
+        kernels = parts[FIELD_KERNELS] + parts[STEER_KERNELS]
+        for label, v in parts.items():
+            if label == FIELD_KERNELS:
+                figures[f"{name}, {KERNELS_LABEL.strip()}: CPU us/step"] = kernels * 1e6
+            figures[f"{name}, {label.strip()}: CPU us/step"] = v * 1e6
+        figures[f"{name}, the reactive step: CPU us/step"] = reactive * 1e6
+        # The bound: the whole step with every line of the planner's Python gone, its kernels
+        # kept; the rate the planner's step could reach against the reactive one's by removing
+        # Python alone.
+        rest = parts[WHOLE_STEP] - parts["  the planner"]  # sensing, fusion, physics
+        bound = rest + kernels
+        # The second bound: the whole step with the field's upkeep (the memory, the traversal
+        # cost and the repair, all of Planner._step_field) free, the steering kept as it is:
+        # what the planner's step could reach however cheaply its field were kept. Timed in a
+        # run of its own with only these two parts wrapped, so that the other wrappers' cost
+        # (a microsecond each, some fifteen a step) does not lower it.
+        two = best(repeat, with_controller(world, "planner"), steps,
+                   [p for p in PARTS if p[2] in (WHOLE_STEP, UPKEEP)])[0]
+        free_field = two[WHOLE_STEP] - two[UPKEEP]
+        # The third: what is left of the step with the steering and every line of Python
+        # free, only the field's kernels kept: the field's upkeep alone against the goal.
+        only = rest + parts[FIELD_KERNELS]
+        for label, v in (("the whole step less the planner's Python", bound),
+                         ("the whole step less the field's upkeep", free_field),
+                         ("sensing, physics and the field's kernels", only)):
+            figures[f"{name}, {label}: CPU us/step"] = v * 1e6
+            ratios[f"{name}, reactive step / {label}"] = reactive / v
+        ratios[f"{name}, reactive step / the whole step"] = reactive / parts[WHOLE_STEP]
+        figures[f"{name}, field cells set again by the repairs: per step"] = counts.get(
+            "repaired", 0)
+        figures[f"{name}, fields computed afresh: in all"] = counts.get("full", 0) * steps
+        figures[f"{name}, field cells left queued for a later step: per step"] = counts.get(
+            "carry", 0)
+        figures[f"{name}, steps settling more of the field: fraction"] = counts.get(
+            "settled", 0)
+        figures[f"{name}, steps settling all of the field: fraction"] = counts.get(
+            "settled_all", 0)
+    return {"figures": figures, "ratios": ratios, "info": info}
+
+
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=positive_int, default=2000,
                     help="control steps per world (2000)")
@@ -160,54 +193,32 @@ def main() -> None:
                     help="runs of each profile, the least costly kept (3)")
     ap.add_argument("--movingai", type=Path, default=MOVINGAI,
                     help="the Moving AI data set's folder (maps/, scen/)")
-    args = ap.parse_args()
-    worlds = [("room 0.2 m", room_world(0.2))]
-    maze = maze_world(args.movingai, "planner")
-    if maze is None:
-        print(f"(maze skipped: no maze-32-32-4 in {args.movingai})")
-    else:
-        worlds.append(("maze 0.2 m", maze))
-    for name, world in worlds:
-        reactive = best(args.repeat, lambda w=world: sim.Simulation(
-            w, controller=control.make("reactive")), args.steps)[0]["the whole step"]
-        parts, counts = best(args.repeat, with_controller(world, "planner"), args.steps)
-        print(f"{name}, grid {sim.Simulation(world).grid.shape}: CPU us per step")
-        kernels = parts[FIELD_KERNELS] + parts[STEER_KERNELS]
-        for label, v in parts.items():
-            if label == FIELD_KERNELS:
-                print(f"  {KERNELS_LABEL:44s} {kernels * 1e6:8.1f}")
-            print(f"  {label:44s} {v * 1e6:8.1f}")
-        print(f"  {'the reactive step, for comparison':44s} {reactive * 1e6:8.1f}")
-        # The bound: the whole step with every line of the planner's Python gone, its kernels
-        # kept; the rate the planner's step could reach against the reactive one's by removing
-        # Python alone.
-        rest = parts["the whole step"] - parts["  the planner"]  # sensing, fusion, physics
-        bound = rest + kernels
-        label = "the whole step less the planner's Python"
-        print(f"  {label:44s} {bound * 1e6:8.1f}"
-              f"  (reactive / that: {reactive / bound:.2f}x; reactive / whole step: "
-              f"{reactive / parts['the whole step']:.2f}x)")
-        # The second bound: the whole step with the field's upkeep (the memory, the traversal
-        # cost and the repair, all of Planner._step_field) free, the steering kept as it is:
-        # what the planner's step could reach however cheaply its field were kept. Timed in a
-        # run of its own with only these two parts wrapped, so that the other wrappers' cost
-        # (a microsecond each, some fifteen a step) does not lower it.
-        two = best(args.repeat, with_controller(world, "planner"), args.steps,
-                   [p for p in PARTS if p[2] in ("the whole step", UPKEEP)])[0]
-        free_field = two["the whole step"] - two[UPKEEP]
-        label = "the whole step less the field's upkeep"
-        print(f"  {label:44s} {free_field * 1e6:8.1f}  (reactive / that: "
-              f"{reactive / free_field:.2f}x)")
-        # The third: what is left of the step with the steering and every line of Python
-        # free, only the field's kernels kept: the field's upkeep alone against the goal.
-        only = rest + parts[FIELD_KERNELS]
-        label = "sensing, physics and the field's kernels"
-        print(f"  {label:44s} {only * 1e6:8.1f}  (reactive / that: {reactive / only:.2f}x)")
-        print(f"  field cells set again by the repairs        {counts.get('repaired', 0):8.0f}"
-              f"  (fields computed afresh in all: {counts.get('full', 0) * args.steps:.0f})")
-        print(f"  field cells left queued for a later step    {counts.get('carry', 0):8.0f}")
-        print(f"  steps settling more of the field            {counts.get('settled', 0):8.2%}"
-              f"  (all of it: {counts.get('settled_all', 0):.2%})")
+    args = ap.parse_args(argv)
+    res = measure(steps=args.steps, repeat=args.repeat, movingai=args.movingai)
+    f, r, info = res["figures"], res["ratios"], res["info"]
+    if "maze" in info:
+        print(f"(maze {info['maze']})")
+    for name, shape in info["grids"].items():
+        print(f"{name}, grid {tuple(shape)}: CPU us per step")
+        for label in [p[2] for p in PARTS] + [KERNELS_LABEL, FIELD_KERNELS, STEER_KERNELS]:
+            print(f"  {label:44s} {f[f'{name}, {label.strip()}: CPU us/step']:8.1f}")
+        print(f"  {'the reactive step, for comparison':44s} "
+              f"{f[f'{name}, the reactive step: CPU us/step']:8.1f}")
+        whole = r[f"{name}, reactive step / the whole step"]
+        for k, label in enumerate(("the whole step less the planner's Python",
+                                   "the whole step less the field's upkeep",
+                                   "sensing, physics and the field's kernels")):
+            tail = f"; reactive / whole step: {whole:.2f}x" if k == 0 else ""
+            print(f"  {label:44s} {f[f'{name}, {label}: CPU us/step']:8.1f}  (reactive / that: "
+                  f"{r[f'{name}, reactive step / {label}']:.2f}x{tail})")
+        print(f"  field cells set again by the repairs        "
+              f"{f[f'{name}, field cells set again by the repairs: per step']:8.0f}  (fields "
+              f"computed afresh in all: {f[f'{name}, fields computed afresh: in all']:.0f})")
+        print(f"  field cells left queued for a later step    "
+              f"{f[f'{name}, field cells left queued for a later step: per step']:8.0f}")
+        print(f"  steps settling more of the field            "
+              f"{f[f'{name}, steps settling more of the field: fraction']:8.2%}  (all of it: "
+              f"{f[f'{name}, steps settling all of the field: fraction']:.2%})")
 
 
 if __name__ == "__main__":

@@ -1,30 +1,20 @@
-"""The benchmark scripts' numeric options (perf/_args.py): a bad value gets one message naming
-the option and what it expected, exit status 2 and no traceback, at parse time (no benchmark
-starts: nothing on stdout)."""
+"""The benchmarks' options (robosim.argtypes): a bad value gets one message naming the option and
+what it expected, exit status 2 and no traceback, at parse time (no benchmark starts: nothing on
+stdout)."""
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from robosim import argtypes as args
+
 REPO = Path(__file__).resolve().parents[1]
 PERF = REPO / "perf"
-
-
-def _load_args():
-    """perf/_args.py as a module of its own name, with sys.path left alone."""
-    spec = importlib.util.spec_from_file_location("perf_args_under_test", PERF / "_args.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-args = _load_args()
 
 
 # --- the types themselves ------------------------------------------------------------------
@@ -114,49 +104,51 @@ def test_parser_exits_2_with_the_option_named(capsys):
     assert "argument --cell-size: expected a number > 0, got 'nan'" in err
 
 
-# --- every script, run as a user runs it ---------------------------------------------------
+# --- every benchmark, run as a user runs it (python -m MODULE, from the checkout) ----------
 
-#: (script, its arguments, the option named in the message, what the message says it expected).
+#: (module, its arguments, the option named in the message, what the message says it expected).
 BAD = [
-    ("bench_control.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
-    ("bench_control.py", ["--table1-rounds", "0"], "--table1-rounds",
+    ("perf.bench_control", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("perf.bench_control", ["--table1-rounds", "0"], "--table1-rounds",
      "expected a whole number >= 1, got '0'"),
-    ("bench_sim.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
-    ("bench_fusion.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
-    ("profile_planner.py", ["--steps", "-3"], "--steps",
+    ("perf.bench_sim", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("perf.bench_fusion", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("perf.profile_planner", ["--steps", "-3"], "--steps",
      "expected a whole number >= 1, got '-3'"),
-    ("bench_render.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
-    ("bench_render.py", ["--size", "100"], "--size", "expected a whole number >= 120, got '100'"),
-    ("bench_sweep.py", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
-    ("bench_gym.py", ["--steps", "1.5"], "--steps", "expected a whole number, got '1.5'"),
-    ("bench_maps.py", ["--planner-cell", "nan"], "--planner-cell",
+    ("perf.bench_render", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("perf.bench_render", ["--size", "100"], "--size", "expected a whole number >= 120, got '100'"),
+    ("perf.bench_sweep", ["--repeat", "0"], "--repeat", "expected a whole number >= 1, got '0'"),
+    ("perf.bench_gym", ["--steps", "1.5"], "--steps", "expected a whole number, got '1.5'"),
+    ("perf.bench_maps", ["--planner-cell", "nan"], "--planner-cell",
      "expected a number > 0, got 'nan'"),
-    ("bench_metrics.py", ["--every", "0"], "--every", "expected a whole number >= 1, got '0'"),
-    ("bench_raycast.py", ["--seconds", "inf"], "--seconds",
+    ("perf.bench_metrics", ["--every", "0"], "--every", "expected a whole number >= 1, got '0'"),
+    ("perf.bench_raycast", ["--seconds", "inf"], "--seconds",
      "expected a number > 0, got 'inf'"),
-    ("bench_buildings.py", ["--seed", "-1"], "--seed", "expected a seed >= 0, got '-1'"),
-    ("fingerprint.py", ["--cell-size", "0"], "--cell-size",
+    ("perf.bench_buildings", ["--seed", "-1"], "--seed", "expected a seed >= 0, got '-1'"),
+    ("perf.fingerprint", ["--cell-size", "0"], "--cell-size",
      "expected a number > 0, got '0'"),
-    ("maps_experiments.py", ["rules", "--workers", "0"], "--workers",
+    ("perf.maps_experiments", ["rules", "--workers", "0"], "--workers",
      "expected a whole number >= 1, got '0'"),
-    ("maps_experiments.py", ["rules", "--cells", "0.8,nan"], "--cells",
+    ("perf.maps_experiments", ["rules", "--cells", "0.8,nan"], "--cells",
      "expected a number > 0, got 'nan'"),
-    ("maps_experiments.py", ["rules", "--seeds", "3-1"], "--seeds",
+    ("perf.maps_experiments", ["rules", "--seeds", "3-1"], "--seeds",
      "expected seeds >= 0 and a range running upward"),
-    ("maps_experiments.py", ["rules", "--rules", "dsmh,nope"], "--rules",
+    ("perf.maps_experiments", ["rules", "--rules", "dsmh,nope"], "--rules",
      "unknown fusion rule 'nope'"),
-    ("maps_experiments.py", ["rules", "--scenarios", "clean,fog"], "--scenarios",
+    ("perf.maps_experiments", ["rules", "--scenarios", "clean,fog"], "--scenarios",
      "unknown 'fog'; expected comma-separated names from: clean, dropout"),
-    ("bench_buildings.py", ["--cases", "cave,attic"], "--cases", "unknown 'attic'"),
-    ("fingerprint.py", ["--controllers", "reactive,bug2"], "--controllers",
+    ("perf.bench_buildings", ["--cases", "cave,attic"], "--cases", "unknown 'attic'"),
+    ("perf.fingerprint", ["--controllers", "reactive,bug2"], "--controllers",
      "unknown controller 'bug2'"),
+    ("perf", ["run", "sim", "nope"], "NAME", "unknown benchmark 'nope'; expected names from: "
+     "sim, control"),
 ]
 
 
-@pytest.mark.parametrize(("script", "argv", "option", "expected"), BAD,
+@pytest.mark.parametrize(("module", "argv", "option", "expected"), BAD,
                          ids=[f"{s}{' ' + ' '.join(a)}" for s, a, _, _ in BAD])
-def test_script_refuses_a_bad_value(script, argv, option, expected):
-    p = subprocess.run([sys.executable, f"perf/{script}", *argv], cwd=REPO,
+def test_benchmark_refuses_a_bad_value(module, argv, option, expected):
+    p = subprocess.run([sys.executable, "-m", module, *argv], cwd=REPO,
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
     assert "Traceback" not in p.stderr, p.stderr
@@ -166,15 +158,17 @@ def test_script_refuses_a_bad_value(script, argv, option, expected):
     assert p.stdout == ""  # refused at parse time: no benchmark started
 
 
-def test_every_script_has_a_bad_value_case():
-    """Each perf/*.py script with numeric options is run above with a bad one."""
-    scripts = {p.name for p in PERF.glob("*.py") if not p.name.startswith("_")}
-    assert scripts == {s for s, *_ in BAD}
+def test_every_benchmark_has_a_bad_value_case():
+    """Each module of perf/ with a command line is run above with a bad value; the suite's
+    runner (perf.suite) as ``python -m perf``."""
+    modules = {"perf" if p.stem == "suite" else f"perf.{p.stem}" for p in PERF.glob("*.py")
+               if not p.name.startswith("_")}
+    assert modules == {s for s, *_ in BAD}
 
 
-def test_the_types_import_when_perf_is_not_the_scripts_folder(tmp_path):
+def test_bench_buildings_imports_when_perf_is_on_sys_path(tmp_path):
     """tests/test_hardening.py imports perf/bench_buildings.py as a module, perf/ put on
-    sys.path first, from another folder: its ``from _args import ...`` resolves there too."""
+    sys.path first, from another folder: it imports nothing of perf's, only robosim."""
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import bench_buildings; "
             "print(bench_buildings.positive_float('0.5'))")
     p = subprocess.run([sys.executable, "-c", code, str(PERF)], cwd=tmp_path,

@@ -1,0 +1,127 @@
+"""The benchmark suite (perf/): every benchmark's smoke run through the runner, in one process
+(``python -m perf run --smoke``), its JSON file, and ``python -m perf compare`` of two files.
+The smoke sizes are tiny: this checks that each benchmark runs and reports, not how fast."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+import numpy
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+#: Every benchmark the suite runs (perf.suite.BENCHMARKS), in its order.
+NAMES = ["sim", "control", "fusion", "raycast", "render", "gym", "maps", "metrics", "sweep",
+         "buildings", "profile_planner"]
+
+
+def perf(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    """``python -m perf ARGV...`` from the checkout (where ``perf`` imports)."""
+    return subprocess.run([sys.executable, "-m", "perf", *argv], cwd=REPO, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory) -> tuple[Path, dict]:
+    """One smoke run of every benchmark: its file and what it holds."""
+    out = tmp_path_factory.mktemp("results")
+    p = perf("run", "--smoke", "--out", str(out), timeout=600)
+    assert p.returncode == 0, p.stderr
+    files = list(out.glob("*.json"))
+    assert [str(f) for f in files] == [p.stdout.strip()]
+    return files[0], json.loads(files[0].read_text())
+
+
+def _is_load(v) -> bool:
+    return isinstance(v, list) and len(v) == 3 and all(isinstance(x, float) and x >= 0
+                                                       for x in v)
+
+
+def test_the_run_says_where_and_what_ran(smoke):
+    path, rec = smoke
+    assert rec["format"] == 1 and rec["smoke"] is True
+    assert path.name.endswith("-smoke.json")
+    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True,
+                            text=True).stdout.strip()
+    if commit:  # a git checkout
+        assert rec["commit"] == commit and isinstance(rec["dirty"], bool)
+        assert path.name.split("-")[1] == commit[:9]
+    m = rec["machine"]
+    assert m["python"] == platform.python_version()
+    assert m["numpy"] == numpy.__version__ and m["numba"] == numba.__version__
+    assert isinstance(m["cpu_count"], int) and m["cpu_count"] >= 1 and m["cpu_model"]
+    assert _is_load(rec["load_before"]) and _is_load(rec["load_after"])
+    assert rec["command"][1:] == ["-m", "perf", "run", "--smoke", "--out", str(path.parent)]
+    assert rec["started"] <= rec["finished"]
+
+
+def test_every_benchmark_ran_and_reported_finite_figures(smoke):
+    _, rec = smoke
+    assert list(rec["benchmarks"]) == NAMES
+    for name, e in rec["benchmarks"].items():
+        assert "error" not in e, (name, e.get("error"))
+        assert e["module"].startswith("perf.")
+        assert _is_load(e["load_before"]) and _is_load(e["load_after"]), name
+        assert e["wall_s"] >= 0 and e["cpu_s"] >= 0, name
+        for kind in ("figures", "ratios"):
+            assert all(isinstance(v, float) and math.isfinite(v)
+                       for v in e[kind].values()), (name, kind)
+        if "skipped" in e["info"]:  # a data set not on this machine
+            assert name in ("maps", "buildings") and not e["figures"], name
+            continue
+        assert e["figures"], name
+        if name != "buildings":  # its ratios need a run that reaches the goal
+            assert e["ratios"], name
+            assert all(v > 0 for v in e["ratios"].values()), name
+
+
+def test_compare_puts_two_runs_side_by_side(smoke, tmp_path):
+    path, rec = smoke
+    other = copy.deepcopy(rec)
+    key = next(iter(other["benchmarks"]["sim"]["ratios"]))
+    other["benchmarks"]["sim"]["ratios"][key] *= 2
+    del other["benchmarks"]["fusion"]
+    b = tmp_path / "b.json"
+    b.write_text(json.dumps(other))
+    p = perf("compare", str(path), str(b))
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.splitlines()
+    assert lines[0].startswith("A: ") and lines[1].startswith("B: ")
+    for name in NAMES:
+        assert f"== {name}" in lines
+    row = next(line for line in lines if line.strip().startswith(key))
+    assert row.split()[-1] == "+100.0%"
+    sim = lines[lines.index("== sim"):lines.index("== control")]
+    rows = [line for line in sim if line.endswith("%")]
+    assert len(rows) == len(rec["benchmarks"]["sim"]["ratios"]) + len(
+        rec["benchmarks"]["sim"]["figures"])
+    assert sum(r.endswith("+0.0%") for r in rows) == len(rows) - 1
+    fusion = lines[lines.index("== fusion"):lines.index("== raycast")]
+    assert "  (B: not run)" in fusion
+
+
+@pytest.mark.parametrize("what", ["missing", "not json", "not a result"])
+def test_compare_refuses_what_is_not_a_result(smoke, tmp_path, what):
+    path, _ = smoke
+    bad = tmp_path / "bad.json"
+    if what == "not json":
+        bad.write_text("{")
+    elif what == "not a result":
+        bad.write_text(json.dumps([{"rule": "dsmh"}]))  # a maps_experiments cache file
+    p = perf("compare", str(path), str(bad))
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and p.stdout == ""
+    assert p.stderr.count("\n") == 1 and str(bad) in p.stderr, p.stderr
+
+
+def test_list_names_every_benchmark():
+    p = perf("list")
+    assert p.returncode == 0, p.stderr
+    assert [line.split()[0] for line in p.stdout.splitlines()] == NAMES
