@@ -229,8 +229,8 @@ def main(argv: list[str] | None = None) -> None:
                   cases=tuple(a.cases.split(",")) if a.cases else None, explorer=a.explorer,
                   png_dir=a.png_dir, map_png_dir=a.map_png, on_row=None if a.json else show)
     if "skipped" in res["info"]:
-        print(res["info"]["skipped"])
-        return
+        # Nothing ran: the folder given (or the default) lacks the worlds. Bad input.
+        ap.exit(2, f"{ap.prog}: error: argument --stage: {res['info']['skipped']}\n")
     rows = res["info"]["rows"]
     if a.json:
         print(json.dumps(rows))

@@ -164,8 +164,8 @@ def main(argv: list[str] | None = None) -> None:
     res = measure(stage=a.stage, steps=a.steps, repeat=a.repeat, planner_cell=a.planner_cell)
     f, info = res["figures"], res["info"]
     if "skipped" in info:
-        print(info["skipped"])
-        return
+        # Nothing ran: the folder given (or the default) lacks the worlds. Bad input.
+        ap.exit(2, f"{ap.prog}: error: argument --stage: {info['skipped']}\n")
     small, big = CASES
     for label in CASES:
         print(f"{label:<22} {info['capsules'][label]:>6} capsules   load "

@@ -253,7 +253,7 @@ def compare(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
     def head(r: dict[str, Any]) -> str:
         load = r.get("load_before") or ["?"]
         return (f"{(r.get('commit') or 'nogit')[:9]}{'+' if r.get('dirty') else ''} "
-                f"{r.get('started', '?')}, {r['machine'].get('cpu_count')} cores, load "
+                f"{r.get('started', '?')}, {r.get('machine', {}).get('cpu_count')} cores, load "
                 f"{load[0]}{', smoke' if r.get('smoke') else ''}")
 
     lines = [f"A: {head(a)}", f"B: {head(b)}"]
@@ -312,6 +312,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         names = check_names(args.names)
         args.out.mkdir(parents=True, exist_ok=True)
+        if not os.access(args.out, os.W_OK):  # found now, not after a long run
+            raise SuiteError(f"cannot write in {args.out}")
         options = data_options(args.datasets) if args.datasets else {}
         if args.irsim_python:
             options.setdefault("control", {})["irsim_python"] = args.irsim_python
@@ -323,7 +325,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         ap.exit(2, f"{ap.prog}: error: {exc}\n")
     path = result_path(record, args.out)
-    path.write_text(json.dumps(record, indent=1) + "\n")
+    path.write_text(json.dumps(record, indent=1, default=str) + "\n")  # str: a Path in info
     print(path)
     failed = [n for n, e in record["benchmarks"].items() if "error" in e]
     if failed:

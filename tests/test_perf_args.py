@@ -140,6 +140,10 @@ BAD = [
     ("perf.bench_buildings", ["--cases", "cave,attic"], "--cases", "unknown 'attic'"),
     ("perf.fingerprint", ["--controllers", "reactive,bug2"], "--controllers",
      "unknown controller 'bug2'"),
+    ("perf.bench_maps", ["--stage", "/nonexistent"], "--stage",
+     "Stage's worlds are not in /nonexistent"),
+    ("perf.bench_buildings", ["--stage", "/nonexistent", "--cases", "cave"], "--stage",
+     "Stage's worlds are not in /nonexistent (simple.world)"),
     ("perf", ["run", "sim", "nope"], "NAME", "unknown benchmark 'nope'; expected names from: "
      "sim, control"),
 ]
