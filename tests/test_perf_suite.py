@@ -125,3 +125,45 @@ def test_list_names_every_benchmark():
     p = perf("list")
     assert p.returncode == 0, p.stderr
     assert [line.split()[0] for line in p.stdout.splitlines()] == NAMES
+
+
+# --- the public names the benchmarks read -----------------------------------------------------
+
+def test_a_worlds_placed_map_and_its_raster(tmp_path):
+    """World.placed_map and reach.blocked_raster (bench_buildings, bench_maps): a 3 x 2 m room
+    of 0.1 m pixels, walls one pixel thick round it, a post of 2 x 2 pixels inside."""
+    from PIL import Image
+
+    from robosim.world import world_from_dict
+    from robosim.world.reach import blocked_raster, closed_raster
+
+    img = numpy.full((20, 30), 254, numpy.uint8)
+    img[0, :] = img[-1, :] = img[:, 0] = img[:, -1] = 0
+    img[4:6, 10:12] = 0  # the post: x 1.0-1.2 m, y 1.4-1.6 m (row 0 at the top)
+    Image.fromarray(img).save(tmp_path / "room.pgm")
+    (tmp_path / "room.yaml").write_text(
+        "image: room.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    world = world_from_dict({"name": "x", "start": {"x": 2.0, "y": 0.5},
+                             "map": {"file": "room.yaml"}}, base_dir=tmp_path)
+    placed = world.placed_map
+    assert placed.blocked_at(1.1, 1.5) and not placed.blocked_at(2.0, 1.0)
+    raster = blocked_raster(placed, step_m=0.1)
+    assert raster.shape == (20, 30)
+    numpy.testing.assert_array_equal(raster, img == 0)
+    assert raster.sum() < closed_raster(placed, step_m=0.1).sum()  # not grown by the robot
+    assert blocked_raster(placed, step_m=0.2).shape == (10, 15)
+    assert world_from_dict({"name": "y", "arena": {"width": 3.0, "height": 2.0},
+                            "start": {"x": 1.0, "y": 1.0}}).placed_map is None
+
+
+def test_the_planners_profiled_parts_exist():
+    """robosim.control.profiling names real functions (perf.profile_planner wraps them)."""
+    from robosim.control import profiling
+
+    for owner, name, label in profiling.PARTS + profiling.KERNELS:
+        assert callable(getattr(owner, name)), label
+    labels = [label for *_, label in profiling.PARTS]
+    assert labels[0] == profiling.WHOLE_STEP and profiling.UPKEEP in labels
+    assert {label for *_, label in profiling.KERNELS} == {profiling.FIELD_KERNELS,
+                                                          profiling.STEER_KERNELS}
