@@ -56,6 +56,20 @@ BENCHMARKS: dict[str, str] = {
     "buildings": "perf.bench_buildings",
     "profile_planner": "perf.profile_planner",
 }
+#: name: what it measures, against what (``python -m perf list``).
+SUMMARIES: dict[str, str] = {
+    "sim": "control steps/s: sonar ring, grid and physics; vs the physics alone",
+    "control": "the step with each controller, table1, ir-sim; vs a controller of no cost",
+    "fusion": "whole-grid fusion per rule, M cells/s; vs np.copyto; one ring's update",
+    "raycast": "rays/s at 50 and 2000 capsules, brute force and indexed; ring reads/s",
+    "render": "frames drawn/s, GIF and MP4 recording; vs np.copy of the frames",
+    "gym": "robosim/Sonar-v0 env steps/s, wrapped and vectorised; vs Simulation.advance",
+    "maps": "Stage's hospital: load time, steps/s vs the 16 x 16 m cave (needs Stage)",
+    "metrics": "runs with the map metrics every 10 steps; vs plain runs (CPU time)",
+    "sweep": "a sweep's jobs/s: store, local pools, Dask; vs the plain in-process loop",
+    "buildings": "a controller through Stage's floor plans; path vs the shortest (needs Stage)",
+    "profile_planner": "CPU us per part of the planner's step; vs the reactive step",
+}
 
 
 class SuiteError(Exception):
@@ -106,12 +120,6 @@ def load_average() -> list[float] | None:
         return [round(v, 2) for v in os.getloadavg()]
     except OSError:
         return None
-
-
-def summary(name: str) -> str:
-    """The first line of benchmark ``name``'s module docstring."""
-    doc = importlib.import_module(BENCHMARKS[name]).__doc__ or ""
-    return doc.strip().splitlines()[0] if doc.strip() else ""
 
 
 def check_names(names: list[str]) -> list[str]:
@@ -244,7 +252,7 @@ def load_result(path: Path) -> dict[str, Any]:
 def _num(v: float | None) -> str:
     if v is None:
         return "-"
-    return f"{v:.4g}" if abs(v) < 1e5 else f"{v:,.0f}"
+    return f"{v:.4g}" if abs(v) < 1e3 else f"{v:,.0f}"  # 4 digits, no exponent above 1000
 
 
 def compare(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
@@ -305,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "list":
             for name in BENCHMARKS:
-                print(f"{name:<16} {summary(name)}")
+                print(f"{name:<16} {SUMMARIES[name]}")
             return 0
         if args.command == "compare":
             print("\n".join(compare(load_result(args.a), load_result(args.b))))
