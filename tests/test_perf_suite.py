@@ -28,24 +28,27 @@ def perf(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess:
                           text=True, timeout=timeout)
 
 
-@pytest.fixture(scope="module")
-def smoke(tmp_path_factory) -> tuple[Path, dict]:
-    """One smoke run of every benchmark: its file and what it holds."""
-    out = tmp_path_factory.mktemp("results")
-    p = perf("run", "--smoke", "--out", str(out), timeout=600)
-    assert p.returncode == 0, p.stderr
-    files = list(out.glob("*.json"))
-    assert [str(f) for f in files] == [p.stdout.strip()]
-    return files[0], json.loads(files[0].read_text())
-
-
 def _is_load(v) -> bool:
     return isinstance(v, list) and len(v) == 3 and all(isinstance(x, float) and x >= 0
                                                        for x in v)
 
 
-def test_the_run_says_where_and_what_ran(smoke):
-    path, rec = smoke
+def test_smoke_run_of_every_benchmark_and_its_comparison(tmp_path):
+    """One smoke run of every benchmark (one test, so that one process runs it under
+    pytest-xdist too): its file, then ``compare`` of it with an altered copy."""
+    out = tmp_path / "results"
+    p = perf("run", "--smoke", "--out", str(out), timeout=600)
+    assert p.returncode == 0, p.stderr
+    files = list(out.glob("*.json"))
+    assert [str(f) for f in files] == [p.stdout.strip()]
+    path, rec = files[0], json.loads(files[0].read_text())
+    _check_the_run(path, rec)
+    _check_the_benchmarks(rec)
+    _check_compare(path, rec, tmp_path)
+
+
+def _check_the_run(path: Path, rec: dict) -> None:
+    """The file says where, when and what ran."""
     assert rec["format"] == 1 and rec["smoke"] is True
     assert path.name.endswith("-smoke.json")
     commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True,
@@ -62,8 +65,8 @@ def test_the_run_says_where_and_what_ran(smoke):
     assert rec["started"] <= rec["finished"]
 
 
-def test_every_benchmark_ran_and_reported_finite_figures(smoke):
-    _, rec = smoke
+def _check_the_benchmarks(rec: dict) -> None:
+    """Every benchmark ran without error and reported finite figures and ratios."""
     assert list(rec["benchmarks"]) == NAMES
     for name, e in rec["benchmarks"].items():
         assert "error" not in e, (name, e.get("error"))
@@ -82,8 +85,8 @@ def test_every_benchmark_ran_and_reported_finite_figures(smoke):
             assert all(v > 0 for v in e["ratios"].values()), name
 
 
-def test_compare_puts_two_runs_side_by_side(smoke, tmp_path):
-    path, rec = smoke
+def _check_compare(path: Path, rec: dict, tmp_path: Path) -> None:
+    """``compare`` of the run with a copy in which one ratio doubled and a benchmark is gone."""
     other = copy.deepcopy(rec)
     key = next(iter(other["benchmarks"]["sim"]["ratios"]))
     other["benchmarks"]["sim"]["ratios"][key] *= 2
@@ -108,14 +111,16 @@ def test_compare_puts_two_runs_side_by_side(smoke, tmp_path):
 
 
 @pytest.mark.parametrize("what", ["missing", "not json", "not a result"])
-def test_compare_refuses_what_is_not_a_result(smoke, tmp_path, what):
-    path, _ = smoke
+def test_compare_refuses_what_is_not_a_result(tmp_path, what):
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps({"format": 1, "machine": {}, "benchmarks": {}}))
+    assert perf("compare", str(good), str(good)).returncode == 0
     bad = tmp_path / "bad.json"
     if what == "not json":
         bad.write_text("{")
     elif what == "not a result":
         bad.write_text(json.dumps([{"rule": "dsmh"}]))  # a maps_experiments cache file
-    p = perf("compare", str(path), str(bad))
+    p = perf("compare", str(good), str(bad))
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and p.stdout == ""
     assert p.stderr.count("\n") == 1 and str(bad) in p.stderr, p.stderr
