@@ -215,15 +215,18 @@ class Session:
         self.python_err = tmp / ".python-err.txt"
 
     def close(self) -> None:
+        """End the page's Python process (its end of input lets it leave), killing it if stuck."""
         if self.python is not None:
-            self.python.stdin.close()  # type: ignore[union-attr]
             try:
+                self.python.stdin.close()  # type: ignore[union-attr]
                 self.python.wait(timeout=60)
-            except subprocess.TimeoutExpired:
+            except (OSError, subprocess.TimeoutExpired):  # a dead process's pipe, or a hang
                 self.python.kill()
                 self.python.wait()
+            self.python.stdout.close()  # type: ignore[union-attr]
 
     def run_python(self, b: Block, code: str) -> None:
+        """Run a Python block in the page's process, after the page's earlier blocks."""
         if self.python is None:
             self.python = subprocess.Popen(
                 [sys.executable, "-c", DRIVER, str(self.python_out)], cwd=self.tmp, env=self.env,
@@ -247,6 +250,7 @@ class Session:
                         f"\nstderr:\n{self.python_err.read_text()[-3000:]}")
 
     def run_shell(self, b: Block, script: str) -> None:
+        """Run a shell block with ``bash -e``; it must exit 0."""
         cwd = ROOT if re.search(r"(^|\s)(perf|tests)/", script) else self.tmp
         if script.lstrip().startswith("$ "):
             self._run_transcript(b, script, cwd)
@@ -381,6 +385,8 @@ def test_the_block_finder_sees_what_a_reader_sees(tmp_path: Path) -> None:
 
 
 def test_a_failing_block_fails_its_page(tmp_path: Path) -> None:
+    """A Python block that raises, a command that exits 2, and a terminal session that prints
+    other than the page shows, each fail the page's run."""
     page = tmp_path / "p.md"
     page.write_text("```python\nimport robosim\nrobosim.Trace\n```\n", encoding="utf-8")
     with pytest.raises(pytest.fail.Exception, match="AttributeError"):
@@ -389,3 +395,8 @@ def test_a_failing_block_fails_its_page(tmp_path: Path) -> None:
     (tmp_path / "run2").mkdir()
     with pytest.raises(AssertionError, match="exit status 2"):
         run_page(page, tmp_path / "run2", full=False)
+    # A terminal session must print what the page says it prints.
+    page.write_text("    $ robosim run paper/07 --set sonar.dropoutx=0.05\n"
+                    "    robosim: error: something else\n", encoding="utf-8")
+    with pytest.raises(AssertionError, match="printed"):
+        run_page(page, tmp_path / "run3", full=False)
