@@ -16,7 +16,7 @@ import numpy as np
 from robosim import pioneer
 from robosim._jit import njit
 from robosim.control.base import Command, Observation
-from robosim.evidence.base import OBSTACLE
+from robosim.evidence.base import OBSTACLE, PAPER_CELL_M
 
 
 @dataclass(frozen=True)
@@ -217,7 +217,19 @@ def _grid_free(dec, x0, y0, cs, x, y, gx, gy, c, s, length, step, lateral,
     own_r, own_c, goal_r, goal_c, n = _free_setup(x0, y0, cs, x, y, gx, gy, length, step)
     for k in range(c.shape[0]):
         out[k] = _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, c[k], s[k],
-                           length, step, lateral)
+                           length, step, lateral, gx, gy, -1.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _grid_free_to_goal(dec, x0, y0, cs, x, y, gx, gy, c, s, length, step, lateral, arrive_m,
+                       out):  # pragma: no cover - numba
+    """:func:`_grid_free` with the arrival disc, ``arrive_m`` (m) round the goal ``(gx, gy)``:
+    a corridor whose middle enters it is free for its whole ``length`` (the run ends there),
+    and no point inside it counts as an obstacle (see :func:`choose_direction`)."""
+    own_r, own_c, goal_r, goal_c, n = _free_setup(x0, y0, cs, x, y, gx, gy, length, step)
+    for k in range(c.shape[0]):
+        out[k] = _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, c[k], s[k],
+                           length, step, lateral, gx, gy, arrive_m * arrive_m)
 
 
 @njit(cache=True, inline="always")
@@ -233,12 +245,17 @@ def _free_setup(x0, y0, cs, x, y, gx, gy, length, step):  # pragma: no cover - n
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, ck, sk, length, step,
-              lateral):  # pragma: no cover - numba
-    """One direction of :func:`_grid_free` (cosine ``ck``, sine ``sk``): its free length."""
+              lateral, gx, gy, arrive_r2):  # pragma: no cover - numba
+    """One direction of :func:`_grid_free` (cosine ``ck``, sine ``sk``): its free length.
+    ``arrive_r2``: the square of the arrival disc's radius (m²) round the goal ``(gx, gy)``, or
+    a negative number for none."""
     ny, nx = dec.shape
     first = length
     for i in range(n):
         si = step + i * step
+        mx, my = x + ck * si - gx, y + sk * si - gy
+        if mx * mx + my * my < arrive_r2:
+            break  # the robot's centre would be in the arrival disc here: the run ends
         hit = False
         for j in range(lateral.shape[0]):
             px = x + ck * si - sk * lateral[j]
@@ -248,6 +265,8 @@ def _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, ck, sk, le
             if row < 0 or row >= ny or col < 0 or col >= nx or dec[row, col] != OBSTACLE:
                 continue
             if (row == own_r and col == own_c) or (row == goal_r and col == goal_c):
+                continue
+            if (px - gx) * (px - gx) + (py - gy) * (py - gy) < arrive_r2:
                 continue
             hit = True
             break
@@ -259,10 +278,11 @@ def _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, ck, sk, le
 
 @njit(cache=True, error_model="numpy")
 def _target_blocked(dec, x0, y0, cs, x, y, gx, gy, tx, ty, dist, step, lateral, pts, half_w,
-                    reach):  # pragma: no cover - numba
+                    reach, arrive_m):  # pragma: no cover - numba
     """The corridor checks of :func:`target_done` in one compiled call: whether the corridor
     to the target ``(tx, ty)``, ``dist`` away, meets an obstacle cell before it (as
-    :func:`_grid_free` samples it) or a remembered echo within ``reach`` (as
+    :func:`_grid_free_to_goal` samples it, with the arrival disc ``arrive_m``) or a
+    remembered echo within ``reach`` (as
     :func:`_echo_within` tests it). The direction's cosine and sine are libm's (numpy's for
     float64). One call in place of two kernels and six numpy calls round them, which cost
     four times the kernels' work."""
@@ -270,22 +290,27 @@ def _target_blocked(dec, x0, y0, cs, x, y, gx, gy, tx, ty, dist, step, lateral, 
     c, s = math.cos(d), math.sin(d)
     own_r, own_c, goal_r, goal_c, n = _free_setup(x0, y0, cs, x, y, gx, gy, dist, step)
     free = _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, c, s, dist, step,
-                     lateral)
+                     lateral, gx, gy, arrive_m * arrive_m)
     if free < dist - 1e-9:
         return True
     return _within_one(x, y, pts, c, s, half_w, reach)
 
 
 def _free_into(obs: Observation, c: np.ndarray, s: np.ndarray, length_m: float,
-               half_width_m: float, out: np.ndarray) -> None:
+               half_width_m: float, out: np.ndarray, *, arrive_m: float | None = None) -> None:
     """:func:`grid_free_length` for the directions of cosines ``c`` and sines ``s``, into
-    ``out``."""
+    ``out``; with ``arrive_m`` (m), with the arrival disc of that radius round the goal
+    (:func:`_grid_free_to_goal`)."""
     grid = obs.grid
     cs = grid.cell_size_m
     gx, gy = obs.goal_xy
-    _grid_free(grid.decisions(), float(grid.x_min_m), float(grid.y_min_m), float(cs),
-               float(obs.x_m), float(obs.y_m), float(gx), float(gy), c, s, float(length_m),
-               min(cs / 2.0, 0.1), _lateral(float(half_width_m), float(cs)), out)
+    args = (grid.decisions(), float(grid.x_min_m), float(grid.y_min_m), float(cs),
+            float(obs.x_m), float(obs.y_m), float(gx), float(gy), c, s, float(length_m),
+            min(cs / 2.0, 0.1), _lateral(float(half_width_m), float(cs)))
+    if arrive_m is None:
+        _grid_free(*args, out)
+    else:
+        _grid_free_to_goal(*args, float(arrive_m), out)
 
 
 def grid_free_length(obs: Observation, directions_rad: np.ndarray, length_m: float,
@@ -475,13 +500,23 @@ def choose_direction(obs: Observation, score: np.ndarray, dirs: np.ndarray,
                      p: SteeringParams) -> float | None:
     """The best-scoring direction among those whose corridor (the robot's width plus the
     clearance on each side) is free of obstacle cells for the whole look-ahead — or, when there
-    is none, for half of it, then for one cell — and free of remembered echoes just ahead of the
-    robot's front. ``None`` when every direction is blocked."""
+    is none, for half of it, then for a quarter of it up to one paper cell (0.8 m) — and free
+    of remembered echoes just ahead of the robot's front. ``None`` when every direction is
+    blocked.
+
+    All of it is geometry in metres, the same at every cell size. Near the goal a corridor
+    need not be free beyond it, nor beyond the arrival disc (``goal_tolerance_m`` round the
+    goal): a corridor whose middle enters the disc is free for the whole look-ahead, since the
+    run ends there, and obstacle cells inside the disc do not count. The goal lies where the
+    robot may be at the end, beside a wall perhaps (a corner of the arena): on fine cells the
+    bands of obstacle cells a sonar lays before a wall cover that corner, and the robot must
+    still be able to arrive. (The goal's own cell is passed over too; on the paper's cells it
+    holds the disc.)"""
     half_w = pioneer.HALF_WIDTH_M + p.clearance_m
     dirs = np.asarray(dirs, dtype=np.float64)
     c, s = np.cos(dirs), np.sin(dirs)
     free = np.empty(len(dirs))
-    _free_into(obs, c, s, p.lookahead_m, half_w, free)
+    _free_into(obs, c, s, p.lookahead_m, half_w, free, arrive_m=obs.goal_tolerance_m)
     near = np.zeros(len(dirs), dtype=np.bool_)
     _blocked_into(obs, c, s, half_w, pioneer.FRONT_M + p.clearance_m + 0.1, near)
     near_ok = ~near
@@ -489,7 +524,7 @@ def choose_direction(obs: Observation, score: np.ndarray, dirs: np.ndarray,
     dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
     needs = np.array([min(need, dist_goal) - 1e-9 for need in
                       (p.lookahead_m, p.lookahead_m / 2,
-                       min(obs.grid.cell_size_m, p.lookahead_m / 4))])
+                       min(PAPER_CELL_M, p.lookahead_m / 4))])
     best = _pick(np.asarray(score, dtype=np.float64), free, near_ok, needs)
     return None if best < 0 else float(dirs[best])
 
@@ -515,7 +550,8 @@ def target_along(obs: Observation, direction_rad: float, p: SteeringParams) -> t
 def target_done(obs: Observation, target: tuple[float, float], since_s: float,
                 p: SteeringParams) -> bool:
     """Whether to choose a new target: this one is reached (within a third of a step), blocked
-    (an obstacle cell or a near echo on the way), or has been chased for too long."""
+    (an obstacle cell or a near echo on the way; the arrival disc as in
+    :func:`choose_direction`), or has been chased for too long."""
     tx, ty = target
     dist = math.hypot(tx - obs.x_m, ty - obs.y_m)
     if dist < p.step_m / 3:
@@ -530,7 +566,7 @@ def target_done(obs: Observation, target: tuple[float, float], since_s: float,
         grid.decisions(), float(grid.x_min_m), float(grid.y_min_m), float(cs), float(obs.x_m),
         float(obs.y_m), float(gx), float(gy), float(tx), float(ty), dist, min(cs / 2.0, 0.1),
         _lateral(float(half_w), float(cs)), _points(obs), float(half_w),
-        float(pioneer.FRONT_M + p.clearance_m + 0.1)))
+        float(pioneer.FRONT_M + p.clearance_m + 0.1), float(obs.goal_tolerance_m)))
 
 
 def candidate_directions(p: SteeringParams) -> np.ndarray:
