@@ -20,7 +20,7 @@ from robosim import pioneer
 from robosim.control import steering
 from robosim.control.base import Command, Observation
 from robosim.control.steering import SteeringParams, _pairwise_sum
-from robosim.evidence.base import OBSTACLE
+from robosim.evidence.base import OBSTACLE, PAPER_CELL_M
 from robosim.evidence.grid import EvidenceGrid
 
 CASES = 300
@@ -43,7 +43,7 @@ def ref_echo_free_distance(obs: Observation, directions_rad: np.ndarray,
 
 
 def ref_grid_free_length(obs: Observation, directions_rad: np.ndarray, length_m: float,
-                         half_width_m: float) -> np.ndarray:
+                         half_width_m: float, arrive_m: float | None = None) -> np.ndarray:
     grid = obs.grid
     dec = grid.decisions()
     cs = grid.cell_size_m
@@ -62,6 +62,14 @@ def ref_grid_free_length(obs: Observation, directions_rad: np.ndarray, length_m:
     hit &= ~((rows == own_r) & (cols == own_c))
     goal_r, goal_c = grid.cell_of(*obs.goal_xy)
     hit &= ~((rows == goal_r) & (cols == goal_c))
+    if arrive_m is not None:  # the arrival disc round the goal (choose_direction)
+        gx, gy = obs.goal_xy
+        r2 = arrive_m * arrive_m
+        hit &= ~((px - gx) * (px - gx) + (py - gy) * (py - gy) < r2)
+        mx = obs.x_m + c[:, None] * s[None, :] - gx
+        my = obs.y_m + si[:, None] * s[None, :] - gy
+        arrived = np.cumsum(mx * mx + my * my < r2, axis=1) > 0
+        hit &= ~arrived[:, :, None]  # from where the middle enters the disc on
     hit = hit.any(axis=2)
     first = np.where(hit.any(axis=1), s[np.argmax(hit, axis=1)] - step, length_m)
     return np.maximum(first, 0.0)
@@ -100,10 +108,10 @@ def ref_drive_toward(obs: Observation, direction_rad: float, p: SteeringParams) 
 def ref_choose_direction(obs: Observation, score: np.ndarray, dirs: np.ndarray,
                          p: SteeringParams) -> float | None:
     half_w = pioneer.HALF_WIDTH_M + p.clearance_m
-    free = ref_grid_free_length(obs, dirs, p.lookahead_m, half_w)
+    free = ref_grid_free_length(obs, dirs, p.lookahead_m, half_w, obs.goal_tolerance_m)
     near_ok = ref_echo_free_distance(obs, dirs, half_w) > pioneer.FRONT_M + p.clearance_m + 0.1
     dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
-    for need in (p.lookahead_m, p.lookahead_m / 2, min(obs.grid.cell_size_m, p.lookahead_m / 4)):
+    for need in (p.lookahead_m, p.lookahead_m / 2, min(PAPER_CELL_M, p.lookahead_m / 4)):
         ok = near_ok & (free >= min(need, dist_goal) - 1e-9)
         if ok.any():
             return float(dirs[np.argmax(np.where(ok, score, -np.inf))])
@@ -120,7 +128,7 @@ def ref_target_done(obs: Observation, target: tuple[float, float], since_s: floa
         return True
     d = np.array([math.atan2(ty - obs.y_m, tx - obs.x_m)])
     half_w = pioneer.HALF_WIDTH_M + p.clearance_m
-    if ref_grid_free_length(obs, d, dist, half_w)[0] < dist - 1e-9:
+    if ref_grid_free_length(obs, d, dist, half_w, obs.goal_tolerance_m)[0] < dist - 1e-9:
         return True
     return bool(ref_echo_free_distance(obs, d, half_w)[0] <= pioneer.FRONT_M + p.clearance_m + 0.1)
 
@@ -134,13 +142,15 @@ def bits(a) -> bytes:
     return np.ascontiguousarray(a, dtype=np.float64).tobytes()
 
 
-def random_obs(rng: np.random.Generator) -> Observation:
+def random_obs(rng: np.random.Generator, *, sparse: bool = False) -> Observation:
     """A grid of random size, origin and cell size whose masses give every decision (a tenth to
-    a half obstacle cells), the robot anywhere in or near it, a goal, and echo points round it."""
+    a half obstacle cells), the robot anywhere in or near it, a goal, and echo points round it.
+    ``sparse``: at most one cell in twenty an obstacle and the goal near the robot, so that
+    corridors reach the goal's arrival disc."""
     cs = float(rng.choice([0.05, 0.1, 0.15, 0.2, 0.25, 0.8, 0.173, 1.0]))
     ny, nx = (int(v) for v in rng.integers(1, 60, 2))
     masses = rng.dirichlet([1.0, 1.0, 1.0], size=(ny, nx))
-    p_obst = rng.uniform(0.1, 0.5)
+    p_obst = rng.uniform(0.0, 0.05) if sparse else rng.uniform(0.1, 0.5)
     obst = rng.random((ny, nx)) < p_obst
     masses[obst] = [0.1, 0.8, 0.1]
     x0, y0 = (float(v) for v in rng.uniform(-5.0, 5.0, 2))
@@ -148,7 +158,7 @@ def random_obs(rng: np.random.Generator) -> Observation:
     w, h = nx * cs, ny * cs
     x = x0 + float(rng.uniform(-0.2, 1.2)) * w
     y = y0 + float(rng.uniform(-0.2, 1.2)) * h
-    if rng.random() < 0.3:  # the goal in a cell the corridor crosses
+    if sparse or rng.random() < 0.3:  # the goal in a cell the corridor crosses
         gx, gy = x + float(rng.uniform(-1.5, 1.5)), y + float(rng.uniform(-1.5, 1.5))
     else:
         gx, gy = x0 + float(rng.uniform(0, 1)) * w, y0 + float(rng.uniform(0, 1)) * h
@@ -241,8 +251,8 @@ def test_choose_direction_equals_the_numpy_twin() -> None:
     p = SteeringParams()
     dirs = steering.candidate_directions(p)
     chosen = 0
-    for _ in range(CASES):
-        obs = random_obs(rng)
+    for case in range(2 * CASES):
+        obs = random_obs(rng, sparse=case >= CASES)
         score = rng.normal(0.0, 1.0, len(dirs))
         if rng.random() < 0.2:  # ties: the first maximum wins
             score = np.round(score)
@@ -259,8 +269,8 @@ def test_target_done_equals_the_numpy_twin() -> None:
     rng = np.random.default_rng(5)
     p = SteeringParams()
     answers = set()
-    for _ in range(CASES):
-        obs = random_obs(rng)
+    for case in range(2 * CASES):
+        obs = random_obs(rng, sparse=case >= CASES)
         target = (obs.x_m + float(rng.uniform(-2, 2)), obs.y_m + float(rng.uniform(-2, 2)))
         since = obs.time_s - float(rng.uniform(0.0, 12.0))
         want = ref_target_done(obs, target, since, p)
