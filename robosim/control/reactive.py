@@ -32,7 +32,11 @@ class Reactive:
     through a cell decided to be an obstacle. The chosen place (``step_m`` away) is kept as a
     target until it is reached or becomes blocked, so that the robot does not dither between two
     near-equal directions; then the next one is chosen. Purely local: it has no memory of
-    where it has been beyond what the grid holds."""
+    where it has been beyond what the grid holds.
+
+    Its geometry is in metres, the same at every cell size: the corridors, the look-ahead and
+    its fallbacks, and the goal's arrival disc (``goal_tolerance_m``), where the run ends and
+    obstacle cells do not count (:func:`~robosim.control.steering.choose_direction`)."""
 
     name = "reactive"
     params_class = SteeringParams
