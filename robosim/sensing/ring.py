@@ -84,9 +84,9 @@ class SonarRing:
             raise ValueError("SonarRing: sonar poses must be finite")
         self.caps = caps
         self.params = params
-        self.index = CapsuleIndex.build(caps) if index is None else index
-        if self.index.n_capsules != len(caps):
+        if index is not None and index.n_capsules != len(caps):
             raise ValueError("SonarRing: the index was built for other capsules")
+        self._index = index
         self.n_sonars = len(poses)
         k = params.rays_per_sonar
         self._xy = poses[:, :2].copy()  # (n, 2) robot frame, metres
@@ -105,11 +105,15 @@ class SonarRing:
         # rays' robot-frame poses as (x, y, heading) rows, and the scalars.
         self._local = np.column_stack([self._xy, self._heading])
         self._rays = np.column_stack([self._ray_xy, self._ray_angle])
-        ix = self.index
-        self._par = np.array([k, params.max_range_m, self._fans, ix.x0_m, ix.y0_m, ix.bucket_m,
-                              ix.nx, ix.ny, params.specular, self._cos_specular,
-                              params.dropout_prob, params.noise_prop, params.noise_std_m,
-                              params.min_range_m], dtype=np.float64)
+        # The fans need no index: it is built when first asked for, and its fields here are
+        # unused (0) with the fans.
+        grid: tuple[float, ...] = (0.0,) * 5
+        if not self._fans:
+            ix = self.index
+            grid = (ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny)
+        self._par = np.array([k, params.max_range_m, self._fans, *grid, params.specular,
+                              self._cos_specular, params.dropout_prob, params.noise_prop,
+                              params.noise_std_m, params.min_range_m], dtype=np.float64)
         for arr in (self._local, self._rays, self._par):
             arr.setflags(write=False)
         # The draws of one reading (sense), filled in place: numpy's allocation and the
@@ -117,6 +121,14 @@ class SonarRing:
         # it is read, so a reused buffer changes nothing). Rows as views made once.
         self._draws = np.empty((3, self.n_sonars))
         self._draw_rows = tuple(self._draws)
+
+    @property
+    def index(self) -> CapsuleIndex:
+        """The bucket index of :attr:`caps`: the one given, else built on first use (the fans
+        never use it)."""
+        if self._index is None:
+            self._index = CapsuleIndex.build(self.caps)
+        return self._index
 
     @property
     def fans(self) -> bool:
@@ -176,12 +188,13 @@ class SonarRing:
         rng.random(out=u01)
         rng.standard_normal(out=g)
         rng.random(out=drop)
-        ix = self.index
         caps = self.caps
         poses = np.empty((n, 3))
         ranges = np.empty(n)
+        # No index for the fans: None, so that the kernel compiled for them holds no index caster.
+        starts, items = (None, None) if self._fans else (self.index.starts, self.index.items)
         _sense(float(x_m), float(y_m), float(heading_rad), self._local, self._rays, caps.a,
-               caps.b, caps.radius, ix.starts, ix.items, self._par, self._draws, poses, ranges)
+               caps.b, caps.radius, starts, items, self._par, self._draws, poses, ranges)
         return poses, ranges
 
 
@@ -193,10 +206,11 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
     and ``rays (n k, 3)``: the sonars' and the rays' robot-frame (x, y, heading); ``par``: the
     scalars as ``SonarRing`` packs them; ``draws (3, n)``: uniforms on [0, 1) (mapped to
     [-1, 1) as numpy's ``uniform(-1.0, 1.0)`` maps them), normals, dropout uniforms. The rays
-    are cast by ``cast_fans`` when ``fans``, else through the index (the same hits)."""
+    are cast by ``cast_fans`` when ``starts`` and ``items`` are None, else through the index
+    (the same hits). None is a type to numba: the branch not taken is pruned before typing, so
+    the fans' variant compiles no index caster."""
     k = int(par[0])
     max_range = par[1]
-    fans = par[2] != 0.0
     x0, y0, h = par[3], par[4], par[5]
     nx, ny = int(par[6]), int(par[7])
     specular = par[8] != 0.0
@@ -213,7 +227,7 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
     for i in range(m):
         origins[i, 0], origins[i, 1] = to_world(x, y, c, s, rays[i, 0], rays[i, 1])
         angles[i] = th + rays[i, 2]
-    if fans:
+    if starts is None:  # no index: the fans (a branch pruned at compile time, see above)
         d = np.empty(m)
         cos_inc = np.empty(m)
         cast_fans(origins, angles, k, a, b, rad, max_range, d, cos_inc)
