@@ -37,15 +37,15 @@ def _sources(folder: str, names: list[str]) -> set[str]:
 
 
 def _can_build_here() -> bool:
-    """Whether this environment has the build backend pyproject.toml asks for (setuptools >= 68
-    with a bdist_wheel command): then the wheel is built offline, else in pip's isolated build
-    environment, which downloads the backend."""
+    """Whether this environment has the build backend pyproject.toml asks for (setuptools >=
+    77.0.3, which has its own bdist_wheel): then the wheel is built offline, else in pip's
+    isolated build environment, which downloads the backend."""
     if importlib.util.find_spec("setuptools") is None:
         return False
     import setuptools
 
-    major = int(setuptools.__version__.split(".")[0])
-    return major >= 70 or (major >= 68 and importlib.util.find_spec("wheel") is not None)
+    parts = [int(p) if p.isdigit() else 0 for p in setuptools.__version__.split(".")[:3]]
+    return tuple(parts + [0] * (3 - len(parts))) >= (77, 0, 3)
 
 
 @pytest.fixture(scope="module")
