@@ -1,6 +1,6 @@
 """The command line: ``robosim run``, ``robosim replay``, ``robosim view``, ``robosim table1``,
 ``robosim compare``, ``robosim worlds``, ``robosim bench movingai|barn``, ``robosim sweep``,
-``robosim report``, ``robosim --version``.
+``robosim report``, ``robosim limits``, ``robosim --version``.
 
 Bad input (a world file, an argument) gets one message on stderr naming what is wrong and where,
 and exit status 2; no traceback. Ctrl-C exits with status 130 and leaves no partial output file.
@@ -128,6 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare_parser(sub)
 
     sub.add_parser("worlds", help="list the bundled worlds, which run by name")
+    sub.add_parser("limits", help="the sizes robosim allows, in force, and how to raise each")
 
     bench = sub.add_parser("bench", help="benchmarks on worlds nobody here made")
     bsub = bench.add_subparsers(dest="bench", required=True, metavar="SET")
@@ -623,6 +624,15 @@ def cmd_worlds(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_limits(args: argparse.Namespace) -> int:
+    """The table of limits with the values in force (a variable that is not a whole number:
+    one line, status 2)."""
+    from robosim.limits import limits_table
+
+    print(limits_table())
+    return 0
+
+
 # --- sweep, report (robosim.experiments) ---------------------------------------------------------
 
 
@@ -692,7 +702,7 @@ def _version() -> str:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
     "sweep": cmd_sweep, "report": cmd_report, "compare": cmd_compare, "replay": cmd_replay,
-    "view": cmd_view,
+    "view": cmd_view, "limits": cmd_limits,
 }
 
 

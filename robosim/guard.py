@@ -79,12 +79,12 @@ def run_guarded(command: Callable[[argparse.Namespace], int], args: argparse.Nam
         if debug:
             raise
         _say("robosim: error: input nested too deeply (Python's recursion limit); "
-             "see docs/limits.md")
+             "see `robosim limits`")
         return EXIT_BAD_INPUT
     except MemoryError:
         if debug:
             raise
-        _say("robosim: error: out of memory; see docs/limits.md for the sizes robosim allows")
+        _say("robosim: error: out of memory; `robosim limits` lists the sizes robosim allows")
         return EXIT_BAD_INPUT
     except OSError as exc:
         if debug:

@@ -1,19 +1,11 @@
 """The sizes robosim allows, checked before anything is allocated, each with the environment
-variable that raises it. A message states the estimate, the limit and how to raise it.
+variable that raises it. A message states the estimate, the limit and how to raise it, and
+points to ``robosim limits``, which prints :data:`LIMITS` with the values in force
+(:func:`limits_table`): what an installed user has at hand.
 
-| limit | default | variable |
-|---|---|---|
-| grid cells | 25,000,000 (~1.5 GiB) | ``ROBOSIM_MAX_GRID_CELLS`` |
-| echo memory steps (``3 s / limits.dt``) | 30,000 | ``ROBOSIM_MAX_ECHO_STEPS`` |
-| map pixels | 50,000,000 | ``ROBOSIM_MAX_MAP_PIXELS`` |
-| wall capsules | 2,000,000 | ``ROBOSIM_MAX_WALLS`` |
-| input file size (world, map, scenario) | 64 MiB | ``ROBOSIM_MAX_FILE_BYTES`` |
-| an ``.npz``'s arrays unpacked (trace, BARN set) | 1 GiB | ``ROBOSIM_MAX_UNPACKED_BYTES`` |
-| YAML nodes after alias expansion | 1,000,000 | ``ROBOSIM_MAX_YAML_NODES`` |
-| YAML nesting depth | 64 | ``ROBOSIM_MAX_YAML_DEPTH`` |
-| coordinates, lengths | 1e7 m (10,000 km) | (fixed: float precision) |
-
-Frames of a recording: :mod:`robosim.outputs` (``ROBOSIM_MAX_FRAMES``). See docs/limits.md.
+The coordinates and lengths a world may give are bounded too, by :data:`MAX_COORD_M` (fixed:
+float precision); the frames of one recording by ``ROBOSIM_MAX_FRAMES``
+(:mod:`robosim.outputs`).
 """
 
 from __future__ import annotations
@@ -22,6 +14,7 @@ import os
 import stat
 import zipfile
 from pathlib import Path
+from typing import NamedTuple
 
 from robosim.errors import RobosimError
 
@@ -32,24 +25,47 @@ GRID_BYTES_PER_CELL = 64
 #: micrometre and the geometry's arithmetic overflows or divides by zero.
 MAX_COORD_M = 1e7
 
-_DEFAULTS: dict[str, int] = {
-    "ROBOSIM_MAX_GRID_CELLS": 25_000_000,
-    "ROBOSIM_MAX_ECHO_STEPS": 30_000,
-    "ROBOSIM_MAX_MAP_PIXELS": 50_000_000,
-    "ROBOSIM_MAX_WALLS": 2_000_000,
-    "ROBOSIM_MAX_FILE_BYTES": 64 * 2**20,
-    "ROBOSIM_MAX_UNPACKED_BYTES": 2**30,
-    "ROBOSIM_MAX_YAML_NODES": 1_000_000,
-    "ROBOSIM_MAX_YAML_DEPTH": 64,
-}
+
+
+class Limit(NamedTuple):
+    """One limit: its environment variable, its default, what it counts (``unit``: ``"bytes"``
+    is shown as KiB, MiB, ...)."""
+
+    variable: str
+    default: int
+    what: str
+    unit: str
+
+
+#: Every limit, in the order ``robosim limits`` prints them: the one table of defaults.
+LIMITS: tuple[Limit, ...] = (
+    Limit("ROBOSIM_MAX_GRID_CELLS", 25_000_000, "grid cells (arena / cell size, squared)",
+          "cells"),
+    Limit("ROBOSIM_MAX_ECHO_STEPS", 30_000, "echo memory steps (3 s / limits.dt)", "steps"),
+    Limit("ROBOSIM_MAX_WALLS", 2_000_000, "wall capsules (points, arc chords, posts)",
+          "capsules"),
+    Limit("ROBOSIM_MAX_MAP_PIXELS", 50_000_000, "map pixels (rows x columns)", "pixels"),
+    Limit("ROBOSIM_MAX_FILE_BYTES", 64 * 2**20, "a file read (world, map, image, npz)", "bytes"),
+    Limit("ROBOSIM_MAX_UNPACKED_BYTES", 2**30, "an npz's arrays unpacked", "bytes"),
+    Limit("ROBOSIM_MAX_YAML_NODES", 1_000_000, "YAML values after alias expansion", "values"),
+    Limit("ROBOSIM_MAX_YAML_DEPTH", 64, "YAML nesting depth", "levels"),
+    Limit("ROBOSIM_MAX_FRAMES", 100_000, "frames of one recording", "frames"),
+)
+_DEFAULTS: dict[str, int] = {lim.variable: lim.default for lim in LIMITS}
 
 
 class LimitError(RobosimError):
     """An input larger than a limit: ``str()`` gives the estimate, the limit, how to raise it."""
 
 
+def default(name: str) -> int:
+    """The default of limit ``name`` (an environment variable of :data:`LIMITS`)."""
+    return _DEFAULTS[name]
+
+
 def limit(name: str) -> int:
-    """The value of limit ``name`` (an environment variable of :data:`_DEFAULTS`)."""
+    """The value of limit ``name`` (an environment variable of :data:`LIMITS`): the
+    environment's if set (a whole number; at least 1), else the default."""
     text = os.environ.get(name, "")
     if not text:
         return _DEFAULTS[name]
@@ -57,6 +73,40 @@ def limit(name: str) -> int:
         return max(1, int(float(text)))
     except (ValueError, OverflowError):
         raise LimitError(f"{name}: expected a whole number, got {text!r}") from None
+
+
+def _shown(value: int, unit: str) -> str:
+    """``value`` as the table shows it: bytes in binary units (KiB, MiB, ...), else the count
+    with thousands separators."""
+    return _bytes(value) if unit == "bytes" else f"{value:,}"
+
+
+def limits_table() -> str:
+    """The text ``robosim limits`` prints: each limit of :data:`LIMITS` with its default, the
+    value in force (the environment's, if set) and its variable, then the fixed bound on
+    coordinates and the switch that lets a world read files outside its folder. Raises
+    :class:`LimitError` when a variable set is not a whole number."""
+    from robosim.world.confine import ALLOW_MAP_OUTSIDE_ENV, allowed_outside
+
+    rows = [("limit", "default", "in force", "variable")]
+    for lim in LIMITS:
+        rows.append((lim.what, _shown(lim.default, lim.unit), _shown(limit(lim.variable), lim.unit),
+                     lim.variable))
+    coord = f"{MAX_COORD_M:g} m"
+    rows.append(("coordinates and lengths in a world", coord, coord, "(fixed)"))
+    widths = [max(len(r[i]) for r in rows) for i in range(3)]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r[:3], widths, strict=True)) + "  " + r[3]
+             for r in rows]
+    outside = "yes" if allowed_outside() else "no"
+    lines += [
+        "",
+        "Each size is checked before anything is allocated. Raise a limit by setting its",
+        "variable to a whole number (bytes for sizes in bytes), e.g.",
+        "    ROBOSIM_MAX_GRID_CELLS=100000000 robosim run w.yaml",
+        f"A world reads files only within its folder unless {ALLOW_MAP_OUTSIDE_ENV}=1 (in force: "
+        f"{outside}).",
+    ]
+    return "\n".join(lines)
 
 
 def _bytes(n: float) -> str:
@@ -75,7 +125,7 @@ def check(what: str, value: float, name: str, *, unit: str = "",
         need = f" would need {_bytes(value * bytes_each)}" if bytes_each else ""
         unit = f" {unit}" if unit else ""
         raise LimitError(f"{what} {value:.3g}{unit}{need}; the limit is {cap:,}, raise it "
-                         f"with {name}=N (docs/limits.md)")
+                         f"with {name}=N (`robosim limits`)")
 
 
 def check_input_file(path: Path, what: str) -> int:
@@ -92,7 +142,7 @@ def check_input_file(path: Path, what: str) -> int:
     cap = limit("ROBOSIM_MAX_FILE_BYTES")
     if st.st_size > cap:
         raise LimitError(f"{path}: {what} of {_bytes(st.st_size)}; the limit is {_bytes(cap)}, "
-                         "raise it with ROBOSIM_MAX_FILE_BYTES=N (docs/limits.md)")
+                         "raise it with ROBOSIM_MAX_FILE_BYTES=N (`robosim limits`)")
     return st.st_size
 
 
@@ -111,4 +161,4 @@ def check_npz_unpacked(path: Path, what: str) -> None:
     if total > cap:
         raise LimitError(f"{path}: {what} whose arrays unpack to {_bytes(total)}; the limit is "
                          f"{_bytes(cap)}, raise it with ROBOSIM_MAX_UNPACKED_BYTES=N "
-                         "(docs/limits.md)")
+                         "(`robosim limits`)")

@@ -9,7 +9,7 @@ a recording with more frames than :data:`MAX_FRAMES`. Writing errors (disk full,
 become one :class:`OutputError` via :func:`output_error`.
 
 Each check raises :class:`OutputError` (a :class:`~robosim.errors.RobosimError`: one line, exit
-status 2). Limits and how to raise them: docs/limits.md.
+status 2). Limits and how to raise them: ``robosim limits``.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import stat
 from pathlib import Path
 
 from robosim.errors import RobosimError
+from robosim.limits import default, limit
 
 #: The file extension each output format must have (lower case).
 EXTENSIONS: dict[str, str] = {"gif": ".gif", "mp4": ".mp4", "png": ".png"}
@@ -30,9 +31,10 @@ WIDTH_RANGE_PX: tuple[int, int] = (120, 4096)
 #: Video frame rate, frames/s: below 0.1 a frame's delay overflows the GIF's 655 s field; above
 #: 100 the GIF cannot show it (2 cs per frame at least) and ffmpeg refuses some rates.
 FPS_RANGE: tuple[float, float] = (0.1, 100.0)
-#: The most frames one recording may take (``ROBOSIM_MAX_FRAMES`` raises it): at the default
-#: 600 px, 100,000 frames are ~2 hours of video at 10 fps and a GIF of several GB.
-MAX_FRAMES_DEFAULT = 100_000
+#: The most frames one recording may take (``ROBOSIM_MAX_FRAMES`` raises it; the default is
+#: that of :data:`robosim.limits.LIMITS`): at the default 600 px, 100,000 frames are ~2 hours
+#: of video at 10 fps and a GIF of several GB.
+MAX_FRAMES_DEFAULT = default("ROBOSIM_MAX_FRAMES")
 
 
 class OutputError(RobosimError):
@@ -40,12 +42,9 @@ class OutputError(RobosimError):
 
 
 def max_frames() -> int:
-    """The frame budget of one recording: ``ROBOSIM_MAX_FRAMES`` or :data:`MAX_FRAMES_DEFAULT`."""
-    text = os.environ.get("ROBOSIM_MAX_FRAMES", "")
-    try:
-        return max(1, int(text)) if text else MAX_FRAMES_DEFAULT
-    except ValueError:
-        raise OutputError(f"ROBOSIM_MAX_FRAMES: expected a whole number, got {text!r}") from None
+    """The frame budget of one recording: ``ROBOSIM_MAX_FRAMES`` or :data:`MAX_FRAMES_DEFAULT`
+    (read as every limit is: :func:`robosim.limits.limit`)."""
+    return limit("ROBOSIM_MAX_FRAMES")
 
 
 def _writable_dir(folder: Path, option: str, target: Path) -> None:

@@ -109,3 +109,34 @@ def test_ctrl_c_leaves_no_partial_output(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []  # neither the GIF nor its temporary file
+
+
+def test_limits_prints_each_limit_with_the_value_in_force():
+    """``robosim limits``: every limit of the one table, its default and the value in force
+    (the environment's where set); a value that is not a whole number is one line, status 2.
+    Each limit message points there."""
+    import os
+
+    from robosim.limits import LIMITS
+
+    def limits(**env: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "robosim", "limits"], capture_output=True,
+                              text=True, timeout=300, env={**os.environ, **env})
+
+    p = limits(ROBOSIM_MAX_WALLS="5e6", ROBOSIM_MAX_FILE_BYTES="1024")
+    assert p.returncode == 0 and p.stderr == "", p.stderr
+    rows = {ln.split()[-1]: ln.split() for ln in p.stdout.splitlines()
+            if ln.split() and ln.split()[-1].startswith("ROBOSIM_")}
+    assert set(rows) == {lim.variable for lim in LIMITS}
+    assert rows["ROBOSIM_MAX_WALLS"][-3:-1] == ["2,000,000", "5,000,000"]
+    assert rows["ROBOSIM_MAX_GRID_CELLS"][-3:-1] == ["25,000,000", "25,000,000"]
+    assert rows["ROBOSIM_MAX_FILE_BYTES"][-5:-1] == ["64", "MiB", "1", "KiB"]
+    assert "ROBOSIM_ALLOW_MAP_OUTSIDE=1 (in force: no)" in p.stdout
+
+    bad = limits(ROBOSIM_MAX_WALLS="many")
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr == "robosim: error: ROBOSIM_MAX_WALLS: expected a whole number, got 'many'\n"
+
+    over = robosim("run", str(SCENE), "--cell-size", "0.0001")
+    assert over.returncode == 2
+    assert "raise it with ROBOSIM_MAX_GRID_CELLS=N (`robosim limits`)" in over.stderr

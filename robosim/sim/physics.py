@@ -132,7 +132,8 @@ INDEX_MIN_CAPSULES = 512
 #: From this many capsules on, the pymunk space holds only the walls in a window round the
 #: robot (:attr:`WINDOW_HALF_M`), moved as the robot goes. chipmunk's static tree is never
 #: rebalanced, so adding a map's million wall capsules in the map's order took ~40 s of CPU
-#: (a 5000 x 5000 map, docs/limits.md); below this the whole map costs under a second.
+#: (a 5000 x 5000 map; `robosim limits` lists the sizes); below this the whole map costs under
+#: a second.
 WINDOW_MIN_CAPSULES = 100_000
 #: Half the side of the square window of walls in the space (metres): a move of the window
 #: adds the walls of a few square metres, every few metres the robot travels.

@@ -83,7 +83,7 @@ def check_sizes(w: World) -> None:
         for path, v in _numbers("", spatial):
             if abs(v) > MAX_COORD_M:
                 raise err(path, f"{v:g} m is beyond the largest coordinate or length robosim "
-                                f"takes, {MAX_COORD_M:g} m (docs/limits.md)")
+                                f"takes, {MAX_COORD_M:g} m (`robosim limits`)")
     x0, y0, x1, y1 = w.arena.bounds
     cell = w.grid_cell_m
     cells = math.ceil((x1 - x0) / cell) * math.ceil((y1 - y0) / cell)

@@ -1,4 +1,5 @@
-"""Which files a world may make robosim read: the confinement rule of docs/limits.md.
+"""Which files a world may make robosim read: the confinement rule (``robosim limits`` names
+its switch).
 
 A world file from elsewhere (a download, a colleague's folder) must not make robosim read, and
 quote in its errors or draw in its recordings, any file the user can read. So every path a world
@@ -25,7 +26,7 @@ from pathlib import Path
 __all__ = ["ALLOW_MAP_OUTSIDE_ENV", "allowed_outside", "confinement_root", "current_root",
            "outside", "outside_message", "stage_root"]
 
-#: Set to 1 to let a world read files outside its folder (docs/limits.md).
+#: Set to 1 to let a world read files outside its folder (shown by ``robosim limits``).
 ALLOW_MAP_OUTSIDE_ENV = "ROBOSIM_ALLOW_MAP_OUTSIDE"
 
 #: The root folder of the world being loaded (resolved), for readers a world calls without
