@@ -13,6 +13,11 @@ recompiled while nothing changes. Without ``cache=True`` it is ``numba.njit`` un
 Nothing is done at import: the digest is computed on the first load or save of a compiled
 function, once per process. numba itself is not modified: each function's dispatcher gets its
 own cache object, so functions compiled with ``numba.njit`` elsewhere keep numba's behaviour.
+
+Compiling is quiet unless asked: :func:`announce_compiling` names a callable that gets one line
+when the first function of a process must be compiled rather than loaded (the command line
+prints it on stderr; a library user sees nothing), and :func:`compile_seconds` says how long
+compiling has taken, so that a run's summary can tell compiling from running.
 """
 
 from __future__ import annotations
@@ -22,14 +27,25 @@ import functools
 import hashlib
 import os
 import sys
-from collections.abc import Iterator
+import threading
+import time
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numba
 from numba.core import caching, sigutils, typeinfer
+from numba.core import event as numba_event
 from numba.core.dispatcher import Dispatcher
 
-__all__ = ["njit"]
+__all__ = ["announce_compiling", "compile_seconds", "njit"]
+
+#: The line :func:`announce_compiling`'s callable gets when compiled code will be cached, and
+#: when no cache folder can be written. The estimate: a first ``robosim run paper/07 --gif``
+#: compiles its ~30 functions in 9-15 s of CPU (measured on a shared 2-core machine).
+NOTICE = ("robosim: compiling the numerical kernels once (about 10-20 s); later runs load them "
+          "from the cache")
+NOTICE_UNCACHED = ("robosim: compiling the numerical kernels (about 10-20 s); no folder for "
+                   "their cache can be written, so every run compiles them again")
 
 
 def njit(signature_or_function: Any = None, **options: Any) -> Any:
@@ -73,6 +89,71 @@ def _compile_cached(py_func: Any, sigs: list[Any] | None, options: dict[str, Any
                 disp.compile(sig)
             disp.disable_compile()
     return disp
+
+
+class _CompileClock(numba_event.Listener):
+    """Wall-clock seconds spent in the outermost compiles of this module's functions (a
+    callee's compile, and numba's own helpers, happen inside their caller's: counted once)."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._depth = 0
+        self._outer = False
+        self._t0 = 0.0
+
+    def on_start(self, event: Any) -> None:
+        if self._depth == 0:
+            disp = event.data.get("dispatcher")
+            self._outer = isinstance(getattr(disp, "_cache", None), _LazyPackageCache)
+            self._t0 = time.perf_counter()
+        self._depth += 1
+
+    def on_end(self, event: Any) -> None:
+        self._depth -= 1
+        if self._depth == 0 and self._outer:
+            self.seconds += time.perf_counter() - self._t0
+
+
+# numba compiles under one process-wide lock, so the clock sees one compile at a time; this
+# lock guards only the announcer's state.
+_state_lock = threading.Lock()
+_announce: Callable[[str], None] | None = None
+_announced = False
+_clock: _CompileClock | None = None
+
+
+def announce_compiling(say: Callable[[str], None] | None) -> None:
+    """Have ``say`` called with one line (:data:`NOTICE`, or :data:`NOTICE_UNCACHED` when
+    nothing can be cached) the first time in this process that a function must be compiled
+    instead of loaded from the cache; None: say nothing (the default, for library use). At most
+    once per process, whatever is set later."""
+    global _announce
+    with _state_lock:
+        _announce = say
+
+
+def compile_seconds() -> float:
+    """Wall-clock seconds this process has spent compiling this module's functions (loads
+    from the cache excluded), counted from the first function it had to compile; 0 while
+    everything came from the cache."""
+    return 0.0 if _clock is None else _clock.seconds
+
+
+def _compiling(*, cached: bool) -> None:
+    """A function is about to be compiled (its cache had no entry): start the clock and say
+    so, once (``cached``: the result will be saved for later processes)."""
+    global _announced, _clock
+    with _state_lock:
+        if _clock is None:
+            # Registered here, before the compile begins: numba announces a compile after the
+            # cache's miss, so this first compile is timed too.
+            _clock = _CompileClock()
+            numba_event.register("numba:compile", _clock)
+        say = None if _announced else _announce
+        if say is not None:
+            _announced = True
+    if say is not None:
+        say(NOTICE if cached else NOTICE_UNCACHED)
 
 
 @functools.cache
@@ -234,7 +315,10 @@ class _LazyPackageCache(caching._Cache):
         """The cached compile result for ``sig``, or None (read under a shared lock)."""
         opened = self._open()
         with _locked(self._lock_path(opened, create=False), exclusive=False):
-            return opened.load_overload(sig, target_context)
+            found = opened.load_overload(sig, target_context)
+        if found is None:  # numba compiles it next
+            _compiling(cached=self._enabled and isinstance(opened, _PackageFunctionCache))
+        return found
 
     def save_overload(self, sig: Any, data: Any) -> None:
         """Store the compile result for ``sig`` (under an exclusive lock)."""

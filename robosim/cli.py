@@ -281,7 +281,7 @@ def _summary_text(r) -> str:
         f"path length    {r.path_length_m:.2f} m",
         f"collisions     {len(r.collisions)}",
         f"min clearance  {r.min_clearance_m:.3f} m",
-        f"runtime        {r.runtime_ms:.0f} ms (wall clock)",
+        f"runtime        {_runtime_text(r)}",
         f"settings       controller {r.controller}, rule {r.rule}, cells {r.cell_size_m:g} m, "
         f"seed {r.seed}",
     ]
@@ -289,6 +289,15 @@ def _summary_text(r) -> str:
         lines.append(f"note           Dempster's rule: sensor masses capped at kappa = {r.kappa:g} "
                      "so that total conflict cannot occur")
     return "\n".join(lines)
+
+
+def _runtime_text(r) -> str:
+    """The run's wall clock in seconds, and the part of it spent compiling kernels not yet
+    in the cache (a first run's)."""
+    text = f"{r.runtime_ms / 1e3:.2f} s (wall clock"
+    if r.compile_ms > 0.0:
+        text += f"; {r.compile_ms / 1e3:.2f} s of it compiling kernels, once"
+    return text + ")"
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -706,8 +715,34 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
+def _say_compiling(text: str) -> None:
+    """The compile notice on stderr (a terminal), above a progress bar if one is showing."""
+    try:
+        if "tqdm" in sys.modules:
+            from tqdm import tqdm
+
+            tqdm.write(text, file=sys.stderr)
+        else:
+            print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # stderr closed: the notice is not worth failing for
+        pass
+
+
+def _isatty(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, OSError, ValueError):  # replaced, or closed
+        return False
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    from robosim import _jit
     from robosim.guard import run_guarded
+
+    # For someone waiting at a terminal, as the progress bars are: a log or a test's captured
+    # stderr gets no line that is neither a result nor an error.
+    if _isatty(sys.stderr):
+        _jit.announce_compiling(_say_compiling)
 
     try:
         parser = build_parser()

@@ -5,12 +5,16 @@ function that reads it, ``_probe_b`` a compiled function that calls the first. n
 the constant into ``_probe_b``'s machine code, so only a cache stamped with the whole package
 notices an edit to ``_probe_a``. The same pair compiled with plain ``numba.njit(cache=True)``
 is the control: it must come back stale, or the test could not tell the two apart.
+
+A first ``robosim run`` from a fresh copy says, once, that it compiles, and its summary tells
+compiling from running; the next run, from the cache, says nothing; nor does a library's use.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -19,6 +23,7 @@ from pathlib import Path
 import pytest
 
 import robosim
+from robosim import _jit
 
 PROBE_A = """\
 import numba
@@ -73,17 +78,33 @@ for name in ("probe", "probe_plain"):
         "misses": sum(stats.cache_misses.values()),
         "path": stats.cache_path,
     }
+out["compile_s"] = robosim._jit.compile_seconds()
 print(json.dumps(out))
 """
 
 
-def _run(root: Path) -> dict:
-    """Run SCRIPT in a new interpreter that imports the copy of robosim under ``root``."""
+def _fresh_copy(tmp_path: Path) -> Path:
+    """A copy of the package under ``tmp_path`` without its compiled-code cache."""
+    package = tmp_path / "robosim"
+    shutil.copytree(
+        Path(robosim.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    return package
+
+
+def _env(root: Path) -> dict[str, str]:
+    """The environment of a process that imports the copy under ``root``, caching in it."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env["PYTHONPATH"] = str(root)
+    return env
+
+
+def _run(root: Path) -> dict:
+    """Run SCRIPT in a new interpreter that imports the copy of robosim under ``root``; its
+    stderr as ``"stderr"``."""
     done = subprocess.run(
         [sys.executable, "-c", SCRIPT],
-        env=env,
+        env=_env(root),
         cwd=root,
         capture_output=True,
         text=True,
@@ -91,14 +112,11 @@ def _run(root: Path) -> dict:
         check=False,
     )
     assert done.returncode == 0, done.stderr
-    return json.loads(done.stdout.splitlines()[-1])
+    return {**json.loads(done.stdout.splitlines()[-1]), "stderr": done.stderr}
 
 
 def test_an_edit_to_another_module_recompiles_and_nothing_else_does(tmp_path: Path) -> None:
-    package = tmp_path / "robosim"
-    shutil.copytree(
-        Path(robosim.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
-    )
+    package = _fresh_copy(tmp_path)
     probe_a = package / "_probe_a.py"
     probe_a.write_text(PROBE_A.format(scale=2.0))
     (package / "_probe_b.py").write_text(PROBE_B)
@@ -110,12 +128,15 @@ def test_an_edit_to_another_module_recompiles_and_nothing_else_does(tmp_path: Pa
         assert first[name]["value"] == 21.0
         assert (first[name]["hits"], first[name]["misses"]) == (0, 1), first[name]
     assert list((package / "__pycache__").glob("_probe_b.probe-*.nbi"))
+    # A library's use compiles without a word; the time it took is counted all the same.
+    assert first["stderr"] == "" and first["compile_s"] > 0.0
 
     # Nothing changed: both load from the cache, nothing is compiled.
     second = _run(tmp_path)
     for name in ("probe", "probe_plain"):
         assert second[name]["value"] == 21.0
         assert (second[name]["hits"], second[name]["misses"]) == (1, 0), second[name]
+    assert second["compile_s"] == 0.0
 
     # Another size and content, and a later mtime (Python's own .pyc check is by mtime and size).
     probe_a.write_text(PROBE_A.format(scale=3.25))
@@ -187,3 +208,57 @@ def test_cache_files_are_read_under_a_shared_lock_and_written_under_an_exclusive
     assert sum(again.stats.cache_hits.values()) == 1
     # numba makes the cache folder when it opens the cache, so even the first load is locked.
     assert seen == [("load", True, False), ("save", False, False), ("load", True, False)]
+
+
+def _run_on_a_terminal(args: list[str], *, root: Path) -> tuple[int, str, str]:
+    """``python -m robosim ARGS`` importing the copy under ``root``, its stderr a terminal (a
+    pseudo-terminal) as a user's is: (status, stdout, stderr)."""
+    pty = pytest.importorskip("pty")
+    master, slave = pty.openpty()
+    try:
+        done = subprocess.run([sys.executable, "-m", "robosim", *args], env=_env(root),
+                              cwd=root, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                              stderr=slave, text=True, timeout=900, check=False)
+    finally:
+        os.close(slave)
+    err = b""
+    try:
+        while chunk := os.read(master, 4096):  # what the process wrote stays until read
+            err += chunk
+    except OSError:  # EIO: every writer has closed the terminal and all was read
+        pass
+    finally:
+        os.close(master)
+    return done.returncode, done.stdout, err.decode().replace("\r\n", "\n")
+
+
+def test_a_first_run_says_once_that_it_compiles_and_a_later_run_says_nothing(
+        tmp_path: Path) -> None:
+    """The command line's notice on a terminal's stderr, and the summary's compile time: a cold
+    cache (a fresh copy, as after installing), then a warm one; a stderr that is no terminal
+    (a log, a pipe) gets no notice, whatever is compiled."""
+    package = _fresh_copy(tmp_path)
+    args = ["run", "paper/07", "--set", "limits.max_time=1"]
+
+    def runtime(out: str) -> str:
+        (line,) = [ln for ln in out.splitlines() if ln.startswith("runtime")]
+        return line
+
+    status, out, err = _run_on_a_terminal(args, root=tmp_path)
+    assert status == 0, err
+    assert list((package / "__pycache__").glob("*.nbi"))  # the copy's, not the checkout's
+    assert err.splitlines() == [_jit.NOTICE]
+    assert re.fullmatch(r"runtime +\d+\.\d\d s \(wall clock; \d+\.\d\d s of it compiling "
+                        r"kernels, once\)", runtime(out)), out
+    status, out, err = _run_on_a_terminal(args, root=tmp_path)
+    assert status == 0, err
+    assert err == ""
+    assert re.fullmatch(r"runtime +\d+\.\d\d s \(wall clock\)", runtime(out)), out
+
+    # A rule not run yet compiles its own update, stderr a pipe (a log): without a word.
+    piped = subprocess.run([sys.executable, "-m", "robosim", *args, "--rule", "dempster"],
+                           env=_env(tmp_path), cwd=tmp_path, capture_output=True, text=True,
+                           timeout=900, check=False)
+    assert piped.returncode == 0, piped.stderr
+    assert piped.stderr == ""
+    assert "s of it compiling kernels" in runtime(piped.stdout), piped.stdout

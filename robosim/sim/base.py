@@ -39,7 +39,9 @@ Outcome = Literal["goal", "collision", "timeout", "stuck"]
 
 @dataclass(frozen=True)
 class RunResult:
-    """What one run did. Times in seconds, lengths in metres."""
+    """What one run did. Times in seconds, lengths in metres; ``runtime_ms`` the run's wall
+    clock, milliseconds, ``compile_ms`` the part of it spent compiling kernels that were not
+    in the cache yet (0 once they are)."""
 
     world: str
     outcome: str
@@ -56,6 +58,7 @@ class RunResult:
     reason: str = ""
     kappa: float = 1.0
     trace: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    compile_ms: float = 0.0
 
     @property
     def success(self) -> bool:
@@ -63,7 +66,8 @@ class RunResult:
         return self.outcome == GOAL and not self.collisions
 
     def summary(self) -> dict:
-        """A JSON-ready dict of the result (no trace)."""
+        """A JSON-ready dict of the result (no trace, no ``compile_ms``: these keys are a
+        sweep store's columns and the Gymnasium environment's final info)."""
         return {
             "world": self.world,
             "outcome": self.outcome,

@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from robosim._jit import compile_seconds
 from robosim.control.base import Command, Controller, Observation, make
 from robosim.evidence.grid import EvidenceGrid
 from robosim.evidence.inverse_model import InverseModel
@@ -204,14 +205,16 @@ class Simulation:
         if obs is not None:
             self.step_with(self.controller(obs))
 
-    def result(self, runtime_ms: float) -> RunResult:
+    def result(self, runtime_ms: float, *, compile_ms: float = 0.0) -> RunResult:
+        """The run so far; ``runtime_ms``, ``compile_ms``: its wall clock and the part of it
+        spent compiling (ms)."""
         return RunResult(
             world=self.name, outcome=self.outcome or TIMEOUT, sim_time_s=self.time_s,
             steps=self.step, path_length_m=self.path_length_m,
             collisions=tuple(self.physics.collisions), min_clearance_m=self.min_clearance_m,
             runtime_ms=runtime_ms, seed=self.world.seed, rule=self.rule,
             controller=self.controller_name, cell_size_m=self.grid.cell_size_m,
-            reason=self.reason, kappa=self.grid.kappa, trace=self.trace,
+            reason=self.reason, kappa=self.grid.kappa, trace=self.trace, compile_ms=compile_ms,
         )
 
 
@@ -221,7 +224,7 @@ def run(world: World, *, controller: Controller | None = None,
     """Run ``world`` to its end; ``on_step(sim)`` is called after every control step (and once
     at the start) — a recorder hooks in there. ``track_conflict``: the grid records the
     conflict of its fusions (for the map metrics; the masses are the same either way)."""
-    t0 = time.perf_counter()
+    t0, compiled0 = time.perf_counter(), compile_seconds()
     sim = Simulation(world, controller=controller, track_conflict=track_conflict)
     if on_step is not None:
         on_step(sim)
@@ -230,4 +233,5 @@ def run(world: World, *, controller: Controller | None = None,
         sim.advance()
         if on_step is not None:
             on_step(sim)
-    return sim.result((time.perf_counter() - t0) * 1e3)
+    return sim.result((time.perf_counter() - t0) * 1e3,
+                      compile_ms=(compile_seconds() - compiled0) * 1e3)
