@@ -41,7 +41,8 @@ __all__ = ["announce_compiling", "compile_seconds", "njit"]
 
 #: The line :func:`announce_compiling`'s callable gets when compiled code will be cached, and
 #: when no cache folder can be written. The estimate: a first ``robosim run paper/07 --gif``
-#: compiles its ~30 functions in 9-15 s of CPU (measured on a shared 2-core machine).
+#: compiles its 29 functions in 11-14 s of CPU, 17-26 s of wall clock on a shared 2-core
+#: machine at load 3-5 (``perf/coldstart.py``); a planner run compiles more.
 NOTICE = ("robosim: compiling the numerical kernels once (about 10-20 s); later runs load them "
           "from the cache")
 NOTICE_UNCACHED = ("robosim: compiling the numerical kernels (about 10-20 s); no folder for "
