@@ -189,6 +189,7 @@ SUBCOMMANDS: dict[str, tuple[list[str], list[str], list[str]]] = {
                  "--workers", "--json", "--csv", "--plot"],
                 ["dsmh,pcr5", "t.json", "plots", "limits.max_time=1", "logodds"]),
     "worlds": ([], [], []),
+    "limits": ([], [], []),
     "sweep": (["spec.yaml", "w.yaml", "missing.yaml", "."],
               ["--store", "--workers", "--scheduler", "--retry-failed", "--json"],
               ["new.db", "store.db", "tcp://127.0.0.1:9"]),
