@@ -1,6 +1,6 @@
 """The command line: ``robosim run``, ``robosim replay``, ``robosim view``, ``robosim table1``,
 ``robosim compare``, ``robosim worlds``, ``robosim bench movingai|barn``, ``robosim sweep``,
-``robosim report``, ``robosim --version``.
+``robosim report``, ``robosim limits``, ``robosim --version``.
 
 Bad input (a world file, an argument) gets one message on stderr naming what is wrong and where,
 and exit status 2; no traceback. Ctrl-C exits with status 130 and leaves no partial output file.
@@ -127,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare_parser(sub)
 
     sub.add_parser("worlds", help="list the bundled worlds, which run by name")
+    sub.add_parser("limits", help="the sizes robosim allows, in force, and how to raise each")
 
     bench = sub.add_parser("bench", help="benchmarks on worlds nobody here made")
     bsub = bench.add_subparsers(dest="bench", required=True, metavar="SET")
@@ -279,7 +280,7 @@ def _summary_text(r) -> str:
         f"path length    {r.path_length_m:.2f} m",
         f"collisions     {len(r.collisions)}",
         f"min clearance  {r.min_clearance_m:.3f} m",
-        f"runtime        {r.runtime_ms:.0f} ms (wall clock)",
+        f"runtime        {_runtime_text(r)}",
         f"settings       controller {r.controller}, rule {r.rule}, cells {r.cell_size_m:g} m, "
         f"seed {r.seed}",
     ]
@@ -287,6 +288,15 @@ def _summary_text(r) -> str:
         lines.append(f"note           Dempster's rule: sensor masses capped at kappa = {r.kappa:g} "
                      "so that total conflict cannot occur")
     return "\n".join(lines)
+
+
+def _runtime_text(r) -> str:
+    """The run's wall clock in seconds, and the part of it spent compiling kernels not yet
+    in the cache (a first run's)."""
+    text = f"{r.runtime_ms / 1e3:.2f} s (wall clock"
+    if r.compile_ms > 0.0:
+        text += f"; {r.compile_ms / 1e3:.2f} s of it compiling kernels, once"
+    return text + ")"
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -622,6 +632,15 @@ def cmd_worlds(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_limits(args: argparse.Namespace) -> int:
+    """The table of limits with the values in force (a variable that is not a whole number:
+    one line, status 2)."""
+    from robosim.limits import limits_table
+
+    print(limits_table())
+    return 0
+
+
 # --- sweep, report (robosim.experiments) ---------------------------------------------------------
 
 
@@ -691,12 +710,38 @@ def _version() -> str:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
     "sweep": cmd_sweep, "report": cmd_report, "compare": cmd_compare, "replay": cmd_replay,
-    "view": cmd_view,
+    "view": cmd_view, "limits": cmd_limits,
 }
 
 
+def _say_compiling(text: str) -> None:
+    """The compile notice on stderr (a terminal), above a progress bar if one is showing."""
+    try:
+        if "tqdm" in sys.modules:
+            from tqdm import tqdm
+
+            tqdm.write(text, file=sys.stderr)
+        else:
+            print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # stderr closed: the notice is not worth failing for
+        pass
+
+
+def _isatty(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, OSError, ValueError):  # replaced, or closed
+        return False
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    from robosim import _jit
     from robosim.guard import run_guarded
+
+    # For someone waiting at a terminal, as the progress bars are: a log or a test's captured
+    # stderr gets no line that is neither a result nor an error.
+    if _isatty(sys.stderr):
+        _jit.announce_compiling(_say_compiling)
 
     try:
         parser = build_parser()
