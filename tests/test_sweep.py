@@ -369,8 +369,9 @@ def test_report_groups_with_95_percent_t_intervals(store_db, capsys):
     m = sum(xs) / 3
     s = (sum((x - m) ** 2 for x in xs) / 2) ** 0.5
     assert g["path_length_m_mean"] == pytest.approx(m)
-    assert g["path_length_m_ci_hi"] == pytest.approx(m + 4.3027 * s / 3 ** 0.5)
-    assert report.t975(9) == 2.2622 and report.t975(40) == pytest.approx(2.0211, abs=1e-4)
+    # t(0.975, 2) = 4.302652729911275 (the exact quantile, not a 4-digit table's 4.3027)
+    assert g["path_length_m_ci_hi"] == pytest.approx(m + 4.302652729911275 * s / 3 ** 0.5,
+                                                     rel=1e-12)
 
 
 def test_report_text_csv_where_and_group_by(store_db, capsys):

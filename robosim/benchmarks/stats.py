@@ -1,16 +1,32 @@
 """Means with confidence intervals over seeds: Student's t, computed here (no SciPy needed).
+The one interval of every report (``robosim compare``, ``robosim report``, the benchmarks).
 
 For ``n`` values with mean ``x̄`` and sample standard deviation ``s``, the interval at level
 ``1 - α`` is ``x̄ ± t_{1-α/2, n-1} · s / sqrt(n)``, with ``t`` the quantile of Student's t with
 ``n - 1`` degrees of freedom. It assumes the values are independent draws from a distribution
 near enough to normal; for a 0/1 outcome (success) it is a rough interval, reported the same way
 so that every column reads alike. One value has no interval (NaN bounds).
+
+The quantile ``t`` is exact (:func:`t_quantile`: bisection on the CDF from the regularised
+incomplete beta function, to 1e-12), for every ``n`` and every level: a table of 4-digit
+quantiles with an asymptotic expansion beyond it is off by up to 5e-5 and knows one level only.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from typing import TypedDict
+
+
+class MeanCI(TypedDict):
+    """A mean and its two-sided confidence interval: ``mean``, bounds ``lo`` and ``hi`` (the
+    values' unit; NaN where undefined) and ``n``, the number of values it is over."""
+
+    mean: float
+    lo: float
+    hi: float
+    n: int
 
 
 def _betacf(a: float, b: float, x: float) -> float:
@@ -81,17 +97,17 @@ def t_quantile(p: float, df: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def mean_ci(values: Iterable[float], *, level: float = 0.95) -> dict[str, float]:
-    """``{"mean", "lo", "hi", "n"}`` of the finite ``values`` (NaN and None left out): the mean
+def mean_ci(values: Iterable[float | None], *, level: float = 0.95) -> MeanCI:
+    """:class:`MeanCI` of the finite ``values`` (NaN and None left out): the mean
     and the two-sided t interval at ``level`` (see the module's docstring); NaN where there is no
     value (mean) or fewer than two (bounds)."""
     xs = [float(v) for v in values if v is not None and math.isfinite(float(v))]
     n = len(xs)
     if n == 0:
-        return {"mean": math.nan, "lo": math.nan, "hi": math.nan, "n": 0}
+        return MeanCI(mean=math.nan, lo=math.nan, hi=math.nan, n=0)
     mean = math.fsum(xs) / n
     if n < 2:
-        return {"mean": mean, "lo": math.nan, "hi": math.nan, "n": 1}
+        return MeanCI(mean=mean, lo=math.nan, hi=math.nan, n=1)
     var = math.fsum((x - mean) ** 2 for x in xs) / (n - 1)
     half = t_quantile(0.5 + 0.5 * level, n - 1) * math.sqrt(var / n)
-    return {"mean": mean, "lo": mean - half, "hi": mean + half, "n": n}
+    return MeanCI(mean=mean, lo=mean - half, hi=mean + half, n=n)

@@ -3,7 +3,7 @@
 Rows with status ``ok`` are grouped (default: by rule, controller, world and every swept ``set``
 parameter that takes more than one value) and each measure is summarised by its mean and a 95%
 confidence interval over the group's rows (its seeds): ``mean ± t(0.975, n-1) s / sqrt(n)``,
-Student's t, ``s`` the sample standard deviation. The interval assumes values near enough to
+Student's t (:func:`robosim.benchmarks.stats.mean_ci`), ``s`` the sample standard deviation. The interval assumes values near enough to
 normal; for a 0/1 outcome (``success``) it is a rough one, printed the same way so that every
 column reads alike. A group of one row has no interval. The failed jobs are listed after the
 table (``--json``: under ``failed``).
@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from robosim.benchmarks.stats import mean_ci
 from robosim.errors import UsageError
 from robosim.experiments.base import FAILED, OK, param_column
 from robosim.experiments.store import Store, quote, result_column
@@ -40,39 +41,6 @@ MEASURES = ("success", "collisions", "path_length_m", "sim_time_s", "min_clearan
             "coverage", "accuracy", "false_free_rate", "unobservable_decided_empty",
             "false_obstacle_rate", "brier", "log_loss", "mean_conflict", "mean_unknown")
 DEFAULT_GROUP = ("rule", "controller", "world")
-
-#: Student's t, the 0.975 quantile, for 1..30 degrees of freedom.
-_T975 = (12.7062, 4.3027, 3.1824, 2.7764, 2.5706, 2.4469, 2.3646, 2.3060, 2.2622, 2.2281,
-         2.2010, 2.1788, 2.1604, 2.1448, 2.1314, 2.1199, 2.1098, 2.1009, 2.0930, 2.0860,
-         2.0796, 2.0739, 2.0687, 2.0639, 2.0595, 2.0555, 2.0518, 2.0484, 2.0452, 2.0423)
-
-
-def t975(df: int) -> float:
-    """The 0.975 quantile of Student's t with ``df`` degrees of freedom: a table to 30, then
-    the Cornish-Fisher expansion about the normal quantile (within 1e-4 beyond 30)."""
-    if df < 1:
-        raise ValueError(f"df must be >= 1, got {df}")
-    if df <= len(_T975):
-        return _T975[df - 1]
-    z = 1.959963984540054
-    return (z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
-            + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * df**3))
-
-
-def mean_ci(values: Sequence[float | None]) -> tuple[float, float, float, int]:
-    """``(mean, lo, hi, n)`` of the values that are numbers (NULL left out): the mean and its
-    95% t interval; NaN for no value (all three) or one (the bounds)."""
-    xs = [float(v) for v in values if v is not None and math.isfinite(float(v))]
-    n = len(xs)
-    if n == 0:
-        return math.nan, math.nan, math.nan, 0
-    mean = math.fsum(xs) / n
-    if n == 1:
-        return mean, math.nan, math.nan, 1
-    sd = math.sqrt(math.fsum((x - mean) ** 2 for x in xs) / (n - 1))
-    half = t975(n - 1) * sd / math.sqrt(n)
-    return mean, mean - half, mean + half, n
-
 
 # --- names and --where ------------------------------------------------------------------------
 
@@ -169,8 +137,8 @@ def summarise(rows: list[dict[str, Any]], keys: Sequence[str],
         g: dict[str, Any] = dict(zip(keys, values, strict=True))
         g["n"] = len(members)
         for m in measures:
-            mean, lo, hi, _ = mean_ci([r.get(m) for r in members])
-            g[f"{m}_mean"], g[f"{m}_ci_lo"], g[f"{m}_ci_hi"] = mean, lo, hi
+            ci = mean_ci(r.get(m) for r in members)
+            g[f"{m}_mean"], g[f"{m}_ci_lo"], g[f"{m}_ci_hi"] = ci["mean"], ci["lo"], ci["hi"]
         out.append(g)
     return out
 
