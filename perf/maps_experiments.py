@@ -47,10 +47,10 @@ from typing import Any
 
 from _args import controllers, names_from, positive_float, positive_int
 
-from robosim.benchmarks.compare import build_jobs, parse_rules, run_compare_job
+from robosim.benchmarks.compare import build_jobs, compare_runs, parse_rules
 from robosim.benchmarks.stats import mean_ci
+from robosim.experiments.runner import EngineOptions
 from robosim.experiments.spec import parse_seeds
-from robosim.sim.batch import run_jobs
 from robosim.world.bundled import bundled_root
 from robosim.world.overrides import load_world_with_sets
 
@@ -145,7 +145,6 @@ def _worlds(sets: list[tuple[str, Any]], *, world_set: str, n_worlds: int,
 
 def _replay_runs(sets: list[tuple[str, Any]], *, rules: list[str], seeds: list[int],
                  controller: str, workers: int, trace_dir: Path) -> list[dict[str, Any]]:
-    from robosim.benchmarks.compare import CompareJob
     from robosim.sim.simulation import run
     from robosim.sim.trace import TraceRecorder
 
@@ -160,14 +159,10 @@ def _replay_runs(sets: list[tuple[str, Any]], *, rules: list[str], seeds: list[i
             rec = TraceRecorder()
             run(world.with_overrides(seed=0, rule="dsmh", controller=controller), on_step=rec)
             rec.trace().save(path)
-        for rule in rules:
-            for seed in seeds:
-                w = world.with_overrides(seed=seed, rule=rule, controller=controller)
-                jobs.append(CompareJob(world=w.model_dump(mode="json", exclude_none=True),
-                                       base_dir=None, label=p.stem, rule=rule, seed=seed,
-                                       every=10 ** 9, replay=str(path)))
+        jobs += build_jobs([(p.stem, world)], rules=rules, seeds=seeds, controller=controller,
+                           every=10 ** 9, keep_maps=False, replay=str(path))
     out = []
-    for r in run_jobs(jobs, workers=workers, fn=run_compare_job):
+    for r in compare_runs(jobs, EngineOptions(workers=workers)):
         r.pop("series", None)
         out.append(r)
     return out
@@ -365,7 +360,7 @@ def main() -> None:
             owner += [k] * len(new)
         print(f"running {len(jobs)} runs in {len(missing)} groups", file=sys.stderr)
         results: list[list[dict[str, Any]]] = [[] for _ in missing]
-        for k, r in zip(owner, run_jobs(jobs, workers=a.workers, fn=run_compare_job),
+        for k, r in zip(owner, compare_runs(jobs, EngineOptions(workers=a.workers)),
                         strict=True):
             r.pop("series", None)
             results[k].append(r)

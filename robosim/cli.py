@@ -9,6 +9,7 @@ and exit status 2; no traceback. Ctrl-C exits with status 130 and leaves no part
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -153,8 +154,6 @@ def build_parser() -> argparse.ArgumentParser:
     mai.add_argument("--controller", type=_controller, default="planner",
                      help="controller (default planner)")
     mai.add_argument("--seed", type=_seed, default=0)
-    mai.add_argument("--workers", type=_positive_int, default=1, metavar="N",
-                     help="parallel processes (default 1)")
     mai.add_argument("--json", action="store_true")
 
     barn = bsub.add_parser("barn", help="BARN worlds, from BARN's own files or an npz")
@@ -170,8 +169,6 @@ def build_parser() -> argparse.ArgumentParser:
                       help="controller (default planner)")
     barn.add_argument("--cell-size", type=_positive_float, default=0.15, metavar="M",
                       help="grid cell size in metres (default 0.15)")
-    barn.add_argument("--workers", type=_positive_int, default=1, metavar="N",
-                      help="parallel processes (default 1)")
     barn.add_argument("--json", action="store_true")
     _add_engine_options(mai)  # robosim.experiments: the benchmarks run as sweeps
     _add_engine_options(barn)
@@ -567,8 +564,7 @@ def _add_compare_parser(sub) -> None:
                           "--save-trace), the sonars read again with each seed")
     cmp.add_argument("--every", type=_positive_int, default=10, metavar="N",
                      help="sample the map metrics every N control steps (default 10)")
-    cmp.add_argument("--workers", type=_positive_int, default=1, metavar="N",
-                     help="parallel processes (default 1)")
+    _add_engine_options(cmp, store=False)
     fmt = cmp.add_mutually_exclusive_group()
     fmt.add_argument("--json", action="store_true", help="print JSON instead of tables")
     fmt.add_argument("--csv", action="store_true", help="print CSV instead of tables")
@@ -589,28 +585,40 @@ def _seed_list(text: str) -> list[int]:
     from robosim.experiments.spec import parse_seeds
 
     try:
-        return parse_seeds(text, unique=True)
+        return parse_seeds(text, unique=True)  # bounded (ROBOSIM_MAX_JOBS) before expanding
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def cmd_compare(args: argparse.Namespace) -> int:
-    from robosim.benchmarks.compare import main as run_compare
+def _output(args: argparse.Namespace) -> str:
+    """``--json`` / ``--csv`` (a command without one reads as not given): "json", "csv" or
+    "text"."""
+    return "json" if args.json else "csv" if getattr(args, "csv", False) else "text"
 
-    return run_compare(args)
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from robosim.benchmarks.compare import compare_command
+
+    return compare_command(worlds=args.worlds, rules=args.rules, seeds=args.seeds,
+                           controller=args.controller, sets=args.sets or (),
+                           replay=args.replay, every=args.every, engine=_engine(args),
+                           output=_output(args), plot_dir=args.plot)
 
 
 # --- bench --------------------------------------------------------------------------------------
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    from robosim.experiments.bench import barn_command, movingai_command
+
     if args.bench == "movingai":
-        from robosim.experiments.bench import movingai_main
-
-        return movingai_main(args)
-    from robosim.experiments.bench import barn_main
-
-    return barn_main(args)
+        return movingai_command(map_file=args.map, scen=args.scen, limit=args.limit,
+                                cell_size_m=args.cell_size, min_backtrack=args.min_backtrack,
+                                controller=args.controller, seed=args.seed,
+                                engine=_engine(args), as_json=args.json)
+    return barn_command(source=args.npz, worlds=args.worlds, runs=args.runs,
+                        controller=args.controller, cell_size_m=args.cell_size,
+                        engine=_engine(args), as_json=args.json)
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:
@@ -626,30 +634,39 @@ def cmd_worlds(args: argparse.Namespace) -> int:
 # --- sweep, report (robosim.experiments) ---------------------------------------------------------
 
 
-def _add_engine_options(p: argparse.ArgumentParser) -> None:
-    """What a sweep's engine adds to a command: the store, resuming, Dask."""
-    p.add_argument("--store", type=Path, metavar="DB",
-                   help="keep each run as a row of this SQLite file as it completes; run again "
-                        "to run only what has no row (docs/scale.md)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on a Dask cluster, e.g. tcp://10.0.0.1:8786 (the 'dask' extra)")
+def _add_engine_options(p: argparse.ArgumentParser, *, store: bool = True,
+                        store_required: bool = False) -> None:
+    """The engine's options (robosim.experiments.runner.EngineOptions), the same on every
+    command that runs many jobs: local workers or a Dask scheduler, and (with ``store``) the
+    results store and ``--retry-failed``. Read by :func:`_engine` alone."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_positive_int, default=1, metavar="N",
+                       help="local worker processes (default 1: in this process)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on a Dask cluster, e.g. tcp://10.0.0.1:8786 (the 'dask' extra)")
+    if not store:
+        return
+    p.add_argument("--store", type=Path, metavar="DB", required=store_required,
+                   help="the results store, an SQLite file (made if absent): each run a row as "
+                        "it completes; run again to run only what has no row (docs/scale.md)")
     p.add_argument("--retry-failed", action="store_true",
                    help="run again the jobs the store holds as failed")
+
+
+def _engine(args: argparse.Namespace):
+    """The engine options of a command's arguments (:func:`_add_engine_options`)."""
+    from robosim.experiments.runner import EngineOptions
+
+    return EngineOptions(workers=args.workers, scheduler=args.scheduler,
+                         store=getattr(args, "store", None),
+                         retry_failed=getattr(args, "retry_failed", False))
 
 
 def _add_sweep_parsers(sub) -> None:
     sw = sub.add_parser("sweep", help="run worlds x controllers x rules x settings x seeds into "
                                       "a results store, resumable, locally or on Dask")
     sw.add_argument("spec", type=Path, metavar="SPEC.yaml", help="the sweep spec (docs/scale.md)")
-    sw.add_argument("--store", type=Path, metavar="DB", required=True,
-                    help="the results store, an SQLite file (made if absent)")
-    engine = sw.add_mutually_exclusive_group()
-    engine.add_argument("--workers", type=_positive_int, metavar="N",
-                        help="local worker processes (default 1: in this process)")
-    engine.add_argument("--scheduler", metavar="ADDRESS",
-                        help="a Dask scheduler, e.g. tcp://10.0.0.1:8786 (the 'dask' extra)")
-    sw.add_argument("--retry-failed", action="store_true",
-                    help="run again the jobs the store holds as failed")
+    _add_engine_options(sw, store_required=True)
     sw.add_argument("--json", action="store_true",
                     help="print one JSON line per finished job instead of a progress bar")
 
@@ -669,15 +686,16 @@ def _add_sweep_parsers(sub) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from robosim.experiments.runner import sweep_main
+    from robosim.experiments.runner import sweep_command
 
-    return sweep_main(args)
+    return sweep_command(spec=args.spec, engine=_engine(args), json_lines=args.json)
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from robosim.experiments.report import report_main
+    from robosim.experiments.report import report_command
 
-    return report_main(args)
+    return report_command(store=args.store, group_by=args.group_by, where=args.where or (),
+                          output=_output(args), plot_dir=args.plot)
 
 
 # -------------------------------------------------------------------------------------------------
@@ -706,7 +724,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("robosim: interrupted", file=sys.stderr)
         return 130
     # Bad input, signals, a closed stdout, a bug: each one line and an exit status.
-    return run_guarded(COMMANDS[args.command], args, debug=args.debug)
+    return run_guarded(functools.partial(COMMANDS[args.command], args), debug=args.debug)
 
 
 if __name__ == "__main__":

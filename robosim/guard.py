@@ -11,7 +11,6 @@ most one line on stderr, never a traceback (unless ``--debug`` asks for it).
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import traceback
@@ -57,12 +56,12 @@ def _where(exc: BaseException) -> str:
     return f"{name}:{f.lineno} in {f.name}"
 
 
-def run_guarded(command: Callable[[argparse.Namespace], int], args: argparse.Namespace, *,
-                debug: bool = False) -> int:
-    """Run ``command(args)`` and turn however it ends into an exit status (see the module)."""
+def run_guarded(command: Callable[[], int], *, debug: bool = False) -> int:
+    """Run ``command()`` (a command with its arguments bound) and turn however it ends into an
+    exit status (see the module); ``debug``: a bug's full traceback instead of one line."""
     try:
         with handle_termination():
-            status = command(args)
+            status = command()
             sys.stdout.flush()  # a closed pipe shows here, inside the guard
             return status
     except RobosimError as exc:

@@ -11,6 +11,7 @@ variable that raises it. A message states the estimate, the limit and how to rai
 | an ``.npz``'s arrays unpacked (trace, BARN set) | 1 GiB | ``ROBOSIM_MAX_UNPACKED_BYTES`` |
 | YAML nodes after alias expansion | 1,000,000 | ``ROBOSIM_MAX_YAML_NODES`` |
 | YAML nesting depth | 64 | ``ROBOSIM_MAX_YAML_DEPTH`` |
+| jobs of a command (a range counted from its ends) | 1,000,000 | ``ROBOSIM_MAX_JOBS`` |
 | coordinates, lengths | 1e7 m (10,000 km) | (fixed: float precision) |
 
 Frames of a recording: :mod:`robosim.outputs` (``ROBOSIM_MAX_FRAMES``). See docs/limits.md.
@@ -41,6 +42,7 @@ _DEFAULTS: dict[str, int] = {
     "ROBOSIM_MAX_UNPACKED_BYTES": 2**30,
     "ROBOSIM_MAX_YAML_NODES": 1_000_000,
     "ROBOSIM_MAX_YAML_DEPTH": 64,
+    "ROBOSIM_MAX_JOBS": 1_000_000,
 }
 
 
@@ -76,6 +78,14 @@ def check(what: str, value: float, name: str, *, unit: str = "",
         unit = f" {unit}" if unit else ""
         raise LimitError(f"{what} {value:.3g}{unit}{need}; the limit is {cap:,}, raise it "
                          f"with {name}=N (docs/limits.md)")
+
+
+def check_count(n: int, *, what: str, unit: str = "jobs") -> None:
+    """Raise :class:`LimitError` when ``n`` (jobs of a command, or the numbers of a range
+    counted from its two ends before it is expanded) exceeds ``ROBOSIM_MAX_JOBS``: a typo such
+    as ``--seeds 0-99999999`` is answered at once, not after building 10**8 jobs. ``what``
+    names where the count came from."""
+    check(what, n, "ROBOSIM_MAX_JOBS", unit=unit)
 
 
 def check_input_file(path: Path, what: str) -> int:

@@ -266,7 +266,7 @@ def test_a_new_result_key_gets_its_column_and_old_rows_read_null(tmp_path, monke
     tiny_worlds(tmp_path, 1)
     spec = write_spec(tmp_path / "s.yaml", "worlds: [tiny0.yaml]\nseeds: [0]\n")
     db = tmp_path / "r.db"
-    monkeypatch.setattr(runner, "_map_metrics", lambda: None)  # rows without the map metrics
+    monkeypatch.setattr(runner, "_map_metrics", lambda world, sim: {})  # rows without them
     run(spec, db)
     plain = runner.run_result
 
@@ -281,7 +281,7 @@ def test_a_new_result_key_gets_its_column_and_old_rows_read_null(tmp_path, monke
     assert [r["mean_conflict"] for r in rows] == [None, None]
 
 
-def test_the_map_metrics_join_the_result_where_robosim_provides_them(tmp_path, monkeypatch):
+def test_the_map_metrics_join_the_result(tmp_path, monkeypatch):
     import types
 
     tiny_worlds(tmp_path, 1)
@@ -291,12 +291,8 @@ def test_the_map_metrics_join_the_result_where_robosim_provides_them(tmp_path, m
     truth.grid_truth = lambda world, grid: grid.masses.shape[0]
     monkeypatch.setitem(sys.modules, "robosim.evidence.metrics", metrics)
     monkeypatch.setitem(sys.modules, "robosim.world.truth", truth)
-    runner._map_metrics.cache_clear()
-    try:
-        job = load_sweep(write_spec(tmp_path / "s.yaml", "worlds: [tiny0.yaml]\n")).jobs[0]
-        res = runner.run_result(job)
-    finally:
-        runner._map_metrics.cache_clear()
+    job = load_sweep(write_spec(tmp_path / "s.yaml", "worlds: [tiny0.yaml]\n")).jobs[0]
+    res = runner.run_result(job)
     assert res["coverage"] == 15.0 and res["brier"] is None  # 3 m / 0.2 m rows; NaN -> null
 
 
@@ -324,13 +320,15 @@ def test_the_command_gives_the_same_rows_with_one_or_two_workers(tmp_path):
 # --- the report -------------------------------------------------------------------------------
 
 
-def report_args(db: Path, **kw) -> object:
-    import argparse
+def report_args(db: Path, *, json: bool = False, csv: bool = False, plot: Path | None = None,
+                **kw) -> dict:
+    """``robosim report``'s keyword arguments, named as the command line names them."""
+    return {"store": db, "output": "json" if json else "csv" if csv else "text",
+            "plot_dir": plot, **kw}
 
-    base = {"store": db, "group_by": None, "where": None, "csv": False, "json": False,
-            "plot": None}
-    base.update(kw)
-    return argparse.Namespace(**base)
+
+def report_run(args: dict) -> int:
+    return report.report_command(**args)
 
 
 @pytest.fixture(scope="module")
@@ -354,7 +352,7 @@ def store_db(tmp_path_factory) -> Path:
 
 
 def test_report_groups_with_95_percent_t_intervals(store_db, capsys):
-    assert report.report_main(report_args(store_db, json=True)) == 0
+    assert report_run(report_args(store_db, json=True)) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["group_by"] == ["rule", "controller", "world", "p_sonar_noise_std"]
     assert len(out["groups"]) == 2 * 2 * 2 and len(out["failed"]) == 3
@@ -375,11 +373,11 @@ def test_report_groups_with_95_percent_t_intervals(store_db, capsys):
 
 
 def test_report_text_csv_where_and_group_by(store_db, capsys):
-    assert report.report_main(report_args(store_db, group_by="rule", where=["seed<2"])) == 0
+    assert report_run(report_args(store_db, group_by="rule", where=["seed<2"])) == 0
     text = capsys.readouterr().out
     assert "failed jobs (2;" in text and "RuntimeError: the explode controller" in text
     assert text.splitlines()[1].split()[:3] == ["rule", "n", "success"]
-    assert report.report_main(report_args(store_db, group_by="rule,sonar.noise_std", csv=True,
+    assert report_run(report_args(store_db, group_by="rule,sonar.noise_std", csv=True,
                                           where=["success=false", "rule!=pcr5"])) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("rule,p_sonar_noise_std,n,success_mean,success_ci_lo")
@@ -396,17 +394,17 @@ def test_report_text_csv_where_and_group_by(store_db, capsys):
 ])
 def test_where_cannot_inject_sql(store_db, capsys, where, message):
     if message is None:
-        assert report.report_main(report_args(store_db, where=[where], json=True)) == 0
+        assert report_run(report_args(store_db, where=[where], json=True)) == 0
         assert json.loads(capsys.readouterr().out)["groups"] == []
     else:
         with pytest.raises(UsageError, match=message):
-            report.report_main(report_args(store_db, where=[where]))
+            report_run(report_args(store_db, where=[where]))
     assert len(rows_of(store_db)) == 27  # still all there
 
 
 def test_report_plots(store_db, tmp_path, capsys):
     pytest.importorskip("matplotlib")
-    assert report.report_main(report_args(store_db, group_by="rule", plot=tmp_path / "p")) == 0
+    assert report_run(report_args(store_db, group_by="rule", plot=tmp_path / "p")) == 0
     assert (tmp_path / "p" / "success.png").read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "p" / "path_length_m.png").is_file()
 
@@ -415,7 +413,7 @@ def test_report_without_matplotlib_says_which_extra(store_db, tmp_path, monkeypa
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib -> ImportError
     with pytest.raises(UsageError, match=r"--plot needs matplotlib: pip install "
                                          r"'robosim-dsmt\[plot\]'"):
-        report.report_main(report_args(store_db, plot=tmp_path / "p"))
+        report_run(report_args(store_db, plot=tmp_path / "p"))
     assert not (tmp_path / "p").exists()
 
 

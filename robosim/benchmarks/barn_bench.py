@@ -13,12 +13,13 @@ and how they are scored and printed.
 
 from __future__ import annotations
 
-import argparse
 import json
+from pathlib import Path
 from typing import Any
 
 from robosim.benchmarks.barn import BarnSet, barn_score, barn_world_dict
 from robosim.errors import BarnError, UsageError
+from robosim.limits import check_count
 from robosim.sim.base import COLLISION, STUCK, TIMEOUT
 
 #: Settings for every BARN world: sonars with narrower beams (8°: a beam is 0.42 m wide at
@@ -47,8 +48,9 @@ def parse_worlds(spec: str | None, barn: BarnSet, *, option: str = "--worlds") -
         except ValueError:
             raise UsageError(f"{option}: {part!r} is not a world number or a range like 0-49") \
                 from None
-        # The file's numbers in the range, not the range's numbers in the file: a range of
-        # 10**11 numbers is answered at once.
+        # Bounded from its ends: a typo's 0-99999999999 is refused, not taken as "all".
+        check_count(hi - lo + 1, what=f"{option}: {part!r}: a range of", unit="world numbers")
+        # The file's numbers in the range, not the range's numbers in the file.
         found = [barn.index_of(int(n)) for n in sorted(int(v) for v in barn.world_ids)
                  if lo <= n <= hi]
         if not found:
@@ -130,25 +132,25 @@ def score_row(row: dict[str, Any]) -> None:
     row["score"] = round(barn_score(row["success"], row["time_s"], row["t_opt_s"]), 4)
 
 
-def print_results(rows: list[dict[str, Any]], args: argparse.Namespace, *,
-                  n_worlds: int) -> None:
+def print_results(rows: list[dict[str, Any]], *, source: Path, controller: str,
+                  cell_size_m: float, runs: int, n_worlds: int, as_json: bool = False) -> None:
     """Print the runs ``rows`` (scored by :func:`score_row`, in the order of the worlds then
-    the seeds) and their totals as ``robosim bench barn`` does: a table, or JSON with
-    ``args.json``. ``args`` holds the command's options (``npz``, ``controller``,
-    ``cell_size``, ``runs``)."""
+    the seeds) and their totals as ``robosim bench barn`` does: a table, or JSON
+    (``as_json``). ``source``, ``controller``, ``cell_size_m`` (m) and ``runs`` (per world):
+    the command's settings, printed with the totals."""
     total = summarise(rows)
-    total.update(npz=str(args.npz), controller=args.controller, cell_size_m=args.cell_size,
-                 worlds=n_worlds, runs_per_world=args.runs, settings=BARN_SETTINGS,
+    total.update(npz=str(source), controller=controller, cell_size_m=cell_size_m,
+                 worlds=n_worlds, runs_per_world=runs, settings=BARN_SETTINGS,
                  by_density=by_density(rows))
-    if args.json:
+    if as_json:
         print(json.dumps([*rows, total]))
         return
     print(f"{'world':>5} {'seed':>4} {'density':>7} {'outcome':<9} {'time s':>7} {'score':>6}")
     for r in rows:
         print(f"{r['world_id']:>5} {r['seed']:>4} {r['density']:>7.3f} {r['outcome']:<9} "
               f"{r['time_s']:>7.1f} {r['score']:>6.3f}")
-    print(f"BARN, {n_worlds} worlds x {args.runs} run(s), controller {args.controller}, "
-          f"cells {args.cell_size:g} m: success {total['success_rate']:.3f}, collision "
+    print(f"BARN, {n_worlds} worlds x {runs} run(s), controller {controller}, "
+          f"cells {cell_size_m:g} m: success {total['success_rate']:.3f}, collision "
           f"{total['collision_rate']:.3f}, timeout {total['timeout_rate']:.3f}, stuck "
           f"{total['stuck_rate']:.3f}, mean score {total['mean_score']:.3f} "
           f"(t_opt at the robot's top speed, {TOP_SPEED_MPS} m/s)")

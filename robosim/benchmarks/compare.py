@@ -1,11 +1,12 @@
 """``robosim compare``: fusion rules side by side, over worlds and seeds, navigation and map.
 
-Every combination of world, rule and seed is one job (run in spawned processes with
-``--workers``; the results do not depend on the number of workers, since each run's randomness
-comes from its own seed). Each job runs the world (with ``--set`` overrides, the seed, the rule
-and the controller applied) with its map scored against the ground truth every ``--every``
-steps (:mod:`robosim.sim.evaluation`), or, with ``--replay TRACE``, drives the recorded
-trajectory instead, reading the sonars again at the recorded poses with the job's seed and
+Every combination of world, rule and seed is one job of the sweeps' engine
+(:mod:`robosim.experiments.runner`: spawned processes with ``--workers``, Dask with
+``--scheduler``; the results do not depend on the number of workers, since each run's
+randomness comes from its own seed). Each job runs the world (with ``--set`` overrides, the
+seed, the rule and the controller applied) with its map scored against the ground truth every
+``--every`` steps (:mod:`robosim.sim.evaluation`), or, with ``--replay TRACE``, drives the
+recorded trajectory instead, reading the sonars again at the recorded poses with the job's seed and
 fusing by the job's rule: the route is the same for every rule, so the map differences come
 from fusion alone.
 
@@ -16,18 +17,21 @@ with a 95% confidence interval from Student's t (:mod:`robosim.benchmarks.stats`
 
 from __future__ import annotations
 
-import argparse
 import csv
+import dataclasses
 import io
 import json
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from robosim.benchmarks.stats import mean_ci
 from robosim.errors import UsageError
 from robosim.evidence.metrics import METRIC_NAMES
+from robosim.experiments.base import OK, MapEvaluation, SweepJob, job_key
+from robosim.experiments.runner import IN_PROCESS, EngineOptions, run_in_order
+from robosim.limits import check_count
 
 DEFAULT_RULES = ("dsmh", "dempster", "pcr5", "logodds")
 #: The navigation columns: success over every run; path and time over the successful runs.
@@ -54,57 +58,56 @@ def parse_rules(spec: str) -> list[str]:
     return out
 
 
-@dataclass(frozen=True)
-class CompareJob:
-    """One run of the comparison: a world dict (overrides, seed, rule, controller applied) and
-    how to score it."""
-
-    world: dict[str, Any]
-    base_dir: str | None
-    label: str
-    rule: str
-    seed: int
-    every: int
-    keep_maps: bool = False
-    replay: str | None = None
-
-
-def run_compare_job(job: CompareJob) -> dict[str, Any]:
-    """Run (or replay) one job; a picklable dict: ``label``, ``rule``, ``seed``, ``summary``,
-    ``final``, ``series`` and, if asked, the final ``masses`` and the ``truth``."""
-    from robosim.sim.evaluation import evaluate, evaluate_replay
-    from robosim.world.loading import world_from_dict
-
-    world = world_from_dict(job.world, source=job.label,
-                            base_dir=None if job.base_dir is None else Path(job.base_dir))
-    if job.replay is not None:
-        from robosim.sim.trace import Trace
-
-        ev = evaluate_replay(Trace.load(job.replay), world, every=job.every)
-    else:
-        ev = evaluate(world, every=job.every)
-    out = {"label": job.label, "rule": job.rule, "seed": job.seed, "summary": ev.summary,
-           "final": ev.final, "series": ev.series}
-    if job.keep_maps:
-        out.update(masses=ev.masses, truth=ev.truth, x_min_m=ev.x_min_m, y_min_m=ev.y_min_m,
-                   cell_size_m=ev.cell_size_m)
-    return out
-
-
 def build_jobs(worlds: list[tuple[str, Any]], *, rules: list[str], seeds: list[int],
                controller: str | None, every: int, keep_maps: bool,
-               replay: str | None) -> list[CompareJob]:
-    """The jobs in report order: world, then rule, then seed. ``worlds``: (label, World)."""
-    jobs = []
+               replay: str | None) -> list[SweepJob]:
+    """The jobs in report order: world, then rule, then seed. ``worlds``: (label, World).
+    Each job carries its whole world dict (overrides, seed, rule, controller applied) and a
+    :class:`~robosim.experiments.base.MapEvaluation` (score the map every ``every`` steps;
+    ``keep_maps``: keep the final masses; ``replay``: drive this trace file)."""
+    check_count(len(worlds) * len(rules) * len(seeds),
+                what=f"{len(worlds)} worlds x {len(rules)} rules x {len(seeds)} seeds:")
+    how = MapEvaluation(every=every, keep_maps=keep_maps, replay=replay)
+    jobs: list[SweepJob] = []
     for label, world in worlds:
         for rule in rules:
             for seed in seeds:
                 w = world.with_overrides(seed=seed, rule=rule, controller=controller)
                 base = None if w.base_dir is None else str(Path(w.base_dir).resolve())
-                jobs.append(CompareJob(world=w.model_dump(mode="json", exclude_none=True),
-                                       base_dir=base, label=label, rule=rule, seed=seed,
-                                       every=every, keep_maps=keep_maps, replay=replay))
+                params = {"world": label, "rule": rule, "seed": seed,
+                          "controller": w.controller.type}
+                jobs.append(SweepJob(key=job_key(params), index=len(jobs), params=params,
+                                     world=w.model_dump(mode="json", exclude_none=True),
+                                     base_dir=base, map_metrics=False, evaluation=how))
     return jobs
+
+
+def compare_runs(jobs: list[SweepJob], engine: EngineOptions, *,
+                 progress: bool = False) -> list[dict[str, Any]]:
+    """Run ``jobs`` (:func:`build_jobs`) as ``engine`` says: each job's result (``label``,
+    ``rule``, ``seed``, ``summary``, ``final``, ``series``...) in the order of ``jobs``, the
+    same on 1 or N workers. ``RunsFailed`` naming the jobs that failed."""
+    numbered = []
+    for k, j in enumerate(jobs):
+        # The place in the list is a parameter: a world named twice (or the jobs of two
+        # build_jobs calls) are distinct jobs with distinct keys.
+        params = {**j.params, "job": k}
+        numbered.append(dataclasses.replace(j, index=k, params=params, key=job_key(params)))
+    jobs = numbered
+    outcomes = run_in_order(jobs, engine, label="compare", progress=progress)
+    failed = [(j, o) for j, o in zip(jobs, outcomes, strict=True) if o.status != OK]
+    if failed:
+        raise RunsFailed([f"{j.params['world']} rule {j.params['rule']} seed "
+                          f"{j.params['seed']}: {o.error}" for j, o in failed], total=len(jobs))
+    return [o.result for o in outcomes]
+
+
+class RunsFailed(Exception):
+    """Some runs of a comparison failed: ``lines`` says which and why, one line each."""
+
+    def __init__(self, lines: list[str], *, total: int) -> None:
+        super().__init__(f"{len(lines)} of {total} runs failed")
+        self.lines, self.total = lines, total
 
 
 def _finite(v: Any) -> float | None:
@@ -227,49 +230,70 @@ def to_json(rows: list[dict[str, Any]], runs: list[dict[str, Any]],
 # --- the command --------------------------------------------------------------------------------
 
 
-def main(args: argparse.Namespace) -> int:
-    """``robosim compare`` (arguments from ``robosim.cli``)."""
-    from robosim.sim.batch import progress_printer, run_jobs
+#: What ``compare`` prints: text tables, CSV or JSON.
+OUTPUTS = ("text", "csv", "json")
+
+
+def compare_command(*, worlds: Sequence[Path], rules: Sequence[str] = DEFAULT_RULES,
+                    seeds: Sequence[int] = tuple(range(10)), controller: str | None = None,
+                    sets: Sequence[tuple[str, Any]] = (), replay: Path | None = None,
+                    every: int = 10, engine: EngineOptions = IN_PROCESS,
+                    output: str = "text", plot_dir: Path | None = None) -> int:
+    """``robosim compare``: every world of ``worlds`` (files or bundled names, with the
+    ``sets`` overrides) x each rule of ``rules`` x each seed of ``seeds``, with ``controller``
+    (``None``: each world's), the map scored every ``every`` control steps, run as ``engine``
+    says; ``replay``: drive this trace (one world's) instead. Printed as ``output`` says
+    (``"text"``, ``"csv"``, ``"json"``), figures written to ``plot_dir`` if given. Exit 1 when
+    a run failed (each named on stderr)."""
+    import sys
+
     from robosim.world.overrides import load_world_with_sets
 
-    sets = args.sets or []
-    worlds = []
-    for path in args.worlds:
-        worlds.append((str(path), load_world_with_sets(path, sets)))  # validate all first
-    if args.plot is not None:
-        if args.plot.exists() and not args.plot.is_dir():
-            raise UsageError(f"--plot: {args.plot}: not a folder")
+    if output not in OUTPUTS:
+        raise ValueError(f"output: expected one of {OUTPUTS}, got {output!r}")
+    rules, seeds, sets = list(rules), list(seeds), list(sets)
+    loaded = []
+    for path in worlds:
+        loaded.append((str(path), load_world_with_sets(path, sets)))  # validate all first
+    if plot_dir is not None:
+        if plot_dir.exists() and not plot_dir.is_dir():
+            raise UsageError(f"--plot: {plot_dir}: not a folder")
         from robosim.viz import plots  # noqa: F401 -- matplotlib missing: say so before running
-    replay = None
-    if args.replay is not None:
+    trace_file = None
+    if replay is not None:
         from robosim.sim.trace import Trace, capsules_digest
 
-        trace = Trace.load(args.replay)
-        if len(worlds) != 1:
+        trace = Trace.load(replay)
+        if len(loaded) != 1:
             raise UsageError("--replay: a trace is one world's trajectory: give exactly one "
-                             f"WORLD (got {len(worlds)})")
-        if capsules_digest(worlds[0][1]) != trace.walls_digest:
-            raise UsageError(f"--replay: {args.replay}: recorded in a world with other walls "
-                             f"than {worlds[0][0]}")
-        replay = str(Path(args.replay).resolve())
-    jobs = build_jobs(worlds, rules=args.rules, seeds=args.seeds, controller=args.controller,
-                      every=args.every, keep_maps=args.plot is not None, replay=replay)
-    progress = progress_printer("compare", enabled=not (args.json or args.csv))
-    runs = list(run_jobs(jobs, workers=args.workers, progress=progress, fn=run_compare_job))
+                             f"WORLD (got {len(loaded)})")
+        if capsules_digest(loaded[0][1]) != trace.walls_digest:
+            raise UsageError(f"--replay: {replay}: recorded in a world with other walls "
+                             f"than {loaded[0][0]}")
+        trace_file = str(Path(replay).resolve())
+    jobs = build_jobs(loaded, rules=rules, seeds=seeds, controller=controller, every=every,
+                      keep_maps=plot_dir is not None, replay=trace_file)
+    try:
+        runs = compare_runs(jobs, engine, progress=output == "text")
+    except RunsFailed as exc:
+        print(f"robosim: {exc}:", file=sys.stderr)
+        for line in exc.lines:
+            print(f"  {line}", file=sys.stderr)
+        return 1
     rows = summarise(runs)
-    if args.plot is not None:
+    if plot_dir is not None:
         from robosim.viz.plots import write_plots
 
-        args.plot.mkdir(parents=True, exist_ok=True)
-        write_plots(runs, args.plot)
-    settings = {"worlds": [str(p) for p in args.worlds], "rules": args.rules,
-                "seeds": args.seeds, "controller": args.controller,
-                "sets": [f"{k}={v}" for k, v in sets], "replay": args.replay and str(args.replay),
-                "every": args.every, "ci": "95% two-sided, Student's t over seeds"}
-    if args.json:
+        plot_dir.mkdir(parents=True, exist_ok=True)
+        write_plots(runs, plot_dir)
+    settings = {"worlds": [str(p) for p in worlds], "rules": rules, "seeds": seeds,
+                "controller": controller, "sets": [f"{k}={v}" for k, v in sets],
+                "replay": replay and str(replay), "every": every,
+                "ci": "95% two-sided, Student's t over seeds"}
+    if output == "json":
         print(to_json(rows, runs, settings))
-    elif args.csv:
+    elif output == "csv":
         print(format_csv(rows), end="")
     else:
-        print(format_tables(rows, replay=replay is not None))
+        print(format_tables(rows, replay=trace_file is not None))
     return 0

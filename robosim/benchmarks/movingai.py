@@ -20,7 +20,6 @@ and how they are printed.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
@@ -273,16 +272,17 @@ def bench_problems(map_path: Path, scen: Path, *, cell_size_m: float = 1.0,
     return out
 
 
-def print_results(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
+def print_results(rows: list[dict[str, Any]], *, map_file: Path, scen: Path, controller: str,
+                  cell_size_m: float, seed: int, min_backtrack: float | None = None,
+                  as_json: bool = False) -> None:
     """Print the problems' results ``rows`` (in the order of the problems) and their totals as
-    ``robosim bench movingai`` does: a table, or JSON with ``args.json``. ``args`` holds the
-    command's options (``map``, ``scen``, ``controller``, ``cell_size``, ``seed``,
-    ``min_backtrack``)."""
-    min_back = getattr(args, "min_backtrack", None)
+    ``robosim bench movingai`` does: a table, or JSON (``as_json``). The other arguments are
+    the command's settings (``cell_size_m``: metres per map cell), printed with the totals."""
+    min_back = min_backtrack
     total = summarise(rows)
-    total.update(map=str(args.map), scen=str(args.scen), controller=args.controller,
-                 cell_size_m=args.cell_size, seed=args.seed, min_backtrack_cells=min_back)
-    if args.json:
+    total.update(map=str(map_file), scen=str(scen), controller=controller,
+                 cell_size_m=cell_size_m, seed=seed, min_backtrack_cells=min_back)
+    if as_json:
         print(json.dumps([*rows, total]))
         return
     print(f"{'#':>4} {'outcome':<9} {'time s':>7} {'path m':>7} {'optimal m':>9} {'ratio':>6} "
@@ -295,11 +295,11 @@ def print_results(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
               f"{explorer:>10.2f} {r['collisions']:>4}")
     ratio = total["mean_path_ratio"]
     e_ratio, vs_e = total["mean_explorer_ratio"], total["mean_path_vs_explorer"]
-    print(f"{args.map.name} with {args.controller}: success "
+    print(f"{Path(map_file).name} with {controller}: success "
           f"{total['successes']}/{total['problems']} ({100 * total['success_rate']:.1f}%), "
           f"collisions {total['collisions']}, "
           f"outcomes {total['outcomes']}, mean path / optimal over successes "
-          f"{'n/a' if ratio is None else f'{ratio:.3f}'}; {args.cell_size:g} m per map cell")
+          f"{'n/a' if ratio is None else f'{ratio:.3f}'}; {cell_size_m:g} m per map cell")
     if min_back is not None:
         print(f"only the problems whose optimal path backs away from the goal by {min_back:g} "
               "cells or more (--min-backtrack)")

@@ -15,16 +15,13 @@ import copy
 import hashlib
 import json
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 #: A job's status in the store.
 OK, FAILED = "ok", "failed"
 STATUSES = (OK, FAILED)
-
-#: The kinds of job source; a source's kind decides what the runner adds to the result (a BARN
-#: run gets BARN's score).
-KIND_WORLD, KIND_BARN, KIND_MOVINGAI = "world", "barn", "movingai"
 
 #: Columns whose values depend on the wall clock or the machine, not on the job: they differ
 #: between two runs of the same job, every other column does not.
@@ -82,6 +79,18 @@ def apply_overrides(world: dict[str, Any],
 
 
 @dataclass(frozen=True)
+class MapEvaluation:
+    """A job that scores its map as it runs (``robosim compare``) instead of the plain run:
+    the map metrics every ``every`` control steps; ``keep_maps``: the final masses and the
+    ground truth in the result too; ``replay``: a trace file (``robosim run --save-trace``)
+    driven instead of the controller, its sonars read again with the job's seed."""
+
+    every: int
+    keep_maps: bool = False
+    replay: str | None = None
+
+
+@dataclass(frozen=True)
 class SweepJob:
     """One run of a sweep.
 
@@ -93,7 +102,10 @@ class SweepJob:
     ``base_dir``: where the world's relative paths resolve. ``extra``: result keys the source
     adds (a BARN world's ``world_id``...). ``world_file``: the ``world_file`` result key (the
     world as the spec names it). ``index``: the job's place in the sweep's order.
-    ``map_metrics``: score the final map where the map metrics exist."""
+    ``map_metrics``: score the final map against the ground truth. ``finish``: what the
+    job's source adds to its result row, in place (BARN's score); a module-level function, so
+    that the job pickles for a worker. ``evaluation``: run as :class:`MapEvaluation` says
+    instead (its result is then the evaluation's, not a store row)."""
 
     key: str
     index: int
@@ -103,8 +115,9 @@ class SweepJob:
     base_dir: str | None = None
     extra: tuple[tuple[str, Any], ...] = ()
     world_file: str | None = None
-    kind: str = KIND_WORLD
     map_metrics: bool = True
+    finish: Callable[[dict[str, Any]], None] | None = field(default=None, repr=False)
+    evaluation: MapEvaluation | None = None
 
     def world_dict(self) -> dict[str, Any]:
         """This job's world: :attr:`world` with :attr:`overrides` applied (a new dict)."""

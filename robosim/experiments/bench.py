@@ -2,23 +2,21 @@
 
 Each makes the benchmark's worlds (:mod:`robosim.benchmarks.barn_bench`,
 :mod:`robosim.benchmarks.movingai`), runs them as a sweep (on local processes or, with
-``--scheduler``, on Dask), keeps them in ``--store`` if given (an in-memory store otherwise, so
-that nothing is kept, as before), and prints what the command always printed, from the rows.
+``--scheduler``, on Dask), keeps them in ``--store`` if given (an in-memory store otherwise:
+nothing is kept), and prints the command's table or JSON from the rows.
 With a store, running the command again runs only what has no row: the rows already there are
 printed with the new ones.
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import sys
 from pathlib import Path
 from typing import Any
 
-from robosim.errors import UsageError
 from robosim.experiments.base import OK
-from robosim.experiments.runner import connect_dask, run_sweep
+from robosim.experiments.runner import IN_PROCESS, EngineOptions, engine_client, run_sweep
 from robosim.experiments.sources import BaseWorld, barn_worlds, movingai_worlds
 from robosim.experiments.spec import Sweep, sweep_from_dict
 from robosim.experiments.store import Store
@@ -27,21 +25,17 @@ from robosim.experiments.store import Store
 _NOT_PRINTED = ("world_file",)
 
 
-def _run(args: argparse.Namespace, sweep: Sweep, *, label: str) -> list[dict[str, Any]] | None:
-    """Run ``sweep`` as the command's options say; the rows in the sweep's order, or ``None``
-    (after saying which on stderr) when some job failed."""
-    scheduler = getattr(args, "scheduler", None)
-    if scheduler and args.workers > 1:
-        raise UsageError("--workers and --scheduler: give one (the cluster has its own workers)")
-    store = Store(getattr(args, "store", None))  # StoreError (exit 2) before anything runs
+def _run(engine: EngineOptions, sweep: Sweep, *, label: str,
+         progress: bool) -> list[dict[str, Any]] | None:
+    """Run ``sweep`` as ``engine`` says; the rows in the sweep's order, or ``None`` (after
+    saying which on stderr) when some job failed."""
+    store = Store(engine.store)  # StoreError (exit 2) before anything runs
     with contextlib.ExitStack() as stack:
         stack.callback(store.close)
-        client = connect_dask(scheduler) if scheduler else None
-        if client is not None:
-            stack.callback(client.close)
-        counts = run_sweep(sweep.jobs, store, spec_hash=sweep.spec_hash, workers=args.workers,
-                           client=client, retry_failed=getattr(args, "retry_failed", False),
-                           label=label, progress=not args.json)
+        client = stack.enter_context(engine_client(engine))
+        counts = run_sweep(sweep.jobs, store, spec_hash=sweep.spec_hash,
+                           workers=engine.workers, client=client,
+                           retry_failed=engine.retry_failed, label=label, progress=progress)
         if counts.skipped and store.path is not None:
             print(f"robosim: {counts.skipped} of {counts.total} runs were in {store.path} "
                   "already", file=sys.stderr)
@@ -68,35 +62,52 @@ def _sweep_of(worlds: list[BaseWorld], *, controller: str, seeds: list[int],
                            worlds=worlds, map_metrics=False)
 
 
-def barn_main(args: argparse.Namespace) -> int:
-    """``robosim bench barn``: BARN's worlds x ``--runs`` seeds, printed as a table or JSON."""
+def barn_command(*, source: Path, worlds: str | None = None, runs: int = 1,
+                 controller: str = "planner", cell_size_m: float = 0.15,
+                 engine: EngineOptions = IN_PROCESS, as_json: bool = False) -> int:
+    """``robosim bench barn``: the BARN worlds numbered ``worlds`` (``"0-49,120"``; ``None``:
+    all) of ``source`` (an npz or BARN's own folder) x ``runs`` seeds (0..runs-1), with
+    ``controller`` on a grid of ``cell_size_m`` metres, printed as a table or JSON
+    (``as_json``). The number of jobs is bounded (``ROBOSIM_MAX_JOBS``) before anything is
+    read."""
     from robosim.benchmarks.barn_bench import print_results
     from robosim.benchmarks.barn_original import read_barn
+    from robosim.limits import check_count
 
-    barn = read_barn(args.npz)  # the npz or BARN's own folder; BarnError -> exit 2
-    worlds = barn_worlds(str(args.npz), args.worlds, base=Path("."), option="--worlds",
-                         controller=args.controller, cell_size_m=args.cell_size, barn=barn)
-    sweep = _sweep_of(worlds, controller=args.controller, seeds=list(range(args.runs)),
+    check_count(runs, what="--runs:")  # before the file is read
+    barn = read_barn(source)  # the npz or BARN's own folder; BarnError -> exit 2
+    bws = barn_worlds(str(source), worlds, base=Path("."), option="--worlds",
+                      controller=controller, cell_size_m=cell_size_m, barn=barn)
+    check_count(len(bws) * runs, what=f"{len(bws)} BARN worlds x --runs {runs}:")
+    sweep = _sweep_of(bws, controller=controller, seeds=list(range(runs)),
                       what="robosim bench barn")
-    rows = _run(args, sweep, label="barn")
+    rows = _run(engine, sweep, label="barn", progress=not as_json)
     if rows is None:
         return 1
-    print_results(rows, args, n_worlds=len(worlds))
+    print_results(rows, source=source, controller=controller, cell_size_m=cell_size_m,
+                  runs=runs, n_worlds=len(bws), as_json=as_json)
     return 0
 
 
-def movingai_main(args: argparse.Namespace) -> int:
-    """``robosim bench movingai``: a scenario's problems, printed as a table or JSON."""
+def movingai_command(*, map_file: Path, scen: Path, limit: int | None = None,
+                     cell_size_m: float = 1.0, min_backtrack: float | None = None,
+                     controller: str = "planner", seed: int = 0,
+                     engine: EngineOptions = IN_PROCESS, as_json: bool = False) -> int:
+    """``robosim bench movingai``: the problems of the scenario ``scen`` on the map
+    ``map_file`` (the first ``limit``; only those backing away from the goal by
+    ``min_backtrack`` cells or more if given), ``cell_size_m`` metres per map cell, with
+    ``controller`` and ``seed``, printed as a table or JSON (``as_json``)."""
     from robosim.benchmarks.movingai import print_results
 
-    worlds = movingai_worlds(str(args.map), str(args.scen), args.limit, base=Path("."),
-                             cell_size_m=args.cell_size,
-                             min_backtrack=getattr(args, "min_backtrack", None),
-                             controller=args.controller)  # MapError (exit 2) before any run
-    sweep = _sweep_of(worlds, controller=args.controller, seeds=[args.seed],
+    worlds = movingai_worlds(str(map_file), str(scen), limit, base=Path("."),
+                             cell_size_m=cell_size_m, min_backtrack=min_backtrack,
+                             controller=controller)  # MapError (exit 2) before any run
+    sweep = _sweep_of(worlds, controller=controller, seeds=[seed],
                       what="robosim bench movingai")
-    rows = _run(args, sweep, label="movingai")
+    rows = _run(engine, sweep, label="movingai", progress=not as_json)
     if rows is None:
         return 1
-    print_results(rows, args)
+    print_results(rows, map_file=map_file, scen=scen, controller=controller,
+                  cell_size_m=cell_size_m, seed=seed, min_backtrack=min_backtrack,
+                  as_json=as_json)
     return 0

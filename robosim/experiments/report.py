@@ -3,10 +3,10 @@
 Rows with status ``ok`` are grouped (default: by rule, controller, world and every swept ``set``
 parameter that takes more than one value) and each measure is summarised by its mean and a 95%
 confidence interval over the group's rows (its seeds): ``mean ± t(0.975, n-1) s / sqrt(n)``,
-Student's t (:func:`robosim.benchmarks.stats.mean_ci`), ``s`` the sample standard deviation. The interval assumes values near enough to
-normal; for a 0/1 outcome (``success``) it is a rough one, printed the same way so that every
-column reads alike. A group of one row has no interval. The failed jobs are listed after the
-table (``--json``: under ``failed``).
+Student's t (:func:`robosim.benchmarks.stats.mean_ci`), ``s`` the sample standard deviation.
+The interval assumes values near enough to normal; for a 0/1 outcome (``success``) it is a
+rough one, printed the same way so that every column reads alike. A group of one row has no
+interval. The failed jobs are listed after the table (``--json``: under ``failed``).
 
 ``--where`` filters rows with a small grammar, never SQL: ``NAME OP VALUE`` with ``OP`` one of
 ``= == != < <= > >=``; ``NAME`` a column of the store, a parameter (``sonar.dropout``, the column
@@ -17,7 +17,6 @@ the value is passed to SQLite as a parameter, so no text of the user's becomes S
 
 from __future__ import annotations
 
-import argparse
 import csv
 import difflib
 import io
@@ -41,6 +40,8 @@ MEASURES = ("success", "collisions", "path_length_m", "sim_time_s", "min_clearan
             "coverage", "accuracy", "false_free_rate", "unobservable_decided_empty",
             "false_obstacle_rate", "brier", "log_loss", "mean_conflict", "mean_unknown")
 DEFAULT_GROUP = ("rule", "controller", "world")
+#: What ``report`` prints: a text table, CSV or JSON.
+OUTPUTS = ("text", "csv", "json")
 
 # --- names and --where ------------------------------------------------------------------------
 
@@ -222,31 +223,36 @@ def plot(groups: list[dict[str, Any]], keys: Sequence[str], measures: Sequence[s
     return written
 
 
-def report_main(args: argparse.Namespace) -> int:
-    """``robosim report``: see the module's docstring. Exit 2 on a bad store, name or
+def report_command(*, store: Path, group_by: str | None = None, where: Sequence[str] = (),
+                   output: str = "text", plot_dir: Path | None = None) -> int:
+    """``robosim report``: the store ``store`` grouped by ``group_by`` (comma-separated names;
+    ``None``: :func:`default_group`), its rows filtered by the ``where`` conditions, printed as
+    ``output`` says (``"text"``, ``"csv"`` or ``"json"``), a figure per measure written to
+    ``plot_dir`` if given. See the module's docstring. Exit 2 on a bad store, name or
     condition, before printing anything."""
-    if args.plot is not None:
+    if output not in OUTPUTS:
+        raise ValueError(f"output: expected one of {OUTPUTS}, got {output!r}")
+    if plot_dir is not None:
         _need_matplotlib()  # say so before reading anything
-        if args.plot.exists() and not args.plot.is_dir():
-            raise UsageError(f"--plot {args.plot}: not a folder")
-    with Store(args.store, readonly=True, option="report:") as store:
-        where = args.where or []
-        rows = _select(store, OK, where)
-        failed = _select(store, FAILED, where)
-        if args.group_by:
-            keys = [resolve(k.strip(), store.columns, option="--group-by")
-                    for k in args.group_by.split(",") if k.strip()]
+        if plot_dir.exists() and not plot_dir.is_dir():
+            raise UsageError(f"--plot {plot_dir}: not a folder")
+    with Store(store, readonly=True, option="report:") as db:
+        rows = _select(db, OK, where)
+        failed = _select(db, FAILED, where)
+        if group_by:
+            keys = [resolve(k.strip(), db.columns, option="--group-by")
+                    for k in group_by.split(",") if k.strip()]
         else:
-            keys = default_group(store, rows)
-        measures = [m for m in MEASURES if m in store.columns
+            keys = default_group(db, rows)
+        measures = [m for m in MEASURES if m in db.columns
                     and any(r.get(m) is not None for r in rows)]
         groups = summarise(rows, keys, measures)
     fails = [{"job_key": r["job_key"], "params": json.loads(r["params"]), "error": r["error"],
               "worker": r["worker"]} for r in failed]
-    if args.json:
-        print(json.dumps({"store": str(args.store), "group_by": keys, "measures": measures,
+    if output == "json":
+        print(json.dumps({"store": str(store), "group_by": keys, "measures": measures,
                           "groups": [_json_ready(g) for g in groups], "failed": fails}))
-    elif args.csv:
+    elif output == "csv":
         sys.stdout.write(to_csv(groups))
         if fails:
             print(f"robosim report: {len(fails)} failed jobs (not in the CSV; the table or "
@@ -262,7 +268,7 @@ def report_main(args: argparse.Namespace) -> int:
                 p = f["params"]
                 print(f"  {f['job_key'][:12]}  {p.get('world')} controller {p.get('controller')} "
                       f"rule {p.get('rule')} seed {p.get('seed')}: {f['error']}")
-    if args.plot is not None and groups:
-        for path in plot(groups, keys, measures, args.plot):
+    if plot_dir is not None and groups:
+        for path in plot(groups, keys, measures, plot_dir):
             print(f"wrote {path}", file=sys.stderr)
     return 0

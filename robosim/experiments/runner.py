@@ -20,7 +20,6 @@ written whole or not at all, whatever kills what.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import datetime as _dt
 import functools
@@ -40,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from robosim.errors import UsageError
-from robosim.experiments.base import FAILED, KIND_BARN, OK, JobOutcome, SweepJob
+from robosim.experiments.base import FAILED, OK, JobOutcome, SweepJob
 from robosim.signals import Terminated, exit_status, shielded_children
 
 #: A job in flight when its worker process died this many times is recorded as failed.
@@ -70,20 +69,13 @@ def code_version() -> tuple[str, str | None]:
     return str(robosim.__version__), commit
 
 
-@functools.lru_cache(maxsize=1)
-def _map_metrics() -> Callable[[Any, Any], dict[str, Any]] | None:
-    """The map metrics of a finished run's (world, simulation), where robosim provides them
-    (``robosim.evidence.metrics`` and ``robosim.world.truth``), else ``None``."""
-    try:
-        from robosim.evidence.metrics import grid_metrics  # type: ignore[import-not-found]
-        from robosim.world.truth import grid_truth  # type: ignore[import-not-found]
-    except ImportError:
-        return None
+def _map_metrics(world, sim) -> dict[str, Any]:
+    """The map metrics of a finished run's (world, simulation): its grid against the ground
+    truth (docs/maps.md)."""
+    from robosim.evidence.metrics import grid_metrics
+    from robosim.world.truth import grid_truth
 
-    def metrics(world, sim) -> dict[str, Any]:
-        return dict(grid_metrics(sim.grid, grid_truth(world, sim.grid)))
-
-    return metrics
+    return dict(grid_metrics(sim.grid, grid_truth(world, sim.grid)))
 
 
 def _json_number(v: Any) -> Any:
@@ -91,35 +83,53 @@ def _json_number(v: Any) -> Any:
     return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
+def _evaluated(job: SweepJob, world) -> dict[str, Any]:
+    """Run ``world`` as ``job.evaluation`` says (:class:`~.base.MapEvaluation`): a picklable
+    dict of ``label``, ``rule``, ``seed`` (the job's parameters), ``summary``, ``final``,
+    ``series`` and, if asked, the final ``masses`` and the ``truth`` with the grid's place."""
+    from robosim.sim.evaluation import evaluate, evaluate_replay
+
+    how = job.evaluation
+    assert how is not None
+    if how.replay is not None:
+        from robosim.sim.trace import Trace
+
+        ev = evaluate_replay(Trace.load(how.replay), world, every=how.every)
+    else:
+        ev = evaluate(world, every=how.every)
+    out = {"label": job.params["world"], "rule": job.params["rule"], "seed": job.params["seed"],
+           "summary": ev.summary, "final": ev.final, "series": ev.series}
+    if how.keep_maps:
+        out.update(masses=ev.masses, truth=ev.truth, x_min_m=ev.x_min_m, y_min_m=ev.y_min_m,
+                   cell_size_m=ev.cell_size_m)
+    return out
+
+
 def run_result(job: SweepJob) -> dict[str, Any]:
     """Run ``job`` in this process: its result dict (every key of ``robosim run --json``,
-    the source's extra keys, BARN's score for a BARN world, the map metrics where they exist).
-    Raises whatever the run raises."""
-    import inspect
-
+    the source's extra keys and what its ``finish`` adds, the map metrics if asked), or, for a
+    job with an ``evaluation``, the evaluation's (:func:`_evaluated`). Raises whatever the run
+    raises."""
     from robosim.sim.simulation import run
     from robosim.world.loading import world_from_dict
 
     world = world_from_dict(job.world_dict(), source=str(job.params.get("world", "<job>")),
                             base_dir=None if job.base_dir is None else Path(job.base_dir))
-    metrics = _map_metrics() if job.map_metrics else None
+    if job.evaluation is not None:
+        return _evaluated(job, world)
     last: dict[str, Any] = {}
-    if metrics is None:
-        result = run(world)
+    if job.map_metrics:
+        # The mean conflict metric needs the grid to record its conflict.
+        result = run(world, on_step=lambda s: last.__setitem__("sim", s), track_conflict=True)
     else:
-        kwargs: dict[str, Any] = {}
-        if "track_conflict" in inspect.signature(run).parameters:
-            kwargs["track_conflict"] = True  # the mean conflict metric needs it
-        result = run(world, on_step=lambda s: last.__setitem__("sim", s), **kwargs)
+        result = run(world)
     row = result.summary()
     row["world_file"] = job.world_file
     row.update(dict(job.extra))
-    if job.kind == KIND_BARN:
-        from robosim.benchmarks.barn_bench import score_row
-
-        score_row(row)
-    if metrics is not None and "sim" in last:
-        row.update({k: _json_number(v) for k, v in metrics(world, last["sim"]).items()})
+    if job.finish is not None:
+        job.finish(row)
+    if "sim" in last:
+        row.update({k: _json_number(v) for k, v in _map_metrics(world, last["sim"]).items()})
     return {k: _json_number(v) for k, v in row.items()}
 
 
@@ -401,6 +411,80 @@ def dask_outcomes(jobs: Sequence[SweepJob], client, *, in_flight: int | None = N
                 fut.cancel()
 
 
+# --- the engine: where jobs run -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EngineOptions:
+    """Where a command's jobs run and what is kept of them: ``workers`` local processes (1:
+    in this process) or the Dask scheduler at ``scheduler`` (``tcp://HOST:8786``); ``store``:
+    the SQLite results store (``None``: an in-memory one, nothing kept); ``retry_failed``: run
+    again the jobs the store holds as failed. ``UsageError`` for both ``workers`` > 1 and a
+    scheduler (the cluster has its own workers)."""
+
+    workers: int = 1
+    scheduler: str | None = None
+    store: Path | None = None
+    retry_failed: bool = False
+
+    def __post_init__(self) -> None:
+        if self.scheduler and self.workers > 1:
+            raise UsageError("--workers and --scheduler: give one (the cluster has its own "
+                             "workers)")
+
+    def where(self) -> str:
+        """Where the jobs run, for messages."""
+        return (f"Dask at {self.scheduler}" if self.scheduler
+                else f"{self.workers} local worker(s)")
+
+
+#: One worker, in this process, nothing kept: the engine of a command given no options.
+IN_PROCESS = EngineOptions()
+
+
+@contextlib.contextmanager
+def engine_client(engine: EngineOptions) -> Iterator[Any]:
+    """The Dask client of ``engine.scheduler`` within the block (closed after), or ``None`` for
+    local workers; ``UsageError`` when the scheduler cannot be reached, before any job runs."""
+    client = connect_dask(engine.scheduler) if engine.scheduler else None
+    try:
+        yield client
+    finally:
+        if client is not None:
+            client.close()
+
+
+def job_outcomes(jobs: Sequence[SweepJob], *, workers: int = 1,
+                 client=None) -> Iterator[JobOutcome]:
+    """Each job's outcome as it completes: on the Dask cluster of ``client`` if given
+    (:func:`dask_outcomes`), else on ``workers`` local processes (:func:`local_outcomes`).
+    The one pool of every command that runs jobs; closing the iterator stops its workers."""
+    if client is not None:
+        return dask_outcomes(jobs, client)
+    return local_outcomes(jobs, workers=workers)
+
+
+def run_in_order(jobs: Sequence[SweepJob], engine: EngineOptions, *, label: str,
+                 progress: bool) -> list[JobOutcome]:
+    """Run every job of ``jobs`` as ``engine`` says, keeping nothing (no store): the outcomes
+    in the order of ``jobs``, whatever order they completed in, so that the same jobs give the
+    same list on 1 or N workers. An interrupt stops the workers and propagates."""
+    if len({j.index for j in jobs}) != len(jobs) or len({j.key for j in jobs}) != len(jobs):
+        raise ValueError("run_in_order: each job needs an index and a key of its own")
+    by_index: dict[int, JobOutcome] = {}
+    bar = Progress(label, total=len(jobs), done=0, enabled=progress, unit="run")
+    with engine_client(engine) as client:
+        outcomes = job_outcomes(jobs, workers=engine.workers, client=client)
+        try:
+            for outcome in outcomes:
+                by_index[outcome.index] = outcome
+                bar.update(outcome)
+        finally:
+            outcomes.close()  # stops the workers now, on an interrupt too
+            bar.close()
+    return [by_index[j.index] for j in jobs]
+
+
 # --- the sweep ------------------------------------------------------------------------------
 
 
@@ -408,13 +492,14 @@ class Progress:
     """Progress on a terminal (stderr): a tqdm bar with done / total, rate, ETA and failures;
     nothing elsewhere (or when not ``enabled``)."""
 
-    def __init__(self, label: str, *, total: int, done: int, enabled: bool) -> None:
+    def __init__(self, label: str, *, total: int, done: int, enabled: bool,
+                 unit: str = "job") -> None:
         self.bar = None
         self.failed = 0
         if enabled and sys.stderr.isatty():
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=done, desc=label, unit="job", file=sys.stderr,
+            self.bar = tqdm(total=total, initial=done, desc=label, unit=unit, file=sys.stderr,
                             leave=False, dynamic_ncols=True)
             self.bar.set_postfix(failed=0)
 
@@ -494,8 +579,7 @@ def run_sweep(jobs: Sequence[SweepJob], store, *, spec_hash: str | None = None,
             counts.skipped += 1
     by_key = {j.key: j for j in todo}
     bar = Progress(label, total=len(jobs), done=len(jobs) - len(todo), enabled=progress)
-    outcomes = (dask_outcomes(todo, client) if client is not None
-                else local_outcomes(todo, workers=workers))
+    outcomes = job_outcomes(todo, workers=workers, client=client)
     try:
         for outcome in outcomes:
             job = by_key[outcome.key]
@@ -511,60 +595,55 @@ def run_sweep(jobs: Sequence[SweepJob], store, *, spec_hash: str | None = None,
     return counts
 
 
-def sweep_main(args: argparse.Namespace) -> int:
+def sweep_command(*, spec: Path, engine: EngineOptions, json_lines: bool = False) -> int:
     """``robosim sweep SPEC --store DB``: validate the spec and the store (exit 2 on bad input,
-    before anything runs), run the jobs without a row, write each as it completes. Exit 0 when
-    every job of the spec has an ``ok`` row, 1 when some failed, 128 + n on signal n (130
+    before anything runs), run the jobs without a row, write each as it completes;
+    ``json_lines``: one JSON line per finished job on stdout instead of a progress bar. Exit 0
+    when every job of the spec has an ``ok`` row, 1 when some failed, 128 + n on signal n (130
     Ctrl-C, 143 SIGTERM, 129 SIGHUP; the rows written stay; the same command resumes)."""
     from robosim.experiments.spec import load_sweep
     from robosim.experiments.store import Store
 
-    sweep = load_sweep(args.spec)  # SpecError: exit 2
-    if args.scheduler and args.workers is not None:
-        raise UsageError("--workers and --scheduler: give one (the cluster has its own workers)")
-    store = Store(args.store)  # StoreError: exit 2
+    if engine.store is None:
+        raise UsageError("sweep: --store DB is required (the rows are the sweep's result)")
+    sweep = load_sweep(spec)  # SpecError: exit 2
+    store = Store(engine.store)  # StoreError: exit 2
     written = 0
     try:
-        client = connect_dask(args.scheduler) if args.scheduler else None
-        try:
+        with engine_client(engine) as client:
             store.add_sweep(spec_hash=sweep.spec_hash, spec=sweep.spec, source=sweep.source,
                             at=_now())
 
             def on_outcome(job: SweepJob, outcome: JobOutcome) -> None:
                 nonlocal written
                 written += 1
-                if args.json:
+                if json_lines:
                     print(outcome_line(job, outcome), flush=True)
 
-            where = (f"Dask at {args.scheduler}" if client is not None
-                     else f"{args.workers or 1} local worker(s)")
             have = store.statuses([j.key for j in sweep.jobs])
             n_ok = sum(s == OK for s in have.values())
             n_failed = len(have) - n_ok
-            todo = len(sweep.jobs) - n_ok - (0 if args.retry_failed else n_failed)
-            again = "run again" if args.retry_failed else "kept; --retry-failed runs them"
+            todo = len(sweep.jobs) - n_ok - (0 if engine.retry_failed else n_failed)
+            again = "run again" if engine.retry_failed else "kept; --retry-failed runs them"
             print(f"robosim sweep: {len(sweep.jobs)} jobs, {n_ok} done already"
                   + (f", {n_failed} failed ({again})" if n_failed else "")
-                  + f"; running {todo} on {where}", file=sys.stderr)
+                  + f"; running {todo} on {engine.where()}", file=sys.stderr)
             with sigterm_as_interrupt():
                 counts = run_sweep(sweep.jobs, store, spec_hash=sweep.spec_hash,
-                                   workers=args.workers or 1, client=client,
-                                   retry_failed=args.retry_failed, on_outcome=on_outcome,
-                                   progress=not args.json)
-        finally:
-            if client is not None:
-                client.close()
+                                   workers=engine.workers, client=client,
+                                   retry_failed=engine.retry_failed, on_outcome=on_outcome,
+                                   progress=not json_lines)
     except KeyboardInterrupt as exc:
         what = (f"terminated ({signal.Signals(exc.signum).name})"
                 if isinstance(exc, Terminated) else "interrupted")
         print(f"robosim sweep: {what}; {written} rows written in this run are kept in "
-              f"{args.store}; the same command runs the rest", file=sys.stderr)
+              f"{engine.store}; the same command runs the rest", file=sys.stderr)
         return exit_status(exc)  # 128 + the signal: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP
     finally:
         store.close()
     left = counts.failed + counts.failed_kept
     print(f"robosim sweep: ran {counts.ran} ({counts.failed} failed), {counts.skipped} done "
-          f"before; {args.store}"
-          + (f"; {left} failed jobs: `robosim report {args.store}` lists them" if left else ""),
+          f"before; {engine.store}"
+          + (f"; {left} failed jobs: `robosim report {engine.store}` lists them" if left else ""),
           file=sys.stderr)
     return 1 if left else 0

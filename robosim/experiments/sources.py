@@ -11,12 +11,12 @@ the spec file and key.
 from __future__ import annotations
 
 import glob
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from robosim.errors import UsageError
-from robosim.experiments.base import KIND_BARN, KIND_MOVINGAI, KIND_WORLD
 
 #: The BARN benchmark's grid cell (m) and Moving AI's map cell (m) when nothing else is asked:
 #: the defaults of ``robosim bench barn`` and ``robosim bench movingai``.
@@ -31,16 +31,17 @@ class BaseWorld:
     ``world``: the validated world as a dict (every default filled in); ``base_dir``: where its
     relative paths resolve; ``extra``: result keys the source adds; ``world_file``: the result
     key ``world_file``; ``params``: parameters the source adds to each job's; ``where``: the
-    spec key it came from (for messages)."""
+    spec key it came from (for messages); ``finish``: what the source adds to each run's
+    result row (:attr:`robosim.experiments.base.SweepJob.finish`)."""
 
     ref: str
     world: dict[str, Any] = field(repr=False)
     base_dir: str | None
     extra: tuple[tuple[str, Any], ...] = ()
     world_file: str | None = None
-    kind: str = KIND_WORLD
     params: tuple[tuple[str, Any], ...] = ()
     where: str = "worlds"
+    finish: Callable[[dict[str, Any]], None] | None = field(default=None, repr=False)
 
 
 def _validated_dict(world) -> dict[str, Any]:
@@ -94,7 +95,7 @@ def file_worlds(entries: list[str], *, base: Path) -> list[BaseWorld]:
             world = load_world(path)
             out[ref] = BaseWorld(ref=ref, world=_validated_dict(world),
                                  base_dir=str(path.resolve().parent), world_file=ref,
-                                 kind=KIND_WORLD, where=where)
+                                 where=where)
     return list(out.values())
 
 
@@ -105,7 +106,7 @@ def barn_worlds(file: str, worlds: str | None, *, base: Path, option: str = "bar
     ``file`` (an npz or BARN's own folder, relative to ``base``), as ``robosim bench barn``
     runs them (:func:`robosim.benchmarks.barn_bench.bench_worlds`). ``barn``: the set, if read
     already. ``option`` names ``worlds`` in messages."""
-    from robosim.benchmarks.barn_bench import bench_worlds, parse_worlds
+    from robosim.benchmarks.barn_bench import bench_worlds, parse_worlds, score_row
     from robosim.benchmarks.barn_original import read_barn
     from robosim.world.loading import world_from_dict
 
@@ -120,8 +121,8 @@ def barn_worlds(file: str, worlds: str | None, *, base: Path, option: str = "bar
         wid = dict(extra)["world_id"]
         valid = world_from_dict(world, source=f"{file}: BARN world {wid}")
         out.append(BaseWorld(ref=f"barn:{file}:{wid}", world=_validated_dict(valid),
-                             base_dir=None, extra=extra, world_file=str(file), kind=KIND_BARN,
-                             params=params, where="barn"))
+                             base_dir=None, extra=extra, world_file=str(file), params=params,
+                             where="barn", finish=score_row))
     return out
 
 
@@ -148,5 +149,5 @@ def movingai_worlds(map_file: str, scen: str, limit: int | None, *, base: Path,
         valid = world_from_dict(world, source=f"{scen}: problem {k}")
         out.append(BaseWorld(ref=f"movingai:{scen}:{k}", world=_validated_dict(valid),
                              base_dir=None, extra=extra, world_file=str(map_file),
-                             kind=KIND_MOVINGAI, params=params, where="movingai"))
+                             params=params, where="movingai"))
     return out

@@ -29,6 +29,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,6 +63,7 @@ from robosim.experiments.sources import (
     file_worlds,
     movingai_worlds,
 )
+from robosim.limits import LimitError, check_count
 from robosim.world.loading import key_path, model_at, parse_yaml
 from robosim.world.overrides import parse_key
 
@@ -81,7 +83,8 @@ def parse_seeds(text: str, *, unique: bool) -> list[int]:
     """``"0-9"`` -> ``[0, ..., 9]``; ``"0,3,5-7"`` -> ``[0, 3, 5, 6, 7]``, in the order given.
     ``unique``: keep only the first of a seed listed again (``robosim compare --seeds``);
     without it repeats stay, for the caller to refuse (a sweep spec's ``seeds``). ``ValueError``
-    saying what is wrong (a seed is a whole number >= 0; a range runs upward)."""
+    saying what is wrong (a seed is a whole number >= 0; a range runs upward; at most
+    ``ROBOSIM_MAX_JOBS`` seeds, :func:`robosim.limits.check_count`)."""
     out: list[int] = []
     for part in text.split(","):
         part = part.strip()
@@ -93,6 +96,11 @@ def parse_seeds(text: str, *, unique: bool) -> list[int]:
             raise ValueError(f"expected seeds like '0-9' or '0,3,5-7', got {text!r}") from None
         if a < 0 or b < a:
             raise ValueError(f"{part!r}: expected seeds >= 0 and a range running upward")
+        try:  # counted from the range's ends, before it is expanded
+            check_count(b - a + 1, what=f"{part!r}: a range of", unit="seeds")
+            check_count(len(out) + b - a + 1, what=f"{text!r}:", unit="seeds")
+        except LimitError as exc:
+            raise ValueError(str(exc)) from None
         out.extend(range(a, b + 1))
     # dict keys keep the order they were first set in: the first of each seed, in place.
     return list(dict.fromkeys(out)) if unique else out
@@ -386,6 +394,12 @@ def sweep_from_dict(data: dict[str, Any], *, source: str = "<spec>",
     given = list(worlds or ())
     worlds = given + _worlds(spec, base, source, options)
     set_keys = list(spec.set)
+    n_jobs = len(worlds) * len(spec.controllers or [None]) * len(spec.rules or [None]) \
+        * math.prod(len(v) for v in spec.set.values()) * len(spec.seeds or [None])
+    try:  # before the product is built
+        check_count(n_jobs, what="worlds x controllers x rules x set values x seeds:")
+    except LimitError as exc:
+        raise SpecError(source, "", str(exc)) from None
     combos = [tuple(zip(set_keys, values, strict=True))
               for values in itertools.product(*(spec.set[k] for k in set_keys))]
     controllers: list[str | None] = list(spec.controllers or [None])
@@ -416,8 +430,8 @@ def sweep_from_dict(data: dict[str, Any], *, source: str = "<spec>",
             seen[key] = bw.ref
             jobs.append(SweepJob(key=key, index=len(jobs), params=params, world=bw.world,
                                  overrides=over, base_dir=bw.base_dir, extra=bw.extra,
-                                 world_file=bw.world_file, kind=bw.kind,
-                                 map_metrics=map_metrics))
+                                 world_file=bw.world_file, map_metrics=map_metrics,
+                                 finish=bw.finish))
     content: Any = spec.model_dump(mode="json")
     if given:  # the spec alone does not say which worlds: their names do
         content = {"spec": content, "worlds": [bw.ref for bw in given]}

@@ -1,6 +1,6 @@
 """The simulation: a run's contract (:mod:`.base`), the pymunk physics of the drive and the walls
-(:mod:`.physics`), the run loop that senses, fuses, decides and moves (:mod:`.simulation`), and
-many runs in parallel processes (:mod:`.batch`)."""
+(:mod:`.physics`), and the run loop that senses, fuses, decides and moves (:mod:`.simulation`).
+Many runs go through :mod:`robosim.experiments.runner`."""
 
 from __future__ import annotations
 
