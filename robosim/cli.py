@@ -268,6 +268,11 @@ def _check_gif_size(gif: Path | None, every: int) -> None:
               "it within", file=sys.stderr)
 
 
+def _say_wrote(path: Path) -> None:
+    """One line on stderr (stdout may be JSON) for an output file written whole."""
+    print(f"wrote {path}", file=sys.stderr)
+
+
 def _summary_text(r) -> str:
     ok = "success" if r.success else "failure"
     lines = [
@@ -297,9 +302,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
                        progress=False if args.json else None, hooks=outputs.hooks,
                        track_conflict=outputs.track_conflict)
+    for path in (args.gif, args.mp4, args.png):  # the recording has closed: each is whole
+        if path is not None:
+            _say_wrote(path)
     summary = result.summary()
     summary["world_file"] = str(args.world)
-    metrics = outputs.finish()
+    metrics = outputs.finish(on_written=_say_wrote)
     if world.ignored:
         summary["ignored"] = list(world.ignored)
     if args.json:
@@ -404,8 +412,10 @@ class _MapOutputs:
         if k not in self.cost_fields and (last is None or not np.array_equal(last, f)):
             self.cost_fields[k] = np.array(f, dtype=np.float64)
 
-    def finish(self) -> dict | None:
-        """Write the files asked for; the final map metrics if ``--metrics``, else None."""
+    def finish(self, *, on_written: Callable[[Path], None] | None = None) -> dict | None:
+        """Write the files asked for, calling ``on_written(path)`` after each is complete; the
+        final map metrics if ``--metrics``, else None."""
+        said = on_written or (lambda path: None)
         sim = self.last.get("sim")
         if sim is None:
             return None
@@ -429,13 +439,16 @@ class _MapOutputs:
                                   "1 obstacle, 2 unknown; truth: 0 free, 1 occupied, "
                                   "2 unobservable; rows along +y from y_min_m"),
             })
+            said(self.grid_path)
         if self.recorder is not None:
             trace = self.recorder.trace()
             if self.trace_path is not None:
                 trace.save(self.trace_path)
+                said(self.trace_path)
             if self.html_path is not None:
                 _write_replay(self.html_path, trace, None, self.html_budget,
                               cost_fields=self.cost_fields or None)
+                said(self.html_path)
         return grid_metrics(sim.grid, truth) if self.metrics else None
 
 

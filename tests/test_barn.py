@@ -267,3 +267,35 @@ def test_score() -> None:
         barn_score(True, 1.0, 0.0)
     with pytest.raises(ValueError, match="time_s"):
         barn_score(True, math.nan, 1.0)
+
+
+def _cli(*args: str, capsys) -> tuple[int, str]:
+    """``robosim ARGS`` in this process: the status and stderr."""
+    from robosim import cli
+
+    try:
+        code = cli.main([str(a) for a in args])
+    except SystemExit as exc:
+        code = exc.code
+    return code, capsys.readouterr().err
+
+
+def test_runaway_counts_are_refused_at_once(tmp_path: Path, capsys, monkeypatch) -> None:
+    from robosim.benchmarks.barn_bench import parse_worlds
+
+    p = tmp_path / "fake.npz"
+    np.savez(p, **_fake())
+    code, err = _cli("bench", "barn", p, "--worlds", "0-99999999999", capsys=capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert ("--worlds: '0-99999999999': a range of 1e+11 world numbers; the limit is "
+            "1,000,000, raise it with ROBOSIM_MAX_JOBS=N") in err
+    # Counted before the file is read: a file that is not there is not the first complaint.
+    code, err = _cli("bench", "barn", tmp_path / "none.npz", "--runs", "100000000",
+                     capsys=capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert "--runs: 1e+08 jobs; the limit is 1,000,000" in err
+    # Within the bound, a range takes the numbers the file holds; the variable raises it.
+    barn = load_barn(p)
+    assert parse_worlds("0-999999", barn) == [0, 1]
+    monkeypatch.setenv("ROBOSIM_MAX_JOBS", str(10**12))
+    assert parse_worlds("0-99999999999", barn) == [0, 1]

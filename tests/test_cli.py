@@ -83,6 +83,8 @@ def test_run_writes_gif_mp4_png(tmp_path):
     p = robosim("run", str(SCENE), "--gif", str(gif), "--mp4", str(mp4), "--png", str(png),
                 "--every", "10", "--width", "320", "--json")
     assert p.returncode == 0, p.stderr
+    assert [ln for ln in p.stderr.splitlines() if ln.startswith("wrote ")] == [
+        f"wrote {gif}", f"wrote {mp4}", f"wrote {png}"]
     steps = json.loads(p.stdout)["steps"]
     frames = iio.imread(gif, index=None)
     assert frames.shape[1:3] == iio.imread(png).shape[:2] and frames.shape[2] == 320

@@ -86,6 +86,9 @@ def test_run_saves_grid_trace_and_metrics(small, tmp_path, capsys):
     code, out, err = main("run", small, "--json", "--metrics", "--save-grid", g,
                           "--save-trace", t, capsys=capsys)
     assert code == 0, err
+    # Each file written named on stderr once, after it is complete (stdout stays JSON).
+    assert [ln for ln in err.splitlines() if ln.startswith("wrote ")] == [f"wrote {g}",
+                                                                          f"wrote {t}"]
     summary = json.loads(out)
     for key in ("coverage", "accuracy", "false_free_rate", "unobservable_decided_empty",
                 "false_obstacle_rate", "brier", "log_loss", "mean_conflict", "mean_unknown"):
@@ -128,6 +131,7 @@ def test_output_paths_are_checked_before_the_run(small, tmp_path, capsys, option
     for path, message in cases:
         code, out, err = main("run", small, option, path, capsys=capsys)
         assert code == 2 and message in err and out == "", (path, err)
+        assert "wrote" not in err  # nothing written, nothing said
         assert err.count("\n") == 1
 
 
@@ -239,7 +243,9 @@ def test_compare_tables_csv_and_plots(small, tmp_path, capsys):
                           "--every", "50", capsys=capsys)
     assert code == 0, err
     assert "false free" in out and "95% confidence interval" in out and "Student's t" in out
-    assert out.count("dsmh ") == 2 and out.count("pcr5 ") == 2  # navigation and map tables
+    # The navigation table and the map's (in blocks of columns): each rule on every one.
+    assert out.count("dsmh ") == out.count("pcr5 ") == out.count("  rule ") >= 2
+    assert max(len(line) for line in out.splitlines()) <= 100  # the world's long tmp path too
     code, out, _ = main("compare", small, "--rules", "dsmh", "--seeds", "0", "--csv",
                         "--plot", tmp_path / "figs", capsys=capsys)
     lines = out.splitlines()
@@ -269,6 +275,22 @@ def test_seeds_and_intervals(small, capsys):
     assert s["mean"] - s["lo"] == pytest.approx(s["hi"] - s["mean"])
     one = mean_ci([0.3, float("nan")])
     assert one["mean"] == 0.3 and math.isnan(one["lo"]) and one["n"] == 1
+
+
+def test_runaway_seed_ranges_are_refused_at_once(small, capsys, monkeypatch):
+    # Counted from the range's ends before it is expanded: 10**8 seeds, never built.
+    code, out, err = main("compare", small, "--seeds", "0-99999999", capsys=capsys)
+    assert code == 2 and out == ""
+    assert ("argument --seeds: '0-99999999': a range of 1e+08 seeds; the limit is 1,000,000, "
+            "raise it with ROBOSIM_MAX_JOBS=N") in err
+    # A million seeds pass the range's bound; with four rules they are four million jobs.
+    code, out, err = main("compare", small, "--seeds", "0-999999", capsys=capsys)
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert "1 world(s) x 4 rule(s) x 1000000 seed(s): 4e+06 jobs; the limit is 1,000,000" in err
+    monkeypatch.setenv("ROBOSIM_MAX_JOBS", "3")
+    with pytest.raises(ValueError, match="'0,1-3': 4 seeds; the limit is 3"):
+        parse_seeds("0,1-3", unique=True)
+    assert parse_seeds("0-2", unique=True) == [0, 1, 2]
 
 
 def test_world_dict_round_trip_keeps_the_run(small):

@@ -117,6 +117,22 @@ def test_jobs_are_the_cartesian_product_in_order(tmp_path):
     assert j.world is sweep.jobs[0].world and j.world["sonar"]["dropout"] == 0.0
 
 
+def test_a_sweep_too_large_is_refused_before_its_jobs_are_made(tmp_path, monkeypatch):
+    tiny_worlds(tmp_path)
+    spec = write_spec(tmp_path / "s.yaml", "worlds: ['tiny*.yaml']\nseeds: '0-99999999'\n")
+    with pytest.raises(SpecError, match=r"seeds: '0-99999999': a range of 1e\+08 seeds; the "
+                                        r"limit is 1,000,000, raise it with ROBOSIM_MAX_JOBS"):
+        load_sweep(spec)
+    # The product, from the counts alone: 2 worlds x 2 rules x 2 values x 3 seeds = 24.
+    spec.write_text("worlds: ['tiny*.yaml']\nrules: [dsmh, pcr5]\nseeds: '0-2'\n"
+                    "set: {sonar.dropout: [0.0, 0.1]}\n")
+    monkeypatch.setenv("ROBOSIM_MAX_JOBS", "23")
+    with pytest.raises(SpecError, match=r"set values x seeds: 24 jobs; the limit is 23"):
+        load_sweep(spec)
+    monkeypatch.setenv("ROBOSIM_MAX_JOBS", "24")
+    assert len(load_sweep(spec).jobs) == 24
+
+
 def test_a_job_key_is_what_runs_not_how_it_was_asked(tmp_path):
     tiny_worlds(tmp_path)
     a = sweep_from_dict({"worlds": ["tiny0.yaml"]}, base_dir=tmp_path)
@@ -377,6 +393,10 @@ def test_report_text_csv_where_and_group_by(store_db, capsys):
     text = capsys.readouterr().out
     assert "failed jobs (2;" in text and "RuntimeError: the explode controller" in text
     assert text.splitlines()[1].split()[:3] == ["rule", "n", "success"]
+    assert max(len(line) for line in text.splitlines()) <= 100  # measures in blocks of columns
+    assert report_run(report_args(store_db)) == 0  # every default key: world names, noise
+    text = capsys.readouterr().out
+    assert "p_sonar_noise_std" in text and max(len(ln) for ln in text.splitlines()) <= 100
     assert report_run(report_args(store_db, group_by="rule,sonar.noise_std", csv=True,
                                           where=["success=false", "rule!=pcr5"])) == 0
     lines = capsys.readouterr().out.splitlines()

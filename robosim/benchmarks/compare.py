@@ -22,6 +22,7 @@ import dataclasses
 import io
 import json
 import math
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -66,7 +67,7 @@ def build_jobs(worlds: list[tuple[str, Any]], *, rules: list[str], seeds: list[i
     :class:`~robosim.experiments.base.MapEvaluation` (score the map every ``every`` steps;
     ``keep_maps``: keep the final masses; ``replay``: drive this trace file)."""
     check_count(len(worlds) * len(rules) * len(seeds),
-                what=f"{len(worlds)} worlds x {len(rules)} rules x {len(seeds)} seeds:")
+                what=f"{len(worlds)} world(s) x {len(rules)} rule(s) x {len(seeds)} seed(s):")
     how = MapEvaluation(every=every, keep_maps=keep_maps, replay=replay)
     jobs: list[SweepJob] = []
     for label, world in worlds:
@@ -149,36 +150,42 @@ _DIGITS = {"path_length_m": 2, "sim_time_s": 1, "unobservable_decided_empty": 1,
 
 
 def format_tables(rows: list[dict[str, Any]], *, replay: bool) -> str:
-    """The text report: per world, a navigation table and a map table, one line per rule."""
+    """The text report: per world, a navigation table and a map table, one line per rule,
+    each within :data:`~robosim.experiments.report.TABLE_WIDTH` columns (the map's in blocks
+    of columns: :func:`~robosim.experiments.report.fit_columns`)."""
+    from robosim.experiments.report import TABLE_WIDTH, fit_columns
+
     out: list[str] = []
     by_world: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
         by_world.setdefault(r["world"], []).append(r)
     for label, rs in by_world.items():
         seeds = rs[0]["seeds"]
-        out.append(f"world {label} ({rs[0]['world_name']}): {rs[0]['n_runs']} seeds "
-                   f"({_seed_text(seeds)}) per rule" + ("; replayed along one recorded "
-                                                        "trajectory" if replay else ""))
+        title = (f"world {label} ({rs[0]['world_name']}): {rs[0]['n_runs']} seeds "
+                 f"({_seed_text(seeds)}) per rule"
+                 + ("; replayed along one recorded trajectory" if replay else ""))
+        out.append(textwrap.fill(title, TABLE_WIDTH, subsequent_indent="  "))
         for names in (NAV_NAMES, METRIC_NAMES):
-            cols = [HEADINGS[n] for n in names]
-            cells = [[_cell(r[n], digits=_DIGITS.get(n, 3)) for n in names] for r in rs]
-            widths = [max(len(c), *(len(row[k]) for row in cells)) for k, c in enumerate(cols)]
-            out.append("  " + f"{'rule':<9}" + "  ".join(f"{c:>{w}}" for c, w in
-                                                       zip(cols, widths, strict=True)))
-            for r, row in zip(rs, cells, strict=True):
-                out.append("  " + f"{r['rule']:<9}" + "  ".join(
-                    f"{c:>{w}}" for c, w in zip(row, widths, strict=True)))
+            head = ["rule", *(HEADINGS[n] for n in names)]
+            body = [[r["rule"], *(_cell(r[n], digits=_DIGITS.get(n, 3)) for n in names)]
+                    for r in rs]
+            out += fit_columns(head, body, keys=1, align=">", indent="  ")
         out.append("")
-    out.append("mean ± half-width of the 95% confidence interval over seeds (Student's t, "
-               "n - 1 degrees of freedom; no interval with one seed); path and time over the "
-               "successful runs; map metrics at the end of each run (docs/maps.md)")
+    out += ["mean ± half-width of the 95% confidence interval over seeds (Student's t, n - 1",
+            "degrees of freedom; no interval with one seed); path and time over the successful "
+            "runs;", "map metrics at the end of each run (docs/maps.md)"]
     return "\n".join(out)
 
 
 def _seed_text(seeds: list[int]) -> str:
     if seeds and seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
         return f"{seeds[0]}-{seeds[-1]}"
-    return ",".join(map(str, seeds))
+    return _shortened(",".join(map(str, seeds)))
+
+
+def _shortened(text: str, width: int = 40) -> str:
+    # A long list of seeds: its start and its count say enough in a title.
+    return text if len(text) <= width else text[:width - 1] + "…"
 
 
 def format_csv(rows: list[dict[str, Any]]) -> str:

@@ -25,6 +25,7 @@ import math
 import re
 import sqlite3
 import sys
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -150,9 +151,61 @@ def _fmt(v: float) -> str:
     return f"{v:.3f}" if abs(v) < 1000 else f"{v:.0f}"
 
 
+#: The widest line of a text table, characters: the tables of ``report`` and ``compare`` split
+#: their measures into blocks of columns that fit, the group's keys repeated on each block.
+TABLE_WIDTH = 100
+_GAP = "  "
+
+
+def _shorten(text: str, width: int) -> str:
+    # From the left: a world's path or name differs at its end.
+    return text if len(text) <= width else "…" + text[len(text) - width + 1:]
+
+
+def fit_columns(head: Sequence[str], body: Sequence[Sequence[str]], *, keys: int,
+                align: str = "<", indent: str = "", width: int = TABLE_WIDTH) -> list[str]:
+    """The table ``head`` over ``body`` as lines of at most ``width`` characters: the first
+    ``keys`` columns (left-aligned) begin every line; the other columns (aligned by ``align``,
+    ``"<"`` or ``">"``) go in as many blocks as it takes, a blank line between blocks. Key
+    cells too wide to leave room for the widest other column are shortened from the left
+    (``…``)."""
+    n = len(head)
+    widths = [max([len(head[k]), *(len(r[k]) for r in body)]) for k in range(n)]
+    room = width - len(indent) - (max(widths[keys:]) + len(_GAP) if n > keys else 0)
+
+    def key_span() -> int:
+        return sum(widths[:keys]) + len(_GAP) * max(0, keys - 1)
+
+    while keys and key_span() > room and max(widths[:keys]) > 4:
+        k = max(range(keys), key=lambda c: widths[c])
+        widths[k] -= 1
+    blocks: list[list[int]] = []
+    used = len(indent) + key_span()
+    for c in range(keys, n):
+        if not blocks or used + len(_GAP) + widths[c] > width:
+            blocks.append([])
+            used = len(indent) + key_span()
+        blocks[-1].append(c)
+        used += len(_GAP) + widths[c]
+
+    def line(cells: Sequence[str], cols: list[int]) -> str:
+        parts = [_shorten(cells[k], widths[k]).ljust(widths[k]) for k in range(keys)]
+        parts += [f"{cells[c]:{align}{widths[c]}}" for c in cols]
+        return (indent + _GAP.join(parts)).rstrip()
+
+    out: list[str] = []
+    for b, cols in enumerate(blocks or [[]]):
+        if b:
+            out.append("")
+        out.append(line(head, cols))
+        out += [line(row, cols) for row in body]
+    return out
+
+
 def format_table(groups: list[dict[str, Any]], keys: Sequence[str],
                  measures: Sequence[str]) -> str:
-    """A plain text table: the group keys, ``n``, and ``mean ± half-width`` per measure."""
+    """A plain text table: the group keys, ``n``, and ``mean ± half-width`` per measure, in
+    blocks of columns within :data:`TABLE_WIDTH` (:func:`fit_columns`)."""
     head = [*keys, "n", *measures]
     body = []
     for g in groups:
@@ -162,11 +215,7 @@ def format_table(groups: list[dict[str, Any]], keys: Sequence[str],
             half = "" if not math.isfinite(lo) else f" ± {_fmt((hi - lo) / 2)}"
             cells.append(_fmt(mean) + half)
         body.append(cells)
-    widths = [max(len(c) for c in col) for col in zip(head, *body, strict=True)]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(head, widths, strict=True)).rstrip()]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
-              for row in body]
-    return "\n".join(lines)
+    return "\n".join(fit_columns(head, body, keys=len(keys) + 1))
 
 
 def _json_ready(d: dict[str, Any]) -> dict[str, Any]:
@@ -266,8 +315,11 @@ def report_command(*, store: Path, group_by: str | None = None, where: Sequence[
                   "--retry-failed` runs them again):")
             for f in fails:
                 p = f["params"]
-                print(f"  {f['job_key'][:12]}  {p.get('world')} controller {p.get('controller')} "
-                      f"rule {p.get('rule')} seed {p.get('seed')}: {f['error']}")
+                what = (f"  {f['job_key'][:12]}  {p.get('world')} controller "
+                        f"{p.get('controller')} rule {p.get('rule')} seed {p.get('seed')}:")
+                print(textwrap.fill(what, TABLE_WIDTH, subsequent_indent="    "))
+                print(textwrap.fill(str(f["error"]), TABLE_WIDTH, initial_indent="    ",
+                                    subsequent_indent="    "))
     if plot_dir is not None and groups:
         for path in plot(groups, keys, measures, plot_dir):
             print(f"wrote {path}", file=sys.stderr)
