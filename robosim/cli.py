@@ -250,6 +250,15 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
     return result
 
 
+def _output_options(args: argparse.Namespace) -> dict:
+    """The output options of ``run`` or ``table1`` (those a command lacks: None), as
+    :func:`robosim.outputs.check_run_outputs` takes them."""
+    names = ("gif", "mp4", "png", "save_grid", "save_trace", "html", "gif_dir", "fps", "every")
+    opts = {k: getattr(args, k, None) for k in names}
+    opts["width_px"] = getattr(args, "width", None)
+    return opts
+
+
 def _frame_every(args: argparse.Namespace) -> int:
     """``--every`` (default 2)."""
     return 2 if args.every is None else int(args.every)
@@ -295,9 +304,10 @@ def _summary_text(r) -> str:
 def cmd_run(args: argparse.Namespace) -> int:
     from robosim.outputs import check_run_outputs, check_world_frames
 
-    check_run_outputs(args)  # before the world loads: a bad output path fails at once
+    check_run_outputs(**_output_options(args))  # before the world loads: fails at once
     world = _load(args.world, args)
-    check_world_frames(world, args)
+    check_world_frames(world, video=args.gif is not None or args.mp4 is not None,
+                       every=args.every)
     outputs = _MapOutputs(args, world)  # checks the output paths before the run
     result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
                        progress=False if args.json else None, hooks=outputs.hooks,
@@ -532,12 +542,12 @@ def cmd_table1(args: argparse.Namespace) -> int:
     from robosim.outputs import check_run_outputs, check_world_frames
     from robosim.world.bundled import bundled_root
 
-    check_run_outputs(args)
+    check_run_outputs(**_output_options(args))
     files = scene_files(args.worlds_dir or bundled_root() / "paper")
     worlds = {n: _load(p, args) for n, p in files.items()}  # validate all before running any
     if args.gif_dir is not None:
         for world in worlds.values():
-            check_world_frames(world, args)
+            check_world_frames(world, video=True, every=args.every)
     if args.gif_dir is not None:
         args.gif_dir.mkdir(parents=True, exist_ok=True)
     rows = []

@@ -161,39 +161,42 @@ def output_error(exc: OSError, what: str) -> OutputError:
                        "file there is unchanged")
 
 
-def check_run_outputs(args: object) -> None:
-    """All output options of a parsed command line (``run``'s ``--gif``/``--mp4``/``--png``,
-    ``table1``'s ``--gif-dir``, and the recording options ``--width``/``--fps``/``--every``)
-    checked together, before anything runs, and no two of them, nor ``--save-grid``,
-    ``--save-trace`` or ``--html``, on one path. Options a command lacks are skipped."""
-    files = [(f"--{k}", getattr(args, k, None), k) for k in EXTENSIONS]
-    files = [(opt, Path(p), k) for opt, p, k in files if p is not None]
+def check_run_outputs(*, gif: Path | None = None, mp4: Path | None = None,
+                      png: Path | None = None, save_grid: Path | None = None,
+                      save_trace: Path | None = None, html: Path | None = None,
+                      gif_dir: Path | None = None, width_px: int | None = None,
+                      fps: float | None = None, every: int | None = None) -> None:
+    """All output options of a command (``run``'s ``--gif``/``--mp4``/``--png``, ``table1``'s
+    ``--gif-dir``, and the recording options ``--width`` (``width_px``), ``--fps``,
+    ``--every``) checked together, before anything runs, and no two of them, nor
+    ``--save-grid``, ``--save-trace`` or ``--html``, on one path. ``None``: not given."""
+    given = {"gif": gif, "mp4": mp4, "png": png}
+    files = [(f"--{k}", Path(p), k) for k, p in given.items() if p is not None]
     for opt, p, k in files:
         check_output_file(p, k, opt)
     # run's other outputs too: --save-trace a.gif beside --gif a.gif kept only one of them
-    saved = [(f"--{k.replace('_', '-')}", Path(v)) for k in ("save_grid", "save_trace", "html")
-             if (v := getattr(args, k, None)) is not None]
+    saved = [(opt, Path(v)) for opt, v in (("--save-grid", save_grid),
+                                           ("--save-trace", save_trace), ("--html", html))
+             if v is not None]
     check_distinct([(opt, p) for opt, p, _ in files] + saved)
-    gif_dir = getattr(args, "gif_dir", None)
     if gif_dir is not None:
         check_output_dir(Path(gif_dir), "--gif-dir")
     if files or gif_dir is not None:
-        check_width(int(args.width))  # type: ignore[attr-defined]
-        check_fps(float(args.fps))  # type: ignore[attr-defined]
-        every = getattr(args, "every", None)
+        if width_px is not None:
+            check_width(int(width_px))
+        if fps is not None:
+            check_fps(float(fps))
         if every is not None and int(every) < 1:
             raise OutputError(f"--every: expected a whole number >= 1, got {every}")
 
 
-def check_world_frames(world: object, args: object) -> None:
-    """The frame budget (:func:`frames_budget`) of recording ``world`` as ``args`` ask; nothing
-    when no video is asked for (a PNG is one frame)."""
-    if getattr(args, "gif", None) is None and getattr(args, "mp4", None) is None \
-            and getattr(args, "gif_dir", None) is None:
+def check_world_frames(world: object, *, video: bool, every: int | None = None) -> None:
+    """The frame budget (:func:`frames_budget`) of recording ``world`` every ``every`` steps
+    (``None``: the recording's default, every 2nd); nothing unless a ``video`` (GIF or MP4)
+    is asked for (a PNG is one frame)."""
+    if not video:
         return
     lim = world.limits  # type: ignore[attr-defined]
-    every = getattr(args, "every", None)
-    # None: the recording's default, every 2nd step (robosim.cli._frame_every).
     frames_budget(lim.max_time, lim.dt, 2 if every is None else int(every),
                   where=f"{world.source}: limits.max_time")  # type: ignore[attr-defined]
 

@@ -5,7 +5,8 @@ results store, resumable, on local processes or a Dask cluster, and reports from
 - :mod:`.spec`: the sweep spec (YAML, validated strictly), made into jobs;
 - :mod:`.sources`: where worlds come from (files, bundled names, BARN, Moving AI);
 - :mod:`.store`: the SQLite store, one row per job;
-- :mod:`.runner`: running jobs here, in local processes or on Dask, writing each row;
+- :mod:`.runner`: the engine: running jobs here, in local processes or on Dask, writing each
+  row (``sweep``, ``bench``) or gathering the results in order (``compare``);
 - :mod:`.report`: tables, confidence intervals and plots from a store;
 - :mod:`.bench`: ``robosim bench barn|movingai`` as sweeps.
 

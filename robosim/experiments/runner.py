@@ -1,5 +1,7 @@
-"""Running a sweep's jobs: in this process, in local worker processes, or on a Dask cluster,
-each outcome written to the store as it arrives.
+"""The engine of every command that runs many jobs (``sweep``, ``bench``, ``compare``): in this
+process, in local worker processes, or on a Dask cluster (:class:`EngineOptions` says which),
+each outcome written to the store as it arrives (:func:`run_sweep`) or gathered in the jobs'
+order (:func:`run_in_order`, no store).
 
 :func:`execute_job` runs one job anywhere (a worker process, a Dask worker) and never raises for
 the job's own failure: an exception becomes a ``failed`` outcome with its error. The backends:
