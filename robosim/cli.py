@@ -9,6 +9,7 @@ and exit status 2; no traceback. Ctrl-C exits with status 130 and leaves no part
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -153,8 +154,6 @@ def build_parser() -> argparse.ArgumentParser:
     mai.add_argument("--controller", type=_controller, default="planner",
                      help="controller (default planner)")
     mai.add_argument("--seed", type=_seed, default=0)
-    mai.add_argument("--workers", type=_positive_int, default=1, metavar="N",
-                     help="parallel processes (default 1)")
     mai.add_argument("--json", action="store_true")
 
     barn = bsub.add_parser("barn", help="BARN worlds, from BARN's own files or an npz")
@@ -170,8 +169,6 @@ def build_parser() -> argparse.ArgumentParser:
                       help="controller (default planner)")
     barn.add_argument("--cell-size", type=_positive_float, default=0.15, metavar="M",
                       help="grid cell size in metres (default 0.15)")
-    barn.add_argument("--workers", type=_positive_int, default=1, metavar="N",
-                      help="parallel processes (default 1)")
     barn.add_argument("--json", action="store_true")
     _add_engine_options(mai)  # robosim.experiments: the benchmarks run as sweeps
     _add_engine_options(barn)
@@ -253,6 +250,15 @@ def _simulate(world, *, gif: Path | None, mp4: Path | None, png: Path | None,
     return result
 
 
+def _output_options(args: argparse.Namespace) -> dict:
+    """The output options of ``run`` or ``table1`` (those a command lacks: None), as
+    :func:`robosim.outputs.check_run_outputs` takes them."""
+    names = ("gif", "mp4", "png", "save_grid", "save_trace", "html", "gif_dir", "fps", "every")
+    opts = {k: getattr(args, k, None) for k in names}
+    opts["width_px"] = getattr(args, "width", None)
+    return opts
+
+
 def _frame_every(args: argparse.Namespace) -> int:
     """``--every`` (default 2)."""
     return 2 if args.every is None else int(args.every)
@@ -269,6 +275,11 @@ def _check_gif_size(gif: Path | None, every: int) -> None:
         print(f"robosim: warning: {gif} is {size / 1e6:.1f} MB, over the "
               f"{GIF_BYTES_BUDGET / 1e6:g} MB budget; --every {k} (or a smaller --width) keeps "
               "it within", file=sys.stderr)
+
+
+def _say_wrote(path: Path) -> None:
+    """One line on stderr (stdout may be JSON) for an output file written whole."""
+    print(f"wrote {path}", file=sys.stderr)
 
 
 def _summary_text(r) -> str:
@@ -302,16 +313,20 @@ def _runtime_text(r) -> str:
 def cmd_run(args: argparse.Namespace) -> int:
     from robosim.outputs import check_run_outputs, check_world_frames
 
-    check_run_outputs(args)  # before the world loads: a bad output path fails at once
+    check_run_outputs(**_output_options(args))  # before the world loads: fails at once
     world = _load(args.world, args)
-    check_world_frames(world, args)
+    check_world_frames(world, video=args.gif is not None or args.mp4 is not None,
+                       every=args.every)
     outputs = _MapOutputs(args, world)  # checks the output paths before the run
     result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
                        progress=False if args.json else None, hooks=outputs.hooks,
                        track_conflict=outputs.track_conflict)
+    for path in (args.gif, args.mp4, args.png):  # the recording has closed: each is whole
+        if path is not None:
+            _say_wrote(path)
     summary = result.summary()
     summary["world_file"] = str(args.world)
-    metrics = outputs.finish()
+    metrics = outputs.finish(on_written=_say_wrote)
     if world.ignored:
         summary["ignored"] = list(world.ignored)
     if args.json:
@@ -416,8 +431,10 @@ class _MapOutputs:
         if k not in self.cost_fields and (last is None or not np.array_equal(last, f)):
             self.cost_fields[k] = np.array(f, dtype=np.float64)
 
-    def finish(self) -> dict | None:
-        """Write the files asked for; the final map metrics if ``--metrics``, else None."""
+    def finish(self, *, on_written: Callable[[Path], None] | None = None) -> dict | None:
+        """Write the files asked for, calling ``on_written(path)`` after each is complete; the
+        final map metrics if ``--metrics``, else None."""
+        said = on_written or (lambda path: None)
         sim = self.last.get("sim")
         if sim is None:
             return None
@@ -441,13 +458,16 @@ class _MapOutputs:
                                   "1 obstacle, 2 unknown; truth: 0 free, 1 occupied, "
                                   "2 unobservable; rows along +y from y_min_m"),
             })
+            said(self.grid_path)
         if self.recorder is not None:
             trace = self.recorder.trace()
             if self.trace_path is not None:
                 trace.save(self.trace_path)
+                said(self.trace_path)
             if self.html_path is not None:
                 _write_replay(self.html_path, trace, None, self.html_budget,
                               cost_fields=self.cost_fields or None)
+                said(self.html_path)
         return grid_metrics(sim.grid, truth) if self.metrics else None
 
 
@@ -531,12 +551,12 @@ def cmd_table1(args: argparse.Namespace) -> int:
     from robosim.outputs import check_run_outputs, check_world_frames
     from robosim.world.bundled import bundled_root
 
-    check_run_outputs(args)
+    check_run_outputs(**_output_options(args))
     files = scene_files(args.worlds_dir or bundled_root() / "paper")
     worlds = {n: _load(p, args) for n, p in files.items()}  # validate all before running any
     if args.gif_dir is not None:
         for world in worlds.values():
-            check_world_frames(world, args)
+            check_world_frames(world, video=True, every=args.every)
     if args.gif_dir is not None:
         args.gif_dir.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -576,8 +596,7 @@ def _add_compare_parser(sub) -> None:
                           "--save-trace), the sonars read again with each seed")
     cmp.add_argument("--every", type=_positive_int, default=10, metavar="N",
                      help="sample the map metrics every N control steps (default 10)")
-    cmp.add_argument("--workers", type=_positive_int, default=1, metavar="N",
-                     help="parallel processes (default 1)")
+    _add_engine_options(cmp, store=False)
     fmt = cmp.add_mutually_exclusive_group()
     fmt.add_argument("--json", action="store_true", help="print JSON instead of tables")
     fmt.add_argument("--csv", action="store_true", help="print CSV instead of tables")
@@ -598,28 +617,40 @@ def _seed_list(text: str) -> list[int]:
     from robosim.experiments.spec import parse_seeds
 
     try:
-        return parse_seeds(text, unique=True)
+        return parse_seeds(text, unique=True)  # bounded (ROBOSIM_MAX_JOBS) before expanding
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def cmd_compare(args: argparse.Namespace) -> int:
-    from robosim.benchmarks.compare import main as run_compare
+def _output(args: argparse.Namespace) -> str:
+    """``--json`` / ``--csv`` (a command without one reads as not given): "json", "csv" or
+    "text"."""
+    return "json" if args.json else "csv" if getattr(args, "csv", False) else "text"
 
-    return run_compare(args)
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from robosim.benchmarks.compare import compare_command
+
+    return compare_command(worlds=args.worlds, rules=args.rules, seeds=args.seeds,
+                           controller=args.controller, sets=args.sets or (),
+                           replay=args.replay, every=args.every, engine=_engine(args),
+                           output=_output(args), plot_dir=args.plot)
 
 
 # --- bench --------------------------------------------------------------------------------------
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    from robosim.experiments.bench import barn_command, movingai_command
+
     if args.bench == "movingai":
-        from robosim.experiments.bench import movingai_main
-
-        return movingai_main(args)
-    from robosim.experiments.bench import barn_main
-
-    return barn_main(args)
+        return movingai_command(map_file=args.map, scen=args.scen, limit=args.limit,
+                                cell_size_m=args.cell_size, min_backtrack=args.min_backtrack,
+                                controller=args.controller, seed=args.seed,
+                                engine=_engine(args), as_json=args.json)
+    return barn_command(source=args.npz, worlds=args.worlds, runs=args.runs,
+                        controller=args.controller, cell_size_m=args.cell_size,
+                        engine=_engine(args), as_json=args.json)
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:
@@ -644,30 +675,39 @@ def cmd_limits(args: argparse.Namespace) -> int:
 # --- sweep, report (robosim.experiments) ---------------------------------------------------------
 
 
-def _add_engine_options(p: argparse.ArgumentParser) -> None:
-    """What a sweep's engine adds to a command: the store, resuming, Dask."""
-    p.add_argument("--store", type=Path, metavar="DB",
-                   help="keep each run as a row of this SQLite file as it completes; run again "
-                        "to run only what has no row (docs/scale.md)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on a Dask cluster, e.g. tcp://10.0.0.1:8786 (the 'dask' extra)")
+def _add_engine_options(p: argparse.ArgumentParser, *, store: bool = True,
+                        store_required: bool = False) -> None:
+    """The engine's options (robosim.experiments.runner.EngineOptions), the same on every
+    command that runs many jobs: local workers or a Dask scheduler, and (with ``store``) the
+    results store and ``--retry-failed``. Read by :func:`_engine` alone."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_positive_int, default=1, metavar="N",
+                       help="local worker processes (default 1: in this process)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on a Dask cluster, e.g. tcp://10.0.0.1:8786 (the 'dask' extra)")
+    if not store:
+        return
+    p.add_argument("--store", type=Path, metavar="DB", required=store_required,
+                   help="the results store, an SQLite file (made if absent): each run a row as "
+                        "it completes; run again to run only what has no row (docs/scale.md)")
     p.add_argument("--retry-failed", action="store_true",
                    help="run again the jobs the store holds as failed")
+
+
+def _engine(args: argparse.Namespace):
+    """The engine options of a command's arguments (:func:`_add_engine_options`)."""
+    from robosim.experiments.runner import EngineOptions
+
+    return EngineOptions(workers=args.workers, scheduler=args.scheduler,
+                         store=getattr(args, "store", None),
+                         retry_failed=getattr(args, "retry_failed", False))
 
 
 def _add_sweep_parsers(sub) -> None:
     sw = sub.add_parser("sweep", help="run worlds x controllers x rules x settings x seeds into "
                                       "a results store, resumable, locally or on Dask")
     sw.add_argument("spec", type=Path, metavar="SPEC.yaml", help="the sweep spec (docs/scale.md)")
-    sw.add_argument("--store", type=Path, metavar="DB", required=True,
-                    help="the results store, an SQLite file (made if absent)")
-    engine = sw.add_mutually_exclusive_group()
-    engine.add_argument("--workers", type=_positive_int, metavar="N",
-                        help="local worker processes (default 1: in this process)")
-    engine.add_argument("--scheduler", metavar="ADDRESS",
-                        help="a Dask scheduler, e.g. tcp://10.0.0.1:8786 (the 'dask' extra)")
-    sw.add_argument("--retry-failed", action="store_true",
-                    help="run again the jobs the store holds as failed")
+    _add_engine_options(sw, store_required=True)
     sw.add_argument("--json", action="store_true",
                     help="print one JSON line per finished job instead of a progress bar")
 
@@ -687,15 +727,16 @@ def _add_sweep_parsers(sub) -> None:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from robosim.experiments.runner import sweep_main
+    from robosim.experiments.runner import sweep_command
 
-    return sweep_main(args)
+    return sweep_command(spec=args.spec, engine=_engine(args), json_lines=args.json)
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from robosim.experiments.report import report_main
+    from robosim.experiments.report import report_command
 
-    return report_main(args)
+    return report_command(store=args.store, group_by=args.group_by, where=args.where or (),
+                          output=_output(args), plot_dir=args.plot)
 
 
 # -------------------------------------------------------------------------------------------------
@@ -750,7 +791,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("robosim: interrupted", file=sys.stderr)
         return 130
     # Bad input, signals, a closed stdout, a bug: each one line and an exit status.
-    return run_guarded(COMMANDS[args.command], args, debug=args.debug)
+    return run_guarded(functools.partial(COMMANDS[args.command], args), debug=args.debug)
 
 
 if __name__ == "__main__":

@@ -49,6 +49,8 @@ LIMITS: tuple[Limit, ...] = (
     Limit("ROBOSIM_MAX_UNPACKED_BYTES", 2**30, "an npz's arrays unpacked", "bytes"),
     Limit("ROBOSIM_MAX_YAML_NODES", 1_000_000, "YAML values after alias expansion", "values"),
     Limit("ROBOSIM_MAX_YAML_DEPTH", 64, "YAML nesting depth", "levels"),
+    Limit("ROBOSIM_MAX_JOBS", 1_000_000,
+          "jobs of a command (a range counted from its two ends)", "jobs"),
     Limit("ROBOSIM_MAX_FRAMES", 100_000, "frames of one recording", "frames"),
 )
 _DEFAULTS: dict[str, int] = {lim.variable: lim.default for lim in LIMITS}
@@ -126,6 +128,14 @@ def check(what: str, value: float, name: str, *, unit: str = "",
         unit = f" {unit}" if unit else ""
         raise LimitError(f"{what} {value:.3g}{unit}{need}; the limit is {cap:,}, raise it "
                          f"with {name}=N (`robosim limits`)")
+
+
+def check_count(n: int, *, what: str, unit: str = "jobs") -> None:
+    """Raise :class:`LimitError` when ``n`` (jobs of a command, or the numbers of a range
+    counted from its two ends before it is expanded) exceeds ``ROBOSIM_MAX_JOBS``: a typo such
+    as ``--seeds 0-99999999`` is answered at once, not after building 10**8 jobs. ``what``
+    names where the count came from."""
+    check(what, n, "ROBOSIM_MAX_JOBS", unit=unit)
 
 
 def check_input_file(path: Path, what: str) -> int:

@@ -3,10 +3,10 @@
 Rows with status ``ok`` are grouped (default: by rule, controller, world and every swept ``set``
 parameter that takes more than one value) and each measure is summarised by its mean and a 95%
 confidence interval over the group's rows (its seeds): ``mean ± t(0.975, n-1) s / sqrt(n)``,
-Student's t, ``s`` the sample standard deviation. The interval assumes values near enough to
-normal; for a 0/1 outcome (``success``) it is a rough one, printed the same way so that every
-column reads alike. A group of one row has no interval. The failed jobs are listed after the
-table (``--json``: under ``failed``).
+Student's t (:func:`robosim.benchmarks.stats.mean_ci`), ``s`` the sample standard deviation.
+The interval assumes values near enough to normal; for a 0/1 outcome (``success``) it is a
+rough one, printed the same way so that every column reads alike. A group of one row has no
+interval. The failed jobs are listed after the table (``--json``: under ``failed``).
 
 ``--where`` filters rows with a small grammar, never SQL: ``NAME OP VALUE`` with ``OP`` one of
 ``= == != < <= > >=``; ``NAME`` a column of the store, a parameter (``sonar.dropout``, the column
@@ -17,7 +17,6 @@ the value is passed to SQLite as a parameter, so no text of the user's becomes S
 
 from __future__ import annotations
 
-import argparse
 import csv
 import difflib
 import io
@@ -26,10 +25,12 @@ import math
 import re
 import sqlite3
 import sys
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from robosim.benchmarks.stats import mean_ci
 from robosim.errors import UsageError
 from robosim.experiments.base import FAILED, OK, param_column
 from robosim.experiments.store import Store, quote, result_column
@@ -40,39 +41,8 @@ MEASURES = ("success", "collisions", "path_length_m", "sim_time_s", "min_clearan
             "coverage", "accuracy", "false_free_rate", "unobservable_decided_empty",
             "false_obstacle_rate", "brier", "log_loss", "mean_conflict", "mean_unknown")
 DEFAULT_GROUP = ("rule", "controller", "world")
-
-#: Student's t, the 0.975 quantile, for 1..30 degrees of freedom.
-_T975 = (12.7062, 4.3027, 3.1824, 2.7764, 2.5706, 2.4469, 2.3646, 2.3060, 2.2622, 2.2281,
-         2.2010, 2.1788, 2.1604, 2.1448, 2.1314, 2.1199, 2.1098, 2.1009, 2.0930, 2.0860,
-         2.0796, 2.0739, 2.0687, 2.0639, 2.0595, 2.0555, 2.0518, 2.0484, 2.0452, 2.0423)
-
-
-def t975(df: int) -> float:
-    """The 0.975 quantile of Student's t with ``df`` degrees of freedom: a table to 30, then
-    the Cornish-Fisher expansion about the normal quantile (within 1e-4 beyond 30)."""
-    if df < 1:
-        raise ValueError(f"df must be >= 1, got {df}")
-    if df <= len(_T975):
-        return _T975[df - 1]
-    z = 1.959963984540054
-    return (z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
-            + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * df**3))
-
-
-def mean_ci(values: Sequence[float | None]) -> tuple[float, float, float, int]:
-    """``(mean, lo, hi, n)`` of the values that are numbers (NULL left out): the mean and its
-    95% t interval; NaN for no value (all three) or one (the bounds)."""
-    xs = [float(v) for v in values if v is not None and math.isfinite(float(v))]
-    n = len(xs)
-    if n == 0:
-        return math.nan, math.nan, math.nan, 0
-    mean = math.fsum(xs) / n
-    if n == 1:
-        return mean, math.nan, math.nan, 1
-    sd = math.sqrt(math.fsum((x - mean) ** 2 for x in xs) / (n - 1))
-    half = t975(n - 1) * sd / math.sqrt(n)
-    return mean, mean - half, mean + half, n
-
+#: What ``report`` prints: a text table, CSV or JSON.
+OUTPUTS = ("text", "csv", "json")
 
 # --- names and --where ------------------------------------------------------------------------
 
@@ -169,8 +139,8 @@ def summarise(rows: list[dict[str, Any]], keys: Sequence[str],
         g: dict[str, Any] = dict(zip(keys, values, strict=True))
         g["n"] = len(members)
         for m in measures:
-            mean, lo, hi, _ = mean_ci([r.get(m) for r in members])
-            g[f"{m}_mean"], g[f"{m}_ci_lo"], g[f"{m}_ci_hi"] = mean, lo, hi
+            ci = mean_ci(r.get(m) for r in members)
+            g[f"{m}_mean"], g[f"{m}_ci_lo"], g[f"{m}_ci_hi"] = ci["mean"], ci["lo"], ci["hi"]
         out.append(g)
     return out
 
@@ -181,9 +151,61 @@ def _fmt(v: float) -> str:
     return f"{v:.3f}" if abs(v) < 1000 else f"{v:.0f}"
 
 
+#: The widest line of a text table, characters: the tables of ``report`` and ``compare`` split
+#: their measures into blocks of columns that fit, the group's keys repeated on each block.
+TABLE_WIDTH = 100
+_GAP = "  "
+
+
+def _shorten(text: str, width: int) -> str:
+    # From the left: a world's path or name differs at its end.
+    return text if len(text) <= width else "…" + text[len(text) - width + 1:]
+
+
+def fit_columns(head: Sequence[str], body: Sequence[Sequence[str]], *, keys: int,
+                align: str = "<", indent: str = "", width: int = TABLE_WIDTH) -> list[str]:
+    """The table ``head`` over ``body`` as lines of at most ``width`` characters: the first
+    ``keys`` columns (left-aligned) begin every line; the other columns (aligned by ``align``,
+    ``"<"`` or ``">"``) go in as many blocks as it takes, a blank line between blocks. Key
+    cells too wide to leave room for the widest other column are shortened from the left
+    (``…``)."""
+    n = len(head)
+    widths = [max([len(head[k]), *(len(r[k]) for r in body)]) for k in range(n)]
+    room = width - len(indent) - (max(widths[keys:]) + len(_GAP) if n > keys else 0)
+
+    def key_span() -> int:
+        return sum(widths[:keys]) + len(_GAP) * max(0, keys - 1)
+
+    while keys and key_span() > room and max(widths[:keys]) > 4:
+        k = max(range(keys), key=lambda c: widths[c])
+        widths[k] -= 1
+    blocks: list[list[int]] = []
+    used = len(indent) + key_span()
+    for c in range(keys, n):
+        if not blocks or used + len(_GAP) + widths[c] > width:
+            blocks.append([])
+            used = len(indent) + key_span()
+        blocks[-1].append(c)
+        used += len(_GAP) + widths[c]
+
+    def line(cells: Sequence[str], cols: list[int]) -> str:
+        parts = [_shorten(cells[k], widths[k]).ljust(widths[k]) for k in range(keys)]
+        parts += [f"{cells[c]:{align}{widths[c]}}" for c in cols]
+        return (indent + _GAP.join(parts)).rstrip()
+
+    out: list[str] = []
+    for b, cols in enumerate(blocks or [[]]):
+        if b:
+            out.append("")
+        out.append(line(head, cols))
+        out += [line(row, cols) for row in body]
+    return out
+
+
 def format_table(groups: list[dict[str, Any]], keys: Sequence[str],
                  measures: Sequence[str]) -> str:
-    """A plain text table: the group keys, ``n``, and ``mean ± half-width`` per measure."""
+    """A plain text table: the group keys, ``n``, and ``mean ± half-width`` per measure, in
+    blocks of columns within :data:`TABLE_WIDTH` (:func:`fit_columns`)."""
     head = [*keys, "n", *measures]
     body = []
     for g in groups:
@@ -193,11 +215,7 @@ def format_table(groups: list[dict[str, Any]], keys: Sequence[str],
             half = "" if not math.isfinite(lo) else f" ± {_fmt((hi - lo) / 2)}"
             cells.append(_fmt(mean) + half)
         body.append(cells)
-    widths = [max(len(c) for c in col) for col in zip(head, *body, strict=True)]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(head, widths, strict=True)).rstrip()]
-    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
-              for row in body]
-    return "\n".join(lines)
+    return "\n".join(fit_columns(head, body, keys=len(keys) + 1))
 
 
 def _json_ready(d: dict[str, Any]) -> dict[str, Any]:
@@ -254,31 +272,36 @@ def plot(groups: list[dict[str, Any]], keys: Sequence[str], measures: Sequence[s
     return written
 
 
-def report_main(args: argparse.Namespace) -> int:
-    """``robosim report``: see the module's docstring. Exit 2 on a bad store, name or
+def report_command(*, store: Path, group_by: str | None = None, where: Sequence[str] = (),
+                   output: str = "text", plot_dir: Path | None = None) -> int:
+    """``robosim report``: the store ``store`` grouped by ``group_by`` (comma-separated names;
+    ``None``: :func:`default_group`), its rows filtered by the ``where`` conditions, printed as
+    ``output`` says (``"text"``, ``"csv"`` or ``"json"``), a figure per measure written to
+    ``plot_dir`` if given. See the module's docstring. Exit 2 on a bad store, name or
     condition, before printing anything."""
-    if args.plot is not None:
+    if output not in OUTPUTS:
+        raise ValueError(f"output: expected one of {OUTPUTS}, got {output!r}")
+    if plot_dir is not None:
         _need_matplotlib()  # say so before reading anything
-        if args.plot.exists() and not args.plot.is_dir():
-            raise UsageError(f"--plot {args.plot}: not a folder")
-    with Store(args.store, readonly=True, option="report:") as store:
-        where = args.where or []
-        rows = _select(store, OK, where)
-        failed = _select(store, FAILED, where)
-        if args.group_by:
-            keys = [resolve(k.strip(), store.columns, option="--group-by")
-                    for k in args.group_by.split(",") if k.strip()]
+        if plot_dir.exists() and not plot_dir.is_dir():
+            raise UsageError(f"--plot {plot_dir}: not a folder")
+    with Store(store, readonly=True, option="report:") as db:
+        rows = _select(db, OK, where)
+        failed = _select(db, FAILED, where)
+        if group_by:
+            keys = [resolve(k.strip(), db.columns, option="--group-by")
+                    for k in group_by.split(",") if k.strip()]
         else:
-            keys = default_group(store, rows)
-        measures = [m for m in MEASURES if m in store.columns
+            keys = default_group(db, rows)
+        measures = [m for m in MEASURES if m in db.columns
                     and any(r.get(m) is not None for r in rows)]
         groups = summarise(rows, keys, measures)
     fails = [{"job_key": r["job_key"], "params": json.loads(r["params"]), "error": r["error"],
               "worker": r["worker"]} for r in failed]
-    if args.json:
-        print(json.dumps({"store": str(args.store), "group_by": keys, "measures": measures,
+    if output == "json":
+        print(json.dumps({"store": str(store), "group_by": keys, "measures": measures,
                           "groups": [_json_ready(g) for g in groups], "failed": fails}))
-    elif args.csv:
+    elif output == "csv":
         sys.stdout.write(to_csv(groups))
         if fails:
             print(f"robosim report: {len(fails)} failed jobs (not in the CSV; the table or "
@@ -292,9 +315,12 @@ def report_main(args: argparse.Namespace) -> int:
                   "--retry-failed` runs them again):")
             for f in fails:
                 p = f["params"]
-                print(f"  {f['job_key'][:12]}  {p.get('world')} controller {p.get('controller')} "
-                      f"rule {p.get('rule')} seed {p.get('seed')}: {f['error']}")
-    if args.plot is not None and groups:
-        for path in plot(groups, keys, measures, args.plot):
+                what = (f"  {f['job_key'][:12]}  {p.get('world')} controller "
+                        f"{p.get('controller')} rule {p.get('rule')} seed {p.get('seed')}:")
+                print(textwrap.fill(what, TABLE_WIDTH, subsequent_indent="    "))
+                print(textwrap.fill(str(f["error"]), TABLE_WIDTH, initial_indent="    ",
+                                    subsequent_indent="    "))
+    if plot_dir is not None and groups:
+        for path in plot(groups, keys, measures, plot_dir):
             print(f"wrote {path}", file=sys.stderr)
     return 0
