@@ -56,6 +56,16 @@ LIMITS: tuple[Limit, ...] = (
 _DEFAULTS: dict[str, int] = {lim.variable: lim.default for lim in LIMITS}
 
 
+#: Set to 1 to let a world read files outside its folder (the confinement rule of
+#: :mod:`robosim.world.confine`; shown by ``robosim limits``).
+ALLOW_MAP_OUTSIDE_ENV = "ROBOSIM_ALLOW_MAP_OUTSIDE"
+
+
+def allowed_outside() -> bool:
+    """Whether ``ROBOSIM_ALLOW_MAP_OUTSIDE=1`` lifts the confinement rule."""
+    return os.environ.get(ALLOW_MAP_OUTSIDE_ENV) == "1"
+
+
 class LimitError(RobosimError):
     """An input larger than a limit: ``str()`` gives the estimate, the limit, how to raise it."""
 
@@ -88,8 +98,6 @@ def limits_table() -> str:
     value in force (the environment's, if set) and its variable, then the fixed bound on
     coordinates and the switch that lets a world read files outside its folder. Raises
     :class:`LimitError` when a variable set is not a whole number."""
-    from robosim.world.confine import ALLOW_MAP_OUTSIDE_ENV, allowed_outside
-
     rows = [("limit", "default", "in force", "variable")]
     for lim in LIMITS:
         rows.append((lim.what, _shown(lim.default, lim.unit), _shown(limit(lim.variable), lim.unit),

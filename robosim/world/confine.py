@@ -19,25 +19,19 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
-import os
 from collections.abc import Iterator
 from pathlib import Path
+
+from robosim.limits import ALLOW_MAP_OUTSIDE_ENV, allowed_outside
 
 __all__ = ["ALLOW_MAP_OUTSIDE_ENV", "allowed_outside", "confinement_root", "current_root",
            "outside", "outside_message", "stage_root"]
 
-#: Set to 1 to let a world read files outside its folder (shown by ``robosim limits``).
-ALLOW_MAP_OUTSIDE_ENV = "ROBOSIM_ALLOW_MAP_OUTSIDE"
 
 #: The root folder of the world being loaded (resolved), for readers a world calls without
 #: passing it (a ROS map's reader is a registered ``reader(path)``); ``None`` outside a world.
 _ROOT: contextvars.ContextVar[Path | None] = contextvars.ContextVar("robosim_world_root",
                                                                     default=None)
-
-
-def allowed_outside() -> bool:
-    """Whether ``ROBOSIM_ALLOW_MAP_OUTSIDE=1`` lifts the rule."""
-    return os.environ.get(ALLOW_MAP_OUTSIDE_ENV) == "1"
 
 
 def outside(target: Path, root: Path) -> bool:
