@@ -25,7 +25,7 @@ import numpy as np
 from _args import positive_float, positive_int
 
 from robosim import control, pioneer, sim
-from robosim.control.field import disc_offsets, inflate_blocked
+from robosim.paths.traversal import disc_offsets, inflate_blocked
 from robosim.world.loading import make_world
 from robosim.world.reach import REACH_STEP_M, _raster, reach_from
 from robosim.world.stage import stage_world

@@ -41,9 +41,9 @@ from _args import positive_int  # noqa: E402  (perf/_args.py: the options' types
 from bench_control import MOVINGAI, maze_world, room_world, with_controller  # noqa: E402
 
 from robosim import control, sim  # noqa: E402
-from robosim.control import field as field_mod  # noqa: E402
 from robosim.control import planner as planner_mod  # noqa: E402
 from robosim.control import planner_field, planner_memory  # noqa: E402
+from robosim.paths import repair, traversal  # noqa: E402
 
 #: (owner, attribute, label) of the parts timed; ``owner`` a class or module.
 PARTS = [
@@ -53,7 +53,7 @@ PARTS = [
     (planner_mod.Planner, "_step_field", "    Planner._step_field"),
     (planner_mod, "stage_field", "      stage_field"),
     (planner_field.StageFields, "cost", "        traversal cost (kept, updated)"),
-    (field_mod.CostToGo, "__call__", "        the field's repair (CostToGo)"),
+    (repair.CostToGo, "__call__", "        the field's repair (CostToGo)"),
     (planner_memory.CellMemory, "step", "      memory: CellMemory.step"),
     (planner_mod.Planner, "_steer_down", "    steering: progress, empty ahead, choice"),
     (planner_field.StageFields, "settle", "      the field settled where the rays read"),
@@ -68,11 +68,11 @@ KERNELS = [
     (planner_memory, "_memory_step", FIELD_KERNELS),
     (planner_memory, "readings_ok", FIELD_KERNELS),
     (planner_field, "_through", FIELD_KERNELS),
-    (field_mod, "_changed_cells", FIELD_KERNELS),
-    (field_mod, "_changed_cells_at", FIELD_KERNELS),
-    (field_mod, "_traversal_cost_at", FIELD_KERNELS),
-    (field_mod, "_traversal_cost", FIELD_KERNELS),
-    (field_mod, "repair_field", FIELD_KERNELS),
+    (traversal, "_changed_cells", FIELD_KERNELS),
+    (traversal, "_changed_cells_at", FIELD_KERNELS),
+    (traversal, "_traversal_cost_at", FIELD_KERNELS),
+    (traversal, "_traversal_cost", FIELD_KERNELS),
+    (repair, "repair_field", FIELD_KERNELS),
     (planner_mod, "_steer", STEER_KERNELS),
     (planner_mod.steering, "_echo_ahead", STEER_KERNELS),
 ]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from robosim.benchmarks.explorer import explorer_length, visible_offsets
-from robosim.control.field import cost_to_go
+from robosim.paths.wavefront import cost_to_go
 
 
 def optimal(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> float:

@@ -9,10 +9,13 @@ from conftest import PAPER
 
 import robosim
 from robosim import evidence
-from robosim.control import field as F
 from robosim.control import planner_field
-from robosim.control.field import RATIO_MIN, CostToGo, cost_to_go, dijkstra, traversal_cost
+from robosim.control import planner_rays as F
 from robosim.control.planner import Planner
+from robosim.paths import repair
+from robosim.paths.repair import RATIO_MIN, CostToGo
+from robosim.paths.traversal import traversal_cost
+from robosim.paths.wavefront import cost_to_go, dijkstra
 from robosim.sim import Simulation
 
 E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
@@ -404,7 +407,7 @@ def test_a_queue_too_small_falls_back_to_dijkstra(monkeypatch: pytest.MonkeyPatc
     cost = random_cost(rng, (20, 20))
     cost[3, 3] = 1.0
     field = CostToGo()
-    monkeypatch.setattr(F, "_scratch", tiny)
+    monkeypatch.setattr(repair, "_scratch", tiny)
     assert bits(field(cost, (3, 3))) == bits(dijkstra(cost, 3, 3))
     view = field(cost, (3, 3), copy=False)  # afresh too, and read-only as a view would be
     assert bits(view) == bits(dijkstra(cost, 3, 3)) and not view.flags.writeable

@@ -13,10 +13,11 @@ import pytest
 from robosim import control, evidence, pioneer
 from robosim.control import steering
 from robosim.control.base import Observation
-from robosim.control.field import block_cells_for, cost_to_go, inflate_cells_for, traversal_cost
 from robosim.control.planner import Planner, PlannerParams
 from robosim.control.planner_field import soft_field
 from robosim.evidence.grid import EvidenceGrid
+from robosim.paths.traversal import block_cells_for, inflate_cells_for, traversal_cost
+from robosim.paths.wavefront import cost_to_go
 
 E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
 SQ2 = math.sqrt(2.0)
@@ -303,8 +304,10 @@ def test_cost_to_go_rejects_bad_input():
 
 
 def test_nothing_compiles_at_import():
-    code = ("import robosim.control.planner, robosim.control.field as p; "
-            "print(sum(len(k.signatures) for k in (p.dijkstra, p.inflate_blocked, p.ray_fall)))")
+    code = ("import robosim.control.planner; from robosim.paths.wavefront import dijkstra; "
+            "from robosim.paths.traversal import inflate_blocked; "
+            "from robosim.control.planner_rays import ray_fall; "
+            "print(sum(len(k.signatures) for k in (dijkstra, inflate_blocked, ray_fall)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
 

@@ -14,7 +14,6 @@ import pytest
 
 from robosim import pioneer
 from robosim.control.base import Observation
-from robosim.control.field import disc_offsets, inflate_blocked, traversal_cost
 from robosim.control.planner_memory import (
     CONFIRM_BEYOND_M,
     HOLD_RELEASE_S,
@@ -25,6 +24,7 @@ from robosim.control.planner_memory import (
 from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN
 from robosim.evidence.grid import EvidenceGrid
 from robosim.evidence.inverse_model import InverseModel
+from robosim.paths.traversal import disc_offsets, inflate_blocked, traversal_cost
 
 STEPS = 40
 
@@ -330,7 +330,7 @@ def test_a_kept_traversal_cost_equals_the_numpy_twin_after_every_change() -> Non
     changes (a disc of cells re-drawn, scattered cells, the soft marks, now and then the
     parameters): the numpy twin's costs every call, bit for bit, a read-only array, and
     ``changed`` the cells whose cost the call changed."""
-    from robosim.control.field import TraversalCost
+    from robosim.paths.traversal import TraversalCost
 
     codes = np.array([EMPTY, OBSTACLE, UNKNOWN], dtype=np.int8)
     rng = np.random.default_rng(2)
@@ -381,7 +381,7 @@ def test_a_kept_traversal_cost_equals_the_numpy_twin_after_every_change() -> Non
 
 
 def test_a_kept_traversal_cost_refuses_a_moved_cell_outside_the_grid() -> None:
-    from robosim.control.field import TraversalCost
+    from robosim.paths.traversal import TraversalCost
 
     kept = TraversalCost()
     dec = np.zeros((4, 5), dtype=np.int8)

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from robosim.control.field import cost_to_go
+from robosim.paths.wavefront import cost_to_go
 
 __all__ = ["explorer_length", "visible_offsets"]
 

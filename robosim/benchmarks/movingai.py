@@ -30,8 +30,8 @@ import numpy as np
 
 from robosim import pioneer
 from robosim.benchmarks.explorer import explorer_length
-from robosim.control.field import cost_to_go
 from robosim.errors import MapError
+from robosim.paths.wavefront import cost_to_go
 from robosim.sim.base import OUTCOMES
 from robosim.world.maps import MovingAIProblem, cell_center_world, read_map, read_scen
 
@@ -61,7 +61,7 @@ def optimal_path(blocked: np.ndarray, start_rc: tuple[int, int],
 
     Shortest as Moving AI defines it: 8-connected, a side step 1 cell, a diagonal sqrt 2, no
     diagonal past a blocked cell (both cells beside it free). The path is the steepest descent of
-    the goal's cost-to-go field (:func:`robosim.control.field.cost_to_go`): from each cell, the
+    the goal's cost-to-go field (:func:`robosim.paths.wavefront.cost_to_go`): from each cell, the
     step to the neighbour of lowest cost-to-go among those on a shortest path. Where a diagonal
     and a side step are both optimal, that is the diagonal (it falls sqrt 2, the side step 1);
     neighbours whose cost-to-go is equal (to 1e-9 relative) go by the order of :data:`_STEPS`.

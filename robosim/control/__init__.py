@@ -2,7 +2,7 @@
 
 The contract and the registry are in :mod:`.base`; the local steering the controllers share in
 :mod:`.steering`; the paper's ``reactive`` controller in :mod:`.reactive`; the ``planner``, which
-follows a cost-to-go field (:mod:`.field`) over the grid, in :mod:`.planner`. Controllers are
+follows a cost-to-go field (:mod:`robosim.paths`) over the grid, in :mod:`.planner`. Controllers are
 imported when first made, by name.
 """
 

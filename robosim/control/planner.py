@@ -4,16 +4,16 @@ Three rooms: the planner's memory of cells (:mod:`.planner_memory`), the staging
 (:mod:`.planner_field`), and here the controller, which keeps the field and steers down it.
 
 The evidence grid is the robot's only knowledge. Each control step its decisions (empty, obstacle,
-unknown) become a traversal cost per cell (:func:`~robosim.control.field.traversal_cost`: obstacle
+unknown) become a traversal cost per cell (:func:`~robosim.paths.traversal.traversal_cost`: obstacle
 cells grown by the robot's half-width are impassable and cells out to its radius cost extra, empty
 cells cost 1, unknown cells ``unknown_cost`` > 1, so the robot explores but prefers what it has seen
-to be free), and a Dijkstra wavefront from the goal (:func:`~robosim.control.field.cost_to_go`)
+to be free), and a Dijkstra wavefront from the goal (:func:`~robosim.paths.wavefront.cost_to_go`)
 gives every cell the cost of its cheapest path to the goal. The controller then steers, with the
 shared local-steering helpers of :mod:`robosim.control.steering`, toward the direction in which that
 cost falls fastest. Since the field knows every wall the grid knows, a U-shaped trap is left by its
 mouth instead of being pushed into, as the purely local ``reactive`` controller does.
 
-Units: the pure functions (:mod:`robosim.control.field`) work in grid cells (a step to a
+Units: the pure functions (the stage :mod:`robosim.paths`) work in grid cells (a step to a
 side neighbour through empty cells costs 1, a diagonal step sqrt 2); the controller converts
 metres to cells with the grid's cell size. Nothing is compiled at import; the numba kernels
 compile (or load from numba's cache) on first call.
@@ -30,14 +30,10 @@ from robosim import pioneer
 from robosim._jit import njit
 from robosim.control import steering
 from robosim.control.base import Command, Observation
-from robosim.control.field import (
-    field_at,
-    ray_fall,
-    ray_fall_bounded,
-)
 from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
 from robosim.control.planner_memory import CellMemory, clip_cell
 from robosim.control.planner_params import PlannerParams
+from robosim.control.planner_rays import field_at, ray_fall, ray_fall_bounded
 from robosim.control.steering import _echo_within, _grid_free, _lateral, _mean_along
 from robosim.evidence.base import OBSTACLE, E
 from robosim.evidence.grid import EvidenceGrid
@@ -123,7 +119,7 @@ def _steer(field, cost, bound, fr0, fc0, ray_step, ray_n, masses_e, empty_step, 
     :meth:`Planner.__call__` made one by one, with their arguments, in their order.
     Returns ``(index, need)``: ``need`` -1, or, when the rays read values of ``field`` not
     yet final (it is final below ``bound``, ``cost`` its traversal cost; see
-    :func:`~robosim.control.field.ray_fall_bounded`), the bound to settle it to before
+    :func:`~robosim.control.planner_rays.ray_fall_bounded`), the bound to settle it to before
     calling again (the index then -2).
     :meth:`Planner.progress` (``fall``: ``ray_fall``, then ``_normalise`` by the length it
     can fall), :meth:`Planner._empty_ahead` (``empty``: ``_mean_along`` of ``masses_e``),

@@ -11,22 +11,21 @@ import numpy as np
 
 from robosim._jit import njit
 from robosim.control.base import Observation
-from robosim.control.field import (
-    _NO_CELLS,
-    CostToGo,
+from robosim.control.planner_memory import SQUARE3, clip_cell
+from robosim.control.planner_params import PlannerParams
+from robosim.control.planner_rays import first_blocked
+from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN
+from robosim.evidence.grid import EvidenceGrid
+from robosim.paths.repair import NO_CELLS, CostToGo
+from robosim.paths.traversal import (
     TraversalCost,
-    _disc_offsets,
     block_cells_for,
-    cost_to_go,
-    first_blocked,
+    disc_offsets_shared,
     inflate_cells_for,
     traversal_cost,
     traversal_cost_unchecked,
 )
-from robosim.control.planner_memory import SQUARE3, clip_cell
-from robosim.control.planner_params import PlannerParams
-from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN
-from robosim.evidence.grid import EvidenceGrid
+from robosim.paths.wavefront import cost_to_go
 
 #: The last resort of the planner opens the decided obstacle cells whose centres lie within this
 #: distance (metres) of the goal, and the goal cell's 3 x 3 neighbourhood: far sonar readings smear
@@ -51,7 +50,7 @@ class StageFields:
     """The planner's cost-to-go fields kept from step to step, one :class:`CostToGo` per stage
     (obstacle growth, held decisions or not, last resort) and one for the soft field: each
     step's field is a repair of the same stage's last one, equal to it computed afresh (see
-    :func:`~robosim.control.field.repair_field`). Why per stage: a stage's costs change from
+    :func:`~robosim.paths.repair.repair_field`). Why per stage: a stage's costs change from
     one step to the next only where the sonars saw, while two stages' costs differ
     everywhere near an obstacle."""
 
@@ -73,8 +72,8 @@ class StageFields:
     def cost(self, stage: tuple, decisions: np.ndarray, *,
              moved: tuple[int, np.ndarray | None] | None = None, **params) -> np.ndarray:
         """``stage``'s traversal cost of ``decisions`` (C-contiguous int8 codes), updated
-        from its last (:class:`~robosim.control.field.TraversalCost`: read-only, held until
-        the stage's next cost); ``params`` as :func:`~robosim.control.field.traversal_cost`
+        from its last (:class:`~robosim.paths.traversal.TraversalCost`: read-only, held until
+        the stage's next cost); ``params`` as :func:`~robosim.paths.traversal.traversal_cost`
         takes them. ``moved``: the number of the memory's call that made ``decisions`` and
         ``params['soft']``, and the cells where they differ from its call before
         (:attr:`~robosim.control.planner_memory.CellMemory.changed`): when the stage's last
@@ -95,7 +94,7 @@ class StageFields:
                  near_rc: tuple[int, int] | None = None, margin: float = 0.0) -> np.ndarray:
         """The cost-to-go of ``cost`` to ``goal_rc`` (:func:`cost_to_go`), for ``stage``:
         the whole field, or with ``near_rc`` final below that cell's value plus ``margin``
-        (see :class:`~robosim.control.field.CostToGo`). Read-only, and the stage's own: the
+        (see :class:`~robosim.paths.repair.CostToGo`). Read-only, and the stage's own: the
         stage's next call or :meth:`settle` changes it in place (copy it to keep it)."""
         field = self._by_stage.get(stage)
         if field is None:
@@ -107,7 +106,7 @@ class StageFields:
             if last == costs.calls - 1:
                 changed = costs.changed
             elif last == costs.calls:
-                changed = _NO_CELLS
+                changed = NO_CELLS
             self._made_for[stage] = costs.calls
         else:
             self._made_for.pop(stage, None)
@@ -184,7 +183,7 @@ class StagedField:
     the fields computed to find it; ``cost``, its stage's traversal cost (read-only, held
     until that stage's next cost); ``stage``, the key of its stage's field in the
     :class:`StageFields` (None: none was given); ``exact_below``, below which value the field
-    is final (inf: all of it; see :class:`~robosim.control.field.CostToGo`)."""
+    is final (inf: all of it; see :class:`~robosim.paths.repair.CostToGo`)."""
 
     field: np.ndarray
     checks_dec: np.ndarray | None
@@ -248,7 +247,7 @@ def stage_field(*, dec: np.ndarray, plan_dec: np.ndarray, robot_rc: tuple[int, i
                 # The cost of an opened cell: its own, or an unknown cell's for an obstacle cell.
                 base = np.where(stage_dec == EMPTY, 1.0, p.unknown_cost)
             if blocked_rc:
-                open_cells(cost, base, ~obstacle, rc, _disc_offsets(k))
+                open_cells(cost, base, ~obstacle, rc, disc_offsets_shared(k))
                 opened = True
             if last_resort:
                 near = SQUARE3 if rc == robot_rc else near_goal(grid, goal_rc, goal_xy)

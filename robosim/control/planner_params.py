@@ -18,12 +18,12 @@ class PlannerParams(SteeringParams):
     ``unknown_cost``: traversal cost of an unknown cell relative to an empty one (>= 1: the robot
     explores, but prefers what it has seen to be free); ``block_m``: how far obstacle cells are
     grown into impassable cells, metres (default the footprint's half-width, what a straight passage
-    needs), rounded to cells by :func:`~robosim.control.field.block_cells_for`; ``inflate_m``: how
+    needs), rounded to cells by :func:`~robosim.paths.traversal.block_cells_for`; ``inflate_m``: how
     far they are grown into the costly band, metres (default the footprint's radius, what turning in
-    place needs), rounded by :func:`~robosim.control.field.inflate_cells_for`; ``near_cost``: what a
-    band cell costs on top of its own cost (a tight passage is taken when the way round is longer by
-    more than that many cells per cell of it); ``confirm_m``: an obstacle cell is *confirmed* once
-    the arc of an echo from within this range, metres, has crossed it,
+    place needs), rounded by :func:`~robosim.paths.traversal.inflate_cells_for`; ``near_cost``:
+    what a band cell costs on top of its own cost (a tight passage is taken when the way round is
+    longer by more than that many cells per cell of it); ``confirm_m``: an obstacle cell is
+    *confirmed* once the arc of an echo from within this range, metres, has crossed it,
     :data:`~robosim.control.planner_memory.CONFIRM_BEYOND_M` beyond the echo's range (the arc of a
     15° beam is then at most 0.52 m wide), and unconfirmed obstacle cells cost ``unconfirmed_cost``
     cells of empty travel instead of being impassable (see

@@ -4,9 +4,9 @@ Used by the Stage loader for its default goal (the free point farthest by path f
 and its time limit, and by the measurements of docs/buildings.md (the shortest path beside the
 robot's). The map is rasterised into square cells of ``step_m`` (0.1 m) in its own frame: a
 cell is blocked when any blocked map cell overlaps it, as is everything beyond the map's edge.
-Blocked cells are grown by the robot's half-width (:func:`robosim.control.field.
+Blocked cells are grown by the robot's half-width (:func:`robosim.paths.traversal.
 inflate_cells_for`: a cell left open keeps its centre at least that far from every blocked
-cell), and a Dijkstra wavefront (:func:`robosim.control.field.cost_to_go`, octile steps) from
+cell), and a Dijkstra wavefront (:func:`robosim.paths.wavefront.cost_to_go`, octile steps) from
 the start gives each open cell its path length, metres. The farthest point is the centre of the
 farthest open cell with room to turn (the footprint's radius plus 0.1 m clear all round).
 """
@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from robosim import pioneer
-from robosim.control.field import cost_to_go, disc_offsets, inflate_blocked, inflate_cells_for
+from robosim.paths.traversal import disc_offsets, inflate_blocked, inflate_cells_for
+from robosim.paths.wavefront import cost_to_go
 from robosim.world.maps import PlacedMap
 
 __all__ = ["REACH_STEP_M", "Reach", "closed_raster", "reach_from"]
