@@ -13,6 +13,7 @@ from robosim.control import planner_field
 from robosim.control import planner_rays as F
 from robosim.control.planner import Planner
 from robosim.paths import repair
+from robosim.paths.base import RepairScratch
 from robosim.paths.repair import RATIO_MIN, CostToGo
 from robosim.paths.traversal import traversal_cost
 from robosim.paths.wavefront import cost_to_go, dijkstra
@@ -398,10 +399,10 @@ def test_a_queue_too_small_falls_back_to_dijkstra(monkeypatch: pytest.MonkeyPatc
     """repair_field stops when its queue is full (-2); CostToGo then gives dijkstra's field and
     computes the next one afresh."""
 
-    def tiny(n: int) -> tuple[np.ndarray, ...]:
-        return (np.zeros((2, n), dtype=np.uint8), np.empty((2, n), dtype=np.int64),
-                np.empty(2 * n, dtype=np.int64), np.empty(2 * n),
-                np.empty((2, 8), dtype=np.int64), np.empty(8))
+    def tiny(n: int) -> RepairScratch:
+        return RepairScratch(np.zeros((2, n), dtype=np.uint8), np.empty((2, n), dtype=np.int64),
+                             np.empty(2 * n, dtype=np.int64), np.empty(2 * n),
+                             np.empty((2, 8), dtype=np.int64), np.empty(8))
 
     rng = np.random.default_rng(5)
     cost = random_cost(rng, (20, 20))

@@ -14,7 +14,18 @@ import math
 import numpy as np
 
 from robosim._jit import njit
-from robosim.paths.base import SQRT2
+from robosim.paths.base import (
+    REPAIR_BAD_CELL,
+    REPAIR_BAD_COST,
+    REPAIR_GOAL_BLOCKED,
+    REPAIR_GOAL_FLIPPED,
+    REPAIR_USE_DIJKSTRA,
+    SQRT2,
+    RepairArrays,
+    RepairRequest,
+    RepairResult,
+    RepairScratch,
+)
 from robosim.paths.wavefront import cost_to_go
 
 __all__ = ["NO_CELLS", "RATIO_MIN", "CostToGo", "repair_field"]
@@ -32,52 +43,42 @@ NO_CELLS = np.zeros(0, dtype=np.int64)
 
 
 @njit(cache=True, error_model="numpy")
-def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, links,
-                 keys, carry_i, carry_k, ncarry, robot, margin, limit, changed, nchanged,
-                 span):  # pragma: no cover
-    """The cost-to-go of ``cost (ny, nx)`` to the cell ``goal`` (a flat index into the padded
-    arrays), by repairing the last one (``fresh`` False) or afresh: bit for bit
+def repair_field(arrays, scratch, request):  # pragma: no cover - numba
+    """The cost-to-go of ``request.cost (ny, nx)`` to the cell ``request.goal``, by repairing
+    the field kept in ``arrays`` (``request.fresh`` False) or afresh: bit for bit
     :func:`dijkstra`'s field, wholly or below a bound (D* Lite's economy, see below). Used
-    through :class:`CostToGo`.
+    through :class:`CostToGo`. The records (:class:`~robosim.paths.base.RepairArrays`,
+    :class:`~robosim.paths.base.RepairScratch`, :class:`~robosim.paths.base.RepairRequest`)
+    and the padded arrays are described in :mod:`robosim.paths.base`; returns a
+    :class:`~robosim.paths.base.RepairResult`.
 
-    The arrays are flat and padded by one impassable cell on every side (``n = (ny + 2) * (nx
-    + 2)``, so that no neighbour needs a bounds check): ``old_pc`` the costs the field ``pd`` and
-    the parents ``pp`` (the padded index of the neighbour whose step gave each cell its value,
-    -1 for none) were made for; ``pc`` receives ``cost``, and ``pd`` and ``pp`` are repaired in
-    place. Scratch space, kept by the caller (allocating it for each call cost more than a
-    small repair): ``marks (2, n)`` uint8, zero (and left zero), ``idx (2, n)`` int64,
-    ``sidx (2 n,)`` int64 and ``skey (2 n,)`` float64 (the wavefront's seeds), ``links (2,
-    q)`` int64 and ``keys (q,)`` float64, the queue's ``q`` entries.
+    ``arrays.costs`` receives the costs, and ``arrays.field`` and ``arrays.parents`` are
+    repaired in place; the scratch space's marks are zero, and left zero.
 
-    The bound: the wavefront stops once every cell whose value is below ``limit`` is final
-    (``robot`` < 0) or, with ``robot`` (a padded index), below the robot cell's value plus
-    ``margin``, as D* Lite stops once the start is settled: what lies farther from the goal
-    than the robot and the cells it reads is left for a later call. The cells then waiting in
-    the queue are kept in ``carry_i``/``carry_k`` (cells and keys sorted by key, ``(n,)``
-    each, of which ``ncarry`` hold the last call's) and go back into the next call's
-    wavefront. Every cell
-    whose value in ``pd`` lies below the bound returned is final (equal to the full
-    computation's); every other cell's final value is at least the bound, and ``pd`` holds
+    The bound: the wavefront stops once every cell whose value is below ``request.limit`` is
+    final (``request.robot`` < 0) or, with ``robot``, below the robot cell's value plus
+    ``request.margin``, as D* Lite stops once the start is settled: what lies farther from the
+    goal than the robot and the cells it reads is left for a later call. The cells then
+    waiting in the queue are kept in ``arrays.carry_cells``/``carry_keys`` (of which
+    ``request.ncarry`` hold the last call's) and go back into the next call's wavefront.
+    Every cell whose value lies below the bound returned is final (equal to the full
+    computation's); every other cell's final value is at least the bound, and the field holds
     the length of a real path from it (at least its final value). ``limit`` = inf and
     ``robot`` < 0: the whole field.
 
-    The changed costs: with ``nchanged`` < 0 (and always with ``fresh``) every cell's cost is
-    compared with ``old_pc``'s and copied into ``pc``, and ``span`` receives the least and the
-    greatest finite cost. Otherwise ``pc`` must equal ``old_pc``, and only the cells
-    ``changed[:nchanged]`` (flat indices into ``cost``; every cell whose cost may differ
-    from ``old_pc``'s, a cell more is harmless) are compared and copied, both into ``pc``
-    and, once the repair is done, into ``old_pc`` (so that the two are equal again); the
-    costs' range is then ``span`` (bounds the caller kept: at most the least finite cost,
-    at least the greatest), widened by the changed cells' and returned in it. Why: on the maze
-    of ``perf/profile_planner.py`` the pass over every cell to find the few dozen the sonars
-    changed was 15-30% of a repair.
+    The changed costs: with ``request.nchanged`` < 0 (and always with ``fresh``) every cell's
+    cost is compared with ``arrays.old_costs``' and copied into ``arrays.costs``, and
+    ``arrays.span`` receives the least and the greatest finite cost. Otherwise ``costs`` must
+    equal ``old_costs``, and only the cells ``request.changed[:nchanged]`` are compared and
+    copied, both into ``costs`` and, once the repair is done, into ``old_costs`` (so that the
+    two are equal again); the costs' range is then ``span`` widened by the changed cells'.
+    Why: on the maze of ``perf/profile_planner.py`` the pass over every cell to find the few
+    dozen the sonars changed was 15-30% of a repair.
 
-    Returns ``(status, ncarry, bound)``: ``status`` the cells set again (the work), or -1 (a
-    NaN or negative cost), -2 (costs this cannot repair, see :data:`RATIO_MIN`, or the
-    queue's space ran out: compute with :func:`dijkstra`), -3 (the goal's passability
-    changed: call again with ``fresh``) or -5 (a changed cell outside the grid); ``ncarry``
-    the entries now in ``carry_i``/``carry_k``; ``bound`` the bound (inf: the whole field is
-    final).
+    The status (:attr:`~robosim.paths.base.RepairResult.status`): the cells set again, or
+    :data:`~robosim.paths.base.REPAIR_BAD_COST`, :data:`~robosim.paths.base.REPAIR_USE_DIJKSTRA`,
+    :data:`~robosim.paths.base.REPAIR_GOAL_FLIPPED` or
+    :data:`~robosim.paths.base.REPAIR_BAD_CELL` (see there).
 
     The repair: only cells whose step to their parent became dearer (or impassable) lose their
     value, with every cell whose parent chain runs through them (their values may rise); those
@@ -94,15 +95,15 @@ def repair_field(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
     the bound on it kept, so no wider than the cheapest step), two to three times faster
     than a binary heap, with the same result. ``tests/test_field_repair.py``
     checks it against :func:`dijkstra` on random sequences of changes."""
-    status, nc, bound = _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx,
-                                     skey, links, keys, carry_i, carry_k, ncarry, robot,
-                                     margin, limit, changed, nchanged, span)
-    if status >= 0 and nchanged >= 0 and not fresh:
+    out = _repair_core(arrays, scratch, request)
+    cost, changed, nchanged = request.cost, request.changed, request.nchanged
+    if out.status >= 0 and nchanged >= 0 and not request.fresh:
+        old_pc, pc = arrays.old_costs, arrays.costs
         W = cost.shape[1] + 2
         for t in range(nchanged):
             i = (changed[t] // cost.shape[1] + 1) * W + 1 + changed[t] % cost.shape[1]
             old_pc[i] = pc[i]
-    return status, nc, bound
+    return out
 
 
 @njit(cache=True, inline="always")
@@ -118,10 +119,17 @@ def _near(near, seeds, ns, i, W):  # pragma: no cover - numba
 
 
 @njit(cache=True, error_model="numpy")
-def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, links, keys,
-                 carry_i, carry_k, ncarry, robot, margin, limit, changed, nchanged,
-                 span):  # pragma: no cover - numba
-    """:func:`repair_field` but for the copy of the changed costs into ``old_pc``."""
+def _repair_core(arrays, scratch, request):  # pragma: no cover - numba
+    """:func:`repair_field` but for the copy of the changed costs into ``old_costs``: a
+    :class:`~robosim.paths.base.RepairResult`, whose status may be
+    :data:`~robosim.paths.base.REPAIR_GOAL_BLOCKED` too."""
+    cost, goal, fresh = request.cost, request.goal, request.fresh
+    ncarry, robot, margin, limit = request.ncarry, request.robot, request.margin, request.limit
+    changed, nchanged = request.changed, request.nchanged
+    old_pc, pc, pd, pp = arrays.old_costs, arrays.costs, arrays.field, arrays.parents
+    carry_i, carry_k, span = arrays.carry_cells, arrays.carry_keys, arrays.span
+    marks, idx, links, keys = scratch.marks, scratch.cells, scratch.links, scratch.keys
+    sidx, skey = scratch.seed_cells, scratch.seed_keys
     ny, nx = cost.shape
     W = nx + 2
     n = (ny + 2) * W
@@ -144,14 +152,14 @@ def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
             if not 0 <= changed[t] < ny * nx:
                 for s in range(ns):
                     near[seeds[s]] = 0
-                return -5, 0, np.inf
+                return RepairResult(REPAIR_BAD_CELL, 0, np.inf)
             r = changed[t] // nx
             c = changed[t] % nx
             v = cost[r, c]
             if not v >= 0.0:
                 for s in range(ns):
                     near[seeds[s]] = 0
-                return -1, 0, np.inf
+                return RepairResult(REPAIR_BAD_COST, 0, np.inf)
             i = (r + 1) * W + 1 + c
             pc[i] = v
             if v < np.inf:
@@ -170,7 +178,7 @@ def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
                 if not v >= 0.0:
                     for s in range(ns):
                         near[seeds[s]] = 0
-                    return -1, 0, np.inf
+                    return RepairResult(REPAIR_BAD_COST, 0, np.inf)
                 i = base + c
                 pc[i] = v
                 if v < np.inf:
@@ -187,19 +195,20 @@ def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
             pd[:] = np.inf
             pp[:] = -1
         elif old_pc[goal] < np.inf:
-            status = -3
+            status = REPAIR_GOAL_FLIPPED
         # else: impassable before and now, the field is inf everywhere already
-        status = -4 if status == 0 else status  # done: nothing reaches an impassable goal
+        if status == 0:  # done: nothing reaches an impassable goal
+            status = REPAIR_GOAL_BLOCKED
     elif not fresh and not (old_pc[goal] < np.inf):
-        status = -3
+        status = REPAIR_GOAL_FLIPPED
     # Every step at least lo: the distances stay below n * hi * 2, whose spacing must be finer
     # than half the shortest step for fl(d + step) > d.
     elif not (lo > 0.0 and lo >= RATIO_MIN * hi) or n * hi * 2.0 * 2.0 ** -50 >= lo:
-        status = -2
+        status = REPAIR_USE_DIJKSTRA
     if status != 0:
         for s in range(ns):
             near[seeds[s]] = 0
-        return (0 if status == -4 else status), 0, np.inf
+        return RepairResult(0 if status == REPAIR_GOAL_BLOCKED else status, 0, np.inf)
     D = (1, -1, W, -W, W + 1, W - 1, -W + 1, -W - 1)
     sq = SQRT2 * 0.5
     # 2.-4. The cells whose values may rise lose them; the seeds of the wavefront.
@@ -273,7 +282,7 @@ def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
             sidx[m] = v
             m += 1
     if m == 0:
-        return work, 0, np.inf
+        return RepairResult(work, 0, np.inf)
     # 5. The wavefront: a circular bucket queue, buckets lo wide (no step is shorter, so a cell
     # popped from the current bucket pushes its neighbours into later ones); the seeds, sorted,
     # go in as the queue comes within one lap of them.
@@ -296,7 +305,7 @@ def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
             if b >= cur + nb - 1 or (b - 1) * lo > target:
                 break
             if ne == cap:
-                return -2, 0, np.inf
+                return RepairResult(REPAIR_USE_DIJKSTRA, 0, np.inf)
             e_cell[ne] = sidx[k]
             keys[ne] = skey[k]
             e_next[ne] = head[b % nb]
@@ -314,8 +323,8 @@ def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
         # in a bucket below cur, with margin for the rounding of its bucket's index).
         bound = (cur - 1) * lo
         if bound > target:
-            return work, _carry(head, cur, e_next, e_cell, keys, order, sidx, skey, sp, m, pd,
-                                near, carry_i, carry_k), bound
+            return RepairResult(work, _carry(head, cur, e_next, e_cell, keys, order, sidx, skey,
+                                             sp, m, pd, near, carry_i, carry_k), bound)
         slot = cur % nb
         e = head[slot]
         if e < 0:
@@ -345,7 +354,7 @@ def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
                 pd[v] = nd
                 pp[v] = u
                 if ne == cap:
-                    return -2, 0, np.inf
+                    return RepairResult(REPAIR_USE_DIJKSTRA, 0, np.inf)
                 b = int(math.floor(nd * inv)) % nb
                 e_cell[ne] = v
                 keys[ne] = nd
@@ -353,7 +362,7 @@ def _repair_core(cost, old_pc, pc, pd, pp, goal, fresh, marks, idx, sidx, skey, 
                 head[b] = ne
                 ne += 1
                 live += 1
-    return work, 0, np.inf
+    return RepairResult(work, 0, np.inf)
 
 
 @njit(cache=True, inline="always")
@@ -447,16 +456,17 @@ def _padded_step(pc, u, d, W, sq):  # pragma: no cover - numba
 
 
 @functools.lru_cache(maxsize=1)
-def _scratch(n: int) -> tuple[np.ndarray, ...]:
+def _scratch(n: int) -> RepairScratch:
     """:func:`repair_field`'s scratch space for padded grids of ``n`` cells, shared by every
     :class:`CostToGo` (a call uses it only while it runs, and leaves the marks zero): about 150
     bytes a cell, once per process rather than once per stage of every planner. The queue holds
     ``4 n + 1024`` entries; a wavefront that needs more (none seen: a fresh field pushes about
     1.5 entries a cell) is computed by :func:`dijkstra` instead."""
     q = 4 * n + 1024
-    return (np.zeros((2, n), dtype=np.uint8), np.empty((2, n), dtype=np.int64),
-            np.empty(2 * n, dtype=np.int64), np.empty(2 * n),
-            np.empty((2, q), dtype=np.int64), np.empty(q))
+    return RepairScratch(marks=np.zeros((2, n), dtype=np.uint8),
+                         cells=np.empty((2, n), dtype=np.int64),
+                         seed_cells=np.empty(2 * n, dtype=np.int64), seed_keys=np.empty(2 * n),
+                         links=np.empty((2, q), dtype=np.int64), keys=np.empty(q))
 
 
 def _read_only(a: np.ndarray, read_only: bool) -> np.ndarray:
@@ -545,13 +555,13 @@ class CostToGo:
             self._key = None  # until a field is made for it
         goal = (gr + 1) * (nx + 2) + gc + 1
         status = self._repair(c, goal, fresh, robot, float(margin), math.inf, changed)
-        if status == -3:  # the goal's passability changed
+        if status == REPAIR_GOAL_FLIPPED:
             fresh = True
             status = self._repair(c, goal, True, robot, float(margin), math.inf, None)
-        if status == -5:
+        if status == REPAIR_BAD_CELL:
             self._key = None
             raise ValueError(f"changed: cell indices must lie in 0..{ny * nx - 1}")
-        if status < 0:  # NaN or negative costs (the message), or costs only dijkstra takes
+        if status < 0:  # REPAIR_BAD_COST (dijkstra's checks say so) or REPAIR_USE_DIJKSTRA
             self._key = None
             self.full += 1
             self.exact_below = math.inf
@@ -590,11 +600,13 @@ class CostToGo:
         listed = changed is not None and not fresh
         if listed and not self._synced:  # the spare buffer made the kept costs again
             self._spare[:] = self._pc
-        status, self._ncarry, self.exact_below = repair_field(
-            c, self._pc, self._spare, self._pd, self._pp, goal, fresh, *scratch, *self._carry,
-            0 if fresh else self._ncarry, robot, margin, limit,
-            NO_CELLS if changed is None else changed,
-            len(changed) if listed else -1, self._span)
+        # The kept costs and the spare swap roles each repair: the record is made each call.
+        arrays = RepairArrays(self._pc, self._spare, self._pd, self._pp, *self._carry,
+                              self._span)
+        request = RepairRequest(c, goal, fresh, 0 if fresh else self._ncarry, robot, margin,
+                                limit, NO_CELLS if changed is None else changed,
+                                len(changed) if listed else -1)
+        status, self._ncarry, self.exact_below = repair_field(arrays, scratch, request)
         if status >= 0:
             self._pc, self._spare = self._spare, self._pc
         # Listed, the repair leaves the two buffers equal; otherwise the spare holds the
