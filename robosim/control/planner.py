@@ -31,7 +31,15 @@ from robosim._jit import njit
 from robosim.control import steering
 from robosim.control.base import Command, Observation
 from robosim.control.planner_field import StageFields, clear_line, soft_field, stage_field
-from robosim.control.planner_memory import CellMemory, clip_cell
+from robosim.control.planner_memory import (
+    FREED_NOT_EMPTY,
+    PLAN_CHANGED,
+    PLAN_NOT_DEC,
+    RAW_CHANGED,
+    SOFT_CHANGED,
+    CellMemory,
+    clip_cell,
+)
 from robosim.control.planner_params import PlannerParams
 from robosim.control.planner_rays import field_at, ray_fall, ray_fall_bounded
 from robosim.control.steering import _echo_within, _grid_free, _lateral, _mean_along
@@ -321,7 +329,7 @@ class Planner:
             f = self._settled(f[robot_rc])
         stale = (
             f is None
-            or flags & (1 | 2 | 4 | 8)  # decisions, free cells, unconfirmed cells, plan
+            or flags & (RAW_CHANGED | FREED_NOT_EMPTY | SOFT_CHANGED | PLAN_CHANGED)
             or goal_rc != self._goal_rc
             or not f[robot_rc] < math.inf
             or (self._opened_at is not None and self._opened_at != robot_rc)
@@ -335,7 +343,7 @@ class Planner:
             staged = stage_field(dec=dec, plan_dec=plan_dec, robot_rc=robot_rc, goal_rc=goal_rc,
                                  grid=grid, goal_xy=obs.goal_xy,
                                  soft=soft, p=self.p, fields=self.fields,
-                                 plan_is_dec=not flags & 16, checked=dec.dtype == np.int8,
+                                 plan_is_dec=not flags & PLAN_NOT_DEC, checked=dec.dtype == np.int8,
                                  margin=self._margin(grid.cell_size_m),
                                  moved=(mem.calls, mem.changed))
             self.replans += staged.replans

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,6 +30,139 @@ HOLD_RELEASE_S = 1.0
 CONFIRM_BEYOND_M = 0.05
 #: Offsets of a cell's 3 x 3 neighbourhood (rows, cols).
 SQUARE3 = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 2)
+
+# The flags of CellMemory.step (and of _memory_step's result): bits of one int.
+#: The grid's decisions differ from the last step's given (``prev_raw``).
+RAW_CHANGED = 1
+#: A newly visited or carved cell is not decided empty.
+FREED_NOT_EMPTY = 2
+#: The set of unconfirmed obstacle cells changed.
+SOFT_CHANGED = 4
+#: The decisions planned on differ from the last step's given (``prev_plan``).
+PLAN_CHANGED = 8
+#: The decisions planned on differ from ``dec`` (some held or echo cell is planned an obstacle).
+PLAN_NOT_DEC = 16
+
+
+class MemoryCells(NamedTuple):
+    """What :class:`CellMemory` keeps for :func:`_memory_step`, updated in place: its
+    ``(ny, nx)`` arrays and its lists."""
+
+    #: The grid's decisions of the last call (int8 codes).
+    last_raw: np.ndarray
+    #: bool: visited, carved, held; float64 s: since when each cell is decided empty.
+    visited: np.ndarray
+    carved: np.ndarray
+    held: np.ndarray
+    empty_since: np.ndarray
+    #: bool: what echoes said of obstacle cells (see :meth:`CellMemory.step`).
+    marked: np.ndarray
+    confirmed: np.ndarray
+    inspected: np.ndarray
+    #: ``(ny nx,)`` int64: the held cells decided empty (flat indices), whose hold may run out.
+    pending: np.ndarray
+    #: ``(k, 4)`` int64: the last call's windows (row0, row1, col0, col1), replaced by this
+    #: call's (room for as many as the readings and two).
+    box: np.ndarray
+
+
+class MemoryScratch(NamedTuple):
+    """:func:`_memory_step`'s scratch space, ``(ny, nx)`` unless said."""
+
+    #: bool, all False between calls: this call's carved cells, echo cells, sampled cells.
+    fresh_carved: np.ndarray
+    echo: np.ndarray
+    seen: np.ndarray
+    #: ``(ny nx,)`` uint8, zero between calls: the cells already listed for update.
+    stamp: np.ndarray
+    #: bool: each updated cell's unconfirmed-obstacle state before the update.
+    before: np.ndarray
+    #: ``(3, ny nx + ny)`` int64: the row segments updated (row, first and last column).
+    segs: np.ndarray
+
+
+class MemoryOutputs(NamedTuple):
+    """What :func:`_memory_step` writes: the decisions planned on, and the cells changed."""
+
+    #: int8 codes: the grid's decisions with the visited and carved cells empty.
+    dec: np.ndarray
+    #: int8 codes: ``dec`` with the held and echo cells obstacles (unless visited or carved).
+    plan: np.ndarray
+    #: bool: the cells echoes marked but none confirmed.
+    soft: np.ndarray
+    #: ``(ny nx,)`` int64: the flat indices of the cells where ``dec``, ``plan`` or ``soft``
+    #: changed (:attr:`MemoryResult.nmoved` of them).
+    moved: np.ndarray
+
+
+class MemoryStep(NamedTuple):
+    """One call of :func:`_memory_step`: the step's decisions, pose and readings."""
+
+    #: int8 codes: the grid's decisions, the last step's given, the last step's planned.
+    raw: np.ndarray
+    prev_raw: np.ndarray
+    prev_plan: np.ndarray
+    #: ``prev_plan`` is the last call's ``plan`` (only the cells updated can differ from it).
+    same_prev: bool
+    #: Every cell updated, ``dec``, ``plan`` and ``soft`` written whole.
+    full: bool
+    #: The robot's cell (row, col) and position (m).
+    r0: int
+    c0: int
+    x: float
+    y: float
+    #: ``(k, 3)`` sonar poses (m, m, rad) and ``(k,)`` ranges (m, inf: no echo).
+    poses: np.ndarray
+    ranges: np.ndarray
+    #: The step's time, s.
+    time_s: float
+    #: ``(p, 2)`` remembered echo points (m), marked obstacles within ``echo_reach`` (m) of the
+    #: robot (0: none).
+    pts: np.ndarray
+    echo_reach: float
+    #: The echo samples' angles across the beams (rad) and ranges along them (m), the
+    #: confirming arc last (:func:`_arc_samples`).
+    across: np.ndarray
+    along: np.ndarray
+    #: The last call's counts (its :class:`MemoryResult`'s; 0 after a reset).
+    npending: int
+    ndiffer: int
+    nwindows: int
+
+
+class MemoryModel(NamedTuple):
+    """The constants :func:`_memory_step` reads: the grid's frame, its model, the memory's."""
+
+    #: The grid's lower-left corner and cell size, m.
+    x0: float
+    y0: float
+    cs: float
+    #: The inverse model's range error (m), half its beam's divergence (rad), its range (m).
+    eps: float
+    half_div: float
+    max_range: float
+    #: How long a held cell must be decided empty to be released, s.
+    release_s: float
+    #: The echoes' ranges (m) within which they confirm and inspect cells.
+    confirm_m: float
+    inspect_m: float
+
+
+class MemoryResult(NamedTuple):
+    """What :func:`_memory_step` returns."""
+
+    #: The flags (:data:`RAW_CHANGED` and the rest).
+    flags: int
+    #: The held cells decided empty, in :attr:`MemoryCells.pending`.
+    npending: int
+    #: The cells where ``plan`` differs from ``dec``.
+    ndiffer: int
+    #: The cells updated.
+    nupdated: int
+    #: The windows in :attr:`MemoryCells.box`.
+    nwindows: int
+    #: The cells in :attr:`MemoryOutputs.moved` (-1: any may have changed).
+    nmoved: int
 
 
 @functools.lru_cache(maxsize=64)
@@ -225,60 +359,81 @@ def _window_segments(wins, nw, segs):  # pragma: no cover - numba
     return ns, cells
 
 
+@njit(cache=True)
+def _differ(a, b):  # pragma: no cover - numba
+    """Whether the ``(ny, nx)`` arrays ``a`` and ``b`` differ in a cell."""
+    for row in range(a.shape[0]):
+        for col in range(a.shape[1]):
+            if a[row, col] != b[row, col]:
+                return True
+    return False
+
+
 @njit(cache=True, error_model="numpy")
-def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, carved,
-                 fresh_carved, before, held, empty_since, marked, confirmed, inspected, echo,
-                 dec, plan, soft, r0, c0, x, y, x0, y0, cs, poses, ranges, eps, half_div,
-                 max_range, time_s, release_s, across, along, confirm_m, inspect_m, pts,
-                 echo_reach, seen, box, stamp, segs, pending, counts, moved):  # pragma: no cover
+def _memory_step(mem, scratch, out, step, model):  # pragma: no cover - numba
     """:meth:`CellMemory.step`'s work in one compiled call: the updates (visited, carved,
     held, confirmed) in that order, each cell's in that order (no update reads what a later one
-    writes to another cell), then the decisions planned on. Returns the bit flags 1 (``raw``
-    differs from ``prev_raw``), 2 (a newly visited or carved cell is not decided empty), 4 (the
-    unconfirmed obstacle cells changed), 8 (``plan`` differs from ``prev_plan``), 16 (``plan``
-    differs from ``dec``). Why fused: as separate calls and passes, each with its own arrays,
-    the updates cost three times as much.
+    writes to another cell), then the decisions planned on. The records: ``mem``
+    (:class:`MemoryCells`, updated in place), ``scratch`` (:class:`MemoryScratch`), ``out``
+    (:class:`MemoryOutputs`, written), ``step`` (:class:`MemoryStep`, this call's) and
+    ``model`` (:class:`MemoryModel`); returns a :class:`MemoryResult`, whose ``flags`` are
+    those of :data:`RAW_CHANGED` and the rest. Why fused: as separate calls and passes, each
+    with its own arrays, the updates cost three times as much.
 
-    With ``full``, every cell is updated and ``dec``, ``plan`` and ``soft`` are written whole.
-    Otherwise only the cells whose updates can change anything are (every other cell's would
-    leave it as it is), and ``dec``, ``plan`` and ``soft`` come holding the last call's: the
-    cells whose decision changed since the last call (``last_raw``, kept here); those this
-    call's readings, echo points and robot can reach (a window round each beam's sector,
+    With ``step.full``, every cell is updated and ``dec``, ``plan`` and ``soft`` are written
+    whole. Otherwise only the cells whose updates can change anything are (every other cell's
+    would leave it as it is), and ``dec``, ``plan`` and ``soft`` come holding the last call's:
+    the cells whose decision changed since the last call (``mem.last_raw``, kept here); those
+    this call's readings, echo points and robot can reach (a window round each beam's sector,
     the robot's cells, the echo points' disc), and the last call's windows (whose marks of
-    then this call clears; ``box``, its first ``counts[3]`` rows, replaced by this call's:
-    room for as many as the readings and two); and the held cells decided empty
-    (``pending``), whose hold may run out. ``counts``: the pending cells' number, the
-    number of cells where ``plan`` differs from ``dec``, (set here) the number of cells
-    updated, the windows in ``box``, and (set here) the number of cells where ``dec``,
-    ``plan`` or ``soft`` changed, their flat indices put in ``moved`` (-1 when the caller
-    passes ``full``: any may have; an update of every cell because the windows cover a
-    quarter of the grid lists them too). ``same_prev``: ``prev_plan`` is the
-    last call's ``plan``, so only the cells updated can differ from it. The caller passes
-    ``full`` after a reset and whenever the time ran backward (that moves back the clock of
-    every cell decided empty); windows over a quarter of the grid update every cell too (the
-    test of every cell's decision then costs more than it saves). Why: on a building's grid
-    (210,000 cells) the readings reach a few thousand, and two passes over every cell a step
-    were a quarter of the planner's time.
+    then this call clears; ``mem.box``, its first ``step.nwindows`` rows, replaced by this
+    call's: room for as many as the readings and two); and the held cells decided empty
+    (``mem.pending``, ``step.npending`` of them), whose hold may run out. ``step.ndiffer``:
+    the number of cells where ``plan`` differs from ``dec`` after the last call. The result
+    gives the new ``npending``, ``ndiffer`` and ``nwindows`` (the next call's), the cells
+    updated, and ``nmoved``: the number of cells where ``dec``, ``plan`` or ``soft`` changed,
+    their flat indices put in ``out.moved`` (-1 when the caller passes ``full``: any may have;
+    an update of every cell because the windows cover a quarter of the grid lists them too).
+    ``step.same_prev``: ``step.prev_plan`` is the last call's ``plan``, so only the cells
+    updated can differ from it. The caller passes ``full`` after a reset and whenever the time
+    ran backward (that moves back the clock of every cell decided empty); windows over a
+    quarter of the grid update every cell too (the test of every cell's decision then costs
+    more than it saves). Why: on a building's grid (210,000 cells) the readings reach a few
+    thousand, and two passes over every cell a step were a quarter of the planner's time.
 
-    The cells are updated row segment by row segment (``segs``: row, first and last column),
-    so that the passes index the 2-D arrays as before (flat indices made them a third
-    slower). ``fresh_carved``, ``echo``, ``seen`` and ``stamp`` are scratch, all False (zero)
-    between calls; ``before`` and ``segs`` are scratch."""
+    The cells are updated row segment by row segment (``scratch.segs``: row, first and last
+    column), so that the passes index the 2-D arrays as before (flat indices made them a third
+    slower)."""
+    # The records' fields under the names the updates use (no cost: numba passes the
+    # records as their fields).
+    raw, prev_raw, prev_plan = step.raw, step.prev_raw, step.prev_plan
+    same_prev, full, r0, c0, x, y = step.same_prev, step.full, step.r0, step.c0, step.x, step.y
+    poses, ranges, time_s, pts = step.poses, step.ranges, step.time_s, step.pts
+    echo_reach, across, along = step.echo_reach, step.across, step.along
+    last_raw, visited, carved, held = mem.last_raw, mem.visited, mem.carved, mem.held
+    empty_since, marked, confirmed = mem.empty_since, mem.marked, mem.confirmed
+    inspected, pending, box = mem.inspected, mem.pending, mem.box
+    fresh_carved, echo, seen = scratch.fresh_carved, scratch.echo, scratch.seen
+    stamp, before, segs = scratch.stamp, scratch.before, scratch.segs
+    dec, plan, soft, moved = out.dec, out.plan, out.soft, out.moved
+    x0, y0, cs, eps = model.x0, model.y0, model.cs, model.eps
+    half_div, max_range, release_s = model.half_div, model.max_range, model.release_s
+    confirm_m, inspect_m = model.confirm_m, model.inspect_m
     ny, nx = raw.shape
     flags = 0
     if _visit(visited, raw, r0, c0, x, y, x0, y0, cs):
-        flags |= 2
+        flags |= FREED_NOT_EMPTY
     # This call's cells, as windows (row0, row1, col0, col1): the robot's 3 x 3 cells
     # (visited); per echo, the bounding box of its beam's sector out to the arcs' reach
     # (marked, confirmed, and carved: mark_clear's cells lie nearer than the echo), grown by
     # two cells (the 3 x 3 marks round each sample, and rounding); the echo points' disc
-    # round the robot. Then the last call's (``box``, the first ``counts[3]`` rows): the
+    # round the robot. Then the last call's (``box``, the first ``step.nwindows`` rows): the
     # cells its arcs marked while decided empty, and its echo cells (planned as obstacles
     # then), are cleared now.
     reach = 0.0
     for j in range(along.shape[0]):
         reach = max(reach, abs(along[j]))
-    nlast = counts[3]
+    nlast = step.nwindows
     wins = np.empty((ranges.shape[0] + 2 + nlast, 4), dtype=np.int64)
     wins[0, 0], wins[0, 1] = max(r0 - 1, 0), min(r0 + 1, ny - 1)
     wins[0, 2], wins[0, 3] = max(c0 - 1, 0), min(c0 + 1, nx - 1)
@@ -299,7 +454,7 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
     for w in range(nw):  # this call's, for the next
         for q in range(4):
             box[w, q] = wins[w, q]
-    counts[3] = nw
+    nwindows = nw
     nw += nlast
     ns, cells = _window_segments(wins, nw, segs)
     # After a reset dec, plan and soft come unwritten: nothing to compare with. Otherwise they
@@ -327,7 +482,7 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
                 acc_prev |= d ^ prev_raw[row, col]
                 acc_last |= d ^ last_raw[row, col]
             if acc_prev != 0:
-                flags |= 1
+                flags |= RAW_CHANGED
             if acc_last == 0:
                 continue
             for col in range(nx):
@@ -335,7 +490,7 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
                     stamp[row * nx + col] = 1
                     segs[0, ns], segs[1, ns], segs[2, ns] = row, col, col
                     ns += 1
-        for m in range(counts[0]):
+        for m in range(step.npending):
             i = pending[m]
             if stamp[i] == 0:
                 stamp[i] = 1
@@ -350,12 +505,12 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
         for col in range(np.uint64(segs[1, s]), np.uint64(segs[2, s] + 1)):
             d = raw[row, col]
             if full and d != prev_raw[row, col]:
-                flags |= 1
+                flags |= RAW_CHANGED
             last_raw[row, col] = d
             if fresh_carved[row, col] and not carved[row, col]:
                 carved[row, col] = True
                 if d != EMPTY:
-                    flags |= 2
+                    flags |= FREED_NOT_EMPTY
             fresh_carved[row, col] = False
             # Held: released once decided empty release_s without a break.
             if d == EMPTY:
@@ -379,7 +534,7 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
                   inspect_m, x0, y0, cs, seen)
     if echo_reach > 0.0:
         _echo_cells(echo, pts, x, y, echo_reach, x0, y0, cs)
-    differ = 0 if full else counts[1]
+    differ = 0 if full else step.ndiffer
     check_prev = full or same_prev
     npend = 0
     nmoved = 0
@@ -391,7 +546,7 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
             unconfirmed = marked[row, col] and not confirmed[row, col]
             soft[row, col] = unconfirmed
             if (d == OBSTACLE and unconfirmed) != before[row, col]:
-                flags |= 4
+                flags |= SOFT_CHANGED
             if not full and plan[row, col] != dec[row, col]:
                 differ -= 1  # the last call's, replaced
             free = visited[row, col] or carved[row, col]
@@ -403,7 +558,7 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
                 differ += 1
             plan[row, col] = d
             if check_prev and d != prev_plan[row, col]:
-                flags |= 8
+                flags |= PLAN_CHANGED
             echo[row, col] = False
             if not full:  # (no stamps are set then)
                 stamp[row * unx + col] = 0
@@ -413,20 +568,14 @@ def _memory_step(raw, prev_raw, last_raw, prev_plan, same_prev, full, visited, c
             if listed and (dec[row, col] != was_d or d != was_p or unconfirmed != was_s):
                 moved[nmoved] = row * unx + col
                 nmoved += 1
-    counts[0], counts[1] = npend, differ
-    counts[4] = nmoved if listed else -1
-    cells = 0
+    updated = 0
     for s in range(ns):
-        cells += segs[2, s] - segs[1, s] + 1
-    counts[2] = cells
+        updated += segs[2, s] - segs[1, s] + 1
     if differ > 0:
-        flags |= 16
-    if not check_prev:
-        for row in range(ny):
-            for col in range(nx):
-                if plan[row, col] != prev_plan[row, col]:
-                    return flags | 8
-    return flags
+        flags |= PLAN_NOT_DEC
+    if not check_prev and _differ(plan, prev_plan):
+        flags |= PLAN_CHANGED
+    return MemoryResult(flags, npend, differ, updated, nwindows, nmoved if listed else -1)
 
 
 def clip_cell(grid: EvidenceGrid, x: float, y: float) -> tuple[int, int]:
@@ -456,7 +605,11 @@ class CellMemory:
         self.confirmed: np.ndarray | None = None
         self.marked: np.ndarray | None = None
         self.inspected: np.ndarray | None = None
-        self._scratch: tuple[np.ndarray, ...] = ()  # the kernel's work arrays
+        # The kernel's work arrays; its lists (the pending cells, the cells whose outputs
+        # changed, the last call's windows) and its counts of the last call (MemoryStep's).
+        self._scratch: MemoryScratch | None = None
+        self._pending = self._moved = self._box = np.zeros(0, dtype=np.int64)
+        self._counts = (0, 0, 0)
         # The last call's decisions as given, its outputs (the next call's base) and time.
         self._last_raw = np.zeros(0, dtype=np.int8)
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -491,10 +644,10 @@ class CellMemory:
         cells empty), ``plan`` (``dec`` with the held cells and the :meth:`echo_cells`
         obstacles, unless visited or carved), ``soft`` (the cells echoes marked but none
         confirmed, see :meth:`unconfirmed`; the three read-only, since the next step starts from
-        them) and bit flags: 1 ``raw`` differs from ``prev_raw``,
-        2 a newly visited or carved cell is not decided empty, 4 the set of unconfirmed obstacle
-        cells changed, 8 ``plan`` differs from ``prev_plan`` (1 and 8 are set when that is None
-        or of another shape), 16 ``plan`` differs from ``dec``. The updates, in this order
+        them) and bit flags: :data:`RAW_CHANGED` (``raw`` differs from ``prev_raw``),
+        :data:`FREED_NOT_EMPTY`, :data:`SOFT_CHANGED`, :data:`PLAN_CHANGED` (``plan`` differs
+        from ``prev_plan``; this and :data:`RAW_CHANGED` are set when that is None or of another
+        shape) and :data:`PLAN_NOT_DEC`, as documented there. The updates, in this order
         (``tests/test_planner_kernels.py`` holds them as numpy code, the reference):
 
         *Visited*: the cells whose centres the robot's centre has come within half a cell of (the
@@ -546,15 +699,15 @@ class CellMemory:
             self.marked = np.zeros(shape, dtype=bool)
             self.inspected = np.zeros(shape, dtype=bool)
             n = raw.size
-            # fresh_carved, echo, _confirm_arcs's seen, the cells' stamps (all zero between
-            # calls), before; the row segments updated, the pending cells (flat indices),
-            # their counts (and the last call's windows'), the cells whose outputs changed,
-            # the last call's windows (none).
-            self._scratch = (*(np.zeros(shape, dtype=bool) for _ in range(3)),
-                             np.zeros(n, dtype=np.uint8), np.empty(shape, dtype=bool),
-                             np.empty((3, n + shape[0]), dtype=np.int64),
-                             np.empty(n, dtype=np.int64), np.zeros(5, dtype=np.int64),
-                             np.empty(n, dtype=np.int64), np.empty((0, 4), dtype=np.int64))
+            self._scratch = MemoryScratch(
+                fresh_carved=np.zeros(shape, dtype=bool), echo=np.zeros(shape, dtype=bool),
+                seen=np.zeros(shape, dtype=bool), stamp=np.zeros(n, dtype=np.uint8),
+                before=np.empty(shape, dtype=bool),
+                segs=np.empty((3, n + shape[0]), dtype=np.int64))
+            self._pending = np.empty(n, dtype=np.int64)
+            self._moved = np.empty(n, dtype=np.int64)
+            self._box = np.empty((0, 4), dtype=np.int64)  # the last call's windows: none
+            self._counts = (0, 0, 0)
             self._last_raw = np.empty(shape, dtype=raw.dtype)
             self._last = None
         self.held = self.held.copy()
@@ -567,9 +720,9 @@ class CellMemory:
         reach = float(self.echo_block_m) if self.echo_block_m > 0.0 and len(pts) else 0.0
         flags = 0
         if prev_raw is None or prev_raw.shape != shape:
-            prev_raw, flags = raw, flags | 1
+            prev_raw, flags = raw, flags | RAW_CHANGED
         if prev_plan is None or prev_plan.shape != shape:
-            prev_plan, flags = raw, flags | 8
+            prev_plan, flags = raw, flags | PLAN_CHANGED
         time_s = float(obs.time_s)
         # Every cell after a reset, or when the time ran backward (see _memory_step).
         full = self._last is None or not time_s >= self._last_time_s
@@ -583,29 +736,31 @@ class CellMemory:
             same_prev = prev_plan is self._last[1]
         mdl = grid.model
         r0, c0 = clip_cell(grid, obs.x_m, obs.y_m) if robot_rc is None else robot_rc
-        fresh_carved, echo, seen, stamp, before, segs, pending, counts, moved, box = \
-            self._scratch
+        box = self._box
         if len(box) < len(ranges) + 2:  # room for this call's windows, the last call's kept
             grown = np.empty((len(ranges) + 2, 4), dtype=np.int64)
             grown[:len(box)] = box
-            box = grown
-            self._scratch = (*self._scratch[:-1], box)
-        flags |= _memory_step(
-            raw, prev_raw, self._last_raw, prev_plan, same_prev, full, self.visited,
-            self.carved, fresh_carved, before, self.held, self.empty_since, self.marked,
-            self.confirmed, self.inspected, echo, dec, plan, soft, r0, c0, float(obs.x_m),
-            float(obs.y_m), float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
-            poses, ranges, float(mdl.eps_m), 0.5 * float(mdl.divergence_rad),
-            float(mdl.max_range_m), time_s, HOLD_RELEASE_S - 1e-9, across, along,
-            float(self.confirm_m), float(self.inspect_m), pts, reach, seen, box, stamp, segs,
-            pending, counts, moved)
+            self._box = box = grown
+        out = _memory_step(
+            MemoryCells(self._last_raw, self.visited, self.carved, self.held, self.empty_since,
+                        self.marked, self.confirmed, self.inspected, self._pending, box),
+            self._scratch, MemoryOutputs(dec, plan, soft, self._moved),
+            MemoryStep(raw, prev_raw, prev_plan, same_prev, full, int(r0), int(c0),
+                       float(obs.x_m), float(obs.y_m), poses, ranges, time_s, pts, reach,
+                       across, along, *self._counts),
+            MemoryModel(float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
+                        float(mdl.eps_m), 0.5 * float(mdl.divergence_rad),
+                        float(mdl.max_range_m), HOLD_RELEASE_S - 1e-9, float(self.confirm_m),
+                        float(self.inspect_m)))
+        flags |= out.flags
+        self._counts = (out.npending, out.ndiffer, out.nwindows)
         for a in (dec, plan, soft):  # the next call's base: nobody may change them
             a.setflags(write=False)
         self._last = (dec, plan, soft)
         self._last_time_s = time_s
-        self.updated_cells = int(counts[2])
+        self.updated_cells = out.nupdated
         self.calls += 1
-        self.changed = None if counts[4] < 0 else moved[:counts[4]]
+        self.changed = None if out.nmoved < 0 else self._moved[:out.nmoved]
         return dec, plan, soft, flags
 
     @staticmethod
