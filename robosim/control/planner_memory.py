@@ -369,8 +369,8 @@ def _differ(a, b):  # pragma: no cover - numba
     return False
 
 
-@njit(cache=True, error_model="numpy")
-def _memory_step(mem, scratch, out, step, model):  # pragma: no cover - numba
+def _memory_step(mem: MemoryCells, scratch: MemoryScratch, out: MemoryOutputs, step: MemoryStep,
+                 model: MemoryModel) -> MemoryResult:
     """:meth:`CellMemory.step`'s work in one compiled call: the updates (visited, carved,
     held, confirmed) in that order, each cell's in that order (no update reads what a later one
     writes to another cell), then the decisions planned on. The records: ``mem``
@@ -404,6 +404,33 @@ def _memory_step(mem, scratch, out, step, model):  # pragma: no cover - numba
     The cells are updated row segment by row segment (``scratch.segs``: row, first and last
     column), so that the passes index the 2-D arrays as before (flat indices made them a third
     slower)."""
+    return MemoryResult._make(_memory_flat(*mem, *scratch, *out, *step, *model))
+
+
+@njit(cache=True, error_model="numpy")
+def _memory_flat(last_raw, visited, carved, held, empty_since, marked, confirmed, inspected,
+                 pending, box, fresh_carved, echo, seen, stamp, before, segs, dec, plan, soft,
+                 moved, raw, prev_raw, prev_plan, same_prev, full, r0, c0, x, y, poses, ranges,
+                 time_s, pts, echo_reach, across, along, npending, ndiffer, nwindows, x0, y0, cs,
+                 eps, half_div, max_range, release_s, confirm_m, inspect_m):  # pragma: no cover
+    """:func:`_memory_core` of the records made of these fields (theirs, in their order), its
+    result as a plain tuple. Why flat: numba reads a record argument's type field by field
+    and name by name on every call (about a microsecond a record), and boxes a record it
+    returns through Python; arrays and numbers it reads from a table."""
+    res = _memory_core(
+        MemoryCells(last_raw, visited, carved, held, empty_since, marked, confirmed, inspected,
+                    pending, box),
+        MemoryScratch(fresh_carved, echo, seen, stamp, before, segs),
+        MemoryOutputs(dec, plan, soft, moved),
+        MemoryStep(raw, prev_raw, prev_plan, same_prev, full, r0, c0, x, y, poses, ranges,
+                   time_s, pts, echo_reach, across, along, npending, ndiffer, nwindows),
+        MemoryModel(x0, y0, cs, eps, half_div, max_range, release_s, confirm_m, inspect_m))
+    return res.flags, res.npending, res.ndiffer, res.nupdated, res.nwindows, res.nmoved
+
+
+@njit(cache=True, error_model="numpy")
+def _memory_core(mem, scratch, out, step, model):  # pragma: no cover - numba
+    """:func:`_memory_step`, compiled."""
     # The records' fields under the names the updates use (no cost: numba passes the
     # records as their fields).
     raw, prev_raw, prev_plan = step.raw, step.prev_raw, step.prev_plan

@@ -42,8 +42,8 @@ RATIO_MIN = 1e-4
 NO_CELLS = np.zeros(0, dtype=np.int64)
 
 
-@njit(cache=True, error_model="numpy")
-def repair_field(arrays, scratch, request):  # pragma: no cover - numba
+def repair_field(arrays: RepairArrays, scratch: RepairScratch,
+                 request: RepairRequest) -> RepairResult:
     """The cost-to-go of ``request.cost (ny, nx)`` to the cell ``request.goal``, by repairing
     the field kept in ``arrays`` (``request.fresh`` False) or afresh: bit for bit
     :func:`dijkstra`'s field, wholly or below a bound (D* Lite's economy, see below). Used
@@ -95,6 +95,28 @@ def repair_field(arrays, scratch, request):  # pragma: no cover - numba
     the bound on it kept, so no wider than the cheapest step), two to three times faster
     than a binary heap, with the same result. ``tests/test_field_repair.py``
     checks it against :func:`dijkstra` on random sequences of changes."""
+    return RepairResult._make(_repair_flat(*arrays, *scratch, *request))
+
+
+@njit(cache=True, error_model="numpy")
+def _repair_flat(old_costs, costs, field, parents, carry_cells, carry_keys, span, marks, cells,
+                 seed_cells, seed_keys, links, keys, cost, goal, fresh, ncarry, robot, margin,
+                 limit, changed, nchanged):  # pragma: no cover - numba
+    """:func:`_repair` of the records made of these fields (theirs, in their order), its
+    result as a plain tuple. Why flat: numba reads a record argument's type field by field
+    and name by name on every call (about a microsecond a record), and boxes a record it
+    returns through Python; arrays and numbers it reads from a table. On a small repair the
+    records cost as much again as the repair."""
+    out = _repair(RepairArrays(old_costs, costs, field, parents, carry_cells, carry_keys, span),
+                  RepairScratch(marks, cells, seed_cells, seed_keys, links, keys),
+                  RepairRequest(cost, goal, fresh, ncarry, robot, margin, limit, changed,
+                                nchanged))
+    return out.status, out.ncarry, out.bound
+
+
+@njit(cache=True, error_model="numpy")
+def _repair(arrays, scratch, request):  # pragma: no cover - numba
+    """:func:`repair_field`, compiled."""
     out = _repair_core(arrays, scratch, request)
     cost, changed, nchanged = request.cost, request.changed, request.nchanged
     if out.status >= 0 and nchanged >= 0 and not request.fresh:
