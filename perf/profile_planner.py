@@ -65,14 +65,14 @@ PARTS = [
 FIELD_KERNELS = "    the field's (memory, cost, repair)"
 STEER_KERNELS = "    the steering's"
 KERNELS = [
-    (planner_memory, "_memory_step", FIELD_KERNELS),
+    (planner_memory, "_memory_flat", FIELD_KERNELS),
     (planner_memory, "readings_ok", FIELD_KERNELS),
     (planner_field, "_through", FIELD_KERNELS),
     (traversal, "_changed_cells", FIELD_KERNELS),
     (traversal, "_changed_cells_at", FIELD_KERNELS),
     (traversal, "_traversal_cost_at", FIELD_KERNELS),
     (traversal, "_traversal_cost", FIELD_KERNELS),
-    (repair, "repair_field", FIELD_KERNELS),
+    (repair, "_repair_flat", FIELD_KERNELS),
     (planner_mod, "_steer", STEER_KERNELS),
     (planner_mod.steering, "_echo_ahead", STEER_KERNELS),
 ]
