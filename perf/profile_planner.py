@@ -5,7 +5,7 @@ and leaves for later.
 
     python -m perf.profile_planner [--steps N] [--repeat K] [--movingai DIR]
 
-The parts are those :mod:`robosim.control.profiling` names. Each is timed by a wrapper
+The parts are those :mod:`robosim.sim.profiling` names. Each is timed by a wrapper
 (``time.process_time`` before and after; the wrappers cost about a microsecond a call, so the
 parts add up to a little more than the step). The parts nest:
 ``Planner._step_field`` holds ``stage_field`` and the memory's updates, ``stage_field`` holds
@@ -40,7 +40,7 @@ from perf.bench_control import MOVINGAI, maze_world, room_world, with_controller
 from robosim import control, sim
 from robosim.argtypes import positive_int
 from robosim.control import planner_field
-from robosim.control.profiling import (
+from robosim.sim.profiling import (
     FIELD_KERNELS,
     KERNELS,
     PARTS,

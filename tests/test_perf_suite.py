@@ -163,8 +163,8 @@ def test_a_worlds_placed_map_and_its_raster(tmp_path):
 
 
 def test_the_planners_profiled_parts_exist():
-    """robosim.control.profiling names real functions (perf.profile_planner wraps them)."""
-    from robosim.control import profiling
+    """robosim.sim.profiling names real functions (perf.profile_planner wraps them)."""
+    from robosim.sim import profiling
 
     for owner, name, label in profiling.PARTS + profiling.KERNELS:
         assert callable(getattr(owner, name)), label

@@ -1,5 +1,6 @@
-"""The parts of the planner's control step that a profiler may time (``perf/profile_planner.py``),
-named here, beside the code, so that a part renamed in robosim is renamed in its list too.
+"""The parts of the planner's control step that a profiler may time
+(``python -m perf.profile_planner``), named here, beside the code, so that a part renamed in
+robosim is renamed in its list too. In ``sim`` because the whole step is the simulation's.
 
 Each part is ``(owner, attribute, label)``: ``owner`` a class or module whose ``attribute`` is a
 function looked up where it is called, so that replacing ``getattr(owner, attribute)`` with a
@@ -9,9 +10,9 @@ indents show. Nothing here runs or changes anything on import.
 
 from __future__ import annotations
 
-from robosim.control import field as field_mod
 from robosim.control import planner as planner_mod
 from robosim.control import planner_field, planner_memory, steering
+from robosim.paths import repair, traversal
 from robosim.sim.simulation import Simulation
 
 __all__ = ["FIELD_KERNELS", "KERNELS", "PARTS", "STEER_KERNELS", "UPKEEP", "WHOLE_STEP",
@@ -31,7 +32,7 @@ PARTS: list[tuple[object, str, str]] = [
     (planner_mod.Planner, "_step_field", UPKEEP),
     (planner_mod, "stage_field", "      stage_field"),
     (planner_field.StageFields, "cost", "        traversal cost (kept, updated)"),
-    (field_mod.CostToGo, "__call__", "        the field's repair (CostToGo)"),
+    (repair.CostToGo, "__call__", "        the field's repair (CostToGo)"),
     (planner_memory.CellMemory, "step", "      memory: CellMemory.step"),
     (planner_mod.Planner, "_steer_down", "    steering: progress, empty ahead, choice"),
     (planner_field.StageFields, "settle", "      the field settled where the rays read"),
@@ -45,14 +46,14 @@ STEER_KERNELS = "    the steering's"
 #: their time, each call's cost included, is what the step would cost without the planner's
 #: Python.
 KERNELS: list[tuple[object, str, str]] = [
-    (planner_memory, "_memory_step", FIELD_KERNELS),
+    (planner_memory, "_memory_flat", FIELD_KERNELS),
     (planner_memory, "readings_ok", FIELD_KERNELS),
     (planner_field, "_through", FIELD_KERNELS),
-    (field_mod, "_changed_cells", FIELD_KERNELS),
-    (field_mod, "_changed_cells_at", FIELD_KERNELS),
-    (field_mod, "_traversal_cost_at", FIELD_KERNELS),
-    (field_mod, "_traversal_cost", FIELD_KERNELS),
-    (field_mod, "repair_field", FIELD_KERNELS),
+    (traversal, "_changed_cells", FIELD_KERNELS),
+    (traversal, "_changed_cells_at", FIELD_KERNELS),
+    (traversal, "_traversal_cost_at", FIELD_KERNELS),
+    (traversal, "_traversal_cost", FIELD_KERNELS),
+    (repair, "_repair_flat", FIELD_KERNELS),
     (planner_mod, "_steer", STEER_KERNELS),
     (steering, "_echo_ahead", STEER_KERNELS),
 ]
