@@ -21,7 +21,7 @@ from robosim.benchmarks.barn import (
 )
 
 BARN_NPZ = (
-    Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "barn" / "barn_dev_250.npz"
+    Path(__file__).resolve().parents[2].parent / "shared" / "datasets" / "barn" / "barn_dev_250.npz"
 )
 needs_barn = pytest.mark.skipif(
     not BARN_NPZ.is_file(), reason="needs ../shared/datasets/barn (absent in a fresh clone)"

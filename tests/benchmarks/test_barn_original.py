@@ -16,7 +16,7 @@ from robosim.benchmarks.barn import BarnSet, containment_centers_barn, load_barn
 from robosim.benchmarks.barn_original import enclosed_cells, load_barn_folder, read_barn
 from robosim.errors import BarnError
 
-BARN_DIR = Path(__file__).resolve().parents[2] / "shared" / "datasets" / "barn"
+BARN_DIR = Path(__file__).resolve().parents[3] / "shared" / "datasets" / "barn"
 BARN_NPZ = BARN_DIR / "barn_dev_250.npz"
 ORIGINAL = BARN_DIR / "original"
 needs_original = pytest.mark.skipif(

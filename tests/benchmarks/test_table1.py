@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
-from conftest import PAPER
 
 from robosim import sim
 from robosim.benchmarks.table1 import PAPER_TABLE1, scene_files
 from robosim.world import load_world
+from tests.conftest import PAPER
 
 SCENES = scene_files(PAPER)
 

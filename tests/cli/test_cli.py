@@ -7,7 +7,8 @@ import subprocess
 import sys
 
 import pytest
-from conftest import PAPER, WORLDS
+
+from tests.conftest import PAPER, WORLDS
 
 SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
 KEYS = {"world", "outcome", "success", "sim_time_s", "steps", "path_length_m", "collisions",

@@ -227,7 +227,7 @@ def inputs(tmp_path_factory) -> Path:
         assert cli.main(["sweep", "spec.yaml", "--store", "store.db"]) == 0
     finally:
         os.chdir(here)
-    src = Path(__file__).resolve().parents[2] / "shared" / "datasets" / "barn" / \
+    src = Path(__file__).resolve().parents[3] / "shared" / "datasets" / "barn" / \
         "barn_dev_250.npz"
     if src.is_file():  # two of BARN's worlds; without the data set, barn.npz is missing
         z = np.load(src)

@@ -12,7 +12,8 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import PAPER
+
+from tests.conftest import PAPER
 
 SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
 DEEP = PAPER / "10_deep_u_trap.yaml"
@@ -615,7 +616,7 @@ def _escape(folder: Path, secret: Path, how: str) -> str:
 def _stage_folder(tmp_path: Path) -> tuple[Path, Path]:
     """A Stage world's folder (its own include files and bitmap) below ``tmp_path``, and the
     folder above it where the secrets lie."""
-    from test_stage import MAP_INC, PIONEER_INC, room_png
+    from tests.world.test_stage import MAP_INC, PIONEER_INC, room_png
 
     top = tmp_path / "outside"
     top.mkdir()
@@ -666,10 +667,9 @@ def test_stage_include_outside_is_refused_even_when_missing(tmp_path):
 
 @pytest.mark.parametrize("how", ESCAPES)
 def test_stage_bitmap_confined(tmp_path, how, monkeypatch):
-    from test_stage import room_png
-
     from robosim.errors import WorldError
     from robosim.world.loading import load_stage_world
+    from tests.world.test_stage import room_png
 
     folder, top = _stage_folder(tmp_path)
     secret = room_png(top / "secret.png")
@@ -688,11 +688,10 @@ def test_stage_tree_rule(tmp_path):
     """A world in a subfolder of a Stage worlds folder reaches its include files and bitmaps by
     "..", as Stage's benchmark/hospital.world does; a world that brings its own include files,
     or sits where no folder above holds any, cannot reach up."""
-    from test_stage import MAP_INC, PIONEER_INC, room_png
-
     from robosim.errors import WorldError
     from robosim.world.confine import stage_root
     from robosim.world.loading import load_stage_world
+    from tests.world.test_stage import MAP_INC, PIONEER_INC, room_png
 
     tree = tmp_path / "worlds"
     (tree / "bitmaps").mkdir(parents=True)
@@ -725,10 +724,10 @@ def test_stage_tree_rule(tmp_path):
 @pytest.mark.parametrize("how", ESCAPES)
 def test_ros_map_image_confined(tmp_path, how, monkeypatch):
     from PIL import Image
-    from test_ros_map import YAML, room_pixels
 
     from robosim.errors import WorldError
     from robosim.world.loading import load_world
+    from tests.world.test_ros import YAML, room_pixels
 
     folder = tmp_path / "world"
     folder.mkdir()
@@ -749,9 +748,9 @@ def test_ros_map_image_confined(tmp_path, how, monkeypatch):
 def test_ros_map_image_anywhere_in_the_world_folder(tmp_path):
     """The root is the world file's folder, not the YAML's: maps/ and images/ side by side."""
     from PIL import Image
-    from test_ros_map import YAML, room_pixels
 
     from robosim.world.loading import load_world
+    from tests.world.test_ros import YAML, room_pixels
 
     (tmp_path / "maps").mkdir()
     (tmp_path / "images").mkdir()
@@ -764,7 +763,7 @@ def test_ros_map_image_anywhere_in_the_world_folder(tmp_path):
 
 def test_confinement_messages_on_the_command_line(tmp_path):
     """Through the CLI: one line, status 2, paths named, the file's content never quoted."""
-    from test_stage import room_png
+    from tests.world.test_stage import room_png
 
     folder, top = _stage_folder(tmp_path)
     (top / "secret.inc").write_text("top secret line that must not be quoted\n")
@@ -779,7 +778,7 @@ def test_confinement_messages_on_the_command_line(tmp_path):
     one_line_error(robosim("run", str(w)), "floorplan.bitmap", "lies outside")
 
 
-STAGE_WORLDS = Path(__file__).resolve().parents[2] / "shared" / "datasets" / "stage" / "worlds"
+STAGE_WORLDS = Path(__file__).resolve().parents[3] / "shared" / "datasets" / "stage" / "worlds"
 
 
 @pytest.mark.skipif(not STAGE_WORLDS.is_dir(),
@@ -789,7 +788,7 @@ def test_stages_own_worlds_still_load():
     benchmark/hospital.world, whose include files and bitmap lie in the folder above."""
     from robosim.world.loading import load_stage_world
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "perf"))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "perf"))
     try:
         import bench_buildings
     finally:
@@ -806,7 +805,7 @@ def read_only_copy(tmp_path):
     import shutil
 
     src = tmp_path / "src"
-    shutil.copytree(Path(__file__).resolve().parents[1] / "robosim", src / "robosim",
+    shutil.copytree(Path(__file__).resolve().parents[2] / "robosim", src / "robosim",
                     ignore=shutil.ignore_patterns("__pycache__"))
     ro = tmp_path / "ro"
     ro.mkdir()

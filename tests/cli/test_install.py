@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 #: What a copy of the checkout leaves out at its top: a checkout's git data, CI's venv, and what
 #: builds leave (setuptools' build/ would be packed into the wheel, stale modules included).
 NOT_SOURCES = {".git", ".venv", "build", "dist", "out", ".pytest_cache", ".ruff_cache",

@@ -16,7 +16,8 @@ import time
 from pathlib import Path
 
 import pytest
-from _signals import launch, psutil, signal_and_check, store_rows, wait_until
+
+from tests._signals import launch, psutil, signal_and_check, store_rows, wait_until
 
 CASES = [(sig, to) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
          for to in ("coordinator", "group")]

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER
 
 import robosim
 from robosim import evidence
@@ -14,6 +13,7 @@ from robosim.control import planner_field
 from robosim.control.field import RATIO_MIN, CostToGo, cost_to_go, dijkstra, traversal_cost
 from robosim.control.planner import Planner
 from robosim.sim import Simulation
+from tests.conftest import PAPER
 
 E, OB, U = evidence.EMPTY, evidence.OBSTACLE, evidence.UNKNOWN
 #: Cell costs as the planner makes them: empty, unknown, empty or unknown in the band,

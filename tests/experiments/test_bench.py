@@ -89,10 +89,9 @@ def test_movingai_bad_files(shared_datasets, tmp_path):
 
 @pytest.mark.parametrize("controller, expected", [("reactive", False), ("planner", True)])
 def test_deep_trap_solved_by_planner_not_reactive(controller, expected):
-    from conftest import PAPER
-
     from robosim import sim
     from robosim.world import load_world
+    from tests.conftest import PAPER
 
     world = load_world(PAPER / "10_deep_u_trap.yaml").with_overrides(controller=controller)
     r = sim.run(world)

@@ -22,7 +22,7 @@ from robosim.experiments.base import WALL_CLOCK_COLUMNS, job_key, param_column
 from robosim.experiments.spec import load_sweep, parse_seeds, sweep_from_dict
 from robosim.experiments.store import Store
 
-PLUGINS = Path(__file__).resolve().parent / "sweep_plugins"
+PLUGINS = Path(__file__).resolve().parents[1] / "sweep_plugins"
 
 TINY = """\
 name: tiny room {n}

@@ -12,8 +12,16 @@ import sys
 import time
 
 import pytest
-from test_sweep import PLUGINS, comparable, robosim, rows_of, tiny_worlds, write_spec
-from test_sweep_signals import N_JOBS, WORLD, wait_for_rows
+
+from tests.experiments.test_sweep import (
+    PLUGINS,
+    comparable,
+    robosim,
+    rows_of,
+    tiny_worlds,
+    write_spec,
+)
+from tests.experiments.test_sweep_signals import N_JOBS, WORLD, wait_for_rows
 
 distributed = pytest.importorskip("distributed")
 

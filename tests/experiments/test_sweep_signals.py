@@ -18,9 +18,10 @@ import sys
 from pathlib import Path
 
 import pytest
-from _signals import launch, psutil, signal_and_check, store_rows, wait_until
 
-PLUGINS = Path(__file__).resolve().parent / "sweep_plugins"
+from tests._signals import launch, psutil, signal_and_check, store_rows, wait_until
+
+PLUGINS = Path(__file__).resolve().parents[1] / "sweep_plugins"
 WORLD = """\
 name: sleepy room
 arena: {width: 3.0, height: 3.0}

@@ -17,8 +17,6 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
 gym = pytest.importorskip("gymnasium")  # the `gym` extra, which `test` includes
 
-from conftest import SHARED  # noqa: E402
-
 import robosim.gym  # noqa: E402  (registers the environments)
 from robosim import sim  # noqa: E402
 from robosim.benchmarks.barn import load_barn  # noqa: E402
@@ -28,6 +26,7 @@ from robosim.evidence.grid import EvidenceGrid  # noqa: E402
 from robosim.gym.baseline import GoalSeeker  # noqa: E402
 from robosim.gym.patch import egocentric_patch, egocentric_patch_numpy  # noqa: E402
 from robosim.world import world_from_dict  # noqa: E402
+from tests.conftest import SHARED  # noqa: E402
 
 BARN_NPZ = SHARED / "barn" / "barn_dev_250.npz"
 BARN_FOLDER = SHARED / "barn" / "original"

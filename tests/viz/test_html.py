@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PAPER
 
 from robosim.sim.simulation import make_grid, run
 from robosim.sim.trace import Trace, TraceRecorder, replay_grid
 from robosim.viz import html as rhtml
 from robosim.world.overrides import load_world_with_sets
+from tests.conftest import PAPER
 
 CHROMIUM = os.environ.get("ROBOSIM_CHROMIUM", "/usr/bin/chromium")
 #: The launch flags: no network of its own, no first-run work, a fresh profile per test.

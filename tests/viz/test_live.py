@@ -7,7 +7,8 @@ import subprocess
 import sys
 
 import pytest
-from conftest import PAPER
+
+from tests.conftest import PAPER
 
 
 @pytest.fixture

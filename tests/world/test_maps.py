@@ -19,7 +19,7 @@ from robosim.world.maps import (
     read_scen,
 )
 
-DATASETS = Path(__file__).resolve().parents[1].parent / "shared" / "datasets"
+DATASETS = Path(__file__).resolve().parents[2].parent / "shared" / "datasets"
 MOVINGAI = DATASETS / "movingai"
 needs_datasets = pytest.mark.skipif(
     not MOVINGAI.is_dir(), reason="needs ../shared/datasets (absent in a fresh clone)"

@@ -12,7 +12,7 @@ from robosim import geometry, pioneer
 from robosim.world import World, WorldError, load_world, world_from_dict
 from robosim.world.walls import ARC_SAGITTA_M, BORDER_RADIUS_M
 
-WORLDS = Path(__file__).resolve().parent.parent / "robosim" / "data" / "worlds"
+WORLDS = Path(__file__).resolve().parents[2] / "robosim" / "data" / "worlds"
 
 MINIMAL = """\
 name: test room
