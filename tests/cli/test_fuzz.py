@@ -1,10 +1,10 @@
-"""Fuzzing (issue 18, item 8): random world documents and command lines. Every outcome is a
+"""Fuzzing: random world documents and command lines. Every outcome is a
 result or one line and exit status 2, never a traceback, a hang or a file left behind.
 
 Bounded in CI: 50 examples per test (profile ``ci``, the default), 12 per subcommand for the
 command lines of every subcommand (about 27 s of CPU in all). The longer run:
 
-    HYPOTHESIS_PROFILE=long python -m pytest tests/test_fuzz.py   # 2,000 each, 400 a subcommand
+    HYPOTHESIS_PROFILE=long python -m pytest tests/cli/test_fuzz.py   # 2,000 each, 400 a subcommand
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+
+from tests._cli import robosim, world
 
 hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
@@ -308,3 +310,25 @@ def test_every_subcommand(command, inputs, tmp_path_factory, capsys, monkeypatch
     added = set(folder.rglob("*")) - before
     assert not [p for p in added if ".tmp" in p.name or p.name.endswith(("-journal", "-wal"))], \
         (argv, added)
+
+
+# --- found by the fuzz -----------------------------------------------------------------------
+
+def test_compare_of_a_world_without_a_grid_cell(tmp_path):
+    """The map truth took ``grid.cell_size`` (None when the file gives none): exit 70."""
+    w = world(tmp_path, SMALL)
+    p = robosim("compare", str(w), "--seeds", "0", "--rules", "dsmh", "--json")
+    assert p.returncode == 0, p.stderr
+    assert "Traceback" not in p.stderr and "internal error" not in p.stderr
+
+
+def test_report_leaves_no_wal_files(tmp_path):
+    """A read-only reader of a WAL store made DB-wal and DB-shm and could not remove them."""
+    world(tmp_path, SMALL)
+    (tmp_path / "spec.yaml").write_text("worlds: [w.yaml]\nseeds: '0-1'\n")
+    p = robosim("sweep", "spec.yaml", "--store", "s.db", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    p = robosim("report", "s.db", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["s.db", "spec.yaml", "w.yaml"]
+

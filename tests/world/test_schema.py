@@ -431,3 +431,15 @@ def test_size_and_wall_checks_over_many_walls():
         world_from_dict({"name": "x", "arena": {"width": 4, "height": 4},
                          "walls": [walls[0], {"points": [[1, 1], [1e12, 1]]}],
                          "start": {"x": 3, "y": 2}, "goal": {"x": 3.5, "y": 3.5}})
+
+
+def test_heading_normalised():
+    from robosim.world import world_from_dict
+
+    w = world_from_dict({"name": "x", "arena": {"width": 4, "height": 4},
+                         "start": {"x": 1, "y": 1, "heading": 1e17}})
+    assert -360 < w.start.heading < 360
+    w = world_from_dict({"name": "x", "arena": {"width": 4, "height": 4},
+                         "start": {"x": 1, "y": 1, "heading": 270.5}})
+    assert w.start.heading == 270.5  # below 360: kept exactly (runs unchanged)
+

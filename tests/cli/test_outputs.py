@@ -1,0 +1,134 @@
+"""What a command writes: its output files checked before the run, a symbolic link or a
+device never replaced, a full disk or a read-only folder one line and status 2 with the old
+file intact, and a full or closed stdout the same."""
+
+from __future__ import annotations
+
+import errno
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests._cli import SMALL, one_line_error, robosim, world
+from tests.conftest import PAPER
+
+SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
+DEEP = PAPER / "10_deep_u_trap.yaml"
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--gif", "missing_dir/x.gif"], "the folder missing_dir does not exist"),
+    (["--gif", "."], "is a folder"),
+    (["--mp4", "out.gif"], "an MP4 file must end in .mp4"),
+    (["--gif", "x.png"], "a GIF file must end in .gif"),
+    (["--png", "x.gif"], "a PNG file must end in .png"),
+    (["--gif", "/dev/null"], "is not a regular file"),
+    (["--gif", "a.gif", "--width", "119"], "--width: expected 120..4096"),
+    (["--gif", "a.gif", "--width", "100000"], "--width: expected 120..4096"),
+    (["--gif", "a.gif", "--fps", "0.001"], "--fps: expected 0.1..100"),
+    (["--mp4", "a.mp4", "--fps", "1e300"], "--fps: expected 0.1..100"),
+    (["--gif", "a.gif", "--every", "0"], "expected a whole number >= 1"),
+    (["--gif", "a.gif", "--save-trace", "a.gif"], "the same file as --gif a.gif"),
+    (["--png", "a.png", "--html", "./a.png"], "the same file as --png a.png"),
+])
+def test_bad_output_refused_before_the_run(tmp_path, args, needle):
+    t = time.monotonic()
+    p = robosim("run", str(DEEP), *args, cwd=tmp_path)
+    one_line_error(p, needle)
+    assert time.monotonic() - t < 30  # not after a 3000-step run
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_symlink_and_device_are_never_replaced(tmp_path):
+    target = tmp_path / "real.gif"
+    target.write_bytes(b"old")
+    (tmp_path / "link.gif").symlink_to(target)
+    one_line_error(robosim("run", str(SCENE), "--gif", "link.gif", cwd=tmp_path),
+                   "symbolic link")
+    assert target.read_bytes() == b"old" and (tmp_path / "link.gif").is_symlink()
+    for option in ("--save-trace", "--save-grid", "--html"):  # the other outputs of run too
+        one_line_error(robosim("run", str(SCENE), option, "link.gif", cwd=tmp_path),
+                       f"{option}: link.gif: is a symbolic link")
+        assert (tmp_path / "link.gif").is_symlink() and target.read_bytes() == b"old"
+    assert Path("/dev/null").is_char_device()
+
+
+def test_gif_dir_that_is_a_file(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("x")
+    one_line_error(robosim("table1", "--gif-dir", str(f)), "is a file, not a folder")
+
+
+def test_frame_budget_refused_before_the_run(tmp_path):
+    w = world(tmp_path, SMALL + "limits: {max_time: 1.0e+308}\n")
+    one_line_error(robosim("run", str(w), "--gif", str(tmp_path / "a.gif")),
+                   "limits.max_time", "the limit is 100000 frames", "ROBOSIM_MAX_FRAMES")
+    w = world(tmp_path, SMALL + "limits: {max_time: 3000}\n")
+    env = {**os.environ, "ROBOSIM_MAX_FRAMES": "100"}
+    one_line_error(robosim("run", str(w), "--gif", str(tmp_path / "a.gif"), env=env),
+                   "--every 307")
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["w.yaml"]
+
+
+def test_disk_full_in_process(tmp_path, monkeypatch, capsys):
+    """ENOSPC while writing: one message, status 2, no temporary, the old file intact."""
+    from robosim import cli
+    from robosim.viz import gif as gifmod
+
+    old = tmp_path / "a.gif"
+    old.write_bytes(b"previous")
+
+    def full(self, *a, **k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(gifmod.GifWriter, "_flush_pending", full)
+    assert cli.main(["run", str(SCENE), "--gif", str(old), "--every", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "no space left on the device" in err and "Traceback" not in err
+    assert old.read_bytes() == b"previous"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.gif"]
+
+
+@pytest.fixture
+def tiny_tmpfs(tmp_path):
+    """A 64 KiB tmpfs (needs root and a kernel that lets this container mount), else a skip."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    yield mnt
+    subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+def test_disk_full_on_a_real_tiny_filesystem(tiny_tmpfs):
+    old = tiny_tmpfs / "a.gif"
+    old.write_bytes(b"previous")
+    p = robosim("run", str(SCENE), "--gif", str(old), "--every", "1", "--width", "1200")
+    one_line_error(p, "no space left on the device")
+    assert old.read_bytes() == b"previous"
+    assert sorted(x.name for x in tiny_tmpfs.iterdir()) == ["a.gif"]
+
+
+def test_read_only_folder_refused(tiny_tmpfs):
+    subprocess.run(["mount", "-o", "remount,ro", str(tiny_tmpfs)], check=True)
+    one_line_error(robosim("run", str(SCENE), "--gif", str(tiny_tmpfs / "a.gif")),
+                   "is not writable")
+
+
+def test_full_and_closed_stdout(tmp_path):
+    with open("/dev/full", "w") as full:
+        p = subprocess.run([sys.executable, "-m", "robosim", "run", str(SCENE)], stdout=full,
+                           stderr=subprocess.PIPE, text=True, timeout=120)
+    one_line_error(p, "No space left on device")
+    proc = subprocess.Popen([sys.executable, "-m", "robosim", "run", str(SCENE), "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # the reader went away
+    err = proc.stderr.read()
+    proc.wait(timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in err and "closed" in err
+
