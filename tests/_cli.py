@@ -106,7 +106,7 @@ def _overran(signum: int, frame: object) -> None:
 
 
 def robosim(*args: str, cwd: Path | str | None = None, env: Mapping[str, str] | None = None,
-            timeout_s: float = 300) -> InProcess:
+            timeout_s: float = 900) -> InProcess:
     """``robosim ARGS`` run by :func:`robosim.cli.main` in this process, in folder ``cwd``
     (``None``: this process's) with exactly the environment ``env`` (``None``: this
     process's). An exception that leaves ``main`` is printed on stderr as the interpreter

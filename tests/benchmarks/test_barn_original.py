@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -15,6 +13,7 @@ import pytest
 from robosim.benchmarks.barn import BarnSet, containment_centers_barn, load_barn
 from robosim.benchmarks.barn_original import enclosed_cells, load_barn_folder, read_barn
 from robosim.errors import BarnError
+from tests._cli import robosim
 
 BARN_DIR = Path(__file__).resolve().parents[3] / "shared" / "datasets" / "barn"
 BARN_NPZ = BARN_DIR / "barn_dev_250.npz"
@@ -140,10 +139,6 @@ def test_pose_to_cell(npz: BarnSet, world_id: int) -> None:
 # ------------------------------------------------------------------------------------------
 # The bench on the folder and on the npz
 
-
-def robosim(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "robosim", *args], capture_output=True,
-                          text=True, timeout=600)
 
 
 def strip_times(rows: list[dict]) -> list[dict]:

@@ -6,19 +6,17 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from robosim import cli
 from robosim.benchmarks.stats import mean_ci, t_quantile
 from robosim.experiments.spec import parse_seeds
 from robosim.sim.simulation import run
 from robosim.sim.trace import Trace, TraceRecorder, replay_grid, resense
 from robosim.world import world_from_dict
 from robosim.world.overrides import load_world_with_sets, parse_set
+from tests._cli import robosim
 
 # A 6 x 5 m room with a wall and a closed 1.6 m box: small, so that a run takes well under a
 # second; the box holds 4 cells (0.4 m) no sensor can reach.
@@ -43,13 +41,9 @@ def small(tmp_path):
 
 
 def main(*args: str, capsys) -> tuple[int, str, str]:
-    """``robosim ARGS`` in this process (argparse's exits caught): status, stdout, stderr."""
-    try:
-        code = cli.main([str(a) for a in args])
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    """``robosim ARGS`` in this process (tests._cli.robosim): status, stdout, stderr."""
+    p = robosim(*[str(a) for a in args])
+    return p.returncode, p.stdout, p.stderr
 
 
 def _recorded(world):
@@ -155,8 +149,7 @@ def test_bad_set_exits_2_with_one_message(small, capsys, setting, message):
 
 
 def test_bad_set_as_a_user_sees_it(small):
-    p = subprocess.run([sys.executable, "-m", "robosim", "run", str(small), "--set",
-                        "sonar.dropoutx=0.05"], capture_output=True, text=True, timeout=120)
+    p = robosim("run", str(small), "--set", "sonar.dropoutx=0.05")
     assert p.returncode == 2 and p.stdout == ""
     assert p.stderr.strip().splitlines() == [
         "robosim: error: --set sonar.dropoutx=0.05: sonar.dropoutx: unknown key; did you mean "

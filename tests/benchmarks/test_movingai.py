@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,16 +12,13 @@ import pytest
 
 from robosim.benchmarks.movingai import backtrack_cells, keep_backtracking, optimal_path
 from robosim.world.maps import read_map, read_scen
+from tests._cli import robosim
 
 
 def grid(rows: list[str]) -> np.ndarray:
     """A map from rows of ``.`` (free) and ``@`` (blocked): ``(rows, cols)`` bool."""
     return np.array([[ch == "@" for ch in row] for row in rows])
 
-
-def robosim(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "robosim", *args], capture_output=True,
-                          text=True, timeout=900)
 
 
 def test_a_straight_corridor_never_backs_away() -> None:

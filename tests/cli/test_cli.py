@@ -1,4 +1,4 @@
-"""The command line, run as a user runs it: a real process, its output and exit status."""
+"""The command line: its output and exit status; Ctrl-C to a real process."""
 
 from __future__ import annotations
 
@@ -8,16 +8,12 @@ import sys
 
 import pytest
 
+from tests._cli import robosim
 from tests.conftest import PAPER, WORLDS
 
 SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
 KEYS = {"world", "outcome", "success", "sim_time_s", "steps", "path_length_m", "collisions",
         "min_clearance_m", "runtime_ms"}
-
-
-def robosim(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "robosim", *args], capture_output=True,
-                          text=True, timeout=timeout)
 
 
 def test_run_json():

@@ -4,15 +4,10 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 
-
-def robosim(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "robosim", *args], capture_output=True,
-                          text=True, timeout=600)
+from tests._cli import robosim
 
 
 def strip_times(rows: list[dict]) -> list[dict]:

@@ -1,7 +1,7 @@
 """robosim sweep and robosim report: the spec, the store, resuming, failures, the report.
 
 Most tests run the sweep in this process (one worker) on tiny worlds that end in well under a
-second; those that need the command as a user runs it start a real process. The signals are in
+second; the command's own tests run it in this process too. The signals are in
 test_sweep_signals.py, Dask in test_sweep_dask.py.
 """
 
@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
-import subprocess
 import sys
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from robosim.experiments import report, runner
 from robosim.experiments.base import WALL_CLOCK_COLUMNS, job_key, param_column
 from robosim.experiments.spec import load_sweep, parse_seeds, sweep_from_dict
 from robosim.experiments.store import Store
+from tests import _cli
 
 PLUGINS = Path(__file__).resolve().parents[1] / "sweep_plugins"
 
@@ -49,13 +49,13 @@ def write_spec(path: Path, text: str) -> Path:
     return path
 
 
-def robosim(*args: str, env: dict | None = None,
-            timeout: float = 300) -> subprocess.CompletedProcess:
+def robosim(*args: str, env: dict | None = None) -> _cli.InProcess:
+    """The command in this process, the sweep tests' controllers (sweep_plugins) on the
+    PYTHONPATH of the worker processes it starts."""
     e = dict(os.environ)
     e["PYTHONPATH"] = os.pathsep.join([str(PLUGINS), e.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     e.update(env or {})
-    return subprocess.run([sys.executable, "-m", "robosim", *args], capture_output=True,
-                          text=True, timeout=timeout, env=e)
+    return _cli.robosim(*args, env=e)
 
 
 def rows_of(db: Path) -> list[dict]:

@@ -8,8 +8,6 @@ import json
 import math
 import os
 import shutil
-import subprocess
-import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -21,6 +19,7 @@ from robosim.sim.simulation import make_grid, run
 from robosim.sim.trace import Trace, TraceRecorder, replay_grid
 from robosim.viz import html as rhtml
 from robosim.world.overrides import load_world_with_sets
+from tests._cli import robosim
 from tests.conftest import PAPER
 
 CHROMIUM = os.environ.get("ROBOSIM_CHROMIUM", "/usr/bin/chromium")
@@ -154,18 +153,14 @@ def test_page_is_self_contained(trace, tmp_path):
 
 def test_cli_run_html_and_replay(tmp_path):
     tr, page, cmp = tmp_path / "t.npz", tmp_path / "run.html", tmp_path / "cmp.html"
-    base = [sys.executable, "-m", "robosim"]
-    r = subprocess.run([*base, "run", "paper/03", "--set", "limits.max_time=3",
-                        "--save-trace", str(tr), "--html", str(page)],
-                       capture_output=True, text=True, timeout=600)
+    r = robosim("run", "paper/03", "--set", "limits.max_time=3", "--save-trace", str(tr),
+                "--html", str(page))
     assert r.returncode == 0, r.stderr
     assert page.stat().st_size > 1000 and tr.is_file()
-    r = subprocess.run([*base, "replay", str(tr), "--html", str(cmp), "--rules",
-                        "dsmh,dempster"], capture_output=True, text=True, timeout=600)
+    r = robosim("replay", str(tr), "--html", str(cmp), "--rules", "dsmh,dempster")
     assert r.returncode == 0, r.stderr
     assert "rules dsmh, dempster" in r.stdout
-    r = subprocess.run([*base, "replay", str(tmp_path / "missing.npz"), "--html", str(cmp)],
-                       capture_output=True, text=True, timeout=600)
+    r = robosim("replay", str(tmp_path / "missing.npz"), "--html", str(cmp))
     assert r.returncode == 2 and "trace file not found" in r.stderr
 
 

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 
 import pytest
 
+from tests._cli import robosim
 from tests.conftest import PAPER
 
 
@@ -63,8 +62,7 @@ def test_keys_pause_step_speed_layer_and_click(viewer):
 def test_without_a_display_one_line_and_status_2():
     env = {k: v for k, v in os.environ.items()
            if k not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
-    r = subprocess.run([sys.executable, "-m", "robosim", "view", "paper/07"], env=env,
-                       capture_output=True, text=True, timeout=300)
+    r = robosim("view", "paper/07", env=env)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "no display" in r.stderr
 
@@ -72,7 +70,7 @@ def test_without_a_display_one_line_and_status_2():
 @pytest.mark.parametrize("width", ["5", "119", "4097"])
 def test_a_width_out_of_range_is_one_line_and_status_2(monkeypatch, capsys, width):
     """As for `run`: the window's width within the renderer's range, said before anything runs
-    (was an internal error, status 70; found by tests/test_fuzz.py)."""
+    (was an internal error, status 70; found by tests/cli/test_fuzz.py)."""
     from robosim import cli
 
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
