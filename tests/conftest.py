@@ -21,6 +21,13 @@ def shared_datasets() -> Path:
     return SHARED
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The tests marked ``slow`` first, each group in its own order: under pytest-xdist the
+    workers start on the long tests together and finish on short ones (pyproject.toml's
+    ``--maxschedchunk 1``)."""
+    items[:] = sorted(items, key=lambda item: item.get_closest_marker("slow") is None)
+
+
 def pytest_configure(config: pytest.Config) -> None:
     """Children started by the signal tests must get Ctrl-C as from a terminal. A shell without
     job control starts a background command (``pytest ... &``) with SIGINT ignored, every

@@ -148,6 +148,7 @@ def strip_times(rows: list[dict]) -> list[dict]:
             for r in rows]
 
 
+@pytest.mark.slow
 @needs_original
 def test_bench_on_the_folder_equals_the_npz(tmp_path: Path) -> None:
     # Worlds 1 and 2: the npz's first two, so each world's "index" (its place in the file) is

@@ -9,8 +9,10 @@ what CI's run against the lowest allowed versions checks.
 
 from __future__ import annotations
 
+import fcntl
 import importlib.util
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -20,6 +22,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
+
+pytestmark = pytest.mark.slow  # a wheel built and installed, its numba cache cold
 
 REPO = Path(__file__).resolve().parents[2]
 #: What a copy of the checkout leaves out at its top: a checkout's git data, CI's venv, and what
@@ -50,12 +54,27 @@ def _can_build_here() -> bool:
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The ``bin`` folder of a fresh venv holding the wheel of this checkout."""
-    root = tmp_path_factory.mktemp("install")
+    """The ``bin`` folder of a fresh venv holding the wheel of this checkout: made once per test
+    session, under pytest-xdist too (its workers' temporary folders share this session's
+    parent folder: the first to take the lock builds, the others wait and use it)."""
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    with open(shared / "install.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        bin_dir = shared / "install" / "venv" / "bin"
+        if not (bin_dir / "robosim").exists():
+            shutil.rmtree(shared / "install", ignore_errors=True)  # a build that failed
+            (shared / "install").mkdir()
+            _install(shared / "install")
+        return bin_dir
+
+
+def _install(root: Path) -> None:
+    """Build the wheel from a copy of the checkout and install it into ``root/venv``."""
     dist = root / "dist"
     # Built from a copy: setuptools writes build/ and *.egg-info into the folder it builds,
-    # which in the checkout would race with a second build (pytest-xdist runs this fixture in
-    # each worker that gets a test of this file) and reuse the modules left in build/lib.
+    # which in the checkout would race with another build and reuse the modules left in
+    # build/lib.
     src = root / "src"
     shutil.copytree(REPO, src, ignore=_sources)
     isolation = ["--no-build-isolation"] if _can_build_here() else []
@@ -76,7 +95,6 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
                            "['purelib'])"], capture_output=True, text=True, check=True)
     deps = sysconfig.get_paths()["purelib"]
     Path(site.stdout.strip(), "zz_test_deps.pth").write_text(deps + "\n")
-    return env / "bin"
 
 
 def robosim(bin_dir: Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:

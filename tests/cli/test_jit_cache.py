@@ -94,6 +94,7 @@ def _run(root: Path) -> dict:
     return json.loads(done.stdout.splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_an_edit_to_another_module_recompiles_and_nothing_else_does(tmp_path: Path) -> None:
     package = tmp_path / "robosim"
     shutil.copytree(

@@ -71,6 +71,7 @@ def test_npz_that_unpacks_too_large(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.npz", "z.npz"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text", [BOMB, "a: " + "[" * 100_000 + "]" * 100_000 + "\n"],
                          ids=["alias-bomb", "nesting-100000"])
 def test_memory_ceiling(tmp_path, text):

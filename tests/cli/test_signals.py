@@ -16,6 +16,8 @@ import pytest
 from tests._cli import SMALL, robosim_process, world
 from tests.conftest import PAPER
 
+pytestmark = pytest.mark.slow  # real processes signalled mid-run
+
 SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
 DEEP = PAPER / "10_deep_u_trap.yaml"
 

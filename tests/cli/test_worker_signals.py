@@ -19,6 +19,8 @@ import pytest
 
 from tests._signals import launch, psutil, signal_and_check, store_rows, wait_until
 
+pytestmark = pytest.mark.slow  # real processes, each starting two workers
+
 CASES = [(sig, to) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
          for to in ("coordinator", "group")]
 IDS = [f"{signal.Signals(s).name}-{to}" for s, to in CASES]

@@ -75,6 +75,7 @@ def change(rng: np.random.Generator, cost: np.ndarray, goal: tuple[int, int]) ->
     return c
 
 
+@pytest.mark.slow
 def test_a_field_computed_afresh_is_dijkstras() -> None:
     rng = np.random.default_rng(0)
     for _ in range(200):
@@ -198,6 +199,7 @@ def test_costs_the_repair_cannot_take_are_computed_by_dijkstra(low: float) -> No
     assert field.repairs == 0 and field.full == 5
 
 
+@pytest.mark.slow
 def test_every_field_of_a_planner_run_equals_the_field_computed_afresh(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """A planner's run (the paper's scene 9 at 0.2 m cells): every field its StageFields hands
@@ -245,6 +247,7 @@ def test_the_checks_decisions_equal_the_numpy_twin() -> None:
             assert not got.flags.writeable
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", ["09_shallow_u_trap.yaml", "10_deep_u_trap.yaml"])
 def test_the_checks_decisions_of_a_planner_run_equal_the_twin_step_by_step(
         monkeypatch: pytest.MonkeyPatch, scene: str) -> None:
@@ -328,6 +331,7 @@ def test_a_view_of_the_field_kept_and_the_callers_copies() -> None:
     assert not bits(planner.full_field()) == bits(kept)  # the field did change meanwhile
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(6))
 def test_the_rays_read_final_values_once_settled_to_what_ray_unsettled_asks(seed: int) -> None:
     """On a field bounded near a cell, after changes: settled to ``ray_unsettled``'s answer

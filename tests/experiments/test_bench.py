@@ -15,6 +15,7 @@ def strip_times(rows: list[dict]) -> list[dict]:
             for r in rows]
 
 
+@pytest.mark.slow
 def test_barn_workers_give_the_same_results_as_one(shared_datasets):
     npz = str(shared_datasets / "barn" / "barn_dev_250.npz")
     one = robosim("bench", "barn", npz, "--worlds", "1,3", "--runs", "2", "--json")
@@ -58,6 +59,7 @@ def test_barn_bad_arguments(shared_datasets, tmp_path):
     assert p.returncode == 2 and "Traceback" not in p.stderr
 
 
+@pytest.mark.slow
 def test_movingai_command(shared_datasets):
     root = shared_datasets / "movingai"
     p = robosim("bench", "movingai", str(root / "maps" / "empty-32-32.map"),

@@ -50,6 +50,7 @@ def cluster():
             os.environ["PYTHONPATH"] = old
 
 
+@pytest.mark.slow
 def test_dask_gives_the_rows_of_local_processes(cluster, tmp_path):
     tiny_worlds(tmp_path, 2)
     spec = write_spec(tmp_path / "s.yaml", "worlds: ['tiny*.yaml']\n"
@@ -67,6 +68,7 @@ def test_dask_gives_the_rows_of_local_processes(cluster, tmp_path):
     assert {r["worker"].split(":")[1] for r in a} != {str(os.getpid())}  # ran elsewhere
 
 
+@pytest.mark.slow
 def test_a_worker_killed_in_the_middle_costs_no_row(cluster, tmp_path):
     (tmp_path / "room.yaml").write_text(WORLD)
     spec = write_spec(tmp_path / "s.yaml", f"worlds: [room.yaml]\nseeds: '0-{N_JOBS - 1}'\n")
@@ -125,6 +127,7 @@ class _Spy:
         return self.client.submit(fn, chunk, **kw)
 
 
+@pytest.mark.slow
 def test_only_the_first_two_tasks_per_thread_are_single_jobs(cluster, tmp_path):
     from robosim.experiments.spec import load_sweep
 

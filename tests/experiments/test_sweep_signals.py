@@ -21,6 +21,8 @@ import pytest
 
 from tests._signals import launch, psutil, signal_and_check, store_rows, wait_until
 
+pytestmark = pytest.mark.slow  # real processes, each starting two workers
+
 PLUGINS = Path(__file__).resolve().parents[1] / "sweep_plugins"
 WORLD = """\
 name: sleepy room
