@@ -130,6 +130,8 @@ def robosim(*args: str, cwd: Path | str | None = None, env: Mapping[str, str] | 
                     status = cli.main(list(args))
                 except SystemExit as exc:  # argparse: --help, --version, a bad argument
                     status = _exit_status(exc.code, err)
+                except _Overran:
+                    raise
                 except BaseException:  # noqa: BLE001 - the interpreter's answer to any other
                     traceback.print_exc(file=err)
                     status = 1
