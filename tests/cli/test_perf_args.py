@@ -173,7 +173,7 @@ def test_every_script_has_a_bad_value_case():
 
 
 def test_the_types_import_when_perf_is_not_the_scripts_folder(tmp_path):
-    """tests/test_hardening.py imports perf/bench_buildings.py as a module, perf/ put on
+    """tests/world/test_confine.py imports perf/bench_buildings.py as a module, perf/ put on
     sys.path first, from another folder: its ``from _args import ...`` resolves there too."""
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import bench_buildings; "
             "print(bench_buildings.positive_float('0.5'))")

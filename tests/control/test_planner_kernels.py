@@ -470,7 +470,7 @@ def _checked_steering(monkeypatch, seen: list) -> None:
 def test_the_planner_steering_kernel_equals_the_calls_it_replaced(monkeypatch) -> None:
     # A run through the bundled U-trap at 0.2 m cells (walls, the goal behind the U, turns),
     # every step's choice checked; then a door the echoes narrow, held before it until the
-    # planner squeezes through (the squeeze's path, see tests/test_plan.py's door test).
+    # planner squeezes through (the squeeze's path, see tests/control/test_planner.py's door test).
     import dataclasses
 
     from robosim import control, sim
@@ -487,7 +487,7 @@ def test_the_planner_steering_kernel_equals_the_calls_it_replaced(monkeypatch) -
             break
         s.advance()
     assert len(seen) > 200
-    # The door of tests/test_plan.py: a wall across x = 1.45 m with a gap at y = 1.7-2.3 m
+    # The door of tests/control/test_planner.py: a wall across x = 1.45 m with a gap at y = 1.7-2.3 m
     # (0.2 m cells), the echoes of its jambs leaving 0.6 m, the robot before it.
     m = np.zeros((20, 20, 3))
     m[..., 0] = 1.0
