@@ -24,7 +24,7 @@ def shared_datasets() -> Path:
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """The tests marked ``slow`` first, each group in its own order: under pytest-xdist the
     workers start on the long tests together and finish on short ones (pyproject.toml's
-    ``--maxschedchunk 1``)."""
+    ``--dist loadgroup`` hands out one test, or one xdist_group, at a time)."""
     items[:] = sorted(items, key=lambda item: item.get_closest_marker("slow") is None)
 
 

@@ -23,7 +23,8 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.slow  # a wheel built and installed, its numba cache cold
+# A wheel built and installed, its numba cache cold; both tests on one worker, which builds it.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("installed-wheel")]
 
 REPO = Path(__file__).resolve().parents[2]
 #: What a copy of the checkout leaves out at its top: a checkout's git data, CI's venv, and what

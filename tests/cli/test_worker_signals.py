@@ -1,5 +1,6 @@
 """Real signals to real `robosim` processes running `--workers 2`: compare, bench barn, bench
-movingai (tests/experiments/test_sweep_signals.py has the sweep's; tests/_signals.py what the two share).
+movingai (tests/experiments/test_sweep_signals.py has the sweep's; tests/_signals.py what the
+two share).
 
 Each case starts the command in a session of its own, waits until both workers run, then sends
 SIGINT, SIGTERM or SIGHUP either to the coordinator alone (``kill PID``) or to the whole process

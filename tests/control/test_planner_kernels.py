@@ -487,8 +487,8 @@ def test_the_planner_steering_kernel_equals_the_calls_it_replaced(monkeypatch) -
             break
         s.advance()
     assert len(seen) > 200
-    # The door of tests/control/test_planner.py: a wall across x = 1.45 m with a gap at y = 1.7-2.3 m
-    # (0.2 m cells), the echoes of its jambs leaving 0.6 m, the robot before it.
+    # The door of tests/control/test_planner.py: a wall across x = 1.45 m with a gap at
+    # y = 1.7-2.3 m (0.2 m cells), the echoes of its jambs leaving 0.6 m, the robot before it.
     m = np.zeros((20, 20, 3))
     m[..., 0] = 1.0
     col = math.floor(1.45 / 0.2)

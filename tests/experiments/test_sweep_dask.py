@@ -24,6 +24,9 @@ from tests.experiments.test_sweep import (
 from tests.experiments.test_sweep_signals import N_JOBS, WORLD, wait_for_rows
 
 distributed = pytest.importorskip("distributed")
+# One worker runs them all, on one cluster: the task sizes' test needs its workers warm (a job
+# that takes a cold worker over 2 s gets tasks of one job only).
+pytestmark = pytest.mark.xdist_group("dask-cluster")
 
 from robosim.errors import UsageError  # noqa: E402
 from robosim.experiments import runner  # noqa: E402
