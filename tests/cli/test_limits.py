@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from tests._cli import SMALL, one_line_error, robosim, world
+from tests._cli import SMALL, one_line_error, robosim, robosim_process, world
 from tests.conftest import PAPER
 
 SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
@@ -39,7 +39,10 @@ BOMB = "a: &a [lol, lol, lol, lol, lol, lol, lol, lol, lol]\n" + "".join(
 def test_sizes_refused_at_once(tmp_path, text, needles):
     w = world(tmp_path, text)
     t = time.monotonic()
-    one_line_error(robosim("run", str(w)), *needles)
+    # A process of its own: how soon a command answers is a fresh process's time, not that of
+    # a test worker whose large heap the garbage collector scans while the YAML is read (the
+    # 100,000-deep document took 38 s in one, 2 s alone).
+    one_line_error(robosim_process("run", str(w)), *needles)
     assert time.monotonic() - t < 20
 
 
