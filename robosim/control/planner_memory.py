@@ -675,7 +675,7 @@ class CellMemory:
         :data:`FREED_NOT_EMPTY`, :data:`SOFT_CHANGED`, :data:`PLAN_CHANGED` (``plan`` differs
         from ``prev_plan``; this and :data:`RAW_CHANGED` are set when that is None or of another
         shape) and :data:`PLAN_NOT_DEC`, as documented there. The updates, in this order
-        (``tests/test_planner_kernels.py`` holds them as numpy code, the reference):
+        (``tests/control/test_planner_kernels.py`` holds them as numpy code, the reference):
 
         *Visited*: the cells whose centres the robot's centre has come within half a cell of (the
         cell holding it at least): the robot stood there, so it fits there, whatever the sonars

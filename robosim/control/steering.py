@@ -322,7 +322,7 @@ def grid_free_length(obs: Observation, directions_rad: np.ndarray, length_m: flo
     leave it anyway, and a coarse cell may hold a wall the robot is beside. Nor is the goal's
     cell: the goal may lie near a wall (a corner of the arena) that makes its coarse cell an
     obstacle cell, and the robot must still be able to arrive. Compiled (``_grid_free``);
-    ``tests/test_steering_kernels.py`` holds the numpy reference it equals."""
+    ``tests/control/test_steering_kernels.py`` holds the numpy reference it equals."""
     dirs = np.asarray(directions_rad, dtype=np.float64).reshape(-1)
     out = np.empty(len(dirs))
     _free_into(obs, np.cos(dirs), np.sin(dirs), length_m, half_width_m, out)
@@ -419,7 +419,7 @@ def mean_along(obs: Observation, field: np.ndarray, directions_rad: np.ndarray,
                length_m: float) -> np.ndarray:
     """Mean of a per-cell ``field (ny, nx)`` along each direction, sampled every half cell (at
     most 0.2 m) out to ``length_m`` (0 outside the grid). Compiled (``_mean_along``);
-    ``tests/test_steering_kernels.py`` holds the numpy reference it equals."""
+    ``tests/control/test_steering_kernels.py`` holds the numpy reference it equals."""
     grid = obs.grid
     dirs = np.asarray(directions_rad, dtype=np.float64).reshape(-1)
     out = np.empty(len(dirs))

@@ -93,7 +93,7 @@ def repair_field(arrays: RepairArrays, scratch: RepairScratch,
     its final value or reached by the wavefront from one. The same argument frees the order of
     the wavefront: it is a bucket queue (Dial's, buckets as wide as the least cost, or
     the bound on it kept, so no wider than the cheapest step), two to three times faster
-    than a binary heap, with the same result. ``tests/test_field_repair.py``
+    than a binary heap, with the same result. ``tests/paths/test_repair.py``
     checks it against :func:`dijkstra` on random sequences of changes."""
     return RepairResult._make(_repair_flat(*arrays, *scratch, *request))
 
