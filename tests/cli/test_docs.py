@@ -341,7 +341,8 @@ def test_page_blocks_run(page: Path, tmp_path: Path) -> None:
 
 
 @pytest.mark.measurement
-@pytest.mark.parametrize("page", [p for p in PAGES if any(b.measurement or b.ci for b in blocks(p))],
+@pytest.mark.parametrize("page",
+                         [p for p in PAGES if any(b.measurement or b.ci for b in blocks(p))],
                          ids=lambda p: p.name)
 def test_page_blocks_run_in_full(page: Path, tmp_path: Path, request: pytest.FixtureRequest
                                  ) -> None:
