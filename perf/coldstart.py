@@ -28,7 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _args import int_at_least
+from robosim.argtypes import int_at_least
 
 
 def main() -> int:

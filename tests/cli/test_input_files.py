@@ -68,7 +68,8 @@ def test_barn_huge_range_answers_at_once(tmp_path):
     npz = _npz(tmp_path / "b.npz")
     t = time.monotonic()
     one_line_error(robosim("bench", "barn", str(npz), "--worlds", "100-99999999999"),
-                   "no BARN world of 100-99999999999")
+                   "--worlds: '100-99999999999': a range of 1e+11 world numbers",
+                   "ROBOSIM_MAX_JOBS")
     assert time.monotonic() - t < 20
 
 

@@ -125,6 +125,7 @@ BAD = [
     ("perf.bench_raycast", ["--seconds", "inf"], "--seconds",
      "expected a number > 0, got 'inf'"),
     ("perf.bench_buildings", ["--seed", "-1"], "--seed", "expected a seed >= 0, got '-1'"),
+    ("perf.coldstart", ["--top", "-1"], "--top", "expected a whole number >= 0, got '-1'"),
     ("perf.fingerprint", ["--cell-size", "0"], "--cell-size",
      "expected a number > 0, got '0'"),
     ("perf.maps_experiments", ["rules", "--workers", "0"], "--workers",
