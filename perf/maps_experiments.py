@@ -46,10 +46,10 @@ from pathlib import Path
 from typing import Any
 
 from robosim.argtypes import controllers, names_from, positive_float, positive_int
-from robosim.benchmarks.compare import build_jobs, compare_runs, parse_rules
-from robosim.benchmarks.stats import mean_ci
+from robosim.experiments.compare import build_jobs, compare_runs, parse_rules
 from robosim.experiments.runner import EngineOptions
 from robosim.experiments.spec import parse_seeds
+from robosim.experiments.stats import mean_ci
 from robosim.world.bundled import bundled_root
 from robosim.world.overrides import load_world_with_sets
 

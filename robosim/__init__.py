@@ -2,9 +2,11 @@
 
 The pipeline, one subpackage a stage: :mod:`robosim.sensing` (the sonar ring) ->
 :mod:`robosim.evidence` (inverse model, fusion rules, evidence grid) -> :mod:`robosim.control`
-(controllers) -> :mod:`robosim.sim` (physics and the run loop) -> :mod:`robosim.viz` (frames and
-recordings), with :mod:`robosim.world` (world files and maps) feeding it and
-:mod:`robosim.benchmarks` at its edge. ``docs/api.md`` lists the public API.
+(controllers, with :mod:`robosim.paths`' cost-to-go fields) -> :mod:`robosim.sim` (physics and
+the run loop) -> :mod:`robosim.viz` (frames and recordings), with :mod:`robosim.world` (world
+files and maps) feeding it, :mod:`robosim.experiments` running many runs and
+:mod:`robosim.benchmarks` at its edge. ``docs/architecture.md`` draws the house;
+``docs/api.md`` lists the public API.
 
 Importing the package does nothing but define names; each name below loads its module (and the
 heavy parts, numba and pygame) when first used.

@@ -605,7 +605,7 @@ def _add_compare_parser(sub) -> None:
 
 
 def _rule_list(text: str) -> list[str]:
-    from robosim.benchmarks.compare import parse_rules
+    from robosim.experiments.compare import parse_rules
 
     try:
         return parse_rules(text)
@@ -629,7 +629,7 @@ def _output(args: argparse.Namespace) -> str:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from robosim.benchmarks.compare import compare_command
+    from robosim.experiments.compare import compare_command
 
     return compare_command(worlds=args.worlds, rules=args.rules, seeds=args.seeds,
                            controller=args.controller, sets=args.sets or (),

@@ -3,7 +3,7 @@
 Rows with status ``ok`` are grouped (default: by rule, controller, world and every swept ``set``
 parameter that takes more than one value) and each measure is summarised by its mean and a 95%
 confidence interval over the group's rows (its seeds): ``mean ± t(0.975, n-1) s / sqrt(n)``,
-Student's t (:func:`robosim.benchmarks.stats.mean_ci`), ``s`` the sample standard deviation.
+Student's t (:func:`robosim.experiments.stats.mean_ci`), ``s`` the sample standard deviation.
 The interval assumes values near enough to normal; for a 0/1 outcome (``success``) it is a
 rough one, printed the same way so that every column reads alike. A group of one row has no
 interval. The failed jobs are listed after the table (``--json``: under ``failed``).
@@ -30,9 +30,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from robosim.benchmarks.stats import mean_ci
 from robosim.errors import UsageError
 from robosim.experiments.base import FAILED, OK, param_column
+from robosim.experiments.stats import mean_ci
 from robosim.experiments.store import Store, quote, result_column
 
 #: The measures summarised, in the order printed, where the store has them: navigation, BARN's

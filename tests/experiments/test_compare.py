@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from robosim.benchmarks.stats import mean_ci, t_quantile
 from robosim.experiments.spec import parse_seeds
+from robosim.experiments.stats import mean_ci, t_quantile
 from robosim.sim.simulation import run
 from robosim.sim.trace import Trace, TraceRecorder, replay_grid, resense
 from robosim.world import world_from_dict

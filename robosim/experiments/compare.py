@@ -12,7 +12,7 @@ from fusion alone.
 
 The report has a table per world and rule: the navigation outcomes (success rate; path and
 simulated time over the successful runs) and the final map metrics, each the mean over the seeds
-with a 95% confidence interval from Student's t (:mod:`robosim.benchmarks.stats`).
+with a 95% confidence interval from Student's t (:mod:`robosim.experiments.stats`).
 """
 
 from __future__ import annotations
@@ -27,11 +27,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from robosim.benchmarks.stats import mean_ci
 from robosim.errors import UsageError
 from robosim.evidence.metrics import METRIC_NAMES
 from robosim.experiments.base import OK, MapEvaluation, SweepJob, job_key
 from robosim.experiments.runner import IN_PROCESS, EngineOptions, run_in_order
+from robosim.experiments.stats import mean_ci
 from robosim.limits import check_count
 
 DEFAULT_RULES = ("dsmh", "dempster", "pcr5", "logodds")
