@@ -4,7 +4,7 @@ rate beside the 16 x 16 m cave of simple.world, measured in the same run; prints
     python -m perf.bench_maps [--stage DIR] [--steps N] [--repeat R]
 
 DIR is Stage's ``worlds`` folder (default ``../shared/datasets/stage/worlds`` beside the
-repository). The issue's goals: the hospital loads in under 5 s and runs at no less than half
+repository). Its goals: the hospital loads in under 5 s and runs at no less than half
 the step rate of the 16 x 16 m map. Each rate is the best of R runs of N control steps: the
 robot drives a 1 m circle, clear of every wall, in the clear spot nearest its start (found on
 the raster of :mod:`robosim.world.reach`), with the full 16-sonar ring (11 rays each) and a

@@ -475,8 +475,8 @@ class Planner:
         best-scoring descending direction the same checks allow with ``squeeze_m`` in place of
         ``clearance_m``, if there is one (sets :attr:`squeezed`; the robot then drives with that
         clearance too), once that has lasted ``squeeze_after_s`` without a break; else the choice
-        as before: the squeeze never takes the robot nearer echoes except down the field, and
-        not in a corner it turns within that time.
+        the checks with ``clearance_m`` gave: the squeeze never takes the robot nearer echoes
+        except down the field, and not in a corner it turns within that time.
 
         Why: the clearance is a margin kept where there is room, and the echoes narrow a door.
         A 15-degree beam's echo is placed on its axis at the range of the nearest surface in the

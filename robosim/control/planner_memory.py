@@ -402,7 +402,7 @@ def _memory_step(mem: MemoryCells, scratch: MemoryScratch, out: MemoryOutputs, s
     thousand, and two passes over every cell a step were a quarter of the planner's time.
 
     The cells are updated row segment by row segment (``scratch.segs``: row, first and last
-    column), so that the passes index the 2-D arrays as before (flat indices made them a third
+    column), so that the passes index the 2-D arrays directly (flat indices made them a third
     slower)."""
     return MemoryResult._make(_memory_flat(*mem, *scratch, *out, *step, *model))
 

@@ -47,8 +47,8 @@ REPAIR_BAD_COST = -1
 REPAIR_USE_DIJKSTRA = -2
 #: The goal's passability changed since the field kept: call again with ``fresh``.
 REPAIR_GOAL_FLIPPED = -3
-#: The goal is impassable, as before: the field is inf everywhere already. The core's own:
-#: the repair reports it as 0 cells set.
+#: The goal is impassable, and was for the field kept: the field is inf everywhere already.
+#: The core's own: the repair reports it as 0 cells set.
 REPAIR_GOAL_BLOCKED = -4
 #: A changed cell's index lies outside the grid (nothing repaired).
 REPAIR_BAD_CELL = -5

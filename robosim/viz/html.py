@@ -39,7 +39,7 @@ import numpy as np
 if TYPE_CHECKING:
     from robosim.sim.trace import Trace
 
-#: The default size budget of a replay file, bytes (3 MB: the issue's bound for the paper scenes).
+#: The default size budget of a replay file, bytes (3 MB: every paper scene's full-length run fits).
 DEFAULT_BUDGET_BYTES = 3_000_000
 #: Masses are quantised to multiples of 1/QUANT for the layers and the history plot.
 QUANT = 10_000

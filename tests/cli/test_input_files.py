@@ -41,8 +41,8 @@ def test_world_files_that_cannot_be_read(tmp_path, make):
                          ids=["sweep-spec", "replay-trace", "compare-replay"])
 @pytest.mark.parametrize("make", ["fifo", "device"])
 def test_spec_and_trace_that_cannot_be_read(tmp_path, args, make):
-    """Found re-reading the issue's FIFO and /dev/zero cases for every input: a sweep spec
-    read /dev/zero until the OOM killer ended it, a FIFO spec or trace blocked for ever."""
+    """A FIFO or /dev/zero given as any input (a sweep spec, a trace) is refused at once: read,
+    /dev/zero would fill the memory and a FIFO block for ever."""
     f = Path("/dev/zero")
     if make == "fifo":
         f = tmp_path / "in.yaml"

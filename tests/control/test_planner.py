@@ -168,7 +168,7 @@ def test_a_one_metre_passage_at_quarter_metre_cells_stays_open():
     r, c = grid.cell_of(3.4, 1.5)
     assert np.isfinite(field[r, c])
     assert (dec[r, grid.cell_of(3.1, 1.5)[1]], dec[r, grid.cell_of(3.9, 1.5)[1]]) == (OB, OB)
-    # Closed with the old growth: the goal unreachable from above.
+    # Closed with a growth of one cell: the goal unreachable from above.
     closed = cost_to_go(traversal_cost(dec, inflate_cells=1, unknown_cost=2.0),
                              grid.cell_of(*goal))
     assert np.isinf(closed[grid.cell_of(3.5, 5.0)])
@@ -737,7 +737,8 @@ def test_a_door_the_echoes_narrow_is_squeezed_through_only_down_the_field():
     planner, v = planned(0.60)
     assert planner.squeezed and abs(planner.last_choice) <= math.radians(10.0)  # through it
     assert v > 0.0  # and drives, with the squeezed clearance
-    # With no squeeze (squeeze_m = clearance_m) the choice is the old one: away from the door.
+    # With no squeeze (squeeze_m = clearance_m) the choice is the unsqueezed one: away from the
+    # door.
     planner, v = planned(0.60, {"squeeze_m": 0.12})
     assert not planner.squeezed and v == 0.0
     assert planner.last_choice is None or math.cos(planner.last_choice) < 0.5

@@ -1,6 +1,6 @@
 """The planner's compiled cell memory and traversal cost against their numpy twins, bit for bit.
 
-The numpy code below is the planner's as it was before it was compiled (kept here as the
+The numpy code below is the planner's memory and cost written with whole-array operations (the
 reference): on random grids and random sequences of readings the compiled code must leave the
 same memory and give the same costs and answers, so that the planner's runs stay the same.
 """

@@ -1,7 +1,7 @@
 """The local steering's compiled kernels against their numpy twins: random cases, bit for bit.
 
-The numpy functions below are the steering's code as it was before it was compiled (kept here
-as the reference): the compiled checks must give the same numbers, so that a run's every
+The numpy functions below are the steering's checks written with whole-array operations (the
+reference): the compiled checks must give the same numbers, so that a run's every
 decision, and its fingerprint, stays the same.
 """
 
@@ -28,7 +28,7 @@ CASES = 300
 NUMPY_MAJOR = int(np.__version__.split(".")[0])
 
 
-# --- the numpy twins (the steering's code before it was compiled) -------------------------------
+# --- the numpy twins (the steering's checks as whole-array operations) ---------------------------
 
 
 def ref_echo_free_distance(obs: Observation, directions_rad: np.ndarray,

@@ -153,7 +153,7 @@ def test_numpy_rule_path_records_the_same_conflict():
 
 
 def test_lost_readings_empty_a_closed_box_unless_ignored():
-    """The issue's example: with 5% dropout a reading with no echo empties its beam through the
+    """With 5% dropout a reading with no echo empties its beam through the
     walls of a closed box, which no echo could reach; ignoring such readings does not."""
     from robosim.sim.evaluation import evaluate
     from robosim.world import world_from_dict

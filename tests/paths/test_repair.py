@@ -190,7 +190,7 @@ def test_repairs_on_the_planners_own_costs(seed: int) -> None:
 
 @pytest.mark.parametrize("low", [0.0, 1e-9, RATIO_MIN / 2])
 def test_costs_the_repair_cannot_take_are_computed_by_dijkstra(low: float) -> None:
-    """Zero costs (steps that add nothing: the field is no longer the one fixed point) and
+    """Zero costs (steps that add nothing: the field is then not the one fixed point) and
     ranges wider than RATIO_MIN (too many buckets) go to dijkstra, every call."""
     rng = np.random.default_rng(3)
     cost = random_cost(rng, (15, 17))

@@ -89,7 +89,7 @@ def test_window_of_walls_holds_every_wall_the_robot_can_reach(monkeypatch):
 
 def test_below_the_window_threshold_every_wall_is_in_the_space():
     """Every shipped world and data set is far below WINDOW_MIN_CAPSULES: its physics holds
-    all its walls, as before (their runs are unchanged, bit for bit)."""
+    all its walls, with no window (so their runs do not depend on it)."""
     import robosim.sim.physics as ph
     from robosim.world.loading import load_world
 
