@@ -234,21 +234,22 @@ def to_csv(groups: list[dict[str, Any]]) -> str:
 
 
 def _need_matplotlib():
+    """:mod:`robosim.viz.plots`, or the one-line ``UsageError`` when matplotlib is missing
+    (asked of matplotlib itself: the plots module may be loaded already)."""
     try:
-        import matplotlib
+        import matplotlib  # noqa: F401
     except ImportError:
         raise UsageError("--plot needs matplotlib: pip install 'robosim-dsmt[plot]'") from None
-    matplotlib.use("Agg")  # files only, no display
-    import matplotlib.pyplot as plt
+    from robosim.viz import plots
 
-    return plt
+    return plots
 
 
 def plot(groups: list[dict[str, Any]], keys: Sequence[str], measures: Sequence[str],
          folder: Path) -> list[Path]:
     """One bar chart per measure (the groups' means with their 95% intervals) as
     ``folder/<measure>.png``; the files written."""
-    plt = _need_matplotlib()
+    plots = _need_matplotlib()
     folder.mkdir(parents=True, exist_ok=True)
     labels = [", ".join(str(g[k]) for k in keys) or "all" for g in groups]
     written = []
@@ -258,7 +259,8 @@ def plot(groups: list[dict[str, Any]], keys: Sequence[str], measures: Sequence[s
                 for g in groups],
                [0.0 if not math.isfinite(g[f"{m}_ci_hi"]) else g[f"{m}_ci_hi"] - g[f"{m}_mean"]
                 for g in groups]]
-        fig, ax = plt.subplots(figsize=(max(4.0, 0.6 * len(groups) + 2), 4.0))
+        fig = plots.Figure(figsize=(max(4.0, 0.6 * len(groups) + 2), 4.0))
+        ax = fig.subplots()
         ax.bar(range(len(groups)), [0.0 if not math.isfinite(v) else v for v in means],
                yerr=err, capsize=3, color="#4c72b0")
         ax.set_xticks(range(len(groups)), labels, rotation=45, ha="right", fontsize=7)
@@ -266,8 +268,7 @@ def plot(groups: list[dict[str, Any]], keys: Sequence[str], measures: Sequence[s
         ax.set_title(f"{m}: mean and 95% CI over seeds")
         fig.tight_layout()
         path = folder / f"{m}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
+        plots.save_png(fig, path, dpi=100)
         written.append(path)
     return written
 

@@ -1,5 +1,6 @@
-"""Figures of ``robosim compare --plot DIR`` (matplotlib, headless Agg; the optional ``plot``
-extra). Imported only when figures are asked for: matplotlib is not needed otherwise.
+"""Figures of ``robosim compare --plot DIR`` and ``robosim report --plot`` (matplotlib, the
+optional ``plot`` extra). Imported only when figures are asked for: matplotlib is not needed
+otherwise.
 
 Per world two PNG files: ``<world>_metrics.png``, each map metric over simulated time, one line
 per rule (the mean over the seeds still running at that time; thin lines: each seed), and
@@ -18,21 +19,19 @@ from typing import Any
 import numpy as np
 
 try:
-    import matplotlib
+    # The figures are drawn on matplotlib's object API, never pyplot: no backend is chosen or
+    # switched (savefig picks the PNG canvas itself), and no window can open.
+    from matplotlib.colors import ListedColormap
+    from matplotlib.figure import Figure
 except ImportError as exc:  # pragma: no cover - depends on the installation
     from robosim.errors import UsageError
 
     raise UsageError("--plot needs matplotlib: pip install 'robosim-dsmt[plot]'") from exc
 
-matplotlib.use("Agg")  # headless: never open a window, whatever the environment says
-
-from matplotlib import pyplot as plt  # noqa: E402 -- after choosing the backend
-from matplotlib.colors import ListedColormap  # noqa: E402
-
-from robosim.atomic import fsync_file, temp_path_for  # noqa: E402
-from robosim.evidence.base import EMPTY  # noqa: E402
-from robosim.evidence.metrics import FREE, METRIC_NAMES, OCCUPIED, UNOBSERVABLE  # noqa: E402
-from robosim.viz.colours import mass_colors  # noqa: E402
+from robosim.atomic import fsync_file, temp_path_for
+from robosim.evidence.base import EMPTY
+from robosim.evidence.metrics import FREE, METRIC_NAMES, OCCUPIED, UNOBSERVABLE
+from robosim.viz.colours import mass_colors
 
 #: Titles of the metric panels.
 TITLES = {
@@ -51,11 +50,10 @@ def _slug(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(label).stem).strip("_") or "world"
 
 
-def _save(fig: Any, path: Path) -> None:
+def save_png(fig: Any, path: Path, *, dpi: int = 110) -> None:
     """Write the figure as PNG atomically (temporary file beside it, then renamed)."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     tmp = temp_path_for(path)
     try:
         tmp.write_bytes(buf.getvalue())
@@ -80,7 +78,8 @@ def _mean_by_step(series: list[dict[str, list[float]]], name: str) -> tuple[np.n
 
 def metrics_figure(runs: list[dict[str, Any]], title: str) -> Any:
     """Each metric over time, one line per rule (mean over seeds) and thin lines per seed."""
-    fig, axes = plt.subplots(3, 3, figsize=(13, 9.5), sharex=True)
+    fig = Figure(figsize=(13, 9.5))
+    axes = fig.subplots(3, 3, sharex=True)
     rules = list(dict.fromkeys(r["rule"] for r in runs))
     for ax, name in zip(axes.flat, METRIC_NAMES, strict=True):
         for rule in rules:
@@ -114,7 +113,8 @@ def maps_figure(runs: list[dict[str, Any]], title: str) -> Any:
     for r in runs:
         firsts.setdefault(r["rule"], r)
     n = len(firsts) + 1
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False)
+    fig = Figure(figsize=(3.6 * n, 3.4))
+    axes = fig.subplots(1, n, squeeze=False)
     any_run = next(iter(firsts.values()))
     truth = any_run["truth"]
     ext = _extent(any_run)
@@ -170,6 +170,6 @@ def write_plots(runs: list[dict[str, Any]], folder: Path) -> list[Path]:
         title = f"{rs[0]['summary']['world']}"
         for kind, make in (("metrics", metrics_figure), ("maps", maps_figure)):
             path = folder / f"{slug}_{kind}.png"
-            _save(make(rs, title), path)
+            save_png(make(rs, title), path)
             written.append(path)
     return written
