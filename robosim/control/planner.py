@@ -147,7 +147,8 @@ def _steer(field, cost, bound, fr0, fc0, ray_step, ray_n, masses_e, empty_step, 
     _normalise(fall, length)
     _mean_along(masses_e, x0, y0, cs, x, y, c, s, lookahead_m, empty_step, empty)
     _score(fall, empty, dirs, w_cost, w_empty, w_heading, keep_dir, score, descends)
-    _grid_free(checks, x0, y0, cs, x, y, gx, gy, c, s, check_m, free_step, lateral, free)
+    _grid_free(checks, x0, y0, cs, x, y, gx, gy, c, s, check_m, free_step, lateral, -1.0,
+               free)
     blocked[:] = False
     if pts.shape[0]:
         _echo_within(x, y, pts, c, s, half_w, reach, blocked)

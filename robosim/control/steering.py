@@ -205,7 +205,7 @@ def _lateral(half_width_m: float, cell_size_m: float) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def _grid_free(dec, x0, y0, cs, x, y, gx, gy, c, s, length, step, lateral,
+def _grid_free(dec, x0, y0, cs, x, y, gx, gy, c, s, length, step, lateral, arrive_m,
                out):  # pragma: no cover - numba
     """The sampling of :func:`grid_free_length`, into ``out``: per direction (cosine ``c[k]``,
     sine ``s[k]``) the points ``step, 2 step, ...`` (m) out to ``length`` (those of
@@ -213,23 +213,16 @@ def _grid_free(dec, x0, y0, cs, x, y, gx, gy, c, s, length, step, lateral,
     each of the ``lateral`` offsets, walked outward and stopped at the first obstacle cell
     (a direction's whole corridor was sampled before: compiled, with the early exit, the
     reactive step's checks cost a tenth of what they did). Every coordinate is computed in
-    numpy's order (``(x + c * s_i) - s * lat``), so the result is bit for bit numpy's."""
+    numpy's order (``(x + c * s_i) - s * lat``), so the result is bit for bit numpy's.
+
+    ``arrive_m`` (m): the arrival disc round the goal ``(gx, gy)``, or a negative number for
+    none. A corridor whose middle enters the disc is free for its whole ``length`` (the run
+    ends there), and no point inside it counts as an obstacle (see :func:`choose_direction`)."""
+    arrive_r2 = arrive_m * arrive_m if arrive_m >= 0.0 else -1.0
     own_r, own_c, goal_r, goal_c, n = _free_setup(x0, y0, cs, x, y, gx, gy, length, step)
     for k in range(c.shape[0]):
         out[k] = _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, c[k], s[k],
-                           length, step, lateral, gx, gy, -1.0)
-
-
-@njit(cache=True, error_model="numpy")
-def _grid_free_to_goal(dec, x0, y0, cs, x, y, gx, gy, c, s, length, step, lateral, arrive_m,
-                       out):  # pragma: no cover - numba
-    """:func:`_grid_free` with the arrival disc, ``arrive_m`` (m) round the goal ``(gx, gy)``:
-    a corridor whose middle enters it is free for its whole ``length`` (the run ends there),
-    and no point inside it counts as an obstacle (see :func:`choose_direction`)."""
-    own_r, own_c, goal_r, goal_c, n = _free_setup(x0, y0, cs, x, y, gx, gy, length, step)
-    for k in range(c.shape[0]):
-        out[k] = _free_one(dec, x0, y0, cs, x, y, own_r, own_c, goal_r, goal_c, n, c[k], s[k],
-                           length, step, lateral, gx, gy, arrive_m * arrive_m)
+                           length, step, lateral, gx, gy, arrive_r2)
 
 
 @njit(cache=True, inline="always")
@@ -281,7 +274,7 @@ def _target_blocked(dec, x0, y0, cs, x, y, gx, gy, tx, ty, dist, step, lateral, 
                     reach, arrive_m):  # pragma: no cover - numba
     """The corridor checks of :func:`target_done` in one compiled call: whether the corridor
     to the target ``(tx, ty)``, ``dist`` away, meets an obstacle cell before it (as
-    :func:`_grid_free_to_goal` samples it, with the arrival disc ``arrive_m``) or a
+    :func:`_grid_free` samples it, with the arrival disc ``arrive_m``) or a
     remembered echo within ``reach`` (as
     :func:`_echo_within` tests it). The direction's cosine and sine are libm's (numpy's for
     float64). One call in place of two kernels and six numpy calls round them, which cost
@@ -299,18 +292,14 @@ def _target_blocked(dec, x0, y0, cs, x, y, gx, gy, tx, ty, dist, step, lateral, 
 def _free_into(obs: Observation, c: np.ndarray, s: np.ndarray, length_m: float,
                half_width_m: float, out: np.ndarray, *, arrive_m: float | None = None) -> None:
     """:func:`grid_free_length` for the directions of cosines ``c`` and sines ``s``, into
-    ``out``; with ``arrive_m`` (m), with the arrival disc of that radius round the goal
-    (:func:`_grid_free_to_goal`)."""
+    ``out``; with ``arrive_m`` (m), with the arrival disc of that radius round the goal."""
     grid = obs.grid
     cs = grid.cell_size_m
     gx, gy = obs.goal_xy
-    args = (grid.decisions(), float(grid.x_min_m), float(grid.y_min_m), float(cs),
-            float(obs.x_m), float(obs.y_m), float(gx), float(gy), c, s, float(length_m),
-            min(cs / 2.0, 0.1), _lateral(float(half_width_m), float(cs)))
-    if arrive_m is None:
-        _grid_free(*args, out)
-    else:
-        _grid_free_to_goal(*args, float(arrive_m), out)
+    _grid_free(grid.decisions(), float(grid.x_min_m), float(grid.y_min_m), float(cs),
+               float(obs.x_m), float(obs.y_m), float(gx), float(gy), c, s, float(length_m),
+               min(cs / 2.0, 0.1), _lateral(float(half_width_m), float(cs)),
+               -1.0 if arrive_m is None else float(arrive_m), out)
 
 
 def grid_free_length(obs: Observation, directions_rad: np.ndarray, length_m: float,
