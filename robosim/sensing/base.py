@@ -14,6 +14,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from robosim import pioneer
+from robosim.geometry import Capsules
 
 #: The largest incidence (from a surface's normal) that still echoes when walls are specular, deg.
 SPECULAR_MAX_INCIDENCE_DEG = 70.0
@@ -27,10 +28,12 @@ class Reading(NamedTuple):
 
 
 class Sensor(Protocol):
-    """A ring of range sensors on the robot: read at a pose with a random generator."""
+    """A ring of range sensors on the robot: read at a pose with a random generator.
+    ``dynamic``: capsules that hold for this reading only (movers, other robots), sensed as
+    the world's own walls are."""
 
-    def sense(self, x_m: float, y_m: float, heading_rad: float,
-              rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]: ...
+    def sense(self, x_m: float, y_m: float, heading_rad: float, rng: np.random.Generator, *,
+              dynamic: Capsules | None = None) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @dataclass(frozen=True)

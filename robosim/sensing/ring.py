@@ -142,11 +142,16 @@ class SonarRing:
         return poses_to_world(float(x_m), float(y_m), float(heading_rad), self._xy,
                               self._heading, np.empty((self.n_sonars, 3)))
 
-    def cast(self, x_m: float, y_m: float, heading_rad: float) -> RayHits:
+    def cast(self, x_m: float, y_m: float, heading_rad: float, *,
+             dynamic: Capsules | None = None) -> RayHits:
         """The noise-free hits of all ``n * rays_per_sonar`` rays (sonar-major) for a robot pose,
-        cast to ``max_range_m``."""
+        cast to ``max_range_m`` (``dynamic``: as :meth:`sense` takes it; a hit's ``capsule``
+        then counts the dynamic capsules after the ring's own)."""
         rays = poses_to_world(float(x_m), float(y_m), float(heading_rad), self._ray_xy,
                               self._ray_angle, np.empty((len(self._ray_xy), 3)))
+        if dynamic is not None and len(dynamic):
+            return ray_cast(Capsules.concat([self.caps, dynamic]), rays[:, :2], rays[:, 2],
+                            max_range_m=self.params.max_range_m)
         return ray_cast(
             self.caps,
             rays[:, :2],
@@ -155,10 +160,12 @@ class SonarRing:
             index=self.index,
         )
 
-    def true_ranges(self, x_m: float, y_m: float, heading_rad: float) -> np.ndarray:
+    def true_ranges(self, x_m: float, y_m: float, heading_rad: float, *,
+                    dynamic: Capsules | None = None) -> np.ndarray:
         """Noise-free ranges ``(n,)``, metres (``inf``: no echo): the nearest echo in each fan,
-        specular rays rejected if enabled; no clamping to the minimum range."""
-        hits = self.cast(x_m, y_m, heading_rad)
+        specular rays rejected if enabled; no clamping to the minimum range (``dynamic``: as
+        :meth:`sense` takes it)."""
+        hits = self.cast(x_m, y_m, heading_rad, dynamic=dynamic)
         d = hits.dist_m
         if self.params.specular:
             # nan (no hit) compares False: those rays are inf already.
@@ -173,10 +180,13 @@ class SonarRing:
         return self.sense(x_m, y_m, heading_rad, rng)[1]
 
     def sense(
-        self, x_m: float, y_m: float, heading_rad: float, rng: np.random.Generator
+        self, x_m: float, y_m: float, heading_rad: float, rng: np.random.Generator, *,
+        dynamic: Capsules | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The sonars' world poses ``(n, 3)`` (as :meth:`world_poses`) and one reading of every
-        sonar (as :meth:`read`), in one compiled pass: cast, nearest echo per fan, noise."""
+        sonar (as :meth:`read`), in one compiled pass: cast, nearest echo per fan, noise.
+        ``dynamic``: capsules that hold only for this reading (the movers' and other robots'
+        shapes now), cast beside the ring's own; ``None`` casts the ring's alone."""
         if not (math.isfinite(x_m) and math.isfinite(y_m) and math.isfinite(heading_rad)):
             raise ValueError("SonarRing: the robot pose must be finite")
         n = self.n_sonars
@@ -193,13 +203,16 @@ class SonarRing:
         ranges = np.empty(n)
         # No index for the fans: None, so that the kernel compiled for them holds no index caster.
         starts, items = (None, None) if self._fans else (self.index.starts, self.index.items)
+        # None when there is nothing dynamic: the kernel compiled for it holds no second cast.
+        dyn = None if dynamic is None or len(dynamic) == 0 else (dynamic.a, dynamic.b,
+                                                                 dynamic.radius)
         _sense(float(x_m), float(y_m), float(heading_rad), self._local, self._rays, caps.a,
-               caps.b, caps.radius, starts, items, self._par, self._draws, poses, ranges)
+               caps.b, caps.radius, starts, items, self._par, self._draws, poses, ranges, dyn)
         return poses, ranges
 
 
 @njit(cache=True)
-def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, ranges):
+def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, ranges, dyn):
     """The compiled body of :meth:`SonarRing.sense`: the same arithmetic, in the same order, as
     :meth:`SonarRing.world_poses` and :meth:`SonarRing.true_ranges` then the noise model of
     the module's docstring, written into ``poses (n, 3)`` and ``ranges (n,)``. ``local (n, 3)``
@@ -208,7 +221,9 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
     [-1, 1) as numpy's ``uniform(-1.0, 1.0)`` maps them), normals, dropout uniforms. The rays
     are cast by ``cast_fans`` when ``starts`` and ``items`` are None, else through the index
     (the same hits). None is a type to numba: the branch not taken is pruned before typing, so
-    the fans' variant compiles no index caster."""
+    the fans' variant compiles no index caster. ``dyn``: None, or the ``(a, b, radius)`` of
+    capsules cast by ``cast_fans`` beside the others, the nearer hit of the two kept per ray
+    (a tie keeps the static hit)."""
     k = int(par[0])
     max_range = par[1]
     x0, y0, h = par[3], par[4], par[5]
@@ -234,6 +249,14 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
     else:
         d, _, cos_inc = cast_indexed(origins, angles, a, b, rad, max_range, x0, y0, h, nx, ny,
                                       starts, items)
+    if dyn is not None:
+        dd = np.empty(m)
+        dcos = np.empty(m)
+        cast_fans(origins, angles, k, dyn[0], dyn[1], dyn[2], max_range, dd, dcos)
+        for j in range(m):
+            if dd[j] < d[j]:  # NaN or inf (no hit) compares False
+                d[j] = dd[j]
+                cos_inc[j] = dcos[j]
     for i in range(n):
         true = math.inf
         for j in range(i * k, (i + 1) * k):

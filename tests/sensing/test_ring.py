@@ -318,10 +318,10 @@ def test_custom_sonar_poses_and_single_ray() -> None:
 
 
 def _reference_read(ring: SonarRing, x: float, y: float, th: float,
-                    rng: np.random.Generator) -> np.ndarray:
+                    rng: np.random.Generator, dynamic: Capsules | None = None) -> np.ndarray:
     """The noise model of the ring's docstring in plain numpy, from the noise-free ranges."""
     p = ring.params
-    true = ring.true_ranges(x, y, th)
+    true = ring.true_ranges(x, y, th, dynamic=dynamic)
     n = ring.n_sonars
     u, g = rng.uniform(-1.0, 1.0, n), rng.standard_normal(n)
     lost = rng.random(n) < p.dropout_prob
@@ -384,3 +384,33 @@ def test_sense_by_fans_equals_sense_through_the_index() -> None:
     assert SonarRing(square_room(8.0), params).fans
     big = Capsules(np.zeros((100, 2)), np.ones((100, 2)), np.full(100, 0.1))
     assert not SonarRing(big, params).fans
+
+
+@pytest.mark.parametrize("fans", [True, False])
+def test_dynamic_capsules_are_sensed_as_the_rings_own(fans: bool) -> None:
+    """Capsules given to ``sense`` as ``dynamic`` (movers now) give bit for bit the readings of
+    a ring built over the static and dynamic capsules together, by the fans or the index, and
+    the numpy reference's; with none, the ring's own readings."""
+    rng = np.random.default_rng(8)
+    room = square_room(6.0)
+    params = RingParams(noise_std_m=0.02, noise_prop=0.05, dropout_prob=0.1, specular=True)
+    ring = SonarRing(room, params, fans=fans)
+    rng_a, rng_b, rng_c = (np.random.default_rng(9) for _ in range(3))
+    nearer = 0
+    for _ in range(60):
+        centres = rng.uniform(0.5, 5.5, (3, 2))
+        dyn = Capsules(centres, centres + rng.uniform(-0.3, 0.3, (3, 2)),
+                       rng.uniform(0.1, 0.4, 3))
+        both = SonarRing(Capsules.concat([room, dyn]), params, fans=fans)
+        x, y = rng.uniform(0.3, 5.7, 2)
+        th = rng.uniform(-math.pi, math.pi)
+        pa, ra = ring.sense(x, y, th, rng_a, dynamic=dyn)
+        pb, rb = both.sense(x, y, th, rng_b)
+        np.testing.assert_array_equal(pa, pb)
+        np.testing.assert_array_equal(ra, rb)
+        np.testing.assert_array_equal(ra, _reference_read(ring, x, y, th, rng_c, dyn))
+        nearer += int(np.sum(ring.true_ranges(x, y, th, dynamic=dyn) < ring.true_ranges(x, y, th)))
+    assert nearer > 50  # the dynamic capsules were in sight, not only behind the walls
+    empty = ring.sense(1.0, 1.0, 0.0, np.random.default_rng(1), dynamic=Capsules.empty())
+    plain = ring.sense(1.0, 1.0, 0.0, np.random.default_rng(1))
+    np.testing.assert_array_equal(empty[1], plain[1])
