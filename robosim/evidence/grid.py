@@ -40,6 +40,7 @@ from robosim.evidence.inverse_model import (
     InverseModel,
     validate_range,
 )
+from robosim.evidence.laser_model import LaserModel, laser_masses, ray_cells, update_rays
 from robosim.evidence.rules import DEMPSTER_KAPPA_MAX
 
 # --- compiled kernels ---------------------------------------------------------------------------
@@ -611,6 +612,77 @@ class EvidenceGrid:
             if self.track_conflict:
                 np.add.at(self._kbuf, cols, prev[:, 0] * mo + prev[:, 1] * me)
             fused = combine(prev, stack_masses(me, mo, 1.0 - me - mo), self._spec.name)
+            self._m[:, rows, cols] = np.moveaxis(fused, -1, 0)
+            self._dec[rows, cols] = decide(fused)
+            n += len(rows)
+        self.updates += n
+        return n
+
+    def update_scan(self, pose_xyth: tuple[float, float, float], angles_rad: np.ndarray,
+                    ranges_m: np.ndarray, *, model: LaserModel, max_range_m: float) -> int:
+        """Fuse one laser scan, beam by beam, by the inverse laser model
+        (:mod:`robosim.evidence.laser_model`): ``pose_xyth`` the laser's world pose (x m, y m,
+        heading rad), ``angles_rad (n,)`` the beams' angles from that heading, ``ranges_m (n,)``
+        their ranges (inf, or ``>= max_range_m``: no return). Returns the number of cell
+        fusions. NaN, zero and negative ranges raise ``ValueError``."""
+        x, y, th = (float(v) for v in pose_xyth)
+        angles = np.ascontiguousarray(angles_rad, dtype=np.float64).reshape(-1)
+        ranges = np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1)
+        if len(angles) != len(ranges):
+            raise ValueError(f"update_scan: {len(angles)} angles but {len(ranges)} ranges")
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)
+                and np.all(np.isfinite(angles))):
+            raise ValueError("update_scan: the laser pose and beam angles must be finite")
+        if not (math.isfinite(max_range_m) and max_range_m > 0.0):
+            raise ValueError(f"max_range_m: must be a finite number > 0, got {max_range_m}")
+        validate_range(ranges, name="ranges_m")
+        free, occ, free_ne = self._scan_masses(model)
+        if self._spec.kernel is None:
+            return self._update_scan_numpy(x, y, th, angles, ranges, model, max_range_m)
+        run = kernels.specialise(update_rays, self._spec, **_FAST)
+        n = run(self._m, self._dec, self.x_min_m, self.y_min_m, self.cell_size_m, x, y, th,
+                angles, ranges, model.eps_m, free, occ, free_ne, float(max_range_m),
+                self.track_conflict, self._kbuf)
+        self.updates += n
+        return n
+
+    def _scan_masses(self, model: LaserModel) -> tuple[float, float, float]:
+        """The laser's empty, obstacle and no-return empty masses, capped below 1 for a rule
+        that divides the conflict out (as the sonar's kappa is)."""
+        cap = DEMPSTER_KAPPA_MAX if self._spec.caps_committed_mass else 1.0
+        free, occ = min(model.free_mass, cap), min(model.occupied_mass, cap)
+        return free, occ, free * model.no_echo_scale
+
+    def _update_scan_numpy(self, x: float, y: float, th: float, angles: np.ndarray,
+                           ranges: np.ndarray, model: LaserModel, max_range_m: float) -> int:
+        """:meth:`update_scan` in numpy, beam by beam (a beam's cells are distinct, so each
+        beam is one vectorised fusion by the rule's numpy function): the reference of the
+        compiled update, and the update of a rule with no compiled twin."""
+        free, occ, free_ne = self._scan_masses(model)
+        capped = LaserModel(eps_m=model.eps_m, free_mass=free, occupied_mass=occ,
+                            no_echo="empty" if free_ne > 0.0 else "ignore")
+        capped_ne = LaserModel(eps_m=model.eps_m, free_mass=free_ne, occupied_mass=occ,
+                               no_echo="empty")
+        n = 0
+        for k in range(len(ranges)):
+            r = float(ranges[k])
+            no_echo = not (r < max_range_m)
+            if no_echo and free_ne == 0.0:
+                continue
+            reach = max_range_m if no_echo else min(r + model.eps_m, max_range_m)
+            rows, cols, t0, t1 = ray_cells(x, y, th + angles[k], reach_m=reach,
+                                           x_min_m=self.x_min_m, y_min_m=self.y_min_m,
+                                           cell_size_m=self.cell_size_m, shape=self.shape)
+            sensor = laser_masses(t0, t1, r, model=capped_ne if no_echo else capped,
+                                  max_range_m=max_range_m)
+            keep = (sensor[:, 0] != 0.0) | (sensor[:, 1] != 0.0)
+            rows, cols, sensor = rows[keep], cols[keep], sensor[keep]
+            if len(rows) == 0:
+                continue
+            prev = np.moveaxis(self._m[:, rows, cols], 0, -1)
+            if self.track_conflict:
+                np.add.at(self._kbuf, cols, prev[:, 0] * sensor[:, 1] + prev[:, 1] * sensor[:, 0])
+            fused = combine(prev, sensor, self._spec.name)
             self._m[:, rows, cols] = np.moveaxis(fused, -1, 0)
             self._dec[rows, cols] = decide(fused)
             n += len(rows)
