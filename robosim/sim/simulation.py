@@ -28,6 +28,7 @@ from robosim.sensing.ring import SonarRing
 from robosim.signals import raise_if_lost
 from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, DriveLimits, RunResult
 from robosim.sim.physics import Physics
+from robosim.sim.scanning import LaserRig, joined_points
 from robosim.world.schema import World
 
 
@@ -105,8 +106,12 @@ class Simulation:
         self.path_length_m = 0.0
         self.min_clearance_m = self.physics.clearance_m()
         self._trace = [self.start_xy]
-        self.sonar_poses = self.ring.world_poses(*self.pose)
+        self.sonar_enabled = world.sonar.enabled
+        self.sonar_poses = (self.ring.world_poses(*self.pose) if self.sonar_enabled
+                            else np.zeros((0, 3)))
         self.ranges_m = np.full(len(self.sonar_poses), math.inf)
+        #: The laser (``None`` without a ``laser:`` section), read after the ring.
+        self.laser = LaserRig.from_world(world, self.caps, dt_s=self.dt_s)
         #: Stuck when the robot stays within ``stall_radius_m`` for ``stall_time_s``.
         self.stall_time_s = world.limits.stall_time
         self.stall_radius_m = world.limits.stall_radius
@@ -137,11 +142,16 @@ class Simulation:
         x, y, th = self.pose
         self.sensed_pose = (x, y, th)
         self.command = (math.nan, math.nan)
-        self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
-        # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
-        # repeat what the ring guarantees.
-        self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
-        self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
+        if self.sonar_enabled:
+            self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
+            # The ring's own output (float64, finite poses, ranges > 0): update's checks would
+            # only repeat what the ring guarantees.
+            self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
+            self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
+        if self.laser is not None:  # after the ring: its draws stay those of a run without
+            pts = self.laser.sense(x, y, th, self.rng, self.grid)
+            self.echo_points = joined_points(self.echo_points if self.sonar_enabled else None,
+                                             pts)
         self.readings += 1
 
     def observe(self) -> Observation | None:

@@ -37,7 +37,9 @@ from pydantic import (
 from robosim import geometry, pioneer
 from robosim.evidence.base import DEFAULT_RULE, PAPER_CELL_M, canonical_rule
 from robosim.evidence.inverse_model import InverseModel
+from robosim.evidence.laser_model import LaserModel
 from robosim.sensing.base import SPECULAR_MAX_INCIDENCE_DEG, RingParams
+from robosim.sensing.laser import LaserParams
 
 if TYPE_CHECKING:
     from robosim.world.maps import PlacedMap
@@ -227,6 +229,8 @@ class Robot(_Spec):
 
 
 class Sonar(_Spec):
+    #: false: the robot has no sonar ring (a laser alone); nothing is read or drawn for it
+    enabled: StrictBool = True
     divergence: Num = Field(pioneer.SONAR_DIVERGENCE_DEG, gt=0, lt=180)  #: degrees, full beam
     rays: StrictInt = Field(_default(RingParams, "rays_per_sonar"), ge=1)  #: rays per beam
     min_range: Num = Field(_default(RingParams, "min_range_m"), gt=0)  #: m
@@ -239,6 +243,25 @@ class Sonar(_Spec):
     specular: StrictBool = _default(RingParams, "specular")
     #: degrees of incidence from the normal
     specular_angle: Num = Field(SPECULAR_MAX_INCIDENCE_DEG, ge=0, le=90)
+
+
+class Laser(_Spec):
+    """A scanning laser (``docs/laser.md``); a world without this section has none. The
+    defaults are Stage's ``sicklaser``."""
+
+    fov_deg: Num = Field(math.degrees(_default(LaserParams, "fov_rad")), gt=0, le=360)
+    samples: StrictInt = Field(_default(LaserParams, "samples"), ge=1, le=100_000)  #: beams
+    range_max_m: Num = Field(_default(LaserParams, "range_max_m"), gt=0.01, le=1000)
+    noise_std_m: Num = Field(_default(LaserParams, "noise_std_m"), ge=0)  #: Gaussian
+    #: where it sits on the robot: x m forward, y m left, heading degrees
+    pose: tuple[Num, Num, Num] = (0.0, 0.0, 0.0)
+    #: the inverse laser model (robosim.evidence.laser_model.LaserModel): the range error (m),
+    #: the masses of a crossed cell and of a return's, and a beam with no return's treatment
+    eps_m: Num = Field(_default(LaserModel, "eps_m"), ge=0)
+    free_mass: Num = Field(_default(LaserModel, "free_mass"), ge=0, le=1)
+    occupied_mass: Num = Field(_default(LaserModel, "occupied_mass"), ge=0, le=1)
+    no_echo: Literal["empty", "discount", "ignore"] = _default(LaserModel, "no_echo")
+    no_echo_discount: Num = Field(_default(LaserModel, "no_echo_discount"), ge=0, le=1)
 
 
 class Grid(_Spec):
@@ -285,6 +308,7 @@ class World(_Spec):
     seed: StrictInt = Field(0, ge=0)
     robot: Robot = Field(default_factory=Robot)
     sonar: Sonar = Field(default_factory=Sonar)
+    laser: Laser | None = None  #: none by default
     grid: Grid = Field(default_factory=Grid)
     controller: Controller = Field(default_factory=Controller)
     limits: Limits = Field(default_factory=Limits)

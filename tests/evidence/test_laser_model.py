@@ -91,14 +91,15 @@ def test_compiled_update_equals_the_numpy_reference(rule, no_echo):
 def test_a_wall_is_occupied_the_space_before_it_empty_behind_it_unknown():
     g = EvidenceGrid(width_m=6.0, height_m=4.0, cell_size_m=0.1)
     angles = np.linspace(-0.3, 0.3, 31)
-    ranges = 2.05 / np.cos(angles)  # a wall at x = 3.05 seen from (1.0, 2.0)
+    ranges = 2.08 / np.cos(angles)  # a wall face at x = 3.08 seen from (1.0, 2.0)
     n = g.update_scan((1.0, 2.0, 0.0), angles, ranges, model=LaserModel(), max_range_m=8.0)
     assert n > 0 and g.updates == n
     dec = g.decisions()
     row = 20
-    assert dec[row, 30] == evidence.OBSTACLE
-    assert np.all(dec[row, 10:29] == evidence.EMPTY)
-    assert np.all(dec[row, 31:] == evidence.UNKNOWN)
+    assert dec[row, 30] == evidence.OBSTACLE  # the return, at x = 3.08
+    assert dec[row, 31] == evidence.OBSTACLE  # within eps_m (0.05) of it
+    assert np.all(dec[row, 10:30] == evidence.EMPTY)
+    assert np.all(dec[row, 32:] == evidence.UNKNOWN)
 
 
 def test_dempster_masses_are_capped_below_one():
