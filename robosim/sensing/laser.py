@@ -26,15 +26,16 @@ import numpy as np
 
 from robosim._jit import njit
 from robosim.geometry import CapsuleIndex, Capsules, cast_fans, cast_indexed, to_world
+from robosim.sensing.ring import FANS_MAX_CAPSULES
 
 #: The smallest range a beam reports, metres: a noisy value below it reads this.
 LASER_MIN_RANGE_M = 0.001
 
 #: Up to this many capsules the laser casts its one fan over the capsules within range rather
-#: than through the bucket index (see :func:`robosim.sensing.ring.FANS_MAX_CAPSULES` for the
-#: ring's; the laser's fan is 180 rays, so dropping far capsules once pays for more of them:
-#: ``python -m perf bench_laser`` times both).
-LASER_FANS_MAX_CAPSULES = 256
+#: than through the bucket index: the ring's threshold, which fits the laser too
+#: (``python -m perf.bench_laser`` times both: in a 10 m room the fan is 1.09x the index's
+#: speed at 50 capsules, 0.06x at 256; an 8 m laser drops few capsules as out of range).
+LASER_FANS_MAX_CAPSULES = FANS_MAX_CAPSULES
 
 
 @dataclass(frozen=True)
