@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from robosim._jit import njit
-from robosim.evidence import kernels
+from robosim.evidence import adapt, kernels
 from robosim.evidence.base import (
     DEFAULT_RULE,
     PAPER_CELL_M,
@@ -237,7 +237,7 @@ _rule = kernels._unbound
 
 
 def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
-                  angw, kappa_ne, track, kbuf):
+                  angw, kappa_ne, track, kbuf, kinds, k_eo, k_oe):
     """Fuse each reading (poses[k], ranges[k]) into ``m`` (the masses as planes, ``(3, ny, nx)``)
     in order, keeping the decisions ``dec`` of the cells it changes up to date; returns the
     number of cell fusions. A vacuous sensor mass leaves its cell untouched (it is neutral
@@ -245,6 +245,8 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
     mass capped at ``kappa_ne`` instead of ``kappa`` (the no-echo treatment; 0: skipped). With
     ``track``, the conflict aE·bO + aO·bE of each fusion is added to ``kbuf[col]`` (a sum per
     column: a straight loop that vectorises, unlike one running sum; the masses are untouched).
+    With ``kinds``, the conflict layers ``k_eo``, ``k_oe`` ``(ny, nx)`` keep the larger of what
+    they hold and the fusion's aE·bO, aO·bE (:mod:`robosim.evidence.adapt`).
 
     Each row of a beam's cells is done in two straight loops, the sensor masses into a buffer,
     then the fusion, so that both vectorise (a template: compiled once per rule, its kernel
@@ -286,6 +288,10 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
             if track:  # before the fusion overwrites the cell's masses; vacuous adds 0
                 for j in range(ja, jb + 1):
                     kbuf[j] += m[0, i, j] * buf_o[j] + m[1, i, j] * buf_e[j]
+            if kinds:  # likewise before the fusion; a vacuous reading's conflict is 0
+                for j in range(ja, jb + 1):
+                    k_eo[i, j] = max(k_eo[i, j], m[0, i, j] * buf_o[j])
+                    k_oe[i, j] = max(k_oe[i, j], m[1, i, j] * buf_e[j])
             for j in range(ja, jb + 1):
                 be, bo = buf_e[j], buf_o[j]
                 ae, ao, au = m[0, i, j], m[1, i, j], m[2, i, j]
@@ -401,6 +407,38 @@ def _mark_clear(out, x_min, y_min, cs, poses, ranges, eps, half, max_range):
                     out[i, j] = True
 
 
+@njit(cache=True, error_model="numpy")
+def _age(m, dec, k_eo, k_oe, a_e, a_o, c, forget, kinds, i0, i1, j0, j1):
+    """Age the cells [i0, i1] x [j0, j1] of the grid in place (masses as planes ``(3, ny, nx)``,
+    decisions ``dec``): discount the masses by (a_E, a_O) when ``forget`` (vacuous cells stay as
+    they are), multiply the conflict layers by ``c`` when ``kinds``; the compiled twin of
+    :func:`robosim.evidence.adapt.age_numpy`."""
+    for i in range(i0, i1 + 1):
+        if forget:
+            for j in range(j0, j1 + 1):
+                e = m[0, i, j] * a_e
+                o = m[1, i, j] * a_o
+                e = e if e >= kernels.TINY else 0.0
+                o = o if o >= kernels.TINY else 0.0
+                u = 1.0 - e - o
+                m[0, i, j], m[1, i, j], m[2, i, j] = e, o, u
+                dec[i, j] = kernels.decide(e, o, u)
+        if kinds:
+            for j in range(j0, j1 + 1):
+                k_eo[i, j] *= c
+                k_oe[i, j] *= c
+
+
+@njit(cache=True)
+def _labels(dec, k_eo, k_oe, threshold, out):
+    """The compiled twin of :func:`robosim.evidence.adapt.labels_numpy`, into ``out``."""
+    ny, nx = dec.shape
+    for i in range(ny):
+        for j in range(nx):
+            moving = (k_eo[i, j] >= threshold) | (k_oe[i, j] >= threshold)
+            out[i, j] = 3 if moving else dec[i, j]
+
+
 #: The compiled kernels of :meth:`EvidenceGrid.mark_clear` and of its readings' check, under
 #: public names for compiled code elsewhere (the planner's memory calls them from its own
 #: kernel, on readings the grid has fused already).
@@ -426,6 +464,7 @@ class EvidenceGrid:
         rule: str = DEFAULT_RULE,
         model: InverseModel | None = None,
         track_conflict: bool = False,
+        adaptive: adapt.AdaptParams | None = None,
     ) -> None:
         for name, v in (("width_m", width_m), ("height_m", height_m), ("cell_size_m", cell_size_m)):
             if not (math.isfinite(v) and v > 0.0):
@@ -464,6 +503,14 @@ class EvidenceGrid:
         #: default, when the update does not touch the per-column sums at all.
         self.track_conflict = bool(track_conflict)
         self._kbuf = np.zeros(nx)  # the conflict summed per column (see _update_beams)
+        #: The options of a grid in a changing world (robosim.evidence.adapt; default: all off).
+        self.adaptive = adaptive or adapt.AdaptParams()
+        kinds = self.adaptive.conflict_kinds
+        # The conflict layers K_EO, K_OE (1 x 1 placeholders when off: the kernel never reads
+        # them), and the rectangle of cells readings have reached, which age() visits.
+        self._k_eo = np.zeros((ny, nx) if kinds else (1, 1))
+        self._k_oe = np.zeros((ny, nx) if kinds else (1, 1))
+        self._reached = [ny, -1, nx, -1]  # i0, i1, j0, j1; empty
 
     @property
     def conflict_sum(self) -> float:
@@ -485,6 +532,7 @@ class EvidenceGrid:
                    y_min_m=y_min_m, cell_size_m=cell_size_m, rule=rule, model=model)
         grid._m[...] = np.moveaxis(m, -1, 0)
         grid._dec[...] = decide(m)
+        grid._reached = [0, ny - 1, 0, nx - 1]
         return grid
 
     # -- shape and transforms
@@ -582,6 +630,8 @@ class EvidenceGrid:
         (n, 3)`` and ``ranges (n,)`` C-contiguous float64, poses finite, ranges > 0 (what
         ``SonarRing.sense`` returns). Unchecked input could index outside the grid."""
         mdl = self.model
+        if self.adaptive.on:
+            self._reach_out(poses)
         if self._spec.kernel is None:
             return self._update_numpy(poses, ranges)
         run = kernels.specialise(_update_beams, self._spec, **_FAST)
@@ -589,7 +639,8 @@ class EvidenceGrid:
                                self.cell_size_m, poses, ranges, mdl.eps_m,
                                0.5 * mdl.divergence_rad, mdl.max_range_m, self.kappa,
                                mdl.variant == "literal", mdl.angular_weighting,
-                               self.kappa_no_echo, self.track_conflict, self._kbuf)
+                               self.kappa_no_echo, self.track_conflict, self._kbuf,
+                               self.adaptive.conflict_kinds, self._k_eo, self._k_oe)
         self.updates += n
         return n
 
@@ -610,12 +661,70 @@ class EvidenceGrid:
             prev = np.moveaxis(self._m[:, rows, cols], 0, -1)
             if self.track_conflict:
                 np.add.at(self._kbuf, cols, prev[:, 0] * mo + prev[:, 1] * me)
+            if self.adaptive.conflict_kinds:  # a reading's cells are distinct
+                self._k_eo[rows, cols] = adapt.remember(self._k_eo[rows, cols], prev[:, 0] * mo)
+                self._k_oe[rows, cols] = adapt.remember(self._k_oe[rows, cols], prev[:, 1] * me)
             fused = combine(prev, stack_masses(me, mo, 1.0 - me - mo), self._spec.name)
             self._m[:, rows, cols] = np.moveaxis(fused, -1, 0)
             self._dec[rows, cols] = decide(fused)
             n += len(rows)
         self.updates += n
         return n
+
+    # -- a changing world (robosim.evidence.adapt)
+    def _reach_out(self, poses: np.ndarray) -> None:
+        """Grow the rectangle of reached cells by the squares of the sonars' maximum reach."""
+        ny, nx = self.shape
+        reach = self.model.max_range_m + self.cell_size_m
+        (r0, c0), (r1, c1) = (self.cell_of(poses[:, 0].min() - reach, poses[:, 1].min() - reach),
+                              self.cell_of(poses[:, 0].max() + reach, poses[:, 1].max() + reach))
+        box = self._reached
+        box[0], box[1] = min(box[0], max(int(r0), 0)), max(box[1], min(int(r1), ny - 1))
+        box[2], box[3] = min(box[2], max(int(c0), 0)), max(box[3], min(int(c1), nx - 1))
+
+    def age(self, dt_s: float) -> None:
+        """Let ``dt_s`` seconds pass: forget masses and decay the conflict layers as the grid's
+        :attr:`adaptive` options say (nothing when they are off). Visits only the cells that
+        readings have reached."""
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise ValueError(f"dt_s: must be a finite number >= 0, got {dt_s}")
+        opts = self.adaptive
+        if not opts.on:
+            return
+        a_e, a_o, c = opts.factors(dt_s)
+        i0, i1, j0, j1 = self._reached
+        _age(self._m, self._dec, self._k_eo, self._k_oe, a_e, a_o, c, opts.forgets,
+                         opts.conflict_kinds, i0, i1, j0, j1)
+
+    def _layer(self, k: np.ndarray) -> np.ndarray:
+        if not self.adaptive.conflict_kinds:
+            raise ValueError("the conflict layers need the grid's conflict_kinds option")
+        view = k.view()
+        view.setflags(write=False)
+        return view
+
+    @property
+    def conflict_eo(self) -> np.ndarray:
+        """K_EO per cell, ``(ny, nx)`` (read-only view): the largest recent conflict a_E b_O of
+        the cell's fusions (was empty, now an echo), decayed since (``conflict_kinds`` on)."""
+        return self._layer(self._k_eo)
+
+    @property
+    def conflict_oe(self) -> np.ndarray:
+        """K_OE per cell, ``(ny, nx)`` (read-only view): as :attr:`conflict_eo` for a_O b_E (was
+        an obstacle, now seen through)."""
+        return self._layer(self._k_oe)
+
+    def labels(self) -> np.ndarray:
+        """The decisions with a fourth label, ``adapt.MOVING`` (3), for cells whose remembered
+        conflict reaches the ``moving_threshold``: ``(ny, nx)`` int8, a new array. Without
+        ``conflict_kinds``, a copy of :meth:`decisions`."""
+        if not self.adaptive.conflict_kinds:
+            return self._dec.copy()
+        out = np.empty_like(self._dec)
+        _labels(self._dec, self._k_eo, self._k_oe, self.adaptive.moving_threshold,
+                            out)
+        return out
 
     # -- reading the map
     def decisions(self) -> np.ndarray:

@@ -64,7 +64,8 @@ def make_grid(world: World, *, rule: str | None = None,
     x0, y0 = world.arena.origin
     return EvidenceGrid(width_m=world.arena.width, height_m=world.arena.height, x_min_m=x0,
                         y_min_m=y0, cell_size_m=world.grid_cell_m, rule=rule or g.rule,
-                        model=model, track_conflict=track_conflict)
+                        model=model, track_conflict=track_conflict,
+                        adaptive=g.adapt_params())
 
 
 class Simulation:
@@ -138,6 +139,8 @@ class Simulation:
         self.sensed_pose = (x, y, th)
         self.command = (math.nan, math.nan)
         self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
+        if self.grid.adaptive.on:  # forgetting and conflict decay: a control step has passed
+            self.grid.age(self.dt_s)
         # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
         # repeat what the ring guarantees.
         self.grid.update_unchecked(self.sonar_poses, self.ranges_m)

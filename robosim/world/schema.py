@@ -35,6 +35,7 @@ from pydantic import (
 )
 
 from robosim import geometry, pioneer
+from robosim.evidence.adapt import AdaptParams
 from robosim.evidence.base import DEFAULT_RULE, PAPER_CELL_M, canonical_rule
 from robosim.evidence.inverse_model import InverseModel
 from robosim.sensing.base import SPECULAR_MAX_INCIDENCE_DEG, RingParams
@@ -255,6 +256,25 @@ class Grid(_Spec):
     no_echo: Literal["paper", "discount", "ignore"] = _default(InverseModel, "no_echo")
     #: factor on a no-echo reading's committed mass under ``no_echo: discount``
     no_echo_discount: Num = Field(_default(InverseModel, "no_echo_discount"), ge=0, le=1)
+    # A changing world (robosim.evidence.adapt, docs/dynamic.md); every option off by default.
+    #: keep the conflict per cell in its two kinds, K_EO and K_OE, and label moving cells
+    conflict_kinds: StrictBool = _default(AdaptParams, "conflict_kinds")
+    conflict_half_life: Num = Field(_default(AdaptParams, "half_life_s"), gt=0)  #: s
+    #: 1/s: both masses discounted toward ignorance at this rate (0: never forgotten)
+    forget: Num = Field(0.0, ge=0)
+    forget_obstacle: Num | None = Field(None, ge=0)  #: 1/s, the obstacle mass's; default forget
+    forget_empty: Num | None = Field(None, ge=0)  #: 1/s, the empty mass's; default forget
+    #: the remembered conflict (either kind) from which a cell is labelled moving
+    moving_threshold: Num = Field(_default(AdaptParams, "moving_threshold"), gt=0, le=1)
+
+    def adapt_params(self) -> AdaptParams:
+        """These options as the grid takes them."""
+        return AdaptParams(
+            conflict_kinds=self.conflict_kinds, half_life_s=self.conflict_half_life,
+            forget_empty_per_s=self.forget if self.forget_empty is None else self.forget_empty,
+            forget_obstacle_per_s=(self.forget if self.forget_obstacle is None
+                                   else self.forget_obstacle),
+            moving_threshold=self.moving_threshold)
 
 
 class Controller(_Spec):
