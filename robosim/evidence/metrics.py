@@ -256,3 +256,92 @@ def _from_tally(acc: np.ndarray) -> dict[str, float]:
         "mean_unknown": _rate(acc[_MU], known),
         "n_free": int(n_free), "n_occupied": int(n_occ), "n_unobservable": int(n_unobs),
     }
+
+
+# --- a changing world ---------------------------------------------------------------------------
+#
+# Against the truth at the sample's time, given as masks of the grid's shape: ``truth`` (the
+# codes above, from the walls alone), ``mover_now`` (cells a mover overlaps now) and
+# ``mover_recent`` (cells a mover overlapped at some time in the last few seconds, ``now``
+# included). ``docs/dynamic.md`` gives the formulas.
+
+#: The names of :func:`dynamic_metrics`' rates, in the order reports print them.
+DYNAMIC_METRIC_NAMES = ("ghost_rate", "mover_recall", "moving_precision", "moving_recall")
+
+#: The label of a moving cell (``robosim.evidence.adapt.MOVING``), beside the decisions.
+_MOVING = 3
+
+
+def _masks(labels: np.ndarray, *masks: np.ndarray) -> tuple[np.ndarray, ...]:
+    d = np.asarray(labels)
+    out = []
+    for m in masks:
+        m = np.asarray(m)
+        if m.shape != d.shape:
+            raise ValueError(f"truth mask: expected shape {d.shape}, got {m.shape}")
+        out.append(m.astype(bool, copy=False) if m.dtype != np.bool_ else m)
+    return (d, *out)
+
+
+def ghost_rate(decisions: np.ndarray, truth: np.ndarray, mover_now: np.ndarray) -> float:
+    """Share of the cells the map decides obstacle that hold neither a wall nor a mover now:
+    #(D = OBSTACLE, T != OCCUPIED, not mover_now) / #(D = OBSTACLE). The trail a mover leaves in
+    a map that does not forget. ``decisions``: the paper's three (what the controllers read)."""
+    d, wall, now = _masks(decisions, np.asarray(truth) == OCCUPIED, mover_now)
+    obst = d == OBSTACLE
+    return _rate(np.count_nonzero(obst & ~wall & ~now), np.count_nonzero(obst))
+
+
+def mover_recall(labels: np.ndarray, mover_now: np.ndarray) -> float:
+    """Share of the cells a mover holds now that the map calls obstacle or moving:
+    #(mover_now, L in {OBSTACLE, MOVING}) / #(mover_now). ``labels``: the decisions, or the
+    grid's labels with its moving cells (``EvidenceGrid.labels``)."""
+    d, now = _masks(labels, mover_now)
+    return _rate(np.count_nonzero(now & ((d == OBSTACLE) | (d == _MOVING))),
+                 np.count_nonzero(now))
+
+
+def moving_precision(labels: np.ndarray, mover_recent: np.ndarray) -> float:
+    """Share of the cells labelled moving that a mover held recently:
+    #(L = MOVING, mover_recent) / #(L = MOVING)."""
+    d, recent = _masks(labels, mover_recent)
+    mov = d == _MOVING
+    return _rate(np.count_nonzero(mov & recent), np.count_nonzero(mov))
+
+
+def moving_recall(labels: np.ndarray, mover_recent: np.ndarray) -> float:
+    """Share of the cells a mover held recently that are labelled moving:
+    #(L = MOVING, mover_recent) / #(mover_recent). Bounded by what the sonars saw: a cell a
+    mover crossed out of every beam cannot be labelled."""
+    d, recent = _masks(labels, mover_recent)
+    return _rate(np.count_nonzero((d == _MOVING) & recent), np.count_nonzero(recent))
+
+
+def wall_metrics(masses: np.ndarray, truth: np.ndarray, mover_recent: np.ndarray, *,
+                 conflict_sum: float = math.nan, fusions: int = 0) -> dict[str, float]:
+    """The static metrics (:func:`map_metrics`) on the walls alone: over the cells no mover held
+    recently, against the walls' truth, so that neither a mover nor the trail it has just left
+    counts as a wall or as free space."""
+    m = np.asarray(masses, dtype=np.float64)
+    t, recent = np.asarray(truth), np.asarray(mover_recent, dtype=bool)
+    _check(m, t, masses=True)
+    if recent.shape != t.shape:
+        raise ValueError(f"mover_recent: expected shape {t.shape}, got {recent.shape}")
+    keep = ~recent
+    return map_metrics(m[keep][None], t[keep][None], conflict_sum=conflict_sum,
+                       fusions=fusions)
+
+
+def dynamic_metrics(masses: np.ndarray, labels: np.ndarray, truth: np.ndarray,
+                    mover_now: np.ndarray, mover_recent: np.ndarray) -> dict[str, float]:
+    """:data:`DYNAMIC_METRIC_NAMES` of a map against the truth at one time: ``masses (ny, nx,
+    3)``, ``labels (ny, nx)`` (the grid's labels; its decisions if it has no moving label),
+    the walls' ``truth`` and the movers' masks (bool); the ghost rate on the decisions, which
+    the controllers read."""
+    decisions = decide(np.asarray(masses, dtype=np.float64))
+    return {
+        "ghost_rate": ghost_rate(decisions, truth, mover_now),
+        "mover_recall": mover_recall(labels, mover_now),
+        "moving_precision": moving_precision(labels, mover_recent),
+        "moving_recall": moving_recall(labels, mover_recent),
+    }

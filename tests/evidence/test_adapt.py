@@ -201,12 +201,12 @@ def test_a_vacated_cell_stays_obstacle_under_dempster_without_forgetting():
     assert g.decisions()[cell] == evidence.OBSTACLE
 
 
-def _moving_disc_run(opts):
+def _moving_disc_run(opts, *, rule="dsmh"):
     """A ring of 16 sonars at the centre of a 6 m arena whose echoes come from a disc of radius
     0.3 m circling at 1.5 m from the centre (0.5 m/s), else from the arena's wall 2.9 m away:
     the ranges by exact geometry, 20 s at 10 Hz. Returns the grid and the disc's cells over the
     last 2 s, the disc's cells now, and the cells the disc never held."""
-    g = EvidenceGrid(width_m=6.0, height_m=6.0, cell_size_m=0.2,
+    g = EvidenceGrid(width_m=6.0, height_m=6.0, cell_size_m=0.2, rule=rule,
                      model=InverseModel(eps_m=0.1, divergence_rad=math.radians(15)),
                      adaptive=opts)
     headings = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
@@ -257,3 +257,34 @@ def test_the_moving_label_marks_a_moving_disc_and_not_the_wall():
     assert not np.any(moving & wall_band)
     # The decisions are the paper's three, untouched by the label.
     assert set(np.unique(g.decisions())) <= {0, 1, 2}
+
+
+def _world(**grid):
+    from robosim.world import world_from_dict
+
+    return world_from_dict({"name": "t", "arena": {"width": 4.0, "height": 4.0},
+                            "start": {"x": 1.0, "y": 1.0}, "grid": grid})
+
+
+def test_world_grid_keys_make_the_grid_adaptive():
+    from robosim.sim.simulation import make_grid
+
+    assert make_grid(_world()).adaptive == AdaptParams()  # off by default
+    g = make_grid(_world(conflict_kinds=True, forget=0.2, forget_obstacle=0.5,
+                         conflict_half_life=3.0, moving_threshold=0.4))
+    assert g.adaptive == AdaptParams(conflict_kinds=True, half_life_s=3.0,
+                                     forget_empty_per_s=0.2, forget_obstacle_per_s=0.5,
+                                     moving_threshold=0.4)
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("forget", -0.1, "forget"), ("forget_empty", "fast", "forget_empty"),
+    ("conflict_half_life", 0.0, "conflict_half_life"), ("moving_threshold", 1.5,
+                                                        "moving_threshold"),
+    ("conflict_kind", True, "conflict_kinds"),  # a misspelt key, refused with the right name
+])
+def test_bad_grid_keys_are_refused_by_name(key, value, match):
+    from robosim.errors import WorldError
+
+    with pytest.raises(WorldError, match=match):
+        _world(**{key: value})

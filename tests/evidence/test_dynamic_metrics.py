@@ -1,0 +1,69 @@
+"""The metrics of a changing world on hand-made maps and on a synthetic moving disc."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robosim.evidence import metrics
+from robosim.evidence.adapt import MOVING
+from robosim.evidence.base import EMPTY, OBSTACLE, UNKNOWN
+from robosim.evidence.metrics import FREE, OCCUPIED
+
+E_, O_, U_, M_ = EMPTY, OBSTACLE, UNKNOWN, MOVING
+
+
+def _case():
+    # 2 x 4 cells. Walls in column 0; a mover now in (0, 2); it held (0, 2), (0, 3) and (1, 3)
+    # in the last seconds.
+    truth = np.array([[OCCUPIED, FREE, FREE, FREE], [OCCUPIED, FREE, FREE, FREE]], np.int8)
+    now = np.zeros((2, 4), bool)
+    now[0, 2] = True
+    recent = now.copy()
+    recent[0, 3] = recent[1, 3] = True
+    labels = np.array([[O_, O_, M_, M_], [E_, U_, M_, O_]], np.int8)
+    return truth, now, recent, labels
+
+
+def test_dynamic_metrics_on_a_hand_made_map():
+    truth, now, recent, labels = _case()
+    decisions = np.where(labels == M_, O_, labels).astype(np.int8)
+    # Decided obstacle: (0,0) wall, (0,1) ghost, (0,2) mover, (0,3) ghost (left), (1,2) ghost,
+    # (1,3) ghost: 4 ghosts of 6.
+    assert metrics.ghost_rate(decisions, truth, now) == pytest.approx(4 / 6)
+    assert metrics.mover_recall(labels, now) == 1.0  # (0, 2) is moving
+    assert metrics.mover_recall(np.where(labels == M_, E_, labels), now) == 0.0
+    # Moving: (0,2) (0,3) (1,2); recent: (0,2) (0,3) (1,3).
+    assert metrics.moving_precision(labels, recent) == pytest.approx(2 / 3)
+    assert metrics.moving_recall(labels, recent) == pytest.approx(2 / 3)
+    assert math.isnan(metrics.moving_precision(decisions, recent))  # nothing labelled
+    assert math.isnan(metrics.ghost_rate(np.full((2, 4), U_, np.int8), truth, now))
+    with pytest.raises(ValueError, match="shape"):
+        metrics.mover_recall(labels, now[:, :3])
+
+
+def test_wall_metrics_leave_out_the_cells_movers_held():
+    truth, now, recent, _ = _case()
+    m = np.tile([0.0, 0.0, 1.0], (2, 4, 1))
+    m[:, 0] = (0.0, 1.0, 0.0)  # the walls, right
+    m[:, 1] = (1.0, 0.0, 0.0)  # free, right
+    m[0, 2] = m[0, 3] = m[1, 3] = (0.0, 1.0, 0.0)  # the mover and its trail: not scored
+    w = metrics.wall_metrics(m, truth, recent)
+    assert w["accuracy"] == 1.0 and w["false_obstacle_rate"] == 0.0
+    assert w["n_free"] + w["n_occupied"] == 5
+    full = metrics.map_metrics(m, truth)
+    assert full["false_obstacle_rate"] > 0.0  # scored on every cell, the trail is a wall
+
+
+def test_dynamic_metrics_combine_them():
+    truth, now, recent, labels = _case()
+    m = np.tile([0.0, 0.0, 1.0], (2, 4, 1))
+    m[labels == O_] = (0.0, 1.0, 0.0)
+    m[labels == M_] = (0.0, 0.9, 0.1)
+    m[labels == E_] = (1.0, 0.0, 0.0)
+    out = metrics.dynamic_metrics(m, labels, truth, now, recent)
+    assert tuple(out) == metrics.DYNAMIC_METRIC_NAMES
+    assert out["ghost_rate"] == pytest.approx(4 / 6)
+    assert out["moving_precision"] == pytest.approx(2 / 3)
