@@ -27,6 +27,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import re
 import warnings
 import zlib
 from dataclasses import dataclass, field
@@ -287,11 +288,26 @@ def render_html(payload: dict[str, Any]) -> str:
     tpl = (pkg / "replay.html").read_text(encoding="utf-8")
     css = (pkg / "replay.css").read_text(encoding="utf-8")
     js = (pkg / "replay.js").read_text(encoding="utf-8")
-    # "</" inside inline JSON would end the script element early.
-    blob = json.dumps(payload, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    blob = embed_json(payload)
     title = f"robosim replay: {payload['meta']['world']}"
     return (tpl.replace("{{TITLE}}", _escape(title)).replace("{{CSS}}", css)
             .replace("{{DATA}}", blob).replace("{{JS}}", js))
+
+
+#: What :func:`embed_json` writes as a JSON escape: ``<`` and ``>`` (``</script>`` would end the
+#: script element, and ``<!--`` followed by ``<script`` puts the HTML parser in a state where
+#: the real ``</script>`` no longer ends it), ``&``, and the line and paragraph separators
+#: (which ended a JavaScript string before ES2019).
+_JSON_ESCAPES = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026", "\u2028": "\\u2028",
+                 "\u2029": "\\u2029"}
+
+
+def embed_json(value: Any) -> str:
+    """``value`` as JSON that an HTML ``<script>`` element can hold whatever its strings
+    contain (a world named ``<!--<script>`` or ``</script>``): the characters of
+    :data:`_JSON_ESCAPES` as ``\\uXXXX`` escapes, which ``JSON.parse`` reads back unchanged."""
+    text = json.dumps(value, separators=(",", ":"), allow_nan=False)
+    return re.sub("[<>&\u2028\u2029]", lambda m: _JSON_ESCAPES[m.group()], text)
 
 
 def _escape(text: str) -> str:

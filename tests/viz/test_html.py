@@ -222,6 +222,25 @@ def _shown(page, key: str) -> tuple[float, str]:
     return float(el.get_attribute("data-val")), el.inner_text().strip()
 
 
+#: World names that stop a page whose inline JSON escapes only "</": an HTML comment opener
+#: before a script tag (the parser then reads the real closing tag as the comment's), the
+#: closing tag itself, an ampersand entity, and the JavaScript line separators.
+HOSTILE_NAMES = ["<!--<script>", "</script><script>alert(1)</script>", "x<!--<script>y",
+                 "&amp; \u2028 \u2029 <b>bold</b>"]
+
+
+@pytest.mark.parametrize("name", HOSTILE_NAMES)
+def test_browser_page_starts_whatever_the_worlds_name(browser, trace, tmp_path, name):
+    named = dataclasses.replace(trace, world={**trace.world, "name": name})
+    path = tmp_path / "replay.html"
+    rhtml.write_html(path, named)
+    page, errors = _open(browser, path)  # waits until the page's script has started
+    assert page.inner_text("#title") == name  # shown as text, never as markup
+    assert page.evaluate("document.querySelectorAll('script').length") == 2
+    assert not errors, errors
+    page.close()
+
+
 @pytest.mark.parametrize("rules", [["dsmh"], ["pcr5", "dempster"]])
 def test_browser_steps_clicks_and_shows_the_simulations_masses(browser, trace, tmp_path, rules):
     path = tmp_path / "replay.html"
