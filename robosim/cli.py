@@ -311,13 +311,15 @@ def _runtime_text(r) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from robosim.outputs import check_run_outputs, check_world_frames
+    from robosim.outputs import check_not_inputs, check_run_outputs, check_world_frames
 
     check_run_outputs(**_output_options(args))  # before the world loads: fails at once
     world = _load(args.world, args)
     check_world_frames(world, video=args.gif is not None or args.mp4 is not None,
                        every=args.every)
     outputs = _MapOutputs(args, world)  # checks the output paths before the run
+    check_not_inputs([(f"--{k.replace('_', '-')}", getattr(args, k)) for k in
+                      ("gif", "mp4", "png", "save_grid", "save_trace", "html")])
     result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
                        progress=False if args.json else None, hooks=outputs.hooks,
                        track_conflict=outputs.track_conflict)
@@ -529,6 +531,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from robosim.atomic import check_output_path
+    from robosim.outputs import check_not_inputs
     from robosim.sim.trace import Trace
 
     if args.html is None:
@@ -537,6 +540,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         raise UsageError("replay: nothing to write; give --html PATH")
     path = check_output_path(args.html, option="--html")
     trace = Trace.load(args.trace)
+    check_not_inputs([("--html", path)])
     info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
     frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
     print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
@@ -548,15 +552,23 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def cmd_table1(args: argparse.Namespace) -> int:
     from robosim.benchmarks.table1 import PAPER_TABLE1, format_table1, scene_files
-    from robosim.outputs import check_run_outputs, check_world_frames
+    from robosim.outputs import (
+        check_not_inputs,
+        check_output_file,
+        check_run_outputs,
+        check_world_frames,
+    )
     from robosim.world.bundled import bundled_root
 
     check_run_outputs(**_output_options(args))
     files = scene_files(args.worlds_dir or bundled_root() / "paper")
     worlds = {n: _load(p, args) for n, p in files.items()}  # validate all before running any
     if args.gif_dir is not None:
-        for world in worlds.values():
+        for n, world in worlds.items():
             check_world_frames(world, video=True, every=args.every)
+            gif = args.gif_dir / f"{files[n].stem}.gif"  # a FIFO or an input there: refused
+            check_output_file(gif, "gif", "--gif-dir")
+            check_not_inputs([("--gif-dir", gif)])
     if args.gif_dir is not None:
         args.gif_dir.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -791,7 +803,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("robosim: interrupted", file=sys.stderr)
         return 130
     # Bad input, signals, a closed stdout, a bug: each one line and an exit status.
-    return run_guarded(functools.partial(COMMANDS[args.command], args), debug=args.debug)
+    from robosim.limits import inputs_recorded
+
+    with inputs_recorded():  # what the command reads, so that no output overwrites it
+        return run_guarded(functools.partial(COMMANDS[args.command], args), debug=args.debug)
 
 
 if __name__ == "__main__":

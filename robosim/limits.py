@@ -10,9 +10,12 @@ float precision); the frames of one recording by ``ROBOSIM_MAX_FRAMES``
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
 import stat
 import zipfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple
 
@@ -146,12 +149,50 @@ def check_count(n: int, *, what: str, unit: str = "jobs") -> None:
     check(what, n, "ROBOSIM_MAX_JOBS", unit=unit)
 
 
+#: The files a command has read, while :func:`inputs_recorded` is on: ``(st_dev, st_ino)`` ->
+#: (the path as given, what it is), so that an output on any of them, by any name (a symbolic
+#: or hard link), is refused (:func:`robosim.outputs.check_not_inputs`).
+_INPUTS: contextvars.ContextVar[dict[tuple[int, int], tuple[str, str]] | None] = \
+    contextvars.ContextVar("robosim_inputs", default=None)
+
+
+@contextlib.contextmanager
+def inputs_recorded() -> Iterator[dict[tuple[int, int], tuple[str, str]]]:
+    """Within the block, every file :func:`check_input_file` passes (or :func:`note_input`
+    names) is recorded in the mapping yielded; the command line runs each command in one."""
+    token = _INPUTS.set({})
+    try:
+        yield _INPUTS.get()  # type: ignore[misc]
+    finally:
+        _INPUTS.reset(token)
+
+
+def inputs_read() -> dict[tuple[int, int], tuple[str, str]]:
+    """The files recorded so far (see :func:`inputs_recorded`); empty outside one."""
+    return dict(_INPUTS.get() or {})
+
+
+def note_input(path: Path, what: str, st: os.stat_result | None = None) -> None:
+    """Record ``path`` (``what``: ``"world file"``) as read by this command, if recording
+    (:func:`inputs_recorded`); a file that cannot be examined is not recorded."""
+    seen = _INPUTS.get()
+    if seen is None:
+        return
+    try:
+        st = st or os.stat(path)
+    except OSError:
+        return
+    seen.setdefault((st.st_dev, st.st_ino), (str(path), what))
+
+
 def check_input_file(path: Path, what: str) -> int:
     """Before reading ``path``: a regular file (not a folder, FIFO or device: reading those
     blocks or never ends) of at most ``ROBOSIM_MAX_FILE_BYTES``. Returns its size in bytes;
     raises :class:`LimitError` (``what`` names it: ``"world file"``). A missing file raises
-    ``FileNotFoundError`` for the caller's own message."""
+    ``FileNotFoundError`` for the caller's own message. The file is recorded as read
+    (:func:`note_input`)."""
     st = os.stat(path)  # follows links: a link to a regular file is fine to read
+    note_input(path, what, st)
     if stat.S_ISDIR(st.st_mode):
         raise LimitError(f"{path}: is a folder, not a {what}")
     if not stat.S_ISREG(st.st_mode):

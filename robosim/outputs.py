@@ -118,6 +118,50 @@ def check_distinct(outputs: list[tuple[str, Path]]) -> None:
         seen[key] = f"{option} {path}"
 
 
+def check_not_inputs(outputs: list[tuple[str, Path | None]]) -> None:
+    """Refuse an output (``(option, path)``; ``None``: not given) that is a file this command
+    reads (:func:`robosim.limits.inputs_read`: the world, its includes and map, the trace, the
+    spec, the store), by whatever name (links followed, hard links by their inode): writing it
+    would destroy the input. Raises :class:`OutputError`."""
+    from robosim.limits import inputs_read
+
+    read = inputs_read()
+    for option, path in outputs:
+        if path is None:
+            continue
+        try:
+            st = os.stat(path)
+        except OSError:  # absent (no input is) or unreachable (the writer says so)
+            continue
+        hit = read.get((st.st_dev, st.st_ino))
+        if hit is not None:
+            name, what = hit
+            same = "" if os.path.abspath(name) == os.path.abspath(path) else f" ({name})"
+            raise OutputError(f"{option} {path}: is the {what}{same} this command reads; "
+                              "robosim never writes over an input: give another path")
+
+
+def check_target(path: Path, option: str) -> Path:
+    """At the moment of writing ``path``: refuse a symbolic link or anything but a regular
+    file there (a FIFO, a device, a folder: never replaced) and an input of the command
+    (:func:`check_not_inputs`). Returns the path; raises :class:`OutputError`."""
+    path = Path(path)
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return path
+    except OSError as exc:
+        raise OutputError(f"{option} {path}: cannot examine it: {exc.strerror}") from None
+    if stat.S_ISLNK(st.st_mode):
+        raise OutputError(f"{option} {path}: is a symbolic link; robosim does not replace one "
+                          "(remove it, or write elsewhere)")
+    if not stat.S_ISREG(st.st_mode):
+        raise OutputError(f"{option} {path}: is not a regular file (a folder, device, FIFO or "
+                          "socket); robosim writes only to regular files")
+    check_not_inputs([(option, path)])
+    return path
+
+
 def check_width(width: int) -> int:
     """``width`` (pixels) within :data:`WIDTH_RANGE_PX`, else :class:`OutputError`."""
     lo, hi = WIDTH_RANGE_PX

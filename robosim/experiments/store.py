@@ -95,12 +95,23 @@ def result_column(key: str) -> str:
 def check_store_path(path: str | os.PathLike, *, option: str = "--store") -> Path:
     """``path`` if a store can be opened there; ``StoreError`` naming ``option`` and saying
     why not (a folder, a missing folder, not a regular file, not an SQLite file)."""
+    text = os.fspath(path)
+    if text.strip() in ("", ":memory:") or text.startswith("file:"):
+        # SQLite's own names: an in-memory database (a sweep that keeps nothing) or a URI.
+        raise StoreError(f"{option} {text!r}: SQLite reads it as no file, and a results store "
+                         "is one: give a file path (e.g. results.db)")
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
         raise StoreError(f"{option} {p}: is a folder, expected a file (e.g. results.db)")
     if p.exists() and not p.is_file():
         raise StoreError(f"{option} {p}: not a regular file")
+    from robosim.outputs import OutputError, check_not_inputs
+
+    try:
+        check_not_inputs([(option, p)])  # a world or spec read as a store would be written
+    except OutputError as exc:
+        raise StoreError(str(exc)) from None
     if not parent.is_dir():
         raise StoreError(f"{option} {p}: the folder {parent} does not exist")
     if p.exists() and p.stat().st_size > 0:
@@ -133,8 +144,9 @@ class Store:
             elif readonly:
                 uri = f"{self.path.resolve().as_uri()}?mode=ro"
                 self.conn = sqlite3.connect(uri, uri=True, isolation_level=None, timeout=30)
-            else:
-                self.conn = sqlite3.connect(str(self.path), isolation_level=None, timeout=30)
+            else:  # absolute: a file named like one of SQLite's special names stays a file
+                self.conn = sqlite3.connect(os.path.abspath(self.path), isolation_level=None,
+                                            timeout=30)
             self.conn.execute("PRAGMA busy_timeout = 30000")
             tables = {r[0] for r in self.conn.execute(
                 "SELECT name FROM sqlite_master WHERE type = 'table'")}
@@ -150,6 +162,10 @@ class Store:
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{option} {self.path}: cannot use it as a results store: "
                              f"{exc}") from None
+        if self.path is not None and readonly:
+            from robosim.limits import note_input
+
+            note_input(self.path, "results store")  # what report reads: no plot over it
         self.columns = self._columns()
         if "job_key" not in self.columns or "status" not in self.columns:
             raise StoreError(f"{option} {self.path}: its 'runs' table is not a robosim store's")

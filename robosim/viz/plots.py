@@ -50,17 +50,28 @@ def _slug(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(label).stem).strip("_") or "world"
 
 
-def save_png(fig: Any, path: Path, *, dpi: int = 110) -> None:
-    """Write the figure as PNG atomically (temporary file beside it, then renamed)."""
+def save_png(fig: Any, path: Path, *, dpi: int = 110, option: str = "--plot") -> None:
+    """Write the figure as PNG atomically (temporary file beside it, then renamed). A symbolic
+    link, a FIFO or any other non-regular file at ``path``, or a file the command reads, is
+    refused, and a write that fails (a full disk) leaves no file and the earlier one there:
+    :class:`~robosim.outputs.OutputError` naming ``option`` and the path."""
+    from robosim.outputs import check_target, output_error
+
+    check_target(path, option)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
-    tmp = temp_path_for(path)
+    try:
+        tmp = temp_path_for(path)
+    except OSError as exc:
+        raise output_error(exc, f"{option} {path}") from None
     try:
         tmp.write_bytes(buf.getvalue())
         fsync_file(tmp)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise output_error(exc, f"{option} {path}") from None
         raise
 
 

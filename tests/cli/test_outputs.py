@@ -132,3 +132,89 @@ def test_full_and_closed_stdout(tmp_path):
     proc.wait(timeout=120)
     assert proc.returncode == 2 and "Traceback" not in err and "closed" in err
 
+
+
+# --- no output over an input ---------------------------------------------------------------------
+
+
+def _ros_world(folder: Path) -> Path:
+    from tests.world.test_ros import WORLD, room_pixels, ros_map
+
+    ros_map(folder, room_pixels())
+    w = folder / "w.yaml"
+    w.write_text(WORLD)
+    return w
+
+
+def _stage_world(folder: Path) -> Path:
+    from tests.world.test_stage import BASIC, write_world
+
+    return write_world(folder, BASIC)
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+
+@pytest.mark.parametrize("make, option, target, what", [
+    (lambda d: world(d, SMALL), "--html", "w.yaml", "world file"),
+    (lambda d: world(d, SMALL), "--save-trace", "w.yaml", "world file"),
+    (lambda d: world(d, SMALL), "--save-grid", "w.yaml", "world file"),
+    (_ros_world, "--save-grid", "building.pgm", "image"),  # the map's image, read by its YAML
+    (_ros_world, "--html", "building.yaml", "map"),
+    (_stage_world, "--save-trace", "map.inc", "Stage include file"),
+    (_stage_world, "--html", "room.png", "image"),  # the floor plan's bitmap
+    (_stage_world, "--png", "room.png", "image"),
+])
+def test_an_output_on_an_input_is_refused_before_the_run(tmp_path, make, option, target, what):
+    w = make(tmp_path)
+    before = _snapshot(tmp_path)
+    t = time.monotonic()
+    one_line_error(robosim("run", str(w), option, target,
+                           cwd=tmp_path), f"{option} {target}: is the", what,
+                   "never writes over an input")
+    assert time.monotonic() - t < 30
+    assert _snapshot(tmp_path) == before  # nothing written, nothing left
+
+
+def test_an_input_by_another_name_is_refused(tmp_path):
+    w = world(tmp_path, SMALL)
+    before = _snapshot(tmp_path)
+    (tmp_path / "link.yaml").symlink_to(w)
+    os.link(w, tmp_path / "hard.yaml")
+    one_line_error(robosim("run", "link.yaml", "--html", "w.yaml", cwd=tmp_path),
+                   "--html w.yaml: is the world file (link.yaml)")
+    one_line_error(robosim("run", "w.yaml", "--save-trace", "hard.yaml", cwd=tmp_path),
+                   "--save-trace hard.yaml: is the world file (w.yaml)")
+    assert (tmp_path / "w.yaml").read_bytes() == before["w.yaml"]
+
+
+def test_replay_never_writes_over_its_trace(tmp_path):
+    w = world(tmp_path, SMALL + "limits: {max_time: 3}\n")
+    assert robosim("run", str(w), "--save-trace", "t.npz", cwd=tmp_path).returncode == 0
+    before = (tmp_path / "t.npz").read_bytes()
+    one_line_error(robosim("replay", "t.npz", "--html", "t.npz", cwd=tmp_path),
+                   "--html t.npz: is the trace")
+    assert (tmp_path / "t.npz").read_bytes() == before
+
+
+@pytest.mark.parametrize("store", [":memory:", "file:x.db?mode=memory"])
+def test_a_store_that_is_no_file_is_refused(tmp_path, store):
+    w = world(tmp_path, SMALL + "limits: {max_time: 1}\n")
+    spec = tmp_path / "s.yaml"
+    spec.write_text(f"worlds: [{w.name}]\n")
+    one_line_error(robosim("sweep", str(spec), "--store", store, cwd=tmp_path),
+                   "SQLite reads it as no file")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.yaml", "w.yaml"]
+
+
+def test_table1_gif_dir_with_a_fifo_inside(tmp_path):
+    d = tmp_path / "gifs"
+    d.mkdir()
+    os.mkfifo(d / "01_two_right_angle_walls.gif")  # the first scene's GIF
+    t = time.monotonic()
+    one_line_error(robosim("table1", "--gif-dir", str(d)), "01_two_right_angle_walls.gif",
+                   "not a regular file")
+    assert time.monotonic() - t < 30  # refused before the first scene runs
+    assert [p.name for p in d.iterdir()] == ["01_two_right_angle_walls.gif"]
+    assert (d / "01_two_right_angle_walls.gif").is_fifo()
