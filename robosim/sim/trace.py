@@ -3,7 +3,14 @@
 A :class:`Trace` holds, for every ring reading of a run in order, the robot's pose when it read
 (x m, y m, heading rad), the sonars' world poses ``(n_sonars, 3)``, their ranges (metres, inf =
 no echo) and the command that followed ((v m/s, omega rad/s); NaN where none did, e.g. the
-controller said stuck), plus the world (as its validated dict) and how the run ended.
+controller said stuck), plus the world (as its validated dict), the walls it ran among (its
+capsules) and how the run ended.
+
+A trace is self-contained: :meth:`Trace.to_world` makes the recorded world from the trace alone,
+its walls the recorded capsules, and never opens a file the trace names (a crafted trace whose
+``map.file`` names a system file makes nothing read it). A trace without its walls (written
+before they were stored) still loads when its world names no map file (its walls are then the
+world's own keys); one that names a map file is refused, saying to record it again.
 :class:`TraceRecorder` is a ``run(on_step=...)`` hook that fills one; :func:`replay_grid` feeds
 the recorded readings into a fresh grid, which reproduces the run's masses bit for bit (the same
 readings, fused in the same order by the same compiled update); :func:`resense` reads the ring
@@ -36,8 +43,12 @@ def capsules_digest(world: World) -> str:
     """A digest of a world's wall geometry (its capsules): two worlds with the same digest have
     the same walls, so a trajectory recorded in one can be driven in the other."""
     caps = world.capsules()
+    return _digest(caps.a, caps.b, caps.radius)
+
+
+def _digest(a: np.ndarray, b: np.ndarray, radius: np.ndarray) -> str:
     h = hashlib.sha256()
-    for arr in (caps.a, caps.b, caps.radius):
+    for arr in (a, b, radius):
         h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
     return h.hexdigest()
 
@@ -60,16 +71,36 @@ class Trace:
     sim_time_s: float
     path_length_m: float
     steps: int
+    #: The run's walls, metres: capsule end points ``(k, 2)`` and ``(k, 2)`` and radii ``(k,)``
+    #: (the world's border, walls and map, as it ran); ``None``: not recorded.
+    walls_a: np.ndarray | None = None
+    walls_b: np.ndarray | None = None
+    walls_radius: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ranges_m)
 
-    def to_world(self) -> World:
-        """The recorded world, validated again."""
-        from robosim.world.loading import world_from_dict
+    @property
+    def self_contained(self) -> bool:
+        """Whether :meth:`to_world` needs no file: the walls are recorded, or the world names
+        no map file."""
+        return self.walls_a is not None or "map" not in self.world
 
-        return world_from_dict(self.world, source="the trace's world",
-                               base_dir=None if self.base_dir is None else Path(self.base_dir))
+    def to_world(self) -> World:
+        """The recorded world, validated again, from the trace alone: its walls the recorded
+        capsules (its ``map`` key, which names a file, left out), or, in a trace without them,
+        the world's own walls. ``ValueError`` for a trace that is not :attr:`self_contained`."""
+        from robosim.geometry import Capsules
+        from robosim.world.loading import make_world
+
+        if self.walls_a is None:
+            if not self.self_contained:
+                raise ValueError(NOT_SELF_CONTAINED)
+            return make_world(dict(self.world), "the trace's world", None)
+        caps = Capsules(self.walls_a, self.walls_b, self.walls_radius)
+        data = {k: v for k, v in self.world.items() if k != "map"}
+        return make_world(data, "the trace's world", None,
+                          (caps, [(len(caps), "the trace's walls")], None))
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The trace as the arrays of its ``.npz`` file (no pickled objects)."""
@@ -83,6 +114,9 @@ class Trace:
             "outcome": np.array(self.outcome), "success": np.array(self.success),
             "sim_time_s": np.array(self.sim_time_s),
             "path_length_m": np.array(self.path_length_m), "steps": np.array(self.steps),
+            **({} if self.walls_a is None else {
+                "walls_a": self.walls_a, "walls_b": self.walls_b,
+                "walls_radius": self.walls_radius}),
         }
 
     def save(self, path: str | Path) -> None:
@@ -106,14 +140,20 @@ class Trace:
                     raise UsageError(f"{path}: trace format {int(z['format'])}, expected "
                                      f"{TRACE_FORMAT}")
                 base = str(z["base_dir"])
-                return cls(
+                trace = cls(
                     robot_poses=z["robot_poses"], sonar_poses=z["sonar_poses"],
                     ranges_m=z["ranges_m"], commands=z["commands"],
                     world=json.loads(str(z["world_json"])), base_dir=base or None,
                     walls_digest=str(z["walls_digest"]), outcome=str(z["outcome"]),
                     success=bool(z["success"]), sim_time_s=float(z["sim_time_s"]),
                     path_length_m=float(z["path_length_m"]), steps=int(z["steps"]),
+                    **_walls(z, path),
                 )
+                if not isinstance(trace.world, dict):
+                    raise UsageError(f"{path}: world_json: expected a world (a mapping)")
+                if not trace.self_contained:
+                    raise UsageError(f"{path}: {NOT_SELF_CONTAINED}")
+                return trace
         except FileNotFoundError:
             raise UsageError(f"{path}: trace file not found") from None
         except LimitError as exc:
@@ -124,6 +164,42 @@ class Trace:
             what = "missing key " + str(exc) if isinstance(exc, KeyError) else "unreadable"
             raise UsageError(f"{path}: not a robosim trace (an .npz from robosim run "
                              f"--save-trace; {what})") from None
+
+
+#: Why a trace that names a map file but holds no walls is refused, and what to do.
+NOT_SELF_CONTAINED = ("world_json: the world names a map file (map.file) and the trace holds no "
+                      "walls (walls_a, walls_b, walls_radius); robosim never reads a file a "
+                      "trace names: record the run again with robosim run --save-trace")
+
+
+def _walls(z: Any, path: str | Path) -> dict[str, np.ndarray]:
+    """The recorded walls of an opened trace file ``z`` (none: an empty dict), checked: all
+    three keys, float64 ``(k, 2)``, ``(k, 2)``, ``(k,)``, finite, radii >= 0, and the digest
+    the trace gives (``walls_digest``). ``UsageError`` naming the file and the key."""
+    from robosim.errors import UsageError
+
+    keys = ("walls_a", "walls_b", "walls_radius")
+    have = [k for k in keys if k in z.files]
+    if not have:
+        return {}
+    if len(have) != len(keys):
+        missing = ", ".join(k for k in keys if k not in have)
+        raise UsageError(f"{path}: {missing}: missing beside {', '.join(have)}")
+    a, b, r = (z[k] for k in keys)
+    for key, arr, ndim in (("walls_a", a, 2), ("walls_b", b, 2), ("walls_radius", r, 1)):
+        if arr.dtype != np.float64 or arr.ndim != ndim or (ndim == 2 and arr.shape[1] != 2) \
+                or len(arr) != len(r):
+            raise UsageError(f"{path}: {key}: expected float64 of shape "
+                             f"{'(k, 2)' if ndim == 2 else '(k,)'} with k = len(walls_radius), "
+                             f"got {arr.dtype} {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise UsageError(f"{path}: {key}: expected finite numbers")
+    if np.any(r < 0):
+        raise UsageError(f"{path}: walls_radius: expected radii >= 0")
+    if _digest(a, b, r) != str(z["walls_digest"]):
+        raise UsageError(f"{path}: walls_a, walls_b, walls_radius: their digest is not the "
+                         "trace's walls_digest (a damaged or edited trace)")
+    return {"walls_a": a, "walls_b": b, "walls_radius": r}
 
 
 class TraceRecorder:
@@ -155,6 +231,7 @@ class TraceRecorder:
         n = len(self._ranges)
         base = sim.world.base_dir
         ok = sim.outcome == "goal" and not sim.physics.collisions
+        caps = sim.world.capsules()
         return Trace(
             robot_poses=np.array(self._robot, dtype=np.float64).reshape(n, 3),
             sonar_poses=np.array(self._sonar, dtype=np.float64).reshape(n, s, 3),
@@ -165,6 +242,9 @@ class TraceRecorder:
             walls_digest=capsules_digest(sim.world), outcome=sim.outcome or "timeout",
             success=ok, sim_time_s=sim.time_s, path_length_m=sim.path_length_m,
             steps=sim.step,
+            walls_a=np.array(caps.a, dtype=np.float64).reshape(-1, 2),
+            walls_b=np.array(caps.b, dtype=np.float64).reshape(-1, 2),
+            walls_radius=np.array(caps.radius, dtype=np.float64).reshape(-1),
         )
 
 
