@@ -18,14 +18,16 @@ already there untouched.
   each frame after the first stores only the rectangle that changed, unchanged pixels in it
   transparent; a frame identical to the previous one lengthens the previous frame's delay
   instead of being stored.
-- :class:`Mp4Writer`: H.264 (libx264, yuv420p) through imageio's ffmpeg plugin (imageio-ffmpeg
-  ships the binary), frames piped to ffmpeg; odd frame sizes are padded to even.
+- :class:`Mp4Writer`: H.264 (libx264, yuv420p), frames piped to the ffmpeg that imageio-ffmpeg
+  ships; odd frame sizes are padded to even; moved into place only when ffmpeg exited with
+  status 0 and the file is a complete MP4 container (:func:`check_mp4_container`).
 - :class:`PngWriter`: one image (the final frame).
 - :class:`Recording`: the three together, with decimation (``every``) and a progress bar.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -43,10 +45,61 @@ __all__ = ["Mp4Writer", "PngWriter", "Recording"]
 
 
 
+def ffmpeg_exe() -> str:
+    """The ffmpeg that writes MP4s: the binary imageio-ffmpeg ships (or ``IMAGEIO_FFMPEG_EXE``)."""
+    import imageio_ffmpeg
+
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+#: The top-level boxes a complete MP4 of :class:`Mp4Writer` holds (ISO/IEC 14496-12).
+_MP4_NEEDED = (b"ftyp", b"moov", b"mdat")
+
+
+def check_mp4_container(path: str | os.PathLike) -> str | None:
+    """Why the file at ``path`` is no complete MP4 (``None``: it is one): its top-level boxes
+    must tile the file exactly, the first be ``ftyp``, and ``moov`` and ``mdat`` be among them.
+    A file that ffmpeg cut short (a full disk) fails the tiling; one it never finished lacks
+    ``moov``."""
+    import struct
+
+    size = os.path.getsize(path)
+    seen: list[bytes] = []
+    with open(path, "rb") as f:
+        at = 0
+        while at < size:
+            head = f.read(8)
+            if len(head) < 8:
+                return f"a box header is cut short at byte {at}"
+            n, kind = struct.unpack(">I4s", head)
+            if n == 1:  # a 64-bit size follows
+                ext = f.read(8)
+                if len(ext) < 8:
+                    return f"a box header is cut short at byte {at}"
+                n = struct.unpack(">Q", ext)[0]
+            elif n == 0:  # to the end of the file
+                n = size - at
+            if n < 8 or at + n > size:
+                return f"box {kind!r} at byte {at} runs past the end of the file"
+            seen.append(kind)
+            at += n
+            f.seek(at)
+    if not seen or seen[0] != b"ftyp":
+        return "it does not start with an 'ftyp' box"
+    missing = [k.decode() for k in _MP4_NEEDED if k not in seen]
+    return f"it has no {', '.join(missing)} box" if missing else None
+
+
 class Mp4Writer(AtomicWriter):
     """An H.264 MP4 (libx264, yuv420p, ``crf`` quality: 0 lossless .. 51 worst, ``preset`` the
-    x264 speed/size trade-off) at ``fps`` frames/s, frames piped to ffmpeg as they come. Frames
-    of odd width or height are padded by one edge row/column (yuv420p needs even sizes)."""
+    x264 speed/size trade-off) at ``fps`` frames/s, frames piped to ffmpeg
+    (:func:`ffmpeg_exe`) as they come. Frames of odd width or height are padded by one edge
+    row/column (yuv420p needs even sizes).
+
+    The file is moved into place only when ffmpeg has exited with status 0 and the file is a
+    complete MP4 container (:func:`check_mp4_container`); otherwise an ``OSError`` (``ENOSPC``
+    when ffmpeg met a full disk), the temporary file deleted and an earlier file kept. What
+    ffmpeg says goes to a temporary file, never to the terminal."""
 
     def __init__(self, path: str | os.PathLike, *, fps: float = 10.0, crf: int = 23,
                  preset: str = "veryfast") -> None:
@@ -55,21 +108,48 @@ class Mp4Writer(AtomicWriter):
         if not 0 <= int(crf) <= 51:
             raise ValueError(f"crf must be in 0..51, got {crf}")
         super().__init__(path)
-        import imageio.v2 as iio
-
         self.fps = float(fps)
-        try:
-            self._w = iio.get_writer(
-                self.tmp_path, format="FFMPEG", mode="I", fps=self.fps, codec="libx264",
-                pixelformat="yuv420p", quality=None, macro_block_size=1,
-                ffmpeg_log_level="error",
-                output_params=["-crf", str(int(crf)), "-preset", str(preset),
-                               "-tune", "animation", "-movflags", "+faststart"])
-        except BaseException:
-            self.abort()
-            raise
+        self._crf, self._preset = int(crf), str(preset)
+        self._proc: Any = None
+        self._log: Any = None
         self._size: tuple[int, int] | None = None
         self.frames_in = 0
+
+    def _command(self, w: int, h: int) -> list[str]:
+        return [ffmpeg_exe(), "-y", "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{w}x{h}",
+                "-pix_fmt", "rgb24", "-r", f"{self.fps:g}", "-i", "-", "-an",
+                "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-v", "error",
+                "-crf", str(self._crf), "-preset", self._preset, "-tune", "animation",
+                "-movflags", "+faststart", str(self.tmp_path)]
+
+    def _start(self, w: int, h: int) -> None:
+        import subprocess
+        import tempfile
+
+        from robosim.signals import signals_deferred
+
+        self._log = tempfile.TemporaryFile()
+        # ffmpeg in a process group of its own: the terminal's Ctrl-C reaches robosim, which
+        # stops it; a signal between its start and the moment it is held here is deferred.
+        with signals_deferred():
+            self._proc = subprocess.Popen(self._command(w, h), stdin=subprocess.PIPE,
+                                          stdout=subprocess.DEVNULL, stderr=self._log,
+                                          start_new_session=True)
+
+    def _failure(self, status: int | None) -> OSError:
+        """The OSError for ffmpeg's failure: ENOSPC where it says the disk is full."""
+        import errno
+
+        said = ""
+        if self._log is not None:
+            with contextlib.suppress(OSError, ValueError):
+                self._log.seek(0)
+                said = self._log.read(4096).decode("utf-8", "replace")
+        if "No space left on device" in said:
+            return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        last = next((ln.strip() for ln in reversed(said.splitlines()) if ln.strip()), "")
+        why = f"ffmpeg ended with status {status}" if status is not None else "ffmpeg stopped"
+        return OSError(errno.EIO, why + (f" ({last[:160]})" if last else ""))
 
     def append(self, frame: np.ndarray) -> None:
         """Add one frame ``(H, W, 3)`` uint8; all frames must have the first one's size."""
@@ -84,24 +164,46 @@ class Mp4Writer(AtomicWriter):
                              f"{self._size[0]} x {self._size[1]}")
         if h % 2 or w % 2:
             f = np.pad(f, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
-        if self.frames_in == 0:
-            # The first frame starts ffmpeg; a signal between its start and the moment
-            # imageio can stop it would leave ffmpeg writing the file after our clean-up.
-            from robosim.signals import signals_deferred
-
-            with signals_deferred():
-                self._w.append_data(f)
-        else:
-            self._w.append_data(f)
+        if self._proc is None:
+            self._start(f.shape[1], f.shape[0])
+        try:
+            self._proc.stdin.write(np.ascontiguousarray(f).data)
+        except (BrokenPipeError, OSError):  # ffmpeg died (a full disk): its reason, not ours
+            raise self._failure(self._proc.wait()) from None
         self.frames_in += 1
 
     def _finish(self) -> None:
-        if self._size is None:
+        if self._size is None or self._proc is None:
             raise ValueError(f"MP4 {self.path}: no frames were appended")
-        self._w.close()
+        try:
+            self._proc.stdin.close()
+        except OSError:
+            pass
+        status = self._proc.wait()
+        if status != 0:
+            raise self._failure(status)
+        why = check_mp4_container(self.tmp_path)
+        if why is not None:
+            import errno
+
+            raise OSError(errno.EIO, f"ffmpeg wrote no complete MP4: {why}")
+        self._close_log()
+
+    def _close_log(self) -> None:
+        if self._log is not None:
+            with contextlib.suppress(OSError):
+                self._log.close()
+            self._log = None
 
     def _cleanup(self) -> None:
-        self._w.close()  # waits for ffmpeg (briefly) so that the file can go
+        if self._proc is not None and self._proc.poll() is None:
+            with contextlib.suppress(OSError):
+                self._proc.kill()
+            self._proc.wait()
+        if self._proc is not None and self._proc.stdin is not None:
+            with contextlib.suppress(OSError):
+                self._proc.stdin.close()
+        self._close_log()
 
 
 class PngWriter(AtomicWriter):

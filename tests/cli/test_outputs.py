@@ -114,6 +114,16 @@ def test_disk_full_on_a_real_tiny_filesystem(tiny_tmpfs):
     assert sorted(x.name for x in tiny_tmpfs.iterdir()) == ["a.gif"]
 
 
+def test_mp4_on_a_full_disk_keeps_the_earlier_file(tiny_tmpfs):
+    old = tiny_tmpfs / "a.mp4"
+    old.write_bytes(b"previous")
+    p = robosim("run", str(SCENE), "--mp4", str(old), "--every", "1", "--width", "1200",
+                "--set", "limits.max_time=20")
+    one_line_error(p, "cannot write MP4", "no space left on the device")
+    assert old.read_bytes() == b"previous"
+    assert sorted(x.name for x in tiny_tmpfs.iterdir()) == ["a.mp4"]
+
+
 def test_read_only_folder_refused(tiny_tmpfs):
     subprocess.run(["mount", "-o", "remount,ro", str(tiny_tmpfs)], check=True)
     one_line_error(robosim("run", str(SCENE), "--gif", str(tiny_tmpfs / "a.gif")),

@@ -136,6 +136,44 @@ def test_mp4_has_the_frames_and_size_odd_sizes_padded(tmp_path):
     assert np.abs(first[: H - 1, : W - 1].astype(int) - frame(0, W - 1, H - 1)).mean() < 12
 
 
+def _fake_ffmpeg(tmp_path: Path, body: str) -> str:
+    """A stand-in for ffmpeg: a shell script reading the frames, then running ``body`` with
+    ``$out`` the output path (the last argument)."""
+    exe = tmp_path / "fake-ffmpeg"
+    exe.write_text('#!/bin/sh\nfor out in "$@"; do :; done\ncat > /dev/null\n' + body + "\n")
+    exe.chmod(0o755)
+    return str(exe)
+
+
+@pytest.mark.parametrize("body, needle", [
+    ('echo "Conversion failed: something broke" >&2; exit 1',
+     "ffmpeg ended with status 1 (Conversion failed: something broke)"),
+    ('echo "[out] Error: No space left on device" >&2; exit 1', "No space left on device"),
+    ('printf "not an mp4" > "$out"; exit 0', "ffmpeg wrote no complete MP4"),
+    ('head -c 1500 "$REAL" > "$out"; exit 0', "runs past the end of the file"),  # cut short
+])
+def test_mp4_kept_only_when_ffmpeg_succeeded_and_the_file_is_whole(tmp_path, monkeypatch,
+                                                                  body, needle):
+    real = tmp_path / "real.mp4"
+    with Mp4Writer(real, fps=10) as m:
+        for k in range(20):
+            m.append(frame(k))
+    assert writers.check_mp4_container(real) is None and real.stat().st_size > 1500
+    monkeypatch.setenv("REAL", str(real))
+    out = tmp_path / "out"
+    out.mkdir()
+    old = out / "a.mp4"
+    old.write_bytes(b"the earlier good MP4")
+    monkeypatch.setattr(writers, "ffmpeg_exe", lambda: _fake_ffmpeg(tmp_path, body))
+    m = Mp4Writer(old, fps=10)
+    for k in range(3):
+        m.append(frame(k))
+    with pytest.raises(OSError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        m.close()
+    assert old.read_bytes() == b"the earlier good MP4"
+    assert sorted(p.name for p in out.iterdir()) == ["a.mp4"]
+
+
 def test_png_is_the_frame(tmp_path):
     path = tmp_path / "a.png"
     with PngWriter(path) as p:
