@@ -55,6 +55,8 @@ LIMITS: tuple[Limit, ...] = (
     Limit("ROBOSIM_MAX_JOBS", 1_000_000,
           "jobs of a command (a range counted from its two ends)", "jobs"),
     Limit("ROBOSIM_MAX_FRAMES", 100_000, "frames of one recording", "frames"),
+    Limit("ROBOSIM_MAX_GLOB_ENTRIES", 100_000,
+          "folder entries a sweep spec's world pattern may visit", "entries"),
 )
 _DEFAULTS: dict[str, int] = {lim.variable: lim.default for lim in LIMITS}
 

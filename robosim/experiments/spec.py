@@ -10,7 +10,12 @@ Its keys are exactly these (every one optional but for a source of worlds)::
     barn: {file: barn_dev_250.npz, worlds: "1-50"}     # BARN worlds, as `robosim bench barn`
     movingai: {map: maze.map, scen: maze.scen, limit: 10}      # as `robosim bench movingai`
 
-Paths are relative to the spec file's folder. The jobs are the cartesian product, in this
+Paths are relative to the spec file's folder, and a spec reads only inside it (links and ``..``
+resolved; ``ROBOSIM_ALLOW_MAP_OUTSIDE=1`` lifts the rule, as for worlds): its ``worlds`` (a
+name is taken literally when such a file exists, ``w[1].yaml`` included, else as a pattern,
+which walks at most ``ROBOSIM_MAX_GLOB_ENTRIES`` folder entries), ``barn.file``,
+``movingai.map`` and ``.scen``, and a map file a ``set`` gives a world (which may also lie in
+that world's own folder). The jobs are the cartesian product, in this
 order: world (the ``worlds`` in their order, then BARN's, then Moving AI's), controller, rule,
 ``set`` values (the keys in their order, the last varying fastest), seed. Everything is checked
 before anything runs: the spec's keys (an unknown one gets a did-you-mean), every world, and every
@@ -63,7 +68,8 @@ from robosim.experiments.sources import (
     file_worlds,
     movingai_worlds,
 )
-from robosim.limits import LimitError, check_count
+from robosim.limits import LimitError, allowed_outside, check_count
+from robosim.world.confine import outside, outside_message
 from robosim.world.loading import key_path, model_at, parse_yaml
 from robosim.world.overrides import parse_key
 from robosim.world.schema import RuleName
@@ -299,17 +305,133 @@ def _value_at(data: Any, parts: list[str | int]) -> Any:
     return data
 
 
+def _confined(path: Path, base: Path, source: str, key: str, name: str) -> Path:
+    """``path`` (``name`` as the spec wrote it, at spec key ``key``) if it lies in the spec's
+    folder ``base`` (links and ``..`` resolved) or ``ROBOSIM_ALLOW_MAP_OUTSIDE=1`` allows
+    anywhere; else :class:`SpecError`. Nothing outside is opened, so no message can quote
+    it."""
+    if not allowed_outside() and outside(path, base):
+        raise SpecError(source, key, outside_message(repr(name), base, "the spec file's folder"))
+    return path
+
+
+def _pattern_files(pattern: str, base: Path, source: str, key: str) -> list[Path]:
+    """The files that the glob ``pattern`` (``*``, ``?``, ``[...]`` within a name, ``**`` for
+    any depth; hidden names only where the pattern spells the dot) matches below ``base``,
+    sorted. The part before the first wildcard must lie in ``base``, and every match too
+    (:func:`_confined`); the walk visits at most ``ROBOSIM_MAX_GLOB_ENTRIES`` folder entries
+    and does not follow links to folders under ``**``. :class:`SpecError` otherwise."""
+    import fnmatch
+    import glob
+    import os
+
+    from robosim.limits import limit
+
+    parts = Path(pattern).parts
+    first = next(i for i, part in enumerate(parts) if glob.has_magic(part))
+    root = Path(*parts[:first]) if first else Path(".")
+    if not root.is_absolute():
+        root = base / root
+    _confined(root, base, source, key, pattern)
+    rest = [p for p in parts[first:]]
+    if ".." in rest:
+        raise SpecError(source, key, f"{pattern!r}: '..' after a wildcard; give the folder "
+                                     "before the wildcard")
+    if rest[-1] == "**":
+        rest.append("*")
+    cap = limit("ROBOSIM_MAX_GLOB_ENTRIES")
+    visited = 0
+    found: set[str] = set()
+
+    def scan(folder: str) -> list[os.DirEntry]:
+        nonlocal visited
+        try:
+            with os.scandir(folder) as it:
+                entries = list(it)
+        except OSError:  # unreadable, or not a folder: nothing matches there
+            return []
+        visited += len(entries)
+        if visited > cap:
+            raise SpecError(source, key, f"{pattern!r}: the pattern visits more than {cap:,} "
+                                         "folder entries; narrow it, or raise "
+                                         "ROBOSIM_MAX_GLOB_ENTRIES=N (`robosim limits`)")
+        return entries
+
+    def walk(folder: str, i: int) -> None:
+        part, last = rest[i], i == len(rest) - 1
+        if part == "**":
+            walk(folder, i + 1)  # no folder at all
+            for e in scan(folder):
+                if not e.name.startswith(".") and e.is_dir(follow_symlinks=False):
+                    walk(os.path.join(folder, e.name), i)
+            return
+        if not glob.has_magic(part):
+            nxt = os.path.join(folder, part)
+            if last and os.path.isfile(nxt):
+                found.add(nxt)
+            elif not last and os.path.isdir(nxt):
+                walk(nxt, i + 1)
+            return
+        for e in scan(folder):
+            if e.name.startswith(".") and not part.startswith("."):
+                continue
+            if fnmatch.fnmatchcase(e.name, part):
+                path = os.path.join(folder, e.name)
+                if last and e.is_file():
+                    found.add(path)
+                elif not last and e.is_dir():
+                    walk(path, i + 1)
+
+    walk(str(root), 0)
+    files = [Path(p) for p in sorted(found)]
+    for f in files:
+        _confined(f, base, source, key, f"{pattern} -> {f}")
+    return files
+
+
+def _file_worlds(entries: list[str], base: Path, source: str) -> list[BaseWorld]:
+    """The spec's ``worlds``: each entry a file in the spec's folder (taken literally whenever
+    such a file exists, even if its name holds ``[`` or ``*``), a pattern
+    (:func:`_pattern_files`), or a bundled world by name."""
+    import dataclasses
+    import glob
+
+    from robosim.world.bundled import find_bundled
+
+    out: dict[str, BaseWorld] = {}
+    for i, entry in enumerate(entries):
+        key = f"worlds[{i}]"
+        p = Path(entry) if Path(entry).is_absolute() else base / entry
+        if p.is_file():
+            names = [glob.escape(str(_confined(p, base, source, key, entry)))]
+        elif glob.has_magic(entry):
+            files = _pattern_files(entry, base, source, key)
+            if not files:
+                raise SpecError(source, key, f"{entry!r} matches no file")
+            names = [glob.escape(str(f)) for f in files]
+        elif find_bundled(entry) is not None:
+            names = [entry]
+        else:
+            _confined(p, base, source, key, entry)  # a name outside: not even looked for
+            names = [entry]  # file_worlds says it is neither a file nor a bundled world
+        try:
+            made = file_worlds(names, base=base)
+        except WorldError as exc:
+            raise SpecError(source, "worlds", str(exc)) from None
+        except RobosimError as exc:
+            msg = str(exc).partition(": ")[2].replace(repr(names[0]), repr(entry))
+            raise SpecError(source, key, msg) from None
+        for bw in made:
+            out.setdefault(bw.ref, dataclasses.replace(bw, where=key))
+    return list(out.values())
+
+
 def _worlds(spec: SweepSpec, base: Path, source: str,
             options: SourceOptions) -> list[BaseWorld]:
     out: list[BaseWorld] = []
-    try:
-        out += file_worlds(spec.worlds, base=base)
-    except WorldError as exc:
-        raise SpecError(source, "worlds", str(exc)) from None
-    except RobosimError as exc:
-        path, _, msg = str(exc).partition(": ")
-        raise SpecError(source, path, msg) from None
+    out += _file_worlds(spec.worlds, base, source)
     if spec.barn is not None:
+        _confined(base / spec.barn.file, base, source, "barn.file", spec.barn.file)
         try:
             out += barn_worlds(spec.barn.file, spec.barn.worlds, base=base,
                                cell_size_m=options.barn_cell_size_m)
@@ -320,6 +442,8 @@ def _worlds(spec: SweepSpec, base: Path, source: str,
             raise SpecError(source, path, msg) from None
     if spec.movingai is not None:
         m = spec.movingai
+        _confined(base / m.map, base, source, "movingai.map", m.map)
+        _confined(base / m.scen, base, source, "movingai.scen", m.scen)
         try:
             out += movingai_worlds(m.map, m.scen, m.limit, base=base,
                                    cell_size_m=options.movingai_cell_size_m,
@@ -329,8 +453,27 @@ def _worlds(spec: SweepSpec, base: Path, source: str,
     return out
 
 
+def _confine_set_map(bw: BaseWorld, data: dict[str, Any], combo: tuple[tuple[str, Any], ...],
+                     base: Path, source: str) -> None:
+    """A ``set`` that gives a world a map file: the file, resolved against the world's folder,
+    must lie in the spec's folder or the world's own (:func:`_confined`), before anything
+    reads it."""
+    m = data.get("map")
+    name = m.get("file") if isinstance(m, dict) else None
+    if not isinstance(name, str) or name == (bw.world.get("map") or {}).get("file"):
+        return
+    key = next((f"set.{k}" for k, _ in combo if k == "map" or k.startswith("map.")), "set")
+    path = Path(bw.base_dir or ".") / name
+    if allowed_outside() or not outside(path, base) or (
+            bw.base_dir is not None and not outside(path, Path(bw.base_dir))):
+        return
+    raise SpecError(source, key, outside_message(repr(name), base, "the spec file's folder")
+                    + f" (world {bw.ref})")
+
+
 def _check_sets(bw: BaseWorld, combos: list[tuple[tuple[str, Any], ...]],
-                controllers: list[str | None], source: str) -> list[tuple[tuple[str, Any], ...]]:
+                controllers: list[str | None], source: str,
+                base: Path = Path(".")) -> list[tuple[tuple[str, Any], ...]]:
     """Validate ``bw`` with each ``set`` combination (and each controller, when a ``set`` key
     lies under ``controller``) by the world schema; the combinations with their values as the
     schema reads them. ``SpecError`` naming the ``set`` key and the world otherwise."""
@@ -348,6 +491,7 @@ def _check_sets(bw: BaseWorld, combos: list[tuple[tuple[str, Any], ...]],
             except ValueError as exc:
                 raise SpecError(source, f"set.{str(exc).partition(': ')[0]}",
                                 f"{str(exc).partition(': ')[2]} (world {bw.ref})") from None
+            _confine_set_map(bw, data, combo, base, source)
             try:
                 world = world_from_dict(data, source=bw.ref, base_dir=bw.base_dir)
             except WorldError as exc:
@@ -404,7 +548,7 @@ def sweep_from_dict(data: dict[str, Any], *, source: str = "<spec>",
     jobs: list[SweepJob] = []
     seen: dict[str, str] = {}
     for bw in worlds:
-        checked = _check_sets(bw, combos, controllers, source)
+        checked = _check_sets(bw, combos, controllers, source, base)
         for c, r, combo, s in itertools.product(controllers, rules, checked, seeds):
             over = (() if c is None else _controller_override(bw, c))
             if r is not None:
