@@ -3,8 +3,10 @@ loads no pyplot, and a figure it saves is a whole PNG."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -29,3 +31,63 @@ def test_a_saved_figure_is_a_png_and_leaves_no_temporary(tmp_path):
     plots.save_png(fig, tmp_path / "f.png")
     assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert [p.name for p in tmp_path.iterdir()] == ["f.png"]
+
+
+# --- what a figure may be written over ----------------------------------------------------------
+
+
+def _report_store(folder: Path) -> Path:
+    from tests._cli import SMALL, robosim
+
+    (folder / "w.yaml").write_text(SMALL + "limits: {max_time: 1}\n")
+    (folder / "s.yaml").write_text("worlds: [w.yaml]\nseeds: [0, 1]\n")
+    r = robosim("sweep", str(folder / "s.yaml"), "--store", str(folder / "r.db"))
+    assert r.returncode == 0, r.stderr
+    return folder / "r.db"
+
+
+@pytest.mark.parametrize("kind", ["symlink", "fifo"])
+def test_report_plot_never_writes_through_a_link_or_into_a_fifo(tmp_path, kind):
+    pytest.importorskip("matplotlib")
+    from robosim.experiments.report import MEASURES
+    from tests._cli import one_line_error, robosim
+
+    db = _report_store(tmp_path)
+    out = tmp_path / "plots"
+    out.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    for m in MEASURES:
+        if kind == "symlink":
+            (out / f"{m}.png").symlink_to(victim)
+        else:
+            os.mkfifo(out / f"{m}.png")
+    p = robosim("report", str(db), "--plot", str(out))
+    one_line_error(p, "--plot", "symbolic link" if kind == "symlink" else "not a regular file")
+    assert victim.read_text() == "keep me"
+    assert all((out / f"{m}.png").is_symlink() if kind == "symlink"
+               else (out / f"{m}.png").is_fifo() for m in MEASURES)
+    assert sorted(x.name for x in out.iterdir()) == sorted(f"{m}.png" for m in MEASURES)
+
+
+def test_a_figure_on_a_full_disk_is_one_error_and_keeps_the_earlier_file(tmp_path, monkeypatch):
+    pytest.importorskip("matplotlib")
+    import errno
+
+    from robosim.outputs import OutputError
+    from robosim.viz import plots
+
+    path = tmp_path / "a.png"
+    path.write_bytes(b"earlier")
+
+    def full(self, data):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(Path, "write_bytes", full)
+    fig = plots.Figure(figsize=(2, 2))
+    fig.subplots().plot([0, 1], [0, 1])
+    with pytest.raises(OutputError, match=r"cannot write --plot .*a\.png: no space left"):
+        plots.save_png(fig, path)
+    monkeypatch.undo()
+    assert path.read_bytes() == b"earlier"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.png"]
