@@ -13,6 +13,7 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -333,3 +334,112 @@ def test_report_leaves_no_wal_files(tmp_path):
     assert p.returncode == 0, p.stderr
     assert sorted(q.name for q in tmp_path.iterdir()) == ["s.db", "spec.yaml", "w.yaml"]
 
+
+
+# --- outputs, traces and specs --------------------------------------------------------------------
+
+#: Characters that end or confuse an inline script, a JSON string or a JavaScript line.
+HOSTILE = st.text(alphabet=st.sampled_from(list("<>/!-&'\"\\ sScript\u2028\u2029\x00é😀")),
+                  min_size=1, max_size=40)
+
+
+@given(name=HOSTILE)
+def test_replay_json_holds_any_name_safely(name):
+    """The replay page's inline JSON reads back as given and holds nothing an HTML parser or
+    an old JavaScript engine treats specially (the browser test loads such pages)."""
+    import json
+
+    from robosim.viz.html import embed_json
+
+    text = embed_json({"meta": {"world": name}})
+    assert json.loads(text) == {"meta": {"world": name}}
+    assert not set(text) & set("<>&\u2028\u2029")
+
+
+@given(names=st.lists(st.sampled_from(["a", "b", "x.yaml", "y.txt", ".h", "c1.yaml"]),
+                      min_size=1, max_size=4),
+       pattern=st.lists(st.sampled_from(["*", "**", "?", "a", "b", "*.yaml", "[ab]", ".h*",
+                                         "c?.yaml", "x.yaml"]), min_size=1, max_size=4))
+def test_spec_patterns_match_what_glob_matches(tmp_path_factory, names, pattern):
+    """A spec's bounded pattern walk finds exactly what Python's glob finds in a tree."""
+    import glob
+
+    from robosim.experiments.spec import _pattern_files
+
+    root = tmp_path_factory.mktemp("g")
+    for depth in range(len(names)):
+        folder = root.joinpath(*names[:depth])
+        if any(p.is_file() for p in [folder, *folder.parents] if p != root and p.exists()):
+            break
+        folder.mkdir(parents=True, exist_ok=True)
+        leaf = folder / names[depth]
+        if not leaf.exists():
+            leaf.write_text("")
+    pat = "/".join(pattern)
+    if not glob.has_magic(pat):
+        pat += "/*"
+    want = sorted(p for p in glob.glob(str(root / pat), recursive=True) if os.path.isfile(p))
+    got = [str(p) for p in _pattern_files(pat, root, "s.yaml", "worlds[0]")]
+    assert got == want
+
+
+shapes = st.lists(st.integers(min_value=0, max_value=4), min_size=0, max_size=3).map(tuple)
+wall_arrays = st.fixed_dictionaries({}, optional={
+    k: st.one_of(st.builds(lambda s: np.full(s, 1.0), shapes),
+                 st.builds(lambda s: np.full(s, np.nan), shapes),
+                 st.builds(lambda s: np.zeros(s, np.float32), shapes),
+                 st.just(np.array("text")), st.just(np.array([1, 2]))) for k in
+    ("walls_a", "walls_b", "walls_radius")})
+
+
+@given(walls=wall_arrays, map_file=st.booleans())
+def test_traces_with_any_walls_load_or_are_refused_in_one_line(trace_file, tmp_path_factory,
+                                                               walls, map_file):
+    """A trace's wall keys replaced by arrays of any shape and type: it loads (its walls then
+    match its digest) or is refused with one line naming the file; nothing it names is read."""
+    import json
+
+    from robosim.errors import UsageError
+    from robosim.sim.trace import Trace
+
+    with np.load(trace_file, allow_pickle=False) as z:
+        members = {k: z[k] for k in z.files if not k.startswith("walls_") or k == "walls_digest"}
+    if map_file:
+        w = json.loads(str(members["world_json"]))
+        w["map"] = {"file": "/nonexistent/named-by-the-trace.pgm"}
+        members["world_json"] = np.array(json.dumps(w))
+    members.update(walls)
+    out = tmp_path_factory.mktemp("tr") / "t.npz"
+    np.savez_compressed(out, **members)
+    try:
+        trace = Trace.load(out)
+    except UsageError as exc:
+        assert str(exc).startswith(str(out)) and "\n" not in str(exc)
+        assert "named-by-the-trace" not in str(exc)
+        return
+    trace.to_world()  # self-contained: builds without any file
+
+
+@pytest.fixture(scope="module")
+def trace_file(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("trace")
+    (folder / "w.yaml").write_text(SMALL)
+    assert robosim("run", "w.yaml", "--save-trace", "t.npz", cwd=folder).returncode == 0
+    return folder / "t.npz"
+
+
+@settings(max_examples=12 if PROFILE == "ci" else 200)
+@given(option=st.sampled_from(["--html", "--save-trace", "--save-grid", "--png"]),
+       name=st.sampled_from(["w.yaml", "./w.yaml", "link.yaml", "hard.yaml", "sub/../w.yaml"]))
+def test_no_output_over_the_world_by_any_name(tmp_path_factory, option, name):
+    folder = tmp_path_factory.mktemp("o")
+    (folder / "sub").mkdir()
+    w = folder / "w.yaml"
+    w.write_text(SMALL)
+    (folder / "link.yaml").symlink_to(w)
+    os.link(w, folder / "hard.yaml")
+    p = robosim("run", "w.yaml", option, name, cwd=folder)
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert w.read_text() == SMALL
+    assert sorted(x.name for x in folder.iterdir()) == ["hard.yaml", "link.yaml", "sub",
+                                                        "w.yaml"]
