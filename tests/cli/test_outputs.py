@@ -228,3 +228,13 @@ def test_table1_gif_dir_with_a_fifo_inside(tmp_path):
     assert time.monotonic() - t < 30  # refused before the first scene runs
     assert [p.name for p in d.iterdir()] == ["01_two_right_angle_walls.gif"]
     assert (d / "01_two_right_angle_walls.gif").is_fifo()
+
+
+@pytest.mark.parametrize("store, what", [("s.yaml", "spec file"), ("w.yaml", "world file")])
+def test_a_sweeps_store_on_its_spec_or_a_world_is_refused(tmp_path, store, what):
+    world(tmp_path, SMALL + "limits: {max_time: 1}\n")
+    (tmp_path / "s.yaml").write_text("worlds: [w.yaml]\n")
+    before = _snapshot(tmp_path)
+    one_line_error(robosim("sweep", "s.yaml", "--store", store, cwd=tmp_path),
+                   f"--store {store}: is the {what} this command reads")
+    assert _snapshot(tmp_path) == before
