@@ -114,6 +114,16 @@ def test_disk_full_on_a_real_tiny_filesystem(tiny_tmpfs):
     assert sorted(x.name for x in tiny_tmpfs.iterdir()) == ["a.gif"]
 
 
+def test_mp4_on_a_full_disk_keeps_the_earlier_file(tiny_tmpfs):
+    old = tiny_tmpfs / "a.mp4"
+    old.write_bytes(b"previous")
+    p = robosim("run", str(SCENE), "--mp4", str(old), "--every", "1", "--width", "1200",
+                "--set", "limits.max_time=20")
+    one_line_error(p, "cannot write MP4", "no space left on the device")
+    assert old.read_bytes() == b"previous"
+    assert sorted(x.name for x in tiny_tmpfs.iterdir()) == ["a.mp4"]
+
+
 def test_read_only_folder_refused(tiny_tmpfs):
     subprocess.run(["mount", "-o", "remount,ro", str(tiny_tmpfs)], check=True)
     one_line_error(robosim("run", str(SCENE), "--gif", str(tiny_tmpfs / "a.gif")),
@@ -218,3 +228,13 @@ def test_table1_gif_dir_with_a_fifo_inside(tmp_path):
     assert time.monotonic() - t < 30  # refused before the first scene runs
     assert [p.name for p in d.iterdir()] == ["01_two_right_angle_walls.gif"]
     assert (d / "01_two_right_angle_walls.gif").is_fifo()
+
+
+@pytest.mark.parametrize("store, what", [("s.yaml", "spec file"), ("w.yaml", "world file")])
+def test_a_sweeps_store_on_its_spec_or_a_world_is_refused(tmp_path, store, what):
+    world(tmp_path, SMALL + "limits: {max_time: 1}\n")
+    (tmp_path / "s.yaml").write_text("worlds: [w.yaml]\n")
+    before = _snapshot(tmp_path)
+    one_line_error(robosim("sweep", "s.yaml", "--store", store, cwd=tmp_path),
+                   f"--store {store}: is the {what} this command reads")
+    assert _snapshot(tmp_path) == before
