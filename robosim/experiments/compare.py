@@ -265,7 +265,14 @@ def compare_command(*, worlds: Sequence[Path], rules: Sequence[str] = DEFAULT_RU
     if plot_dir is not None:
         if plot_dir.exists() and not plot_dir.is_dir():
             raise UsageError(f"--plot: {plot_dir}: not a folder")
-        from robosim.viz import plots  # noqa: F401 -- matplotlib missing: say so before running
+        from robosim.outputs import check_target
+        from robosim.viz.plots import plot_paths  # matplotlib missing: say so before running
+
+        # Every figure's target checked before the runs: a link, a FIFO or an input there is
+        # refused now, not after minutes of runs.
+        for paths in plot_paths([label for label, _ in loaded], plot_dir).values():
+            for path in paths.values():
+                check_target(path, "--plot")
     trace_file = None
     if replay is not None:
         from robosim.sim.trace import Trace, capsules_digest

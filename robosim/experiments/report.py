@@ -297,6 +297,11 @@ def report_command(*, store: Path, group_by: str | None = None, where: Sequence[
         measures = [m for m in MEASURES if m in db.columns
                     and any(r.get(m) is not None for r in rows)]
         groups = summarise(rows, keys, measures)
+    if plot_dir is not None and groups:
+        from robosim.outputs import check_target
+
+        for m in measures:  # every figure's target, before a line is printed
+            check_target(plot_dir / f"{m}.png", "--plot")
     fails = [{"job_key": r["job_key"], "params": json.loads(r["params"]), "error": r["error"],
               "worker": r["worker"]} for r in failed]
     if output == "json":

@@ -13,6 +13,7 @@ from __future__ import annotations
 import io
 import os
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -163,24 +164,36 @@ def _decide(masses: np.ndarray) -> np.ndarray:
     return decide(masses)
 
 
+def plot_paths(labels: Sequence[str], folder: Path) -> dict[str, dict[str, Path]]:
+    """The figures' paths in ``folder`` by world label (each label once, in first-seen order)
+    and kind (``"metrics"``, ``"maps"``): what :func:`write_plots` writes, known before the
+    runs so that every target can be checked first."""
+    out: dict[str, dict[str, Path]] = {}
+    used: set[str] = set()
+    for label in labels:
+        if label in out:
+            continue
+        slug = base = _slug(label)
+        k = 2
+        while slug in used:
+            slug = f"{base}_{k}"
+            k += 1
+        used.add(slug)
+        out[label] = {kind: folder / f"{slug}_{kind}.png" for kind in ("metrics", "maps")}
+    return out
+
+
 def write_plots(runs: list[dict[str, Any]], folder: Path) -> list[Path]:
     """Both figures for every world of ``runs`` (in their order) into ``folder``; the paths."""
     by_world: dict[str, list[dict[str, Any]]] = {}
     for r in runs:
         by_world.setdefault(r["label"], []).append(r)
     written: list[Path] = []
-    used: set[str] = set()
+    paths = plot_paths(list(by_world), folder)
     for label, rs in by_world.items():
-        slug = _slug(label)
-        k = 2
-        base = slug
-        while slug in used:
-            slug = f"{base}_{k}"
-            k += 1
-        used.add(slug)
         title = f"{rs[0]['summary']['world']}"
         for kind, make in (("metrics", metrics_figure), ("maps", maps_figure)):
-            path = folder / f"{slug}_{kind}.png"
+            path = paths[label][kind]
             save_png(make(rs, title), path)
             written.append(path)
     return written

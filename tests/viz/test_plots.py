@@ -64,6 +64,7 @@ def test_report_plot_never_writes_through_a_link_or_into_a_fifo(tmp_path, kind):
             os.mkfifo(out / f"{m}.png")
     p = robosim("report", str(db), "--plot", str(out))
     one_line_error(p, "--plot", "symbolic link" if kind == "symlink" else "not a regular file")
+    assert p.stdout == ""  # refused before the table: every target is checked first
     assert victim.read_text() == "keep me"
     assert all((out / f"{m}.png").is_symlink() if kind == "symlink"
                else (out / f"{m}.png").is_fifo() for m in MEASURES)
@@ -91,3 +92,33 @@ def test_a_figure_on_a_full_disk_is_one_error_and_keeps_the_earlier_file(tmp_pat
     monkeypatch.undo()
     assert path.read_bytes() == b"earlier"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["a.png"]
+
+
+def test_compare_plot_checks_every_target_before_the_runs(tmp_path):
+    """A link at the second world's figure is refused before any run: nothing printed, no
+    figure written, the link's target as it was."""
+    pytest.importorskip("matplotlib")
+    from robosim.viz.plots import plot_paths
+    from tests._cli import one_line_error, robosim
+
+    out = tmp_path / "plots"
+    out.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    worlds = ["paper/01", "paper/07"]
+    paths = plot_paths(worlds, out)
+    paths["paper/07"]["maps"].symlink_to(victim)
+    p = robosim("compare", *worlds, "--seeds", "0", "--rules", "dsmh", "--plot", str(out))
+    one_line_error(p, "--plot", "symbolic link")
+    assert p.stdout == ""
+    assert [x.name for x in out.iterdir()] == [paths["paper/07"]["maps"].name]
+    assert victim.read_text() == "keep me"
+
+
+def test_plot_paths_are_the_files_write_plots_writes():
+    from robosim.viz.plots import plot_paths
+
+    got = plot_paths(["a/w.yaml", "b/w.yaml", "a/w.yaml"], Path("out"))
+    assert list(got) == ["a/w.yaml", "b/w.yaml"]
+    names = [p.name for kinds in got.values() for p in kinds.values()]
+    assert len(set(names)) == 4  # two worlds of one name still get files of their own
