@@ -52,3 +52,8 @@ class SpecError(RobosimError):
 
 class StoreError(RobosimError):
     """A results store that cannot be used (a folder, unwritable, not a robosim store)."""
+
+
+class LogError(RobosimError):
+    """A recorded robot log that cannot be read: ``str()`` names the file, the line and the field
+    (``"<file>:<line>: <message> <field>: <what is wrong>"``), or the file and what is wrong."""
