@@ -128,26 +128,25 @@ class LogSurvey:
     _last: tuple[float, float] | None = None
 
     def add_pose(self, x: float, y: float) -> None:
-        self.lo = np.minimum(self.lo, (x, y))
-        self.hi = np.maximum(self.hi, (x, y))
+        lo, hi = self.lo, self.hi
+        lo[0], lo[1] = min(lo[0], x), min(lo[1], y)
+        hi[0], hi[1] = max(hi[0], x), max(hi[1], y)
         if self._last is not None:
             self.path_m += math.hypot(x - self._last[0], y - self._last[1])
         self._last = (x, y)
 
-    def add_points(self, xy: np.ndarray) -> None:
-        if len(xy):
-            self.lo = np.minimum(self.lo, xy.min(axis=0))
-            self.hi = np.maximum(self.hi, xy.max(axis=0))
-
-
-def _reach_points(poses: np.ndarray, reach: np.ndarray, half: float) -> np.ndarray:
-    """The ends of each beam's axis and two edges at ``reach`` (m): ``(3n, 2)``."""
-    out = []
-    for d in (0.0, -half, half):
-        a = poses[:, 2] + d
-        out.append(np.stack([poses[:, 0] + reach * np.cos(a),
-                             poses[:, 1] + reach * np.sin(a)], axis=1))
-    return np.concatenate(out)
+    def add_beams(self, poses: np.ndarray, reach_m: np.ndarray, half_rad: float) -> None:
+        """Take in the sectors of beams from ``poses (n, 3)`` out to ``reach_m (n,)`` with half
+        width ``half_rad``: the ends of their axes, padded by the widest chord from an axis's
+        end to an edge's (2 reach sin(half / 2)), which holds each sector's far corners."""
+        if not len(poses):
+            return
+        ex = poses[:, 0] + reach_m * np.cos(poses[:, 2])
+        ey = poses[:, 1] + reach_m * np.sin(poses[:, 2])
+        pad = 2.0 * float(reach_m.max()) * math.sin(0.5 * half_rad)
+        lo, hi = self.lo, self.hi
+        lo[0], lo[1] = min(lo[0], float(ex.min()) - pad), min(lo[1], float(ey.min()) - pad)
+        hi[0], hi[1] = max(hi[0], float(ex.max()) + pad), max(hi[1], float(ey.max()) + pad)
 
 
 def _limits(rec: Record, settings: MapSettings) -> tuple[float, float, float]:
@@ -183,8 +182,7 @@ def survey(records: Iterator[Record], settings: MapSettings) -> LogSurvey:
         ok = rec.ranges_m < mx
         sv.returns += int(np.count_nonzero(ok))
         if np.any(ok):
-            poses = rec.beam_poses()[ok]
-            sv.add_points(_reach_points(poses, rec.ranges_m[ok] + eps, half))
+            sv.add_beams(rec.beam_poses()[ok], rec.ranges_m[ok] + eps, half)
     if sv.records == 0:
         raise LogError("the log holds no records (no poses, no readings)")
     if sv.scans[LASER] + sv.scans[SONAR] == 0:
