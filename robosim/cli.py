@@ -1,4 +1,5 @@
-"""The command line: ``robosim run``, ``robosim replay``, ``robosim view``, ``robosim table1``,
+"""The command line: ``robosim run``, ``robosim replay``, ``robosim map``, ``robosim view``,
+``robosim table1``,
 ``robosim compare``, ``robosim worlds``, ``robosim bench movingai|barn``, ``robosim sweep``,
 ``robosim report``, ``robosim limits``, ``robosim --version``.
 
@@ -126,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_video_options(t1)
 
     _add_compare_parser(sub)
+    _add_map_parser(sub)
 
     sub.add_parser("worlds", help="list the bundled worlds, which run by name")
     sub.add_parser("limits", help="the sizes robosim allows, in force, and how to raise each")
@@ -492,7 +494,7 @@ def _metrics_text(m: dict) -> str:
 
 
 def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int,
-                  cost_fields: dict | None = None) -> dict:
+                  cost_fields: dict | None = None, truth: np.ndarray | None = None) -> dict:
     """Write the HTML replay, its warnings (decimation) printed as one line each on stderr."""
     import warnings
 
@@ -502,7 +504,7 @@ def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int,
         warnings.simplefilter("always")
         try:
             info = write_html(path, trace, rules, budget_bytes=budget_bytes,
-                              cost_fields=cost_fields)
+                              cost_fields=cost_fields, truth=truth)
         except ReplayTooLarge as exc:
             from robosim.errors import UsageError
 
@@ -653,6 +655,61 @@ def cmd_bench(args: argparse.Namespace) -> int:
                         engine=_engine(args), as_json=args.json)
 
 
+# --- map: a recorded robot log into the evidence grid --------------------------------------------
+
+
+def _add_map_parser(sub) -> None:
+    mp = sub.add_parser("map", help="map a recorded robot log (CARMEN, Udacity's eight sonars) "
+                                    "into the evidence grid (docs/real.md)")
+    mp.add_argument("log", type=Path, help="the log: a CARMEN .log or .log.gz, or the folder "
+                                           "of an eight-sonar log")
+    mp.add_argument("--format", dest="log_format", default="auto", metavar="F",
+                    help="the log's format: auto (by its name), carmen, udacity8")
+    mp.add_argument("--rule", type=_rule,
+                    help="fusion rule: dsmh (yager), dempster, pcr5, logodds (default dsmh)")
+    mp.add_argument("--cell-size", type=_positive_float, metavar="M",
+                    help="grid cell size in metres (default 0.1)")
+    mp.add_argument("--set", dest="sets", action="append", type=_set_argument,
+                    metavar="KEY=VALUE",
+                    help="a sensor model's option, e.g. --set sonar.eps=0.1, --set "
+                         "laser.free_mass=0.4 (repeatable; docs/real.md lists the keys)")
+    mp.add_argument("--metrics", action="store_true",
+                    help="score the map against the log's yardstick (laser logs; docs/real.md)")
+    mp.add_argument("--png", type=Path, metavar="PATH", help="write the map as a PNG")
+    mp.add_argument("--save-grid", type=Path, metavar="PATH",
+                    help="write the masses, decisions and yardstick to an .npz file")
+    _add_html_options(mp)
+    mp.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+def cmd_map(args: argparse.Namespace) -> int:
+    from robosim.logs.command import map_command, map_text
+
+    def said(path: Path) -> None:
+        print(f"robosim: wrote {path}", file=sys.stderr)
+
+    budget = int(args.html_budget_mb * 1e6)
+    out = map_command(
+        log=args.log, fmt=args.log_format, rule=args.rule, cell_size_m=args.cell_size,
+        sets=args.sets or (), png=args.png, html=args.html, html_budget_bytes=budget,
+        save_grid=args.save_grid, metrics=args.metrics, on_written=said,
+        write_replay=lambda path, trace, truth: _write_replay(path, trace, None, budget,
+                                                              truth=truth))
+    if args.json:
+        out = dict(out)
+        if "metrics" in out:
+            out["metrics"] = _json_numbers(out["metrics"])
+        print(json.dumps(out, indent=2))
+    else:
+        text = map_text(out)
+        if "metrics" in out:  # the same table as run --metrics, against the yardstick
+            scores = _metrics_text(out["metrics"]).replace("the ground truth",
+                                                            "the log's yardstick", 1)
+            text += "\n" + scores
+        print(text)
+    return 0
+
+
 def cmd_worlds(args: argparse.Namespace) -> int:
     from robosim.world.bundled import bundled_root, bundled_worlds
 
@@ -751,7 +808,7 @@ def _version() -> str:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
     "sweep": cmd_sweep, "report": cmd_report, "compare": cmd_compare, "replay": cmd_replay,
-    "view": cmd_view, "limits": cmd_limits,
+    "view": cmd_view, "limits": cmd_limits, "map": cmd_map,
 }
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from robosim.errors import LogError, UsageError
+from robosim.evidence.base import DEFAULT_RULE
 from robosim.evidence.grid import EvidenceGrid
 from robosim.evidence.inverse_model import InverseModel
 from robosim.logs.base import LASER, SONAR, Record, read_log
@@ -125,6 +126,7 @@ class LogSurvey:
     hi: np.ndarray = field(default_factory=lambda: np.full(2, -math.inf))
     divergence_rad: dict[str, float] = field(default_factory=dict)
     max_range_m: dict[str, float] = field(default_factory=dict)
+    first_pose: tuple[float, float, float] | None = None
     _last: tuple[float, float] | None = None
 
     def add_pose(self, x: float, y: float) -> None:
@@ -166,6 +168,8 @@ def survey(records: Iterator[Record], settings: MapSettings) -> LogSurvey:
     sv = LogSurvey()
     for rec in records:
         sv.records += 1
+        if sv.first_pose is None:
+            sv.first_pose = rec.pose
         sv.t0_s, sv.t1_s = min(sv.t0_s, rec.time_s), max(sv.t1_s, rec.time_s)
         sv.add_pose(rec.pose[0], rec.pose[1])
         if rec.kind not in (LASER, SONAR):
@@ -264,6 +268,13 @@ class LogMap:
     fusions: int = 0
     seconds: dict[str, float] = field(default_factory=dict)
     laser: Any = None  # the laser model, when the log has laser scans
+    settings: MapSettings = field(default_factory=MapSettings)
+
+    @property
+    def first_pose(self) -> tuple[float, float, float]:
+        """The log's first pose (x m, y m, heading rad)."""
+        assert self.survey.first_pose is not None
+        return self.survey.first_pose
 
     def stats(self) -> dict[str, Any]:
         """The map's statistics, JSON-ready: the log's counts and extent, the grid, the
@@ -287,7 +298,7 @@ class LogMap:
         }
 
 
-def map_log(path: Path, *, fmt: str = "auto", rule: str = "dsmh", cell_size_m: float = 0.1,
+def map_log(path: Path, *, fmt: str = "auto", rule: str = DEFAULT_RULE, cell_size_m: float,
             settings: MapSettings | None = None, track_conflict: bool = False,
             on_record: Callable[[Record, EvidenceGrid], None] | None = None) -> LogMap:
     """Map the log at ``path`` (format ``fmt``, a name of ``LOG_FORMATS`` or ``"auto"``) with
@@ -328,6 +339,7 @@ def map_log(path: Path, *, fmt: str = "auto", rule: str = "dsmh", cell_size_m: f
         if on_record is not None:
             on_record(rec, grid)
     return LogMap(grid=grid, survey=sv, fmt=name, fusions=fusions, laser=lmodel,
+                  settings=settings,
                   seconds={"check": t_survey, "fuse": time.perf_counter() - t})
 
 

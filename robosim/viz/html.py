@@ -87,12 +87,14 @@ COST_SCALE, COST_INF = 10.0, 65535
 
 
 def replay_payload(trace: Trace, rules: list[str] | None = None, *,
-                   cost_fields: dict[int, np.ndarray] | None = None) -> ReplayData:
+                   cost_fields: dict[int, np.ndarray] | None = None,
+                   truth: np.ndarray | None = None) -> ReplayData:
     """Replay ``trace`` under each of ``rules`` (canonical names; default: the run's) and collect
     the page's data.
     ``cost_fields``: the planner's cost-to-go ``(ny, nx)`` (cells) after reading k, for the
-    readings where it was recorded (``robosim run --html`` with the planner). Lengths in
-    metres, angles in radians."""
+    readings where it was recorded (``robosim run --html`` with the planner). ``truth``: the
+    cells' truth codes ``(ny, nx)`` when not the world's walls' (a recorded log's reference).
+    Lengths in metres, angles in radians."""
     from robosim.evidence.grid import beam_masses
     from robosim.sim.simulation import make_grid
     from robosim.world.truth import grid_truth
@@ -159,7 +161,7 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
     off[1:] = np.cumsum([len(x) for x in cells_lists])
     flat = np.concatenate(cells_lists) if cells_lists else np.zeros(0, np.int64)
     caps = world.capsules()
-    truth = grid_truth(world, grid)
+    truth = grid_truth(world, grid) if truth is None else np.asarray(truth)
     cost = None
     if cost_fields:
         cost = _cost_stream(cost_fields, (ny, nx))
@@ -300,12 +302,13 @@ def _escape(text: str) -> str:
 
 def build_html(trace: Trace, rules: list[str] | None = None, *,
                budget_bytes: int = DEFAULT_BUDGET_BYTES,
-               cost_fields: dict[int, np.ndarray] | None = None) -> tuple[str, dict[str, Any]]:
+               cost_fields: dict[int, np.ndarray] | None = None,
+               truth: np.ndarray | None = None) -> tuple[str, dict[str, Any]]:
     """The replay page of ``trace`` under ``rules`` within ``budget_bytes``, and how it was made
     (``every``: frames kept, every k-th reading; ``exact``: the exact cell panel's data kept;
     ``bytes``). Over the budget: frames are decimated (warning), then the exact data dropped
     (warning); :class:`ReplayTooLarge` if even that does not fit."""
-    data = replay_payload(trace, rules, cost_fields=cost_fields)
+    data = replay_payload(trace, rules, cost_fields=cost_fields, truth=truth)
     n = max(1, data.meta["n_readings"])
     every, exact = 1, True
     while True:
@@ -335,7 +338,8 @@ def build_html(trace: Trace, rules: list[str] | None = None, *,
 
 def write_html(path: str | Path, trace: Trace, rules: list[str] | None = None, *,
                budget_bytes: int = DEFAULT_BUDGET_BYTES,
-               cost_fields: dict[int, np.ndarray] | None = None) -> dict[str, Any]:
+               cost_fields: dict[int, np.ndarray] | None = None,
+               truth: np.ndarray | None = None) -> dict[str, Any]:
     """Write the replay page of ``trace`` to ``path`` atomically; returns :func:`build_html`'s
     report."""
     import contextlib
@@ -343,7 +347,8 @@ def write_html(path: str | Path, trace: Trace, rules: list[str] | None = None, *
 
     from robosim.atomic import fsync_file, temp_path_for
 
-    html, info = build_html(trace, rules, budget_bytes=budget_bytes, cost_fields=cost_fields)
+    html, info = build_html(trace, rules, budget_bytes=budget_bytes, cost_fields=cost_fields,
+                            truth=truth)
     target = Path(path)
     tmp = temp_path_for(target)
     try:
