@@ -82,6 +82,8 @@ LOG_FORMATS.register("udacity8", "robosim.logs.sonar8:UDACITY8")
 def detect_format(path: Path) -> str:
     """The name of the first registered format whose ``matches`` accepts ``path``;
     :class:`LogError` naming the path and the formats if none does."""
+    if not Path(path).exists():
+        raise LogError(f"{path}: no such file or folder")
     for name in LOG_FORMATS.names():
         if LOG_FORMATS.get(name).matches(path):
             return name

@@ -89,20 +89,25 @@ def count_rays(hits, misses, x0, y0, cs, origins, ends):
 
 def count_rays_numpy(hits: np.ndarray, misses: np.ndarray, x0: float, y0: float, cs: float,
                      origins: np.ndarray, ends: np.ndarray) -> None:
-    """The reference of :func:`count_rays`: each beam's cells found by sampling its segment
-    densely (every point's cell, in order), the cells before the return's cell missed once each,
-    the return's cell hit. Slow; for tests, on beams that do not pass a cell corner exactly."""
+    """The reference of :func:`count_rays`, by another method: each beam's cells are those of
+    the midpoints between successive crossings of cell edges (all the parameters where the
+    segment meets a vertical or horizontal edge, sorted), in order; the cells before the return's
+    cell are missed once each, the return's cell hit."""
     ny, nx = hits.shape
     for (ox, oy), (ex, ey) in zip(origins, ends, strict=True):
-        n = int(math.ceil(math.hypot(ex - ox, ey - oy) / cs * 64)) + 2
-        t = np.linspace(0.0, 1.0, n)
-        cj = np.floor((ox + t * (ex - ox) - x0) / cs).astype(np.int64)
-        ci = np.floor((oy + t * (ey - oy) - y0) / cs).astype(np.int64)
-        keep = np.ones(n, dtype=bool)
-        keep[1:] = (ci[1:] != ci[:-1]) | (cj[1:] != cj[:-1])
-        ci, cj = ci[keep], cj[keep]
-        ti, tj = ci[-1], cj[-1]
-        for i, j in zip(ci[:-1], cj[:-1], strict=True):
+        ts = [np.array([0.0, 1.0])]
+        for o, e, base in ((ox, ex, x0), (oy, ey, y0)):
+            if e != o:
+                lo, hi = sorted(((o - base) / cs, (e - base) / cs))
+                edges = np.arange(math.ceil(lo), math.floor(hi) + 1) * cs + base
+                ts.append((edges - o) / (e - o))
+        t = np.unique(np.clip(np.concatenate(ts), 0.0, 1.0))
+        mid = 0.5 * (t[1:] + t[:-1])
+        cj = np.floor((ox + mid * (ex - ox) - x0) / cs).astype(np.int64)
+        ci = np.floor((oy + mid * (ey - oy) - y0) / cs).astype(np.int64)
+        ti = int(math.floor((ey - y0) / cs))
+        tj = int(math.floor((ex - x0) / cs))
+        for i, j in zip(ci, cj, strict=True):
             if (i, j) == (ti, tj):
                 break
             if 0 <= i < ny and 0 <= j < nx:

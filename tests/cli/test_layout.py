@@ -109,7 +109,7 @@ def test_importing_the_package_loads_nothing_heavy_and_prints_nothing() -> None:
 
 #: The stages in import order: a module may import its own stage, the stages before it and the
 #: top level's base modules (docs/architecture.md, "The stages, in import order").
-STAGES = ["evidence", "sensing", "paths", "control", "world", "sim", "viz", "benchmarks",
+STAGES = ["evidence", "sensing", "paths", "control", "world", "sim", "viz", "logs", "benchmarks",
           "experiments", "gym"]
 #: Top-level modules every stage may use; they import only each other.
 TOP_BASE = {"errors", "registry", "_jit", "geometry", "pioneer", "limits", "signals", "atomic",

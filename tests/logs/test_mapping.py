@@ -1,0 +1,146 @@
+"""A log mapped: the grid's extent, the walls where they are, the readings fused as the grid's own
+updates fuse them, the outputs of ``robosim map``."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from robosim import cli
+from robosim.errors import UsageError
+from robosim.evidence.base import EMPTY, OBSTACLE
+from robosim.evidence.grid import EvidenceGrid
+from robosim.evidence.inverse_model import InverseModel
+from robosim.logs.base import read_log
+from robosim.logs.mapping import map_log, settings_from_sets
+from tests.logs.conftest import ROOM_H, ROOM_W, corridor_rows, room_log, sonar8_folder
+
+
+def _cell(grid, x, y):
+    r, c = grid.cell_of(x, y)
+    return int(r), int(c)
+
+
+def test_a_room_is_mapped_with_its_walls(room):
+    lm = map_log(room, cell_size_m=0.1)
+    g = lm.grid
+    # The extent holds the room (walls at 0 and 6, 0 and 4) with its margin, corner on 1 m.
+    assert g.x_min_m == -1.0 and g.y_min_m == -1.0
+    assert g.x_min_m + g.shape[1] * 0.1 >= ROOM_W and g.y_min_m + g.shape[0] * 0.1 >= ROOM_H
+    dec = np.asarray(g.decisions())
+    for x, y in ((3.0, 2.0), (1.5, 3.0), (5.0, 1.0)):  # inside
+        assert dec[_cell(g, x, y)] == EMPTY
+    for x, y in ((ROOM_W + 0.02, 2.0), (3.0, ROOM_H + 0.02), (-0.02, 1.0), (3.0, -0.02)):
+        assert dec[_cell(g, x, y)] == OBSTACLE, (x, y)
+    assert lm.stats()["scans"]["laser"] == 12 and lm.fusions == g.updates > 0
+
+
+def test_the_grid_is_sized_by_the_extent_not_the_length_of_the_log(tmp_path):
+    once = map_log(room_log(tmp_path / "a.log"), cell_size_m=0.1)
+    ten = map_log(room_log(tmp_path / "b.log", repeat=10), cell_size_m=0.1)
+    assert once.grid.shape == ten.grid.shape
+    assert ten.survey.scans["laser"] == 10 * once.survey.scans["laser"]
+
+
+def test_laser_scans_fuse_as_the_grids_update_scan(room):
+    lm = map_log(room, rule="pcr5", cell_size_m=0.1)
+    g = lm.grid
+    ref = EvidenceGrid(width_m=g.shape[1] * 0.1, height_m=g.shape[0] * 0.1, x_min_m=g.x_min_m,
+                       y_min_m=g.y_min_m, cell_size_m=0.1, rule="pcr5")
+    for rec in read_log(room):
+        if rec.kind == "laser":
+            origin = rec.beam_poses()[0]
+            ref.update_scan((origin[0], origin[1], rec.pose[2]), rec.mounts[:, 2], rec.ranges_m,
+                            model=lm.laser, max_range_m=rec.max_range_m)
+    assert np.array_equal(ref.masses, g.masses)
+
+
+def test_sonar_readings_fuse_with_the_logs_beam_width_and_limit(tmp_path):
+    folder = sonar8_folder(tmp_path / "u8", corridor_rows(12))
+    lm = map_log(folder, rule="dempster", cell_size_m=0.1,
+                 settings=settings_from_sets([("sonar.eps", 0.1)]))
+    g = lm.grid
+    mdl = g.model
+    assert math.isclose(mdl.divergence_rad, math.radians(20.0)) and mdl.max_range_m == 5.0
+    assert mdl.eps_m == 0.1
+    ref = EvidenceGrid(width_m=g.shape[1] * 0.1, height_m=g.shape[0] * 0.1, x_min_m=g.x_min_m,
+                       y_min_m=g.y_min_m, cell_size_m=0.1, rule="dempster",
+                       model=InverseModel(eps_m=0.1, divergence_rad=math.radians(20.0),
+                                          max_range_m=5.0))
+    for rec in read_log(folder):
+        ref.update(rec.beam_poses(), rec.ranges_m)
+    assert np.array_equal(ref.masses, g.masses)
+    dec = np.asarray(g.decisions())
+    # The walls at y = +-1 m: the cells beyond each edge, centres 1.05 m from the sonars.
+    assert dec[_cell(g, 1.0, 1.05)] == OBSTACLE and dec[_cell(g, 1.0, -1.05)] == OBSTACLE
+    assert dec[_cell(g, 1.0, 0.5)] == EMPTY
+
+
+@pytest.mark.parametrize("sets, message", [
+    ([("sonar.divergense", 10)], "--set sonar.divergense: not a key of the model"),
+    ([("sonar.eps", -1)], "--set sonar.eps: Input should be greater than 0"),
+    ([("laser.no_echo", "paper")], "--set laser.no_echo: Input should be"),
+    ([("grid.eps", 0.1)], "--set grid.eps: robosim map takes the sensor models' keys"),
+])
+def test_bad_sets_are_named(sets, message):
+    with pytest.raises(UsageError) as exc:
+        settings_from_sets(sets)
+    assert message in str(exc.value)
+
+
+def test_laser_settings_reach_the_model(room):
+    lm = map_log(room, cell_size_m=0.1,
+                 settings=settings_from_sets([("laser.free_mass", 0.3), ("laser.eps", 0.02)]))
+    assert lm.laser.free_mass == 0.3 and lm.laser.eps_m == 0.02
+
+
+def test_map_command_writes_its_files_and_json(room, tmp_path, capsys):
+    png, npz = tmp_path / "m.png", tmp_path / "m.npz"
+    status = cli.main(["map", str(room), "--cell-size", "0.1", "--rule", "logodds", "--png",
+                       str(png), "--save-grid", str(npz), "--metrics", "--json"])
+    out = capsys.readouterr()
+    assert status == 0, out.err
+    doc = json.loads(out.out)
+    assert doc["rule"] == "logodds" and doc["scans"]["laser"] == 12
+    assert doc["metrics"]["accuracy"] > 0.9 and doc["metrics"]["n_occupied"] > 0
+    assert png.stat().st_size > 0
+    with np.load(npz) as z:
+        # The keys of run --save-grid.
+        assert set(z.files) == {"masses", "decisions", "truth", "x_min_m", "y_min_m",
+                                "cell_size_m", "rule", "world", "codes"}
+        assert z["masses"].shape[:2] == z["truth"].shape == z["decisions"].shape
+
+
+def test_html_replay_of_a_sonar_log_rebuilds_the_map(tmp_path):
+    from robosim.logs.replay import log_trace
+    from robosim.viz.html import replay_payload
+
+    folder = sonar8_folder(tmp_path / "u8", corridor_rows(8))
+    lm = map_log(folder, cell_size_m=0.2)
+    trace = log_trace(lm, folder, name="u8")
+    truth = np.full(lm.grid.shape, 2, dtype=np.int8)
+    data = replay_payload(trace, None, truth=truth)
+    assert np.array_equal(data.streams[lm.grid.rule].final, lm.grid.masses)
+    assert data.meta["truth"] == truth.ravel().tolist()
+
+
+def test_html_of_a_laser_log_is_refused_before_anything_is_written(room, tmp_path, capsys):
+    status = cli.main(["map", str(room), "--html", str(tmp_path / "r.html")])
+    err = capsys.readouterr().err
+    assert status == 2 and "--html: the replay's cell inspector" in err
+    assert not (tmp_path / "r.html").exists()
+
+
+# --- the real logs ------------------------------------------------------------------------------
+
+
+def test_the_eight_sonar_log_maps_its_corridor(shared_datasets):
+    lm = map_log(shared_datasets / "real" / "udacity_8sonar", cell_size_m=0.2)
+    st = lm.stats()
+    assert st["scans"]["sonar"] == 413 and st["cells"]["obstacle"] > 100
+    # The corridor runs along +x from the start at y = 0: the robot's first metres are empty.
+    dec = np.asarray(lm.grid.decisions())
+    assert dec[_cell(lm.grid, 2.0, 0.0)] == EMPTY
