@@ -1,0 +1,161 @@
+"""The study of docs/real.md: the four fusion rules on real robots' logs, scored against each log's
+yardstick, and the eight-sonar log's map by rule, in one command.
+
+    python -m perf.real_study [--datasets DIR] [--cells 0.1 0.05] [--pictures DIR] [--json PATH]
+
+For each laser log (the Intel Research Lab, Freiburg building 079) and each cell size, every rule
+maps the log (``robosim.logs.mapping.map_log``, timed: reading and checking the log, then fusing
+it), the yardstick is built once (``robosim.logs.yardstick``) and each map is scored by the map
+metrics (``robosim.evidence.metrics``). The eight-sonar log has no laser, so no yardstick: its maps
+by rule are drawn side by side (``--pictures``) with their counts of decided cells. Prints
+Markdown tables, the commit and the load average; ``--json`` writes every figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from robosim.argtypes import positive_float
+from robosim.evidence.metrics import grid_metrics
+from robosim.logs.base import read_log
+from robosim.logs.mapping import log_path, map_log, map_picture, write_png
+from robosim.logs.yardstick import build_yardstick
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_DATASETS = HERE.parent.parent / "shared" / "datasets"
+RULES = ("dsmh", "dempster", "pcr5", "logodds")
+LASER_LOGS = {"Intel": "real/carmen/intel-corrected.log.gz",
+              "Freiburg 079": "real/carmen/freiburg-079-corrected.log.gz"}
+SONAR_LOG = "real/udacity_8sonar"
+COLUMNS = ("coverage", "accuracy", "false_free_rate", "false_obstacle_rate", "brier", "log_loss",
+           "mean_conflict", "unobservable_decided_empty")
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, check=True,
+                              capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def laser_study(datasets: Path, cells: list[float]) -> list[dict]:
+    """One row per (log, cell size, rule): the map's times and its scores."""
+    rows = []
+    for name, rel in LASER_LOGS.items():
+        path = datasets / rel
+        for cs in cells:
+            truth = None
+            for rule in RULES:
+                t = time.perf_counter()
+                lm = map_log(path, rule=rule, cell_size_m=cs, track_conflict=True)
+                wall = time.perf_counter() - t
+                g = lm.grid
+                if truth is None:
+                    t = time.perf_counter()
+                    ys = build_yardstick(read_log(path), x_min_m=g.x_min_m, y_min_m=g.y_min_m,
+                                         cell_size_m=cs, shape=g.shape)
+                    truth = ys.truth(g.shape)
+                    ys_s = time.perf_counter() - t
+                m = grid_metrics(g, truth)
+                rows.append({"log": name, "cell_m": cs, "rule": rule, "map_s": round(wall, 2),
+                             "check_s": round(lm.seconds["check"], 2),
+                             "fuse_s": round(lm.seconds["fuse"], 2),
+                             "yardstick_s": round(ys_s, 2), "cells": g.shape[0] * g.shape[1],
+                             "scans": lm.survey.scans["laser"], **m})
+                print(f"  {name} {cs} m {rule}: {wall:.1f} s", flush=True)
+    return rows
+
+
+def sonar_study(datasets: Path, cell_m: float, pictures: Path | None) -> list[dict]:
+    """The eight-sonar log by rule: decided cells, and the maps side by side."""
+    path = datasets / SONAR_LOG
+    rows, images = [], []
+    xy = log_path(path)
+    for rule in RULES:
+        lm = map_log(path, rule=rule, cell_size_m=cell_m, track_conflict=True)
+        st = lm.stats()
+        rows.append({"rule": rule, "cell_m": cell_m, **st["cells"],
+                     "mean_conflict": lm.grid.conflict_sum / max(1, lm.grid.updates)})
+        images.append(map_picture(lm.grid, path_xy=xy, max_px=400))
+    if pictures is not None:
+        pictures.mkdir(parents=True, exist_ok=True)
+        gap = np.full((images[0].shape[0], 8, 3), 255, dtype=np.uint8)
+        strip = np.concatenate([x for im in images for x in (im, gap)][:-1], axis=1)
+        write_png(pictures / "udacity8_by_rule.png", strip)
+    return rows
+
+
+def laser_pictures(datasets: Path, pictures: Path, cell_m: float) -> None:
+    """The Intel log's map by DSmH and its yardstick, side by side."""
+    from robosim.evidence.base import plane_masses
+    from robosim.evidence.grid import EvidenceGrid
+    from robosim.evidence.metrics import FREE, OCCUPIED
+
+    path = datasets / LASER_LOGS["Intel"]
+    lm = map_log(path, rule="dsmh", cell_size_m=cell_m)
+    g = lm.grid
+    ys = build_yardstick(read_log(path), x_min_m=g.x_min_m, y_min_m=g.y_min_m,
+                         cell_size_m=cell_m, shape=g.shape)
+    t = ys.truth(g.shape)
+    m = plane_masses(g.shape)
+    m[..., 2] = 1.0
+    for code, k in ((FREE, 0), (OCCUPIED, 1)):
+        m[t == code] = 0.0
+        m[t == code, k] = 1.0
+    ref = EvidenceGrid.from_masses(m, x_min_m=g.x_min_m, y_min_m=g.y_min_m, cell_size_m=cell_m)
+    a, b = map_picture(g, max_px=700), map_picture(ref, max_px=700)
+    gap = np.full((a.shape[0], 8, 3), 255, dtype=np.uint8)
+    write_png(pictures / "intel_dsmh_and_yardstick.png", np.concatenate([a, gap, b], axis=1))
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "-" if v != v else f"{v:.4f}"
+    return str(v)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--datasets", type=Path, default=DEFAULT_DATASETS)
+    p.add_argument("--cells", type=positive_float, nargs="+", default=[0.1, 0.05], metavar="M")
+    p.add_argument("--sonar-cell", type=positive_float, default=0.1, metavar="M")
+    p.add_argument("--pictures", type=Path, metavar="DIR")
+    p.add_argument("--json", type=Path, metavar="PATH")
+    args = p.parse_args(argv)
+    if not (args.datasets / "real").is_dir():
+        p.error(f"--datasets {args.datasets}: no real/ folder in it")
+    load0 = os.getloadavg()
+    laser = laser_study(args.datasets, args.cells)
+    sonar = sonar_study(args.datasets, args.sonar_cell, args.pictures)
+    if args.pictures is not None:
+        laser_pictures(args.datasets, args.pictures, min(args.cells))
+    load1 = os.getloadavg()
+    print(f"\ncommit {_commit()}, load average {load0[0]:.1f} at the start, {load1[0]:.1f} at "
+          "the end (1 min)\n")
+    print("| log | cell (m) | rule | map (s) | " + " | ".join(COLUMNS) + " |")
+    print("|---" * (4 + len(COLUMNS)) + "|")
+    for r in laser:
+        print(f"| {r['log']} | {r['cell_m']} | {r['rule']} | {r['map_s']:.1f} | "
+              + " | ".join(_fmt(r[c]) for c in COLUMNS) + " |")
+    print("\n| eight-sonar log, rule | cell (m) | empty | obstacle | unknown | mean conflict |")
+    print("|---|---|---|---|---|---|")
+    for r in sonar:
+        print(f"| {r['rule']} | {r['cell_m']} | {r['empty']} | {r['obstacle']} | "
+              f"{r['unknown']} | {r['mean_conflict']:.4f} |")
+    if args.json is not None:
+        args.json.write_text(json.dumps({"commit": _commit(), "load": [load0, load1],
+                                         "laser": laser, "sonar": sonar}, indent=1,
+                                        default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
