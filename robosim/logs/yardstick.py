@@ -155,9 +155,15 @@ def build_yardstick(records: Iterator[Record], *, x_min_m: float, y_min_m: float
     cells of ``cell_size_m / k``, ``k`` the least whole number that makes them at most
     ``fine_m``. Returns at or beyond ``max_range_m`` (default: each record's limit) are left
     out, as beams with no return."""
-    k = max(1, math.ceil(cell_size_m / fine_m - 1e-9))
-    cs = cell_size_m / k
+    from robosim import limits
+
     ny, nx = shape
+    k_real = math.ceil(cell_size_m / fine_m - 1e-9)
+    limits.check(f"the yardstick's fine grid ({nx} x {ny} cells of {cell_size_m} m, each cut "
+                 f"{k_real} x {k_real}) of", float(ny) * nx * k_real * k_real,
+                 "ROBOSIM_MAX_GRID_CELLS", unit="cells", bytes_each=8)
+    k = max(1, int(k_real))
+    cs = cell_size_m / k
     hits = np.zeros((ny * k, nx * k), dtype=np.int32)
     misses = np.zeros_like(hits)
     for rec in records:

@@ -190,6 +190,11 @@ SUBCOMMANDS: dict[str, tuple[list[str], list[str], list[str]]] = {
                 ["--rules", "--seeds", "--controller", "--set", "--replay", "--every",
                  "--workers", "--json", "--csv", "--plot"],
                 ["dsmh,pcr5", "t.json", "plots", "limits.max_time=1", "logodds"]),
+    "map": (["r.log", "u8", "missing.log", ".", "w.yaml"],
+            ["--format", "--rule", "--cell-size", "--set", "--metrics", "--png", "--save-grid",
+             "--html", "--html-budget-mb", "--json"],
+            ["carmen", "udacity8", "laser.eps=0.1", "sonar.eps=x", "g.npz", "a.png", "r.html",
+             "0.2"]),
     "worlds": ([], [], []),
     "limits": ([], [], []),
     "sweep": (["spec.yaml", "w.yaml", "missing.yaml", "."],
@@ -223,6 +228,12 @@ def inputs(tmp_path_factory) -> Path:
     (d / "m.map").write_text(MAI_MAP)
     (d / "m.scen").write_text(MAI_SCEN)
     (d / "spec.yaml").write_text("worlds: [w.yaml]\nseeds: '0-1'\nrules: [dsmh, pcr5]\n")
+    ranges = " ".join(["2.0"] * 180)  # a laser log of two scans, and an eight-sonar log
+    (d / "r.log").write_text("".join(f"FLASER 180 {ranges} {x} 0 0 {x} 0 0 {x} h {x}\n"
+                                     for x in (0.0, 0.5)))
+    (d / "u8").mkdir()
+    (d / "u8" / "measurement.txt").write_text("1000 900 5110 5110 5110 5110 5110 5110 900\n")
+    (d / "u8" / "poses.txt").write_text("1000 0 0 0\n")
     here = Path.cwd()
     os.chdir(d)
     try:
