@@ -118,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated fusion rules side by side on the same readings, e.g. "
                          "dsmh,dempster (default: the run's)")
     _add_html_options(rp)
+    _add_bag_option(rp)
 
     t1 = sub.add_parser("table1", help="reproduce the paper's Table 1 (the eleven scenes)")
     _add_run_options(t1)
@@ -371,6 +372,13 @@ def _add_map_output_options(p: argparse.ArgumentParser) -> None:
                    help="write every step's pose, readings and command to an .npz file "
                         "(robosim compare --replay drives it again)")
     _add_html_options(p)
+    _add_bag_option(p)
+
+
+def _add_bag_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--bag", type=Path, metavar="DIR",
+                   help="write the run as a ROS 2 bag folder (MCAP storage; the ros extra; "
+                        "docs/real.md)")
 
 
 def _add_html_options(p: argparse.ArgumentParser) -> None:
@@ -399,7 +407,13 @@ class _MapOutputs:
         self.html_path = (None if getattr(args, "html", None) is None
                           else check_output_path(args.html, option="--html"))
         self.html_budget = int(getattr(args, "html_budget_mb", 3.0) * 1e6)
-        paths = [q for q in (self.grid_path, self.trace_path, self.html_path) if q is not None]
+        self.bag_path = None
+        if getattr(args, "bag", None) is not None:
+            from robosim.logs.bag import check_bag_path
+
+            self.bag_path = check_bag_path(args.bag)
+        paths = [q for q in (self.grid_path, self.trace_path, self.html_path, self.bag_path)
+                 if q is not None]
         if len(set(paths)) != len(paths):
             from robosim.errors import UsageError
 
@@ -407,10 +421,11 @@ class _MapOutputs:
         self.last: dict = {}
         self.recorder = None
         self.hooks: list[Callable] = []
-        if (self.metrics or self.grid_path is not None or self.trace_path is not None
-                or self.html_path is not None):
+        wants_trace = (self.trace_path is not None or self.html_path is not None
+                       or self.bag_path is not None)
+        if self.metrics or self.grid_path is not None or wants_trace:
             self.hooks.append(lambda s: self.last.__setitem__("sim", s))
-        if self.trace_path is not None or self.html_path is not None:
+        if wants_trace:
             from robosim.sim.trace import TraceRecorder
 
             self.recorder = TraceRecorder()
@@ -470,6 +485,11 @@ class _MapOutputs:
                 _write_replay(self.html_path, trace, None, self.html_budget,
                               cost_fields=self.cost_fields or None)
                 said(self.html_path)
+            if self.bag_path is not None:
+                from robosim.logs.bag import write_bag
+
+                write_bag(self.bag_path, trace)
+                said(self.bag_path)
         return grid_metrics(sim.grid, truth) if self.metrics else None
 
 
@@ -533,16 +553,26 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from robosim.atomic import check_output_path
     from robosim.sim.trace import Trace
 
-    if args.html is None:
+    if args.html is None and args.bag is None:
         from robosim.errors import UsageError
 
-        raise UsageError("replay: nothing to write; give --html PATH")
-    path = check_output_path(args.html, option="--html")
+        raise UsageError("replay: nothing to write; give --html PATH or --bag DIR")
+    path = None if args.html is None else check_output_path(args.html, option="--html")
+    bag = None
+    if args.bag is not None:
+        from robosim.logs.bag import check_bag_path, write_bag
+
+        bag = check_bag_path(args.bag)
     trace = Trace.load(args.trace)
-    info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
-    frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
-    print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
-          f"{frames}{'' if info['exact'] else '; no exact cell panel'})")
+    if path is not None:
+        info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
+        frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
+        print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
+              f"{frames}{'' if info['exact'] else '; no exact cell panel'})")
+    if bag is not None:
+        counts = write_bag(bag, trace)
+        print(f"wrote {bag} (a ROS 2 bag: {sum(counts.values())} messages on {len(counts)} "
+              "topics)")
     return 0
 
 

@@ -1,0 +1,118 @@
+"""A paper-scene run written as a ROS 2 bag by rosbags, read back by an independent reader
+(mcap-ros2-support): types, counts, frames, stamps, and the final /map equal to the run's grid."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+from robosim import cli
+from tests.conftest import PAPER
+
+pytest.importorskip("rosbags")
+reader = pytest.importorskip("mcap_ros2.reader")
+
+SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
+TYPES = {"/tf_static": "tf2_msgs/msg/TFMessage", "/tf": "tf2_msgs/msg/TFMessage",
+         "/odom": "nav_msgs/msg/Odometry", "/map": "nav_msgs/msg/OccupancyGrid",
+         "/belief": "nav_msgs/msg/OccupancyGrid", "/truth": "nav_msgs/msg/OccupancyGrid",
+         **{f"/sonar/{j}": "sensor_msgs/msg/Range" for j in range(16)}}
+
+
+@pytest.fixture(scope="module")
+def bag_run(tmp_path_factory):
+    import robosim
+    from robosim.logs.bag import write_bag
+    from robosim.sim.trace import TraceRecorder
+
+    world = robosim.load_world(SCENE).with_overrides(max_time=20.0)
+    rec = TraceRecorder()
+    seen = {}
+    robosim.run(world, on_step=lambda s: (rec(s), seen.__setitem__("sim", s)))
+    trace = rec.trace()
+    path = tmp_path_factory.mktemp("bag") / "run"
+    counts = write_bag(path, trace, map_every=7)
+    msgs = defaultdict(list)
+    for m in reader.read_ros2_messages(str(path / "run.mcap")):
+        msgs[m.channel.topic].append(m)
+    return trace, seen["sim"], counts, msgs, path
+
+
+def test_topics_types_and_counts(bag_run):
+    trace, _, counts, msgs, path = bag_run
+    n = len(trace)
+    assert (path / "metadata.yaml").is_file()
+    assert set(msgs) == set(TYPES)
+    for topic, typ in TYPES.items():
+        assert {m.schema.name for m in msgs[topic]} == {typ}, topic
+        assert len(msgs[topic]) == counts[topic]
+    assert len(msgs["/odom"]) == len(msgs["/tf"]) == len(msgs["/sonar/3"]) == n
+    assert len(msgs["/map"]) == len(range(0, n, 7)) + (0 if (n - 1) % 7 == 0 else 1)
+
+
+def test_frames_and_stamps(bag_run):
+    trace, sim, _, msgs, _ = bag_run
+    static = msgs["/tf_static"][0].ros_msg.transforms
+    assert [t.child_frame_id for t in static] == ["odom", *[f"sonar_{j}" for j in range(16)]]
+    assert static[0].header.frame_id == "map"
+    assert all(t.header.frame_id == "base_link" for t in static[1:])
+    stamps = [m.ros_msg.header.stamp.sec + 1e-9 * m.ros_msg.header.stamp.nanosec
+              for m in msgs["/odom"]]
+    dt = sim.world.limits.dt
+    np.testing.assert_allclose(stamps, np.arange(len(trace)) * dt, atol=1e-9)
+    assert [m.log_time_ns for m in msgs["/odom"]] == sorted(m.log_time_ns for m in msgs["/odom"])
+    tf = msgs["/tf"][5].ros_msg.transforms[0]
+    assert (tf.header.frame_id, tf.child_frame_id) == ("odom", "base_link")
+    x, y, th = trace.robot_poses[5]
+    assert math.isclose(tf.transform.translation.x, x) and math.isclose(
+        2 * math.atan2(tf.transform.rotation.z, tf.transform.rotation.w), th, abs_tol=1e-9)
+
+
+def test_ranges_carry_the_beam_and_inf_for_no_echo(bag_run):
+    trace, sim, _, msgs, _ = bag_run
+    r = msgs["/sonar/2"]
+    assert r[0].ros_msg.header.frame_id == "sonar_2" and r[0].ros_msg.radiation_type == 0
+    assert math.isclose(r[0].ros_msg.field_of_view, math.radians(sim.world.sonar.divergence),
+                        rel_tol=1e-6)
+    assert math.isclose(r[0].ros_msg.max_range, sim.world.sonar.max_range, rel_tol=1e-6)
+    got = np.array([m.ros_msg.range for m in r])
+    want = trace.ranges_m[:, 2]
+    np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=1e-6)
+    assert np.all(np.isinf(got[~np.isfinite(want)]))
+
+
+def test_the_last_map_is_the_runs_final_grid(bag_run):
+    _, sim, _, msgs, _ = bag_run
+    last = msgs["/map"][-1].ros_msg
+    g = sim.grid
+    ny, nx = g.shape
+    assert (last.info.width, last.info.height) == (nx, ny)
+    assert math.isclose(last.info.resolution, g.cell_size_m, rel_tol=1e-6)
+    cells = np.asarray(last.data, dtype=np.int64).reshape(ny, nx)
+    dec = np.asarray(g.decisions())
+    want = np.where(dec == 0, 0, np.where(dec == 1, 100, -1))
+    assert np.array_equal(cells, want)
+    belief = np.asarray(msgs["/belief"][-1].ros_msg.data, dtype=np.int64).reshape(ny, nx)
+    assert np.array_equal(belief, np.rint(100 * g.betp_occupied()).astype(np.int64))
+
+
+def test_run_bag_on_the_command_line_refuses_an_existing_folder(tmp_path, capsys):
+    (tmp_path / "b").mkdir()
+    status = cli.main(["run", str(SCENE), "--bag", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert status == 2 and "--bag" in err and "exists" in err
+
+
+def test_run_and_replay_write_bags_from_the_command_line(tmp_path, capsys):
+    trace, bag, again = tmp_path / "t.npz", tmp_path / "b", tmp_path / "c"
+    assert cli.main(["run", str(SCENE), "--set", "limits.max_time=3", "--save-trace",
+                     str(trace), "--bag", str(bag)]) == 0
+    assert cli.main(["replay", str(trace), "--bag", str(again)]) == 0
+    assert "a ROS 2 bag" in capsys.readouterr().out
+    a = [(m.channel.topic, m.log_time_ns) for m in reader.read_ros2_messages(str(bag / "b.mcap"))]
+    b = [(m.channel.topic, m.log_time_ns) for m in
+         reader.read_ros2_messages(str(again / "c.mcap"))]
+    assert a == b and len(a) > 16
