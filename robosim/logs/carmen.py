@@ -76,12 +76,21 @@ _TAIL = 3
 
 
 def _flaser_bearings(n: int, where: str) -> np.ndarray:
+    if n in _BEARINGS:
+        return _BEARINGS[n]
     fov = FLASER_FOV_DEG.get(n)
     if fov is None:
         raise LogError(f"{where}: number of beams {n}: CARMEN gives no spacing for it (known: "
                        f"{', '.join(map(str, sorted(FLASER_FOV_DEG)))}); use ROBOTLASER1")
     step = math.radians(fov) / (n - 1)
-    return -0.5 * math.pi + step * np.arange(n)
+    b = -0.5 * math.pi + step * np.arange(n)
+    b.setflags(write=False)
+    _BEARINGS[n] = b
+    return b
+
+
+#: The bearings of each FLASER beam count, made once (read only).
+_BEARINGS: dict[int, np.ndarray] = {}
 
 
 def _expect(tok: list[str], n_fields: int, where: str, form: str) -> None:
@@ -108,10 +117,20 @@ def _ranges(tok: list[str], i: int, n: int, limit_m: float, where: str) -> np.nd
     return r
 
 
-def _laser_mounts(bearings: np.ndarray, offset: tuple[float, float, float]) -> np.ndarray:
+def _laser_mounts(bearings: np.ndarray, offset: tuple[float, float, float],
+                  cache: dict | None = None) -> np.ndarray:
+    """The beams' mountings ``(n, 3)`` of a laser at ``offset`` (robot frame); with ``cache``,
+    one read-only array per (bearings, offset), shared by the records (a log's scans mostly
+    repeat them)."""
+    key = (id(bearings), offset)
+    if cache is not None and key in cache:
+        return cache[key]
     m = np.empty((len(bearings), 3))
     m[:, 0], m[:, 1] = offset[0], offset[1]
     m[:, 2] = offset[2] + bearings
+    if cache is not None:
+        m.setflags(write=False)
+        cache[key] = m
     return m
 
 
@@ -119,6 +138,7 @@ def read_carmen(path: Path) -> Iterator[Record]:
     """The records of the CARMEN log at ``path``, in order (see the module's docstring)."""
     path = Path(path)
     params: dict[str, str] = {}
+    mounts_cache: dict = {}
     last_odom: tuple[float, float, float] | None = None
     for n, raw in text_lines(path):
         tok = raw.split()
@@ -154,7 +174,7 @@ def read_carmen(path: Path) -> Iterator[Record]:
             offset = (off, 0.0, 0.0) if front else (-off, 0.0, math.pi)
             yield Record(
                 time_s=_time(tok, where), pose=_pose(tok, 2 + k, where, "pose"), kind=LASER,
-                mounts=_laser_mounts(_flaser_bearings(k, where), offset),
+                mounts=_laser_mounts(_flaser_bearings(k, where), offset, mounts_cache),
                 ranges_m=_ranges(tok, 2, k, limit, where),
                 divergence_rad=LASER_DIVERGENCE_RAD, max_range_m=limit, line=n)
         elif name == "ROBOTLASER1":

@@ -1,13 +1,14 @@
 """A recorded log mapped into an evidence grid (``robosim map LOG``).
 
-Two passes over the log, each a stream (memory bounded by the grid, not by the log): the first
-reads and checks every line (a bad line is answered before any fusion) and finds the extent, the
-second fuses the readings in order. The grid covers the robot's poses and the reach of every
-beam with a return (a return at ``r`` reaches ``r + eps`` along the beam's axis and its two
-edges), plus :data:`MARGIN_CELLS` cells, its corner on a multiple of :data:`ALIGN_M` (so that
-grids of any cell size dividing it, and the yardstick's fine grid, share their cell edges).
-Beams with no return are clipped to that rectangle: what lies beyond the last return is outside
-what the robot saw.
+Two passes over the log (memory bounded by the grid, not by the log): the first reads and checks
+every line as a stream (a bad line is answered before any fusion) and finds the extent, the
+second fuses the readings in order: those the first pass kept, when they fit in
+:data:`KEEP_BYTES`, else read again as a stream. The grid covers the robot's poses and the
+reach of every beam with a return (a return at ``r`` reaches ``r + eps`` along the beam's axis
+and its two edges), plus :data:`MARGIN_CELLS` cells, its corner on a multiple of
+:data:`ALIGN_M` (so that grids of any cell size dividing it, and the yardstick's fine grid,
+share their cell edges). Beams with no return are clipped to that rectangle: what lies beyond
+the last return is outside what the robot saw.
 
 Sonar readings are fused by :meth:`~robosim.evidence.grid.EvidenceGrid.update` with the sonar
 inverse model (``robosim.evidence.inverse_model``), its beam width and range limit the log's;
@@ -38,6 +39,9 @@ from robosim.logs.base import LASER, SONAR, Record, read_log
 MARGIN_CELLS = 2
 #: The grid's lower-left corner lies on a multiple of this, metres.
 ALIGN_M = 1.0
+#: The first pass keeps the readings for the second while their arrays take at most this many
+#: bytes (the Freiburg 079 log's take 14 MB); a longer log is read again instead.
+KEEP_BYTES = 64 * 2**20
 
 _Num = float
 
@@ -310,7 +314,26 @@ def map_log(path: Path, *, fmt: str = "auto", rule: str = DEFAULT_RULE, cell_siz
     path = Path(path)
     name = detect_format(path) if fmt == "auto" else LOG_FORMATS.canonical(fmt)
     t = time.perf_counter()
-    sv = survey(read_log(path, fmt=name), settings)
+    kept: list[Record] | None = []
+
+    def keep(records: Iterator[Record]) -> Iterator[Record]:
+        # Reading the log twice costs as much as fusing a laser log: the readings are kept
+        # from the first pass while they fit in KEEP_BYTES, shared mounting arrays counted once.
+        nonlocal kept
+        held, seen = 0, set()
+        for rec in records:
+            if kept is not None and rec.kind in (LASER, SONAR):
+                held += rec.ranges_m.nbytes
+                if id(rec.mounts) not in seen:
+                    seen.add(id(rec.mounts))
+                    held += rec.mounts.nbytes
+                if held > KEEP_BYTES:
+                    kept = None
+                else:
+                    kept.append(rec)
+            yield rec
+
+    sv = survey(keep(read_log(path, fmt=name)), settings)
     t_survey = time.perf_counter() - t
     x0, y0, w, h = grid_geometry(sv, cell_size_m)
     smodel = sonar_model(sv, settings) if sv.scans[SONAR] else None
@@ -322,7 +345,7 @@ def map_log(path: Path, *, fmt: str = "auto", rule: str = DEFAULT_RULE, cell_siz
                          "model (EvidenceGrid.update_scan)")
     t = time.perf_counter()
     fusions = 0
-    for rec in read_log(path, fmt=name):
+    for rec in (kept if kept is not None else read_log(path, fmt=name)):
         if rec.kind == SONAR:
             fusions += grid.update(rec.beam_poses(), rec.ranges_m)
         elif rec.kind == LASER:

@@ -144,3 +144,23 @@ def test_the_eight_sonar_log_maps_its_corridor(shared_datasets):
     # The corridor runs along +x from the start at y = 0: the robot's first metres are empty.
     dec = np.asarray(lm.grid.decisions())
     assert dec[_cell(lm.grid, 2.0, 0.0)] == EMPTY
+
+
+def test_a_log_too_long_to_keep_is_read_again_to_the_same_map(room, monkeypatch):
+    from robosim.logs import base, mapping
+
+    kept = map_log(room, cell_size_m=0.1)
+    reads = []
+    real = base.read_log
+
+    def counting(path, *, fmt="auto"):
+        reads.append(path)
+        return real(path, fmt=fmt)
+
+    monkeypatch.setattr(mapping, "read_log", counting)
+    map_log(room, cell_size_m=0.1)
+    assert len(reads) == 1  # the readings kept from the first pass
+    monkeypatch.setattr(mapping, "KEEP_BYTES", 0)
+    again = map_log(room, cell_size_m=0.1)
+    assert len(reads) == 3  # read twice
+    assert np.array_equal(kept.grid.masses, again.grid.masses)
