@@ -689,12 +689,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _add_map_parser(sub) -> None:
-    mp = sub.add_parser("map", help="map a recorded robot log (CARMEN, Udacity's eight sonars) "
-                                    "into the evidence grid (docs/real.md)")
-    mp.add_argument("log", type=Path, help="the log: a CARMEN .log or .log.gz, or the folder "
-                                           "of an eight-sonar log")
+    mp = sub.add_parser("map", help="map a recorded robot log (CARMEN, Udacity's eight sonars, "
+                                    "a ROS 2 bag) into the evidence grid (docs/real.md)")
+    mp.add_argument("log", type=Path, help="the log: a CARMEN .log or .log.gz, the folder "
+                                           "of an eight-sonar log or of a ROS 2 bag")
     mp.add_argument("--format", dest="log_format", default="auto", metavar="F",
-                    help="the log's format: auto (by its name), carmen, udacity8")
+                    help="the log's format: auto (by its name), carmen, udacity8, ros2")
     mp.add_argument("--rule", type=_rule,
                     help="fusion rule: dsmh (yager), dempster, pcr5, logodds (default dsmh)")
     mp.add_argument("--cell-size", type=_positive_float, metavar="M",

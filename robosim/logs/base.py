@@ -77,6 +77,7 @@ class LogFormat:
 LOG_FORMATS: Registry[LogFormat] = Registry("log format")
 LOG_FORMATS.register("carmen", "robosim.logs.carmen:CARMEN")
 LOG_FORMATS.register("udacity8", "robosim.logs.sonar8:UDACITY8")
+LOG_FORMATS.register("ros2", "robosim.logs.ros2:ROS2")
 
 
 def detect_format(path: Path) -> str:

@@ -116,3 +116,41 @@ def test_run_and_replay_write_bags_from_the_command_line(tmp_path, capsys):
     b = [(m.channel.topic, m.log_time_ns) for m in
          reader.read_ros2_messages(str(again / "c.mcap"))]
     assert a == b and len(a) > 16
+
+
+def test_a_bag_reads_back_as_a_log_with_the_runs_readings(bag_run):
+    from robosim.logs.base import SONAR, detect_format, read_log
+
+    trace, _, _, _, path = bag_run
+    assert detect_format(path) == "ros2"
+    recs = [r for r in read_log(path) if r.kind == SONAR]
+    n, s = trace.ranges_m.shape
+    assert len(recs) == n * s
+    # In the bag's order: each reading's sixteen sonars (their topics sort /sonar/0, /sonar/1,
+    # /sonar/10, ...: compare by the sonar's frame instead).
+    def wrap(a):
+        return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+    got = {}
+    dt = trace.to_world().limits.dt
+    for r in recs:
+        k = int(round(r.time_s / dt))
+        p = r.beam_poses()[0]
+        d = (np.abs(wrap(trace.sonar_poses[k, :, 2] - p[2]))
+             + np.hypot(*(trace.sonar_poses[k, :, :2] - p[:2]).T))
+        got[(k, int(np.argmin(d)))] = (p, r.ranges_m[0])
+    assert len(got) == n * s
+    for (k, j), (pose, rng) in got.items():
+        np.testing.assert_allclose(pose[:2], trace.sonar_poses[k, j, :2], atol=1e-9)
+        assert abs(wrap(pose[2] - trace.sonar_poses[k, j, 2])) < 1e-9
+        want = trace.ranges_m[k, j]  # Range.range is a float32
+        assert (rng == np.float32(want)) if np.isfinite(want) else np.isinf(rng)
+
+
+def test_a_folder_that_is_not_a_bag_is_one_message(tmp_path, capsys):
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "metadata.yaml").write_text("not: a bag\n")
+    status = cli.main(["map", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert status == 2 and "not a ROS 2 bag robosim can read" in err
+    assert len(err.strip().splitlines()) == 1
