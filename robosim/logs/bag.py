@@ -14,11 +14,11 @@ its ring once a control step):
 - ``/map`` (``nav_msgs/OccupancyGrid``): the decisions, 0 empty, 100 obstacle, -1 unknown, every
   ``map_every`` readings and after the last one (the run's final grid); ``/belief`` the same
   cells as BetP(O) in 0-100; ``/truth`` once, the ground truth (0 free, 100 occupied, -1
-  unobservable).
+  unobservable); ``/walls`` (``visualization_msgs/MarkerArray``, once): the walls as one
+  line-list marker, a segment per capsule.
 
 The grids come from replaying the trace into a fresh grid (``robosim.sim.trace.replay_grid``),
-which gives the run's masses bit for bit. Not written: ``/plan`` and markers for walls and
-movers.
+which gives the run's masses bit for bit. Not written: ``/plan`` and markers for movers.
 """
 
 from __future__ import annotations
@@ -100,6 +100,34 @@ def _grid_msg(ts: Any, t_s: float, values: np.ndarray, grid) -> Any:
                                            .ravel())
 
 
+def _walls_msg(ts: Any, world) -> Any:
+    """The world's walls as one ``LINE_LIST`` marker (a segment per capsule, axis to axis; a
+    round post as a short segment), in ``map``, on ``/walls``."""
+    T = ts.types
+    caps = world.capsules()
+    pts = []
+    for a, b in zip(caps.a, caps.b, strict=True):
+        for x, y in (a, b):
+            pts.append(T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=0.0))
+    width = float(2.0 * np.mean(caps.radius)) if len(caps.radius) else 0.1
+    marker = T["visualization_msgs/msg/Marker"](
+        header=_header(ts, 0.0, FRAME_MAP), ns="walls", id=0, type=5, action=0,
+        pose=T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+            orientation=_quat(ts, 0.0)),
+        scale=T["geometry_msgs/msg/Vector3"](x=width, y=0.0, z=0.0),
+        color=T["std_msgs/msg/ColorRGBA"](r=0.1, g=0.3, b=0.9, a=1.0),
+        lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
+        points=pts, colors=[], texture_resource="",
+        texture=T["sensor_msgs/msg/CompressedImage"](header=_header(ts, 0.0, FRAME_MAP),
+                                                     format="", data=np.zeros(0, np.uint8)),
+        uv_coordinates=[], text="", mesh_resource="",
+        mesh_file=T["visualization_msgs/msg/MeshFile"](filename="",
+                                                       data=np.zeros(0, np.uint8)),
+        mesh_use_embedded_materials=False)
+    return T["visualization_msgs/msg/MarkerArray"](markers=[marker])
+
+
 def decisions_to_occupancy(dec: np.ndarray) -> np.ndarray:
     """Decisions (0 empty, 1 obstacle, 2 unknown) as OccupancyGrid values (0, 100, -1)."""
     return np.choose(np.asarray(dec, dtype=np.int64), [0, 100, -1]).astype(np.int8)
@@ -152,6 +180,7 @@ def write_bag(path: Path, trace, *, map_every: int = MAP_EVERY) -> dict[str, int
                                               c * dx + si * dy, -si * dx + c * dy,
                                               trace.sonar_poses[0, j, 2] - rth))
             put("/tf_static", T["tf2_msgs/msg/TFMessage"](transforms=statics), 0.0)
+            put("/walls", _walls_msg(ts, world), 0.0)
             grid_box: dict[str, Any] = {}
 
             def on_reading(k: int, grid) -> None:

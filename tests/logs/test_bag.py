@@ -19,6 +19,7 @@ SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
 TYPES = {"/tf_static": "tf2_msgs/msg/TFMessage", "/tf": "tf2_msgs/msg/TFMessage",
          "/odom": "nav_msgs/msg/Odometry", "/map": "nav_msgs/msg/OccupancyGrid",
          "/belief": "nav_msgs/msg/OccupancyGrid", "/truth": "nav_msgs/msg/OccupancyGrid",
+         "/walls": "visualization_msgs/msg/MarkerArray",
          **{f"/sonar/{j}": "sensor_msgs/msg/Range" for j in range(16)}}
 
 
@@ -154,3 +155,13 @@ def test_a_folder_that_is_not_a_bag_is_one_message(tmp_path, capsys):
     err = capsys.readouterr().err
     assert status == 2 and "not a ROS 2 bag robosim can read" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_the_walls_marker_holds_every_capsule(bag_run):
+    _, sim, _, msgs, _ = bag_run
+    (m,) = msgs["/walls"][0].ros_msg.markers
+    caps = sim.world.capsules()
+    assert m.type == 5 and m.header.frame_id == "map" and len(m.points) == 2 * len(caps.a)
+    got = np.array([[p.x, p.y] for p in m.points]).reshape(-1, 2, 2)
+    np.testing.assert_allclose(got[:, 0], caps.a)
+    np.testing.assert_allclose(got[:, 1], caps.b)
