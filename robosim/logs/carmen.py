@@ -198,7 +198,10 @@ def read_carmen(path: Path) -> Iterator[Record]:
 def _param_m(params: dict[str, str], key: str, default: float, where: str) -> float:
     if key not in params:
         return default
-    return number(params[key], where=f"{where} (PARAM {key})", what="value")
+    v = number(params[key], where=f"{where} (PARAM {key})", what="value")
+    if key.endswith("_max") and not v > 0.0:
+        raise LogError(f"{where} (PARAM {key}): a range limit must be > 0 m, got {v}")
+    return v
 
 
 def _robotlaser(tok: list[str], where: str, line: int) -> Record:

@@ -98,6 +98,10 @@ def read_ros2(path: Path) -> Iterator[Record]:
             elif pose is None:
                 raise LogError(f"{where}: a reading before any pose (/odom or /tf)")
             elif conn.msgtype == "sensor_msgs/msg/LaserScan":
+                if not (math.isfinite(msg.range_max) and msg.range_max > 0.0
+                        and math.isfinite(msg.angle_min) and math.isfinite(msg.angle_increment)):
+                    raise LogError(f"{where}: range_max must be a finite number > 0 m and the "
+                                   "angles finite")
                 r = np.asarray(msg.ranges, dtype=np.float64)
                 angles = msg.angle_min + msg.angle_increment * np.arange(len(r))
                 off = mount(msg.header.frame_id, where)
@@ -109,6 +113,10 @@ def read_ros2(path: Path) -> Iterator[Record]:
                              divergence_rad=LASER_DIVERGENCE_RAD,
                              max_range_m=float(msg.range_max), line=k)
             else:  # Range
+                if not (math.isfinite(msg.max_range) and msg.max_range > 0.0
+                        and 0.0 < msg.field_of_view < math.pi):
+                    raise LogError(f"{where}: max_range must be a finite number > 0 m and "
+                                   "field_of_view in (0, pi) rad")
                 off = mount(msg.header.frame_id, where)
                 r = float(msg.range)
                 if not (math.isfinite(r) and msg.min_range <= r < msg.max_range and r > 0):

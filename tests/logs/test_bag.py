@@ -165,3 +165,53 @@ def test_the_walls_marker_holds_every_capsule(bag_run):
     got = np.array([[p.x, p.y] for p in m.points]).reshape(-1, 2, 2)
     np.testing.assert_allclose(got[:, 0], caps.a)
     np.testing.assert_allclose(got[:, 1], caps.b)
+
+
+def _tiny_bag(path, *, fov=0.5, odom_x=0.0):
+    """A bag of one Odometry at (odom_x, 0), the sonar's static mounting and one Range."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from robosim.logs import bag as b
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    odom = T["nav_msgs/msg/Odometry"](
+        header=b._header(ts, 0.0, "odom"), child_frame_id="base_link",
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+            pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=odom_x, y=0.0, z=0.0),
+                orientation=b._quat(ts, 0.0)), covariance=np.zeros(36)),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](
+                linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)),
+            covariance=np.zeros(36)))
+    static = T["tf2_msgs/msg/TFMessage"](transforms=[
+        b._transform(ts, 0.0, "base_link", "sonar_0", 0.1, 0.0, 0.0)])
+    rng = T["sensor_msgs/msg/Range"](header=b._header(ts, 0.1, "sonar_0"), radiation_type=0,
+                                     field_of_view=fov, min_range=0.1, max_range=5.0, range=2.0)
+    with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as w:
+        for i, (topic, msg) in enumerate((("/tf_static", static), ("/odom", odom),
+                                          ("/sonar/0", rng))):
+            c = w.add_connection(topic, msg.__msgtype__, typestore=ts)
+            w.write(c, i, ts.serialize_cdr(msg, msg.__msgtype__))
+    return path
+
+
+def test_a_tiny_bag_reads_its_sonar_at_its_mounting(tmp_path):
+    from robosim.logs.base import SONAR, read_log
+
+    (rec,) = [r for r in read_log(_tiny_bag(tmp_path / "b", odom_x=1.0)) if r.kind == SONAR]
+    np.testing.assert_allclose(rec.beam_poses(), [[1.1, 0.0, 0.0]], atol=1e-12)
+    assert rec.ranges_m[0] == 2.0 and math.isclose(rec.divergence_rad, 0.5, rel_tol=1e-6)
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"fov": 4.0}, "field_of_view in (0, pi)"),
+    ({"odom_x": math.nan}, "/odom message 0: a pose that is not finite"),
+])
+def test_bad_bag_messages_are_one_line(tmp_path, capsys, kw, message):
+    status = cli.main(["map", str(_tiny_bag(tmp_path / "b", **kw))])
+    err = capsys.readouterr().err
+    assert status == 2 and message in err and len(err.strip().splitlines()) == 1

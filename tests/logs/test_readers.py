@@ -112,6 +112,8 @@ GOOD = "FLASER 180 " + " ".join(["2.0"] * 180) + " 1 2 0 1 2 0 5.0 h 5.0"
     ("ODOM 0 0 0 0 0 0 1 h 1\nWHEELS 1 2 3\n", ":2: unknown message 'WHEELS'"),
     ("FLASER 7 " + " ".join(["2.0"] * 7) + " 1 2 0 1 2 0 5 h 5\n", "number of beams 7"),
     ("SONAR 0.26 1 1.5 0 0 0 2.0 h 2.0\n", ":1: SONAR before any ODOM"),
+    ("PARAM robot_front_laser_max 0 h 0\n" + GOOD + "\n",
+     ":2 (PARAM robot_front_laser_max): a range limit must be > 0 m"),
 ])
 def test_bad_carmen_lines_name_the_file_line_and_field(tmp_path, text, message):
     path = _bad_carmen(tmp_path, text)
