@@ -1,4 +1,5 @@
-"""The command line: ``robosim run``, ``robosim replay``, ``robosim view``, ``robosim table1``,
+"""The command line: ``robosim run``, ``robosim replay``, ``robosim map``, ``robosim view``,
+``robosim table1``,
 ``robosim compare``, ``robosim worlds``, ``robosim bench movingai|barn``, ``robosim sweep``,
 ``robosim report``, ``robosim limits``, ``robosim --version``.
 
@@ -117,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated fusion rules side by side on the same readings, e.g. "
                          "dsmh,dempster (default: the run's)")
     _add_html_options(rp)
+    _add_bag_option(rp)
 
     t1 = sub.add_parser("table1", help="reproduce the paper's Table 1 (the eleven scenes)")
     _add_run_options(t1)
@@ -126,6 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_video_options(t1)
 
     _add_compare_parser(sub)
+    _add_map_parser(sub)
 
     sub.add_parser("worlds", help="list the bundled worlds, which run by name")
     sub.add_parser("limits", help="the sizes robosim allows, in force, and how to raise each")
@@ -371,6 +374,13 @@ def _add_map_output_options(p: argparse.ArgumentParser) -> None:
                    help="write every step's pose, readings and command to an .npz file "
                         "(robosim compare --replay drives it again)")
     _add_html_options(p)
+    _add_bag_option(p)
+
+
+def _add_bag_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--bag", type=Path, metavar="DIR",
+                   help="write the run as a ROS 2 bag folder (MCAP storage; the ros extra; "
+                        "docs/real.md)")
 
 
 def _add_html_options(p: argparse.ArgumentParser) -> None:
@@ -399,7 +409,13 @@ class _MapOutputs:
         self.html_path = (None if getattr(args, "html", None) is None
                           else check_output_path(args.html, option="--html"))
         self.html_budget = int(getattr(args, "html_budget_mb", 3.0) * 1e6)
-        paths = [q for q in (self.grid_path, self.trace_path, self.html_path) if q is not None]
+        self.bag_path = None
+        if getattr(args, "bag", None) is not None:
+            from robosim.logs.bag import check_bag_path
+
+            self.bag_path = check_bag_path(args.bag)
+        paths = [q for q in (self.grid_path, self.trace_path, self.html_path, self.bag_path)
+                 if q is not None]
         if len(set(paths)) != len(paths):
             from robosim.errors import UsageError
 
@@ -407,10 +423,11 @@ class _MapOutputs:
         self.last: dict = {}
         self.recorder = None
         self.hooks: list[Callable] = []
-        if (self.metrics or self.grid_path is not None or self.trace_path is not None
-                or self.html_path is not None):
+        wants_trace = (self.trace_path is not None or self.html_path is not None
+                       or self.bag_path is not None)
+        if self.metrics or self.grid_path is not None or wants_trace:
             self.hooks.append(lambda s: self.last.__setitem__("sim", s))
-        if self.trace_path is not None or self.html_path is not None:
+        if wants_trace:
             from robosim.sim.trace import TraceRecorder
 
             self.recorder = TraceRecorder()
@@ -470,6 +487,11 @@ class _MapOutputs:
                 _write_replay(self.html_path, trace, None, self.html_budget,
                               cost_fields=self.cost_fields or None)
                 said(self.html_path)
+            if self.bag_path is not None:
+                from robosim.logs.bag import write_bag
+
+                write_bag(self.bag_path, trace)
+                said(self.bag_path)
         return grid_metrics(sim.grid, truth) if self.metrics else None
 
 
@@ -494,7 +516,7 @@ def _metrics_text(m: dict) -> str:
 
 
 def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int,
-                  cost_fields: dict | None = None) -> dict:
+                  cost_fields: dict | None = None, truth: np.ndarray | None = None) -> dict:
     """Write the HTML replay, its warnings (decimation) printed as one line each on stderr."""
     import warnings
 
@@ -504,7 +526,7 @@ def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int,
         warnings.simplefilter("always")
         try:
             info = write_html(path, trace, rules, budget_bytes=budget_bytes,
-                              cost_fields=cost_fields)
+                              cost_fields=cost_fields, truth=truth)
         except ReplayTooLarge as exc:
             from robosim.errors import UsageError
 
@@ -534,17 +556,27 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from robosim.outputs import check_not_inputs
     from robosim.sim.trace import Trace
 
-    if args.html is None:
+    if args.html is None and args.bag is None:
         from robosim.errors import UsageError
 
-        raise UsageError("replay: nothing to write; give --html PATH")
-    path = check_output_path(args.html, option="--html")
+        raise UsageError("replay: nothing to write; give --html PATH or --bag DIR")
+    path = None if args.html is None else check_output_path(args.html, option="--html")
+    bag = None
+    if args.bag is not None:
+        from robosim.logs.bag import check_bag_path, write_bag
+
+        bag = check_bag_path(args.bag)
     trace = Trace.load(args.trace)
-    check_not_inputs([("--html", path)])
-    info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
-    frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
-    print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
-          f"{frames}{'' if info['exact'] else '; no exact cell panel'})")
+    check_not_inputs([("--html", path), ("--bag", bag)])
+    if path is not None:
+        info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
+        frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
+        print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
+              f"{frames}{'' if info['exact'] else '; no exact cell panel'})")
+    if bag is not None:
+        counts = write_bag(bag, trace)
+        print(f"wrote {bag} (a ROS 2 bag: {sum(counts.values())} messages on {len(counts)} "
+              "topics)")
     return 0
 
 
@@ -665,6 +697,61 @@ def cmd_bench(args: argparse.Namespace) -> int:
                         engine=_engine(args), as_json=args.json)
 
 
+# --- map: a recorded robot log into the evidence grid --------------------------------------------
+
+
+def _add_map_parser(sub) -> None:
+    mp = sub.add_parser("map", help="map a recorded robot log (CARMEN, Udacity's eight sonars, "
+                                    "a ROS 2 bag) into the evidence grid (docs/real.md)")
+    mp.add_argument("log", type=Path, help="the log: a CARMEN .log or .log.gz, the folder "
+                                           "of an eight-sonar log or of a ROS 2 bag")
+    mp.add_argument("--format", dest="log_format", default="auto", metavar="F",
+                    help="the log's format: auto (by its name), carmen, udacity8, ros2")
+    mp.add_argument("--rule", type=_rule,
+                    help="fusion rule: dsmh (yager), dempster, pcr5, logodds (default dsmh)")
+    mp.add_argument("--cell-size", type=_positive_float, metavar="M",
+                    help="grid cell size in metres (default 0.1)")
+    mp.add_argument("--set", dest="sets", action="append", type=_set_argument,
+                    metavar="KEY=VALUE",
+                    help="a sensor model's option, e.g. --set sonar.eps=0.1, --set "
+                         "laser.free_mass=0.4 (repeatable; docs/real.md lists the keys)")
+    mp.add_argument("--metrics", action="store_true",
+                    help="score the map against the log's yardstick (laser logs; docs/real.md)")
+    mp.add_argument("--png", type=Path, metavar="PATH", help="write the map as a PNG")
+    mp.add_argument("--save-grid", type=Path, metavar="PATH",
+                    help="write the masses, decisions and yardstick to an .npz file")
+    _add_html_options(mp)
+    mp.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+def cmd_map(args: argparse.Namespace) -> int:
+    from robosim.logs.command import map_command, map_text
+
+    def said(path: Path) -> None:
+        print(f"robosim: wrote {path}", file=sys.stderr)
+
+    budget = int(args.html_budget_mb * 1e6)
+    out = map_command(
+        log=args.log, fmt=args.log_format, rule=args.rule, cell_size_m=args.cell_size,
+        sets=args.sets or (), png=args.png, html=args.html, html_budget_bytes=budget,
+        save_grid=args.save_grid, metrics=args.metrics, on_written=said,
+        write_replay=lambda path, trace, truth: _write_replay(path, trace, None, budget,
+                                                              truth=truth))
+    if args.json:
+        out = dict(out)
+        if "metrics" in out:
+            out["metrics"] = _json_numbers(out["metrics"])
+        print(json.dumps(out, indent=2))
+    else:
+        text = map_text(out)
+        if "metrics" in out:  # the same table as run --metrics, against the yardstick
+            scores = _metrics_text(out["metrics"]).replace("the ground truth",
+                                                            "the log's yardstick", 1)
+            text += "\n" + scores
+        print(text)
+    return 0
+
+
 def cmd_worlds(args: argparse.Namespace) -> int:
     from robosim.world.bundled import bundled_root, bundled_worlds
 
@@ -763,7 +850,7 @@ def _version() -> str:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
     "sweep": cmd_sweep, "report": cmd_report, "compare": cmd_compare, "replay": cmd_replay,
-    "view": cmd_view, "limits": cmd_limits,
+    "view": cmd_view, "limits": cmd_limits, "map": cmd_map,
 }
 
 
