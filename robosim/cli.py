@@ -322,7 +322,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                        every=args.every)
     outputs = _MapOutputs(args, world)  # checks the output paths before the run
     check_not_inputs([(f"--{k.replace('_', '-')}", getattr(args, k)) for k in
-                      ("gif", "mp4", "png", "save_grid", "save_trace", "html")])
+                      ("gif", "mp4", "png", "save_grid", "save_trace", "html", "bag")])
     result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
                        progress=False if args.json else None, hooks=outputs.hooks,
                        track_conflict=outputs.track_conflict)
@@ -419,7 +419,7 @@ class _MapOutputs:
         if len(set(paths)) != len(paths):
             from robosim.errors import UsageError
 
-            raise UsageError("--save-grid, --save-trace, --html: the same file given to two")
+            raise UsageError("--save-grid, --save-trace, --html, --bag: the same file given to two")
         self.last: dict = {}
         self.recorder = None
         self.hooks: list[Callable] = []
