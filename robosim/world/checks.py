@@ -185,6 +185,8 @@ def _check_walls_inside(w: World, caps: geometry.Capsules, err: Any) -> None:
     coordinate, which the robot would never meet and the grid never see."""
     x0, y0, x1, y1 = w.arena.bounds
     items = w._geometry()[1]
+    if not items:  # no wall at all (an arena without its border)
+        return
     # Each item's capsules are a run [its start, its end); the runs follow one another. All
     # items at once (reduceat over the runs): one numpy call each instead of six per item, for
     # a BARN world's hundreds of walls 7 ms a world, a tenth of its run's CPU.

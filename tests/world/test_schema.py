@@ -449,3 +449,10 @@ def test_heading_normalised():
                          "start": {"x": 1, "y": 1, "heading": 270.5}})
     assert w.start.heading == 270.5  # below 360: kept exactly (runs unchanged)
 
+
+
+def test_a_world_with_no_wall_at_all_loads():
+    """An arena without its border and no walls: nothing to check inside the arena, a world."""
+    w = world_from_dict({"name": "open", "arena": {"width": 4, "height": 4, "border": False},
+                         "start": {"x": 1, "y": 1}})
+    assert len(w.capsules()) == 0
