@@ -237,7 +237,7 @@ _rule = kernels._unbound
 
 
 def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range, kappa, literal,
-                  angw, kappa_ne, track, kbuf, kinds, k_eo, k_oe):
+                  angw, kappa_ne, track, kbuf, kinds, k_eo, k_oe, boxed, box):
     """Fuse each reading (poses[k], ranges[k]) into ``m`` (the masses as planes, ``(3, ny, nx)``)
     in order, keeping the decisions ``dec`` of the cells it changes up to date; returns the
     number of cell fusions. A vacuous sensor mass leaves its cell untouched (it is neutral
@@ -246,7 +246,8 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
     ``track``, the conflict aE·bO + aO·bE of each fusion is added to ``kbuf[col]`` (a sum per
     column: a straight loop that vectorises, unlike one running sum; the masses are untouched).
     With ``kinds``, the conflict layers ``k_eo``, ``k_oe`` ``(ny, nx)`` keep the larger of what
-    they hold and the fusion's aE·bO, aO·bE (:mod:`robosim.evidence.adapt`).
+    they hold and the fusion's aE·bO, aO·bE (:mod:`robosim.evidence.adapt`). With ``boxed``,
+    ``box`` (i0, i1, j0, j1) grows to hold every beam's window (what ``EvidenceGrid.age`` visits).
 
     Each row of a beam's cells is done in two straight loops, the sensor masses into a buffer,
     then the fusion, so that both vectorise (a template: compiled once per rule, its kernel
@@ -269,6 +270,9 @@ def _update_beams(m, dec, x_min, y_min, cs, poses, ranges, eps, half, max_range,
         sec = _sector(ox, oy, th, half, reach)
         ux, uy = sec[3], sec[4]
         i0, i1, j0, j1 = _beam_window(sec, th, half, x_min, y_min, cs, ny, nx)
+        if boxed and i0 <= i1 and j0 <= j1:  # an empty window: a beam beside the grid
+            box[0], box[1] = min(box[0], i0), max(box[1], i1)
+            box[2], box[3] = min(box[2], j0), max(box[3], j1)
         consts = _model_constants(r, no_echo, eps, h, literal, max_range)
         for i in range(i0, i1 + 1):
             y0 = y_min + i * cs
@@ -510,7 +514,7 @@ class EvidenceGrid:
         # them), and the rectangle of cells readings have reached, which age() visits.
         self._k_eo = np.zeros((ny, nx) if kinds else (1, 1))
         self._k_oe = np.zeros((ny, nx) if kinds else (1, 1))
-        self._reached = [ny, -1, nx, -1]  # i0, i1, j0, j1; empty
+        self._reached = np.array([ny, -1, nx, -1], dtype=np.int64)  # i0, i1, j0, j1; empty
 
     @property
     def conflict_sum(self) -> float:
@@ -532,7 +536,7 @@ class EvidenceGrid:
                    y_min_m=y_min_m, cell_size_m=cell_size_m, rule=rule, model=model)
         grid._m[...] = np.moveaxis(m, -1, 0)
         grid._dec[...] = decide(m)
-        grid._reached = [0, ny - 1, 0, nx - 1]
+        grid._reached[:] = (0, ny - 1, 0, nx - 1)
         return grid
 
     # -- shape and transforms
@@ -630,8 +634,6 @@ class EvidenceGrid:
         (n, 3)`` and ``ranges (n,)`` C-contiguous float64, poses finite, ranges > 0 (what
         ``SonarRing.sense`` returns). Unchecked input could index outside the grid."""
         mdl = self.model
-        if self.adaptive.on:
-            self._reach_out(poses)
         if self._spec.kernel is None:
             return self._update_numpy(poses, ranges)
         run = kernels.specialise(_update_beams, self._spec, **_FAST)
@@ -640,7 +642,8 @@ class EvidenceGrid:
                                0.5 * mdl.divergence_rad, mdl.max_range_m, self.kappa,
                                mdl.variant == "literal", mdl.angular_weighting,
                                self.kappa_no_echo, self.track_conflict, self._kbuf,
-                               self.adaptive.conflict_kinds, self._k_eo, self._k_oe)
+                               self.adaptive.conflict_kinds, self._k_eo, self._k_oe,
+                               self.adaptive.on, self._reached)
         self.updates += n
         return n
 
@@ -661,6 +664,10 @@ class EvidenceGrid:
             prev = np.moveaxis(self._m[:, rows, cols], 0, -1)
             if self.track_conflict:
                 np.add.at(self._kbuf, cols, prev[:, 0] * mo + prev[:, 1] * me)
+            if self.adaptive.on:
+                box = self._reached
+                box[0], box[1] = min(box[0], rows.min()), max(box[1], rows.max())
+                box[2], box[3] = min(box[2], cols.min()), max(box[3], cols.max())
             if self.adaptive.conflict_kinds:  # a reading's cells are distinct
                 self._k_eo[rows, cols] = adapt.remember(self._k_eo[rows, cols], prev[:, 0] * mo)
                 self._k_oe[rows, cols] = adapt.remember(self._k_oe[rows, cols], prev[:, 1] * me)
@@ -672,16 +679,6 @@ class EvidenceGrid:
         return n
 
     # -- a changing world (robosim.evidence.adapt)
-    def _reach_out(self, poses: np.ndarray) -> None:
-        """Grow the rectangle of reached cells by the squares of the sonars' maximum reach."""
-        ny, nx = self.shape
-        reach = self.model.max_range_m + self.cell_size_m
-        (r0, c0), (r1, c1) = (self.cell_of(poses[:, 0].min() - reach, poses[:, 1].min() - reach),
-                              self.cell_of(poses[:, 0].max() + reach, poses[:, 1].max() + reach))
-        box = self._reached
-        box[0], box[1] = min(box[0], max(int(r0), 0)), max(box[1], min(int(r1), ny - 1))
-        box[2], box[3] = min(box[2], max(int(c0), 0)), max(box[3], min(int(c1), nx - 1))
-
     def age(self, dt_s: float) -> None:
         """Let ``dt_s`` seconds pass: forget masses and decay the conflict layers as the grid's
         :attr:`adaptive` options say (nothing when they are off). Visits only the cells that
@@ -692,7 +689,7 @@ class EvidenceGrid:
         if not opts.on:
             return
         a_e, a_o, c = opts.factors(dt_s)
-        i0, i1, j0, j1 = self._reached
+        i0, i1, j0, j1 = (int(v) for v in self._reached)
         _age(self._m, self._dec, self._k_eo, self._k_oe, a_e, a_o, c, opts.forgets,
                          opts.conflict_kinds, i0, i1, j0, j1)
 

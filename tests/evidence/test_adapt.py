@@ -288,3 +288,28 @@ def test_bad_grid_keys_are_refused_by_name(key, value, match):
 
     with pytest.raises(WorldError, match=match):
         _world(**{key: value})
+
+
+@pytest.mark.parametrize("numpy_path", [False, True])
+def test_age_visits_every_cell_readings_reached_and_matches_its_twin_on_the_grid(numpy_path):
+    rng = np.random.default_rng(12)
+    opts = AdaptParams(conflict_kinds=True, forget_empty_per_s=0.3, forget_obstacle_per_s=0.7)
+    g = EvidenceGrid(width_m=30.0, height_m=20.0, cell_size_m=0.25, adaptive=opts)
+    poses = np.column_stack([rng.uniform(3, 9, 30), rng.uniform(3, 8, 30),
+                             rng.uniform(-np.pi, np.pi, 30)])
+    ranges = rng.uniform(0.3, 4.5, 30)
+    (g._update_numpy if numpy_path else g.update)(poses, ranges)
+    i0, i1, j0, j1 = g._reached
+    touched = np.argwhere((g.masses[..., 2] < 1.0) | (g.conflict_eo > 0) | (g.conflict_oe > 0))
+    assert len(touched) > 100
+    assert touched[:, 0].min() >= i0 and touched[:, 0].max() <= i1
+    assert touched[:, 1].min() >= j0 and touched[:, 1].max() <= j1
+    assert j1 < g.shape[1] - 40  # the box is not the whole grid
+    planes, k_eo, k_oe = g.planes.copy(), g.conflict_eo.copy(), g.conflict_oe.copy()
+    a_e, a_o, c = opts.factors(0.5)
+    want = adapt.age_numpy(planes, k_eo, k_oe, a_empty=a_e, a_obstacle=a_o, c=c, forget=True)
+    g.age(0.5)
+    np.testing.assert_allclose(g.planes, planes, atol=1e-15, rtol=0)
+    np.testing.assert_array_equal(g.decisions(), want)
+    np.testing.assert_array_equal(g.conflict_eo, k_eo)
+    np.testing.assert_array_equal(g.conflict_oe, k_oe)
