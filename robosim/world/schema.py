@@ -273,6 +273,104 @@ class Limits(_Spec):
     stall_radius: Num = Field(0.5, gt=0)  #: m
 
 
+class Wander(_Spec):
+    """A random walk: straight legs at ``speed`` to points drawn uniformly in ``region``
+    (the mover's centre stays in it), from a generator of its own seeded by the run's seed."""
+
+    region: tuple[Num, Num, Num, Num]  #: m, (x0, y0, x1, y1), x1 > x0 and y1 > y0
+    speed: Num = Field(gt=0)  #: m/s
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Wander:
+        x0, y0, x1, y1 = self.region
+        if not (x1 > x0 and y1 > y0):
+            raise ValueError(f"region [x0, y0, x1, y1] needs x1 > x0 and y1 > y0, got "
+                             f"{list(self.region)}")
+        return self
+
+
+class Polynomial(_Spec):
+    """The curve ``y = coeffs[0] x^n + ... + coeffs[n]`` (``numpy.polyval``'s order; x, y in
+    metres) from ``x[0]`` to ``x[1]``, followed through ``samples`` waypoints evenly spaced in
+    x: the kind of trajectory DynaBARN's generator makes."""
+
+    coeffs: list[Num] = Field(min_length=1, max_length=16)
+    x: tuple[Num, Num]  #: m, from, to (either order: the direction of travel)
+    samples: StrictInt = Field(10, ge=2, le=1000)  #: waypoints along the curve
+
+    @model_validator(mode="after")
+    def _span(self) -> Polynomial:
+        if self.x[0] == self.x[1]:
+            raise ValueError("x [from, to] must differ")
+        return self
+
+
+def _speed(v: Any) -> float | list[float]:
+    def one(x: Any) -> float:
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) \
+                or x <= 0:
+            raise ValueError(f"expected a speed > 0 (m/s) or a list of them, got {_show(x)}")
+        return float(x)
+
+    if isinstance(v, list):
+        if not v:
+            raise ValueError("expected a speed > 0 (m/s) or a list of them, got []")
+        return [one(x) for x in v]
+    return one(v)
+
+
+#: A speed along a path: one value (m/s), or one per leg of the path, in order.
+Speed = Annotated[float | list[float], PlainValidator(_speed)]
+
+
+class Mover(_Spec):
+    """A moving obstacle: one shape (``radius``: a disc; ``box``: length x width, its length
+    along its motion) and one motion (``path`` or ``polynomial`` with ``speed``, ``mode``
+    and ``phase``; or ``wander``). Its motion is a pure function of time
+    (:mod:`robosim.world.movers`)."""
+
+    radius: Num | None = Field(None, gt=0)  #: m
+    box: tuple[Annotated[Num, Field(gt=0)], Annotated[Num, Field(gt=0)]] | None = None  #: m
+    path: list[Point] | None = Field(None, min_length=2, max_length=10_000)  #: m, waypoints
+    polynomial: Polynomial | None = None
+    wander: Wander | None = None
+    #: m/s along ``path`` or ``polynomial``: one value, or one per leg (a pingpong path of k
+    #: points has k - 1 legs, run backwards on the way back; a loop has k)
+    speed: Speed | None = None
+    #: ``pingpong`` (the default): back and forth; ``loop``: on from the last waypoint to the
+    #: first
+    mode: Literal["pingpong", "loop"] | None = None
+    phase: Num | None = None  #: s into the motion at t = 0 (default 0)
+
+    @model_validator(mode="after")
+    def _one_of_each(self) -> Mover:
+        shapes = [k for k in ("radius", "box") if getattr(self, k) is not None]
+        if len(shapes) != 1:
+            got = f"; got {' and '.join(shapes)}" if shapes else ""
+            raise ValueError(f"expected exactly one shape, 'radius' or 'box'{got}")
+        kinds = [k for k in ("path", "polynomial", "wander") if getattr(self, k) is not None]
+        if len(kinds) != 1:
+            got = f"; got {' and '.join(kinds)}" if kinds else ""
+            raise ValueError(f"expected exactly one motion, 'path', 'polynomial' or "
+                             f"'wander'{got}")
+        if self.wander is not None:
+            extra = [k for k in ("speed", "mode", "phase") if getattr(self, k) is not None]
+            if extra:
+                raise ValueError(f"{extra[0]!r} belongs to a path or polynomial; a wander "
+                                 f"has its own speed")
+            return self
+        if self.speed is None:
+            raise ValueError(f"'speed' (m/s) is required with {kinds[0]!r}")
+        if isinstance(self.speed, list):
+            points = len(self.path) if self.path is not None else self.polynomial.samples
+            legs = points if self.mode == "loop" else points - 1
+            if len(self.speed) != legs:
+                raise ValueError(f"'speed' as a list needs one value per leg: {legs} for "
+                                 f"{points} waypoints in mode {self.mode or 'pingpong'}, got "
+                                 f"{len(self.speed)}")
+        return self
+
+
 class World(_Spec):
     """A validated world. Build with :func:`load_world` or :func:`world_from_dict`."""
 
@@ -288,6 +386,8 @@ class World(_Spec):
     grid: Grid = Field(default_factory=Grid)
     controller: Controller = Field(default_factory=Controller)
     limits: Limits = Field(default_factory=Limits)
+    #: moving obstacles (:mod:`robosim.world.movers`); empty: a world that never changes
+    movers: list[Mover] = Field(default_factory=list, max_length=1000)
 
     _source: str = PrivateAttr("<dict>")
     _base_dir: Path | None = PrivateAttr(None)
