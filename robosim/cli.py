@@ -169,9 +169,29 @@ def build_parser() -> argparse.ArgumentParser:
                       help="controller (default planner)")
     barn.add_argument("--cell-size", type=_positive_float, default=0.15, metavar="M",
                       help="grid cell size in metres (default 0.15)")
+    barn.add_argument("--movers", type=argtypes.int_at_least(0, "a number of movers"),
+                      default=0, metavar="N",
+                      help="add N moving discs to each world, crossing the field "
+                           "(docs/dynamic.md; default 0)")
     barn.add_argument("--json", action="store_true")
+
+    dyn = bsub.add_parser("dynabarn", help="DynaBARN: cylinders on polynomial trajectories, "
+                                           "generated from a seed (docs/dynamic.md)")
+    dyn.add_argument("--seed", type=_seed, default=0, help="the generator's seed (default 0)")
+    dyn.add_argument("--worlds", type=_positive_int, default=20, metavar="N",
+                     help="worlds per tier (default 20)")
+    dyn.add_argument("--tier", choices=("slower", "same", "faster", "all"), default="all",
+                     help="the movers' speed against the robot's top speed (default all)")
+    dyn.add_argument("--runs", type=_positive_int, default=1, metavar="N",
+                     help="runs per world, seeds 0..N-1 (default 1)")
+    dyn.add_argument("--controller", type=_controller, default="planner",
+                     help="controller (default planner)")
+    dyn.add_argument("--cell-size", type=_positive_float, default=0.2, metavar="M",
+                     help="grid cell size in metres (default 0.2)")
+    dyn.add_argument("--json", action="store_true")
     _add_engine_options(mai)  # robosim.experiments: the benchmarks run as sweeps
     _add_engine_options(barn)
+    _add_engine_options(dyn)
 
     _add_sweep_parsers(sub)
     return parser
@@ -289,7 +309,10 @@ def _summary_text(r) -> str:
         f"outcome        {r.outcome} ({ok}){': ' + r.reason if r.reason else ''}",
         f"simulated time {r.sim_time_s:.1f} s in {r.steps} steps",
         f"path length    {r.path_length_m:.2f} m",
-        f"collisions     {len(r.collisions)}",
+        f"collisions     {len(r.collisions)}" + (
+            f" (walls {sum(c.kind == 'wall' for c in r.collisions)}, movers "
+            f"{sum(c.kind == 'mover' for c in r.collisions)})"
+            if any(c.kind == "mover" for c in r.collisions) else ""),
         f"min clearance  {r.min_clearance_m:.3f} m",
         f"runtime        {_runtime_text(r)}",
         f"settings       controller {r.controller}, rule {r.rule}, cells {r.cell_size_m:g} m, "
@@ -641,8 +664,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from robosim.experiments.bench import barn_command, movingai_command
+    from robosim.experiments.bench import barn_command, dynabarn_command, movingai_command
 
+    if args.bench == "dynabarn":
+        return dynabarn_command(seed=args.seed, n_worlds=args.worlds, tier=args.tier,
+                                runs=args.runs, controller=args.controller,
+                                cell_size_m=args.cell_size, engine=_engine(args),
+                                as_json=args.json)
     if args.bench == "movingai":
         return movingai_command(map_file=args.map, scen=args.scen, limit=args.limit,
                                 cell_size_m=args.cell_size, min_backtrack=args.min_backtrack,
@@ -650,7 +678,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
                                 engine=_engine(args), as_json=args.json)
     return barn_command(source=args.npz, worlds=args.worlds, runs=args.runs,
                         controller=args.controller, cell_size_m=args.cell_size,
-                        engine=_engine(args), as_json=args.json)
+                        engine=_engine(args), as_json=args.json, movers=args.movers)
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:

@@ -89,6 +89,11 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "runs": n,
         "success_rate": rate("success", True),
         "collision_rate": rate("outcome", COLLISION),
+        # Runs with a contact of each kind (a row from before the kinds counts as walls).
+        "wall_collision_rate": round(sum(r.get("wall_collisions", r["collisions"]) > 0
+                                         for r in rows) / n, 4) if n else 0.0,
+        "mover_collision_rate": round(sum(r.get("mover_collisions", 0) > 0 for r in rows) / n,
+                                      4) if n else 0.0,
         "timeout_rate": rate("outcome", TIMEOUT),
         "stuck_rate": rate("outcome", STUCK),
         "mean_score": round(sum(r["score"] for r in rows) / n, 4) if n else 0.0,

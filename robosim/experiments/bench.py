@@ -17,7 +17,7 @@ from typing import Any
 
 from robosim.experiments.base import OK
 from robosim.experiments.runner import IN_PROCESS, EngineOptions, engine_client, run_sweep
-from robosim.experiments.sources import BaseWorld, barn_worlds, movingai_worlds
+from robosim.experiments.sources import BaseWorld, barn_worlds, dynabarn_worlds, movingai_worlds
 from robosim.experiments.spec import Sweep, sweep_from_dict
 from robosim.experiments.store import Store
 
@@ -64,12 +64,13 @@ def _sweep_of(worlds: list[BaseWorld], *, controller: str, seeds: list[int],
 
 def barn_command(*, source: Path, worlds: str | None = None, runs: int = 1,
                  controller: str = "planner", cell_size_m: float = 0.15,
-                 engine: EngineOptions = IN_PROCESS, as_json: bool = False) -> int:
+                 engine: EngineOptions = IN_PROCESS, as_json: bool = False,
+                 movers: int = 0) -> int:
     """``robosim bench barn``: the BARN worlds numbered ``worlds`` (``"0-49,120"``; ``None``:
     all) of ``source`` (an npz or BARN's own folder) x ``runs`` seeds (0..runs-1), with
     ``controller`` on a grid of ``cell_size_m`` metres, printed as a table or JSON
-    (``as_json``). The number of jobs is bounded (``ROBOSIM_MAX_JOBS``) before anything is
-    read."""
+    (``as_json``); ``movers``: that many movers added to each world. The number of jobs is
+    bounded (``ROBOSIM_MAX_JOBS``) before anything is read."""
     from robosim.benchmarks.barn_bench import print_results
     from robosim.benchmarks.barn_original import read_barn
     from robosim.limits import check_count
@@ -77,7 +78,8 @@ def barn_command(*, source: Path, worlds: str | None = None, runs: int = 1,
     check_count(runs, what="--runs:")  # before the file is read
     barn = read_barn(source)  # the npz or BARN's own folder; BarnError -> exit 2
     bws = barn_worlds(str(source), worlds, base=Path("."), option="--worlds",
-                      controller=controller, cell_size_m=cell_size_m, barn=barn)
+                      controller=controller, cell_size_m=cell_size_m, barn=barn,
+                      movers=movers)
     check_count(len(bws) * runs, what=f"{len(bws)} BARN worlds x --runs {runs}:")
     sweep = _sweep_of(bws, controller=controller, seeds=list(range(runs)),
                       what="robosim bench barn")
@@ -110,4 +112,26 @@ def movingai_command(*, map_file: Path, scen: Path, limit: int | None = None,
     print_results(rows, map_file=map_file, scen=scen, controller=controller,
                   cell_size_m=cell_size_m, seed=seed, min_backtrack=min_backtrack,
                   as_json=as_json)
+    return 0
+
+
+def dynabarn_command(*, seed: int = 0, n_worlds: int = 20, tier: str = "all", runs: int = 1,
+                     controller: str = "planner", cell_size_m: float = 0.2,
+                     engine: EngineOptions = IN_PROCESS, as_json: bool = False) -> int:
+    """``robosim bench dynabarn``: ``n_worlds`` DynaBARN worlds of generator seed ``seed`` in
+    ``tier`` (``all``: each tier) x ``runs`` run seeds (0..runs-1), with ``controller`` on a
+    grid of ``cell_size_m`` metres, printed as a table or JSON (``as_json``)."""
+    from robosim.benchmarks.dynabarn import parse_tiers, print_results
+    from robosim.limits import check_count
+
+    tiers = parse_tiers(tier)
+    check_count(n_worlds * len(tiers) * runs, what=f"--worlds {n_worlds} x --runs {runs}:")
+    bws = dynabarn_worlds(seed, n_worlds, tiers, controller=controller,
+                          cell_size_m=cell_size_m)
+    sweep = _sweep_of(bws, controller=controller, seeds=list(range(runs)),
+                      what="robosim bench dynabarn")
+    rows = _run(engine, sweep, label="dynabarn", progress=not as_json)
+    if rows is None:
+        return 1
+    print_results(rows, seed=seed, controller=controller, as_json=as_json)
     return 0

@@ -101,13 +101,15 @@ def file_worlds(entries: list[str], *, base: Path) -> list[BaseWorld]:
 
 def barn_worlds(file: str, worlds: str | None, *, base: Path, option: str = "barn.worlds",
                 controller: str = "planner", cell_size_m: float = BARN_CELL_M,
-                barn=None) -> list[BaseWorld]:
+                barn=None, movers: int = 0) -> list[BaseWorld]:
     """The BARN worlds numbered ``worlds`` (``"1-50,120"``; ``None``: all) of the set
     ``file`` (an npz or BARN's own folder, relative to ``base``), as ``robosim bench barn``
     runs them (:func:`robosim.benchmarks.barn_bench.bench_worlds`). ``barn``: the set, if read
-    already. ``option`` names ``worlds`` in messages."""
+    already. ``option`` names ``worlds`` in messages. ``movers``: that many movers added to
+    each world (:func:`robosim.benchmarks.dynabarn.barn_movers`)."""
     from robosim.benchmarks.barn_bench import bench_worlds, parse_worlds, score_row
     from robosim.benchmarks.barn_original import read_barn
+    from robosim.benchmarks.dynabarn import barn_movers
     from robosim.world.loading import world_from_dict
 
     path = Path(file) if Path(file).is_absolute() else base / file
@@ -116,9 +118,13 @@ def barn_worlds(file: str, worlds: str | None, *, base: Path, option: str = "bar
     indices = parse_worlds(worlds, barn, option=option)
     out = []
     params: tuple[tuple[str, Any], ...] = (("barn.cell_size_m", cell_size_m),)
+    if movers:
+        params += (("barn.movers", movers),)
     for _, world, extra in bench_worlds(barn, indices, controller=controller,
                                         cell_size_m=cell_size_m):
         wid = dict(extra)["world_id"]
+        if movers:
+            world["movers"] = barn_movers(wid, movers)
         valid = world_from_dict(world, source=f"{file}: BARN world {wid}")
         out.append(BaseWorld(ref=f"barn:{file}:{wid}", world=_validated_dict(valid),
                              base_dir=None, extra=extra, world_file=str(file), params=params,
@@ -150,4 +156,29 @@ def movingai_worlds(map_file: str, scen: str, limit: int | None, *, base: Path,
         out.append(BaseWorld(ref=f"movingai:{scen}:{k}", world=_validated_dict(valid),
                              base_dir=None, extra=extra, world_file=str(map_file),
                              params=params, where="movingai"))
+    return out
+
+
+def dynabarn_worlds(seed: int, n_worlds: int, tiers: list[str], *, controller: str = "planner",
+                    cell_size_m: float = 0.2) -> list[BaseWorld]:
+    """DynaBARN's worlds ``0 .. n_worlds - 1`` of generator seed ``seed`` in each of ``tiers``
+    (:mod:`robosim.benchmarks.dynabarn`), tier by tier, as ``robosim bench dynabarn`` runs
+    them; each run's result gets BARN's score."""
+    from robosim.benchmarks.dynabarn import dynabarn_movers, dynabarn_world_dict, score_row
+    from robosim.world.loading import world_from_dict
+
+    out = []
+    params: tuple[tuple[str, Any], ...] = (("dynabarn.cell_size_m", cell_size_m),)
+    for tier in tiers:
+        for i in range(n_worlds):
+            world = dynabarn_world_dict(seed, i, tier, controller=controller,
+                                        cell_size_m=cell_size_m)
+            _, mean = dynabarn_movers(seed, i, tier)
+            ref = f"dynabarn:{seed}:{tier}:{i}"
+            valid = world_from_dict(world, source=ref)
+            extra = (("tier", tier), ("generator_seed", seed), ("world_index", i),
+                     ("movers", len(world["movers"])), ("mean_speed_mps", mean))
+            out.append(BaseWorld(ref=ref, world=_validated_dict(valid), base_dir=None,
+                                 extra=extra, world_file=None, params=params,
+                                 where="dynabarn", finish=score_row))
     return out

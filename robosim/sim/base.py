@@ -23,11 +23,13 @@ class DriveLimits:
 
 @dataclass(frozen=True)
 class Collision:
-    """A contact between the robot and a wall: simulated time (s) and the contact point (m)."""
+    """A contact of the robot: simulated time (s), the contact point (m), and what it touched
+    (``kind``: ``"wall"`` or ``"mover"``)."""
 
     time_s: float
     x_m: float
     y_m: float
+    kind: Literal["wall", "mover"] = "wall"
 
 
 #: How a run ends: at the goal, touching a wall, at the time limit, or stuck (no progress, or
@@ -76,6 +78,8 @@ class RunResult:
             "steps": self.steps,
             "path_length_m": round(self.path_length_m, 3),
             "collisions": len(self.collisions),
+            "wall_collisions": sum(c.kind == "wall" for c in self.collisions),
+            "mover_collisions": sum(c.kind == "mover" for c in self.collisions),
             "min_clearance_m": round(self.min_clearance_m, 4),
             "runtime_ms": round(self.runtime_ms, 1),
             "seed": self.seed,
@@ -85,7 +89,8 @@ class RunResult:
             "kappa": self.kappa,
             "reason": self.reason,
             "collision_events": [
-                {"time_s": round(c.time_s, 3), "x_m": round(c.x_m, 3), "y_m": round(c.y_m, 3)}
+                {"time_s": round(c.time_s, 3), "x_m": round(c.x_m, 3), "y_m": round(c.y_m, 3),
+                 "kind": c.kind}
                 for c in self.collisions
             ],
         }

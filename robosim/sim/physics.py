@@ -10,6 +10,7 @@ Every begin-contact between the robot and a wall is recorded as a :class:`Collis
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pymunk
@@ -19,7 +20,10 @@ from robosim._jit import njit
 from robosim.geometry import CapsuleIndex, Capsules, to_world
 from robosim.sim.base import Collision, DriveLimits
 
-_ROBOT, _WALL = 1, 2
+if TYPE_CHECKING:
+    from robosim.sim.movers import Movers
+
+_ROBOT, _WALL, _MOVER = 1, 2, 3
 
 
 @njit(cache=True)
@@ -207,15 +211,30 @@ class Physics:
         #: along them, as a robot whose bumper is pressed does not, so contact resolution is
         #: never fought by the motors and a wall can never be pushed through.
         self._normals: list[tuple[float, float]] = []
+        #: The world's movers as kinematic bodies (:meth:`add_movers`), or ``None``.
+        self.movers: Movers | None = None
 
-    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+    def add_movers(self, movers: Movers) -> None:
+        """Put ``movers`` in the space as kinematic bodies, driven along their motions each
+        sub-step; a contact with one is a collision of kind ``"mover"``."""
+        self.movers = movers
+        movers.attach(self.space, collision_type=_MOVER)
+        self.space.on_collision(_ROBOT, _MOVER, begin=self._on_mover_contact,
+                                pre_solve=self._touching)
+
+    def _on_mover_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space,
+                          data: object) -> None:
+        self._on_contact(arbiter, space, data, kind="mover")
+
+    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object,
+                    kind: str = "wall") -> None:
         pts = arbiter.contact_point_set.points
         if pts:
             p = pts[0].point_a
-            self.collisions.append(Collision(self.time_s, float(p.x), float(p.y)))
+            self.collisions.append(Collision(self.time_s, float(p.x), float(p.y), kind))
         else:
             x, y = self.body.position
-            self.collisions.append(Collision(self.time_s, float(x), float(y)))
+            self.collisions.append(Collision(self.time_s, float(x), float(y), kind))
 
     def _touching(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         n = arbiter.contact_point_set.normal
@@ -252,6 +271,11 @@ class Physics:
             n = 1
         else:
             n = max(1, math.ceil(speed * dt_s / self.max_substep_m))
+        movers = self.movers
+        if movers is not None:
+            n = max(n, movers.substeps(x_m=self._pose[0], y_m=self._pose[1], t_s=self.time_s,
+                                       robot_speed_mps=speed, dt_s=dt_s,
+                                       max_substep_m=self.max_substep_m))
         h = dt_s / n
         # The chord of the arc a differential drive follows at constant (v, omega) for h:
         # moving along it at constant velocity ends exactly where the arc does.
@@ -269,6 +293,7 @@ class Physics:
         # next, and the pose at the end (each read of body.position costs ~0.5 us); the first
         # sub-step starts at the pose read after the last step (the same floats).
         x1, y1, angle = self._pose
+        t0_s = self.time_s
         for i in range(n):
             if i:
                 angle = body.angle
@@ -282,6 +307,8 @@ class Physics:
             self._set_angular_velocity(body, self.omega_radps if not self._normals else 0.0)
             self._normals = []
             x0, y0 = x1, y1
+            if movers is not None:
+                movers.drive(t0_s + i * h, h)
             self.space.step(h)
             self.time_s += h
             x1, y1 = body.position

@@ -22,12 +22,15 @@ from robosim._jit import compile_seconds
 from robosim.control.base import Command, Controller, Observation, make
 from robosim.evidence.grid import EvidenceGrid
 from robosim.evidence.inverse_model import InverseModel
+from robosim.geometry import Capsules
 from robosim.sensing.base import RingParams
 from robosim.sensing.echoes import EchoMemory
 from robosim.sensing.ring import SonarRing
 from robosim.signals import raise_if_lost
 from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, DriveLimits, RunResult
+from robosim.sim.movers import Movers
 from robosim.sim.physics import Physics
+from robosim.world.movers import mover_capsules
 from robosim.world.schema import World
 
 
@@ -92,6 +95,13 @@ class Simulation:
             max_turn_accel_radps2=math.radians(r.max_turn_accel),
         )
         self.physics = Physics(self.caps, start_pose=world.start_pose, limits=self.limits)
+        #: The world's movers (``None`` without), in the physics and seen by the sensors; their
+        #: states ``(m, 3)`` (x m, y m, heading rad) at the last reading.
+        self.movers = Movers.of(world)
+        self.mover_states = np.zeros((0, 3))
+        if self.movers is not None:
+            self.physics.add_movers(self.movers)
+            self.mover_states = self.movers.states_at(0.0)
         self.controller = controller or make(world.controller.type,
                                                      dict(world.controller.params))
         self.controller_name = getattr(self.controller, "name", world.controller.type)
@@ -126,6 +136,13 @@ class Simulation:
         return self.physics.pose
 
     @property
+    def mover_caps(self) -> Capsules | None:
+        """The movers' outlines at the last reading (what the renderer draws), or ``None``."""
+        if self.movers is None:
+            return None
+        return mover_capsules(self.movers.shapes, self.mover_states)
+
+    @property
     def trace(self) -> np.ndarray:
         return np.asarray(self._trace)
 
@@ -137,7 +154,12 @@ class Simulation:
         x, y, th = self.pose
         self.sensed_pose = (x, y, th)
         self.command = (math.nan, math.nan)
-        self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
+        if self.movers is None:
+            self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
+        else:
+            self.mover_states = self.movers.states_at(self.time_s)
+            self.sonar_poses, self.ranges_m = self.ring.sense(
+                x, y, th, self.rng, dynamic=self.movers.capsules_at(self.time_s))
         # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
         # repeat what the ring guarantees.
         self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
@@ -190,7 +212,7 @@ class Simulation:
         self.min_clearance_m = min(self.min_clearance_m, self.physics.clearance)
         if self.physics.collisions:
             c = self.physics.collisions[0]
-            self._finish(COLLISION, f"touched a wall at ({c.x_m:.2f}, {c.y_m:.2f})")
+            self._finish(COLLISION, f"touched a {c.kind} at ({c.x_m:.2f}, {c.y_m:.2f})")
             return
         (ax, ay), t0 = self._anchor
         if math.hypot(x - ax, y - ay) > self.stall_radius_m:

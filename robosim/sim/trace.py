@@ -3,7 +3,8 @@
 A :class:`Trace` holds, for every ring reading of a run in order, the robot's pose when it read
 (x m, y m, heading rad), the sonars' world poses ``(n_sonars, 3)``, their ranges (metres, inf =
 no echo) and the command that followed ((v m/s, omega rad/s); NaN where none did, e.g. the
-controller said stuck), plus the world (as its validated dict) and how the run ended.
+controller said stuck), each mover's pose at the reading (``mover_states``; a trace of a world
+without movers has no such key), plus the world (as its validated dict) and how the run ended.
 :class:`TraceRecorder` is a ``run(on_step=...)`` hook that fills one; :func:`replay_grid` feeds
 the recorded readings into a fresh grid, which reproduces the run's masses bit for bit (the same
 readings, fused in the same order by the same compiled update); :func:`resense` reads the ring
@@ -17,7 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -60,6 +61,8 @@ class Trace:
     sim_time_s: float
     path_length_m: float
     steps: int
+    #: ``(n, m, 3)``: each mover's (x m, y m, heading rad) at each reading (m = 0: no movers)
+    mover_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
 
     def __len__(self) -> int:
         return len(self.ranges_m)
@@ -73,7 +76,10 @@ class Trace:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The trace as the arrays of its ``.npz`` file (no pickled objects)."""
+        movers = {"mover_states": self.mover_states} if self.mover_states.shape[1:2] != (0,) \
+            else {}
         return {
+            **movers,
             "format": np.array(TRACE_FORMAT),
             "robot_poses": self.robot_poses, "sonar_poses": self.sonar_poses,
             "ranges_m": self.ranges_m, "commands": self.commands,
@@ -113,6 +119,8 @@ class Trace:
                     walls_digest=str(z["walls_digest"]), outcome=str(z["outcome"]),
                     success=bool(z["success"]), sim_time_s=float(z["sim_time_s"]),
                     path_length_m=float(z["path_length_m"]), steps=int(z["steps"]),
+                    **({"mover_states": z["mover_states"]} if "mover_states" in z.files
+                       else {}),
                 )
         except FileNotFoundError:
             raise UsageError(f"{path}: trace file not found") from None
@@ -135,6 +143,7 @@ class TraceRecorder:
         self._sonar: list[np.ndarray] = []
         self._ranges: list[np.ndarray] = []
         self._cmd: list[tuple[float, float]] = []
+        self._movers: list[np.ndarray] = []
         self._seen = 0
         self.sim: Simulation | None = None
 
@@ -146,6 +155,7 @@ class TraceRecorder:
             self._sonar.append(np.array(sim.sonar_poses, dtype=np.float64))
             self._ranges.append(np.array(sim.ranges_m, dtype=np.float64))
             self._cmd.append(sim.command)
+            self._movers.append(np.array(sim.mover_states, dtype=np.float64))
 
     def trace(self) -> Trace:
         sim = self.sim
@@ -165,6 +175,8 @@ class TraceRecorder:
             walls_digest=capsules_digest(sim.world), outcome=sim.outcome or "timeout",
             success=ok, sim_time_s=sim.time_s, path_length_m=sim.path_length_m,
             steps=sim.step,
+            mover_states=np.array(self._movers, dtype=np.float64).reshape(
+                n, len(sim.mover_states), 3),
         )
 
 
@@ -202,9 +214,18 @@ def resense(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
     n = len(trace)
     poses = np.empty((n, ring.n_sonars, 3))
     ranges = np.empty((n, ring.n_sonars))
+    shapes = None
+    if world.movers:  # the movers where the run's sonars saw them
+        from robosim.world.movers import Shapes, mover_capsules
+
+        shapes = Shapes.of(world)
+        if trace.mover_states.shape[:2] != (n, len(shapes)):
+            raise ValueError(f"the world has {len(shapes)} movers; the trace records "
+                             f"{trace.mover_states.shape[1]}")
     for k in range(n):
         x, y, th = trace.robot_poses[k]
-        poses[k], ranges[k] = ring.sense(float(x), float(y), float(th), rng)
+        dyn = None if shapes is None else mover_capsules(shapes, trace.mover_states[k])
+        poses[k], ranges[k] = ring.sense(float(x), float(y), float(th), rng, dynamic=dyn)
     return poses, ranges
 
 

@@ -34,3 +34,4 @@ class FrameView(Protocol):
     rule: str  #: fusion rule
     controller_name: str
     outcome: str | None  #: None while running, else 'goal' / 'collision' / 'timeout' / 'stuck'
+    #: ``mover_caps``, optional (default none): the movers' outlines (``Capsules``) now

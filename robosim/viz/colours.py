@@ -27,6 +27,7 @@ WALL_RGB: RGB = (24, 64, 208)
 PATH_RGB: RGB = (0, 150, 64)
 ROBOT_RGB: RGB = (255, 160, 0)
 ROBOT_EDGE_RGB: RGB = (0, 0, 0)
+MOVER_RGB: RGB = (140, 40, 160)  # a moving obstacle (its outline at the last reading)
 #: Echo wedges filter what lies under them: each channel is multiplied by BEAM_TINT / 256
 #: (light cyan over white, darker cyan over grey, darker red over obstacles).
 BEAM_TINT: RGB = (150, 222, 255)
@@ -125,7 +126,7 @@ def gif_palette() -> np.ndarray:
     and a coarse colour cube for anything else. Index 255 is left free (GIF transparency).
     """
     flat = [BACKGROUND_RGB, TEXT_RGB, FRAME_RGB, GRIDLINE_RGB, WALL_RGB, PATH_RGB, ROBOT_RGB,
-            ROBOT_EDGE_RGB, BEAM_TINT, ECHO_RGB, NO_ECHO_RGB, START_RGB, GOAL_RGB,
+            ROBOT_EDGE_RGB, MOVER_RGB, BEAM_TINT, ECHO_RGB, NO_ECHO_RGB, START_RGB, GOAL_RGB,
             *OUTCOME_RGB.values()]
     under = np.concatenate([np.unique(mass_lut(), axis=0),
                             np.array([BACKGROUND_RGB, GRIDLINE_RGB], dtype=np.uint8)])

@@ -187,6 +187,8 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
                          "not recorded (only robosim run --html with the planner records it: a "
                          "trace holds readings and commands, not the planner's state)"),
     }
+    if world.movers:  # each mover's [radius, box length, box width], m (0 where not its shape)
+        meta["movers"] = [[m.radius or 0.0, *(m.box or (0.0, 0.0))] for m in world.movers]
     data = ReplayData(meta=meta, readings_cells=flat, readings_off=off, streams=streams)
     if cost is not None:
         data.streams["__cost__"] = cost
@@ -260,6 +262,8 @@ def encode(data: ReplayData, trace: Trace, *, every: int = 1, exact: bool = True
         "beam_ranges": _b64(np.where(np.isfinite(trace.ranges_m[frames]),
                                      trace.ranges_m[frames], -1.0).astype(np.float32)),
     }
+    if "movers" in data.meta:  # each mover's (x, y, heading) at each frame's reading
+        blobs["movers"] = _b64(trace.mover_states[frames].astype(np.float32))
     for i, rule in enumerate(data.meta["rules"]):
         b = _bucket(data.streams[rule], frames, ncells)
         for k, v in b.items():

@@ -40,6 +40,7 @@ from robosim.viz.colours import (
     GOAL_RGB,
     GRIDLINE_RGB,
     LAYERS,
+    MOVER_RGB,
     NO_ECHO_RGB,
     OBSTACLE_RGB,
     OUTCOME_RGB,
@@ -509,6 +510,24 @@ class Renderer:
         pg.draw.line(surf, ROBOT_EDGE_RGB, (float(cx), float(cy)), (float(hx), float(hy)),
                      2 if lay.scale >= 20 else 1)
 
+    def _draw_movers(self, surf: Any, view: FrameView) -> None:
+        """The movers (the view's optional ``mover_caps``): discs filled, boxes (four sides
+        in a row, zero radius) as filled polygons."""
+        caps = getattr(view, "mover_caps", None)
+        if caps is None or len(caps) == 0:
+            return
+        pg, lay = self._pg, self._layout
+        assert lay is not None
+        ax, ay = lay.to_px(caps.a[:, 0], caps.a[:, 1])
+        disc = np.all(caps.a == caps.b, axis=1)
+        for i in np.flatnonzero(disc):
+            pg.draw.circle(surf, MOVER_RGB, (round(float(ax[i])), round(float(ay[i]))),
+                           max(2, round(float(caps.radius[i]) * lay.scale)))
+        sides = np.flatnonzero(~disc)
+        for k in range(0, len(sides) - 3, 4):
+            poly = [(float(ax[j]), float(ay[j])) for j in sides[k:k + 4]]
+            pg.draw.polygon(surf, MOVER_RGB, poly)
+
     def _draw_markers(self, surf: Any, view: FrameView) -> None:
         pg = self._pg
         lay = self._layout
@@ -559,6 +578,7 @@ class Renderer:
             self._update_path(view)
             surf.blit(self._overlay, (px, py))
             self._draw_markers(surf, view)
+            self._draw_movers(surf, view)
             self._draw_robot(surf, view)
         finally:
             surf.set_clip(None)

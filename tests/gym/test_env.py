@@ -304,7 +304,8 @@ def test_info_keys() -> None:
     _, _, last, _, _ = episode(env, const(0.4), seed=0)
     summary_keys = {"world", "outcome", "success", "sim_time_s", "steps", "path_length_m",
                     "collisions", "min_clearance_m", "runtime_ms", "seed", "rule", "controller",
-                    "cell_size_m", "kappa", "reason", "collision_events"}
+                    "cell_size_m", "kappa", "reason", "collision_events", "wall_collisions",
+                    "mover_collisions"}
     assert set(last) == set(info) | summary_keys | {"is_success"}
     assert last["controller"] == "agent"
 

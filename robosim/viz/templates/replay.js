@@ -188,6 +188,7 @@
     D.robot = new Float32Array(await inflate(B.robot));
     D.beamPoses = new Float32Array(await inflate(B.beam_poses));
     D.beamRanges = new Float32Array(await inflate(B.beam_ranges));
+    if (B.movers) D.movers = new Float32Array(await inflate(B.movers));
     D.rules = [];
     for (let i = 0; i < RULES.length; i++) {
       D.rules.push({
@@ -327,6 +328,22 @@
     ctx.fillStyle = "rgb(0,120,0)"; ctx.beginPath(); ctx.arc(sx, sy, rad, 0, 2 * Math.PI); ctx.fill();
     const [gx, gy] = v.toPx(M.goal[0], M.goal[1]);
     ctx.strokeStyle = "rgb(208,0,176)"; ctx.lineWidth = 2; ctx.beginPath(); ctx.arc(gx, gy, 1.4 * rad, 0, 2 * Math.PI); ctx.stroke();
+    if (D.movers) {  // the movers at this frame's reading: discs, or boxes along their heading
+      ctx.fillStyle = "rgb(140,40,160)";
+      const nm = M.movers.length;
+      for (let i = 0; i < nm; i++) {
+        const o = 3 * (f * nm + i), [mx, my] = v.toPx(D.movers[o], D.movers[o + 1]), mh = D.movers[o + 2];
+        const [r, len, wid] = M.movers[i];
+        ctx.beginPath();
+        if (r > 0) ctx.arc(mx, my, r * v.scale, 0, 2 * Math.PI);
+        else {
+          const c = Math.cos(mh), s = Math.sin(mh), hl = 0.5 * len * v.scale, hw = 0.5 * wid * v.scale;
+          for (const [a, b] of [[hl, -hw], [hl, hw], [-hl, hw], [-hl, -hw]]) ctx.lineTo(mx + a * c - b * s, my - (a * s + b * c));
+          ctx.closePath();
+        }
+        ctx.fill();
+      }
+    }
     // The robot: a disc of the Pioneer's size (about 0.25 m radius) with its heading.
     const [rx, ry] = v.toPx(D.robot[3 * k], D.robot[3 * k + 1]); const th = D.robot[3 * k + 2];
     ctx.fillStyle = "rgb(255,160,0)"; ctx.strokeStyle = "#000"; ctx.lineWidth = 1;

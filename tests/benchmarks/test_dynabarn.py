@@ -1,0 +1,61 @@
+"""DynaBARN's worlds, generated from a seed; BARN's with movers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosim.benchmarks import dynabarn as db
+from robosim.errors import UsageError
+from robosim.world.loading import world_from_dict
+from robosim.world.movers import world_motions
+
+
+@pytest.mark.parametrize("index", range(6))
+def test_worlds_are_as_the_generator_makes_them(index):
+    d = db.dynabarn_world_dict(3, index, "same")
+    w = world_from_dict(d)
+    assert db.MIN_MOVERS <= len(w.movers) <= db.MAX_MOVERS
+    lo, hi = db.SHIFT_M - db.HALF_M, db.SHIFT_M + db.HALF_M
+    for m, mo in zip(w.movers, world_motions(w), strict=True):
+        assert m.radius == db.RADIUS_M and m.polynomial is not None
+        assert (mo.points >= lo - 1e-6).all() and (mo.points <= hi + 1e-6).all()
+        # From the square's edge to its edge.
+        for p in (mo.points[0], mo.points[db.WAYPOINTS - 1]):
+            assert min(abs(p - lo).min(), abs(p - hi).min()) < 1e-6
+        assert all(0.8 * db.TOP_SPEED_MPS - 1e-9 <= v <= 1.2 * db.TOP_SPEED_MPS + 1e-9
+                   for v in m.speed)
+    (sx, sy), (gx, gy) = w.start_pose[:2], w.goal_xy
+    assert np.hypot(gx - sx, gy - sy) == pytest.approx(20.0)
+
+
+def test_same_seed_same_worlds_tiers_share_curves_and_differ_in_speed():
+    a = db.dynabarn_world_dict(0, 4, "slower")
+    assert a == db.dynabarn_world_dict(0, 4, "slower")
+    b = db.dynabarn_world_dict(0, 4, "faster")
+    assert [m["polynomial"] for m in a["movers"]] == [m["polynomial"] for m in b["movers"]]
+    assert max(max(m["speed"]) for m in a["movers"]) < min(min(m["speed"]) for m in b["movers"])
+    assert a != db.dynabarn_world_dict(1, 4, "slower")
+
+
+def test_score_is_barn_with_t_opt_20_m_at_top_speed():
+    row = {"success": True, "sim_time_s": 100.0}
+    db.score_row(row)
+    assert row["score"] == pytest.approx(40.0 / 100.0)
+    row = {"success": True, "sim_time_s": 50.0}
+    db.score_row(row)
+    assert row["score"] == pytest.approx(0.5)  # clipped at 2 t_opt
+
+
+def test_tiers_are_checked():
+    assert db.parse_tiers("all") == ["slower", "same", "faster"]
+    with pytest.raises(UsageError, match="not a tier"):
+        db.parse_tiers("fast")
+
+
+def test_barn_movers_cross_the_field_clear_of_start_and_goal():
+    ms = db.barn_movers(7, 3)
+    assert len(ms) == 3 and ms == db.barn_movers(7, 3)
+    for m in ms:
+        ys = [p[1] for p in m["path"]]
+        assert all(db.BARN_MOVER_Y_M[0] <= y <= db.BARN_MOVER_Y_M[1] for y in ys)
