@@ -186,8 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="runs per world, seeds 0..N-1 (default 1)")
     dyn.add_argument("--controller", type=_controller, default="planner",
                      help="controller (default planner)")
-    dyn.add_argument("--cell-size", type=_positive_float, default=0.2, metavar="M",
-                     help="grid cell size in metres (default 0.2)")
+    dyn.add_argument("--cell-size", type=_positive_float, metavar="M",
+                     help="grid cell size in metres (default: the controller's, 0.2 for the "
+                          "planner, 0.8 for reactive)")
     dyn.add_argument("--json", action="store_true")
     _add_engine_options(mai)  # robosim.experiments: the benchmarks run as sweeps
     _add_engine_options(barn)

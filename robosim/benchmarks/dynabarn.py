@@ -3,8 +3,9 @@ published generator makes them (``aninair1905/DynaBARN``: ``create_plugin_polyno
 ``polynomial_fit.py``); and BARN's worlds with movers added (``bench barn --movers N``).
 
 A DynaBARN world is the 20 x 20 m square ``[-10, 10]^2`` (inside an arena one metre wider on
-every side, walled; shifted by 11 m in x and y, so the arena starts at (0, 0)), the robot starting at the middle of its left side facing +x, the goal at
-the middle of its right side: 20 m apart. It holds 2-6 cylinders of radius 0.5 m. Each follows a
+every side, walled; everything shifted by 11 m in x and y, so the arena starts at (0, 0)), the
+robot starting at the middle of its left side facing +x, the goal at the middle of its right
+side: 20 m apart. It holds 2-6 cylinders of radius 0.5 m. Each follows a
 polynomial ``y = p(x)`` of order 1-4 fitted through ``order + 1`` random integer points of the
 square, from where the curve enters the square to where it leaves it (the direction drawn at
 random), through 10 waypoints evenly spaced in x; each leg at a speed drawn from a normal law
@@ -153,9 +154,9 @@ def dynabarn_movers(seed: int, index: int, tier: str) -> tuple[list[dict[str, An
 
 
 def dynabarn_world_dict(seed: int, index: int, tier: str, *, controller: str = "planner",
-                        cell_size_m: float = 0.2) -> dict[str, Any]:
+                        cell_size_m: float | None = None) -> dict[str, Any]:
     """World ``index`` of generator seed ``seed`` in ``tier`` as a world dict (run seed 0: a
-    sweep sets it)."""
+    sweep sets it); ``cell_size_m``: the grid's cell (``None``: the controller's default)."""
     movers, _ = dynabarn_movers(seed, index, tier)
     side = 2 * (HALF_M + MARGIN_M)
     return {
@@ -166,7 +167,7 @@ def dynabarn_world_dict(seed: int, index: int, tier: str, *, controller: str = "
         "movers": movers,
         "seed": 0,
         "controller": {"type": controller},
-        "grid": {"cell_size": cell_size_m},
+        **({"grid": {"cell_size": cell_size_m}} if cell_size_m is not None else {}),
         "limits": {"max_time": MAX_TIME_S, "goal_tolerance": GOAL_TOLERANCE_M},
     }
 

@@ -116,11 +116,12 @@ def movingai_command(*, map_file: Path, scen: Path, limit: int | None = None,
 
 
 def dynabarn_command(*, seed: int = 0, n_worlds: int = 20, tier: str = "all", runs: int = 1,
-                     controller: str = "planner", cell_size_m: float = 0.2,
+                     controller: str = "planner", cell_size_m: float | None = None,
                      engine: EngineOptions = IN_PROCESS, as_json: bool = False) -> int:
     """``robosim bench dynabarn``: ``n_worlds`` DynaBARN worlds of generator seed ``seed`` in
     ``tier`` (``all``: each tier) x ``runs`` run seeds (0..runs-1), with ``controller`` on a
-    grid of ``cell_size_m`` metres, printed as a table or JSON (``as_json``)."""
+    grid of ``cell_size_m`` metres (``None``: the controller's default cell), printed as a
+    table or JSON (``as_json``)."""
     from robosim.benchmarks.dynabarn import parse_tiers, print_results
     from robosim.limits import check_count
 

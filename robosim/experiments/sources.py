@@ -160,7 +160,7 @@ def movingai_worlds(map_file: str, scen: str, limit: int | None, *, base: Path,
 
 
 def dynabarn_worlds(seed: int, n_worlds: int, tiers: list[str], *, controller: str = "planner",
-                    cell_size_m: float = 0.2) -> list[BaseWorld]:
+                    cell_size_m: float | None = None) -> list[BaseWorld]:
     """DynaBARN's worlds ``0 .. n_worlds - 1`` of generator seed ``seed`` in each of ``tiers``
     (:mod:`robosim.benchmarks.dynabarn`), tier by tier, as ``robosim bench dynabarn`` runs
     them; each run's result gets BARN's score."""

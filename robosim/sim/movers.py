@@ -33,6 +33,8 @@ class Movers:
         self.motions = motions
         self.shapes = shapes
         self.reach_m = shapes.reach_m()
+        self._reach = self.reach_m.tolist()
+        self._discs = None if np.isnan(shapes.radius).any() else shapes.radius
         #: The fastest any mover goes (m/s): what a sub-step must allow for near one.
         self.max_speed_mps = max(
             (float(np.max(np.hypot(*np.diff(m.points, axis=0).T)
@@ -58,7 +60,14 @@ class Movers:
 
     def capsules_at(self, t_s: float) -> Capsules:
         """The movers' outlines at ``t_s`` seconds as capsules (the sensors' ``dynamic``)."""
-        return mover_capsules(self.shapes, self.states_at(t_s))
+        return self.capsules_of(self.states_at(t_s))
+
+    def capsules_of(self, states: np.ndarray) -> Capsules:
+        """The movers' outlines at ``states (m, 3)`` (x m, y m, heading rad) as capsules."""
+        if self._discs is not None:  # discs only: the centres are the capsules' both ends
+            xy = np.ascontiguousarray(states[:, :2])
+            return Capsules(xy, xy, self._discs)
+        return mover_capsules(self.shapes, states)
 
     def attach(self, space: pymunk.Space, *, collision_type: int) -> None:
         """Add a kinematic body per mover to ``space``, placed as at t = 0."""
@@ -82,20 +91,23 @@ class Movers:
     def drive(self, t_s: float, h_s: float) -> None:
         """Set every body to its motion's pose at ``t_s`` and its velocity to reach the pose at
         ``t_s + h_s`` at the end of a sub-step of ``h_s`` seconds."""
-        s0, s1 = self.states_at(t_s), self.states_at(t_s + h_s)
-        for body, a, b in zip(self.bodies, s0, s1, strict=True):
-            body.position = (float(a[0]), float(a[1]))
-            body.angle = float(a[2])
-            body.velocity = (float((b[0] - a[0]) / h_s), float((b[1] - a[1]) / h_s))
-            turn = math.remainder(float(b[2] - a[2]), math.tau)
-            body.angular_velocity = turn / h_s
+        t1 = t_s + h_s
+        for body, m in zip(self.bodies, self.motions, strict=True):
+            x0, y0, a0 = m.state_at(t_s)
+            x1, y1, a1 = m.state_at(t1)
+            body.position = (x0, y0)
+            body.angle = a0
+            body.velocity = ((x1 - x0) / h_s, (y1 - y0) / h_s)
+            body.angular_velocity = math.remainder(a1 - a0, math.tau) / h_s
 
     def gap_m(self, x_m: float, y_m: float, t_s: float) -> float:
         """A lower bound on the gap (m) between the robot centred at (x, y) and any mover at
         ``t_s`` seconds: centre distances less both reaches."""
-        st = self.states_at(t_s)
-        d = np.hypot(st[:, 0] - x_m, st[:, 1] - y_m) - self.reach_m
-        return float(d.min()) - pioneer.FOOTPRINT_RADIUS_M
+        gap = math.inf
+        for m, reach in zip(self.motions, self._reach, strict=True):
+            x, y, _ = m.state_at(t_s)
+            gap = min(gap, math.hypot(x - x_m, y - y_m) - reach)
+        return gap - pioneer.FOOTPRINT_RADIUS_M
 
     def substeps(self, *, x_m: float, y_m: float, t_s: float, robot_speed_mps: float,
                  dt_s: float, max_substep_m: float) -> int:

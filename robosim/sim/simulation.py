@@ -30,7 +30,6 @@ from robosim.signals import raise_if_lost
 from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, DriveLimits, RunResult
 from robosim.sim.movers import Movers
 from robosim.sim.physics import Physics
-from robosim.world.movers import mover_capsules
 from robosim.world.schema import World
 
 
@@ -140,7 +139,7 @@ class Simulation:
         """The movers' outlines at the last reading (what the renderer draws), or ``None``."""
         if self.movers is None:
             return None
-        return mover_capsules(self.movers.shapes, self.mover_states)
+        return self.movers.capsules_of(self.mover_states)
 
     @property
     def trace(self) -> np.ndarray:
@@ -159,7 +158,7 @@ class Simulation:
         else:
             self.mover_states = self.movers.states_at(self.time_s)
             self.sonar_poses, self.ranges_m = self.ring.sense(
-                x, y, th, self.rng, dynamic=self.movers.capsules_at(self.time_s))
+                x, y, th, self.rng, dynamic=self.movers.capsules_of(self.mover_states))
         # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
         # repeat what the ring guarantees.
         self.grid.update_unchecked(self.sonar_poses, self.ranges_m)

@@ -17,6 +17,7 @@ sonars and the truth see; :func:`mover_mask` rasterises them on a grid.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -42,10 +43,28 @@ class Motion:
     phase_s: float
     periodic: bool
 
+    def __post_init__(self) -> None:
+        # Plain floats for state_at: a run asks for every mover's state a few times per
+        # sub-step, and numpy's per-call cost on arrays this small is most of the step.
+        d = np.diff(self.points, axis=0)
+        object.__setattr__(self, "_t", self.times.tolist())
+        object.__setattr__(self, "_p", self.points.tolist())
+        object.__setattr__(self, "_h", np.arctan2(d[:, 1], d[:, 0]).tolist())
+
     def state_at(self, t_s: float) -> tuple[float, float, float]:
-        """(x m, y m, heading rad) at time ``t_s`` (s)."""
-        xy, th = states_at(self, np.array([t_s], dtype=np.float64))
-        return float(xy[0, 0]), float(xy[0, 1]), float(th[0])
+        """(x m, y m, heading rad) at time ``t_s`` (s): :func:`states_at` for one time, in
+        plain floats."""
+        times: list[float] = self._t  # type: ignore[attr-defined]
+        period = times[-1]
+        t = t_s + self.phase_s
+        if self.periodic:
+            t = t % period
+        t = min(max(t, 0.0), period)
+        k = min(max(bisect.bisect_right(times, t) - 1, 0), len(times) - 2)
+        t0, t1 = times[k], times[k + 1]
+        f = (t - t0) / (t1 - t0) if t1 > t0 else 0.0
+        (x0, y0), (x1, y1) = self._p[k], self._p[k + 1]  # type: ignore[attr-defined]
+        return x0 + f * (x1 - x0), y0 + f * (y1 - y0), self._h[k]  # type: ignore[attr-defined]
 
 
 def states_at(m: Motion, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -129,12 +148,7 @@ def world_motions(world: World) -> list[Motion]:
 
 def mover_states(motions: Sequence[Motion], t_s: float) -> np.ndarray:
     """Every mover's ``(x m, y m, heading rad)`` at ``t_s`` seconds, ``(m, 3)``."""
-    out = np.empty((len(motions), 3))
-    t = np.array([t_s], dtype=np.float64)
-    for i, m in enumerate(motions):
-        xy, th = states_at(m, t)
-        out[i, :2], out[i, 2] = xy[0], th[0]
-    return out
+    return np.array([m.state_at(t_s) for m in motions], dtype=np.float64).reshape(-1, 3)
 
 
 @dataclass(frozen=True)

@@ -129,3 +129,16 @@ def test_a_trace_without_movers_has_no_mover_key(tmp_path):
     assert "mover_states" not in tr.arrays()
     tr.save(tmp_path / "t.npz")
     assert Trace.load(tmp_path / "t.npz").mover_states.shape == (0, 0, 3)
+
+
+def test_disc_capsules_fast_path_equals_the_general_one():
+    from robosim.sim.movers import Movers
+
+    w = world([{"radius": 0.5, "path": [[7, 1], [7, 7]], "speed": 0.4},
+               {"radius": 0.2, "wander": {"region": [1, 1, 4, 7], "speed": 0.3}}])
+    mv = Movers.of(w)
+    assert mv._discs is not None
+    for t in (0.0, 3.3, 17.0):
+        st = mv.states_at(t)
+        a, b = mv.capsules_of(st), mover_capsules(Shapes.of(w), st)
+        assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("a", "b", "radius"))

@@ -119,3 +119,19 @@ def test_mask_marks_cell_centres_inside():
     disc = np.hypot(cx - 2.5, cy - 2.5) <= 0.6
     box = (np.abs(cx - 6) <= 1.0) & (np.abs(cy - 4.5) <= 0.1)
     assert np.array_equal(fine, disc | box)
+
+
+def test_one_time_state_is_the_vectorised_state_bit_for_bit():
+    from robosim.world.movers import states_at
+
+    w = world([{"box": [0.8, 0.4], "path": [[0, 0], [2, 0], [2, 2]], "speed": [1.0, 0.5],
+                "phase": 0.7},
+               {"radius": 0.3, "polynomial": {"coeffs": [0.1, -1, 3], "x": [9, 1]},
+                "speed": 0.4, "mode": "loop"},
+               {"radius": 0.2, "wander": {"region": [1, 1, 9, 7], "speed": 0.6}}],
+              limits={"max_time": 60})
+    ts = np.linspace(-2.0, 80.0, 997)
+    for m in world_motions(w):
+        xy, th = states_at(m, ts)
+        one = np.array([m.state_at(float(t)) for t in ts])
+        assert np.array_equal(one[:, :2], xy) and np.array_equal(one[:, 2], th)
