@@ -35,6 +35,12 @@ class Movers:
         self.reach_m = shapes.reach_m()
         self._reach = self.reach_m.tolist()
         self._discs = None if np.isnan(shapes.radius).any() else shapes.radius
+        self._box = np.isnan(shapes.radius).tolist()
+        self._last_t = math.nan
+        self._last: list[tuple[float, float, float]] = []
+        b = pymunk.Body
+        self._setters = (b.position.fset, b.angle.fset, b.velocity.fset,
+                         b.angular_velocity.fset)
         #: The fastest any mover goes (m/s): what a sub-step must allow for near one.
         self.max_speed_mps = max(
             (float(np.max(np.hypot(*np.diff(m.points, axis=0).T)
@@ -88,24 +94,40 @@ class Movers:
             self.bodies.append(body)
             self.index_of[shape] = i
 
-    def drive(self, t_s: float, h_s: float) -> None:
-        """Set every body to its motion's pose at ``t_s`` and its velocity to reach the pose at
-        ``t_s + h_s`` at the end of a sub-step of ``h_s`` seconds."""
-        t1 = t_s + h_s
-        for body, m in zip(self.bodies, self.motions, strict=True):
-            x0, y0, a0 = m.state_at(t_s)
-            x1, y1, a1 = m.state_at(t1)
-            body.position = (x0, y0)
-            body.angle = a0
-            body.velocity = ((x1 - x0) / h_s, (y1 - y0) / h_s)
-            body.angular_velocity = math.remainder(a1 - a0, math.tau) / h_s
+    def _states(self, t_s: float) -> list[tuple[float, float, float]]:
+        """Every mover's (x, y, heading) at ``t_s``, kept for the next call: a sub-step's end
+        is the next one's start, and the sub-step count asks for the step's start."""
+        if t_s == self._last_t:
+            return self._last
+        self._last_t, self._last = t_s, [m.state_at(t_s) for m in self.motions]
+        return self._last
+
+    def drive(self, t_s: float, h_s: float, *, place: bool = True) -> None:
+        """Set every body's velocity to carry it from its motion's pose at ``t_s`` to the pose
+        at ``t_s + h_s`` in a sub-step of ``h_s`` seconds; ``place``: put it at the pose at
+        ``t_s`` first (a sub-step after the first of a step starts where the last one ended:
+        the kinematic body moved by exactly its velocity). A disc's heading is not set: it
+        does not change its shape."""
+        s0 = self._states(t_s)
+        s1 = self._states(t_s + h_s)
+        # The properties' own setters: `body.x = ...` goes through pymunk's typing mixin's
+        # __setattr__ first, which only passes it on (as the robot's body in physics).
+        pos, ang, vel, spin = self._setters
+        for body, box, (x0, y0, a0), (x1, y1, a1) in zip(self.bodies, self._box, s0, s1,
+                                                         strict=True):
+            if place:
+                pos(body, (x0, y0))
+                if box:
+                    ang(body, a0)
+            vel(body, ((x1 - x0) / h_s, (y1 - y0) / h_s))
+            if box:
+                spin(body, math.remainder(a1 - a0, math.tau) / h_s)
 
     def gap_m(self, x_m: float, y_m: float, t_s: float) -> float:
         """A lower bound on the gap (m) between the robot centred at (x, y) and any mover at
         ``t_s`` seconds: centre distances less both reaches."""
         gap = math.inf
-        for m, reach in zip(self.motions, self._reach, strict=True):
-            x, y, _ = m.state_at(t_s)
+        for (x, y, _), reach in zip(self._states(t_s), self._reach, strict=True):
             gap = min(gap, math.hypot(x - x_m, y - y_m) - reach)
         return gap - pioneer.FOOTPRINT_RADIUS_M
 

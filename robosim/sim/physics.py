@@ -293,7 +293,6 @@ class Physics:
         # next, and the pose at the end (each read of body.position costs ~0.5 us); the first
         # sub-step starts at the pose read after the last step (the same floats).
         x1, y1, angle = self._pose
-        t0_s = self.time_s
         for i in range(n):
             if i:
                 angle = body.angle
@@ -308,7 +307,9 @@ class Physics:
             self._normals = []
             x0, y0 = x1, y1
             if movers is not None:
-                movers.drive(t0_s + i * h, h)
+                # At the physics' own clock: a sub-step's end time is the next one's start,
+                # the same float, so each mover's state there is computed once.
+                movers.drive(self.time_s, h, place=not i)
             self.space.step(h)
             self.time_s += h
             x1, y1 = body.position

@@ -63,10 +63,12 @@ def test_bodies_follow_their_motion():
         sim.advance()
     t = sim.physics.time_s
     want = sim.movers.states_at(t)
-    for body, (x, y, th) in zip(sim.movers.bodies, want, strict=True):
+    for i, (body, (x, y, th)) in enumerate(zip(sim.movers.bodies, want, strict=True)):
         assert body.position.x == pytest.approx(x, abs=1e-6)
         assert body.position.y == pytest.approx(y, abs=1e-6)
-        assert math.remainder(body.angle - th, math.tau) == pytest.approx(0.0, abs=1e-6)
+        if i == 0:  # the box turns along its motion (a disc's heading is left alone)
+            assert math.remainder(body.angle - th, math.tau) == pytest.approx(0.0, abs=1e-6)
+    assert math.degrees(want[0, 2]) == pytest.approx(90.0)  # on its second leg
 
 
 def test_the_sonars_see_the_movers_as_a_ring_built_over_walls_and_movers():
