@@ -59,3 +59,52 @@ def test_barn_movers_cross_the_field_clear_of_start_and_goal():
     for m in ms:
         ys = [p[1] for p in m["path"]]
         assert all(db.BARN_MOVER_Y_M[0] <= y <= db.BARN_MOVER_Y_M[1] for y in ys)
+
+
+def test_bench_dynabarn_runs_on_the_sweep_engine_and_resumes_from_its_store(tmp_path):
+    import json
+
+    from tests._cli import robosim
+
+    db = str(tmp_path / "d.sqlite")
+    args = ("bench", "dynabarn", "--worlds", "1", "--tier", "faster", "--controller",
+            "reactive", "--store", db, "--json")
+    p = robosim(*args)
+    assert p.returncode == 0, p.stderr
+    rows = json.loads(p.stdout)
+    run, total = rows[0], rows[-1]
+    assert (run["tier"], run["world_index"], run["seed"]) == ("faster", 0, 0)
+    assert {"wall_collisions", "mover_collisions", "score", "mean_speed_mps"} <= set(run)
+    assert run["movers"] == len(db_world_movers())
+    assert total["summary"] and total["runs"] == 1 and total["t_opt_s"] == 40.0
+    again = robosim(*args)
+    assert again.returncode == 0 and "were in" in again.stderr
+    assert json.loads(again.stdout)[0]["outcome"] == run["outcome"]
+
+
+def db_world_movers():
+    return db.dynabarn_world_dict(0, 0, "faster")["movers"]
+
+
+def test_bench_dynabarn_bad_tier_and_barn_movers_count():
+    from tests._cli import robosim
+
+    p = robosim("bench", "dynabarn", "--tier", "fast")
+    assert p.returncode == 2 and "invalid choice: 'fast'" in p.stderr
+    p = robosim("bench", "barn", "x.npz", "--movers", "-1")
+    assert p.returncode == 2 and "a number of movers >= 0" in p.stderr
+
+
+def test_bench_barn_with_movers_puts_them_in_every_world(shared_datasets):
+    import json
+    from pathlib import Path
+
+    from robosim.experiments.sources import barn_worlds
+
+    npz = str(shared_datasets / "barn" / "barn_dev_250.npz")
+    plain = barn_worlds(npz, "1,3", base=Path("."))
+    moved = barn_worlds(npz, "1,3", base=Path("."), movers=3)
+    assert [len(b.world["movers"]) for b in plain] == [0, 0]
+    assert [len(b.world["movers"]) for b in moved] == [3, 3]
+    assert json.loads(json.dumps(moved[0].world["movers"])) == db.barn_movers(1, 3)
+    assert dict(moved[0].params)["barn.movers"] == 3 and "barn.movers" not in dict(plain[0].params)

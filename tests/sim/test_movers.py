@@ -144,3 +144,28 @@ def test_disc_capsules_fast_path_equals_the_general_one():
         st = mv.states_at(t)
         a, b = mv.capsules_of(st), mover_capsules(Shapes.of(w), st)
         assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("a", "b", "radius"))
+
+
+def test_the_renderer_and_the_html_replay_draw_the_movers(tmp_path):
+    from robosim.sim.simulation import run
+    from robosim.sim.trace import TraceRecorder
+    from robosim.viz.colours import MOVER_RGB
+    from robosim.viz.html import build_html
+    from robosim.viz.renderer import Renderer
+
+    w = world([{"radius": 0.6, "path": [[7, 2], [7, 6]], "speed": 0.3},
+               {"box": [1.2, 0.8], "path": [[2, 7], [4, 7]], "speed": 0.2}])
+    sim = Simulation(w, controller=Still())
+    sim.advance()
+    frame = Renderer(width_px=400).draw(sim)
+    mover_px = np.all(frame == np.array(MOVER_RGB, dtype=np.uint8), axis=-1).sum()
+    assert mover_px > 100
+    bare = Simulation(world([]), controller=Still())
+    bare.advance()
+    frame0 = Renderer(width_px=400).draw(bare)
+    assert np.all(frame0 == np.array(MOVER_RGB, dtype=np.uint8), axis=-1).sum() == 0
+
+    rec = TraceRecorder()
+    run(w.with_overrides(max_time=1.0), controller=Still(), on_step=rec)
+    page, _ = build_html(rec.trace())
+    assert '"movers":[[0.6,0.0,0.0],[0.0,1.2,0.8]]' in page and '"movers":"' in page
