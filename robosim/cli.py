@@ -462,8 +462,6 @@ class _MapOutputs:
         sim = self.last.get("sim")
         if sim is None:
             return None
-        from robosim.evidence.metrics import grid_metrics
-
         truth = None
         if self.metrics or self.grid_path is not None:
             from robosim.world.truth import grid_truth
@@ -492,7 +490,11 @@ class _MapOutputs:
                 _write_replay(self.html_path, trace, None, self.html_budget,
                               cost_fields=self.cost_fields or None)
                 said(self.html_path)
-        return grid_metrics(sim.grid, truth) if self.metrics else None
+        if not self.metrics:
+            return None
+        from robosim.sim.evaluation import world_map_metrics
+
+        return world_map_metrics(self.world, sim.grid, sim.time_s, truth)
 
 
 def _json_numbers(d: dict) -> dict:
@@ -509,6 +511,13 @@ def _metrics_text(m: dict) -> str:
         text = "-" if isinstance(v, float) and not math.isfinite(v) else (
             f"{v}" if isinstance(v, int) else f"{v:.4f}")
         lines.append(f"  {key:<27} {text}")
+    if "ghost_rate" in m:
+        from robosim.evidence.metrics import DYNAMIC_METRIC_NAMES
+
+        lines.append("  changing world (docs/dynamic.md):")
+        for key in DYNAMIC_METRIC_NAMES:
+            v = m[key]
+            lines.append(f"  {key:<27} {'-' if not math.isfinite(v) else f'{v:.4f}'}")
     return "\n".join(lines)
 
 

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from robosim.evidence.metrics import METRIC_NAMES, grid_metrics
+from robosim.evidence.metrics import METRIC_NAMES, dynamic_metrics, grid_metrics, wall_metrics
 
 if TYPE_CHECKING:
     from robosim.control.base import Controller
@@ -25,6 +25,44 @@ if TYPE_CHECKING:
     from robosim.sim.simulation import Simulation
     from robosim.sim.trace import Trace
     from robosim.world.schema import World
+
+
+#: s: the cells a mover held this long before a sample count as recently held (the ``moving``
+#: label's truth, docs/dynamic.md).
+RECENT_S = 2.0
+
+
+def mover_masks(world: World, grid: EvidenceGrid, time_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(now, recent) ``(ny, nx)`` bool on ``grid``'s cells: those a mover of ``world`` holds at
+    ``time_s``, and those it held at that time or at a control step of the :data:`RECENT_S`
+    seconds before."""
+    from robosim.world.movers import world_mover_mask
+
+    kw = {"shape": grid.shape, "x_min_m": grid.x_min_m, "y_min_m": grid.y_min_m,
+          "cell_m": grid.cell_size_m}
+    now = world_mover_mask(world, time_s, **kw)
+    recent = now.copy()
+    dt = world.limits.dt
+    for k in range(1, round(RECENT_S / dt) + 1):
+        if time_s - k * dt < -1e-9:
+            break
+        recent |= world_mover_mask(world, time_s - k * dt, **kw)
+    return now, recent
+
+
+def world_map_metrics(world: World, grid: EvidenceGrid, time_s: float,
+                      truth: np.ndarray) -> dict[str, float]:
+    """:func:`grid_metrics` of ``grid`` against the walls' ``truth``; in a world with movers, the
+    static metrics on the walls alone (over the cells no mover held recently, see
+    :func:`robosim.evidence.metrics.wall_metrics`) and the changing world's
+    (:data:`robosim.evidence.metrics.DYNAMIC_METRIC_NAMES`) at ``time_s``."""
+    if not world.movers:
+        return grid_metrics(grid, truth)
+    now, recent = mover_masks(world, grid, time_s)
+    out = wall_metrics(grid.masses, truth, recent, conflict_sum=grid.conflict_sum,
+                       fusions=grid.updates)
+    out.update(dynamic_metrics(grid.masses, grid.labels(), truth, now, recent))
+    return out
 
 
 class MapSampler:
@@ -119,6 +157,8 @@ def evaluate_replay(trace: Trace, world: World, *, every: int | None = 10) -> Ev
     dt = world.limits.dt
     sampler.sample(0, 0.0, grid)
     for k in range(len(ranges)):
+        if grid.adaptive.on:  # as the run: a control step passes before each reading
+            grid.age(dt)
         grid.update_unchecked(np.ascontiguousarray(poses[k]), np.ascontiguousarray(ranges[k]))
         sampler.sample(k + 1, (k + 1) * dt, grid)
     summary = trace_summary(trace)

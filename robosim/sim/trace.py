@@ -191,6 +191,8 @@ def replay_grid(trace: Trace, *, world: World | None = None, rule: str | None = 
     w = trace.to_world() if world is None else world
     grid = make_grid(w, rule=rule, track_conflict=track_conflict)
     for k in range(len(trace)):
+        if grid.adaptive.on:  # as the run: a control step passes before each reading
+            grid.age(w.limits.dt)
         grid.update(trace.sonar_poses[k], trace.ranges_m[k])
         if on_reading is not None:
             on_reading(k, grid)

@@ -67,3 +67,66 @@ def test_dynamic_metrics_combine_them():
     assert tuple(out) == metrics.DYNAMIC_METRIC_NAMES
     assert out["ghost_rate"] == pytest.approx(4 / 6)
     assert out["moving_precision"] == pytest.approx(2 / 3)
+
+
+def _mover_world(*, movers: bool = True, **grid):
+    from robosim.world import world_from_dict
+
+    disc = {"radius": 0.3, "path": [[2.0, 3.0], [6.0, 3.0]], "speed": 0.5}
+    return world_from_dict({
+        "name": "a disc crossing", "arena": {"width": 8.0, "height": 4.0},
+        "start": {"x": 1.0, "y": 1.0, "heading": 0}, "goal": {"x": 7.0, "y": 1.0},
+        "movers": [disc] if movers else [], "grid": {"cell_size": 0.2, **grid},
+        "controller": {"type": "planner"}})
+
+
+def test_mover_masks_hold_the_disc_now_and_its_last_two_seconds():
+    from robosim.sim.evaluation import RECENT_S, mover_masks
+    from robosim.sim.simulation import make_grid
+
+    w = _mover_world()
+    g = make_grid(w)
+    now, recent = mover_masks(w, g, 5.0)  # the disc's centre at x = 4.5 m, from x = 3.5 m
+    cols_now, cols_recent = np.nonzero(now.any(0))[0], np.nonzero(recent.any(0))[0]
+    assert now.sum() > 0 and np.all(recent[now])
+    width_m = (cols_recent.max() - cols_recent.min() - (cols_now.max() - cols_now.min())) * 0.2
+    assert width_m == pytest.approx(0.5 * RECENT_S, abs=0.2 + 1e-9)
+    assert cols_recent.max() == cols_now.max()  # moving toward +x: the past lies behind it
+
+
+def test_world_map_metrics_score_a_run_among_movers():
+    from robosim.sim.evaluation import mover_masks, world_map_metrics
+    from robosim.sim.simulation import Simulation
+    from robosim.world.truth import grid_truth
+
+    w = _mover_world(conflict_kinds=True, forget=0.2)
+    sim = Simulation(w, track_conflict=True)
+    for _ in range(60):
+        sim.advance()
+    truth = grid_truth(w, sim.grid)
+    out = world_map_metrics(w, sim.grid, sim.time_s, truth)
+    assert set(metrics.DYNAMIC_METRIC_NAMES) <= set(out)
+    assert 0.0 <= out["ghost_rate"] <= 1.0 and 0.0 <= out["mover_recall"] <= 1.0
+    _, recent = mover_masks(w, sim.grid, sim.time_s)
+    assert out["n_free"] + out["n_occupied"] + out["n_unobservable"] == (
+        sim.grid.shape[0] * sim.grid.shape[1] - recent.sum())
+    # Without movers the static metrics are the grid's, unchanged.
+    plain_w = _mover_world(movers=False)
+    s2 = Simulation(plain_w)
+    for _ in range(5):
+        s2.advance()
+    t2 = grid_truth(plain_w, s2.grid)
+    assert world_map_metrics(plain_w, s2.grid, s2.time_s, t2) == metrics.grid_metrics(s2.grid, t2)
+
+
+def test_a_replayed_trace_reproduces_an_adaptive_run_bit_for_bit():
+    from robosim.sim.simulation import run
+    from robosim.sim.trace import TraceRecorder, replay_grid
+
+    w = _mover_world(conflict_kinds=True, forget=0.3)
+    rec = TraceRecorder()
+    run(w, on_step=rec)
+    live = rec.sim.grid
+    again = replay_grid(rec.trace())
+    assert again.masses.tobytes() == live.masses.tobytes()
+    assert again.conflict_eo.tobytes() == live.conflict_eo.tobytes()
