@@ -3,8 +3,9 @@
 A :class:`Trace` holds, for every ring reading of a run in order, the robot's pose when it read
 (x m, y m, heading rad), the sonars' world poses ``(n_sonars, 3)``, their ranges (metres, inf =
 no echo) and the command that followed ((v m/s, omega rad/s); NaN where none did, e.g. the
-controller said stuck), plus the world (as its validated dict), the walls it ran among (its
-capsules) and how the run ended.
+controller said stuck), each mover's pose at the reading (``mover_states``; a trace of a world
+without movers has no such key), plus the world (as its validated dict), the walls it ran among
+(its capsules) and how the run ended.
 
 A trace is self-contained: :meth:`Trace.to_world` makes the recorded world from the trace alone,
 its walls the recorded capsules, and never opens a file the trace names (a crafted trace whose
@@ -24,7 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -76,6 +77,8 @@ class Trace:
     walls_a: np.ndarray | None = None
     walls_b: np.ndarray | None = None
     walls_radius: np.ndarray | None = None
+    #: ``(n, m, 3)``: each mover's (x m, y m, heading rad) at each reading (m = 0: no movers)
+    mover_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
 
     def __len__(self) -> int:
         return len(self.ranges_m)
@@ -104,7 +107,10 @@ class Trace:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The trace as the arrays of its ``.npz`` file (no pickled objects)."""
+        movers = {"mover_states": self.mover_states} if self.mover_states.shape[1:2] != (0,) \
+            else {}
         return {
+            **movers,
             "format": np.array(TRACE_FORMAT),
             "robot_poses": self.robot_poses, "sonar_poses": self.sonar_poses,
             "ranges_m": self.ranges_m, "commands": self.commands,
@@ -148,6 +154,8 @@ class Trace:
                     success=bool(z["success"]), sim_time_s=float(z["sim_time_s"]),
                     path_length_m=float(z["path_length_m"]), steps=int(z["steps"]),
                     **_walls(z, path),
+                    **({"mover_states": z["mover_states"]} if "mover_states" in z.files
+                       else {}),
                 )
                 if not isinstance(trace.world, dict):
                     raise UsageError(f"{path}: world_json: expected a world (a mapping)")
@@ -211,6 +219,7 @@ class TraceRecorder:
         self._sonar: list[np.ndarray] = []
         self._ranges: list[np.ndarray] = []
         self._cmd: list[tuple[float, float]] = []
+        self._movers: list[np.ndarray] = []
         self._seen = 0
         self.sim: Simulation | None = None
 
@@ -222,6 +231,7 @@ class TraceRecorder:
             self._sonar.append(np.array(sim.sonar_poses, dtype=np.float64))
             self._ranges.append(np.array(sim.ranges_m, dtype=np.float64))
             self._cmd.append(sim.command)
+            self._movers.append(np.array(sim.mover_states, dtype=np.float64))
 
     def trace(self) -> Trace:
         sim = self.sim
@@ -245,6 +255,8 @@ class TraceRecorder:
             walls_a=np.array(caps.a, dtype=np.float64).reshape(-1, 2),
             walls_b=np.array(caps.b, dtype=np.float64).reshape(-1, 2),
             walls_radius=np.array(caps.radius, dtype=np.float64).reshape(-1),
+            mover_states=np.array(self._movers, dtype=np.float64).reshape(
+                n, len(sim.mover_states), 3),
         )
 
 
@@ -259,6 +271,8 @@ def replay_grid(trace: Trace, *, world: World | None = None, rule: str | None = 
     w = trace.to_world() if world is None else world
     grid = make_grid(w, rule=rule, track_conflict=track_conflict)
     for k in range(len(trace)):
+        if grid.adaptive.on:  # as the run: a control step passes before each reading
+            grid.age(w.limits.dt)
         grid.update(trace.sonar_poses[k], trace.ranges_m[k])
         if on_reading is not None:
             on_reading(k, grid)
@@ -282,9 +296,18 @@ def resense(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
     n = len(trace)
     poses = np.empty((n, ring.n_sonars, 3))
     ranges = np.empty((n, ring.n_sonars))
+    shapes = None
+    if world.movers:  # the movers where the run's sonars saw them
+        from robosim.world.movers import Shapes, mover_capsules
+
+        shapes = Shapes.of(world)
+        if trace.mover_states.shape[:2] != (n, len(shapes)):
+            raise ValueError(f"the world has {len(shapes)} movers; the trace records "
+                             f"{trace.mover_states.shape[1]}")
     for k in range(n):
         x, y, th = trace.robot_poses[k]
-        poses[k], ranges[k] = ring.sense(float(x), float(y), float(th), rng)
+        dyn = None if shapes is None else mover_capsules(shapes, trace.mover_states[k])
+        poses[k], ranges[k] = ring.sense(float(x), float(y), float(th), rng, dynamic=dyn)
     return poses, ranges
 
 
