@@ -56,6 +56,7 @@ BENCHMARKS: dict[str, str] = {
     "buildings": "perf.bench_buildings",
     "profile_planner": "perf.profile_planner",
     "laser": "perf.bench_laser",
+    "localize": "perf.bench_localize",
 }
 #: name: what it measures, against what (``python -m perf list``).
 SUMMARIES: dict[str, str] = {
@@ -71,6 +72,7 @@ SUMMARIES: dict[str, str] = {
     "buildings": "a controller through Stage's floor plans; path vs the shortest (needs Stage)",
     "profile_planner": "CPU us per part of the planner's step; vs the reactive step",
     "laser": "the laser's scan and update_scan per step; vs the ring's sense and update",
+    "localize": "the sonar pose correction on Stage's odometry drift, offline; vs the step",
 }
 
 
