@@ -131,6 +131,11 @@ class SonarRing:
         return self._index
 
     @property
+    def local(self) -> np.ndarray:
+        """The sonars' robot-frame poses ``(n, 3)``: x m, y m, heading rad (read only)."""
+        return self._local
+
+    @property
     def fans(self) -> bool:
         """Whether :meth:`sense` casts the fans over the capsules within range
         (``geometry.cast_fans``) rather than through the index: the same hits; on a world of

@@ -59,6 +59,10 @@ class RunResult:
     kappa: float = 1.0
     trace: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     compile_ms: float = 0.0
+    #: The believed pose's error against the truth (``pose_error_mean_m``,
+    #: ``pose_error_final_m``, ``heading_error_final_deg``; robosim.sensing.odometry), ``None``
+    #: with ``localization: truth``.
+    pose_error: dict | None = None
 
     @property
     def success(self) -> bool:
@@ -88,6 +92,7 @@ class RunResult:
                 {"time_s": round(c.time_s, 3), "x_m": round(c.x_m, 3), "y_m": round(c.y_m, 3)}
                 for c in self.collisions
             ],
+            **(self.pose_error or {}),
         }
 
 

@@ -24,6 +24,7 @@ from robosim.evidence.grid import EvidenceGrid
 from robosim.evidence.inverse_model import InverseModel
 from robosim.sensing.base import RingParams
 from robosim.sensing.echoes import EchoMemory
+from robosim.sensing.odometry import OdometryParams, PoseErrorStats, make_estimator
 from robosim.sensing.ring import SonarRing
 from robosim.signals import raise_if_lost
 from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, DriveLimits, RunResult
@@ -92,6 +93,11 @@ class Simulation:
             max_turn_accel_radps2=math.radians(r.max_turn_accel),
         )
         self.physics = Physics(self.caps, start_pose=world.start_pose, limits=self.limits)
+        #: What the robot believes its pose is (robosim.sensing.odometry); None: the truth.
+        self.estimator = make_estimator(
+            world.localization, start=world.start_pose, seed=world.seed,
+            params=OdometryParams(error=world.odometry.error, noise=world.odometry.noise))
+        self.pose_error = None if self.estimator is None else PoseErrorStats()
         self.controller = controller or make(world.controller.type,
                                                      dict(world.controller.params))
         self.controller_name = getattr(self.controller, "name", world.controller.type)
@@ -105,6 +111,7 @@ class Simulation:
         self.path_length_m = 0.0
         self.min_clearance_m = self.physics.clearance_m()
         self._trace = [self.start_xy]
+        self._estimated_trace = [self.start_xy]
         self.sonar_poses = self.ring.world_poses(*self.pose)
         self.ranges_m = np.full(len(self.sonar_poses), math.inf)
         #: Stuck when the robot stays within ``stall_radius_m`` for ``stall_time_s``.
@@ -119,6 +126,8 @@ class Simulation:
         #: what a trace records (robosim.sim.trace).
         self.readings = 0
         self.sensed_pose = self.pose
+        #: The believed pose at the last reading (the true one with ``localization: truth``).
+        self.sensed_estimate = self.pose
         self.command = (math.nan, math.nan)
 
     @property
@@ -126,8 +135,19 @@ class Simulation:
         return self.physics.pose
 
     @property
+    def estimated_pose(self) -> tuple[float, float, float]:
+        """What the robot believes its pose is (x m, y m, heading rad): the true pose with
+        ``localization: truth``; the controllers and the grid see this one."""
+        return self.pose if self.estimator is None else self.estimator.pose
+
+    @property
     def trace(self) -> np.ndarray:
         return np.asarray(self._trace)
+
+    @property
+    def estimated_trace(self) -> np.ndarray | None:
+        """The believed path ``(k, 2)``, metres; ``None`` with ``localization: truth``."""
+        return None if self.estimator is None else np.asarray(self._estimated_trace)
 
     def _finish(self, outcome: str, reason: str = "") -> None:
         self.outcome, self.reason = outcome, reason
@@ -135,9 +155,14 @@ class Simulation:
     def sense(self) -> None:
         """Read the ring at the current pose and fuse it into the grid."""
         x, y, th = self.pose
-        self.sensed_pose = (x, y, th)
+        self.sensed_pose = self.sensed_estimate = (x, y, th)
         self.command = (math.nan, math.nan)
         self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
+        if self.estimator is not None:  # ranges from the truth, fused where the robot believes
+            est = self.estimator.correct(ranges_m=self.ranges_m, sonar_local=self.ring.local,
+                                         grid=self.grid)
+            self.sonar_poses = self.ring.world_poses(*est)
+            self.sensed_estimate = est
         # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
         # repeat what the ring guarantees.
         self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
@@ -160,6 +185,7 @@ class Simulation:
             return None
         self.sense()
         self._observed = True
+        x, y, th = self.estimated_pose
         return Observation(
             x_m=x, y_m=y, heading_rad=th, goal_xy=self.goal_xy,
             goal_tolerance_m=self.world.limits.goal_tolerance, grid=self.grid,
@@ -182,11 +208,16 @@ class Simulation:
         if cmd.stuck:
             self._finish(STUCK, cmd.reason)
             return
+        before = self.pose
         self.path_length_m += self.physics.step(cmd.v_mps, cmd.omega_radps, self.dt_s)
         self.step += 1
         self.time_s = self.step * self.dt_s
         x, y, _ = self.pose
         self._trace.append((x, y))
+        if self.estimator is not None:
+            est = self.estimator.predict(before=before, after=self.pose)
+            self._estimated_trace.append(est[:2])
+            self.pose_error.add(true=self.pose, estimate=est)
         self.min_clearance_m = min(self.min_clearance_m, self.physics.clearance)
         if self.physics.collisions:
             c = self.physics.collisions[0]
@@ -215,6 +246,7 @@ class Simulation:
             runtime_ms=runtime_ms, seed=self.world.seed, rule=self.rule,
             controller=self.controller_name, cell_size_m=self.grid.cell_size_m,
             reason=self.reason, kappa=self.grid.kappa, trace=self.trace, compile_ms=compile_ms,
+            pose_error=None if self.pose_error is None else self.pose_error.summary(),
         )
 
 

@@ -3,7 +3,10 @@
 A :class:`Trace` holds, for every ring reading of a run in order, the robot's pose when it read
 (x m, y m, heading rad), the sonars' world poses ``(n_sonars, 3)``, their ranges (metres, inf =
 no echo) and the command that followed ((v m/s, omega rad/s); NaN where none did, e.g. the
-controller said stuck), plus the world (as its validated dict) and how the run ended.
+controller said stuck), plus the world (as its validated dict) and how the run ended. With a
+``localization`` other than ``truth`` it also holds the believed pose at each reading
+(``estimated_poses``), and the sonars' world poses are those the grid fused: computed from the
+belief (the ranges were measured at the true pose).
 :class:`TraceRecorder` is a ``run(on_step=...)`` hook that fills one; :func:`replay_grid` feeds
 the recorded readings into a fresh grid, which reproduces the run's masses bit for bit (the same
 readings, fused in the same order by the same compiled update); :func:`resense` reads the ring
@@ -60,6 +63,8 @@ class Trace:
     sim_time_s: float
     path_length_m: float
     steps: int
+    #: The believed pose at each reading ``(n, 3)``; ``None``: the belief was the truth.
+    estimated_poses: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ranges_m)
@@ -83,6 +88,8 @@ class Trace:
             "outcome": np.array(self.outcome), "success": np.array(self.success),
             "sim_time_s": np.array(self.sim_time_s),
             "path_length_m": np.array(self.path_length_m), "steps": np.array(self.steps),
+            **({} if self.estimated_poses is None
+               else {"estimated_poses": self.estimated_poses}),
         }
 
     def save(self, path: str | Path) -> None:
@@ -113,6 +120,8 @@ class Trace:
                     walls_digest=str(z["walls_digest"]), outcome=str(z["outcome"]),
                     success=bool(z["success"]), sim_time_s=float(z["sim_time_s"]),
                     path_length_m=float(z["path_length_m"]), steps=int(z["steps"]),
+                    estimated_poses=(z["estimated_poses"] if "estimated_poses" in z.files
+                                     else None),
                 )
         except FileNotFoundError:
             raise UsageError(f"{path}: trace file not found") from None
@@ -135,6 +144,7 @@ class TraceRecorder:
         self._sonar: list[np.ndarray] = []
         self._ranges: list[np.ndarray] = []
         self._cmd: list[tuple[float, float]] = []
+        self._est: list[tuple[float, float, float]] = []
         self._seen = 0
         self.sim: Simulation | None = None
 
@@ -146,6 +156,7 @@ class TraceRecorder:
             self._sonar.append(np.array(sim.sonar_poses, dtype=np.float64))
             self._ranges.append(np.array(sim.ranges_m, dtype=np.float64))
             self._cmd.append(sim.command)
+            self._est.append(sim.sensed_estimate)
 
     def trace(self) -> Trace:
         sim = self.sim
@@ -165,6 +176,8 @@ class TraceRecorder:
             walls_digest=capsules_digest(sim.world), outcome=sim.outcome or "timeout",
             success=ok, sim_time_s=sim.time_s, path_length_m=sim.path_length_m,
             steps=sim.step,
+            estimated_poses=(None if sim.estimator is None
+                             else np.array(self._est, dtype=np.float64).reshape(n, 3)),
         )
 
 
@@ -190,7 +203,8 @@ def resense(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
     seeded by ``world.seed``: ``(sonar_poses (n, s, 3), ranges_m (n, s))``. ``world`` must have
     the trace's walls (``ValueError`` otherwise). With the recorded world (its seed and sonar
     settings) these are the recorded readings, bit for bit: the ring draws a fixed number of
-    variates per reading, and nothing else in a run draws from the generator."""
+    variates per reading, and nothing else in a run draws from the generator. A trace with
+    believed poses gives the sonars' poses from those, as the run fused them."""
     from robosim.sensing.ring import SonarRing
     from robosim.sim.simulation import ring_params
 
@@ -205,6 +219,8 @@ def resense(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
     for k in range(n):
         x, y, th = trace.robot_poses[k]
         poses[k], ranges[k] = ring.sense(float(x), float(y), float(th), rng)
+        if trace.estimated_poses is not None:
+            poses[k] = ring.world_poses(*trace.estimated_poses[k])
     return poses, ranges
 
 

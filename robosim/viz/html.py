@@ -255,6 +255,9 @@ def encode(data: ReplayData, trace: Trace, *, every: int = 1, exact: bool = True
     blobs: dict[str, str] = {
         "frames": _b64(frames.astype(np.uint32)),
         "robot": _b64(trace.robot_poses.astype(np.float32)),
+        # The believed poses, where the run's belief was not the truth (drawn as a second path).
+        **({} if trace.estimated_poses is None
+           else {"estimated": _b64(trace.estimated_poses.astype(np.float32))}),
         # The beams drawn for each frame (float32 is plenty to draw them).
         "beam_poses": _b64(trace.sonar_poses[frames].astype(np.float32)),
         "beam_ranges": _b64(np.where(np.isfinite(trace.ranges_m[frames]),

@@ -60,6 +60,9 @@ from robosim.viz.layout import Layout, format_tick, tick_step
 __all__ = ["Renderer"]
 
 _KEY_RGB: RGB = (255, 0, 255)  # colour key of the overlay layers (never drawn)
+#: The believed path: violet, a colour of the GIF palette's cube, so that adding it changes
+#: no palette (and no GIF of a run whose belief is the truth).
+ESTIMATE_RGB: RGB = (170, 0, 255)
 
 
 # --- pygame, lazily and headless ----------------------------------------------------------------
@@ -493,6 +496,20 @@ class Renderer:
             self._path_n = n
             self._path_last = tuple(tr[-1].tolist())
 
+    def _draw_estimated_path(self, surf: Any, view: FrameView) -> None:
+        """The path the robot believes it drove (``estimated_trace``, when the view has one:
+        a simulation whose localization is not the truth), over the true one."""
+        est = getattr(view, "estimated_trace", None)
+        if est is None:
+            return
+        tr = np.asarray(est, dtype=float).reshape(-1, 2)
+        tr = tr[np.all(np.isfinite(tr), axis=1)]
+        if len(tr) >= 2:
+            lay = self._layout
+            assert lay is not None
+            x, y = lay.to_px(tr[:, 0], tr[:, 1])
+            self._pg.draw.lines(surf, ESTIMATE_RGB, False, np.stack([x, y], axis=1).tolist(), 1)
+
     def _draw_robot(self, surf: Any, view: FrameView) -> None:
         pg = self._pg
         lay = self._layout
@@ -558,6 +575,7 @@ class Renderer:
             self._draw_beams(surf, view)
             self._update_path(view)
             surf.blit(self._overlay, (px, py))
+            self._draw_estimated_path(surf, view)
             self._draw_markers(surf, view)
             self._draw_robot(surf, view)
         finally:

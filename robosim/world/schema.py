@@ -38,6 +38,7 @@ from robosim import geometry, pioneer
 from robosim.evidence.base import DEFAULT_RULE, PAPER_CELL_M, canonical_rule
 from robosim.evidence.inverse_model import InverseModel
 from robosim.sensing.base import SPECULAR_MAX_INCIDENCE_DEG, RingParams
+from robosim.sensing.odometry import ESTIMATORS, LOCALIZATIONS, OdometryParams
 
 if TYPE_CHECKING:
     from robosim.world.maps import PlacedMap
@@ -241,6 +242,32 @@ class Sonar(_Spec):
     specular_angle: Num = Field(SPECULAR_MAX_INCIDENCE_DEG, ge=0, le=90)
 
 
+Fraction3 = tuple[Annotated[Num, Field(ge=0, lt=1)], Annotated[Num, Field(ge=0, lt=1)],
+                  Annotated[Num, Field(ge=0, lt=1)]]
+
+
+class Odometry(_Spec):
+    """Stage's odometry error model (``robosim.sensing.odometry``), used with
+    ``localization: odometry`` (or a corrector)."""
+
+    #: x, y, heading: full width E of the scale error drawn once per run in [-E/2, E/2]
+    error: Fraction3 = _default(OdometryParams, "error")
+    #: x, y, heading: standard deviation of the per-step noise on each factor
+    noise: Fraction3 = _default(OdometryParams, "noise")
+
+
+def _localization(v: str) -> str:
+    if v != "truth" and v not in ESTIMATORS:
+        built = ", ".join(["truth", *sorted(ESTIMATORS)])
+        raise ValueError(f"{v!r} is not built (built: {built})")
+    return v
+
+
+#: What the robot's belief of its pose is: the truth, dead reckoning, or a corrector.
+Localization = Annotated[Literal[LOCALIZATIONS],  # type: ignore[valid-type]
+                         AfterValidator(_localization)]
+
+
 class Grid(_Spec):
     #: m; default: the controller's (robosim.control.default_cell_size_m: 0.2 for planner,
     #: the paper's 0.8 for reactive), see :attr:`World.grid_cell_m`
@@ -286,6 +313,8 @@ class World(_Spec):
     robot: Robot = Field(default_factory=Robot)
     sonar: Sonar = Field(default_factory=Sonar)
     grid: Grid = Field(default_factory=Grid)
+    odometry: Odometry = Field(default_factory=Odometry)
+    localization: Localization = "truth"
     controller: Controller = Field(default_factory=Controller)
     limits: Limits = Field(default_factory=Limits)
 

@@ -186,6 +186,7 @@
     const B = P.blobs;
     D.frames = new Uint32Array(await inflate(B.frames));
     D.robot = new Float32Array(await inflate(B.robot));
+    D.estimated = B.estimated ? new Float32Array(await inflate(B.estimated)) : null;
     D.beamPoses = new Float32Array(await inflate(B.beam_poses));
     D.beamRanges = new Float32Array(await inflate(B.beam_ranges));
     D.rules = [];
@@ -321,6 +322,11 @@
       ctx.strokeStyle = "rgb(0,150,64)"; ctx.lineWidth = 2; ctx.beginPath();
       for (let j = 0; j <= k; j++) { const [x, y] = v.toPx(D.robot[3 * j], D.robot[3 * j + 1]); if (j) ctx.lineTo(x, y); else ctx.moveTo(x, y); }
       ctx.stroke();
+      if (D.estimated) {  // the path the robot believed it drove (its odometry)
+        ctx.strokeStyle = "rgb(170,0,255)"; ctx.lineWidth = 1; ctx.beginPath();
+        for (let j = 0; j <= k; j++) { const [x, y] = v.toPx(D.estimated[3 * j], D.estimated[3 * j + 1]); if (j) ctx.lineTo(x, y); else ctx.moveTo(x, y); }
+        ctx.stroke();
+      }
     }
     const rad = Math.max(3, 0.12 * v.scale);
     const [sx, sy] = v.toPx(M.start[0], M.start[1]);
