@@ -172,6 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
     barn.add_argument("--json", action="store_true")
     _add_engine_options(mai)  # robosim.experiments: the benchmarks run as sweeps
     _add_engine_options(barn)
+    _add_set_option(mai)
+    _add_set_option(barn)
 
     _add_sweep_parsers(sub)
     return parser
@@ -647,10 +649,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return movingai_command(map_file=args.map, scen=args.scen, limit=args.limit,
                                 cell_size_m=args.cell_size, min_backtrack=args.min_backtrack,
                                 controller=args.controller, seed=args.seed,
-                                engine=_engine(args), as_json=args.json)
+                                engine=_engine(args), as_json=args.json,
+                                sets=args.sets or ())
     return barn_command(source=args.npz, worlds=args.worlds, runs=args.runs,
                         controller=args.controller, cell_size_m=args.cell_size,
-                        engine=_engine(args), as_json=args.json)
+                        engine=_engine(args), as_json=args.json, sets=args.sets or ())
 
 
 def cmd_worlds(args: argparse.Namespace) -> int:
@@ -708,6 +711,7 @@ def _add_sweep_parsers(sub) -> None:
                                       "a results store, resumable, locally or on Dask")
     sw.add_argument("spec", type=Path, metavar="SPEC.yaml", help="the sweep spec (docs/scale.md)")
     _add_engine_options(sw, store_required=True)
+    _add_set_option(sw)
     sw.add_argument("--json", action="store_true",
                     help="print one JSON line per finished job instead of a progress bar")
 
@@ -729,7 +733,8 @@ def _add_sweep_parsers(sub) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from robosim.experiments.runner import sweep_command
 
-    return sweep_command(spec=args.spec, engine=_engine(args), json_lines=args.json)
+    return sweep_command(spec=args.spec, engine=_engine(args), json_lines=args.json,
+                         sets=args.sets or ())
 
 
 def cmd_report(args: argparse.Namespace) -> int:

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import contextlib
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from robosim.experiments.base import OK
 from robosim.experiments.runner import IN_PROCESS, EngineOptions, engine_client, run_sweep
 from robosim.experiments.sources import BaseWorld, barn_worlds, movingai_worlds
-from robosim.experiments.spec import Sweep, sweep_from_dict
+from robosim.experiments.spec import Sweep, sweep_from_dict, with_fixed_sets
 from robosim.experiments.store import Store
 
 #: Result keys a sweep adds that the benchmark commands never printed.
@@ -57,19 +58,21 @@ def _run(engine: EngineOptions, sweep: Sweep, *, label: str,
 
 
 def _sweep_of(worlds: list[BaseWorld], *, controller: str, seeds: list[int],
-              what: str) -> Sweep:
-    return sweep_from_dict({"controllers": [controller], "seeds": seeds}, source=what,
-                           worlds=worlds, map_metrics=False)
+              what: str, sets: Sequence[tuple[str, Any]] = ()) -> Sweep:
+    """The benchmark's sweep; ``sets`` (``--set KEY=VALUE``) apply to every world."""
+    data = with_fixed_sets({"controllers": [controller], "seeds": seeds}, sets, source=what)
+    return sweep_from_dict(data, source=what, worlds=worlds, map_metrics=False)
 
 
 def barn_command(*, source: Path, worlds: str | None = None, runs: int = 1,
                  controller: str = "planner", cell_size_m: float = 0.15,
-                 engine: EngineOptions = IN_PROCESS, as_json: bool = False) -> int:
+                 engine: EngineOptions = IN_PROCESS, as_json: bool = False,
+                 sets: Sequence[tuple[str, Any]] = ()) -> int:
     """``robosim bench barn``: the BARN worlds numbered ``worlds`` (``"0-49,120"``; ``None``:
     all) of ``source`` (an npz or BARN's own folder) x ``runs`` seeds (0..runs-1), with
     ``controller`` on a grid of ``cell_size_m`` metres, printed as a table or JSON
-    (``as_json``). The number of jobs is bounded (``ROBOSIM_MAX_JOBS``) before anything is
-    read."""
+    (``as_json``); ``sets``: ``--set KEY=VALUE`` on every world. The number of jobs is bounded
+    (``ROBOSIM_MAX_JOBS``) before anything is read."""
     from robosim.benchmarks.barn_bench import print_results
     from robosim.benchmarks.barn_original import read_barn
     from robosim.limits import check_count
@@ -80,7 +83,7 @@ def barn_command(*, source: Path, worlds: str | None = None, runs: int = 1,
                       controller=controller, cell_size_m=cell_size_m, barn=barn)
     check_count(len(bws) * runs, what=f"{len(bws)} BARN worlds x --runs {runs}:")
     sweep = _sweep_of(bws, controller=controller, seeds=list(range(runs)),
-                      what="robosim bench barn")
+                      what="robosim bench barn", sets=sets)
     rows = _run(engine, sweep, label="barn", progress=not as_json)
     if rows is None:
         return 1
@@ -92,18 +95,20 @@ def barn_command(*, source: Path, worlds: str | None = None, runs: int = 1,
 def movingai_command(*, map_file: Path, scen: Path, limit: int | None = None,
                      cell_size_m: float = 1.0, min_backtrack: float | None = None,
                      controller: str = "planner", seed: int = 0,
-                     engine: EngineOptions = IN_PROCESS, as_json: bool = False) -> int:
+                     engine: EngineOptions = IN_PROCESS, as_json: bool = False,
+                     sets: Sequence[tuple[str, Any]] = ()) -> int:
     """``robosim bench movingai``: the problems of the scenario ``scen`` on the map
     ``map_file`` (the first ``limit``; only those backing away from the goal by
     ``min_backtrack`` cells or more if given), ``cell_size_m`` metres per map cell, with
-    ``controller`` and ``seed``, printed as a table or JSON (``as_json``)."""
+    ``controller`` and ``seed``, printed as a table or JSON (``as_json``); ``sets``:
+    ``--set KEY=VALUE`` on every world."""
     from robosim.benchmarks.movingai import print_results
 
     worlds = movingai_worlds(str(map_file), str(scen), limit, base=Path("."),
                              cell_size_m=cell_size_m, min_backtrack=min_backtrack,
                              controller=controller)  # MapError (exit 2) before any run
     sweep = _sweep_of(worlds, controller=controller, seeds=[seed],
-                      what="robosim bench movingai")
+                      what="robosim bench movingai", sets=sets)
     rows = _run(engine, sweep, label="movingai", progress=not as_json)
     if rows is None:
         return 1

@@ -597,18 +597,20 @@ def run_sweep(jobs: Sequence[SweepJob], store, *, spec_hash: str | None = None,
     return counts
 
 
-def sweep_command(*, spec: Path, engine: EngineOptions, json_lines: bool = False) -> int:
+def sweep_command(*, spec: Path, engine: EngineOptions, json_lines: bool = False,
+                  sets: Sequence[tuple[str, Any]] = ()) -> int:
     """``robosim sweep SPEC --store DB``: validate the spec and the store (exit 2 on bad input,
     before anything runs), run the jobs without a row, write each as it completes;
     ``json_lines``: one JSON line per finished job on stdout instead of a progress bar. Exit 0
     when every job of the spec has an ``ok`` row, 1 when some failed, 128 + n on signal n (130
-    Ctrl-C, 143 SIGTERM, 129 SIGHUP; the rows written stay; the same command resumes)."""
+    Ctrl-C, 143 SIGTERM, 129 SIGHUP; the rows written stay; the same command resumes).
+    ``sets``: ``--set KEY=VALUE`` on every world of the spec, as a one-value ``set`` key."""
     from robosim.experiments.spec import load_sweep
     from robosim.experiments.store import Store
 
     if engine.store is None:
         raise UsageError("sweep: --store DB is required (the rows are the sweep's result)")
-    sweep = load_sweep(spec)  # SpecError: exit 2
+    sweep = load_sweep(spec, sets=sets)  # SpecError: exit 2
     store = Store(engine.store)  # StoreError: exit 2
     written = 0
     try:

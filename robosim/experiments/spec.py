@@ -436,9 +436,32 @@ def sweep_from_dict(data: dict[str, Any], *, source: str = "<spec>",
                  spec_hash=hashlib.sha256(text.encode("utf-8")).hexdigest(), jobs=tuple(jobs))
 
 
-def load_sweep(path: str | Path, *, map_metrics: bool = True) -> Sweep:
-    """Read, validate and expand the spec file ``path`` (see the module's docstring)."""
+def with_fixed_sets(data: dict[str, Any], sets: Sequence[tuple[str, Any]], *,
+                    source: str) -> dict[str, Any]:
+    """The spec dict ``data`` with each ``(key, value)`` of ``sets`` (``--set KEY=VALUE``) as a
+    ``set`` key of that one value, so that it applies to every world and is validated, named
+    and stored as a swept key is (a later ``--set`` of a key wins). ``SpecError`` when the spec
+    sweeps the key already."""
+    if not sets:
+        return data
+    out = dict(data)
+    swept = out.get("set") or {}
+    if not isinstance(swept, dict):
+        return out  # the spec's validation names it
+    fixed: dict[str, Any] = dict(swept)
+    for key, value in sets:
+        if key in swept:
+            raise SpecError(source, f"set.{key}", "the spec sweeps it; --set gives it too")
+        fixed[key] = [value]
+    out["set"] = fixed
+    return out
+
+
+def load_sweep(path: str | Path, *, map_metrics: bool = True,
+               sets: Sequence[tuple[str, Any]] = ()) -> Sweep:
+    """Read, validate and expand the spec file ``path`` (see the module's docstring), with
+    ``sets`` (``--set``) applied to every world (:func:`with_fixed_sets`)."""
     path = Path(path)
-    data = read_spec_file(path)
+    data = with_fixed_sets(read_spec_file(path), sets, source=str(path))
     return sweep_from_dict(data, source=str(path), base_dir=path.parent,
                            map_metrics=map_metrics)
