@@ -58,6 +58,11 @@ class RingParams:
     specular: bool = False
     #: Largest incidence angle (from the surface normal) that still echoes, radians.
     specular_max_incidence_rad: float = math.radians(SPECULAR_MAX_INCIDENCE_DEG)
+    #: With ``specular``: a specular ray's mirror image is cast, and a second surface it meets
+    #: within the specular angle returns the long echo ``d1 + d2`` (robosim.sensing.failures).
+    specular_bounce: bool = False
+    #: Probability that a reading hears a neighbour's pulse instead (crosstalk).
+    crosstalk_prob: float = 0.0
 
     def __post_init__(self) -> None:
         def bad(msg: str) -> None:
@@ -80,6 +85,8 @@ class RingParams:
             bad(f"noise_prop must be finite and >= 0, got {self.noise_prop!r}")
         if not (0.0 <= self.dropout_prob <= 1.0):
             bad(f"dropout_prob must be in [0, 1], got {self.dropout_prob!r}")
+        if not (0.0 <= self.crosstalk_prob <= 1.0):
+            bad(f"crosstalk_prob must be in [0, 1], got {self.crosstalk_prob!r}")
         if not (0.0 <= self.specular_max_incidence_rad <= math.pi / 2):
             bad(
                 "specular_max_incidence_rad must be in [0, pi/2], got "

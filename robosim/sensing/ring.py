@@ -13,7 +13,13 @@ axis). Its reading is the nearest echo among its rays, then:
   ``min_range_m``: readings are never zero or negative;
 * ``specular``: a ray meeting a surface at an incidence above ``specular_max_incidence_rad`` (from
   the normal) returns no echo, so the sonar reports what its other rays see, or nothing;
-* ``dropout_prob``: the reading is lost (``math.inf``).
+* ``specular_bounce`` (with ``specular``): a specular ray is not lost but mirrored; the second
+  surface it meets within the specular angle returns a long echo, ``d1 + d2``
+  (:func:`robosim.sensing.failures.reflect_ranges`);
+* ``dropout_prob``: the reading is lost (``math.inf``);
+* ``crosstalk_prob``: the reading hears a neighbour's pulse instead
+  (:func:`robosim.sensing.failures.crosstalk`; two uniforms more per sonar, drawn only when
+  ``crosstalk_prob > 0``).
 
 The ring owns nothing but its parameters and precomputed geometry; all randomness comes from the
 generator passed to :meth:`SonarRing.read`, which draws a fixed number of variates per call
@@ -43,6 +49,7 @@ from robosim.geometry import (
     to_world,
 )
 from robosim.sensing.base import RingParams
+from robosim.sensing.failures import crosstalk, reflect_ranges, reflect_ranges_numpy
 
 #: Up to this many capsules, :meth:`SonarRing.sense` casts its fans over the capsules within
 #: range (``geometry.cast_fans``) instead of through the bucket index. Timed on the paper's
@@ -121,6 +128,8 @@ class SonarRing:
         # it is read, so a reused buffer changes nothing). Rows as views made once.
         self._draws = np.empty((3, self.n_sonars))
         self._draw_rows = tuple(self._draws)
+        self._cross = np.empty((2, self.n_sonars)) if params.crosstalk_prob > 0.0 else None
+        self._bounce = params.specular and params.specular_bounce
 
     @property
     def index(self) -> CapsuleIndex:
@@ -174,7 +183,15 @@ class SonarRing:
         d = hits.dist_m
         if self.params.specular:
             # nan (no hit) compares False: those rays are inf already.
-            d = np.where(hits.cos_incidence < self._cos_specular, math.inf, d)
+            spec = hits.cos_incidence < self._cos_specular
+            long = math.inf
+            if self._bounce:
+                rays = poses_to_world(float(x_m), float(y_m), float(heading_rad), self._ray_xy,
+                                      self._ray_angle, np.empty((len(self._ray_xy), 3)))
+                long = reflect_ranges_numpy(rays[:, :2], rays[:, 2], d, hits.cos_incidence,
+                                            self.caps.a, self.caps.b, self.caps.radius,
+                                            self.params.max_range_m, self._cos_specular)
+            d = np.where(spec, long, d)
         return d.reshape(self.n_sonars, self.params.rays_per_sonar).min(axis=1)
 
     def read(
@@ -211,13 +228,24 @@ class SonarRing:
         # None when there is nothing dynamic: the kernel compiled for it holds no second cast.
         dyn = None if dynamic is None or len(dynamic) == 0 else (dynamic.a, dynamic.b,
                                                                  dynamic.radius)
+        # None unless bouncing: the kernel compiled without it holds no reflection.
+        bounce = (caps.a, caps.b, caps.radius) if self._bounce else None
         _sense(float(x_m), float(y_m), float(heading_rad), self._local, self._rays, caps.a,
-               caps.b, caps.radius, starts, items, self._par, self._draws, poses, ranges, dyn)
+               caps.b, caps.radius, starts, items, self._par, self._draws, poses, ranges, dyn,
+               bounce)
+        if self._cross is not None:  # two more uniforms per sonar, after the three above
+            rng.random(out=self._cross[0])
+            rng.random(out=self._cross[1])
+            heard = np.empty(n)
+            crosstalk(poses, ranges, self._cross[0], self._cross[1], self.params.crosstalk_prob,
+                      self.params.min_range_m, heard)
+            ranges = heard
         return poses, ranges
 
 
 @njit(cache=True)
-def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, ranges, dyn):
+def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, ranges, dyn,
+           bounce):
     """The compiled body of :meth:`SonarRing.sense`: the same arithmetic, in the same order, as
     :meth:`SonarRing.world_poses` and :meth:`SonarRing.true_ranges` then the noise model of
     the module's docstring, written into ``poses (n, 3)`` and ``ranges (n,)``. ``local (n, 3)``
@@ -228,7 +256,8 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
     (the same hits). None is a type to numba: the branch not taken is pruned before typing, so
     the fans' variant compiles no index caster. ``dyn``: None, or the ``(a, b, radius)`` of
     capsules cast by ``cast_fans`` beside the others, the nearer hit of the two kept per ray
-    (a tie keeps the static hit)."""
+    (a tie keeps the static hit). ``bounce``: None, or the ``(a, b, radius)`` of the walls
+    that mirror a specular ray (``reflect_ranges``): its long echo replaces the lost one."""
     k = int(par[0])
     max_range = par[1]
     x0, y0, h = par[3], par[4], par[5]
@@ -262,12 +291,17 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
             if dd[j] < d[j]:  # NaN or inf (no hit) compares False
                 d[j] = dd[j]
                 cos_inc[j] = dcos[j]
+    long = d  # read only where bounce is given (a branch pruned at compile time otherwise)
+    if bounce is not None:
+        long = np.empty(m)
+        reflect_ranges(origins, angles, d, cos_inc, bounce[0], bounce[1], bounce[2], max_range,
+                       cos_specular, long)
     for i in range(n):
         true = math.inf
         for j in range(i * k, (i + 1) * k):
             dj = d[j]
             if specular and cos_inc[j] < cos_specular:  # NaN (no hit) compares False
-                dj = math.inf
+                dj = math.inf if bounce is None else long[j]
             true = min(true, dj)
         echo = true < math.inf
         t = true if echo else 0.0

@@ -24,6 +24,7 @@ from robosim.evidence.grid import EvidenceGrid
 from robosim.evidence.inverse_model import InverseModel
 from robosim.sensing.base import RingParams
 from robosim.sensing.echoes import EchoMemory
+from robosim.sensing.failures import FiringSchedule, read_in_sequence
 from robosim.sensing.odometry import OdometryParams, PoseErrorStats, make_estimator
 from robosim.sensing.ring import SonarRing
 from robosim.signals import raise_if_lost
@@ -44,6 +45,8 @@ def ring_params(world: World) -> RingParams:
         dropout_prob=s.dropout,
         specular=s.specular,
         specular_max_incidence_rad=math.radians(s.specular_angle),
+        specular_bounce=s.specular_bounce,
+        crosstalk_prob=s.crosstalk,
     )
 
 
@@ -98,6 +101,13 @@ class Simulation:
             world.localization, start=world.start_pose, seed=world.seed,
             params=OdometryParams(error=world.odometry.error, noise=world.odometry.noise))
         self.pose_error = None if self.estimator is None else PoseErrorStats()
+        #: The ring fired in sequence (sonar.fire_interval > 0), else None: all at once.
+        self.firing = None if world.sonar.fire_interval <= 0 else FiringSchedule(
+            n_sonars=self.ring.n_sonars, interval_s=world.sonar.fire_interval,
+            arrays=world.sonar.fire_arrays)
+        #: Which sonars the last reading fused (all of them unless fired in sequence).
+        self.fired = np.ones(self.ring.n_sonars, dtype=bool)
+        self._before = (world.start_pose, world.start_pose)  # true, believed: the last step's
         self.controller = controller or make(world.controller.type,
                                                      dict(world.controller.params))
         self.controller_name = getattr(self.controller, "name", world.controller.type)
@@ -157,6 +167,9 @@ class Simulation:
         x, y, th = self.pose
         self.sensed_pose = self.sensed_estimate = (x, y, th)
         self.command = (math.nan, math.nan)
+        if self.firing is not None:
+            self._sense_in_sequence()
+            return
         self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
         if self.estimator is not None:  # ranges from the truth, fused where the robot believes
             est = self.estimator.correct(ranges_m=self.ranges_m, sonar_local=self.ring.local,
@@ -166,6 +179,25 @@ class Simulation:
         # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
         # repeat what the ring guarantees.
         self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
+        self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
+        self.readings += 1
+
+    def _sense_in_sequence(self) -> None:
+        """:meth:`sense` with the ring fired in sequence: only the readings taken during the
+        last step are fused, each where the robot was (and believed it was) when it fired."""
+        belief = self.estimated_pose
+        self.sensed_estimate = belief
+        self.sonar_poses = np.array(self.sonar_poses)
+        self.ranges_m = np.array(self.ranges_m)
+        self.fired = read_in_sequence(
+            self.ring, self.firing, self.rng, t_s=self.time_s, dt_s=self.dt_s,
+            true_before=self._before[0], true_after=self.pose, belief_before=self._before[1],
+            belief_after=belief, poses=self.sonar_poses, ranges=self.ranges_m)
+        if self.estimator is not None:
+            self.sensed_estimate = self.estimator.correct(
+                ranges_m=self.ranges_m, sonar_local=self.ring.local, grid=self.grid)
+        self.grid.update_unchecked(np.ascontiguousarray(self.sonar_poses[self.fired]),
+                                   np.ascontiguousarray(self.ranges_m[self.fired]))
         self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
         self.readings += 1
 
@@ -209,6 +241,7 @@ class Simulation:
             self._finish(STUCK, cmd.reason)
             return
         before = self.pose
+        self._before = (before, self.estimated_pose)
         self.path_length_m += self.physics.step(cmd.v_mps, cmd.omega_radps, self.dt_s)
         self.step += 1
         self.time_s = self.step * self.dt_s

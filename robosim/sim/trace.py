@@ -65,6 +65,9 @@ class Trace:
     steps: int
     #: The believed pose at each reading ``(n, 3)``; ``None``: the belief was the truth.
     estimated_poses: np.ndarray | None = None
+    #: Which sonars each reading fused ``(n, s)`` bool, with the ring fired in sequence (the
+    #: others hold their last reading); ``None``: all of them, every reading.
+    fired: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ranges_m)
@@ -90,6 +93,7 @@ class Trace:
             "path_length_m": np.array(self.path_length_m), "steps": np.array(self.steps),
             **({} if self.estimated_poses is None
                else {"estimated_poses": self.estimated_poses}),
+            **({} if self.fired is None else {"fired": self.fired}),
         }
 
     def save(self, path: str | Path) -> None:
@@ -122,6 +126,7 @@ class Trace:
                     path_length_m=float(z["path_length_m"]), steps=int(z["steps"]),
                     estimated_poses=(z["estimated_poses"] if "estimated_poses" in z.files
                                      else None),
+                    fired=z["fired"].astype(bool) if "fired" in z.files else None,
                 )
         except FileNotFoundError:
             raise UsageError(f"{path}: trace file not found") from None
@@ -145,6 +150,7 @@ class TraceRecorder:
         self._ranges: list[np.ndarray] = []
         self._cmd: list[tuple[float, float]] = []
         self._est: list[tuple[float, float, float]] = []
+        self._fired: list[np.ndarray] = []
         self._seen = 0
         self.sim: Simulation | None = None
 
@@ -157,6 +163,7 @@ class TraceRecorder:
             self._ranges.append(np.array(sim.ranges_m, dtype=np.float64))
             self._cmd.append(sim.command)
             self._est.append(sim.sensed_estimate)
+            self._fired.append(np.array(sim.fired, dtype=bool))
 
     def trace(self) -> Trace:
         sim = self.sim
@@ -178,6 +185,8 @@ class TraceRecorder:
             steps=sim.step,
             estimated_poses=(None if sim.estimator is None
                              else np.array(self._est, dtype=np.float64).reshape(n, 3)),
+            fired=(None if sim.firing is None
+                   else np.array(self._fired, dtype=bool).reshape(n, s)),
         )
 
 
@@ -192,7 +201,11 @@ def replay_grid(trace: Trace, *, world: World | None = None, rule: str | None = 
     w = trace.to_world() if world is None else world
     grid = make_grid(w, rule=rule, track_conflict=track_conflict)
     for k in range(len(trace)):
-        grid.update(trace.sonar_poses[k], trace.ranges_m[k])
+        if trace.fired is None:
+            grid.update(trace.sonar_poses[k], trace.ranges_m[k])
+        else:
+            f = trace.fired[k]
+            grid.update(trace.sonar_poses[k][f], trace.ranges_m[k][f])
         if on_reading is not None:
             on_reading(k, grid)
     return grid

@@ -125,6 +125,10 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
         for k in range(n):
             changed: list[np.ndarray] = []
             for j in range(s):
+                if trace.fired is not None and not trace.fired[k, j]:
+                    if first:  # fired in sequence: this sonar held its last reading
+                        lists.append(np.zeros(0, dtype=np.int64))
+                    continue
                 p = poses[k, j]
                 rows, cols, me, mo = beam_masses(
                     grid.x_min_m, grid.y_min_m, grid.cell_size_m, ny, nx, p[0], p[1], p[2],

@@ -240,6 +240,28 @@ class Sonar(_Spec):
     specular: StrictBool = _default(RingParams, "specular")
     #: degrees of incidence from the normal
     specular_angle: Num = Field(SPECULAR_MAX_INCIDENCE_DEG, ge=0, le=90)
+    #: with specular: a specular ray is mirrored, and the second surface's echo is a long reading
+    specular_bounce: StrictBool = _default(RingParams, "specular_bounce")
+    #: P(a reading hears a neighbour's pulse instead)
+    crosstalk: Num = Field(_default(RingParams, "crosstalk_prob"), ge=0, lt=1)
+    #: s between the firings of one array's transducers; 0: the whole ring at once, each step
+    fire_interval: Num = Field(0.0, ge=0)
+    #: arrays of consecutive transducers that fire in parallel (the Pioneer's front and rear)
+    fire_arrays: StrictInt = Field(1, ge=1)
+    #: a named set of the keys above, as a real ring shows them (robosim.sensing.failures
+    #: .PRESETS); the keys given beside it win
+    preset: Literal["none", "pioneer"] = "none"
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("preset") not in (None, "none"):
+            from robosim.sensing.failures import PRESETS
+
+            preset = PRESETS.get(data["preset"])
+            if preset is not None:  # an unknown name: the Literal names the known ones
+                data = {**preset, **data}
+        return data
 
 
 Fraction3 = tuple[Annotated[Num, Field(ge=0, lt=1)], Annotated[Num, Field(ge=0, lt=1)],
