@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from robosim._jit import njit
-from robosim.geometry import _capsule_hit
+from robosim.geometry import cast_fans
 
 #: ``sonar.preset`` names to the world-file ``sonar`` keys they set (keys given beside a
 #: preset win). ``pioneer``: what a Pioneer 2 DX's Polaroid ring shows; each value and its
@@ -79,9 +79,13 @@ def reflect_ranges(origins, angles, d, cos_inc, a, b, rad, max_range, cos_specul
     within the specular angle at ``d2``, the sum within ``max_range``), else ``inf``; ``inf``
     for the other rays too (they echo directly). ``origins (m, 2)``, ``angles (m,)``: the rays
     (world, m and rad); ``d``, ``cos_inc``: their hits (NaN cos: no hit); ``a, b, rad``: the
-    walls that reflect."""
+    walls that reflect. The mirrored rays are cast together, each a fan of one
+    (``geometry.cast_fans``)."""
     m = angles.shape[0]
-    n_caps = rad.shape[0]
+    ro = np.empty((m, 2))
+    rang = np.empty(m)
+    which = np.empty(m, dtype=np.int64)
+    c = 0
     for j in range(m):
         out[j] = math.inf
         if not cos_inc[j] < cos_specular:  # NaN (no hit) and direct echoes
@@ -91,16 +95,20 @@ def reflect_ranges(origins, angles, d, cos_inc, a, b, rad, max_range, cos_specul
         py = origins[j, 1] + d[j] * uy
         nx, ny = _normal_at(px, py, ux, uy, a, b, rad)
         dot = ux * nx + uy * ny
-        rx, ry = ux - 2.0 * dot * nx, uy - 2.0 * dot * ny
-        ox, oy = px + BOUNCE_LIFT_M * nx, py + BOUNCE_LIFT_M * ny
-        left = max_range - d[j]
-        best, best_cos = math.inf, math.nan
-        for k in range(n_caps):
-            t, c = _capsule_hit(ox, oy, rx, ry, a[k, 0], a[k, 1], b[k, 0], b[k, 1], rad[k])
-            if t < best:
-                best, best_cos = t, c
-        if best <= left and best_cos >= cos_specular:
-            out[j] = d[j] + best
+        ro[c, 0] = px + BOUNCE_LIFT_M * nx
+        ro[c, 1] = py + BOUNCE_LIFT_M * ny
+        rang[c] = math.atan2(uy - 2.0 * dot * ny, ux - 2.0 * dot * nx)
+        which[c] = j
+        c += 1
+    if c == 0:
+        return
+    rd = np.empty(c)
+    rcos = np.empty(c)
+    cast_fans(ro[:c], rang[:c], 1, a, b, rad, max_range, rd, rcos)
+    for i in range(c):
+        j = which[i]
+        if rd[i] <= max_range - d[j] and rcos[i] >= cos_specular:  # NaN compares False
+            out[j] = d[j] + rd[i]
 
 
 def reflect_ranges_numpy(origins: np.ndarray, angles: np.ndarray, d: np.ndarray,
@@ -134,7 +142,7 @@ def reflect_ranges_numpy(origins: np.ndarray, angles: np.ndarray, d: np.ndarray,
     dot = np.einsum("ij,ij->i", u, n)
     r = u - 2.0 * dot[:, None] * n
     hits = ray_cast(caps, p + BOUNCE_LIFT_M * n, np.arctan2(r[:, 1], r[:, 0]),
-                    max_range_m=math.inf)
+                    max_range_m=max_range)
     ok = (hits.dist_m <= max_range - d[spec]) & (hits.cos_incidence >= cos_specular)
     out[spec[ok]] = d[spec[ok]] + hits.dist_m[ok]
     return out

@@ -18,6 +18,7 @@ from robosim import pioneer
 from robosim._jit import njit
 from robosim.geometry import CapsuleIndex, Capsules, to_world
 from robosim.sim.base import Collision, DriveLimits
+from robosim.world.robot import PIONEER, RobotShape
 
 _ROBOT, _WALL = 1, 2
 
@@ -162,7 +163,11 @@ class Physics:
         start_pose: tuple[float, float, float],
         limits: DriveLimits | None = None,
         max_substep_m: float = 0.01,
+        shape: RobotShape | None = None,
     ) -> None:
+        shape = shape or PIONEER
+        #: The radius of the circle about the centre of rotation that holds the footprint, m.
+        self.radius_m = shape.radius_m
         self.caps = caps
         self._index = CapsuleIndex.build(caps) if len(caps) >= INDEX_MIN_CAPSULES else None
         self.limits = limits or DriveLimits()
@@ -179,8 +184,8 @@ class Physics:
         else:
             for a, b, r in zip(caps.a, caps.b, caps.radius, strict=True):
                 self.space.add(_wall_shape(static, a, b, r))
-        self._body_poly = np.ascontiguousarray(pioneer.FOOTPRINT_M)
-        verts = [tuple(v) for v in pioneer.FOOTPRINT_M]
+        self._body_poly = np.ascontiguousarray(shape.footprint_m)
+        verts = [tuple(v) for v in shape.footprint_m]
         moment = pymunk.moment_for_poly(pioneer.MASS_KG, verts)
         self.body = pymunk.Body(pioneer.MASS_KG, moment)
         x, y, th = start_pose
@@ -247,7 +252,7 @@ class Physics:
         self.omega_radps += min(max(w_cmd - self.omega_radps, -b), b)
         # The footprint's farthest point moves at most |v| + |omega| * R: far from every wall
         # one step is exact and safe; near one, sub-steps of at most max_substep_m.
-        speed = abs(self.v_mps) + abs(self.omega_radps) * pioneer.FOOTPRINT_RADIUS_M
+        speed = abs(self.v_mps) + abs(self.omega_radps) * self.radius_m
         if self.clearance > speed * dt_s + 2.0 * self.max_substep_m:
             n = 1
         else:
@@ -296,7 +301,7 @@ class Physics:
         robot's radius plus ``reach_m`` round its centre is then in the space."""
         x, y, _ = self._pose
         cx, cy = self._window  # type: ignore[misc]
-        if max(abs(x - cx), abs(y - cy)) + pioneer.FOOTPRINT_RADIUS_M + reach_m \
+        if max(abs(x - cx), abs(y - cy)) + self.radius_m + reach_m \
                 + self.max_substep_m > WINDOW_HALF_M:
             self._move_window(x, y)
 
@@ -335,7 +340,7 @@ class Physics:
         ix = self._index
         if ix is not None:
             return float(_footprint_clearance_indexed(
-                self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M, caps.a, caps.b,
+                self._body_poly, x, y, th, self.radius_m, caps.a, caps.b,
                 caps.radius, ix.x0_m, ix.y0_m, ix.bucket_m, ix.nx, ix.ny, ix.starts, ix.items))
-        return float(_footprint_clearance(self._body_poly, x, y, th, pioneer.FOOTPRINT_RADIUS_M,
+        return float(_footprint_clearance(self._body_poly, x, y, th, self.radius_m,
                                           caps.a, caps.b, caps.radius))

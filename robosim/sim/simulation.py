@@ -30,13 +30,21 @@ from robosim.sensing.ring import SonarRing
 from robosim.signals import raise_if_lost
 from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, DriveLimits, RunResult
 from robosim.sim.physics import Physics
+from robosim.world.robot import RobotShape, robot_shape
 from robosim.world.schema import World
+
+
+def world_robot_shape(world: World) -> RobotShape:
+    """The world's robot: its footprint and sonar layout (the Pioneer 2 DX's by default)."""
+    r = world.robot
+    return robot_shape(r.footprint, None if r.sonars is None
+                       else [(m.x, m.y, m.heading) for m in r.sonars])
 
 
 def ring_params(world: World) -> RingParams:
     s = world.sonar
     return RingParams(
-        divergence_rad=math.radians(s.divergence),
+        divergence_rad=math.radians(world.sonar_divergence_deg),
         rays_per_sonar=s.rays,
         min_range_m=s.min_range,
         max_range_m=s.max_range,
@@ -57,7 +65,7 @@ def make_grid(world: World, *, rule: str | None = None,
     g, s = world.grid, world.sonar
     model = InverseModel(
         eps_m=g.eps,
-        divergence_rad=math.radians(s.divergence),
+        divergence_rad=math.radians(world.sonar_divergence_deg),
         max_range_m=s.max_range,
         kappa=g.kappa,
         variant=g.variant,
@@ -83,7 +91,10 @@ class Simulation:
         self.arena_origin_m = world.arena.origin
         self.caps = world.capsules()
         self.rng = np.random.default_rng(world.seed)
-        self.ring = SonarRing(self.caps, ring_params(world))
+        self.shape = world_robot_shape(world)
+        #: The robot's footprint (k, 2), m in its frame (what the renderer draws).
+        self.footprint_m = self.shape.footprint_m
+        self.ring = SonarRing(self.caps, ring_params(world), sonar_poses=self.shape.sonar_poses)
         self.divergence_rad = self.ring.params.divergence_rad
         self.max_range_m = self.ring.params.max_range_m
         self.grid = make_grid(world, track_conflict=track_conflict)
@@ -95,7 +106,8 @@ class Simulation:
             max_accel_mps2=r.max_accel,
             max_turn_accel_radps2=math.radians(r.max_turn_accel),
         )
-        self.physics = Physics(self.caps, start_pose=world.start_pose, limits=self.limits)
+        self.physics = Physics(self.caps, start_pose=world.start_pose, limits=self.limits,
+                               shape=self.shape)
         #: What the robot believes its pose is (robosim.sensing.odometry); None: the truth.
         self.estimator = make_estimator(
             world.localization, start=world.start_pose, seed=world.seed,

@@ -515,12 +515,17 @@ class Renderer:
         lay = self._layout
         assert lay is not None
         x, y, h = (float(v) for v in view.pose)
-        fp = pioneer.footprint_world(x, y, h)
+        # A robot of one's own (``footprint_m``, robot frame), else the Pioneer 2 DX.
+        local = getattr(view, "footprint_m", None)
+        local = pioneer.FOOTPRINT_M if local is None else np.asarray(local, dtype=float)
+        c, si = np.cos(h), np.sin(h)
+        fp = np.stack([x + c * local[:, 0] - si * local[:, 1],
+                       y + si * local[:, 0] + c * local[:, 1]], axis=1)
         fx, fy = lay.to_px(fp[:, 0], fp[:, 1])
         poly = np.stack([fx, fy], axis=1).tolist()
         pg.draw.polygon(surf, ROBOT_RGB, poly)
         pg.draw.polygon(surf, ROBOT_EDGE_RGB, poly, 1)
-        nose = pioneer.FRONT_M
+        nose = float(local[:, 0].max())
         cx, cy = lay.to_px(x, y)
         hx, hy = lay.to_px(x + nose * math.cos(h), y + nose * math.sin(h))
         pg.draw.line(surf, ROBOT_EDGE_RGB, (float(cx), float(cy)), (float(hx), float(hy)),

@@ -220,11 +220,47 @@ class MapSpec(_Spec):
         return v
 
 
+class SonarMount(_Spec):
+    """One sonar of a robot of one's own, in the robot's frame."""
+
+    x: Num  #: m, forward
+    y: Num  #: m, left
+    heading: Num  #: degrees, counter-clockwise from forward
+    #: degrees, full beam; default ``sonar.divergence``
+    divergence: Num | None = Field(None, gt=0, lt=180)
+
+
 class Robot(_Spec):
     max_speed: Num = Field(pioneer.MAX_SPEED_MPS, gt=0)  #: m/s
     max_turn_rate: Num = Field(pioneer.MAX_TURN_RATE_DPS, gt=0)  #: deg/s
     max_accel: Num = Field(pioneer.MAX_ACCEL_MPS2, gt=0)  #: m/s²
     max_turn_accel: Num = Field(pioneer.MAX_TURN_ACCEL_DPS2, gt=0)  #: deg/s²
+    #: m, the body's polygon in the robot's frame (robosim.world.robot); default the P2DX's,
+    #: held counter-clockwise
+    footprint: list[Point] | None = None
+    #: the sonar layout; default the P2DX's 16
+    sonars: list[SonarMount] | None = Field(None, min_length=1, max_length=256)
+
+    @field_validator("footprint")
+    @classmethod
+    def _footprint(cls, v: list[tuple[float, float]] | None) -> list[tuple[float, float]] | None:
+        if v is None:
+            return v
+        from robosim.world.robot import counter_clockwise, footprint_problem
+
+        problem = footprint_problem(v)
+        if problem is not None:
+            raise ValueError(problem)
+        return [(float(x), float(y)) for x, y in counter_clockwise(v)]
+
+    @field_validator("sonars")
+    @classmethod
+    def _one_beam(cls, v: list[SonarMount] | None) -> list[SonarMount] | None:
+        beams = sorted({m.divergence for m in v or () if m.divergence is not None})
+        if len(beams) > 1:
+            raise ValueError("every sonar's divergence must be the same (the ring and the "
+                             f"inverse model take one beam width), got {beams}")
+        return v
 
 
 class Sonar(_Spec):
@@ -381,6 +417,15 @@ class World(_Spec):
         from robosim.control import default_cell_size_m
 
         return default_cell_size_m(self.controller.type)
+
+    @property
+    def sonar_divergence_deg(self) -> float:
+        """The sonars' full beam width, degrees: ``robot.sonars``' own, else
+        ``sonar.divergence``."""
+        for m in self.robot.sonars or ():
+            if m.divergence is not None:
+                return m.divergence
+        return self.sonar.divergence
 
     @property
     def start_pose(self) -> tuple[float, float, float]:

@@ -22,6 +22,10 @@ metres; headings in degrees, counter-clockwise from +x):
 - **the start**: the ``pose`` ``[x y z heading]`` of the first top-level model whose type
   derives from a Pioneer 2 DX of Stage's ``pioneer.inc`` (:data:`P2DX_TYPES`), or of the model
   named ``robot``; ``start`` overrides it.
+- **the sonars**: the robot's ranger layout (the ``sensor`` models of its ``ranger``
+  children, each ``pose`` composed with its ranger's, ``fov`` or ``view``'s third value the
+  divergence) becomes ``robot.sonars``, unless it is ``pioneer.inc``'s ``p2dx_sonar``, which is
+  robosim's own P2DX table (:func:`_ranger_sonars`); lasers (``sick.inc``) are left out.
 - **the goal**: ``goal``, else the free point farthest by path from the start (:mod:`robosim.
   world.reach`).
 
@@ -553,6 +557,35 @@ def _ignored(wf: StageWorldFile, plan: StageModel, robot: StageModel | None) -> 
     return out
 
 
+def _ranger_sonars(wf: StageWorldFile, robot: StageModel,
+                   units: tuple[float, float]) -> list[dict[str, float]] | None:
+    """The robot's ranger layout as ``robot.sonars`` (each sensor's pose composed with its
+    ranger's, its ``fov`` or ``view``'s third value as the divergence), or ``None`` when it
+    has none or has ``pioneer.inc``'s ``p2dx_sonar`` (robosim's own P2DX table then). A laser
+    (``sick.inc``'s ``sickcommon``) is not a sonar: left out."""
+    rangers = [c for c in robot.children if "ranger" in c.chain and "sickcommon" not in c.chain]
+    if not rangers or any("p2dx_sonar" in c.chain for c in rangers):
+        return None
+    out: list[dict[str, float]] = []
+    for rg in rangers:
+        rx, ry, ra = _pose(wf, rg, "pose", units)
+        c, s = math.cos(math.radians(ra)), math.sin(math.radians(ra))
+        for sen in rg.children:
+            if "sensor" not in sen.chain:
+                continue
+            x, y, a = _pose(wf, sen, "pose", units)
+            mount = {"x": rx + c * x - s * y, "y": ry + s * x + c * y, "heading": ra + a}
+            label = f"{sen.chain[0]}"
+            if "fov" in sen.props:
+                mount["divergence"] = _numbers(wf, label, sen.props["fov"], 1,
+                                               what="a field of view (degrees)")[0] * units[1]
+            elif "view" in sen.props:
+                mount["divergence"] = _numbers(wf, label, sen.props["view"], 3,
+                                               what="[min max fov]")[2] * units[1]
+            out.append(mount)
+    return out or None
+
+
 def stage_world(path: str | Path, *, start: tuple[float, float, float] | None = None,
                 goal: tuple[float, float] | None = None, robot: str | None = None,
                 ) -> tuple[dict[str, Any], list[str], Any]:
@@ -633,4 +666,7 @@ def stage_world(path: str | Path, *, start: tuple[float, float, float] | None = 
         "map": spec,
         "limits": {"max_time": max_time},
     }
+    sonars = None if rob is None else _ranger_sonars(wf, rob, units)
+    if sonars is not None:  # a ranger layout of one's own
+        data["robot"] = {"sonars": sonars}
     return data, _ignored(wf, plan, rob), placed
