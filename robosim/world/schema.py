@@ -285,7 +285,7 @@ class Sonar(_Spec):
     #: arrays of consecutive transducers that fire in parallel (the Pioneer's front and rear)
     fire_arrays: StrictInt = Field(1, ge=1)
     #: a named set of the keys above, as a real ring shows them (robosim.sensing.failures
-    #: .PRESETS); the keys given beside it win
+    #: .PRESETS); a key given beside it wins where it differs from the key's default
     preset: Literal["none", "pioneer"] = "none"
 
     @model_validator(mode="before")
@@ -296,7 +296,11 @@ class Sonar(_Spec):
 
             preset = PRESETS.get(data["preset"])
             if preset is not None:  # an unknown name: the Literal names the known ones
-                data = {**preset, **data}
+                # A key beside the preset wins where it differs from the default: a validated
+                # world's dump holds every key, most at their defaults.
+                fields = cls.model_fields
+                data = {**data, **{k: v for k, v in preset.items()
+                                   if data.get(k, fields[k].default) == fields[k].default}}
         return data
 
 

@@ -185,3 +185,14 @@ def test_the_pioneer_preset_sets_its_keys_and_a_key_beside_it_wins() -> None:
     assert room().sonar.fire_interval == 0.0 and not room().sonar.specular
     r = run(room(preset="pioneer"), controller=Arc())
     assert r.steps > 0
+
+
+def test_the_preset_applies_to_a_validated_worlds_dump_too() -> None:
+    """A benchmark's world dict holds every key at its default: the preset still applies,
+    and a dumped preset world validates to itself."""
+    d = room().model_dump(exclude_none=True)
+    d["sonar"]["preset"] = "pioneer"
+    w = world_from_dict(d)
+    assert w.sonar.specular and w.sonar.fire_interval == PRESETS["pioneer"]["fire_interval"]
+    again = world_from_dict(w.model_dump(exclude_none=True))
+    assert again.sonar == w.sonar
