@@ -181,3 +181,33 @@ def test_the_trace_keeps_both_poses_and_replays_the_drifted_map(tmp_path) -> Non
     run(room(), controller=Arc(), on_step=plain)
     assert plain.trace().estimated_poses is None
     assert "estimated_poses" not in plain.trace().arrays()
+
+
+def test_the_renderer_draws_the_believed_path_beside_the_true_one() -> None:
+    from robosim.viz.renderer import ESTIMATE_RGB, Renderer
+
+    def violet(world) -> int:
+        sim = Simulation(world, controller=Arc())
+        for _ in range(40):
+            sim.advance()
+        frame = Renderer(width_px=400).draw(sim)
+        return int(np.all(frame == np.array(ESTIMATE_RGB, dtype=np.uint8), axis=2).sum())
+
+    assert violet(room()) == 0
+    assert violet(room(localization="odometry", odometry={"error": [0.3, 0.3, 0.5]})) > 20
+
+
+def test_the_html_replay_carries_the_believed_path_and_a_ring_fired_in_sequence() -> None:
+    from robosim.viz.html import encode, replay_payload
+
+    rec = TraceRecorder()
+    run(drift_world(sonar={"fire_interval": 0.04, "fire_arrays": 2}), controller=Arc(),
+        on_step=rec)
+    tr = rec.trace()
+    data = replay_payload(tr)
+    np.testing.assert_array_equal(data.streams[tr.to_world().grid.rule].final,
+                                  replay_grid(tr).masses)
+    assert "estimated" in encode(data, tr)["blobs"]
+    plain = TraceRecorder()
+    run(room(), controller=Arc(), on_step=plain)
+    assert "estimated" not in encode(replay_payload(plain.trace()), plain.trace())["blobs"]
