@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from robosim._jit import njit
+from robosim.geometry import poses_to_world
+from robosim.sensing.odometry import DeadReckoning, OdometryParams
 
 
 @dataclass(frozen=True)
@@ -307,3 +309,38 @@ def moved(poses: np.ndarray, old: tuple[float, float, float],
     out[:, 1] = new[1] + ns * lx + nc * ly
     out[:, 2] = poses[:, 2] + (new[2] - old[2])
     return out
+
+
+class SonarLocalization(DeadReckoning):
+    """``localization: sonar``: dead reckoning (Stage's drifting odometry, from its own
+    stream) corrected by a :class:`SonarCorrector`: each reading is queued under the belief
+    before it is fused, and every ``match.every_steps`` readings the belief is matched against
+    the corrector's map (made on the first reading, empty, like the robot's grid)."""
+
+    def __init__(self, *, start: tuple[float, float, float], params: OdometryParams, seed: int,
+                 match: MatchParams | None = None) -> None:
+        super().__init__(start=start, params=params, seed=seed)
+        self.match = match or MatchParams()
+        self.corrector: SonarCorrector | None = None
+
+    def correct(self, *, ranges_m: np.ndarray, sonar_local: np.ndarray,
+                grid) -> tuple[float, float, float]:
+        if self.corrector is None:
+            from robosim.evidence.grid import EvidenceGrid
+
+            ny, nx = grid.shape
+            cs = grid.cell_size_m
+            empty = EvidenceGrid(width_m=nx * cs, height_m=ny * cs, x_min_m=grid.x_min_m,
+                                 y_min_m=grid.y_min_m, cell_size_m=cs, rule=grid.rule,
+                                 model=grid.model)
+            self.corrector = SonarCorrector(empty, self.match,
+                                            divergence_rad=grid.model.divergence_rad)
+        local = np.asarray(sonar_local, dtype=np.float64).reshape(-1, 3)
+        x, y, th = self._pose
+        poses = poses_to_world(x, y, th, np.ascontiguousarray(local[:, :2]),
+                               np.ascontiguousarray(local[:, 2]), np.empty((len(local), 3)))
+        self.corrector.push(poses, ranges_m)
+        if self.corrector.due():
+            cx, cy, cth = self.corrector.correct(self._pose)
+            self._pose = (cx, cy, math.remainder(cth, 2.0 * math.pi))
+        return self._pose

@@ -24,18 +24,28 @@ from robosim.evidence.grid import EvidenceGrid
 from robosim.evidence.inverse_model import InverseModel
 from robosim.sensing.base import RingParams
 from robosim.sensing.echoes import EchoMemory
+from robosim.sensing.failures import FiringSchedule, read_in_sequence
+from robosim.sensing.odometry import OdometryParams, PoseErrorStats, make_estimator
 from robosim.sensing.ring import SonarRing
 from robosim.signals import raise_if_lost
 from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, DriveLimits, RunResult
 from robosim.sim.physics import Physics
 from robosim.sim.scanning import LaserRig, joined_points
+from robosim.world.robot import RobotShape, robot_shape
 from robosim.world.schema import World
+
+
+def world_robot_shape(world: World) -> RobotShape:
+    """The world's robot: its footprint and sonar layout (the Pioneer 2 DX's by default)."""
+    r = world.robot
+    return robot_shape(r.footprint, None if r.sonars is None
+                       else [(m.x, m.y, m.heading) for m in r.sonars])
 
 
 def ring_params(world: World) -> RingParams:
     s = world.sonar
     return RingParams(
-        divergence_rad=math.radians(s.divergence),
+        divergence_rad=math.radians(world.sonar_divergence_deg),
         rays_per_sonar=s.rays,
         min_range_m=s.min_range,
         max_range_m=s.max_range,
@@ -44,6 +54,8 @@ def ring_params(world: World) -> RingParams:
         dropout_prob=s.dropout,
         specular=s.specular,
         specular_max_incidence_rad=math.radians(s.specular_angle),
+        specular_bounce=s.specular_bounce,
+        crosstalk_prob=s.crosstalk,
     )
 
 
@@ -54,7 +66,7 @@ def make_grid(world: World, *, rule: str | None = None,
     g, s = world.grid, world.sonar
     model = InverseModel(
         eps_m=g.eps,
-        divergence_rad=math.radians(s.divergence),
+        divergence_rad=math.radians(world.sonar_divergence_deg),
         max_range_m=s.max_range,
         kappa=g.kappa,
         variant=g.variant,
@@ -80,7 +92,10 @@ class Simulation:
         self.arena_origin_m = world.arena.origin
         self.caps = world.capsules()
         self.rng = np.random.default_rng(world.seed)
-        self.ring = SonarRing(self.caps, ring_params(world))
+        self.shape = world_robot_shape(world)
+        #: The robot's footprint (k, 2), m in its frame (what the renderer draws).
+        self.footprint_m = self.shape.footprint_m
+        self.ring = SonarRing(self.caps, ring_params(world), sonar_poses=self.shape.sonar_poses)
         self.divergence_rad = self.ring.params.divergence_rad
         self.max_range_m = self.ring.params.max_range_m
         self.grid = make_grid(world, track_conflict=track_conflict)
@@ -92,7 +107,20 @@ class Simulation:
             max_accel_mps2=r.max_accel,
             max_turn_accel_radps2=math.radians(r.max_turn_accel),
         )
-        self.physics = Physics(self.caps, start_pose=world.start_pose, limits=self.limits)
+        self.physics = Physics(self.caps, start_pose=world.start_pose, limits=self.limits,
+                               shape=self.shape)
+        #: What the robot believes its pose is (robosim.sensing.odometry); None: the truth.
+        self.estimator = make_estimator(
+            world.localization, start=world.start_pose, seed=world.seed,
+            params=OdometryParams(error=world.odometry.error, noise=world.odometry.noise))
+        self.pose_error = None if self.estimator is None else PoseErrorStats()
+        #: The ring fired in sequence (sonar.fire_interval > 0), else None: all at once.
+        self.firing = None if world.sonar.fire_interval <= 0 else FiringSchedule(
+            n_sonars=self.ring.n_sonars, interval_s=world.sonar.fire_interval,
+            arrays=world.sonar.fire_arrays)
+        #: Which sonars the last reading fused (all of them unless fired in sequence).
+        self.fired = np.ones(self.ring.n_sonars, dtype=bool)
+        self._before = (world.start_pose, world.start_pose)  # true, believed: the last step's
         self.controller = controller or make(world.controller.type,
                                                      dict(world.controller.params))
         self.controller_name = getattr(self.controller, "name", world.controller.type)
@@ -106,6 +134,7 @@ class Simulation:
         self.path_length_m = 0.0
         self.min_clearance_m = self.physics.clearance_m()
         self._trace = [self.start_xy]
+        self._estimated_trace = [self.start_xy]
         self.sonar_enabled = world.sonar.enabled
         self.sonar_poses = (self.ring.world_poses(*self.pose) if self.sonar_enabled
                             else np.zeros((0, 3)))
@@ -124,6 +153,8 @@ class Simulation:
         #: what a trace records (robosim.sim.trace).
         self.readings = 0
         self.sensed_pose = self.pose
+        #: The believed pose at the last reading (the true one with ``localization: truth``).
+        self.sensed_estimate = self.pose
         self.command = (math.nan, math.nan)
 
     @property
@@ -131,28 +162,72 @@ class Simulation:
         return self.physics.pose
 
     @property
+    def estimated_pose(self) -> tuple[float, float, float]:
+        """What the robot believes its pose is (x m, y m, heading rad): the true pose with
+        ``localization: truth``; the controllers and the grid see this one."""
+        return self.pose if self.estimator is None else self.estimator.pose
+
+    @property
     def trace(self) -> np.ndarray:
         return np.asarray(self._trace)
+
+    @property
+    def estimated_trace(self) -> np.ndarray | None:
+        """The believed path ``(k, 2)``, metres; ``None`` with ``localization: truth``."""
+        return None if self.estimator is None else np.asarray(self._estimated_trace)
 
     def _finish(self, outcome: str, reason: str = "") -> None:
         self.outcome, self.reason = outcome, reason
 
     def sense(self) -> None:
-        """Read the ring at the current pose and fuse it into the grid."""
+        """Read the ring (and the laser) at the current pose and fuse them into the grid."""
         x, y, th = self.pose
-        self.sensed_pose = (x, y, th)
+        self.sensed_pose = self.sensed_estimate = (x, y, th)
         self.command = (math.nan, math.nan)
         if self.sonar_enabled:
-            self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
-            # The ring's own output (float64, finite poses, ranges > 0): update's checks would
-            # only repeat what the ring guarantees.
-            self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
-            self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
+            self._sense_ring(x, y, th)
+        else:
+            self.sensed_estimate = self.estimated_pose
         if self.laser is not None:  # after the ring: its draws stay those of a run without
-            pts = self.laser.sense(x, y, th, self.rng, self.grid)
+            pts = self.laser.sense(x, y, th, self.rng, self.grid, belief=self.sensed_estimate)
             self.echo_points = joined_points(self.echo_points if self.sonar_enabled else None,
                                              pts)
         self.readings += 1
+
+    def _sense_ring(self, x: float, y: float, th: float) -> None:
+        """Read the ring at the true pose (x m, y m, heading rad) and fuse it where the robot
+        believes it is."""
+        if self.firing is not None:
+            self._sense_in_sequence()
+            return
+        self.sonar_poses, self.ranges_m = self.ring.sense(x, y, th, self.rng)
+        if self.estimator is not None:  # ranges from the truth, fused where the robot believes
+            est = self.estimator.correct(ranges_m=self.ranges_m, sonar_local=self.ring.local,
+                                         grid=self.grid)
+            self.sonar_poses = self.ring.world_poses(*est)
+            self.sensed_estimate = est
+        # The ring's own output (float64, finite poses, ranges > 0): update's checks would only
+        # repeat what the ring guarantees.
+        self.grid.update_unchecked(self.sonar_poses, self.ranges_m)
+        self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
+
+    def _sense_in_sequence(self) -> None:
+        """:meth:`sense` with the ring fired in sequence: only the readings taken during the
+        last step are fused, each where the robot was (and believed it was) when it fired."""
+        belief = self.estimated_pose
+        self.sensed_estimate = belief
+        self.sonar_poses = np.array(self.sonar_poses)
+        self.ranges_m = np.array(self.ranges_m)
+        self.fired = read_in_sequence(
+            self.ring, self.firing, self.rng, t_s=self.time_s, dt_s=self.dt_s,
+            true_before=self._before[0], true_after=self.pose, belief_before=self._before[1],
+            belief_after=belief, poses=self.sonar_poses, ranges=self.ranges_m)
+        if self.estimator is not None:
+            self.sensed_estimate = self.estimator.correct(
+                ranges_m=self.ranges_m, sonar_local=self.ring.local, grid=self.grid)
+        self.grid.update_unchecked(np.ascontiguousarray(self.sonar_poses[self.fired]),
+                                   np.ascontiguousarray(self.ranges_m[self.fired]))
+        self.echo_points = self.echoes.push(self.sonar_poses, self.ranges_m)
 
     def observe(self) -> Observation | None:
         """Begin a control step: end the run at the goal or at the time limit, else read the
@@ -170,6 +245,7 @@ class Simulation:
             return None
         self.sense()
         self._observed = True
+        x, y, th = self.estimated_pose
         return Observation(
             x_m=x, y_m=y, heading_rad=th, goal_xy=self.goal_xy,
             goal_tolerance_m=self.world.limits.goal_tolerance, grid=self.grid,
@@ -192,11 +268,17 @@ class Simulation:
         if cmd.stuck:
             self._finish(STUCK, cmd.reason)
             return
+        before = self.pose
+        self._before = (before, self.estimated_pose)
         self.path_length_m += self.physics.step(cmd.v_mps, cmd.omega_radps, self.dt_s)
         self.step += 1
         self.time_s = self.step * self.dt_s
         x, y, _ = self.pose
         self._trace.append((x, y))
+        if self.estimator is not None:
+            est = self.estimator.predict(before=before, after=self.pose)
+            self._estimated_trace.append(est[:2])
+            self.pose_error.add(true=self.pose, estimate=est)
         self.min_clearance_m = min(self.min_clearance_m, self.physics.clearance)
         if self.physics.collisions:
             c = self.physics.collisions[0]
@@ -225,6 +307,7 @@ class Simulation:
             runtime_ms=runtime_ms, seed=self.world.seed, rule=self.rule,
             controller=self.controller_name, cell_size_m=self.grid.cell_size_m,
             reason=self.reason, kappa=self.grid.kappa, trace=self.trace, compile_ms=compile_ms,
+            pose_error=None if self.pose_error is None else self.pose_error.summary(),
         )
 
 

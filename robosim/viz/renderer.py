@@ -60,6 +60,9 @@ from robosim.viz.layout import Layout, format_tick, tick_step
 __all__ = ["Renderer"]
 
 _KEY_RGB: RGB = (255, 0, 255)  # colour key of the overlay layers (never drawn)
+#: The believed path: violet, a colour of the GIF palette's cube, so that adding it changes
+#: no palette (and no GIF of a run whose belief is the truth).
+ESTIMATE_RGB: RGB = (170, 0, 255)
 
 
 # --- pygame, lazily and headless ----------------------------------------------------------------
@@ -493,17 +496,36 @@ class Renderer:
             self._path_n = n
             self._path_last = tuple(tr[-1].tolist())
 
+    def _draw_estimated_path(self, surf: Any, view: FrameView) -> None:
+        """The path the robot believes it drove (``estimated_trace``, when the view has one:
+        a simulation whose localization is not the truth), over the true one."""
+        est = getattr(view, "estimated_trace", None)
+        if est is None:
+            return
+        tr = np.asarray(est, dtype=float).reshape(-1, 2)
+        tr = tr[np.all(np.isfinite(tr), axis=1)]
+        if len(tr) >= 2:
+            lay = self._layout
+            assert lay is not None
+            x, y = lay.to_px(tr[:, 0], tr[:, 1])
+            self._pg.draw.lines(surf, ESTIMATE_RGB, False, np.stack([x, y], axis=1).tolist(), 1)
+
     def _draw_robot(self, surf: Any, view: FrameView) -> None:
         pg = self._pg
         lay = self._layout
         assert lay is not None
         x, y, h = (float(v) for v in view.pose)
-        fp = pioneer.footprint_world(x, y, h)
+        # A robot of one's own (``footprint_m``, robot frame), else the Pioneer 2 DX.
+        local = getattr(view, "footprint_m", None)
+        local = pioneer.FOOTPRINT_M if local is None else np.asarray(local, dtype=float)
+        c, si = np.cos(h), np.sin(h)
+        fp = np.stack([x + c * local[:, 0] - si * local[:, 1],
+                       y + si * local[:, 0] + c * local[:, 1]], axis=1)
         fx, fy = lay.to_px(fp[:, 0], fp[:, 1])
         poly = np.stack([fx, fy], axis=1).tolist()
         pg.draw.polygon(surf, ROBOT_RGB, poly)
         pg.draw.polygon(surf, ROBOT_EDGE_RGB, poly, 1)
-        nose = pioneer.FRONT_M
+        nose = float(local[:, 0].max())
         cx, cy = lay.to_px(x, y)
         hx, hy = lay.to_px(x + nose * math.cos(h), y + nose * math.sin(h))
         pg.draw.line(surf, ROBOT_EDGE_RGB, (float(cx), float(cy)), (float(hx), float(hy)),
@@ -558,6 +580,7 @@ class Renderer:
             self._draw_beams(surf, view)
             self._update_path(view)
             surf.blit(self._overlay, (px, py))
+            self._draw_estimated_path(surf, view)
             self._draw_markers(surf, view)
             self._draw_robot(surf, view)
         finally:

@@ -40,6 +40,7 @@ from robosim.evidence.inverse_model import InverseModel
 from robosim.evidence.laser_model import LaserModel
 from robosim.sensing.base import SPECULAR_MAX_INCIDENCE_DEG, RingParams
 from robosim.sensing.laser import LaserParams
+from robosim.sensing.odometry import ESTIMATORS, LOCALIZATIONS, OdometryParams
 
 if TYPE_CHECKING:
     from robosim.world.maps import PlacedMap
@@ -221,11 +222,47 @@ class MapSpec(_Spec):
         return v
 
 
+class SonarMount(_Spec):
+    """One sonar of a robot of one's own, in the robot's frame."""
+
+    x: Num  #: m, forward
+    y: Num  #: m, left
+    heading: Num  #: degrees, counter-clockwise from forward
+    #: degrees, full beam; default ``sonar.divergence``
+    divergence: Num | None = Field(None, gt=0, lt=180)
+
+
 class Robot(_Spec):
     max_speed: Num = Field(pioneer.MAX_SPEED_MPS, gt=0)  #: m/s
     max_turn_rate: Num = Field(pioneer.MAX_TURN_RATE_DPS, gt=0)  #: deg/s
     max_accel: Num = Field(pioneer.MAX_ACCEL_MPS2, gt=0)  #: m/s²
     max_turn_accel: Num = Field(pioneer.MAX_TURN_ACCEL_DPS2, gt=0)  #: deg/s²
+    #: m, the body's polygon in the robot's frame (robosim.world.robot); default the P2DX's,
+    #: held counter-clockwise
+    footprint: list[Point] | None = None
+    #: the sonar layout; default the P2DX's 16
+    sonars: list[SonarMount] | None = Field(None, min_length=1, max_length=256)
+
+    @field_validator("footprint")
+    @classmethod
+    def _footprint(cls, v: list[tuple[float, float]] | None) -> list[tuple[float, float]] | None:
+        if v is None:
+            return v
+        from robosim.world.robot import counter_clockwise, footprint_problem
+
+        problem = footprint_problem(v)
+        if problem is not None:
+            raise ValueError(problem)
+        return [(float(x), float(y)) for x, y in counter_clockwise(v)]
+
+    @field_validator("sonars")
+    @classmethod
+    def _one_beam(cls, v: list[SonarMount] | None) -> list[SonarMount] | None:
+        beams = sorted({m.divergence for m in v or () if m.divergence is not None})
+        if len(beams) > 1:
+            raise ValueError("every sonar's divergence must be the same (the ring and the "
+                             f"inverse model take one beam width), got {beams}")
+        return v
 
 
 class Sonar(_Spec):
@@ -243,6 +280,58 @@ class Sonar(_Spec):
     specular: StrictBool = _default(RingParams, "specular")
     #: degrees of incidence from the normal
     specular_angle: Num = Field(SPECULAR_MAX_INCIDENCE_DEG, ge=0, le=90)
+    #: with specular: a specular ray is mirrored, and the second surface's echo is a long reading
+    specular_bounce: StrictBool = _default(RingParams, "specular_bounce")
+    #: P(a reading hears a neighbour's pulse instead)
+    crosstalk: Num = Field(_default(RingParams, "crosstalk_prob"), ge=0, lt=1)
+    #: s between the firings of one array's transducers; 0: the whole ring at once, each step
+    fire_interval: Num = Field(0.0, ge=0)
+    #: arrays of consecutive transducers that fire in parallel (the Pioneer's front and rear)
+    fire_arrays: StrictInt = Field(1, ge=1)
+    #: a named set of the keys above, as a real ring shows them (robosim.sensing.failures
+    #: .PRESETS); a key given beside it wins where it differs from the key's default
+    preset: Literal["none", "pioneer"] = "none"
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("preset") not in (None, "none"):
+            from robosim.sensing.failures import PRESETS
+
+            preset = PRESETS.get(data["preset"])
+            if preset is not None:  # an unknown name: the Literal names the known ones
+                # A key beside the preset wins where it differs from the default: a validated
+                # world's dump holds every key, most at their defaults.
+                fields = cls.model_fields
+                data = {**data, **{k: v for k, v in preset.items()
+                                   if data.get(k, fields[k].default) == fields[k].default}}
+        return data
+
+
+Fraction3 = tuple[Annotated[Num, Field(ge=0, lt=1)], Annotated[Num, Field(ge=0, lt=1)],
+                  Annotated[Num, Field(ge=0, lt=1)]]
+
+
+class Odometry(_Spec):
+    """Stage's odometry error model (``robosim.sensing.odometry``), used with
+    ``localization: odometry`` (or a corrector)."""
+
+    #: x, y, heading: full width E of the scale error drawn once per run in [-E/2, E/2]
+    error: Fraction3 = _default(OdometryParams, "error")
+    #: x, y, heading: standard deviation of the per-step noise on each factor
+    noise: Fraction3 = _default(OdometryParams, "noise")
+
+
+def _localization(v: str) -> str:
+    if v != "truth" and v not in ESTIMATORS:
+        built = ", ".join(["truth", *sorted(ESTIMATORS)])
+        raise ValueError(f"{v!r} is not built (built: {built})")
+    return v
+
+
+#: What the robot's belief of its pose is: the truth, dead reckoning, or a corrector.
+Localization = Annotated[Literal[LOCALIZATIONS],  # type: ignore[valid-type]
+                         AfterValidator(_localization)]
 
 
 class Laser(_Spec):
@@ -310,6 +399,8 @@ class World(_Spec):
     sonar: Sonar = Field(default_factory=Sonar)
     laser: Laser | None = None  #: none by default
     grid: Grid = Field(default_factory=Grid)
+    odometry: Odometry = Field(default_factory=Odometry)
+    localization: Localization = "truth"
     controller: Controller = Field(default_factory=Controller)
     limits: Limits = Field(default_factory=Limits)
 
@@ -354,6 +445,15 @@ class World(_Spec):
         from robosim.control import default_cell_size_m
 
         return default_cell_size_m(self.controller.type)
+
+    @property
+    def sonar_divergence_deg(self) -> float:
+        """The sonars' full beam width, degrees: ``robot.sonars``' own, else
+        ``sonar.divergence``."""
+        for m in self.robot.sonars or ():
+            if m.divergence is not None:
+                return m.divergence
+        return self.sonar.divergence
 
     @property
     def start_pose(self) -> tuple[float, float, float]:

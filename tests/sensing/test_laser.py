@@ -148,3 +148,12 @@ def test_bad_laser_keys_are_world_errors():
             _world(laser=laser)
     with pytest.raises(WorldError):
         _world(sonar={"enabled": "no"})
+
+
+def test_the_laser_senses_at_the_truth_and_is_fused_at_the_belief():
+    sim = Simulation(_world(laser={}, localization="odometry",
+                            odometry={"error": [0.03, 0.03, 0.05]}))
+    for _ in range(30):
+        sim.advance()
+    assert sim.estimated_pose != sim.pose
+    np.testing.assert_allclose(sim.laser.pose, sim.laser.laser.world_pose(*sim.sensed_estimate))

@@ -82,3 +82,26 @@ def test_params_refuse_bad_values():
                {"min_points": 0}, {"every_steps": 1.5}):
         with pytest.raises(ValueError):
             MatchParams(**kw)
+
+
+def test_localization_sonar_corrects_the_belief_in_a_run():
+    """``localization: sonar`` is dead reckoning (the same drawn errors as ``odometry``) whose
+    belief the corrector moves: after 100 steps the two beliefs differ, the truth the same."""
+    from robosim.sensing.localize import SonarLocalization
+    from robosim.sim.simulation import Simulation
+    from robosim.world.overrides import load_world_with_sets
+
+    sims = {}
+    for loc in ("odometry", "sonar"):
+        w = load_world_with_sets("paper/07", [("controller.type", "planner"),
+                                              ("localization", loc),
+                                              ("odometry.error", [0.03, 0.03, 0.05])])
+        sim = Simulation(w)
+        for _ in range(100):
+            sim.advance()
+        sims[loc] = sim
+    est = sims["sonar"].estimator
+    assert isinstance(est, SonarLocalization)
+    assert est.scale_error == sims["odometry"].estimator.scale_error
+    assert est.corrector is not None and est.corrector.tries >= 15 and est.corrector.applied > 0
+    assert sims["sonar"].estimated_pose != sims["odometry"].estimated_pose
