@@ -144,18 +144,14 @@ class DeadReckoning:
         return self._pose
 
 
-def _sonar_localization(**kwargs: object) -> PoseEstimator:
-    """``localization: sonar``: :class:`robosim.sensing.localize.SonarLocalization`, imported
-    when a run asks for it."""
-    from robosim.sensing.localize import SonarLocalization
-
-    return SonarLocalization(**kwargs)  # type: ignore[arg-type]
-
-
-#: A ``localization`` name to the factory of its estimator, ``(start=, params=, seed=)``;
+#: A ``localization`` name to the factory of its estimator, ``(start=, params=, seed=)``, or
+#: its ``"module:attr"`` entry point;
 #: ``truth`` is not here: with it the simulation keeps no estimator (the belief is the truth).
-ESTIMATORS: dict[str, Callable[..., PoseEstimator]] = {"odometry": DeadReckoning,
-                                                       "sonar": _sonar_localization}
+ESTIMATORS: dict[str, Callable[..., PoseEstimator] | str] = {
+    "odometry": DeadReckoning,
+    # An entry point, imported when a run asks for it: the corrector builds on DeadReckoning.
+    "sonar": "robosim.sensing.localize:SonarLocalization",
+}
 
 #: Every ``localization`` value the schema knows; one not in :data:`ESTIMATORS` (nor
 #: ``truth``) is refused as not built.
@@ -172,7 +168,11 @@ def make_estimator(localization: str, *, start: tuple[float, float, float],
     except KeyError:
         raise ValueError(f"localization {localization!r} is not built (built: truth, "
                          f"{', '.join(sorted(ESTIMATORS))})") from None
-    return factory(start=start, params=params, seed=seed)
+    if isinstance(factory, str):  # "module:attr", imported now
+        from robosim.registry import load_entry_point
+
+        factory = load_entry_point(factory)  # type: ignore[assignment]
+    return factory(start=start, params=params, seed=seed)  # type: ignore[operator]
 
 
 class PoseErrorStats:
