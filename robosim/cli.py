@@ -196,6 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_engine_options(mai)  # robosim.experiments: the benchmarks run as sweeps
     _add_engine_options(barn)
     _add_engine_options(dyn)
+    _add_set_option(mai)
+    _add_set_option(barn)
+    _add_set_option(dyn)
 
     _add_sweep_parsers(sub)
     return parser
@@ -724,15 +727,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return dynabarn_command(seed=args.seed, n_worlds=args.worlds, tier=args.tier,
                                 runs=args.runs, controller=args.controller,
                                 cell_size_m=args.cell_size, engine=_engine(args),
-                                as_json=args.json)
+                                as_json=args.json, sets=args.sets or ())
     if args.bench == "movingai":
         return movingai_command(map_file=args.map, scen=args.scen, limit=args.limit,
                                 cell_size_m=args.cell_size, min_backtrack=args.min_backtrack,
                                 controller=args.controller, seed=args.seed,
-                                engine=_engine(args), as_json=args.json)
+                                engine=_engine(args), as_json=args.json,
+                                sets=args.sets or ())
     return barn_command(source=args.npz, worlds=args.worlds, runs=args.runs,
                         controller=args.controller, cell_size_m=args.cell_size,
-                        engine=_engine(args), as_json=args.json, movers=args.movers)
+                        engine=_engine(args), as_json=args.json, movers=args.movers,
+                        sets=args.sets or ())
 
 
 # --- map: a recorded robot log into the evidence grid --------------------------------------------
@@ -845,6 +850,7 @@ def _add_sweep_parsers(sub) -> None:
                                       "a results store, resumable, locally or on Dask")
     sw.add_argument("spec", type=Path, metavar="SPEC.yaml", help="the sweep spec (docs/scale.md)")
     _add_engine_options(sw, store_required=True)
+    _add_set_option(sw)
     sw.add_argument("--json", action="store_true",
                     help="print one JSON line per finished job instead of a progress bar")
 
@@ -866,7 +872,8 @@ def _add_sweep_parsers(sub) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from robosim.experiments.runner import sweep_command
 
-    return sweep_command(spec=args.spec, engine=_engine(args), json_lines=args.json)
+    return sweep_command(spec=args.spec, engine=_engine(args), json_lines=args.json,
+                         sets=args.sets or ())
 
 
 def cmd_report(args: argparse.Namespace) -> int:

@@ -48,10 +48,14 @@ class LaserRig:
         return cls(Laser(caps, params), model, dt_s=dt_s)
 
     def sense(self, x_m: float, y_m: float, heading_rad: float, rng: np.random.Generator,
-              grid: EvidenceGrid, *, dynamic: Capsules | None = None) -> np.ndarray:
-        """Scan at the robot's pose, fuse the scan into ``grid`` and return the remembered
-        return points ``(k, 2)`` (as :meth:`EchoMemory.push` returns them)."""
+              grid: EvidenceGrid, *, belief: tuple[float, float, float] | None = None,
+              dynamic: Capsules | None = None) -> np.ndarray:
+        """Scan at the robot's true pose, fuse the scan into ``grid`` where the robot believes
+        it is (``belief``, x m, y m, heading rad; ``None``: the true pose) and return the
+        remembered return points ``(k, 2)`` (as :meth:`EchoMemory.push` returns them)."""
         self.pose, self.ranges_m = self.laser.sense(x_m, y_m, heading_rad, rng, dynamic=dynamic)
+        if belief is not None and tuple(belief) != (x_m, y_m, heading_rad):
+            self.pose = self.laser.world_pose(*belief)
         grid.update_scan(self.pose, self.laser.angles_rad, self.ranges_m, model=self.model,
                          max_range_m=self.range_max_m)
         self._poses[:, 0], self._poses[:, 1] = self.pose[0], self.pose[1]

@@ -5,7 +5,10 @@ A :class:`Trace` holds, for every ring reading of a run in order, the robot's po
 no echo) and the command that followed ((v m/s, omega rad/s); NaN where none did, e.g. the
 controller said stuck), each mover's pose at the reading (``mover_states``; a trace of a world
 without movers has no such key), plus the world (as its validated dict), the walls it ran among
-(its capsules) and how the run ended.
+(its capsules) and how the run ended. With a
+``localization`` other than ``truth`` it also holds the believed pose at each reading
+(``estimated_poses``), and the sonars' world poses are those the grid fused: computed from the
+belief (the ranges were measured at the true pose).
 
 A trace is self-contained: :meth:`Trace.to_world` makes the recorded world from the trace alone,
 its walls the recorded capsules, and never opens a file the trace names (a crafted trace whose
@@ -79,6 +82,11 @@ class Trace:
     walls_radius: np.ndarray | None = None
     #: ``(n, m, 3)``: each mover's (x m, y m, heading rad) at each reading (m = 0: no movers)
     mover_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    #: The believed pose at each reading ``(n, 3)``; ``None``: the belief was the truth.
+    estimated_poses: np.ndarray | None = None
+    #: Which sonars each reading fused ``(n, s)`` bool, with the ring fired in sequence (the
+    #: others hold their last reading); ``None``: all of them, every reading.
+    fired: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ranges_m)
@@ -123,6 +131,9 @@ class Trace:
             **({} if self.walls_a is None else {
                 "walls_a": self.walls_a, "walls_b": self.walls_b,
                 "walls_radius": self.walls_radius}),
+            **({} if self.estimated_poses is None
+               else {"estimated_poses": self.estimated_poses}),
+            **({} if self.fired is None else {"fired": self.fired}),
         }
 
     def save(self, path: str | Path) -> None:
@@ -156,6 +167,9 @@ class Trace:
                     **_walls(z, path),
                     **({"mover_states": z["mover_states"]} if "mover_states" in z.files
                        else {}),
+                    estimated_poses=(z["estimated_poses"] if "estimated_poses" in z.files
+                                     else None),
+                    fired=z["fired"].astype(bool) if "fired" in z.files else None,
                 )
                 if not isinstance(trace.world, dict):
                     raise UsageError(f"{path}: world_json: expected a world (a mapping)")
@@ -220,6 +234,8 @@ class TraceRecorder:
         self._ranges: list[np.ndarray] = []
         self._cmd: list[tuple[float, float]] = []
         self._movers: list[np.ndarray] = []
+        self._est: list[tuple[float, float, float]] = []
+        self._fired: list[np.ndarray] = []
         self._seen = 0
         self.sim: Simulation | None = None
 
@@ -232,6 +248,8 @@ class TraceRecorder:
             self._ranges.append(np.array(sim.ranges_m, dtype=np.float64))
             self._cmd.append(sim.command)
             self._movers.append(np.array(sim.mover_states, dtype=np.float64))
+            self._est.append(sim.sensed_estimate)
+            self._fired.append(np.array(sim.fired, dtype=bool))
 
     def trace(self) -> Trace:
         sim = self.sim
@@ -257,6 +275,10 @@ class TraceRecorder:
             walls_radius=np.array(caps.radius, dtype=np.float64).reshape(-1),
             mover_states=np.array(self._movers, dtype=np.float64).reshape(
                 n, len(sim.mover_states), 3),
+            estimated_poses=(None if sim.estimator is None
+                             else np.array(self._est, dtype=np.float64).reshape(n, 3)),
+            fired=(None if sim.firing is None
+                   else np.array(self._fired, dtype=bool).reshape(n, s)),
         )
 
 
@@ -273,7 +295,11 @@ def replay_grid(trace: Trace, *, world: World | None = None, rule: str | None = 
     for k in range(len(trace)):
         if grid.adaptive.on:  # as the run: a control step passes before each reading
             grid.age(w.limits.dt)
-        grid.update(trace.sonar_poses[k], trace.ranges_m[k])
+        if trace.fired is None:
+            grid.update(trace.sonar_poses[k], trace.ranges_m[k])
+        else:
+            f = trace.fired[k]
+            grid.update(trace.sonar_poses[k][f], trace.ranges_m[k][f])
         if on_reading is not None:
             on_reading(k, grid)
     return grid
@@ -284,7 +310,8 @@ def resense(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
     seeded by ``world.seed``: ``(sonar_poses (n, s, 3), ranges_m (n, s))``. ``world`` must have
     the trace's walls (``ValueError`` otherwise). With the recorded world (its seed and sonar
     settings) these are the recorded readings, bit for bit: the ring draws a fixed number of
-    variates per reading, and nothing else in a run draws from the generator."""
+    variates per reading, and nothing else in a run draws from the generator. A trace with
+    believed poses gives the sonars' poses from those, as the run fused them."""
     from robosim.sensing.ring import SonarRing
     from robosim.sim.simulation import ring_params
 
@@ -308,6 +335,8 @@ def resense(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
         x, y, th = trace.robot_poses[k]
         dyn = None if shapes is None else mover_capsules(shapes, trace.mover_states[k])
         poses[k], ranges[k] = ring.sense(float(x), float(y), float(th), rng, dynamic=dyn)
+        if trace.estimated_poses is not None:
+            poses[k] = ring.world_poses(*trace.estimated_poses[k])
     return poses, ranges
 
 

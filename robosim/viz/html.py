@@ -128,6 +128,10 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
         for k in range(n):
             changed: list[np.ndarray] = []
             for j in range(s):
+                if trace.fired is not None and not trace.fired[k, j]:
+                    if first:  # fired in sequence: this sonar held its last reading
+                        lists.append(np.zeros(0, dtype=np.int64))
+                    continue
                 p = poses[k, j]
                 rows, cols, me, mo = beam_masses(
                     grid.x_min_m, grid.y_min_m, grid.cell_size_m, ny, nx, p[0], p[1], p[2],
@@ -260,6 +264,9 @@ def encode(data: ReplayData, trace: Trace, *, every: int = 1, exact: bool = True
     blobs: dict[str, str] = {
         "frames": _b64(frames.astype(np.uint32)),
         "robot": _b64(trace.robot_poses.astype(np.float32)),
+        # The believed poses, where the run's belief was not the truth (drawn as a second path).
+        **({} if trace.estimated_poses is None
+           else {"estimated": _b64(trace.estimated_poses.astype(np.float32))}),
         # The beams drawn for each frame (float32 is plenty to draw them).
         "beam_poses": _b64(trace.sonar_poses[frames].astype(np.float32)),
         "beam_ranges": _b64(np.where(np.isfinite(trace.ranges_m[frames]),
