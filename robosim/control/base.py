@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from robosim import pioneer
 from robosim.registry import Registry
 
 if TYPE_CHECKING:
@@ -43,6 +44,12 @@ class Observation:
     #: (k, 2) world points of the echoes of the last few seconds (``EchoMemory``): the
     #: short-term sensor memory the safety checks use between coarse cells.
     echo_points: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
+    #: The drive's acceleration limits (m/s², rad/s²) and its velocity when the ring was read
+    #: (m/s, rad/s): what a dynamic window (``dwa``) is built from.
+    max_accel_mps2: float = pioneer.MAX_ACCEL_MPS2
+    max_turn_accel_radps2: float = math.radians(pioneer.MAX_TURN_ACCEL_DPS2)
+    v_mps: float = 0.0
+    omega_radps: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -68,13 +75,17 @@ ControllerFactory = Callable[..., Controller]
 CONTROLLERS: Registry[ControllerFactory] = Registry("controller")
 CONTROLLERS.register("reactive", "robosim.control.reactive:Reactive")
 CONTROLLERS.register("planner", "robosim.control.planner:Planner")
+CONTROLLERS.register("vfh", "robosim.control.vfh:VFHPlus")
 #: The evidence grid's cell, metres, that a controller gets when the world file gives none
 #: (``grid.cell_size``); a controller not listed gets the paper's 0.8 m
 #: (:data:`robosim.evidence.base.PAPER_CELL_M`). The planner plans on the evidence grid, and a
 #: door must be a row of free cells on it: a 0.9 m door between walls smeared over 0.8 m cells
 #: never is, and the planner timed out in 4 of 6 of Stage's floor plans at 0.8 m (5 of 6 reached
 #: the goal at 0.2 m; docs/buildings.md). ``reactive`` keeps the paper's cell, and Table 1.
-_DEFAULT_CELL_M: dict[str, float] = {"planner": 0.2}
+#: VFH+ and DWA read the grid as their papers' certainty grids, of 0.1 m cells (Borenstein and
+#: Koren 1991; Ulrich and Borenstein 1998); Bug2 and teleop do not steer on the grid.
+_DEFAULT_CELL_M: dict[str, float] = {"planner": 0.2, "vfh": 0.1, "dwa": 0.1, "bug2": 0.2,
+                                     "teleop": 0.2}
 
 
 def register(name: str, factory: ControllerFactory | str, *,

@@ -166,6 +166,9 @@ class Simulation:
             ranges_m=self.ranges_m, sonar_poses=self.sonar_poses, time_s=self.time_s,
             dt_s=self.dt_s, max_speed_mps=self.limits.max_speed_mps,
             max_turn_rate_radps=self.limits.max_turn_rate_radps, echo_points=self.echo_points,
+            max_accel_mps2=self.limits.max_accel_mps2,
+            max_turn_accel_radps2=self.limits.max_turn_accel_radps2,
+            v_mps=self.physics.v_mps, omega_radps=self.physics.omega_radps,
         )
 
     def step_with(self, cmd: Command) -> None:
