@@ -1,0 +1,423 @@
+"""``dwa``: the Dynamic Window Approach (Fox, Burgard and Thrun, IEEE RAM 1997) on the sonars.
+
+Each control step, in the space of velocities ``(v, ω)``:
+
+1. the *dynamic window*: the velocities the drive can reach within the next interval ``dt_s``
+   from its present ones under its acceleration limits (``Observation.max_accel_mps2``,
+   ``max_turn_accel_radps2``, the Pioneer's in :mod:`robosim.pioneer`), within its speed limits,
+   forward only, sampled on a ``v_samples x w_samples`` lattice;
+2. the *admissible* velocities: ``dist(v, ω)``, the length of the circular arc ``(v, ω)`` before
+   the robot's disc (its radius plus ``safety_m``) touches an obstacle point, from the last
+   ring's echoes and the centres of the grid's obstacle cells within ``horizon_m`` (a point
+   already inside the disc blocks only the arcs that start toward it);
+   ``(v, ω)`` is admissible when ``v <= sqrt(2 dist v̇_b)`` and ``|ω| <= sqrt(2 dist ω̇_b)``
+   (the robot can stop before the obstacle braking at the drive's limits);
+3. the objective ``G = σ(α heading + β dist + γ velocity)``: heading ``1 - |θ_goal| / π`` at the
+   pose after the interval, dist ``min(dist, horizon_m) / horizon_m``, velocity ``v / v_max``,
+   each normalised to [0, 1] over the window, and ``σ`` the paper's smoothing (here a [1, 2, 1]
+   kernel along each axis of the lattice, which favours velocities whose neighbours score well:
+   more side clearance).
+
+The arcs' distances are compiled (:func:`_arc_kernel`); :func:`arc_distances_numpy` is the numpy
+twin ``tests/control/test_dwa.py`` checks them against.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robosim import pioneer
+from robosim._jit import njit
+from robosim.control.base import Command, Observation
+from robosim.evidence.base import OBSTACLE
+
+__all__ = ["DWA", "DWAParams", "arc_distances", "arc_distances_numpy"]
+
+
+@dataclass(frozen=True)
+class DWAParams:
+    """Parameters of DWA (the world file's ``controller.params``), with their sources.
+
+    ``alpha``, ``beta``, ``gamma``: the objective's weights of heading, clearance and velocity
+    (2, 0.2, 0.2: Fox, Burgard and Thrun 1997, their experiments with RHINO); ``v_samples``,
+    ``w_samples``: the lattice over the dynamic window; ``horizon_m``: how far along an arc
+    obstacles are looked for, and the clearance term's cap (chosen here: the sonars' useful
+    reach on fine cells); ``safety_m``: the gap added to the robot's radius (the footprint's,
+    0.275 m; 0.1 m, the other controllers' margin); ``brake_fraction``: the share of the
+    drive's decelerations the admissibility test assumes (1: the drive's; below 1, a margin);
+    ``smooth``: whether σ smooths the objective (the paper's), ``min_speed_mps``: the slowest
+    forward sample above 0 when the window reaches 0 (0: the lattice alone).
+    """
+
+    alpha: float = 2.0
+    beta: float = 0.2
+    gamma: float = 0.2
+    v_samples: int = 7
+    w_samples: int = 21
+    horizon_m: float = 2.0
+    safety_m: float = 0.1
+    brake_fraction: float = 1.0
+    smooth: bool = True
+    min_speed_mps: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if f.name == "smooth":
+                continue
+            v = getattr(self, f.name)
+            positive = f.name in ("v_samples", "w_samples", "horizon_m", "brake_fraction")
+            if v < 0 or (positive and v <= 0):
+                raise ValueError(f"controller.params.{f.name}: must be "
+                                 f"{'> 0' if positive else '>= 0'}, got {v}")
+        if self.v_samples < 2 or self.w_samples < 2:
+            raise ValueError("controller.params.v_samples, w_samples: must be at least 2")
+
+
+def robot_radius_m(p: DWAParams) -> float:
+    """The disc (m) DWA keeps clear of obstacles: the footprint's radius and ``safety_m``."""
+    return pioneer.FOOTPRINT_RADIUS_M + p.safety_m
+
+
+@njit(cache=True, error_model="numpy")
+def _arc_min(lx, ly, m, v, w, r, cap):  # pragma: no cover - numba
+    """The arc length (m, at most ``cap``) the centre travels on ``(v, ω)`` before the disc of
+    radius ``r`` about it touches one of the points ``(lx[q], ly[q])``, ``q < m`` (robot frame,
+    x ahead); ``cap`` for a turn on the spot or points never met. A point already inside the
+    disc blocks the arc (0) only if it lies ahead: the move closes in on it."""
+    best = cap
+    r2 = r * r
+    if v <= 0.0:
+        return cap
+    k = w / v
+    if abs(k) < 1e-6:
+        for q in range(m):
+            px, py = lx[q], ly[q]
+            if px * px + py * py <= r2:
+                if px > 0.0:
+                    return 0.0
+                continue
+            if px > 0.0 and abs(py) < r:
+                best = min(best, max(px - math.sqrt(r2 - py * py), 0.0))
+        return best
+    rs = 1.0 / k
+    ra = abs(rs)
+    sign = 1.0 if k > 0.0 else -1.0
+    lo, hi = r2 - 2.0 * ra * r, r2 + 2.0 * ra * r
+    for q in range(m):
+        px, py = lx[q], ly[q]
+        rho2 = px * px + py * py
+        if rho2 <= r2:
+            if px > 0.0:
+                return 0.0
+            continue
+        # Whether the point lies within r of the centre's circle (|dc - |R|| < r), without a
+        # root: dc² - R² = ρ² - 2 py R. Most points fail it, for a few products.
+        e = rho2 - 2.0 * py * rs
+        if not (lo < e < hi):
+            continue
+        qx, qy = px, sign * py - ra
+        dc = math.sqrt(qx * qx + qy * qy)
+        cosd = (ra * ra + dc * dc - r2) / (2.0 * ra * dc)
+        delta = math.acos(min(1.0, max(-1.0, cosd)))
+        phi = (math.atan2(qy, qx) + 0.5 * math.pi) % (2.0 * math.pi)
+        best = min(best, max(ra * (phi - delta), 0.0))
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def _arc_kernel(pts, dec, x0, y0, cs, x, y, th, gx, gy, arrive, vs, ws, r, cap,
+                out):  # pragma: no cover - numba
+    """``out[i, j]``: :func:`_arc_min` over the obstacle points for ``(vs[i],
+    ws[j])``: the echo points ``pts (k, 2)`` (NaN rows skipped) and the centres of the obstacle
+    cells of ``dec``, those within ``cap + r`` (m) of the robot at ``(x, y, th)`` and outside
+    the arrival disc ``arrive`` (m) round the goal."""
+    reach2 = (cap + r) * (cap + r)
+    c, s = math.cos(th), math.sin(th)
+    ny, nx = dec.shape
+    r_lo = max(0, int(math.floor((y - cap - r - y0) / cs)))
+    r_hi = min(ny - 1, int(math.floor((y + cap + r - y0) / cs)))
+    c_lo = max(0, int(math.floor((x - cap - r - x0) / cs)))
+    c_hi = min(nx - 1, int(math.floor((x + cap + r - x0) / cs)))
+    n_cells = max(0, (r_hi - r_lo + 1) * (c_hi - c_lo + 1))
+    lx = np.empty(pts.shape[0] + n_cells)
+    ly = np.empty(pts.shape[0] + n_cells)
+    m = 0
+    a2 = arrive * arrive
+    for k in range(pts.shape[0] + n_cells):
+        if k < pts.shape[0]:
+            wx, wy = pts[k, 0], pts[k, 1]
+            if not (wx == wx and wy == wy):
+                continue
+        else:
+            cell = k - pts.shape[0]
+            row = r_lo + cell // (c_hi - c_lo + 1)
+            col = c_lo + cell % (c_hi - c_lo + 1)
+            if dec[row, col] != OBSTACLE:
+                continue
+            wx, wy = x0 + (col + 0.5) * cs, y0 + (row + 0.5) * cs
+        dx, dy = wx - x, wy - y
+        if dx * dx + dy * dy > reach2:
+            continue
+        if (wx - gx) * (wx - gx) + (wy - gy) * (wy - gy) < a2:
+            continue
+        lx[m] = c * dx + s * dy
+        ly[m] = -s * dx + c * dy
+        m += 1
+    for i in range(vs.shape[0]):
+        for j in range(ws.shape[0]):
+            out[i, j] = _arc_min(lx, ly, m, vs[i], ws[j], r, cap)
+
+
+def ring_echoes(obs: Observation) -> np.ndarray:
+    """The last ring's echoes as world points ``(16, 2)`` (NaN where a sonar has none): what
+    DWA reads besides the grid's obstacle cells, as Fox et al. read their last sonar scan."""
+    poses = obs.sonar_poses
+    r = np.where(np.isfinite(obs.ranges_m), obs.ranges_m, np.nan)
+    return np.stack([poses[:, 0] + r * np.cos(poses[:, 2]),
+                     poses[:, 1] + r * np.sin(poses[:, 2])], axis=1)
+
+
+def _arc_numpy(px: np.ndarray, py: np.ndarray, v: float, w: float, r: float,
+               cap: float) -> np.ndarray:
+    """The arc length of :func:`_arc_min` for each of arrays of points, in numpy."""
+    out = np.full(px.shape, cap)
+    inside = (px * px + py * py <= r * r) & (px > 0.0)
+    if v <= 0.0:
+        return out
+    k = w / v
+    if abs(k) < 1e-6:
+        hit = (px > 0.0) & (np.abs(py) < r)
+        with np.errstate(invalid="ignore"):
+            d = px - np.sqrt(r * r - py * py)
+        out = np.where(hit, np.clip(d, 0.0, cap), out)
+    else:
+        if k < 0.0:
+            py, k = -py, -k
+        rr = 1.0 / k
+        qx, qy = px, py - rr
+        dc = np.sqrt(qx * qx + qy * qy)
+        hit = np.abs(dc - rr) < r
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cosd = (rr * rr + dc * dc - r * r) / (2.0 * rr * dc)
+            delta = np.arccos(np.clip(cosd, -1.0, 1.0))
+        phi = (np.arctan2(qy, qx) + 0.5 * math.pi) % (2.0 * math.pi)
+        out = np.where(hit, np.clip(rr * (phi - delta), 0.0, cap), out)
+    near = px * px + py * py <= r * r
+    return np.where(inside, 0.0, np.where(near, cap, out))
+
+
+def obstacle_points_numpy(obs: Observation, *, reach_m: float) -> np.ndarray:
+    """The obstacle points :func:`_arc_kernel` uses, world frame ``(m, 2)``: echoes and the
+    obstacle cells' centres within ``reach_m`` of the robot, outside the arrival disc."""
+    grid = obs.grid
+    pts = ring_echoes(obs)
+    pts = pts[~np.isnan(pts).any(axis=1)]
+    rows, cols = np.nonzero(grid.decisions() == OBSTACLE)
+    cells = np.stack([grid.x_min_m + (cols + 0.5) * grid.cell_size_m,
+                      grid.y_min_m + (rows + 0.5) * grid.cell_size_m], axis=1)
+    allp = np.concatenate([pts, cells])
+    d2 = (allp[:, 0] - obs.x_m) ** 2 + (allp[:, 1] - obs.y_m) ** 2
+    g2 = (allp[:, 0] - obs.goal_xy[0]) ** 2 + (allp[:, 1] - obs.goal_xy[1]) ** 2
+    return allp[(d2 <= reach_m ** 2) & (g2 >= obs.goal_tolerance_m ** 2)]
+
+
+def arc_distances_numpy(obs: Observation, vs: np.ndarray, ws: np.ndarray, *, radius_m: float,
+                        cap_m: float) -> np.ndarray:
+    """The numpy twin of :func:`arc_distances`."""
+    pts = obstacle_points_numpy(obs, reach_m=cap_m + radius_m)
+    dx, dy = pts[:, 0] - obs.x_m, pts[:, 1] - obs.y_m
+    c, s = math.cos(obs.heading_rad), math.sin(obs.heading_rad)
+    px, py = c * dx + s * dy, -s * dx + c * dy
+    out = np.full((len(vs), len(ws)), cap_m)
+    for i, v in enumerate(vs):
+        for j, w in enumerate(ws):
+            if len(px):
+                out[i, j] = min(cap_m, float(_arc_numpy(px, py, float(v), float(w), radius_m,
+                                                        cap_m).min()))
+    return out
+
+
+def arc_distances(obs: Observation, vs: np.ndarray, ws: np.ndarray, *, radius_m: float,
+                  cap_m: float) -> np.ndarray:
+    """``(len(vs), len(ws))``: per velocity pair, the distance (m, at most ``cap_m``) along its
+    arc before the disc of ``radius_m`` meets an echo or an obstacle cell's centre."""
+    grid = obs.grid
+    pts = ring_echoes(obs)
+    out = np.empty((len(vs), len(ws)))
+    _arc_kernel(pts, grid.decisions(), float(grid.x_min_m), float(grid.y_min_m),
+                float(grid.cell_size_m), float(obs.x_m), float(obs.y_m), float(obs.heading_rad),
+                float(obs.goal_xy[0]), float(obs.goal_xy[1]), float(obs.goal_tolerance_m),
+                np.asarray(vs, dtype=np.float64), np.asarray(ws, dtype=np.float64),
+                float(radius_m), float(cap_m), out)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _choose_kernel(dist, vs, ws, x, y, th, gx, gy, t, v_max, vb, wb, alpha, beta, gamma, cap,
+                   smooth, g):  # pragma: no cover - numba
+    """The objective into ``g (len(vs), len(ws))`` (``-inf`` where inadmissible) and the index
+    ``(i, j)`` of its maximum (the first), or ``(-1, -1)`` when no velocity is admissible: the
+    loops of :func:`choose_numpy`, in its order of operations."""
+    nv, nw = dist.shape
+    head = np.empty((nv, nw))
+    top_h, top_c, top_v = 0.0, 0.0, 0.0
+    c, s = math.cos(th), math.sin(th)
+    for i in range(nv):
+        top_v = max(top_v, vs[i] / v_max)
+        for j in range(nw):
+            wt = ws[j] * t
+            if abs(wt) < 1e-9:
+                fwd, side = 1.0, 0.0
+            else:
+                fwd, side = math.sin(wt) / wt, (1.0 - math.cos(wt)) / wt
+            ax, ay = vs[i] * t * fwd, vs[i] * t * side
+            x1, y1 = x + c * ax - s * ay, y + s * ax + c * ay
+            err = (math.atan2(gy - y1, gx - x1) - (th + ws[j] * t) + math.pi) % (2.0 * math.pi)
+            h = 1.0 - abs(err - math.pi) / math.pi
+            head[i, j] = h
+            top_h = max(top_h, h)
+            top_c = max(top_c, dist[i, j] / cap)
+    for i in range(nv):
+        for j in range(nw):
+            h = head[i, j] / top_h if top_h > 0.0 else head[i, j]
+            cl = dist[i, j] / cap
+            cl = cl / top_c if top_c > 0.0 else cl
+            ve = vs[i] / v_max
+            ve = ve / top_v if top_v > 0.0 else ve
+            g[i, j] = alpha * h + beta * cl + gamma * ve
+    if smooth:
+        tmp = np.empty((nv, nw))
+        for i in range(nv):
+            for j in range(nw):
+                a, b = g[max(i - 1, 0), j], g[min(i + 1, nv - 1), j]
+                tmp[i, j] = (a + 2.0 * g[i, j] + b) / 4.0
+        for i in range(nv):
+            for j in range(nw):
+                a, b = tmp[i, max(j - 1, 0)], tmp[i, min(j + 1, nw - 1)]
+                g[i, j] = (a + 2.0 * tmp[i, j] + b) / 4.0
+    bi, bj = -1, -1
+    best = -np.inf
+    for i in range(nv):
+        for j in range(nw):
+            ok = (vs[i] <= math.sqrt(2.0 * dist[i, j] * vb) + 1e-12) and (
+                abs(ws[j]) <= math.sqrt(2.0 * dist[i, j] * wb) + 1e-12)
+            if not ok:
+                g[i, j] = -np.inf
+            elif bi < 0 or g[i, j] > best:
+                bi, bj, best = i, j, g[i, j]
+    return bi, bj
+
+
+def _smooth(g: np.ndarray) -> np.ndarray:
+    """σ: a [1, 2, 1] / 4 kernel along each axis, the edges repeated."""
+    p = np.pad(g, 1, mode="edge")
+    g = (p[:-2, :] + 2.0 * p[1:-1, :] + p[2:, :]) / 4.0
+    return (g[:, :-2] + 2.0 * g[:, 1:-1] + g[:, 2:]) / 4.0
+
+
+def _normalised(a: np.ndarray) -> np.ndarray:
+    top = float(a.max())
+    return a / top if top > 0.0 else a
+
+
+def choose_numpy(obs: Observation, p: DWAParams, dist: np.ndarray, vs: np.ndarray,
+                 ws: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """The numpy twin of :func:`_choose_kernel`: the objective (``-inf`` where inadmissible)
+    and the index of its maximum, ``(-1, -1)`` when no velocity is admissible."""
+    vb = obs.max_accel_mps2 * p.brake_fraction
+    wb = obs.max_turn_accel_radps2 * p.brake_fraction
+    admissible = ((vs[:, None] <= np.sqrt(2.0 * dist * vb) + 1e-12)
+                  & (np.abs(ws)[None, :] <= np.sqrt(2.0 * dist * wb) + 1e-12))
+    gx, gy = obs.goal_xy
+    t = obs.dt_s
+    # The pose after the interval on each arc (exact for a differential drive).
+    wt = ws * t
+    small = np.abs(wt) < 1e-9
+    safe = np.where(small, 1.0, wt)
+    fwd = np.where(small, 1.0, np.sin(safe) / safe)
+    side = np.where(small, 0.0, (1.0 - np.cos(safe)) / safe)
+    c, s = math.cos(obs.heading_rad), math.sin(obs.heading_rad)
+    ax = vs[:, None] * t * fwd[None, :]
+    ay = vs[:, None] * t * side[None, :]
+    x1 = obs.x_m + c * ax - s * ay
+    y1 = obs.y_m + s * ax + c * ay
+    th1 = obs.heading_rad + ws[None, :] * t
+    err = (np.arctan2(gy - y1, gx - x1) - th1 + math.pi) % (2.0 * math.pi)
+    heading = 1.0 - np.abs(err - math.pi) / math.pi
+    velocity = np.broadcast_to(vs[:, None] / obs.max_speed_mps, dist.shape)
+    g = (p.alpha * _normalised(heading) + p.beta * _normalised(dist / p.horizon_m)
+         + p.gamma * _normalised(velocity))
+    if p.smooth:
+        g = _smooth(g)
+    g = np.where(admissible, g, -np.inf)
+    if not admissible.any():
+        return g, -1, -1
+    i, j = np.unravel_index(int(np.argmax(g)), g.shape)
+    return g, int(i), int(j)
+
+
+def dynamic_window(obs: Observation, p: DWAParams) -> tuple[np.ndarray, np.ndarray]:
+    """The lattice of the dynamic window: forward speeds (m/s) and turn rates (rad/s) reachable
+    within ``dt_s`` from the drive's present velocity, within its limits."""
+    dv = obs.max_accel_mps2 * obs.dt_s
+    dw = obs.max_turn_accel_radps2 * obs.dt_s
+    v_lo, v_hi = max(0.0, obs.v_mps - dv), min(obs.max_speed_mps, obs.v_mps + dv)
+    w_lo = max(-obs.max_turn_rate_radps, obs.omega_radps - dw)
+    w_hi = min(obs.max_turn_rate_radps, obs.omega_radps + dw)
+    vs = np.linspace(v_lo, max(v_hi, v_lo), p.v_samples)
+    if p.min_speed_mps > 0.0 and v_lo == 0.0:
+        vs[1:] = np.maximum(vs[1:], min(p.min_speed_mps, v_hi))
+    ws = np.linspace(w_lo, max(w_hi, w_lo), p.w_samples)
+    return vs, ws
+
+
+class DWA:
+    """The Dynamic Window Approach (see the module's text for the steps and their sources)."""
+
+    name = "dwa"
+    params_class = DWAParams
+
+    def __init__(self, **params: float) -> None:
+        self.p = DWAParams(**params)
+        self.turning = 0.0  # the side of a turn on the spot under way (+1 left, -1 right)
+
+    def __call__(self, obs: Observation) -> Command:
+        p = self.p
+        vs, ws = dynamic_window(obs, p)
+        dist = arc_distances(obs, vs, ws, radius_m=robot_radius_m(p), cap_m=p.horizon_m)
+        g = np.empty(dist.shape)
+        i, j = _choose_kernel(
+            dist, vs, ws, float(obs.x_m), float(obs.y_m), float(obs.heading_rad),
+            float(obs.goal_xy[0]), float(obs.goal_xy[1]), float(obs.dt_s),
+            float(obs.max_speed_mps), float(obs.max_accel_mps2 * p.brake_fraction),
+            float(obs.max_turn_accel_radps2 * p.brake_fraction), float(p.alpha), float(p.beta),
+            float(p.gamma), float(p.horizon_m), bool(p.smooth), g)
+        if i < 0:
+            # No velocity lets the robot stop in time: brake as hard as the window allows.
+            self.turning = 0.0
+            return Command(float(vs[0]), 0.0)
+        v, w = float(vs[i]), float(ws[j])
+        if v <= 0.0 and not np.isfinite(g[1:]).any():
+            # Only standing or turning on the spot is admissible (an obstacle ahead inside the
+            # disc): the objective's heading term would hold the robot facing it for good. Turn
+            # on the spot, the way with more room by the ring, until a forward arc opens
+            # (move_base's rotate recovery).
+            if self.turning == 0.0:
+                self.turning = _roomier_side(obs)
+            return Command(0.0, self.turning * obs.max_turn_rate_radps)
+        self.turning = 0.0
+        dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
+        return Command(min(v, max(dist_goal, 0.05)), w)
+
+
+def _roomier_side(obs: Observation) -> float:
+    """+1 (left) or -1 (right): the side whose sonars see farther, no echo counted as 5 m."""
+    rel = (obs.sonar_poses[:, 2] - obs.heading_rad + math.pi) % (2.0 * math.pi) - math.pi
+    r = np.minimum(obs.ranges_m, pioneer.SONAR_MAX_RANGE_M)
+    left = float(r[(rel > 0.1) & (rel < math.pi - 0.1)].sum())
+    right = float(r[(rel < -0.1) & (rel > -math.pi + 0.1)].sum())
+    return 1.0 if left >= right else -1.0
