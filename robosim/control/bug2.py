@@ -1,0 +1,160 @@
+"""``bug2``: Lumelsky and Stepanov's Bug2 (Algorithmica, 1987) on the sonars.
+
+Bug2 knows the goal and feels the walls, nothing more (it ignores the evidence grid):
+
+* *motion to goal*: along the m-line, the segment from the start to the goal;
+* at a *hit point* (a wall ahead on the front sonars, closer than ``hit_m``) it follows the
+  wall, here always with the wall on its **right** (it turns left at the hit; a fixed side, as
+  the algorithm allows either), keeping ``wall_m`` to it on the right sonars;
+* it *leaves* the wall where it meets the m-line again at a point closer to the goal than the
+  hit point (by ``leave_margin_m``) with the way toward the goal open, and goes on to the goal;
+* back at the hit point without having left, the goal is unreachable: the command says
+  ``stuck`` (Bug2's termination).
+
+No inner loop: a few scalar tests on 16 ranges a step, in plain Python.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from robosim import pioneer
+from robosim.control.base import Command, Observation
+
+__all__ = ["Bug2", "Bug2Params"]
+
+#: Sonars by their angle in the robot frame (pioneer.SONAR_POSES): the front four (±10°,
+#: ±30°), the right side (-50°, -90°), the left side (50°, 90°).
+FRONT = (2, 3, 4, 5)
+RIGHT_DIAG, RIGHT = 6, 7
+LEFT_DIAG, LEFT = 1, 0
+
+
+@dataclass(frozen=True)
+class Bug2Params:
+    """Parameters of Bug2 (the world file's ``controller.params``); metres from the sonars,
+    which sit at the body's edge.
+
+    ``hit_m``: a front echo nearer than this is a hit point; ``wall_m``: the distance kept to
+    the wall on the right while following it; ``wall_gain``: rad/s per metre of error in that
+    distance; ``line_tol_m``: how near the m-line counts as on it; ``leave_margin_m``: how much
+    closer to the goal than the hit point a leave point must be; ``return_m``: how near the hit
+    point counts as back at it (after ``return_path_m`` of following); ``speed_mps``: the
+    speed while following (the drive's top speed on the m-line); ``turn_gain``: rad/s per rad
+    of heading error on the m-line. Chosen here for the Pioneer's ring (Bug2 itself has none).
+    """
+
+    hit_m: float = 0.5
+    wall_m: float = 0.45
+    wall_gain: float = 3.0
+    line_tol_m: float = 0.15
+    leave_margin_m: float = 0.3
+    return_m: float = 0.5
+    return_path_m: float = 2.0
+    speed_mps: float = 0.3
+    turn_gain: float = 2.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v <= 0:
+                raise ValueError(f"controller.params.{f.name}: must be > 0, got {v}")
+
+
+def _side(ranges, k: int) -> float:
+    """Distance (m) across from the robot's side to what sonar ``k`` echoes from (inf: none)."""
+    r = float(ranges[k])
+    return r * abs(math.sin(math.radians(float(pioneer.SONAR_POSES[k, 2]))))
+
+
+class Bug2:
+    """Bug2 (see the module's text): m-line, right-hand wall following, leave, stuck."""
+
+    name = "bug2"
+    params_class = Bug2Params
+
+    def __init__(self, **params: float) -> None:
+        self.p = Bug2Params(**params)
+        self.start: tuple[float, float] | None = None
+        self.hit: tuple[float, float] | None = None  # the hit point while following
+        self.hit_goal_m = math.inf
+        self.followed_m = 0.0
+        self.last_xy: tuple[float, float] | None = None
+
+    def off_line_m(self, x: float, y: float, goal: tuple[float, float]) -> float:
+        """Distance (m) from ``(x, y)`` to the m-line (the segment start-goal)."""
+        sx, sy = self.start
+        gx, gy = goal
+        dx, dy = gx - sx, gy - sy
+        L2 = dx * dx + dy * dy
+        t = 0.0 if L2 == 0.0 else min(1.0, max(0.0, ((x - sx) * dx + (y - sy) * dy) / L2))
+        return math.hypot(x - (sx + t * dx), y - (sy + t * dy))
+
+    def __call__(self, obs: Observation) -> Command:
+        p = self.p
+        x, y = obs.x_m, obs.y_m
+        if self.start is None:
+            self.start = (x, y)
+        gx, gy = obs.goal_xy
+        dist_goal = math.hypot(gx - x, gy - y)
+        goal_dir = math.atan2(gy - y, gx - x)
+        err = (goal_dir - obs.heading_rad + math.pi) % (2.0 * math.pi) - math.pi
+        ranges = obs.ranges_m
+        front = min(float(ranges[k]) for k in FRONT)
+        if self.last_xy is not None and self.hit is not None:
+            self.followed_m += math.hypot(x - self.last_xy[0], y - self.last_xy[1])
+        self.last_xy = (x, y)
+        if self.hit is None:
+            if front < p.hit_m and dist_goal > p.hit_m:
+                self.hit = (x, y)
+                self.hit_goal_m = dist_goal
+                self.followed_m = 0.0
+            else:
+                return self._to_goal(obs, err, dist_goal, front)
+        # Following the wall (on the right).
+        hx, hy = self.hit
+        if self.followed_m > p.return_path_m and math.hypot(x - hx, y - hy) < p.return_m:
+            return Command(0.0, 0.0, stuck=True,
+                           reason=f"bug2: back at the hit point ({hx:.2f}, {hy:.2f}) without "
+                                  f"leaving the wall: the goal is unreachable")
+        if (self.followed_m > p.return_m and self.off_line_m(x, y, obs.goal_xy) < p.line_tol_m
+                and dist_goal < self.hit_goal_m - p.leave_margin_m
+                and self._open_toward(obs, goal_dir)):
+            self.hit = None
+            return self._to_goal(obs, err, dist_goal, front)
+        return self._follow(obs, front)
+
+    def _open_toward(self, obs: Observation, direction_rad: float) -> bool:
+        """Whether the sonars looking within 25° of ``direction_rad`` see nothing nearer than
+        twice ``hit_m``."""
+        for k in range(len(obs.ranges_m)):
+            off = (float(obs.sonar_poses[k, 2]) - direction_rad + math.pi) % (2 * math.pi)
+            if abs(off - math.pi) < math.radians(25.0) and obs.ranges_m[k] < 2 * self.p.hit_m:
+                return False
+        return True
+
+    def _to_goal(self, obs: Observation, err: float, dist_goal: float,
+                 front: float) -> Command:
+        p = self.p
+        w = min(max(p.turn_gain * err, -obs.max_turn_rate_radps), obs.max_turn_rate_radps)
+        v = obs.max_speed_mps * max(0.0, math.cos(err)) ** 2
+        v = min(v, max(dist_goal, 0.05), obs.max_speed_mps * min(1.0, front / (2 * p.hit_m)))
+        return Command(v, w)
+
+    def _follow(self, obs: Observation, front: float) -> Command:
+        p = self.p
+        r = obs.ranges_m
+        if front < p.hit_m:
+            # A wall ahead (an inner corner): turn left on the spot.
+            return Command(0.0, 0.5 * obs.max_turn_rate_radps)
+        right = min(_side(r, RIGHT), _side(r, RIGHT_DIAG))
+        if not math.isfinite(right) or right > 2.0 * p.wall_m:
+            # The wall fell away on the right (an outer corner): arc round it to the right.
+            v = 0.5 * p.speed_mps
+            return Command(v, -v / p.wall_m)
+        w = p.wall_gain * (p.wall_m - right)  # too close: turn left; too far: right
+        w = min(max(w, -obs.max_turn_rate_radps), obs.max_turn_rate_radps)
+        v = min(p.speed_mps, obs.max_speed_mps) * min(1.0, front / (2.0 * p.hit_m))
+        return Command(v, w)
