@@ -55,6 +55,7 @@ BENCHMARKS: dict[str, str] = {
     "sweep": "perf.bench_sweep",
     "buildings": "perf.bench_buildings",
     "profile_planner": "perf.profile_planner",
+    "classics": "perf.bench_classics",
 }
 #: name: what it measures, against what (``python -m perf list``).
 SUMMARIES: dict[str, str] = {
@@ -69,6 +70,7 @@ SUMMARIES: dict[str, str] = {
     "sweep": "a sweep's jobs/s: store, local pools, Dask; vs the plain in-process loop",
     "buildings": "a controller through Stage's floor plans; path vs the shortest (needs Stage)",
     "profile_planner": "CPU us per part of the planner's step; vs the reactive step",
+    "classics": "CPU us per call of vfh, dwa, bug2; vs the reactive controller's call",
 }
 
 

@@ -19,7 +19,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 #: Every benchmark the suite runs (perf.suite.BENCHMARKS), in its order.
 NAMES = ["sim", "control", "fusion", "raycast", "render", "gym", "maps", "metrics", "sweep",
-         "buildings", "profile_planner"]
+         "buildings", "profile_planner", "classics"]
 
 
 def perf(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess:
