@@ -174,6 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_engine_options(barn)
 
     _add_sweep_parsers(sub)
+    _add_rank_parser(sub)
     return parser
 
 
@@ -739,6 +740,58 @@ def cmd_report(args: argparse.Namespace) -> int:
                           output=_output(args), plot_dir=args.plot)
 
 
+def _names(choices: Sequence[str], what: str) -> Callable[[str], tuple[str, ...]]:
+    def parse(text: str) -> tuple[str, ...]:
+        names = tuple(t.strip() for t in text.split(",") if t.strip())
+        bad = [n for n in names if n not in choices]
+        if bad or not names:
+            raise argparse.ArgumentTypeError(
+                f"{what}: expected a comma-separated list of {', '.join(choices)}, got {text!r}")
+        return names
+    return parse
+
+
+def _seed_list(text: str) -> tuple[int, ...]:
+    from robosim.experiments.spec import parse_seeds
+
+    try:
+        return tuple(parse_seeds(text, unique=True))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _add_rank_parser(sub) -> None:
+    from robosim.experiments.rank import RANKED, SUITES
+
+    rk = sub.add_parser("rank", help="every controller over the paper's scenes, the bundled "
+                                     "worlds, BARN and Moving AI's deep mazes, ranked")
+    rk.add_argument("--suites", type=_names(SUITES, "--suites"), default=SUITES,
+                    help=f"comma-separated suites (default {','.join(SUITES)})")
+    rk.add_argument("--controllers", type=_names(tuple(control.CONTROLLERS.names()),
+                                                 "--controllers"),
+                    default=RANKED, help=f"comma-separated (default {','.join(RANKED)})")
+    rk.add_argument("--seeds", type=_seed_list, default=tuple(range(10)),
+                    help="seeds, e.g. 0-9 (default) or 0,3,5")
+    rk.add_argument("--barn-worlds", metavar="IDS", help="BARN's worlds, e.g. 0-24 (default all)")
+    rk.add_argument("--movingai-limit", type=_positive_int, metavar="N",
+                    help="the first N deep maze problems (default all 90)")
+    rk.add_argument("--datasets", type=Path, default=Path("../shared/datasets"), metavar="DIR",
+                    help="the folder holding barn/ and movingai/ (default ../shared/datasets)")
+    rk.add_argument("--plot", type=Path, metavar="PNG", help="success per suite, a PNG")
+    rk.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    _add_engine_options(rk, store_required=True)
+
+
+def cmd_rank(args: argparse.Namespace) -> int:
+    from robosim.experiments.rank import RankOptions, rank_command
+
+    opts = RankOptions(suites=args.suites, controllers=args.controllers, seeds=args.seeds,
+                       barn_worlds=args.barn_worlds, movingai_limit=args.movingai_limit,
+                       datasets=args.datasets)
+    return rank_command(opts=opts, store=args.store, workers=args.workers, plot=args.plot,
+                        as_json=args.json)
+
+
 # -------------------------------------------------------------------------------------------------
 
 
@@ -751,7 +804,7 @@ def _version() -> str:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
     "sweep": cmd_sweep, "report": cmd_report, "compare": cmd_compare, "replay": cmd_replay,
-    "view": cmd_view, "limits": cmd_limits,
+    "view": cmd_view, "limits": cmd_limits, "rank": cmd_rank,
 }
 
 

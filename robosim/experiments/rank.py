@@ -1,0 +1,281 @@
+"""``robosim rank``: every controller over the suites, on the sweep engine, one ranking table.
+
+The suites: ``paper`` (the paper's eleven scenes), ``examples`` (the other bundled worlds),
+``barn`` (BARN's worlds, as ``robosim bench barn`` runs them, 0.15 m cells) and ``movingai`` (the
+90 deep problems of ``maze-32-32-4``, as ``robosim bench movingai`` runs them). On the paper's and
+the bundled worlds each controller gets its own default grid cell (``control.default_cell_size_m``:
+VFH+ and DWA their papers' 0.1 m, the paper's controller its 0.8 m), whatever cell the world names;
+on BARN and Moving AI every controller gets the benchmark's.
+
+Each suite is one sweep (:func:`robosim.experiments.spec.sweep_from_dict`) into one results store:
+a killed ``rank`` resumes where it stopped, and a second one with more seeds or worlds runs only
+the jobs it lacks. The table, per suite and controller, ranked by success: runs, success rate,
+collision rate, simulated time of the successful runs, path over the shortest on the successful
+runs (Moving AI's optimal path, BARN's reference path; on the paper's and the bundled worlds,
+which have none, the straight line from start to goal, a lower bound), BARN's score; each mean
+with its 95% interval (:func:`robosim.experiments.stats.mean_ci`).
+"""
+
+from __future__ import annotations
+
+import math
+import sqlite3
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from robosim.errors import UsageError
+
+__all__ = ["SUITES", "RankOptions", "rank_command", "rank_rows", "rank_sweeps", "rank_table"]
+
+#: The suites, in the table's order.
+SUITES = ("paper", "examples", "barn", "movingai")
+#: The controllers ranked by default (teleop needs a person).
+RANKED = ("reactive", "planner", "vfh", "dwa", "bug2")
+#: Moving AI's deep maze problems: the map, the scenario and the map cell (m).
+MAZE_MAP = "maps/maze-32-32-4.map"
+MAZE_SCEN = "scen/maze-32-32-4-deep.scen"
+
+
+@dataclass(frozen=True)
+class RankOptions:
+    """What ``rank`` runs: ``suites`` (of :data:`SUITES`), ``controllers``, ``seeds``,
+    ``barn_worlds`` (BARN's numbering, ``"0-24"``; None: all 250), ``movingai_limit`` (the
+    first N deep problems; None: all 90), ``datasets`` (the folder holding ``barn/`` and
+    ``movingai/``)."""
+
+    suites: tuple[str, ...] = SUITES
+    controllers: tuple[str, ...] = RANKED
+    seeds: tuple[int, ...] = tuple(range(10))
+    barn_worlds: str | None = None
+    movingai_limit: int | None = None
+    datasets: Path = Path("../shared/datasets")
+
+
+def _bundled_names() -> tuple[list[str], list[str]]:
+    """The paper's scenes and the other bundled worlds, by their bundled names."""
+    from robosim.world.bundled import bundled_root
+
+    root = bundled_root()
+    names = sorted(p.relative_to(root).with_suffix("").as_posix()
+                   for p in root.rglob("*.yaml"))
+    return [n for n in names if n.startswith("paper/")], \
+        [n for n in names if not n.startswith("paper/")]
+
+
+def rank_sweeps(opts: RankOptions) -> list[tuple[str, Any]]:
+    """``(suite, Sweep)`` pairs: one sweep per suite and controller (the cell differs by
+    controller on the bundled worlds). ``UsageError`` naming a missing data set."""
+    from robosim.control.base import default_cell_size_m
+    from robosim.experiments.spec import sweep_from_dict
+
+    paper, examples = _bundled_names()
+    seeds = list(opts.seeds)
+    out = []
+    for suite in opts.suites:
+        for c in opts.controllers:
+            spec: dict[str, Any] = {"controllers": [c], "seeds": seeds}
+            base = opts.datasets
+            if suite in ("paper", "examples"):
+                spec["worlds"] = paper if suite == "paper" else examples
+                spec["set"] = {"grid.cell_size": [default_cell_size_m(c)]}
+                base = Path(".")
+            elif suite == "barn":
+                npz = opts.datasets / "barn" / "barn_dev_250.npz"
+                if not npz.is_file():
+                    raise UsageError(f"rank: BARN's worlds are not at {npz} (--datasets DIR; "
+                                     "docs/benchmarks.md says where to get them)")
+                spec["barn"] = {"file": "barn/barn_dev_250.npz"}
+                if opts.barn_worlds is not None:
+                    spec["barn"]["worlds"] = opts.barn_worlds
+            else:
+                if not (opts.datasets / MAZE_SCEN.replace("scen/", "movingai/scen/")).is_file():
+                    raise UsageError(f"rank: Moving AI's maze is not in {opts.datasets}/movingai"
+                                     " (--datasets DIR; docs/benchmarks.md)")
+                spec["movingai"] = {"map": "movingai/" + MAZE_MAP,
+                                    "scen": "movingai/" + MAZE_SCEN}
+                if opts.movingai_limit is not None:
+                    spec["movingai"]["limit"] = opts.movingai_limit
+            out.append((suite, sweep_from_dict(spec, source=f"rank {suite} {c}",
+                                               base_dir=base, map_metrics=False)))
+    return out
+
+
+def _suite_of(world: str) -> str:
+    if world.startswith("barn:"):
+        return "barn"
+    if world.startswith("movingai:"):
+        return "movingai"
+    return "paper" if world.startswith("paper/") else "examples"
+
+
+def straight_lines(jobs: Sequence[Any]) -> dict[str, float]:
+    """Per job key, the straight line (m) from the world's start to its goal."""
+    from robosim.world.loading import world_from_dict
+
+    out = {}
+    for j in jobs:
+        w = world_from_dict(j.world, base_dir=j.base_dir)
+        (sx, sy), (gx, gy) = w.start_pose[:2], w.goal_xy
+        out[j.key] = math.hypot(gx - sx, gy - sy)
+    return out
+
+
+def rank_rows(conn: sqlite3.Connection, keys: Sequence[str],
+              straight_m: dict[str, float] | None = None) -> list[dict[str, Any]]:
+    """The ``ok`` rows of the store among the job ``keys``, each with ``suite`` and
+    ``path_ratio`` (path over the suite's shortest, successful runs only; ``straight_m``: the
+    straight lines of the jobs whose suite has no shortest path)."""
+    straight_m = straight_m or {}
+    from robosim.experiments.store import result_column
+
+    conn.row_factory = sqlite3.Row
+    try:
+        rows = []
+        wanted = set(keys)
+        for r in conn.execute("SELECT * FROM runs WHERE status = 'ok'"):
+            d = dict(r)
+            if d["job_key"] not in wanted:
+                continue
+            rows.append(d)
+    finally:
+        conn.row_factory = None
+    out = []
+    for d in rows:
+        world = d["p_world"]
+        suite = _suite_of(world)
+        success = bool(d[result_column("success")])
+        path = d.get("path_length_m")
+        if suite == "movingai":
+            shortest = d.get("optimal_m")
+        elif suite == "barn":
+            from robosim.benchmarks.barn_bench import TOP_SPEED_MPS
+
+            shortest = d["t_opt_s"] * TOP_SPEED_MPS if d.get("t_opt_s") else None
+        else:
+            shortest = straight_m.get(d["job_key"])
+        out.append({"suite": suite, "controller": d["p_controller"], "world": world,
+                    "seed": d["p_seed"], "success": float(success),
+                    "collision": float((d.get("collisions") or 0) > 0),
+                    "time_s": d.get("sim_time_s") if success else None,
+                    "path_ratio": (path / shortest if success and shortest and path else None),
+                    "score": d.get("score")})
+    return out
+
+
+def rank_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per suite (in :data:`SUITES` order) and controller, ranked by mean success: ``n`` and each
+    measure's ``mean``, ``lo``, ``hi`` (95%)."""
+    from robosim.experiments.stats import mean_ci
+
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["suite"], r["controller"]), []).append(r)
+    table = []
+    for (suite, ctrl), members in groups.items():
+        g: dict[str, Any] = {"suite": suite, "controller": ctrl, "n": len(members)}
+        for m in ("success", "collision", "time_s", "path_ratio", "score"):
+            g[m] = mean_ci(r[m] for r in members)
+        table.append(g)
+    table.sort(key=lambda g: (SUITES.index(g["suite"]), -g["success"]["mean"]))
+    rank = 0
+    for i, g in enumerate(table):
+        rank = 1 if i == 0 or table[i - 1]["suite"] != g["suite"] else rank + 1
+        g["rank"] = rank
+    return table
+
+
+def _ci(c: dict[str, float], digits: int) -> str:
+    if math.isnan(c["mean"]):
+        return "-"
+    if math.isnan(c["lo"]):
+        return f"{c['mean']:.{digits}f}"
+    return f"{c['mean']:.{digits}f} [{c['lo']:.{digits}f}, {c['hi']:.{digits}f}]"
+
+
+def format_rank(table: list[dict[str, Any]]) -> str:
+    """The ranking as a Markdown table (95% intervals in brackets)."""
+    lines = ["| suite | rank | controller | runs | success | collisions | time s (ok) | "
+             "path / shortest (ok) | BARN score |", "|---|---|---|---|---|---|---|---|---|"]
+    for g in table:
+        lines.append(f"| {g['suite']} | {g['rank']} | {g['controller']} | {g['n']} | "
+                     f"{_ci(g['success'], 2)} | {_ci(g['collision'], 2)} | "
+                     f"{_ci(g['time_s'], 1)} | {_ci(g['path_ratio'], 2)} | "
+                     f"{_ci(g['score'], 3) if g['suite'] == 'barn' else '-'} |")
+    return "\n".join(lines)
+
+
+def _plot(table: list[dict[str, Any]], path: Path) -> None:
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise UsageError("rank --plot: needs matplotlib (pip install 'robosim-dsmt[plot]')") \
+            from None
+    from robosim.viz.plots import save_png
+
+    suites = [s for s in SUITES if any(g["suite"] == s for g in table)]
+    ctrls = sorted({g["controller"] for g in table})
+    fig = Figure(figsize=(1.8 + 1.6 * len(suites), 3.6))
+    ax = fig.add_subplot()
+    width = 0.8 / max(1, len(ctrls))
+    for k, c in enumerate(ctrls):
+        xs, ys, errs = [], [], [[], []]
+        for i, s in enumerate(suites):
+            g = next((g for g in table if g["suite"] == s and g["controller"] == c), None)
+            if g is None:
+                continue
+            m = g["success"]
+            xs.append(i + (k - (len(ctrls) - 1) / 2) * width)
+            ys.append(m["mean"])
+            lo = 0.0 if math.isnan(m["lo"]) else m["mean"] - max(m["lo"], 0.0)
+            hi = 0.0 if math.isnan(m["hi"]) else min(m["hi"], 1.0) - m["mean"]
+            errs[0].append(lo)
+            errs[1].append(hi)
+        ax.bar(xs, ys, width, yerr=errs, capsize=2, label=c)
+    ax.set_xticks(range(len(suites)), suites)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success (95% interval)")
+    ax.legend(fontsize=7, ncol=len(ctrls), loc="upper center", bbox_to_anchor=(0.5, 1.15))
+    save_png(fig, path)
+
+
+def rank_command(*, opts: RankOptions, store: Path, workers: int = 1,
+                 plot: Path | None = None, as_json: bool = False) -> int:
+    """Run what the store lacks of every suite's sweeps, then print the ranking (Markdown, or
+    JSON). Exit 0, or 1 when some job failed."""
+    import json
+
+    from robosim.experiments.runner import _now, run_sweep
+    from robosim.experiments.store import Store
+
+    sweeps = rank_sweeps(opts)  # bad data sets, bad names: exit 2 before anything runs
+    db = Store(store)
+    failed = 0
+    keys: list[str] = []
+    try:
+        total = sum(len(sw.jobs) for _, sw in sweeps)
+        print(f"robosim rank: {total} jobs over {len(opts.suites)} suite(s), "
+              f"{len(opts.controllers)} controller(s), {len(opts.seeds)} seed(s)",
+              file=sys.stderr)
+        straight: dict[str, float] = {}
+        for suite, sw in sweeps:
+            if suite in ("paper", "examples"):
+                straight.update(straight_lines(sw.jobs))
+            db.add_sweep(spec_hash=sw.spec_hash, spec=sw.spec, source=sw.source, at=_now())
+            counts = run_sweep(sw.jobs, db, spec_hash=sw.spec_hash, workers=workers,
+                               label=sw.source, progress=sys.stderr.isatty())
+            failed += counts.failed
+            keys += [j.key for j in sw.jobs]
+        table = rank_table(rank_rows(db.conn, keys, straight))
+    finally:
+        db.close()
+    if as_json:
+        print(json.dumps(table))
+    else:
+        print(format_rank(table))
+    if plot is not None:
+        _plot(table, plot)
+        print(f"robosim rank: wrote {plot}", file=sys.stderr)
+    return 1 if failed else 0

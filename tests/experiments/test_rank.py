@@ -1,0 +1,75 @@
+"""``robosim rank``: the suites' sweeps, the ranking table with its intervals, a resumed rank
+running nothing again, and bad arguments refused in one line."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from robosim.control.base import default_cell_size_m
+from robosim.experiments import rank
+from tests._cli import robosim
+
+
+def test_the_bundled_suites_give_each_controller_its_own_cell() -> None:
+    sweeps = rank.rank_sweeps(rank.RankOptions(suites=("paper", "examples"),
+                                               controllers=("reactive", "vfh"), seeds=(0, 1)))
+    assert [s for s, _ in sweeps] == ["paper", "paper", "examples", "examples"]
+    paper_reactive, paper_vfh = sweeps[0][1], sweeps[1][1]
+    assert len(paper_reactive.jobs) == 11 * 2
+    assert {j.params["grid.cell_size"] for j in paper_vfh.jobs} == {default_cell_size_m("vfh")}
+    assert {j.params["controller"] for j in paper_vfh.jobs} == {"vfh"}
+
+
+def test_the_table_ranks_by_success_within_each_suite_with_intervals() -> None:
+    rows = []
+    for ctrl, wins in (("a", [1, 1, 0, 1]), ("b", [1, 1, 1, 1])):
+        for k, w in enumerate(wins):
+            rows.append({"suite": "paper", "controller": ctrl, "world": f"w{k}", "seed": 0,
+                         "success": float(w), "collision": 0.0, "time_s": 10.0 + k if w else None,
+                         "path_ratio": 1.2 if w else None, "score": None})
+    rows.append({"suite": "barn", "controller": "a", "world": "x", "seed": 0, "success": 1.0,
+                 "collision": 0.0, "time_s": 5.0, "path_ratio": 1.1, "score": 0.4})
+    table = rank.rank_table(rows)
+    assert [(g["suite"], g["rank"], g["controller"]) for g in table] == [
+        ("paper", 1, "b"), ("paper", 2, "a"), ("barn", 1, "a")]
+    a = table[1]
+    assert a["success"]["mean"] == pytest.approx(0.75)
+    assert a["success"]["lo"] < 0.75 < a["success"]["hi"]
+    assert a["time_s"]["mean"] == pytest.approx((10 + 11 + 13) / 3)  # the successful runs
+    assert math.isnan(table[2]["success"]["lo"])  # one run: no interval
+    text = rank.format_rank(table)
+    assert "| paper | 1 | b | 4 | 1.00 [1.00, 1.00] |" in text
+    assert "| barn | 1 | a | 1 | 1.00 |" in text and "0.400" in text
+
+
+@pytest.mark.slow
+def test_rank_runs_into_a_store_and_resumes_with_nothing_to_do(tmp_path) -> None:
+    args = ("rank", "--suites", "examples", "--controllers", "bug2", "--seeds", "0",
+            "--store", str(tmp_path / "r.db"), "--json")
+    p = robosim(*args)
+    assert p.returncode == 0, p.stderr
+    (g,) = json.loads(p.stdout)
+    assert (g["suite"], g["controller"], g["n"]) == ("examples", "bug2", 1)
+    assert g["success"]["mean"] == 1.0
+    again = robosim(*args)
+    assert again.returncode == 0 and json.loads(again.stdout) == [g]
+
+
+@pytest.mark.parametrize(("argv", "what"), [
+    (["--suites", "paper,mars"], "--suites"),
+    (["--controllers", "nobody"], "--controllers"),
+    (["--seeds", "x"], "--seeds"),
+])
+def test_bad_rank_arguments_are_one_line_and_exit_2(tmp_path, argv, what) -> None:
+    p = robosim("rank", *argv, "--store", str(tmp_path / "r.db"))
+    assert p.returncode == 2 and what in p.stderr and "Traceback" not in p.stderr
+
+
+def test_a_missing_data_set_is_named_before_anything_runs(tmp_path) -> None:
+    p = robosim("rank", "--suites", "barn", "--datasets", str(tmp_path), "--store",
+                str(tmp_path / "r.db"))
+    assert p.returncode == 2 and "BARN" in p.stderr and "Traceback" not in p.stderr
+    assert not (tmp_path / "r.db").exists()
