@@ -78,6 +78,7 @@ CONTROLLERS.register("planner", "robosim.control.planner:Planner")
 CONTROLLERS.register("vfh", "robosim.control.vfh:VFHPlus")
 CONTROLLERS.register("dwa", "robosim.control.dwa:DWA")
 CONTROLLERS.register("bug2", "robosim.control.bug2:Bug2")
+CONTROLLERS.register("teleop", "robosim.control.teleop:Teleop")
 #: The evidence grid's cell, metres, that a controller gets when the world file gives none
 #: (``grid.cell_size``); a controller not listed gets the paper's 0.8 m
 #: (:data:`robosim.evidence.base.PAPER_CELL_M`). The planner plans on the evidence grid, and a

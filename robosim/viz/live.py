@@ -2,8 +2,10 @@
 recordings.
 
 Keys: space pause / resume, → (or ``.``) one step while paused, ``+`` / ``-`` speed ×2 / ÷2
-(control steps per drawn frame), ``m`` / ``b`` / ``d`` the layer (masses, BetP(O), decisions),
-``q`` / Esc quit. A click on a cell shows its masses (to 4 decimals) in the status line.
+(control steps per drawn frame), ``m`` / ``b`` / ``d`` (or ``1`` / ``2`` / ``3``) the layer
+(masses, BetP(O), decisions), ``q`` / Esc quit. A click on a cell shows its masses (to 4
+decimals) in the status line. With ``--controller teleop`` the arrow keys or WASD drive the
+robot while held (:mod:`robosim.control.teleop`), and ``1`` / ``2`` / ``3`` switch the layer.
 
 Without a display (no ``DISPLAY``/``WAYLAND_DISPLAY`` on Linux, and no ``SDL_VIDEODRIVER``
 chosen) :func:`display_available` says no and the command exits 2 with one line. Tests use SDL's
@@ -21,8 +23,12 @@ import numpy as np
 
 from robosim.viz.colours import BACKGROUND_RGB, LAYERS, TEXT_RGB
 
-#: Layer keys.
-LAYER_KEYS = {"m": "masses", "b": "betp", "d": "decisions"}
+#: Layer keys (``1`` / ``2`` / ``3`` as well: the ones free while driving with WASD).
+LAYER_KEYS = {"m": "masses", "b": "betp", "d": "decisions", "1": "masses", "2": "betp",
+              "3": "decisions"}
+#: The keys that drive a ``teleop`` controller (arrows or WASD), by pygame's key names.
+DRIVE_KEYS = {"up": "forward", "w": "forward", "down": "back", "s": "back", "left": "left",
+              "a": "left", "right": "right", "d": "right"}
 #: Drawn frames per second (the simulation advances ``speed`` control steps per frame).
 FPS = 20
 
@@ -81,6 +87,12 @@ class Viewer:
         r = self.renderer
         r.layer = layer
         r._legend_items = r._make_legend()
+        lay = r._layout
+        if lay is not None:  # the layers' legends differ in length: lay the new one out
+            from robosim.viz.layout import flow_row
+
+            widths = [i.get_width() + 3 + t.get_width() for i, t in r._legend_items]
+            lay.legend = flow_row(widths, *lay.legend_x, lay.legend_gap)
         r._static_key = None  # redraw the chrome (legend) and the grid
         r._grid_codes = None
 
@@ -101,8 +113,21 @@ class Viewer:
         return (f"cell ({r}, {c}): m_E {me:.4f}  m_O {mo:.4f}  m_U {mu:.4f}  "
                 f"BetP(O) {mo + 0.5 * mu:.4f}")
 
+    def _drive(self, ev: Any) -> bool:
+        """A drive key pressed or released, given to a ``teleop`` controller: whether it was."""
+        ctl = self.sim.controller
+        if not getattr(ctl, "teleop", False) or ev.type not in (self.pg.KEYDOWN, self.pg.KEYUP):
+            return False
+        direction = DRIVE_KEYS.get(self.pg.key.name(ev.key))
+        if direction is None:
+            return False
+        (ctl.press if ev.type == self.pg.KEYDOWN else ctl.release)(direction)
+        return True
+
     def handle(self, ev: Any) -> None:
         pg = self.pg
+        if self._drive(ev):
+            return
         if ev.type == pg.QUIT:
             self.running = False
         elif ev.type == pg.KEYDOWN:
@@ -137,8 +162,10 @@ class Viewer:
             state = f"ended: {self.sim.outcome}"
         cell = self.cell_text(self.selected) if self.selected else "click a cell for its masses"
         self.status = f"{state} | layer {self.layer} | {cell}"
-        t = self._font.render(self.status + "   (space, \u2192, +/-, m/b/d, q)", True, TEXT_RGB,
-                              BACKGROUND_RGB)
+        teleop = getattr(self.sim.controller, "teleop", False)
+        keys = ("arrows/WASD drive, 1/2/3, space, +/-, q" if teleop
+                else "space, \u2192, +/-, m/b/d, q")
+        t = self._font.render(f"{self.status}   ({keys})", True, TEXT_RGB, BACKGROUND_RGB)
         self.screen.blit(t, (6, frame.shape[0] + 4))
         pg.display.flip()
 
