@@ -266,6 +266,72 @@ def candidate_sectors(free: np.ndarray, *, target: int, s_max: int) -> list[int]
     return out
 
 
+@njit(cache=True)
+def _sector_d(a, b, n):  # pragma: no cover - numba
+    d = abs(a - b) % n
+    return min(d, n - d)
+
+
+@njit(cache=True, error_model="numpy")
+def _select_kernel(hist, binary, heading, phi_r, phi_l, tau_low, tau_high, target, head_k,
+                   prev_k, s_max, mu1, mu2, mu3, cands):  # pragma: no cover - numba
+    """Steps 2-5 in one call: ``binary`` (blocked, updated in place by the thresholds), the
+    masked histogram (the sectors outside the turning limits ``phi_r``, ``phi_l`` about
+    ``heading`` blocked too), the candidates of :func:`candidate_sectors` (into ``cands``)
+    and the index of the first of least cost among them, or -1 when there is none: what
+    :meth:`VFHPlus.select_numpy` gives."""
+    n = hist.shape[0]
+    alpha = 2.0 * math.pi / n
+    free = np.empty(n, dtype=np.bool_)
+    n_free = 0
+    for k in range(n):
+        if hist[k] > tau_high:
+            binary[k] = True
+        elif hist[k] < tau_low:
+            binary[k] = False
+        off = _wrap1(k * alpha - heading)
+        free[k] = not (binary[k] or off < phi_r or off > phi_l)
+        n_free += free[k]
+    m = 0
+    if n_free == n:
+        cands[0] = target
+        m = 1
+    elif n_free > 0:
+        start = 0
+        while free[start]:
+            start += 1
+        i = 0
+        while i < n:
+            if not free[(start + i) % n]:
+                i += 1
+                continue
+            j = i
+            while j + 1 < n and free[(start + j + 1) % n]:
+                j += 1
+            width = j - i + 1
+            if width <= s_max:
+                cands[m] = (start + i + (width - 1) // 2) % n
+                m += 1
+            else:
+                half = s_max // 2
+                cands[m] = (start + i + half) % n
+                cands[m + 1] = (start + j - half) % n
+                m += 2
+                rel = (target - start) % n
+                if i + half < rel < j - half:
+                    cands[m] = target
+                    m += 1
+            i = j + 1
+    best, best_cost = -1, np.inf
+    for q in range(m):
+        c = cands[q]
+        cost = (mu1 * _sector_d(c, target, n) + mu2 * _sector_d(c, head_k, n)
+                + mu3 * _sector_d(c, prev_k, n))
+        if cost < best_cost:
+            best, best_cost = c, cost
+    return best
+
+
 def sector_distance(a: int | np.ndarray, b: int, n: int) -> np.ndarray:
     """VFH+'s Δ: sectors between ``a`` and ``b`` the short way round a histogram of ``n``."""
     d = np.abs(np.asarray(a) - b) % n
@@ -282,10 +348,32 @@ class VFHPlus:
         self.p = VFHParams(**params)
         self.binary = np.zeros(self.p.sectors, dtype=bool)  # True: blocked
         self.previous: int | None = None
+        self._cands = np.empty(2 * self.p.sectors, dtype=np.int64)  # <= 3 per valley
 
     def sector_of(self, angle_rad: float) -> int:
         n = self.p.sectors
         return int(round((angle_rad % (2.0 * math.pi)) / (2.0 * math.pi / n))) % n
+
+    def select_numpy(self, obs: Observation, hist: np.ndarray, phi_r: float, phi_l: float,
+                     target: int, heading: int, prev: int) -> int:
+        """The numpy twin of :func:`_select_kernel`: steps 2-5, ``self.binary`` updated; the
+        chosen sector, or -1."""
+        p = self.p
+        n = p.sectors
+        alpha = 2.0 * math.pi / n
+        blocked = np.where(hist > p.tau_high, True, np.where(hist < p.tau_low, False,
+                                                             self.binary))
+        self.binary = blocked
+        off = _wrap(np.arange(n) * alpha - obs.heading_rad)
+        masked = blocked | (off < phi_r) | (off > phi_l)
+        cands = candidate_sectors(~masked, target=target, s_max=p.s_max)
+        if not cands:
+            return -1
+        c = np.asarray(cands)
+        cost = (p.mu_target * sector_distance(c, target, n)
+                + p.mu_heading * sector_distance(c, heading, n)
+                + p.mu_previous * sector_distance(c, prev, n))
+        return int(c[int(np.argmin(cost))])
 
     def __call__(self, obs: Observation) -> Command:
         p = self.p
@@ -293,29 +381,23 @@ class VFHPlus:
         alpha = 2.0 * math.pi / n
         turn_radius = abs(obs.v_mps) / max(obs.max_turn_rate_radps, 1e-9)
         hist, phi_r, phi_l = polar_histogram(obs, p, turn_radius)
-        blocked = np.where(hist > p.tau_high, True, np.where(hist < p.tau_low, False, self.binary))
-        self.binary = blocked
-        off = _wrap(np.arange(n) * alpha - obs.heading_rad)
-        masked = blocked | (off < phi_r) | (off > phi_l)
         gx, gy = obs.goal_xy
         target = self.sector_of(math.atan2(gy - obs.y_m, gx - obs.x_m))
-        cands = candidate_sectors(~masked, target=target, s_max=p.s_max)
-        if not cands:
+        heading = self.sector_of(obs.heading_rad)
+        prev = heading if self.previous is None else self.previous
+        best = int(_select_kernel(hist, self.binary, float(obs.heading_rad), phi_r, phi_l,
+                                  float(p.tau_low), float(p.tau_high), target, heading, prev,
+                                  int(p.s_max), float(p.mu_target), float(p.mu_heading),
+                                  float(p.mu_previous), self._cands))
+        if best < 0:
             # No valley: turn on the spot toward the less dense side (VFH+ stops; turning
             # lets the sonars see round it).
             left = hist[(np.arange(n) * alpha - obs.heading_rad) % (2 * math.pi) < math.pi].sum()
             sign = 1.0 if left <= hist.sum() - left else -1.0
             self.previous = None
             return Command(0.0, sign * 0.5 * obs.max_turn_rate_radps)
-        heading = self.sector_of(obs.heading_rad)
-        prev = heading if self.previous is None else self.previous
-        c = np.asarray(cands)
-        cost = (p.mu_target * sector_distance(c, target, n)
-                + p.mu_heading * sector_distance(c, heading, n)
-                + p.mu_previous * sector_distance(c, prev, n))
-        best = int(c[int(np.argmin(cost))])
         self.previous = best
-        err = float(_wrap(best * alpha - obs.heading_rad))
+        err = _wrap_f(best * alpha - obs.heading_rad)
         omega = min(max(p.turn_gain * err, -obs.max_turn_rate_radps), obs.max_turn_rate_radps)
         density = min(float(hist[best]), p.h_m)
         v = obs.max_speed_mps * (1.0 - density / p.h_m)
@@ -324,3 +406,8 @@ class VFHPlus:
         dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
         v = min(v, obs.max_speed_mps, max(dist_goal, 0.05))
         return Command(v, omega)
+
+
+def _wrap_f(a: float) -> float:
+    """:func:`_wrap` of a float (Python's float ``%`` follows numpy's rule)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -117,3 +117,24 @@ def test_vfh_drives_round_the_papers_straight_wall() -> None:
     r = sim.run(world)
     assert r.cell_size_m == 0.1
     assert r.success, (r.outcome, r.reason)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_compiled_selection_equals_its_numpy_twin(seed: int) -> None:
+    """Thresholds, mask, valleys and cost: the same sector and the same binary histogram."""
+    rng = np.random.default_rng(seed)
+    p = vfh.VFHParams()
+    a, b = control.make("vfh"), control.make("vfh")
+    obs = grid_obs(np.zeros((10, 10)), cell_m=0.1, xy=(0.5, 0.5),
+                   heading_rad=float(rng.uniform(-3, 3)), goal_xy=(0.9, 0.9))
+    for _ in range(5):  # a few steps, so that the hysteresis carries state
+        hist = np.where(rng.random(p.sectors) < 0.5, rng.uniform(0, 2 * p.tau_high, p.sectors),
+                        0.0)
+        phi_r, phi_l = -float(rng.uniform(0.5, math.pi)), float(rng.uniform(0.5, math.pi))
+        target, heading, prev = (int(v) for v in rng.integers(0, p.sectors, 3))
+        want = b.select_numpy(obs, hist, phi_r, phi_l, target, heading, prev)
+        got = vfh._select_kernel(hist, a.binary, obs.heading_rad, phi_r, phi_l, p.tau_low,
+                                 p.tau_high, target, heading, prev, p.s_max, p.mu_target,
+                                 p.mu_heading, p.mu_previous, a._cands)
+        assert got == want
+        np.testing.assert_array_equal(a.binary, b.binary)
