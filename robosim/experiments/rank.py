@@ -166,8 +166,8 @@ def rank_rows(conn: sqlite3.Connection, keys: Sequence[str],
 
 
 def rank_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per suite (in :data:`SUITES` order) and controller, ranked by mean success: ``n`` and each
-    measure's ``mean``, ``lo``, ``hi`` (95%)."""
+    """Per suite (in :data:`SUITES` order) and controller, ranked by mean success (ties share a
+    rank, the faster first): ``n`` and each measure's ``mean``, ``lo``, ``hi`` (95%)."""
     from robosim.experiments.stats import mean_ci
 
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -179,12 +179,24 @@ def rank_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for m in ("success", "collision", "time_s", "path_ratio", "score"):
             g[m] = mean_ci(r[m] for r in members)
         table.append(g)
-    table.sort(key=lambda g: (SUITES.index(g["suite"]), -g["success"]["mean"]))
-    rank = 0
+    # Ties in success share a rank; among them the faster (mean time of the successful runs)
+    # is listed first.
+    table.sort(key=lambda g: (SUITES.index(g["suite"]), -g["success"]["mean"],
+                              _or_inf(g["time_s"]["mean"])))
+    first = 0  # the index of the suite's first row
     for i, g in enumerate(table):
-        rank = 1 if i == 0 or table[i - 1]["suite"] != g["suite"] else rank + 1
-        g["rank"] = rank
+        if i and table[i - 1]["suite"] == g["suite"]:
+            prev = table[i - 1]
+            g["rank"] = prev["rank"] if prev["success"]["mean"] == g["success"]["mean"] \
+                else i + 1 - first
+        else:
+            first = i
+            g["rank"] = 1
     return table
+
+
+def _or_inf(v: float) -> float:
+    return math.inf if math.isnan(v) else v
 
 
 def _ci(c: dict[str, float], digits: int) -> str:

@@ -43,6 +43,10 @@ def test_the_table_ranks_by_success_within_each_suite_with_intervals() -> None:
     text = rank.format_rank(table)
     assert "| paper | 1 | b | 4 | 1.00 [1.00, 1.00] |" in text
     assert "| barn | 1 | a | 1 | 1.00 |" in text and "0.400" in text
+    tied = rank.rank_table([{**r, "controller": "c"} for r in rows if r["controller"] == "b"]
+                           + rows)
+    assert sorted((g["rank"], g["controller"]) for g in tied if g["suite"] == "paper") == [
+        (1, "b"), (1, "c"), (3, "a")]
 
 
 @pytest.mark.slow
