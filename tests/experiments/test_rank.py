@@ -77,3 +77,15 @@ def test_a_missing_data_set_is_named_before_anything_runs(tmp_path) -> None:
                 str(tmp_path / "r.db"))
     assert p.returncode == 2 and "BARN" in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "r.db").exists()
+
+
+def test_the_benchmark_suites_are_built_from_the_data_sets(shared_datasets) -> None:
+    sweeps = rank.rank_sweeps(rank.RankOptions(
+        suites=("barn", "movingai"), controllers=("dwa",), seeds=(0,), barn_worlds="0-24",
+        movingai_limit=3, datasets=shared_datasets))
+    (barn_suite, barn), (maze_suite, maze) = sweeps
+    assert (barn_suite, maze_suite) == ("barn", "movingai")
+    assert len(barn.jobs) == 20 and all(j.params["world"].startswith("barn:") for j in barn.jobs)
+    assert len(maze.jobs) == 3
+    assert all("maze-32-32-4-deep.scen" in j.params["world"] for j in maze.jobs)
+    assert {j.params["controller"] for j in barn.jobs + maze.jobs} == {"dwa"}
