@@ -98,12 +98,11 @@ def robot_radius_m() -> float:
     return pioneer.FOOTPRINT_RADIUS_M
 
 
-def enlarge_m(p: VFHParams, cell_m: float) -> float:
+def enlarge_m(p: VFHParams) -> float:
     """VFH+'s enlargement radius (m): the robot's radius and the safety distance, a cell taken
-    as its centre, as VFH's 0.1 m cells are. On cells much coarser than the robot (the paper's
+    as its centre, as on VFH's 0.1 m cells. On cells much coarser than the robot (the paper's
     0.8 m, where a wall may lie 0.57 m from its cell's centre) that leaves the robot too little
-    room: VFH+ is meant for its own fine grid, the default (``control.base``)."""
-    del cell_m  # the cell does not enter VFH+'s enlargement (see above)
+    room: VFH+ is meant for its own fine grid, its default (``control.base``)."""
     return robot_radius_m() + p.safety_m
 
 
@@ -225,7 +224,7 @@ def polar_histogram(obs: Observation, p: VFHParams, turn_radius_m: float
     _polar_kernel(grid.planes[O], float(grid.x_min_m), float(grid.y_min_m),
                   float(grid.cell_size_m), float(obs.x_m), float(obs.y_m),
                   float(obs.heading_rad), float(min(p.window_m, dist_goal)),
-                  float(enlarge_m(p, grid.cell_size_m)), float(p.magnitude_a), float(b),
+                  float(enlarge_m(p)), float(p.magnitude_a), float(b),
                   float(turn_radius_m), float(p.tau_cell), float(obs.goal_xy[0]),
                   float(obs.goal_xy[1]), float(obs.goal_tolerance_m), hist, limits)
     return hist, float(limits[0]), float(limits[1])

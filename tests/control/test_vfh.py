@@ -43,7 +43,7 @@ def test_the_compiled_histogram_equals_its_numpy_twin(seed: int) -> None:
     dist_goal = math.hypot(goal[0] - xy[0], goal[1] - xy[1])
     ref, rr, rl = vfh.polar_histogram_numpy(
         m_o, x0_m=0.0, y0_m=0.0, cell_m=0.1, x_m=xy[0], y_m=xy[1], heading_rad=heading,
-        window_m=min(p.window_m, dist_goal), enlarge_m=vfh.enlarge_m(p, 0.1),
+        window_m=min(p.window_m, dist_goal), enlarge_m=vfh.enlarge_m(p),
         a=p.magnitude_a, b=(p.magnitude_a - 1) / p.window_m ** 2, turn_radius_m=turn,
         tau_cell=p.tau_cell, goal_xy=goal, arrive_m=0.4, sectors=p.sectors)
     assert hist.sum() > 0.0
@@ -61,7 +61,7 @@ def test_a_wall_ahead_blocks_the_sectors_it_faces_enlarged_by_the_robot() -> Non
     hist, _, _ = vfh.polar_histogram(obs, p, 0.0)
     deg = np.degrees(np.arange(p.sectors) * 2 * math.pi / p.sectors)
     half_wall = math.degrees(math.atan2(0.3, 1.05))
-    gamma = math.degrees(math.asin(vfh.enlarge_m(p, 0.1) / 1.05))
+    gamma = math.degrees(math.asin(vfh.enlarge_m(p) / 1.05))
     assert hist[0] > p.tau_high
     assert np.all(hist[(deg > half_wall + gamma + 5) & (deg < 360 - half_wall - gamma - 5)]
                   == 0.0)
