@@ -8,8 +8,9 @@ Bug2 knows the goal and feels the walls, nothing more (it ignores the evidence g
   the algorithm allows either), keeping ``wall_m`` to it on the right sonars;
 * it *leaves* the wall where it meets the m-line again at a point closer to the goal than the
   hit point (by ``leave_margin_m``) with the way toward the goal open, and goes on to the goal;
-* back at the hit point without having left, the goal is unreachable: the command says
-  ``stuck`` (Bug2's termination).
+* back at the hit point without having left, heading the way it set off along the wall (so
+  not merely passing it on the far side of a narrow dead end), the goal is unreachable: the
+  command says ``stuck`` (Bug2's termination).
 
 No inner loop: a few scalar tests on 16 ranges a step, in plain Python.
 """
@@ -81,6 +82,7 @@ class Bug2:
         self.hit: tuple[float, float] | None = None  # the hit point while following
         self.hit_goal_m = math.inf
         self.followed_m = 0.0
+        self.follow_heading: float | None = None  # the heading once following is under way
         self.last_xy: tuple[float, float] | None = None
 
     def off_line_m(self, x: float, y: float, goal: tuple[float, float]) -> float:
@@ -111,11 +113,15 @@ class Bug2:
                 self.hit = (x, y)
                 self.hit_goal_m = dist_goal
                 self.followed_m = 0.0
+                self.follow_heading = None
             else:
                 return self._to_goal(obs, err, dist_goal, front)
         # Following the wall (on the right).
         hx, hy = self.hit
-        if self.followed_m > p.return_path_m and math.hypot(x - hx, y - hy) < p.return_m:
+        if self.follow_heading is None and self.followed_m >= p.return_m:
+            self.follow_heading = obs.heading_rad
+        if (self.followed_m > p.return_path_m and math.hypot(x - hx, y - hy) < p.return_m
+                and self._same_way(obs.heading_rad)):
             return Command(0.0, 0.0, stuck=True,
                            reason=f"bug2: back at the hit point ({hx:.2f}, {hy:.2f}) without "
                                   f"leaving the wall: the goal is unreachable")
@@ -125,6 +131,15 @@ class Bug2:
             self.hit = None
             return self._to_goal(obs, err, dist_goal, front)
         return self._follow(obs, front)
+
+    def _same_way(self, heading_rad: float) -> bool:
+        """Whether the robot heads within 60° of the way it set off along the wall: back at
+        the hit point going round the same wall, not passing it on the far side of a narrow
+        passage (a dead end), where following the wall also brings it near."""
+        if self.follow_heading is None:
+            return False
+        off = (heading_rad - self.follow_heading + math.pi) % (2.0 * math.pi) - math.pi
+        return abs(off) < math.radians(60.0)
 
     def _open_toward(self, obs: Observation, direction_rad: float) -> bool:
         """Whether the sonars looking within 25° of ``direction_rad`` see nothing nearer than
