@@ -46,3 +46,26 @@ def test_the_m_line_distance_is_to_the_segment() -> None:
 def test_bug2_params_are_checked() -> None:
     with pytest.raises(ValueError, match="wall_m"):
         control.make("bug2", {"wall_m": 0.0})
+
+
+def test_passing_the_hit_point_the_other_way_is_not_coming_back_to_it() -> None:
+    """Near the hit point after following a wall, heading against the way it set off (the far
+    side of a narrow dead end), Bug2 goes on; heading the same way, it says stuck."""
+    import math
+
+    import numpy as np
+
+    from robosim.control.base import Observation
+    from robosim.evidence.grid import EvidenceGrid
+
+    def obs(heading_rad: float) -> Observation:
+        return Observation(x_m=2.1, y_m=2.0, heading_rad=heading_rad, goal_xy=(8.0, 2.0),
+                           goal_tolerance_m=0.4, grid=EvidenceGrid(width_m=10, height_m=4),
+                           ranges_m=np.full(16, np.inf), sonar_poses=np.zeros((16, 3)),
+                           time_s=0.0, dt_s=0.1, max_speed_mps=0.5, max_turn_rate_radps=1.5)
+
+    for heading, stuck in ((math.pi / 2 + math.pi, False), (math.pi / 2 + 0.3, True)):
+        b = control.make("bug2")
+        b.start, b.hit, b.hit_goal_m = (0.0, 2.0), (2.0, 2.0), 6.0
+        b.followed_m, b.follow_heading, b.last_xy = 10.0, math.pi / 2, (2.1, 2.0)
+        assert b(obs(heading)).stuck is stuck
