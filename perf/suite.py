@@ -57,6 +57,7 @@ BENCHMARKS: dict[str, str] = {
     "profile_planner": "perf.profile_planner",
     "laser": "perf.bench_laser",
     "localize": "perf.bench_localize",
+    "classics": "perf.bench_classics",
 }
 #: name: what it measures, against what (``python -m perf list``).
 SUMMARIES: dict[str, str] = {
@@ -73,6 +74,7 @@ SUMMARIES: dict[str, str] = {
     "profile_planner": "CPU us per part of the planner's step; vs the reactive step",
     "laser": "the laser's scan and update_scan per step; vs the ring's sense and update",
     "localize": "the sonar pose correction on Stage's odometry drift, offline; vs the step",
+    "classics": "CPU us per call of vfh, dwa, bug2; vs the reactive controller's call",
 }
 
 
