@@ -8,7 +8,8 @@ results store, resumable, on local processes or a Dask cluster, and reports from
 - :mod:`.runner`: the engine: running jobs here, in local processes or on Dask, writing each
   row (``sweep``, ``bench``) or gathering the results in order (``compare``);
 - :mod:`.report`: tables, confidence intervals and plots from a store;
-- :mod:`.bench`: ``robosim bench barn|movingai`` as sweeps.
+- :mod:`.bench`: ``robosim bench barn|movingai`` as sweeps;
+- :mod:`.rank`: ``robosim rank``, every controller over the suites as sweeps, ranked.
 
 ``docs/scale.md`` describes the spec, the store's schema and running on a cluster.
 """
