@@ -144,9 +144,10 @@ class DeadReckoning:
         return self._pose
 
 
-#: A ``localization`` name to the factory of its estimator, ``(start=, params=, seed=)``;
-#: ``truth`` is not here: with it the simulation keeps no estimator (the belief is the truth).
-ESTIMATORS: dict[str, Callable[..., PoseEstimator]] = {"odometry": DeadReckoning}
+#: A ``localization`` name to the factory of its estimator, ``(start=, params=, seed=)``, or
+#: its ``"module:attr"`` (imported on first use: a corrector adds one line here); ``truth`` is
+#: not here: with it the simulation keeps no estimator (the belief is the truth).
+ESTIMATORS: dict[str, Callable[..., PoseEstimator] | str] = {"odometry": DeadReckoning}
 
 #: Every ``localization`` value the schema knows; one not in :data:`ESTIMATORS` (nor
 #: ``truth``) is refused as not built.
@@ -163,6 +164,11 @@ def make_estimator(localization: str, *, start: tuple[float, float, float],
     except KeyError:
         raise ValueError(f"localization {localization!r} is not built (built: truth, "
                          f"{', '.join(sorted(ESTIMATORS))})") from None
+    if isinstance(factory, str):
+        import importlib
+
+        module, _, attr = factory.partition(":")
+        factory = getattr(importlib.import_module(module), attr)
     return factory(start=start, params=params, seed=seed)
 
 

@@ -211,3 +211,13 @@ def test_the_html_replay_carries_the_believed_path_and_a_ring_fired_in_sequence(
     plain = TraceRecorder()
     run(room(), controller=Arc(), on_step=plain)
     assert "estimated" not in encode(replay_payload(plain.trace()), plain.trace())["blobs"]
+
+
+def test_a_corrector_registers_by_its_entry_point(monkeypatch) -> None:
+    from robosim.sensing import odometry
+
+    monkeypatch.setitem(odometry.ESTIMATORS, "sonar", "robosim.sensing.odometry:DeadReckoning")
+    est = make_estimator("sonar", start=(1.0, 2.0, 0.5), params=OdometryParams(), seed=0)
+    assert isinstance(est, DeadReckoning) and est.pose == (1.0, 2.0, 0.5)
+    w = room(localization="sonar")  # no longer refused as not built
+    assert Simulation(w).estimator is not None
