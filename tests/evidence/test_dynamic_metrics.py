@@ -130,3 +130,27 @@ def test_a_replayed_trace_reproduces_an_adaptive_run_bit_for_bit():
     again = replay_grid(rec.trace())
     assert again.masses.tobytes() == live.masses.tobytes()
     assert again.conflict_eo.tobytes() == live.conflict_eo.tobytes()
+
+
+def test_run_metrics_among_movers_print_the_changing_worlds_rates(tmp_path):
+    import json
+
+    import yaml
+
+    from tests._cli import robosim
+
+    world = {
+        "name": "a disc crossing", "arena": {"width": 8.0, "height": 4.0},
+        "start": {"x": 1.0, "y": 1.0, "heading": 0}, "goal": {"x": 7.0, "y": 1.0},
+        "movers": [{"radius": 0.3, "path": [[2.0, 3.0], [6.0, 3.0]], "speed": 0.5}],
+        "grid": {"cell_size": 0.2, "conflict_kinds": True}, "limits": {"max_time": 5.0}}
+    (tmp_path / "w.yaml").write_text(yaml.safe_dump(world))
+    ran = robosim("run", str(tmp_path / "w.yaml"), "--metrics", "--json")
+    assert ran.returncode == 0, ran.stderr
+    out = json.loads(ran.stdout)
+    for key in metrics.DYNAMIC_METRIC_NAMES:
+        assert key in out
+    world.pop("movers")
+    (tmp_path / "w.yaml").write_text(yaml.safe_dump(world))
+    plain = json.loads(robosim("run", str(tmp_path / "w.yaml"), "--metrics", "--json").stdout)
+    assert "ghost_rate" not in plain and "coverage" in plain
