@@ -7,8 +7,9 @@ x; ``pingpong`` runs them forth and back, ``loop`` on from the last to the first
 speed (one for all legs, or one per leg). ``wander`` is a random walk: straight legs at its speed
 to points drawn uniformly in its region by ``numpy.random.default_rng([seed, 1, index])``, a
 generator of its own (the simulation's, which the sonars draw from, is never touched), with as
-many legs as the run's time limit needs. Positions are linear between waypoints; the heading is
-that of the current leg (radians, CCW from +x): a box mover's length lies along it.
+many legs as the run's time limit needs (at most :data:`MAX_WANDER_LEGS`, then it repeats).
+Positions are linear between waypoints; the heading is that of the current leg (radians, CCW
+from +x): a box mover's length lies along it.
 
 :func:`mover_states` gives every mover's ``(x, y, heading)`` at a time; :func:`mover_capsules`
 their outlines as capsules (a disc one capsule ``a == b``, a box its four sides), what the
@@ -29,6 +30,9 @@ from robosim.world.schema import Mover, World
 
 #: Legs of a wander drawn at a time, until its legs outlast the time asked for.
 _WANDER_CHUNK = 64
+#: At most this many legs of a wander (a tiny region walked fast for a long time would need
+#: more): past them, the walk returns to its first point and repeats.
+MAX_WANDER_LEGS = 100_000
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,7 @@ def _wander_points(spec: Mover, *, seed: int, index: int, until_s: float) -> np.
     rng = np.random.default_rng([seed, 1, index])
     pts = [rng.uniform((x0, y0), (x1, y1))]
     t = 0.0
-    while t <= until_s:
+    while t <= until_s and len(pts) <= MAX_WANDER_LEGS:
         chunk = rng.uniform((x0, y0), (x1, y1), size=(_WANDER_CHUNK, 2))
         t += float(np.hypot(*np.diff(np.vstack([pts[-1], chunk]), axis=0).T).sum()) / w.speed
         pts.extend(chunk)
@@ -120,8 +124,12 @@ def motion(spec: Mover, *, seed: int, index: int, until_s: float) -> Motion:
     ``seed`` and lasts at most ``until_s`` seconds (a wander draws legs to outlast it)."""
     if spec.wander is not None:
         pts = _wander_points(spec, seed=seed, index=index, until_s=until_s)
-        speeds = np.full(len(pts) - 1, spec.wander.speed)
-        return Motion(pts, _timed(pts, speeds), 0.0, periodic=False)
+        times = _timed(pts, np.full(len(pts) - 1, spec.wander.speed))
+        if times[-1] > until_s:
+            return Motion(pts, times, 0.0, periodic=False)
+        pts = np.vstack([pts, pts[:1]])  # too many legs: back to the start, and again
+        return Motion(pts, _timed(pts, np.full(len(pts) - 1, spec.wander.speed)), 0.0,
+                      periodic=True)
     pts = waypoints(spec)
     assert spec.speed is not None
     loop = spec.mode == "loop"

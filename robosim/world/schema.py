@@ -273,12 +273,17 @@ class Limits(_Spec):
     stall_radius: Num = Field(0.5, gt=0)  #: m
 
 
+#: m/s, the fastest a mover may go: near the robot the physics' sub-steps grow with the speed
+#: (1 cm of closing each), so a bound keeps a step's cost bounded (200 sub-steps at most).
+MAX_MOVER_SPEED_MPS = 20.0
+
+
 class Wander(_Spec):
     """A random walk: straight legs at ``speed`` to points drawn uniformly in ``region``
     (the mover's centre stays in it), from a generator of its own seeded by the run's seed."""
 
     region: tuple[Num, Num, Num, Num]  #: m, (x0, y0, x1, y1), x1 > x0 and y1 > y0
-    speed: Num = Field(gt=0)  #: m/s
+    speed: Num = Field(gt=0, le=MAX_MOVER_SPEED_MPS)  #: m/s
 
     @model_validator(mode="after")
     def _ordered(self) -> Wander:
@@ -304,12 +309,25 @@ class Polynomial(_Spec):
             raise ValueError("x [from, to] must differ")
         return self
 
+    def points(self) -> list[tuple[float, float]]:
+        """The ``samples`` waypoints (x, y), metres (inf or NaN where the curve overflows)."""
+        n, (a, b) = self.samples, self.x
+        out = []
+        for i in range(n):
+            x = a + (b - a) * i / (n - 1)
+            y = 0.0
+            for c in self.coeffs:  # Horner; a float that overflows is inf, not an error
+                y = y * x + c
+            out.append((x, y))
+        return out
+
 
 def _speed(v: Any) -> float | list[float]:
     def one(x: Any) -> float:
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) \
-                or x <= 0:
-            raise ValueError(f"expected a speed > 0 (m/s) or a list of them, got {_show(x)}")
+                or not 0 < x <= MAX_MOVER_SPEED_MPS:
+            raise ValueError(f"expected a speed in (0, {MAX_MOVER_SPEED_MPS:g}] (m/s) or a "
+                             f"list of them, got {_show(x)}")
         return float(x)
 
     if isinstance(v, list):
@@ -361,6 +379,12 @@ class Mover(_Spec):
             return self
         if self.speed is None:
             raise ValueError(f"'speed' (m/s) is required with {kinds[0]!r}")
+        from robosim.limits import MAX_COORD_M
+
+        pts = self.path if self.path is not None else self.polynomial.points()
+        if not all(abs(v) <= MAX_COORD_M for p in pts for v in p):
+            raise ValueError(f"the {kinds[0]}'s points must lie within {MAX_COORD_M:g} m of "
+                             f"the origin (`robosim limits`)")
         if isinstance(self.speed, list):
             points = len(self.path) if self.path is not None else self.polynomial.samples
             legs = points if self.mode == "loop" else points - 1

@@ -81,7 +81,7 @@ def test_wander_stays_in_region_is_seeded_and_lasts():
     ({"radius": 0.3, "box": [1, 1], "path": [[0, 0], [1, 1]], "speed": 1}, "exactly one shape"),
     ({"radius": 0.3, "speed": 1}, "exactly one motion"),
     ({"radius": 0.3, "path": [[0, 0]], "speed": 1}, "at least 2"),
-    ({"radius": 0.3, "path": [[0, 0], [1, 1]], "speed": 0}, "speed > 0"),
+    ({"radius": 0.3, "path": [[0, 0], [1, 1]], "speed": 0}, "a speed in (0, 20]"),
     ({"radius": 0.3, "path": [[0, 0], [1, 1]], "speed": [1, 1]}, "one value per leg"),
     ({"radius": 0.3, "path": [[0, 0], [1, 1]], "speed": 1, "mode": "bounce"}, "pingpong"),
     ({"radius": 0.3, "wander": {"region": [0, 0, 1, 1], "speed": 1}, "speed": 1}, "belongs"),
@@ -135,3 +135,27 @@ def test_one_time_state_is_the_vectorised_state_bit_for_bit():
         xy, th = states_at(m, ts)
         one = np.array([m.state_at(float(t)) for t in ts])
         assert np.array_equal(one[:, :2], xy) and np.array_equal(one[:, 2], th)
+
+
+@pytest.mark.parametrize("mover, words", [
+    ({"radius": 0.3, "path": [[0, 0], [1e300, 0]], "speed": 1}, "within 1e+07 m"),
+    ({"radius": 0.3, "polynomial": {"coeffs": [1e200, 0, 0], "x": [0, 5]}, "speed": 1},
+     "within 1e+07 m"),
+    ({"radius": 0.3, "path": [[0, 0], [1, 0]], "speed": 21}, "in (0, 20]"),
+    ({"radius": 0.3, "wander": {"region": [0, 0, 1, 1], "speed": 21}}, "less than or equal"),
+])
+def test_sizes_that_would_stall_a_run_are_refused(mover, words):
+    with pytest.raises(WorldError) as exc:
+        world([mover])
+    assert words in str(exc.value)
+
+
+def test_a_wander_with_too_many_legs_repeats(monkeypatch):
+    import robosim.world.movers as mv
+
+    monkeypatch.setattr(mv, "MAX_WANDER_LEGS", 100)
+    w = world([{"radius": 0.2, "wander": {"region": [1, 1, 2, 2], "speed": 1.0}}],
+              limits={"max_time": 1000})
+    (m,) = world_motions(w)
+    assert m.periodic and len(m.points) <= 100 + 66 and (m.points[-1] == m.points[0]).all()
+    assert m.state_at(3.0) == m.state_at(3.0 + float(m.times[-1]))
