@@ -18,7 +18,8 @@ random), through 10 waypoints evenly spaced in x; each leg at a speed drawn from
   last keyframe to the first, and a jump is no motion a body can make (it may land on the
   robot); back and forth crosses the robot's way as often;
 - draws a mover again whose disc at t = 0 lies within 1.5 m of the start;
-- draws the number of movers in 2-6 inclusive (the generator's ``randint(2, 6)`` gives 2-5).
+- draws the number of movers in 2-6 inclusive, its defaults' range (its ``randint(2, 6)``
+  gives 2-5).
 
 Tiers are the movers' speeds against the robot's top speed ``v`` (0.5 m/s): ``slower`` legs in
 [0.2 v, 0.6 v], ``same`` in [0.8 v, 1.2 v], ``faster`` in [1.4 v, 2.0 v]; the world's mean speed
