@@ -101,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_video_options(run)
     _add_set_option(run)
     _add_map_output_options(run)
+    _add_bag_options(run)
 
     vw = sub.add_parser("view", help="the run in a live window (needs a display)")
     vw.add_argument("world", type=Path, help="a world file or a bundled world by name")
@@ -117,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated fusion rules side by side on the same readings, e.g. "
                          "dsmh,dempster (default: the run's)")
     _add_html_options(rp)
+    _add_bag_options(rp)
 
     t1 = sub.add_parser("table1", help="reproduce the paper's Table 1 (the eleven scenes)")
     _add_run_options(t1)
@@ -314,13 +316,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     from robosim.outputs import check_run_outputs, check_world_frames
 
     check_run_outputs(**_output_options(args))  # before the world loads: fails at once
+    _bag_writer(args, None)
     world = _load(args.world, args)
     check_world_frames(world, video=args.gif is not None or args.mp4 is not None,
                        every=args.every)
     outputs = _MapOutputs(args, world)  # checks the output paths before the run
-    result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
-                       progress=False if args.json else None, hooks=outputs.hooks,
-                       track_conflict=outputs.track_conflict)
+    bag = _bag_writer(args, world)
+    hooks = outputs.hooks if bag is None else [*outputs.hooks, _bag_recorder(bag)]
+    try:
+        result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
+                           progress=False if args.json else None, hooks=hooks,
+                           track_conflict=outputs.track_conflict)
+    except BaseException:
+        if bag is not None:
+            bag.abort()
+        raise
+    if bag is not None:
+        bag.close()
+        _say_wrote(bag.path)
     for path in (args.gif, args.mp4, args.png):  # the recording has closed: each is whole
         if path is not None:
             _say_wrote(path)
@@ -378,6 +391,31 @@ def _add_html_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--html-budget-mb", type=_positive_float, default=3.0, metavar="MB",
                    help="size budget of the HTML replay; longer runs keep fewer frames "
                         "(default 3)")
+
+
+def _add_bag_options(p: argparse.ArgumentParser) -> None:
+    from robosim.viz.bag import DEFAULT_MAP_RATE_HZ  # numpy only; rosbags loads with a bag
+
+    p.add_argument("--bag", type=Path, metavar="PATH",
+                   help="write the run as a ROS 2 bag (MCAP, .mcap; needs "
+                        "pip install 'robosim-dsmt[ros]'; docs/ros.md)")
+    p.add_argument("--bag-map-rate", type=_positive_float, default=DEFAULT_MAP_RATE_HZ,
+                   metavar="HZ", help="/map and /belief messages per simulated second in the "
+                                      f"bag (default {DEFAULT_MAP_RATE_HZ:g})")
+
+
+def _bag_writer(args: argparse.Namespace, world):
+    """The bag writer of ``--bag`` (None without), its path checked before the run."""
+    if getattr(args, "bag", None) is None:
+        return None
+    from robosim.viz.bag import BagWriter, check_bag_output, check_map_rate
+
+    others = tuple((f"--{k.replace('_', '-')}", getattr(args, k, None))
+                   for k in ("gif", "mp4", "png", "save_grid", "save_trace", "html"))
+    check_bag_output(args.bag, others=others)
+    check_map_rate(args.bag_map_rate)
+    return None if world is None else BagWriter(args.bag, world=world,
+                                                map_rate_hz=args.bag_map_rate)
 
 
 class _MapOutputs:
@@ -471,6 +509,12 @@ class _MapOutputs:
         return grid_metrics(sim.grid, truth) if self.metrics else None
 
 
+def _bag_recorder(bag):
+    from robosim.viz.bag import BagRecorder
+
+    return BagRecorder(bag)
+
+
 def _json_numbers(d: dict) -> dict:
     return {k: (v if not isinstance(v, float) or math.isfinite(v) else None)
             for k, v in d.items()}
@@ -531,12 +575,21 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from robosim.atomic import check_output_path
     from robosim.sim.trace import Trace
 
-    if args.html is None:
+    if args.html is None and args.bag is None:
         from robosim.errors import UsageError
 
-        raise UsageError("replay: nothing to write; give --html PATH")
-    path = check_output_path(args.html, option="--html")
+        raise UsageError("replay: nothing to write; give --html PATH or --bag PATH")
+    path = None if args.html is None else check_output_path(args.html, option="--html")
+    _bag_writer(args, None)  # the bag's path checked before the trace loads
     trace = Trace.load(args.trace)
+    if args.bag is not None:
+        from robosim.viz.bag import write_trace_bag
+
+        write_trace_bag(args.bag, trace, rule=args.rules[0] if args.rules else None,
+                        map_rate_hz=args.bag_map_rate)
+        _say_wrote(args.bag)
+    if path is None:
+        return 0
     info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
     frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
     print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
