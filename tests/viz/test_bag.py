@@ -270,3 +270,29 @@ def test_aborted_writer_leaves_nothing(bags, tmp_path):
     w.abort()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.mcap"]
     assert target.read_bytes() == b"old"
+
+
+def test_sonar_frames_at_a_turned_start(bags, tmp_path):
+    """The static sonar frames hold in base_link when the first reading is at a heading other
+    than 0 (where rotating by the heading or by its opposite would agree)."""
+    from robosim.sensing.ring import SonarRing
+    from robosim.sim.simulation import make_grid, ring_params
+    from robosim.viz.bag import BagWriter
+
+    world = bags["world"]
+    ring = SonarRing(world.capsules(), ring_params(world))
+    x, y, th = 3.0, 2.0, 0.7
+    poses = ring.world_poses(x, y, th)
+    out = tmp_path / "turned.mcap"
+    with BagWriter(out, world=world) as w:
+        w.reading(robot_pose=(x, y, th), sonar_poses=poses,
+                  ranges_m=np.full(len(poses), math.inf), grid=make_grid(world))
+    (_, static, _), = read_bag(out)["msgs"]["/tf_static"]
+    sonar = {tf.child_frame_id: _pose_of(tf) for tf in static.transforms
+             if tf.header.frame_id == "base_link"}
+    c, s = math.cos(th), math.sin(th)
+    for i, (px, py, pth) in enumerate(poses):
+        sx, sy, sth = sonar[f"sonar_{i}"]
+        np.testing.assert_allclose([x + c * sx - s * sy, y + s * sx + c * sy], [px, py],
+                                   atol=1e-9)
+        assert math.isclose(math.remainder(th + sth - pth, math.tau), 0.0, abs_tol=1e-9)
