@@ -25,10 +25,11 @@ Reading ``k`` is stamped ``k * dt`` (the world's control step): a run reads the 
 control step from time 0. ``/tf_static``, ``/truth`` and ``/walls`` are offered as
 ``transient_local`` (latched), so ``ros2 bag play`` gives them to late subscribers.
 
-The file is one ``.mcap``: rosbags writes its bag folder beside the target; the finished
-``.mcap`` is moved into the writer's temporary file and renamed onto the target on commit
-(:class:`robosim.atomic.AtomicWriter`); the folder is removed either way. ``ros2 bag play
-run.mcap``, ``ros2 bag info run.mcap`` and Foxglove open the file directly ([ros.md]).
+The file is one ``.mcap``: rosbags writes its bag folder in a temporary folder beside the
+target; the finished ``.mcap`` is moved into the writer's temporary file and renamed onto the
+target on commit (:class:`robosim.atomic.AtomicWriter`); the folder is removed either way.
+``ros2 bag play run.mcap``, ``ros2 bag info run.mcap`` and Foxglove open the file directly
+(``docs/ros.md``).
 
 rosbags is optional (``pip install 'robosim-dsmt[ros]'``); :func:`require_rosbags` says so in
 one line. Nothing here imports it before a bag is asked for.
@@ -137,10 +138,15 @@ class BagWriter(AtomicWriter):
         self.map_period_s = 1.0 / float(map_rate_hz)
         self._store = get_typestore(getattr(Stores, _STORE))
         self._t = self._store.types
+        # rosbags writes a bag folder NAME holding NAME.mcap and records that file's name in the
+        # bag's metadata: the folder is named after the target (in a temporary folder of its
+        # own), so that the bag names the file it becomes and the same run gives the same bytes.
         self._dir = self.path.with_name(
             f".{self.path.name}.bag-{os.getpid()}-{secrets.token_hex(4)}")
         try:
-            self._w = Writer(self._dir, version=9, storage_plugin=StoragePlugin.MCAP)
+            self._dir.mkdir()
+            self._w = Writer(self._dir / self.path.stem, version=9,
+                             storage_plugin=StoragePlugin.MCAP)
             self._w.open()
         except BaseException:
             self.abort()
@@ -338,7 +344,7 @@ class BagWriter(AtomicWriter):
         if self._map_written_ns != t_ns:  # the final grid is the last /map and /belief
             self._write_maps(t_ns, grid)
         self._w.close()
-        mcap = self._dir / f"{self._dir.name}.mcap"
+        mcap = self._dir / self.path.stem / f"{self.path.stem}.mcap"
         assert self.tmp_path is not None
         os.replace(mcap, self.tmp_path)
         shutil.rmtree(self._dir, ignore_errors=True)

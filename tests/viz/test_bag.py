@@ -296,3 +296,15 @@ def test_sonar_frames_at_a_turned_start(bags, tmp_path):
         np.testing.assert_allclose([x + c * sx - s * sy, y + s * sx + c * sy], [px, py],
                                    atol=1e-9)
         assert math.isclose(math.remainder(th + sth - pth, math.tau), 0.0, abs_tol=1e-9)
+
+
+def test_same_trace_same_bytes(bags, tmp_path):
+    """The bag names the file it becomes (not its temporary name): written twice, the same."""
+    out = []
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+        path = tmp_path / sub / "bag.mcap"
+        assert cli.main(["replay", str(bags["dir"] / "trace.npz"), "--bag", str(path)]) == 0
+        out.append(path.read_bytes())
+    assert out[0] == out[1]
+    assert b"bag.mcap" in out[0] and b".bag-" not in out[0] and b".tmp-" not in out[0]
