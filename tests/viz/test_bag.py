@@ -308,3 +308,22 @@ def test_same_trace_same_bytes(bags, tmp_path):
         out.append(path.read_bytes())
     assert out[0] == out[1]
     assert b"bag.mcap" in out[0] and b".bag-" not in out[0] and b".tmp-" not in out[0]
+
+
+def test_foxglove_layout_names_the_bags_topics():
+    import json
+
+    root = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
+    layout = json.loads((root / "docs" / "foxglove-layout.json").read_text())
+    named = set()
+    for cfg in layout["configById"].values():
+        named |= set(cfg.get("topics", {}))
+        named |= {p["value"].split(".")[0] for p in cfg.get("paths", [])}
+        if "topicPath" in cfg:
+            named.add(cfg["topicPath"])
+    assert named and named <= set(TYPES), named - set(TYPES)
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(layout["configById"])
