@@ -35,10 +35,11 @@ def read_bag(path: Path) -> dict:
     with open(path, "rb") as fh:
         r = mcap_reader.make_reader(fh, decoder_factories=[mcap_decoder.DecoderFactory()])
         profile = r.get_header().profile
+        chunks = {c.compression for c in r.get_summary().chunk_indexes}
         for schema, ch, m, dec in r.iter_decoded_messages(log_time_order=False):
             msgs[ch.topic].append((m.log_time, dec, bytes(m.data)))
             schemas[ch.topic] = (schema.name, schema.encoding, ch.message_encoding)
-    return {"msgs": dict(msgs), "schemas": schemas, "profile": profile}
+    return {"msgs": dict(msgs), "schemas": schemas, "profile": profile, "chunks": chunks}
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +62,7 @@ def bags(tmp_path_factory):
 def test_topics_types_and_encoding(bags):
     b = bags["run"]
     assert b["profile"] == "ros2"
+    assert b["chunks"] == {"zstd"}  # compressed chunks, as rosbag2's zstd storage presets
     assert set(b["msgs"]) == set(TYPES)
     for topic, (name, enc, msg_enc) in b["schemas"].items():
         assert (name, enc, msg_enc) == (TYPES[topic], "ros2msg", "cdr"), topic
