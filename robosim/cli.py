@@ -327,12 +327,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
                            progress=False if args.json else None, hooks=hooks,
                            track_conflict=outputs.track_conflict)
-    except BaseException:
+        if bag is not None:
+            bag.close()
+    except BaseException as exc:
         if bag is not None:
             bag.abort()
+        if bag is not None and isinstance(exc, OSError):  # disk full, read-only: one line
+            from robosim.outputs import output_error
+
+            raise output_error(exc, f"the bag {bag.path}") from None
         raise
     if bag is not None:
-        bag.close()
         _say_wrote(bag.path)
     for path in (args.gif, args.mp4, args.png):  # the recording has closed: each is whole
         if path is not None:
@@ -585,8 +590,13 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if args.bag is not None:
         from robosim.viz.bag import write_trace_bag
 
-        write_trace_bag(args.bag, trace, rule=args.rules[0] if args.rules else None,
-                        map_rate_hz=args.bag_map_rate)
+        try:
+            write_trace_bag(args.bag, trace, rule=args.rules[0] if args.rules else None,
+                            map_rate_hz=args.bag_map_rate)
+        except OSError as exc:  # disk full, read-only: the writer has removed its temporaries
+            from robosim.outputs import output_error
+
+            raise output_error(exc, f"the bag {args.bag}") from None
         _say_wrote(args.bag)
     if path is None:
         return 0

@@ -329,3 +329,26 @@ def test_foxglove_layout_names_the_bags_topics():
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(layout["layout"])) == sorted(layout["configById"])
+
+
+@pytest.mark.parametrize(("exc", "status", "says"), [
+    (KeyboardInterrupt(), 130, "interrupted"),
+    (OSError(28, "No space left on device"), 2, "no space left"),
+])
+def test_a_run_stopped_mid_bag_leaves_no_file(exc, status, says, tmp_path, capsys, monkeypatch):
+    from robosim.viz import bag
+
+    real = bag.BagWriter.reading
+
+    def reading(self, **kw):
+        if self.count == 20:
+            raise exc
+        real(self, **kw)
+
+    monkeypatch.setattr(bag.BagWriter, "reading", reading)
+    (tmp_path / "run.mcap").write_bytes(b"old")
+    assert cli.main(["run", SCENE, "--bag", str(tmp_path / "run.mcap")]) == status
+    err = capsys.readouterr().err.strip()
+    assert says in err and len(err.splitlines()) == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+    assert (tmp_path / "run.mcap").read_bytes() == b"old"
