@@ -419,8 +419,14 @@ def _bag_writer(args: argparse.Namespace, world):
                    for k in ("gif", "mp4", "png", "save_grid", "save_trace", "html"))
     check_bag_output(args.bag, others=others)
     check_map_rate(args.bag_map_rate)
-    return None if world is None else BagWriter(args.bag, world=world,
-                                                map_rate_hz=args.bag_map_rate)
+    if world is None:
+        return None
+    from robosim.viz.bag import map_rate_warning
+
+    warning = map_rate_warning(world, args.bag_map_rate)
+    if warning is not None:
+        print(f"robosim: warning: {warning}", file=sys.stderr)
+    return BagWriter(args.bag, world=world, map_rate_hz=args.bag_map_rate)
 
 
 class _MapOutputs:

@@ -58,13 +58,16 @@ if TYPE_CHECKING:
     from robosim.world.schema import World
 
 __all__ = ["DEFAULT_MAP_RATE_HZ", "MAP_RATE_RANGE_HZ", "BagRecorder", "BagWriter",
-           "check_bag_output", "check_map_rate", "require_rosbags", "write_trace_bag"]
+           "check_bag_output", "check_map_rate", "map_bytes_bound", "map_rate_warning",
+           "require_rosbags", "write_trace_bag"]
 
 #: ``/map`` and ``/belief`` messages per second of simulated time, by default.
 DEFAULT_MAP_RATE_HZ = 1.0
 #: The rates ``--bag-map-rate`` accepts, Hz: 0.01 is one map per 100 s; above 100 every reading
 #: of a 0.01 s step would be one already.
 MAP_RATE_RANGE_HZ: tuple[float, float] = (0.01, 100.0)
+#: Map messages (``/map`` and ``/belief``, before compression) over which ``--bag`` warns, bytes.
+MAP_BYTES_WARNING = 2_000_000_000
 #: The message set: ROS 2 Humble's definitions (those of Iron and Jazzy for these types).
 _STORE = "ROS2_HUMBLE"
 _INSTALL = "pip install 'robosim-dsmt[ros]'"
@@ -107,6 +110,35 @@ def check_bag_output(path: str | os.PathLike, *, option: str = "--bag",
                              "own path")
     require_rosbags()
     return p
+
+
+def map_bytes_bound(world: World, map_rate_hz: float) -> int:
+    """The most bytes the ``/map`` and ``/belief`` messages of a run of ``world`` can take
+    before compression (one byte a cell each, at ``map_rate_hz`` over ``limits.max_time``, and
+    the final grid)."""
+    x0, y0, x1, y1 = world.arena.bounds
+    cell = world.grid_cell_m
+    cells = math.ceil((x1 - x0) / cell) * math.ceil((y1 - y0) / cell)
+    maps = math.floor(world.limits.max_time * map_rate_hz) + 2
+    return 2 * maps * cells
+
+
+def map_rate_warning(world: World, map_rate_hz: float, *,
+                     budget_bytes: int = MAP_BYTES_WARNING) -> str | None:
+    """A warning when the maps of a run could exceed ``budget_bytes`` before compression
+    (:func:`map_bytes_bound`), naming the ``--bag-map-rate`` that keeps them within; else
+    None. A warning, not a refusal: zstd shrinks grids many times, and a long run may end
+    early."""
+    need = map_bytes_bound(world, map_rate_hz)
+    if need <= budget_bytes:
+        return None
+    per_map = map_bytes_bound(world, 0.0) / 2  # the bound with two maps: bytes of one
+    # rounded down to 1 mHz, so that the rate named fits
+    fits = math.floor((budget_bytes / per_map - 2) / world.limits.max_time * 1000) / 1000
+    hint = (f"--bag-map-rate {fits:g} keeps them within" if fits >= MAP_RATE_RANGE_HZ[0]
+            else "a coarser --cell-size or a shorter limits.max_time keeps them smaller")
+    return (f"--bag: the maps of this run may take up to {need / 1e9:.3g} GB before "
+            f"compression ({map_rate_hz:g} Hz over {world.limits.max_time:g} s); {hint}")
 
 
 def _stamp(t_ns: int, types: dict[str, Any]) -> Any:

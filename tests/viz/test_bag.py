@@ -352,3 +352,15 @@ def test_a_run_stopped_mid_bag_leaves_no_file(exc, status, says, tmp_path, capsy
     assert says in err and len(err.splitlines()) == 1, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
     assert (tmp_path / "run.mcap").read_bytes() == b"old"
+
+
+def test_map_rate_warning_names_a_rate_that_fits(bags):
+    from robosim.viz.bag import map_bytes_bound, map_rate_warning
+
+    world = bags["world"].with_overrides(cell_size=0.05)
+    budget = map_bytes_bound(world, 1.0)
+    assert map_rate_warning(world, 1.0, budget_bytes=budget) is None
+    text = map_rate_warning(world, 10.0, budget_bytes=budget)
+    assert text is not None and "--bag-map-rate" in text
+    fits = float(text.split("--bag-map-rate ")[1].split()[0])
+    assert 0.9 <= fits <= 1.0 and map_rate_warning(world, fits, budget_bytes=budget) is None
