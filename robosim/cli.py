@@ -404,16 +404,23 @@ def _add_bag_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bag", type=Path, metavar="PATH",
                    help="write the run as a ROS 2 bag (MCAP, .mcap; needs "
                         "pip install 'robosim-dsmt[ros]'; docs/ros.md)")
-    p.add_argument("--bag-map-rate", type=_positive_float, default=DEFAULT_MAP_RATE_HZ,
-                   metavar="HZ", help="/map and /belief messages per simulated second in the "
-                                      f"bag (default {DEFAULT_MAP_RATE_HZ:g})")
+    p.add_argument("--bag-map-rate", type=_positive_float, metavar="HZ",
+                   help="/map and /belief messages per simulated second in the bag "
+                        f"(default {DEFAULT_MAP_RATE_HZ:g})")
 
 
 def _bag_writer(args: argparse.Namespace, world):
     """The bag writer of ``--bag`` (None without), its path checked before the run."""
     if getattr(args, "bag", None) is None:
+        if getattr(args, "bag_map_rate", None) is not None:
+            from robosim.errors import UsageError
+
+            raise UsageError("--bag-map-rate: only with --bag PATH")
         return None
-    from robosim.viz.bag import BagWriter, check_bag_output, check_map_rate
+    from robosim.viz.bag import DEFAULT_MAP_RATE_HZ, BagWriter, check_bag_output, check_map_rate
+
+    if args.bag_map_rate is None:
+        args.bag_map_rate = DEFAULT_MAP_RATE_HZ
 
     others = tuple((f"--{k.replace('_', '-')}", getattr(args, k, None))
                    for k in ("gif", "mp4", "png", "save_grid", "save_trace", "html"))
@@ -591,7 +598,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
         raise UsageError("replay: nothing to write; give --html PATH or --bag PATH")
     path = None if args.html is None else check_output_path(args.html, option="--html")
-    _bag_writer(args, None)  # the bag's path checked before the trace loads
+    _bag_writer(args, None)  # the bag's path checked before the trace loads (its rate set)
     trace = Trace.load(args.trace)
     if args.bag is not None:
         from robosim.viz.bag import write_trace_bag

@@ -239,6 +239,7 @@ def test_replay_with_another_rule_changes_only_the_maps(bags, tmp_path):
     (["run", SCENE, "--bag", "{d}/a.mcap", "--save-trace", "{d}/a.mcap"], "the same file"),
     (["replay", "{d}/missing.npz", "--bag", "{d}/a.mcap"], "trace file not found"),
     (["replay", "{d}/missing.npz"], "--bag PATH"),
+    (["run", SCENE, "--bag-map-rate", "2"], "only with --bag"),
 ])
 def test_bad_bag_options_one_line_exit_2(argv, says, tmp_path, capsys):
     assert cli.main([a.format(d=tmp_path) for a in argv]) == 2
