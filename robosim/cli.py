@@ -102,6 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_video_options(run)
     _add_set_option(run)
     _add_map_output_options(run)
+    _add_bag_options(run)
 
     vw = sub.add_parser("view", help="the run in a live window (needs a display)")
     vw.add_argument("world", type=Path, help="a world file or a bundled world by name")
@@ -118,7 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated fusion rules side by side on the same readings, e.g. "
                          "dsmh,dempster (default: the run's)")
     _add_html_options(rp)
-    _add_bag_option(rp)
+    _add_bag_options(rp)
 
     t1 = sub.add_parser("table1", help="reproduce the paper's Table 1 (the eleven scenes)")
     _add_run_options(t1)
@@ -345,15 +346,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     from robosim.outputs import check_not_inputs, check_run_outputs, check_world_frames
 
     check_run_outputs(**_output_options(args))  # before the world loads: fails at once
+    _bag_writer(args, None)
     world = _load(args.world, args)
     check_world_frames(world, video=args.gif is not None or args.mp4 is not None,
                        every=args.every)
     outputs = _MapOutputs(args, world)  # checks the output paths before the run
     check_not_inputs([(f"--{k.replace('_', '-')}", getattr(args, k)) for k in
                       ("gif", "mp4", "png", "save_grid", "save_trace", "html", "bag")])
-    result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
-                       progress=False if args.json else None, hooks=outputs.hooks,
-                       track_conflict=outputs.track_conflict)
+    bag = _bag_writer(args, world)
+    hooks = outputs.hooks if bag is None else [*outputs.hooks, _bag_recorder(bag)]
+    try:
+        result = _simulate(world, gif=args.gif, mp4=args.mp4, png=args.png, args=args,
+                           progress=False if args.json else None, hooks=hooks,
+                           track_conflict=outputs.track_conflict)
+        if bag is not None:
+            bag.close()
+    except BaseException as exc:
+        if bag is not None:
+            bag.abort()
+        if bag is not None and isinstance(exc, OSError):  # disk full, read-only: one line
+            from robosim.outputs import output_error
+
+            raise output_error(exc, f"the bag {bag.path}") from None
+        raise
+    if bag is not None:
+        _say_wrote(bag.path)
     for path in (args.gif, args.mp4, args.png):  # the recording has closed: each is whole
         if path is not None:
             _say_wrote(path)
@@ -402,13 +419,6 @@ def _add_map_output_options(p: argparse.ArgumentParser) -> None:
                    help="write every step's pose, readings and command to an .npz file "
                         "(robosim compare --replay drives it again)")
     _add_html_options(p)
-    _add_bag_option(p)
-
-
-def _add_bag_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--bag", type=Path, metavar="DIR",
-                   help="write the run as a ROS 2 bag folder (MCAP storage; the ros extra; "
-                        "docs/real.md)")
 
 
 def _add_html_options(p: argparse.ArgumentParser) -> None:
@@ -418,6 +428,44 @@ def _add_html_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--html-budget-mb", type=_positive_float, default=3.0, metavar="MB",
                    help="size budget of the HTML replay; longer runs keep fewer frames "
                         "(default 3)")
+
+
+def _add_bag_options(p: argparse.ArgumentParser) -> None:
+    from robosim.viz.bag import DEFAULT_MAP_RATE_HZ  # numpy only; rosbags loads with a bag
+
+    p.add_argument("--bag", type=Path, metavar="PATH",
+                   help="write the run as a ROS 2 bag (MCAP, .mcap; needs "
+                        "pip install 'robosim-dsmt[ros]'; docs/ros.md)")
+    p.add_argument("--bag-map-rate", type=_positive_float, metavar="HZ",
+                   help="/map and /belief messages per simulated second in the bag "
+                        f"(default {DEFAULT_MAP_RATE_HZ:g})")
+
+
+def _bag_writer(args: argparse.Namespace, world):
+    """The bag writer of ``--bag`` (None without), its path checked before the run."""
+    if getattr(args, "bag", None) is None:
+        if getattr(args, "bag_map_rate", None) is not None:
+            from robosim.errors import UsageError
+
+            raise UsageError("--bag-map-rate: only with --bag PATH")
+        return None
+    from robosim.viz.bag import DEFAULT_MAP_RATE_HZ, BagWriter, check_bag_output, check_map_rate
+
+    if args.bag_map_rate is None:
+        args.bag_map_rate = DEFAULT_MAP_RATE_HZ
+
+    others = tuple((f"--{k.replace('_', '-')}", getattr(args, k, None))
+                   for k in ("gif", "mp4", "png", "save_grid", "save_trace", "html"))
+    check_bag_output(args.bag, others=others)
+    check_map_rate(args.bag_map_rate)
+    if world is None:
+        return None
+    from robosim.viz.bag import map_rate_warning
+
+    warning = map_rate_warning(world, args.bag_map_rate)
+    if warning is not None:
+        print(f"robosim: warning: {warning}", file=sys.stderr)
+    return BagWriter(args.bag, world=world, map_rate_hz=args.bag_map_rate)
 
 
 class _MapOutputs:
@@ -437,22 +485,15 @@ class _MapOutputs:
         self.html_path = (None if getattr(args, "html", None) is None
                           else check_output_path(args.html, option="--html"))
         self.html_budget = int(getattr(args, "html_budget_mb", 3.0) * 1e6)
-        self.bag_path = None
-        if getattr(args, "bag", None) is not None:
-            from robosim.logs.bag import check_bag_path
-
-            self.bag_path = check_bag_path(args.bag)
-        paths = [q for q in (self.grid_path, self.trace_path, self.html_path, self.bag_path)
-                 if q is not None]
+        paths = [q for q in (self.grid_path, self.trace_path, self.html_path) if q is not None]
         if len(set(paths)) != len(paths):
             from robosim.errors import UsageError
 
-            raise UsageError("--save-grid, --save-trace, --html, --bag: the same file given to two")
+            raise UsageError("--save-grid, --save-trace, --html: the same file given to two")
         self.last: dict = {}
         self.recorder = None
         self.hooks: list[Callable] = []
-        wants_trace = (self.trace_path is not None or self.html_path is not None
-                       or self.bag_path is not None)
+        wants_trace = self.trace_path is not None or self.html_path is not None
         if self.metrics or self.grid_path is not None or wants_trace:
             self.hooks.append(lambda s: self.last.__setitem__("sim", s))
         if wants_trace:
@@ -513,16 +554,17 @@ class _MapOutputs:
                 _write_replay(self.html_path, trace, None, self.html_budget,
                               cost_fields=self.cost_fields or None)
                 said(self.html_path)
-            if self.bag_path is not None:
-                from robosim.logs.bag import write_bag
-
-                write_bag(self.bag_path, trace)
-                said(self.bag_path)
         if not self.metrics:
             return None
         from robosim.sim.evaluation import world_map_metrics
 
         return world_map_metrics(self.world, sim.grid, sim.time_s, truth)
+
+
+def _bag_recorder(bag):
+    from robosim.viz.bag import BagRecorder
+
+    return BagRecorder(bag)
 
 
 def _json_numbers(d: dict) -> dict:
@@ -596,24 +638,28 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if args.html is None and args.bag is None:
         from robosim.errors import UsageError
 
-        raise UsageError("replay: nothing to write; give --html PATH or --bag DIR")
+        raise UsageError("replay: nothing to write; give --html PATH or --bag PATH")
     path = None if args.html is None else check_output_path(args.html, option="--html")
-    bag = None
-    if args.bag is not None:
-        from robosim.logs.bag import check_bag_path, write_bag
-
-        bag = check_bag_path(args.bag)
+    _bag_writer(args, None)  # the bag's path checked before the trace loads (its rate set)
     trace = Trace.load(args.trace)
-    check_not_inputs([("--html", path), ("--bag", bag)])
-    if path is not None:
-        info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
-        frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
-        print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
-              f"{frames}{'' if info['exact'] else '; no exact cell panel'})")
-    if bag is not None:
-        counts = write_bag(bag, trace)
-        print(f"wrote {bag} (a ROS 2 bag: {sum(counts.values())} messages on {len(counts)} "
-              "topics)")
+    check_not_inputs([("--html", path), ("--bag", args.bag)])
+    if args.bag is not None:
+        from robosim.viz.bag import write_trace_bag
+
+        try:
+            write_trace_bag(args.bag, trace, rule=args.rules[0] if args.rules else None,
+                            map_rate_hz=args.bag_map_rate)
+        except OSError as exc:  # disk full, read-only: the writer has removed its temporaries
+            from robosim.outputs import output_error
+
+            raise output_error(exc, f"the bag {args.bag}") from None
+        _say_wrote(args.bag)
+    if path is None:
+        return 0
+    info = _write_replay(path, trace, args.rules, int(args.html_budget_mb * 1e6))
+    frames = "every reading" if info["every"] == 1 else f"every {info['every']}th reading"
+    print(f"wrote {path} ({info['bytes'] / 1e6:.2f} MB; rules {', '.join(info['rules'])}; "
+          f"{frames}{'' if info['exact'] else '; no exact cell panel'})")
     return 0
 
 

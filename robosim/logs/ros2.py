@@ -136,8 +136,11 @@ def _finite(v: tuple[float, float, float], where: str) -> tuple[float, float, fl
 
 
 def _matches(path: Path) -> bool:
-    return path.is_dir() and (path / "metadata.yaml").is_file()
+    """A rosbag2 folder, or one ``.mcap`` file (what ``run --bag`` writes)."""
+    return ((path.is_dir() and (path / "metadata.yaml").is_file())
+            or (path.suffix == ".mcap" and path.is_file()))
 
 
-ROS2 = LogFormat(name="ros2", summary="ROS 2 bag folder (rosbag2: MCAP or SQLite): "
+ROS2 = LogFormat(name="ros2", summary="ROS 2 bag, a rosbag2 folder (MCAP or SQLite) or one "
+                 ".mcap file: "
                  "LaserScan, Range, Odometry, /tf, /tf_static", read=read_ros2, matches=_matches)

@@ -1,10 +1,10 @@
-"""A paper-scene run written as a ROS 2 bag by rosbags, read back by an independent reader
-(mcap-ros2-support): types, counts, frames, stamps, and the final /map equal to the run's grid."""
+"""ROS 2 bags read as logs by `robosim map` (robosim.logs.ros2): a paper-scene run written by
+`run --bag` (robosim.viz.bag) reads back with the run's readings where they were taken, and bad
+bags are one line. tests/viz/test_bag.py checks the bags themselves with an independent reader."""
 
 from __future__ import annotations
 
 import math
-from collections import defaultdict
 
 import numpy as np
 import pytest
@@ -13,116 +13,29 @@ from robosim import cli
 from tests.conftest import PAPER
 
 pytest.importorskip("rosbags")
-reader = pytest.importorskip("mcap_ros2.reader")
 
 SCENE = PAPER / "07_right_angle_and_z_wall.yaml"
-TYPES = {"/tf_static": "tf2_msgs/msg/TFMessage", "/tf": "tf2_msgs/msg/TFMessage",
-         "/odom": "nav_msgs/msg/Odometry", "/map": "nav_msgs/msg/OccupancyGrid",
-         "/belief": "nav_msgs/msg/OccupancyGrid", "/truth": "nav_msgs/msg/OccupancyGrid",
-         "/walls": "visualization_msgs/msg/MarkerArray",
-         **{f"/sonar/{j}": "sensor_msgs/msg/Range" for j in range(16)}}
 
 
 @pytest.fixture(scope="module")
 def bag_run(tmp_path_factory):
     import robosim
-    from robosim.logs.bag import write_bag
     from robosim.sim.trace import TraceRecorder
+    from robosim.viz.bag import write_trace_bag
 
     world = robosim.load_world(SCENE).with_overrides(max_time=20.0)
     rec = TraceRecorder()
-    seen = {}
-    robosim.run(world, on_step=lambda s: (rec(s), seen.__setitem__("sim", s)))
+    robosim.run(world, on_step=rec)
     trace = rec.trace()
-    path = tmp_path_factory.mktemp("bag") / "run"
-    counts = write_bag(path, trace, map_every=7)
-    msgs = defaultdict(list)
-    for m in reader.read_ros2_messages(str(path / "run.mcap")):
-        msgs[m.channel.topic].append(m)
-    return trace, seen["sim"], counts, msgs, path
-
-
-def test_topics_types_and_counts(bag_run):
-    trace, _, counts, msgs, path = bag_run
-    n = len(trace)
-    assert (path / "metadata.yaml").is_file()
-    assert set(msgs) == set(TYPES)
-    for topic, typ in TYPES.items():
-        assert {m.schema.name for m in msgs[topic]} == {typ}, topic
-        assert len(msgs[topic]) == counts[topic]
-    assert len(msgs["/odom"]) == len(msgs["/tf"]) == len(msgs["/sonar/3"]) == n
-    assert len(msgs["/map"]) == len(range(0, n, 7)) + (0 if (n - 1) % 7 == 0 else 1)
-
-
-def test_frames_and_stamps(bag_run):
-    trace, sim, _, msgs, _ = bag_run
-    static = msgs["/tf_static"][0].ros_msg.transforms
-    assert [t.child_frame_id for t in static] == ["odom", *[f"sonar_{j}" for j in range(16)]]
-    assert static[0].header.frame_id == "map"
-    assert all(t.header.frame_id == "base_link" for t in static[1:])
-    stamps = [m.ros_msg.header.stamp.sec + 1e-9 * m.ros_msg.header.stamp.nanosec
-              for m in msgs["/odom"]]
-    dt = sim.world.limits.dt
-    np.testing.assert_allclose(stamps, np.arange(len(trace)) * dt, atol=1e-9)
-    assert [m.log_time_ns for m in msgs["/odom"]] == sorted(m.log_time_ns for m in msgs["/odom"])
-    tf = msgs["/tf"][5].ros_msg.transforms[0]
-    assert (tf.header.frame_id, tf.child_frame_id) == ("odom", "base_link")
-    x, y, th = trace.robot_poses[5]
-    assert math.isclose(tf.transform.translation.x, x) and math.isclose(
-        2 * math.atan2(tf.transform.rotation.z, tf.transform.rotation.w), th, abs_tol=1e-9)
-
-
-def test_ranges_carry_the_beam_and_inf_for_no_echo(bag_run):
-    trace, sim, _, msgs, _ = bag_run
-    r = msgs["/sonar/2"]
-    assert r[0].ros_msg.header.frame_id == "sonar_2" and r[0].ros_msg.radiation_type == 0
-    assert math.isclose(r[0].ros_msg.field_of_view, math.radians(sim.world.sonar.divergence),
-                        rel_tol=1e-6)
-    assert math.isclose(r[0].ros_msg.max_range, sim.world.sonar.max_range, rel_tol=1e-6)
-    got = np.array([m.ros_msg.range for m in r])
-    want = trace.ranges_m[:, 2]
-    np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=1e-6)
-    assert np.all(np.isinf(got[~np.isfinite(want)]))
-
-
-def test_the_last_map_is_the_runs_final_grid(bag_run):
-    _, sim, _, msgs, _ = bag_run
-    last = msgs["/map"][-1].ros_msg
-    g = sim.grid
-    ny, nx = g.shape
-    assert (last.info.width, last.info.height) == (nx, ny)
-    assert math.isclose(last.info.resolution, g.cell_size_m, rel_tol=1e-6)
-    cells = np.asarray(last.data, dtype=np.int64).reshape(ny, nx)
-    dec = np.asarray(g.decisions())
-    want = np.where(dec == 0, 0, np.where(dec == 1, 100, -1))
-    assert np.array_equal(cells, want)
-    belief = np.asarray(msgs["/belief"][-1].ros_msg.data, dtype=np.int64).reshape(ny, nx)
-    assert np.array_equal(belief, np.rint(100 * g.betp_occupied()).astype(np.int64))
-
-
-def test_run_bag_on_the_command_line_refuses_an_existing_folder(tmp_path, capsys):
-    (tmp_path / "b").mkdir()
-    status = cli.main(["run", str(SCENE), "--bag", str(tmp_path / "b")])
-    err = capsys.readouterr().err
-    assert status == 2 and "--bag" in err and "exists" in err
-
-
-def test_run_and_replay_write_bags_from_the_command_line(tmp_path, capsys):
-    trace, bag, again = tmp_path / "t.npz", tmp_path / "b", tmp_path / "c"
-    assert cli.main(["run", str(SCENE), "--set", "limits.max_time=3", "--save-trace",
-                     str(trace), "--bag", str(bag)]) == 0
-    assert cli.main(["replay", str(trace), "--bag", str(again)]) == 0
-    assert "a ROS 2 bag" in capsys.readouterr().out
-    a = [(m.channel.topic, m.log_time_ns) for m in reader.read_ros2_messages(str(bag / "b.mcap"))]
-    b = [(m.channel.topic, m.log_time_ns) for m in
-         reader.read_ros2_messages(str(again / "c.mcap"))]
-    assert a == b and len(a) > 16
+    path = tmp_path_factory.mktemp("bag") / "run.mcap"
+    write_trace_bag(path, trace)
+    return trace, path
 
 
 def test_a_bag_reads_back_as_a_log_with_the_runs_readings(bag_run):
     from robosim.logs.base import SONAR, detect_format, read_log
 
-    trace, _, _, _, path = bag_run
+    trace, path = bag_run
     assert detect_format(path) == "ros2"
     recs = [r for r in read_log(path) if r.kind == SONAR]
     n, s = trace.ranges_m.shape
@@ -157,39 +70,38 @@ def test_a_folder_that_is_not_a_bag_is_one_message(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1
 
 
-def test_the_walls_marker_holds_every_capsule(bag_run):
-    _, sim, _, msgs, _ = bag_run
-    (m,) = msgs["/walls"][0].ros_msg.markers
-    caps = sim.world.capsules()
-    assert m.type == 5 and m.header.frame_id == "map" and len(m.points) == 2 * len(caps.a)
-    got = np.array([[p.x, p.y] for p in m.points]).reshape(-1, 2, 2)
-    np.testing.assert_allclose(got[:, 0], caps.a)
-    np.testing.assert_allclose(got[:, 1], caps.b)
-
-
 def _tiny_bag(path, *, fov=0.5, odom_x=0.0):
     """A bag of one Odometry at (odom_x, 0), the sonar's static mounting and one Range."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
-    from robosim.logs import bag as b
-
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
+
+    def header(t_s, frame):
+        return T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=int(t_s), nanosec=int(t_s % 1 * 1e9)),
+            frame_id=frame)
+
+    def quat():
+        return T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+
     odom = T["nav_msgs/msg/Odometry"](
-        header=b._header(ts, 0.0, "odom"), child_frame_id="base_link",
+        header=header(0.0, "odom"), child_frame_id="base_link",
         pose=T["geometry_msgs/msg/PoseWithCovariance"](
             pose=T["geometry_msgs/msg/Pose"](
                 position=T["geometry_msgs/msg/Point"](x=odom_x, y=0.0, z=0.0),
-                orientation=b._quat(ts, 0.0)), covariance=np.zeros(36)),
+                orientation=quat()), covariance=np.zeros(36)),
         twist=T["geometry_msgs/msg/TwistWithCovariance"](
             twist=T["geometry_msgs/msg/Twist"](
                 linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
                 angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)),
             covariance=np.zeros(36)))
-    static = T["tf2_msgs/msg/TFMessage"](transforms=[
-        b._transform(ts, 0.0, "base_link", "sonar_0", 0.1, 0.0, 0.0)])
-    rng = T["sensor_msgs/msg/Range"](header=b._header(ts, 0.1, "sonar_0"), radiation_type=0,
+    static = T["tf2_msgs/msg/TFMessage"](transforms=[T["geometry_msgs/msg/TransformStamped"](
+        header=header(0.0, "base_link"), child_frame_id="sonar_0",
+        transform=T["geometry_msgs/msg/Transform"](
+            translation=T["geometry_msgs/msg/Vector3"](x=0.1, y=0.0, z=0.0), rotation=quat()))])
+    rng = T["sensor_msgs/msg/Range"](header=header(0.1, "sonar_0"), radiation_type=0,
                                      field_of_view=fov, min_range=0.1, max_range=5.0, range=2.0)
     with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as w:
         for i, (topic, msg) in enumerate((("/tf_static", static), ("/odom", odom),
