@@ -218,6 +218,41 @@ def _confine_map(data: Any, source: str, folder: Path) -> None:
                          outside_message(name, folder, "the world file's folder"))
 
 
+_NODE_EVENTS = (yaml.ScalarEvent, yaml.SequenceStartEvent, yaml.MappingStartEvent,
+                yaml.AliasEvent)
+
+
+def _count_nodes(text: str, source: str) -> None:
+    """Refuse ``text`` once its YAML values (scalars, sequences, mappings, aliases, each
+    counted once as written) pass ``ROBOSIM_MAX_YAML_NODES``, counted on libyaml's event
+    stream while it is read, before any node is built: a 20 MB flat list is answered after
+    the limit's worth of events, not after composing millions of nodes. Without libyaml, or
+    on a syntax error (the Python reader then gives its own message), nothing is refused
+    here."""
+    if not yaml.__with_libyaml__:
+        return
+    from yaml.cyaml import CParser  # present when __with_libyaml__
+
+    cap = limit("ROBOSIM_MAX_YAML_NODES")
+    parser = CParser(text)
+    count = 0
+    try:
+        while (event := parser.get_event()) is not None:
+            if isinstance(event, _NODE_EVENTS):
+                count += 1
+                if count > cap:
+                    raise WorldError(source, "", f"the YAML document holds more than {cap:,} "
+                                     f"values (refused at line {event.start_mark.line + 1}); "
+                                     f"the limit is {cap:,}, raise it with "
+                                     "ROBOSIM_MAX_YAML_NODES=N")
+            if isinstance(event, yaml.StreamEndEvent):
+                return
+    except yaml.YAMLError:
+        return
+    finally:
+        parser.dispose()
+
+
 def parse_yaml(text: str, source: str) -> Any:
     """The YAML document ``text`` (from ``source``) as Python values, with duplicate keys,
     aliases that expand too far and deep nesting refused. Raises :class:`WorldError`."""
@@ -225,6 +260,11 @@ def parse_yaml(text: str, source: str) -> Any:
         loader = _Loader(text)  # the reader refuses control characters here
     except yaml.YAMLError as exc:
         raise WorldError(source, "", f"invalid YAML: {str(exc).splitlines()[0]}") from None
+    try:
+        _count_nodes(text, source)
+    except WorldError:
+        loader.dispose()
+        raise
     try:
         try:
             node = loader.get_single_node()

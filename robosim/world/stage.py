@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from robosim.errors import MapError, WorldError
-from robosim.limits import LimitError, check_input_file
+from robosim.limits import LimitError, check, check_input_file, limit
 from robosim.world.confine import allowed_outside, outside, outside_message, stage_root
 from robosim.world.maps import MapData, load_image
 
@@ -102,6 +102,18 @@ _TOKEN = re.compile(r"""
 """, re.VERBOSE)
 
 
+#: What may be a token (a comment counted as one): matched in C by ``re.subn``, so that a
+#: file's tokens are counted at a few hundred nanoseconds each, before any is built.
+_TOKEN_ESTIMATE = re.compile(
+    r'\#[^\r\n]*|[A-Za-z][A-Za-z0-9._\[\]-]*|[-+.0-9]+|"[^"\r\n]*"|[()\[\]]')
+#: An ``include "FILE"`` outside comments and strings (the estimate's include graph).
+_INCLUDE_ESTIMATE = re.compile(
+    r'\#[^\r\n]*|"[^"\r\n]*"|(?<![A-Za-z0-9._\[\]-])include[ \t]*"([^"\r\n]*)"')
+#: The characters of text counted at a time: a file far over the limit stops being counted
+#: once the limit is passed (tokens never span a line, so chunks end at one).
+_ESTIMATE_CHUNK = 1 << 20
+
+
 def _read_text(path: Path) -> str:
     data = path.read_bytes()
     try:
@@ -110,18 +122,79 @@ def _read_text(path: Path) -> str:
         return data.decode("latin-1")  # Stage reads bytes; comments may hold anything
 
 
+def _count_tokens(text: str, *, stop_above: int) -> int:
+    """At least the tokens of ``text`` (each comment counted as one), counted chunk by chunk
+    and stopped once above ``stop_above``."""
+    count, pos, n = 0, 0, len(text)
+    while pos < n and count <= stop_above:
+        end = text.find("\n", min(pos + _ESTIMATE_CHUNK, n))
+        end = n if end < 0 else end + 1
+        count += _TOKEN_ESTIMATE.subn("", text[pos:end])[1]
+        pos = end
+    return count
+
+
+def _bounded(main: Path, what: str, value: float, name: str, *, unit: str) -> None:
+    """:func:`robosim.limits.check` as a :class:`WorldError` of the world file ``main``."""
+    try:
+        check(what, value, name, unit=unit)
+    except LimitError as exc:
+        raise WorldError(str(main), "", str(exc)) from None
+
+
 class _Tokenizer:
     def __init__(self, main: Path) -> None:
         self.main = main
         self.missing: list[str] = []  # include files not found
         self.root = stage_root(main)  # include files must lie in it (robosim.world.confine)
+        self._texts: dict[Path, str] = {}  # each file read once, for the estimate and the tokens
+
+    def text(self, path: Path) -> str:
+        if path not in self._texts:
+            self._texts[path] = _read_text(path)
+        return self._texts[path]
+
+    def check_size(self) -> int:
+        """Refuse the world when its tokens, every include spliced in as often as it is
+        included, exceed ``ROBOSIM_MAX_STAGE_TOKENS``: computed on the include graph (each
+        file counted once, its total reused), before any token is built, so that a 1 KB world
+        of nested includes or a 60 MB world is answered at once. An include the estimate
+        cannot resolve counts nothing: the tokenizer then names it. Returns the estimate
+        (each ``include "FILE"`` counted as two tokens, each comment as one)."""
+        cap = limit("ROBOSIM_MAX_STAGE_TOKENS")
+        totals: dict[Path, int] = {}
+        on_path: set[Path] = set()
+
+        def total(path: Path, depth: int) -> int:
+            if path in totals:
+                return totals[path]
+            if path in on_path or depth > _MAX_INCLUDE_DEPTH:
+                return 0  # a cycle or too deep: the tokenizer says so
+            on_path.add(path)
+            text = self.text(path)
+            n = _count_tokens(text, stop_above=cap)
+            for m in _INCLUDE_ESTIMATE.finditer(text):
+                if n > cap:
+                    break
+                if m.group(1) is not None:
+                    found = self._resolve(path, m.group(1), 0, quiet=True)
+                    n += total(found, depth + 1) if found is not None else 0
+            on_path.discard(path)
+            totals[path] = n
+            return n
+
+        n = total(self.main, 0)
+        _bounded(self.main, "a Stage world (its includes spliced in) of at least", n,
+                 "ROBOSIM_MAX_STAGE_TOKENS", unit="tokens")
+        return n
+
 
     def error(self, file: Path, line: int, msg: str) -> WorldError:
         where = f"line {line}" if file == self.main else f"{file.name} line {line}"
         return WorldError(str(self.main), "", f"{where}: {msg}")
 
     def tokens(self, path: Path, depth: int = 0) -> list[Token]:
-        text = _read_text(path)
+        text = self.text(path)
         out: list[Token] = []
         line, pos, n = 1, 0, len(text)
         pending_include: Token | None = None
@@ -168,6 +241,17 @@ class _Tokenizer:
         if depth >= _MAX_INCLUDE_DEPTH:
             raise self.error(path, line, f"include {name!r}: includes nested more than "
                                          f"{_MAX_INCLUDE_DEPTH} deep (a file including itself?)")
+        found = self._resolve(path, name, line)
+        if found is None:
+            where = "" if path == self.main else f" (from {path.name})"
+            self.missing.append(f"include {name!r}{where}: not found, skipped")
+            return []
+        return self.tokens(found, depth + 1)
+
+    def _resolve(self, path: Path, name: str, line: int, *, quiet: bool = False
+                 ) -> Path | None:
+        """The file ``include "name"`` of ``path`` reads, None when there is none; raises
+        :class:`WorldError` for one outside the root or unfit to read (``quiet``: None)."""
         target = Path(name).expanduser()
         # Stage resolves every include against the main world file's folder; the including
         # file's folder is tried next, for include files kept beside each other.
@@ -176,19 +260,20 @@ class _Tokenizer:
         if not allowed_outside():
             inside = [c for c in candidates if not outside(c, self.root)]
             if not inside:  # refused whether or not it exists: no probing for files outside
+                if quiet:
+                    return None
                 raise self.error(path, line, "include " + outside_message(
                     repr(name), self.root, "the Stage world's folder"))
             candidates = inside
-        found = next((c for c in candidates if c.is_file()), None)
-        if found is None:
-            where = "" if path == self.main else f" (from {path.name})"
-            self.missing.append(f"include {name!r}{where}: not found, skipped")
-            return []
         try:
-            check_input_file(found, "Stage include file")  # a FIFO would block for ever
-        except LimitError as exc:
+            found = next((c for c in candidates if c.is_file()), None)
+            if found is not None:
+                check_input_file(found, "Stage include file")  # a FIFO would block for ever
+        except (LimitError, OSError) as exc:
+            if quiet:
+                return None
             raise self.error(path, line, f"include {name!r}: {exc}") from None
-        return self.tokens(found, depth + 1)
+        return found
 
 
 # --- syntax -------------------------------------------------------------------------------------
@@ -370,6 +455,30 @@ def _expand(use: Use, macros: dict[str, Define], tz: _Tokenizer) -> StageModel:
     return StageModel(tuple(chain), props, children, use.word, own)
 
 
+def _model_count(use: Use, macros: dict[str, Define], memo: dict[str, int]) -> int:
+    """The models :func:`_expand` of ``use`` builds (it, and every nested model of its body and
+    of each definition along its chain), computed without building them: each type's count is
+    kept in ``memo`` (valid while ``macros`` is unchanged), so that nested defines that would
+    expand to billions of models are counted in microseconds. A type deriving from itself
+    counts its chain once (:func:`_expand` names it)."""
+
+    def of_type(word: str, seen: frozenset[str]) -> int:
+        if word in memo:
+            return memo[word]
+        d = macros.get(word)
+        if d is None or word in seen:
+            return 0
+        n = sum(of_use(c, seen | {word}) for c in d.body.children) + \
+            of_type(d.parent.text, seen | {word})
+        memo[word] = n
+        return n
+
+    def of_use(u: Use, seen: frozenset[str]) -> int:
+        return 1 + sum(of_use(c, seen) for c in u.body.children) + of_type(u.word.text, seen)
+
+    return of_use(use, frozenset())
+
+
 def parse_stage(path: str | Path) -> StageWorldFile:
     """Parse a Stage world file (and the files it includes). Raises :class:`WorldError`."""
     path = Path(path)
@@ -382,18 +491,25 @@ def parse_stage(path: str | Path) -> StageWorldFile:
         if _read_text(path).lstrip().startswith("<"):  # Gazebo's .world files are SDF (XML)
             raise WorldError(str(path), "", "an XML file (a Gazebo SDF world?), not a "
                                             "Player/Stage world file")
+        tz.check_size()
         toks = tz.tokens(path)
     except OSError as exc:
         raise WorldError(str(path), "", f"cannot read: {exc}") from None
     macros: dict[str, Define] = {}
     glob: dict[str, Prop] = {}
     models: list[StageModel] = []
+    memo: dict[str, int] = {}
+    count = 0
     for st in _Parser(toks, tz).statements():
         if isinstance(st, Define):
             macros[st.name.text] = st  # a later define replaces an earlier one, as in Stage
+            memo.clear()
         elif isinstance(st, Prop):
             glob[st.name.text] = st
         else:
+            count += _model_count(st, macros, memo)
+            _bounded(path, "a Stage world whose defines expand to", count,
+                     "ROBOSIM_MAX_STAGE_MODELS", unit="models")
             models.append(_expand(st, macros, tz))
     return StageWorldFile(path, glob, models, tz.missing, tz.root)
 

@@ -1,0 +1,158 @@
+"""Counts an input controls, bounded before they are expanded: a YAML document's values counted
+while it is read, a Stage world's tokens over its include graph and its models over its defines,
+computed arithmetically and checked against their limits (``robosim.limits``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from robosim.errors import WorldError
+from robosim.world.loading import parse_yaml
+from robosim.world.stage import _Tokenizer, parse_stage
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+FAST = settings(max_examples=40, deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+# --- YAML values counted while reading ----------------------------------------------------------
+
+
+def test_flat_list_refused_while_read(monkeypatch):
+    """A flat list over the limit is refused by the count of values as they are read (the
+    message names the line reached), not by the expansion check after composing."""
+    monkeypatch.setenv("ROBOSIM_MAX_YAML_NODES", "1000")
+    text = "walls:\n" + "- 1\n" * 5000
+    with pytest.raises(WorldError, match=r"holds more than 1,000 values \(refused at line "
+                                         r"\d+\).*ROBOSIM_MAX_YAML_NODES"):
+        parse_yaml(text, "w.yaml")
+
+
+def test_values_at_the_limit_are_read(monkeypatch):
+    """The mapping, the key, the list and its items: 3 + n values; exactly at the limit reads."""
+    monkeypatch.setenv("ROBOSIM_MAX_YAML_NODES", "103")
+    assert parse_yaml("walls:\n" + "- 1\n" * 100, "w.yaml") == {"walls": [1] * 100}
+    monkeypatch.setenv("ROBOSIM_MAX_YAML_NODES", "102")
+    with pytest.raises(WorldError, match="holds more than 102 values"):
+        parse_yaml("walls:\n" + "- 1\n" * 100, "w.yaml")
+
+
+# --- Stage: tokens over the include graph -------------------------------------------------------
+
+PLAN = 'floorplan ( bitmap "b.png" size [10 10 1] )\n'
+
+
+@st.composite
+def include_graphs(draw):
+    """Files f0..fn-1: file i holds some number tokens and includes later files (a DAG),
+    each some number of times; f0 is the world."""
+    n = draw(st.integers(1, 5))
+    own = [draw(st.integers(0, 6)) for _ in range(n)]
+    inc = [[draw(st.integers(0, 3)) for _ in range(i + 1, n)] for i in range(n)]
+    return own, inc
+
+
+def _write_graph(folder: Path, own: list[int], inc: list[list[int]]) -> Path:
+    n = len(own)
+    for i in range(n):
+        lines = ["x [" + " 1" * own[i] + " ]"] if own[i] else []
+        for j, times in zip(range(i + 1, n), inc[i], strict=True):
+            lines += [f'include "f{j}.inc"'] * times
+        name = "w.world" if i == 0 else f"f{i}.inc"
+        (folder / name).write_text("\n".join(lines) + "\n")
+    return folder / "w.world"
+
+
+@given(graph=include_graphs())
+@FAST
+def test_stage_token_estimate_matches_the_splice(tmp_path_factory, graph):
+    """The estimate computed on the include graph equals the tokens the tokenizer splices in,
+    plus two for every ``include "FILE"`` it expanded: counted without expanding anything."""
+    own, inc = graph
+    main = _write_graph(tmp_path_factory.mktemp("g"), own, inc)
+    n = len(own)
+    tokens, includes = [0] * n, [0] * n  # per file, everything it splices in
+    for i in reversed(range(n)):
+        tokens[i] = (own[i] + 3 if own[i] else 0) + sum(
+            t * tokens[j] for j, t in zip(range(i + 1, n), inc[i], strict=True))
+        includes[i] = sum(t * (1 + includes[j]) for j, t in zip(range(i + 1, n), inc[i],
+                                                                  strict=True))
+    tz = _Tokenizer(main)
+    assert len(tz.tokens(main)) == tokens[0]
+    assert _Tokenizer(main).check_size() == tokens[0] + 2 * includes[0]
+
+
+def test_nested_includes_refused_at_once(tmp_path):
+    """Fifteen files each including the next ten times: 10**15 tokens, under 1 KB of files,
+    refused before one token is built."""
+    for i in range(15):
+        (tmp_path / f"f{i}.inc").write_text(f'include "f{i + 1}.inc"\n' * 10)
+    (tmp_path / "f15.inc").write_text("x 1\n")
+    (tmp_path / "w.world").write_text('include "f0.inc"\n' + PLAN)
+    with pytest.raises(WorldError, match=r"includes spliced in\) of at least .* tokens; the "
+                                         r"limit is 500,000.*ROBOSIM_MAX_STAGE_TOKENS"):
+        parse_stage(tmp_path / "w.world")
+
+
+def test_large_world_refused_by_its_count(tmp_path, monkeypatch):
+    monkeypatch.setenv("ROBOSIM_MAX_STAGE_TOKENS", "1000")
+    (tmp_path / "w.world").write_text(PLAN + "block ( pose [1 2 0 0] )\n" * 200)
+    with pytest.raises(WorldError, match="ROBOSIM_MAX_STAGE_TOKENS"):
+        parse_stage(tmp_path / "w.world")
+    monkeypatch.setenv("ROBOSIM_MAX_STAGE_TOKENS", "5000")
+    assert len(parse_stage(tmp_path / "w.world").models) == 201
+
+
+# --- Stage: models over the defines -------------------------------------------------------------
+
+
+@st.composite
+def define_graphs(draw):
+    """Defines d0..dn-1, each from model or an earlier define, with nested uses of earlier
+    defines; then top-level uses."""
+    n = draw(st.integers(1, 6))
+    lines = []
+    for i in range(n):
+        parent = draw(st.sampled_from(["model"] + [f"d{j}" for j in range(i)]))
+        kids = draw(st.lists(st.sampled_from(["model"] + [f"d{j}" for j in range(i)]),
+                             max_size=3))
+        lines.append(f"define d{i} {parent} ( size [1 1 1] " +
+                     " ".join(f"{k} ( )" for k in kids) + " )")
+    uses = draw(st.lists(st.sampled_from([f"d{j}" for j in range(n)]), min_size=1, max_size=3))
+    return "\n".join(lines + [f"{u} ( )" for u in uses]) + "\n"
+
+
+def _models(ms) -> int:
+    return sum(1 + _models(m.children) for m in ms)
+
+
+@given(text=define_graphs())
+@FAST
+def test_stage_model_count_matches_the_expansion(tmp_path_factory, monkeypatch, text):
+    """The count the limit is checked against is the number of models expansion builds: at a
+    limit of exactly that, the world parses; one less, it is refused."""
+    path = tmp_path_factory.mktemp("d") / "w.world"
+    path.write_text(text)
+    monkeypatch.delenv("ROBOSIM_MAX_STAGE_MODELS", raising=False)
+    built = _models(parse_stage(path).models)
+    monkeypatch.setenv("ROBOSIM_MAX_STAGE_MODELS", str(built))
+    parse_stage(path)
+    if built > 1:
+        monkeypatch.setenv("ROBOSIM_MAX_STAGE_MODELS", str(built - 1))
+        with pytest.raises(WorldError, match="ROBOSIM_MAX_STAGE_MODELS"):
+            parse_stage(path)
+
+
+def test_nested_defines_refused_at_once(tmp_path):
+    """Each define holding two of the one before: 2**40 models, refused from the count."""
+    lines = ["define d0 model ( size [1 1 1] )"]
+    lines += [f"define d{i} model ( d{i - 1} ( ) d{i - 1} ( ) )" for i in range(1, 41)]
+    (tmp_path / "w.world").write_text("\n".join(lines) + "\nd40 ( )\n" + PLAN)
+    with pytest.raises(WorldError, match=r"defines expand to 2.2e\+12 models; the limit is "
+                                         r"100,000.*ROBOSIM_MAX_STAGE_MODELS"):
+        parse_stage(tmp_path / "w.world")
