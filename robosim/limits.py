@@ -10,6 +10,7 @@ float precision); the frames of one recording by ``ROBOSIM_MAX_FRAMES``
 
 from __future__ import annotations
 
+import math
 import os
 import stat
 import zipfile
@@ -24,7 +25,10 @@ GRID_BYTES_PER_CELL = 64
 #: The largest coordinate or length a world may give, metres: beyond it float64 steps exceed a
 #: micrometre and the geometry's arithmetic overflows or divides by zero.
 MAX_COORD_M = 1e7
-
+#: The smallest cell of any raster robosim builds (a grid, a map's placement, a ROS map's
+#: resolution), metres: below a micrometre a coordinate of the arena's size no longer resolves
+#: the cell in float64, and the cell counts and areas over- or underflow.
+MIN_CELL_M = 1e-6
 
 
 class Limit(NamedTuple):
@@ -53,6 +57,8 @@ LIMITS: tuple[Limit, ...] = (
           "tokens of a Stage world, its includes spliced in", "tokens"),
     Limit("ROBOSIM_MAX_STAGE_MODELS", 100_000,
           "models of a Stage world, its defines expanded", "models"),
+    Limit("ROBOSIM_MAX_RAYS", 100_000, "rays of one sonar ring cast (sonars x rays per beam)",
+          "rays"),
     Limit("ROBOSIM_MAX_JOBS", 1_000_000,
           "jobs of a command (a range counted from its two ends)", "jobs"),
     Limit("ROBOSIM_MAX_FRAMES", 100_000, "frames of one recording", "frames"),
@@ -108,6 +114,8 @@ def limits_table() -> str:
                      lim.variable))
     coord = f"{MAX_COORD_M:g} m"
     rows.append(("coordinates and lengths in a world", coord, coord, "(fixed)"))
+    cell = f"{MIN_CELL_M:g} m"
+    rows.append(("the smallest cell of a grid or map", cell, cell, "(fixed)"))
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r[:3], widths, strict=True)) + "  " + r[3]
              for r in rows]
@@ -184,3 +192,36 @@ def check_npz_unpacked(path: Path, what: str) -> None:
         raise LimitError(f"{path}: {what} whose arrays unpack to {_bytes(total)}; the limit is "
                          f"{_bytes(cap)}, raise it with ROBOSIM_MAX_UNPACKED_BYTES=N "
                          "(`robosim limits`)")
+
+
+def raster_cells(*, width_m: float, height_m: float, cell_m: float) -> float:
+    """The cells of a raster of ``width_m`` x ``height_m`` (metres) in square cells of
+    ``cell_m`` metres, as a float computed without building anything (``inf`` when it
+    overflows, NaN for a NaN)."""
+    nx, ny = width_m / cell_m, height_m / cell_m
+    if not (math.isfinite(nx) and math.isfinite(ny)):
+        return math.inf if nx == nx and ny == ny else math.nan
+    return float(math.ceil(nx)) * float(math.ceil(ny))
+
+
+def check_cell(what: str, cell_m: float) -> None:
+    """Raise :class:`LimitError` unless ``cell_m`` is a finite size of at least
+    :data:`MIN_CELL_M` metres; ``what`` names it (``"grid.cell_size"``)."""
+    if not (math.isfinite(cell_m) and cell_m >= MIN_CELL_M):
+        raise LimitError(f"{what}: cells of {cell_m:g} m are below the smallest robosim takes, "
+                         f"{MIN_CELL_M:g} m (fixed: float precision; `robosim limits`)")
+
+
+def check_raster(what: str, *, width_m: float, height_m: float, cell_m: float,
+                 name: str = "ROBOSIM_MAX_GRID_CELLS") -> None:
+    """Before a raster of ``width_m`` x ``height_m`` in cells of ``cell_m`` (metres) is built:
+    the cell at least :data:`MIN_CELL_M` and the count within limit ``name``; raises
+    :class:`LimitError` with the estimate (``what``: ``"the reach raster"``)."""
+    check_cell(what, cell_m)
+    try:
+        check(f"{what}: a raster of", raster_cells(width_m=width_m, height_m=height_m,
+                                                    cell_m=cell_m), name, unit="cells",
+              bytes_each=GRID_BYTES_PER_CELL)
+    except LimitError as exc:
+        raise LimitError(f"{exc} ({width_m:g} x {height_m:g} m in cells of {cell_m:g} m)") \
+            from None

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from robosim.limits import check
 from robosim.paths.wavefront import cost_to_go
 
 __all__ = ["explorer_length", "visible_offsets"]
@@ -37,6 +38,10 @@ def visible_offsets(range_cells: float) -> tuple[np.ndarray, np.ndarray, np.ndar
     ``has (n, k)`` bool, which entries of ``between`` are real."""
     if not (math.isfinite(range_cells) and range_cells >= 0.0):
         raise ValueError(f"range_cells: must be a finite number >= 0, got {range_cells}")
+    # The table holds ~pi r^2 targets of up to ~sqrt(2) r cells each: bounded before it is
+    # built (`bench movingai --cell-size 1e-9` is a sight of 5e9 cells).
+    check("the explorer's sight table of", math.pi * range_cells**2 * max(1.0, 1.5 * range_cells),
+          "ROBOSIM_MAX_GRID_CELLS", unit="entries", bytes_each=17)
     r = int(math.floor(range_cells))
     d = np.arange(-r, r + 1)
     di, dj = (a.ravel() for a in np.meshgrid(d, d, indexing="ij"))

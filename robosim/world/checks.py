@@ -86,8 +86,9 @@ def check_sizes(w: World) -> None:
                                 f"takes, {MAX_COORD_M:g} m (`robosim limits`)")
     x0, y0, x1, y1 = w.arena.bounds
     cell = w.grid_cell_m
-    cells = math.ceil((x1 - x0) / cell) * math.ceil((y1 - y0) / cell)
     try:
+        limits.check_cell("a grid", cell)
+        cells = limits.raster_cells(width_m=x1 - x0, height_m=y1 - y0, cell_m=cell)
         limits.check("a grid of", cells, "ROBOSIM_MAX_GRID_CELLS", unit="cells",
                      bytes_each=limits.GRID_BYTES_PER_CELL)
     except limits.LimitError as exc:
@@ -98,6 +99,12 @@ def check_sizes(w: World) -> None:
                      bytes_each=16 * 3 * 2 * 8)
     except limits.LimitError as exc:
         raise err("limits.dt", f"{exc} (3 s of steps of {w.limits.dt:g} s)") from None
+    sonars = len(pioneer.SONAR_POSES)
+    try:
+        limits.check("a ring cast of", sonars * w.sonar.rays, "ROBOSIM_MAX_RAYS", unit="rays",
+                     bytes_each=8 * 8)
+    except limits.LimitError as exc:
+        raise err("sonar.rays", f"{exc} ({sonars} sonars of {w.sonar.rays:,} rays)") from None
     n = 0.0
     for wall in w.walls:
         if wall.points is not None:

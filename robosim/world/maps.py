@@ -512,6 +512,13 @@ def place_map(
     else:
         c = cell_size_m if cell_size_m is not None else data.cell_size_m
         cw = ch = float(1.0 if c is None else c)
+    from robosim.limits import LimitError, check_cell
+
+    for cell in (cw, ch):  # one check for every placement: ROS, Stage, numpy, Moving AI
+        try:
+            check_cell("map cells", cell)
+        except LimitError as exc:
+            raise MapError(str(exc)) from None
     origin = origin_m if origin_m is not None else data.origin_m
     yaw = yaw_rad if yaw_rad is not None else data.yaw_rad
     blocked = data.blocked

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robosim import pioneer
+from robosim.limits import check_raster
 from robosim.paths.traversal import disc_offsets, inflate_blocked, inflate_cells_for
 from robosim.paths.wavefront import cost_to_go
 from robosim.world.maps import PlacedMap
@@ -80,6 +81,7 @@ def _raster(placed: PlacedMap, step_m: float) -> np.ndarray:
     beyond the map's edge."""
     rows, cols = placed.blocked.shape
     w_m, h_m = placed.size_m
+    check_raster("the reach raster", width_m=w_m, height_m=h_m, cell_m=step_m)
     ny, nx = math.ceil(h_m / step_m - 1e-9), math.ceil(w_m / step_m - 1e-9)
     integral = np.zeros((rows + 1, cols + 1), np.int64)
     np.cumsum(np.cumsum(placed.blocked, axis=0), axis=1, out=integral[1:, 1:])

@@ -40,6 +40,7 @@ import numpy as np
 import yaml
 
 from robosim.errors import MapError
+from robosim.limits import LimitError, check_cell
 from robosim.world.maps import MapData, load_image
 
 __all__ = ["ROS_KEYS", "ROS_MODES", "ROS_SPECKLE_M2", "occupancy_classes", "read_ros_map"]
@@ -176,6 +177,10 @@ def read_ros_map(path: str | Path) -> MapData:
     resolution = _number(path, "resolution", data["resolution"])
     if resolution <= 0.0:
         raise MapError(f"{path}: resolution: must be > 0 (metres per pixel), got {resolution}")
+    try:
+        check_cell("resolution", resolution)
+    except LimitError as exc:
+        raise MapError(f"{path}: {exc}") from None
     origin = data["origin"]
     if not isinstance(origin, list) or len(origin) != 3:
         raise MapError(f"{path}: origin: expected [x, y, yaw] (metres, metres, radians), "

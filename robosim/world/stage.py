@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from robosim.errors import MapError, WorldError
-from robosim.limits import LimitError, check, check_input_file, limit
+from robosim.limits import MAX_COORD_M, LimitError, check, check_input_file, limit
 from robosim.world.confine import allowed_outside, outside, outside_message, stage_root
 from robosim.world.maps import MapData, load_image
 
@@ -697,6 +697,10 @@ def stage_world(path: str | Path, *, start: tuple[float, float, float] | None = 
     if not (sx > 0 and sy > 0):
         raise WorldError(str(path), f"{label}.size", f"expected a size > 0, got [{sx:g} {sy:g}] "
                                                       f"({plan.props['size'].name.where(path)})")
+    if max(sx, sy) > MAX_COORD_M:
+        raise WorldError(str(path), f"{label}.size", f"[{sx:g} {sy:g}] m is beyond the largest "
+                         f"length robosim takes, {MAX_COORD_M:g} m (`robosim limits`; "
+                         f"{plan.props['size'].name.where(path)})")
     px, py, pa = _pose(wf, plan, "pose", units)
     ox, oy, oa = _pose(wf, plan, "origin", units)
     # The bitmap's centre: the model's pose with its origin offset (Stage's geom.pose).
@@ -727,7 +731,11 @@ def stage_world(path: str | Path, *, start: tuple[float, float, float] | None = 
         start = _pose(wf, rob, "pose", units)
     elif robot is None:
         rob = None  # --start replaces the robot's pose: none of the models is the robot
-    reach = reach_from(placed, (start[0], start[1]))
+    try:
+        reach = reach_from(placed, (start[0], start[1]))
+    except LimitError as exc:  # the plan's extent: a 3 km plan is 900 M cells of 0.1 m
+        raise WorldError(str(path), f"{label}.size", f"{exc} (the floor plan's path lengths, "
+                         "for the default goal and time limit)") from None
     if goal is None:
         try:
             goal, path_m = reach.farthest()
