@@ -4,6 +4,7 @@ computed arithmetically and checked against their limits (``robosim.limits``).""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -156,3 +157,99 @@ def test_nested_defines_refused_at_once(tmp_path):
     with pytest.raises(WorldError, match=r"defines expand to 2.2e\+12 models; the limit is "
                                          r"100,000.*ROBOSIM_MAX_STAGE_MODELS"):
         parse_stage(tmp_path / "w.world")
+
+
+# --- rasters, rays --------------------------------------------------------------------------------
+
+SMALL = {"name": "s", "arena": {"width": 4, "height": 4}, "start": {"x": 1, "y": 1}}
+
+
+@given(w=st.floats(0, 1e7), h=st.floats(0, 1e7),
+       cell=st.floats(min_value=5e-324, max_value=1e7, allow_subnormal=True))
+@FAST
+def test_raster_cells_never_overflow(w, h, cell):
+    """The count is the product of the ceilings, or inf when it cannot be held: never an
+    OverflowError, whatever the cell."""
+    from robosim.limits import raster_cells
+
+    n = raster_cells(width_m=w, height_m=h, cell_m=cell)
+    if math.isfinite(w / cell) and math.isfinite(h / cell):
+        assert n == float(math.ceil(w / cell)) * float(math.ceil(h / cell))
+    else:
+        assert n == math.inf
+
+
+@pytest.mark.parametrize("cell", [5e-324, 1e-300, 9e-7])
+def test_grid_cell_below_a_micrometre_refused(cell):
+    from robosim.world import world_from_dict
+
+    with pytest.raises(WorldError, match=r"grid.cell_size: .*below the smallest robosim takes, "
+                                         r"1e-06 m"):
+        world_from_dict({**SMALL, "grid": {"cell_size": cell}})
+
+
+def test_rays_bounded():
+    from robosim.world import world_from_dict
+
+    with pytest.raises(WorldError, match=r"sonar.rays: a ring cast of 1.6e\+10 rays would need "
+                                         r".*ROBOSIM_MAX_RAYS"):
+        world_from_dict({**SMALL, "sonar": {"rays": 10**9}})
+    world_from_dict({**SMALL, "sonar": {"rays": 6000}})  # 96,000 rays: within
+
+
+@pytest.mark.parametrize("resolution", ["1.0e-300", "1.0e-160", "1.0e-7"])
+def test_ros_resolution_below_a_micrometre_refused(tmp_path, resolution):
+    import numpy as np
+    from PIL import Image
+
+    from robosim.errors import MapError
+    from robosim.world.ros import read_ros_map
+    from tests.world.test_ros import YAML
+
+    Image.fromarray(np.full((8, 8), 254, np.uint8)).save(tmp_path / "m.pgm")
+    y = tmp_path / "m.yaml"
+    y.write_text(YAML.format(image="m.pgm", res=resolution, origin="[0, 0, 0]", negate=0))
+    with pytest.raises(MapError, match=r"m.yaml: resolution: cells of .* below the smallest"):
+        read_ros_map(y)
+
+
+def _plan(tmp_path: Path, size: str) -> Path:
+    import numpy as np
+    from PIL import Image
+
+    a = np.full((40, 40), 255, np.uint8)
+    a[0, :] = a[-1, :] = a[:, 0] = a[:, -1] = 0
+    Image.fromarray(a).save(tmp_path / "b.png")
+    w = tmp_path / "w.world"
+    w.write_text(f'define floorplan model ( boundary 1 )\nfloorplan ( bitmap "b.png" '
+                 f"size [{size} 1] )\n")
+    return w
+
+
+def test_stage_plan_reach_raster_bounded(tmp_path):
+    """A 3 km plan: 9e8 cells of 0.1 m for the default goal's path lengths, refused before
+    the raster is built (it took 14 GB)."""
+    from robosim.world.loading import load_stage_world
+
+    w = _plan(tmp_path, "3000 3000")
+    with pytest.raises(WorldError, match=r"floorplan.size: the reach raster: a raster of "
+                                         r"9e\+08 cells.*ROBOSIM_MAX_GRID_CELLS"):
+        load_stage_world(w, start=(5.0, 5.0, 0.0))
+
+
+def test_stage_plan_beyond_coordinates_refused(tmp_path):
+    from robosim.world.loading import load_stage_world
+
+    w = _plan(tmp_path, "90000000 90000000")
+    with pytest.raises(WorldError, match=r"floorplan.size: \[9e\+07 9e\+07\] m is beyond"):
+        load_stage_world(w, start=(5.0, 5.0, 0.0))
+
+
+def test_explorer_sight_table_bounded():
+    """``bench movingai --cell-size 1e-9``: a sight of 5e9 cells, refused from its count."""
+    from robosim.benchmarks.explorer import visible_offsets
+    from robosim.limits import LimitError
+
+    with pytest.raises(LimitError, match="sight table of .* entries"):
+        visible_offsets(5e9)
+    assert len(visible_offsets(5.0)[0]) == 81
