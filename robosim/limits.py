@@ -62,6 +62,8 @@ LIMITS: tuple[Limit, ...] = (
     Limit("ROBOSIM_MAX_JOBS", 1_000_000,
           "jobs of a command (a range counted from its two ends)", "jobs"),
     Limit("ROBOSIM_MAX_FRAMES", 100_000, "frames of one recording", "frames"),
+    Limit("ROBOSIM_MAX_TRACE_READINGS", 100_000, "readings of a trace loaded (replay)",
+          "readings"),
 )
 _DEFAULTS: dict[str, int] = {lim.variable: lim.default for lim in LIMITS}
 
@@ -184,14 +186,43 @@ def check_npz_unpacked(path: Path, what: str) -> None:
     then says what it is)."""
     try:
         with zipfile.ZipFile(path) as z:
-            total = sum(info.file_size for info in z.infolist())
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+            infos = z.infolist()
+            total = sum(info.file_size for info in infos)
+            cap = limit("ROBOSIM_MAX_UNPACKED_BYTES")
+            if total > cap:
+                raise LimitError(f"{path}: {what} whose arrays unpack to {_bytes(total)}; the "
+                                 f"limit is {_bytes(cap)}, raise it with "
+                                 "ROBOSIM_MAX_UNPACKED_BYTES=N (`robosim limits`)")
+            for info in infos:
+                _check_npy_header(z, info, path, what)
+    except (zipfile.BadZipFile, OSError, EOFError):
         return
-    cap = limit("ROBOSIM_MAX_UNPACKED_BYTES")
-    if total > cap:
-        raise LimitError(f"{path}: {what} whose arrays unpack to {_bytes(total)}; the limit is "
-                         f"{_bytes(cap)}, raise it with ROBOSIM_MAX_UNPACKED_BYTES=N "
-                         "(`robosim limits`)")
+
+
+def _check_npy_header(z: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path, what: str) -> None:
+    """A member's ``.npy`` header read first: numpy allocates the shape it declares before
+    reading the data, so a header declaring 10**12 elements over a few bytes would ask for
+    terabytes. Refuses a shape whose bytes exceed what the member holds; a member that is no
+    ``.npy`` passes (``np.load`` names it)."""
+    import numpy as np  # here: the limits module is imported by everything, numpy need not be
+
+    fmt = np.lib.format
+    try:
+        with z.open(info) as f:
+            major, _ = fmt.read_magic(f)
+            read = fmt.read_array_header_1_0 if major == 1 else fmt.read_array_header_2_0
+            shape, _, dtype = read(f, max_header_size=10_000)
+            header = f.tell()
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, TypeError, SyntaxError):
+        return
+    need = math.prod(shape) * max(1, dtype.itemsize)
+    if need > info.file_size - header:
+        name = info.filename.removesuffix(".npy")[:40]
+        shown = "x".join(map(str, shape)) if len(shape) <= 8 else f"{len(shape)} axes"
+        raise LimitError(f"{path}: {what}: array {name!r} declares a shape of {shown} "
+                         f"{dtype.str[:12]} ({_bytes(need)}) but holds "
+                         f"{_bytes(max(0, info.file_size - header))}: a damaged or crafted "
+                         "file")
 
 
 def raster_cells(*, width_m: float, height_m: float, cell_m: float) -> float:

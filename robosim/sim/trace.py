@@ -97,11 +97,13 @@ class Trace:
         one."""
         from robosim.errors import UsageError
         from robosim.limits import LimitError, check_input_file, check_npz_unpacked
+        from robosim.sim.trace_schema import check_trace
 
         try:
             check_input_file(Path(path), "trace")  # a FIFO blocked np.load for ever
             check_npz_unpacked(Path(path), "trace")
-            with np.load(path, allow_pickle=False) as z:
+            with np.load(path, allow_pickle=False) as npz:
+                z = check_trace(npz, str(path))  # keys, kinds, shapes, ranges
                 if int(z["format"]) != TRACE_FORMAT:
                     raise UsageError(f"{path}: trace format {int(z['format'])}, expected "
                                      f"{TRACE_FORMAT}")
