@@ -8,26 +8,42 @@ import argparse
 import math
 from collections.abc import Callable, Iterable
 
+from robosim.limits import parse_float, parse_int
+
+#: The characters of a bad value a message shows (its two ends beyond this).
+SHOWN_CHARS = 60
+
+
+def shown(text: str) -> str:
+    """``text`` quoted for a message, cut to its two ends beyond :data:`SHOWN_CHARS`: a
+    100 kB argument gives a short line."""
+    if len(text) <= SHOWN_CHARS:
+        return repr(text)
+    return f"{text[:40]!r}...[{len(text) - 55:,} characters]...{text[-15:]!r}"
+
+
+def _number(text: str) -> float:
+    """``text`` as a float (:func:`robosim.limits.parse_float`: ``1e5``, ``inf``; not
+    ``1_000``), as every reader of numbers in text parses it."""
+    try:
+        return parse_float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {shown(text)}") from None
+
 
 def positive_float(text: str) -> float:
     """``text`` as a finite number > 0 (metres, seconds); ``nan`` and ``inf`` are refused."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    v = _number(text)
     if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {shown(text)}")
     return v
 
 
 def finite_float(text: str) -> float:
     """``text`` as a finite number."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    v = _number(text)
     if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {shown(text)}")
     return v
 
 
@@ -37,11 +53,12 @@ def int_at_least(minimum: int, what: str = "a whole number") -> Callable[[str], 
 
     def parse(text: str) -> int:
         try:
-            v = int(text)
+            v = parse_int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"expected a whole number, got {shown(text)}") from None
         if v < minimum:
-            raise argparse.ArgumentTypeError(f"expected {what} >= {minimum}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected {what} >= {minimum}, got {shown(text)}")
         return v
 
     return parse
@@ -63,7 +80,8 @@ def names_from(choices: Iterable[str]) -> Callable[[str], str]:
         for name in text.split(","):
             if name not in known:
                 raise argparse.ArgumentTypeError(
-                    f"unknown {name!r}; expected comma-separated names from: {', '.join(known)}")
+                    f"unknown {shown(name)}; expected comma-separated names from: "
+                    f"{', '.join(known)}")
         return text
 
     return parse

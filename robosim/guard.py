@@ -36,9 +36,28 @@ def _silence_stdout() -> None:
         pass
 
 
+#: Any run of characters without a space longer than this (a path, a key, a value echoed in a
+#: message) is shown by its two ends; a message longer than :data:`MAX_LINE` by its two ends.
+MAX_RUN, MAX_LINE = 160, 600
+
+
+def shorten(text: str, *, max_run: int = MAX_RUN, max_line: int = MAX_LINE) -> str:
+    """``text`` with every run of non-space characters over ``max_run`` cut to its ends
+    (``abc...[98,000 characters]...xyz``), and the whole cut likewise to ``max_line``: a
+    100 kB path in a message gives a line of a few hundred characters that still names both
+    ends of it."""
+    def cut(run: str, keep: int) -> str:
+        head, tail = keep * 2 // 3, keep // 3
+        return f"{run[:head]}...[{len(run) - head - tail:,} characters]...{run[-tail:]}"
+
+    words = [cut(w, max_run) if len(w) > max_run else w for w in text.split(" ")]
+    out = " ".join(words)
+    return cut(out, max_line) if len(out) > max_line else out
+
+
 def _say(text: str) -> None:
     try:
-        print(text, file=sys.stderr)
+        print(shorten(text), file=sys.stderr)
     except (OSError, ValueError):  # stderr closed too: the exit status must say it
         pass
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import stat
 import zipfile
 from pathlib import Path
@@ -94,9 +95,45 @@ def limit(name: str) -> int:
     if not text:
         return _DEFAULTS[name]
     try:
-        return max(1, int(float(text)))
+        v = parse_float(text)
+        if not (math.isfinite(v) and v == int(v)):
+            raise ValueError(text)
     except (ValueError, OverflowError):
-        raise LimitError(f"{name}: expected a whole number, got {text!r}") from None
+        raise LimitError(f"{name}: expected a whole number (1e5 and 100000 alike), got "
+                         f"{text[:40]!r}") from None
+    return max(1, min(int(v), INT64_MAX))
+
+
+#: The whole numbers every reader takes: what SQLite's INTEGER and numpy's int64 hold.
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+_INT_TEXT = re.compile(r"[-+]?[0-9]+")
+_FLOAT_TEXT = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?"
+                         r"|[-+]?(?:inf|infinity|nan)", re.IGNORECASE)
+
+
+def parse_int(text: str) -> int:
+    """``text`` (surrounding spaces allowed) as a whole number in decimal digits with an
+    optional sign, within :data:`INT64_MIN` .. :data:`INT64_MAX`: the one parser of whole
+    numbers in text robosim reads (a map header, a scenario, an option, a limit). Python's
+    ``int`` would also take ``0_8`` (8) and digits of other scripts. Raises ``ValueError``
+    with a short reason."""
+    t = text.strip()
+    if len(t) > 21 or not _INT_TEXT.fullmatch(t):
+        raise ValueError("not a whole number")
+    v = int(t)
+    if not INT64_MIN <= v <= INT64_MAX:
+        raise ValueError(f"beyond the 64-bit range {INT64_MIN} .. {INT64_MAX}")
+    return v
+
+
+def parse_float(text: str) -> float:
+    """``text`` (surrounding spaces allowed) as a number: decimal digits with an optional
+    point, exponent and sign, or ``inf``/``nan`` (the caller decides whether those are
+    allowed); not Python's ``1_0``. Raises ``ValueError``."""
+    t = text.strip()
+    if len(t) > 400 or not _FLOAT_TEXT.fullmatch(t):
+        raise ValueError("not a number")
+    return float(t)
 
 
 def _shown(value: int, unit: str) -> str:

@@ -34,6 +34,7 @@ import numpy as np
 from robosim._jit import njit
 from robosim.errors import MapError, RegistryError
 from robosim.geometry import Capsules
+from robosim.limits import parse_float, parse_int
 from robosim.registry import Registry
 
 __all__ = [
@@ -140,7 +141,7 @@ def read_movingai(path: Path) -> np.ndarray:
             header[key] = words[1]
         else:
             try:
-                value = int(words[1])
+                value = parse_int(words[1])
             except ValueError:
                 raise MapError(
                     f"{path}: line {n}: {key} must be an integer, got {words[1]!r}"
@@ -681,11 +682,12 @@ def read_scen(path: str | Path) -> list[MovingAIProblem]:
             if name in ("map", "optimal_length"):
                 continue
             try:
-                ints[name] = int(text)
+                ints[name] = parse_int(text)
             except ValueError:
-                raise MapError(f"{where}: {name} must be an integer, got {text!r}") from None
+                raise MapError(f"{where}: {name} must be a 64-bit integer, got "
+                               f"{text[:40]!r}") from None
         try:
-            opt = float(fields[-1])
+            opt = parse_float(fields[-1])
         except ValueError:
             raise MapError(
                 f"{where}: optimal_length must be a number, got {fields[-1]!r}"

@@ -253,3 +253,71 @@ def test_explorer_sight_table_bounded():
     with pytest.raises(LimitError, match="sight table of .* entries"):
         visible_offsets(5e9)
     assert len(visible_offsets(5.0)[0]) == 81
+
+
+# --- one number parser ----------------------------------------------------------------------------
+
+
+@given(text=st.text(max_size=12))
+@FAST
+def test_parse_int_takes_only_decimal_digits(text):
+    """Python's int takes '0_8', ' 8 ', Arabic-Indic digits; the shared parser only an
+    optional sign and ASCII digits (spaces round them), within 64 bits."""
+    import re
+
+    from robosim.limits import INT64_MAX, INT64_MIN, parse_int
+
+    plain = re.fullmatch(r"[-+]?[0-9]+", text.strip()) is not None
+    try:
+        v = parse_int(text)
+    except ValueError:
+        assert not plain or not INT64_MIN <= int(text) <= INT64_MAX
+    else:
+        assert plain and v == int(text)
+
+
+@pytest.mark.parametrize("text, ok", [("1e5", 100000.0), ("-2.5", -2.5), (".5", 0.5),
+                                      ("inf", math.inf), ("1_0", None), ("0x10", None),
+                                      ("", None), ("1e", None), ("١", None)])
+def test_parse_float(text, ok):
+    from robosim.limits import parse_float
+
+    if ok is None:
+        with pytest.raises(ValueError):
+            parse_float(text)
+    else:
+        assert parse_float(text) == ok
+
+
+def test_movingai_header_and_scenario_numbers(tmp_path):
+    from robosim.errors import MapError
+    from robosim.world.maps import read_movingai, read_scen
+
+    m = tmp_path / "m.map"
+    m.write_text("type octile\nheight 0_8\nwidth 8\nmap\n" + "." * 8 + "\n")
+    with pytest.raises(MapError, match="height must be an integer, got '0_8'"):
+        read_movingai(m)
+    s = tmp_path / "m.scen"
+    s.write_text("version 1\n" + "\t".join([str(10**29), "m.map", "8", "8", "0", "0", "1",
+                                           "1", "1.4"]) + "\n")
+    with pytest.raises(MapError, match="bucket must be a 64-bit integer"):
+        read_scen(s)
+
+
+@pytest.mark.parametrize("text, value", [("1e5", 100000), ("100000", 100000), ("2.0e3", 2000)])
+def test_limits_parsed_alike(monkeypatch, text, value):
+    from robosim.limits import LIMITS, limit
+
+    for lim in LIMITS:
+        monkeypatch.setenv(lim.variable, text)
+        assert limit(lim.variable) == value
+
+
+@pytest.mark.parametrize("text", ["1_0", "1.5", "nan", "x"])
+def test_limits_refuse_alike(monkeypatch, text):
+    from robosim.limits import LIMITS, LimitError, limit
+
+    for lim in LIMITS:
+        monkeypatch.setenv(lim.variable, text)
+        with pytest.raises(LimitError, match=f"{lim.variable}: expected a whole number"):
+            limit(lim.variable)
