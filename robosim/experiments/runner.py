@@ -300,7 +300,28 @@ def local_outcomes(jobs: Sequence[SweepJob], *, workers: int) -> Iterator[JobOut
         for job in jobs:
             yield execute_job(job)
         return
-    yield from LocalPool(workers=min(workers, len(jobs))).run(jobs)
+    yield from LocalPool(workers=min(capped_workers(workers), len(jobs))).run(jobs)
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the machine's)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def capped_workers(workers: int) -> int:
+    """``workers``, at most :func:`usable_cores`, saying so on stderr when it caps: the jobs
+    are CPU-bound, so workers beyond the cores finish no sooner, and each holds its own
+    memory (a world, a grid, the compiled kernels)."""
+    cores = usable_cores()
+    if workers <= cores:
+        return workers
+    print(f"robosim: note: --workers {workers} capped at {cores}, the cores this process may "
+          "use (more workers than cores finish no sooner and each takes its own memory)",
+          file=sys.stderr)
+    return cores
 
 
 # --- Dask -----------------------------------------------------------------------------------
@@ -313,11 +334,38 @@ def connect_dask(address: str, *, timeout_s: float = 10.0):
         from distributed import Client
     except ImportError:
         raise UsageError("--scheduler needs Dask: pip install 'robosim-dsmt[dask]'") from None
+    _probe_scheduler(address, timeout_s=timeout_s)
     try:
         return Client(address, timeout=timeout_s, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise UsageError(f"--scheduler {address}: cannot reach the Dask scheduler: "
+        raise UsageError(f"--scheduler {address[:80]}: cannot reach the Dask scheduler: "
                          f"{exc}") from None
+
+
+def _probe_scheduler(address: str, *, timeout_s: float) -> None:
+    """``UsageError`` unless ``address`` is a scheduler address whose host and port accept a
+    connection, checked before any ``Client`` is made: a client that fails to start is left to
+    Dask's finaliser, which prints a traceback seconds after robosim's message."""
+    from distributed.comm import parse_address, parse_host_port
+
+    shown = address[:80]
+    scheme, rest = parse_address(address) if "://" in address else ("tcp", address)
+    if scheme == "inproc":
+        raise UsageError(f"--scheduler {shown}: an inproc:// address names a scheduler inside "
+                         "this process, and robosim starts none; give tcp://HOST:PORT")
+    if scheme not in ("tcp", "tls", "ws", "wss"):
+        return  # another transport (ucx): Dask's client says what it makes of it
+    try:
+        host, port = parse_host_port(rest)
+        if port is None:
+            raise ValueError("no port")
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except (ValueError, TypeError):
+        raise UsageError(f"--scheduler {shown}: not a scheduler address (no HOST:PORT); "
+                         "expected tcp://HOST:PORT") from None
+    except OSError as exc:
+        raise UsageError(f"--scheduler {shown}: cannot reach the Dask scheduler: "
+                         f"{exc.strerror or exc}") from None
 
 
 def execute_jobs(jobs: Sequence[SweepJob]) -> list[JobOutcome]:
@@ -430,6 +478,9 @@ class EngineOptions:
     retry_failed: bool = False
 
     def __post_init__(self) -> None:
+        if self.scheduler is not None and not self.scheduler.strip():
+            raise UsageError("--scheduler: an empty address; give tcp://HOST:PORT, or leave "
+                             "the option out to run here")
         if self.scheduler and self.workers > 1:
             raise UsageError("--workers and --scheduler: give one (the cluster has its own "
                              "workers)")
