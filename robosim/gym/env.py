@@ -54,6 +54,10 @@ class _Agent:
 _AGENT = _Agent()
 
 
+#: The largest observation bound: the largest float32 below its maximum's rounding.
+_FLOAT32_BOUND = float(np.finfo(np.float32).max) / 2
+
+
 def _number(name: str, value: Any, *, minimum: float | None = None, positive: bool = False,
             allow_inf: bool = False) -> float:
     """``value`` as a float; ``UsageError`` naming ``name`` unless it is a real number (finite
@@ -141,9 +145,14 @@ class SonarEnv(gym.Env):
                 or not 1 <= patch_cells <= 1024:
             raise UsageError(f"patch_cells: expected a whole number in 1..1024, "
                              f"got {patch_cells!r}")
-        if not isinstance(render_width_px, int) or render_width_px < 120:
-            raise UsageError(f"render_width_px: expected a whole number >= 120, "
-                             f"got {render_width_px!r}")
+        from robosim.outputs import WIDTH_RANGE_PX  # the recordings' bounds, one source
+
+        lo, hi = WIDTH_RANGE_PX
+        if not isinstance(render_width_px, (int, np.integer)) or isinstance(render_width_px, bool) \
+                or not lo <= render_width_px <= hi:
+            raise UsageError(f"render_width_px: expected a whole number in {lo}..{hi}, "
+                             f"got {render_width_px!r:.60}")
+        render_width_px = int(render_width_px)
         self.render_mode = render_mode
         self.action_type = action_type
         self.grid_obs = grid_obs
@@ -212,8 +221,10 @@ class SonarEnv(gym.Env):
         # top speed (a collision ends the run, so no contact pushes the robot further); a
         # metre spare for rounding. A finite bound, as normalising wrappers want.
         (x, y, _), (gx, gy) = world.start_pose, world.goal_xy
-        self.goal_bound_m = math.ceil(math.hypot(gx - x, gy - y)
-                                      + v_max * world.limits.max_time + 1.0)
+        # Held as float32: a time limit of 1e300 s would give a bound no float32 holds.
+        self.goal_bound_m = float(min(math.ceil(math.hypot(gx - x, gy - y)
+                                                + v_max * world.limits.max_time + 1.0),
+                                      _FLOAT32_BOUND))
         obs: dict[str, spaces.Space] = {
             "ranges_m": spaces.Box(0.0, self.max_range_m, (N_SONARS,), np.float32),
             "echo_mask": spaces.MultiBinary(N_SONARS),
@@ -331,22 +342,30 @@ class SonarEnv(gym.Env):
     def _command(self, action: Any) -> Command:
         """The agent's action as a command; ``ValueError`` naming ``action`` when it is none."""
         if self._table is not None:
-            try:
+            # An index: a whole number (a NumPy integer, or a 0-d integer array, as
+            # Discrete.sample gives); not True, 2.0 or a one-element list.
+            a = -1
+            if isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu":
                 a = int(action)
-                bad = a != action or not 0 <= a < len(self._table)
-            except (TypeError, ValueError):
-                bad = True
+            elif isinstance(action, (int, np.integer)) and not isinstance(action, (bool,
+                                                                                 np.bool_)):
+                a = int(action)
+            bad = not 0 <= a < len(self._table)
             if bad:
                 raise UsageError(f"action: expected an index in 0..{len(self._table) - 1}, "
                                  f"got {action!r}")
             v, w = self._table[a]
             return Command(v, w)
         try:
-            if len(action) != 2:
+            # A sequence or array of two real numbers: not a dict, text, or True.
+            if not isinstance(action, (list, tuple, np.ndarray)) or len(action) != 2 or any(
+                    isinstance(x, (bool, np.bool_)) or not isinstance(
+                        x, (int, float, np.integer, np.floating)) for x in action):
                 raise TypeError
             v, w = float(action[0]), float(action[1])
         except (TypeError, ValueError, IndexError):
-            raise UsageError(f"action: expected (v m/s, omega rad/s), got {action!r}") from None
+            raise UsageError(f"action: expected (v m/s, omega rad/s), got "
+                             f"{action!r:.80}") from None
         if not (math.isfinite(v) and math.isfinite(w)):
             # The drive would carry a NaN into the physics and every later pose.
             raise UsageError(f"action: expected finite (v m/s, omega rad/s), got {action!r}")
