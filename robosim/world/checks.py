@@ -154,6 +154,7 @@ def check_world(w: World) -> None:
         what = "is a folder, not a map file" if w.map_path.is_dir() else "map file not found"
         raise err("map.file", f"{what}: {w.map_path}")
     if w._cache.geom is None:  # built here, once the checks it needs have passed
+        _check_arcs_inside(w, err)  # before their chords are built: a 1e6 m arc is 2 M chords
         w._cache.geom = build_geometry(w)
     caps, _, placed = w._cache.geom
     x0, y0, x1, y1 = w.arena.bounds
@@ -185,6 +186,37 @@ def check_world(w: World) -> None:
         raise err("goal", f"the start ({x}, {y}) is within goal_tolerance (limits.goal_tolerance, "
                           f"{tol:g} m) of {what}: the run would end before it begins")
     _check_walls_inside(w, caps, err)
+
+
+def arc_extent(arc: Any) -> tuple[float, float, float, float]:
+    """``(x_min, y_min, x_max, y_max)`` of an arc wall, metres, thickness included, computed
+    from its centre, radius and sweep: its two ends and each axis direction it passes."""
+    span = arc_span_rad(arc)
+    a0 = math.radians(arc.start)
+    angles = [a0, a0 + span]
+    k = math.ceil(a0 / (math.pi / 2))
+    while k * (math.pi / 2) <= a0 + span and len(angles) < 8:
+        angles.append(k * (math.pi / 2))
+        k += 1
+    cx, cy = arc.center
+    xs = [cx + arc.radius * math.cos(t) for t in angles]
+    ys = [cy + arc.radius * math.sin(t) for t in angles]
+    h = arc.thickness / 2
+    return min(xs) - h, min(ys) - h, max(xs) + h, max(ys) + h
+
+
+def _check_arcs_inside(w: World, err: Any) -> None:
+    """The arena rule of :func:`_check_walls_inside` for arcs, from each arc's extent before
+    any chord is built (the same message)."""
+    x0, y0, x1, y1 = w.arena.bounds
+    for i, wall in enumerate(w.walls):
+        if wall.arc is None:
+            continue
+        lo_x, lo_y, hi_x, hi_y = arc_extent(wall.arc)
+        if hi_x < x0 or lo_x > x1 or hi_y < y0 or lo_y > y1:
+            raise err(f"walls[{i}]", f"lies wholly outside the arena [{x0:g}, {x1:g}] x "
+                                     f"[{y0:g}, {y1:g}] (its extent [{lo_x:g}, {hi_x:g}] x "
+                                     f"[{lo_y:g}, {hi_y:g}])")
 
 
 def _check_walls_inside(w: World, caps: geometry.Capsules, err: Any) -> None:

@@ -321,3 +321,46 @@ def test_limits_refuse_alike(monkeypatch, text):
         monkeypatch.setenv(lim.variable, text)
         with pytest.raises(LimitError, match=f"{lim.variable}: expected a whole number"):
             limit(lim.variable)
+
+
+# --- the arena rule for arcs, before their chords ------------------------------------------------
+
+
+@given(cx=st.floats(-50, 50), cy=st.floats(-50, 50), r=st.floats(0.05, 30),
+       start=st.floats(-720, 720), end=st.floats(-720, 720))
+@FAST
+def test_arc_extent_is_its_chords_box(cx, cy, r, start, end):
+    """The extent computed from the arc's parameters holds every chord end and is no larger
+    than their box by more than the chords' sagitta: the rule refuses what the built walls'
+    rule would, before building them."""
+    from robosim.world.checks import arc_extent
+    from robosim.world.schema import Arc
+    from robosim.world.walls import ARC_SAGITTA_M, arc_points, arc_span_rad
+
+    arc = Arc(center=(cx, cy), radius=r, start=start, end=end, thickness=0.1)
+    if arc_span_rad(arc) == 0.0:
+        return
+    pts = arc_points(arc)
+    lo_x, lo_y, hi_x, hi_y = arc_extent(arc)
+    tol = 1e-9 * (1 + abs(cx) + abs(cy) + r)
+    box = (pts[:, 0].min() - 0.05, pts[:, 1].min() - 0.05, pts[:, 0].max() + 0.05,
+           pts[:, 1].max() + 0.05)
+    assert lo_x <= box[0] + tol and lo_y <= box[1] + tol
+    assert hi_x >= box[2] - tol and hi_y >= box[3] - tol
+    slack = ARC_SAGITTA_M + r * (1 - math.cos(math.pi / 4)) + tol  # a quarter-turn chord at most
+    assert box[0] - lo_x <= slack and hi_x - box[2] <= slack
+
+
+def test_arc_wholly_outside_refused_before_its_chords(monkeypatch):
+    """An arc of radius 1e6 m far outside a 4 m arena: refused from its extent; building its
+    two million chords is never reached."""
+    import robosim.world.checks as checks
+    from robosim.world import world_from_dict
+
+    def built(*_a, **_k):
+        raise AssertionError("the geometry was built")
+
+    monkeypatch.setattr(checks, "build_geometry", built)
+    arc = {"arc": {"center": [5.0e6, 5.0e6], "radius": 1.0e6, "start": 0, "end": 359}}
+    with pytest.raises(WorldError, match=r"walls\[0\]: lies wholly outside the arena"):
+        world_from_dict({**SMALL, "walls": [arc]})
