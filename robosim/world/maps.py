@@ -684,7 +684,7 @@ def read_scen(path: str | Path) -> list[MovingAIProblem]:
             try:
                 ints[name] = parse_int(text)
             except ValueError:
-                raise MapError(f"{where}: {name} must be a 64-bit integer, got "
+                raise MapError(f"{where}: {name} must be an integer (64-bit), got "
                                f"{text[:40]!r}") from None
         try:
             opt = parse_float(fields[-1])

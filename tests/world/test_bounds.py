@@ -300,7 +300,7 @@ def test_movingai_header_and_scenario_numbers(tmp_path):
     s = tmp_path / "m.scen"
     s.write_text("version 1\n" + "\t".join([str(10**29), "m.map", "8", "8", "0", "0", "1",
                                            "1", "1.4"]) + "\n")
-    with pytest.raises(MapError, match="bucket must be a 64-bit integer"):
+    with pytest.raises(MapError, match=r"bucket must be an integer \(64-bit\)"):
         read_scen(s)
 
 
