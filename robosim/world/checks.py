@@ -151,7 +151,9 @@ def check_world(w: World) -> None:
             f"must be less than sonar.max_range ({w.sonar.max_range}), got {w.sonar.min_range}",
         )
     if w.map is not None and not w.map_path.is_file():
-        what = "is a folder, not a map file" if w.map_path.is_dir() else "map file not found"
+        what = ("is a folder, not a map file" if w.map_path.is_dir() else
+                "a symbolic link to no file (a loop, or its target missing)"
+                if w.map_path.is_symlink() else "map file not found")
         raise err("map.file", f"{what}: {w.map_path}")
     if w._cache.geom is None:  # built here, once the checks it needs have passed
         _check_arcs_inside(w, err)  # before their chords are built: a 1e6 m arc is 2 M chords

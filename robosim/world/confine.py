@@ -22,6 +22,7 @@ import contextvars
 from collections.abc import Iterator
 from pathlib import Path
 
+from robosim.errors import MapError
 from robosim.limits import ALLOW_MAP_OUTSIDE_ENV, allowed_outside
 
 __all__ = ["ALLOW_MAP_OUTSIDE_ENV", "allowed_outside", "confinement_root", "current_root",
@@ -35,8 +36,13 @@ _ROOT: contextvars.ContextVar[Path | None] = contextvars.ContextVar("robosim_wor
 
 
 def outside(target: Path, root: Path) -> bool:
-    """Whether ``target`` (links and ``..`` resolved) lies outside ``root`` (resolved)."""
-    t, r = Path(target).resolve(), Path(root).resolve()
+    """Whether ``target`` (links and ``..`` resolved) lies outside ``root`` (resolved);
+    :class:`~robosim.errors.MapError` naming it when its links form a loop (nothing can be
+    read there)."""
+    try:
+        t, r = Path(target).resolve(), Path(root).resolve()
+    except RuntimeError:  # Python's name for a loop of symbolic links (ELOOP)
+        raise MapError(f"{target}: a loop of symbolic links, not a file") from None
     return t != r and r not in t.parents
 
 

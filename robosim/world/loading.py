@@ -15,7 +15,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from robosim.errors import WorldError
+from robosim.errors import MapError, WorldError
 from robosim.limits import LimitError, check_input_file, limit
 from robosim.world.checks import check_world
 from robosim.world.confine import allowed_outside, outside, outside_message
@@ -121,7 +121,9 @@ def _map_for_arena(data: dict, source: str, base_dir: Path | None) -> PlacedMap:
         raise _from_validation(exc, source, ("map",)) from None
     path = (base_dir or Path(".")) / spec.file
     if not path.is_file():
-        what = "is a folder, not a map file" if path.is_dir() else "map file not found"
+        what = ("is a folder, not a map file" if path.is_dir() else
+                "a symbolic link to no file (a loop, or its target missing)"
+                if path.is_symlink() else "map file not found")
         raise WorldError(source, "map.file", f"{what}: {path}")
     return load_placed_map(spec, path, source=source, root=base_dir)
 
@@ -213,7 +215,12 @@ def _confine_map(data: Any, source: str, folder: Path) -> None:
     name = spec.get("file") if isinstance(spec, dict) else None
     if not isinstance(name, str) or not name or allowed_outside():
         return
-    if outside(folder / name, folder):
+    try:
+        out = outside(folder / name, folder)
+    except MapError as exc:  # a loop of symbolic links
+        raise WorldError(source, "map.file", str(exc).removeprefix(f"{folder / name}: ")
+                         + f": {name}") from None
+    if out:
         raise WorldError(source, "map.file",
                          outside_message(name, folder, "the world file's folder"))
 

@@ -364,3 +364,24 @@ def test_arc_wholly_outside_refused_before_its_chords(monkeypatch):
     arc = {"arc": {"center": [5.0e6, 5.0e6], "radius": 1.0e6, "start": 0, "end": 359}}
     with pytest.raises(WorldError, match=r"walls\[0\]: lies wholly outside the arena"):
         world_from_dict({**SMALL, "walls": [arc]})
+
+
+# --- a loop of symbolic links ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("arena", [True, False])
+@pytest.mark.parametrize("allow", ["", "1"])
+def test_symlink_loop_as_map_file(tmp_path, monkeypatch, arena, allow):
+    """One line naming the world, the key and the file, whether or not the world may read
+    outside its folder, with or without an arena."""
+    from robosim.world import load_world
+
+    (tmp_path / "a").symlink_to("b")
+    (tmp_path / "b").symlink_to("a")
+    text = "name: l\nmap: {file: a}\n" + ("arena: {width: 4, height: 4}\nstart: {x: 1, y: 1}\n"
+                                          if arena else "")
+    (tmp_path / "w.yaml").write_text(text)
+    monkeypatch.setenv("ROBOSIM_ALLOW_MAP_OUTSIDE", allow)
+    with pytest.raises(WorldError, match=r"w.yaml: map.file: a (loop of symbolic links|symbolic "
+                                         r"link to no file)"):
+        load_world(tmp_path / "w.yaml")
