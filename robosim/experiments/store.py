@@ -25,6 +25,7 @@ replaced; a ``failed`` one is, by the job's next outcome.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import math
 import os
@@ -35,6 +36,7 @@ from typing import Any
 
 from robosim.errors import StoreError
 from robosim.experiments.base import FAILED, OK, JobOutcome, SweepJob, param_column
+from robosim.limits import INT64_MAX, INT64_MIN
 
 #: The store's layout version (table ``meta``, key ``schema_version``).
 SCHEMA_VERSION = 1
@@ -61,6 +63,35 @@ _FIXED = {name for name, _ in FIXED_COLUMNS}
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
 
+#: The columns every reader of a store uses: a ``runs`` table without one is not a store.
+_READ_COLUMNS = ("job_key", "status", "error", "params", "result", "job_index")
+
+
+def _check_intact(conn: sqlite3.Connection, where: str) -> None:
+    """SQLite's ``quick_check`` of the file (its pages and indexes, without the slower
+    cross-checks of ``integrity_check``): a damaged store is named as such when opened, not
+    met as an internal error in the middle of a report. Raises :class:`StoreError`."""
+    try:
+        first = conn.execute("PRAGMA quick_check(1)").fetchone()
+    except sqlite3.DatabaseError as exc:
+        raise StoreError(f"{where}: a damaged SQLite file ({exc}); restore it from a copy, "
+                         "or give another --store") from None
+    if first is None or first[0] != "ok":
+        detail = "" if first is None else str(first[0])[:120]
+        raise StoreError(f"{where}: a damaged SQLite file (SQLite's check: {detail}); restore "
+                         "it from a copy, or give another --store")
+
+
+def _text(data: bytes, *, where: str) -> str:
+    """A text value read from the store: UTF-8 (every writer's), else the store is damaged
+    (``quick_check`` reads pages, not the text in them). Raises :class:`StoreError`."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise StoreError(f"{where}: a damaged SQLite file (a text value that is not "
+                         "UTF-8); restore it from a copy, or give another --store") from None
+
+
 def quote(name: str) -> str:
     """``name`` as an SQL identifier (double quotes, inner ones doubled)."""
     return '"' + name.replace('"', '""') + '"'
@@ -71,6 +102,9 @@ def sql_value(v: Any) -> Any:
     NaN or inf as NULL."""
     if isinstance(v, bool):
         return int(v)
+    if isinstance(v, int) and not INT64_MIN <= v <= INT64_MAX:
+        raise StoreError(f"{str(v)[:30]}: a whole number beyond the 64 bits SQLite holds "
+                         f"({INT64_MIN} .. {INT64_MAX})")
     if isinstance(v, float) and not math.isfinite(v):
         return None
     if isinstance(v, (list, tuple, dict)):
@@ -147,12 +181,19 @@ class Store:
                 self._create()
             elif "runs" not in tables:
                 raise StoreError(f"{self.path}: an empty SQLite file, not a results store")
+            if self.path is not None:
+                _check_intact(self.conn, f"{option} {self.path}")
+                self.conn.text_factory = functools.partial(_text, where=f"{option} {self.path}")
+            self.columns = self._columns()
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{option} {self.path}: cannot use it as a results store: "
                              f"{exc}") from None
-        self.columns = self._columns()
         if "job_key" not in self.columns or "status" not in self.columns:
             raise StoreError(f"{option} {self.path}: its 'runs' table is not a robosim store's")
+        missing = [c for c in _READ_COLUMNS if c not in self.columns]
+        if missing:
+            raise StoreError(f"{option} {self.path}: its 'runs' table lacks the column(s) "
+                             f"{', '.join(missing)}: not a robosim results store")
 
     def _create(self) -> None:
         cols = ", ".join(f"{quote(n)} {t}" for n, t in FIXED_COLUMNS)
