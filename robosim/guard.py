@@ -78,6 +78,12 @@ def _where(exc: BaseException) -> str:
 def run_guarded(command: Callable[[], int], *, debug: bool = False) -> int:
     """Run ``command()`` (a command with its arguments bound) and turn however it ends into an
     exit status (see the module); ``debug``: a bug's full traceback instead of one line."""
+    if sys.stdout is None:
+        # Started with descriptor 1 closed: what the command prints would be lost, and the
+        # next file it opened would get descriptor 1. Refused before anything runs.
+        _say("robosim: error: the output (stdout) is closed; give robosim one, e.g. "
+             "> /dev/null")
+        return EXIT_BAD_INPUT
     try:
         with handle_termination():
             status = command()

@@ -37,3 +37,17 @@ def test_a_100_kb_path_gives_a_short_line(tmp_path):
     r = robosim("run", str(tmp_path / ("a" * 100_000)) + ".yaml")
     one_line_error(r, "characters]")
     assert len(r.stderr) < 400
+
+
+def test_closed_stdout_refused_at_once():
+    """Started with descriptor 1 closed: one line and status 2 before anything runs (the next
+    file opened would otherwise get descriptor 1)."""
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "robosim", "limits"], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.PIPE, text=True, timeout=120,
+                       preexec_fn=lambda: __import__("os").close(1))
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.strip() == ("robosim: error: the output (stdout) is closed; give robosim "
+                                "one, e.g. > /dev/null")
