@@ -63,7 +63,7 @@ from robosim.experiments.sources import (
     file_worlds,
     movingai_worlds,
 )
-from robosim.limits import LimitError, check_count
+from robosim.limits import INT64_MAX, LimitError, check_count, parse_int
 from robosim.world.loading import key_path, model_at, parse_yaml
 from robosim.world.overrides import parse_key
 from robosim.world.schema import RuleName
@@ -91,8 +91,8 @@ def parse_seeds(text: str, *, unique: bool) -> list[int]:
         part = part.strip()
         lo, dash, hi = part.partition("-")
         try:
-            a = int(lo)
-            b = int(hi) if dash else a
+            a = parse_int(lo)  # 64 bits at most: what the store's INTEGER holds
+            b = parse_int(hi) if dash else a
         except ValueError:
             raise ValueError(f"expected seeds like '0-9' or '0,3,5-7', got {text!r}") from None
         if a < 0 or b < a:
@@ -185,6 +185,10 @@ class SweepSpec(_Strict):
         seeds = parse_seeds(v, unique=False) if isinstance(v, str) else v
         if not seeds:
             raise ValueError("expected at least one seed")
+        big = next((s for s in seeds if not 0 <= s <= INT64_MAX), None)
+        if big is not None:
+            raise ValueError(f"{str(big)[:30]}: expected seeds >= 0 within 64 bits (at most "
+                             f"{INT64_MAX}, what the store holds)")
         return _no_duplicates(seeds, "seed")
 
     @field_validator("set")

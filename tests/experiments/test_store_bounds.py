@@ -73,3 +73,26 @@ def test_integers_beyond_64_bits_refused(v):
     with pytest.raises(StoreError, match="beyond the 64 bits SQLite holds"):
         sql_value(v)
     assert sql_value(2**63 - 1) == 2**63 - 1
+
+
+@pytest.mark.parametrize("seeds", [[2**63], "9223372036854775808", "0-99999999999999999999999"])
+def test_spec_seeds_within_64_bits(seeds):
+    from robosim.errors import SpecError
+    from robosim.experiments.spec import sweep_from_dict
+
+    with pytest.raises(SpecError, match="seeds"):
+        sweep_from_dict({"worlds": ["paper/07"], "seeds": seeds})
+
+
+@given(a=st.integers(0, 2**70), n=st.integers(0, 3))
+@settings(max_examples=50, deadline=None)
+def test_seed_ranges_parsed_within_64_bits(a, n):
+    """A range's ends are whole numbers within 64 bits, or the range is refused."""
+    from robosim.experiments.spec import parse_seeds
+
+    try:
+        got = parse_seeds(f"{a}-{a + n}", unique=True)
+    except ValueError:
+        assert a + n > 2**63 - 1
+    else:
+        assert got == list(range(a, a + n + 1)) and a + n <= 2**63 - 1
