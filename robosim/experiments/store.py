@@ -292,6 +292,19 @@ class Store:
 
     # --- reading --------------------------------------------------------------------------
 
+    def _json(self, text: Any, column: str, key: Any) -> Any:
+        """A JSON column's value (``params``, ``result``: an object); :class:`StoreError`
+        naming the store, the column and the row otherwise."""
+        try:
+            value = json.loads(text)
+        except (TypeError, ValueError, RecursionError):
+            value = None
+        if not isinstance(value, dict):
+            raise StoreError(f"{self.option} {self.path}: runs.{column} of row "
+                             f"{str(key)[:70]!r} is not a JSON object: a damaged store, or "
+                             "not robosim's")
+        return value
+
     def statuses(self, keys: Iterable[str] | None = None) -> dict[str, str]:
         """``job_key -> status`` of the rows of ``keys`` (default: every row)."""
         rows = self.conn.execute("SELECT job_key, status FROM runs").fetchall()
@@ -308,13 +321,14 @@ class Store:
         for key, status, result, error, params in self.conn.execute(
                 "SELECT job_key, status, result, error, params FROM runs"):
             if key in want:
-                out[key] = {"status": status, "error": error, "params": json.loads(params),
-                            "result": json.loads(result) if result else {}}
+                out[key] = {"status": status, "error": error,
+                            "params": self._json(params, "params", key),
+                            "result": self._json(result, "result", key) if result else {}}
         return out
 
     def failed(self) -> list[dict[str, Any]]:
         """The failed rows: ``job_key``, ``params`` (a dict), ``error``, ``worker``."""
-        return [{"job_key": k, "params": json.loads(p), "error": e, "worker": w}
+        return [{"job_key": k, "params": self._json(p, "params", k), "error": e, "worker": w}
                 for k, p, e, w in self.conn.execute(
                     "SELECT job_key, params, error, worker FROM runs WHERE status = ? "
                     "ORDER BY job_index, job_key", (FAILED,))]

@@ -96,3 +96,16 @@ def test_seed_ranges_parsed_within_64_bits(a, n):
         assert a + n > 2**63 - 1
     else:
         assert got == list(range(a, a + n + 1)) and a + n <= 2**63 - 1
+
+
+@pytest.mark.parametrize("params", ["{not json", "[1, 2]", "7"])
+def test_params_not_a_json_object_named(tmp_path, params):
+    db = tmp_path / "s.db"
+    _store(db)
+    conn = sqlite3.connect(db)
+    conn.execute("UPDATE runs SET params = ? WHERE job_index = 5", (params,))
+    conn.commit()
+    conn.close()
+    with Store(db, readonly=True) as s, pytest.raises(
+            StoreError, match=r"runs.params of row 'k000005.*' is not a JSON object"):
+        s.results([f"k{5:06d}" * 4])
