@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import math
 import os
+import re
 import stat
 import zipfile
 from collections.abc import Iterator
@@ -27,7 +29,10 @@ GRID_BYTES_PER_CELL = 64
 #: The largest coordinate or length a world may give, metres: beyond it float64 steps exceed a
 #: micrometre and the geometry's arithmetic overflows or divides by zero.
 MAX_COORD_M = 1e7
-
+#: The smallest cell of any raster robosim builds (a grid, a map's placement, a ROS map's
+#: resolution), metres: below a micrometre a coordinate of the arena's size no longer resolves
+#: the cell in float64, and the cell counts and areas over- or underflow.
+MIN_CELL_M = 1e-6
 
 
 class Limit(NamedTuple):
@@ -52,11 +57,19 @@ LIMITS: tuple[Limit, ...] = (
     Limit("ROBOSIM_MAX_UNPACKED_BYTES", 2**30, "an npz's arrays unpacked", "bytes"),
     Limit("ROBOSIM_MAX_YAML_NODES", 1_000_000, "YAML values after alias expansion", "values"),
     Limit("ROBOSIM_MAX_YAML_DEPTH", 64, "YAML nesting depth", "levels"),
+    Limit("ROBOSIM_MAX_STAGE_TOKENS", 500_000,
+          "tokens of a Stage world, its includes spliced in", "tokens"),
+    Limit("ROBOSIM_MAX_STAGE_MODELS", 100_000,
+          "models of a Stage world, its defines expanded", "models"),
+    Limit("ROBOSIM_MAX_RAYS", 100_000, "rays of one sonar ring cast (sonars x rays per beam)",
+          "rays"),
     Limit("ROBOSIM_MAX_JOBS", 1_000_000,
           "jobs of a command (a range counted from its two ends)", "jobs"),
     Limit("ROBOSIM_MAX_FRAMES", 100_000, "frames of one recording", "frames"),
     Limit("ROBOSIM_MAX_GLOB_ENTRIES", 100_000,
           "folder entries a sweep spec's world pattern may visit", "entries"),
+    Limit("ROBOSIM_MAX_TRACE_READINGS", 100_000, "readings of a trace loaded (replay)",
+          "readings"),
 )
 _DEFAULTS: dict[str, int] = {lim.variable: lim.default for lim in LIMITS}
 
@@ -87,9 +100,45 @@ def limit(name: str) -> int:
     if not text:
         return _DEFAULTS[name]
     try:
-        return max(1, int(float(text)))
+        v = parse_float(text)
+        if not (math.isfinite(v) and v == int(v)):
+            raise ValueError(text)
     except (ValueError, OverflowError):
-        raise LimitError(f"{name}: expected a whole number, got {text!r}") from None
+        raise LimitError(f"{name}: expected a whole number (1e5 and 100000 alike), got "
+                         f"{text[:40]!r}") from None
+    return max(1, min(int(v), INT64_MAX))
+
+
+#: The whole numbers every reader takes: what SQLite's INTEGER and numpy's int64 hold.
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+_INT_TEXT = re.compile(r"[-+]?[0-9]+")
+_FLOAT_TEXT = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?"
+                         r"|[-+]?(?:inf|infinity|nan)", re.IGNORECASE)
+
+
+def parse_int(text: str) -> int:
+    """``text`` (surrounding spaces allowed) as a whole number in decimal digits with an
+    optional sign, within :data:`INT64_MIN` .. :data:`INT64_MAX`: the one parser of whole
+    numbers in text robosim reads (a map header, a scenario, an option, a limit). Python's
+    ``int`` would also take ``0_8`` (8) and digits of other scripts. Raises ``ValueError``
+    with a short reason."""
+    t = text.strip()
+    if len(t) > 21 or not _INT_TEXT.fullmatch(t):
+        raise ValueError("not a whole number")
+    v = int(t)
+    if not INT64_MIN <= v <= INT64_MAX:
+        raise ValueError(f"beyond the 64-bit range {INT64_MIN} .. {INT64_MAX}")
+    return v
+
+
+def parse_float(text: str) -> float:
+    """``text`` (surrounding spaces allowed) as a number: decimal digits with an optional
+    point, exponent and sign, or ``inf``/``nan`` (the caller decides whether those are
+    allowed); not Python's ``1_0``. Raises ``ValueError``."""
+    t = text.strip()
+    if len(t) > 400 or not _FLOAT_TEXT.fullmatch(t):
+        raise ValueError("not a number")
+    return float(t)
 
 
 def _shown(value: int, unit: str) -> str:
@@ -109,6 +158,8 @@ def limits_table() -> str:
                      lim.variable))
     coord = f"{MAX_COORD_M:g} m"
     rows.append(("coordinates and lengths in a world", coord, coord, "(fixed)"))
+    cell = f"{MIN_CELL_M:g} m"
+    rows.append(("the smallest cell of a grid or map", cell, cell, "(fixed)"))
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r[:3], widths, strict=True)) + "  " + r[3]
              for r in rows]
@@ -215,11 +266,73 @@ def check_npz_unpacked(path: Path, what: str) -> None:
     then says what it is)."""
     try:
         with zipfile.ZipFile(path) as z:
-            total = sum(info.file_size for info in z.infolist())
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+            infos = z.infolist()
+            total = sum(info.file_size for info in infos)
+            cap = limit("ROBOSIM_MAX_UNPACKED_BYTES")
+            if total > cap:
+                raise LimitError(f"{path}: {what} whose arrays unpack to {_bytes(total)}; the "
+                                 f"limit is {_bytes(cap)}, raise it with "
+                                 "ROBOSIM_MAX_UNPACKED_BYTES=N (`robosim limits`)")
+            for info in infos:
+                _check_npy_header(z, info, path, what)
+    except (zipfile.BadZipFile, OSError, EOFError):
         return
-    cap = limit("ROBOSIM_MAX_UNPACKED_BYTES")
-    if total > cap:
-        raise LimitError(f"{path}: {what} whose arrays unpack to {_bytes(total)}; the limit is "
-                         f"{_bytes(cap)}, raise it with ROBOSIM_MAX_UNPACKED_BYTES=N "
-                         "(`robosim limits`)")
+
+
+def _check_npy_header(z: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path, what: str) -> None:
+    """A member's ``.npy`` header read first: numpy allocates the shape it declares before
+    reading the data, so a header declaring 10**12 elements over a few bytes would ask for
+    terabytes. Refuses a shape whose bytes exceed what the member holds; a member that is no
+    ``.npy`` passes (``np.load`` names it)."""
+    import numpy as np  # here: the limits module is imported by everything, numpy need not be
+
+    fmt = np.lib.format
+    try:
+        with z.open(info) as f:
+            major, _ = fmt.read_magic(f)
+            read = fmt.read_array_header_1_0 if major == 1 else fmt.read_array_header_2_0
+            shape, _, dtype = read(f, max_header_size=10_000)
+            header = f.tell()
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, TypeError, SyntaxError):
+        return
+    need = math.prod(shape) * max(1, dtype.itemsize)
+    if need > info.file_size - header:
+        name = info.filename.removesuffix(".npy")[:40]
+        shown = "x".join(map(str, shape)) if len(shape) <= 8 else f"{len(shape)} axes"
+        raise LimitError(f"{path}: {what}: array {name!r} declares a shape of {shown} "
+                         f"{dtype.str[:12]} ({_bytes(need)}) but holds "
+                         f"{_bytes(max(0, info.file_size - header))}: a damaged or crafted "
+                         "file")
+
+
+def raster_cells(*, width_m: float, height_m: float, cell_m: float) -> float:
+    """The cells of a raster of ``width_m`` x ``height_m`` (metres) in square cells of
+    ``cell_m`` metres, as a float computed without building anything (``inf`` when it
+    overflows, NaN for a NaN)."""
+    nx, ny = width_m / cell_m, height_m / cell_m
+    if not (math.isfinite(nx) and math.isfinite(ny)):
+        return math.inf if nx == nx and ny == ny else math.nan
+    return float(math.ceil(nx)) * float(math.ceil(ny))
+
+
+def check_cell(what: str, cell_m: float) -> None:
+    """Raise :class:`LimitError` unless ``cell_m`` is a finite size of at least
+    :data:`MIN_CELL_M` metres; ``what`` names it (``"grid.cell_size"``)."""
+    if not (math.isfinite(cell_m) and cell_m >= MIN_CELL_M):
+        raise LimitError(f"{what}: cells of {cell_m:g} m are below the smallest robosim takes, "
+                         f"{MIN_CELL_M:g} m (fixed: float precision; `robosim limits`)")
+
+
+def check_raster(what: str, *, width_m: float, height_m: float, cell_m: float,
+                 name: str = "ROBOSIM_MAX_GRID_CELLS") -> None:
+    """Before a raster of ``width_m`` x ``height_m`` in cells of ``cell_m`` (metres) is built:
+    the cell at least :data:`MIN_CELL_M` and the count within limit ``name``; raises
+    :class:`LimitError` with the estimate (``what``: ``"the reach raster"``)."""
+    check_cell(what, cell_m)
+    try:
+        check(f"{what}: a raster of", raster_cells(width_m=width_m, height_m=height_m,
+                                                    cell_m=cell_m), name, unit="cells",
+              bytes_each=GRID_BYTES_PER_CELL)
+    except LimitError as exc:
+        raise LimitError(f"{exc} ({width_m:g} x {height_m:g} m in cells of {cell_m:g} m)") \
+            from None

@@ -15,7 +15,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from robosim.errors import WorldError
+from robosim.errors import MapError, WorldError
 from robosim.limits import LimitError, check_input_file, limit
 from robosim.world.checks import check_world
 from robosim.world.confine import allowed_outside, outside, outside_message
@@ -121,7 +121,9 @@ def _map_for_arena(data: dict, source: str, base_dir: Path | None) -> PlacedMap:
         raise _from_validation(exc, source, ("map",)) from None
     path = (base_dir or Path(".")) / spec.file
     if not path.is_file():
-        what = "is a folder, not a map file" if path.is_dir() else "map file not found"
+        what = ("is a folder, not a map file" if path.is_dir() else
+                "a symbolic link to no file (a loop, or its target missing)"
+                if path.is_symlink() else "map file not found")
         raise WorldError(source, "map.file", f"{what}: {path}")
     return load_placed_map(spec, path, source=source, root=base_dir)
 
@@ -213,9 +215,49 @@ def _confine_map(data: Any, source: str, folder: Path) -> None:
     name = spec.get("file") if isinstance(spec, dict) else None
     if not isinstance(name, str) or not name or allowed_outside():
         return
-    if outside(folder / name, folder):
+    try:
+        out = outside(folder / name, folder)
+    except MapError as exc:  # a loop of symbolic links
+        raise WorldError(source, "map.file", str(exc).removeprefix(f"{folder / name}: ")
+                         + f": {name}") from None
+    if out:
         raise WorldError(source, "map.file",
                          outside_message(name, folder, "the world file's folder"))
+
+
+_NODE_EVENTS = (yaml.ScalarEvent, yaml.SequenceStartEvent, yaml.MappingStartEvent,
+                yaml.AliasEvent)
+
+
+def _count_nodes(text: str, source: str) -> None:
+    """Refuse ``text`` once its YAML values (scalars, sequences, mappings, aliases, each
+    counted once as written) pass ``ROBOSIM_MAX_YAML_NODES``, counted on libyaml's event
+    stream while it is read, before any node is built: a 20 MB flat list is answered after
+    the limit's worth of events, not after composing millions of nodes. Without libyaml, or
+    on a syntax error (the Python reader then gives its own message), nothing is refused
+    here."""
+    if not yaml.__with_libyaml__:
+        return
+    from yaml.cyaml import CParser  # present when __with_libyaml__
+
+    cap = limit("ROBOSIM_MAX_YAML_NODES")
+    parser = CParser(text)
+    count = 0
+    try:
+        while (event := parser.get_event()) is not None:
+            if isinstance(event, _NODE_EVENTS):
+                count += 1
+                if count > cap:
+                    raise WorldError(source, "", f"the YAML document holds more than {cap:,} "
+                                     f"values (refused at line {event.start_mark.line + 1}); "
+                                     f"the limit is {cap:,}, raise it with "
+                                     "ROBOSIM_MAX_YAML_NODES=N")
+            if isinstance(event, yaml.StreamEndEvent):
+                return
+    except yaml.YAMLError:
+        return
+    finally:
+        parser.dispose()
 
 
 def parse_yaml(text: str, source: str) -> Any:
@@ -225,6 +267,11 @@ def parse_yaml(text: str, source: str) -> Any:
         loader = _Loader(text)  # the reader refuses control characters here
     except yaml.YAMLError as exc:
         raise WorldError(source, "", f"invalid YAML: {str(exc).splitlines()[0]}") from None
+    try:
+        _count_nodes(text, source)
+    except WorldError:
+        loader.dispose()
+        raise
     try:
         try:
             node = loader.get_single_node()

@@ -34,6 +34,7 @@ import numpy as np
 from robosim._jit import njit
 from robosim.errors import MapError, RegistryError
 from robosim.geometry import Capsules
+from robosim.limits import parse_float, parse_int
 from robosim.registry import Registry
 
 __all__ = [
@@ -140,7 +141,7 @@ def read_movingai(path: Path) -> np.ndarray:
             header[key] = words[1]
         else:
             try:
-                value = int(words[1])
+                value = parse_int(words[1])
             except ValueError:
                 raise MapError(
                     f"{path}: line {n}: {key} must be an integer, got {words[1]!r}"
@@ -512,6 +513,13 @@ def place_map(
     else:
         c = cell_size_m if cell_size_m is not None else data.cell_size_m
         cw = ch = float(1.0 if c is None else c)
+    from robosim.limits import LimitError, check_cell
+
+    for cell in (cw, ch):  # one check for every placement: ROS, Stage, numpy, Moving AI
+        try:
+            check_cell("map cells", cell)
+        except LimitError as exc:
+            raise MapError(str(exc)) from None
     origin = origin_m if origin_m is not None else data.origin_m
     yaw = yaw_rad if yaw_rad is not None else data.yaw_rad
     blocked = data.blocked
@@ -674,11 +682,12 @@ def read_scen(path: str | Path) -> list[MovingAIProblem]:
             if name in ("map", "optimal_length"):
                 continue
             try:
-                ints[name] = int(text)
+                ints[name] = parse_int(text)
             except ValueError:
-                raise MapError(f"{where}: {name} must be an integer, got {text!r}") from None
+                raise MapError(f"{where}: {name} must be an integer (64-bit), got "
+                               f"{text[:40]!r}") from None
         try:
-            opt = float(fields[-1])
+            opt = parse_float(fields[-1])
         except ValueError:
             raise MapError(
                 f"{where}: optimal_length must be a number, got {fields[-1]!r}"
