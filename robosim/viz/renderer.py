@@ -63,6 +63,8 @@ _KEY_RGB: RGB = (255, 0, 255)  # colour key of the overlay layers (never drawn)
 #: The believed path: violet, a colour of the GIF palette's cube, so that adding it changes
 #: no palette (and no GIF of a run whose belief is the truth).
 ESTIMATE_RGB: RGB = (170, 0, 255)
+#: The laser's returns, a dot each: orange, a colour of the GIF palette's cube too.
+LASER_RGB: RGB = (255, 85, 0)
 
 
 # --- pygame, lazily and headless ----------------------------------------------------------------
@@ -510,6 +512,24 @@ class Renderer:
             x, y = lay.to_px(tr[:, 0], tr[:, 1])
             self._pg.draw.lines(surf, ESTIMATE_RGB, False, np.stack([x, y], axis=1).tolist(), 1)
 
+    def _draw_scan(self, surf: Any, view: FrameView) -> None:
+        """The laser's last returns (``laser``, a ``robosim.sim.scanning.LaserRig``, when the
+        view has one), a dot each where the robot believed it was."""
+        rig = getattr(view, "laser", None)
+        if rig is None:
+            return
+        r = np.asarray(rig.ranges_m, dtype=float)
+        ok = np.isfinite(r)
+        x0, y0, th = rig.pose
+        if not (np.any(ok) and math.isfinite(x0) and math.isfinite(y0) and math.isfinite(th)):
+            return
+        lay = self._layout
+        assert lay is not None
+        a = th + np.asarray(rig.laser.angles_rad)[ok]
+        x, y = lay.to_px(x0 + r[ok] * np.cos(a), y0 + r[ok] * np.sin(a))
+        for p in np.stack([x, y], axis=1).tolist():
+            self._pg.draw.circle(surf, LASER_RGB, p, 1)
+
     def _draw_robot(self, surf: Any, view: FrameView) -> None:
         pg = self._pg
         lay = self._layout
@@ -580,6 +600,7 @@ class Renderer:
             self._draw_beams(surf, view)
             self._update_path(view)
             surf.blit(self._overlay, (px, py))
+            self._draw_scan(surf, view)
             self._draw_estimated_path(surf, view)
             self._draw_markers(surf, view)
             self._draw_robot(surf, view)

@@ -157,3 +157,16 @@ def test_the_laser_senses_at_the_truth_and_is_fused_at_the_belief():
         sim.advance()
     assert sim.estimated_pose != sim.pose
     np.testing.assert_allclose(sim.laser.pose, sim.laser.laser.world_pose(*sim.sensed_estimate))
+
+
+def test_the_renderer_draws_the_scan_only_with_a_laser():
+    from robosim.viz.renderer import LASER_RGB, Renderer
+
+    counts = []
+    for extra in ({}, {"laser": {}}):
+        sim = Simulation(_world(**extra))
+        for _ in range(5):
+            sim.advance()
+        frame = Renderer(width_px=300).draw(sim)
+        counts.append(int(np.sum(np.all(frame == LASER_RGB, axis=-1))))
+    assert counts[0] == 0 and counts[1] > 20
