@@ -26,7 +26,7 @@ from robosim.sim.simulation import Simulation, make_grid
 from robosim.world.overrides import load_world_with_sets
 
 #: The suite's smoke sizes: that it runs, not how fast.
-SMOKE = {"steps": 5, "seconds": 0.01, "poses": 2}
+SMOKE = {"steps": 5, "seconds": 0.01, "scan_poses": 2}
 
 
 def _best(fn, reps: int = 3) -> float:
@@ -40,11 +40,11 @@ def _best(fn, reps: int = 3) -> float:
 
 
 def measure(*, world: str = "paper/07", steps: int = 300, seconds: float = 0.5,
-            poses: int = 50) -> dict:
+            scan_poses: int = 50) -> dict:
     """Microseconds per control step of the ring's sense and update, the laser's scan and its
     update, and the whole step, along ``steps`` steps of ``world`` with a laser; the laser's
     over the ring's; and scans/s as one fan and through the index at 50, 256, 2000 capsules
-    (``poses`` laser poses each)."""
+    (``scan_poses`` laser poses each)."""
     w = load_world_with_sets(world, [("laser", {}), ("controller.type", "planner")])
     sim = Simulation(w)
     t0 = time.perf_counter()
@@ -111,7 +111,7 @@ def measure(*, world: str = "paper/07", steps: int = 300, seconds: float = 0.5,
                   "cell_m": sim.grid.cell_size_m, "clock": "wall"}
     for n_caps in (50, 256, 2000):
         caps = room(n_caps, rng)
-        xy = rng.uniform(1.0, 9.0, (poses, 2))
+        xy = rng.uniform(1.0, 9.0, (scan_poses, 2))
         rates = {}
         for fans in (True, False):
             laser = Laser(caps, LaserParams(), fans=fans)
