@@ -64,8 +64,8 @@ def test_bench_movingai_set_on_the_command_line(shared_datasets, tmp_path):
     p = robosim(*args, "--set", "sonar.dropout=2")
     assert p.returncode == 2 and "sonar.dropout" in p.stderr and "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
-    p = robosim(*args, "--set", "localization=sonar")
-    assert p.returncode == 2 and "not built" in p.stderr
+    p = robosim(*args, "--set", "localization=gps")
+    assert p.returncode == 2 and "localization" in p.stderr and "Traceback" not in p.stderr
     spec = tmp_path / "s.yaml"
     spec.write_text("worlds: [paper/01]\nseeds: [0]\n")
     p = robosim("sweep", str(spec), "--store", str(tmp_path / "db.sqlite"), "--set",
