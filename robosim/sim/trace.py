@@ -169,7 +169,7 @@ class TraceRecorder:
         sim = self.sim
         if sim is None:
             raise RuntimeError("TraceRecorder: no run was recorded")
-        s = sim.ring.n_sonars
+        s = sim.ring.n_sonars if sim.sonar_enabled else 0  # none: a laser alone
         n = len(self._ranges)
         base = sim.world.base_dir
         ok = sim.outcome == "goal" and not sim.physics.collisions
@@ -185,7 +185,7 @@ class TraceRecorder:
             steps=sim.step,
             estimated_poses=(None if sim.estimator is None
                              else np.array(self._est, dtype=np.float64).reshape(n, 3)),
-            fired=(None if sim.firing is None
+            fired=(None if sim.firing is None or s == 0
                    else np.array(self._fired, dtype=bool).reshape(n, s)),
         )
 

@@ -170,3 +170,14 @@ def test_the_renderer_draws_the_scan_only_with_a_laser():
         frame = Renderer(width_px=300).draw(sim)
         counts.append(int(np.sum(np.all(frame == LASER_RGB, axis=-1))))
     assert counts[0] == 0 and counts[1] > 20
+
+
+def test_a_laser_alone_run_records_a_trace_of_no_sonars():
+    from robosim.sim.simulation import run
+    from robosim.sim.trace import TraceRecorder
+
+    w = _world(laser={}, sonar={"enabled": False}, limits={"max_time": 3.0})
+    rec = TraceRecorder()
+    run(w, on_step=rec)
+    tr = rec.trace()
+    assert tr.sonar_poses.shape == (len(tr.ranges_m), 0, 3) and len(tr.ranges_m) > 0
