@@ -145,11 +145,10 @@ class DeadReckoning:
 
 
 #: A ``localization`` name to the factory of its estimator, ``(start=, params=, seed=)``, or
-#: its ``"module:attr"`` entry point;
-#: ``truth`` is not here: with it the simulation keeps no estimator (the belief is the truth).
+#: its ``"module:attr"`` (imported on first use: a corrector adds one line here); ``truth`` is
+#: not here: with it the simulation keeps no estimator (the belief is the truth).
 ESTIMATORS: dict[str, Callable[..., PoseEstimator] | str] = {
     "odometry": DeadReckoning,
-    # An entry point, imported when a run asks for it: the corrector builds on DeadReckoning.
     "sonar": "robosim.sensing.localize:SonarLocalization",
 }
 
@@ -168,11 +167,12 @@ def make_estimator(localization: str, *, start: tuple[float, float, float],
     except KeyError:
         raise ValueError(f"localization {localization!r} is not built (built: truth, "
                          f"{', '.join(sorted(ESTIMATORS))})") from None
-    if isinstance(factory, str):  # "module:attr", imported now
-        from robosim.registry import load_entry_point
+    if isinstance(factory, str):
+        import importlib
 
-        factory = load_entry_point(factory)  # type: ignore[assignment]
-    return factory(start=start, params=params, seed=seed)  # type: ignore[operator]
+        module, _, attr = factory.partition(":")
+        factory = getattr(importlib.import_module(module), attr)
+    return factory(start=start, params=params, seed=seed)
 
 
 class PoseErrorStats:
