@@ -73,7 +73,7 @@ def test_a_world_name_is_taken_literally_when_the_file_exists(lab):
     jobs = load_sweep(_spec(lab, "worlds: ['w[1].yaml']\n")).jobs
     assert [j.params["world"] for j in jobs] == ["w[1].yaml"]
     assert jobs[0].world["name"] == "bracketed"
-    # With no such file the name is a pattern, as before: [1] is the character class.
+    # With no such file the name is a pattern: [1] is the character class.
     (lab / "w[1].yaml").unlink()
     jobs = load_sweep(_spec(lab, "worlds: ['w[1].yaml']\n")).jobs
     assert [j.world["name"] for j in jobs] == ["plain one"]
