@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from robosim import control, sim
+from robosim.argtypes import controllers
 from robosim.benchmarks.barn import barn_score
 from robosim.benchmarks.barn_bench import TOP_SPEED_MPS, bench_worlds, parse_worlds
 from robosim.benchmarks.barn_original import read_barn
@@ -61,7 +62,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--worlds", default="0-24", help="BARN world ids (0-24)")
     ap.add_argument("--seeds", default="0", help="seeds (0)")
-    ap.add_argument("--controllers", default="vfh,dwa", help="comma-separated (vfh,dwa)")
+    ap.add_argument("--controllers", type=controllers, default="vfh,dwa",
+                    help="comma-separated (vfh,dwa)")
     ap.add_argument("--barn", type=Path, default=BARN, help="BARN's npz")
     a = ap.parse_args(argv)
     barn = read_barn(a.barn)

@@ -681,6 +681,8 @@ def cmd_table1(args: argparse.Namespace) -> int:
     if args.gif_dir is not None:
         for n, world in worlds.items():
             check_world_frames(world, video=True, every=args.every)
+            if not args.gif_dir.is_dir():  # made below: no file there yet to refuse
+                continue
             gif = args.gif_dir / f"{files[n].stem}.gif"  # a FIFO or an input there: refused
             check_output_file(gif, "gif", "--gif-dir")
             check_not_inputs([("--gif-dir", gif)])

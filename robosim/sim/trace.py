@@ -166,12 +166,10 @@ class Trace:
                     walls_digest=str(z["walls_digest"]), outcome=str(z["outcome"]),
                     success=bool(z["success"]), sim_time_s=float(z["sim_time_s"]),
                     path_length_m=float(z["path_length_m"]), steps=int(z["steps"]),
-                    **_walls(z, path),
-                    **({"mover_states": z["mover_states"]} if "mover_states" in z.files
-                       else {}),
-                    estimated_poses=(z["estimated_poses"] if "estimated_poses" in z.files
-                                     else None),
-                    fired=z["fired"].astype(bool) if "fired" in z.files else None,
+                    **_walls(npz, path),
+                    **({"mover_states": z["mover_states"]} if "mover_states" in z else {}),
+                    estimated_poses=z.get("estimated_poses"),
+                    fired=z["fired"].astype(bool) if "fired" in z else None,
                 )
                 if not isinstance(trace.world, dict):
                     raise UsageError(f"{path}: world_json: expected a world (a mapping)")

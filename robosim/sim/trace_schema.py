@@ -57,6 +57,13 @@ TRACE_KEYS: tuple[Key, ...] = (
     Key("sim_time_s", "float", low=0.0, finite=True),
     Key("path_length_m", "float", low=0.0, finite=True),
     Key("steps", "int", low=0),
+    # Optional: each mover's pose per reading (worlds with movers), the believed pose per
+    # reading (localization other than truth), which sonars each reading fused (the ring fired
+    # in sequence). The walls' capsules (walls_a, walls_b, walls_radius) are checked with their
+    # digest by robosim.sim.trace.
+    Key("mover_states", "float", ("n", "m", 3), required=False, finite=True),
+    Key("estimated_poses", "float", ("n", 3), required=False, finite=True),
+    Key("fired", "bool", ("n", "s"), required=False),
 )
 
 

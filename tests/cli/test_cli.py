@@ -134,7 +134,8 @@ def test_limits_prints_each_limit_with_the_value_in_force():
 
     bad = limits(ROBOSIM_MAX_WALLS="many")
     assert bad.returncode == 2 and bad.stdout == ""
-    assert bad.stderr == "robosim: error: ROBOSIM_MAX_WALLS: expected a whole number, got 'many'\n"
+    assert bad.stderr == ("robosim: error: ROBOSIM_MAX_WALLS: expected a whole number (1e5 and "
+                          "100000 alike), got 'many'\n")
 
     over = robosim("run", str(SCENE), "--cell-size", "0.0001")
     assert over.returncode == 2

@@ -87,8 +87,8 @@ def test_names_from():
 
 def test_controllers_reads_the_registry():
     assert args.controllers("planner,reactive") == "planner,reactive"
-    with pytest.raises(argparse.ArgumentTypeError, match="unknown controller 'bug2'"):
-        args.controllers("planner,bug2")
+    with pytest.raises(argparse.ArgumentTypeError, match="unknown controller 'nope'"):
+        args.controllers("planner,nope")
 
 
 def test_parser_exits_2_with_the_option_named(capsys):
@@ -139,8 +139,14 @@ BAD = [
     ("perf.maps_experiments", ["rules", "--scenarios", "clean,fog"], "--scenarios",
      "unknown 'fog'; expected comma-separated names from: clean, dropout"),
     ("perf.bench_buildings", ["--cases", "cave,attic"], "--cases", "unknown 'attic'"),
-    ("perf.fingerprint", ["--controllers", "reactive,bug2"], "--controllers",
-     "unknown controller 'bug2'"),
+    ("perf.fingerprint", ["--controllers", "reactive,nope"], "--controllers",
+     "unknown controller 'nope'"),
+    ("perf.real_study", ["--sonar-cell", "0"], "--sonar-cell", "expected a number > 0, got '0'"),
+    ("perf.bench_classics", ["--steps", "0"], "--steps", "expected a whole number >= 1, got '0'"),
+    ("perf.classics_perception", ["--controllers", "vfh,nope"], "--controllers",
+     "unknown controller 'nope'"),
+    ("perf.bench_laser", ["--seconds", "inf"], "--seconds", "expected a number > 0, got 'inf'"),
+    ("perf.bench_localize", ["--draws", "0"], "--draws", "expected a whole number >= 1, got '0'"),
     ("perf.bench_maps", ["--stage", "/nonexistent"], "--stage",
      "Stage's worlds are not in /nonexistent"),
     ("perf.bench_buildings", ["--stage", "/nonexistent", "--cases", "cave"], "--stage",
