@@ -548,6 +548,35 @@ def cast_fans(o, ang, k, a, b, rad, max_range, out_d, out_cos):
                 out_cos[i] = math.nan
 
 
+
+@njit(cache=True, error_model="numpy")
+def cast_among(o, ang, k, a, b, rad, max_range, x0, y0, h, nx, ny, starts, items, dyn):
+    """The first hits ``(distance, |cos| of the incidence)`` of the rays ``o``, ``ang`` among
+    the capsules ``a``, ``b``, ``rad``: by :func:`cast_fans` (fans of ``k`` rays) when
+    ``starts`` and ``items`` are None, else through the index (:func:`cast_indexed`: the same
+    hits), and ``dyn`` (None, or the ``(a, b, radius)`` of capsules that hold for this cast
+    only: movers, other robots) cast by :func:`cast_fans` beside them, the nearer hit kept per
+    ray (a tie keeps the first). None is a type to numba: the branch not taken is pruned before
+    typing, so a caller compiled for the fans and no ``dyn`` holds neither the index caster nor
+    a second cast. What the ring and the laser both cast."""
+    m = ang.shape[0]
+    if starts is None:
+        d = np.empty(m)
+        cos_inc = np.empty(m)
+        cast_fans(o, ang, k, a, b, rad, max_range, d, cos_inc)
+    else:
+        d, _, cos_inc = cast_indexed(o, ang, a, b, rad, max_range, x0, y0, h, nx, ny, starts,
+                                     items)
+    if dyn is not None:
+        dd = np.empty(m)
+        dcos = np.empty(m)
+        cast_fans(o, ang, k, dyn[0], dyn[1], dyn[2], max_range, dd, dcos)
+        for j in range(m):
+            if dd[j] < d[j]:  # NaN or inf (no hit) compares False
+                d[j] = dd[j]
+                cos_inc[j] = dcos[j]
+    return d, cos_inc
+
 @njit(cache=True)
 def _index_cells(a, b, rad, x0, y0, h, nx, ny, eps, counts_only, starts, items):
     """Count (``counts_only``) or fill the bucket lists: capsule ``j`` goes into every bucket its

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robosim._jit import njit
-from robosim.geometry import CapsuleIndex, Capsules, cast_fans, cast_indexed, to_world
+from robosim.geometry import CapsuleIndex, Capsules, cast_among, to_world
 from robosim.sensing.ring import FANS_MAX_CAPSULES
 
 #: The smallest range a beam reports, metres: a noisy value below it reads this.
@@ -168,20 +168,8 @@ def _scan(x, y, th, rel, a, b, rad, starts, items, par, draws, origins, angles, 
     for i in range(n):
         origins[i, 0], origins[i, 1] = ox, oy
         angles[i] = lh + rel[i]
-    if starts is None:
-        d = np.empty(n)
-        cos_inc = np.empty(n)
-        cast_fans(origins, angles, n, a, b, rad, max_range, d, cos_inc)
-    else:
-        d, _, cos_inc = cast_indexed(origins, angles, a, b, rad, max_range, x0, y0, h, nx, ny,
-                                     starts, items)
-    if dyn is not None:
-        dd = np.empty(n)
-        dcos = np.empty(n)
-        cast_fans(origins, angles, n, dyn[0], dyn[1], dyn[2], max_range, dd, dcos)
-        for j in range(n):
-            if dd[j] < d[j]:
-                d[j] = dd[j]
+    d, _ = cast_among(origins, angles, n, a, b, rad, max_range, x0, y0, h, nx, ny, starts,
+                      items, dyn)
     for i in range(n):
         t = d[i]
         if not (t < max_range):  # no hit (inf or NaN)

@@ -42,8 +42,7 @@ from robosim.geometry import (
     CapsuleIndex,
     Capsules,
     RayHits,
-    cast_fans,
-    cast_indexed,
+    cast_among,
     poses_to_world,
     ray_cast,
     to_world,
@@ -276,21 +275,8 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
     for i in range(m):
         origins[i, 0], origins[i, 1] = to_world(x, y, c, s, rays[i, 0], rays[i, 1])
         angles[i] = th + rays[i, 2]
-    if starts is None:  # no index: the fans (a branch pruned at compile time, see above)
-        d = np.empty(m)
-        cos_inc = np.empty(m)
-        cast_fans(origins, angles, k, a, b, rad, max_range, d, cos_inc)
-    else:
-        d, _, cos_inc = cast_indexed(origins, angles, a, b, rad, max_range, x0, y0, h, nx, ny,
-                                      starts, items)
-    if dyn is not None:
-        dd = np.empty(m)
-        dcos = np.empty(m)
-        cast_fans(origins, angles, k, dyn[0], dyn[1], dyn[2], max_range, dd, dcos)
-        for j in range(m):
-            if dd[j] < d[j]:  # NaN or inf (no hit) compares False
-                d[j] = dd[j]
-                cos_inc[j] = dcos[j]
+    d, cos_inc = cast_among(origins, angles, k, a, b, rad, max_range, x0, y0, h, nx, ny,
+                            starts, items, dyn)
     long = d  # read only where bounce is given (a branch pruned at compile time otherwise)
     if bounce is not None:
         long = np.empty(m)
