@@ -235,16 +235,24 @@ def _count_nodes(text: str, source: str) -> None:
     stream while it is read, before any node is built: a 20 MB flat list is answered after
     the limit's worth of events, not after composing millions of nodes. Without libyaml, or
     on a syntax error (the Python reader then gives its own message), nothing is refused
-    here."""
+    here; nor past ``ROBOSIM_MAX_YAML_DEPTH`` levels of nesting, which the loader refuses."""
     if not yaml.__with_libyaml__:
         return
     from yaml.cyaml import CParser  # present when __with_libyaml__
 
-    cap = limit("ROBOSIM_MAX_YAML_NODES")
+    cap, max_depth = limit("ROBOSIM_MAX_YAML_NODES"), limit("ROBOSIM_MAX_YAML_DEPTH")
     parser = CParser(text)
-    count = 0
+    count = depth = 0
     try:
         while (event := parser.get_event()) is not None:
+            if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                depth += 1
+                if depth > max_depth:
+                    # The loader refuses the nesting; older libyaml (PyYAML 6.0.1's) takes
+                    # time quadratic in the depth to read on: 46 s for 100,000 levels.
+                    return
+            elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                depth -= 1
             if isinstance(event, _NODE_EVENTS):
                 count += 1
                 if count > cap:
