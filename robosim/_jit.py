@@ -37,6 +37,8 @@ from numba.core import caching, sigutils, typeinfer
 from numba.core import event as numba_event
 from numba.core.dispatcher import Dispatcher
 
+from robosim import signals
+
 __all__ = ["announce_compiling", "compile_seconds", "njit"]
 
 #: The line :func:`announce_compiling`'s callable gets when compiled code will be cached, and
@@ -108,11 +110,15 @@ class _CompileClock(numba_event.Listener):
             self._outer = isinstance(getattr(disp, "_cache", None), _LazyPackageCache)
             self._t0 = time.perf_counter()
         self._depth += 1
+        signals.compiling[0] += 1
 
     def on_end(self, event: Any) -> None:
         self._depth -= 1
+        signals.compiling[0] -= 1
         if self._depth == 0 and self._outer:
             self.seconds += time.perf_counter() - self._t0
+        if self._depth == 0:
+            signals.raise_if_lost()  # an interrupt held back while compiling
 
 
 # numba compiles under one process-wide lock, so the clock sees one compile at a time; this

@@ -49,8 +49,17 @@ def _noted(signum: int) -> None:
     gc.disable()
 
 
+#: How deep this process is in numba compilations (robosim._jit counts them): an interrupt
+#: that arrives then is noted and raised when the outermost one ends, never inside it, where
+#: an exception cut into llvmlite's work and the process died of SIGSEGV (seen in CI, one
+#: cold-cache run in several, on SIGINT).
+compiling = [0]
+
+
 def _raise(signum: int, frame: FrameType | None) -> None:
     _noted(signum)
+    if compiling[0]:
+        return  # raised by raise_if_lost() when the compilation ends
     raise Terminated(signum)
 
 
@@ -58,6 +67,8 @@ def note_sigint(signum: int, frame: FrameType | None) -> None:
     """A SIGINT handler: Python's own (``KeyboardInterrupt``), the signal noted in
     :data:`received` first (see :func:`_noted`)."""
     _noted(signum)
+    if compiling[0]:
+        return  # raised by raise_if_lost() when the compilation ends
     raise KeyboardInterrupt
 
 

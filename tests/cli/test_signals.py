@@ -178,3 +178,23 @@ def test_an_interrupt_lost_in_a_del_still_stops_the_run_and_the_writers(tmp_path
     assert "Exception ignored" not in done.stderr and "Traceback" not in done.stderr
     assert out.read_bytes() == b"previous" and sorted(tmp_path.iterdir()) == sorted([w, out])
 
+
+
+def test_an_interrupt_during_a_compilation_is_raised_when_it_ends(monkeypatch):
+    """A signal that arrives while numba compiles is noted, not raised inside the compilation
+    (where it cut into llvmlite and the process died of SIGSEGV), and raised as the outermost
+    compilation ends."""
+    from robosim import _jit, signals
+
+    monkeypatch.setattr(signals.gc, "disable", lambda: None)
+    monkeypatch.setattr(signals, "received", [])
+    monkeypatch.setattr(signals, "compiling", [0])
+    clock = _jit._CompileClock()
+    clock.on_start(type("E", (), {"data": {}})())
+    clock.on_start(type("E", (), {"data": {}})())  # a callee's compile inside its caller's
+    signals._raise(signal.SIGTERM, None)  # held back
+    assert signals.received == [signal.SIGTERM]
+    clock.on_end(None)  # the callee's end: still compiling
+    with pytest.raises(signals.Terminated):
+        clock.on_end(None)  # the outermost end
+    assert signals.compiling == [0]
