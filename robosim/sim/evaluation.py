@@ -143,23 +143,25 @@ def evaluate(world: World, *, every: int | None = 10, controller: Controller | N
 
 def evaluate_replay(trace: Trace, world: World, *, every: int | None = 10) -> Evaluation:
     """Drive ``world`` along the trajectory of ``trace`` (which must have the same walls):
-    the ring read again at each recorded pose with ``world``'s seed and sonars, fused by
-    ``world``'s rule into ``world``'s grid, scored every ``every`` readings. The navigation
-    part of the summary is the trace's (the route is the recorded one)."""
+    the ring (and a laser) read again at each recorded pose with ``world``'s seed and
+    sensors, fused by ``world``'s rule into ``world``'s grid, scored every ``every``
+    readings. The navigation part of the summary is the trace's (the route is the recorded
+    one)."""
     from robosim.sim.simulation import make_grid
-    from robosim.sim.trace import resense, trace_summary
+    from robosim.sim.trace import ScanFuser, resense_all, trace_summary
     from robosim.world.truth import grid_truth
 
-    poses, ranges = resense(trace, world)
+    again = resense_all(trace, world)  # the ring, and the laser of a world with one
+    scans = None if world.laser is None else ScanFuser(world)
     grid = make_grid(world, track_conflict=True)
     truth = grid_truth(world, grid)
     sampler = MapSampler(truth, every=every)
     dt = world.limits.dt
     sampler.sample(0, 0.0, grid)
-    for k in range(len(ranges)):
+    for k in range(len(trace)):
         if grid.adaptive.on:  # as the run: a control step passes before each reading
             grid.age(dt)
-        grid.update_unchecked(np.ascontiguousarray(poses[k]), np.ascontiguousarray(ranges[k]))
+        again.fuse(grid, k, scans)
         sampler.sample(k + 1, (k + 1) * dt, grid)
     summary = trace_summary(trace)
     summary.update(world=world.name, seed=world.seed, rule=grid.rule,

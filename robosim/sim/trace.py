@@ -17,10 +17,11 @@ before they were stored) still loads when its world names no map file (its walls
 world's own keys); one that names a map file is refused, saying to record it again.
 :class:`TraceRecorder` is a ``run(on_step=...)`` hook that fills one; :func:`replay_grid` feeds
 the recorded readings into a fresh grid, which reproduces the run's masses bit for bit (the same
-readings, fused in the same order by the same compiled update); :func:`resense` reads the ring
-again along the recorded poses, which with the world's own seed and sonar settings gives the
-recorded readings again, and with others (another seed, ``sonar.dropout``) new readings along the
-same path (what ``robosim compare --replay`` uses).
+readings, fused in the same order by the same compiled update; a laser's scans, recorded with
+the key ``laser_ranges_m``, after the ring's, as the run fuses them); :func:`resense_all` reads
+the ring and the laser again along the recorded poses, which with the world's own seed and sensor
+settings gives the recorded readings again, and with others (another seed, ``sonar.dropout``)
+new readings along the same path (what ``robosim compare --replay`` uses).
 """
 
 from __future__ import annotations
@@ -87,6 +88,11 @@ class Trace:
     #: Which sonars each reading fused ``(n, s)`` bool, with the ring fired in sequence (the
     #: others hold their last reading); ``None``: all of them, every reading.
     fired: np.ndarray | None = None
+    #: With a laser: its world pose as fused at each reading ``(n, 3)`` (x m, y m, heading rad;
+    #: from the believed pose when that is not the truth) and its ranges ``(n, b)`` (m, inf = no
+    #: return) along the world's beam angles; ``None``: no laser.
+    laser_poses: np.ndarray | None = None
+    laser_ranges_m: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ranges_m)
@@ -134,6 +140,8 @@ class Trace:
             **({} if self.estimated_poses is None
                else {"estimated_poses": self.estimated_poses}),
             **({} if self.fired is None else {"fired": self.fired}),
+            **({} if self.laser_ranges_m is None else {
+                "laser_poses": self.laser_poses, "laser_ranges_m": self.laser_ranges_m}),
         }
 
     def save(self, path: str | Path) -> None:
@@ -170,6 +178,7 @@ class Trace:
                     **({"mover_states": z["mover_states"]} if "mover_states" in z else {}),
                     estimated_poses=z.get("estimated_poses"),
                     fired=z["fired"].astype(bool) if "fired" in z else None,
+                    **_laser(z, path),
                 )
                 if not isinstance(trace.world, dict):
                     raise UsageError(f"{path}: world_json: expected a world (a mapping)")
@@ -224,6 +233,56 @@ def _walls(z: Any, path: str | Path) -> dict[str, np.ndarray]:
     return {"walls_a": a, "walls_b": b, "walls_radius": r}
 
 
+def _laser(z: dict[str, np.ndarray], path: str | Path) -> dict[str, np.ndarray]:
+    """The recorded laser scans of a checked trace ``z`` (none: an empty dict): both keys or
+    neither, ranges > 0 (the grid refuses zero), as many beams as the world's laser has.
+    ``UsageError`` naming the file and the key."""
+    from robosim.errors import UsageError
+
+    keys = ("laser_poses", "laser_ranges_m")
+    have = [k for k in keys if k in z]
+    if not have:
+        return {}
+    if len(have) != len(keys):
+        missing = ", ".join(k for k in keys if k not in have)
+        raise UsageError(f"{path}: {missing}: missing beside {', '.join(have)}")
+    ranges = z["laser_ranges_m"]
+    if ranges.size and not (ranges > 0.0).all():
+        raise UsageError(f"{path}: laser_ranges_m: holds a range of 0 m (expected > 0, or inf "
+                         "for no return)")
+    laser = json.loads(str(z["world_json"])).get("laser")
+    samples = laser.get("samples") if isinstance(laser, dict) else None
+    if laser is None or samples != ranges.shape[1]:
+        want = "no laser" if laser is None else f"a laser of {samples} beams"
+        raise UsageError(f"{path}: laser_ranges_m: {ranges.shape[1]} beams per scan, but the "
+                         f"trace's world has {want}")
+    return {"laser_poses": z["laser_poses"], "laser_ranges_m": ranges}
+
+
+class ScanFuser:
+    """The laser of ``world`` as a run fuses it (its beam angles, inverse model and range),
+    to fuse recorded scans into a grid as the run did; ``ValueError`` when ``world`` has no
+    laser."""
+
+    def __init__(self, world: World) -> None:
+        from robosim.sim.scanning import LaserRig
+
+        rig = LaserRig.from_world(world, world.capsules(), dt_s=world.limits.dt)
+        if rig is None:
+            raise ValueError("the trace holds laser scans; the world has no laser section")
+        self.laser = rig.laser
+        self.model = rig.model
+        self.range_max_m = rig.range_max_m
+        self.angles_rad = rig.laser.angles_rad
+
+    def fuse(self, grid: EvidenceGrid, pose: np.ndarray, ranges_m: np.ndarray) -> int:
+        """Fuse one scan (the laser's world pose (x m, y m, heading rad), its ranges ``(b,)``
+        m) into ``grid`` as the run's laser does; the number of cell fusions."""
+        return grid.update_scan((float(pose[0]), float(pose[1]), float(pose[2])),
+                                self.angles_rad, ranges_m, model=self.model,
+                                max_range_m=self.range_max_m)
+
+
 class TraceRecorder:
     """A ``run(on_step=...)`` hook recording every reading the run fuses; :meth:`trace` after the
     run. It reads the simulation, never changes it."""
@@ -236,6 +295,8 @@ class TraceRecorder:
         self._movers: list[np.ndarray] = []
         self._est: list[tuple[float, float, float]] = []
         self._fired: list[np.ndarray] = []
+        self._laser_pose: list[tuple[float, float, float]] = []
+        self._laser_ranges: list[np.ndarray] = []
         self._seen = 0
         self.sim: Simulation | None = None
 
@@ -250,6 +311,9 @@ class TraceRecorder:
             self._movers.append(np.array(sim.mover_states, dtype=np.float64))
             self._est.append(sim.sensed_estimate)
             self._fired.append(np.array(sim.fired, dtype=bool))
+            if sim.laser is not None:
+                self._laser_pose.append(sim.laser.pose)
+                self._laser_ranges.append(np.array(sim.laser.ranges_m, dtype=np.float64))
 
     def trace(self) -> Trace:
         sim = self.sim
@@ -279,6 +343,10 @@ class TraceRecorder:
                              else np.array(self._est, dtype=np.float64).reshape(n, 3)),
             fired=(None if sim.firing is None or s == 0
                    else np.array(self._fired, dtype=bool).reshape(n, s)),
+            **({} if sim.laser is None else {
+                "laser_poses": np.array(self._laser_pose, dtype=np.float64).reshape(n, 3),
+                "laser_ranges_m": np.array(self._laser_ranges, dtype=np.float64).reshape(
+                    n, sim.laser.laser.n_beams)}),
         )
 
 
@@ -292,6 +360,7 @@ def replay_grid(trace: Trace, *, world: World | None = None, rule: str | None = 
 
     w = trace.to_world() if world is None else world
     grid = make_grid(w, rule=rule, track_conflict=track_conflict)
+    scans = None if trace.laser_ranges_m is None else ScanFuser(w)
     for k in range(len(trace)):
         if grid.adaptive.on:  # as the run: a control step passes before each reading
             grid.age(w.limits.dt)
@@ -300,31 +369,67 @@ def replay_grid(trace: Trace, *, world: World | None = None, rule: str | None = 
         else:
             f = trace.fired[k]
             grid.update(trace.sonar_poses[k][f], trace.ranges_m[k][f])
+        if scans is not None:  # the laser after the ring, as the run fuses them
+            scans.fuse(grid, trace.laser_poses[k], trace.laser_ranges_m[k])
         if on_reading is not None:
             on_reading(k, grid)
     return grid
 
 
 def resense(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
-    """The ring of ``world`` read again at every recorded robot pose, in order, with a generator
-    seeded by ``world.seed``: ``(sonar_poses (n, s, 3), ranges_m (n, s))``. ``world`` must have
-    the trace's walls (``ValueError`` otherwise). With the recorded world (its seed and sonar
-    settings) these are the recorded readings, bit for bit: the ring draws a fixed number of
-    variates per reading, and nothing else in a run draws from the generator. A trace with
-    believed poses gives the sonars' poses from those, as the run fused them."""
+    """The ring of ``world`` read again at every recorded robot pose: the sonars' part of
+    :func:`resense_all`, ``(sonar_poses (n, s, 3), ranges_m (n, s))``."""
+    again = resense_all(trace, world)
+    return again.sonar_poses, again.ranges_m
+
+
+@dataclass(frozen=True)
+class Resensed:
+    """What :func:`resense_all` reads: the sonars' world poses ``(n, s, 3)`` and ranges
+    ``(n, s)`` (s = 0 without a ring), and with a laser its world poses ``(n, 3)`` and ranges
+    ``(n, b)`` (``None``: the world has no laser); metres, radians, inf = no echo."""
+
+    sonar_poses: np.ndarray
+    ranges_m: np.ndarray
+    laser_poses: np.ndarray | None = None
+    laser_ranges_m: np.ndarray | None = None
+
+    def fuse(self, grid: EvidenceGrid, k: int, scans: ScanFuser | None) -> None:
+        """Fuse reading ``k`` into ``grid`` as the run does: the ring, then the laser
+        (``scans``: the world's, :class:`ScanFuser`; needed when there are laser scans)."""
+        if self.ranges_m.shape[1]:
+            grid.update_unchecked(np.ascontiguousarray(self.sonar_poses[k]),
+                                  np.ascontiguousarray(self.ranges_m[k]))
+        if self.laser_ranges_m is not None:
+            assert scans is not None
+            scans.fuse(grid, self.laser_poses[k], self.laser_ranges_m[k])
+
+
+def resense_all(trace: Trace, world: World) -> Resensed:
+    """The sensors of ``world`` read again at every recorded robot pose, in order, with a
+    generator seeded by ``world.seed``: the ring (none with ``sonar.enabled: false``), then the
+    laser when ``world`` has one, as a run reads them. ``world`` must have the trace's walls
+    (``ValueError`` otherwise). With the recorded world (its seed and sensor settings) these are
+    the recorded readings, bit for bit: each sensor draws a fixed number of variates per
+    reading, and nothing else in a run draws from the generator. A trace with believed poses
+    gives the sensors' poses from those, as the run fused them."""
     from robosim.sensing.ring import SonarRing
     from robosim.sim.simulation import ring_params
 
     if capsules_digest(world) != trace.walls_digest:
         raise ValueError("the world's walls differ from the trace's: its trajectory belongs to "
                          "another world")
-    ring = SonarRing(world.capsules(), ring_params(world))
+    ring = SonarRing(world.capsules(), ring_params(world)) if world.sonar.enabled else None
+    laser = None if world.laser is None else ScanFuser(world).laser
     rng = np.random.default_rng(world.seed)
     n = len(trace)
-    poses = np.empty((n, ring.n_sonars, 3))
-    ranges = np.empty((n, ring.n_sonars))
+    s = 0 if ring is None else ring.n_sonars
+    poses = np.empty((n, s, 3))
+    ranges = np.empty((n, s))
+    lposes = None if laser is None else np.empty((n, 3))
+    lranges = None if laser is None else np.empty((n, laser.n_beams))
     shapes = None
-    if world.movers:  # the movers where the run's sonars saw them
+    if world.movers:  # the movers where the run's sensors saw them
         from robosim.world.movers import Shapes, mover_capsules
 
         shapes = Shapes.of(world)
@@ -332,12 +437,19 @@ def resense(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
             raise ValueError(f"the world has {len(shapes)} movers; the trace records "
                              f"{trace.mover_states.shape[1]}")
     for k in range(n):
-        x, y, th = trace.robot_poses[k]
+        x, y, th = (float(v) for v in trace.robot_poses[k])
         dyn = None if shapes is None else mover_capsules(shapes, trace.mover_states[k])
-        poses[k], ranges[k] = ring.sense(float(x), float(y), float(th), rng, dynamic=dyn)
-        if trace.estimated_poses is not None:
-            poses[k] = ring.world_poses(*trace.estimated_poses[k])
-    return poses, ranges
+        est = None if trace.estimated_poses is None else trace.estimated_poses[k]
+        if ring is not None:
+            poses[k], ranges[k] = ring.sense(x, y, th, rng, dynamic=dyn)
+            if est is not None:
+                poses[k] = ring.world_poses(*est)
+        if laser is not None:  # after the ring, as the run reads it (LaserRig.sense)
+            lpose, lranges[k] = laser.sense(x, y, th, rng, dynamic=dyn)
+            if est is not None and tuple(float(v) for v in est) != (x, y, th):
+                lpose = laser.world_pose(*(float(v) for v in est))
+            lposes[k] = lpose
+    return Resensed(poses, ranges, lposes, lranges)
 
 
 def trace_summary(trace: Trace) -> dict[str, Any]:

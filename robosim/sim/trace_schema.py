@@ -3,9 +3,9 @@ range, checked on load (:func:`check_trace`) before any value is used, with one 
 the file, the key and what was expected.
 
 A shape rule is a tuple of axis lengths: a whole number, or a name (``"n"`` the readings,
-``"s"`` the sonars) bound by the first key that has it and held by every other. A key another
-part of robosim writes is one more row of :data:`TRACE_KEYS` (``required=False`` for one that
-older traces lack). Keys not in the table are left unread.
+``"s"`` the sonars, ``"b"`` the laser's beams) bound by the first key that has it and held by
+every other. A key another part of robosim writes is one more row of :data:`TRACE_KEYS`
+(``required=False`` for one that older traces lack). Keys not in the table are left unread.
 """
 
 from __future__ import annotations
@@ -59,11 +59,15 @@ TRACE_KEYS: tuple[Key, ...] = (
     Key("steps", "int", low=0),
     # Optional: each mover's pose per reading (worlds with movers), the believed pose per
     # reading (localization other than truth), which sonars each reading fused (the ring fired
-    # in sequence). The walls' capsules (walls_a, walls_b, walls_radius) are checked with their
-    # digest by robosim.sim.trace.
+    # in sequence), the laser's world pose and ranges per reading (a world with a laser; "b"
+    # its beams; robosim.sim.trace checks both are there and the beams are the world's). The
+    # walls' capsules (walls_a, walls_b, walls_radius) are checked with their digest by
+    # robosim.sim.trace.
     Key("mover_states", "float", ("n", "m", 3), required=False, finite=True),
     Key("estimated_poses", "float", ("n", 3), required=False, finite=True),
     Key("fired", "bool", ("n", "s"), required=False),
+    Key("laser_poses", "float", ("n", 3), required=False, finite=True),
+    Key("laser_ranges_m", "float", ("n", "b"), required=False, low=0.0, nan=False),  # inf: none
 )
 
 
