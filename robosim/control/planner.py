@@ -45,6 +45,7 @@ from robosim.control.planner_rays import field_at, ray_fall, ray_fall_bounded
 from robosim.control.steering import _echo_within, _grid_free, _lateral, _mean_along
 from robosim.evidence.base import OBSTACLE, E
 from robosim.evidence.grid import EvidenceGrid
+from robosim.paths.descent import descend
 
 __all__ = ["Planner", "PlannerParams"]
 
@@ -302,6 +303,25 @@ class Planner:
         """The last step's cost-to-go field, all of it final (None before the first step);
         the caller's copy."""
         return None if self._field is None else self._settled(math.inf).copy()
+
+    def descent_path(self, grid: EvidenceGrid, *, x_m: float, y_m: float) -> np.ndarray:
+        """The path ``(k, 2)`` (x m, y m) down the last step's field from (``x_m``, ``y_m``) on
+        ``grid``'s cells: that point, then the centres of the cells
+        :func:`~robosim.paths.descent.descend` goes through, to the goal's cell when the field
+        reaches it. Reads the field as kept (only its final values; nothing is settled, the
+        planner is left as it was). Empty ``(0, 2)`` before the first step, or where the point's
+        value is not final or infinite (the goal unreachable)."""
+        if self._field is None or self._cost is None:
+            return np.zeros((0, 2))
+        cells = descend(self._field, self._cost, start_rc=clip_cell(grid, x_m, y_m),
+                        below=self._exact_below)
+        if not len(cells):
+            return np.zeros((0, 2))
+        cs = grid.cell_size_m
+        xy = np.column_stack([grid.x_min_m + (cells[:, 1] + 0.5) * cs,
+                              grid.y_min_m + (cells[:, 0] + 0.5) * cs])
+        xy[0] = (x_m, y_m)
+        return xy
 
     def _settled(self, bound: float) -> np.ndarray:
         """The field kept, with every value below ``bound`` (inf: every value) final."""

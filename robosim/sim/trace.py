@@ -275,12 +275,14 @@ class ScanFuser:
         self.range_max_m = rig.range_max_m
         self.angles_rad = rig.laser.angles_rad
 
-    def fuse(self, grid: EvidenceGrid, pose: np.ndarray, ranges_m: np.ndarray) -> int:
+    def fuse(self, grid: EvidenceGrid, pose: np.ndarray, ranges_m: np.ndarray, *,
+             beams: slice | None = None) -> int:
         """Fuse one scan (the laser's world pose (x m, y m, heading rad), its ranges ``(b,)``
-        m) into ``grid`` as the run's laser does; the number of cell fusions."""
-        return grid.update_scan((float(pose[0]), float(pose[1]), float(pose[2])),
-                                self.angles_rad, ranges_m, model=self.model,
-                                max_range_m=self.range_max_m)
+        m; with ``beams``, those beams' ranges only) into ``grid`` as the run's laser does;
+        the number of cell fusions."""
+        angles = self.angles_rad if beams is None else self.angles_rad[beams]
+        return grid.update_scan((float(pose[0]), float(pose[1]), float(pose[2])), angles,
+                                ranges_m, model=self.model, max_range_m=self.range_max_m)
 
 
 class TraceRecorder:

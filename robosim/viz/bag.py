@@ -19,7 +19,17 @@ the sonars' world poses, their ranges and the grid after the reading was fused) 
 - ``/truth`` (``nav_msgs/OccupancyGrid``, once): the ground truth of the grid's cells
   (:mod:`robosim.world.truth`): 0 free, 100 occupied, -1 unobservable;
 - ``/walls`` (``visualization_msgs/MarkerArray``, once): the walls' capsules, segments as one
-  ``LINE_LIST`` per radius (line width = thickness), round posts as cylinders.
+  ``LINE_LIST`` per radius (line width = thickness), round posts as cylinders;
+- ``/scan`` (``sensor_msgs/LaserScan``, each reading, with a laser): the scan in frame
+  ``laser`` (``base_link -> laser`` in ``/tf_static``, the world's ``laser.pose``), its beams'
+  angles, ``range_min`` (the laser's 1 mm floor) and ``range_max`` (m), the ranges as float32
+  (``+inf``: no return);
+- ``/movers`` (``visualization_msgs/MarkerArray``, each reading, in a world with movers): each
+  mover at its pose of the reading, a disc as a ``CYLINDER``, a box as a ``CUBE`` (id = the
+  mover's index);
+- ``/plan`` (``nav_msgs/Path``, with ``/map``, when the caller gives a plan: the planner's): the
+  path down its field from the pose it planned from (:meth:`robosim.control.planner.Planner.
+  descent_path`); no poses where it has none.
 
 Reading ``k`` is stamped ``k * dt`` (the world's control step): a run reads the ring once per
 control step from time 0. ``/tf_static``, ``/truth`` and ``/walls`` are offered as
@@ -68,6 +78,8 @@ DEFAULT_MAP_RATE_HZ = 1.0
 MAP_RATE_RANGE_HZ: tuple[float, float] = (0.01, 100.0)
 #: Map messages (``/map`` and ``/belief``, before compression) over which ``--bag`` warns, bytes.
 MAP_BYTES_WARNING = 2_000_000_000
+#: How tall the movers' markers stand, m (the simulation is planar; a height to draw them).
+MOVER_HEIGHT_M = 0.3
 #: The message set: ROS 2 Humble's definitions (those of Iron and Jazzy for these types).
 _STORE = "ROS2_HUMBLE"
 _INSTALL = "pip install 'robosim-dsmt[ros]'"
@@ -194,6 +206,8 @@ class BagWriter(AtomicWriter):
         self._last: tuple[int, EvidenceGrid] | None = None  # (stamp ns, grid) of the latest
         self._map_written_ns = -1
         self._frames: list[str] = []
+        self._plan: Callable[[], np.ndarray] | None = None  # the latest reading's
+        self._scan_angles: np.ndarray | None = None  # the laser's beam angles, rad
 
     # -- writing messages
     def _write(self, topic: str, msgtype: str, msg: Any, t_ns: int, *,
@@ -255,6 +269,8 @@ class BagWriter(AtomicWriter):
         bel = np.clip(np.rint(grid.betp_occupied() * 100.0), 0, 100).astype(np.int8)
         self._write("/belief", "nav_msgs/msg/OccupancyGrid", self._grid_msg(t_ns, grid, bel),
                     t_ns)
+        if self._plan is not None:
+            self._write("/plan", "nav_msgs/msg/Path", self._path(t_ns, self._plan()), t_ns)
         self._map_written_ns = t_ns
 
     def _write_static(self, t_ns: int, robot_pose: np.ndarray, sonar_poses: np.ndarray,
@@ -269,6 +285,10 @@ class BagWriter(AtomicWriter):
             tfs.append(self._transform(t_ns, "base_link", f"sonar_{i}", c * dx + s * dy,
                                        -s * dx + c * dy, rel_th))
             self._frames.append(f"sonar_{i}")
+        if self.world.laser is not None:  # the laser's mount on the robot (m, deg)
+            lx, ly, lth = self.world.laser.pose
+            tfs.append(self._transform(t_ns, "base_link", "laser", lx, ly, math.radians(lth)))
+            self._frames.append("laser")
         self._write("/tf_static", "tf2_msgs/msg/TFMessage",
                     t["tf2_msgs/msg/TFMessage"](transforms=tfs), t_ns, latched=True)
         from robosim.world.truth import grid_truth
@@ -279,53 +299,129 @@ class BagWriter(AtomicWriter):
         self._write("/walls", "visualization_msgs/msg/MarkerArray", self._walls(t_ns), t_ns,
                     latched=True)
 
+    def _marker(self, t_ns: int, *, ns: str, marker_id: int, kind: int, pose: Any,
+                scale: tuple[float, float, float], colour: tuple[float, float, float],
+                points: list) -> Any:
+        """One ``visualization_msgs/Marker`` in frame ``map`` (every field set: CDR has no
+        defaults)."""
+        t = self._t
+        Marker = t["visualization_msgs/msg/Marker"]
+        r, g, b = colour
+        return Marker(
+            header=self._header(t_ns, "map"), ns=ns, id=marker_id, type=kind,
+            action=Marker.ADD, pose=pose,
+            scale=t["geometry_msgs/msg/Vector3"](x=scale[0], y=scale[1], z=scale[2]),
+            color=t["std_msgs/msg/ColorRGBA"](r=r, g=g, b=b, a=1.0),
+            lifetime=t["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+            frame_locked=False, points=points, colors=[],
+            texture_resource="", texture=t["sensor_msgs/msg/CompressedImage"](
+                header=self._header(0, ""), format="", data=np.zeros(0, np.uint8)),
+            uv_coordinates=[], text="", mesh_resource="",
+            mesh_file=t["visualization_msgs/msg/MeshFile"](filename="",
+                                                           data=np.zeros(0, np.uint8)),
+            mesh_use_embedded_materials=False)
+
+    def _pose(self, x: float, y: float, z: float, th: float) -> Any:
+        t = self._t
+        return t["geometry_msgs/msg/Pose"](
+            position=t["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=float(z)),
+            orientation=_yaw_quaternion(float(th), t))
+
     def _walls(self, t_ns: int) -> Any:
         t = self._t
         caps = self.world.capsules()
-        markers = []
-        grey = t["std_msgs/msg/ColorRGBA"](r=0.35, g=0.35, b=0.35, a=1.0)
-        ident = t["geometry_msgs/msg/Pose"](position=t["geometry_msgs/msg/Point"](x=0.0, y=0.0,
-                                                                                   z=0.0),
-                                            orientation=_yaw_quaternion(0.0, t))
-        zero = t["builtin_interfaces/msg/Duration"](sec=0, nanosec=0)
+        markers: list[Any] = []
+        grey = (0.35, 0.35, 0.35)
         Marker = t["visualization_msgs/msg/Marker"]
         Point = t["geometry_msgs/msg/Point"]
-
-        def marker(kind: int, pose: Any, scale: tuple[float, float, float],
-                   points: list) -> Any:
-            return Marker(
-                header=self._header(t_ns, "map"), ns="walls", id=len(markers), type=kind,
-                action=Marker.ADD, pose=pose,
-                scale=t["geometry_msgs/msg/Vector3"](x=scale[0], y=scale[1], z=scale[2]),
-                color=grey, lifetime=zero, frame_locked=False, points=points, colors=[],
-                texture_resource="", texture=t["sensor_msgs/msg/CompressedImage"](
-                    header=self._header(0, ""), format="", data=np.zeros(0, np.uint8)),
-                uv_coordinates=[], text="", mesh_resource="",
-                mesh_file=t["visualization_msgs/msg/MeshFile"](filename="",
-                                                               data=np.zeros(0, np.uint8)),
-                mesh_use_embedded_materials=False)
-
         a, b, r = caps.a, caps.b, caps.radius
         post = np.all(a == b, axis=1)
         for radius in np.unique(r[~post]):
             sel = np.flatnonzero(~post & (r == radius))
             pts = [Point(x=float(p[0]), y=float(p[1]), z=0.0)
                    for k in sel for p in (a[k], b[k])]
-            markers.append(marker(Marker.LINE_LIST, ident, (2.0 * float(radius), 0.0, 0.0),
-                                  pts))
+            markers.append(self._marker(
+                t_ns, ns="walls", marker_id=len(markers), kind=Marker.LINE_LIST,
+                pose=self._pose(0.0, 0.0, 0.0, 0.0), scale=(2.0 * float(radius), 0.0, 0.0),
+                colour=grey, points=pts))
         for k in np.flatnonzero(post):
-            pose = t["geometry_msgs/msg/Pose"](
-                position=Point(x=float(a[k, 0]), y=float(a[k, 1]), z=0.0),
-                orientation=_yaw_quaternion(0.0, t))
             d = 2.0 * float(r[k])
-            markers.append(marker(Marker.CYLINDER, pose, (d, d, 0.1), []))
+            markers.append(self._marker(
+                t_ns, ns="walls", marker_id=len(markers), kind=Marker.CYLINDER,
+                pose=self._pose(a[k, 0], a[k, 1], 0.0, 0.0), scale=(d, d, 0.1), colour=grey,
+                points=[]))
         return t["visualization_msgs/msg/MarkerArray"](markers=markers)
 
+    def _movers(self, t_ns: int, states: np.ndarray) -> Any:
+        """The movers at ``states (m, 3)`` (x m, y m, heading rad): a disc as a cylinder, a
+        box as a cube (length along its heading), 0.3 m tall, standing on the floor."""
+        t = self._t
+        Marker = t["visualization_msgs/msg/Marker"]
+        movers = self.world.movers
+        if len(states) != len(movers):
+            raise ValueError(f"bag: {len(states)} mover states, the world has {len(movers)} "
+                             "movers")
+        h = MOVER_HEIGHT_M
+        markers = []
+        for i, (m, (x, y, th)) in enumerate(zip(movers, states, strict=True)):
+            if m.box is None:
+                kind, scale = Marker.CYLINDER, (2.0 * m.radius, 2.0 * m.radius, h)
+            else:
+                kind, scale = Marker.CUBE, (float(m.box[0]), float(m.box[1]), h)
+            markers.append(self._marker(t_ns, ns="movers", marker_id=i, kind=kind,
+                                        pose=self._pose(x, y, h / 2.0, th), scale=scale,
+                                        colour=(0.9, 0.45, 0.1), points=[]))
+        return t["visualization_msgs/msg/MarkerArray"](markers=markers)
+
+    def _scan(self, t_ns: int, ranges_m: np.ndarray) -> Any:
+        t = self._t
+        laser = self.world.laser
+        if laser is None:
+            raise ValueError("bag: a laser scan, but the world has no laser")
+        if self._scan_angles is None:
+            from robosim.sensing.laser import beam_angles_rad
+
+            self._scan_angles = beam_angles_rad(fov_rad=math.radians(laser.fov_deg),
+                                                samples=laser.samples)
+        ang = self._scan_angles
+        ranges = np.asarray(ranges_m, dtype=np.float64).reshape(-1)
+        if len(ranges) != len(ang):
+            raise ValueError(f"bag: a scan of {len(ranges)} beams, the laser has {len(ang)}")
+        from robosim.sensing.laser import LASER_MIN_RANGE_M
+
+        step = float(ang[1] - ang[0]) if len(ang) > 1 else 0.0
+        return t["sensor_msgs/msg/LaserScan"](
+            header=self._header(t_ns, "laser"), angle_min=float(ang[0]),
+            angle_max=float(ang[-1]), angle_increment=step,
+            time_increment=0.0,  # every beam at the reading's instant, as the simulation reads
+            scan_time=self.dt_s, range_min=LASER_MIN_RANGE_M, range_max=float(laser.range_max_m),
+            ranges=ranges.astype(np.float32), intensities=np.zeros(0, np.float32))
+
+    def _path(self, t_ns: int, xy: np.ndarray) -> Any:
+        """A ``nav_msgs/Path`` in ``map`` through ``xy (k, 2)`` (m), each pose heading to the
+        next point (the last as the one before it)."""
+        t = self._t
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        d = np.diff(xy, axis=0)
+        heading = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
+        heading = np.append(heading, heading[-1] if len(heading) else 0.0)
+        PoseStamped = t["geometry_msgs/msg/PoseStamped"]
+        poses = [PoseStamped(header=self._header(t_ns, "map"),
+                             pose=self._pose(x, y, 0.0, th))
+                 for (x, y), th in zip(xy, heading, strict=True)]
+        return t["nav_msgs/msg/Path"](header=self._header(t_ns, "map"), poses=poses)
+
     def reading(self, *, robot_pose: np.ndarray | tuple[float, float, float],
-                sonar_poses: np.ndarray, ranges_m: np.ndarray, grid: EvidenceGrid) -> None:
+                sonar_poses: np.ndarray, ranges_m: np.ndarray, grid: EvidenceGrid,
+                scan_ranges_m: np.ndarray | None = None,
+                mover_states: np.ndarray | None = None,
+                plan: Callable[[], np.ndarray] | None = None) -> None:
         """Write reading number :attr:`count` (stamped ``count * dt``): the robot's pose where
         the ring read (x m, y m, heading rad), the sonars' world poses ``(s, 3)``, their ranges
-        ``(s,)`` (m, inf = no echo), and ``grid`` after the reading was fused."""
+        ``(s,)`` (m, inf = no echo), and ``grid`` after the reading was fused; the laser's
+        ranges ``(b,)`` (m) with a laser, the movers' states ``(m, 3)`` (x m, y m, heading
+        rad) in a world with movers, and ``plan``: what gives the path ``(k, 2)`` (m) of
+        ``/plan``, called only when the maps are written (None: no ``/plan``)."""
         if self._done or self._finished:
             raise ValueError("bag writer is closed")
         t = self._t
@@ -364,6 +460,13 @@ class BagWriter(AtomicWriter):
                 header=self._header(t_ns, f"sonar_{i}"), radiation_type=Range.ULTRASOUND,
                 field_of_view=math.radians(sonar.divergence), min_range=float(sonar.min_range),
                 max_range=float(sonar.max_range), range=float(r)), t_ns)
+        if scan_ranges_m is not None:
+            self._write("/scan", "sensor_msgs/msg/LaserScan", self._scan(t_ns, scan_ranges_m),
+                        t_ns)
+        if mover_states is not None and self.world.movers:
+            self._write("/movers", "visualization_msgs/msg/MarkerArray",
+                        self._movers(t_ns, np.asarray(mover_states, dtype=np.float64)), t_ns)
+        self._plan = plan
         if time_s >= self._next_map_s - 1e-9:
             self._write_maps(t_ns, grid)
             while self._next_map_s <= time_s + 1e-9:
@@ -407,8 +510,22 @@ class BagRecorder:
     def __call__(self, sim: Simulation) -> None:
         if sim.readings > self._seen:  # one reading per control step at most
             self._seen = sim.readings
-            self.writer.reading(robot_pose=sim.sensed_pose, sonar_poses=sim.sonar_poses,
-                                ranges_m=sim.ranges_m, grid=sim.grid)
+            self.writer.reading(
+                robot_pose=sim.sensed_pose, sonar_poses=sim.sonar_poses, ranges_m=sim.ranges_m,
+                grid=sim.grid, scan_ranges_m=None if sim.laser is None else sim.laser.ranges_m,
+                mover_states=sim.mover_states if sim.movers is not None else None,
+                plan=_plan_of(sim))
+
+
+def _plan_of(sim: Simulation) -> Callable[[], np.ndarray] | None:
+    """What gives the path down the planner's field from the pose it planned from (the believed
+    pose of the reading), or None for a controller without one."""
+    descent = getattr(sim.controller, "descent_path", None)
+    if descent is None:
+        return None
+    x, y, _ = sim.sensed_estimate
+    grid = sim.grid
+    return lambda: descent(grid, x_m=x, y_m=y)
 
 
 def write_trace_bag(path: str | os.PathLike, trace: Trace, *, rule: str | None = None,
@@ -424,7 +541,10 @@ def write_trace_bag(path: str | os.PathLike, trace: Trace, *, rule: str | None =
     with BagWriter(path, world=world, map_rate_hz=map_rate_hz) as w:
         def each(k: int, grid: EvidenceGrid) -> None:
             w.reading(robot_pose=trace.robot_poses[k], sonar_poses=trace.sonar_poses[k],
-                      ranges_m=trace.ranges_m[k], grid=grid)
+                      ranges_m=trace.ranges_m[k], grid=grid,
+                      scan_ranges_m=(None if trace.laser_ranges_m is None
+                                     else trace.laser_ranges_m[k]),
+                      mover_states=trace.mover_states[k] if world.movers else None)
             if on_reading is not None:
                 on_reading(k)
 

@@ -108,6 +108,11 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
     poses = np.ascontiguousarray(trace.sonar_poses, dtype=np.float64)
     ranges = np.ascontiguousarray(trace.ranges_m, dtype=np.float64)
     cells_lists: list[np.ndarray] | None = None
+    scans = None
+    if trace.laser_ranges_m is not None:
+        from robosim.sim.trace import ScanFuser
+
+        scans = ScanFuser(world)
     streams: dict[str, _RuleStream] = {}
     kappas: dict[str, list[float]] = {}
     grid = None
@@ -145,6 +150,9 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
                     conflict[rows, cols] = planes[0, rows, cols] * mo + planes[1, rows, cols] * me
                     grid.update_unchecked(poses[k, j:j + 1], ranges[k, j:j + 1])
                     changed.append(idx)
+            if scans is not None:  # the laser's scan after the ring, as the run fuses it
+                _fuse_scan(grid, scans, trace.laser_poses[k], trace.laser_ranges_m[k], conflict,
+                           changed)
             if changed:
                 idx = np.unique(np.concatenate(changed))
                 r, c = np.divmod(idx, nx)
@@ -194,12 +202,54 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
                          "not recorded (only robosim run --html with the planner records it: a "
                          "trace holds readings and commands, not the planner's state)"),
     }
+    if scans is not None:  # the laser's beams (rad from its heading) and range (m)
+        meta["laser"] = {"angles": [float(a) for a in scans.angles_rad],
+                         "range_max": scans.range_max_m}
     if world.movers:  # each mover's [radius, box length, box width], m (0 where not its shape)
         meta["movers"] = [[m.radius or 0.0, *(m.box or (0.0, 0.0))] for m in world.movers]
     data = ReplayData(meta=meta, readings_cells=flat, readings_off=off, streams=streams)
     if cost is not None:
         data.streams["__cost__"] = cost
     return data
+
+
+def _fuse_scan(grid: Any, scans: Any, pose: np.ndarray, ranges_m: np.ndarray,
+               conflict: np.ndarray, changed: list[np.ndarray]) -> None:
+    """Fuse one recorded laser scan into ``grid`` beam by beam, as the run's whole-scan update
+    does (the beams in order, each cell of a beam once), writing into ``conflict (ny, nx)`` the
+    conflict of each cell's fusion from the masses before it, and appending each beam's cells
+    (flat indices) to ``changed``. The cells and masses are the numpy reference's
+    (:func:`robosim.evidence.laser_model.ray_cells`, ``laser_masses``), the fusion the
+    compiled update of one beam, which equals the scan's bit for bit."""
+    from robosim.evidence.laser_model import LaserModel, laser_masses, ray_cells
+
+    free, occ, free_ne = grid._scan_masses(scans.model)  # the grid's caps (Dempster's)
+    model = scans.model
+    capped = LaserModel(eps_m=model.eps_m, free_mass=free, occupied_mass=occ,
+                        no_echo="empty" if free_ne > 0.0 else "ignore")
+    capped_ne = LaserModel(eps_m=model.eps_m, free_mass=free_ne, occupied_mass=occ,
+                           no_echo="empty")
+    planes = grid._m
+    nx = grid.shape[1]
+    x, y, th = (float(v) for v in pose)
+    max_r = scans.range_max_m
+    for b, angle in enumerate(scans.angles_rad):
+        r = float(ranges_m[b])
+        no_echo = not (r < max_r)
+        if no_echo and free_ne == 0.0:
+            continue
+        reach = max_r if no_echo else min(r + model.eps_m, max_r)
+        rows, cols, t0, t1 = ray_cells(x, y, th + float(angle), reach_m=reach,
+                                       x_min_m=grid.x_min_m, y_min_m=grid.y_min_m,
+                                       cell_size_m=grid.cell_size_m, shape=grid.shape)
+        m = laser_masses(t0, t1, r, model=capped_ne if no_echo else capped, max_range_m=max_r)
+        keep = (m[:, 0] != 0.0) | (m[:, 1] != 0.0)
+        rows, cols, m = rows[keep], cols[keep], m[keep]
+        if len(rows):
+            conflict[rows, cols] = (planes[0, rows, cols] * m[:, 1]
+                                    + planes[1, rows, cols] * m[:, 0])
+            changed.append(rows * nx + cols)
+        scans.fuse(grid, pose, ranges_m[b:b + 1], beams=slice(b, b + 1))
 
 
 def _cost_stream(fields: dict[int, np.ndarray], shape: tuple[int, int]) -> _RuleStream:
@@ -272,6 +322,10 @@ def encode(data: ReplayData, trace: Trace, *, every: int = 1, exact: bool = True
         "beam_ranges": _b64(np.where(np.isfinite(trace.ranges_m[frames]),
                                      trace.ranges_m[frames], -1.0).astype(np.float32)),
     }
+    if "laser" in data.meta:  # the laser's world pose and ranges at each frame's reading
+        lr = trace.laser_ranges_m[frames]
+        blobs["scan_poses"] = _b64(trace.laser_poses[frames].astype(np.float32))
+        blobs["scan_ranges"] = _b64(np.where(np.isfinite(lr), lr, -1.0).astype(np.float32))
     if "movers" in data.meta:  # each mover's (x, y, heading) at each frame's reading
         blobs["movers"] = _b64(trace.mover_states[frames].astype(np.float32))
     for i, rule in enumerate(data.meta["rules"]):
@@ -337,7 +391,9 @@ def build_html(trace: Trace, rules: list[str] | None = None, *,
     (warning); :class:`ReplayTooLarge` if even that does not fit."""
     data = replay_payload(trace, rules, cost_fields=cost_fields, truth=truth)
     n = max(1, data.meta["n_readings"])
-    every, exact = 1, True
+    # The cell panel recomputes the sonars' fusions only: with a laser it shows the quantised
+    # masses (the page says why).
+    every, exact = 1, "laser" not in data.meta
     while True:
         html = render_html(encode(data, trace, every=every, exact=exact))
         size = len(html.encode("utf-8"))
@@ -356,7 +412,7 @@ def build_html(trace: Trace, rules: list[str] | None = None, *,
         warnings.warn(f"replay: {data.meta['n_readings']} readings exceed the "
                       f"{budget_bytes / 1e6:.1f} MB budget; keeping one reading in {every} as "
                       f"a frame ({size / 1e6:.2f} MB)", stacklevel=2)
-    if not exact:
+    if not exact and "laser" not in data.meta:
         warnings.warn("replay: the exact per-reading data do not fit the budget; the cell panel "
                       "shows quantised masses only", stacklevel=2)
     return html, {"every": every, "exact": exact, "bytes": size,

@@ -190,6 +190,10 @@
     D.beamPoses = new Float32Array(await inflate(B.beam_poses));
     D.beamRanges = new Float32Array(await inflate(B.beam_ranges));
     if (B.movers) D.movers = new Float32Array(await inflate(B.movers));
+    if (B.scan_poses) {  // the laser's world pose and ranges (-1: no return) at each frame
+      D.scanPoses = new Float32Array(await inflate(B.scan_poses));
+      D.scanRanges = new Float32Array(await inflate(B.scan_ranges));
+    }
     D.rules = [];
     for (let i = 0; i < RULES.length; i++) {
       D.rules.push({
@@ -312,6 +316,7 @@
     ctx.strokeRect(ax0, ay0, M.arena_m[0] * v.scale, M.arena_m[1] * v.scale);
     const k = D.frames[f];
     if (document.getElementById("show-beams").checked) drawBeams(v, f);
+    if (D.scanPoses && document.getElementById("show-scan").checked) drawScan(v, f);
     if (document.getElementById("show-walls").checked) {
       ctx.strokeStyle = "rgb(24,64,208)"; ctx.lineWidth = 2.5; ctx.lineCap = "round";
       for (const w of M.walls) {
@@ -364,6 +369,29 @@
     const counts = [0, 0, 0];
     for (let c = 0; c < NC; c++) counts[cur.dec[c]]++;
     v.sub.textContent = counts[0] + " empty, " + counts[1] + " obstacle, " + counts[2] + " unknown cells";
+  }
+
+  // The laser's scan at frame f: each beam a ray to its return (a dot there); a beam with no
+  // return dashed out to the range, when no-echo readings are shown.
+  function drawScan(v, f) {
+    const ctx = v.ctx, L = M.laser, nb = L.angles.length, maxR = L.range_max;
+    const noecho = document.getElementById("show-noecho").checked;
+    const ox = D.scanPoses[3 * f], oy = D.scanPoses[3 * f + 1], th = D.scanPoses[3 * f + 2];
+    const [cx, cy] = v.toPx(ox, oy);
+    const hits = [];
+    ctx.lineWidth = 1;
+    for (let b = 0; b < nb; b++) {
+      const r = D.scanRanges[f * nb + b], a = th + L.angles[b];
+      const echo = r >= 0 && r < maxR, rr = echo ? r : maxR;
+      const [x, y] = v.toPx(ox + rr * Math.cos(a), oy + rr * Math.sin(a));
+      if (echo) hits.push([x, y]);
+      else if (!noecho) continue;
+      ctx.beginPath(); ctx.moveTo(cx, cy); ctx.lineTo(x, y);
+      if (echo) { ctx.strokeStyle = "rgba(220,20,60,0.25)"; ctx.stroke(); }
+      else { ctx.setLineDash([2, 4]); ctx.strokeStyle = "rgba(90,90,90,0.3)"; ctx.stroke(); ctx.setLineDash([]); }
+    }
+    ctx.fillStyle = "rgb(220,20,60)";
+    for (const [x, y] of hits) ctx.fillRect(x - 1.5, y - 1.5, 3, 3);
   }
 
   function drawBeams(v, f) {
@@ -505,8 +533,11 @@
       sec.append(legend);
       const t = document.createElement("div");
       if (!M.exact) {
-        t.innerHTML = '<p class="note">The exact per-reading data did not fit this file\'s size budget: the masses above are ' +
-          "quantised to 1e-4. Make a replay of a shorter run (or a coarser grid) to see the fusion arithmetic.</p>";
+        t.innerHTML = M.laser
+          ? '<p class="note">This run fused a laser\'s scans, whose fusions this panel does not recompute: the masses above are ' +
+            "quantised to 1e-4.</p>"
+          : '<p class="note">The exact per-reading data did not fit this file\'s size budget: the masses above are ' +
+            "quantised to 1e-4. Make a replay of a shorter run (or a coarser grid) to see the fusion arithmetic.</p>";
       } else {
         const X = exactCell(row, col, ri, k, hits);
         let s = '<p class="note">Fusion at step ' + k + " under " + (RULE_NAMES[rule] || rule) + " (a = the cell's masses so far, b = the reading's):</p>" +
@@ -591,7 +622,8 @@
     document.getElementById("summary").textContent = "rule" + (RULES.length > 1 ? "s " : " ") +
       RULES.map((r) => RULE_NAMES[r] || r).join(" and ") + " \u00b7 controller " + M.controller + " \u00b7 seed " + M.seed +
       " \u00b7 " + M.outcome + " after " + M.sim_time_s.toFixed(1) + " s, " + M.path_length_m.toFixed(1) + " m \u00b7 cells " +
-      CS + " m (" + NX + " \u00d7 " + NY + ") \u00b7 " + M.n_readings + " ring readings of " + S + " sonars";
+      CS + " m (" + NX + " \u00d7 " + NY + ") \u00b7 " + M.n_readings + " ring readings of " + S + " sonars" +
+      (M.laser ? " and a laser of " + M.laser.angles.length + " beams" : "");
     document.getElementById("footer").textContent = "Made by robosim from a trace of the run; the layers show masses " +
       "rounded to 1e-4, the cell panel recomputes them exactly from the recorded readings. Planner cost-to-go: " + M.planner_cost + ".";
     document.getElementById("footer").dataset.cost = D.cost ? "1" : "0";
@@ -606,7 +638,7 @@
     document.getElementById("fwd").onclick = () => { play(false); go(state.f + 1); };
     document.getElementById("play").onclick = () => play(!state.playing);
     document.getElementById("layer").onchange = (e) => setLayer(e.target.value);
-    for (const id of ["show-beams", "show-noecho", "show-path", "show-walls"]) document.getElementById(id).onchange = redraw;
+    for (const id of ["show-beams", "show-scan", "show-noecho", "show-path", "show-walls"]) document.getElementById(id).onchange = redraw;
     if (D.cost) {
       const o = document.createElement("option"); o.value = "cost"; o.textContent = "the planner's cost-to-go";
       document.getElementById("layer").append(o);
