@@ -324,7 +324,9 @@ def test_foxglove_layout_names_the_bags_topics():
         named |= {p["value"].split(".")[0] for p in cfg.get("paths", [])}
         if "topicPath" in cfg:
             named.add(cfg["topicPath"])
-    assert named and named <= set(TYPES), named - set(TYPES)
+    # with a laser, the planner and movers (tests/viz/test_bag_sensors.py)
+    more = {"/scan", "/plan", "/movers"}
+    assert named and named <= set(TYPES) | more, named - set(TYPES) - more
 
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
