@@ -403,8 +403,9 @@ class BagWriter(AtomicWriter):
         t = self._t
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         d = np.diff(xy, axis=0)
-        heading = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
-        heading = np.append(heading, heading[-1] if len(heading) else 0.0)
+        heading = np.arctan2(d[:, 1], d[:, 0])
+        if len(xy):  # the last point heads as the one before it (a lone point: along +x)
+            heading = np.append(heading, heading[-1] if len(heading) else 0.0)
         PoseStamped = t["geometry_msgs/msg/PoseStamped"]
         poses = [PoseStamped(header=self._header(t_ns, "map"),
                              pose=self._pose(x, y, 0.0, th))

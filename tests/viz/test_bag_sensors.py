@@ -167,3 +167,24 @@ def test_topics_counted_as_the_docs_say():
     layout = json.loads((root / "docs" / "foxglove-layout.json").read_text())
     shown = Counter(t for cfg in layout["configById"].values() for t in cfg.get("topics", {}))
     assert shown["/scan"] and shown["/plan"] and shown["/movers"]
+
+
+@pytest.mark.parametrize("path", [np.zeros((0, 2)), np.array([[1.0, 2.0]]),
+                                  np.array([[1.0, 2.0], [1.2, 2.2], [1.2, 2.4]])])
+def test_plan_of_any_length_written(tmp_path, path):
+    """No way to the goal (no poses), a lone point, a path: each a well-formed Path."""
+    from robosim.sim.simulation import make_grid
+    from robosim.viz.bag import BagWriter
+    from robosim.world.loading import world_from_dict
+
+    world = world_from_dict(LASER, source="test")
+    out = tmp_path / "p.mcap"
+    with BagWriter(out, world=world) as w:
+        w.reading(robot_pose=(1.0, 2.0, 0.0), sonar_poses=np.zeros((0, 3)),
+                  ranges_m=np.zeros(0), grid=make_grid(world), plan=lambda: path)
+    (_, m, _), = read_bag(out)["msgs"]["/plan"]
+    got = np.array([(p.pose.position.x, p.pose.position.y) for p in m.poses]).reshape(-1, 2)
+    np.testing.assert_array_equal(got, path)
+    heads = [2 * math.atan2(p.pose.orientation.z, p.pose.orientation.w) for p in m.poses]
+    if len(path) == 3:
+        np.testing.assert_allclose(heads, [math.pi / 4, math.pi / 2, math.pi / 2], atol=1e-12)
