@@ -111,7 +111,7 @@ def _rewrite(src, dst, *, drop=(), **members):
     ({"laser_ranges_m": "zero"}, "laser_ranges_m: holds a range of 0 m"),
     ({"laser_ranges_m": "negative"}, "laser_ranges_m: holds a value below 0"),
     ({"laser_ranges_m": "beams"}, "89 beams per scan, but the trace's world has a laser of 90"),
-    ({"laser_ranges_m": "short"}, "laser_ranges_m: "),
+    ({"laser_ranges_m": "short"}, "along axis 0, but robot_poses has"),
     ({"laser_poses": "inf"}, "laser_poses: holds an infinity"),
     ({"laser_ranges_m": "int"}, "laser_ranges_m: expected an array (n, b) of floating-point"),
 ])
