@@ -188,3 +188,14 @@ def test_plan_of_any_length_written(tmp_path, path):
     heads = [2 * math.atan2(p.pose.orientation.z, p.pose.orientation.w) for p in m.poses]
     if len(path) == 3:
         np.testing.assert_allclose(heads, [math.pi / 4, math.pi / 2, math.pi / 2], atol=1e-12)
+
+
+def test_laser_alone_has_no_sonar_topics(tmp_path):
+    world = {**LASER, "sonar": {"enabled": False}, "limits": {"max_time": 3.0}}
+    b = _bags(tmp_path, world)
+    topics = set(b["run"]["msgs"])
+    assert not any(t.startswith("/sonar") for t in topics)
+    assert {"/scan", "/plan", "/odom", "/map"} <= topics
+    frames = {tf.child_frame_id for tf in b["run"]["msgs"]["/tf_static"][0][1].transforms}
+    assert frames == {"odom", "laser"}
+    assert len(b["run"]["msgs"]["/scan"]) == len(b["trace"])
