@@ -130,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_compare_parser(sub)
     _add_map_parser(sub)
+    _add_grid_parser(sub)
 
     sub.add_parser("worlds", help="list the bundled worlds, which run by name")
     sub.add_parser("limits", help="the sizes robosim allows, in force, and how to raise each")
@@ -844,6 +845,22 @@ def cmd_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_grid_parser(sub) -> None:
+    gp = sub.add_parser("grid", help="a saved grid (run/map --save-grid) checked, summarised "
+                                     "and drawn")
+    gp.add_argument("grid", type=Path, help="an .npz from robosim run or map --save-grid")
+    gp.add_argument("--png", type=Path, metavar="PATH", help="write the grid's masses as a PNG")
+    gp.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+def cmd_grid(args: argparse.Namespace) -> int:
+    from robosim.viz.grid_view import grid_command, grid_text
+
+    out = grid_command(grid=args.grid, png=args.png, on_written=_say_wrote)
+    print(json.dumps(out, indent=2) if args.json else grid_text(out))
+    return 0
+
+
 def cmd_worlds(args: argparse.Namespace) -> int:
     from robosim.world.bundled import bundled_root, bundled_worlds
 
@@ -997,6 +1014,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "table1": cmd_table1, "worlds": cmd_worlds, "bench": cmd_bench,
     "sweep": cmd_sweep, "report": cmd_report, "compare": cmd_compare, "replay": cmd_replay,
     "view": cmd_view, "limits": cmd_limits, "map": cmd_map, "rank": cmd_rank,
+    "grid": cmd_grid,
 }
 
 

@@ -198,6 +198,8 @@ SUBCOMMANDS: dict[str, tuple[list[str], list[str], list[str]]] = {
              "--html", "--html-budget-mb", "--json"],
             ["carmen", "udacity8", "laser.eps=0.1", "sonar.eps=x", "g.npz", "a.png", "r.html",
              "0.2"]),
+    "grid": (["g.npz", "t.json", "missing.npz", ".", "w.yaml"], ["--png", "--json"],
+             ["a.png", "g.npz", "g.png"]),
     "worlds": ([], [], []),
     "limits": ([], [], []),
     "sweep": (["spec.yaml", "w.yaml", "missing.yaml", "."],
@@ -240,7 +242,7 @@ def inputs(tmp_path_factory) -> Path:
     here = Path.cwd()
     os.chdir(d)
     try:
-        assert cli.main(["run", "w.yaml", "--save-trace", "t.json"]) == 0
+        assert cli.main(["run", "w.yaml", "--save-trace", "t.json", "--save-grid", "g.npz"]) == 0
         assert cli.main(["sweep", "spec.yaml", "--store", "store.db"]) == 0
     finally:
         os.chdir(here)
