@@ -19,7 +19,7 @@ from typing import Any
 
 from robosim.benchmarks.barn import BarnSet, barn_score, barn_world_dict
 from robosim.errors import BarnError, UsageError
-from robosim.limits import check_count
+from robosim.limits import check_count, parse_int
 from robosim.sim.base import COLLISION, STUCK, TIMEOUT
 
 #: Settings for every BARN world: sonars with narrower beams (8°: a beam is 0.42 m wide at
@@ -41,10 +41,11 @@ def parse_worlds(spec: str | None, barn: BarnSet, *, option: str = "--worlds") -
     for part in spec.split(","):
         part = part.strip()
         try:
+            # The one parser of whole numbers: no 0_8, no digits of other scripts, 64 bits.
             if "-" in part:
-                lo, hi = (int(v) for v in part.split("-", 1))
+                lo, hi = (parse_int(v) for v in part.split("-", 1))
             else:
-                lo = hi = int(part)
+                lo = hi = parse_int(part)
         except ValueError:
             raise UsageError(f"{option}: {part!r} is not a world number or a range like 0-49") \
                 from None

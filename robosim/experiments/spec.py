@@ -68,7 +68,14 @@ from robosim.experiments.sources import (
     file_worlds,
     movingai_worlds,
 )
-from robosim.limits import INT64_MAX, LimitError, allowed_outside, check_count, parse_int
+from robosim.limits import (
+    INT64_MAX,
+    INT64_MIN,
+    LimitError,
+    allowed_outside,
+    check_count,
+    parse_int,
+)
 from robosim.world.confine import outside, outside_message
 from robosim.world.loading import key_path, model_at, parse_yaml
 from robosim.world.overrides import parse_key
@@ -123,6 +130,36 @@ def _no_duplicates(values: list[Any], what: str) -> list[Any]:
     return values
 
 
+class _SetValueError(ValueError):
+    """A ``set`` value refused, named by its key path (``set.<key>``) in the message."""
+
+    def __init__(self, key: str, message: str) -> None:
+        self.key = key
+        super().__init__(message)
+
+
+def _storable(value: Any, key: str) -> None:
+    """Refuse a ``set`` value of ``key`` the store cannot hold as a parameter: a whole number
+    beyond SQLite's 64 bits or a NaN or infinity (JSON has none), anywhere inside it; its
+    nesting is bounded by the YAML reader's depth limit."""
+    stack = [value]
+    while stack:
+        v = stack.pop()
+        if isinstance(v, bool):
+            continue
+        if isinstance(v, int) and not INT64_MIN <= v <= INT64_MAX:
+            raise _SetValueError(key, f"{str(v)[:30]}: a whole number beyond the 64 bits the "
+                                      f"store holds ({INT64_MIN} .. {INT64_MAX})")
+        if isinstance(v, float) and not math.isfinite(v):
+            raise _SetValueError(key, f"{v!r}: expected a finite number (the store keeps a "
+                                      "sweep's values as JSON, which has no NaN or infinity)")
+        if isinstance(v, dict):
+            stack.extend(v.keys())
+            stack.extend(v.values())
+        elif isinstance(v, (list, tuple)):
+            stack.extend(v)
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -139,7 +176,7 @@ class MovingAIEntry(_Strict):
 
     map: StrictStr = Field(min_length=1)  #: a .map file
     scen: StrictStr = Field(min_length=1)  #: its .scen file
-    limit: StrictInt | None = Field(None, ge=1)  #: the first N problems (default: all)
+    limit: StrictInt | None = Field(None, ge=1, le=INT64_MAX)  #: the first N (default: all)
 
 
 Seed = Annotated[StrictInt, Field(ge=0)]
@@ -217,6 +254,8 @@ class SweepSpec(_Strict):
             columns[key] = col
             if not values:
                 raise ValueError(f"{key!r}: expected a list of at least one value")
+            for value in values:
+                _storable(value, key)
             _no_duplicates(values, f"value of {key}")
         return v
 
@@ -235,6 +274,9 @@ def _from_validation(exc: ValidationError, source: str) -> SpecError:
     loc = tuple(p for p in e["loc"] if not (isinstance(p, str) and p.startswith(("list[",
                                                                                "str"))))
     kind = e["type"]
+    if len(loc) >= 2 and loc[-1] == "[key]":  # a mapping's key, not its value, is wrong
+        return SpecError(source, key_path(loc[:-2]), f"key {_show(loc[-2])}: a key must be "
+                                                     "text (quote it)")
     if kind == "extra_forbidden":
         model = model_at(loc[:-1], SweepSpec)
         keys = list(model.model_fields) if model else []
@@ -247,6 +289,8 @@ def _from_validation(exc: ValidationError, source: str) -> SpecError:
         msg = f"expected a mapping, got {_show(e['input'])}"
     elif kind == "value_error":
         msg = str(e["ctx"]["error"])
+        if isinstance(e["ctx"]["error"], _SetValueError):
+            loc = ("set", e["ctx"]["error"].key)
     elif loc and loc[0] == "seeds":
         msg = f"expected a list of seeds (whole numbers >= 0) or a range like '0-9', " \
               f"got {_show(e['input'])}"
@@ -512,6 +556,14 @@ def _check_sets(bw: BaseWorld, combos: list[tuple[tuple[str, Any], ...]],
     return canonical
 
 
+def _each_value(sets: dict[str, list[Any]]) -> list[tuple[tuple[str, Any], ...]]:
+    """Combinations of ``sets`` that give each value of each key once, the other keys at
+    their first values: as many as the values, not their product."""
+    first = [(k, v[0]) for k, v in sets.items()]
+    return [tuple(first[:i]) + ((key, value),) + tuple(first[i + 1:])
+            for i, (key, values) in enumerate(sets.items()) for value in values]
+
+
 def _controller_override(bw: BaseWorld, controller: str) -> tuple[tuple[str, Any], ...]:
     # A new controller starts with no params (the old ones belong to the old controller), as
     # World.with_overrides does.
@@ -544,9 +596,13 @@ def sweep_from_dict(data: dict[str, Any], *, source: str = "<spec>",
         check_count(n_jobs, what="worlds x controllers x rules x set values x seeds:")
     except LimitError as exc:
         raise SpecError(source, "", str(exc)) from None
+    controllers: list[str | None] = list(spec.controllers or [None])
+    sizes = [len(v) for v in spec.set.values()]
+    if len(sizes) > 1 and math.prod(sizes) > sum(sizes):
+        for bw in worlds:  # a bad value named at once, not after building the whole product
+            _check_sets(bw, _each_value(spec.set), controllers, source, base)
     combos = [tuple(zip(set_keys, values, strict=True))
               for values in itertools.product(*(spec.set[k] for k in set_keys))]
-    controllers: list[str | None] = list(spec.controllers or [None])
     rules: list[str | None] = list(spec.rules or [None])
     seeds: list[int | None] = list(spec.seeds or [None])
     jobs: list[SweepJob] = []
