@@ -135,7 +135,33 @@ def world_from_dict(data: dict, *, source: str = "<dict>", base_dir: Path | None
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that rejects a key given twice in one mapping."""
+    """SafeLoader that rejects a key given twice in one mapping, and, while composing, a
+    document of more than ``max_nodes`` values as written (scalars, lists, mappings, aliases)
+    or nesting deeper than ``max_depth``: the pure-Python reader (no libyaml) is stopped at the
+    limit's line, not after composing the whole document."""
+
+    def __init__(self, stream: str, *, source: str = "<yaml>", max_nodes: int | None = None,
+                 max_depth: int | None = None) -> None:
+        super().__init__(stream)
+        self._source, self._composed, self._depth = source, 0, 0
+        self._max_nodes, self._max_depth = max_nodes, max_depth
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        self._composed += 1
+        if self._max_nodes is not None and self._composed > self._max_nodes:
+            cap, line = self._max_nodes, self.peek_event().start_mark.line + 1
+            raise WorldError(self._source, "", f"the YAML document holds more than {cap:,} "
+                             f"values (refused at line {line}); the limit is {cap:,}, raise "
+                             "it with ROBOSIM_MAX_YAML_NODES=N")
+        self._depth += 1
+        try:
+            if self._max_depth is not None and self._depth > self._max_depth + 1:
+                raise WorldError(self._source, "", f"the YAML document nests deeper than "
+                                 f"{self._max_depth} levels; the limit is {self._max_depth}, "
+                                 "raise it with ROBOSIM_MAX_YAML_DEPTH=N")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
 def _mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dict:
@@ -271,8 +297,9 @@ def _count_nodes(text: str, source: str) -> None:
 def parse_yaml(text: str, source: str) -> Any:
     """The YAML document ``text`` (from ``source``) as Python values, with duplicate keys,
     aliases that expand too far and deep nesting refused. Raises :class:`WorldError`."""
-    try:
-        loader = _Loader(text)  # the reader refuses control characters here
+    try:  # the reader refuses control characters here
+        loader = _Loader(text, source=source, max_nodes=limit("ROBOSIM_MAX_YAML_NODES"),
+                         max_depth=limit("ROBOSIM_MAX_YAML_DEPTH"))
     except yaml.YAMLError as exc:
         raise WorldError(source, "", f"invalid YAML: {str(exc).splitlines()[0]}") from None
     try:

@@ -24,17 +24,58 @@ FAST = settings(max_examples=40, deadline=None,
 # --- YAML values counted while reading ----------------------------------------------------------
 
 
-def test_flat_list_refused_while_read(monkeypatch):
+@pytest.fixture(params=["libyaml", "python"])
+def reader(request, monkeypatch) -> str:
+    """Both YAML readers: libyaml's events counted before composing, and the pure-Python
+    reader alone (as where PyYAML is built without libyaml), bounded while composing."""
+    import yaml
+
+    if request.param == "libyaml" and not yaml.__with_libyaml__:
+        pytest.skip("PyYAML without libyaml here")
+    if request.param == "python":
+        monkeypatch.setattr(yaml, "__with_libyaml__", False)
+    return request.param
+
+
+def test_flat_list_refused_while_read(monkeypatch, reader):
     """A flat list over the limit is refused by the count of values as they are read (the
     message names the line reached), not by the expansion check after composing."""
     monkeypatch.setenv("ROBOSIM_MAX_YAML_NODES", "1000")
     text = "walls:\n" + "- 1\n" * 5000
     with pytest.raises(WorldError, match=r"holds more than 1,000 values \(refused at line "
-                                         r"\d+\).*ROBOSIM_MAX_YAML_NODES"):
+                                         r"999\).*ROBOSIM_MAX_YAML_NODES"):
         parse_yaml(text, "w.yaml")
 
 
-def test_values_at_the_limit_are_read(monkeypatch):
+def test_pure_python_reader_stops_composing_at_the_limit(monkeypatch):
+    """Without libyaml, a flat list of 200,000 items is composed only up to the limit: the
+    composer is asked for at most limit + 1 nodes, not 200,000."""
+    import yaml
+
+    from robosim.world import loading
+
+    monkeypatch.setattr(yaml, "__with_libyaml__", False)
+    monkeypatch.setenv("ROBOSIM_MAX_YAML_NODES", "1000")
+    calls = []
+    compose = loading._Loader.compose_node
+
+    def counted(self, parent, index):
+        calls.append(1)
+        return compose(self, parent, index)
+
+    monkeypatch.setattr(loading._Loader, "compose_node", counted)
+    with pytest.raises(WorldError, match="holds more than 1,000 values"):
+        parse_yaml("walls: [" + ", ".join(["1"] * 200_000) + "]\n", "w.yaml")
+    assert len(calls) == 1001
+
+
+def test_deep_nesting_refused_while_composing(monkeypatch, reader):
+    """100,000 levels of nesting: refused at the depth limit, not by a RecursionError."""
+    with pytest.raises(WorldError, match="nests deeper than 64 levels.*ROBOSIM_MAX_YAML_DEPTH"):
+        parse_yaml("a: " + "[" * 100_000 + "]" * 100_000 + "\n", "w.yaml")
+
+
+def test_values_at_the_limit_are_read(monkeypatch, reader):
     """The mapping, the key, the list and its items: 3 + n values; exactly at the limit reads."""
     monkeypatch.setenv("ROBOSIM_MAX_YAML_NODES", "103")
     assert parse_yaml("walls:\n" + "- 1\n" * 100, "w.yaml") == {"walls": [1] * 100}
