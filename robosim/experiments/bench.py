@@ -17,7 +17,13 @@ from pathlib import Path
 from typing import Any
 
 from robosim.experiments.base import OK
-from robosim.experiments.runner import IN_PROCESS, EngineOptions, engine_client, run_sweep
+from robosim.experiments.runner import (
+    IN_PROCESS,
+    EngineOptions,
+    check_scheduler,
+    engine_client,
+    run_sweep,
+)
 from robosim.experiments.sources import BaseWorld, barn_worlds, dynabarn_worlds, movingai_worlds
 from robosim.experiments.spec import Sweep, sweep_from_dict, with_fixed_sets
 from robosim.experiments.store import Store
@@ -30,6 +36,7 @@ def _run(engine: EngineOptions, sweep: Sweep, *, label: str,
          progress: bool) -> list[dict[str, Any]] | None:
     """Run ``sweep`` as ``engine`` says; the rows in the sweep's order, or ``None`` (after
     saying which on stderr) when some job failed."""
+    check_scheduler(engine)  # before the store is made: a refused address leaves none
     store = Store(engine.store)  # StoreError (exit 2) before anything runs
     with contextlib.ExitStack() as stack:
         stack.callback(store.close)

@@ -30,10 +30,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from robosim.errors import UsageError
+from robosim.errors import StoreError, UsageError
 from robosim.experiments.base import FAILED, OK, param_column
 from robosim.experiments.stats import mean_ci
 from robosim.experiments.store import Store, quote, result_column
+from robosim.limits import parse_int
 
 #: The measures summarised, in the order printed, where the store has them: navigation, BARN's
 #: score, then the map metrics (``robosim.evidence.metrics``, where robosim provides them).
@@ -88,7 +89,11 @@ def parse_where(text: str, columns: Sequence[str], *,
     elif raw.lower() in ("true", "false"):
         value = int(raw.lower() == "true")
     elif _NUMBER.match(raw):
-        value = float(raw) if any(c in raw for c in ".eE") else int(raw)
+        try:  # a whole number by the one parser: within the 64 bits SQLite compares
+            value = float(raw) if any(c in raw for c in ".eE") else parse_int(raw)
+        except ValueError:
+            raise UsageError(f"--where {text!r}: {raw[:30]}: expected a whole number within "
+                             "the 64 bits SQLite holds") from None
     else:
         value = raw
     return f"{col} {op} ?", [value]
@@ -111,6 +116,19 @@ def _select(store: Store, status: str, where: Sequence[str]) -> list[dict[str, A
         return [dict(r) for r in cur]
     finally:
         store.conn.row_factory = None
+
+
+def _check_numbers(rows: list[dict[str, Any]], measures: Sequence[str], store: Path) -> None:
+    """Every value of a measure a number or NULL: SQLite keeps text in a REAL column as
+    text, which a damaged store or another program's may hold. :class:`StoreError` naming
+    the store, the job and the column."""
+    for r in rows:
+        for m in measures:
+            v = r.get(m)
+            if v is not None and (isinstance(v, (str, bytes)) or not isinstance(v, (int, float))):
+                raise StoreError(f"{store}: not a robosim store: job {r.get('job_index')}: {m}: "
+                                 f"{str(v)[:30]!r} is not a number (a damaged store, or one "
+                                 "another program wrote)")
 
 
 def default_group(store: Store, rows: list[dict[str, Any]]) -> list[str]:
@@ -296,14 +314,17 @@ def report_command(*, store: Path, group_by: str | None = None, where: Sequence[
             keys = default_group(db, rows)
         measures = [m for m in MEASURES if m in db.columns
                     and any(r.get(m) is not None for r in rows)]
+        _check_numbers(rows, measures, store)
         groups = summarise(rows, keys, measures)
+        # A damaged params column is named with its row (the store's reader), not a bug.
+        fails = [{"job_key": r["job_key"], "params": db._json(r["params"], "params",
+                                                               r["job_key"]),
+                  "error": r["error"], "worker": r["worker"]} for r in failed]
     if plot_dir is not None and groups:
         from robosim.outputs import check_target
 
         for m in measures:  # every figure's target, before a line is printed
             check_target(plot_dir / f"{m}.png", "--plot")
-    fails = [{"job_key": r["job_key"], "params": json.loads(r["params"]), "error": r["error"],
-              "worker": r["worker"]} for r in failed]
     if output == "json":
         print(json.dumps({"store": str(store), "group_by": keys, "measures": measures,
                           "groups": [_json_ready(g) for g in groups], "failed": fails}))

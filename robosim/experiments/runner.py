@@ -342,6 +342,19 @@ def connect_dask(address: str, *, timeout_s: float = 10.0):
                          f"{exc}") from None
 
 
+def check_scheduler(engine: EngineOptions, *, timeout_s: float = 10.0) -> None:
+    """Before a store is made: ``engine``'s scheduler, if any, reachable (Dask installed, its
+    host and port accepting a connection), so that a refused address leaves no new store
+    behind. ``UsageError`` otherwise."""
+    if not engine.scheduler:
+        return
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise UsageError("--scheduler needs Dask: pip install 'robosim-dsmt[dask]'") from None
+    _probe_scheduler(engine.scheduler, timeout_s=timeout_s)
+
+
 def _probe_scheduler(address: str, *, timeout_s: float) -> None:
     """``UsageError`` unless ``address`` is a scheduler address whose host and port accept a
     connection, checked before any ``Client`` is made: a client that fails to start is left to
@@ -662,6 +675,7 @@ def sweep_command(*, spec: Path, engine: EngineOptions, json_lines: bool = False
     if engine.store is None:
         raise UsageError("sweep: --store DB is required (the rows are the sweep's result)")
     sweep = load_sweep(spec, sets=sets)  # SpecError: exit 2
+    check_scheduler(engine)  # before the store is made: a refused address leaves none
     store = Store(engine.store)  # StoreError: exit 2
     written = 0
     try:
