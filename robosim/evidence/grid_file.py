@@ -85,10 +85,12 @@ def _shape_word(shape: tuple[int, ...]) -> str:
                                                      f"{len(shape)} axes)"
 
 
-def npz_headers(path: Path, source: str) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+def npz_headers(path: Path, source: str, *,
+                what: str = "grid") -> dict[str, tuple[tuple[int, ...], np.dtype]]:
     """The members of the ``.npz`` at ``path`` as ``name -> (shape, dtype)``, read from their
-    ``.npy`` headers only (no array data). Raises :class:`UsageError` naming ``source`` for a
-    file that is no zip archive or a member whose header cannot be read."""
+    ``.npy`` headers only (no array data). Raises :class:`UsageError` naming ``source`` (``not
+    a robosim <what>``) for a file that is no zip archive or a member whose header cannot be
+    read."""
     fmt = np.lib.format
     out: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
     try:
@@ -105,12 +107,14 @@ def npz_headers(path: Path, source: str) -> dict[str, tuple[tuple[int, ...], np.
                         shape, _, dtype = read(f, max_header_size=_MAX_HEADER_BYTES)
                 except (ValueError, OSError, EOFError, zipfile.BadZipFile, TypeError,
                         SyntaxError, NotImplementedError):
-                    raise UsageError(f"{source}: not a robosim grid: {name[:40]}: its array "
-                                     "header cannot be read (a damaged file)") from None
+                    raise UsageError(f"{source}: not a robosim {what}: {name[:40]}: its "
+                                     "array header cannot be read (a damaged file)") from None
                 out.setdefault(name, (tuple(shape), dtype))
     except (zipfile.BadZipFile, EOFError, NotImplementedError):
-        raise UsageError(f"{source}: not a robosim grid (an .npz from robosim run --save-grid "
-                         "or robosim map --save-grid): not a zip archive") from None
+        made = {"grid": "robosim run --save-grid or robosim map --save-grid",
+                "trace": "robosim run --save-trace"}.get(what, "robosim")
+        raise UsageError(f"{source}: not a robosim {what} (an .npz from {made}): not a zip "
+                         "archive") from None
     return out
 
 

@@ -153,6 +153,7 @@ class Trace:
         try:
             check_input_file(Path(path), "trace")  # a FIFO blocked np.load for ever
             check_npz_unpacked(Path(path), "trace")
+            _check_readings(Path(path))  # from the headers, before any array is read
             with np.load(path, allow_pickle=False) as npz:
                 z = check_trace(npz, str(path))  # keys, kinds, shapes, ranges
                 if int(z["format"]) != TRACE_FORMAT:
@@ -186,6 +187,22 @@ class Trace:
             what = "missing key " + str(exc) if isinstance(exc, KeyError) else "unreadable"
             raise UsageError(f"{path}: not a robosim trace (an .npz from robosim run "
                              f"--save-trace; {what})") from None
+
+
+def _check_readings(path: Path) -> None:
+    """The readings of the trace at ``path``, from its ``robot_poses`` header, at most
+    ``ROBOSIM_MAX_TRACE_READINGS`` (``LimitError``), so that a long trace is refused before its
+    arrays are read; a file that is no zip archive passes (``np.load`` names it)."""
+    from robosim.errors import UsageError
+    from robosim.evidence.grid_file import npz_headers
+    from robosim.limits import check
+
+    try:
+        shape = npz_headers(path, str(path), what="trace").get("robot_poses", ((), None))[0]
+    except UsageError:
+        return  # the loader's own checks name what is wrong
+    if shape:
+        check(f"{path}: a trace of", shape[0], "ROBOSIM_MAX_TRACE_READINGS", unit="readings")
 
 
 #: Why a trace that names a map file but holds no walls is refused, and what to do.

@@ -130,3 +130,17 @@ def test_header_declaring_a_huge_shape(tmp_path):
     with pytest.raises(UsageError, match=r"array 'ranges_m' declares a shape of 1000000000000 "
                                          r"<f8 \(7.28 TiB\) but holds 32 bytes"):
         Trace.load(p)
+
+
+def test_readings_over_the_limit_refused_from_the_header(tmp_path, monkeypatch):
+    """A trace of more readings than ROBOSIM_MAX_TRACE_READINGS is refused from its
+    robot_poses header, before numpy reads any array."""
+    path = _save(tmp_path, arrays(n=5))
+    monkeypatch.setenv("ROBOSIM_MAX_TRACE_READINGS", "4")
+
+    def no_load(*args, **kwargs):
+        raise AssertionError("an array was read")
+
+    monkeypatch.setattr(np, "load", no_load)
+    with pytest.raises(UsageError, match=r"a trace of 5 readings.*ROBOSIM_MAX_TRACE_READINGS"):
+        Trace.load(path)
