@@ -277,6 +277,9 @@ def _from_validation(exc: ValidationError, source: str) -> SpecError:
     if len(loc) >= 2 and loc[-1] == "[key]":  # a mapping's key, not its value, is wrong
         return SpecError(source, key_path(loc[:-2]), f"key {_show(loc[-2])}: a key must be "
                                                      "text (quote it)")
+    if kind == "invalid_key" and loc:  # a spec key itself that is no text
+        return SpecError(source, key_path(loc[:-1]), f"key {_show(loc[-1])}: a key must be "
+                                                     "text (quote it)")
     if kind == "extra_forbidden":
         model = model_at(loc[:-1], SweepSpec)
         keys = list(model.model_fields) if model else []

@@ -48,6 +48,7 @@ def folder(tmp_path: Path) -> Path:
     ("worlds: [w.yaml]\nset: {sonar.dropout: 0.1}\n", "set.sonar.dropout",
      "should be a valid list"),
     ("worlds: [w.yaml]\nset: {1: [0.1]}\n", "set", "key 1 (int): a key must be text"),
+    ("worlds: [w.yaml]\n1: [0.1]\n", "key 1 (int)", "a key must be text"),
     ("worlds: [w.yaml]\ncontrollers: []\n", "controllers", "at least 1 item"),
     ("worlds: [w.yaml]\ncontrollers: [planer]\n", "controllers", "did you mean 'planner'?"),
     ("worlds: [w.yaml]\nrules: [1]\n", "rules[0]", "should be a valid string"),
