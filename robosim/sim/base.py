@@ -24,12 +24,12 @@ class DriveLimits:
 @dataclass(frozen=True)
 class Collision:
     """A contact of the robot: simulated time (s), the contact point (m), and what it touched
-    (``kind``: ``"wall"`` or ``"mover"``)."""
+    (``kind``: ``"wall"``, ``"mover"`` or ``"robot"``, another robot of the run)."""
 
     time_s: float
     x_m: float
     y_m: float
-    kind: Literal["wall", "mover"] = "wall"
+    kind: Literal["wall", "mover", "robot"] = "wall"
 
 
 #: How a run ends: at the goal, touching a wall, at the time limit, or stuck (no progress, or
@@ -65,6 +65,9 @@ class RunResult:
     #: ``pose_error_final_m``, ``heading_error_final_deg``; robosim.sensing.odometry), ``None``
     #: with ``localization: truth``.
     pose_error: dict | None = None
+    #: Each further robot's outcome (robosim.sim.robots: ``Rover.summary``), in the world's
+    #: ``robots`` order; ``None``: the world has none.
+    robots: tuple[dict, ...] | None = None
 
     @property
     def success(self) -> bool:
@@ -98,6 +101,9 @@ class RunResult:
                 for c in self.collisions
             ],
             **(self.pose_error or {}),
+            **({} if self.robots is None else {
+                "robot_collisions": sum(c.kind == "robot" for c in self.collisions),
+                "robots": list(self.robots)}),
         }
 
 

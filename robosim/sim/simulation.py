@@ -32,6 +32,7 @@ from robosim.signals import raise_if_lost
 from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, DriveLimits, RunResult
 from robosim.sim.movers import Movers
 from robosim.sim.physics import Physics
+from robosim.sim.robots import Fleet
 from robosim.sim.scanning import LaserRig, joined_points
 from robosim.world.robot import RobotShape, robot_shape
 from robosim.world.schema import World
@@ -131,6 +132,8 @@ class Simulation:
         if self.movers is not None:
             self.physics.add_movers(self.movers)
             self.mover_states = self.movers.states_at(0.0)
+        #: The further robots (``robots:``; ``None`` without), in the same physics.
+        self.robots = Fleet.of(world, self.physics, shape=self.shape)
         self.controller = controller or make(world.controller.type,
                                                      dict(world.controller.params))
         self.controller_name = getattr(self.controller, "name", world.controller.type)
@@ -205,6 +208,8 @@ class Simulation:
         if self.movers is not None:
             self.mover_states = self.movers.states_at(self.time_s)
             dynamic = self.movers.capsules_of(self.mover_states)
+        if self.robots is not None:
+            dynamic = self.robots.seen_by_first(dynamic)
         if self.grid.adaptive.on:  # forgetting and conflict decay: a control step has passed
             self.grid.age(self.dt_s)
         if self.sonar_enabled:
@@ -269,6 +274,8 @@ class Simulation:
             self._finish(TIMEOUT, f"the time limit of {self.world.limits.max_time:g} s")
             return None
         self.sense()
+        if self.robots is not None:  # after the first's reading: its draws stay its own
+            self.robots.observe(first_pose=self.pose, movers=self.mover_caps, time_s=self.time_s)
         self._observed = True
         x, y, th = self.estimated_pose
         return Observation(
@@ -301,6 +308,8 @@ class Simulation:
         self.path_length_m += self.physics.step(cmd.v_mps, cmd.omega_radps, self.dt_s)
         self.step += 1
         self.time_s = self.step * self.dt_s
+        if self.robots is not None:
+            self.robots.after_step(time_s=self.time_s)
         x, y, _ = self.pose
         self._trace.append((x, y))
         if self.estimator is not None:
@@ -336,6 +345,7 @@ class Simulation:
             controller=self.controller_name, cell_size_m=self.grid.cell_size_m,
             reason=self.reason, kappa=self.grid.kappa, trace=self.trace, compile_ms=compile_ms,
             pose_error=None if self.pose_error is None else self.pose_error.summary(),
+            robots=None if self.robots is None else self.robots.summaries(),
         )
 
 

@@ -11,6 +11,7 @@ import numpy as np
 from robosim import geometry, limits, pioneer
 from robosim.errors import WorldError
 from robosim.limits import MAX_COORD_M
+from robosim.world.fleet import check_robots
 from robosim.world.schema import World
 from robosim.world.walls import ARC_SAGITTA_M, arc_span_rad, build_geometry, in_map_block
 
@@ -188,6 +189,7 @@ def check_world(w: World) -> None:
         raise err("goal", f"the start ({x}, {y}) is within goal_tolerance (limits.goal_tolerance, "
                           f"{tol:g} m) of {what}: the run would end before it begins")
     _check_walls_inside(w, caps, err)
+    check_robots(w)  # the further robots' starts, goals, controllers (robosim.world.fleet)
 
 
 def arc_extent(arc: Any) -> tuple[float, float, float, float]:

@@ -527,6 +527,52 @@ class Mover(_Spec):
         return self
 
 
+#: The most further robots a world may hold (``robots:``): each senses, maps and decides every
+#: control step, so a step costs about one robot's step per robot.
+MAX_ROBOTS = 32
+
+
+class OtherRobot(_Spec):
+    """A further robot (``robots:``, :mod:`robosim.sim.robots`): the world's robot model
+    (``robot``) at its own ``start`` with its own ``goal``, deciding with its own
+    ``controller`` and fusing with its own ``rule`` into a grid of its own (each default: the
+    world's); ``sonar``: keys of the world's ``sonar`` section changed for this robot only."""
+
+    #: [x m, y m] or [x m, y m, heading degrees]; the heading reduced modulo 360 as ``start``'s
+    start: list[Num] = Field(min_length=2, max_length=3)
+    goal: Point  #: m
+    controller: Controller | None = None  #: default: the world's
+    rule: RuleName | None = None  #: default: grid.rule
+    #: the world's ``sonar`` with these keys changed (the merge is made as the world is read)
+    sonar: Sonar | None = None
+
+    @field_validator("start")
+    @classmethod
+    def _heading_reduced(cls, v: list[float]) -> list[float]:
+        return [*v[:2], math.fmod(v[2], 360.0)] if len(v) == 3 else v
+
+    @property
+    def start_pose(self) -> tuple[float, float, float]:
+        """The start as (x m, y m, heading rad)."""
+        h = self.start[2] if len(self.start) == 3 else 0.0
+        return (self.start[0], self.start[1], math.radians(h))
+
+
+def _robots_sonar(data: Any) -> Any:
+    """A world dict whose ``robots[i].sonar`` are the world's ``sonar`` keys with the robot's
+    over them: a robot's section changes the keys it names, and a dump of the world (every key
+    given) reads back as the same world."""
+    if not isinstance(data, dict) or not isinstance(data.get("robots"), list):
+        return data
+    base = data.get("sonar", {})
+    if not isinstance(base, dict):
+        return data
+    robots = [{**r, "sonar": {**base, **r["sonar"]}}
+              if isinstance(r, dict) and isinstance(r.get("sonar"), dict) else r
+              for r in data["robots"]]
+    return {**data, "robots": robots}
+
+
 class World(_Spec):
     """A validated world. Build with :func:`load_world` or :func:`world_from_dict`."""
 
@@ -547,11 +593,18 @@ class World(_Spec):
     limits: Limits = Field(default_factory=Limits)
     #: moving obstacles (:mod:`robosim.world.movers`); empty: a world that never changes
     movers: list[Mover] = Field(default_factory=list, max_length=1000)
+    #: further robots (robosim.sim.robots); empty: the one robot
+    robots: list[OtherRobot] = Field(default_factory=list, max_length=MAX_ROBOTS)
 
     _source: str = PrivateAttr("<dict>")
     _base_dir: Path | None = PrivateAttr(None)
     _cache: WorldCache = PrivateAttr(default_factory=lambda: WorldCache())
     _ignored: tuple[str, ...] = PrivateAttr(())
+
+    @model_validator(mode="before")
+    @classmethod
+    def _merge_robots_sonar(cls, data: Any) -> Any:
+        return _robots_sonar(data)
 
     @property
     def ignored(self) -> tuple[str, ...]:
