@@ -19,6 +19,7 @@ robot's readings draw what they draw without further robots.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pymunk
@@ -303,6 +304,9 @@ class Fleet:
             r.clearance_m = r.min_clearance_m = wall_clearance(physics, r.footprint_m,
                                                                r.radius_m, r.pose)
         self._of_shape = {r.shape: r for r in self.rovers}
+        #: The further robots' poses ``(r, 3)`` when the first robot's sensors last cast
+        #: among their outlines (what a trace records: ``robot_states``).
+        self.seen_states = self.states()
         self.stall_radius_m = world.limits.stall_radius
         self.stall_time_s = world.limits.stall_time
         space = physics.space
@@ -319,6 +323,10 @@ class Fleet:
 
     def __len__(self) -> int:
         return len(self.rovers)
+
+    def __iter__(self) -> Iterator[Rover]:
+        """The further robots in the world's order (what the renderer draws)."""
+        return iter(self.rovers)
 
     # --- contacts: each a Collision of the robot's, kind "robot" between two robots ---------
 
@@ -376,7 +384,9 @@ class Fleet:
     def seen_by_first(self, dynamic: Capsules | None) -> Capsules:
         """What the first robot's sensors cast among beside the walls: ``dynamic`` (the
         movers, or ``None``) and the further robots' outlines."""
-        return Capsules.concat([*([] if dynamic is None else [dynamic]), self.outlines()])
+        self.seen_states = self.states()
+        outlines = footprints_capsules(self.footprint_m, self.seen_states)
+        return Capsules.concat([*([] if dynamic is None else [dynamic]), outlines])
 
     def observe(self, *, first_pose: tuple[float, float, float], movers: Capsules | None,
                 time_s: float) -> None:

@@ -87,6 +87,9 @@ class Trace:
     #: Which sonars each reading fused ``(n, s)`` bool, with the ring fired in sequence (the
     #: others hold their last reading); ``None``: all of them, every reading.
     fired: np.ndarray | None = None
+    #: ``(n, r, 3)``: each further robot's (x m, y m, heading rad) at each reading, as the
+    #: first robot's sensors saw it (r = 0: no further robots, ``robots:``)
+    robot_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
 
     def __len__(self) -> int:
         return len(self.ranges_m)
@@ -134,6 +137,8 @@ class Trace:
             **({} if self.estimated_poses is None
                else {"estimated_poses": self.estimated_poses}),
             **({} if self.fired is None else {"fired": self.fired}),
+            **({"robot_states": self.robot_states} if self.robot_states.shape[1:2] != (0,)
+               else {}),
         }
 
     def save(self, path: str | Path) -> None:
@@ -170,6 +175,7 @@ class Trace:
                     **({"mover_states": z["mover_states"]} if "mover_states" in z else {}),
                     estimated_poses=z.get("estimated_poses"),
                     fired=z["fired"].astype(bool) if "fired" in z else None,
+                    **({"robot_states": z["robot_states"]} if "robot_states" in z else {}),
                 )
                 if not isinstance(trace.world, dict):
                     raise UsageError(f"{path}: world_json: expected a world (a mapping)")
@@ -236,6 +242,7 @@ class TraceRecorder:
         self._movers: list[np.ndarray] = []
         self._est: list[tuple[float, float, float]] = []
         self._fired: list[np.ndarray] = []
+        self._robots: list[np.ndarray] = []
         self._seen = 0
         self.sim: Simulation | None = None
 
@@ -250,6 +257,8 @@ class TraceRecorder:
             self._movers.append(np.array(sim.mover_states, dtype=np.float64))
             self._est.append(sim.sensed_estimate)
             self._fired.append(np.array(sim.fired, dtype=bool))
+            if sim.robots is not None:
+                self._robots.append(np.array(sim.robots.seen_states, dtype=np.float64))
 
     def trace(self) -> Trace:
         sim = self.sim
@@ -279,6 +288,8 @@ class TraceRecorder:
                              else np.array(self._est, dtype=np.float64).reshape(n, 3)),
             fired=(None if sim.firing is None or s == 0
                    else np.array(self._fired, dtype=bool).reshape(n, s)),
+            robot_states=np.array(self._robots, dtype=np.float64).reshape(
+                n, 0 if sim.robots is None else len(sim.robots), 3),
         )
 
 
@@ -331,13 +342,38 @@ def resense(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
         if trace.mover_states.shape[:2] != (n, len(shapes)):
             raise ValueError(f"the world has {len(shapes)} movers; the trace records "
                              f"{trace.mover_states.shape[1]}")
+    footprint = _robots_footprint(world, trace, n)
     for k in range(n):
         x, y, th = trace.robot_poses[k]
         dyn = None if shapes is None else mover_capsules(shapes, trace.mover_states[k])
+        if footprint is not None:  # the further robots where the run's sonars saw them
+            dyn = _with_robots(dyn, footprint, trace.robot_states[k])
         poses[k], ranges[k] = ring.sense(float(x), float(y), float(th), rng, dynamic=dyn)
         if trace.estimated_poses is not None:
             poses[k] = ring.world_poses(*trace.estimated_poses[k])
     return poses, ranges
+
+
+def _robots_footprint(world: World, trace: Trace, n: int) -> np.ndarray | None:
+    """The further robots' footprint ``(k, 2)`` (m, robot frame) of a world that has any, its
+    trace checked to record them; ``None`` for a world without."""
+    if not world.robots:
+        return None
+    from robosim.world.robot import robot_shape
+
+    if trace.robot_states.shape[:2] != (n, len(world.robots)):
+        raise ValueError(f"the world has {len(world.robots)} further robots; the trace records "
+                         f"{trace.robot_states.shape[1]}")
+    return robot_shape(world.robot.footprint, None).footprint_m
+
+
+def _with_robots(dyn: Any, footprint: np.ndarray, states: np.ndarray) -> Any:
+    """``dyn`` (capsules or ``None``) and the outlines of robots at ``states (r, 3)``."""
+    from robosim.geometry import Capsules
+    from robosim.world.fleet import footprints_capsules
+
+    return Capsules.concat([*([] if dyn is None else [dyn]),
+                            footprints_capsules(footprint, states)])
 
 
 def trace_summary(trace: Trace) -> dict[str, Any]:

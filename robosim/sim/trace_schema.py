@@ -64,6 +64,8 @@ TRACE_KEYS: tuple[Key, ...] = (
     Key("mover_states", "float", ("n", "m", 3), required=False, finite=True),
     Key("estimated_poses", "float", ("n", 3), required=False, finite=True),
     Key("fired", "bool", ("n", "s"), required=False),
+    # Optional: each further robot's pose per reading (worlds with robots:, robosim.sim.robots).
+    Key("robot_states", "float", ("n", "r", 3), required=False, finite=True),
 )
 
 

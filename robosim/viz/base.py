@@ -35,3 +35,5 @@ class FrameView(Protocol):
     controller_name: str
     outcome: str | None  #: None while running, else 'goal' / 'collision' / 'timeout' / 'stuck'
     #: ``mover_caps``, optional (default none): the movers' outlines (``Capsules``) now
+    #: ``robots``, optional (default none): the further robots, each with ``pose`` (x m, y m,
+    #: heading rad), ``footprint_m`` ``(k, 2)`` (its frame), ``trace`` ``(k, 2)``, ``goal_xy``

@@ -28,6 +28,8 @@ PATH_RGB: RGB = (0, 150, 64)
 ROBOT_RGB: RGB = (255, 160, 0)
 ROBOT_EDGE_RGB: RGB = (0, 0, 0)
 MOVER_RGB: RGB = (140, 40, 160)  # a moving obstacle (its outline at the last reading)
+OTHER_ROBOT_RGB: RGB = (0, 168, 168)  # a further robot of the run (robots:), its goal
+OTHER_PATH_RGB: RGB = (120, 200, 190)  # a further robot's path
 #: Echo wedges filter what lies under them: each channel is multiplied by BEAM_TINT / 256
 #: (light cyan over white, darker cyan over grey, darker red over obstacles).
 BEAM_TINT: RGB = (150, 222, 255)

@@ -196,6 +196,9 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
     }
     if world.movers:  # each mover's [radius, box length, box width], m (0 where not its shape)
         meta["movers"] = [[m.radius or 0.0, *(m.box or (0.0, 0.0))] for m in world.movers]
+    if world.robots and trace.robot_states.shape[1] == len(world.robots):
+        # the further robots' goals (m); their poses are a blob
+        meta["robots"] = [list(r.goal) for r in world.robots]
     data = ReplayData(meta=meta, readings_cells=flat, readings_off=off, streams=streams)
     if cost is not None:
         data.streams["__cost__"] = cost
@@ -272,6 +275,8 @@ def encode(data: ReplayData, trace: Trace, *, every: int = 1, exact: bool = True
         "beam_ranges": _b64(np.where(np.isfinite(trace.ranges_m[frames]),
                                      trace.ranges_m[frames], -1.0).astype(np.float32)),
     }
+    if "robots" in data.meta:  # each further robot's (x, y, heading) at every reading
+        blobs["robots"] = _b64(trace.robot_states.astype(np.float32))
     if "movers" in data.meta:  # each mover's (x, y, heading) at each frame's reading
         blobs["movers"] = _b64(trace.mover_states[frames].astype(np.float32))
     for i, rule in enumerate(data.meta["rules"]):

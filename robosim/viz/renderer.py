@@ -43,6 +43,8 @@ from robosim.viz.colours import (
     MOVER_RGB,
     NO_ECHO_RGB,
     OBSTACLE_RGB,
+    OTHER_PATH_RGB,
+    OTHER_ROBOT_RGB,
     OUTCOME_RGB,
     PATH_RGB,
     RGB,
@@ -570,6 +572,36 @@ class Renderer:
             poly = [(float(ax[j]), float(ay[j])) for j in sides[k:k + 4]]
             pg.draw.polygon(surf, MOVER_RGB, poly)
 
+    def _draw_robots(self, surf: Any, view: FrameView) -> None:
+        """The further robots (the view's optional ``robots``, each with ``pose``,
+        ``footprint_m``, ``trace`` and ``goal_xy``): path, goal and body, in their colour."""
+        pg, lay = self._pg, self._layout
+        assert lay is not None
+        rad = max(4, int(round(0.17 * lay.scale)))
+        for r in getattr(view, "robots", None) or ():
+            tr = np.asarray(r.trace, dtype=float).reshape(-1, 2)
+            if len(tr) >= 2:
+                x, y = lay.to_px(tr[:, 0], tr[:, 1])
+                pg.draw.lines(surf, OTHER_PATH_RGB, False, np.stack([x, y], axis=1).tolist(), 1)
+            gx, gy = lay.to_px(r.goal_xy[0], r.goal_xy[1])
+            g = (round(float(gx)), round(float(gy)))
+            pg.draw.circle(surf, OTHER_ROBOT_RGB, g, rad, 1)
+            pg.draw.line(surf, OTHER_ROBOT_RGB, (g[0] - rad, g[1]), (g[0] + rad, g[1]), 1)
+            pg.draw.line(surf, OTHER_ROBOT_RGB, (g[0], g[1] - rad), (g[0], g[1] + rad), 1)
+            x, y, h = (float(v) for v in r.pose)
+            local = np.asarray(r.footprint_m, dtype=float)
+            c, si = math.cos(h), math.sin(h)
+            fx, fy = lay.to_px(x + c * local[:, 0] - si * local[:, 1],
+                               y + si * local[:, 0] + c * local[:, 1])
+            poly = np.stack([fx, fy], axis=1).tolist()
+            pg.draw.polygon(surf, OTHER_ROBOT_RGB, poly)
+            pg.draw.polygon(surf, ROBOT_EDGE_RGB, poly, 1)
+            nose = float(local[:, 0].max())
+            cx, cy = lay.to_px(x, y)
+            hx, hy = lay.to_px(x + nose * c, y + nose * si)
+            pg.draw.line(surf, ROBOT_EDGE_RGB, (float(cx), float(cy)), (float(hx), float(hy)),
+                         2 if lay.scale >= 20 else 1)
+
     def _draw_markers(self, surf: Any, view: FrameView) -> None:
         pg = self._pg
         lay = self._layout
@@ -623,6 +655,7 @@ class Renderer:
             self._draw_estimated_path(surf, view)
             self._draw_markers(surf, view)
             self._draw_movers(surf, view)
+            self._draw_robots(surf, view)
             self._draw_robot(surf, view)
         finally:
             surf.set_clip(None)

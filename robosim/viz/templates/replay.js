@@ -190,6 +190,7 @@
     D.beamPoses = new Float32Array(await inflate(B.beam_poses));
     D.beamRanges = new Float32Array(await inflate(B.beam_ranges));
     if (B.movers) D.movers = new Float32Array(await inflate(B.movers));
+    if (B.robots) D.robots = new Float32Array(await inflate(B.robots));
     D.rules = [];
     for (let i = 0; i < RULES.length; i++) {
       D.rules.push({
@@ -348,6 +349,23 @@
           ctx.closePath();
         }
         ctx.fill();
+      }
+    }
+    if (D.robots) {  // the further robots (robots:): path to this reading, goal, body
+      const nr = M.robots.length;
+      for (let i = 0; i < nr; i++) {
+        const at = (j) => v.toPx(D.robots[3 * (j * nr + i)], D.robots[3 * (j * nr + i) + 1]);
+        if (document.getElementById("show-path").checked) {
+          ctx.strokeStyle = "rgb(120,200,190)"; ctx.lineWidth = 1; ctx.beginPath();
+          for (let j = 0; j <= k; j++) { const [x, y] = at(j); if (j) ctx.lineTo(x, y); else ctx.moveTo(x, y); }
+          ctx.stroke();
+        }
+        const [ogx, ogy] = v.toPx(M.robots[i][0], M.robots[i][1]);
+        ctx.strokeStyle = "rgb(0,168,168)"; ctx.lineWidth = 1; ctx.beginPath(); ctx.arc(ogx, ogy, 1.4 * rad, 0, 2 * Math.PI); ctx.stroke();
+        const [ox, oy] = at(k), oh = D.robots[3 * (k * nr + i) + 2];
+        ctx.fillStyle = "rgb(0,168,168)"; ctx.strokeStyle = "#000";
+        ctx.beginPath(); ctx.arc(ox, oy, 0.25 * v.scale, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
+        ctx.beginPath(); ctx.moveTo(ox, oy); ctx.lineTo(ox + 0.25 * v.scale * Math.cos(oh), oy - 0.25 * v.scale * Math.sin(oh)); ctx.lineWidth = 2; ctx.stroke();
       }
     }
     // The robot: a disc of the Pioneer's size (about 0.25 m radius) with its heading.
