@@ -53,8 +53,8 @@ def test_a_robots_entry_takes_its_own_keys_and_the_worlds_sonar_under_its_own():
 
 
 def test_an_unknown_robots_key_is_refused_with_what_was_meant():
-    with pytest.raises(WorldError, match=r"robots\[0\]\.goal2: unknown key; did you mean 'goal'"):
-        world([{"start": [8, 3], "goal2": [1, 1]}])
+    with pytest.raises(WorldError, match=r"robots\[0\]\.gaol: unknown key; did you mean 'goal'"):
+        world([{"start": [8, 3], "goal": [1, 1], "gaol": [1, 1]}])
 
 
 @pytest.mark.parametrize(("robot", "message"), [
