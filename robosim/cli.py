@@ -320,9 +320,11 @@ def _summary_text(r) -> str:
         f"path length    {r.path_length_m:.2f} m",
         f"collisions     {len(r.collisions)}" + (
             f" (walls {sum(c.kind == 'wall' for c in r.collisions)}, movers "
-            f"{sum(c.kind == 'mover' for c in r.collisions)})"
-            if any(c.kind == "mover" for c in r.collisions) else ""),
+            f"{sum(c.kind == 'mover' for c in r.collisions)}"
+            + (f", robots {sum(c.kind == 'robot' for c in r.collisions)}" if r.robots else "")
+            + ")" if any(c.kind != "wall" for c in r.collisions) else ""),
         f"min clearance  {r.min_clearance_m:.3f} m",
+        *([] if r.robots is None else [_robots_text(r.robots)]),
         f"runtime        {_runtime_text(r)}",
         f"settings       controller {r.controller}, rule {r.rule}, cells {r.cell_size_m:g} m, "
         f"seed {r.seed}",
@@ -331,6 +333,14 @@ def _summary_text(r) -> str:
         lines.append(f"note           Dempster's rule: sensor masses capped at kappa = {r.kappa:g} "
                      "so that total conflict cannot occur")
     return "\n".join(lines)
+
+
+def _robots_text(robots: tuple[dict, ...]) -> str:
+    """One line of the further robots' outcomes (robosim.sim.robots), in the world's order."""
+    return "other robots   " + ", ".join(
+        f"{o['outcome']} at {o['sim_time_s']:.1f} s" + (f" ({o['collisions']} collisions)"
+                                                       if o["collisions"] else "")
+        for o in robots)
 
 
 def _runtime_text(r) -> str:

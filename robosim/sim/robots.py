@@ -11,9 +11,10 @@ body together, sub-step by sub-step (:class:`Traffic`, in the place of the mover
 :class:`~robosim.sim.base.Collision` of kind ``"robot"`` for both. A further robot ends as the
 first one does (``goal``, ``collision``, ``stuck``) and then stays where it stopped, an
 obstacle every ring sees; the run ends with the first robot's run, and a further robot still on
-its way then is ``running``. Its pose is always the true one (``localization: truth``); its
-noise comes from a generator of its own, seeded by the run's seed and its index, so the first
-robot's readings draw what they draw without further robots.
+its way then is ``timeout`` if the run reached its time limit, else ``running``. Its pose
+is always the true one (``localization: truth``); its noise comes from a generator of its own,
+seeded by the run's seed and its index, so the first robot's readings draw what they draw
+without further robots.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from robosim.errors import WorldError
 from robosim.geometry import Capsules
 from robosim.sensing.echoes import EchoMemory
 from robosim.sensing.ring import SonarRing
-from robosim.sim.base import COLLISION, GOAL, STUCK, Collision, DriveLimits
+from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, Collision, DriveLimits
 from robosim.sim.physics import (
     _MOVER,
     _ROBOT,
@@ -235,11 +236,12 @@ class Rover:
             self.park(STUCK, f"no progress: stayed within {stall_radius_m} m for "
                              f"{stall_time_s:g} s")
 
-    def summary(self) -> dict:
-        """What this robot did, JSON-ready (``--json``'s ``robots`` entries)."""
+    def summary(self, *, timed_out: bool = False) -> dict:
+        """What this robot did, JSON-ready (``--json``'s ``robots`` entries); ``timed_out``:
+        the run ended at its time limit (a robot still on its way then is ``timeout``)."""
         kinds = [c.kind for c in self.collisions]
         return {
-            "outcome": self.outcome or RUNNING,
+            "outcome": self.outcome or (TIMEOUT if timed_out else RUNNING),
             "success": self.outcome == GOAL and not self.collisions,
             "reason": self.reason,
             "sim_time_s": round(self.time_s, 3),
@@ -405,9 +407,10 @@ class Fleet:
             r.after_step(time_s=time_s, physics=self.physics,
                          stall_radius_m=self.stall_radius_m, stall_time_s=self.stall_time_s)
 
-    def summaries(self) -> tuple[dict, ...]:
-        """Every further robot's :meth:`Rover.summary`, in the world's order."""
-        return tuple(r.summary() for r in self.rovers)
+    def summaries(self, *, timed_out: bool = False) -> tuple[dict, ...]:
+        """Every further robot's :meth:`Rover.summary`, in the world's order (``timed_out``:
+        the run ended at its time limit)."""
+        return tuple(r.summary(timed_out=timed_out) for r in self.rovers)
 
     # --- the physics' sub-steps (through Traffic) -----------------------------------------------
 

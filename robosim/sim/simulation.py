@@ -345,7 +345,8 @@ class Simulation:
             controller=self.controller_name, cell_size_m=self.grid.cell_size_m,
             reason=self.reason, kappa=self.grid.kappa, trace=self.trace, compile_ms=compile_ms,
             pose_error=None if self.pose_error is None else self.pose_error.summary(),
-            robots=None if self.robots is None else self.robots.summaries(),
+            robots=None if self.robots is None else self.robots.summaries(
+                timed_out=self.outcome == TIMEOUT),
         )
 
 
