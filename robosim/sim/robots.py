@@ -309,6 +309,8 @@ class Fleet:
         #: The further robots' poses ``(r, 3)`` when the first robot's sensors last cast
         #: among their outlines (what a trace records: ``robot_states``).
         self.seen_states = self.states()
+        self._now = Capsules.empty()
+        self._keep: dict[tuple[int, int], np.ndarray] = {}
         self.stall_radius_m = world.limits.stall_radius
         self.stall_time_s = world.limits.stall_time
         space = physics.space
@@ -376,30 +378,39 @@ class Fleet:
         return np.array([r.sensed_pose if r.active else r.pose for r in self.rovers],
                         dtype=np.float64).reshape(-1, 3)
 
-    def outlines(self, *, but: int | None = None) -> Capsules:
-        """The further robots' outlines now (all, or all but ``but``) as capsules."""
-        states = self.states()
-        if but is not None:
-            states = np.delete(states, but, axis=0)
-        return footprints_capsules(self.footprint_m, states)
-
-    def seen_by_first(self, dynamic: Capsules | None) -> Capsules:
+    def seen_by_first(self, dynamic: Capsules | None, *,
+                      first_pose: tuple[float, float, float]) -> Capsules:
         """What the first robot's sensors cast among beside the walls: ``dynamic`` (the
-        movers, or ``None``) and the further robots' outlines."""
+        movers, or ``None``) and the further robots' outlines. Every robot's outline now
+        (the first at ``first_pose``) is kept for :meth:`observe`, which follows at the same
+        instant."""
         self.seen_states = self.states()
-        outlines = footprints_capsules(self.footprint_m, self.seen_states)
-        return Capsules.concat([*([] if dynamic is None else [dynamic]), outlines])
+        every = footprints_capsules(self.footprint_m, np.vstack([first_pose, self.seen_states]))
+        parts = [every] if dynamic is None else [dynamic, every]
+        self._now = Capsules.concat(parts)
+        return self._among(0, len(self._now) - len(every))
 
-    def observe(self, *, first_pose: tuple[float, float, float], movers: Capsules | None,
-                time_s: float) -> None:
+    def _among(self, robot: int, movers: int) -> Capsules:
+        """The capsules of :meth:`seen_by_first` but robot ``robot``'s own outline (0 the
+        first robot, ``i + 1`` further robot ``i``); ``movers``: the movers' capsules before
+        the robots' (the same every step)."""
+        key = (robot, movers)
+        keep = self._keep.get(key)
+        if keep is None:
+            k = len(self.footprint_m)
+            keep = np.r_[0:movers + robot * k, movers + (robot + 1) * k:len(self._now)]
+            self._keep[key] = keep
+        now = self._now
+        return Capsules(now.a[keep], now.b[keep], now.radius[keep])
+
+    def observe(self, *, movers: Capsules | None, time_s: float) -> None:
         """Every further robot on its way senses and decides, all at the same instant (the
-        poses before any of them moves); ``movers``: the movers' outlines now."""
-        first = footprints_capsules(self.footprint_m, np.asarray(first_pose))
-        base = [first] if movers is None else [movers, first]
+        poses before any of them moves, the outlines :meth:`seen_by_first` kept);
+        ``movers``: the movers' outlines now."""
+        m = 0 if movers is None else len(movers)
         for i, r in enumerate(self.rovers):
             if r.active:
-                r.observe(time_s=time_s,
-                          dynamic=Capsules.concat([*base, self.outlines(but=i)]))
+                r.observe(time_s=time_s, dynamic=self._among(i + 1, m))
 
     def after_step(self, *, time_s: float) -> None:
         """After the physics' step: every robot's pose, collisions and progress."""

@@ -209,7 +209,7 @@ class Simulation:
             self.mover_states = self.movers.states_at(self.time_s)
             dynamic = self.movers.capsules_of(self.mover_states)
         if self.robots is not None:
-            dynamic = self.robots.seen_by_first(dynamic)
+            dynamic = self.robots.seen_by_first(dynamic, first_pose=(x, y, th))
         if self.grid.adaptive.on:  # forgetting and conflict decay: a control step has passed
             self.grid.age(self.dt_s)
         if self.sonar_enabled:
@@ -275,7 +275,7 @@ class Simulation:
             return None
         self.sense()
         if self.robots is not None:  # after the first's reading: its draws stay its own
-            self.robots.observe(first_pose=self.pose, movers=self.mover_caps, time_s=self.time_s)
+            self.robots.observe(movers=self.mover_caps, time_s=self.time_s)
         self._observed = True
         x, y, th = self.estimated_pose
         return Observation(

@@ -47,18 +47,23 @@ def placed_footprint(footprint_m: np.ndarray, pose: tuple[float, float, float]) 
 
 def footprints_capsules(footprint_m: np.ndarray, poses: np.ndarray) -> geometry.Capsules:
     """The outlines of robots of footprint ``footprint_m (k, 2)`` at ``poses (r, 3)`` as
-    capsules of zero radius, ``k`` edges per robot in a row: what the sensors cast among."""
+    capsules of zero radius, ``k`` edges per robot in a row: what the sensors cast among.
+    Each robot's edges are computed from its own pose alone (the same floats whichever other
+    robots are given with it)."""
     poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-    k = len(footprint_m)
-    if len(poses) == 0:
+    r, k = len(poses), len(footprint_m)
+    if r == 0:
         return geometry.Capsules.empty()
-    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-    fx, fy = footprint_m[:, 0][None, :], footprint_m[:, 1][None, :]
-    px = poses[:, 0][:, None] + c * fx - s * fy
-    py = poses[:, 1][:, None] + s * fx + c * fy
-    a = np.stack([px, py], axis=2).reshape(-1, 2)
-    b = np.stack([np.roll(px, -1, axis=1), np.roll(py, -1, axis=1)], axis=2).reshape(-1, 2)
-    return geometry.Capsules(a, b, np.zeros(len(poses) * k))
+    # math's cos and sin, one pose at a time: numpy's vector loops may round them otherwise
+    # for another number of robots, and a replay must cast among the same edges.
+    c = np.array([math.cos(t) for t in poses[:, 2].tolist()])[:, None]
+    s = np.array([math.sin(t) for t in poses[:, 2].tolist()])[:, None]
+    fx, fy = footprint_m[None, :, 0], footprint_m[None, :, 1]
+    a = np.empty((r, k, 2))
+    a[:, :, 0] = poses[:, 0:1] + c * fx - s * fy
+    a[:, :, 1] = poses[:, 1:2] + s * fx + c * fy
+    b = a[:, (np.arange(k) + 1) % k]
+    return geometry.Capsules(a.reshape(-1, 2), b.reshape(-1, 2), np.zeros(r * k))
 
 
 def _overlap(p: np.ndarray, q: np.ndarray) -> bool:
