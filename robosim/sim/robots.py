@@ -20,7 +20,7 @@ without further robots.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import pymunk
@@ -28,7 +28,9 @@ import pymunk
 from robosim import pioneer
 from robosim.control.base import Command, Observation, make
 from robosim.errors import WorldError
+from robosim.evidence.grid import EvidenceGrid
 from robosim.geometry import Capsules
+from robosim.sensing.base import RingParams
 from robosim.sensing.echoes import EchoMemory
 from robosim.sensing.ring import SonarRing
 from robosim.sim.base import COLLISION, GOAL, STUCK, TIMEOUT, Collision, DriveLimits
@@ -54,6 +56,11 @@ ROBOTS_STREAM = 0x0B0
 RUNNING = "running"
 
 
+#: How a run builds a robot's grid and ring from its world (``robosim.sim.simulation``'s
+#: ``make_grid`` and ``ring_params``, handed in: that module imports this one).
+Parts = tuple[Callable[[World], EvidenceGrid], Callable[[World], RingParams]]
+
+
 def drive_limits(world: World) -> DriveLimits:
     """The drive's limits of the world's robot model (m/s, rad/s, m/s², rad/s²)."""
     r = world.robot
@@ -67,9 +74,8 @@ class Rover:
     """One further robot: its ring, grid, controller and body, and what it did."""
 
     def __init__(self, world: World, index: int, *, space: pymunk.Space, shape: RobotShape,
-                 caps: Capsules) -> None:
-        from robosim.sim.simulation import make_grid, ring_params
-
+                 caps: Capsules, parts: Parts) -> None:
+        make_grid, ring_params = parts
         view = robot_view(world, index)
         self.index = index
         self.view = view
@@ -292,7 +298,8 @@ def _contact_point(arbiter: pymunk.Arbiter, body: pymunk.Body) -> tuple[float, f
 class Fleet:
     """The further robots of a run, in the first robot's physics (see the module)."""
 
-    def __init__(self, world: World, physics: Physics, *, shape: RobotShape) -> None:
+    def __init__(self, world: World, physics: Physics, *, shape: RobotShape,
+                 parts: Parts) -> None:
         if len(physics.caps) >= WINDOW_MIN_CAPSULES:  # the space holds only the first's walls
             raise WorldError(world.source, "robots",
                              f"further robots run among fewer than {WINDOW_MIN_CAPSULES:,} wall "
@@ -300,8 +307,8 @@ class Fleet:
         self.physics = physics
         self.footprint_m = np.ascontiguousarray(shape.footprint_m, dtype=np.float64)
         self.first_radius_m = shape.radius_m
-        self.rovers = [Rover(world, i, space=physics.space, shape=shape, caps=physics.caps)
-                       for i in range(len(world.robots))]
+        self.rovers = [Rover(world, i, space=physics.space, shape=shape, caps=physics.caps,
+                             parts=parts) for i in range(len(world.robots))]
         for r in self.rovers:
             r.clearance_m = r.min_clearance_m = wall_clearance(physics, r.footprint_m,
                                                                r.radius_m, r.pose)
@@ -321,9 +328,10 @@ class Fleet:
         physics.movers = Traffic(physics.movers, self)  # type: ignore[assignment]
 
     @staticmethod
-    def of(world: World, physics: Physics, *, shape: RobotShape) -> Fleet | None:
-        """The further robots of ``world`` in ``physics``, or ``None`` for a world without."""
-        return Fleet(world, physics, shape=shape) if world.robots else None
+    def of(world: World, physics: Physics, *, shape: RobotShape, parts: Parts) -> Fleet | None:
+        """The further robots of ``world`` in ``physics``, or ``None`` for a world without;
+        ``parts``: how a robot's grid and ring are built (:data:`Parts`)."""
+        return Fleet(world, physics, shape=shape, parts=parts) if world.robots else None
 
     def __len__(self) -> int:
         return len(self.rovers)

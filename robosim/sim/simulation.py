@@ -133,7 +133,8 @@ class Simulation:
             self.physics.add_movers(self.movers)
             self.mover_states = self.movers.states_at(0.0)
         #: The further robots (``robots:``; ``None`` without), in the same physics.
-        self.robots = Fleet.of(world, self.physics, shape=self.shape)
+        self.robots = Fleet.of(world, self.physics, shape=self.shape,
+                               parts=(make_grid, ring_params))
         self.controller = controller or make(world.controller.type,
                                                      dict(world.controller.params))
         self.controller_name = getattr(self.controller, "name", world.controller.type)
