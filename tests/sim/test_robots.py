@@ -181,3 +181,20 @@ def test_the_renderer_draws_every_robot():
     sim.robots = None  # the same view without them: none of their colour
     frame = Renderer(width_px=400).draw(sim)
     assert np.all(frame == OTHER_ROBOT_RGB, axis=2).sum() == 0
+
+
+def test_the_html_replay_holds_every_robots_poses_and_goal():
+    import base64
+    import zlib
+
+    from robosim.viz.html import encode, replay_payload
+
+    w = world([{"start": [8, 3, 180], "goal": [1, 1]}], limits={"max_time": 2})
+    rec = TraceRecorder()
+    run(w, on_step=rec)
+    t = rec.trace()
+    payload = encode(replay_payload(t), t)
+    assert payload["meta"]["robots"] == [[1.0, 1.0]]
+    raw = zlib.decompress(base64.b64decode(payload["blobs"]["robots"]))
+    poses = np.frombuffer(raw, dtype=np.float32).reshape(len(t), 1, 3)
+    np.testing.assert_allclose(poses, t.robot_states, atol=1e-5)
