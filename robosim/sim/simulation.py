@@ -275,7 +275,7 @@ class Simulation:
             self._finish(TIMEOUT, f"the time limit of {self.world.limits.max_time:g} s")
             return None
         self.sense()
-        if self.robots is not None:  # after the first's reading: its draws stay its own
+        if self.robots is not None:  # the further robots sense and decide at the same instant
             self.robots.observe(movers=self.mover_caps, time_s=self.time_s)
         self._observed = True
         x, y, th = self.estimated_pose

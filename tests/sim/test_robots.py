@@ -198,3 +198,20 @@ def test_the_html_replay_holds_every_robots_poses_and_goal():
     raw = zlib.decompress(base64.b64decode(payload["blobs"]["robots"]))
     poses = np.frombuffer(raw, dtype=np.float32).reshape(len(t), 1, 3)
     np.testing.assert_allclose(poses, t.robot_states, atol=1e-5)
+
+
+def test_the_command_line_reports_every_robot(capsys):
+    import json
+
+    from robosim.cli import main
+
+    assert main(["run", "corridor_crossing", "--set", "limits.max_time=3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["outcome"] == "timeout" and out["robot_collisions"] == 0
+    assert [r["outcome"] for r in out["robots"]] == ["timeout"]
+    assert out["robots"][0]["sim_time_s"] == 3.0 and out["robots"][0]["path_length_m"] > 0
+    assert main(["run", "corridor_crossing", "--set", "limits.max_time=3"]) == 0
+    assert "other robots   timeout at 3.0 s" in capsys.readouterr().out
+    assert main(["run", "corridor_crossing", "--set", "robots[0].start=[1.1,1.5]"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "robots[0].start" in err[0] and "overlaps the first robot" in err[0]
