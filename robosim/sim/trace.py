@@ -93,6 +93,9 @@ class Trace:
     #: return) along the world's beam angles; ``None``: no laser.
     laser_poses: np.ndarray | None = None
     laser_ranges_m: np.ndarray | None = None
+    #: ``(n, r, 3)``: each further robot's (x m, y m, heading rad) at each reading, as the
+    #: first robot's sensors saw it (r = 0: no further robots, ``robots:``)
+    robot_states: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
 
     def __len__(self) -> int:
         return len(self.ranges_m)
@@ -142,6 +145,8 @@ class Trace:
             **({} if self.fired is None else {"fired": self.fired}),
             **({} if self.laser_ranges_m is None else {
                 "laser_poses": self.laser_poses, "laser_ranges_m": self.laser_ranges_m}),
+            **({"robot_states": self.robot_states} if self.robot_states.shape[1:2] != (0,)
+               else {}),
         }
 
     def save(self, path: str | Path) -> None:
@@ -180,6 +185,7 @@ class Trace:
                     estimated_poses=z.get("estimated_poses"),
                     fired=z["fired"].astype(bool) if "fired" in z else None,
                     **_laser(z, path),
+                    **({"robot_states": z["robot_states"]} if "robot_states" in z else {}),
                 )
                 if not isinstance(trace.world, dict):
                     raise UsageError(f"{path}: world_json: expected a world (a mapping)")
@@ -316,6 +322,7 @@ class TraceRecorder:
         self._fired: list[np.ndarray] = []
         self._laser_pose: list[tuple[float, float, float]] = []
         self._laser_ranges: list[np.ndarray] = []
+        self._robots: list[np.ndarray] = []
         self._seen = 0
         self.sim: Simulation | None = None
 
@@ -333,6 +340,8 @@ class TraceRecorder:
             if sim.laser is not None:
                 self._laser_pose.append(sim.laser.pose)
                 self._laser_ranges.append(np.array(sim.laser.ranges_m, dtype=np.float64))
+            if sim.robots is not None:
+                self._robots.append(np.array(sim.robots.seen_states, dtype=np.float64))
 
     def trace(self) -> Trace:
         sim = self.sim
@@ -366,6 +375,8 @@ class TraceRecorder:
                 "laser_poses": np.array(self._laser_pose, dtype=np.float64).reshape(n, 3),
                 "laser_ranges_m": np.array(self._laser_ranges, dtype=np.float64).reshape(
                     n, sim.laser.laser.n_beams)}),
+            robot_states=np.array(self._robots, dtype=np.float64).reshape(
+                n, 0 if sim.robots is None else len(sim.robots), 3),
         )
 
 
@@ -455,9 +466,12 @@ def resense_all(trace: Trace, world: World) -> Resensed:
         if trace.mover_states.shape[:2] != (n, len(shapes)):
             raise ValueError(f"the world has {len(shapes)} movers; the trace records "
                              f"{trace.mover_states.shape[1]}")
+    footprint = _robots_footprint(world, trace, n)
     for k in range(n):
         x, y, th = (float(v) for v in trace.robot_poses[k])
         dyn = None if shapes is None else mover_capsules(shapes, trace.mover_states[k])
+        if footprint is not None:  # the further robots where the run's sensors saw them
+            dyn = _with_robots(dyn, footprint, trace.robot_states[k])
         est = None if trace.estimated_poses is None else trace.estimated_poses[k]
         if ring is not None:
             poses[k], ranges[k] = ring.sense(x, y, th, rng, dynamic=dyn)
@@ -469,6 +483,28 @@ def resense_all(trace: Trace, world: World) -> Resensed:
                 lpose = laser.world_pose(*(float(v) for v in est))
             lposes[k] = lpose
     return Resensed(poses, ranges, lposes, lranges)
+
+
+def _robots_footprint(world: World, trace: Trace, n: int) -> np.ndarray | None:
+    """The further robots' footprint ``(k, 2)`` (m, robot frame) of a world that has any, its
+    trace checked to record them; ``None`` for a world without."""
+    if not world.robots:
+        return None
+    from robosim.world.robot import robot_shape
+
+    if trace.robot_states.shape[:2] != (n, len(world.robots)):
+        raise ValueError(f"the world has {len(world.robots)} further robots; the trace records "
+                         f"{trace.robot_states.shape[1]}")
+    return robot_shape(world.robot.footprint, None).footprint_m
+
+
+def _with_robots(dyn: Any, footprint: np.ndarray, states: np.ndarray) -> Any:
+    """``dyn`` (capsules or ``None``) and the outlines of robots at ``states (r, 3)``."""
+    from robosim.geometry import Capsules
+    from robosim.world.fleet import footprints_capsules
+
+    return Capsules.concat([*([] if dyn is None else [dyn]),
+                            footprints_capsules(footprint, states)])
 
 
 def trace_summary(trace: Trace) -> dict[str, Any]:

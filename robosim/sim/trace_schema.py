@@ -68,6 +68,8 @@ TRACE_KEYS: tuple[Key, ...] = (
     Key("fired", "bool", ("n", "s"), required=False),
     Key("laser_poses", "float", ("n", 3), required=False, finite=True),
     Key("laser_ranges_m", "float", ("n", "b"), required=False, low=0.0, nan=False),  # inf: none
+    # Optional: each further robot's pose per reading (worlds with robots:, robosim.sim.robots).
+    Key("robot_states", "float", ("n", "r", 3), required=False, finite=True),
 )
 
 
