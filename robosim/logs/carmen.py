@@ -103,6 +103,12 @@ def _time(tok: list[str], where: str) -> float:
 
 
 def _pose(tok: list[str], i: int, where: str, what: str) -> tuple[float, float, float]:
+    try:  # the common case in one go; any doubt goes to the checks that name the field
+        x, y, th = float(tok[i]), float(tok[i + 1]), float(tok[i + 2])
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(th):
+            return x, y, th
+    except ValueError:
+        pass
     return (number(tok[i], where=where, what=f"{what} x"),
             number(tok[i + 1], where=where, what=f"{what} y"),
             number(tok[i + 2], where=where, what=f"{what} theta"))
@@ -134,9 +140,18 @@ def _laser_mounts(bearings: np.ndarray, offset: tuple[float, float, float],
     return m
 
 
+#: The empty beam arrays of every ODOM record, shared (read only): a log holds ten times more
+#: ODOM lines than scans, and two new arrays per line were a tenth of the time to read one.
+_NO_MOUNTS = np.zeros((0, 3))
+_NO_RANGES = np.zeros(0)
+_NO_MOUNTS.setflags(write=False)
+_NO_RANGES.setflags(write=False)
+
+
 def read_carmen(path: Path) -> Iterator[Record]:
     """The records of the CARMEN log at ``path``, in order (see the module's docstring)."""
     path = Path(path)
+    name_of_path = str(path)
     params: dict[str, str] = {}
     mounts_cache: dict = {}
     last_odom: tuple[float, float, float] | None = None
@@ -144,7 +159,7 @@ def read_carmen(path: Path) -> Iterator[Record]:
         tok = raw.split()
         if not tok or tok[0].startswith("#"):
             continue
-        where = f"{path}:{n}"
+        where = f"{name_of_path}:{n}"
         name = tok[0]
         if name in SKIPPED:
             continue
@@ -160,7 +175,8 @@ def read_carmen(path: Path) -> Iterator[Record]:
         if name == "ODOM":
             _expect(tok, 7 + _TAIL, where, "x y theta tv rv accel + 3")
             last_odom = _pose(tok, 1, where, "pose")
-            yield Record(time_s=_time(tok, where), pose=last_odom, kind=ODOM, line=n)
+            yield Record(time_s=_time(tok, where), pose=last_odom, kind=ODOM,
+                         mounts=_NO_MOUNTS, ranges_m=_NO_RANGES, line=n)
             continue
         if len(tok) < 3:
             raise LogError(f"{where}: {name}: expected its count of readings, got no fields")

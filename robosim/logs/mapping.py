@@ -304,15 +304,24 @@ class LogMap:
 
 def map_log(path: Path, *, fmt: str = "auto", rule: str = DEFAULT_RULE, cell_size_m: float,
             settings: MapSettings | None = None, track_conflict: bool = False,
-            on_record: Callable[[Record, EvidenceGrid], None] | None = None) -> LogMap:
+            on_record: Callable[[Record, EvidenceGrid], None] | None = None,
+            transform: Callable[[Iterator[Record]], Iterator[Record]] | None = None,
+            geometry: tuple[float, float, float, float] | None = None) -> LogMap:
     """Map the log at ``path`` (format ``fmt``, a name of ``LOG_FORMATS`` or ``"auto"``) with
     the fusion rule ``rule`` at ``cell_size_m`` (m); ``on_record(record, grid)`` after each
-    reading is fused (e.g. to record a replay)."""
+    reading is fused (e.g. to record a replay). ``transform``: what the records pass through
+    on each reading of the log (e.g. poses with drift added, ``robosim.logs.drift``);
+    ``geometry``: the grid's ``(x_min_m, y_min_m, width_m, height_m)`` instead of the log's
+    extent (:func:`grid_geometry`), e.g. another map's, to compare them cell by cell."""
     from robosim.logs.base import LOG_FORMATS, detect_format
 
     settings = settings or MapSettings()
     path = Path(path)
     name = detect_format(path) if fmt == "auto" else LOG_FORMATS.canonical(fmt)
+
+    def read() -> Iterator[Record]:
+        records = read_log(path, fmt=name)
+        return records if transform is None else transform(records)
     t = time.perf_counter()
     kept: list[Record] | None = []
 
@@ -333,9 +342,9 @@ def map_log(path: Path, *, fmt: str = "auto", rule: str = DEFAULT_RULE, cell_siz
                     kept.append(rec)
             yield rec
 
-    sv = survey(keep(read_log(path, fmt=name)), settings)
+    sv = survey(keep(read()), settings)
     t_survey = time.perf_counter() - t
-    x0, y0, w, h = grid_geometry(sv, cell_size_m)
+    x0, y0, w, h = grid_geometry(sv, cell_size_m) if geometry is None else geometry
     smodel = sonar_model(sv, settings) if sv.scans[SONAR] else None
     lmodel = laser_model(settings) if sv.scans[LASER] else None
     grid = EvidenceGrid(width_m=w, height_m=h, x_min_m=x0, y_min_m=y0, cell_size_m=cell_size_m,
@@ -345,18 +354,16 @@ def map_log(path: Path, *, fmt: str = "auto", rule: str = DEFAULT_RULE, cell_siz
                          "model (EvidenceGrid.update_scan)")
     t = time.perf_counter()
     fusions = 0
-    for rec in (kept if kept is not None else read_log(path, fmt=name)):
+    for rec in (kept if kept is not None else read()):
         if rec.kind == SONAR:
             fusions += grid.update(rec.beam_poses(), rec.ranges_m)
         elif rec.kind == LASER:
             mx = (settings.laser.max_range if settings.laser.max_range is not None
                   else rec.max_range_m)
-            origin = rec.beam_poses()[0]
-            x, y, th = rec.pose
-            # The scan's origin with the robot's heading plus the mount's; beams relative to it.
-            pose = (float(origin[0]), float(origin[1]), th)
+            # The scan's origin with the robot's heading; beams relative to it.
+            pose = scan_origin(rec)
             fusions += grid.update_scan(pose, rec.mounts[:, 2], rec.ranges_m, model=lmodel,
-                                        max_range_m=mx)
+                                        max_range_m=within_grid(grid, pose, rec.ranges_m, mx))
         else:
             continue
         if on_record is not None:
@@ -364,6 +371,39 @@ def map_log(path: Path, *, fmt: str = "auto", rule: str = DEFAULT_RULE, cell_siz
     return LogMap(grid=grid, survey=sv, fmt=name, fusions=fusions, laser=lmodel,
                   settings=settings,
                   seconds={"check": t_survey, "fuse": time.perf_counter() - t})
+
+
+def scan_origin(rec: Record) -> tuple[float, float, float]:
+    """A laser record's origin (x m, y m) in the world and the robot's heading (rad): the first
+    beam's origin, by the arithmetic of :meth:`Record.beam_poses` (the same floats), without
+    the other beams'."""
+    x, y, th = rec.pose
+    c, s = math.cos(th), math.sin(th)
+    m = rec.mounts[0]
+    mx, my = float(m[0]), float(m[1])
+    return x + c * mx - s * my, y + s * mx + c * my, th
+
+
+def within_grid(grid: EvidenceGrid, origin: tuple[float, float, float], ranges_m: np.ndarray,
+                max_range_m: float) -> float:
+    """The range limit of a scan from ``origin`` with ``ranges_m`` clipped to the grid: the
+    larger of the distance to the grid's farthest corner and the scan's farthest return, plus a
+    cell, when below ``max_range_m`` (m).
+
+    The same map, bit for bit, in less time: a beam with no return is walked out to the limit,
+    80 m for a SICK LMS, and a step outside the grid fuses nothing. Every point of the grid
+    lies within that distance of the origin (the farthest point of a rectangle from any point
+    is a corner), so the walk crosses the same cells by the same arithmetic (its crossings do
+    not depend on where it stops), and every return stays below the limit, a return."""
+    ny, nx = grid.shape
+    cs = grid.cell_size_m
+    x0, y0 = grid.x_min_m, grid.y_min_m
+    ox, oy = origin[0], origin[1]
+    far = math.hypot(max(ox - x0, x0 + nx * cs - ox), max(oy - y0, y0 + ny * cs - oy))
+    returns = ranges_m[ranges_m < max_range_m]
+    if len(returns):
+        far = max(far, float(returns.max()))
+    return min(max_range_m, far + cs)
 
 
 def map_picture(grid: EvidenceGrid, *, path_xy: np.ndarray | None = None,

@@ -164,3 +164,63 @@ def test_a_log_too_long_to_keep_is_read_again_to_the_same_map(room, monkeypatch)
     again = map_log(room, cell_size_m=0.1)
     assert len(reads) == 3  # read twice
     assert np.array_equal(kept.grid.masses, again.grid.masses)
+
+
+def _open_room_log(path, *, k: int = 10):
+    """The room with its right-hand wall missing: beams that would meet it get the SICK's
+    no-return code (81.91 m), the others their range."""
+    from tests.logs.conftest import box_range, poses
+
+    lines = []
+    step = math.radians(179.0) / 179
+    for i, (x, y, th) in enumerate(poses(k)):
+        rs = []
+        for b in range(180):
+            a = th - math.pi / 2 + b * step
+            r = box_range(x, y, a)
+            hit_x = x + r * math.cos(a)
+            rs.append(81.91 if hit_x > ROOM_W - 1e-9 else r)
+        pose = f"{x:.6f} {y:.6f} {th:.6f}"
+        lines.append("FLASER 180 " + " ".join(f"{v:.4f}" for v in rs)
+                     + f" {pose} {pose} {i:.3f} host {i:.3f}")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _unclipped(lm):
+    """The map of the log's scans fused by the grid's own update_scan at the laser's own limit
+    (no clipping of the walk to the grid)."""
+    g = lm.grid
+    ref = EvidenceGrid(width_m=g.shape[1] * g.cell_size_m, height_m=g.shape[0] * g.cell_size_m,
+                       x_min_m=g.x_min_m, y_min_m=g.y_min_m, cell_size_m=g.cell_size_m,
+                       rule=g.rule, track_conflict=True)
+    return ref
+
+
+@pytest.mark.parametrize("rule", ["dsmh", "dempster"])
+def test_beams_with_no_return_walked_to_the_grid_give_the_same_map(tmp_path, rule):
+    path = _open_room_log(tmp_path / "open.log")
+    for geometry in (None, (1.0, 0.0, 3.0, 3.0)):  # the log's extent; one the returns overrun
+        lm = map_log(path, rule=rule, cell_size_m=0.1, geometry=geometry, track_conflict=True)
+        ref = _unclipped(lm)
+        for rec in read_log(path):
+            origin = rec.beam_poses()[0]
+            ref.update_scan((origin[0], origin[1], rec.pose[2]), rec.mounts[:, 2],
+                            rec.ranges_m, model=lm.laser, max_range_m=rec.max_range_m)
+        assert np.isinf(rec.ranges_m).sum() > 20  # the open side gives no returns
+        assert np.array_equal(ref.planes, lm.grid.planes), geometry
+        assert np.array_equal(ref.decisions(), lm.grid.decisions())
+        assert ref.updates == lm.fusions and ref.conflict_sum == lm.grid.conflict_sum
+
+
+def test_within_grid_clips_the_limit_and_keeps_every_return():
+    from robosim.logs.mapping import within_grid
+
+    g = EvidenceGrid(width_m=4.0, height_m=2.0, x_min_m=0.0, y_min_m=0.0, cell_size_m=0.1)
+    # From (1, 1) the farthest corner is (4, 0) or (4, 2): sqrt(10) m away.
+    assert within_grid(g, (1.0, 1.0, 0.0), np.array([1.0, np.inf]), 80.0) == \
+        pytest.approx(math.sqrt(10.0) + 0.1)
+    # A return beyond the grid (another map's grid) stays a return.
+    assert within_grid(g, (1.0, 1.0, 0.0), np.array([7.5, np.inf]), 80.0) == \
+        pytest.approx(7.6)
+    assert within_grid(g, (1.0, 1.0, 0.0), np.array([np.inf]), 2.0) == 2.0
