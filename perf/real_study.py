@@ -116,6 +116,97 @@ def laser_pictures(datasets: Path, pictures: Path, cell_m: float) -> None:
     write_png(pictures / "intel_dsmh_and_yardstick.png", np.concatenate([a, gap, b], axis=1))
 
 
+DRIFT_COLUMNS = ("coverage", "accuracy", "false_free_rate", "false_obstacle_rate", "brier")
+TRAJ_COLUMNS = ("pos_mean_m", "pos_p95_m", "pos_final_m", "heading_mean_deg",
+                "heading_final_deg")
+
+
+def drift_study(datasets: Path, logs: list[str], cell_m: float, seeds: list[int]
+                ) -> dict[str, list[dict]]:
+    """The drift study of docs/real.md: for each log, every rule's map of the corrected poses
+    (clean), of the poses with Stage's odometry drift added (one draw per seed), and of the
+    poses the sonar correction gives from the drifted odometry, all on the clean map's grid
+    and scored against its yardstick; and the two trajectories' errors against the log's."""
+    from robosim.logs.drift import corrected, drifted, trajectory_error, with_poses
+    from robosim.logs.mapping import MapSettings, grid_geometry, laser_model, survey
+    from robosim.sensing.odometry import STAGE_ODOM_ERROR
+
+    err = STAGE_ODOM_ERROR
+    eps = laser_model(MapSettings()).eps_m  # the laser model's range error, its default
+    maps, trajs = [], []
+    for name in logs:
+        path = datasets / LASER_LOGS[name]
+        records = list(read_log(path))
+        truth, geo = None, None
+        for rule in RULES:
+            lm = map_log(path, rule=rule, cell_size_m=cell_m, track_conflict=True)
+            g = lm.grid
+            if truth is None:
+                ny, nx = g.shape
+                geo = (g.x_min_m, g.y_min_m, nx * cell_m, ny * cell_m)
+                ys = build_yardstick(read_log(path), x_min_m=g.x_min_m, y_min_m=g.y_min_m,
+                                     cell_size_m=cell_m, shape=g.shape)
+                truth = ys.truth(g.shape)
+            maps.append({"log": name, "cell_m": cell_m, "poses": "clean", "rule": rule,
+                         "seed": None, **grid_metrics(g, truth)})
+        for seed in seeds:
+            drift = [r.pose for r in drifted(records, error=err, seed=seed)]
+            sv = survey(drifted(records, error=err, seed=seed), MapSettings())
+            t = time.perf_counter()
+            corr = corrected(records, error=err, seed=seed, cell_size_m=cell_m, eps_m=eps,
+                             geometry=grid_geometry(sv, cell_m))
+            corr_s = time.perf_counter() - t
+            for poses, kind in ((drift, "drifted"), (corr.poses, "corrected")):
+                trajs.append({"log": name, "cell_m": cell_m, "poses": kind, "seed": seed,
+                              **trajectory_error(records, poses),
+                              **({"tries": corr.tries, "applied": corr.applied,
+                                  "correct_s": round(corr_s, 2)} if kind == "corrected"
+                                 else {})})
+                for rule in RULES:
+                    lm = map_log(path, rule=rule, cell_size_m=cell_m, track_conflict=True,
+                                 geometry=geo,
+                                 transform=lambda it, p=poses: with_poses(it, p))
+                    maps.append({"log": name, "cell_m": cell_m, "poses": kind, "rule": rule,
+                                 "seed": seed, **grid_metrics(lm.grid, truth)})
+            print(f"  drift {name} seed {seed}: corrected in {corr_s:.1f} s "
+                  f"({corr.applied} of {corr.tries} corrections moved the pose)", flush=True)
+    return {"maps": maps, "trajectories": trajs}
+
+
+def _ci(rows: list[dict], key: str) -> str:
+    from robosim.experiments.stats import mean_ci
+
+    ci = mean_ci([r[key] for r in rows])
+    if ci.n < 2:
+        return f"{ci.mean:.4f}"
+    return f"{ci.mean:.4f} ± {(ci.hi - ci.lo) / 2:.4f}"
+
+
+def drift_tables(study: dict[str, list[dict]]) -> str:
+    """The drift study as Markdown: the maps' scores by log, rule and poses (mean ± the half
+    width of the 95% interval over the seeds), and the trajectories' errors."""
+    maps, trajs = study["maps"], study["trajectories"]
+    out = ["| log | cell (m) | rule | poses | seeds | " + " | ".join(DRIFT_COLUMNS) + " |",
+           "|---" * (5 + len(DRIFT_COLUMNS)) + "|"]
+    keys = sorted({(r["log"], r["cell_m"], r["rule"]) for r in maps},
+                  key=lambda k: (k[0], -k[1], RULES.index(k[2])))
+    for log, cs, rule in keys:
+        for kind in ("clean", "drifted", "corrected"):
+            rows = [r for r in maps if (r["log"], r["cell_m"], r["rule"], r["poses"])
+                    == (log, cs, rule, kind)]
+            if rows:
+                out.append(f"| {log} | {cs} | {rule} | {kind} | {len(rows)} | "
+                           + " | ".join(_ci(rows, c) for c in DRIFT_COLUMNS) + " |")
+    out += ["", "| log | cell (m) | poses | seeds | " + " | ".join(TRAJ_COLUMNS) + " |",
+            "|---" * (4 + len(TRAJ_COLUMNS)) + "|"]
+    for log, cs in sorted({(r["log"], r["cell_m"]) for r in trajs}):
+        for kind in ("drifted", "corrected"):
+            rows = [r for r in trajs if (r["log"], r["cell_m"], r["poses"]) == (log, cs, kind)]
+            out.append(f"| {log} | {cs} | {kind} | {len(rows)} | "
+                       + " | ".join(_ci(rows, c) for c in TRAJ_COLUMNS) + " |")
+    return "\n".join(out)
+
+
 def _fmt(v) -> str:
     if isinstance(v, float):
         return "-" if v != v else f"{v:.4f}"
@@ -129,10 +220,28 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sonar-cell", type=positive_float, default=0.1, metavar="M")
     p.add_argument("--pictures", type=Path, metavar="DIR")
     p.add_argument("--json", type=Path, metavar="PATH")
+    p.add_argument("--drift", action="store_true",
+                   help="run the drift study instead: drifted and corrected poses, by seed")
+    p.add_argument("--drift-logs", nargs="+", choices=sorted(LASER_LOGS), default=["Intel"],
+                   metavar="LOG")
+    p.add_argument("--drift-cell", type=positive_float, default=0.1, metavar="M")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], metavar="N")
     args = p.parse_args(argv)
     if not (args.datasets / "real").is_dir():
         p.error(f"--datasets {args.datasets}: no real/ folder in it")
     load0 = os.getloadavg()
+    if args.drift:
+        if any(s < 0 for s in args.seeds):
+            p.error(f"--seeds: expected whole numbers >= 0, got {args.seeds}")
+        study = drift_study(args.datasets, args.drift_logs, args.drift_cell, args.seeds)
+        load1 = os.getloadavg()
+        print(f"\ncommit {_commit()}, load average {load0[0]:.1f} at the start, "
+              f"{load1[0]:.1f} at the end (1 min)\n")
+        print(drift_tables(study))
+        if args.json is not None:
+            args.json.write_text(json.dumps({"commit": _commit(), "load": [load0, load1],
+                                             **study}, indent=1, default=float))
+        return 0
     laser = laser_study(args.datasets, args.cells)
     sonar = sonar_study(args.datasets, args.sonar_cell, args.pictures)
     if args.pictures is not None:
