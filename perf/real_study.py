@@ -177,9 +177,10 @@ def _ci(rows: list[dict], key: str) -> str:
     from robosim.experiments.stats import mean_ci
 
     ci = mean_ci([r[key] for r in rows])
-    if ci.n < 2:
-        return f"{ci.mean:.4f}"
-    return f"{ci.mean:.4f} ± {(ci.hi - ci.lo) / 2:.4f}"
+    digits = 2 if key.endswith(("_m", "_deg")) else 4
+    if ci["n"] < 2:
+        return f"{ci['mean']:.{digits}f}"
+    return f"{ci['mean']:.{digits}f} ± {(ci['hi'] - ci['lo']) / 2:.{digits}f}"
 
 
 def drift_tables(study: dict[str, list[dict]]) -> str:
@@ -237,10 +238,10 @@ def main(argv: list[str] | None = None) -> int:
         load1 = os.getloadavg()
         print(f"\ncommit {_commit()}, load average {load0[0]:.1f} at the start, "
               f"{load1[0]:.1f} at the end (1 min)\n")
-        print(drift_tables(study))
         if args.json is not None:
             args.json.write_text(json.dumps({"commit": _commit(), "load": [load0, load1],
                                              **study}, indent=1, default=float))
+        print(drift_tables(study))
         return 0
     laser = laser_study(args.datasets, args.cells)
     sonar = sonar_study(args.datasets, args.sonar_cell, args.pictures)
