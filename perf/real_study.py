@@ -9,6 +9,13 @@ it), the yardstick is built once (``robosim.logs.yardstick``) and each map is sc
 metrics (``robosim.evidence.metrics``). The eight-sonar log has no laser, so no yardstick: its maps
 by rule are drawn side by side (``--pictures``) with their counts of decided cells. Prints
 Markdown tables, the commit and the load average; ``--json`` writes every figure.
+
+    python -m perf.real_study --drift [--drift-logs LOG ...] [--drift-cell 0.1] [--seeds 0 1 2 3 4]
+
+runs the drift study instead (docs/real.md, "Drift"; ``robosim.logs.drift``): each rule's map of
+the log's corrected poses, of the poses with Stage's odometry drift (a draw per seed), and of the
+poses the sonar correction makes of the drifted odometry, on the clean map's cells and scored
+against its yardstick, with the trajectories' errors; means and 95% intervals over the seeds.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robosim.argtypes import positive_float
+from robosim.argtypes import int_at_least, positive_float
 from robosim.evidence.metrics import grid_metrics
 from robosim.logs.base import read_log
 from robosim.logs.mapping import log_path, map_log, map_picture, write_png
@@ -226,14 +233,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--drift-logs", nargs="+", choices=sorted(LASER_LOGS), default=["Intel"],
                    metavar="LOG")
     p.add_argument("--drift-cell", type=positive_float, default=0.1, metavar="M")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], metavar="N")
+    p.add_argument("--seeds", type=int_at_least(0, "a seed"), nargs="+", default=[0, 1, 2, 3, 4],
+                   metavar="N")
     args = p.parse_args(argv)
     if not (args.datasets / "real").is_dir():
         p.error(f"--datasets {args.datasets}: no real/ folder in it")
     load0 = os.getloadavg()
     if args.drift:
-        if any(s < 0 for s in args.seeds):
-            p.error(f"--seeds: expected whole numbers >= 0, got {args.seeds}")
         study = drift_study(args.datasets, args.drift_logs, args.drift_cell, args.seeds)
         load1 = os.getloadavg()
         print(f"\ncommit {_commit()}, load average {load0[0]:.1f} at the start, "
