@@ -22,7 +22,13 @@ import numpy as np
 from robosim.argtypes import positive_int
 from robosim.evidence.metrics import grid_metrics
 from robosim.geometry import poses_to_world
-from robosim.sensing.localize import MatchParams, SonarCorrector, compose, relative
+from robosim.sensing.localize import (
+    MatchParams,
+    SonarCorrector,
+    compose,
+    corrector_map,
+    relative,
+)
 from robosim.sim.simulation import Simulation, make_grid
 from robosim.world.overrides import load_world_with_sets
 from robosim.world.truth import world_truth
@@ -56,7 +62,8 @@ def replay(w, sim, poses, ranges, err, *, correct: bool, params: MatchParams | N
     grid fed at the estimate: the final and mean position error (m), the final heading error
     (deg), the map's accuracy, the path (m) and the correction's time per step (us)."""
     grid = make_grid(w)
-    cor = SonarCorrector(make_grid(w), params,
+    params = params or MatchParams()
+    cor = SonarCorrector(corrector_map(grid, params), params,
                          divergence_rad=sim.ring.params.divergence_rad) if correct else None
     local_xy, local_h = sim.ring._xy, sim.ring._heading
     est = poses[0]

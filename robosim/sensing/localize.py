@@ -49,6 +49,19 @@ class MatchParams:
     min_points: int = 24
     #: Readings matched together, one correction each time so many are queued.
     every_steps: int = 5
+    #: The cell of the corrector's own map, m (``None``: the robot's grid's).
+    map_cell_m: float | None = None
+    #: The range error of the corrector's map's inverse model, m (``None``: the robot's
+    #: model's): the thickness of the band an echo puts its obstacle mass on.
+    map_eps_m: float | None = None
+    #: Each echo is also scored at the point this much nearer along its beam (m), which the
+    #: sonar says is free: its score is the map's there subtracted, so the echo must meet the
+    #: near edge of an obstacle band, not any of it (0: not scored).
+    edge_m: float = 0.0
+    #: A map cell is matched against as it was when its unknown mass first fell below this
+    #: (``None``: as it is now): the map the estimate is matched against stays the one made
+    #: when the cell was first seen, instead of following the estimate's later errors.
+    hold_below_unknown: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("window_xy_m", "step_xy_m", "window_th_rad", "step_th_rad"):
@@ -57,6 +70,19 @@ class MatchParams:
                 raise ValueError(f"MatchParams: {name} must be finite and > 0, got {v!r}")
         if not (math.isfinite(self.prior_weight) and self.prior_weight >= 0.0):
             raise ValueError(f"MatchParams: prior_weight must be >= 0, got {self.prior_weight!r}")
+        if self.map_cell_m is not None and not (math.isfinite(self.map_cell_m)
+                                                and self.map_cell_m > 0.0):
+            raise ValueError(f"MatchParams: map_cell_m must be None or finite and > 0, got "
+                             f"{self.map_cell_m!r}")
+        if self.map_eps_m is not None and not (math.isfinite(self.map_eps_m)
+                                               and self.map_eps_m > 0.0):
+            raise ValueError(f"MatchParams: map_eps_m must be None or finite and > 0, got "
+                             f"{self.map_eps_m!r}")
+        if self.hold_below_unknown is not None and not 0.0 < self.hold_below_unknown <= 1.0:
+            raise ValueError(f"MatchParams: hold_below_unknown must be None or in (0, 1], got "
+                             f"{self.hold_below_unknown!r}")
+        if not (math.isfinite(self.edge_m) and self.edge_m >= 0.0):
+            raise ValueError(f"MatchParams: edge_m must be >= 0, got {self.edge_m!r}")
         for name in ("min_points", "every_steps"):
             v = getattr(self, name)
             if isinstance(v, bool) or int(v) != v or v < 1:
@@ -98,17 +124,21 @@ def _sample(field, fx, fy):
 
 
 @njit(cache=True)
-def _search(field, x_min, y_min, cs, pts, px, py, pth, dxs, dths, win_xy, win_th, weight):
+def _search(field, x_min, y_min, cs, pts, px, py, pth, dxs, dths, win_xy, win_th, weight,
+            near, near_field, use_near):
     """The best (score, dx, dy, dth) over the lattice, and the prior's score (dx = dy = dth =
     0), as :func:`match_scan_numpy` computes them; ties keep the first in lattice order
     (heading, then x, then y, each ascending). ``pts (n, k, 2)``: each echo's ``k`` points,
-    an echo scoring the best of them."""
+    an echo scoring the best of them; with ``use_near``, each point's score less
+    ``near_field``'s at its twin in ``near (n, k, 2)``."""
     n, m = pts.shape[0], pts.shape[1]
     inv = 1.0 / cs
     best, bx, by, bth = -math.inf, 0.0, 0.0, 0.0
     prior = math.nan
     gx = np.empty((n, m))
     gy = np.empty((n, m))
+    hx = np.empty((n, m))
+    hy = np.empty((n, m))
     for t in range(dths.shape[0]):
         th = pth + dths[t]
         c, s = math.cos(th), math.sin(th)
@@ -116,6 +146,9 @@ def _search(field, x_min, y_min, cs, pts, px, py, pth, dxs, dths, win_xy, win_th
             for q in range(m):
                 gx[k, q] = (c * pts[k, q, 0] - s * pts[k, q, 1] - x_min) * inv - 0.5
                 gy[k, q] = (s * pts[k, q, 0] + c * pts[k, q, 1] - y_min) * inv - 0.5
+                if use_near:
+                    hx[k, q] = (c * near[k, q, 0] - s * near[k, q, 1] - x_min) * inv - 0.5
+                    hy[k, q] = (s * near[k, q, 0] + c * near[k, q, 1] - y_min) * inv - 0.5
         for a in range(dxs.shape[0]):
             ox = (px + dxs[a]) * inv
             for b in range(dxs.shape[0]):
@@ -124,7 +157,10 @@ def _search(field, x_min, y_min, cs, pts, px, py, pth, dxs, dths, win_xy, win_th
                 for k in range(n):
                     v = -math.inf
                     for q in range(m):
-                        v = max(v, _sample(field, gx[k, q] + ox, gy[k, q] + oy))
+                        e = _sample(field, gx[k, q] + ox, gy[k, q] + oy)
+                        if use_near:
+                            e -= _sample(near_field, hx[k, q] + ox, hy[k, q] + oy)
+                        v = max(v, e)
                     acc += v
                 pen = weight * ((dxs[a] ** 2 + dxs[b] ** 2) / (win_xy * win_xy)
                                 + dths[t] ** 2 / (win_th * win_th))
@@ -138,15 +174,23 @@ def _search(field, x_min, y_min, cs, pts, px, py, pth, dxs, dths, win_xy, win_th
 
 def match_scan(*, field: np.ndarray, x_min_m: float, y_min_m: float, cell_size_m: float,
                points_xy: np.ndarray, prior_pose: tuple[float, float, float],
-               params: MatchParams) -> tuple[tuple[float, float, float], float, float]:
+               params: MatchParams, near_xy: np.ndarray | None = None,
+               near_field: np.ndarray | None = None
+               ) -> tuple[tuple[float, float, float], float, float]:
     """The pose (x m, y m, heading rad) within the search window round ``prior_pose`` under
     which the echo points ``points_xy (k, 2)`` (metres, in the robot's frame) best fit the
     ``field (ny, nx)`` (:func:`score_field` of a grid with that origin and cell), its score,
     and the prior's score (scores: the mean field value under the points less the prior
-    penalty). With no points, the prior and NaN scores."""
+    penalty). ``near_xy`` (the points' shape), with ``near_field`` (the field's shape): each
+    point's value less ``near_field``'s at its twin there. With no points, the prior and NaN
+    scores."""
     pts = np.asarray(points_xy, dtype=np.float64)
     pts = np.ascontiguousarray(pts.reshape(len(pts), -1, 2) if pts.ndim == 3 else
                                pts.reshape(-1, 1, 2))
+    use_near = near_xy is not None
+    near = np.ascontiguousarray(np.asarray(near_xy, dtype=np.float64).reshape(pts.shape)
+                                if use_near else pts)
+    nf = np.ascontiguousarray(near_field if use_near else field, dtype=np.float64)
     x, y, th = (float(v) for v in prior_pose)
     if len(pts) == 0:
         return (x, y, th), math.nan, math.nan
@@ -155,36 +199,46 @@ def match_scan(*, field: np.ndarray, x_min_m: float, y_min_m: float, cell_size_m
     dths = _lattice(params.window_th_rad, params.step_th_rad)
     best, bx, by, bth, prior = _search(f, float(x_min_m), float(y_min_m), float(cell_size_m),
                                        pts, x, y, th, dxs, dths, params.window_xy_m,
-                                       params.window_th_rad, params.prior_weight)
+                                       params.window_th_rad, params.prior_weight, near, nf,
+                                       use_near)
     return (x + bx, y + by, th + bth), float(best), float(prior)
 
 
 def match_scan_numpy(*, field: np.ndarray, x_min_m: float, y_min_m: float, cell_size_m: float,
                      points_xy: np.ndarray, prior_pose: tuple[float, float, float],
-                     params: MatchParams) -> tuple[tuple[float, float, float], float, float]:
+                     params: MatchParams, near_xy: np.ndarray | None = None,
+                     near_field: np.ndarray | None = None
+                     ) -> tuple[tuple[float, float, float], float, float]:
     """The numpy twin of :func:`match_scan`: every pose of the lattice scored at once."""
     pts = np.asarray(points_xy, dtype=np.float64)
     pts = pts if pts.ndim == 3 else pts.reshape(-1, 1, 2)
     x, y, th = (float(v) for v in prior_pose)
     if len(pts) == 0:
         return (x, y, th), math.nan, math.nan
-    f = np.asarray(field, dtype=np.float64)
-    ny, nx = f.shape
     dxs = _lattice(params.window_xy_m, params.step_xy_m)
     dths = _lattice(params.window_th_rad, params.step_th_rad)
     T, A, B = np.meshgrid(dths, dxs, dxs, indexing="ij")  # the kernel's lattice order
-    c, s = np.cos(th + T)[..., None, None], np.sin(th + T)[..., None, None]
-    wx = c * pts[..., 0] - s * pts[..., 1] + (x + A)[..., None, None]
-    wy = s * pts[..., 0] + c * pts[..., 1] + (y + B)[..., None, None]
-    fx = (wx - x_min_m) / cell_size_m - 0.5
-    fy = (wy - y_min_m) / cell_size_m - 0.5
-    j0, i0 = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
-    ok = (j0 >= 0) & (i0 >= 0) & (j0 + 1 < nx) & (i0 + 1 < ny)
-    j0c, i0c = np.clip(j0, 0, nx - 2), np.clip(i0, 0, ny - 2)
-    tx, ty = fx - j0, fy - i0
-    v = ((f[i0c, j0c] * (1 - tx) + f[i0c, j0c + 1] * tx) * (1 - ty)
-         + (f[i0c + 1, j0c] * (1 - tx) + f[i0c + 1, j0c + 1] * tx) * ty)
-    score = np.where(ok, v, 0.5).max(axis=-1).mean(axis=-1)
+
+    def sampled(f: np.ndarray, p: np.ndarray) -> np.ndarray:
+        ny, nx = f.shape
+        c, s = np.cos(th + T)[..., None, None], np.sin(th + T)[..., None, None]
+        wx = c * p[..., 0] - s * p[..., 1] + (x + A)[..., None, None]
+        wy = s * p[..., 0] + c * p[..., 1] + (y + B)[..., None, None]
+        fx = (wx - x_min_m) / cell_size_m - 0.5
+        fy = (wy - y_min_m) / cell_size_m - 0.5
+        j0, i0 = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
+        ok = (j0 >= 0) & (i0 >= 0) & (j0 + 1 < nx) & (i0 + 1 < ny)
+        j0c, i0c = np.clip(j0, 0, nx - 2), np.clip(i0, 0, ny - 2)
+        tx, ty = fx - j0, fy - i0
+        v = ((f[i0c, j0c] * (1 - tx) + f[i0c, j0c + 1] * tx) * (1 - ty)
+             + (f[i0c + 1, j0c] * (1 - tx) + f[i0c + 1, j0c + 1] * tx) * ty)
+        return np.where(ok, v, 0.5)
+
+    v = sampled(np.asarray(field, dtype=np.float64), pts)
+    if near_xy is not None:
+        v = v - sampled(np.asarray(near_field, dtype=np.float64),
+                        np.asarray(near_xy, dtype=np.float64).reshape(pts.shape))
+    score = v.max(axis=-1).mean(axis=-1)
     score -= params.prior_weight * ((A ** 2 + B ** 2) / params.window_xy_m ** 2
                                     + T ** 2 / params.window_th_rad ** 2)
     k = int(np.argmax(score))
@@ -216,12 +270,15 @@ class SonarCorrector:
     against the map of the readings before them (:meth:`correct`), then fused at the corrected
     poses. Why a map of its own: the robot's grid has fused the queued readings already, at the
     uncorrected poses, and matching them against themselves would hold every estimate where it
-    is (Hector and Karto match a scan before they add it to the map, for the same reason)."""
+    is (Hector and Karto match a scan before they add it to the map, for the same reason).
+    With ``learn=False`` the map is held as given (a map made beforehand: nothing is fused)."""
 
     def __init__(self, map_grid, params: MatchParams | None = None, *,
-                 divergence_rad: float = math.radians(15.0), arc_points: int = 5) -> None:
+                 divergence_rad: float = math.radians(15.0), arc_points: int = 5,
+                 learn: bool = True) -> None:
         self.params = params or MatchParams()
         self.map = map_grid
+        self.learn = learn
         #: Where across a beam (rad off its axis) an echo's points are put.
         self.arc_offsets_rad = np.linspace(-0.5, 0.5, arc_points) * divergence_rad
         self._queue: list[tuple[np.ndarray, np.ndarray]] = []
@@ -231,6 +288,9 @@ class SonarCorrector:
         self.applied = 0
         self.last_score = math.nan
         self.last_prior_score = math.nan
+        # The held masses (params.hold_below_unknown) and which cells hold them.
+        self._held = np.zeros(map_grid.masses.shape) if self.params.hold_below_unknown else None
+        self._is_held = np.zeros(map_grid.shape, dtype=bool)
 
     def push(self, sonar_poses: np.ndarray, ranges_m: np.ndarray) -> None:
         """Queue one reading: ``sonar_poses (n, 3)`` world poses under the estimate,
@@ -261,37 +321,86 @@ class SonarCorrector:
         if len(world) >= self.params.min_points and g.updates > 0:
             self.tries += 1
             c, s = math.cos(pose[2]), math.sin(pose[2])
-            dx, dy = world[..., 0] - pose[0], world[..., 1] - pose[1]
-            local = np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
-            field, x0, y0 = self._field(world.reshape(-1, 2))
+
+            def to_local(pts: np.ndarray) -> np.ndarray:
+                dx, dy = pts[..., 0] - pose[0], pts[..., 1] - pose[1]
+                return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+
+            near = None
+            if self.params.edge_m > 0.0:
+                rn = np.maximum(rr - self.params.edge_m, 0.0)[:, None]
+                near = to_local(np.stack([sp[:, 0:1] + rn * np.cos(a),
+                                          sp[:, 1:2] + rn * np.sin(a)], axis=-1))
+            field, near_field, x0, y0 = self._field(world.reshape(-1, 2))
             new, best, prior = match_scan(field=field, x_min_m=x0, y_min_m=y0,
-                                          cell_size_m=g.cell_size_m, points_xy=local,
-                                          prior_pose=pose, params=self.params)
+                                          cell_size_m=g.cell_size_m, points_xy=to_local(world),
+                                          prior_pose=pose, params=self.params, near_xy=near,
+                                          near_field=near_field)
             self.last_score, self.last_prior_score = best, prior
             self.applied += new != tuple(pose)
-        for p, r in self._queue:  # fused at the corrected poses: each moved with the estimate
+        for p, r in self._queue if self.learn else ():  # fused at the corrected poses
             g.update(moved(p, pose, new), r)
+        if self._held is not None and self.learn and len(sp):
+            self._hold(sp)
         self._queue.clear()
         return new
 
-    def _field(self, world: np.ndarray) -> tuple[np.ndarray, float, float]:
+    def _hold(self, sonar_poses: np.ndarray) -> None:
+        """Hold the masses of the cells the readings from ``sonar_poses`` may have reached
+        whose unknown mass fell below ``params.hold_below_unknown`` for the first time."""
+        g = self.map
+        i0, i1, j0, j1 = self._box(sonar_poses[:, :2], g.model.max_range_m + g.cell_size_m)
+        m = g.masses[i0:i1, j0:j1]
+        new = (m[..., 2] < self.params.hold_below_unknown) & ~self._is_held[i0:i1, j0:j1]
+        self._held[i0:i1, j0:j1][new] = m[new]
+        self._is_held[i0:i1, j0:j1] |= new
+
+    def _box(self, xy: np.ndarray, reach: float) -> tuple[int, int, int, int]:
+        """The rows and columns ``[i0, i1) x [j0, j1)`` of the map's cells within ``reach``
+        (m) of the points' bounding box."""
+        g = self.map
+        cs = g.cell_size_m
+        ny, nx = g.shape
+        j0 = max(0, int((xy[:, 0].min() - reach - g.x_min_m) // cs))
+        j1 = min(nx, int((xy[:, 0].max() + reach - g.x_min_m) // cs) + 1)
+        i0 = max(0, int((xy[:, 1].min() - reach - g.y_min_m) // cs))
+        i1 = min(ny, int((xy[:, 1].max() + reach - g.y_min_m) // cs) + 1)
+        return i0, i1, j0, j1
+
+    def _field(self, world: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The score field over the map's cells round the points (the search window and two
-        cells beyond), and its origin: the whole grid's field would cost more than the match
-        on a large map."""
+        cells beyond), the cells' BetP(O) (what an echo's near point is scored on), and their
+        origin: the whole grid's field would cost more than the match on a large map."""
         g = self.map
         cs = g.cell_size_m
         reach = self.params.window_xy_m + 2.0 * cs + float(np.max(np.hypot(
             world[:, 0] - world[:, 0].mean(), world[:, 1] - world[:, 1].mean()))) * \
             math.sin(min(self.params.window_th_rad, math.pi / 2))
-        ny, nx = g.shape
-        j0 = max(0, int((world[:, 0].min() - reach - g.x_min_m) // cs))
-        j1 = min(nx, int((world[:, 0].max() + reach - g.x_min_m) // cs) + 1)
-        i0 = max(0, int((world[:, 1].min() - reach - g.y_min_m) // cs))
-        i1 = min(ny, int((world[:, 1].max() + reach - g.y_min_m) // cs) + 1)
+        i0, i1, j0, j1 = self._box(world, reach)
         if j1 <= j0 or i1 <= i0:
-            return np.full((1, 1), 0.5), g.x_min_m, g.y_min_m
-        return (score_field(g.masses[i0:i1, j0:j1]), g.x_min_m + j0 * cs,
+            return np.full((1, 1), 0.5), np.full((1, 1), 0.5), g.x_min_m, g.y_min_m
+        m = g.masses[i0:i1, j0:j1]
+        if self._held is not None:
+            m = np.where(self._is_held[i0:i1, j0:j1, None], self._held[i0:i1, j0:j1], m)
+        return (score_field(m), m[..., 1] + 0.5 * m[..., 2], g.x_min_m + j0 * cs,
                 g.y_min_m + i0 * cs)
+
+
+def corrector_map(grid, params: MatchParams):
+    """An empty evidence grid over ``grid``'s extent, with its rule and inverse model, at the
+    cell ``params.map_cell_m`` and the model's range error ``params.map_eps_m`` (``grid``'s
+    where ``None``): the corrector's own map."""
+    from dataclasses import replace
+
+    from robosim.evidence.grid import EvidenceGrid
+
+    ny, nx = grid.shape
+    cs = grid.cell_size_m
+    cell = cs if params.map_cell_m is None else params.map_cell_m
+    return EvidenceGrid(width_m=nx * cs, height_m=ny * cs, x_min_m=grid.x_min_m,
+                        y_min_m=grid.y_min_m, cell_size_m=cell, rule=grid.rule,
+                        model=grid.model if params.map_eps_m is None
+                        else replace(grid.model, eps_m=params.map_eps_m))
 
 
 def moved(poses: np.ndarray, old: tuple[float, float, float],
@@ -326,14 +435,7 @@ class SonarLocalization(DeadReckoning):
     def correct(self, *, ranges_m: np.ndarray, sonar_local: np.ndarray,
                 grid) -> tuple[float, float, float]:
         if self.corrector is None:
-            from robosim.evidence.grid import EvidenceGrid
-
-            ny, nx = grid.shape
-            cs = grid.cell_size_m
-            empty = EvidenceGrid(width_m=nx * cs, height_m=ny * cs, x_min_m=grid.x_min_m,
-                                 y_min_m=grid.y_min_m, cell_size_m=cs, rule=grid.rule,
-                                 model=grid.model)
-            self.corrector = SonarCorrector(empty, self.match,
+            self.corrector = SonarCorrector(corrector_map(grid, self.match), self.match,
                                             divergence_rad=grid.model.divergence_rad)
         local = np.asarray(sonar_local, dtype=np.float64).reshape(-1, 3)
         x, y, th = self._pose

@@ -19,10 +19,11 @@ from robosim.sensing.localize import (
 )
 
 
-@pytest.mark.parametrize("arc", [1, 5])
-def test_compiled_match_equals_the_numpy_twin(arc):
+@pytest.mark.parametrize(("arc", "near"), [(1, False), (5, False), (5, True)])
+def test_compiled_match_equals_the_numpy_twin(arc, near):
     rng = np.random.default_rng(2)
     field = rng.random((40, 50))
+    near_field = rng.random((40, 50))
     params = MatchParams(window_xy_m=0.2, step_xy_m=0.05, window_th_rad=0.05,
                          step_th_rad=0.01)
     for _ in range(5):
@@ -30,10 +31,15 @@ def test_compiled_match_equals_the_numpy_twin(arc):
         prior = (rng.uniform(3.0, 7.0), rng.uniform(3.0, 5.0), rng.uniform(-3.0, 3.0))
         kw = {"field": field, "x_min_m": -0.5, "y_min_m": 0.3, "cell_size_m": 0.2,
               "points_xy": pts, "prior_pose": prior, "params": params}
+        if near:
+            kw |= {"near_xy": pts * 0.9, "near_field": near_field}
         a, b = match_scan(**kw), match_scan_numpy(**kw)
         np.testing.assert_allclose(a[0], b[0], atol=1e-12)
         np.testing.assert_allclose(a[1:], b[1:], atol=1e-12)
         assert a[1] >= a[2]  # the best is no worse than the prior
+        if near:  # the near points count: without them the scores differ
+            plain = match_scan(**{k: v for k, v in kw.items() if not k.startswith("near")})
+            assert plain[1] != pytest.approx(a[1])
 
 
 def test_no_points_is_the_prior():
@@ -79,7 +85,8 @@ def test_drifted_poses_are_corrected_back():
 
 def test_params_refuse_bad_values():
     for kw in ({"window_xy_m": 0.0}, {"step_th_rad": -1.0}, {"prior_weight": -0.1},
-               {"min_points": 0}, {"every_steps": 1.5}):
+               {"min_points": 0}, {"every_steps": 1.5}, {"map_cell_m": 0.0},
+               {"map_eps_m": math.nan}, {"edge_m": -0.1}):
         with pytest.raises(ValueError):
             MatchParams(**kw)
 
