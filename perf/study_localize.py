@@ -52,11 +52,24 @@ MODES = ("odometry", "sonar", "oracle")
 SMOKE = {"worlds": "paper/03", "seeds": 1, "min_path_m": 2.0}
 
 
+def load(world: str):
+    """The world named ``world`` with the planner: a world file or bundled world, or
+    ``stage:CASE`` for a case of :data:`perf.bench_buildings.CASES` (Stage's floor plans)."""
+    if world.startswith("stage:"):
+        from perf.bench_buildings import CASES, DEFAULT_STAGE
+        from robosim.world.loading import load_stage_world
+
+        file, start, goal = CASES[world[len("stage:"):]]
+        return load_stage_world(DEFAULT_STAGE / file, start=start,
+                                goal=goal).with_overrides(controller="planner")
+    return load_world_with_sets(world, [("controller.type", "planner")])
+
+
 def patrol(world: str, *, min_path_m: float, max_legs: int = 12):
     """The planner driven with the true pose between the world's start and goal until the path
     is ``min_path_m`` long: the first leg's world, a simulation (for the ring), the true pose
     at each reading, the readings' ranges, and the mean step's wall time (s)."""
-    w0 = load_world_with_sets(world, [("controller.type", "planner")])
+    w0 = load(world)
     ends = [w0.goal_xy, w0.start_pose[:2]]
     poses, ranges, path, t, sim0 = [], [], 0.0, 0.0, None
     start = w0.start_pose
@@ -150,13 +163,32 @@ def draws(seeds: int) -> list[tuple[float, float, float]]:
                           seed=s).scale_error for s in range(seeds)]
 
 
+def cached_patrol(world: str, *, min_path_m: float, cache: Path | None):
+    """:func:`patrol`, its poses and ranges kept in ``cache`` (a folder) when given: the same
+    world and length give the same patrol (a run is deterministic), so a study of several
+    settings drives it once."""
+    if cache is None:
+        return patrol(world, min_path_m=min_path_m)
+    f = Path(cache) / f"{world.replace('/', '_').replace(':', '_')}-{min_path_m:g}.npz"
+    if f.is_file():
+        z = np.load(f)
+        w = load(world)
+        return (w, Simulation(w), [tuple(p) for p in z["poses"].tolist()],
+                list(z["ranges"]), float(z["step_s"]))
+    w, sim, poses, ranges, step_s = patrol(world, min_path_m=min_path_m)
+    Path(cache).mkdir(parents=True, exist_ok=True)
+    np.savez(f, poses=np.asarray(poses), ranges=np.asarray(ranges), step_s=step_s)
+    return w, sim, poses, ranges, step_s
+
+
 def measure(*, worlds: str = "paper/05,paper/07,paper/10,paper/11", seeds: int = 5,
             min_path_m: float = 100.0, every_m: float = 10.0,
-            params: MatchParams | None = None, modes: tuple[str, ...] = MODES) -> dict:
+            params: MatchParams | None = None, modes: tuple[str, ...] = MODES,
+            cache: Path | None = None) -> dict:
     """Every world's patrol replayed per draw and mode (see the module's docstring)."""
     out: dict = {"odom_error": STAGE_ODOM_ERROR, "seeds": seeds, "worlds": {}}
     for name in worlds.split(","):
-        w, sim, poses, ranges, step_s = patrol(name, min_path_m=min_path_m)
+        w, sim, poses, ranges, step_s = cached_patrol(name, min_path_m=min_path_m, cache=cache)
         orc = oracle_grid(w, sim, poses, ranges, params) if "oracle" in modes else None
         base = make_grid(w)
         for p, r in zip(poses, ranges, strict=True):
@@ -226,7 +258,8 @@ def match_params(items: list[str]) -> MatchParams:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--worlds", default="paper/05,paper/07,paper/10,paper/11",
-                    help="worlds, comma-separated")
+                    help="worlds, comma-separated (stage:CASE for a case of "
+                         "perf.bench_buildings, e.g. stage:cave)")
     ap.add_argument("--seeds", type=positive_int, default=5, help="odometry draws (seeds 0..N-1)")
     ap.add_argument("--min-path", type=positive_float, default=100.0, help="patrol length, m")
     ap.add_argument("--every", type=positive_float, default=10.0, help="error marks, m")
@@ -234,6 +267,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--match", action="append", default=[], metavar="KEY=VALUE",
                     help="a MatchParams field (repeatable; degrees for the *_rad ones, none)")
     ap.add_argument("--json", type=Path, help="write every figure here")
+    ap.add_argument("--cache", type=Path, help="keep the patrols' readings in this folder")
     a = ap.parse_args(argv)
     modes = tuple(a.modes.split(","))
     bad = [m for m in modes if m not in MODES]
@@ -244,7 +278,7 @@ def main(argv: list[str] | None = None) -> None:
     except ValueError as exc:
         ap.error(f"argument --match: {exc}")
     res = measure(worlds=a.worlds, seeds=a.seeds, min_path_m=a.min_path, every_m=a.every,
-                  modes=modes, params=params)
+                  modes=modes, params=params, cache=a.cache)
     report(res, every_m=a.every)
     if a.json:
         a.json.write_text(json.dumps(res, indent=1))
