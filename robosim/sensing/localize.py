@@ -62,6 +62,9 @@ class MatchParams:
     #: (``None``: as it is now): the map the estimate is matched against stays the one made
     #: when the cell was first seen, instead of following the estimate's later errors.
     hold_below_unknown: float | None = None
+    #: The share of the match's correction applied (1: all of it): each match's own error,
+    #: fused into the map it is matched against next, is then passed on damped.
+    gain: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("window_xy_m", "step_xy_m", "window_th_rad", "step_th_rad"):
@@ -81,6 +84,8 @@ class MatchParams:
         if self.hold_below_unknown is not None and not 0.0 < self.hold_below_unknown <= 1.0:
             raise ValueError(f"MatchParams: hold_below_unknown must be None or in (0, 1], got "
                              f"{self.hold_below_unknown!r}")
+        if not (math.isfinite(self.gain) and 0.0 < self.gain <= 1.0):
+            raise ValueError(f"MatchParams: gain must be in (0, 1], got {self.gain!r}")
         if not (math.isfinite(self.edge_m) and self.edge_m >= 0.0):
             raise ValueError(f"MatchParams: edge_m must be >= 0, got {self.edge_m!r}")
         for name in ("min_points", "every_steps"):
@@ -336,6 +341,9 @@ class SonarCorrector:
                                           cell_size_m=g.cell_size_m, points_xy=to_local(world),
                                           prior_pose=pose, params=self.params, near_xy=near,
                                           near_field=near_field)
+            if self.params.gain != 1.0 and new != tuple(pose):
+                k = self.params.gain
+                new = tuple(p + k * (q - p) for p, q in zip(pose, new, strict=True))
             self.last_score, self.last_prior_score = best, prior
             self.applied += new != tuple(pose)
         for p, r in self._queue if self.learn else ():  # fused at the corrected poses

@@ -86,7 +86,8 @@ def test_drifted_poses_are_corrected_back():
 def test_params_refuse_bad_values():
     for kw in ({"window_xy_m": 0.0}, {"step_th_rad": -1.0}, {"prior_weight": -0.1},
                {"min_points": 0}, {"every_steps": 1.5}, {"map_cell_m": 0.0},
-               {"map_eps_m": math.nan}, {"edge_m": -0.1}):
+               {"map_eps_m": math.nan}, {"edge_m": -0.1}, {"gain": 0.0},
+               {"hold_below_unknown": 1.5}):
         with pytest.raises(ValueError):
             MatchParams(**kw)
 
@@ -112,3 +113,70 @@ def test_localization_sonar_corrects_the_belief_in_a_run():
     assert est.scale_error == sims["odometry"].estimator.scale_error
     assert est.corrector is not None and est.corrector.tries >= 15 and est.corrector.applied > 0
     assert sims["sonar"].estimated_pose != sims["odometry"].estimated_pose
+
+
+def _wall_readings(*, wall_x_m: float, n: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """Sonar poses fanned round (1, 3) facing +x and their ranges to a wall at x = wall_x_m."""
+    heads = np.linspace(-0.6, 0.6, n)
+    poses = np.stack([np.full(n, 1.0), np.full(n, 3.0), heads], axis=1)
+    return poses, (wall_x_m - 1.0) / np.cos(heads)
+
+
+def _empty_map(cell_m: float = 0.2):
+    from robosim.evidence.grid import EvidenceGrid
+
+    return EvidenceGrid(width_m=8.0, height_m=6.0, cell_size_m=cell_m)
+
+
+def test_corrector_map_takes_the_cell_and_range_error_asked():
+    from robosim.sensing.localize import corrector_map
+
+    g = _empty_map(0.8)
+    same = corrector_map(g, MatchParams())
+    assert same.cell_size_m == 0.8 and same.model == g.model and same.shape == g.shape
+    fine = corrector_map(g, MatchParams(map_cell_m=0.1, map_eps_m=0.05))
+    assert fine.cell_size_m == 0.1 and fine.shape == (64, 80)  # the 8 x 10 cells of 0.8 m
+    assert fine.model.eps_m == 0.05 and fine.model.divergence_rad == g.model.divergence_rad
+    assert (fine.x_min_m, fine.y_min_m) == (g.x_min_m, g.y_min_m)
+
+
+def test_held_cells_keep_the_map_they_were_first_seen_with():
+    """With hold_below_unknown, the field a match is scored on keeps a cell as it was when it
+    was first known, though later readings (a wall 1 m farther) change the live map."""
+    from robosim.sensing.localize import SonarCorrector
+
+    fields = {}
+    for hold in (None, 0.5):
+        cor = SonarCorrector(_empty_map(), MatchParams(hold_below_unknown=hold, min_points=1,
+                                                       every_steps=1))
+        for wall in (4.0, 4.0, 5.0, 5.0, 5.0, 5.0, 5.0, 5.0):
+            cor.push(*_wall_readings(wall_x_m=wall))
+            cor.correct((1.0, 3.0, 0.0))
+        pts = np.array([[4.0, 3.0], [5.0, 3.0]])
+        f, _, x0, y0 = cor._field(pts)
+        j, i = int((4.0 - x0) / 0.2), int((3.0 - y0) / 0.2)
+        fields[hold] = f[i, j]  # the first wall's cell
+    assert fields[0.5] > 0.9  # held as an obstacle
+    assert fields[None] < fields[0.5] - 0.2  # emptied by the later readings in the live map
+
+
+def test_gain_applies_that_share_of_the_correction():
+    """Against a map of a thin wall at x = 4 m, readings that see it 0.1 m nearer move the
+    estimate forward; with gain 0.5 by half as much."""
+    from robosim.evidence.grid import EvidenceGrid
+    from robosim.sensing.localize import SonarCorrector
+
+    m = np.zeros((120, 160, 3))
+    m[..., 0] = 1.0  # free
+    m[:, 80] = (0.0, 1.0, 0.0)  # the wall: the column of cells [4.0, 4.05) m
+    moves = {}
+    for gain in (1.0, 0.5):
+        g = EvidenceGrid.from_masses(m, cell_size_m=0.05)
+        g.updates = 1  # a map made beforehand
+        cor = SonarCorrector(g, MatchParams(gain=gain, min_points=1, every_steps=1),
+                             learn=False)
+        poses, ranges = _wall_readings(wall_x_m=4.025)
+        cor.push(poses, ranges - 0.1 / np.cos(poses[:, 2]))  # the robot is 0.1 m ahead
+        moves[gain] = np.subtract(cor.correct((1.0, 3.0, 0.0)), (1.0, 3.0, 0.0))
+    assert 0.04 < moves[1.0][0] < 0.16
+    np.testing.assert_allclose(moves[0.5], 0.5 * moves[1.0], atol=1e-12)
