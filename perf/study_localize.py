@@ -49,7 +49,6 @@ from robosim.world.overrides import load_world_with_sets
 from robosim.world.truth import world_truth
 
 MODES = ("odometry", "sonar", "oracle")
-SMOKE = {"worlds": "paper/03", "seeds": 1, "min_path_m": 2.0}
 
 
 def load(world: str):
@@ -59,7 +58,11 @@ def load(world: str):
         from perf.bench_buildings import CASES, DEFAULT_STAGE
         from robosim.world.loading import load_stage_world
 
-        file, start, goal = CASES[world[len("stage:"):]]
+        case = world[len("stage:"):]
+        if case not in CASES:
+            raise ValueError(f"{world}: no such case of perf.bench_buildings "
+                             f"(its cases: {', '.join(CASES)})")
+        file, start, goal = CASES[case]
         return load_stage_world(DEFAULT_STAGE / file, start=start,
                                 goal=goal).with_overrides(controller="planner")
     return load_world_with_sets(world, [("controller.type", "planner")])
@@ -277,6 +280,11 @@ def main(argv: list[str] | None = None) -> None:
         params = match_params(a.match)
     except ValueError as exc:
         ap.error(f"argument --match: {exc}")
+    for name in a.worlds.split(","):  # each loaded before anything runs: a bad name is refused
+        try:
+            load(name)
+        except ValueError as exc:  # robosim's WorldError is one
+            ap.error(f"argument --worlds: {exc}")
     res = measure(worlds=a.worlds, seeds=a.seeds, min_path_m=a.min_path, every_m=a.every,
                   modes=modes, params=params, cache=a.cache)
     report(res, every_m=a.every)

@@ -147,6 +147,8 @@ BAD = [
      "unknown controller 'nope'"),
     ("perf.bench_laser", ["--seconds", "inf"], "--seconds", "expected a number > 0, got 'inf'"),
     ("perf.bench_localize", ["--draws", "0"], "--draws", "expected a whole number >= 1, got '0'"),
+    ("perf.study_localize", ["--worlds", "stage:attic"], "--worlds",
+     "stage:attic: no such case of perf.bench_buildings"),
     ("perf.bench_maps", ["--stage", "/nonexistent"], "--stage",
      "Stage's worlds are not in /nonexistent"),
     ("perf.bench_buildings", ["--stage", "/nonexistent", "--cases", "cave"], "--stage",
