@@ -10,7 +10,10 @@ in the frame of the estimated pose (:class:`SonarCorrector`). :func:`match_scan`
 pose of a window round the prior (x, y on a lattice of ``step_xy_m``, heading of
 ``step_th_rad``), scores each as the mean field value under the echo points (bilinear) less a
 prior penalty ``prior_weight * ((dx^2 + dy^2) / window_xy^2 + dth^2 / window_th^2)``, and keeps
-the best: a correction only where the echoes say more than the odometry.
+the best: a correction only where the echoes say more than the odometry. Half of it is applied
+(``gain``), and a map cell is matched as it was when first known (``hold_below_unknown``): the
+map is the corrector's own, made from its estimates, and over 100 m a match against the cells
+as they are now locked onto the map's own drift (docs/sensing.md, measured).
 
 Why correlative matching rather than a particle filter: the grid is the robot's own, so there is
 no fixed map to spread particles over, and a matcher's cost is bounded and the same every call
@@ -61,10 +64,10 @@ class MatchParams:
     #: A map cell is matched against as it was when its unknown mass first fell below this
     #: (``None``: as it is now): the map the estimate is matched against stays the one made
     #: when the cell was first seen, instead of following the estimate's later errors.
-    hold_below_unknown: float | None = None
+    hold_below_unknown: float | None = 0.5
     #: The share of the match's correction applied (1: all of it): each match's own error,
     #: fused into the map it is matched against next, is then passed on damped.
-    gain: float = 1.0
+    gain: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("window_xy_m", "step_xy_m", "window_th_rad", "step_th_rad"):
