@@ -1,10 +1,11 @@
 """A pose correction from the sonars: correlative scan-to-map matching against the robot's own
 evidence grid (``localization: sonar``), as Karto's and Hector's matchers do for a laser.
 
-The map is the robot's grid, built from its estimated poses. Its score field is each cell's
-BetP(O) = m_O + m_U / 2 (1 on an obstacle, 0 on known free space, 1/2 where nothing is known),
-spread to the cells round each obstacle (:func:`score_field`: a wall's arc in the grid is a
-cell or two off where an echo meets it, so a point near a wall scores nearly as one on it).
+The map is an evidence grid like the robot's, built from the estimates (:class:`SonarCorrector`
+keeps its own). Its score field is each cell's BetP(O) = m_O + m_U / 2 (1 on an obstacle, 0 on
+known free space, 1/2 where nothing is known), spread to the cells round each obstacle
+(:func:`score_field`: a wall's arc in the grid is a cell or two off where an echo meets it, so
+a point near a wall scores nearly as one on it).
 The scan is a window of recent echoes, each the point at its range on its sonar's axis, held
 in the frame of the estimated pose (:class:`SonarCorrector`). :func:`match_scan` tries every
 pose of a window round the prior (x, y on a lattice of ``step_xy_m``, heading of
