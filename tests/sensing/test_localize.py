@@ -180,3 +180,19 @@ def test_gain_applies_that_share_of_the_correction():
         moves[gain] = np.subtract(cor.correct((1.0, 3.0, 0.0)), (1.0, 3.0, 0.0))
     assert 0.04 < moves[1.0][0] < 0.16
     np.testing.assert_allclose(moves[0.5], 0.5 * moves[1.0], atol=1e-12)
+
+
+def test_a_map_held_as_given_is_not_fused_into():
+    """learn=False (a map made beforehand, as the study's true-pose map): matching leaves the
+    map's masses as they were; with learning the same readings change them."""
+    from robosim.sensing.localize import SonarCorrector
+
+    for learn in (False, True):
+        g = _empty_map()
+        g.update(*_wall_readings(wall_x_m=4.0))
+        before = g.masses.copy()
+        cor = SonarCorrector(g, MatchParams(min_points=1, every_steps=1), learn=learn)
+        cor.push(*_wall_readings(wall_x_m=5.0))
+        cor.correct((1.0, 3.0, 0.0))
+        assert cor.tries == 1
+        assert np.array_equal(g.masses, before) is not learn
