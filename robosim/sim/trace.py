@@ -240,9 +240,10 @@ def _walls(z: Any, path: str | Path) -> dict[str, np.ndarray]:
         missing = ", ".join(k for k in keys if k not in have)
         raise UsageError(f"{path}: {missing}: missing beside {', '.join(have)}")
     a, b, r = (z[k] for k in keys)
+    k_walls = len(r) if r.ndim else -1  # a 0-d radius: refused below, with its shape
     for key, arr, ndim in (("walls_a", a, 2), ("walls_b", b, 2), ("walls_radius", r, 1)):
         if arr.dtype != np.float64 or arr.ndim != ndim or (ndim == 2 and arr.shape[1] != 2) \
-                or len(arr) != len(r):
+                or len(arr) != k_walls:
             raise UsageError(f"{path}: {key}: expected float64 of shape "
                              f"{'(k, 2)' if ndim == 2 else '(k,)'} with k = len(walls_radius), "
                              f"got {arr.dtype} {arr.shape}")
