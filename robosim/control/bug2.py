@@ -3,14 +3,28 @@
 Bug2 knows the goal and feels the walls, nothing more (it ignores the evidence grid):
 
 * *motion to goal*: along the m-line, the segment from the start to the goal;
-* at a *hit point* (a wall ahead on the front sonars, closer than ``hit_m``) it follows the
-  wall, here always with the wall on its **right** (it turns left at the hit; a fixed side, as
-  the algorithm allows either), keeping ``wall_m`` to it on the right sonars;
+* at a *hit point* (the way ahead blocked: an echo of the ring, taken on its beam's
+  axis, inside the strip the body sweeps driving straight on, ``clearance_m`` wider on each
+  side, within ``hit_m`` of the body's front) it follows the wall, here always with the wall on
+  its **right** (it turns left at the hit; a fixed side, as the algorithm allows either),
+  keeping ``wall_m`` to it on the right sonars;
 * it *leaves* the wall where it meets the m-line again at a point closer to the goal than the
-  hit point (by ``leave_margin_m``) with the way toward the goal open, and goes on to the goal;
-* back at the hit point without having left, heading the way it set off along the wall (so
-  not merely passing it on the far side of a narrow dead end), the goal is unreachable: the
-  command says ``stuck`` (Bug2's termination).
+  hit point (by ``leave_margin_m``) with the way toward the goal open (no echo in the same
+  strip toward the goal within twice ``hit_m``: what would be a hit at once is no leave), and
+  goes on to the goal;
+* back at the hit point **on the m-line** without having left, heading the way it set off
+  along the wall (so not merely passing it on the far side of a narrow dead end), the goal is
+  unreachable: the command says ``stuck`` (Bug2's termination: the robot met the m-line again
+  only at its hit point).
+
+Why the strip, the m-line and the short distances: measured on BARN's worlds 0-24 (20 worlds,
+seed 0), a hit counted on any front echo nearer than 0.5 m (the ±30° sonars look 15-45° off
+the heading) took posts beside the m-line that the body clears for hits; the follower, keeping
+0.45 m to the wall and turning at 0.5 m ahead, could not pass the 1 m gaps between posts that
+the 0.38 m body fits through, lost the post it hit, went round the walls of the start area and
+came back near its hit point: ``stuck`` on 6 of the 20, whose goals the planner reaches. With
+the strip, the m-line and 0.3 m / 0.25 m it reaches 16 of the 20 and says ``stuck`` on none
+(``docs/experiment.md``).
 
 No inner loop: a few scalar tests on 16 ranges a step, in plain Python.
 """
@@ -38,7 +52,9 @@ class Bug2Params:
     """Parameters of Bug2 (the world file's ``controller.params``); metres from the sonars,
     which sit at the body's edge.
 
-    ``hit_m``: a front echo nearer than this is a hit point; ``wall_m``: the distance kept to
+    ``hit_m``: an echo in the way ahead nearer than this (m, from the body's front) is a hit
+    point; ``clearance_m``: the margin beside the body (m, each side) of the strip that counts
+    as the way ahead (the other controllers' 0.1 m); ``wall_m``: the distance kept to
     the wall on the right while following it; ``wall_gain``: rad/s per metre of error in that
     distance; ``line_tol_m``: how near the m-line counts as on it; ``leave_margin_m``: how much
     closer to the goal than the hit point a leave point must be; ``return_m``: how near the hit
@@ -47,8 +63,9 @@ class Bug2Params:
     of heading error on the m-line. Chosen here for the Pioneer's ring (Bug2 itself has none).
     """
 
-    hit_m: float = 0.5
-    wall_m: float = 0.45
+    hit_m: float = 0.3
+    clearance_m: float = 0.1
+    wall_m: float = 0.25
     wall_gain: float = 3.0
     line_tol_m: float = 0.15
     leave_margin_m: float = 0.3
@@ -68,6 +85,29 @@ def _side(ranges, k: int) -> float:
     """Distance (m) across from the robot's side to what sonar ``k`` echoes from (inf: none)."""
     r = float(ranges[k])
     return r * abs(math.sin(math.radians(float(pioneer.SONAR_POSES[k, 2]))))
+
+
+def blocked_toward(obs: Observation, direction_rad: float, reach_m: float,
+                   clearance_m: float) -> bool:
+    """Whether an echo of the last ring, taken on its sonar's beam axis, lies in the strip
+    the body sweeps moving along ``direction_rad`` (world, rad) from where it is: across it
+    within the half-width and ``clearance_m``, along it past the centre and within ``reach_m``
+    of the body's front (:data:`robosim.pioneer.FRONT_M` ahead of the centre)."""
+    c, s = math.cos(direction_rad), math.sin(direction_rad)
+    half = pioneer.HALF_WIDTH_M + clearance_m
+    far = pioneer.FRONT_M + reach_m
+    poses = obs.sonar_poses
+    for k in range(len(obs.ranges_m)):
+        r = float(obs.ranges_m[k])
+        if not math.isfinite(r):
+            continue
+        a = float(poses[k, 2])
+        dx = float(poses[k, 0]) + r * math.cos(a) - obs.x_m
+        dy = float(poses[k, 1]) + r * math.sin(a) - obs.y_m
+        along, across = c * dx + s * dy, -s * dx + c * dy
+        if 0.0 < along <= far and abs(across) <= half:
+            return True
+    return False
 
 
 class Bug2:
@@ -109,7 +149,8 @@ class Bug2:
             self.followed_m += math.hypot(x - self.last_xy[0], y - self.last_xy[1])
         self.last_xy = (x, y)
         if self.hit is None:
-            if front < p.hit_m and dist_goal > p.hit_m:
+            if dist_goal > p.hit_m and blocked_toward(obs, obs.heading_rad, p.hit_m,
+                                                      p.clearance_m):
                 self.hit = (x, y)
                 self.hit_goal_m = dist_goal
                 self.followed_m = 0.0
@@ -120,14 +161,16 @@ class Bug2:
         hx, hy = self.hit
         if self.follow_heading is None and self.followed_m >= p.return_m:
             self.follow_heading = obs.heading_rad
-        if (self.followed_m > p.return_path_m and math.hypot(x - hx, y - hy) < p.return_m
+        on_line = self.off_line_m(x, y, obs.goal_xy) < p.line_tol_m
+        if (self.followed_m > p.return_path_m and on_line
+                and math.hypot(x - hx, y - hy) < p.return_m
                 and self._same_way(obs.heading_rad)):
             return Command(0.0, 0.0, stuck=True,
                            reason=f"bug2: back at the hit point ({hx:.2f}, {hy:.2f}) without "
                                   f"leaving the wall: the goal is unreachable")
-        if (self.followed_m > p.return_m and self.off_line_m(x, y, obs.goal_xy) < p.line_tol_m
+        if (self.followed_m > p.return_m and on_line
                 and dist_goal < self.hit_goal_m - p.leave_margin_m
-                and self._open_toward(obs, goal_dir)):
+                and not blocked_toward(obs, goal_dir, 2.0 * p.hit_m, p.clearance_m)):
             self.hit = None
             return self._to_goal(obs, err, dist_goal, front)
         return self._follow(obs, front)
@@ -141,15 +184,6 @@ class Bug2:
         off = (heading_rad - self.follow_heading + math.pi) % (2.0 * math.pi) - math.pi
         return abs(off) < math.radians(60.0)
 
-    def _open_toward(self, obs: Observation, direction_rad: float) -> bool:
-        """Whether the sonars looking within 25° of ``direction_rad`` see nothing nearer than
-        twice ``hit_m``."""
-        for k in range(len(obs.ranges_m)):
-            off = (float(obs.sonar_poses[k, 2]) - direction_rad + math.pi) % (2 * math.pi)
-            if abs(off - math.pi) < math.radians(25.0) and obs.ranges_m[k] < 2 * self.p.hit_m:
-                return False
-        return True
-
     def _to_goal(self, obs: Observation, err: float, dist_goal: float,
                  front: float) -> Command:
         p = self.p
@@ -161,8 +195,9 @@ class Bug2:
     def _follow(self, obs: Observation, front: float) -> Command:
         p = self.p
         r = obs.ranges_m
-        if front < p.hit_m:
-            # A wall ahead (an inner corner): turn left on the spot.
+        if blocked_toward(obs, obs.heading_rad, p.hit_m, p.clearance_m):
+            # A wall in the way (an inner corner, or the wall just hit): turn left on the
+            # spot, until it is on the right.
             return Command(0.0, 0.5 * obs.max_turn_rate_radps)
         right = min(_side(r, RIGHT), _side(r, RIGHT_DIAG))
         if not math.isfinite(right) or right > 2.0 * p.wall_m:

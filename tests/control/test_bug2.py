@@ -69,3 +69,64 @@ def test_passing_the_hit_point_the_other_way_is_not_coming_back_to_it() -> None:
         b.start, b.hit, b.hit_goal_m = (0.0, 2.0), (2.0, 2.0), 6.0
         b.followed_m, b.follow_heading, b.last_xy = 10.0, math.pi / 2, (2.1, 2.0)
         assert b(obs(heading)).stuck is stuck
+
+
+def _ring_obs(ranges: dict[int, float], *, x: float = 2.0, y: float = 2.0,
+              heading_rad: float = 0.0, goal_xy: tuple[float, float] = (8.0, 2.0)):
+    """An observation at ``(x, y, heading_rad)`` with the Pioneer's sonars at their world
+    poses and the given ranges (by sonar index; the others no echo)."""
+    import math
+
+    import numpy as np
+
+    from robosim import pioneer
+    from robosim.control.base import Observation
+    from robosim.evidence.grid import EvidenceGrid
+
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    local = pioneer.SONAR_POSES
+    poses = np.column_stack([x + c * local[:, 0] - s * local[:, 1],
+                             y + s * local[:, 0] + c * local[:, 1],
+                             heading_rad + np.radians(local[:, 2])])
+    r = np.full(16, np.inf)
+    for k, v in ranges.items():
+        r[k] = v
+    return Observation(x_m=x, y_m=y, heading_rad=heading_rad, goal_xy=goal_xy,
+                       goal_tolerance_m=0.4, grid=EvidenceGrid(width_m=10, height_m=4),
+                       ranges_m=r, sonar_poses=poses, time_s=0.0, dt_s=0.1,
+                       max_speed_mps=0.5, max_turn_rate_radps=1.5)
+
+
+def test_only_an_echo_in_the_way_ahead_is_a_hit() -> None:
+    """The +30° sonar (index 2) echoing 0.45 m off its mounting puts the echo 0.30 m left of
+    the centre line, outside the strip the body (half-width 0.19 m) and 0.1 m sweep: no hit,
+    though it is nearer than ``hit_m`` to the body. The -10° sonar's echo at 0.2 m lies in the
+    strip: a hit."""
+    from robosim.control.bug2 import blocked_toward
+
+    beside = _ring_obs({2: 0.45})
+    assert not blocked_toward(beside, 0.0, 0.3, 0.1)
+    assert not control.make("bug2")(beside).stuck
+    ahead = _ring_obs({4: 0.2})
+    assert blocked_toward(ahead, 0.0, 0.3, 0.1)
+    # Farther than hit_m past the front, or behind the centre: not in the way.
+    assert not blocked_toward(_ring_obs({4: 0.6}), 0.0, 0.3, 0.1)
+    b = control.make("bug2")
+    b(ahead)
+    assert b.hit is not None  # it starts following the wall there
+    b = control.make("bug2")
+    b(beside)
+    assert b.hit is None  # it keeps to the m-line
+
+
+def test_near_the_hit_point_off_the_m_line_is_not_back_at_it() -> None:
+    """Bug2's termination is meeting the m-line again at the hit point: 0.35 m beside it (a
+    wall followed round past it, within ``return_m``), the robot goes on; on the m-line, at the
+    same distance along it, it says stuck."""
+    import math
+
+    for (x, y), stuck in (((2.0, 2.35), False), ((2.35, 2.0), True)):
+        b = control.make("bug2")
+        b.start, b.hit, b.hit_goal_m = (0.0, 2.0), (2.0, 2.0), 6.0
+        b.followed_m, b.follow_heading, b.last_xy = 10.0, math.pi / 2, (x, y)
+        assert b(_ring_obs({}, x=x, y=y, heading_rad=math.pi / 2)).stuck is stuck
