@@ -953,10 +953,11 @@ def _seed_list(text: str) -> tuple[int, ...]:
 
 
 def _add_rank_parser(sub) -> None:
-    from robosim.experiments.rank import RANKED, SUITES
+    from robosim.experiments.rank import RANKED, STAGE_CASES, SUITES
 
     rk = sub.add_parser("rank", help="every controller over the paper's scenes, the bundled "
-                                     "worlds, BARN and Moving AI's deep mazes, ranked")
+                                     "worlds, Stage's plans, BARN, Moving AI's deep mazes and "
+                                     "DynaBARN, ranked")
     rk.add_argument("--suites", type=_names(SUITES, "--suites"), default=SUITES,
                     help=f"comma-separated suites (default {','.join(SUITES)})")
     rk.add_argument("--controllers", type=_names(tuple(control.CONTROLLERS.names()),
@@ -967,8 +968,13 @@ def _add_rank_parser(sub) -> None:
     rk.add_argument("--barn-worlds", metavar="IDS", help="BARN's worlds, e.g. 0-24 (default all)")
     rk.add_argument("--movingai-limit", type=_positive_int, metavar="N",
                     help="the first N deep maze problems (default all 90)")
+    rk.add_argument("--stage-cases", type=_names(tuple(STAGE_CASES), "--stage-cases"),
+                    metavar="NAMES", help=f"Stage's runs (default all: {','.join(STAGE_CASES)})")
+    rk.add_argument("--dynabarn-worlds", type=_positive_int, default=20, metavar="N",
+                    help="DynaBARN's worlds per tier (default 20)")
     rk.add_argument("--datasets", type=Path, default=Path("../shared/datasets"), metavar="DIR",
-                    help="the folder holding barn/ and movingai/ (default ../shared/datasets)")
+                    help="the folder holding barn/, movingai/ and stage/ (default "
+                         "../shared/datasets)")
     rk.add_argument("--plot", type=Path, metavar="PNG", help="success per suite, a PNG")
     rk.add_argument("--json", action="store_true", help="print JSON instead of the table")
     _add_engine_options(rk, store_required=True)
@@ -979,6 +985,7 @@ def cmd_rank(args: argparse.Namespace) -> int:
 
     opts = RankOptions(suites=args.suites, controllers=args.controllers, seeds=args.seeds,
                        barn_worlds=args.barn_worlds, movingai_limit=args.movingai_limit,
+                       stage_cases=args.stage_cases, dynabarn_worlds=args.dynabarn_worlds,
                        datasets=args.datasets)
     return rank_command(opts=opts, store=args.store, workers=args.workers, plot=args.plot,
                         as_json=args.json)

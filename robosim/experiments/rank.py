@@ -1,18 +1,22 @@
 """``robosim rank``: every controller over the suites, on the sweep engine, one ranking table.
 
 The suites: ``paper`` (the paper's eleven scenes), ``examples`` (the other bundled worlds),
-``barn`` (BARN's worlds, as ``robosim bench barn`` runs them, 0.15 m cells) and ``movingai`` (the
-90 deep problems of ``maze-32-32-4``, as ``robosim bench movingai`` runs them). On the paper's and
-the bundled worlds each controller gets its own default grid cell (``control.default_cell_size_m``:
-VFH+ and DWA their papers' 0.1 m, the paper's controller its 0.8 m), whatever cell the world names;
-on BARN and Moving AI every controller gets the benchmark's.
+``stage`` (Stage's own floor plans, the six runs of ``docs/buildings.md``: :data:`STAGE_CASES`),
+``barn`` (BARN's worlds, as ``robosim bench barn`` runs them, 0.15 m cells), ``movingai`` (the
+90 deep problems of ``maze-32-32-4``, as ``robosim bench movingai`` runs them) and ``dynabarn``
+(DynaBARN's moving-obstacle worlds of generator seed 0, every tier, as ``robosim bench
+dynabarn`` runs them). On the paper's, the bundled and Stage's worlds each controller gets its
+own default grid cell (``control.default_cell_size_m``: VFH+ and DWA their papers' 0.1 m, the
+paper's controller its 0.8 m), whatever cell the world names; on BARN, Moving AI and DynaBARN
+every controller gets the benchmark's.
 
 Each suite is one sweep (:func:`robosim.experiments.spec.sweep_from_dict`) into one results store:
 a killed ``rank`` resumes where it stopped, and a second one with more seeds or worlds runs only
 the jobs it lacks. The table, per suite and controller, ranked by success: runs, success rate,
 collision rate, simulated time of the successful runs, path over the shortest on the successful
-runs (Moving AI's optimal path, BARN's reference path; on the paper's and the bundled worlds,
-which have none, the straight line from start to goal, a lower bound), BARN's score; each mean
+runs (Moving AI's optimal path, BARN's reference path, on Stage's plans the shortest path of
+:mod:`robosim.world.reach`; on the paper's, the bundled and DynaBARN's worlds, which have none,
+the straight line from start to goal, a lower bound), BARN's score; each mean
 with its 95% interval (:func:`robosim.experiments.stats.mean_ci`).
 """
 
@@ -31,26 +35,43 @@ from robosim.errors import UsageError
 __all__ = ["SUITES", "RankOptions", "rank_command", "rank_rows", "rank_sweeps", "rank_table"]
 
 #: The suites, in the table's order.
-SUITES = ("paper", "examples", "barn", "movingai")
+SUITES = ("paper", "examples", "stage", "barn", "movingai", "dynabarn")
 #: The controllers ranked by default (teleop needs a person).
 RANKED = ("reactive", "planner", "vfh", "dwa", "bug2")
 #: Moving AI's deep maze problems: the map, the scenario and the map cell (m).
 MAZE_MAP = "maps/maze-32-32-4.map"
 MAZE_SCEN = "scen/maze-32-32-4-deep.scen"
+#: Stage's floor plans: name: (world file under ``stage/worlds``, start (x, y, heading deg) or
+#: None for the file's Pioneer, goal (x, y) or None for the free point farthest by path), in
+#: Stage's frame: the runs of ``docs/buildings.md`` (``perf/bench_buildings.py``'s cases).
+STAGE_CASES: dict[str, tuple[str, tuple[float, float, float] | None,
+                             tuple[float, float] | None]] = {
+    "section": ("everything.world", None, None),
+    "section-rooms": ("everything.world", (-13.0, -3.5, 90.0), (13.0, 6.5)),
+    "autolab": ("autolab.world", (-8.0, 8.5, 0.0), (1.5, -9.0)),
+    "uoa-lab": ("uoa_robotics_lab.world", None, None),
+    "hospital-wing": ("benchmark/hospital.world", (-57.0, -10.5, -90.0), (-37.0, -18.0)),
+    "cave": ("simple.world", None, None),
+}
+#: DynaBARN's generator seed in the ranking.
+DYNABARN_SEED = 0
 
 
 @dataclass(frozen=True)
 class RankOptions:
     """What ``rank`` runs: ``suites`` (of :data:`SUITES`), ``controllers``, ``seeds``,
     ``barn_worlds`` (BARN's numbering, ``"0-24"``; None: all 250), ``movingai_limit`` (the
-    first N deep problems; None: all 90), ``datasets`` (the folder holding ``barn/`` and
-    ``movingai/``)."""
+    first N deep problems; None: all 90), ``stage_cases`` (names of :data:`STAGE_CASES`;
+    None: all), ``dynabarn_worlds`` (worlds per tier), ``datasets`` (the folder holding
+    ``barn/``, ``movingai/`` and ``stage/``)."""
 
     suites: tuple[str, ...] = SUITES
     controllers: tuple[str, ...] = RANKED
     seeds: tuple[int, ...] = tuple(range(10))
     barn_worlds: str | None = None
     movingai_limit: int | None = None
+    stage_cases: tuple[str, ...] | None = None
+    dynabarn_worlds: int = 20
     datasets: Path = Path("../shared/datasets")
 
 
@@ -73,12 +94,23 @@ def rank_sweeps(opts: RankOptions) -> list[tuple[str, Any]]:
 
     paper, examples = _bundled_names()
     seeds = list(opts.seeds)
+    stage = stage_worlds(opts) if "stage" in opts.suites else []
     out = []
     for suite in opts.suites:
         for c in opts.controllers:
             spec: dict[str, Any] = {"controllers": [c], "seeds": seeds}
             base = opts.datasets
-            if suite in ("paper", "examples"):
+            given: list[Any] = []
+            if suite == "stage":
+                given = stage
+                spec["set"] = {"grid.cell_size": [default_cell_size_m(c)]}
+            elif suite == "dynabarn":
+                from robosim.benchmarks.dynabarn import parse_tiers
+                from robosim.experiments.sources import dynabarn_worlds
+
+                given = dynabarn_worlds(DYNABARN_SEED, opts.dynabarn_worlds,
+                                        parse_tiers("all"))
+            elif suite in ("paper", "examples"):
                 spec["worlds"] = paper if suite == "paper" else examples
                 spec["set"] = {"grid.cell_size": [default_cell_size_m(c)]}
                 base = Path(".")
@@ -99,15 +131,45 @@ def rank_sweeps(opts: RankOptions) -> list[tuple[str, Any]]:
                 if opts.movingai_limit is not None:
                     spec["movingai"]["limit"] = opts.movingai_limit
             out.append((suite, sweep_from_dict(spec, source=f"rank {suite} {c}",
-                                               base_dir=base, map_metrics=False)))
+                                               base_dir=base, map_metrics=False,
+                                               worlds=given)))
+    return out
+
+
+def stage_worlds(opts: RankOptions) -> list[Any]:
+    """The ``stage`` suite's worlds (:data:`STAGE_CASES`, those of ``opts.stage_cases``), each
+    with the shortest path of :mod:`robosim.world.reach` from its start to its goal as the
+    result key ``shortest_m``. ``UsageError`` when Stage's worlds are not in the data sets or
+    a case is unknown."""
+    from robosim.experiments.sources import BaseWorld
+    from robosim.world.loading import load_stage_world
+    from robosim.world.reach import reach_from
+
+    root = opts.datasets / "stage" / "worlds"
+    names = list(opts.stage_cases) if opts.stage_cases else list(STAGE_CASES)
+    for n in names:
+        if n not in STAGE_CASES:
+            raise UsageError(f"rank: {n!r} is not a Stage case; expected one of "
+                             f"{', '.join(STAGE_CASES)}")
+        if not (root / STAGE_CASES[n][0]).is_file():
+            raise UsageError(f"rank: Stage's worlds are not in {root} (no "
+                             f"{STAGE_CASES[n][0]}; --datasets DIR; docs/buildings.md)")
+    out = []
+    for n in names:
+        file, start, goal = STAGE_CASES[n]
+        world = load_stage_world(root / file, start=start, goal=goal)
+        shortest = reach_from(world.placed_map, world.start_pose[:2]).length_to(*world.goal_xy)
+        out.append(BaseWorld(ref=f"stage:{n}", world=world.model_dump(exclude_none=True),
+                             base_dir=str((root / file).resolve().parent),
+                             extra=(("shortest_m", round(float(shortest), 3)),),
+                             world_file=f"stage/worlds/{file}", where="stage"))
     return out
 
 
 def _suite_of(world: str) -> str:
-    if world.startswith("barn:"):
-        return "barn"
-    if world.startswith("movingai:"):
-        return "movingai"
+    for suite in ("barn", "movingai", "stage", "dynabarn"):
+        if world.startswith(suite + ":"):
+            return suite
     return "paper" if world.startswith("paper/") else "examples"
 
 
@@ -154,6 +216,8 @@ def rank_rows(conn: sqlite3.Connection, keys: Sequence[str],
             from robosim.benchmarks.barn_bench import TOP_SPEED_MPS
 
             shortest = d["t_opt_s"] * TOP_SPEED_MPS if d.get("t_opt_s") else None
+        elif suite == "stage":
+            shortest = d.get("shortest_m")
         else:
             shortest = straight_m.get(d["job_key"])
         out.append({"suite": suite, "controller": d["p_controller"], "world": world,
@@ -215,7 +279,7 @@ def format_rank(table: list[dict[str, Any]]) -> str:
         lines.append(f"| {g['suite']} | {g['rank']} | {g['controller']} | {g['n']} | "
                      f"{_ci(g['success'], 2)} | {_ci(g['collision'], 2)} | "
                      f"{_ci(g['time_s'], 1)} | {_ci(g['path_ratio'], 2)} | "
-                     f"{_ci(g['score'], 3) if g['suite'] == 'barn' else '-'} |")
+                     f"{_ci(g['score'], 3) if g['suite'] in ('barn', 'dynabarn') else '-'} |")
     return "\n".join(lines)
 
 
@@ -273,7 +337,7 @@ def rank_command(*, opts: RankOptions, store: Path, workers: int = 1,
               file=sys.stderr)
         straight: dict[str, float] = {}
         for suite, sw in sweeps:
-            if suite in ("paper", "examples"):
+            if suite in ("paper", "examples", "dynabarn"):
                 straight.update(straight_lines(sw.jobs))
             db.add_sweep(spec_hash=sw.spec_hash, spec=sw.spec, source=sw.source, at=_now())
             counts = run_sweep(sw.jobs, db, spec_hash=sw.spec_hash, workers=workers,

@@ -89,3 +89,41 @@ def test_the_benchmark_suites_are_built_from_the_data_sets(shared_datasets) -> N
     assert len(maze.jobs) == 3
     assert all("maze-32-32-4-deep.scen" in j.params["world"] for j in maze.jobs)
     assert {j.params["controller"] for j in barn.jobs + maze.jobs} == {"dwa"}
+
+
+def test_stage_and_dynabarn_are_suites_with_their_shortest_paths(shared_datasets) -> None:
+    """Stage's six runs, each controller on its own cell, with the raster's shortest path as
+    the yardstick; DynaBARN's worlds of every tier on the benchmark's cell."""
+    sweeps = rank.rank_sweeps(rank.RankOptions(
+        suites=("stage", "dynabarn"), controllers=("vfh",), seeds=(0,), dynabarn_worlds=2,
+        datasets=shared_datasets))
+    (stage_suite, stage), (dyn_suite, dyn) = sweeps
+    assert (stage_suite, dyn_suite) == ("stage", "dynabarn")
+    assert sorted(j.params["world"] for j in stage.jobs) == sorted(
+        f"stage:{n}" for n in rank.STAGE_CASES)
+    assert {j.params["grid.cell_size"] for j in stage.jobs} == {default_cell_size_m("vfh")}
+    for j in stage.jobs:
+        extra = dict(j.extra)
+        (sx, sy), (gx, gy) = (j.world["start"]["x"], j.world["start"]["y"]), \
+            (j.world["goal"]["x"], j.world["goal"]["y"])
+        assert extra["shortest_m"] >= math.hypot(gx - sx, gy - sy) - 1e-6
+    assert len(dyn.jobs) == 2 * 3 and all(j.params["world"].startswith("dynabarn:")
+                                          for j in dyn.jobs)
+    assert [rank._suite_of(j.params["world"]) for j in (stage.jobs[0], dyn.jobs[0])] == \
+        ["stage", "dynabarn"]
+
+
+def test_a_stage_run_is_ranked_against_its_shortest_path() -> None:
+    import sqlite3
+
+    from robosim.experiments.store import result_column
+
+    row = {"job_key": "k", "p_world": "stage:cave", "p_controller": "vfh", "p_seed": 0,
+           "status": "ok", result_column("success"): 1, "path_length_m": 33.0,
+           "shortest_m": 22.0, "collisions": 0, "sim_time_s": 50.0, "score": None}
+    conn = sqlite3.connect(":memory:")
+    cols = list(row)
+    conn.execute(f"CREATE TABLE runs ({', '.join(cols)})")
+    conn.execute(f"INSERT INTO runs VALUES ({', '.join('?' for _ in cols)})", list(row.values()))
+    (out,) = rank.rank_rows(conn, ["k"])
+    assert out["suite"] == "stage" and out["path_ratio"] == pytest.approx(1.5)
