@@ -128,6 +128,155 @@ def _arc_min(lx, ly, m, v, w, r, cap):  # pragma: no cover - numba
     return best
 
 
+#: The angle (rad) added to a curved arc's reach round its circle before a point beyond it is
+#: passed over without its arc length: far above the rounding of the length's ``atan2`` and
+#: ``acos`` (1e-7 rad at most, near a graze), so a point passed over has a length the cap's.
+_WEDGE_MARGIN_RAD = 1e-6
+
+
+@njit(cache=True, error_model="numpy")
+def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: no cover - numba
+    """``out[i, j]``: :func:`_arc_min` of the points ``q < m`` for ``(vs[i], ws[j])``, bit for
+    bit, with less work. The points are those outside the disc (``lr2``: their squared
+    distances, as :func:`_arc_min` computes them); ``ahead_inside``: whether a point inside the
+    disc lies ahead (then every forward arc is 0, :func:`_arc_min`'s answer). On a curved arc a
+    point is passed over, before any root or angle, when it lies round the circle past the
+    arc's reach: past ``cap / R`` and the largest angle ``δ`` can take, ``asin(r / R)`` (for
+    ``R > r``), and :data:`_WEDGE_MARGIN_RAD`; its length would exceed ``cap`` and leave the
+    minimum as it is. The test is two products against the reach's direction, taken only when
+    the reach is under half a turn (the points short of it are then a convex wedge)."""
+    r2 = r * r
+    for i in range(vs.shape[0]):
+        v = vs[i]
+        for j in range(ws.shape[0]):
+            if v <= 0.0:
+                out[i, j] = cap
+                continue
+            if ahead_inside:
+                out[i, j] = 0.0
+                continue
+            w = ws[j]
+            best = cap
+            k = w / v
+            if abs(k) < 1e-6:
+                for q in range(m):
+                    px, py = lx[q], ly[q]
+                    if px > 0.0 and abs(py) < r:
+                        best = min(best, max(px - math.sqrt(r2 - py * py), 0.0))
+                out[i, j] = best
+                continue
+            rs = 1.0 / k
+            ra = abs(rs)
+            sign = 1.0 if k > 0.0 else -1.0
+            lo, hi = r2 - 2.0 * ra * r, r2 + 2.0 * ra * r
+            wedge = False
+            ct, st = 1.0, 0.0
+            if ra > r:
+                theta = cap / ra + math.asin(r / ra) + _WEDGE_MARGIN_RAD
+                if theta < math.pi - _WEDGE_MARGIN_RAD:
+                    wedge = True
+                    ct, st = math.cos(theta), math.sin(theta)
+            for q in range(m):
+                px, py = lx[q], ly[q]
+                e = lr2[q] - 2.0 * py * rs
+                if not (lo < e < hi):
+                    continue
+                qx, qy = px, sign * py - ra
+                # Round the circle from the start (the direction (0, -1) about its centre):
+                # px < 0 is past half a turn, the product below past the reach.
+                if wedge and (qx < 0.0 or -qx * ct - qy * st < 0.0):
+                    continue
+                dc = math.sqrt(qx * qx + qy * qy)
+                cosd = (ra * ra + dc * dc - r2) / (2.0 * ra * dc)
+                delta = math.acos(min(1.0, max(-1.0, cosd)))
+                phi = (math.atan2(qy, qx) + 0.5 * math.pi) % (2.0 * math.pi)
+                best = min(best, max(ra * (phi - delta), 0.0))
+            out[i, j] = best
+
+
+@njit(cache=True, error_model="numpy")
+def _arc_points(ranges, poses, dec, x0, y0, cs, x, y, th, gx, gy, arrive, r, cap, lx, ly,
+                lr2):  # pragma: no cover - numba
+    """The obstacle points of :func:`_arc_kernel` in the robot frame into ``lx``, ``ly``
+    (their squared distances into ``lr2``), those outside the disc of radius ``r`` first:
+    ``(m, ahead_inside)``, ``m`` the number outside and ``ahead_inside`` whether one inside
+    lies ahead (``x > 0``). The echoes from ``ranges`` and the sonars' world ``poses`` as
+    :func:`ring_echoes` makes them (libm's ``cos`` and ``sin``, numpy's for float64)."""
+    reach2 = (cap + r) * (cap + r)
+    c, s = math.cos(th), math.sin(th)
+    ny, nx = dec.shape
+    r_lo = max(0, int(math.floor((y - cap - r - y0) / cs)))
+    r_hi = min(ny - 1, int(math.floor((y + cap + r - y0) / cs)))
+    c_lo = max(0, int(math.floor((x - cap - r - x0) / cs)))
+    c_hi = min(nx - 1, int(math.floor((x + cap + r - x0) / cs)))
+    n_cells = max(0, (r_hi - r_lo + 1) * (c_hi - c_lo + 1))
+    n_pts = ranges.shape[0]
+    a2 = arrive * arrive
+    r2 = r * r
+    m = 0
+    ahead_inside = False
+    for k in range(n_pts + n_cells):
+        if k < n_pts:
+            rk = ranges[k]
+            if not (rk < np.inf):
+                continue  # no echo
+            wx = poses[k, 0] + rk * math.cos(poses[k, 2])
+            wy = poses[k, 1] + rk * math.sin(poses[k, 2])
+        else:
+            cell = k - n_pts
+            row = r_lo + cell // (c_hi - c_lo + 1)
+            col = c_lo + cell % (c_hi - c_lo + 1)
+            if dec[row, col] != OBSTACLE:
+                continue
+            wx, wy = x0 + (col + 0.5) * cs, y0 + (row + 0.5) * cs
+        dx, dy = wx - x, wy - y
+        if dx * dx + dy * dy > reach2:
+            continue
+        if (wx - gx) * (wx - gx) + (wy - gy) * (wy - gy) < a2:
+            continue
+        px = c * dx + s * dy
+        py = -s * dx + c * dy
+        rho2 = px * px + py * py
+        if rho2 <= r2:
+            ahead_inside = ahead_inside or px > 0.0
+            continue
+        lx[m] = px
+        ly[m] = py
+        lr2[m] = rho2
+        m += 1
+    return m, ahead_inside
+
+
+@njit(cache=True, error_model="numpy")
+def _linspace_into(lo, hi, out):  # pragma: no cover - numba
+    """``numpy.linspace(lo, hi, len(out))`` into ``out``, by numpy's own steps (``i * step +
+    lo``, ``(i / div) * delta + lo`` when the step is 0, the last set to ``hi``): the same
+    values."""
+    n = out.shape[0]
+    div = n - 1
+    delta = hi - lo
+    step = delta / div
+    for i in range(n):
+        out[i] = (i / div) * delta + lo if step == 0.0 else i * step + lo
+    out[n - 1] = hi
+
+
+@njit(cache=True, error_model="numpy")
+def _window_into(v, w, dt, v_max, w_max, acc, w_acc, min_speed, vs, ws):  # pragma: no cover
+    """:func:`dynamic_window` into ``vs`` and ``ws``, by its expressions."""
+    dv = acc * dt
+    dw = w_acc * dt
+    v_lo, v_hi = max(0.0, v - dv), min(v_max, v + dv)
+    w_lo = max(-w_max, w - dw)
+    w_hi = min(w_max, w + dw)
+    _linspace_into(v_lo, max(v_hi, v_lo), vs)
+    if min_speed > 0.0 and v_lo == 0.0:
+        floor = min(min_speed, v_hi)
+        for i in range(1, vs.shape[0]):
+            vs[i] = max(vs[i], floor)
+    _linspace_into(w_lo, max(w_hi, w_lo), ws)
+
+
 @njit(cache=True, error_model="numpy")
 def _arc_kernel(pts, dec, x0, y0, cs, x, y, th, gx, gy, arrive, vs, ws, r, cap,
                 out):  # pragma: no cover - numba
@@ -245,6 +394,28 @@ def arc_distances(obs: Observation, vs: np.ndarray, ws: np.ndarray, *, radius_m:
                   cap_m: float) -> np.ndarray:
     """``(len(vs), len(ws))``: per velocity pair, the distance (m, at most ``cap_m``) along its
     arc before the disc of ``radius_m`` meets an echo or an obstacle cell's centre."""
+    grid = obs.grid
+    dec = grid.decisions()
+    size = len(obs.ranges_m) + dec.size
+    lx, ly, lr2 = np.empty(size), np.empty(size), np.empty(size)
+    m, ahead = _arc_points(np.asarray(obs.ranges_m, dtype=np.float64),
+                           np.asarray(obs.sonar_poses, dtype=np.float64), dec,
+                           float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
+                           float(obs.x_m), float(obs.y_m), float(obs.heading_rad),
+                           float(obs.goal_xy[0]), float(obs.goal_xy[1]),
+                           float(obs.goal_tolerance_m), float(radius_m), float(cap_m),
+                           lx, ly, lr2)
+    out = np.empty((len(vs), len(ws)))
+    _arcs_pruned(lx, ly, lr2, m, ahead, np.asarray(vs, dtype=np.float64),
+                 np.asarray(ws, dtype=np.float64), float(radius_m), float(cap_m), out)
+    return out
+
+
+def arc_distances_plain(obs: Observation, vs: np.ndarray, ws: np.ndarray, *, radius_m: float,
+                        cap_m: float) -> np.ndarray:
+    """:func:`arc_distances` without the pruning: every point's arc length for every arc
+    (:func:`_arc_kernel`), the reference ``tests/control/test_dwa.py`` holds the pruned
+    kernel to, bit for bit."""
     grid = obs.grid
     pts = ring_echoes(obs)
     out = np.empty((len(vs), len(ws)))
@@ -375,6 +546,35 @@ def dynamic_window(obs: Observation, p: DWAParams) -> tuple[np.ndarray, np.ndarr
     return vs, ws
 
 
+@njit(cache=True, error_model="numpy")
+def _dwa_step(ranges, poses, dec, x0, y0, cs, x, y, th, gx, gy, arrive, v, w, dt, v_max,
+              w_max, acc, w_acc, min_speed, r, cap, brake, alpha, beta, gamma, smooth, vs, ws,
+              dist, g):  # pragma: no cover - numba
+    """One DWA step in one call: the window (:func:`_window_into`) into ``vs``, ``ws``, the
+    arcs' distances (:func:`_arc_points`, :func:`_arcs_pruned`) into ``dist``, the objective
+    (:func:`_choose_kernel`) into ``g``: ``(i, j, forward)``, the chosen index and whether a
+    forward velocity (a row past the first) is admissible. What :func:`dynamic_window`,
+    :func:`arc_distances` and :func:`_choose_kernel` give, bit for bit, without the Python
+    between them (which cost as much as the arcs)."""
+    _window_into(v, w, dt, v_max, w_max, acc, w_acc, min_speed, vs, ws)
+    ny, nx = dec.shape
+    span = int(math.ceil((cap + r) / cs)) * 2 + 2
+    size = ranges.shape[0] + min(ny, span) * min(nx, span)
+    lx = np.empty(size)
+    ly = np.empty(size)
+    lr2 = np.empty(size)
+    m, ahead = _arc_points(ranges, poses, dec, x0, y0, cs, x, y, th, gx, gy, arrive, r, cap,
+                           lx, ly, lr2)
+    _arcs_pruned(lx, ly, lr2, m, ahead, vs, ws, r, cap, dist)
+    bi, bj = _choose_kernel(dist, vs, ws, x, y, th, gx, gy, dt, v_max, acc * brake,
+                            w_acc * brake, alpha, beta, gamma, cap, smooth, g)
+    forward = False
+    for i in range(1, g.shape[0]):
+        for j in range(g.shape[1]):
+            forward = forward or (g[i, j] > -np.inf)
+    return bi, bj, forward
+
+
 class DWA:
     """The Dynamic Window Approach (see the module's text for the steps and their sources)."""
 
@@ -384,24 +584,31 @@ class DWA:
     def __init__(self, **params: float) -> None:
         self.p = DWAParams(**params)
         self.turning = 0.0  # the side of a turn on the spot under way (+1 left, -1 right)
+        p = self.p
+        # The step's arrays, made once: the window, the arcs' distances, the objective.
+        self._vs, self._ws = np.empty(p.v_samples), np.empty(p.w_samples)
+        self._dist = np.empty((p.v_samples, p.w_samples))
+        self._g = np.empty((p.v_samples, p.w_samples))
+        self._fixed = (float(robot_radius_m(p)), float(p.horizon_m), float(p.brake_fraction),
+                       float(p.alpha), float(p.beta), float(p.gamma), bool(p.smooth))
 
     def __call__(self, obs: Observation) -> Command:
-        p = self.p
-        vs, ws = dynamic_window(obs, p)
-        dist = arc_distances(obs, vs, ws, radius_m=robot_radius_m(p), cap_m=p.horizon_m)
-        g = np.empty(dist.shape)
-        i, j = _choose_kernel(
-            dist, vs, ws, float(obs.x_m), float(obs.y_m), float(obs.heading_rad),
-            float(obs.goal_xy[0]), float(obs.goal_xy[1]), float(obs.dt_s),
-            float(obs.max_speed_mps), float(obs.max_accel_mps2 * p.brake_fraction),
-            float(obs.max_turn_accel_radps2 * p.brake_fraction), float(p.alpha), float(p.beta),
-            float(p.gamma), float(p.horizon_m), bool(p.smooth), g)
+        grid = obs.grid
+        vs, ws = self._vs, self._ws
+        i, j, forward = _dwa_step(
+            obs.ranges_m, obs.sonar_poses, grid.decisions(), float(grid.x_min_m),
+            float(grid.y_min_m), float(grid.cell_size_m), float(obs.x_m), float(obs.y_m),
+            float(obs.heading_rad), float(obs.goal_xy[0]), float(obs.goal_xy[1]),
+            float(obs.goal_tolerance_m), float(obs.v_mps), float(obs.omega_radps),
+            float(obs.dt_s), float(obs.max_speed_mps), float(obs.max_turn_rate_radps),
+            float(obs.max_accel_mps2), float(obs.max_turn_accel_radps2),
+            float(self.p.min_speed_mps), *self._fixed, vs, ws, self._dist, self._g)
         if i < 0:
             # No velocity lets the robot stop in time: brake as hard as the window allows.
             self.turning = 0.0
             return Command(float(vs[0]), 0.0)
         v, w = float(vs[i]), float(ws[j])
-        if v <= 0.0 and not np.isfinite(g[1:]).any():
+        if v <= 0.0 and not forward:
             # Only standing or turning on the spot is admissible (an obstacle ahead inside the
             # disc): the objective's heading term would hold the robot facing it for good. Turn
             # on the spot, the way with more room by the ring, until a forward arc opens

@@ -105,3 +105,57 @@ def test_dwa_reaches_the_goal_past_the_papers_scene_2() -> None:
     world = load_world(bundled_root() / "paper" / "02_wall_with_two_right_angles.yaml")
     r = sim.run(world.with_overrides(controller="dwa"))
     assert r.success, (r.outcome, r.reason)
+
+
+def _random_obs(rng: np.random.Generator) -> Observation:
+    obstacle = rng.random((40, 40)) < rng.uniform(0.02, 0.2)
+    ranges = np.where(rng.random(16) < 0.5, rng.uniform(0.2, 3.0, 16), np.inf)
+    return obs_with(obstacle, xy=(float(rng.uniform(1, 3)), float(rng.uniform(1, 3))),
+                    heading_rad=float(rng.uniform(-3, 3)), v_mps=float(rng.uniform(0, 0.5)),
+                    omega_radps=float(rng.uniform(-1.5, 1.5)), ranges=ranges)
+
+
+def test_the_pruned_arcs_are_every_points_arcs_bit_for_bit() -> None:
+    """The arcs' distances with points passed over (past an arc's reach round its circle,
+    inside the disc) equal, exactly, every point's length minimised over all points; on
+    windows of every size, tight turns among them."""
+    rng = np.random.default_rng(7)
+    p = dwa.DWAParams()
+    r = dwa.robot_radius_m(p)
+    shorter = 0
+    for _ in range(60):
+        obs = _random_obs(rng)
+        vs, ws = dwa.dynamic_window(obs, p)
+        # Wider windows than one step's too: arcs from on-the-spot turns to straight lines.
+        for vs_, ws_ in ((vs, ws), (np.linspace(0.0, 0.5, 11), np.linspace(-1.6, 1.6, 41))):
+            got = dwa.arc_distances(obs, vs_, ws_, radius_m=r, cap_m=p.horizon_m)
+            ref = dwa.arc_distances_plain(obs, vs_, ws_, radius_m=r, cap_m=p.horizon_m)
+            np.testing.assert_array_equal(got, ref)
+            shorter += int((ref < p.horizon_m).sum())
+    assert shorter > 1000  # the arcs met obstacles, often
+
+
+def test_one_compiled_step_is_the_window_the_arcs_and_the_objective() -> None:
+    rng = np.random.default_rng(3)
+    p = dwa.DWAParams()
+    for _ in range(30):
+        obs = _random_obs(rng)
+        vs, ws = dwa.dynamic_window(obs, p)
+        dist = dwa.arc_distances_plain(obs, vs, ws, radius_m=dwa.robot_radius_m(p),
+                                       cap_m=p.horizon_m)
+        g = np.empty(dist.shape)
+        i, j = dwa._choose_kernel(dist, vs, ws, obs.x_m, obs.y_m, obs.heading_rad,
+                                  *obs.goal_xy, obs.dt_s, obs.max_speed_mps,
+                                  obs.max_accel_mps2, obs.max_turn_accel_radps2, p.alpha,
+                                  p.beta, p.gamma, p.horizon_m, p.smooth, g)
+        a = control.make("dwa")
+        a(obs)
+        np.testing.assert_array_equal(a._vs, vs)
+        np.testing.assert_array_equal(a._ws, ws)
+        np.testing.assert_array_equal(a._dist, dist)
+        np.testing.assert_array_equal(a._g, g)
+    # numpy's linspace, step 0 included (a window pinned at both limits).
+    out = np.empty(7)
+    for lo, hi in ((0.0, 0.1), (0.2, 0.2), (-1.3, 0.7), (0.5, 0.5000000001)):
+        dwa._linspace_into(lo, hi, out)
+        np.testing.assert_array_equal(out, np.linspace(lo, hi, 7))
