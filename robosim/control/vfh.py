@@ -111,6 +111,12 @@ def _wrap1(a):  # pragma: no cover - numba
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+#: How near (rad) a sector's offset from a cell's direction must come to the enlargement angle
+#: before the histogram wraps it exactly: far above the 1e-14 rad by which the unwrapped offset
+#: differs from it, so each sector counts as the wrap would count it.
+_EDGE_RAD = 1e-9
+
+
 @njit(cache=True, error_model="numpy")
 def _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_cell, gx, gy,
                   arrive, hist, limits):  # pragma: no cover - numba
@@ -154,7 +160,13 @@ def _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_ce
             k1 = int(math.ceil((beta + gamma) / alpha))
             for kk in range(k0, k1 + 1):
                 k = kk % n
-                if abs(_wrap1(k * alpha - beta)) <= gamma:
+                # |kk α - β| < π here (|β| <= π, γ <= π/2): it is the wrapped offset up to
+                # 1e-14 rad, so only within _EDGE_RAD of γ is the wrap itself worked out
+                # (fmod, a tenth of the histogram's time when done for every sector).
+                u = abs(kk * alpha - beta)
+                if u < gamma - _EDGE_RAD:
+                    hist[k] += mag
+                elif u <= gamma + _EDGE_RAD and abs(_wrap1(k * alpha - beta)) <= gamma:
                     hist[k] += mag
             if c >= tau_cell:
                 off = _wrap1(beta - th)
@@ -216,10 +228,15 @@ def polar_histogram(obs: Observation, p: VFHParams, turn_radius_m: float
     the cells of the arrival disc (``goal_tolerance_m`` round it) do not count, as for the
     other controllers: the run ends there, and a goal beside walls (a corner of the arena)
     would otherwise lie in a blocked sector for good."""
+    return _polar_into(obs, p, turn_radius_m, np.empty(p.sectors), np.empty(2))
+
+
+def _polar_into(obs: Observation, p: VFHParams, turn_radius_m: float, hist: np.ndarray,
+                limits: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """:func:`polar_histogram` into the caller's ``hist`` ``(sectors,)`` and ``limits``
+    ``(2,)``."""
     grid = obs.grid
     dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
-    hist = np.empty(p.sectors)
-    limits = np.empty(2)
     b = (p.magnitude_a - 1.0) / (p.window_m * p.window_m)
     _polar_kernel(grid.planes[O], float(grid.x_min_m), float(grid.y_min_m),
                   float(grid.cell_size_m), float(obs.x_m), float(obs.y_m),
@@ -348,6 +365,7 @@ class VFHPlus:
         self.binary = np.zeros(self.p.sectors, dtype=bool)  # True: blocked
         self.previous: int | None = None
         self._cands = np.empty(2 * self.p.sectors, dtype=np.int64)  # <= 3 per valley
+        self._hist, self._limits = np.empty(self.p.sectors), np.empty(2)  # made once
 
     def sector_of(self, angle_rad: float) -> int:
         n = self.p.sectors
@@ -379,7 +397,7 @@ class VFHPlus:
         n = p.sectors
         alpha = 2.0 * math.pi / n
         turn_radius = abs(obs.v_mps) / max(obs.max_turn_rate_radps, 1e-9)
-        hist, phi_r, phi_l = polar_histogram(obs, p, turn_radius)
+        hist, phi_r, phi_l = _polar_into(obs, p, turn_radius, self._hist, self._limits)
         gx, gy = obs.goal_xy
         target = self.sector_of(math.atan2(gy - obs.y_m, gx - obs.x_m))
         heading = self.sector_of(obs.heading_rad)
