@@ -66,6 +66,8 @@ def test_rank_runs_into_a_store_and_resumes_with_nothing_to_do(tmp_path) -> None
     (["--suites", "paper,mars"], "--suites"),
     (["--controllers", "nobody"], "--controllers"),
     (["--seeds", "x"], "--seeds"),
+    (["--stage-cases", "cave,mars"], "--stage-cases"),
+    (["--dynabarn-worlds", "0"], "--dynabarn-worlds"),
 ])
 def test_bad_rank_arguments_are_one_line_and_exit_2(tmp_path, argv, what) -> None:
     p = robosim("rank", *argv, "--store", str(tmp_path / "r.db"))
