@@ -348,6 +348,18 @@ def _select_kernel(hist, binary, heading, phi_r, phi_l, tau_low, tau_high, targe
     return best
 
 
+@njit(cache=True, error_model="numpy")
+def _vfh_step(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_cell, gx, gy, arrive,
+              hist, limits, binary, tau_low, tau_high, target, head_k, prev_k, s_max, mu1, mu2,
+              mu3, cands):  # pragma: no cover - numba
+    """:func:`_polar_kernel` then :func:`_select_kernel` in one call (the Python between them
+    was a tenth of the step): the chosen sector, or -1; ``hist`` and ``limits`` filled."""
+    _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_cell, gx, gy,
+                  arrive, hist, limits)
+    return _select_kernel(hist, binary, th, limits[0], limits[1], tau_low, tau_high, target,
+                          head_k, prev_k, s_max, mu1, mu2, mu3, cands)
+
+
 def sector_distance(a: int | np.ndarray, b: int, n: int) -> np.ndarray:
     """VFH+'s Δ: sectors between ``a`` and ``b`` the short way round a histogram of ``n``."""
     d = np.abs(np.asarray(a) - b) % n
@@ -366,6 +378,14 @@ class VFHPlus:
         self.previous: int | None = None
         self._cands = np.empty(2 * self.p.sectors, dtype=np.int64)  # <= 3 per valley
         self._hist, self._limits = np.empty(self.p.sectors), np.empty(2)  # made once
+        p = self.p
+        # The kernels' constants, as polar_histogram and the selection pass them.
+        self._enl, self._a = float(enlarge_m(p)), float(p.magnitude_a)
+        self._b = float((p.magnitude_a - 1.0) / (p.window_m * p.window_m))
+        self._tau_cell = float(p.tau_cell)
+        self._select_params = (float(p.tau_low), float(p.tau_high))
+        self._costs = (int(p.s_max), float(p.mu_target), float(p.mu_heading),
+                       float(p.mu_previous))
 
     def sector_of(self, angle_rad: float) -> int:
         n = self.p.sectors
@@ -397,15 +417,20 @@ class VFHPlus:
         n = p.sectors
         alpha = 2.0 * math.pi / n
         turn_radius = abs(obs.v_mps) / max(obs.max_turn_rate_radps, 1e-9)
-        hist, phi_r, phi_l = _polar_into(obs, p, turn_radius, self._hist, self._limits)
         gx, gy = obs.goal_xy
         target = self.sector_of(math.atan2(gy - obs.y_m, gx - obs.x_m))
         heading = self.sector_of(obs.heading_rad)
         prev = heading if self.previous is None else self.previous
-        best = int(_select_kernel(hist, self.binary, float(obs.heading_rad), phi_r, phi_l,
-                                  float(p.tau_low), float(p.tau_high), target, heading, prev,
-                                  int(p.s_max), float(p.mu_target), float(p.mu_heading),
-                                  float(p.mu_previous), self._cands))
+        grid = obs.grid
+        dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
+        hist = self._hist
+        best = int(_vfh_step(
+            grid.planes[O], float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
+            float(obs.x_m), float(obs.y_m), float(obs.heading_rad),
+            float(min(p.window_m, dist_goal)), self._enl, self._a, self._b, float(turn_radius),
+            self._tau_cell, float(gx), float(gy), float(obs.goal_tolerance_m), hist,
+            self._limits, self.binary, *self._select_params, target, heading, prev,
+            *self._costs, self._cands))
         if best < 0:
             # No valley: turn on the spot toward the less dense side (VFH+ stops; turning
             # lets the sonars see round it).
