@@ -18,8 +18,10 @@ Each control step, in the space of velocities ``(v, ω)``:
    kernel along each axis of the lattice, which favours velocities whose neighbours score well:
    more side clearance).
 
-The arcs' distances are compiled (:func:`_arc_kernel`); :func:`arc_distances_numpy` is the numpy
-twin ``tests/control/test_dwa.py`` checks them against.
+The arcs' distances are compiled: :func:`_arcs_pruned` in the step (one compiled call with the
+window and the objective, :func:`_dwa_step`), which passes over the points that cannot shorten
+an arc, and :func:`_arc_kernel`, every point's arc, which ``tests/control/test_dwa.py`` holds it
+to bit for bit; :func:`arc_distances_numpy` is the numpy twin it checks both against.
 """
 
 from __future__ import annotations
