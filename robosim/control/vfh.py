@@ -111,6 +111,12 @@ def _wrap1(a):  # pragma: no cover - numba
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+#: How near (rad) a sector's offset from a cell's direction must come to the enlargement angle
+#: before the histogram wraps it exactly: far above the 1e-14 rad by which the unwrapped offset
+#: differs from it, so each sector counts as the wrap would count it.
+_EDGE_RAD = 1e-9
+
+
 @njit(cache=True, error_model="numpy")
 def _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_cell, gx, gy,
                   arrive, hist, limits):  # pragma: no cover - numba
@@ -154,7 +160,13 @@ def _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_ce
             k1 = int(math.ceil((beta + gamma) / alpha))
             for kk in range(k0, k1 + 1):
                 k = kk % n
-                if abs(_wrap1(k * alpha - beta)) <= gamma:
+                # |kk α - β| < π here (|β| <= π, γ <= π/2): it is the wrapped offset up to
+                # 1e-14 rad, so only within _EDGE_RAD of γ is the wrap itself worked out
+                # (fmod, a tenth of the histogram's time when done for every sector).
+                u = abs(kk * alpha - beta)
+                if u < gamma - _EDGE_RAD:
+                    hist[k] += mag
+                elif u <= gamma + _EDGE_RAD and abs(_wrap1(k * alpha - beta)) <= gamma:
                     hist[k] += mag
             if c >= tau_cell:
                 off = _wrap1(beta - th)
@@ -216,10 +228,15 @@ def polar_histogram(obs: Observation, p: VFHParams, turn_radius_m: float
     the cells of the arrival disc (``goal_tolerance_m`` round it) do not count, as for the
     other controllers: the run ends there, and a goal beside walls (a corner of the arena)
     would otherwise lie in a blocked sector for good."""
+    return _polar_into(obs, p, turn_radius_m, np.empty(p.sectors), np.empty(2))
+
+
+def _polar_into(obs: Observation, p: VFHParams, turn_radius_m: float, hist: np.ndarray,
+                limits: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """:func:`polar_histogram` into the caller's ``hist`` ``(sectors,)`` and ``limits``
+    ``(2,)``."""
     grid = obs.grid
     dist_goal = math.hypot(obs.goal_xy[0] - obs.x_m, obs.goal_xy[1] - obs.y_m)
-    hist = np.empty(p.sectors)
-    limits = np.empty(2)
     b = (p.magnitude_a - 1.0) / (p.window_m * p.window_m)
     _polar_kernel(grid.planes[O], float(grid.x_min_m), float(grid.y_min_m),
                   float(grid.cell_size_m), float(obs.x_m), float(obs.y_m),
@@ -331,6 +348,18 @@ def _select_kernel(hist, binary, heading, phi_r, phi_l, tau_low, tau_high, targe
     return best
 
 
+@njit(cache=True, error_model="numpy")
+def _vfh_step(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_cell, gx, gy, arrive,
+              hist, limits, binary, tau_low, tau_high, target, head_k, prev_k, s_max, mu1, mu2,
+              mu3, cands):  # pragma: no cover - numba
+    """:func:`_polar_kernel` then :func:`_select_kernel` in one call (the Python between them
+    was a tenth of the step): the chosen sector, or -1; ``hist`` and ``limits`` filled."""
+    _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_cell, gx, gy,
+                  arrive, hist, limits)
+    return _select_kernel(hist, binary, th, limits[0], limits[1], tau_low, tau_high, target,
+                          head_k, prev_k, s_max, mu1, mu2, mu3, cands)
+
+
 def sector_distance(a: int | np.ndarray, b: int, n: int) -> np.ndarray:
     """VFH+'s Δ: sectors between ``a`` and ``b`` the short way round a histogram of ``n``."""
     d = np.abs(np.asarray(a) - b) % n
@@ -348,6 +377,15 @@ class VFHPlus:
         self.binary = np.zeros(self.p.sectors, dtype=bool)  # True: blocked
         self.previous: int | None = None
         self._cands = np.empty(2 * self.p.sectors, dtype=np.int64)  # <= 3 per valley
+        self._hist, self._limits = np.empty(self.p.sectors), np.empty(2)  # made once
+        p = self.p
+        # The kernels' constants, as polar_histogram and the selection pass them.
+        self._enl, self._a = float(enlarge_m(p)), float(p.magnitude_a)
+        self._b = float((p.magnitude_a - 1.0) / (p.window_m * p.window_m))
+        self._tau_cell = float(p.tau_cell)
+        self._select_params = (float(p.tau_low), float(p.tau_high))
+        self._costs = (int(p.s_max), float(p.mu_target), float(p.mu_heading),
+                       float(p.mu_previous))
 
     def sector_of(self, angle_rad: float) -> int:
         n = self.p.sectors
@@ -379,15 +417,20 @@ class VFHPlus:
         n = p.sectors
         alpha = 2.0 * math.pi / n
         turn_radius = abs(obs.v_mps) / max(obs.max_turn_rate_radps, 1e-9)
-        hist, phi_r, phi_l = polar_histogram(obs, p, turn_radius)
         gx, gy = obs.goal_xy
         target = self.sector_of(math.atan2(gy - obs.y_m, gx - obs.x_m))
         heading = self.sector_of(obs.heading_rad)
         prev = heading if self.previous is None else self.previous
-        best = int(_select_kernel(hist, self.binary, float(obs.heading_rad), phi_r, phi_l,
-                                  float(p.tau_low), float(p.tau_high), target, heading, prev,
-                                  int(p.s_max), float(p.mu_target), float(p.mu_heading),
-                                  float(p.mu_previous), self._cands))
+        grid = obs.grid
+        dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
+        hist = self._hist
+        best = int(_vfh_step(
+            grid.planes[O], float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
+            float(obs.x_m), float(obs.y_m), float(obs.heading_rad),
+            float(min(p.window_m, dist_goal)), self._enl, self._a, self._b, float(turn_radius),
+            self._tau_cell, float(gx), float(gy), float(obs.goal_tolerance_m), hist,
+            self._limits, self.binary, *self._select_params, target, heading, prev,
+            *self._costs, self._cands))
         if best < 0:
             # No valley: turn on the spot toward the less dense side (VFH+ stops; turning
             # lets the sonars see round it).
