@@ -25,7 +25,7 @@ BOMB = "a: &a [lol, lol, lol, lol, lol, lol, lol, lol, lol]\n" + "".join(
 
 @pytest.mark.parametrize("text, needles", [
     (BOMB, ["expands", "ROBOSIM_MAX_YAML_NODES"]),
-    ("a: " + "[" * 100_000 + "]" * 100_000 + "\n", ["nests too deeply"]),
+    ("a: " + "[" * 100_000 + "]" * 100_000 + "\n", ["nests deeper than 64"]),
     ("a: " + "[" * 200 + "]" * 200 + "\n", ["nests deeper than 64"]),
     (SMALL + "limits: {dt: 1.0e-6}\n", ["limits.dt", "3e+06 steps would need 2.15 GiB",
                                         "ROBOSIM_MAX_ECHO_STEPS"]),
