@@ -40,6 +40,7 @@ from robosim.control.planner_memory import (
     CellMemory,
     clip_cell,
 )
+from robosim.control.planner_movers import MoverGuard
 from robosim.control.planner_params import PlannerParams
 from robosim.control.planner_rays import field_at, ray_fall, ray_fall_bounded
 from robosim.control.steering import _echo_within, _grid_free, _lateral, _mean_along
@@ -290,6 +291,9 @@ class Planner:
         n = len(self.dirs)
         self._bufs = (np.empty(n), np.empty(n), np.empty(n), np.empty(n, dtype=bool),
                       np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool))
+        #: The guard against movers (``mover_guard_s`` > 0), else None.
+        self.guard = (MoverGuard(horizon_s=self.p.mover_guard_s, margin_m=self.p.mover_margin_m)
+                      if self.p.mover_guard_s > 0.0 else None)
 
     # -- the field
     def field(self, obs: Observation) -> np.ndarray:
@@ -422,7 +426,10 @@ class Planner:
         return self._command(obs, self.choose(obs, score, descends))
 
     def _command(self, obs: Observation, best: float | None) -> Command:
-        """The command toward the chosen direction ``best`` (rad; None: turn in place)."""
+        """The command toward the chosen direction ``best`` (rad; None: turn in place), or the
+        guard's instead (:attr:`guard`)."""
+        if self.guard is not None:
+            best = self.guard.steer(obs, best, self.dirs)
         self.last_choice = best
         self.squeezes += self.squeezed
         if best is None:

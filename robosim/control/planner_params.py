@@ -54,6 +54,11 @@ class PlannerParams(SteeringParams):
     stop from (:func:`robosim.control.steering.drive_toward`); the ramp kept it below top speed
     within 1.1 m of every wall ahead: 48% of the steps of one deep maze problem (number 3).
 
+    ``mover_guard_s``: the horizon, seconds, over which the guard against movers
+    (:class:`robosim.control.planner_movers.MoverGuard`) checks the chosen direction against
+    the echoes that approach (0, the default: no guard, the planner as it is without it);
+    ``mover_margin_m``: the gap, metres, it keeps beyond the footprint's radius from them.
+
     ``w_empty`` and ``w_heading`` weigh the same terms as for ``reactive`` (mean m_E out to
     ``lookahead_m``; keeping the direction chosen last step); ``lookahead_m`` also caps the corridor
     check of :meth:`robosim.control.planner.Planner.choose`. ``w_goal`` is not used: the field
@@ -77,6 +82,8 @@ class PlannerParams(SteeringParams):
     #: surface, so the margin is for the noise, not for the beam's width.
     squeeze_m: float = 0.04
     squeeze_after_s: float = 1.0
+    mover_guard_s: float = 0.0
+    mover_margin_m: float = 0.3
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -86,6 +93,11 @@ class PlannerParams(SteeringParams):
         if not (math.isfinite(self.inspect_m) and self.inspect_m >= 0.0):
             raise ValueError("controller.params.inspect_m: must be a finite number >= 0, "
                              f"got {self.inspect_m}")
+        for name in ("mover_guard_s", "mover_margin_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"controller.params.{name}: must be a finite number >= 0, "
+                                 f"got {v}")
         if not self.unconfirmed_cost >= 1.0:
             raise ValueError("controller.params.unconfirmed_cost: must be >= 1 (inf allowed), "
                              f"got {self.unconfirmed_cost}")
