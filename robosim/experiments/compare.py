@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from robosim.errors import UsageError
-from robosim.evidence.metrics import METRIC_NAMES
+from robosim.evidence.metrics import DYNAMIC_METRIC_NAMES, METRIC_NAMES
 from robosim.experiments.base import OK, MapEvaluation, SweepJob, job_key
 from robosim.experiments.runner import IN_PROCESS, EngineOptions, run_in_order
 from robosim.experiments.stats import mean_ci
@@ -43,8 +43,16 @@ HEADINGS = {
     "coverage": "coverage", "accuracy": "accuracy", "false_free_rate": "false free",
     "unobservable_decided_empty": "unobs empty", "false_obstacle_rate": "false obst",
     "brier": "brier", "log_loss": "log loss", "mean_conflict": "conflict",
-    "mean_unknown": "unknown",
+    "mean_unknown": "unknown", "ghost_rate": "ghost", "mover_recall": "mover rec",
+    "moving_precision": "moving prec", "moving_recall": "moving rec",
 }
+
+
+def metric_names(runs: list[dict[str, Any]]) -> tuple[str, ...]:
+    """The map columns of ``runs``: :data:`METRIC_NAMES`, then the changing world's
+    (:data:`DYNAMIC_METRIC_NAMES`) when a run of a world with movers gave them."""
+    dynamic = any(n in r["final"] for r in runs for n in DYNAMIC_METRIC_NAMES)
+    return (*METRIC_NAMES, *DYNAMIC_METRIC_NAMES) if dynamic else METRIC_NAMES
 
 
 def parse_rules(spec: str) -> list[str]:
@@ -117,7 +125,8 @@ def _finite(v: Any) -> float | None:
 
 def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per (world, rule), in the order of ``runs``: ``n_runs`` and, for each name of
-    :data:`NAV_NAMES` and ``METRIC_NAMES``, ``{"mean", "lo", "hi", "n"}`` over the seeds."""
+    :data:`NAV_NAMES` and :func:`metric_names`, ``{"mean", "lo", "hi", "n"}`` over the seeds
+    (the changing world's where that group's runs gave them)."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in runs:
         groups.setdefault((r["label"], r["rule"]), []).append(r)
@@ -130,8 +139,8 @@ def summarise(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
         row["success"] = mean_ci(float(r["summary"]["success"]) for r in rs)
         row["path_length_m"] = mean_ci(r["summary"]["path_length_m"] for r in ok)
         row["sim_time_s"] = mean_ci(r["summary"]["sim_time_s"] for r in ok)
-        for name in METRIC_NAMES:
-            row[name] = mean_ci(r["final"][name] for r in rs)
+        for name in metric_names(rs):
+            row[name] = mean_ci(r["final"].get(name, math.nan) for r in rs)
         rows.append(row)
     return rows
 
@@ -165,7 +174,7 @@ def format_tables(rows: list[dict[str, Any]], *, replay: bool) -> str:
                  f"({_seed_text(seeds)}) per rule"
                  + ("; replayed along one recorded trajectory" if replay else ""))
         out.append(textwrap.fill(title, TABLE_WIDTH, subsequent_indent="  "))
-        for names in (NAV_NAMES, METRIC_NAMES):
+        for names in (NAV_NAMES, _row_metrics(rs)):
             head = ["rule", *(HEADINGS[n] for n in names)]
             body = [[r["rule"], *(_cell(r[n], digits=_DIGITS.get(n, 3)) for n in names)]
                     for r in rs]
@@ -174,7 +183,15 @@ def format_tables(rows: list[dict[str, Any]], *, replay: bool) -> str:
     out += ["mean ± half-width of the 95% confidence interval over seeds (Student's t, n - 1",
             "degrees of freedom; no interval with one seed); path and time over the successful "
             "runs;", "map metrics at the end of each run (docs/maps.md)"]
+    if any(n in r for r in rows for n in DYNAMIC_METRIC_NAMES):
+        out.append("among movers: the static metrics on the walls alone, and the changing "
+                   "world's (docs/dynamic.md)")
     return "\n".join(out)
+
+
+def _row_metrics(rows: list[dict[str, Any]]) -> tuple[str, ...]:
+    """The map columns that :func:`summarise` gave any of ``rows``."""
+    return tuple(n for n in (*METRIC_NAMES, *DYNAMIC_METRIC_NAMES) if any(n in r for r in rows))
 
 
 def _seed_text(seeds: list[int]) -> str:
@@ -191,7 +208,7 @@ def _shortened(text: str, width: int = 40) -> str:
 def format_csv(rows: list[dict[str, Any]]) -> str:
     """One line per (world, rule): ``<name>_mean``, ``<name>_ci95_lo``, ``<name>_ci95_hi`` for
     every column (empty where undefined)."""
-    names = (*NAV_NAMES, *METRIC_NAMES)
+    names = (*NAV_NAMES, *(_row_metrics(rows) if rows else METRIC_NAMES))
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["world", "world_name", "rule", "n_runs",
@@ -200,7 +217,7 @@ def format_csv(rows: list[dict[str, Any]]) -> str:
         vals = []
         for n in names:
             for s in ("mean", "lo", "hi"):
-                v = _finite(r[n][s])
+                v = _finite(r[n][s]) if n in r else None
                 vals.append("" if v is None else repr(v))
         w.writerow([r["world"], r["world_name"], r["rule"], r["n_runs"], *vals])
     return buf.getvalue()
@@ -225,7 +242,7 @@ def to_json(rows: list[dict[str, Any]], runs: list[dict[str, Any]],
     groups = []
     for r in rows:
         g = dict(r)
-        for n in (*NAV_NAMES, *METRIC_NAMES):
+        for n in (*NAV_NAMES, *_row_metrics([r])):
             s = r[n]
             g[n] = {"mean": s["mean"], "ci95_lo": s["lo"], "ci95_hi": s["hi"], "n": s["n"]}
         groups.append(g)

@@ -40,6 +40,10 @@ from robosim.experiments.store import Store, quote, result_column
 MEASURES = ("success", "collisions", "path_length_m", "sim_time_s", "min_clearance_m", "score",
             "coverage", "accuracy", "false_free_rate", "unobservable_decided_empty",
             "false_obstacle_rate", "brier", "log_loss", "mean_conflict", "mean_unknown")
+#: A changing world's measures (docs/dynamic.md), after those, where a run met a mover or
+#: scored a map among movers: the collisions by kind, the ghost and the moving metrics.
+DYNAMIC_MEASURES = ("wall_collisions", "mover_collisions", "ghost_rate", "mover_recall",
+                    "moving_precision", "moving_recall")
 DEFAULT_GROUP = ("rule", "controller", "world")
 #: What ``report`` prints: a text table, CSV or JSON.
 OUTPUTS = ("text", "csv", "json")
@@ -294,7 +298,10 @@ def report_command(*, store: Path, group_by: str | None = None, where: Sequence[
                     for k in group_by.split(",") if k.strip()]
         else:
             keys = default_group(db, rows)
-        measures = [m for m in MEASURES if m in db.columns
+        names = list(MEASURES)
+        if any(r.get("ghost_rate") is not None or r.get("mover_collisions") for r in rows):
+            names += DYNAMIC_MEASURES
+        measures = [m for m in names if m in db.columns
                     and any(r.get(m) is not None for r in rows)]
         groups = summarise(rows, keys, measures)
     if plot_dir is not None and groups:

@@ -73,11 +73,12 @@ def code_version() -> tuple[str, str | None]:
 
 def _map_metrics(world, sim) -> dict[str, Any]:
     """The map metrics of a finished run's (world, simulation): its grid against the ground
-    truth (docs/maps.md)."""
-    from robosim.evidence.metrics import grid_metrics
+    truth (docs/maps.md); in a world with movers, those on the walls alone and the changing
+    world's (:func:`robosim.sim.evaluation.world_map_metrics`, docs/dynamic.md)."""
+    from robosim.sim.evaluation import world_map_metrics
     from robosim.world.truth import grid_truth
 
-    return dict(grid_metrics(sim.grid, grid_truth(world, sim.grid)))
+    return dict(world_map_metrics(world, sim.grid, sim.time_s, grid_truth(world, sim.grid)))
 
 
 def _json_number(v: Any) -> Any:
@@ -98,7 +99,10 @@ def _evaluated(job: SweepJob, world) -> dict[str, Any]:
 
         ev = evaluate_replay(Trace.load(how.replay), world, every=how.every)
     else:
-        ev = evaluate(world, every=how.every)
+        last: dict[str, Any] = {}
+        ev = evaluate(world, every=how.every, hooks=[lambda s: last.__setitem__("sim", s)])
+        if world.movers and "sim" in last:  # the walls' and the changing world's metrics
+            ev.final = _map_metrics(world, last["sim"])
     out = {"label": job.params["world"], "rule": job.params["rule"], "seed": job.params["seed"],
            "summary": ev.summary, "final": ev.final, "series": ev.series}
     if how.keep_maps:
