@@ -73,8 +73,8 @@ def test_sweep_rows_and_report_give_them_too(movers, still, tmp_path):
     assert {"ghost_rate", "mover_recall", "moving_recall", "mover_collisions"} <= set(
         out["measures"])
     by_world = {g["world"]: g for g in out["groups"]}
-    assert 0.0 <= by_world["movers"]["ghost_rate"]["mean"] <= 1.0
-    assert by_world["still"].get("ghost_rate", {"n": 0})["n"] == 0
+    assert 0.0 <= by_world["movers"]["ghost_rate_mean"] <= 1.0
+    assert by_world["still"]["ghost_rate_mean"] is None
     # A store of static worlds alone reports what it did without movers.
     spec.write_text(f"worlds: [{still}]\nrules: [dsmh]\nseeds: [0]\n")
     db2 = tmp_path / "s.db"
