@@ -91,3 +91,10 @@ def test_the_guard_keeps_the_planner_from_being_run_down():
         outcomes.append(sim.outcome)
     assert outcomes[0] == "collision"
     assert outcomes[1] != "collision"
+
+
+@pytest.mark.parametrize("name", ["mover_guard_s", "mover_margin_m"])
+@pytest.mark.parametrize("value", [-1.0, math.inf, math.nan])
+def test_a_bad_guard_parameter_is_refused_by_name(name, value):
+    with pytest.raises(ValueError, match=f"controller.params.{name}"):
+        Planner(**{name: value})
