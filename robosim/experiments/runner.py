@@ -75,10 +75,16 @@ def _map_metrics(world, sim) -> dict[str, Any]:
     """The map metrics of a finished run's (world, simulation): its grid against the ground
     truth (docs/maps.md); in a world with movers, those on the walls alone and the changing
     world's (:func:`robosim.sim.evaluation.world_map_metrics`, docs/dynamic.md)."""
-    from robosim.sim.evaluation import world_map_metrics
     from robosim.world.truth import grid_truth
 
-    return dict(world_map_metrics(world, sim.grid, sim.time_s, grid_truth(world, sim.grid)))
+    truth = grid_truth(world, sim.grid)
+    if world.movers:
+        from robosim.sim.evaluation import world_map_metrics
+
+        return dict(world_map_metrics(world, sim.grid, sim.time_s, truth))
+    from robosim.evidence.metrics import grid_metrics
+
+    return dict(grid_metrics(sim.grid, truth))
 
 
 def _json_number(v: Any) -> Any:
