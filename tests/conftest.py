@@ -36,3 +36,46 @@ def pytest_configure(config: pytest.Config) -> None:
     default in a child, so one handler here is enough."""
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _xdist_controller(config: pytest.Config) -> bool:
+    """Whether this process is pytest-xdist's controller of two or more workers."""
+    return (not hasattr(config, "workerinput") and not config.option.collectonly
+            and (getattr(config.option, "numprocesses", None) or 0) >= 2)
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Under pytest-xdist, compile the kernels once before the workers' first tests
+    (tests/_warm.py says why): started here, while the workers start and collect."""
+    if _xdist_controller(session.config):
+        from tests import _warm
+
+        session.config._robosim_warm = _warm.start()  # type: ignore[attr-defined]
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node) -> None:  # noqa: ANN001 - xdist's WorkerController
+    """xdist's controller, for each worker: where the warm-up's lock is."""
+    warm = getattr(node.config, "_robosim_warm", None)
+    if warm is not None:
+        node.workerinput["robosim_warm_lock"] = warm[0]
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """A worker: wait for the warm-up before running a test."""
+    lock = getattr(session.config, "workerinput", {}).get("robosim_warm_lock")
+    if lock is not None:
+        from tests import _warm
+
+        _warm.wait(lock)
+
+
+def pytest_terminal_summary(terminalreporter, config: pytest.Config) -> None:  # noqa: ANN001
+    """A warm-up command that failed, named (its own tests say more)."""
+    warm = getattr(config, "_robosim_warm", None)
+    if warm is not None:
+        from tests import _warm
+
+        for line in _warm.finish(warm[1], warm[0]):
+            terminalreporter.write_line(line)
