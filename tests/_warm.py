@@ -16,7 +16,7 @@ Each command runs in the part's process (:func:`robosim.cli.main`); one that fai
 stderr and the part exits 1, which the controller reports at the end of the session (the tests
 of that command say what is wrong).
 
-    python -m tests._warm PART OUT_DIR      # one part, its outputs in OUT_DIR
+    python -m tests._warm PART FOLDER   # one part of FOLDER/parts.json, its outputs in FOLDER
 """
 
 from __future__ import annotations
@@ -24,12 +24,14 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import io
+import json
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -64,22 +66,24 @@ PARTS: dict[str, list[list[str]]] = {
 WAIT_S = 900.0
 
 
-def start() -> tuple[str, list[subprocess.Popen]]:
-    """Start every part; the path of the lock file the parts hold while they run, and their
-    processes. The lock is taken here, before they start, and handed to them (an open file
-    they inherit), so a worker that looks before a part has run still finds it held."""
+def start(parts: Mapping[str, list[list[str]]] = PARTS) -> tuple[str, dict[str, subprocess.Popen]]:
+    """Start every part of ``parts``; the path of the lock file the parts hold while they run,
+    and their processes by name. The lock is taken here, before they start, and handed to them
+    (an open file they inherit), so a worker that looks before a part has run still finds it
+    held."""
     folder = tempfile.mkdtemp(prefix="robosim-tests-warm-")
+    Path(folder, "parts.json").write_text(json.dumps(parts))
     lock = os.path.join(folder, "lock")
     fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o600)
     fcntl.flock(fd, fcntl.LOCK_EX)
-    procs = []
+    procs = {}
     try:
-        for part in PARTS:
-            log = open(os.path.join(folder, f"{part}.log"), "w")  # noqa: SIM115 - the child's
-            procs.append(subprocess.Popen(
-                [sys.executable, "-m", "tests._warm", part, folder], cwd=REPO,
-                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, pass_fds=(fd,)))
-            log.close()
+        for part in parts:
+            with open(os.path.join(folder, f"{part}.log"), "w") as log:
+                procs[part] = subprocess.Popen(
+                    [sys.executable, "-m", "tests._warm", part, folder], cwd=REPO,
+                    stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                    pass_fds=(fd,))
     finally:
         os.close(fd)  # the lock stays while a part holds the inherited descriptor
     return lock, procs
@@ -103,11 +107,11 @@ def wait(lock: str, *, timeout_s: float = WAIT_S) -> None:
         os.close(fd)
 
 
-def finish(procs: list[subprocess.Popen], lock: str) -> list[str]:
+def finish(lock: str, procs: Mapping[str, subprocess.Popen]) -> list[str]:
     """At the session's end: stop the parts still running (an interrupted session), remove
-    their folder, and give one line for each part that ended badly, its log's last line."""
+    their folder, and give one line for each part that ended badly (its log's last line)."""
     lines = []
-    for part, proc in zip(PARTS, procs, strict=True):
+    for part, proc in procs.items():
         if proc.poll() is None:
             proc.terminate()
             proc.wait()
@@ -119,12 +123,14 @@ def finish(procs: list[subprocess.Popen], lock: str) -> list[str]:
     return lines
 
 
-def main(part: str, out: str) -> int:
+def main(part: str, folder: str) -> int:
+    """Run the commands of ``part`` (from ``folder/parts.json``), their outputs in ``folder``;
+    1 if any failed, named on the last line of stderr."""
     from robosim import cli
 
-    status = 0
-    for argv in PARTS[part]:
-        argv = [a.replace("{out}", out) for a in argv]
+    failed = []
+    for argv in json.loads(Path(folder, "parts.json").read_text())[part]:
+        argv = [a.replace("{out}", folder) for a in argv]
         if not all(Path(a).is_file() for a in argv if a.startswith(str(DATASETS))):
             continue  # the shared datasets are absent (a fresh clone): the tests skip too
         with contextlib.redirect_stdout(io.StringIO()):
@@ -133,9 +139,10 @@ def main(part: str, out: str) -> int:
             except SystemExit as exc:
                 code = exc.code
         if code:
-            print(f"robosim {' '.join(argv)}: status {code}", file=sys.stderr)
-            status = 1
-    return status
+            failed.append(f"robosim {' '.join(argv)} (status {code})")
+    if failed:
+        print("failed: " + "; ".join(failed), file=sys.stderr)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

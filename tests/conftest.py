@@ -77,5 +77,5 @@ def pytest_terminal_summary(terminalreporter, config: pytest.Config) -> None:  #
     if warm is not None:
         from tests import _warm
 
-        for line in _warm.finish(warm[1], warm[0]):
+        for line in _warm.finish(*warm):
             terminalreporter.write_line(line)
