@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from tests import _cli
 from tests._signals import launch, psutil, signal_and_check, store_rows, wait_until
 
 pytestmark = pytest.mark.slow  # real processes, each starting two workers
@@ -72,15 +73,28 @@ def check_then_resume(spec: Path, db: Path, before: list[tuple]) -> None:
     assert 2 <= len(before) < N_JOBS
     for _, status, result, _ in before:
         assert status == "ok" and json.loads(result)["steps"] == 40  # whole rows only
-    done = subprocess.run([sys.executable, "-m", "robosim", "sweep", str(spec), "--store",
-                           str(db), "--workers", "2"], env=env(), capture_output=True,
-                          text=True, timeout=300)
+    # The resume is about the store, not the process: its coordinator runs in this process
+    # (tests/_cli.robosim), its two workers are processes as in the interrupted run.
+    done = in_process("sweep", str(spec), "--store", str(db), "--workers", "2")
     assert done.returncode == 0, done.stderr
     assert f"{N_JOBS} jobs, {len(before)} done already" in done.stderr
     after = rows(db)
     assert len(after) == N_JOBS and len({r[0] for r in after}) == N_JOBS
     assert {r[1] for r in after} == {"ok"}
     assert set(before) <= set(after)  # no written row lost or rewritten
+
+
+def in_process(*args: str) -> _cli.InProcess:
+    """``robosim ARGS`` in this process, the sweep tests' controllers registered in it and on
+    its workers' PYTHONPATH."""
+    sys.path.insert(0, str(PLUGINS))
+    try:
+        import sweep_plugin
+
+        sweep_plugin.register()
+        return _cli.robosim(*args, env=env(), timeout_s=300)
+    finally:
+        sys.path.remove(str(PLUGINS))
 
 
 def children(pid: int) -> list:
