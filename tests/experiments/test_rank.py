@@ -10,6 +10,7 @@ import pytest
 
 from robosim.control.base import default_cell_size_m
 from robosim.experiments import rank
+from robosim.world.bundled import bundled_worlds
 from tests._cli import robosim
 
 
@@ -56,7 +57,8 @@ def test_rank_runs_into_a_store_and_resumes_with_nothing_to_do(tmp_path) -> None
     p = robosim(*args)
     assert p.returncode == 0, p.stderr
     (g,) = json.loads(p.stdout)
-    assert (g["suite"], g["controller"], g["n"]) == ("examples", "bug2", 1)
+    examples = [w for w in bundled_worlds() if not w.startswith("paper/")]  # one run each
+    assert (g["suite"], g["controller"], g["n"]) == ("examples", "bug2", len(examples))
     assert g["success"]["mean"] == 1.0
     again = robosim(*args)
     assert again.returncode == 0 and json.loads(again.stdout) == [g]
