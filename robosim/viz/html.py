@@ -186,6 +186,7 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
         "path_length_m": trace.path_length_m, "dt_s": world.limits.dt,
         "controller": world.controller.type, "seed": world.seed,
         "arena_m": [world.arena.width, world.arena.height],
+        "arena_origin_m": [float(v) for v in world.arena.origin],  # a log's grid: negative
         "grid": {"nx": nx, "ny": ny, "cs": grid.cell_size_m, "x_min": grid.x_min_m,
                  "y_min": grid.y_min_m},
         "model": {"eps": mdl.eps_m, "half": 0.5 * mdl.divergence_rad,

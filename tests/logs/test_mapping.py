@@ -17,6 +17,7 @@ from robosim.evidence.inverse_model import InverseModel
 from robosim.logs.base import read_log
 from robosim.logs.mapping import map_log, settings_from_sets
 from tests.logs.conftest import ROOM_H, ROOM_W, corridor_rows, room_log, sonar8_folder
+from tests.viz.test_html import _click_cell, _open, browser  # noqa: F401 (the browser fixture)
 
 
 def _cell(grid, x, y):
@@ -125,6 +126,34 @@ def test_html_replay_of_a_sonar_log_rebuilds_the_map(tmp_path):
     data = replay_payload(trace, None, truth=truth)
     assert np.array_equal(data.streams[lm.grid.rule].final, lm.grid.masses)
     assert data.meta["truth"] == truth.ravel().tolist()
+
+
+def test_browser_draws_a_sonar_log_whose_grid_starts_below_zero(browser, tmp_path):  # noqa: F811
+    """A log's grid has its corner at negative coordinates: the page draws the whole of it, and
+    a click on its lower-left and upper-right cells selects those cells."""
+    from robosim.logs.replay import log_trace
+    from robosim.viz.html import replay_payload, write_html
+
+    folder = sonar8_folder(tmp_path / "u8", corridor_rows(8))
+    lm = map_log(folder, cell_size_m=0.2)
+    assert lm.grid.x_min_m < 0 and lm.grid.y_min_m < 0
+    trace = log_trace(lm, folder, name="u8")
+    path = tmp_path / "u8.html"
+    write_html(path, trace, None)
+    meta = replay_payload(trace, None).meta
+    page, errors = _open(browser, path)
+    ny, nx = lm.grid.shape
+    for row, col in ((0, 0), (ny - 1, nx - 1)):
+        _click_cell(page, 0, row, col, meta)
+        assert f"Cell row {row}, column {col}" in page.inner_text("#cell")
+    # the decided cells are drawn: the map is not blank below y = 0
+    drawn = ("(() => { const c = document.getElementById('map-0'); const d = c.getContext('2d')"
+             ".getImageData(0, Math.floor(c.height / 2), c.width, Math.floor(c.height / 2) - 8)"
+             ".data; let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i] !== 255 || "
+             "d[i + 1] !== 255 || d[i + 2] !== 255) n++; return n; })()")
+    assert page.evaluate(drawn) > 100
+    assert errors == []
+    page.close()
 
 
 def test_html_of_a_laser_log_is_refused_before_anything_is_written(room, tmp_path, capsys):

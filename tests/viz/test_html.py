@@ -213,7 +213,8 @@ def _click_cell(page, rule_index: int, row: int, col: int, meta: dict) -> None:
                          f"document.getElementById('map-{rule_index}').height]")
     pad = 6
     scale = (w - 2 * pad) / meta["arena_m"][0]
-    px, py = pad + x_m * scale, h - pad - y_m * scale
+    ox, oy = meta.get("arena_origin_m", (0.0, 0.0))  # the arena's lower-left corner
+    px, py = pad + (x_m - ox) * scale, h - pad - (y_m - oy) * scale
     page.mouse.click(box["x"] + px * box["width"] / w, box["y"] + py * box["height"] / h)
 
 

@@ -243,6 +243,7 @@
     title.textContent = "rule: " + (RULE_NAMES[RULES[i]] || RULES[i]);
     const cv = document.createElement("canvas");
     const [aw, ah] = M.arena_m;
+    const [ox, oy] = M.arena_origin_m || [0, 0];  // the arena's lower-left corner (m)
     const pad = 6;
     const scale = (width - 2 * pad) / aw;
     cv.width = width; cv.height = Math.round(ah * scale + 2 * pad);
@@ -252,9 +253,9 @@
     sub.className = "sub";
     wrap.append(title, cv, sub);
     document.getElementById("views").append(wrap);
-    const v = { i: i, cv: cv, ctx: cv.getContext("2d"), scale: scale, pad: pad, cur: makeCur(), sub: sub };
-    v.toPx = (x, y) => [pad + x * scale, cv.height - pad - y * scale];
-    v.toWorld = (px, py) => [(px - pad) / scale, (cv.height - pad - py) / scale];
+    const v = { i: i, cv: cv, ctx: cv.getContext("2d"), scale: scale, pad: pad, ox: ox, oy: oy, cur: makeCur(), sub: sub };
+    v.toPx = (x, y) => [pad + (x - ox) * scale, cv.height - pad - (y - oy) * scale];
+    v.toWorld = (px, py) => [ox + (px - pad) / scale, oy + (cv.height - pad - py) / scale];
     cv.addEventListener("click", (ev) => {
       const rect = cv.getBoundingClientRect();
       const px = (ev.clientX - rect.left) * (cv.width / rect.width);
@@ -275,12 +276,12 @@
     // Cells: each pixel's cell (exact edges), coloured by the layer.
     const cols = new Int32Array(v.cv.width).fill(-1), rows = new Int32Array(v.cv.height).fill(-1);
     for (let x = 0; x < v.cv.width; x++) {
-      const wx = (x + 0.5 - v.pad) / v.scale; const c = Math.floor((wx - G.x_min) / CS);
-      if (wx >= 0 && wx <= M.arena_m[0] && c >= 0 && c < NX) cols[x] = c;
+      const wx = v.ox + (x + 0.5 - v.pad) / v.scale; const c = Math.floor((wx - G.x_min) / CS);
+      if (wx >= v.ox && wx <= v.ox + M.arena_m[0] && c >= 0 && c < NX) cols[x] = c;
     }
     for (let y = 0; y < v.cv.height; y++) {
-      const wy = (v.cv.height - v.pad - (y + 0.5)) / v.scale; const r = Math.floor((wy - G.y_min) / CS);
-      if (wy >= 0 && wy <= M.arena_m[1] && r >= 0 && r < NY) rows[y] = r;
+      const wy = v.oy + (v.cv.height - v.pad - (y + 0.5)) / v.scale; const r = Math.floor((wy - G.y_min) / CS);
+      if (wy >= v.oy && wy <= v.oy + M.arena_m[1] && r >= 0 && r < NY) rows[y] = r;
     }
     const colour = new Array(NC);
     if (state.layer === "cost") {
@@ -308,12 +309,12 @@
     // Cell lines when cells are big enough to see them.
     if (CS * v.scale >= 6) {
       ctx.strokeStyle = "rgba(120,120,120,0.45)"; ctx.lineWidth = 1; ctx.beginPath();
-      for (let c = 0; c <= NX; c++) { const [x0, y0] = v.toPx(G.x_min + c * CS, G.y_min); const [, y1] = v.toPx(0, Math.min(G.y_min + NY * CS, M.arena_m[1])); ctx.moveTo(Math.round(x0) + 0.5, y0); ctx.lineTo(Math.round(x0) + 0.5, y1); }
-      for (let r = 0; r <= NY; r++) { const [x0, y0] = v.toPx(G.x_min, G.y_min + r * CS); const [x1] = v.toPx(Math.min(G.x_min + NX * CS, M.arena_m[0]), 0); ctx.moveTo(x0, Math.round(y0) + 0.5); ctx.lineTo(x1, Math.round(y0) + 0.5); }
+      for (let c = 0; c <= NX; c++) { const [x0, y0] = v.toPx(G.x_min + c * CS, G.y_min); const [, y1] = v.toPx(0, Math.min(G.y_min + NY * CS, v.oy + M.arena_m[1])); ctx.moveTo(Math.round(x0) + 0.5, y0); ctx.lineTo(Math.round(x0) + 0.5, y1); }
+      for (let r = 0; r <= NY; r++) { const [x0, y0] = v.toPx(G.x_min, G.y_min + r * CS); const [x1] = v.toPx(Math.min(G.x_min + NX * CS, v.ox + M.arena_m[0]), 0); ctx.moveTo(x0, Math.round(y0) + 0.5); ctx.lineTo(x1, Math.round(y0) + 0.5); }
       ctx.stroke();
     }
     ctx.strokeStyle = "#3c3c3c"; ctx.lineWidth = 1;
-    const [ax0, ay0] = v.toPx(0, M.arena_m[1]);
+    const [ax0, ay0] = v.toPx(v.ox, v.oy + M.arena_m[1]);
     ctx.strokeRect(ax0, ay0, M.arena_m[0] * v.scale, M.arena_m[1] * v.scale);
     const k = D.frames[f];
     if (document.getElementById("show-beams").checked) drawBeams(v, f);
