@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 from pathlib import Path
 
@@ -28,6 +29,23 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     items[:] = sorted(items, key=lambda item: item.get_closest_marker("slow") is None)
 
 
+def _hypothesis_profiles() -> None:
+    """Hypothesis's profiles, loaded before any test module is imported, so that every property
+    test runs under the same one: ``ci`` (the default) draws the same examples on every run, so
+    a run of the suite is deterministic; ``long`` (``HYPOTHESIS_PROFILE=long``, hours) draws new
+    ones each time and many more."""
+    try:
+        from hypothesis import HealthCheck, settings
+    except ImportError:  # the property tests skip themselves
+        return
+    quiet = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+    settings.register_profile("ci", max_examples=50, deadline=None, derandomize=True,
+                              suppress_health_check=quiet)
+    settings.register_profile("long", max_examples=2000, deadline=None,
+                              suppress_health_check=quiet)
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
 def pytest_configure(config: pytest.Config) -> None:
     """Children started by the signal tests must get Ctrl-C as from a terminal. A shell without
     job control starts a background command (``pytest ... &``) with SIGINT ignored, every
@@ -36,6 +54,7 @@ def pytest_configure(config: pytest.Config) -> None:
     default in a child, so one handler here is enough."""
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    _hypothesis_profiles()
 
 
 def _xdist_controller(config: pytest.Config) -> bool:

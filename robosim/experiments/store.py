@@ -182,6 +182,8 @@ class Store:
                 self.conn = sqlite3.connect(os.path.abspath(self.path), isolation_level=None,
                                             timeout=30)
             self.conn.execute("PRAGMA busy_timeout = 30000")
+            if self.path is not None:  # every text read, the schema's names included
+                self.conn.text_factory = functools.partial(_text, where=f"{option} {self.path}")
             tables = {r[0] for r in self.conn.execute(
                 "SELECT name FROM sqlite_master WHERE type = 'table'")}
             if tables and "runs" not in tables:
@@ -195,11 +197,14 @@ class Store:
                 raise StoreError(f"{self.path}: an empty SQLite file, not a results store")
             if self.path is not None:
                 _check_intact(self.conn, f"{option} {self.path}")
-                self.conn.text_factory = functools.partial(_text, where=f"{option} {self.path}")
             self.columns = self._columns()
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"{option} {self.path}: cannot use it as a results store: "
                              f"{exc}") from None
+        except UnicodeDecodeError:  # SQLite's own message quoting a damaged schema's bytes
+            raise StoreError(f"{option} {self.path}: a damaged SQLite file (its schema holds "
+                             "text that is not UTF-8); restore it from a copy, or give another "
+                             "--store") from None
         if self.path is not None and readonly:
             from robosim.limits import note_input
 

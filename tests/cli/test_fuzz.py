@@ -20,17 +20,11 @@ import yaml
 from tests._cli import robosim, world
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-settings.register_profile("ci", max_examples=50, deadline=None,
-                          suppress_health_check=[HealthCheck.too_slow,
-                                                 HealthCheck.function_scoped_fixture])
-settings.register_profile("long", max_examples=2000, deadline=None,
-                          suppress_health_check=[HealthCheck.too_slow,
-                                                 HealthCheck.function_scoped_fixture])
+#: The profile tests/conftest.py loaded (``ci`` or ``long``).
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
-settings.load_profile(PROFILE)
 #: Examples per subcommand in test_every_subcommand (ten subcommands; a valid command line runs
 #: for real, up to seconds): 12 in CI, 400 in the long profile, or FUZZ_CLI_EXAMPLES.
 CLI_EXAMPLES = int(os.environ.get("FUZZ_CLI_EXAMPLES", "12" if PROFILE == "ci" else "400"))

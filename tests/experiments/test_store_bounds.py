@@ -11,7 +11,7 @@ from robosim.errors import StoreError
 from robosim.experiments.store import Store, sql_value
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 
@@ -39,7 +39,8 @@ def test_damaged_store_named(tmp_path):
 
 
 @given(where=st.integers(100, 200_000), value=st.binary(min_size=1, max_size=32))
-@settings(max_examples=30, deadline=None,
+@example(where=4035, value=b"\x80\x00")  # a table's name in sqlite_master made not UTF-8
+@settings(max_examples=30, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 def test_any_damage_is_a_store_error_or_a_store(tmp_path_factory, where, value):
     """Bytes overwritten anywhere: the store opens and reads, or one StoreError; never an
