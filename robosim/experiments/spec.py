@@ -267,6 +267,20 @@ class SweepSpec(_Strict):
         return self
 
 
+def _set_value_error(values: Any) -> _SetValueError | None:
+    """The first ``set`` value :func:`_storable` refuses in the mapping ``values``, or
+    ``None``."""
+    if not isinstance(values, dict):
+        return None
+    for key, vals in values.items():
+        for value in vals if isinstance(vals, list) else ():
+            try:
+                _storable(value, str(key))
+            except _SetValueError as exc:
+                return exc
+    return None
+
+
 def _from_validation(exc: ValidationError, source: str) -> SpecError:
     errors = exc.errors(include_url=False)
     e = errors[0]
@@ -292,8 +306,12 @@ def _from_validation(exc: ValidationError, source: str) -> SpecError:
         msg = f"expected a mapping, got {_show(e['input'])}"
     elif kind == "value_error":
         msg = str(e["ctx"]["error"])
-        if isinstance(e["ctx"]["error"], _SetValueError):
-            loc = ("set", e["ctx"]["error"].key)
+        named = e["ctx"]["error"]
+        if not isinstance(named, _SetValueError) and loc == ("set",):
+            # pydantic before 2.4 keeps only the error's text: find its key again
+            named = _set_value_error(e.get("input"))
+        if isinstance(named, _SetValueError):
+            loc = ("set", named.key)
     elif loc and loc[0] == "seeds":
         msg = f"expected a list of seeds (whole numbers >= 0) or a range like '0-9', " \
               f"got {_show(e['input'])}"
