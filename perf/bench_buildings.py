@@ -34,31 +34,15 @@ import numpy as np
 from robosim import pioneer
 from robosim.argtypes import controllers, names_from, positive_float, seed
 from robosim.benchmarks.explorer import explorer_length
+from robosim.experiments.rank import STAGE_CASES
 from robosim.sim.simulation import Simulation, run
 from robosim.world.loading import load_stage_world
 from robosim.world.reach import REACH_STEP_M, closed_raster, reach_from
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_STAGE = HERE.parent.parent / "shared" / "datasets" / "stage" / "worlds"
-#: name: (world file, start (x, y, heading deg) or None for the file's Pioneer, goal (x, y) or
-#: None for the free point farthest by path), all in Stage's frame.
-CASES: dict[str, tuple[str, tuple[float, float, float] | None, tuple[float, float] | None]] = {
-    # The hospital section, 40 x 18 m: the file's robot1 in the corridor, to the farthest point.
-    "section": ("everything.world", None, None),
-    # The same plan from a room south of the corridor to a room at the north-east end.
-    "section-rooms": ("everything.world", (-13.0, -3.5, 90.0), (13.0, 6.5)),
-    # The Autonomy Lab, 20 x 20 m: out of the north-west room, through the hall, through the
-    # south door into the south corridor.
-    "autolab": ("autolab.world", (-8.0, 8.5, 0.0), (1.5, -9.0)),
-    # The UoA robotics lab, 6.27 x 15.7 m: the file's robot to the farthest point, behind the
-    # partition's door.
-    "uoa-lab": ("uoa_robotics_lab.world", None, None),
-    # Stage's hospital, 140 x 60 m: from a room of the west wing's north row, along the
-    # corridor, into a room of the south row.
-    "hospital-wing": ("benchmark/hospital.world", (-57.0, -10.5, -90.0), (-37.0, -18.0)),
-    # The cave of simple.world, 16 x 16 m: no doors, the file's robot to the farthest point.
-    "cave": ("simple.world", None, None),
-}
+#: The cases: :data:`robosim.experiments.rank.STAGE_CASES`, the ranking's Stage suite.
+CASES = STAGE_CASES
 #: The suite's smoke sizes (that it runs, not how fast): the cave, 5 s of simulated time, no
 #: explorer (pure Python: some 10 s on the cave).
 SMOKE = {"cases": ("cave",), "max_time_s": 5.0}

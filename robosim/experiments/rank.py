@@ -43,14 +43,23 @@ MAZE_MAP = "maps/maze-32-32-4.map"
 MAZE_SCEN = "scen/maze-32-32-4-deep.scen"
 #: Stage's floor plans: name: (world file under ``stage/worlds``, start (x, y, heading deg) or
 #: None for the file's Pioneer, goal (x, y) or None for the free point farthest by path), in
-#: Stage's frame: the runs of ``docs/buildings.md`` (``perf/bench_buildings.py``'s cases).
+#: Stage's frame: the runs of ``docs/buildings.md``, which ``perf/bench_buildings.py`` also runs.
 STAGE_CASES: dict[str, tuple[str, tuple[float, float, float] | None,
                              tuple[float, float] | None]] = {
+    # The hospital section, 40 x 18 m: the file's robot1 in the corridor, to the farthest point.
     "section": ("everything.world", None, None),
+    # The same plan from a room south of the corridor to a room at the north-east end.
     "section-rooms": ("everything.world", (-13.0, -3.5, 90.0), (13.0, 6.5)),
+    # The Autonomy Lab, 20 x 20 m: out of the north-west room, through the hall, through the
+    # south door into the south corridor.
     "autolab": ("autolab.world", (-8.0, 8.5, 0.0), (1.5, -9.0)),
+    # The UoA robotics lab, 6.27 x 15.7 m: the file's robot to the farthest point, behind the
+    # partition's door.
     "uoa-lab": ("uoa_robotics_lab.world", None, None),
+    # Stage's hospital, 140 x 60 m: from a room of the west wing's north row, along the
+    # corridor, into a room of the south row.
     "hospital-wing": ("benchmark/hospital.world", (-57.0, -10.5, -90.0), (-37.0, -18.0)),
+    # The cave of simple.world, 16 x 16 m: no doors, the file's robot to the farthest point.
     "cave": ("simple.world", None, None),
 }
 #: DynaBARN's generator seed in the ranking.
