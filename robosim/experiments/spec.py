@@ -607,7 +607,9 @@ def sweep_from_dict(data: dict[str, Any], *, source: str = "<spec>",
     except ValidationError as exc:
         raise _from_validation(exc, source) from None
     options = options or SourceOptions()
-    base = Path(base_dir) if base_dir is not None else Path(".")
+    # Absolute once here: the worlds' files are found below it and then loaded through
+    # sources.file_worlds with the same base, which would join a relative one twice.
+    base = (Path(base_dir) if base_dir is not None else Path(".")).absolute()
     given = list(worlds or ())
     worlds = given + _worlds(spec, base, source, options)
     set_keys = list(spec.set)

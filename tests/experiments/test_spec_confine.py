@@ -113,3 +113,16 @@ def test_patterns_match_what_glob_matches(tmp_path, pattern):
                   if os.path.isfile(p))
     got = [str(p) for p in _pattern_files(pattern, tmp_path, "s.yaml", "worlds[0]")]
     assert got == want
+
+
+@pytest.mark.parametrize("entry", ["worlds/w.yaml", "worlds/*.yaml"])
+def test_a_spec_named_relative_to_the_working_directory_finds_its_worlds(tmp_path, entry,
+                                                                         monkeypatch):
+    """The spec's folder given relative (``robosim sweep specs/s.yaml``) is the base of its
+    world entries once, not joined onto them twice."""
+    (tmp_path / "specs" / "worlds").mkdir(parents=True)
+    (tmp_path / "specs" / "worlds" / "w.yaml").write_text(SMALL + "limits: {max_time: 1}\n")
+    (tmp_path / "specs" / "s.yaml").write_text(f"worlds: ['{entry}']\n")
+    monkeypatch.chdir(tmp_path)
+    jobs = load_sweep(Path("specs/s.yaml")).jobs
+    assert [j.params["world"] for j in jobs] == ["worlds/w.yaml"]
