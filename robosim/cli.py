@@ -198,9 +198,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_engine_options(mai)  # robosim.experiments: the benchmarks run as sweeps
     _add_engine_options(barn)
     _add_engine_options(dyn)
-    _add_set_option(mai)
-    _add_set_option(barn)
-    _add_set_option(dyn)
+    for p in (mai, barn, dyn):
+        _add_set_option(p)
+        p.add_argument("--rule", type=_rule,  # swept as the sweep's rules: a store column
+                       help="fusion rule: dsmh (yager), dempster, pcr5, logodds (default: the "
+                            "world's, dsmh); --set grid.rule=R says the same")
 
     _add_sweep_parsers(sub)
     _add_rank_parser(sub)
@@ -787,17 +789,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
         return dynabarn_command(seed=args.seed, n_worlds=args.worlds, tier=args.tier,
                                 runs=args.runs, controller=args.controller,
                                 cell_size_m=args.cell_size, engine=_engine(args),
-                                as_json=args.json, sets=args.sets or ())
+                                as_json=args.json, sets=args.sets or (), rule=args.rule)
     if args.bench == "movingai":
         return movingai_command(map_file=args.map, scen=args.scen, limit=args.limit,
                                 cell_size_m=args.cell_size, min_backtrack=args.min_backtrack,
                                 controller=args.controller, seed=args.seed,
                                 engine=_engine(args), as_json=args.json,
-                                sets=args.sets or ())
+                                sets=args.sets or (), rule=args.rule)
     return barn_command(source=args.npz, worlds=args.worlds, runs=args.runs,
                         controller=args.controller, cell_size_m=args.cell_size,
                         engine=_engine(args), as_json=args.json, movers=args.movers,
-                        sets=args.sets or ())
+                        sets=args.sets or (), rule=args.rule)
 
 
 # --- map: a recorded robot log into the evidence grid --------------------------------------------

@@ -145,7 +145,8 @@ def print_results(rows: list[dict[str, Any]], *, source: Path, controller: str,
     (``as_json``). ``source``, ``controller``, ``cell_size_m`` (m) and ``runs`` (per world):
     the command's settings, printed with the totals."""
     total = summarise(rows)
-    total.update(npz=str(source), controller=controller, cell_size_m=cell_size_m,
+    rule = ",".join(dict.fromkeys(str(r["rule"]) for r in rows))  # one: the command's --rule
+    total.update(npz=str(source), controller=controller, rule=rule, cell_size_m=cell_size_m,
                  worlds=n_worlds, runs_per_world=runs, settings=BARN_SETTINGS,
                  by_density=by_density(rows))
     if as_json:
@@ -155,7 +156,7 @@ def print_results(rows: list[dict[str, Any]], *, source: Path, controller: str,
     for r in rows:
         print(f"{r['world_id']:>5} {r['seed']:>4} {r['density']:>7.3f} {r['outcome']:<9} "
               f"{r['time_s']:>7.1f} {r['score']:>6.3f}")
-    print(f"BARN, {n_worlds} worlds x {runs} run(s), controller {controller}, "
+    print(f"BARN, {n_worlds} worlds x {runs} run(s), controller {controller}, rule {rule}, "
           f"cells {cell_size_m:g} m: success {total['success_rate']:.3f}, collision "
           f"{total['collision_rate']:.3f}, timeout {total['timeout_rate']:.3f}, stuck "
           f"{total['stuck_rate']:.3f}, mean score {total['mean_score']:.3f} "

@@ -211,7 +211,9 @@ def print_results(rows: list[dict[str, Any]], *, seed: int, controller: str,
     import json
 
     tiers = list(dict.fromkeys(r["tier"] for r in rows))
+    rule = ",".join(dict.fromkeys(str(r["rule"]) for r in rows))  # one: the command's --rule
     totals = [{"summary": True, "tier": t, "generator_seed": seed, "controller": controller,
+               "rule": rule,
                "top_speed_mps": TOP_SPEED_MPS, "t_opt_s": T_OPT_S,
                **summarise([r for r in rows if r["tier"] == t])} for t in tiers]
     if as_json:
@@ -224,7 +226,8 @@ def print_results(rows: list[dict[str, Any]], *, seed: int, controller: str,
               f"{r['mean_speed_mps']:>8.2f} {r['outcome']:<9} {r['time_s']:>7.1f} "
               f"{r['score']:>6.3f}")
     for t in totals:
-        print(f"DynaBARN {t['tier']}, generator seed {seed}, controller {controller}: "
+        print(f"DynaBARN {t['tier']}, generator seed {seed}, controller {controller}, rule "
+              f"{rule}: "
               f"{t['runs']} runs, success {t['success_rate']:.3f}, mover collision "
               f"{t['mover_collision_rate']:.3f}, wall collision {t['wall_collision_rate']:.3f}"
               f", timeout {t['timeout_rate']:.3f}, stuck {t['stuck_rate']:.3f}, mean score "

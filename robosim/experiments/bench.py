@@ -1,4 +1,4 @@
-"""``robosim bench barn`` and ``robosim bench movingai`` as front ends of a sweep.
+"""``robosim bench barn``, ``movingai`` and ``dynabarn`` as front ends of a sweep.
 
 Each makes the benchmark's worlds (:mod:`robosim.benchmarks.barn_bench`,
 :mod:`robosim.benchmarks.movingai`), runs them as a sweep (on local processes or, with
@@ -64,23 +64,54 @@ def _run(engine: EngineOptions, sweep: Sweep, *, label: str,
     return rows
 
 
+def bench_rule(rule: str | None, sets: Sequence[tuple[str, Any]], *,
+               what: str) -> tuple[str | None, list[tuple[str, Any]]]:
+    """The fusion rule a benchmark runs with (``None``: each world's own) from ``--rule`` and
+    ``--set grid.rule=R`` (a sweep's ``set`` may not give the rule: the benchmark sweeps it as
+    its ``rules``, so that the store's ``rule`` column says which), and the other ``sets``.
+    ``UsageError`` for an unknown rule, or two different ones."""
+    from robosim.errors import UsageError
+    from robosim.evidence import canonical_rule
+
+    rest = []
+    for key, value in sets:
+        if key != "grid.rule":
+            rest.append((key, value))
+            continue
+        try:
+            given = canonical_rule(str(value))
+        except ValueError as exc:
+            raise UsageError(f"{what}: --set grid.rule={value}: {exc}") from None
+        if rule is not None and given != rule:
+            raise UsageError(f"{what}: --rule {rule} and --set grid.rule={value}: two rules")
+        rule = given
+    return rule, rest
+
+
 def _sweep_of(worlds: list[BaseWorld], *, controller: str, seeds: list[int],
-              what: str, sets: Sequence[tuple[str, Any]] = ()) -> Sweep:
-    """The benchmark's sweep; ``sets`` (``--set KEY=VALUE``) apply to every world."""
-    data = with_fixed_sets({"controllers": [controller], "seeds": seeds}, sets, source=what)
+              what: str, sets: Sequence[tuple[str, Any]] = (),
+              rule: str | None = None) -> Sweep:
+    """The benchmark's sweep; ``sets`` (``--set KEY=VALUE``) apply to every world; ``rule``
+    (``--rule``, or ``--set grid.rule``; ``None``: each world's own) is its one rule."""
+    rule, sets = bench_rule(rule, sets, what=what)
+    data: dict[str, Any] = {"controllers": [controller], "seeds": seeds}
+    if rule is not None:
+        data["rules"] = [rule]  # the world's own rule named makes the same jobs (spec.py)
+    data = with_fixed_sets(data, sets, source=what)
     return sweep_from_dict(data, source=what, worlds=worlds, map_metrics=False)
 
 
 def barn_command(*, source: Path, worlds: str | None = None, runs: int = 1,
                  controller: str = "planner", cell_size_m: float = 0.15,
                  engine: EngineOptions = IN_PROCESS, as_json: bool = False,
-                 movers: int = 0, sets: Sequence[tuple[str, Any]] = ()) -> int:
+                 movers: int = 0, sets: Sequence[tuple[str, Any]] = (),
+                 rule: str | None = None) -> int:
     """``robosim bench barn``: the BARN worlds numbered ``worlds`` (``"0-49,120"``; ``None``:
     all) of ``source`` (an npz or BARN's own folder) x ``runs`` seeds (0..runs-1), with
     ``controller`` on a grid of ``cell_size_m`` metres, printed as a table or JSON
     (``as_json``); ``movers``: that many movers added to each world; ``sets``: ``--set
-    KEY=VALUE`` on every world. The number of jobs is bounded (``ROBOSIM_MAX_JOBS``) before
-    anything is read."""
+    KEY=VALUE`` on every world; ``rule``: the fusion rule (``None``: the world's). The number
+    of jobs is bounded (``ROBOSIM_MAX_JOBS``) before anything is read."""
     from robosim.benchmarks.barn_bench import print_results
     from robosim.benchmarks.barn_original import read_barn
     from robosim.limits import check_count
@@ -92,7 +123,7 @@ def barn_command(*, source: Path, worlds: str | None = None, runs: int = 1,
                       movers=movers)
     check_count(len(bws) * runs, what=f"{len(bws)} BARN worlds x --runs {runs}:")
     sweep = _sweep_of(bws, controller=controller, seeds=list(range(runs)),
-                      what="robosim bench barn", sets=sets)
+                      what="robosim bench barn", sets=sets, rule=rule)
     rows = _run(engine, sweep, label="barn", progress=not as_json)
     if rows is None:
         return 1
@@ -105,19 +136,19 @@ def movingai_command(*, map_file: Path, scen: Path, limit: int | None = None,
                      cell_size_m: float = 1.0, min_backtrack: float | None = None,
                      controller: str = "planner", seed: int = 0,
                      engine: EngineOptions = IN_PROCESS, as_json: bool = False,
-                     sets: Sequence[tuple[str, Any]] = ()) -> int:
+                     sets: Sequence[tuple[str, Any]] = (), rule: str | None = None) -> int:
     """``robosim bench movingai``: the problems of the scenario ``scen`` on the map
     ``map_file`` (the first ``limit``; only those backing away from the goal by
     ``min_backtrack`` cells or more if given), ``cell_size_m`` metres per map cell, with
     ``controller`` and ``seed``, printed as a table or JSON (``as_json``); ``sets``:
-    ``--set KEY=VALUE`` on every world."""
+    ``--set KEY=VALUE`` on every world; ``rule``: the fusion rule (``None``: the world's)."""
     from robosim.benchmarks.movingai import print_results
 
     worlds = movingai_worlds(str(map_file), str(scen), limit, base=Path("."),
                              cell_size_m=cell_size_m, min_backtrack=min_backtrack,
                              controller=controller)  # MapError (exit 2) before any run
     sweep = _sweep_of(worlds, controller=controller, seeds=[seed],
-                      what="robosim bench movingai", sets=sets)
+                      what="robosim bench movingai", sets=sets, rule=rule)
     rows = _run(engine, sweep, label="movingai", progress=not as_json)
     if rows is None:
         return 1
@@ -130,11 +161,12 @@ def movingai_command(*, map_file: Path, scen: Path, limit: int | None = None,
 def dynabarn_command(*, seed: int = 0, n_worlds: int = 20, tier: str = "all", runs: int = 1,
                      controller: str = "planner", cell_size_m: float | None = None,
                      engine: EngineOptions = IN_PROCESS, as_json: bool = False,
-                     sets: Sequence[tuple[str, Any]] = ()) -> int:
+                     sets: Sequence[tuple[str, Any]] = (), rule: str | None = None) -> int:
     """``robosim bench dynabarn``: ``n_worlds`` DynaBARN worlds of generator seed ``seed`` in
     ``tier`` (``all``: each tier) x ``runs`` run seeds (0..runs-1), with ``controller`` on a
     grid of ``cell_size_m`` metres (``None``: the controller's default cell), printed as a
-    table or JSON (``as_json``); ``sets``: ``--set KEY=VALUE`` on every world."""
+    table or JSON (``as_json``); ``sets``: ``--set KEY=VALUE`` on every world; ``rule``: the
+    fusion rule (``None``: the world's)."""
     from robosim.benchmarks.dynabarn import parse_tiers, print_results
     from robosim.limits import check_count
 
@@ -143,7 +175,7 @@ def dynabarn_command(*, seed: int = 0, n_worlds: int = 20, tier: str = "all", ru
     bws = dynabarn_worlds(seed, n_worlds, tiers, controller=controller,
                           cell_size_m=cell_size_m)
     sweep = _sweep_of(bws, controller=controller, seeds=list(range(runs)),
-                      what="robosim bench dynabarn", sets=sets)
+                      what="robosim bench dynabarn", sets=sets, rule=rule)
     rows = _run(engine, sweep, label="dynabarn", progress=not as_json)
     if rows is None:
         return 1

@@ -108,3 +108,34 @@ def test_bench_barn_with_movers_puts_them_in_every_world(shared_datasets):
     assert [len(b.world["movers"]) for b in moved] == [3, 3]
     assert json.loads(json.dumps(moved[0].world["movers"])) == db.barn_movers(1, 3)
     assert dict(moved[0].params)["barn.movers"] == 3 and "barn.movers" not in dict(plain[0].params)
+
+
+def test_bench_rule_is_swept_as_the_rule_and_grouped_by_report(tmp_path):
+    import json
+
+    from tests._cli import robosim
+
+    db = str(tmp_path / "r.sqlite")
+    base = ("bench", "dynabarn", "--worlds", "1", "--tier", "faster", "--controller",
+            "reactive", "--set", "limits.max_time=2", "--store", db, "--json")
+    p = robosim(*base, "--rule", "pcr5")
+    assert p.returncode == 0, p.stderr
+    rows = json.loads(p.stdout)
+    assert rows[0]["rule"] == "pcr5" and rows[-1]["rule"] == "pcr5"
+    p = robosim(*base, "--set", "grid.rule=yager")  # an alias, named by its canonical name
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)[0]["rule"] == "dsmh"
+    p = robosim("report", db, "--group-by", "rule", "--json")
+    assert p.returncode == 0, p.stderr
+    assert sorted(g["rule"] for g in json.loads(p.stdout)["groups"]) == ["dsmh", "pcr5"]
+
+
+def test_bench_rule_refused_when_unknown_or_given_twice():
+    from tests._cli import robosim
+
+    p = robosim("bench", "dynabarn", "--rule", "pcr6")
+    assert p.returncode == 2 and "--rule" in p.stderr and "Traceback" not in p.stderr
+    p = robosim("bench", "dynabarn", "--set", "grid.rule=pcr6")
+    assert p.returncode == 2 and "grid.rule=pcr6" in p.stderr and "Traceback" not in p.stderr
+    p = robosim("bench", "dynabarn", "--rule", "pcr5", "--set", "grid.rule=dempster")
+    assert p.returncode == 2 and "two rules" in p.stderr
