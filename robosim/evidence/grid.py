@@ -665,13 +665,7 @@ class EvidenceGrid:
             prev = np.moveaxis(self._m[:, rows, cols], 0, -1)
             if self.track_conflict:
                 np.add.at(self._kbuf, cols, prev[:, 0] * mo + prev[:, 1] * me)
-            if self.adaptive.on:
-                box = self._reached
-                box[0], box[1] = min(box[0], rows.min()), max(box[1], rows.max())
-                box[2], box[3] = min(box[2], cols.min()), max(box[3], cols.max())
-            if self.adaptive.conflict_kinds:  # a reading's cells are distinct
-                self._k_eo[rows, cols] = adapt.remember(self._k_eo[rows, cols], prev[:, 0] * mo)
-                self._k_oe[rows, cols] = adapt.remember(self._k_oe[rows, cols], prev[:, 1] * me)
+            self._adapt_cells(rows, cols, prev, me, mo)
             fused = combine(prev, stack_masses(me, mo, 1.0 - me - mo), self._spec.name)
             self._m[:, rows, cols] = np.moveaxis(fused, -1, 0)
             self._dec[rows, cols] = decide(fused)
@@ -679,13 +673,29 @@ class EvidenceGrid:
         self.updates += n
         return n
 
+    def _adapt_cells(self, rows: np.ndarray, cols: np.ndarray, prev: np.ndarray,
+                     me: np.ndarray, mo: np.ndarray) -> None:
+        """The numpy updates' bookkeeping of the adaptive options for one reading's distinct
+        cells ``(rows, cols)``, before their fusion: ``prev (n, 3)`` their masses, ``me``,
+        ``mo`` the reading's empty and obstacle masses; the reached box grown, the conflict
+        layers kept (the compiled updates do the same in their loops)."""
+        if self.adaptive.on:
+            box = self._reached
+            box[0], box[1] = min(box[0], rows.min()), max(box[1], rows.max())
+            box[2], box[3] = min(box[2], cols.min()), max(box[3], cols.max())
+        if self.adaptive.conflict_kinds:
+            self._k_eo[rows, cols] = adapt.remember(self._k_eo[rows, cols], prev[:, 0] * mo)
+            self._k_oe[rows, cols] = adapt.remember(self._k_oe[rows, cols], prev[:, 1] * me)
+
     def update_scan(self, pose_xyth: tuple[float, float, float], angles_rad: np.ndarray,
                     ranges_m: np.ndarray, *, model: LaserModel, max_range_m: float) -> int:
         """Fuse one laser scan, beam by beam, by the inverse laser model
         (:mod:`robosim.evidence.laser_model`): ``pose_xyth`` the laser's world pose (x m, y m,
         heading rad), ``angles_rad (n,)`` the beams' angles from that heading, ``ranges_m (n,)``
         their ranges (inf, or ``>= max_range_m``: no return). Returns the number of cell
-        fusions. NaN, zero and negative ranges raise ``ValueError``."""
+        fusions. With the :attr:`adaptive` options, the scan keeps the conflict layers and
+        widens what :meth:`age` visits as the sonars' update does. NaN, zero and negative ranges
+        raise ``ValueError``."""
         x, y, th = (float(v) for v in pose_xyth)
         angles = np.ascontiguousarray(angles_rad, dtype=np.float64).reshape(-1)
         ranges = np.ascontiguousarray(ranges_m, dtype=np.float64).reshape(-1)
@@ -703,7 +713,8 @@ class EvidenceGrid:
         run = kernels.specialise(update_rays, self._spec, **_FAST)
         n = run(self._m, self._dec, self.x_min_m, self.y_min_m, self.cell_size_m, x, y, th,
                 angles, ranges, model.eps_m, free, occ, free_ne, float(max_range_m),
-                self.track_conflict, self._kbuf)
+                self.track_conflict, self._kbuf, self.adaptive.conflict_kinds, self._k_eo,
+                self._k_oe, self.adaptive.on, self._reached)
         self.updates += n
         return n
 
@@ -743,6 +754,7 @@ class EvidenceGrid:
             prev = np.moveaxis(self._m[:, rows, cols], 0, -1)
             if self.track_conflict:
                 np.add.at(self._kbuf, cols, prev[:, 0] * sensor[:, 1] + prev[:, 1] * sensor[:, 0])
+            self._adapt_cells(rows, cols, prev, sensor[:, 0], sensor[:, 1])
             fused = combine(prev, sensor, self._spec.name)
             self._m[:, rows, cols] = np.moveaxis(fused, -1, 0)
             self._dec[rows, cols] = decide(fused)

@@ -134,14 +134,17 @@ _rule = kernels._unbound
 
 
 def update_rays(m, dec, x_min, y_min, cs, ox, oy, th, angles, ranges, eps, free, occ,
-                free_ne, max_range, track, kbuf):
+                free_ne, max_range, track, kbuf, kinds, k_eo, k_oe, boxed, box):
     """Fuse each beam (``angles[k]`` from the heading ``th``, ``ranges[k]``) from the origin
     (ox, oy) into ``m`` (the masses as planes, ``(3, ny, nx)``), beam by beam in order, the
     cells of a beam along it, keeping the decisions ``dec`` up to date; returns the number of
     cell fusions. ``free``, ``occ``: the empty and obstacle masses of a beam with a return;
     ``free_ne``: the empty mass of one without (0: the beam is skipped). With ``track``, each
-    fusion's conflict is added to ``kbuf[col]``. The crossings are those of :func:`ray_cells`,
-    computed by the same arithmetic (a template: compiled once per rule by
+    fusion's conflict is added to ``kbuf[col]``. With ``kinds``, the conflict layers ``k_eo``,
+    ``k_oe`` ``(ny, nx)`` keep the larger of what they hold and each fusion's aE·bO, aO·bE
+    (:mod:`robosim.evidence.adapt`); with ``boxed``, ``box`` (i0, i1, j0, j1) grows to hold
+    every cell fused (what ``EvidenceGrid.age`` visits). The crossings are those of
+    :func:`ray_cells`, computed by the same arithmetic (a template: compiled once per rule by
     ``kernels.specialise``)."""
     ny, nx = m.shape[1], m.shape[2]
     count = 0
@@ -194,6 +197,12 @@ def update_rays(m, dec, x_min, y_min, cs, ox, oy, th, angles, ranges, eps, free,
                         ae, ao, au = m[0, i, j], m[1, i, j], m[2, i, j]
                         if track:
                             kbuf[j] += ae * bo + ao * be
+                        if kinds:  # before the fusion overwrites the cell's masses
+                            k_eo[i, j] = max(k_eo[i, j], ae * bo)
+                            k_oe[i, j] = max(k_oe[i, j], ao * be)
+                        if boxed:
+                            box[0], box[1] = min(box[0], i), max(box[1], i)
+                            box[2], box[3] = min(box[2], j), max(box[3], j)
                         fe, fo, fu = _rule(ae, ao, au, be, bo, 1.0 - be - bo)
                         fe, fo, fu = kernels.finish(fe, fo, fu)
                         m[0, i, j], m[1, i, j], m[2, i, j] = fe, fo, fu

@@ -121,3 +121,57 @@ def test_update_scan_refuses_bad_readings():
         g.update_scan((math.nan, 1.0, 0.0), np.zeros(1), np.ones(1), model=mdl,
                       max_range_m=8.0)
     assert g.updates == 0
+
+
+@pytest.mark.parametrize("rule", KERNEL_RULES)
+def test_compiled_update_keeps_the_conflict_layers_as_the_numpy_reference(rule):
+    from robosim.evidence.adapt import AdaptParams
+
+    rng = np.random.default_rng(11)
+    mdl = LaserModel()
+    opts = AdaptParams(conflict_kinds=True, forget_empty_per_s=0.2, forget_obstacle_per_s=0.4)
+    kw = {"width_m": 9.0, "height_m": 7.0, "x_min_m": -1.0, "y_min_m": -2.0,
+          "cell_size_m": 0.2, "rule": rule, "adaptive": opts}
+    a, b = EvidenceGrid(**kw), EvidenceGrid(**kw)
+    for _ in range(6):
+        pose = (rng.uniform(0.0, 7.0), rng.uniform(-1.0, 4.0), rng.uniform(-math.pi, math.pi))
+        angles, ranges = _random_scan(rng)
+        a.age(0.1)
+        b.age(0.1)
+        na = a.update_scan(pose, angles, ranges, model=mdl, max_range_m=8.0)
+        nb = b._update_scan_numpy(*pose, angles, ranges, mdl, 8.0)
+        assert na == nb and na > 0
+    assert a.conflict_eo.max() > 0.1 and a.conflict_oe.max() > 0.1  # the scans disagree
+    np.testing.assert_allclose(a.conflict_eo, b.conflict_eo, atol=1e-12)
+    np.testing.assert_allclose(a.conflict_oe, b.conflict_oe, atol=1e-12)
+    np.testing.assert_array_equal(a._reached, b._reached)
+    np.testing.assert_allclose(a.masses, b.masses, atol=1e-12)
+    np.testing.assert_array_equal(a.labels(), b.labels())
+
+
+@pytest.mark.parametrize("numpy_twin", [False, True])
+def test_a_scan_through_a_vacated_cell_labels_it_moving_and_ages_what_it_reached(numpy_twin):
+    from robosim.evidence.adapt import MOVING, AdaptParams
+
+    opts = AdaptParams(conflict_kinds=True, forget_empty_per_s=0.5, forget_obstacle_per_s=0.5)
+    g = EvidenceGrid(width_m=12.0, height_m=4.0, cell_size_m=0.2, adaptive=opts)
+    mdl, angles, pose = LaserModel(), np.zeros(1), (0.5, 2.0, 0.0)
+
+    def scan(r):
+        if numpy_twin:
+            g._update_scan_numpy(*pose, angles, np.array([r]), mdl, 11.0)
+        else:
+            g.update_scan(pose, angles, np.array([r]), model=mdl, max_range_m=11.0)
+
+    for _ in range(5):  # something stands 3 m ahead
+        g.age(0.1)
+        scan(3.0)
+    cell = g.cell_of(3.5, 2.0)
+    assert g.decisions()[cell] == evidence.OBSTACLE and g.labels()[cell] != MOVING
+    g.age(0.1)
+    scan(10.0)  # it has gone: the beam passes through to a wall at 10 m
+    assert g.conflict_oe[cell] >= opts.moving_threshold and g.labels()[cell] == MOVING
+    far = g.cell_of(10.5, 2.0)  # beyond a sonar's reach: aged all the same
+    before = g.masses[far][1]
+    g.age(1.0)
+    assert before > 0.5 and g.masses[far][1] == pytest.approx(before * math.exp(-0.5))
