@@ -98,6 +98,7 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
     Lengths in metres, angles in radians."""
     from robosim.evidence.grid import beam_masses
     from robosim.sim.simulation import make_grid
+    from robosim.viz import html_adapt
     from robosim.world.truth import grid_truth
 
     world = trace.to_world()
@@ -116,8 +117,12 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
     streams: dict[str, _RuleStream] = {}
     kappas: dict[str, list[float]] = {}
     grid = None
+    extra: dict[str, _RuleStream] = {}  # a changing world's layers (robosim.viz.html_adapt)
     for rule in rules:
         grid = make_grid(world, rule=rule)
+        layers = html_adapt.LayerRecorder(grid) if grid.adaptive.conflict_kinds else None
+        diff = (html_adapt.MassDiff(grid.shape, quantise=_q, one=QUANT)
+                if grid.adaptive.forgets else None)
         mdl = grid.model
         ny, nx = grid.shape
         literal = mdl.variant == "literal"
@@ -131,6 +136,8 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
         lists: list[np.ndarray] = []
         planes = grid._m  # (3, ny, nx): read only here; the update writes it
         for k in range(n):
+            if grid.adaptive.on:  # as the run: a control step passes before each reading
+                grid.age(world.limits.dt)
             changed: list[np.ndarray] = []
             for j in range(s):
                 if trace.fired is not None and not trace.fired[k, j]:
@@ -153,7 +160,14 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
             if scans is not None:  # the laser's scan after the ring, as the run fuses it
                 _fuse_scan(grid, scans, trace.laser_poses[k], trace.laser_ranges_m[k], conflict,
                            changed)
-            if changed:
+            if diff is not None:  # forgetting changes cells no reading reached
+                idx, q, d = diff.changed(planes, conflict, grid.decisions())
+                if len(idx):
+                    rec_reading.append(np.full(len(idx), k, dtype=np.int32))
+                    rec_cell.append(idx)
+                    rec_q.append(q)
+                    rec_dec.append(d)
+            elif changed:
                 idx = np.unique(np.concatenate(changed))
                 r, c = np.divmod(idx, nx)
                 rec_reading.append(np.full(len(idx), k, dtype=np.int32))
@@ -161,6 +175,10 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
                 rec_q.append(np.stack([_q(planes[0, r, c]), _q(planes[1, r, c]),
                                        _q(planes[2, r, c]), _q(conflict[r, c])], axis=1))
                 rec_dec.append(np.asarray(grid.decisions())[r, c].astype(np.uint8))
+            if layers is not None:
+                layers.record(k, grid)
+        if layers is not None:
+            extra["__adapt__" + rule] = _stream_of(*layers.records())
         if first:
             cells_lists = lists
         streams[rule] = _RuleStream(
@@ -208,10 +226,16 @@ def replay_payload(trace: Trace, rules: list[str] | None = None, *,
                          "range_max": scans.range_max_m}
     if world.movers:  # each mover's [radius, box length, box width], m (0 where not its shape)
         meta["movers"] = [[m.radius or 0.0, *(m.box or (0.0, 0.0))] for m in world.movers]
+        if len(trace.mover_states):  # the cells they hold, reading by reading
+            extra["__movers__"] = _stream_of(*html_adapt.mover_truth(world, trace, grid))
+    if grid.adaptive.conflict_kinds:
+        meta["adaptive"] = html_adapt.layer_meta(grid)
+    meta["forgets"] = grid.adaptive.forgets  # the exact cell panel does not forget
     if world.robots and trace.robot_states.shape[1] == len(world.robots):
         # the further robots' goals (m); their poses are a blob
         meta["robots"] = [list(r.goal) for r in world.robots]
     data = ReplayData(meta=meta, readings_cells=flat, readings_off=off, streams=streams)
+    data.streams.update(extra)
     if cost is not None:
         data.streams["__cost__"] = cost
     return data
@@ -278,6 +302,12 @@ def _cost_stream(fields: dict[int, np.ndarray], shape: tuple[int, int]) -> _Rule
                        final=np.zeros((0, 3)))
 
 
+def _stream_of(reading: np.ndarray, cell: np.ndarray, q: np.ndarray) -> _RuleStream:
+    """Change records of a layer that has no masses (robosim.viz.html_adapt's) as a stream."""
+    return _RuleStream(reading=reading, cell=cell, q=q, dec=np.zeros(len(cell), np.uint8),
+                       final=np.zeros((0, 3)))
+
+
 def _cat(xs: list[np.ndarray], dtype: Any, shape: tuple[int, ...] = (0,)) -> np.ndarray:
     return np.concatenate(xs) if xs else np.zeros(shape, dtype=dtype)
 
@@ -338,6 +368,15 @@ def encode(data: ReplayData, trace: Trace, *, every: int = 1, exact: bool = True
         b = _bucket(data.streams[rule], frames, ncells)
         for k, v in b.items():
             blobs[f"r{i}_{k}"] = _b64(v)
+    for i, rule in enumerate(data.meta["rules"]):  # a changing world's layers, as a rule's
+        if "__adapt__" + rule in data.streams:
+            b = _bucket(data.streams["__adapt__" + rule], frames, ncells)
+            blobs[f"r{i}_ad_off"], blobs[f"r{i}_ad_cell"] = _b64(b["off"]), _b64(b["cell"])
+            blobs[f"r{i}_ad_q"] = _b64(np.ascontiguousarray(b["q"][:, :3]).astype(np.uint8))
+    if "__movers__" in data.streams:
+        b = _bucket(data.streams["__movers__"], frames, ncells)
+        blobs["mv_off"], blobs["mv_cell"] = _b64(b["off"]), _b64(b["cell"])
+        blobs["mv_q"] = _b64(np.ascontiguousarray(b["q"][:, 0]).astype(np.uint8))
     if "__cost__" in data.streams:
         b = _bucket(data.streams["__cost__"], frames, ncells)
         blobs["cost_off"], blobs["cost_cell"] = _b64(b["off"]), _b64(b["cell"])
@@ -399,7 +438,9 @@ def build_html(trace: Trace, rules: list[str] | None = None, *,
     n = max(1, data.meta["n_readings"])
     # The cell panel recomputes the sonars' fusions only: with a laser it shows the quantised
     # masses (the page says why).
-    every, exact = 1, "laser" not in data.meta
+    # Nor does it forget: with forgetting, likewise.
+    exact_ok = "laser" not in data.meta and not data.meta.get("forgets")
+    every, exact = 1, exact_ok
     while True:
         html = render_html(encode(data, trace, every=every, exact=exact))
         size = len(html.encode("utf-8"))
@@ -418,7 +459,7 @@ def build_html(trace: Trace, rules: list[str] | None = None, *,
         warnings.warn(f"replay: {data.meta['n_readings']} readings exceed the "
                       f"{budget_bytes / 1e6:.1f} MB budget; keeping one reading in {every} as "
                       f"a frame ({size / 1e6:.2f} MB)", stacklevel=2)
-    if not exact and "laser" not in data.meta:
+    if not exact and exact_ok:
         warnings.warn("replay: the exact per-reading data do not fit the budget; the cell panel "
                       "shows quantised masses only", stacklevel=2)
     return html, {"every": every, "exact": exact, "bytes": size,

@@ -172,6 +172,25 @@
     '<div class="bar" style="background:' + bar([[255, 236, 110], [20, 40, 130]]) + '"></div><div class="ticks"><span>0 (goal)</span><span id="cost-max">the largest this step</span></div>' +
     "<div>" + sw([60, 60, 60], "unreachable") + "</div><p>The field the run's planner followed (it steers where the cost falls fastest). " +
     "It belongs to the run's rule (" + M.run_rule + "); other rules' maps are left blank.</p>";
+  // A changing world's layers (robosim/viz/html_adapt.py): the conflict layers K_EO, K_OE, the
+  // moving label over the decisions, and the cells the movers hold (the truth).
+  const AD = { keo: [215, 110, 0], koe: [0, 130, 130], moving: [200, 0, 200], movers: [70, 0, 120] };
+  const AQ = M.adaptive ? M.adaptive.quant : 1;
+  const ADAPT_COLOUR = {
+    keo: (cur, c) => mix([255, 255, 255], AD.keo, Math.min(1, cur.keo[c] / AQ)),
+    koe: (cur, c) => mix([255, 255, 255], AD.koe, Math.min(1, cur.koe[c] / AQ)),
+    moving: (cur, c) => (cur.mov[c] ? AD.moving : DEC_C[cur.dec[c]]),
+    movers: (cur, c) => (cur.mv[c] ? AD.movers : [255, 255, 255]),
+  };
+  LEGENDS.keo = () => seqLegend("K_EO: remembered conflict “was empty, now echoes” (something arrived)", AD.keo) +
+    "<p>The largest a_E·b_O of the cell's recent fusions, halving every " + (M.adaptive ? M.adaptive.half_life_s : "") + " s.</p>";
+  LEGENDS.koe = () => seqLegend("K_OE: remembered conflict “was an obstacle, now a beam passes” (something left)", AD.koe) +
+    "<p>The largest a_O·b_E of the cell's recent fusions, halving every " + (M.adaptive ? M.adaptive.half_life_s : "") + " s.</p>";
+  LEGENDS.moving = () => '<div class="title">Labels: the decisions and “moving”</div><div>' + sw(EMPTY, "empty") +
+    sw(OBST, "obstacle") + sw(UNK, "unknown") + sw(AD.moving, "moving") + "</div><p>Moving: max(K_EO, K_OE) ≥ " +
+    (M.adaptive ? M.adaptive.threshold : "") + ", a cell something recently entered or left.</p>";
+  LEGENDS.movers = () => '<div class="title">The truth: cells a mover holds at this step</div><div>' +
+    sw(AD.movers, "a mover's centre-covered cell") + "</div><p>A cell is held when its centre lies inside a mover.</p>";
   function seqLegend(title, c) {
     return '<div class="title">' + title + '</div><div class="bar" style="background:' +
       bar([[255, 255, 255], c]) + '"></div><div class="ticks"><span>0</span><span>0.5</span><span>1</span></div>';
@@ -204,6 +223,16 @@
         dec: new Uint8Array(await inflate(B["r" + i + "_dec"])),
       });
     }
+    for (let i = 0; i < RULES.length; i++) {
+      if (!B["r" + i + "_ad_off"]) continue;
+      D.rules[i].ad = { off: new Uint32Array(await inflate(B["r" + i + "_ad_off"])),
+                        cell: new CELLT(await inflate(B["r" + i + "_ad_cell"])),
+                        q: new Uint8Array(await inflate(B["r" + i + "_ad_q"])) };
+    }
+    if (B.mv_off) {
+      D.mv = { off: new Uint32Array(await inflate(B.mv_off)), cell: new CELLT(await inflate(B.mv_cell)),
+               q: new Uint8Array(await inflate(B.mv_q)) };
+    }
     if (B.cost_off) {
       D.cost = { off: new Uint32Array(await inflate(B.cost_off)), cell: new CELLT(await inflate(B.cost_cell)),
                  q: new Uint16Array(await inflate(B.cost_q)) };
@@ -220,7 +249,8 @@
   function makeCur() {
     return { f: -1, e: new Uint16Array(NC), o: new Uint16Array(NC), u: new Uint16Array(NC).fill(Q),
              k: new Uint16Array(NC), dec: new Uint8Array(NC).fill(2),
-             cost: new Uint16Array(NC).fill(M.cost_inf || 65535) };
+             cost: new Uint16Array(NC).fill(M.cost_inf || 65535),
+             keo: new Uint8Array(NC), koe: new Uint8Array(NC), mov: new Uint8Array(NC), mv: new Uint8Array(NC) };
   }
   function advanceTo(cur, R, f) {
     if (f < cur.f) { Object.assign(cur, makeCur()); }
@@ -231,6 +261,11 @@
         cur.k[c] = R.q[4 * x + 3]; cur.dec[c] = R.dec[x];
       }
       if (D.cost) for (let x = D.cost.off[g]; x < D.cost.off[g + 1]; x++) cur.cost[D.cost.cell[x]] = D.cost.q[x];
+      const A = R.ad;
+      if (A) for (let x = A.off[g]; x < A.off[g + 1]; x++) {
+        const c = A.cell[x]; cur.keo[c] = A.q[3 * x]; cur.koe[c] = A.q[3 * x + 1]; cur.mov[c] = A.q[3 * x + 2];
+      }
+      if (D.mv) for (let x = D.mv.off[g]; x < D.mv.off[g + 1]; x++) cur.mv[D.mv.cell[x]] = D.mv.q[x];
     }
     cur.f = f;
   }
@@ -294,6 +329,8 @@
         colour[c] = !own ? [235, 235, 235] : (q === M.cost_inf ? [60, 60, 60] : mix([255, 236, 110], [20, 40, 130], mx > 0 ? q / mx : 0));
       }
       state.costMax = mx / (M.cost_scale || 10);
+    } else if (ADAPT_COLOUR[state.layer]) {
+      for (let c = 0; c < NC; c++) colour[c] = ADAPT_COLOUR[state.layer](cur, c);
     } else for (let c = 0; c < NC; c++) {
       colour[c] = cellColour(state.layer, cur.e[c] / Q, cur.o[c] / Q, cur.u[c] / Q, cur.k[c] / Q, cur.dec[c], M.truth[c]);
     }
@@ -662,6 +699,14 @@
       const o = document.createElement("option"); o.value = "cost"; o.textContent = "the planner's cost-to-go";
       document.getElementById("layer").append(o);
     }
+    const more = [];
+    if (M.adaptive) more.push(["keo", "K_EO: something arrived (remembered conflict)"],
+      ["koe", "K_OE: something left (remembered conflict)"], ["moving", "labels with \u201cmoving\u201d"]);
+    if (D.mv) more.push(["movers", "the movers' cells (truth)"]);
+    for (const [value, text] of more) {
+      const o = document.createElement("option"); o.value = value; o.textContent = text;
+      document.getElementById("layer").append(o);
+    }
     const layers = Array.from(document.getElementById("layer").options).map((o) => o.value);
     document.addEventListener("keydown", (e) => {
       if (e.target.tagName === "SELECT" || e.target.tagName === "INPUT") return;
@@ -677,6 +722,9 @@
     window.__replay = {
       meta: M, goFrame: go, select: select, setLayer: setLayer,
       frameOfStep: (k) => { let g = 0; while (g < M.n_frames - 1 && D.frames[g] < k) g++; return g; },
+      // The current frame's layer values of a cell under rule ri (quantised, as drawn).
+      cellLayers: (ri, row, col) => { const cur = state.views[ri].cur, c = row * NX + col;
+        return { keo: cur.keo[c] / AQ, koe: cur.koe[c] / AQ, moving: cur.mov[c], mover: cur.mv[c], dec: cur.dec[c] }; },
       exactCell: (row, col, ri, k) => exactCell(row, col, ri, k, hitsOf(row * NX + col)),
       ready: true,
     };
