@@ -208,6 +208,10 @@ class BagWriter(AtomicWriter):
         self._frames: list[str] = []
         self._plan: Callable[[], np.ndarray] | None = None  # the latest reading's
         self._scan_angles: np.ndarray | None = None  # the laser's beam angles, rad
+        from robosim.viz.bag_robots import RobotTopics
+
+        self._robots = RobotTopics(self)  # a world's further robots (robosim.viz.bag_robots)
+        self._last_robots: list | None = None
 
     # -- writing messages
     def _write(self, topic: str, msgtype: str, msg: Any, t_ns: int, *,
@@ -271,10 +275,12 @@ class BagWriter(AtomicWriter):
                     t_ns)
         if self._plan is not None:
             self._write("/plan", "nav_msgs/msg/Path", self._path(t_ns, self._plan()), t_ns)
+        if self._last_robots:
+            self._robots.maps(t_ns, self._last_robots, occupancy=_OCCUPANCY)
         self._map_written_ns = t_ns
 
     def _write_static(self, t_ns: int, robot_pose: np.ndarray, sonar_poses: np.ndarray,
-                      grid: EvidenceGrid) -> None:
+                      grid: EvidenceGrid, robots: list | None = None) -> None:
         t = self._t
         x, y, th = (float(v) for v in robot_pose)
         c, s = math.cos(th), math.sin(th)
@@ -289,6 +295,8 @@ class BagWriter(AtomicWriter):
             lx, ly, lth = self.world.laser.pose
             tfs.append(self._transform(t_ns, "base_link", "laser", lx, ly, math.radians(lth)))
             self._frames.append("laser")
+        if robots:
+            tfs += self._robots.static_transforms(t_ns, robots)
         self._write("/tf_static", "tf2_msgs/msg/TFMessage",
                     t["tf2_msgs/msg/TFMessage"](transforms=tfs), t_ns, latched=True)
         from robosim.world.truth import grid_truth
@@ -416,13 +424,15 @@ class BagWriter(AtomicWriter):
                 sonar_poses: np.ndarray, ranges_m: np.ndarray, grid: EvidenceGrid,
                 scan_ranges_m: np.ndarray | None = None,
                 mover_states: np.ndarray | None = None,
-                plan: Callable[[], np.ndarray] | None = None) -> None:
+                plan: Callable[[], np.ndarray] | None = None,
+                robots: list | None = None) -> None:
         """Write reading number :attr:`count` (stamped ``count * dt``): the robot's pose where
         the ring read (x m, y m, heading rad), the sonars' world poses ``(s, 3)``, their ranges
         ``(s,)`` (m, inf = no echo), and ``grid`` after the reading was fused; the laser's
         ranges ``(b,)`` (m) with a laser, the movers' states ``(m, 3)`` (x m, y m, heading
         rad) in a world with movers, and ``plan``: what gives the path ``(k, 2)`` (m) of
-        ``/plan``, called only when the maps are written (None: no ``/plan``)."""
+        ``/plan``, called only when the maps are written (None: no ``/plan``); ``robots``: the
+        further robots (:class:`robosim.viz.bag_robots.RobotReading`, the world's order)."""
         if self._done or self._finished:
             raise ValueError("bag writer is closed")
         t = self._t
@@ -431,9 +441,10 @@ class BagWriter(AtomicWriter):
         t_ns = round(time_s * 1e9)
         x, y, th = (float(v) for v in robot_pose)
         if k == 0:
-            self._write_static(t_ns, np.asarray(robot_pose), sonar_poses, grid)
+            self._write_static(t_ns, np.asarray(robot_pose), sonar_poses, grid, robots)
         self._write("/tf", "tf2_msgs/msg/TFMessage", t["tf2_msgs/msg/TFMessage"](
-            transforms=[self._transform(t_ns, "odom", "base_link", x, y, th)]), t_ns)
+            transforms=[self._transform(t_ns, "odom", "base_link", x, y, th),
+                        *(self._robots.transforms(t_ns, robots) if robots else ())]), t_ns)
         vx = wz = 0.0
         if self._prev_pose is not None:
             px, py, pth = self._prev_pose
@@ -467,7 +478,10 @@ class BagWriter(AtomicWriter):
         if mover_states is not None and self.world.movers:
             self._write("/movers", "visualization_msgs/msg/MarkerArray",
                         self._movers(t_ns, np.asarray(mover_states, dtype=np.float64)), t_ns)
+        if robots:
+            self._robots.write(t_ns, robots, dt_s=self.dt_s)
         self._plan = plan
+        self._last_robots = robots
         if time_s >= self._next_map_s - 1e-9:
             self._write_maps(t_ns, grid)
             while self._next_map_s <= time_s + 1e-9:
@@ -509,13 +523,15 @@ class BagRecorder:
         self._seen = 0
 
     def __call__(self, sim: Simulation) -> None:
+        from robosim.viz import bag_robots
+
         if sim.readings > self._seen:  # one reading per control step at most
             self._seen = sim.readings
             self.writer.reading(
                 robot_pose=sim.sensed_pose, sonar_poses=sim.sonar_poses, ranges_m=sim.ranges_m,
                 grid=sim.grid, scan_ranges_m=None if sim.laser is None else sim.laser.ranges_m,
                 mover_states=sim.mover_states if sim.movers is not None else None,
-                plan=_plan_of(sim))
+                plan=_plan_of(sim), robots=bag_robots.of_simulation(sim))
 
 
 def _plan_of(sim: Simulation) -> Callable[[], np.ndarray] | None:
@@ -537,6 +553,7 @@ def write_trace_bag(path: str | os.PathLike, trace: Trace, *, rule: str | None =
     run's bag is. With the run's rule it holds the run's messages. Returns the message count per
     topic."""
     from robosim.sim.trace import replay_grid
+    from robosim.viz import bag_robots
 
     world = trace.to_world()
     with BagWriter(path, world=world, map_rate_hz=map_rate_hz) as w:
@@ -545,7 +562,9 @@ def write_trace_bag(path: str | os.PathLike, trace: Trace, *, rule: str | None =
                       ranges_m=trace.ranges_m[k], grid=grid,
                       scan_ranges_m=(None if trace.laser_ranges_m is None
                                      else trace.laser_ranges_m[k]),
-                      mover_states=trace.mover_states[k] if world.movers else None)
+                      mover_states=trace.mover_states[k] if world.movers else None,
+                      robots=(bag_robots.of_trace(trace.robot_states[k])
+                              if world.robots and len(trace.robot_states) else None))
             if on_reading is not None:
                 on_reading(k)
 
