@@ -31,6 +31,9 @@ the sonars' world poses, their ranges and the grid after the reading was fused) 
   path down its field from the pose it planned from (:meth:`robosim.control.planner.Planner.
   descent_path`); no poses where it has none.
 
+A world's further robots are written too, each in a namespace ``/robotN/`` with frames of its
+own (:mod:`robosim.viz.bag_robots`).
+
 Reading ``k`` is stamped ``k * dt`` (the world's control step): a run reads the ring once per
 control step from time 0. ``/tf_static``, ``/truth`` and ``/walls`` are offered as
 ``transient_local`` (latched), so ``ros2 bag play`` gives them to late subscribers.

@@ -1,6 +1,6 @@
 """The further robots of a run in its ROS 2 bag (:mod:`robosim.viz.bag`), each in a namespace.
 
-A world's ``robots:`` ([dynamic.md](../../docs/dynamic.md), "Other robots") are written beside
+A world's ``robots:`` (``docs/dynamic.md``, "Other robots") are written beside
 the first robot's topics, robot ``i`` of the world's list (``robots[i]``) as ``robot{i}``:
 
 - ``/tf_static``: ``map -> robot{i}/odom`` (identity: a further robot's pose is the truth) and
