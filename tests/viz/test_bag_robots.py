@@ -47,9 +47,12 @@ def test_the_other_robot_has_its_own_odom_sonars_map_and_frames(crossing):
                      _yaw(m.pose.pose.orientation)] for _, m, _ in msgs["/robot0/odom"]])
     np.testing.assert_allclose(got, want, atol=1e-9)
     assert {m.header.frame_id for _, m, _ in msgs["/robot0/odom"]} == {"robot0/odom"}
-    for _, tf, _ in msgs["/tf"]:
-        frames = {(t.header.frame_id, t.child_frame_id) for t in tf.transforms}
-        assert frames == {("odom", "base_link"), ("robot0/odom", "robot0/base_link")}
+    for k, (_, tf, _) in enumerate(msgs["/tf"]):
+        frames = {(t.header.frame_id, t.child_frame_id): t.transform for t in tf.transforms}
+        assert set(frames) == {("odom", "base_link"), ("robot0/odom", "robot0/base_link")}
+        other = frames[("robot0/odom", "robot0/base_link")]
+        np.testing.assert_allclose([other.translation.x, other.translation.y,
+                                    _yaw(other.rotation)], want[k], atol=1e-9)
     (_, static, _), = msgs["/tf_static"]
     pairs = {(t.header.frame_id, t.child_frame_id) for t in static.transforms}
     assert ("map", "robot0/odom") in pairs
