@@ -149,5 +149,7 @@ def test_browser_switches_to_the_conflict_and_moving_layers(browser, trace, tmp_
     assert got == [200, 0, 200]
     page.select_option("#layer", "belief")
     assert _pixel(page, 0, x, y, meta) != got  # the switch changes what the cell shows
+    page.evaluate(f"window.__replay.select({r}, {c})")
+    assert "forgets as time passes" in page.inner_text("#cell")  # no exact panel: it says why
     assert errors == []
     page.close()

@@ -592,6 +592,9 @@
         t.innerHTML = M.laser
           ? '<p class="note">This run fused a laser\'s scans, whose fusions this panel does not recompute: the masses above are ' +
             "quantised to 1e-4.</p>"
+          : M.forgets
+          ? '<p class="note">This run\'s grid forgets as time passes (grid.forget), which this panel does not recompute: ' +
+            "the masses above are quantised to 1e-4.</p>"
           : '<p class="note">The exact per-reading data did not fit this file\'s size budget: the masses above are ' +
             "quantised to 1e-4. Make a replay of a shorter run (or a coarser grid) to see the fusion arithmetic.</p>";
       } else {
