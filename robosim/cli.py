@@ -626,6 +626,26 @@ def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int,
     return info
 
 
+def _write_laser_replay(path: Path, *args, **kwargs) -> dict:
+    """A laser log's HTML replay (``robosim.logs.laser_replay``), warnings as one line each."""
+    import warnings
+
+    from robosim.logs.laser_replay import write_laser_html
+    from robosim.viz.html import ReplayTooLarge
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            info = write_laser_html(path, *args, **kwargs)
+        except ReplayTooLarge as exc:
+            from robosim.errors import UsageError
+
+            raise UsageError(f"--html: {exc}") from None
+    for w in caught:
+        print(f"robosim: warning: {w.message}", file=sys.stderr)
+    return info
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from robosim.viz.live import display_available, view
 
@@ -839,7 +859,8 @@ def cmd_map(args: argparse.Namespace) -> int:
         sets=args.sets or (), png=args.png, html=args.html, html_budget_bytes=budget,
         save_grid=args.save_grid, metrics=args.metrics, on_written=said,
         write_replay=lambda path, trace, truth: _write_replay(path, trace, None, budget,
-                                                              truth=truth))
+                                                              truth=truth),
+        write_laser=_write_laser_replay)
     if args.json:
         out = dict(out)
         if "metrics" in out:

@@ -55,11 +55,13 @@ def map_command(*, log: Path, fmt: str = "auto", rule: str | None = None,
                 html_budget_bytes: int = 3_000_000, save_grid: Path | None = None,
                 metrics: bool = False,
                 write_replay: Callable[..., dict] | None = None,
+                write_laser: Callable[..., dict] | None = None,
                 on_written: Callable[[Path], None] | None = None) -> dict[str, Any]:
     """Map ``log`` and write what is asked; returns the map's statistics (``stats``) and, with
     ``metrics``, its scores against the yardstick (``metrics``). ``write_replay(path, trace,
-    truth)`` writes the HTML replay (the command line's, which reports its warnings); ``rule``
-    defaults to the grid's default rule."""
+    truth)`` writes the HTML replay of a sonar log, ``write_laser`` (the keywords of
+    :func:`~robosim.logs.laser_replay.write_laser_html`) a laser log's (the command line's,
+    which report their warnings); ``rule`` defaults to the grid's default rule."""
     from robosim.atomic import check_output_path
     from robosim.evidence.base import DEFAULT_RULE
 
@@ -73,11 +75,16 @@ def map_command(*, log: Path, fmt: str = "auto", rule: str | None = None,
     if not (math.isfinite(cs) and cs > 0.0):
         raise UsageError(f"--cell-size: expected a number > 0 m, got {cell_size_m}")
     log = Path(log)
+    scans = None
+    if html is not None:  # a laser log's replay records its scans as they are fused
+        from robosim.logs.laser_replay import ScanRecorder
+
+        scans = ScanRecorder()
     lm = map_log(log, fmt=fmt, rule=rule or DEFAULT_RULE, cell_size_m=cs, settings=settings,
-                 track_conflict=metrics)
-    if html is not None and lm.survey.scans["laser"]:
-        raise UsageError("--html: the replay's cell inspector recomputes sonar fusions; this "
-                         "log holds laser scans (write --png or --save-grid)")
+                 track_conflict=metrics, on_record=scans)
+    if html is not None and lm.survey.scans["laser"] and lm.survey.scans["sonar"]:
+        raise UsageError("--html: this log holds both laser scans and sonar readings; the "
+                         "replay shows one sensor (write --png or --save-grid)")
     out: dict[str, Any] = {"log": str(log), **lm.stats()}
     truth = None
     if metrics or save_grid is not None or html is not None:
@@ -103,7 +110,13 @@ def map_command(*, log: Path, fmt: str = "auto", rule: str | None = None,
             "world": np.array(log.name), "codes": np.array(GRID_CODES),
         })
         said(outs["--save-grid"])
-    if html is not None:
+    if html is not None and scans is not None and lm.survey.scans["laser"]:
+        from robosim.logs.laser_replay import write_laser_html
+
+        (write_laser or write_laser_html)(outs["--html"], lm, scans, name=log.name, truth=truth,
+                                          budget_bytes=html_budget_bytes)
+        said(outs["--html"])
+    elif html is not None:
         from robosim.logs.replay import log_trace
 
         trace = log_trace(lm, log, name=log.name)

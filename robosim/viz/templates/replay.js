@@ -196,6 +196,7 @@
     }
     if (B.robots) D.robots = new Float32Array(await inflate(B.robots));
     D.rules = [];
+    if (M.kind === "laser_log") { await loadLaserLog(B); return; }
     for (let i = 0; i < RULES.length; i++) {
       D.rules.push({
         off: new Uint32Array(await inflate(B["r" + i + "_off"])),
@@ -215,6 +216,107 @@
       D.cellsOff = new Uint32Array(await inflate(B.cells_off));
     }
   }
+
+  // A laser log's page (robosim.logs.laser_replay): key frames with cells delta-coded and
+  // m_E, m_O as uint8 (m_U the rest), the truth as a blob, and every beam of every scan.
+  async function loadLaserLog(B) {
+    const off = new Uint32Array(await inflate(B.r0_off)), dcell = new Uint32Array(await inflate(B.r0_dcell));
+    const e = new Uint8Array(await inflate(B.r0_e)), o = new Uint8Array(await inflate(B.r0_o));
+    const cell = new Uint32Array(dcell.length), q = new Uint16Array(4 * dcell.length);
+    for (let g = 0; g + 1 < off.length; g++) {
+      let c = 0;
+      for (let x = off[g]; x < off[g + 1]; x++) { c += dcell[x]; cell[x] = c; }
+    }
+    for (let x = 0; x < e.length; x++) { q[4 * x] = e[x]; q[4 * x + 1] = o[x]; q[4 * x + 2] = Math.max(0, Q - e[x] - o[x]); }
+    D.rules.push({ off: off, cell: cell, q: q, dec: new Uint8Array(await inflate(B.r0_dec)) });
+    M.truth = new Uint8Array(await inflate(B.truth));
+    if (M.laser_exact) {
+      D.lposes = new Float64Array(await inflate(B.lposes));
+      const codes = new Uint16Array(await inflate(B.lcodes)), nb = M.laser.angles.length;
+      const perM = Math.round(1.0 / M.range_unit);
+      D.lranges = new Float64Array(codes.length);
+      for (let k = 0; k < codes.length; k += nb) {
+        let c = 0;
+        for (let b = 0; b < nb; b++) { c = (c + codes[k + b]) & 0xffff; D.lranges[k + b] = c === 0xffff ? Infinity : c / perM; }
+      }
+    }
+  }
+
+  // --- the laser's inverse model for one cell (the twin of robosim.evidence.laser_model's
+  // update_rays: the same crossings by the same arithmetic, the cell of a piece from its
+  // midpoint). The pieces of the ray from (ox, oy) at angle a with range r that lie in cell
+  // (i, j), each with its masses; the walk stops at limR (the map's limit clipped to the grid,
+  // robosim.logs.mapping.within_grid: beyond it the grid has no cell).
+  function laserPieces(i, j, ox, oy, a, r, limR) {
+    const LM = M.laser_model, eps = LM.eps, x0 = G.x_min, y0 = G.y_min;
+    const noEcho = !(r < LM.max_range);
+    const out = [];
+    if (noEcho && LM.free_ne === 0.0) return out;
+    const reach = noEcho ? limR : Math.min(r + eps, limR);
+    const dx = Math.cos(a), dy = Math.sin(a);
+    // Cheap rejection: the cell's centre farther from the ray's line than its half diagonal.
+    const vx = x0 + (j + 0.5) * CS - ox, vy = y0 + (i + 0.5) * CS - oy;
+    const along = vx * dx + vy * dy;
+    if (Math.abs(vx * dy - vy * dx) > 0.75 * CS || along < -CS || along > reach + CS) return out;
+    const sx = dx > 0.0 ? 1 : -1, sy = dy > 0.0 ? 1 : -1;
+    let kx = 0, ky = 0;
+    if (dx !== 0.0) { const end = ox + reach * dx; kx = dx > 0.0 ? Math.floor((Math.min(ox, end) - x0) / CS) : Math.floor((Math.max(ox, end) - x0) / CS) + 1; }
+    if (dy !== 0.0) { const end = oy + reach * dy; ky = dy > 0.0 ? Math.floor((Math.min(oy, end) - y0) / CS) : Math.floor((Math.max(oy, end) - y0) / CS) + 1; }
+    let tx = dx === 0.0 ? Infinity : (x0 + kx * CS - ox) / dx;
+    let ty = dy === 0.0 ? Infinity : (y0 + ky * CS - oy) / dy;
+    while (tx <= 0.0) { kx += sx; tx = (x0 + kx * CS - ox) / dx; }
+    while (ty <= 0.0) { ky += sy; ty = (y0 + ky * CS - oy) / dy; }
+    let t = 0.0;
+    const stop = along + 2.0 * CS;  // no piece of the cell lies farther along the ray
+    while (t < reach && t <= stop) {
+      const tn = Math.min(tx, ty, reach);
+      if (tn > t) {
+        const tm = 0.5 * (t + tn);
+        if (Math.floor((ox + tm * dx - x0) / CS) === j && Math.floor((oy + tm * dy - y0) / CS) === i) {
+          let be, bo, zone;
+          if (noEcho) { be = LM.free_ne; bo = 0.0; zone = "no return: crossed, empty mass discounted"; }
+          else if (tn < r - eps) { be = LM.free; bo = 0.0; zone = "crossed before r \u2212 \u03b5: empty"; }
+          else { be = 0.0; bo = LM.occ; zone = "within \u03b5 of the return: obstacle"; }
+          if (be !== 0.0 || bo !== 0.0) out.push({ t0: t, t1: tn, be: be, bo: bo, zone: zone, noEcho: noEcho });
+        }
+      }
+      if (tn === tx) { kx += sx; tx = (x0 + kx * CS - ox) / dx; }
+      if (tn === ty) { ky += sy; ty = (y0 + ky * CS - oy) / dy; }
+      t = tn;
+    }
+    return out;
+  }
+  // The scan's walk limit (within_grid's: the farthest grid corner or return, plus a cell).
+  function laserLimit(ox, oy, k) {
+    const nb = M.laser.angles.length, LM = M.laser_model;
+    let far = Math.hypot(Math.max(ox - G.x_min, G.x_min + NX * CS - ox), Math.max(oy - G.y_min, G.y_min + NY * CS - oy));
+    for (let b = 0; b < nb; b++) { const r = D.lranges[k * nb + b]; if (r < LM.max_range && r > far) far = r; }
+    return Math.min(LM.max_range, far + CS);
+  }
+  // The fusions of cell (row, col) from the first scan to scan kEnd, beam by beam; those of the
+  // scans after kFrom kept as steps (the masses before them in "before").
+  function exactLaserCell(row, col, kFrom, kEnd) {
+    const rid = RULE_ID[RULES[0]], nb = M.laser.angles.length, A = M.laser.angles;
+    let m = [0.0, 0.0, 1.0], before = null, lastK = -1, n = 0;
+    const steps = [];
+    for (let k = 0; k <= kEnd; k++) {
+      const ox = D.lposes[3 * k], oy = D.lposes[3 * k + 1], th = D.lposes[3 * k + 2];
+      const lim = laserLimit(ox, oy, k);
+      for (let b = 0; b < nb; b++) {
+        const r = D.lranges[k * nb + b];
+        for (const p of laserPieces(row, col, ox, oy, th + A[b], r, lim)) {
+          if (k > kFrom && before === null) before = m.slice();
+          const prev = m;
+          m = fuse(prev[0], prev[1], prev[2], p.be, p.bo, 1.0 - p.be - p.bo, rid);
+          n++;
+          if (k > kFrom) steps.push({ k: k, b: b, r: r, p: p, K: prev[0] * p.bo + prev[1] * p.be, after: m });
+          else lastK = k;
+        }
+      }
+    }
+    return { before: before || m, after: m, steps: steps, lastK: lastK, n: n };
+  }
+  window.__replayLaser = { pieces: laserPieces, limit: laserLimit };
 
   // Cell state per rule at the current frame, rebuilt from the change stream.
   function makeCur() {
@@ -339,8 +441,10 @@
     const rad = Math.max(3, 0.12 * v.scale);
     const [sx, sy] = v.toPx(M.start[0], M.start[1]);
     ctx.fillStyle = "rgb(0,120,0)"; ctx.beginPath(); ctx.arc(sx, sy, rad, 0, 2 * Math.PI); ctx.fill();
-    const [gx, gy] = v.toPx(M.goal[0], M.goal[1]);
-    ctx.strokeStyle = "rgb(208,0,176)"; ctx.lineWidth = 2; ctx.beginPath(); ctx.arc(gx, gy, 1.4 * rad, 0, 2 * Math.PI); ctx.stroke();
+    if (M.goal) {
+      const [gx, gy] = v.toPx(M.goal[0], M.goal[1]);
+      ctx.strokeStyle = "rgb(208,0,176)"; ctx.lineWidth = 2; ctx.beginPath(); ctx.arc(gx, gy, 1.4 * rad, 0, 2 * Math.PI); ctx.stroke();
+    }
     if (D.movers) {  // the movers at this frame's reading: discs, or boxes along their heading
       ctx.fillStyle = "rgb(140,40,160)";
       const nm = M.movers.length;
@@ -551,7 +655,9 @@
         '<span style="color:rgb(120,120,120)">&#x2501; m_U</span> over the run (click the plot to jump); dashed: this step.';
       sec.append(legend);
       const t = document.createElement("div");
-      if (!M.exact) {
+      if (M.kind === "laser_log") {
+        t.innerHTML = laserCellHtml(row, col, ri, rule);
+      } else if (!M.exact) {
         t.innerHTML = M.laser
           ? '<p class="note">This run fused a laser\'s scans, whose fusions this panel does not recompute: the masses above are ' +
             "quantised to 1e-4.</p>"
@@ -589,6 +695,45 @@
     }
     document.getElementById("prev-fusion").onclick = () => jumpFusion(c, -1);
     document.getElementById("next-fusion").onclick = () => jumpFusion(c, +1);
+  }
+
+  // The cell panel of a laser log: the beams that touched the cell since the previous key frame
+  // and each fusion, recomputed from the log's beams (or why not).
+  function laserCellHtml(row, col, ri, rule) {
+    if (!M.laser_exact) {
+      return '<p class="note">The log\'s beams did not fit this file\'s size budget: the masses above are quantised to 1/' + Q +
+        ". Make a replay with a larger --html-budget-mb (or a coarser grid) to see the fusion arithmetic.</p>";
+    }
+    const k = D.frames[state.f], kFrom = state.f > 0 ? D.frames[state.f - 1] : -1;
+    const X = exactLaserCell(row, col, kFrom, k), LM = M.laser_model, MAXROWS = 200;
+    let s = '<p class="note">Scans ' + (kFrom + 1) + "\u2013" + k + " (since the previous key frame) under " + (RULE_NAMES[rule] || rule) +
+      ": every beam whose ray crosses this cell, in order (a = the cell's masses so far, b = the beam's):</p>" +
+      '<div class="formula">' + FORMULA[rule] + "</div>" +
+      '<table class="fusion"><tr><th class="txt"></th><th>m_E</th><th>m_O</th><th>m_U</th></tr>' +
+      '<tr><td class="txt">before these scans (a)</td>' + triple(X.before, "r" + ri + "-before") + "</tr></table>";
+    if (X.steps.length === 0) {
+      s += '<p class="note" data-key="r' + ri + '-none">No beam of these scans crossed this cell' +
+        (X.lastK >= 0 ? " (the last one that did was in scan " + X.lastK + ")." : " (no beam has reached it yet).") + "</p>";
+    } else {
+      s += '<table class="fusion"><tr><th colspan="5"></th><th colspan="3">the beam&rsquo;s masses b</th><th>conflict</th><th colspan="3">result</th></tr>' +
+        '<tr><th>scan</th><th>beam</th><th>range (m)</th><th>in cell (m along the ray)</th><th class="txt">zone of the laser model</th>' +
+        "<th>b_E</th><th>b_O</th><th>b_U</th><th>K</th><th>m_E</th><th>m_O</th><th>m_U</th></tr>";
+      X.steps.slice(0, MAXROWS).forEach((st, n) => {
+        const key = "r" + ri + "-s" + n;
+        s += '<tr data-scan="' + st.k + '" data-beam="' + st.b + '"><td>' + st.k + "</td><td>" + st.b + "</td><td>" +
+          (st.p.noEcho ? "no return" : st.r.toFixed(3)) + "</td><td>" + st.p.t0.toFixed(3) + "\u2013" + st.p.t1.toFixed(3) +
+          '</td><td class="txt">' + st.p.zone + "</td>" + triple([st.p.be, st.p.bo, 1.0 - st.p.be - st.p.bo], key + "-b") +
+          numCell(st.K, key + "-k") + triple(st.after, key + "-after") + "</tr>";
+      });
+      s += "</table>";
+      if (X.steps.length > MAXROWS) s += '<p class="note">' + (X.steps.length - MAXROWS) + " more fusions of these scans not listed.</p>";
+    }
+    s += '<table class="fusion"><tr><td class="txt">after scan ' + k + '</td>' + triple(X.after, "r" + ri + "-after") + "</tr></table>";
+    s += '<p class="note" data-key="r' + ri + '-count" data-val="' + X.n + '">' + X.n + " fusions of this cell from the first scan to this one. " +
+      "A beam is its ray: a cell it crosses wholly before r \u2212 \u03b5 gets b_E = " + LM.free + ", one within \u03b5 = " + LM.eps +
+      " m of the return b_O = " + LM.occ + ", a beam with no return b_E = " + LM.free_ne + " (robosim.evidence.laser_model)" +
+      (M.ranges_exact ? "." : "; the ranges are those of the log rounded to " + M.range_unit + " m.") + "</p>";
+    return s;
   }
 
   // The previous or next frame at which the selected cell changes under the first rule.
@@ -646,6 +791,19 @@
     document.getElementById("footer").textContent = "Made by robosim from a trace of the run; the layers show masses " +
       "rounded to 1e-4, the cell panel recomputes them exactly from the recorded readings. Planner cost-to-go: " + M.planner_cost + ".";
     document.getElementById("footer").dataset.cost = D.cost ? "1" : "0";
+    if (M.kind === "laser_log") {
+      document.getElementById("summary").textContent = "a recorded laser log mapped by " + (RULE_NAMES[RULES[0]] || RULES[0]) +
+        " \u00b7 " + M.n_readings + " scans of a laser of " + M.laser.angles.length + " beams over " + M.sim_time_s.toFixed(0) + " s, " +
+        M.path_length_m.toFixed(1) + " m driven \u00b7 cells " + CS + " m (" + NX + " \u00d7 " + NY + ") \u00b7 " + M.n_frames +
+        " key frames, one every " + M.scans_per_frame + " scans";
+      document.getElementById("footer").textContent = "Made by robosim map from the log; the layers show masses rounded to 1/" + Q +
+        " at each key frame (the map between key frames is not drawn), the scan drawn is the key frame's, and " +
+        (M.laser_exact ? "the cell panel recomputes a cell's fusions from every beam of the log." : "the log's beams did not fit: the cell panel shows the rounded masses.") +
+        " Truth: the log's yardstick (docs/real.md).";
+      const opt = document.querySelector('#layer option[value="conflict"]');
+      if (opt) opt.remove();  // the map does not keep each cell's last conflict
+      document.getElementById("layer").querySelector('option[value="truth"]').textContent = "the log's yardstick";
+    }
     const avail = Math.max(320, Math.min(1400, window.innerWidth - 600));
     const width = Math.round(Math.min(640, (avail - 10 * (RULES.length - 1)) / RULES.length));
     for (let i = 0; i < RULES.length; i++) state.views.push(makeView(i, width));
@@ -678,6 +836,7 @@
       meta: M, goFrame: go, select: select, setLayer: setLayer,
       frameOfStep: (k) => { let g = 0; while (g < M.n_frames - 1 && D.frames[g] < k) g++; return g; },
       exactCell: (row, col, ri, k) => exactCell(row, col, ri, k, hitsOf(row * NX + col)),
+      exactLaserCell: exactLaserCell,
       ready: true,
     };
     document.body.dataset.ready = "1";

@@ -1,0 +1,292 @@
+"""A laser log's HTML replay (``robosim map LOG --html``): the map scan by scan, and a cell
+inspector that recomputes a clicked cell's fusions from the real beams.
+
+While :func:`~robosim.logs.mapping.map_log` fuses the log, a :class:`ScanRecorder` keeps every
+scan (the laser's origin and heading, float64, and its ranges) and, every ``step`` scans, the
+cells whose *display* state changed since the last snapshot: m_E and m_O quantised to 1/250
+(uint8), the decision (uint8). ``step`` doubles whenever :data:`MAX_SNAPSHOTS` snapshots are
+held (pairs merged), so that memory and time stay bounded on any log length.
+
+The page (:func:`build_laser_html`) keeps a *key frame* every k snapshots, k chosen to fit the
+size budget: each key frame holds the cells changed since the previous one (cell indices
+delta-coded, then deflated). Between key frames the page draws no map change; it draws each key
+frame's scan (every beam, its return or its no-return). For the cell inspector it keeps every
+beam of every scan: ranges as integers of :data:`RANGE_UNITS` (the coarsest unit in which every
+return of the log is exact, decoded by one division as the log's own decimal text is: CARMEN's
+centimetres give the same float64 as the reader's), deltas along the scan, and the origins as
+float64; the page walks each beam's ray by the arithmetic of
+:func:`robosim.evidence.laser_model.update_rays` (ported to ``replay.js``), so its masses are the
+map's, not the quantised ones (a browser test checks them against Python's). When even one key
+frame does not fit beside the beams, the beams are dropped (a warning; the inspector then shows
+the quantised masses and says so).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robosim.errors import UsageError
+from robosim.logs.base import LASER, Record
+from robosim.logs.mapping import LogMap, scan_origin
+
+#: Masses of the page's layers are multiples of 1/QUANT (uint8).
+QUANT = 250
+#: The most snapshots a :class:`ScanRecorder` holds before it halves them.
+MAX_SNAPSHOTS = 256
+#: Candidate units of the stored ranges, metres, coarsest first.
+RANGE_UNITS = (0.01, 0.001)
+
+
+@dataclass
+class _Chunk:
+    scan: int  # the scan after which the snapshot was taken
+    cell: np.ndarray  # flat cell indices, sorted
+    e: np.ndarray  # uint8
+    o: np.ndarray  # uint8
+    dec: np.ndarray  # uint8
+
+
+def _merge(a: _Chunk, b: _Chunk) -> _Chunk:
+    """``a`` then ``b`` as one change record at ``b``'s scan (b's value where both changed)."""
+    cell = np.concatenate([a.cell, b.cell])
+    _, first_rev = np.unique(cell[::-1], return_index=True)
+    last = len(cell) - 1 - first_rev  # sorted by cell
+    return _Chunk(scan=b.scan, cell=cell[last],
+                  **{k: np.concatenate([getattr(a, k), getattr(b, k)])[last]
+                     for k in ("e", "o", "dec")})
+
+
+@dataclass
+class ScanRecorder:
+    """``map_log``'s ``on_record`` hook for the replay (see the module's docstring); records
+    other than laser scans are counted (``others``) and otherwise ignored."""
+
+    max_snapshots: int = MAX_SNAPSHOTS
+    step: int = 1
+    origins: list[tuple[float, float, float]] = field(default_factory=list)
+    robot: list[tuple[float, float, float]] = field(default_factory=list)
+    ranges: list[np.ndarray] = field(default_factory=list)
+    times_s: list[float] = field(default_factory=list)
+    angles: np.ndarray | None = None
+    chunks: list[_Chunk] = field(default_factory=list)
+    others: int = 0
+    _prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def __call__(self, rec: Record, grid: Any) -> None:
+        if rec.kind != LASER:
+            self.others += 1
+            return
+        angles = rec.mounts[:, 2]
+        if self.angles is None:
+            self.angles = np.array(angles, dtype=np.float64)
+        elif not np.array_equal(angles, self.angles):
+            raise UsageError(f"--html: line {rec.line}: the laser's beam angles differ from the "
+                             "first scan's; the replay needs one laser")
+        self.origins.append(scan_origin(rec))
+        self.robot.append(tuple(float(v) for v in rec.pose))
+        self.ranges.append(np.array(rec.ranges_m, dtype=np.float64))
+        self.times_s.append(float(rec.time_s))
+        if len(self.origins) % self.step == 0:
+            self.snapshot(grid)
+
+    def snapshot(self, grid: Any) -> None:
+        """Record the cells whose quantised state changed since the last snapshot."""
+        planes = grid._m  # (3, ny, nx), read only
+        e = np.rint(planes[0] * QUANT).astype(np.uint8).ravel()
+        o = np.rint(planes[1] * QUANT).astype(np.uint8).ravel()
+        dec = np.asarray(grid.decisions()).astype(np.uint8).ravel()
+        if self._prev is None:
+            pe, po, pd = np.zeros_like(e), np.zeros_like(o), np.full_like(dec, 2)
+        else:
+            pe, po, pd = self._prev
+        idx = np.flatnonzero((e != pe) | (o != po) | (dec != pd))
+        self.chunks.append(_Chunk(len(self.origins) - 1, idx, e[idx], o[idx], dec[idx]))
+        self._prev = (e, o, dec)
+        if len(self.chunks) >= self.max_snapshots:
+            self.chunks = [_merge(a, b) for a, b in zip(self.chunks[::2], self.chunks[1::2],
+                                                        strict=True)]
+            self.step *= 2
+
+    def finish(self, grid: Any) -> None:
+        """Take the last snapshot, after the last scan, if it was not taken."""
+        if self.origins and (not self.chunks or self.chunks[-1].scan != len(self.origins) - 1):
+            self.snapshot(grid)
+
+
+def _range_codes(ranges: np.ndarray, max_range_m: float) -> tuple[np.ndarray, float, bool]:
+    """Ranges ``(n, b)`` as uint16 codes of a unit (no return: 65535), the unit (m), and
+    whether every return decodes exactly (``code * unit`` as ``code / (1 / unit)``)."""
+    ret = ranges < max_range_m
+    best = None
+    for unit in RANGE_UNITS:
+        per_m = round(1.0 / unit)
+        codes = np.rint(np.where(ret, ranges, 0.0) * per_m)
+        if codes.max(initial=0.0) >= 65535:
+            continue
+        exact = bool(np.all(codes[ret] / per_m == ranges[ret]))
+        best = (np.where(ret, codes, 65535).astype(np.uint16), unit, exact)
+        if exact:
+            return best
+    if best is None:
+        raise UsageError(f"--html: a laser return beyond {65.534:.3f} m; the replay stores "
+                         "ranges in 16 bits")
+    return best
+
+
+def _b64(arr: np.ndarray) -> str:
+    from robosim.viz.html import _b64 as b64
+
+    return b64(arr)
+
+
+def _frames_of(n_chunks: int, every: int) -> np.ndarray:
+    """Chunk indices kept as key frames: every ``every``-th, ending on the last."""
+    f = np.arange(every - 1, n_chunks, every, dtype=np.int64)
+    if not len(f) or f[-1] != n_chunks - 1:
+        f = np.append(f, n_chunks - 1)
+    return f
+
+
+def _frame_blobs(chunks: list[_Chunk], every: int) -> tuple[np.ndarray, dict[str, str]]:
+    """The key frames' scans and their change records (cells delta-coded within a frame)."""
+    keep = _frames_of(len(chunks), every)
+    merged: list[_Chunk] = []
+    start = 0
+    for j in keep:
+        c = chunks[start]
+        for nxt in chunks[start + 1:j + 1]:
+            c = _merge(c, nxt)
+        merged.append(c)
+        start = j + 1
+    off = np.zeros(len(merged) + 1, dtype=np.uint32)
+    off[1:] = np.cumsum([len(c.cell) for c in merged])
+    delta = np.concatenate([np.diff(c.cell, prepend=0) for c in merged]).astype(np.uint32)
+    cat = {k: np.concatenate([getattr(c, k) for c in merged]) for k in ("e", "o", "dec")}
+    scans = np.array([c.scan for c in merged], dtype=np.uint32)
+    return scans, {"r0_off": _b64(off), "r0_dcell": _b64(delta), "r0_e": _b64(cat["e"]),
+                   "r0_o": _b64(cat["o"]), "r0_dec": _b64(cat["dec"])}
+
+
+def laser_page_meta(lm: LogMap, rec: ScanRecorder, *, name: str, truth: np.ndarray,
+                    max_range_m: float) -> dict[str, Any]:
+    """The page's ``meta`` (the keys ``replay.js`` reads) for a mapped laser log."""
+    g = lm.grid
+    ny, nx = g.shape
+    free, occ, free_ne = g._scan_masses(lm.laser)  # the rule's caps, as update_scan uses
+    first = lm.first_pose
+    n = len(rec.origins)
+    t = np.asarray(rec.times_s)
+    return {
+        "format": 1, "kind": "laser_log", "run_rule": g.rule, "world": name, "rules": [g.rule],
+        "outcome": "log", "success": False, "sim_time_s": float(t[-1] - t[0]) if n else 0.0,
+        "path_length_m": lm.survey.path_m,
+        "dt_s": float(t[-1] - t[0]) / max(1, n - 1) if n else 0.1,  # the mean scan interval
+        "controller": "a recorded log", "seed": "-",
+        "arena_m": [nx * g.cell_size_m, ny * g.cell_size_m], "arena_origin_m": [g.x_min_m, g.y_min_m],
+        "grid": {"nx": nx, "ny": ny, "cs": g.cell_size_m, "x_min": g.x_min_m, "y_min": g.y_min_m},
+        "model": {}, "walls": [], "start": list(first), "goal": None,
+        "n_readings": n, "n_sonars": 0, "quant": QUANT,
+        "planner_cost": "not recorded (a recorded log has no planner)",
+        "laser": {"angles": [float(a) for a in (rec.angles if rec.angles is not None else [])],
+                  "range_max": float(max_range_m)},
+        "laser_model": {"eps": lm.laser.eps_m, "free": free, "occ": occ, "free_ne": free_ne,
+                        "max_range": float(max_range_m)},
+        "truth_blob": True,
+        "n_truth_cells": int(truth.size),
+    }
+
+
+def build_laser_html(lm: LogMap, rec: ScanRecorder, *, name: str, truth: np.ndarray,
+                     budget_bytes: int) -> tuple[str, dict[str, Any]]:
+    """The replay page of a laser log mapped as ``lm`` with ``rec`` recording, within
+    ``budget_bytes``; returns the page and how it was made (``every``: key frames every k
+    snapshots, ``scans_per_frame``, ``exact``, ``bytes``). Over the budget: key frames thinned
+    (warning), then the beams dropped (warning);
+    :class:`~robosim.viz.html.ReplayTooLarge` if even that does not fit."""
+    from robosim.viz.html import ReplayTooLarge, render_html
+
+    rec.finish(lm.grid)
+    n = len(rec.origins)
+    if n == 0 or rec.angles is None:
+        raise UsageError("--html: the log holds no laser scans")
+    settings = lm.settings.laser
+    mx = float(settings.max_range if settings.max_range is not None
+               else lm.survey.max_range_m[LASER])
+    meta = laser_page_meta(lm, rec, name=name, truth=truth, max_range_m=mx)
+    ranges = np.stack(rec.ranges)
+    codes, unit, exact_ranges = _range_codes(ranges, mx)
+    scan_poses = np.asarray(rec.origins, dtype=np.float64)
+    fixed = {
+        "robot": _b64(np.asarray(rec.robot, dtype=np.float32)),
+        "truth": _b64(np.asarray(truth, dtype=np.uint8).ravel()),
+    }
+    # The beams, exactly: codes as deltas along each scan (mod 2**16), the origins float64.
+    delta = np.diff(codes.astype(np.int64), axis=1, prepend=0) % 65536
+    exact_blobs = {"lposes": _b64(scan_poses), "lcodes": _b64(delta.astype(np.uint16))}
+    meta.update(range_unit=unit, ranges_exact=exact_ranges)
+    n_chunks = len(rec.chunks)
+    every, exact = 1, True
+    while True:
+        scans, frame_blobs = _frame_blobs(rec.chunks, every)
+        shown = np.where(ranges[scans] < mx, ranges[scans], -1.0).astype(np.float32)
+        blobs = {**fixed, **frame_blobs, "frames": _b64(scans),
+                 "scan_poses": _b64(scan_poses[scans].astype(np.float32)),
+                 "scan_ranges": _b64(shown),
+                 "beam_poses": _b64(np.zeros(0, np.float32)),
+                 "beam_ranges": _b64(np.zeros(0, np.float32))}
+        if exact:
+            blobs.update(exact_blobs)
+        # "every": scans per key frame, for the page's timeline (it plays real time).
+        page_meta = dict(meta, every=max(1, round(n / len(scans))), exact=False,
+                         laser_exact=exact, n_frames=len(scans),
+                         scans_per_frame=round(n / len(scans), 1),
+                         cell_dtype="u32")
+        html = render_html({"meta": page_meta, "blobs": blobs})
+        size = len(html.encode("utf-8"))
+        if size <= budget_bytes:
+            break
+        if every < n_chunks:
+            every = min(n_chunks, max(every + 1, math.ceil(every * size / budget_bytes * 1.1)))
+            continue
+        if exact:
+            exact, every = False, 1
+            continue
+        raise ReplayTooLarge(f"the replay needs {size / 1e6:.1f} MB even with one key frame and "
+                             f"no beams; budget {budget_bytes / 1e6:.1f} MB")
+    if every > 1:
+        warnings.warn(f"replay: {n} scans exceed the {budget_bytes / 1e6:.1f} MB budget; "
+                      f"keeping {len(scans)} key frames, one every {n / len(scans):.0f} scans "
+                      f"({size / 1e6:.2f} MB)", stacklevel=2)
+    if not exact:
+        warnings.warn("replay: the log's beams do not fit the budget beside one key frame; the "
+                      "cell panel shows quantised masses only", stacklevel=2)
+    return html, {"every": every, "exact": exact, "bytes": size, "n_frames": len(scans),
+                  "frames": scans, "meta": page_meta}
+
+
+def write_laser_html(path: Path, lm: LogMap, rec: ScanRecorder, *, name: str,
+                     truth: np.ndarray, budget_bytes: int) -> dict[str, Any]:
+    """Write :func:`build_laser_html`'s page to ``path`` atomically; returns its report."""
+    import contextlib
+    import os
+
+    from robosim.atomic import fsync_file, temp_path_for
+
+    html, info = build_laser_html(lm, rec, name=name, truth=truth, budget_bytes=budget_bytes)
+    target = Path(path)
+    tmp = temp_path_for(target)
+    try:
+        tmp.write_bytes(html.encode("utf-8"))
+        fsync_file(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise
+    return info
