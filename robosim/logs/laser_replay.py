@@ -39,8 +39,8 @@ from robosim.logs.mapping import LogMap, scan_origin
 QUANT = 250
 #: The most snapshots a :class:`ScanRecorder` holds before it halves them.
 MAX_SNAPSHOTS = 256
-#: Candidate units of the stored ranges, metres, coarsest first.
-RANGE_UNITS = (0.01, 0.001)
+#: Candidate units of the stored ranges, metres, coarsest first (CARMEN logs: centimetres).
+RANGE_UNITS = (0.01, 0.001, 0.0001)
 
 
 @dataclass
@@ -119,24 +119,21 @@ class ScanRecorder:
             self.snapshot(grid)
 
 
-def _range_codes(ranges: np.ndarray, max_range_m: float) -> tuple[np.ndarray, float, bool]:
-    """Ranges ``(n, b)`` as uint16 codes of a unit (no return: 65535), the unit (m), and
-    whether every return decodes exactly (``code * unit`` as ``code / (1 / unit)``)."""
+def _range_codes(ranges: np.ndarray, max_range_m: float) -> tuple[np.ndarray, float]:
+    """Ranges ``(n, b)`` as integer codes of the coarsest unit of :data:`RANGE_UNITS` in which
+    every return decodes exactly (``code / (1 / unit)``, the float64 the log's decimal text
+    gives), uint16 when they fit, else uint32, no return the dtype's largest value; and the unit
+    (m). A log none of whose units is exact (binary floats, as a ROS bag's) keeps its ranges
+    as float64 (unit 0, no return -1)."""
     ret = ranges < max_range_m
-    best = None
     for unit in RANGE_UNITS:
         per_m = round(1.0 / unit)
         codes = np.rint(np.where(ret, ranges, 0.0) * per_m)
-        if codes.max(initial=0.0) >= 65535:
+        if codes.max(initial=0.0) >= 2**32 - 1 or not np.all(codes[ret] / per_m == ranges[ret]):
             continue
-        exact = bool(np.all(codes[ret] / per_m == ranges[ret]))
-        best = (np.where(ret, codes, 65535).astype(np.uint16), unit, exact)
-        if exact:
-            return best
-    if best is None:
-        raise UsageError(f"--html: a laser return beyond {65.534:.3f} m; the replay stores "
-                         "ranges in 16 bits")
-    return best
+        dtype = np.uint16 if codes.max(initial=0.0) < 2**16 - 1 else np.uint32
+        return np.where(ret, codes, np.iinfo(dtype).max).astype(dtype), unit
+    return np.where(ret, ranges, -1.0), 0.0
 
 
 def _b64(arr: np.ndarray) -> str:
@@ -220,16 +217,21 @@ def build_laser_html(lm: LogMap, rec: ScanRecorder, *, name: str, truth: np.ndar
                else lm.survey.max_range_m[LASER])
     meta = laser_page_meta(lm, rec, name=name, truth=truth, max_range_m=mx)
     ranges = np.stack(rec.ranges)
-    codes, unit, exact_ranges = _range_codes(ranges, mx)
+    codes, unit = _range_codes(ranges, mx)
     scan_poses = np.asarray(rec.origins, dtype=np.float64)
     fixed = {
         "robot": _b64(np.asarray(rec.robot, dtype=np.float32)),
         "truth": _b64(np.asarray(truth, dtype=np.uint8).ravel()),
     }
-    # The beams, exactly: codes as deltas along each scan (mod 2**16), the origins float64.
-    delta = np.diff(codes.astype(np.int64), axis=1, prepend=0) % 65536
-    exact_blobs = {"lposes": _b64(scan_poses), "lcodes": _b64(delta.astype(np.uint16))}
-    meta.update(range_unit=unit, ranges_exact=exact_ranges)
+    # The beams, exactly: codes as deltas along each scan (modulo the dtype: they compress
+    # better), the origins float64.
+    if unit:
+        bits = 8 * codes.dtype.itemsize
+        delta = (np.diff(codes.astype(np.int64), axis=1, prepend=0) % 2**bits).astype(codes.dtype)
+    else:
+        delta = codes
+    exact_blobs = {"lposes": _b64(scan_poses), "lcodes": _b64(delta)}
+    meta.update(range_unit=unit, range_bits=8 * delta.dtype.itemsize)
     n_chunks = len(rec.chunks)
     every, exact = 1, True
     while True:

@@ -232,12 +232,18 @@
     M.truth = new Uint8Array(await inflate(B.truth));
     if (M.laser_exact) {
       D.lposes = new Float64Array(await inflate(B.lposes));
-      const codes = new Uint16Array(await inflate(B.lcodes)), nb = M.laser.angles.length;
-      const perM = Math.round(1.0 / M.range_unit);
-      D.lranges = new Float64Array(codes.length);
-      for (let k = 0; k < codes.length; k += nb) {
-        let c = 0;
-        for (let b = 0; b < nb; b++) { c = (c + codes[k + b]) & 0xffff; D.lranges[k + b] = c === 0xffff ? Infinity : c / perM; }
+      // Ranges: integer codes of M.range_unit (m) delta-coded along each scan, the largest code
+      // no return; or float64 (unit 0), -1 no return.
+      const raw = await inflate(B.lcodes), nb = M.laser.angles.length;
+      if (M.range_unit === 0) D.lranges = new Float64Array(raw).map((r) => (r < 0 ? Infinity : r));
+      else {
+        const codes = M.range_bits === 16 ? new Uint16Array(raw) : new Uint32Array(raw);
+        const mod = 2 ** M.range_bits, none = mod - 1, perM = Math.round(1.0 / M.range_unit);
+        D.lranges = new Float64Array(codes.length);
+        for (let k = 0; k < codes.length; k += nb) {
+          let c = 0;
+          for (let b = 0; b < nb; b++) { c = (c + codes[k + b]) % mod; D.lranges[k + b] = c === none ? Infinity : c / perM; }
+        }
       }
     }
   }
@@ -731,8 +737,7 @@
     s += '<table class="fusion"><tr><td class="txt">after scan ' + k + '</td>' + triple(X.after, "r" + ri + "-after") + "</tr></table>";
     s += '<p class="note" data-key="r' + ri + '-count" data-val="' + X.n + '">' + X.n + " fusions of this cell from the first scan to this one. " +
       "A beam is its ray: a cell it crosses wholly before r \u2212 \u03b5 gets b_E = " + LM.free + ", one within \u03b5 = " + LM.eps +
-      " m of the return b_O = " + LM.occ + ", a beam with no return b_E = " + LM.free_ne + " (robosim.evidence.laser_model)" +
-      (M.ranges_exact ? "." : "; the ranges are those of the log rounded to " + M.range_unit + " m.") + "</p>";
+      " m of the return b_O = " + LM.occ + ", a beam with no return b_E = " + LM.free_ne + " (robosim.evidence.laser_model).</p>";
     return s;
   }
 
@@ -836,7 +841,7 @@
       meta: M, goFrame: go, select: select, setLayer: setLayer,
       frameOfStep: (k) => { let g = 0; while (g < M.n_frames - 1 && D.frames[g] < k) g++; return g; },
       exactCell: (row, col, ri, k) => exactCell(row, col, ri, k, hitsOf(row * NX + col)),
-      exactLaserCell: exactLaserCell,
+      exactLaserCell: exactLaserCell, frameScan: (g) => D.frames[g],
       ready: true,
     };
     document.body.dataset.ready = "1";
