@@ -97,7 +97,7 @@ class ScanRecorder:
 
     def snapshot(self, grid: Any) -> None:
         """Record the cells whose quantised state changed since the last snapshot."""
-        planes = grid._m  # (3, ny, nx), read only
+        planes = grid.planes  # (3, ny, nx), a view
         e = np.rint(planes[0] * QUANT).astype(np.uint8).ravel()
         o = np.rint(planes[1] * QUANT).astype(np.uint8).ravel()
         dec = np.asarray(grid.decisions()).astype(np.uint8).ravel()

@@ -22,11 +22,14 @@ from robosim.logs.base import LASER, read_log
 from robosim.logs.laser_replay import ScanRecorder, _range_codes, build_laser_html
 from robosim.logs.mapping import grid_geometry, map_log, scan_origin, within_grid
 from tests.logs.conftest import box_range, poses
-from tests.viz.test_html import _click_cell, _open, _shown, browser  # noqa: F401 (the fixture)
+from tests.viz.test_html import _click_cell, _open, browser  # noqa: F401 (the fixture)
 
 INTEL = Path(__file__).resolve().parents[2] / ".." / "shared" / "datasets" / "real" / "carmen" / \
     "intel-corrected.log.gz"
 CELL_M = 0.1
+#: Every number of the cell panel: key -> [value, text], in one call.
+_SHOWN = ("Object.fromEntries(Array.from(document.querySelectorAll('#cell [data-key]'), "
+          "(e) => [e.dataset.key, [e.dataset.val, e.textContent.trim()]]))")
 
 
 def laser_log(path: Path, *, k: int = 12) -> Path:
@@ -80,7 +83,7 @@ def reference(log: Path, *, row: int, col: int, k_end: int, k_from: int,
             rows, cols, _, t1 = ray_cells(pose[0], pose[1], pose[2] + angles[b], reach_m=reach,
                                           x_min_m=x0, y_min_m=y0, cell_size_m=CELL_M,
                                           shape=grid.shape)
-            prev = grid.copy_masses()[row, col].copy()
+            prev = grid.planes[:, row, col].copy()
             grid.update_scan(pose, angles[b:b + 1], rec.ranges_m[b:b + 1], model=model,
                              max_range_m=lim)
             for hit in np.flatnonzero((rows == row) & (cols == col)):
@@ -93,7 +96,7 @@ def reference(log: Path, *, row: int, col: int, k_end: int, k_from: int,
                     before = prev if before is None else before
                     steps.append({"k": k, "b": b, "bm": (be, bo, 1.0 - be - bo),
                                   "K": prev[0] * bo + prev[1] * be,
-                                  "after": grid.copy_masses()[row, col].copy()})
+                                  "after": grid.planes[:, row, col].copy()})
     after = grid.copy_masses()[row, col].copy()
     return {"before": after if before is None else before, "steps": steps, "after": after,
             "n": n}
@@ -269,21 +272,21 @@ def test_browser_inspector_shows_pythons_fusions_beam_by_beam(browser, tmp_path,
         ref = reference(log, row=row, col=col, k_end=k_end, k_from=k_from)
         _click_cell(page, 0, row, col, meta)
         assert f"Cell row {row}, column {col}" in page.inner_text("#cell")
+        shown = page.evaluate(_SHOWN)
         for name, want in (("before", ref["before"]), ("after", ref["after"])):
             for c, v in zip("eou", want, strict=True):
-                got, text = _shown(page, f"r0-{name}-{c}")
-                assert abs(got - v) <= 1e-9 and text == f"{v:.4f}", (row, col, name, c, got, v)
-        assert _shown(page, "r0-count")[0] == ref["n"]
-        rows = page.locator('.rule-panel tr[data-scan]')
-        assert rows.count() == min(200, len(ref["steps"])) and ref["steps"]
+                got, text = shown[f"r0-{name}-{c}"]
+                assert abs(float(got) - v) <= 1e-9 and text == f"{v:.4f}", (row, col, name, c)
+        assert float(shown["r0-count"][0]) == ref["n"]
+        beams = page.evaluate("Array.from(document.querySelectorAll('.rule-panel tr[data-scan]'),"
+                              " (r) => [+r.dataset.scan, +r.dataset.beam])")
+        assert ref["steps"] and beams == [[st["k"], st["b"]] for st in ref["steps"][:200]]
         for i, st in enumerate(ref["steps"][:200]):
-            assert rows.nth(i).get_attribute("data-scan") == str(st["k"])
-            assert rows.nth(i).get_attribute("data-beam") == str(st["b"])
             for key, want in (("b", st["bm"]), ("after", st["after"])):
                 for c, v in zip("eou", want, strict=True):
-                    got, _ = _shown(page, f"r0-s{i}-{key}-{c}")
+                    got = float(shown[f"r0-s{i}-{key}-{c}"][0])
                     assert abs(got - v) <= 1e-9, (row, col, i, key, c, got, v)
-            assert abs(_shown(page, f"r0-s{i}-k")[0] - st["K"]) <= 1e-9
+            assert abs(float(shown[f"r0-s{i}-k"][0]) - st["K"]) <= 1e-9
         checked += 1
     assert checked >= 2
     for layer in ("decision", "mE", "mO", "mU", "betp", "truth", "errors", "belief"):
