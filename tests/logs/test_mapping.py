@@ -156,11 +156,19 @@ def test_browser_draws_a_sonar_log_whose_grid_starts_below_zero(browser, tmp_pat
     page.close()
 
 
-def test_html_of_a_laser_log_is_refused_before_anything_is_written(room, tmp_path, capsys):
-    status = cli.main(["map", str(room), "--html", str(tmp_path / "r.html")])
+def test_html_of_a_log_of_laser_and_sonars_is_refused_before_anything_is_written(room, tmp_path,
+                                                                                 capsys):
+    # A laser log alone has its replay (tests/logs/test_laser_replay.py); one that holds both
+    # sensors is refused: the page shows one.
+    both = tmp_path / "both.log"
+    both.write_text("PARAM robot_sonar_max 5.0 h 0\n" + room.read_text()
+                    + "ODOM 2 2 0 0 0 0 9.0 h 9.0\n"
+                    "SONAR 0.26 2 1.5 2.5 0.1 0.0 0.0 0.1 0.05 1.5708 9.1 h 9.1\n")
+    status = cli.main(["map", str(both), "--html", str(tmp_path / "r.html"), "--png",
+                       str(tmp_path / "r.png")])
     err = capsys.readouterr().err
-    assert status == 2 and "--html: the replay's cell inspector" in err
-    assert not (tmp_path / "r.html").exists()
+    assert status == 2 and "--html: this log holds both laser scans and sonar readings" in err
+    assert not (tmp_path / "r.html").exists() and not (tmp_path / "r.png").exists()
 
 
 # --- the real logs ------------------------------------------------------------------------------
