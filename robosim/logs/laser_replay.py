@@ -52,13 +52,14 @@ class _Chunk:
     dec: np.ndarray  # uint8
 
 
-def _merge(a: _Chunk, b: _Chunk) -> _Chunk:
-    """``a`` then ``b`` as one change record at ``b``'s scan (b's value where both changed)."""
-    cell = np.concatenate([a.cell, b.cell])
+def _merge(*chunks: _Chunk) -> _Chunk:
+    """``chunks`` in order as one change record at the last one's scan (for a cell changed in
+    several, the last value)."""
+    cell = np.concatenate([c.cell for c in chunks])
     _, first_rev = np.unique(cell[::-1], return_index=True)
     last = len(cell) - 1 - first_rev  # sorted by cell
-    return _Chunk(scan=b.scan, cell=cell[last],
-                  **{k: np.concatenate([getattr(a, k), getattr(b, k)])[last]
+    return _Chunk(scan=chunks[-1].scan, cell=cell[last],
+                  **{k: np.concatenate([getattr(c, k) for c in chunks])[last]
                      for k in ("e", "o", "dec")})
 
 
@@ -156,10 +157,7 @@ def _frame_blobs(chunks: list[_Chunk], every: int) -> tuple[np.ndarray, dict[str
     merged: list[_Chunk] = []
     start = 0
     for j in keep:
-        c = chunks[start]
-        for nxt in chunks[start + 1:j + 1]:
-            c = _merge(c, nxt)
-        merged.append(c)
+        merged.append(_merge(*chunks[start:j + 1]))
         start = j + 1
     off = np.zeros(len(merged) + 1, dtype=np.uint32)
     off[1:] = np.cumsum([len(c.cell) for c in merged])

@@ -184,10 +184,7 @@ def _one_frame_size(rec: ScanRecorder, lm, truth) -> int:
     one = copy.copy(rec)
     one.chunks = list(rec.chunks)  # its own list: finish may append
     one.finish(lm.grid)
-    merged = one.chunks[0]
-    for c in one.chunks[1:]:
-        merged = _merge(merged, c)
-    one.chunks = [merged]
+    one.chunks = [_merge(*one.chunks)]
     return build_laser_html(lm, one, name="r", truth=truth, budget_bytes=10**8)[1]["bytes"]
 
 

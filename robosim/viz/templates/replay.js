@@ -299,28 +299,42 @@
     for (let b = 0; b < nb; b++) { const r = D.lranges[k * nb + b]; if (r < LM.max_range && r > far) far = r; }
     return Math.min(LM.max_range, far + CS);
   }
-  // The fusions of cell (row, col) from the first scan to scan kEnd, beam by beam; those of the
-  // scans after kFrom kept as steps (the masses before them in "before").
-  function exactLaserCell(row, col, kFrom, kEnd) {
+  // Every fusion of cell (row, col) over the whole log, beam by beam, in order (computed once
+  // per selected cell: stepping the timeline reuses them).
+  let laserCache = null;
+  function laserFusions(row, col) {
+    if (laserCache && laserCache.row === row && laserCache.col === col) return laserCache.list;
     const rid = RULE_ID[RULES[0]], nb = M.laser.angles.length, A = M.laser.angles;
-    let m = [0.0, 0.0, 1.0], before = null, lastK = -1, n = 0;
-    const steps = [];
-    for (let k = 0; k <= kEnd; k++) {
+    let m = [0.0, 0.0, 1.0];
+    const list = [];
+    for (let k = 0; k < M.n_readings; k++) {
       const ox = D.lposes[3 * k], oy = D.lposes[3 * k + 1], th = D.lposes[3 * k + 2];
       const lim = laserLimit(ox, oy, k);
       for (let b = 0; b < nb; b++) {
         const r = D.lranges[k * nb + b];
         for (const p of laserPieces(row, col, ox, oy, th + A[b], r, lim)) {
-          if (k > kFrom && before === null) before = m.slice();
           const prev = m;
           m = fuse(prev[0], prev[1], prev[2], p.be, p.bo, 1.0 - p.be - p.bo, rid);
-          n++;
-          if (k > kFrom) steps.push({ k: k, b: b, r: r, p: p, K: prev[0] * p.bo + prev[1] * p.be, after: m });
-          else lastK = k;
+          list.push({ k: k, b: b, r: r, p: p, K: prev[0] * p.bo + prev[1] * p.be, prev: prev, after: m });
         }
       }
     }
-    return { before: before || m, after: m, steps: steps, lastK: lastK, n: n };
+    laserCache = { row: row, col: col, list: list };
+    return list;
+  }
+  // The fusions of cell (row, col) from the first scan to scan kEnd; those of the scans after
+  // kFrom as steps, the masses before them in "before".
+  function exactLaserCell(row, col, kFrom, kEnd) {
+    const all = laserFusions(row, col);
+    let before = null, after = [0.0, 0.0, 1.0], lastK = -1, n = 0;
+    const steps = [];
+    for (const f of all) {
+      if (f.k > kEnd) break;
+      n++;
+      if (f.k > kFrom) { if (before === null) before = f.prev; steps.push(f); } else lastK = f.k;
+      after = f.after;
+    }
+    return { before: before || after, after: after, steps: steps, lastK: lastK, n: n };
   }
   window.__replayLaser = { pieces: laserPieces, limit: laserLimit };
 
@@ -805,6 +819,7 @@
         " at each key frame (the map between key frames is not drawn), the scan drawn is the key frame's, and " +
         (M.laser_exact ? "the cell panel recomputes a cell's fusions from every beam of the log." : "the log's beams did not fit: the cell panel shows the rounded masses.") +
         " Truth: the log's yardstick (docs/real.md).";
+      for (const id of ["show-beams", "show-walls"]) document.getElementById(id).parentElement.hidden = true;  // no sonars, no walls
       const opt = document.querySelector('#layer option[value="conflict"]');
       if (opt) opt.remove();  // the map does not keep each cell's last conflict
       document.getElementById("layer").querySelector('option[value="truth"]').textContent = "the log's yardstick";
