@@ -9,7 +9,7 @@ held (pairs merged), so that memory and time stay bounded on any log length.
 
 The page (:func:`build_laser_html`) keeps a *key frame* every k snapshots, k chosen to fit the
 size budget: each key frame holds the cells changed since the previous one (cell indices
-delta-coded, then deflated). Between key frames the page draws no map change; it draws each key
+delta-coded, a byte each with escapes, then deflated). Between key frames the page draws no map change; it draws each key
 frame's scan (every beam, its return or its no-return). For the cell inspector it keeps every
 beam of every scan: ranges as integers of :data:`RANGE_UNITS` (the coarsest unit in which every
 return of the log is exact, decoded by one division as the log's own decimal text is: CARMEN's
@@ -101,12 +101,16 @@ class ScanRecorder:
         planes = grid.planes  # (3, ny, nx), a view
         e = np.rint(planes[0] * QUANT).astype(np.uint8).ravel()
         o = np.rint(planes[1] * QUANT).astype(np.uint8).ravel()
-        dec = np.asarray(grid.decisions()).astype(np.uint8).ravel()
+        dec = grid.decisions().view(np.uint8).ravel()  # int8 0..2: the same bytes
         if self._prev is None:
             pe, po, pd = np.zeros_like(e), np.zeros_like(o), np.full_like(dec, 2)
         else:
             pe, po, pd = self._prev
-        idx = np.flatnonzero((e != pe) | (o != po) | (dec != pd))
+        changed = e != pe
+        changed |= o != po
+        changed |= dec != pd
+        idx = np.flatnonzero(changed)
+        dec = dec.copy()  # the grid's own array changes with the next scan
         self.chunks.append(_Chunk(len(self.origins) - 1, idx, e[idx], o[idx], dec[idx]))
         self._prev = (e, o, dec)
         if len(self.chunks) >= self.max_snapshots:
@@ -137,10 +141,25 @@ def _range_codes(ranges: np.ndarray, max_range_m: float) -> tuple[np.ndarray, fl
     return np.where(ret, ranges, -1.0), 0.0
 
 
-def _b64(arr: np.ndarray) -> str:
-    from robosim.viz.html import _b64 as b64
+#: The deflate level of the page's blobs: level 9 took 7.6 s on Intel's cell deltas at 0.05 m
+#: for 1% less than level 6's 0.25 s (loaded machine).
+ZLIB_LEVEL = 6
 
-    return b64(arr)
+
+def _b64(arr: np.ndarray) -> str:
+    """Little-endian bytes of ``arr``, deflated, base64 (what ``replay.js`` decodes)."""
+    import base64
+    import zlib
+
+    raw = np.ascontiguousarray(arr).astype(arr.dtype.newbyteorder("<"), copy=False).tobytes()
+    return base64.b64encode(zlib.compress(raw, ZLIB_LEVEL)).decode("ascii")
+
+
+def _escaped(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Non-negative integers as uint8, 255 standing for the next of the uint32 escapes (cell
+    deltas are mostly small: 17% less deflated than uint32, and deflated 30 times faster)."""
+    v = np.asarray(values, dtype=np.int64)
+    return np.minimum(v, 255).astype(np.uint8), v[v >= 255].astype(np.uint32)
 
 
 def _frames_of(n_chunks: int, every: int) -> np.ndarray:
@@ -161,11 +180,11 @@ def _frame_blobs(chunks: list[_Chunk], every: int) -> tuple[np.ndarray, dict[str
         start = j + 1
     off = np.zeros(len(merged) + 1, dtype=np.uint32)
     off[1:] = np.cumsum([len(c.cell) for c in merged])
-    delta = np.concatenate([np.diff(c.cell, prepend=0) for c in merged]).astype(np.uint32)
+    small, big = _escaped(np.concatenate([np.diff(c.cell, prepend=0) for c in merged]))
     cat = {k: np.concatenate([getattr(c, k) for c in merged]) for k in ("e", "o", "dec")}
     scans = np.array([c.scan for c in merged], dtype=np.uint32)
-    return scans, {"r0_off": _b64(off), "r0_dcell": _b64(delta), "r0_e": _b64(cat["e"]),
-                   "r0_o": _b64(cat["o"]), "r0_dec": _b64(cat["dec"])}
+    return scans, {"r0_off": _b64(off), "r0_dcell": _b64(small), "r0_dcell_big": _b64(big),
+                   "r0_e": _b64(cat["e"]), "r0_o": _b64(cat["o"]), "r0_dec": _b64(cat["dec"])}
 
 
 def laser_page_meta(lm: LogMap, rec: ScanRecorder, *, name: str, truth: np.ndarray,

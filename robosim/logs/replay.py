@@ -4,8 +4,8 @@ reading with the cell inspector working on the real readings.
 The trace's world is the log's: an arena that is the log's grid (no walls but its border), the
 sonar's beam width and range limit and the grid's model options those of the log's map, the
 start its first pose. Replayed, the trace's readings give the masses of :func:`map_log`, bit for
-bit (the same readings, fused in the same order by the same update). Laser logs have no replay:
-the page's cell inspector recomputes sonar fusions only.
+bit (the same readings, fused in the same order by the same update). A laser log's replay is
+:mod:`robosim.logs.laser_replay`'s.
 """
 
 from __future__ import annotations

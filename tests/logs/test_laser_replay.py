@@ -125,7 +125,10 @@ def test_key_frames_rebuild_the_maps_quantised_masses_and_keep_every_beam(tmp_pa
     meta, b = _decode(html)
     assert meta["kind"] == "laser_log" and meta["laser_exact"] and info["n_frames"] == 12
     off = np.frombuffer(b["r0_off"], "<u4")
-    cell = np.frombuffer(b["r0_dcell"], "<u4").astype(np.int64)
+    small = np.frombuffer(b["r0_dcell"], np.uint8).astype(np.int64)
+    cell = small.copy()
+    cell[small == 255] = np.frombuffer(b["r0_dcell_big"], "<u4")
+    assert np.any(small == 255)  # the escapes are exercised
     e, o, dec = (np.frombuffer(b[f"r0_{k}"], np.uint8) for k in ("e", "o", "dec"))
     ncells = meta["grid"]["nx"] * meta["grid"]["ny"]
     state = np.zeros((ncells, 2)), np.full(ncells, 2)

@@ -220,12 +220,15 @@
   // A laser log's page (robosim.logs.laser_replay): key frames with cells delta-coded and
   // m_E, m_O as uint8 (m_U the rest), the truth as a blob, and every beam of every scan.
   async function loadLaserLog(B) {
-    const off = new Uint32Array(await inflate(B.r0_off)), dcell = new Uint32Array(await inflate(B.r0_dcell));
+    // Cell deltas: a byte each, 255 standing for the next of the uint32 escapes.
+    const off = new Uint32Array(await inflate(B.r0_off)), dcell = new Uint8Array(await inflate(B.r0_dcell));
+    const big = new Uint32Array(await inflate(B.r0_dcell_big));
     const e = new Uint8Array(await inflate(B.r0_e)), o = new Uint8Array(await inflate(B.r0_o));
     const cell = new Uint32Array(dcell.length), q = new Uint16Array(4 * dcell.length);
+    let nb = 0;
     for (let g = 0; g + 1 < off.length; g++) {
       let c = 0;
-      for (let x = off[g]; x < off[g + 1]; x++) { c += dcell[x]; cell[x] = c; }
+      for (let x = off[g]; x < off[g + 1]; x++) { c += dcell[x] === 255 ? big[nb++] : dcell[x]; cell[x] = c; }
     }
     for (let x = 0; x < e.length; x++) { q[4 * x] = e[x]; q[4 * x + 1] = o[x]; q[4 * x + 2] = Math.max(0, Q - e[x] - o[x]); }
     D.rules.push({ off: off, cell: cell, q: q, dec: new Uint8Array(await inflate(B.r0_dec)) });
