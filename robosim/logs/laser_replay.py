@@ -1,24 +1,26 @@
 """A laser log's HTML replay (``robosim map LOG --html``): the map scan by scan, and a cell
-inspector that recomputes a clicked cell's fusions from the real beams.
+inspector that recomputes a clicked cell's fusions from the log's own beams.
 
 While :func:`~robosim.logs.mapping.map_log` fuses the log, a :class:`ScanRecorder` keeps every
-scan (the laser's origin and heading, float64, and its ranges) and, every ``step`` scans, the
-cells whose *display* state changed since the last snapshot: m_E and m_O quantised to 1/250
-(uint8), the decision (uint8). ``step`` doubles whenever :data:`MAX_SNAPSHOTS` snapshots are
-held (pairs merged), so that memory and time stay bounded on any log length.
+scan (the laser's origin and heading, float64, and its ranges) and, every ``step`` scans, a
+snapshot: the cells whose *display* state changed since the last one, m_E and m_O quantised to
+1/:data:`QUANT` (uint8) and the decision (uint8). ``step`` doubles whenever
+:data:`MAX_SNAPSHOTS` snapshots are held (pairs merged), so memory and time stay bounded on any
+log's length.
 
-The page (:func:`build_laser_html`) keeps a *key frame* every k snapshots, k chosen to fit the
-size budget: each key frame holds the cells changed since the previous one (cell indices
-delta-coded, a byte each with escapes, then deflated). Between key frames the page draws no map change; it draws each key
-frame's scan (every beam, its return or its no-return). For the cell inspector it keeps every
-beam of every scan: ranges as integers of :data:`RANGE_UNITS` (the coarsest unit in which every
-return of the log is exact, decoded by one division as the log's own decimal text is: CARMEN's
-centimetres give the same float64 as the reader's), deltas along the scan, and the origins as
-float64; the page walks each beam's ray by the arithmetic of
-:func:`robosim.evidence.laser_model.update_rays` (ported to ``replay.js``), so its masses are the
-map's, not the quantised ones (a browser test checks them against Python's). When even one key
-frame does not fit beside the beams, the beams are dropped (a warning; the inspector then shows
-the quantised masses and says so).
+The page (:func:`build_laser_html`) keeps a *key frame* every k snapshots, k the least that fits
+the size budget: each key frame holds the cells changed since the previous one (cell indices
+delta-coded, a byte each with escapes, then deflated). Between key frames the map is not drawn;
+each key frame draws its scan (every beam to its return, or dashed where none). For the cell
+inspector the page keeps every beam of every scan: the ranges as integers of the coarsest unit
+of :data:`RANGE_UNITS` in which every return is exact (one division gives back the float64 the
+log's decimal text gave: CARMEN's centimetres), delta-coded along each scan, and the origins as
+float64. The page walks a beam's ray by the arithmetic of
+:func:`robosim.evidence.laser_model.update_rays` (ported to ``replay.js``) and fuses by the
+rule's twin, so the inspector's masses are the map's, not the quantised ones
+(``tests/logs/test_laser_replay.py`` checks them against Python's in Chromium). When even one
+key frame does not fit beside the beams, the beams are dropped (a warning; the inspector then
+shows the quantised masses and says so).
 """
 
 from __future__ import annotations
@@ -202,7 +204,8 @@ def laser_page_meta(lm: LogMap, rec: ScanRecorder, *, name: str, truth: np.ndarr
         "path_length_m": lm.survey.path_m,
         "dt_s": float(t[-1] - t[0]) / max(1, n - 1) if n else 0.1,  # the mean scan interval
         "controller": "a recorded log", "seed": "-",
-        "arena_m": [nx * g.cell_size_m, ny * g.cell_size_m], "arena_origin_m": [g.x_min_m, g.y_min_m],
+        "arena_m": [nx * g.cell_size_m, ny * g.cell_size_m],
+        "arena_origin_m": [g.x_min_m, g.y_min_m],
         "grid": {"nx": nx, "ny": ny, "cs": g.cell_size_m, "x_min": g.x_min_m, "y_min": g.y_min_m},
         "model": {}, "walls": [], "start": list(first), "goal": None,
         "n_readings": n, "n_sonars": 0, "quant": QUANT,

@@ -21,11 +21,11 @@ from robosim.evidence.laser_model import ray_cells
 from robosim.logs.base import LASER, read_log
 from robosim.logs.laser_replay import ScanRecorder, _range_codes, build_laser_html
 from robosim.logs.mapping import grid_geometry, map_log, scan_origin, within_grid
+from tests.conftest import SHARED
 from tests.logs.conftest import box_range, poses
 from tests.viz.test_html import _click_cell, _open, browser  # noqa: F401 (the fixture)
 
-INTEL = Path(__file__).resolve().parents[2] / ".." / "shared" / "datasets" / "real" / "carmen" / \
-    "intel-corrected.log.gz"
+INTEL = SHARED / "real" / "carmen" / "intel-corrected.log.gz"
 CELL_M = 0.1
 #: Every number of the cell panel: key -> [value, text], in one call.
 _SHOWN = ("Object.fromEntries(Array.from(document.querySelectorAll('#cell [data-key]'), "
@@ -43,7 +43,7 @@ def laser_log(path: Path, *, k: int = 12) -> Path:
         if 3 <= i <= 6:
             r = [81.91 if b % 7 == 0 else v for b, v in enumerate(r)]
         pose = f"{x:.6f} {y:.6f} {th:.6f}"
-        lines.append(f"FLASER 180 " + " ".join(f"{v:.2f}" for v in r)
+        lines.append("FLASER 180 " + " ".join(f"{v:.2f}" for v in r)
                      + f" {pose} {pose} {t:.3f} host {t:.3f}")
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -52,7 +52,7 @@ def laser_log(path: Path, *, k: int = 12) -> Path:
 def intel_head(path: Path, *, lines: int = 700) -> Path:
     """The first ``lines`` lines of the Intel log (a few dozen scans); skipped without it."""
     if not INTEL.is_file():
-        pytest.skip(f"the Intel log is not at {INTEL} (../shared/datasets/real/README.md)")
+        pytest.skip(f"needs the Intel log at {INTEL} (absent in a fresh clone)")
     with gzip.open(INTEL, "rt") as f:
         head = [next(f) for _ in range(lines)]
     path.write_text("".join(head))
@@ -251,7 +251,8 @@ def _cells_to_check(log: Path, k: int) -> list[tuple[int, int]]:
 
 
 @pytest.mark.parametrize("source", ["synthetic", "intel"])
-def test_browser_inspector_shows_pythons_fusions_beam_by_beam(browser, tmp_path, source):
+def test_browser_inspector_shows_pythons_fusions_beam_by_beam(browser, tmp_path,  # noqa: F811
+                                                               source):
     log = (laser_log(tmp_path / "room.log") if source == "synthetic"
            else intel_head(tmp_path / "intel.log"))
     page_path = tmp_path / "r.html"
@@ -296,7 +297,7 @@ def test_browser_inspector_shows_pythons_fusions_beam_by_beam(browser, tmp_path,
     page.close()
 
 
-def test_browser_page_without_the_beams_says_so(browser, tmp_path):
+def test_browser_page_without_the_beams_says_so(browser, tmp_path):  # noqa: F811
     log = laser_log(tmp_path / "room.log", k=40)
     lm, rec = _map_with_recorder(log)
     truth = np.zeros(lm.grid.shape, dtype=np.int8)
