@@ -25,7 +25,6 @@ shows the quantised masses and says so).
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -252,9 +251,8 @@ def build_laser_html(lm: LogMap, rec: ScanRecorder, *, name: str, truth: np.ndar
         delta = codes
     exact_blobs = {"lposes": _b64(scan_poses), "lcodes": _b64(delta)}
     meta.update(range_unit=unit, range_bits=8 * delta.dtype.itemsize)
-    n_chunks = len(rec.chunks)
-    every, exact = 1, True
-    while True:
+
+    def page(every: int, exact: bool) -> tuple[str, dict[str, Any], np.ndarray]:
         scans, frame_blobs = _frame_blobs(rec.chunks, every)
         shown = np.where(ranges[scans] < mx, ranges[scans], -1.0).astype(np.float32)
         blobs = {**fixed, **frame_blobs, "frames": _b64(scans),
@@ -267,20 +265,37 @@ def build_laser_html(lm: LogMap, rec: ScanRecorder, *, name: str, truth: np.ndar
         # "every": scans per key frame, for the page's timeline (it plays real time).
         page_meta = dict(meta, every=max(1, round(n / len(scans))), exact=False,
                          laser_exact=exact, n_frames=len(scans),
-                         scans_per_frame=round(n / len(scans), 1),
-                         cell_dtype="u32")
-        html = render_html({"meta": page_meta, "blobs": blobs})
-        size = len(html.encode("utf-8"))
-        if size <= budget_bytes:
-            break
-        if every < n_chunks:
-            every = min(n_chunks, max(every + 1, math.ceil(every * size / budget_bytes * 1.1)))
+                         scans_per_frame=round(n / len(scans), 1), cell_dtype="u32")
+        return render_html({"meta": page_meta, "blobs": blobs}), page_meta, scans
+
+    # The fewest snapshots per key frame that fit (a bisection: the size falls as they grow),
+    # with the beams if one key frame fits beside them, else without.
+    n_chunks = len(rec.chunks)
+    for exact in (True, False):
+        made = {}
+        for every in (1, n_chunks):
+            made[every] = page(every, exact)
+            if len(made[every][0].encode("utf-8")) <= budget_bytes:
+                break
+        else:
             continue
-        if exact:
-            exact, every = False, 1
-            continue
+        lo, hi = (0, 1) if 1 in made and len(made[1][0].encode("utf-8")) <= budget_bytes \
+            else (1, n_chunks)  # hi fits, lo does not
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            made[mid] = page(mid, exact)
+            if len(made[mid][0].encode("utf-8")) <= budget_bytes:
+                hi = mid
+            else:
+                lo = mid
+        every = hi
+        html, page_meta, scans = made[every]
+        break
+    else:
+        size = len(page(n_chunks, False)[0].encode("utf-8"))
         raise ReplayTooLarge(f"the replay needs {size / 1e6:.1f} MB even with one key frame and "
                              f"no beams; budget {budget_bytes / 1e6:.1f} MB")
+    size = len(html.encode("utf-8"))
     if every > 1:
         warnings.warn(f"replay: {n} scans exceed the {budget_bytes / 1e6:.1f} MB budget; "
                       f"keeping {len(scans)} key frames, one every {n / len(scans):.0f} scans "
