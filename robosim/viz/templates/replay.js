@@ -22,7 +22,8 @@
   const RULE_NAMES = { dsmh: "DSmH", dempster: "Dempster", pcr5: "PCR5", logodds: "log-odds" };
 
   async function inflate(b64) {
-    const bin = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+    const str = atob(b64), bin = new Uint8Array(str.length);  // a plain loop: Uint8Array.from's iterator is slower
+    for (let i = 0; i < str.length; i++) bin[i] = str.charCodeAt(i);
     const ds = new DecompressionStream("deflate");
     return await new Response(new Blob([bin]).stream().pipeThrough(ds)).arrayBuffer();
   }
