@@ -4,9 +4,10 @@ inspector that recomputes a clicked cell's fusions from the log's own beams.
 While :func:`~robosim.logs.mapping.map_log` fuses the log, a :class:`ScanRecorder` keeps every
 scan (the laser's origin and heading, float64, and its ranges) and, every ``step`` scans, a
 snapshot: the cells whose *display* state changed since the last one, m_E and m_O quantised to
-1/:data:`QUANT` (uint8) and the decision (uint8). ``step`` doubles whenever
-:data:`MAX_SNAPSHOTS` snapshots are held (pairs merged), so memory and time stay bounded on any
-log's length.
+1/:data:`QUANT` (uint8) and the decision (uint8). ``step`` is the count of scans over
+:data:`MAX_SNAPSHOTS` when the first pass's survey is given (:meth:`ScanRecorder.expect`), and
+doubles whenever that many snapshots are held (pairs merged), so memory and time stay bounded on
+any log's length.
 
 The page (:func:`build_laser_html`) keeps a *key frame* every k snapshots, k the least that fits
 the size budget: each key frame holds the cells changed since the previous one (cell indices
@@ -25,6 +26,7 @@ shows the quantised masses and says so).
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,6 +81,16 @@ class ScanRecorder:
     chunks: list[_Chunk] = field(default_factory=list)
     others: int = 0
     _prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def expect(self, survey: Any) -> None:
+        """Snapshot every ``ceil(scans / (max_snapshots - 1))`` scans (fewer than
+        ``max_snapshots``: none merged), from the first pass's survey (else ``step`` starts at 1
+        and doubles: three times the snapshots on Freiburg 079)."""
+        self.step = max(1, math.ceil(survey.scans[LASER] / (self.max_snapshots - 1)))
+
+    def __post_init__(self) -> None:
+        if self.max_snapshots < 2 or self.max_snapshots % 2:
+            raise ValueError(f"max_snapshots: an even number >= 2, got {self.max_snapshots}")
 
     def __call__(self, rec: Record, grid: Any) -> None:
         if rec.kind != LASER:

@@ -306,13 +306,16 @@ def map_log(path: Path, *, fmt: str = "auto", rule: str = DEFAULT_RULE, cell_siz
             settings: MapSettings | None = None, track_conflict: bool = False,
             on_record: Callable[[Record, EvidenceGrid], None] | None = None,
             transform: Callable[[Iterator[Record]], Iterator[Record]] | None = None,
-            geometry: tuple[float, float, float, float] | None = None) -> LogMap:
+            geometry: tuple[float, float, float, float] | None = None,
+            on_survey: Callable[[LogSurvey], None] | None = None) -> LogMap:
     """Map the log at ``path`` (format ``fmt``, a name of ``LOG_FORMATS`` or ``"auto"``) with
     the fusion rule ``rule`` at ``cell_size_m`` (m); ``on_record(record, grid)`` after each
     reading is fused (e.g. to record a replay). ``transform``: what the records pass through
     on each reading of the log (e.g. poses with drift added, ``robosim.logs.drift``);
     ``geometry``: the grid's ``(x_min_m, y_min_m, width_m, height_m)`` instead of the log's
-    extent (:func:`grid_geometry`), e.g. another map's, to compare them cell by cell."""
+    extent (:func:`grid_geometry`), e.g. another map's, to compare them cell by cell;
+    ``on_survey(survey)``: called with the first pass's :class:`LogSurvey` before any fusion
+    (e.g. to size a replay's recording by the count of scans)."""
     from robosim.logs.base import LOG_FORMATS, detect_format
 
     settings = settings or MapSettings()
@@ -344,6 +347,8 @@ def map_log(path: Path, *, fmt: str = "auto", rule: str = DEFAULT_RULE, cell_siz
 
     sv = survey(keep(read()), settings)
     t_survey = time.perf_counter() - t
+    if on_survey is not None:
+        on_survey(sv)
     x0, y0, w, h = grid_geometry(sv, cell_size_m) if geometry is None else geometry
     smodel = sonar_model(sv, settings) if sv.scans[SONAR] else None
     lmodel = laser_model(settings) if sv.scans[LASER] else None

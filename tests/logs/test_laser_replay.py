@@ -170,6 +170,11 @@ def test_recorder_halves_its_snapshots_and_merges_them_right(tmp_path):
     rec.finish(lm.grid)
     full.finish(full_lm.grid)
     assert rec.step == 4 and [c.scan for c in rec.chunks] == [3, 7, 11]
+    sized = ScanRecorder(max_snapshots=6)  # sized by the first pass: 12 scans, one in 3
+    map_log(log, cell_size_m=CELL_M, on_record=sized, on_survey=sized.expect)
+    assert sized.step == 3 and [c.scan for c in sized.chunks] == [2, 5, 8, 11]
+    with pytest.raises(ValueError, match="max_snapshots"):
+        ScanRecorder(max_snapshots=5)
     # merged chunks end in the same state as every snapshot applied in turn
     for chunks in (rec.chunks, full.chunks):
         e = np.zeros(full_lm.grid.shape[0] * full_lm.grid.shape[1], np.uint8)
