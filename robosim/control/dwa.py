@@ -130,10 +130,55 @@ def _arc_min(lx, ly, m, v, w, r, cap):  # pragma: no cover - numba
     return best
 
 
-#: The angle (rad) added to a curved arc's reach round its circle before a point beyond it is
-#: passed over without its arc length: far above the rounding of the length's ``atan2`` and
-#: ``acos`` (1e-7 rad at most, near a graze), so a point passed over has a length the cap's.
+#: How far (rad) under half a turn an arc's reach round its circle must stay for the wedge
+#: test of :func:`_arcs_pruned` (the points short of the reach a convex wedge).
 _WEDGE_MARGIN_RAD = 1e-6
+
+
+#: A point is passed over when its distance beyond the disc, ``ρ - r``, a lower bound of its
+#: arc length on any arc (the centre travels at least the chord, and the point lies within
+#: ``r`` of where it touches), exceeds the shortest length found so far by this margin (m) and
+#: :data:`_RADIUS_MARGIN` times the arc's radius: far above the rounding of a length (at a graze
+#: the ``acos`` of a cosine near 1 is off by up to 5e-8 rad, times the radius), so a point
+#: passed over could not have shortened the arc.
+_NEAR_MARGIN_M = 1e-6
+#: The part of an arc's radius added to :data:`_NEAR_MARGIN_M` (see there).
+_RADIUS_MARGIN = 1e-6
+#: The buckets of distance beyond the disc the points are ordered into, nearest first, so that
+#: an arc meets its nearest obstacles early and stops at the first bucket past the bound.
+_BUCKETS = 32
+
+
+@njit(cache=True, error_model="numpy")
+def _bucket_points(lx, ly, lr2, m, r, cap, bx, by, br2, starts):  # pragma: no cover - numba
+    """The points ``q < m`` copied into ``bx``, ``by``, ``br2`` ordered by bucket of ``ρ - r``
+    (:data:`_BUCKETS` of ``cap / _BUCKETS`` each, the last open-ended), bucket ``b`` at
+    ``starts[b]:starts[b + 1]``, the file's order within a bucket. The bucket width (m)."""
+    width = cap / _BUCKETS
+    counts = np.zeros(_BUCKETS + 1, dtype=np.int64)
+    key = np.empty(m, dtype=np.int64)
+    for q in range(m):
+        b = int((math.sqrt(lr2[q]) - r) / width)
+        b = min(max(b, 0), _BUCKETS - 1)
+        key[q] = b
+        counts[b + 1] += 1
+    for b in range(_BUCKETS):
+        counts[b + 1] += counts[b]
+        starts[b] = counts[b]
+    starts[_BUCKETS] = m
+    for q in range(m):
+        b = key[q]
+        k = counts[b]
+        bx[k], by[k], br2[k] = lx[q], ly[q], lr2[q]
+        counts[b] = k + 1
+    return width
+
+
+@njit(cache=True, error_model="numpy")
+def _last_bucket(best, margin, width):  # pragma: no cover - numba
+    """The last bucket of :func:`_bucket_points` whose points (``ρ - r`` from ``b * width``
+    on, ``1e-9`` m allowed for the rounding of the root) can lie within ``best + margin``."""
+    return min(int(math.floor((best + margin + 1e-9) / width)), _BUCKETS - 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -141,59 +186,170 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
     """``out[i, j]``: :func:`_arc_min` of the points ``q < m`` for ``(vs[i], ws[j])``, bit for
     bit, with less work. The points are those outside the disc (``lr2``: their squared
     distances, as :func:`_arc_min` computes them); ``ahead_inside``: whether a point inside the
-    disc lies ahead (then every forward arc is 0, :func:`_arc_min`'s answer). On a curved arc a
-    point is passed over, before any root or angle, when it lies round the circle past the
-    arc's reach: past ``cap / R`` and the largest angle ``δ`` can take, ``asin(r / R)`` (for
-    ``R > r``), and :data:`_WEDGE_MARGIN_RAD`; its length would exceed ``cap`` and leave the
-    minimum as it is. The test is two products against the reach's direction, taken only when
-    the reach is under half a turn (the points short of it are then a convex wedge)."""
+    disc lies ahead (then every forward arc is 0, :func:`_arc_min`'s answer).
+
+    Each pair a point and an arc is passed over when it cannot shorten the arc, leaving the
+    minimum as it is: (1) the point's distance beyond the disc, ``ρ - r``, a lower bound of
+    its length on any arc, exceeds the shortest length the arc has so far
+    (:data:`_NEAR_MARGIN_M`; the points are taken nearest bucket first, :func:`_bucket_points`,
+    and a row of arcs stops at the first bucket past every arc's bound); (2) on a curved arc,
+    the point lies farther than ``r`` from the arc's circle (:func:`_arc_min`'s first test,
+    ``|k (ρ² - r²) - 2 p_y| < 2 r`` for the curvature ``k = ω / v``, so that in a row of one
+    speed the turn rates that pass it are an interval, found from the lattice's step and
+    widened only by the rounding, each tested as :func:`_arc_min` tests it); (3) on a curved
+    arc, it lies outside the wedge round the circle from the start to an angle ``β'`` no
+    less than ``best / R`` (``β'`` under half a turn, made without a sine: see the code) and
+    farther than ``r`` and the margin from both ends of the arc that far: then its disc
+    meets the arc only past ``β'``, and its length exceeds the best by more than the margin.
+    Every pair passed over would leave the minimum as it is: the same distances, bit for
+    bit (``tests/control/test_dwa.py``)."""
     r2 = r * r
-    for i in range(vs.shape[0]):
+    nv, nw = vs.shape[0], ws.shape[0]
+    bx, by, br2 = np.empty(m), np.empty(m), np.empty(m)
+    starts = np.empty(_BUCKETS + 1, dtype=np.int64)
+    width = _bucket_points(lx, ly, lr2, m, r, cap, bx, by, br2, starts)
+    best = np.empty(nw)
+    rs_, ra_, sign_, lo_, hi_, margin_ = (np.empty(nw), np.empty(nw), np.empty(nw),
+                                          np.empty(nw), np.empty(nw), np.empty(nw))
+    # Per arc: whether the reach below is worked out for its present best length, whether it
+    # is under half a turn, its direction about the circle's centre and its end (robot frame).
+    ready, wedge_ = np.empty(nw, dtype=np.bool_), np.empty(nw, dtype=np.bool_)
+    ct_, st_, ex_, ey_ = np.empty(nw), np.empty(nw), np.empty(nw), np.empty(nw)
+    straight = np.empty(nw, dtype=np.bool_)
+    last, reach2_ = np.empty(nw, dtype=np.int64), np.empty(nw)
+    # The lattice's turn rates as an even grid (numpy's linspace: each within rounding of it).
+    w0 = ws[0]
+    step = (ws[nw - 1] - w0) / (nw - 1)
+    for i in range(nv):
         v = vs[i]
-        for j in range(ws.shape[0]):
-            if v <= 0.0:
+        if v <= 0.0:
+            for j in range(nw):
                 out[i, j] = cap
-                continue
-            if ahead_inside:
+            continue
+        if ahead_inside:
+            for j in range(nw):
                 out[i, j] = 0.0
-                continue
-            w = ws[j]
-            best = cap
-            k = w / v
-            if abs(k) < 1e-6:
-                for q in range(m):
-                    px, py = lx[q], ly[q]
-                    if px > 0.0 and abs(py) < r:
-                        best = min(best, max(px - math.sqrt(r2 - py * py), 0.0))
-                out[i, j] = best
+            continue
+        n_straight = 0
+        for j in range(nw):
+            best[j] = cap
+            k = ws[j] / v
+            straight[j] = abs(k) < 1e-6
+            if straight[j]:
+                n_straight += 1
+                margin_[j] = _NEAR_MARGIN_M
                 continue
             rs = 1.0 / k
             ra = abs(rs)
-            sign = 1.0 if k > 0.0 else -1.0
-            lo, hi = r2 - 2.0 * ra * r, r2 + 2.0 * ra * r
-            wedge = False
-            ct, st = 1.0, 0.0
-            if ra > r:
-                theta = cap / ra + math.asin(r / ra) + _WEDGE_MARGIN_RAD
-                if theta < math.pi - _WEDGE_MARGIN_RAD:
-                    wedge = True
-                    ct, st = math.cos(theta), math.sin(theta)
-            for q in range(m):
-                px, py = lx[q], ly[q]
-                e = lr2[q] - 2.0 * py * rs
-                if not (lo < e < hi):
-                    continue
-                qx, qy = px, sign * py - ra
-                # Round the circle from the start (the direction (0, -1) about its centre):
-                # px < 0 is past half a turn, the product below past the reach.
-                if wedge and (qx < 0.0 or -qx * ct - qy * st < 0.0):
-                    continue
-                dc = math.sqrt(qx * qx + qy * qy)
-                cosd = (ra * ra + dc * dc - r2) / (2.0 * ra * dc)
-                delta = math.acos(min(1.0, max(-1.0, cosd)))
-                phi = (math.atan2(qy, qx) + 0.5 * math.pi) % (2.0 * math.pi)
-                best = min(best, max(ra * (phi - delta), 0.0))
-            out[i, j] = best
+            rs_[j], ra_[j] = rs, ra
+            sign_[j] = 1.0 if k > 0.0 else -1.0
+            lo_[j], hi_[j] = r2 - 2.0 * ra * r, r2 + 2.0 * ra * r
+            margin_[j] = _NEAR_MARGIN_M + _RADIUS_MARGIN * ra
+            ready[j] = False
+        even = step > 1e-9 * (1.0 + abs(w0) + abs(ws[nw - 1]))
+        # Arc j takes the points up to bucket last[j], the last whose distances beyond the
+        # disc can be within its best length and margin; a_lo..a_hi spans the arcs still
+        # taking points (a best length only shrinks, so the span does too).
+        for j in range(nw):
+            last[j] = _last_bucket(best[j], margin_[j], width)
+            reach = best[j] + r + margin_[j]
+            reach2_[j] = reach * reach
+        a_lo, a_hi = 0, nw - 1
+        for b in range(_BUCKETS):
+            while a_lo <= a_hi and last[a_lo] < b:
+                a_lo += 1
+            while a_hi >= a_lo and last[a_hi] < b:
+                a_hi -= 1
+            if a_lo > a_hi:
+                break
+            for q in range(starts[b], starts[b + 1]):
+                px, py, rho2 = bx[q], by[q], br2[q]
+                if n_straight > 0 and px > 0.0 and abs(py) < r:
+                    for j in range(nw):
+                        if straight[j] and last[j] >= b:
+                            d = max(px - math.sqrt(r2 - py * py), 0.0)
+                            if d < best[j]:
+                                best[j] = d
+                                last[j] = _last_bucket(d, margin_[j], width)
+                # The turn rates whose circles pass within r of the point (see above).
+                j_lo, j_hi = 0, nw - 1
+                if even:
+                    den = rho2 - r2
+                    w_lo = v * (2.0 * py - 2.0 * r) / den
+                    w_hi = v * (2.0 * py + 2.0 * r) / den
+                    slack = 1e-9 * (abs(w_lo) + abs(w_hi)) + 1e-12
+                    f_lo = (w_lo - slack - w0) / step - 1e-6
+                    f_hi = (w_hi + slack - w0) / step + 1e-6
+                    if f_hi < 0.0 or f_lo > nw - 1.0:
+                        continue
+                    j_lo = max(a_lo, int(math.floor(f_lo)))
+                    j_hi = min(a_hi, int(math.ceil(f_hi)))
+                for j in range(j_lo, j_hi + 1):
+                    if straight[j] or rho2 > reach2_[j]:
+                        continue
+                    rs = rs_[j]
+                    e = rho2 - 2.0 * py * rs
+                    if not (lo_[j] < e < hi_[j]):
+                        continue
+                    ra = ra_[j]
+                    if not ready[j]:
+                        # The reach: an angle round the circle no less than the best length
+                        # so far, β = best / R, without a sine: 2 atan(t) for t no less than
+                        # tan(β / 2) (Becker and Stark's tan x <= π² x / (π² - 4 x²) on
+                        # [0, π/2)), its cosine and sine from t.
+                        beta = best[j] / ra
+                        wedge_[j] = beta < math.pi - _WEDGE_MARGIN_RAD
+                        if wedge_[j]:
+                            h = 0.5 * beta
+                            t = math.pi * math.pi * h / (math.pi * math.pi - 4.0 * h * h)
+                            u = 1.0 / (1.0 + t * t)
+                            st_[j], ct_[j] = 2.0 * t * u, (1.0 - t * t) * u
+                            ex_[j], ey_[j] = ra * st_[j], sign_[j] * 2.0 * ra * t * t * u
+                        ready[j] = True
+                    qx, qy = px, sign_[j] * py - ra
+                    # Round the circle from the start (the direction (0, -1) about its
+                    # centre): px < 0 is past half a turn, the product below past the reach.
+                    # Outside that wedge, a point farther than r from both ends of the arc
+                    # so far is farther from all of it: the disc meets it past the reach.
+                    if wedge_[j] and (qx < 0.0 or -qx * ct_[j] - qy * st_[j] < 0.0):
+                        lim = r + margin_[j]
+                        ex, ey = px - ex_[j], py - ey_[j]
+                        if ex * ex + ey * ey > lim * lim and rho2 > lim * lim:
+                            continue
+                    dc = math.sqrt(qx * qx + qy * qy)
+                    cosd = (ra * ra + dc * dc - r2) / (2.0 * ra * dc)
+                    delta = math.acos(min(1.0, max(-1.0, cosd)))
+                    phi = (math.atan2(qy, qx) + 0.5 * math.pi) % (2.0 * math.pi)
+                    d = max(ra * (phi - delta), 0.0)
+                    if d < best[j]:
+                        best[j] = d
+                        last[j] = _last_bucket(d, margin_[j], width)
+                        reach = d + r + margin_[j]
+                        reach2_[j] = reach * reach
+                        ready[j] = False
+        for j in range(nw):
+            out[i, j] = best[j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _take_point(wx, wy, x, y, c, s, gx, gy, reach2, a2, r2, lx, ly, lr2, m):  # pragma: no cover
+    """One obstacle point ``(wx, wy)`` (world) for :func:`_arc_points`: -1 when it is past
+    ``reach2`` or in the arrival disc, 1 (2) when inside the robot's disc ahead (not ahead),
+    else 0, its robot-frame coordinates and squared distance put at ``m``."""
+    dx, dy = wx - x, wy - y
+    if dx * dx + dy * dy > reach2:
+        return -1
+    if (wx - gx) * (wx - gx) + (wy - gy) * (wy - gy) < a2:
+        return -1
+    px = c * dx + s * dy
+    py = -s * dx + c * dy
+    rho2 = px * px + py * py
+    if rho2 <= r2:
+        return 1 if px > 0.0 else 2
+    lx[m] = px
+    ly[m] = py
+    lr2[m] = rho2
+    return 0
 
 
 @njit(cache=True, error_model="numpy")
@@ -211,41 +367,29 @@ def _arc_points(ranges, poses, dec, x0, y0, cs, x, y, th, gx, gy, arrive, r, cap
     r_hi = min(ny - 1, int(math.floor((y + cap + r - y0) / cs)))
     c_lo = max(0, int(math.floor((x - cap - r - x0) / cs)))
     c_hi = min(nx - 1, int(math.floor((x + cap + r - x0) / cs)))
-    n_cells = max(0, (r_hi - r_lo + 1) * (c_hi - c_lo + 1))
-    n_pts = ranges.shape[0]
     a2 = arrive * arrive
     r2 = r * r
     m = 0
     ahead_inside = False
-    for k in range(n_pts + n_cells):
-        if k < n_pts:
-            rk = ranges[k]
-            if not (rk < np.inf):
-                continue  # no echo
-            wx = poses[k, 0] + rk * math.cos(poses[k, 2])
-            wy = poses[k, 1] + rk * math.sin(poses[k, 2])
-        else:
-            cell = k - n_pts
-            row = r_lo + cell // (c_hi - c_lo + 1)
-            col = c_lo + cell % (c_hi - c_lo + 1)
+    for k in range(ranges.shape[0]):
+        rk = ranges[k]
+        if not (rk < np.inf):
+            continue  # no echo
+        wx = poses[k, 0] + rk * math.cos(poses[k, 2])
+        wy = poses[k, 1] + rk * math.sin(poses[k, 2])
+        got = _take_point(wx, wy, x, y, c, s, gx, gy, reach2, a2, r2, lx, ly, lr2, m)
+        m += got == 0
+        ahead_inside = ahead_inside or got == 1
+    # The cells row by row (a division and a remainder per cell cost a fifth of the step).
+    for row in range(r_lo, r_hi + 1):
+        wy = y0 + (row + 0.5) * cs
+        for col in range(c_lo, c_hi + 1):
             if dec[row, col] != OBSTACLE:
                 continue
-            wx, wy = x0 + (col + 0.5) * cs, y0 + (row + 0.5) * cs
-        dx, dy = wx - x, wy - y
-        if dx * dx + dy * dy > reach2:
-            continue
-        if (wx - gx) * (wx - gx) + (wy - gy) * (wy - gy) < a2:
-            continue
-        px = c * dx + s * dy
-        py = -s * dx + c * dy
-        rho2 = px * px + py * py
-        if rho2 <= r2:
-            ahead_inside = ahead_inside or px > 0.0
-            continue
-        lx[m] = px
-        ly[m] = py
-        lr2[m] = rho2
-        m += 1
+            wx = x0 + (col + 0.5) * cs
+            got = _take_point(wx, wy, x, y, c, s, gx, gy, reach2, a2, r2, lx, ly, lr2, m)
+            m += got == 0
+            ahead_inside = ahead_inside or got == 1
     return m, ahead_inside
 
 
@@ -439,15 +583,18 @@ def _choose_kernel(dist, vs, ws, x, y, th, gx, gy, t, v_max, vb, wb, alpha, beta
     head = np.empty((nv, nw))
     top_h, top_c, top_v = 0.0, 0.0, 0.0
     c, s = math.cos(th), math.sin(th)
+    # The turn's factors by turn rate, once for all speeds (the same values as per pair).
+    fwds, sides = np.empty(nw), np.empty(nw)
+    for j in range(nw):
+        wt = ws[j] * t
+        if abs(wt) < 1e-9:
+            fwds[j], sides[j] = 1.0, 0.0
+        else:
+            fwds[j], sides[j] = math.sin(wt) / wt, (1.0 - math.cos(wt)) / wt
     for i in range(nv):
         top_v = max(top_v, vs[i] / v_max)
         for j in range(nw):
-            wt = ws[j] * t
-            if abs(wt) < 1e-9:
-                fwd, side = 1.0, 0.0
-            else:
-                fwd, side = math.sin(wt) / wt, (1.0 - math.cos(wt)) / wt
-            ax, ay = vs[i] * t * fwd, vs[i] * t * side
+            ax, ay = vs[i] * t * fwds[j], vs[i] * t * sides[j]
             x1, y1 = x + c * ax - s * ay, y + s * ax + c * ay
             err = (math.atan2(gy - y1, gx - x1) - (th + ws[j] * t) + math.pi) % (2.0 * math.pi)
             h = 1.0 - abs(err - math.pi) / math.pi
