@@ -159,7 +159,9 @@ def _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_ce
             k0 = int(math.floor((beta - gamma) / alpha))
             k1 = int(math.ceil((beta + gamma) / alpha))
             for kk in range(k0, k1 + 1):
-                k = kk % n
+                # kk % n without the division (|β| <= π and γ <= π/2 keep kk within a turn
+                # of [0, n)): the same sector.
+                k = kk + n if kk < 0 else (kk - n if kk >= n else kk)
                 # |kk α - β| < π here (|β| <= π, γ <= π/2): it is the wrapped offset up to
                 # 1e-14 rad, so only within _EDGE_RAD of γ is the wrap itself worked out
                 # (fmod, a tenth of the histogram's time when done for every sector).
