@@ -14,7 +14,7 @@ world (``--steps`` steps after 30 of warm-up): the CPU time of the part each can
 histogram, DWA's arcs, each timed again after the step on the caches it left) beside its
 whole step, and the work in it: the window's cells with
 m_O > 0 (each an ``atan2`` and an ``asin``), the (arc, point) pairs with a length under the cap
-(each a root, an ``acos`` and an ``atan2``).
+(each, unpruned, a root, an ``acos`` and an ``atan2``; the pruned arcs set many aside).
 """
 
 from __future__ import annotations

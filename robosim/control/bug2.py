@@ -26,6 +26,13 @@ came back near its hit point: ``stuck`` on 6 of the 20, whose goals the planner 
 the strip, the m-line and 0.3 m / 0.25 m it reaches 16 of the 20 and says ``stuck`` on none
 (``docs/experiment.md``).
 
+Its known limit: at the end of the followed wall, beside a gap the body fits through but
+under about 1 m (a door, a wall's end near the arena's edge), the far side of the gap lies in
+the strip ahead before the robot has rounded the end; the follower turns left there as at an
+inner corner and follows the other obstacle, so the closed curve it then drives is no boundary
+of the obstacle it hit, and it can come back to the hit point and say ``stuck`` though the goal
+is reachable (maze-32-32-4's deep problem 1, Stage's ``uoa-lab``: ``docs/experiment.md``).
+
 No inner loop: a few scalar tests on 16 ranges a step, in plain Python.
 """
 

@@ -380,7 +380,7 @@ def _arc_points(ranges, poses, dec, x0, y0, cs, x, y, th, gx, gy, arrive, r, cap
         got = _take_point(wx, wy, x, y, c, s, gx, gy, reach2, a2, r2, lx, ly, lr2, m)
         m += got == 0
         ahead_inside = ahead_inside or got == 1
-    # The cells row by row (a division and a remainder per cell cost a fifth of the step).
+    # The cells row by row (a division and a remainder per cell cost more than the rest).
     for row in range(r_lo, r_hi + 1):
         wy = y0 + (row + 0.5) * cs
         for col in range(c_lo, c_hi + 1):
