@@ -253,7 +253,8 @@ class Planner:
         self._dec: np.ndarray | None = None  # the decisions planned on (visited cells empty)
         self._raw: np.ndarray | None = None  # the grid's own decisions the field was made from
         self.memory = CellMemory(confirm_m=self.p.confirm_m, inspect_m=self.p.inspect_m,
-                                 echo_block_m=self.p.echo_block_m)
+                                 echo_block_m=self.p.echo_block_m,
+                                 specular_guard=self.p.specular_guard)
         self._goal_rc: tuple[int, int] | None = None
         self._robot_rc = (0, 0)  # the robot's cell at the last call of field()
         self._opened_at: tuple[int, int] | None = None  # the robot cell the field depends on

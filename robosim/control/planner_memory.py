@@ -146,6 +146,9 @@ class MemoryModel(NamedTuple):
     #: The echoes' ranges (m) within which they confirm and inspect cells.
     confirm_m: float
     inspect_m: float
+    #: The planner's ``specular_guard``: carving spares the cells decided obstacles and the
+    #: confirmed ones, and confirmed cells are planned as obstacles unless visited.
+    guard: bool
 
 
 class MemoryResult(NamedTuple):
@@ -412,7 +415,8 @@ def _memory_flat(last_raw, visited, carved, held, empty_since, marked, confirmed
                  pending, box, fresh_carved, echo, seen, stamp, before, segs, dec, plan, soft,
                  moved, raw, prev_raw, prev_plan, same_prev, full, r0, c0, x, y, poses, ranges,
                  time_s, pts, echo_reach, across, along, npending, ndiffer, nwindows, x0, y0, cs,
-                 eps, half_div, max_range, release_s, confirm_m, inspect_m):  # pragma: no cover
+                 eps, half_div, max_range, release_s, confirm_m, inspect_m,
+                 guard):  # pragma: no cover
     """:func:`_memory_core` of the records made of these fields (theirs, in their order), its
     result as a plain tuple. Why flat: numba reads a record argument's type field by field
     and name by name on every call (about a microsecond a record), and boxes a record it
@@ -424,7 +428,8 @@ def _memory_flat(last_raw, visited, carved, held, empty_since, marked, confirmed
         MemoryOutputs(dec, plan, soft, moved),
         MemoryStep(raw, prev_raw, prev_plan, same_prev, full, r0, c0, x, y, poses, ranges,
                    time_s, pts, echo_reach, across, along, npending, ndiffer, nwindows),
-        MemoryModel(x0, y0, cs, eps, half_div, max_range, release_s, confirm_m, inspect_m))
+        MemoryModel(x0, y0, cs, eps, half_div, max_range, release_s, confirm_m, inspect_m,
+                    guard))
     return res.flags, res.npending, res.ndiffer, res.nupdated, res.nwindows, res.nmoved
 
 
@@ -445,7 +450,7 @@ def _memory_core(mem, scratch, out, step, model):  # pragma: no cover - numba
     dec, plan, soft, moved = out.dec, out.plan, out.soft, out.moved
     x0, y0, cs, eps = model.x0, model.y0, model.cs, model.eps
     half_div, max_range, release_s = model.half_div, model.max_range, model.release_s
-    confirm_m, inspect_m = model.confirm_m, model.inspect_m
+    confirm_m, inspect_m, guard = model.confirm_m, model.inspect_m, model.guard
     ny, nx = raw.shape
     flags = 0
     if _visit(visited, raw, r0, c0, x, y, x0, y0, cs):
@@ -534,7 +539,12 @@ def _memory_core(mem, scratch, out, step, model):  # pragma: no cover - numba
             if full and d != prev_raw[row, col]:
                 flags |= RAW_CHANGED
             last_raw[row, col] = d
-            if fresh_carved[row, col] and not carved[row, col]:
+            # The guard: a beam that passed a wall at grazing incidence says nothing of it, so
+            # a close echo's arc outweighs it (and un-carves what it carved before).
+            if guard and confirmed[row, col]:
+                carved[row, col] = False
+            if (fresh_carved[row, col] and not carved[row, col]
+                    and not (guard and (d == OBSTACLE or confirmed[row, col]))):
                 carved[row, col] = True
                 if d != EMPTY:
                     flags |= FREED_NOT_EMPTY
@@ -580,7 +590,8 @@ def _memory_core(mem, scratch, out, step, model):  # pragma: no cover - numba
             if free:
                 d = EMPTY
             dec[row, col] = d
-            if not free and (held[row, col] or echo[row, col]) and d != OBSTACLE:
+            if (not free and (held[row, col] or echo[row, col] or (guard and confirmed[row, col]))
+                    and d != OBSTACLE):
                 d = OBSTACLE
                 differ += 1
             plan[row, col] = d
@@ -623,8 +634,10 @@ class CellMemory:
     ``inspected`` (what echoes said of obstacle cells); see :meth:`step`.
     ``confirm_m``, ``inspect_m`` and ``echo_block_m`` are the planner's parameters (metres)."""
 
-    def __init__(self, *, confirm_m: float, inspect_m: float, echo_block_m: float) -> None:
+    def __init__(self, *, confirm_m: float, inspect_m: float, echo_block_m: float,
+                 specular_guard: bool = False) -> None:
         self.confirm_m, self.inspect_m, self.echo_block_m = confirm_m, inspect_m, echo_block_m
+        self.specular_guard = bool(specular_guard)
         self.visited: np.ndarray | None = None
         self.carved: np.ndarray | None = None
         self.held: np.ndarray | None = None
@@ -778,7 +791,7 @@ class CellMemory:
             MemoryModel(float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
                         float(mdl.eps_m), 0.5 * float(mdl.divergence_rad),
                         float(mdl.max_range_m), HOLD_RELEASE_S - 1e-9, float(self.confirm_m),
-                        float(self.inspect_m)))
+                        float(self.inspect_m), self.specular_guard))
         flags |= out.flags
         self._counts = (out.npending, out.ndiffer, out.nwindows)
         for a in (dec, plan, soft):  # the next call's base: nobody may change them

@@ -84,6 +84,7 @@ class PlannerParams(SteeringParams):
     squeeze_after_s: float = 1.0
     mover_guard_s: float = 0.0
     mover_margin_m: float = 0.3
+    specular_guard: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
