@@ -632,7 +632,8 @@ class CellMemory:
     ``visited`` (the robot stood there), ``carved`` (a beam reached past it), ``held`` (held as
     an obstacle, with ``empty_since``, s, the hysteresis clock), ``marked``, ``confirmed`` and
     ``inspected`` (what echoes said of obstacle cells); see :meth:`step`.
-    ``confirm_m``, ``inspect_m`` and ``echo_block_m`` are the planner's parameters (metres)."""
+    ``confirm_m``, ``inspect_m`` and ``echo_block_m`` are the planner's parameters (metres),
+    ``specular_guard`` its switch of that name (see :meth:`step`)."""
 
     def __init__(self, *, confirm_m: float, inspect_m: float, echo_block_m: float,
                  specular_guard: bool = False) -> None:
@@ -705,7 +706,11 @@ class CellMemory:
         unknown mass: the cells of a one-metre passage flip between the three states, and the
         field's route through the passage with them. A beam reaching past a cell is proof it is
         free (unless the sonar missed a wall at grazing incidence, the ring's ``specular``
-        option, which the inverse model takes for free space too).
+        option, which the inverse model takes for free space too). With ``specular_guard``
+        (for such a ring) a close echo outweighs that proof: carving spares the cells ``raw``
+        decides obstacles and the confirmed ones (as the last call left them), a carved cell
+        that is confirmed is carved no more, and the confirmed cells are planned as obstacles
+        unless visited (in ``plan``, as the held cells are).
 
         *Held*: hysteresis on the decisions the field plans on: a cell decided an obstacle is
         held as one until it has been decided empty, without a break, for

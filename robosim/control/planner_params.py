@@ -59,6 +59,15 @@ class PlannerParams(SteeringParams):
     the echoes that approach (0, the default: no guard, the planner as it is without it);
     ``mover_margin_m``: the gap, metres, it keeps beyond the footprint's radius from them.
 
+    ``specular_guard`` (false by default: the planner as it is without it): for a ring whose
+    walls are specular (``sonar.preset: pioneer``), where a beam that meets a wall at grazing
+    incidence gets no echo from it and its reading is that of something farther, a close echo's
+    confirmation (``confirm_m``) outweighs the carving of far beams: carving spares the cells
+    the grid decides obstacles and the confirmed ones, a carved cell an echo later confirms is
+    carved no more, and confirmed cells are planned as obstacles unless visited (as held
+    cells are: the field falls back on the decisions without them when they close the goal
+    off). See :meth:`robosim.control.planner_memory.CellMemory.step` and ``docs/sensing.md``.
+
     ``w_empty`` and ``w_heading`` weigh the same terms as for ``reactive`` (mean m_E out to
     ``lookahead_m``; keeping the direction chosen last step); ``lookahead_m`` also caps the corridor
     check of :meth:`robosim.control.planner.Planner.choose`. ``w_goal`` is not used: the field
@@ -99,6 +108,9 @@ class PlannerParams(SteeringParams):
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"controller.params.{name}: must be a finite number >= 0, "
                                  f"got {v}")
+        if not isinstance(self.specular_guard, bool):
+            raise ValueError("controller.params.specular_guard: must be true or false, "
+                             f"got {self.specular_guard!r}")
         if not self.unconfirmed_cost >= 1.0:
             raise ValueError("controller.params.unconfirmed_cost: must be >= 1 (inf allowed), "
                              f"got {self.unconfirmed_cost}")

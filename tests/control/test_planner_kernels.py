@@ -76,8 +76,17 @@ class RefMemory(CellMemory):
     def update_carved(self, obs: Observation, raw: np.ndarray) -> bool:
         if self.carved is None or self.carved.shape != raw.shape:
             self.carved = np.zeros(raw.shape, dtype=bool)
+        if self.specular_guard and self.confirmed is not None:  # a close echo outweighs it
+            self.carved &= ~self.confirmed
         before = self.carved.copy()
-        obs.grid.mark_clear(self.carved, obs.sonar_poses, obs.ranges_m)
+        fresh = np.zeros(raw.shape, dtype=bool)
+        obs.grid.mark_clear(fresh, obs.sonar_poses, obs.ranges_m)
+        if self.specular_guard:
+            spared = raw == OBSTACLE
+            if self.confirmed is not None:
+                spared |= self.confirmed
+            fresh &= ~spared
+        self.carved |= fresh
         new = self.carved & ~before
         return bool((new & (raw != EMPTY)).any())
 
@@ -216,7 +225,10 @@ def ref_step(mem: RefMemory, obs: Observation, raw: np.ndarray, prev_raw: np.nda
     dec = raw.copy()
     dec[free] = EMPTY
     plan = dec.copy()
-    plan[(mem.held | mem.echo_cells(obs)) & ~free] = OBSTACLE
+    hard = mem.held | mem.echo_cells(obs)
+    if mem.specular_guard:
+        hard |= mem.confirmed
+    plan[hard & ~free] = OBSTACLE
     if prev_plan is None or prev_plan.shape != plan.shape or not np.array_equal(prev_plan, plan):
         flags |= 8
     if not np.array_equal(plan, dec):
@@ -263,7 +275,8 @@ def _compare_memory(seed: int, *, large: bool = False,
     else:
         grid = random_grid(rng)
     kw = dict(confirm_m=float(rng.uniform(0.5, 3.0)), inspect_m=float(rng.uniform(0.0, 2.0)),
-              echo_block_m=float(rng.choice([0.0, 1.0, rng.uniform(0.1, 3.0)])))
+              echo_block_m=float(rng.choice([0.0, 1.0, rng.uniform(0.1, 3.0)])),
+              specular_guard=bool(seed % 2))
     got, want = CellMemory(**kw), RefMemory(**kw)
     answers = set()
     prev_raw = prev_plan = None
