@@ -43,6 +43,7 @@ from robosim.control.planner_memory import (
 from robosim.control.planner_movers import MoverGuard
 from robosim.control.planner_params import PlannerParams
 from robosim.control.planner_rays import field_at, ray_fall, ray_fall_bounded
+from robosim.control.planner_turn import guard_turn
 from robosim.control.steering import _echo_within, _grid_free, _lateral, _mean_along
 from robosim.evidence.base import OBSTACLE, E
 from robosim.evidence.grid import EvidenceGrid
@@ -454,8 +455,12 @@ class Planner:
         self.last_choice = best
         self.squeezes += self.squeezed
         if best is None:
-            return steering.escape_turn(obs)
-        return steering.drive_toward(obs, best, self._p_squeeze if self.squeezed else self.p)
+            cmd = steering.escape_turn(obs)
+        else:
+            cmd = steering.drive_toward(obs, best, self._p_squeeze if self.squeezed else self.p)
+        if self.p.turn_guard_m > 0.0:  # the turn on the spot kept off the echoes
+            cmd = guard_turn(obs, cmd, margin_m=self.p.turn_guard_m)
+        return cmd
 
     def _steer_down(self, obs: Observation, grid: EvidenceGrid, field: np.ndarray,
                     keep_dir: float, dist_goal: float) -> float | None:

@@ -68,6 +68,13 @@ class PlannerParams(SteeringParams):
     cells are: the field falls back on the decisions without them when they close the goal
     off). See :meth:`robosim.control.planner_memory.CellMemory.step` and ``docs/sensing.md``.
 
+    ``turn_guard_m`` (0, the default: no guard, the planner as it is without it): the gap,
+    metres, a turn on the spot keeps between the footprint and the remembered echoes, its sweep
+    checked before it is commanded and replaced by a creep forward or backward with the turn
+    when it would come nearer (:mod:`robosim.control.planner_turn`). A parameter of its own,
+    not part of ``specular_guard``: the corner's sweep is the body's geometry, after a squeeze
+    along any wall, whatever the ring.
+
     ``w_empty`` and ``w_heading`` weigh the same terms as for ``reactive`` (mean m_E out to
     ``lookahead_m``; keeping the direction chosen last step); ``lookahead_m`` also caps the corridor
     check of :meth:`robosim.control.planner.Planner.choose`. ``w_goal`` is not used: the field
@@ -94,6 +101,7 @@ class PlannerParams(SteeringParams):
     mover_guard_s: float = 0.0
     mover_margin_m: float = 0.3
     specular_guard: bool = False
+    turn_guard_m: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -103,7 +111,7 @@ class PlannerParams(SteeringParams):
         if not (math.isfinite(self.inspect_m) and self.inspect_m >= 0.0):
             raise ValueError("controller.params.inspect_m: must be a finite number >= 0, "
                              f"got {self.inspect_m}")
-        for name in ("mover_guard_s", "mover_margin_m"):
+        for name in ("mover_guard_s", "mover_margin_m", "turn_guard_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"controller.params.{name}: must be a finite number >= 0, "
