@@ -201,6 +201,23 @@ def check_output_path(path: str | os.PathLike, *, option: str) -> Path:
     return p
 
 
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically: into a temporary file beside it, fsynced, then
+    renamed over ``path``; on any failure the temporary file is deleted and ``path`` is
+    untouched. Errors (``OSError`` included) propagate for the caller to word."""
+    target = Path(path)
+    tmp = temp_path_for(target)
+    try:
+        tmp.write_bytes(data)
+        fsync_file(tmp)
+        raise_if_lost()  # as in AtomicWriter.commit
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise
+
+
 def save_npz_atomic(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> None:
     """Write ``arrays`` as a compressed ``.npz`` at ``path`` (no suffix added) atomically: into a
     temporary file beside it, fsynced, then renamed over ``path``; on any failure the temporary

@@ -322,20 +322,8 @@ def build_laser_html(lm: LogMap, rec: ScanRecorder, *, name: str, truth: np.ndar
 def write_laser_html(path: Path, lm: LogMap, rec: ScanRecorder, *, name: str,
                      truth: np.ndarray, budget_bytes: int) -> dict[str, Any]:
     """Write :func:`build_laser_html`'s page to ``path`` atomically; returns its report."""
-    import contextlib
-    import os
-
-    from robosim.atomic import fsync_file, temp_path_for
+    from robosim.atomic import write_bytes_atomic
 
     html, info = build_laser_html(lm, rec, name=name, truth=truth, budget_bytes=budget_bytes)
-    target = Path(path)
-    tmp = temp_path_for(target)
-    try:
-        tmp.write_bytes(html.encode("utf-8"))
-        fsync_file(tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
-        raise
+    write_bytes_atomic(path, html.encode("utf-8"))
     return info

@@ -472,21 +472,9 @@ def write_html(path: str | Path, trace: Trace, rules: list[str] | None = None, *
                truth: np.ndarray | None = None) -> dict[str, Any]:
     """Write the replay page of ``trace`` to ``path`` atomically; returns :func:`build_html`'s
     report."""
-    import contextlib
-    import os
-
-    from robosim.atomic import fsync_file, temp_path_for
+    from robosim.atomic import write_bytes_atomic
 
     html, info = build_html(trace, rules, budget_bytes=budget_bytes, cost_fields=cost_fields,
                             truth=truth)
-    target = Path(path)
-    tmp = temp_path_for(target)
-    try:
-        tmp.write_bytes(html.encode("utf-8"))
-        fsync_file(tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
-        raise
+    write_bytes_atomic(path, html.encode("utf-8"))
     return info

@@ -11,7 +11,6 @@ false-free cells (occupied, decided empty) marked with red crosses.
 from __future__ import annotations
 
 import io
-import os
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,7 +28,7 @@ except ImportError as exc:  # pragma: no cover - depends on the installation
 
     raise UsageError("--plot needs matplotlib: pip install 'robosim-dsmt[plot]'") from exc
 
-from robosim.atomic import fsync_file, temp_path_for
+from robosim.atomic import write_bytes_atomic
 from robosim.evidence.base import EMPTY
 from robosim.evidence.metrics import FREE, METRIC_NAMES, OCCUPIED, UNOBSERVABLE
 from robosim.viz.colours import mass_colors
@@ -62,18 +61,9 @@ def save_png(fig: Any, path: Path, *, dpi: int = 110, option: str = "--plot") ->
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     try:
-        tmp = temp_path_for(path)
+        write_bytes_atomic(path, buf.getvalue())
     except OSError as exc:
         raise output_error(exc, f"{option} {path}") from None
-    try:
-        tmp.write_bytes(buf.getvalue())
-        fsync_file(tmp)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise output_error(exc, f"{option} {path}") from None
-        raise
 
 
 def _mean_by_step(series: list[dict[str, list[float]]], name: str) -> tuple[np.ndarray,

@@ -22,3 +22,28 @@ def test_remove_stale_temporaries_only_its_own(tmp_path):
     assert remove_stale_temporaries(tmp_path) == [mine]
     assert wrong_suffix.exists() and folder.exists()
 
+
+
+def test_write_bytes_atomic_replaces_whole_or_not_at_all(tmp_path, monkeypatch):
+    """The page and plot writers' base: the target holds the new bytes after a write, and the
+    old ones, with no temporary left beside it, after a write that fails half way."""
+    import os
+
+    from robosim import atomic
+
+    target = tmp_path / "page.html"
+    target.write_bytes(b"old")
+    atomic.write_bytes_atomic(target, b"new")
+    assert target.read_bytes() == b"new" and sorted(tmp_path.iterdir()) == [target]
+
+    def full_disk(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", full_disk)
+    try:
+        atomic.write_bytes_atomic(target, b"newer")
+    except OSError as exc:
+        assert exc.errno == 28
+    else:
+        raise AssertionError("the failed write did not raise")
+    assert target.read_bytes() == b"new" and sorted(tmp_path.iterdir()) == [target]
