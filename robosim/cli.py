@@ -609,36 +609,31 @@ def _metrics_text(m: dict) -> str:
 
 def _write_replay(path: Path, trace, rules: list[str] | None, budget_bytes: int,
                   cost_fields: dict | None = None, truth: np.ndarray | None = None) -> dict:
-    """Write the HTML replay, its warnings (decimation) printed as one line each on stderr."""
-    import warnings
+    """Write a trace's HTML replay (:func:`robosim.viz.html.write_html`)."""
+    from robosim.viz.html import write_html
 
-    from robosim.viz.html import ReplayTooLarge, write_html
-
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            info = write_html(path, trace, rules, budget_bytes=budget_bytes,
-                              cost_fields=cost_fields, truth=truth)
-        except ReplayTooLarge as exc:
-            from robosim.errors import UsageError
-
-            raise UsageError(f"--html: {exc}") from None
-    for w in caught:
-        print(f"robosim: warning: {w.message}", file=sys.stderr)
-    return info
+    return _page_said(write_html, path, trace, rules, budget_bytes=budget_bytes,
+                      cost_fields=cost_fields, truth=truth)
 
 
 def _write_laser_replay(path: Path, *args, **kwargs) -> dict:
-    """A laser log's HTML replay (``robosim.logs.laser_replay``), warnings as one line each."""
+    """A laser log's HTML replay (:func:`robosim.logs.laser_replay.write_laser_html`)."""
+    from robosim.logs.laser_replay import write_laser_html
+
+    return _page_said(write_laser_html, path, *args, **kwargs)
+
+
+def _page_said(write, path: Path, *args, **kwargs) -> dict:
+    """``write(path, ...)``, a replay page's writer: its warnings (decimation) printed as one
+    line each on stderr, a page over its budget a usage error naming ``--html``."""
     import warnings
 
-    from robosim.logs.laser_replay import write_laser_html
     from robosim.viz.html import ReplayTooLarge
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            info = write_laser_html(path, *args, **kwargs)
+            info = write(path, *args, **kwargs)
         except ReplayTooLarge as exc:
             from robosim.errors import UsageError
 

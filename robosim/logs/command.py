@@ -83,9 +83,6 @@ def map_command(*, log: Path, fmt: str = "auto", rule: str | None = None,
     lm = map_log(log, fmt=fmt, rule=rule or DEFAULT_RULE, cell_size_m=cs, settings=settings,
                  track_conflict=metrics, on_record=scans,
                  on_survey=None if scans is None else scans.expect)
-    if html is not None and lm.survey.scans["laser"] and lm.survey.scans["sonar"]:
-        raise UsageError("--html: this log holds both laser scans and sonar readings; the "
-                         "replay shows one sensor (write --png or --save-grid)")
     out: dict[str, Any] = {"log": str(log), **lm.stats()}
     truth = None
     if metrics or save_grid is not None or html is not None:

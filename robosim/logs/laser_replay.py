@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from robosim.errors import UsageError
-from robosim.logs.base import LASER, Record
+from robosim.logs.base import LASER, SONAR, Record
 from robosim.logs.mapping import LogMap, scan_origin
 
 #: Masses of the page's layers are multiples of 1/QUANT (uint8).
@@ -85,7 +85,14 @@ class ScanRecorder:
     def expect(self, survey: Any) -> None:
         """Snapshot every ``ceil(scans / (max_snapshots - 1))`` scans (fewer than
         ``max_snapshots``: none merged), from the first pass's survey (else ``step`` starts at 1
-        and doubles: three times the snapshots on Freiburg 079)."""
+        and doubles: three times the snapshots on Freiburg 079). A log the page cannot show
+        (both sensors, or two lasers) is refused here, before any fusion."""
+        if survey.scans[LASER] and survey.scans[SONAR]:
+            raise UsageError("--html: this log holds both laser scans and sonar readings; the "
+                             "replay shows one sensor (write --png or --save-grid)")
+        if survey.laser_angles_change_line is not None:
+            raise UsageError(f"--html: line {survey.laser_angles_change_line}: the laser's beam "
+                             "angles differ from the first scan's; the replay needs one laser")
         self.step = max(1, math.ceil(survey.scans[LASER] / (self.max_snapshots - 1)))
 
     def __post_init__(self) -> None:

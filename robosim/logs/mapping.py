@@ -131,7 +131,11 @@ class LogSurvey:
     divergence_rad: dict[str, float] = field(default_factory=dict)
     max_range_m: dict[str, float] = field(default_factory=dict)
     first_pose: tuple[float, float, float] | None = None
+    #: The line of the first laser scan whose beam angles differ from the first scan's (a
+    #: second laser, or a changed mount), or None: the grid takes either, a replay one laser.
+    laser_angles_change_line: int | None = None
     _last: tuple[float, float] | None = None
+    _laser_angles: np.ndarray | None = None
 
     def add_pose(self, x: float, y: float) -> None:
         lo, hi = self.lo, self.hi
@@ -184,6 +188,12 @@ def survey(records: Iterator[Record], settings: MapSettings) -> LogSurvey:
                 raise LogError(f"line {rec.line}: the {rec.kind}'s {name} changes within the "
                                f"log ({table[rec.kind]} then {v}); robosim maps one sensor "
                                "model per kind")
+        if rec.kind == LASER and sv.laser_angles_change_line is None:
+            angles = rec.mounts[:, 2]
+            if sv._laser_angles is None:
+                sv._laser_angles = np.array(angles, dtype=np.float64)
+            elif not np.array_equal(angles, sv._laser_angles):
+                sv.laser_angles_change_line = rec.line
         sv.scans[rec.kind] += 1
         sv.beams[rec.kind] += len(rec.ranges_m)
         half, mx, eps = _limits(rec, settings)

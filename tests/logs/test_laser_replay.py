@@ -317,3 +317,20 @@ def test_browser_page_without_the_beams_says_so(browser, tmp_path):  # noqa: F81
     assert "did not fit this file's size budget" in page.inner_text("#cell")
     assert errors == []
     page.close()
+
+
+def test_a_log_of_two_lasers_is_refused_by_the_replay_before_any_fusion(tmp_path):
+    """A rear laser beside the front one: the grid maps both, the page shows one laser, and the
+    first pass says so before the second pass fuses a scan."""
+    from robosim.errors import UsageError
+
+    log = laser_log(tmp_path / "two.log", k=4)
+    lines = log.read_text().splitlines()
+    rear = next(ln for ln in lines if ln.startswith("FLASER")).replace("FLASER", "RLASER", 1)
+    log.write_text("\n".join([*lines, rear]) + "\n")
+    fused: list[int] = []
+    with pytest.raises(UsageError, match=r"--html: line 6: the laser's beam angles differ"):
+        map_log(log, cell_size_m=CELL_M, on_survey=ScanRecorder().expect,
+                on_record=lambda rec, grid: fused.append(rec.line))
+    assert fused == []
+    assert map_log(log, cell_size_m=CELL_M).survey.scans[LASER] == 5  # the grid takes both
