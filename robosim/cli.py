@@ -1020,6 +1020,7 @@ def _add_rank_parser(sub) -> None:
     rk.add_argument("--datasets", type=Path, default=Path("../shared/datasets"), metavar="DIR",
                     help="the folder holding barn/, movingai/ and stage/ (default "
                          "../shared/datasets)")
+    _add_set_option(rk)
     rk.add_argument("--plot", type=Path, metavar="PNG", help="success per suite, a PNG")
     rk.add_argument("--json", action="store_true", help="print JSON instead of the table")
     _add_engine_options(rk, store_required=True)
@@ -1031,7 +1032,7 @@ def cmd_rank(args: argparse.Namespace) -> int:
     opts = RankOptions(suites=args.suites, controllers=args.controllers, seeds=args.seeds,
                        barn_worlds=args.barn_worlds, movingai_limit=args.movingai_limit,
                        stage_cases=args.stage_cases, dynabarn_worlds=args.dynabarn_worlds,
-                       datasets=args.datasets)
+                       datasets=args.datasets, sets=tuple(args.sets or ()))
     return rank_command(opts=opts, store=args.store, workers=args.workers, plot=args.plot,
                         as_json=args.json)
 

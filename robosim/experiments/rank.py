@@ -72,7 +72,9 @@ class RankOptions:
     ``barn_worlds`` (BARN's numbering, ``"0-24"``; None: all 250), ``movingai_limit`` (the
     first N deep problems; None: all 90), ``stage_cases`` (names of :data:`STAGE_CASES`;
     None: all), ``dynabarn_worlds`` (worlds per tier), ``datasets`` (the folder holding
-    ``barn/``, ``movingai/`` and ``stage/``)."""
+    ``barn/``, ``movingai/`` and ``stage/``), ``sets`` (``--set KEY=VALUE`` pairs applied to
+    every world of every suite; a ``grid.cell_size`` among them replaces the controllers' own
+    cells on the bundled and Stage's worlds)."""
 
     suites: tuple[str, ...] = SUITES
     controllers: tuple[str, ...] = RANKED
@@ -82,6 +84,7 @@ class RankOptions:
     stage_cases: tuple[str, ...] | None = None
     dynabarn_worlds: int = 20
     datasets: Path = Path("../shared/datasets")
+    sets: tuple[tuple[str, Any], ...] = ()
 
 
 def _bundled_names() -> tuple[list[str], list[str]]:
@@ -99,7 +102,7 @@ def rank_sweeps(opts: RankOptions) -> list[tuple[str, Any]]:
     """``(suite, Sweep)`` pairs: one sweep per suite and controller (the cell differs by
     controller on the bundled worlds). ``UsageError`` naming a missing data set."""
     from robosim.control.base import default_cell_size_m
-    from robosim.experiments.spec import sweep_from_dict
+    from robosim.experiments.spec import sweep_from_dict, with_fixed_sets
 
     paper, examples = _bundled_names()
     seeds = list(opts.seeds)
@@ -139,6 +142,10 @@ def rank_sweeps(opts: RankOptions) -> list[tuple[str, Any]]:
                                     "scen": "movingai/" + MAZE_SCEN}
                 if opts.movingai_limit is not None:
                     spec["movingai"]["limit"] = opts.movingai_limit
+            given_keys = {k for k, _ in opts.sets}
+            if "set" in spec:  # the user's value of a key wins over the ranking's own
+                spec["set"] = {k: v for k, v in spec["set"].items() if k not in given_keys}
+            spec = with_fixed_sets(spec, opts.sets, source=f"rank {suite} {c}")
             out.append((suite, sweep_from_dict(spec, source=f"rank {suite} {c}",
                                                base_dir=base, map_metrics=False,
                                                worlds=given)))

@@ -24,6 +24,23 @@ def test_the_bundled_suites_give_each_controller_its_own_cell() -> None:
     assert {j.params["controller"] for j in paper_vfh.jobs} == {"vfh"}
 
 
+def test_a_set_reaches_every_job_and_a_given_cell_replaces_the_controllers_own() -> None:
+    opts = rank.RankOptions(suites=("paper",), controllers=("reactive", "vfh"), seeds=(0,),
+                            sets=(("sonar.dropout", 0.05), ("grid.cell_size", 0.2)))
+    jobs = [j for _, sw in rank.rank_sweeps(opts) for j in sw.jobs]
+    assert len(jobs) == 2 * 11
+    assert {j.params["sonar.dropout"] for j in jobs} == {0.05}
+    assert {j.params["grid.cell_size"] for j in jobs} == {0.2}
+    assert {j.world_dict()["sonar"]["dropout"] for j in jobs} == {0.05}
+
+
+def test_a_bad_set_of_rank_is_one_line_before_anything_runs(tmp_path) -> None:
+    p = robosim("rank", "--suites", "paper", "--controllers", "reactive", "--seeds", "0",
+                "--set", "sonar.dropuot=0.05", "--store", str(tmp_path / "r.db"))
+    assert p.returncode == 2 and "sonar.dropuot" in p.stderr and "Traceback" not in p.stderr
+    assert not (tmp_path / "r.db").exists()
+
+
 def test_the_table_ranks_by_success_within_each_suite_with_intervals() -> None:
     rows = []
     for ctrl, wins in (("a", [1, 1, 0, 1]), ("b", [1, 1, 1, 1])):
