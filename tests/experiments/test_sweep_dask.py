@@ -89,10 +89,12 @@ def test_a_worker_killed_in_the_middle_costs_no_row(cluster, tmp_path):
     got = rows_of(db)
     assert len(got) == N_JOBS and len({r["job_key"] for r in got}) == N_JOBS
     assert {r["status"] for r in got} == {"ok"}
-    # The cluster's nanny has put a new worker in the dead one's place.
+    # The module's cluster, shared with the tests after this one, is whole again: its nanny
+    # puts a new worker in the dead one's place.
     t0 = time.monotonic()
     while len(cluster.scheduler_info["workers"]) < 2 and time.monotonic() - t0 < 60:
         time.sleep(0.2)
+    assert len(cluster.scheduler_info["workers"]) == 2, "no worker took the killed one's place"
 
 
 def test_no_scheduler_or_no_dask_is_exit_2_before_anything_runs(monkeypatch):
