@@ -50,6 +50,12 @@ class Observation:
     max_turn_accel_radps2: float = math.radians(pioneer.MAX_TURN_ACCEL_DPS2)
     v_mps: float = 0.0
     omega_radps: float = 0.0
+    #: The last laser scan (empty without a ``laser:`` section): each beam's world pose
+    #: ``(n, 3)`` (x m, y m, heading rad) and its range ``(n,)`` in metres (inf: no return),
+    #: read beside the ring's ``ranges_m`` and ``sonar_poses`` by a controller that takes
+    #: the last scan's echoes (``dwa``).
+    laser_poses: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
+    laser_ranges_m: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass(frozen=True)

@@ -62,6 +62,11 @@ class LaserRig:
         self._poses[:, 2] = self.pose[2] + self.laser.angles_rad
         return self.echoes.push(self._poses, self.ranges_m)
 
+    def beam_poses(self) -> np.ndarray:
+        """The last scan's beams as world poses ``(n, 3)`` (x m, y m, heading rad), where the
+        robot believed it was: a new array (the scan's own buffer is reused)."""
+        return self._poses.copy()
+
 
 def joined_points(sonar: np.ndarray | None, laser: np.ndarray) -> np.ndarray:
     """The echo points the controllers see: the laser's alone, or the sonars' then the

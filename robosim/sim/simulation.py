@@ -288,7 +288,15 @@ class Simulation:
             max_accel_mps2=self.limits.max_accel_mps2,
             max_turn_accel_radps2=self.limits.max_turn_accel_radps2,
             v_mps=self.physics.v_mps, omega_radps=self.physics.omega_radps,
+            **self._laser_seen(),
         )
+
+    def _laser_seen(self) -> dict[str, np.ndarray]:
+        """The last scan as :class:`Observation` holds it (nothing without a laser)."""
+        if self.laser is None:
+            return {}
+        return {"laser_poses": self.laser.beam_poses(),
+                "laser_ranges_m": self.laser.ranges_m.copy()}
 
     def step_with(self, cmd: Command) -> None:
         """End the control step that :meth:`observe` began by driving ``cmd`` (m/s, rad/s,

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from robosim.control.base import Command
 from robosim.errors import WorldError
 from robosim.geometry import Capsules
 from robosim.sensing.laser import (
@@ -140,6 +141,27 @@ def test_laser_alone_maps_and_arrives():
         sim.advance()
     assert sim.outcome == "goal"
     assert len(sim.ranges_m) == 0 and sim.grid.updates > 0
+
+
+def test_the_observation_holds_the_last_scan_at_the_believed_pose():
+    """What a controller reads of the laser: each beam's world pose and range, the points
+    they make among the remembered echoes; empty without a laser."""
+    assert Simulation(_world()).observe().laser_ranges_m.shape == (0,)
+    sim = Simulation(_world(laser={}))
+    obs = sim.observe()
+    n = sim.laser.laser.n_beams
+    assert obs.laser_poses.shape == (n, 3) and obs.laser_ranges_m.shape == (n,)
+    np.testing.assert_array_equal(obs.laser_ranges_m, sim.laser.ranges_m)
+    np.testing.assert_array_equal(obs.laser_poses[:, 2] - obs.laser_poses[0, 2],
+                                  sim.laser.laser.angles_rad - sim.laser.laser.angles_rad[0])
+    hit = np.isfinite(obs.laser_ranges_m)
+    pts = obs.laser_poses[hit, :2] + obs.laser_ranges_m[hit, None] * np.stack(
+        [np.cos(obs.laser_poses[hit, 2]), np.sin(obs.laser_poses[hit, 2])], axis=1)
+    np.testing.assert_allclose(pts, obs.echo_points[-len(pts):], atol=1e-9)
+    poses = obs.laser_poses.copy()
+    sim.step_with(Command(0.3, 0.2))
+    sim.observe()
+    np.testing.assert_array_equal(poses, obs.laser_poses)  # the scan's buffer is not shared
 
 
 def test_bad_laser_keys_are_world_errors():
