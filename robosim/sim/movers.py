@@ -20,7 +20,7 @@ import pymunk
 
 from robosim import pioneer
 from robosim.geometry import Capsules
-from robosim.world.movers import Motion, Shapes, box_corners, mover_capsules, mover_states
+from robosim.world.movers import Motion, MotionTable, Shapes, box_corners, mover_capsules
 from robosim.world.movers import world_motions as _world_motions
 from robosim.world.schema import World
 
@@ -36,8 +36,11 @@ class Movers:
         self._reach = self.reach_m.tolist()
         self._discs = None if np.isnan(shapes.radius).any() else shapes.radius
         self._box = np.isnan(shapes.radius).tolist()
-        self._last_t = math.nan
-        self._last: list[tuple[float, float, float]] = []
+        self._table = MotionTable.of(motions)
+        # The states at the last two times asked for, as (t_s, states, their rows): a
+        # sub-step's end is the next one's start, the sub-step count asks for the step's start
+        # and the reading for the control step's time, often the same float.
+        self._recent: list[tuple[float, np.ndarray, list[list[float]]]] = []
         b = pymunk.Body
         self._setters = (b.position.fset, b.angle.fset, b.velocity.fset,
                          b.angular_velocity.fset)
@@ -61,8 +64,21 @@ class Movers:
         return len(self.motions)
 
     def states_at(self, t_s: float) -> np.ndarray:
-        """Every mover's ``(x m, y m, heading rad)`` at ``t_s`` seconds, ``(m, 3)``."""
-        return mover_states(self.motions, t_s)
+        """Every mover's ``(x m, y m, heading rad)`` at ``t_s`` seconds, ``(m, 3)``, read only
+        (:func:`~robosim.world.movers.mover_states`' floats)."""
+        return self._at(t_s)[1]
+
+    def _at(self, t_s: float) -> tuple[float, np.ndarray, list[list[float]]]:
+        """``(t_s, states (m, 3), states as rows of floats)``, kept for the next calls."""
+        recent = self._recent
+        for entry in recent:
+            if entry[0] == t_s:
+                return entry
+        states = self._table.states(t_s)
+        states.setflags(write=False)  # shared by every caller until it leaves the cache
+        entry = (t_s, states, states.tolist())
+        self._recent = [entry, *recent[:1]]
+        return entry
 
     def capsules_at(self, t_s: float) -> Capsules:
         """The movers' outlines at ``t_s`` seconds as capsules (the sensors' ``dynamic``)."""
@@ -94,22 +110,14 @@ class Movers:
             self.bodies.append(body)
             self.index_of[shape] = i
 
-    def _states(self, t_s: float) -> list[tuple[float, float, float]]:
-        """Every mover's (x, y, heading) at ``t_s``, kept for the next call: a sub-step's end
-        is the next one's start, and the sub-step count asks for the step's start."""
-        if t_s == self._last_t:
-            return self._last
-        self._last_t, self._last = t_s, [m.state_at(t_s) for m in self.motions]
-        return self._last
-
     def drive(self, t_s: float, h_s: float, *, place: bool = True) -> None:
         """Set every body's velocity to carry it from its motion's pose at ``t_s`` to the pose
         at ``t_s + h_s`` in a sub-step of ``h_s`` seconds; ``place``: put it at the pose at
         ``t_s`` first (a sub-step after the first of a step starts where the last one ended:
         the kinematic body moved by exactly its velocity). A disc's heading is not set: it
         does not change its shape."""
-        s0 = self._states(t_s)
-        s1 = self._states(t_s + h_s)
+        s0 = self._at(t_s)[2]
+        s1 = self._at(t_s + h_s)[2]
         # The properties' own setters: `body.x = ...` goes through pymunk's typing mixin's
         # __setattr__ first, which only passes it on (as the robot's body in physics).
         pos, ang, vel, spin = self._setters
@@ -127,7 +135,7 @@ class Movers:
         """A lower bound on the gap (m) between the robot centred at (x, y) and any mover at
         ``t_s`` seconds: centre distances less both reaches."""
         gap = math.inf
-        for (x, y, _), reach in zip(self._states(t_s), self._reach, strict=True):
+        for (x, y, _), reach in zip(self._at(t_s)[2], self._reach, strict=True):
             gap = min(gap, math.hypot(x - x_m, y - y_m) - reach)
         return gap - pioneer.FOOTPRINT_RADIUS_M
 

@@ -11,9 +11,11 @@ many legs as the run's time limit needs (at most :data:`MAX_WANDER_LEGS`, then i
 Positions are linear between waypoints; the heading is that of the current leg (radians, CCW
 from +x): a box mover's length lies along it.
 
-:func:`mover_states` gives every mover's ``(x, y, heading)`` at a time; :func:`mover_capsules`
-their outlines as capsules (a disc one capsule ``a == b``, a box its four sides), what the
-sonars and the truth see; :func:`mover_mask` rasterises them on a grid.
+:func:`mover_states` gives every mover's ``(x, y, heading)`` at a time; :class:`MotionTable`
+the same in one compiled call (what a run asks a few times per step), with its numpy twin
+:func:`table_states_numpy`; :func:`mover_capsules` their outlines as capsules (a disc one
+capsule ``a == b``, a box its four sides), what the sonars and the truth see; :func:`mover_mask`
+rasterises them on a grid.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robosim._jit import njit
 from robosim.geometry import Capsules
 from robosim.world.schema import Mover, World
 
@@ -157,6 +160,99 @@ def world_motions(world: World) -> list[Motion]:
 def mover_states(motions: Sequence[Motion], t_s: float) -> np.ndarray:
     """Every mover's ``(x m, y m, heading rad)`` at ``t_s`` seconds, ``(m, 3)``."""
     return np.array([m.state_at(t_s) for m in motions], dtype=np.float64).reshape(-1, 3)
+
+
+@dataclass(frozen=True)
+class MotionTable:
+    """Every mover's motion in flat arrays, what the compiled states take: mover ``i``'s
+    waypoints are rows ``starts[i]:starts[i + 1]`` of ``times`` (s) and ``points`` (m); the
+    ``heading`` (rad) of a row is that of the leg it starts (the last row of a mover: 0, never
+    read); ``phase_s (m,)``, ``periodic (m,)`` as in :class:`Motion`."""
+
+    starts: np.ndarray
+    times: np.ndarray
+    points: np.ndarray
+    heading: np.ndarray
+    phase_s: np.ndarray
+    periodic: np.ndarray
+
+    @staticmethod
+    def of(motions: Sequence[Motion]) -> MotionTable:
+        counts = [len(m.times) for m in motions]
+        cat = np.concatenate
+        return MotionTable(
+            starts=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+            times=cat([m.times for m in motions]) if motions else np.zeros(0),
+            points=cat([m.points for m in motions]) if motions else np.zeros((0, 2)),
+            # The legs' headings as Motion computes them (the same floats), one row more each.
+            heading=np.array([h for m in motions for h in [*m._h, 0.0]],  # type: ignore[attr-defined]
+                             dtype=np.float64),
+            phase_s=np.array([m.phase_s for m in motions], dtype=np.float64),
+            periodic=np.array([m.periodic for m in motions], dtype=np.bool_))
+
+    def __len__(self) -> int:
+        return len(self.phase_s)
+
+    def states(self, t_s: float, out: np.ndarray | None = None) -> np.ndarray:
+        """Every mover's ``(x m, y m, heading rad)`` at ``t_s`` seconds, ``(m, 3)`` (into
+        ``out`` when given): :func:`mover_states`' floats, bit for bit, in one compiled call."""
+        if out is None:
+            out = np.empty((len(self.phase_s), 3))
+        _table_states(float(t_s), self.starts, self.times, self.points, self.heading,
+                      self.phase_s, self.periodic, out)
+        return out
+
+
+@njit(cache=True)
+def _table_states(t_s, starts, times, points, heading, phase_s, periodic, out):
+    """The compiled body of :meth:`MotionTable.states`: :meth:`Motion.state_at`'s arithmetic,
+    comparison for comparison (Python's float ``%``, ``max`` / ``min`` and ``bisect_right``
+    as CPython does them), for every mover, into ``out (m, 3)``."""
+    for i in range(phase_s.shape[0]):
+        lo = starts[i]
+        n = starts[i + 1] - lo
+        period = times[lo + n - 1]
+        t = t_s + phase_s[i]
+        if periodic[i]:
+            t = t % period
+        if 0.0 > t:  # max(t, 0.0): the first argument unless the second is greater
+            t = 0.0
+        if period < t:  # min(t, period)
+            t = period
+        a, b = 0, n  # bisect_right over the mover's times
+        while a < b:
+            mid = (a + b) // 2
+            if t < times[lo + mid]:
+                b = mid
+            else:
+                a = mid + 1
+        k = min(max(a - 1, 0), n - 2)
+        t0, t1 = times[lo + k], times[lo + k + 1]
+        f = (t - t0) / (t1 - t0) if t1 > t0 else 0.0
+        x0, y0 = points[lo + k, 0], points[lo + k, 1]
+        x1, y1 = points[lo + k + 1, 0], points[lo + k + 1, 1]
+        out[i, 0] = x0 + f * (x1 - x0)
+        out[i, 1] = y0 + f * (y1 - y0)
+        out[i, 2] = heading[lo + k]
+
+
+def table_states_numpy(table: MotionTable, t_s: float) -> np.ndarray:
+    """:meth:`MotionTable.states` in plain numpy (the compiled kernel's twin), ``(m, 3)``."""
+    m = len(table)
+    lo, hi = table.starts[:-1], table.starts[1:]
+    period = table.times[hi - 1]
+    t = np.full(m, float(t_s)) + table.phase_s
+    t = np.where(table.periodic, np.mod(t, period), t)
+    t = np.where(0.0 > t, 0.0, t)  # as max(t, 0.0) and min(t, period) choose, signed zeros too
+    t = np.where(period < t, period, t)
+    a = np.array([np.searchsorted(table.times[lo[i]:hi[i]], t[i], side="right")
+                  for i in range(m)], dtype=np.int64).reshape(m)
+    k = lo + np.minimum(np.maximum(a - 1, 0), hi - lo - 2)
+    t0, t1 = table.times[k], table.times[k + 1]
+    f = np.where(t1 > t0, (t - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0)
+    p0, p1 = table.points[k], table.points[k + 1]
+    xy = p0 + f[:, None] * (p1 - p0)
+    return np.column_stack([xy, table.heading[k]]).reshape(m, 3)
 
 
 @dataclass(frozen=True)

@@ -159,3 +159,32 @@ def test_a_wander_with_too_many_legs_repeats(monkeypatch):
     (m,) = world_motions(w)
     assert m.periodic and len(m.points) <= 100 + 66 and (m.points[-1] == m.points[0]).all()
     assert m.state_at(3.0) == m.state_at(3.0 + float(m.times[-1]))
+
+
+def test_the_compiled_table_and_its_numpy_twin_give_every_state_bit_for_bit(monkeypatch):
+    import robosim.world.movers as mv
+    from robosim.world.movers import MotionTable, table_states_numpy
+
+    monkeypatch.setattr(mv, "MAX_WANDER_LEGS", 100)  # a periodic wander too
+    w = world([{"box": [0.8, 0.4], "path": [[0, 0], [2, 0], [2, 2]], "speed": [1.0, 0.5],
+                "phase": 0.7},
+               {"radius": 0.3, "polynomial": {"coeffs": [0.1, -1, 3], "x": [9, 1]},
+                "speed": 0.4, "mode": "loop", "phase": -3.1},
+               {"radius": 0.2, "wander": {"region": [1, 1, 9, 7], "speed": 0.6}},
+               {"radius": 0.2, "wander": {"region": [1, 1, 2, 2], "speed": 1.0}},
+               {"radius": 0.4, "path": [[3, 3], [3, 3]], "speed": 1.0}],
+              limits={"max_time": 300})
+    motions = world_motions(w)
+    assert [m.periodic for m in motions] == [True, True, False, True, True]
+    table = MotionTable.of(motions)
+    # Random times, times stepped as a run's clock steps them, every waypoint's time (the
+    # legs' ends, where bisect and the clamps decide) a period on either side, and signed 0.
+    rng = np.random.default_rng(3)
+    ts = [*rng.uniform(-20.0, 400.0, 2000), *np.cumsum(np.full(500, 0.1)), 0.0, -0.0,
+          *(t + k * m.times[-1] - m.phase_s for m in motions for t in m.times
+            for k in (-1, 0, 1))]
+    out = np.empty((len(motions), 3))
+    for t in ts:
+        want = mover_states(motions, float(t)).tobytes()
+        assert table.states(float(t), out).tobytes() == want
+        assert table_states_numpy(table, float(t)).tobytes() == want
