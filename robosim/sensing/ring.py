@@ -129,6 +129,27 @@ class SonarRing:
         self._draw_rows = tuple(self._draws)
         self._cross = np.empty((2, self.n_sonars)) if params.crosstalk_prob > 0.0 else None
         self._bounce = params.specular and params.specular_bounce
+        #: The walls and the last dynamic capsules joined (:meth:`_with_dynamic`), or None.
+        self._joined: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._n_walls = len(caps.radius)
+
+    def _with_dynamic(self, dyn: tuple[np.ndarray, np.ndarray, np.ndarray]
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ring's capsules then the ``dyn`` ones ``(a, b, radius)``, in buffers of the
+        ring's own: the walls' part written once, the dynamic part at every call."""
+        joined = self._joined
+        if joined is None or len(joined[2]) != self._n_walls + len(dyn[2]):
+            n = self._n_walls + len(dyn[2])
+            joined = self._joined = (np.empty((n, 2)), np.empty((n, 2)), np.empty(n))
+            joined[0][:self._n_walls] = self.caps.a
+            joined[1][:self._n_walls] = self.caps.b
+            joined[2][:self._n_walls] = self.caps.radius
+        a, b, rad = joined
+        n0 = self._n_walls
+        a[n0:] = dyn[0]
+        b[n0:] = dyn[1]
+        rad[n0:] = dyn[2]
+        return joined
 
     @property
     def index(self) -> CapsuleIndex:
@@ -225,13 +246,19 @@ class SonarRing:
         # No index for the fans: None, so that the kernel compiled for them holds no index caster.
         starts, items = (None, None) if self._fans else (self.index.starts, self.index.items)
         # None when there is nothing dynamic: the kernel compiled for it holds no second cast.
-        dyn = None if dynamic is None or len(dynamic) == 0 else (dynamic.a, dynamic.b,
-                                                                 dynamic.radius)
+        dyn = None if dynamic is None or len(dynamic.radius) == 0 else (dynamic.a, dynamic.b,
+                                                                        dynamic.radius)
         # None unless bouncing: the kernel compiled without it holds no reflection.
         bounce = (caps.a, caps.b, caps.radius) if self._bounce else None
-        _sense(float(x_m), float(y_m), float(heading_rad), self._local, self._rays, caps.a,
-               caps.b, caps.radius, starts, items, self._par, self._draws, poses, ranges, dyn,
-               bounce)
+        a, b, rad = caps.a, caps.b, caps.radius
+        if dyn is not None and self._fans:
+            # The fans cast once over the walls then the dynamic capsules: the hits of a cast
+            # over each kept nearer per ray (the same capsules tested alike, ties to the
+            # walls' first), without a second pass over the rays.
+            a, b, rad = self._with_dynamic(dyn)
+            dyn = None
+        _sense(float(x_m), float(y_m), float(heading_rad), self._local, self._rays, a, b, rad,
+               starts, items, self._par, self._draws, poses, ranges, dyn, bounce)
         if self._cross is not None:  # two more uniforms per sonar, after the three above
             rng.random(out=self._cross[0])
             rng.random(out=self._cross[1])

@@ -34,12 +34,14 @@ class Movers:
         self.shapes = shapes
         self.reach_m = shapes.reach_m()
         self._reach = self.reach_m.tolist()
-        self._discs = None if np.isnan(shapes.radius).any() else shapes.radius
+        self._discs = None if np.isnan(shapes.radius).any() else np.array(shapes.radius)
+        if self._discs is not None:
+            self._discs.setflags(write=False)
         self._box = np.isnan(shapes.radius).tolist()
         self._table = MotionTable.of(motions)
         # The states at the last two times asked for, as (t_s, states, their rows): a
         # sub-step's end is the next one's start, the sub-step count asks for the step's start
-        # and the reading for the control step's time, often the same float.
+        # and the reading for the control step's time (at times the same float).
         self._recent: list[tuple[float, np.ndarray, list[list[float]]]] = []
         b = pymunk.Body
         self._setters = (b.position.fset, b.angle.fset, b.velocity.fset,
@@ -87,8 +89,9 @@ class Movers:
     def capsules_of(self, states: np.ndarray) -> Capsules:
         """The movers' outlines at ``states (m, 3)`` (x m, y m, heading rad) as capsules."""
         if self._discs is not None:  # discs only: the centres are the capsules' both ends
-            xy = np.ascontiguousarray(states[:, :2])
-            return Capsules(xy, xy, self._discs)
+            xy = np.array(states[:, :2], dtype=np.float64, order="C")
+            xy.setflags(write=False)
+            return _capsules_as_made(xy, xy, self._discs)
         return mover_capsules(self.shapes, states)
 
     def attach(self, space: pymunk.Space, *, collision_type: int) -> None:
@@ -121,6 +124,15 @@ class Movers:
         # The properties' own setters: `body.x = ...` goes through pymunk's typing mixin's
         # __setattr__ first, which only passes it on (as the robot's body in physics).
         pos, ang, vel, spin = self._setters
+        if self._discs is not None:  # discs only: the same calls, without a test per body
+            if place:
+                for body, (x0, y0, _), (x1, y1, _) in zip(self.bodies, s0, s1, strict=True):
+                    pos(body, (x0, y0))
+                    vel(body, ((x1 - x0) / h_s, (y1 - y0) / h_s))
+            else:
+                for body, (x0, y0, _), (x1, y1, _) in zip(self.bodies, s0, s1, strict=True):
+                    vel(body, ((x1 - x0) / h_s, (y1 - y0) / h_s))
+            return
         for body, box, (x0, y0, a0), (x1, y1, a1) in zip(self.bodies, self._box, s0, s1,
                                                          strict=True):
             if place:
@@ -147,3 +159,14 @@ class Movers:
         if self.gap_m(x_m, y_m, t_s) > closing + 2.0 * max_substep_m:
             return 1
         return max(1, math.ceil(closing / max_substep_m))
+
+
+def _capsules_as_made(a: np.ndarray, b: np.ndarray, radius: np.ndarray) -> Capsules:
+    """``Capsules(a, b, radius)`` of arrays already as its constructor leaves them (float64,
+    C order, ``(m, 2)``, ``(m, 2)``, ``(m,)``, read only), without its checks and copies:
+    they cost more than the movers' states (a few microseconds, every reading)."""
+    caps = object.__new__(Capsules)
+    object.__setattr__(caps, "a", a)
+    object.__setattr__(caps, "b", b)
+    object.__setattr__(caps, "radius", radius)
+    return caps

@@ -414,3 +414,25 @@ def test_dynamic_capsules_are_sensed_as_the_rings_own(fans: bool) -> None:
     empty = ring.sense(1.0, 1.0, 0.0, np.random.default_rng(1), dynamic=Capsules.empty())
     plain = ring.sense(1.0, 1.0, 0.0, np.random.default_rng(1))
     np.testing.assert_array_equal(empty[1], plain[1])
+
+
+def test_dynamic_capsules_of_changing_count_are_cast_with_the_walls_each_time() -> None:
+    """The fans cast the walls and the dynamic capsules together, in buffers of the ring's
+    own: a reading among 3, then 5, then 2, then 3 capsules reads as a ring built over the
+    walls and those capsules, and the walls' own readings stay the ring's."""
+    rng = np.random.default_rng(4)
+    room = square_room(6.0)
+    params = RingParams()
+    ring = SonarRing(room, params, fans=True)
+    alone = SonarRing(room, params, fans=True)
+    for count in (3, 5, 2, 3, 5):
+        centres = rng.uniform(1.0, 5.0, (count, 2))
+        dyn = Capsules(centres, centres, rng.uniform(0.2, 0.5, count))
+        x, y = rng.uniform(0.5, 5.5, 2)
+        th = rng.uniform(-math.pi, math.pi)
+        _, got = ring.sense(x, y, th, np.random.default_rng(1), dynamic=dyn)
+        _, want = SonarRing(Capsules.concat([room, dyn]), params, fans=True).sense(
+            x, y, th, np.random.default_rng(1))
+        np.testing.assert_array_equal(got, want)
+        _, own = ring.sense(x, y, th, np.random.default_rng(1))
+        np.testing.assert_array_equal(own, alone.sense(x, y, th, np.random.default_rng(1))[1])
