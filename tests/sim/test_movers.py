@@ -169,3 +169,16 @@ def test_the_renderer_and_the_html_replay_draw_the_movers(tmp_path):
     run(w.with_overrides(max_time=1.0), controller=Still(), on_step=rec)
     page, _ = build_html(rec.trace())
     assert '"movers":[[0.6,0.0,0.0],[0.0,1.2,0.8]]' in page and '"movers":"' in page
+
+
+def test_the_mover_fingerprint_is_the_same_for_the_same_run_and_sees_a_mover_moved():
+    import copy
+
+    from perf.mover_fingerprint import MIXED, fingerprint
+
+    data = {**copy.deepcopy(MIXED), "limits": {"max_time": 3.0}}
+    first, again = fingerprint(copy.deepcopy(data)), fingerprint(copy.deepcopy(data))
+    assert first == again and first["steps"] == 30
+    moved = copy.deepcopy(data)
+    moved["movers"][0]["path"][0][0] += 1e-9  # a box's first waypoint, a nanometre on
+    assert fingerprint(moved)["sha"] != first["sha"]
