@@ -85,7 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time", type=positive_float, default=30.0, metavar="S")
     args = parser.parse_args(argv)
     try:
-        (tier,) = parse_tiers(args.tier)
+        tiers = parse_tiers(args.tier)
+        if len(tiers) != 1:
+            raise UsageError(f"--tier: one tier, not {args.tier!r}")
+        (tier,) = tiers
         data = dynabarn_world_dict(0, 0, tier, controller=args.controller)
         world_from_dict(data)
     except (UsageError, robosim.errors.WorldError, ValueError) as e:

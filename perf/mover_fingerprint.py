@@ -80,8 +80,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         worlds = [int(w) for w in args.worlds.split(",")]
         tiers = [t for text in args.tiers.split(",") for t in parse_tiers(text)]
-    except (ValueError, UsageError) as e:
-        print(f"mover_fingerprint: {e}", file=sys.stderr)
+    except UsageError as e:
+        print(f"mover_fingerprint: --tiers{str(e).removeprefix('--tier')}", file=sys.stderr)
+        return 2
+    except ValueError:
+        print(f"mover_fingerprint: --worlds: expected indices such as 0,1, got {args.worlds!r}",
+              file=sys.stderr)
         return 2
     out = {}
     for c in args.controllers.split(","):
