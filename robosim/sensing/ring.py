@@ -129,27 +129,6 @@ class SonarRing:
         self._draw_rows = tuple(self._draws)
         self._cross = np.empty((2, self.n_sonars)) if params.crosstalk_prob > 0.0 else None
         self._bounce = params.specular and params.specular_bounce
-        #: The walls and the last dynamic capsules joined (:meth:`_with_dynamic`), or None.
-        self._joined: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._n_walls = len(caps.radius)
-
-    def _with_dynamic(self, dyn: tuple[np.ndarray, np.ndarray, np.ndarray]
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The ring's capsules then the ``dyn`` ones ``(a, b, radius)``, in buffers of the
-        ring's own: the walls' part written once, the dynamic part at every call."""
-        joined = self._joined
-        if joined is None or len(joined[2]) != self._n_walls + len(dyn[2]):
-            n = self._n_walls + len(dyn[2])
-            joined = self._joined = (np.empty((n, 2)), np.empty((n, 2)), np.empty(n))
-            joined[0][:self._n_walls] = self.caps.a
-            joined[1][:self._n_walls] = self.caps.b
-            joined[2][:self._n_walls] = self.caps.radius
-        a, b, rad = joined
-        n0 = self._n_walls
-        a[n0:] = dyn[0]
-        b[n0:] = dyn[1]
-        rad[n0:] = dyn[2]
-        return joined
 
     @property
     def index(self) -> CapsuleIndex:
@@ -250,15 +229,9 @@ class SonarRing:
                                                                         dynamic.radius)
         # None unless bouncing: the kernel compiled without it holds no reflection.
         bounce = (caps.a, caps.b, caps.radius) if self._bounce else None
-        a, b, rad = caps.a, caps.b, caps.radius
-        if dyn is not None and self._fans:
-            # The fans cast once over the walls then the dynamic capsules: the hits of a cast
-            # over each kept nearer per ray (the same capsules tested alike, ties to the
-            # walls' first), without a second pass over the rays.
-            a, b, rad = self._with_dynamic(dyn)
-            dyn = None
-        _sense(float(x_m), float(y_m), float(heading_rad), self._local, self._rays, a, b, rad,
-               starts, items, self._par, self._draws, poses, ranges, dyn, bounce)
+        _sense(float(x_m), float(y_m), float(heading_rad), self._local, self._rays, caps.a,
+               caps.b, caps.radius, starts, items, self._par, self._draws, poses, ranges, dyn,
+               bounce)
         if self._cross is not None:  # two more uniforms per sonar, after the three above
             rng.random(out=self._cross[0])
             rng.random(out=self._cross[1])
@@ -281,9 +254,10 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
     are cast by ``cast_fans`` when ``starts`` and ``items`` are None, else through the index
     (the same hits). None is a type to numba: the branch not taken is pruned before typing, so
     the fans' variant compiles no index caster. ``dyn``: None, or the ``(a, b, radius)`` of
-    capsules cast by ``cast_fans`` beside the others, the nearer hit of the two kept per ray
-    (a tie keeps the static hit). ``bounce``: None, or the ``(a, b, radius)`` of the walls
-    that mirror a specular ray (``reflect_ranges``): its long echo replaces the lost one."""
+    capsules cast beside the others, the nearer hit of the two kept per ray (a tie keeps the
+    static hit): with the fans, in the same cast after the static ones. ``bounce``: None, or
+    the ``(a, b, radius)`` of the walls that mirror a specular ray (``reflect_ranges``): its
+    long echo replaces the lost one."""
     k = int(par[0])
     max_range = par[1]
     x0, y0, h = par[3], par[4], par[5]
@@ -302,8 +276,16 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
     for i in range(m):
         origins[i, 0], origins[i, 1] = to_world(x, y, c, s, rays[i, 0], rays[i, 1])
         angles[i] = th + rays[i, 2]
-    d, cos_inc = cast_among(origins, angles, k, a, b, rad, max_range, x0, y0, h, nx, ny,
-                            starts, items, dyn)
+    if dyn is not None and starts is None:
+        # The fans cast once over the walls then the dynamic capsules: the hits of a cast over
+        # each kept nearer per ray (the same capsules tested alike, ties to the walls' first),
+        # without a second pass over the rays.
+        ja, jb, jr = _joined(a, b, rad, dyn[0], dyn[1], dyn[2])
+        d, cos_inc = cast_among(origins, angles, k, ja, jb, jr, max_range, x0, y0, h, nx, ny,
+                                starts, items, None)
+    else:
+        d, cos_inc = cast_among(origins, angles, k, a, b, rad, max_range, x0, y0, h, nx, ny,
+                                starts, items, dyn)
     long = d  # read only where bounce is given (a branch pruned at compile time otherwise)
     if bounce is not None:
         long = np.empty(m)
@@ -328,3 +310,20 @@ def _sense(x, y, th, local, rays, a, b, rad, starts, items, par, draws, poses, r
         if not echo or draws[2, i] < dropout_prob:
             r = math.inf
         ranges[i] = r
+
+
+@njit(cache=True)
+def _joined(a, b, rad, da, db, drad):
+    """The capsules ``a, b, rad`` then ``da, db, drad``, in new arrays (``numpy.concatenate``
+    of each pair, in a compiled caller)."""
+    n0, n1 = rad.shape[0], drad.shape[0]
+    ja = np.empty((n0 + n1, 2))
+    jb = np.empty((n0 + n1, 2))
+    jr = np.empty(n0 + n1)
+    ja[:n0] = a
+    jb[:n0] = b
+    jr[:n0] = rad
+    ja[n0:] = da
+    jb[n0:] = db
+    jr[n0:] = drad
+    return ja, jb, jr
