@@ -182,3 +182,15 @@ def test_the_mover_fingerprint_is_the_same_for_the_same_run_and_sees_a_mover_mov
     moved = copy.deepcopy(data)
     moved["movers"][0]["path"][0][0] += 1e-9  # a box's first waypoint, a nanometre on
     assert fingerprint(moved)["sha"] != first["sha"]
+
+
+def test_the_states_kept_for_recent_times_are_those_of_the_time_asked():
+    from robosim.sim.movers import Movers
+    from robosim.world.movers import mover_states, world_motions
+
+    w = world([{"box": [0.8, 0.4], "path": [[1, 1], [8, 1], [8, 7]], "speed": 0.7},
+               {"radius": 0.3, "wander": {"region": [1, 5, 4, 7], "speed": 0.4}}])
+    mv, motions = Movers.of(w), world_motions(w)
+    for t in (0.1, 0.2, 0.1, 0.1 + 1e-10, 0.1, 0.30000000000000004, 0.3, 0.2, 5.0, 0.1):
+        got = mv.states_at(t)
+        assert got.tobytes() == mover_states(motions, t).tobytes() and not got.flags.writeable
