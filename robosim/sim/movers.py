@@ -20,7 +20,7 @@ import pymunk
 
 from robosim import pioneer
 from robosim.geometry import Capsules
-from robosim.world.movers import Motion, Shapes, box_corners, mover_capsules, mover_states
+from robosim.world.movers import Motion, MotionTable, Shapes, box_corners, mover_capsules
 from robosim.world.movers import world_motions as _world_motions
 from robosim.world.schema import World
 
@@ -34,10 +34,15 @@ class Movers:
         self.shapes = shapes
         self.reach_m = shapes.reach_m()
         self._reach = self.reach_m.tolist()
-        self._discs = None if np.isnan(shapes.radius).any() else shapes.radius
+        self._discs = None if np.isnan(shapes.radius).any() else np.array(shapes.radius)
+        if self._discs is not None:
+            self._discs.setflags(write=False)
         self._box = np.isnan(shapes.radius).tolist()
-        self._last_t = math.nan
-        self._last: list[tuple[float, float, float]] = []
+        self._table = MotionTable.of(motions)
+        # The states at the last two times asked for, as (t_s, states, their rows): a
+        # sub-step's end is the next one's start, the sub-step count asks for the step's start
+        # and the reading for the control step's time (at times the same float).
+        self._recent: list[tuple[float, np.ndarray, list[list[float]]]] = []
         b = pymunk.Body
         self._setters = (b.position.fset, b.angle.fset, b.velocity.fset,
                          b.angular_velocity.fset)
@@ -61,8 +66,21 @@ class Movers:
         return len(self.motions)
 
     def states_at(self, t_s: float) -> np.ndarray:
-        """Every mover's ``(x m, y m, heading rad)`` at ``t_s`` seconds, ``(m, 3)``."""
-        return mover_states(self.motions, t_s)
+        """Every mover's ``(x m, y m, heading rad)`` at ``t_s`` seconds, ``(m, 3)``, read only
+        (:func:`~robosim.world.movers.mover_states`' floats)."""
+        return self._at(t_s)[1]
+
+    def _at(self, t_s: float) -> tuple[float, np.ndarray, list[list[float]]]:
+        """``(t_s, states (m, 3), states as rows of floats)``, kept for the next calls."""
+        recent = self._recent
+        for entry in recent:
+            if entry[0] == t_s:
+                return entry
+        states = self._table.states(t_s)
+        states.setflags(write=False)  # shared by every caller until it leaves the cache
+        entry = (t_s, states, states.tolist())
+        self._recent = [entry, *recent[:1]]
+        return entry
 
     def capsules_at(self, t_s: float) -> Capsules:
         """The movers' outlines at ``t_s`` seconds as capsules (the sensors' ``dynamic``)."""
@@ -71,8 +89,9 @@ class Movers:
     def capsules_of(self, states: np.ndarray) -> Capsules:
         """The movers' outlines at ``states (m, 3)`` (x m, y m, heading rad) as capsules."""
         if self._discs is not None:  # discs only: the centres are the capsules' both ends
-            xy = np.ascontiguousarray(states[:, :2])
-            return Capsules(xy, xy, self._discs)
+            xy = np.array(states[:, :2], dtype=np.float64, order="C")
+            xy.setflags(write=False)
+            return _capsules_as_made(xy, xy, self._discs)
         return mover_capsules(self.shapes, states)
 
     def attach(self, space: pymunk.Space, *, collision_type: int) -> None:
@@ -94,25 +113,26 @@ class Movers:
             self.bodies.append(body)
             self.index_of[shape] = i
 
-    def _states(self, t_s: float) -> list[tuple[float, float, float]]:
-        """Every mover's (x, y, heading) at ``t_s``, kept for the next call: a sub-step's end
-        is the next one's start, and the sub-step count asks for the step's start."""
-        if t_s == self._last_t:
-            return self._last
-        self._last_t, self._last = t_s, [m.state_at(t_s) for m in self.motions]
-        return self._last
-
     def drive(self, t_s: float, h_s: float, *, place: bool = True) -> None:
         """Set every body's velocity to carry it from its motion's pose at ``t_s`` to the pose
         at ``t_s + h_s`` in a sub-step of ``h_s`` seconds; ``place``: put it at the pose at
         ``t_s`` first (a sub-step after the first of a step starts where the last one ended:
         the kinematic body moved by exactly its velocity). A disc's heading is not set: it
         does not change its shape."""
-        s0 = self._states(t_s)
-        s1 = self._states(t_s + h_s)
+        s0 = self._at(t_s)[2]
+        s1 = self._at(t_s + h_s)[2]
         # The properties' own setters: `body.x = ...` goes through pymunk's typing mixin's
         # __setattr__ first, which only passes it on (as the robot's body in physics).
         pos, ang, vel, spin = self._setters
+        if self._discs is not None:  # discs only: the same calls, without a test per body
+            if place:
+                for body, (x0, y0, _), (x1, y1, _) in zip(self.bodies, s0, s1, strict=True):
+                    pos(body, (x0, y0))
+                    vel(body, ((x1 - x0) / h_s, (y1 - y0) / h_s))
+            else:
+                for body, (x0, y0, _), (x1, y1, _) in zip(self.bodies, s0, s1, strict=True):
+                    vel(body, ((x1 - x0) / h_s, (y1 - y0) / h_s))
+            return
         for body, box, (x0, y0, a0), (x1, y1, a1) in zip(self.bodies, self._box, s0, s1,
                                                          strict=True):
             if place:
@@ -127,7 +147,7 @@ class Movers:
         """A lower bound on the gap (m) between the robot centred at (x, y) and any mover at
         ``t_s`` seconds: centre distances less both reaches."""
         gap = math.inf
-        for (x, y, _), reach in zip(self._states(t_s), self._reach, strict=True):
+        for (x, y, _), reach in zip(self._at(t_s)[2], self._reach, strict=True):
             gap = min(gap, math.hypot(x - x_m, y - y_m) - reach)
         return gap - pioneer.FOOTPRINT_RADIUS_M
 
@@ -139,3 +159,14 @@ class Movers:
         if self.gap_m(x_m, y_m, t_s) > closing + 2.0 * max_substep_m:
             return 1
         return max(1, math.ceil(closing / max_substep_m))
+
+
+def _capsules_as_made(a: np.ndarray, b: np.ndarray, radius: np.ndarray) -> Capsules:
+    """``Capsules(a, b, radius)`` of arrays already as its constructor leaves them (float64,
+    C order, ``(m, 2)``, ``(m, 2)``, ``(m,)``, read only), without its checks and copies:
+    they cost more than the movers' states (a few microseconds, every reading)."""
+    caps = object.__new__(Capsules)
+    object.__setattr__(caps, "a", a)
+    object.__setattr__(caps, "b", b)
+    object.__setattr__(caps, "radius", radius)
+    return caps

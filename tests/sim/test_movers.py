@@ -169,3 +169,28 @@ def test_the_renderer_and_the_html_replay_draw_the_movers(tmp_path):
     run(w.with_overrides(max_time=1.0), controller=Still(), on_step=rec)
     page, _ = build_html(rec.trace())
     assert '"movers":[[0.6,0.0,0.0],[0.0,1.2,0.8]]' in page and '"movers":"' in page
+
+
+def test_the_mover_fingerprint_is_the_same_for_the_same_run_and_sees_a_mover_moved():
+    import copy
+
+    from perf.mover_fingerprint import MIXED, fingerprint
+
+    data = {**copy.deepcopy(MIXED), "limits": {"max_time": 3.0}}
+    first, again = fingerprint(copy.deepcopy(data)), fingerprint(copy.deepcopy(data))
+    assert first == again and first["steps"] == 30
+    moved = copy.deepcopy(data)
+    moved["movers"][0]["path"][0][0] += 1e-9  # a box's first waypoint, a nanometre on
+    assert fingerprint(moved)["sha"] != first["sha"]
+
+
+def test_the_states_kept_for_recent_times_are_those_of_the_time_asked():
+    from robosim.sim.movers import Movers
+    from robosim.world.movers import mover_states, world_motions
+
+    w = world([{"box": [0.8, 0.4], "path": [[1, 1], [8, 1], [8, 7]], "speed": 0.7},
+               {"radius": 0.3, "wander": {"region": [1, 5, 4, 7], "speed": 0.4}}])
+    mv, motions = Movers.of(w), world_motions(w)
+    for t in (0.1, 0.2, 0.1, 0.1 + 1e-10, 0.1, 0.30000000000000004, 0.3, 0.2, 5.0, 0.1):
+        got = mv.states_at(t)
+        assert got.tobytes() == mover_states(motions, t).tobytes() and not got.flags.writeable
