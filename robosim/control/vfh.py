@@ -36,6 +36,7 @@ import numpy as np
 from robosim import pioneer
 from robosim._jit import njit
 from robosim.control.base import Command, Observation
+from robosim.control.wrap import mod_turn
 from robosim.evidence.base import O
 
 __all__ = ["VFHParams", "VFHPlus", "polar_histogram", "polar_histogram_numpy"]
@@ -108,7 +109,8 @@ def enlarge_m(p: VFHParams) -> float:
 
 @njit(cache=True, error_model="numpy")
 def _wrap1(a):  # pragma: no cover - numba
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    # mod_turn: Python's % by comparisons (an fmod costs more than the rest of the wrap).
+    return mod_turn(a + math.pi) - math.pi
 
 
 #: How near (rad) a sector's offset from a cell's direction must come to the enlargement angle
@@ -350,16 +352,48 @@ def _select_kernel(hist, binary, heading, phi_r, phi_l, tau_low, tau_high, targe
     return best
 
 
+#: The order of the constants :func:`_vfh_command` takes in one array (``VFHPlus._consts``).
+_CONSTS = ("window_m", "enlarge_m", "a", "b", "tau_cell", "tau_low", "tau_high", "s_max",
+           "mu_target", "mu_heading", "mu_previous", "h_m", "turn_gain", "min_speed_mps")
+
+
 @njit(cache=True, error_model="numpy")
-def _vfh_step(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_cell, gx, gy, arrive,
-              hist, limits, binary, tau_low, tau_high, target, head_k, prev_k, s_max, mu1, mu2,
-              mu3, cands):  # pragma: no cover - numba
-    """:func:`_polar_kernel` then :func:`_select_kernel` in one call (the Python between them
-    was a tenth of the step): the chosen sector, or -1; ``hist`` and ``limits`` filled."""
-    _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_cell, gx, gy,
-                  arrive, hist, limits)
-    return _select_kernel(hist, binary, th, limits[0], limits[1], tau_low, tau_high, target,
-                          head_k, prev_k, s_max, mu1, mu2, mu3, cands)
+def _sector_of(angle, alpha, n):  # pragma: no cover - numba
+    """:meth:`VFHPlus.sector_of` (numba's ``round`` of a float is Python's, half to even)."""
+    return int(round((angle % (2.0 * math.pi)) / alpha)) % n
+
+
+@njit(cache=True, error_model="numpy")
+def _vfh_command(m_o, x0, y0, cs, x, y, th, gx, gy, arrive, dist_goal, v_now, v_max, w_max,
+                 prev, k, hist, limits, binary, cands, out):  # pragma: no cover - numba
+    """One VFH+ step in one call: the target's, heading's and previous sectors (``prev`` -1:
+    none), :func:`_polar_kernel` into ``hist`` and ``limits``, :func:`_select_kernel`, and for a
+    chosen sector the command's speed and turn rate into ``out[0]``, ``out[1]`` (m/s, rad/s),
+    by :meth:`VFHPlus.command_numpy`'s expressions; ``k``: the constants in the order of
+    :data:`_CONSTS`; ``dist_goal`` (m) from the caller (Python's ``hypot`` is not libm's). The
+    chosen sector, or -1. The Python round the kernels was a fifth of the step."""
+    n = hist.shape[0]
+    alpha = 2.0 * math.pi / n
+    w_lim = max(w_max, 1e-9)
+    r_turn = abs(v_now) / w_lim
+    target = _sector_of(math.atan2(gy - y, gx - x), alpha, n)
+    head_k = _sector_of(th, alpha, n)
+    prev_k = head_k if prev < 0 else prev
+    _polar_kernel(m_o, x0, y0, cs, x, y, th, min(k[0], dist_goal), k[1], k[2], k[3], r_turn,
+                  k[4], gx, gy, arrive, hist, limits)
+    best = _select_kernel(hist, binary, th, limits[0], limits[1], k[5], k[6], target, head_k,
+                          prev_k, int(k[7]), k[8], k[9], k[10], cands)
+    if best >= 0:
+        h_m, turn_gain = k[11], k[12]
+        err = _wrap1(best * alpha - th)
+        omega = min(max(turn_gain * err, -w_max), w_max)
+        density = min(hist[best], h_m)
+        v = v_max * (1.0 - density / h_m)
+        v = v * (1.0 - abs(omega) / w_max) + k[13]
+        v *= max(0.0, math.cos(err))
+        out[0] = min(v, v_max, max(dist_goal, 0.05))
+        out[1] = omega
+    return best
 
 
 def sector_distance(a: int | np.ndarray, b: int, n: int) -> np.ndarray:
@@ -380,14 +414,13 @@ class VFHPlus:
         self.previous: int | None = None
         self._cands = np.empty(2 * self.p.sectors, dtype=np.int64)  # <= 3 per valley
         self._hist, self._limits = np.empty(self.p.sectors), np.empty(2)  # made once
+        self._out = np.empty(2)
         p = self.p
-        # The kernels' constants, as polar_histogram and the selection pass them.
-        self._enl, self._a = float(enlarge_m(p)), float(p.magnitude_a)
-        self._b = float((p.magnitude_a - 1.0) / (p.window_m * p.window_m))
-        self._tau_cell = float(p.tau_cell)
-        self._select_params = (float(p.tau_low), float(p.tau_high))
-        self._costs = (int(p.s_max), float(p.mu_target), float(p.mu_heading),
-                       float(p.mu_previous))
+        # The kernel's constants, in the order of _CONSTS.
+        values = {"enlarge_m": enlarge_m(p), "a": p.magnitude_a,
+                  "b": (p.magnitude_a - 1.0) / (p.window_m * p.window_m)}
+        self._consts = np.array([float(values[f] if f in values else getattr(p, f))
+                                 for f in _CONSTS])
 
     def sector_of(self, angle_rad: float) -> int:
         n = self.p.sectors
@@ -414,42 +447,45 @@ class VFHPlus:
                 + p.mu_previous * sector_distance(c, prev, n))
         return int(c[int(np.argmin(cost))])
 
-    def __call__(self, obs: Observation) -> Command:
+    def command_numpy(self, obs: Observation, hist: np.ndarray, best: int) -> Command:
+        """The plain twin of :func:`_vfh_command`'s last part: the command toward the chosen
+        sector ``best`` (its density in ``hist`` setting the speed)."""
         p = self.p
-        n = p.sectors
-        alpha = 2.0 * math.pi / n
-        turn_radius = abs(obs.v_mps) / max(obs.max_turn_rate_radps, 1e-9)
-        gx, gy = obs.goal_xy
-        target = self.sector_of(math.atan2(gy - obs.y_m, gx - obs.x_m))
-        heading = self.sector_of(obs.heading_rad)
-        prev = heading if self.previous is None else self.previous
-        grid = obs.grid
-        dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
-        hist = self._hist
-        best = int(_vfh_step(
-            grid.planes[O], float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
-            float(obs.x_m), float(obs.y_m), float(obs.heading_rad),
-            float(min(p.window_m, dist_goal)), self._enl, self._a, self._b, float(turn_radius),
-            self._tau_cell, float(gx), float(gy), float(obs.goal_tolerance_m), hist,
-            self._limits, self.binary, *self._select_params, target, heading, prev,
-            *self._costs, self._cands))
-        if best < 0:
-            # No valley: turn on the spot toward the less dense side (VFH+ stops; turning
-            # lets the sonars see round it).
-            left = hist[(np.arange(n) * alpha - obs.heading_rad) % (2 * math.pi) < math.pi].sum()
-            sign = 1.0 if left <= hist.sum() - left else -1.0
-            self.previous = None
-            return Command(0.0, sign * 0.5 * obs.max_turn_rate_radps)
-        self.previous = best
+        alpha = 2.0 * math.pi / p.sectors
         err = _wrap_f(best * alpha - obs.heading_rad)
         omega = min(max(p.turn_gain * err, -obs.max_turn_rate_radps), obs.max_turn_rate_radps)
         density = min(float(hist[best]), p.h_m)
         v = obs.max_speed_mps * (1.0 - density / p.h_m)
         v = v * (1.0 - abs(omega) / obs.max_turn_rate_radps) + p.min_speed_mps
         v *= max(0.0, math.cos(err))  # not forward while facing away from the direction
+        gx, gy = obs.goal_xy
         dist_goal = math.hypot(gx - obs.x_m, gy - obs.y_m)
         v = min(v, obs.max_speed_mps, max(dist_goal, 0.05))
         return Command(v, omega)
+
+    def __call__(self, obs: Observation) -> Command:
+        gx, gy = obs.goal_xy
+        x, y = float(obs.x_m), float(obs.y_m)
+        grid = obs.grid
+        out, hist = self._out, self._hist
+        prev = self.previous
+        best = _vfh_command(
+            grid.planes[O], float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
+            x, y, float(obs.heading_rad), float(gx), float(gy), float(obs.goal_tolerance_m),
+            math.hypot(gx - x, gy - y), float(obs.v_mps), float(obs.max_speed_mps),
+            float(obs.max_turn_rate_radps), -1 if prev is None else prev, self._consts, hist,
+            self._limits, self.binary, self._cands, out)
+        if best < 0:
+            # No valley: turn on the spot toward the less dense side (VFH+ stops; turning
+            # lets the sonars see round it).
+            n = self.p.sectors
+            alpha = 2.0 * math.pi / n
+            left = hist[(np.arange(n) * alpha - obs.heading_rad) % (2 * math.pi) < math.pi].sum()
+            sign = 1.0 if left <= hist.sum() - left else -1.0
+            self.previous = None
+            return Command(0.0, sign * 0.5 * obs.max_turn_rate_radps)
+        self.previous = best
+        return Command(float(out[0]), float(out[1]))
 
 
 def _wrap_f(a: float) -> float:

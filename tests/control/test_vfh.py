@@ -138,3 +138,39 @@ def test_the_compiled_selection_equals_its_numpy_twin(seed: int) -> None:
                                  p.mu_heading, p.mu_previous, a._cands)
         assert got == want
         np.testing.assert_array_equal(a.binary, b.binary)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_one_compiled_step_is_the_histogram_the_selection_and_the_command(seed: int) -> None:
+    """The controller's one compiled call (sectors, histogram, selection, command) decides as
+    its parts and the plain command do, bit for bit, over a few steps of carried state."""
+    rng = np.random.default_rng(seed)
+    p = vfh.VFHParams()
+    a, b = control.make("vfh"), control.make("vfh")
+    m_o = np.where(rng.random((60, 70)) < 0.03, rng.random((60, 70)), 0.0)
+    chosen = 0
+    for _ in range(6):
+        xy = (float(rng.uniform(1, 6)), float(rng.uniform(1, 5)))
+        goal = (float(rng.uniform(0, 7)), float(rng.uniform(0, 6)))
+        obs = grid_obs(m_o, cell_m=0.1, xy=xy, heading_rad=float(rng.uniform(-7, 7)),
+                       goal_xy=goal, v_mps=float(rng.uniform(0.0, 0.5)))
+        got = a(obs)
+        turn = abs(obs.v_mps) / obs.max_turn_rate_radps
+        hist, phi_r, phi_l = vfh.polar_histogram(obs, p, turn)
+        target = b.sector_of(math.atan2(goal[1] - xy[1], goal[0] - xy[0]))
+        heading = b.sector_of(obs.heading_rad)
+        prev = heading if b.previous is None else b.previous
+        best = b.select_numpy(obs, hist, phi_r, phi_l, target, heading, prev)
+        np.testing.assert_array_equal(a._hist, hist)
+        np.testing.assert_array_equal(a.binary, b.binary)
+        if best < 0:
+            assert a.previous is None
+            b.previous = None
+            continue
+        chosen += 1
+        b.previous = best
+        assert a.previous == best
+        want = b.command_numpy(obs, hist, best)
+        assert (got.v_mps, got.omega_radps) == (want.v_mps, want.omega_radps)
+        assert math.copysign(1.0, got.v_mps) == math.copysign(1.0, want.v_mps)
+    assert chosen > 0
