@@ -35,6 +35,7 @@ import numpy as np
 from robosim import pioneer
 from robosim._jit import njit
 from robosim.control.base import Command, Observation
+from robosim.control.wrap import mod_turn
 from robosim.evidence.base import OBSTACLE
 
 __all__ = ["DWA", "DWAParams", "arc_distances", "arc_distances_numpy"]
@@ -220,6 +221,15 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
     # The lattice's turn rates as an even grid (numpy's linspace: each within rounding of it).
     w0 = ws[0]
     step = (ws[nw - 1] - w0) / (nw - 1)
+    inv_step = 1.0 / step if step != 0.0 else 0.0
+    # Per point, the curvatures k = w / v whose circles pass within r of it (see above), its
+    # turn rates at a speed v being v times these: the divisions once per point, not per
+    # speed (a product for a quotient moves a bound by an ulp, far inside the slack below).
+    k_lo, k_hi = np.empty(m), np.empty(m)
+    for q in range(m):
+        den = br2[q] - r2
+        k_lo[q] = (2.0 * by[q] - 2.0 * r) / den
+        k_hi[q] = (2.0 * by[q] + 2.0 * r) / den
     for i in range(nv):
         v = vs[i]
         if v <= 0.0:
@@ -274,12 +284,11 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
                 # The turn rates whose circles pass within r of the point (see above).
                 j_lo, j_hi = 0, nw - 1
                 if even:
-                    den = rho2 - r2
-                    w_lo = v * (2.0 * py - 2.0 * r) / den
-                    w_hi = v * (2.0 * py + 2.0 * r) / den
+                    w_lo = v * k_lo[q]
+                    w_hi = v * k_hi[q]
                     slack = 1e-9 * (abs(w_lo) + abs(w_hi)) + 1e-12
-                    f_lo = (w_lo - slack - w0) / step - 1e-6
-                    f_hi = (w_hi + slack - w0) / step + 1e-6
+                    f_lo = (w_lo - slack - w0) * inv_step - 1e-6
+                    f_hi = (w_hi + slack - w0) * inv_step + 1e-6
                     if f_hi < 0.0 or f_lo > nw - 1.0:
                         continue
                     j_lo = max(a_lo, int(math.floor(f_lo)))
@@ -319,7 +328,7 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
                     dc = math.sqrt(qx * qx + qy * qy)
                     cosd = (ra * ra + dc * dc - r2) / (2.0 * ra * dc)
                     delta = math.acos(min(1.0, max(-1.0, cosd)))
-                    phi = (math.atan2(qy, qx) + 0.5 * math.pi) % (2.0 * math.pi)
+                    phi = mod_turn(math.atan2(qy, qx) + 0.5 * math.pi)
                     d = max(ra * (phi - delta), 0.0)
                     if d < best[j]:
                         best[j] = d
@@ -596,7 +605,7 @@ def _choose_kernel(dist, vs, ws, x, y, th, gx, gy, t, v_max, vb, wb, alpha, beta
         for j in range(nw):
             ax, ay = vs[i] * t * fwds[j], vs[i] * t * sides[j]
             x1, y1 = x + c * ax - s * ay, y + s * ax + c * ay
-            err = (math.atan2(gy - y1, gx - x1) - (th + ws[j] * t) + math.pi) % (2.0 * math.pi)
+            err = mod_turn(math.atan2(gy - y1, gx - x1) - (th + ws[j] * t) + math.pi)
             h = 1.0 - abs(err - math.pi) / math.pi
             head[i, j] = h
             top_h = max(top_h, h)
@@ -695,16 +704,23 @@ def dynamic_window(obs: Observation, p: DWAParams) -> tuple[np.ndarray, np.ndarr
     return vs, ws
 
 
+#: The order of the constants :func:`_dwa_step` takes in one array (``DWA._consts``).
+_CONSTS = ("min_speed_mps", "radius_m", "horizon_m", "brake_fraction", "alpha", "beta", "gamma",
+           "smooth")
+
+
 @njit(cache=True, error_model="numpy")
 def _dwa_step(ranges, poses, dec, x0, y0, cs, x, y, th, gx, gy, arrive, v, w, dt, v_max,
-              w_max, acc, w_acc, min_speed, r, cap, brake, alpha, beta, gamma, smooth, vs, ws,
-              dist, g):  # pragma: no cover - numba
+              w_max, acc, w_acc, k, vs, ws, dist, g):  # pragma: no cover - numba
     """One DWA step in one call: the window (:func:`_window_into`) into ``vs``, ``ws``, the
     arcs' distances (:func:`_arc_points`, :func:`_arcs_pruned`) into ``dist``, the objective
     (:func:`_choose_kernel`) into ``g``: ``(i, j, forward)``, the chosen index and whether a
     forward velocity (a row past the first) is admissible. What :func:`dynamic_window`,
     :func:`arc_distances` and :func:`_choose_kernel` give, bit for bit, without the Python
-    between them (which cost as much as the arcs)."""
+    between them (which cost as much as the arcs). ``k``: the constants in the order of
+    :data:`_CONSTS` (one array: each argument costs the call)."""
+    min_speed, r, cap, brake, alpha, beta, gamma = k[0], k[1], k[2], k[3], k[4], k[5], k[6]
+    smooth = k[7] != 0.0
     _window_into(v, w, dt, v_max, w_max, acc, w_acc, min_speed, vs, ws)
     ny, nx = dec.shape
     span = int(math.ceil((cap + r) / cs)) * 2 + 2
@@ -738,8 +754,9 @@ class DWA:
         self._vs, self._ws = np.empty(p.v_samples), np.empty(p.w_samples)
         self._dist = np.empty((p.v_samples, p.w_samples))
         self._g = np.empty((p.v_samples, p.w_samples))
-        self._fixed = (float(robot_radius_m(p)), float(p.horizon_m), float(p.brake_fraction),
-                       float(p.alpha), float(p.beta), float(p.gamma), bool(p.smooth))
+        values = {"radius_m": robot_radius_m(p), "smooth": 1.0 if p.smooth else 0.0}
+        self._consts = np.array([float(values[f] if f in values else getattr(p, f))
+                                 for f in _CONSTS])
 
     def __call__(self, obs: Observation) -> Command:
         grid = obs.grid
@@ -750,8 +767,8 @@ class DWA:
             float(obs.heading_rad), float(obs.goal_xy[0]), float(obs.goal_xy[1]),
             float(obs.goal_tolerance_m), float(obs.v_mps), float(obs.omega_radps),
             float(obs.dt_s), float(obs.max_speed_mps), float(obs.max_turn_rate_radps),
-            float(obs.max_accel_mps2), float(obs.max_turn_accel_radps2),
-            float(self.p.min_speed_mps), *self._fixed, vs, ws, self._dist, self._g)
+            float(obs.max_accel_mps2), float(obs.max_turn_accel_radps2), self._consts, vs, ws,
+            self._dist, self._g)
         if i < 0:
             # No velocity lets the robot stop in time: brake as hard as the window allows.
             self.turning = 0.0
