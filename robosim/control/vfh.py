@@ -119,6 +119,20 @@ def _wrap1(a):  # pragma: no cover - numba
 _EDGE_RAD = 1e-9
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _add_tested(hist, kk, n, alpha, beta, gamma, mag):  # pragma: no cover - numba
+    """``mag`` into sector ``kk`` (``kk % n``) if its centre lies within ``gamma`` of ``beta``."""
+    # kk % n without the division (|β| <= π and γ <= π/2 keep kk within a turn of [0, n)).
+    k = kk + n if kk < 0 else (kk - n if kk >= n else kk)
+    # |kk α - β| < π here (|β| <= π, γ <= π/2): it is the wrapped offset up to 1e-14 rad, so
+    # only within _EDGE_RAD of γ is the wrap itself worked out.
+    u = abs(kk * alpha - beta)
+    if u < gamma - _EDGE_RAD:
+        hist[k] += mag
+    elif u <= gamma + _EDGE_RAD and abs(_wrap1(k * alpha - beta)) <= gamma:
+        hist[k] += mag
+
+
 @njit(cache=True, error_model="numpy")
 def _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_cell, gx, gy,
                   arrive, hist, limits):  # pragma: no cover - numba
@@ -130,6 +144,7 @@ def _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_ce
     ny, nx = m_o.shape
     n = hist.shape[0]
     alpha = 2.0 * math.pi / n
+    inv_alpha = 1.0 / alpha
     for k in range(n):
         hist[k] = 0.0
     phi_r, phi_l = -math.pi, math.pi
@@ -158,20 +173,29 @@ def _polar_kernel(m_o, x0, y0, cs, x, y, th, window, r_enl, a, b, r_turn, tau_ce
             beta = math.atan2(dy, dx)
             gamma = math.asin(min(1.0, r_enl / d))
             mag = c * c * (a - b * d2)
-            k0 = int(math.floor((beta - gamma) / alpha))
-            k1 = int(math.ceil((beta + gamma) / alpha))
-            for kk in range(k0, k1 + 1):
-                # kk % n without the division (|β| <= π and γ <= π/2 keep kk within a turn
-                # of [0, n)): the same sector.
-                k = kk + n if kk < 0 else (kk - n if kk >= n else kk)
-                # |kk α - β| < π here (|β| <= π, γ <= π/2): it is the wrapped offset up to
-                # 1e-14 rad, so only within _EDGE_RAD of γ is the wrap itself worked out
-                # (fmod, a tenth of the histogram's time when done for every sector).
-                u = abs(kk * alpha - beta)
-                if u < gamma - _EDGE_RAD:
-                    hist[k] += mag
-                elif u <= gamma + _EDGE_RAD and abs(_wrap1(k * alpha - beta)) <= gamma:
-                    hist[k] += mag
+            # The sectors from k0 to k1 are tested below; a product for the quotient can move
+            # k0 (k1) by one only where sector k0 (k1) lies a sector past the edge: untested
+            # or tested, it is out.
+            k0 = int(math.floor((beta - gamma) * inv_alpha))
+            k1 = int(math.ceil((beta + gamma) * inv_alpha))
+            # Sectors k0 + 2 .. k1 - 2 lie more than a sector (α, far above _EDGE_RAD and the
+            # rounding) inside both ends of [β - γ, β + γ]: added without the test, in runs
+            # that need no wrap; the two at each end tested (_add_tested).
+            lo, hi = k0 + 2, k1 - 2
+            if lo > hi:
+                for kk in range(k0, k1 + 1):
+                    _add_tested(hist, kk, n, alpha, beta, gamma, mag)
+            else:
+                _add_tested(hist, k0, n, alpha, beta, gamma, mag)
+                _add_tested(hist, k0 + 1, n, alpha, beta, gamma, mag)
+                for kk in range(lo, min(hi, -1) + 1):
+                    hist[kk + n] += mag
+                for kk in range(max(lo, 0), min(hi, n - 1) + 1):
+                    hist[kk] += mag
+                for kk in range(max(lo, n), hi + 1):
+                    hist[kk - n] += mag
+                _add_tested(hist, k1 - 1, n, alpha, beta, gamma, mag)
+                _add_tested(hist, k1, n, alpha, beta, gamma, mag)
             if c >= tau_cell:
                 off = _wrap1(beta - th)
                 if off < 0.0 and off > phi_r:
