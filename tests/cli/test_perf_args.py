@@ -149,6 +149,8 @@ BAD = [
     ("perf.bench_classics", ["--steps", "0"], "--steps", "expected a whole number >= 1, got '0'"),
     ("perf.classics_perception", ["--controllers", "vfh,nope"], "--controllers",
      "unknown controller 'nope'"),
+    ("perf.check_classics_identical", ["--cell-size", "0"], "--cell-size",
+     "expected a number > 0, got '0'"),
     ("perf.bench_laser", ["--seconds", "inf"], "--seconds", "expected a number > 0, got 'inf'"),
     ("perf.bench_localize", ["--draws", "0"], "--draws", "expected a whole number >= 1, got '0'"),
     ("perf.study_localize", ["--worlds", "stage:attic"], "--worlds",
