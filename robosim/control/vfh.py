@@ -22,7 +22,9 @@ VFH+ refines it. Each control step:
    ``v = v_max (1 - min(H_c, h_m) / h_m) (1 - |ω| / ω_max)``.
 
 The histogram is compiled (:func:`_polar_kernel`); :func:`polar_histogram_numpy` is its numpy
-twin, and ``tests/control/test_vfh.py`` checks that they agree.
+twin, and ``tests/control/test_vfh.py`` checks that they agree. A step is one compiled call
+(:func:`_vfh_command`: the histogram, the selection, whose twin is :meth:`VFHPlus.select_numpy`,
+and the command, whose twin is :meth:`VFHPlus.command_numpy`), tested equal to its parts.
 """
 
 from __future__ import annotations
@@ -395,7 +397,7 @@ def _vfh_command(m_o, x0, y0, cs, x, y, th, gx, gy, arrive, dist_goal, v_now, v_
     chosen sector the command's speed and turn rate into ``out[0]``, ``out[1]`` (m/s, rad/s),
     by :meth:`VFHPlus.command_numpy`'s expressions; ``k``: the constants in the order of
     :data:`_CONSTS`; ``dist_goal`` (m) from the caller (Python's ``hypot`` is not libm's). The
-    chosen sector, or -1. The Python round the kernels was a fifth of the step."""
+    chosen sector, or -1 (the Python round the kernel was a fifth of the step)."""
     n = hist.shape[0]
     alpha = 2.0 * math.pi / n
     w_lim = max(w_max, 1e-9)
