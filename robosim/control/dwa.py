@@ -201,9 +201,11 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
     arc, it lies outside the wedge round the circle from the start to an angle ``β'`` no
     less than ``best / R`` (``β'`` under half a turn, made without a sine: see the code) and
     farther than ``r`` and the margin from both ends of the arc that far: then its disc
-    meets the arc only past ``β'``, and its length exceeds the best by more than the margin.
-    Every pair passed over would leave the minimum as it is: the same distances, bit for
-    bit (``tests/control/test_dwa.py``)."""
+    meets the arc only past ``β'``, and its length exceeds the best by more than the margin;
+    (4) the point lies behind the disc (``p_x < -r``) and the arc is curved with a radius of
+    ``cap / π`` or more (and the margins): its centre comes within ``r`` of the point only
+    past half a turn, longer than the cap. Every pair passed over would leave the minimum as
+    it is: the same distances, bit for bit (``tests/control/test_dwa.py``)."""
     r2 = r * r
     nv, nw = vs.shape[0], ws.shape[0]
     bx, by, br2 = np.empty(m), np.empty(m), np.empty(m)
@@ -222,6 +224,10 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
     w0 = ws[0]
     step = (ws[nw - 1] - w0) / (nw - 1)
     inv_step = 1.0 / step if step != 0.0 else 0.0
+    # The radius from which a point behind the disc cannot shorten an arc: its length there,
+    # over π R (less the acos's 5e-8 rad at a graze, times R), exceeds the cap by more than
+    # the margins.
+    ra_far = (cap + 2.0 * _NEAR_MARGIN_M) / (math.pi - 2.0 * _RADIUS_MARGIN)
     # Per point, the curvatures k = w / v whose circles pass within r of it (see above), its
     # turn rates at a speed v being v times these: the divisions once per point, not per
     # speed (a product for a quotient moves a bound by an ulp, far inside the slack below).
@@ -256,6 +262,20 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
             lo_[j], hi_[j] = r2 - 2.0 * ra * r, r2 + 2.0 * ra * r
             margin_[j] = _NEAR_MARGIN_M + _RADIUS_MARGIN * ra
             ready[j] = False
+        # The arcs a point behind the disc (px < -r) can shorten: its centre reaches x < 0 only
+        # past half a turn, a length over π R, so an arc of radius ra_far or more cannot (see
+        # ra_far). Only the tight arcs can, which the radii's order puts in a run at each end
+        # of the lattice (0..p_hi, s_lo..nw-1); any other order: no arc set aside.
+        p_hi, s_lo = -1, nw
+        while p_hi + 1 < nw and not straight[p_hi + 1] and ra_[p_hi + 1] < ra_far:
+            p_hi += 1
+        while s_lo - 1 > p_hi and not straight[s_lo - 1] and ra_[s_lo - 1] < ra_far:
+            s_lo -= 1
+        for j in range(p_hi + 1, s_lo):
+            if not straight[j] and ra_[j] < ra_far:
+                p_hi, s_lo = nw - 1, nw
+                break
+        no_tight = p_hi < 0 and s_lo >= nw
         even = step > 1e-9 * (1.0 + abs(w0) + abs(ws[nw - 1]))
         # Arc j takes the points up to bucket last[j], the last whose distances beyond the
         # disc can be within its best length and margin; a_lo..a_hi spans the arcs still
@@ -281,6 +301,9 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
                             if d < best[j]:
                                 best[j] = d
                                 last[j] = _last_bucket(d, margin_[j], width)
+                behind = px < -r
+                if behind and no_tight:
+                    continue
                 # The turn rates whose circles pass within r of the point (see above).
                 j_lo, j_hi = 0, nw - 1
                 if even:
@@ -294,7 +317,7 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
                     j_lo = max(a_lo, int(math.floor(f_lo)))
                     j_hi = min(a_hi, int(math.ceil(f_hi)))
                 for j in range(j_lo, j_hi + 1):
-                    if straight[j] or rho2 > reach2_[j]:
+                    if straight[j] or rho2 > reach2_[j] or (behind and p_hi < j < s_lo):
                         continue
                     rs = rs_[j]
                     e = rho2 - 2.0 * py * rs

@@ -159,3 +159,23 @@ def test_one_compiled_step_is_the_window_the_arcs_and_the_objective() -> None:
     for lo, hi in ((0.0, 0.1), (0.2, 0.2), (-1.3, 0.7), (0.5, 0.5000000001)):
         dwa._linspace_into(lo, hi, out)
         np.testing.assert_array_equal(out, np.linspace(lo, hi, 7))
+
+
+def test_points_behind_the_disc_shorten_only_tight_arcs_as_every_points_arcs_do() -> None:
+    """Points behind the robot's disc (x < -r), each alone: the pruned arcs (which pass over
+    such a point for arcs too wide to come round to it within the cap) equal every point's
+    arcs bit for bit, and the tight arcs that come round past half a turn do meet them."""
+    p = dwa.DWAParams()
+    r, cap = dwa.robot_radius_m(p), p.horizon_m
+    vs, ws = np.linspace(0.0, 0.5, 21), np.linspace(-1.6, 1.6, 81)
+    met = 0
+    for px in (-0.4, -0.55, -0.7, -0.9):
+        for py in np.linspace(-1.4, 1.4, 29):
+            lx, ly = np.array([px]), np.array([py])
+            lr2 = lx * lx + ly * ly
+            got = np.empty((len(vs), len(ws)))
+            dwa._arcs_pruned(lx, ly, lr2, 1, False, vs, ws, r, cap, got)
+            want = np.array([[dwa._arc_min(lx, ly, 1, v, w, r, cap) for w in ws] for v in vs])
+            np.testing.assert_array_equal(got, want)
+            met += int((want < cap).sum())
+    assert met > 100  # behind points do shorten arcs: the case is exercised
