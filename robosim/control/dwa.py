@@ -35,6 +35,7 @@ import numpy as np
 from robosim import pioneer
 from robosim._jit import njit
 from robosim.control.base import Command, Observation
+from robosim.control.wrap import mod_turn
 from robosim.evidence.base import OBSTACLE
 
 __all__ = ["DWA", "DWAParams", "arc_distances", "arc_distances_numpy"]
@@ -200,9 +201,11 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
     arc, it lies outside the wedge round the circle from the start to an angle ``β'`` no
     less than ``best / R`` (``β'`` under half a turn, made without a sine: see the code) and
     farther than ``r`` and the margin from both ends of the arc that far: then its disc
-    meets the arc only past ``β'``, and its length exceeds the best by more than the margin.
-    Every pair passed over would leave the minimum as it is: the same distances, bit for
-    bit (``tests/control/test_dwa.py``)."""
+    meets the arc only past ``β'``, and its length exceeds the best by more than the margin;
+    (4) the point lies behind the disc (``p_x < -r``) and the arc is curved with a radius of
+    ``cap / π`` or more (and the margins): its centre comes within ``r`` of the point only
+    past half a turn, longer than the cap. Every pair passed over would leave the minimum as
+    it is: the same distances, bit for bit (``tests/control/test_dwa.py``)."""
     r2 = r * r
     nv, nw = vs.shape[0], ws.shape[0]
     bx, by, br2 = np.empty(m), np.empty(m), np.empty(m)
@@ -220,6 +223,19 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
     # The lattice's turn rates as an even grid (numpy's linspace: each within rounding of it).
     w0 = ws[0]
     step = (ws[nw - 1] - w0) / (nw - 1)
+    inv_step = 1.0 / step if step != 0.0 else 0.0
+    # The radius from which a point behind the disc cannot shorten an arc: its length there,
+    # over π R (less the acos's 5e-8 rad at a graze, times R), exceeds the cap by more than
+    # the margins.
+    ra_far = (cap + 2.0 * _NEAR_MARGIN_M) / (math.pi - 2.0 * _RADIUS_MARGIN)
+    # Per point, the curvatures k = w / v whose circles pass within r of it (see above), its
+    # turn rates at a speed v being v times these: the divisions once per point, not per
+    # speed (a product for a quotient moves a bound by an ulp, far inside the slack below).
+    k_lo, k_hi = np.empty(m), np.empty(m)
+    for q in range(m):
+        den = br2[q] - r2
+        k_lo[q] = (2.0 * by[q] - 2.0 * r) / den
+        k_hi[q] = (2.0 * by[q] + 2.0 * r) / den
     for i in range(nv):
         v = vs[i]
         if v <= 0.0:
@@ -246,6 +262,20 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
             lo_[j], hi_[j] = r2 - 2.0 * ra * r, r2 + 2.0 * ra * r
             margin_[j] = _NEAR_MARGIN_M + _RADIUS_MARGIN * ra
             ready[j] = False
+        # The arcs a point behind the disc (px < -r) can shorten: its centre reaches x < 0 only
+        # past half a turn, a length over π R, so an arc of radius ra_far or more cannot (see
+        # ra_far). Only the tight arcs can, which the radii's order puts in a run at each end
+        # of the lattice (0..p_hi, s_lo..nw-1); any other order: no arc set aside.
+        p_hi, s_lo = -1, nw
+        while p_hi + 1 < nw and not straight[p_hi + 1] and ra_[p_hi + 1] < ra_far:
+            p_hi += 1
+        while s_lo - 1 > p_hi and not straight[s_lo - 1] and ra_[s_lo - 1] < ra_far:
+            s_lo -= 1
+        for j in range(p_hi + 1, s_lo):
+            if not straight[j] and ra_[j] < ra_far:
+                p_hi, s_lo = nw - 1, nw
+                break
+        no_tight = p_hi < 0 and s_lo >= nw
         even = step > 1e-9 * (1.0 + abs(w0) + abs(ws[nw - 1]))
         # Arc j takes the points up to bucket last[j], the last whose distances beyond the
         # disc can be within its best length and margin; a_lo..a_hi spans the arcs still
@@ -271,21 +301,23 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
                             if d < best[j]:
                                 best[j] = d
                                 last[j] = _last_bucket(d, margin_[j], width)
+                behind = px < -r
+                if behind and no_tight:
+                    continue
                 # The turn rates whose circles pass within r of the point (see above).
                 j_lo, j_hi = 0, nw - 1
                 if even:
-                    den = rho2 - r2
-                    w_lo = v * (2.0 * py - 2.0 * r) / den
-                    w_hi = v * (2.0 * py + 2.0 * r) / den
+                    w_lo = v * k_lo[q]
+                    w_hi = v * k_hi[q]
                     slack = 1e-9 * (abs(w_lo) + abs(w_hi)) + 1e-12
-                    f_lo = (w_lo - slack - w0) / step - 1e-6
-                    f_hi = (w_hi + slack - w0) / step + 1e-6
+                    f_lo = (w_lo - slack - w0) * inv_step - 1e-6
+                    f_hi = (w_hi + slack - w0) * inv_step + 1e-6
                     if f_hi < 0.0 or f_lo > nw - 1.0:
                         continue
                     j_lo = max(a_lo, int(math.floor(f_lo)))
                     j_hi = min(a_hi, int(math.ceil(f_hi)))
                 for j in range(j_lo, j_hi + 1):
-                    if straight[j] or rho2 > reach2_[j]:
+                    if straight[j] or rho2 > reach2_[j] or (behind and p_hi < j < s_lo):
                         continue
                     rs = rs_[j]
                     e = rho2 - 2.0 * py * rs
@@ -319,7 +351,7 @@ def _arcs_pruned(lx, ly, lr2, m, ahead_inside, vs, ws, r, cap, out):  # pragma: 
                     dc = math.sqrt(qx * qx + qy * qy)
                     cosd = (ra * ra + dc * dc - r2) / (2.0 * ra * dc)
                     delta = math.acos(min(1.0, max(-1.0, cosd)))
-                    phi = (math.atan2(qy, qx) + 0.5 * math.pi) % (2.0 * math.pi)
+                    phi = mod_turn(math.atan2(qy, qx) + 0.5 * math.pi)
                     d = max(ra * (phi - delta), 0.0)
                     if d < best[j]:
                         best[j] = d
@@ -596,7 +628,7 @@ def _choose_kernel(dist, vs, ws, x, y, th, gx, gy, t, v_max, vb, wb, alpha, beta
         for j in range(nw):
             ax, ay = vs[i] * t * fwds[j], vs[i] * t * sides[j]
             x1, y1 = x + c * ax - s * ay, y + s * ax + c * ay
-            err = (math.atan2(gy - y1, gx - x1) - (th + ws[j] * t) + math.pi) % (2.0 * math.pi)
+            err = mod_turn(math.atan2(gy - y1, gx - x1) - (th + ws[j] * t) + math.pi)
             h = 1.0 - abs(err - math.pi) / math.pi
             head[i, j] = h
             top_h = max(top_h, h)
@@ -695,16 +727,23 @@ def dynamic_window(obs: Observation, p: DWAParams) -> tuple[np.ndarray, np.ndarr
     return vs, ws
 
 
+#: The order of the constants :func:`_dwa_step` takes in one array (``DWA._consts``).
+_CONSTS = ("min_speed_mps", "radius_m", "horizon_m", "brake_fraction", "alpha", "beta", "gamma",
+           "smooth")
+
+
 @njit(cache=True, error_model="numpy")
 def _dwa_step(ranges, poses, dec, x0, y0, cs, x, y, th, gx, gy, arrive, v, w, dt, v_max,
-              w_max, acc, w_acc, min_speed, r, cap, brake, alpha, beta, gamma, smooth, vs, ws,
-              dist, g):  # pragma: no cover - numba
+              w_max, acc, w_acc, k, vs, ws, dist, g):  # pragma: no cover - numba
     """One DWA step in one call: the window (:func:`_window_into`) into ``vs``, ``ws``, the
     arcs' distances (:func:`_arc_points`, :func:`_arcs_pruned`) into ``dist``, the objective
     (:func:`_choose_kernel`) into ``g``: ``(i, j, forward)``, the chosen index and whether a
     forward velocity (a row past the first) is admissible. What :func:`dynamic_window`,
     :func:`arc_distances` and :func:`_choose_kernel` give, bit for bit, without the Python
-    between them (which cost as much as the arcs)."""
+    between them (which cost as much as the arcs). ``k``: the constants in the order of
+    :data:`_CONSTS` (one array: each argument costs the call)."""
+    min_speed, r, cap, brake, alpha, beta, gamma = k[0], k[1], k[2], k[3], k[4], k[5], k[6]
+    smooth = k[7] != 0.0
     _window_into(v, w, dt, v_max, w_max, acc, w_acc, min_speed, vs, ws)
     ny, nx = dec.shape
     span = int(math.ceil((cap + r) / cs)) * 2 + 2
@@ -738,8 +777,9 @@ class DWA:
         self._vs, self._ws = np.empty(p.v_samples), np.empty(p.w_samples)
         self._dist = np.empty((p.v_samples, p.w_samples))
         self._g = np.empty((p.v_samples, p.w_samples))
-        self._fixed = (float(robot_radius_m(p)), float(p.horizon_m), float(p.brake_fraction),
-                       float(p.alpha), float(p.beta), float(p.gamma), bool(p.smooth))
+        values = {"radius_m": robot_radius_m(p), "smooth": 1.0 if p.smooth else 0.0}
+        self._consts = np.array([float(values[f] if f in values else getattr(p, f))
+                                 for f in _CONSTS])
 
     def __call__(self, obs: Observation) -> Command:
         grid = obs.grid
@@ -750,8 +790,8 @@ class DWA:
             float(obs.heading_rad), float(obs.goal_xy[0]), float(obs.goal_xy[1]),
             float(obs.goal_tolerance_m), float(obs.v_mps), float(obs.omega_radps),
             float(obs.dt_s), float(obs.max_speed_mps), float(obs.max_turn_rate_radps),
-            float(obs.max_accel_mps2), float(obs.max_turn_accel_radps2),
-            float(self.p.min_speed_mps), *self._fixed, vs, ws, self._dist, self._g)
+            float(obs.max_accel_mps2), float(obs.max_turn_accel_radps2), self._consts, vs, ws,
+            self._dist, self._g)
         if i < 0:
             # No velocity lets the robot stop in time: brake as hard as the window allows.
             self.turning = 0.0
