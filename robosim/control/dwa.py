@@ -1,4 +1,5 @@
-"""``dwa``: the Dynamic Window Approach (Fox, Burgard and Thrun, IEEE RAM 1997) on the sonars.
+"""``dwa``: the Dynamic Window Approach (Fox, Burgard and Thrun, IEEE RAM 1997) on the sonars
+(and a laser beside them or alone).
 
 Each control step, in the space of velocities ``(v, ω)``:
 
@@ -8,7 +9,8 @@ Each control step, in the space of velocities ``(v, ω)``:
    forward only, sampled on a ``v_samples x w_samples`` lattice;
 2. the *admissible* velocities: ``dist(v, ω)``, the length of the circular arc ``(v, ω)`` before
    the robot's disc (its radius plus ``safety_m``) touches an obstacle point, from the last
-   ring's echoes and the centres of the grid's obstacle cells within ``horizon_m`` (a point
+   ring's echoes (and the last laser scan's returns, with a ``laser:``: :func:`echo_beams`)
+   and the centres of the grid's obstacle cells within ``horizon_m`` (a point
    already inside the disc blocks only the arcs that start toward it);
    ``(v, ω)`` is admissible when ``v <= sqrt(2 dist v̇_b)`` and ``|ω| <= sqrt(2 dist ω̇_b)``
    (the robot can stop before the obstacle braking at the drive's limits);
@@ -499,11 +501,21 @@ def _arc_kernel(pts, dec, x0, y0, cs, x, y, th, gx, gy, arrive, vs, ws, r, cap,
             out[i, j] = _arc_min(lx, ly, m, vs[i], ws[j], r, cap)
 
 
+def echo_beams(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """The ranges ``(k,)`` (m, inf: no echo) and world poses ``(k, 3)`` of the beams whose echoes
+    DWA reads besides the grid's obstacle cells: the last ring's, then the last laser scan's
+    (none without a laser: the ring's own arrays), as Fox et al. read their last scan."""
+    if len(obs.laser_ranges_m) == 0:
+        return obs.ranges_m, obs.sonar_poses
+    return (np.concatenate([obs.ranges_m, obs.laser_ranges_m]),
+            np.concatenate([np.reshape(obs.sonar_poses, (-1, 3)), obs.laser_poses]))
+
+
 def ring_echoes(obs: Observation) -> np.ndarray:
-    """The last ring's echoes as world points ``(16, 2)`` (NaN where a sonar has none): what
-    DWA reads besides the grid's obstacle cells, as Fox et al. read their last sonar scan."""
-    poses = obs.sonar_poses
-    r = np.where(np.isfinite(obs.ranges_m), obs.ranges_m, np.nan)
+    """The echoes of :func:`echo_beams` as world points ``(k, 2)`` (NaN where a beam has
+    none)."""
+    ranges, poses = echo_beams(obs)
+    r = np.where(np.isfinite(ranges), ranges, np.nan)
     return np.stack([poses[:, 0] + r * np.cos(poses[:, 2]),
                      poses[:, 1] + r * np.sin(poses[:, 2])], axis=1)
 
@@ -574,10 +586,11 @@ def arc_distances(obs: Observation, vs: np.ndarray, ws: np.ndarray, *, radius_m:
     arc before the disc of ``radius_m`` meets an echo or an obstacle cell's centre."""
     grid = obs.grid
     dec = grid.decisions()
-    size = len(obs.ranges_m) + dec.size
+    ranges, poses = echo_beams(obs)
+    size = len(ranges) + dec.size
     lx, ly, lr2 = np.empty(size), np.empty(size), np.empty(size)
-    m, ahead = _arc_points(np.asarray(obs.ranges_m, dtype=np.float64),
-                           np.asarray(obs.sonar_poses, dtype=np.float64), dec,
+    m, ahead = _arc_points(np.asarray(ranges, dtype=np.float64),
+                           np.asarray(poses, dtype=np.float64), dec,
                            float(grid.x_min_m), float(grid.y_min_m), float(grid.cell_size_m),
                            float(obs.x_m), float(obs.y_m), float(obs.heading_rad),
                            float(obs.goal_xy[0]), float(obs.goal_xy[1]),
@@ -784,8 +797,9 @@ class DWA:
     def __call__(self, obs: Observation) -> Command:
         grid = obs.grid
         vs, ws = self._vs, self._ws
+        ranges, poses = echo_beams(obs)
         i, j, forward = _dwa_step(
-            obs.ranges_m, obs.sonar_poses, grid.decisions(), float(grid.x_min_m),
+            ranges, poses, grid.decisions(), float(grid.x_min_m),
             float(grid.y_min_m), float(grid.cell_size_m), float(obs.x_m), float(obs.y_m),
             float(obs.heading_rad), float(obs.goal_xy[0]), float(obs.goal_xy[1]),
             float(obs.goal_tolerance_m), float(obs.v_mps), float(obs.omega_radps),
@@ -811,9 +825,11 @@ class DWA:
 
 
 def _roomier_side(obs: Observation) -> float:
-    """+1 (left) or -1 (right): the side whose sonars see farther, no echo counted as 5 m."""
-    rel = (obs.sonar_poses[:, 2] - obs.heading_rad + math.pi) % (2.0 * math.pi) - math.pi
-    r = np.minimum(obs.ranges_m, pioneer.SONAR_MAX_RANGE_M)
+    """+1 (left) or -1 (right): the side whose beams (:func:`echo_beams`) see farther, no echo
+    and anything farther counted as 5 m."""
+    ranges, poses = echo_beams(obs)
+    rel = (poses[:, 2] - obs.heading_rad + math.pi) % (2.0 * math.pi) - math.pi
+    r = np.minimum(ranges, pioneer.SONAR_MAX_RANGE_M)
     left = float(r[(rel > 0.1) & (rel < math.pi - 0.1)].sum())
     right = float(r[(rel < -0.1) & (rel > -math.pi + 0.1)].sum())
     return 1.0 if left >= right else -1.0

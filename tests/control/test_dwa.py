@@ -57,6 +57,36 @@ def test_the_compiled_arcs_and_objective_equal_their_numpy_twins(seed: int) -> N
     assert (i, j) == (i_ref, j_ref)
 
 
+def test_a_laser_return_blocks_an_arc_that_no_sonar_or_cell_does() -> None:
+    """With a laser the last scan's returns are obstacle points beside the ring's echoes and
+    the cells: one return 1.2 m straight ahead on an empty grid, no sonar echo, shortens the
+    straight arc to where the disc meets it, in the compiled arcs and their twins alike, and
+    the step turns away from it or slows."""
+    import dataclasses
+
+    obs = obs_with(np.zeros((40, 40), dtype=bool), xy=(2.0, 2.05))
+    n = 181
+    poses = np.zeros((n, 3))
+    poses[:, 0], poses[:, 1] = 2.0, 2.05
+    poses[:, 2] = np.linspace(-math.pi / 2, math.pi / 2, n)
+    ranges = np.full(n, np.inf)
+    ranges[n // 2] = 1.2  # the beam straight ahead
+    lasered = dataclasses.replace(obs, laser_poses=poses, laser_ranges_m=ranges)
+    r = 0.375
+    vs, ws = np.array([0.3]), np.array([0.0, 0.3])
+    assert dwa.arc_distances(obs, vs, ws, radius_m=r, cap_m=3.0)[0, 0] == 3.0
+    got = dwa.arc_distances(lasered, vs, ws, radius_m=r, cap_m=3.0)
+    assert got[0, 0] == pytest.approx(1.2 - r, abs=1e-12)
+    np.testing.assert_allclose(got, dwa.arc_distances_numpy(lasered, vs, ws, radius_m=r,
+                                                            cap_m=3.0), atol=1e-9)
+    np.testing.assert_array_equal(got, dwa.arc_distances_plain(lasered, vs, ws, radius_m=r,
+                                                               cap_m=3.0))
+    goal_ahead = dataclasses.replace(lasered, goal_xy=(3.9, 2.05))
+    free = dwa.DWA()(dataclasses.replace(goal_ahead, laser_ranges_m=np.full(n, np.inf)))
+    blocked = dwa.DWA()(goal_ahead)
+    assert (blocked.v_mps, blocked.omega_radps) != (free.v_mps, free.omega_radps)
+
+
 def test_an_arcs_distance_is_where_the_disc_first_touches() -> None:
     """One obstacle cell centred 1.45 m straight ahead: the straight arc meets it after
     1.45 - r; a left circle of radius 1 through a cell on it meets it after R (φ - δ)."""
