@@ -40,7 +40,7 @@ from robosim.control.planner_memory import (
     CellMemory,
     clip_cell,
 )
-from robosim.control.planner_movers import MoverGuard
+from robosim.control.planner_movers import MoverGuard, VelocityGuard
 from robosim.control.planner_params import PlannerParams
 from robosim.control.planner_rays import field_at, ray_fall, ray_fall_bounded
 from robosim.control.planner_turn import guard_turn
@@ -297,6 +297,8 @@ class Planner:
         #: The guard against movers (``mover_guard_s`` > 0), else None.
         self.guard = (MoverGuard(horizon_s=self.p.mover_guard_s, margin_m=self.p.mover_margin_m)
                       if self.p.mover_guard_s > 0.0 else None)
+        self.vo_guard = (VelocityGuard(horizon_s=self.p.mover_vo_s, margin_m=self.p.mover_margin_m)
+                         if self.p.mover_vo_s > 0.0 else None)
 
     # -- the field
     def field(self, obs: Observation) -> np.ndarray:
@@ -458,6 +460,8 @@ class Planner:
             cmd = steering.escape_turn(obs)
         else:
             cmd = steering.drive_toward(obs, best, self._p_squeeze if self.squeezed else self.p)
+        if self.vo_guard is not None:  # the command kept off the movers' paths
+            cmd = self.vo_guard.command(obs, cmd, lambda: self._settled(math.inf))
         if self.p.turn_guard_m > 0.0:  # the turn on the spot kept off the echoes
             cmd = guard_turn(obs, cmd, margin_m=self.p.turn_guard_m)
         return cmd

@@ -24,12 +24,13 @@ horizon's samples.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
 from robosim import pioneer
 from robosim.control import steering
-from robosim.control.base import Observation
+from robosim.control.base import Command, Observation
 from robosim.evidence.base import E
 
 #: m/s: the approach speed from which a fresh echo is a threat (sonar noise of 1 cm per reading
@@ -204,3 +205,192 @@ class MoverGuard:
                              threats=threats, horizon_s=self.horizon_s, from_s=self.horizon_s)
             return float(dirs[np.flatnonzero(ok)[np.argmax(ends[ok])]])
         return best
+
+
+#: The velocity guard's commands: fractions of the top speed (stop and reverse included: a
+#: mover from the side is let pass by waiting, or backed away from) and of the top turn rate.
+VO_SPEED_FRACTIONS = (1.0, 0.5, 0.0, -0.5)
+VO_TURN_FRACTIONS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+#: Cost (metres of the field's cost-to-go) per metre by which a command's least gap to a threat
+#: falls short of the margin: a shortfall of 0.1 m outweighs 2 m of progress.
+VO_THREAT_W = 20.0
+#: s: how far along a command the remembered echoes are checked (the local check: no command
+#: drives the footprint into an echo the field's cells are too coarse to hold).
+VO_ECHO_S = 1.0
+#: m: the footprint is taken as a disc of its radius plus this against the remembered echoes.
+VO_ECHO_MARGIN_M = 0.05
+#: m: the radii a disc fit to a mover's echoes is believed in (smaller: a post's or a wall's
+#: slice; larger: echoes of more than one surface, or too short an arc).
+DISC_MIN_M = 0.1
+DISC_MAX_M = 1.0
+#: m: the radius a mover is given when its echoes fit no disc.
+DISC_FALLBACK_M = 0.3
+
+
+def rollout(*, x_m: float, y_m: float, heading_rad: float, v_mps: float, omega_radps: float,
+            v_cmd_mps: np.ndarray, omega_cmd_radps: np.ndarray, accel_mps2: float,
+            turn_accel_radps2: float, horizon_s: float) -> np.ndarray:
+    """Where the robot is, ``(c, m, 2)`` m, at the ``m`` samples ``SAMPLE_S, 2 SAMPLE_S, ...,
+    horizon_s`` under each of ``c`` commands held constant (``v_cmd_mps``, ``omega_cmd_radps``,
+    each ``(c,)``), from its velocity now (``v_mps``, ``omega_radps``) within the acceleration
+    limits (m/s², rad/s²), as the physics moves it (unicycle, Euler steps of ``SAMPLE_S``)."""
+    n = max(int(round(horizon_s / SAMPLE_S)), 1)
+    c = len(v_cmd_mps)
+    x = np.full(c, float(x_m))
+    y = np.full(c, float(y_m))
+    th = np.full(c, float(heading_rad))
+    v = np.full(c, float(v_mps))
+    w = np.full(c, float(omega_radps))
+    dv, dw = accel_mps2 * SAMPLE_S, turn_accel_radps2 * SAMPLE_S
+    out = np.empty((c, n, 2))
+    for j in range(n):
+        v = v + np.clip(v_cmd_mps - v, -dv, dv)
+        w = w + np.clip(omega_cmd_radps - w, -dw, dw)
+        th = th + w * SAMPLE_S
+        x = x + v * np.cos(th) * SAMPLE_S
+        y = y + v * np.sin(th) * SAMPLE_S
+        out[:, j, 0], out[:, j, 1] = x, y
+    return out
+
+
+def rollout_gaps(paths: np.ndarray, threats: np.ndarray) -> np.ndarray:
+    """Per command, the least distance (m) between its path ``(c, m, 2)`` (samples at
+    ``SAMPLE_S``, ``2 SAMPLE_S``, ...) and the discs of the threats ``(k, 5)`` (centre x, y,
+    velocity vx, vy, radius: m, m/s, m) carried on at their velocity to the same times;
+    ``inf`` without threats."""
+    if len(threats) == 0:
+        return np.full(len(paths), np.inf)
+    t = SAMPLE_S * np.arange(1, paths.shape[1] + 1)
+    tx = threats[:, 0, None] + threats[:, 2, None] * t[None, :]  # (k, m)
+    ty = threats[:, 1, None] + threats[:, 3, None] * t[None, :]
+    d = np.hypot(paths[:, None, :, 0] - tx[None], paths[:, None, :, 1] - ty[None])
+    return (d - threats[None, :, 4, None]).min(axis=(1, 2))
+
+
+def fit_disc(pts: np.ndarray) -> tuple[float, float, float] | None:
+    """The circle through the points ``(n, 2)`` m by least squares on its algebraic form
+    (Kåsa's fit): centre and radius, m; None for fewer than 3 points or points on a line."""
+    if len(pts) < 3:
+        return None
+    x, y = pts[:, 0], pts[:, 1]
+    mx, my = x.mean(), y.mean()
+    u, v = x - mx, y - my  # centred, for the conditioning
+    a = np.column_stack([u, v, np.ones(len(u))])
+    b = u * u + v * v
+    sol, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
+    if rank < 3:
+        return None
+    cx, cy = sol[0] / 2.0, sol[1] / 2.0
+    r2 = sol[2] + cx * cx + cy * cy
+    if not r2 > 0.0:
+        return None
+    return float(cx + mx), float(cy + my), math.sqrt(r2)
+
+
+def disc_of(*, threat: np.ndarray, history: list[tuple[float, np.ndarray]], t_now_s: float,
+            robot_xy: tuple[float, float]) -> tuple[float, float, float]:
+    """A threat's disc: centre and radius (m) of :func:`fit_disc` on the echo points of the
+    last :data:`TRACK_S` (``history``: (time s, points (n, 2) m) per step) that lie within
+    :data:`JOIN_M` of the threat's point once carried on at its velocity to ``t_now_s``, when
+    the fit's radius lies in [:data:`DISC_MIN_M`, :data:`DISC_MAX_M`] and its centre lies
+    beyond the point from the robot (the echoes are of the near face); else the point,
+    pushed :data:`DISC_FALLBACK_M` away from the robot, with that radius."""
+    x, y, vx, vy = (float(v) for v in threat[:4])
+    moved = [p + np.array([vx, vy]) * (t_now_s - t) for t, p in history if len(p)]
+    if moved:
+        pts = np.concatenate(moved)
+        pts = pts[np.hypot(pts[:, 0] - x, pts[:, 1] - y) <= JOIN_M]
+        fit = fit_disc(pts)
+        if fit is not None and DISC_MIN_M <= fit[2] <= DISC_MAX_M:
+            cx, cy, r = fit
+            if (math.hypot(cx - robot_xy[0], cy - robot_xy[1])
+                    > math.hypot(x - robot_xy[0], y - robot_xy[1])):
+                return cx, cy, r
+    bx, by = x - robot_xy[0], y - robot_xy[1]
+    n = max(math.hypot(bx, by), 1e-9)
+    return x + DISC_FALLBACK_M * bx / n, y + DISC_FALLBACK_M * by / n, DISC_FALLBACK_M
+
+
+class VelocityGuard:
+    """A guard over commands, not directions: velocity obstacles over a small set of (speed,
+    turn rate) commands, stop and reverse among them. Threats are :class:`MoverGuard`'s tracks.
+    The planner's command is kept when, held for ``horizon_s`` seconds, it keeps ``margin_m``
+    beyond the footprint's radius from every threat; otherwise the guard commands the one of
+    :data:`VO_SPEED_FRACTIONS` x :data:`VO_TURN_FRACTIONS` (and the planner's) of least cost:
+    the field's cost-to-go (m) where the command leads, plus :data:`VO_THREAT_W` per metre its
+    least gap to a threat falls short of the margin. Commands whose path crosses a cell the
+    field cannot pass, leaves the grid, or brings the footprint into a remembered echo within
+    :data:`VO_ECHO_S` are not taken."""
+
+    def __init__(self, *, horizon_s: float, margin_m: float) -> None:
+        self.horizon_s = float(horizon_s)
+        self.margin_m = float(margin_m)
+        self.tracker = MoverGuard(horizon_s=horizon_s, margin_m=margin_m)
+        self._history: list[tuple[float, np.ndarray]] = []  # echo points near, per step
+        #: Diagnostics: steps on which the guard replaced the planner's command.
+        self.overrides = 0
+
+    def discs(self, obs: Observation) -> np.ndarray:
+        """Update the tracks and the echo history with this observation; the threats as
+        discs, ``(k, 5)``: centre (m), velocity (m/s), radius (m) (:func:`disc_of`)."""
+        threats = self.tracker.threats(obs)
+        ranges = np.asarray(obs.ranges_m, dtype=np.float64)
+        poses = np.asarray(obs.sonar_poses, dtype=np.float64)
+        near = np.isfinite(ranges) & (ranges <= TRACK_RANGE_M)
+        pts = poses[near, :2] + ranges[near, None] * np.column_stack(
+            [np.cos(poses[near, 2]), np.sin(poses[near, 2])])
+        t_now = float(obs.time_s)
+        self._history = [(t, p) for t, p in self._history if t_now - t <= TRACK_S + 1e-9]
+        self._history.append((t_now, pts))
+        out = [(*disc_of(threat=th, history=self._history, t_now_s=t_now,
+                         robot_xy=(obs.x_m, obs.y_m)), th) for th in threats]
+        return np.array([(cx, cy, th[2], th[3], r) for cx, cy, r, th in out],
+                        dtype=np.float64).reshape(-1, 5)
+
+    def command(self, obs: Observation, cmd: Command, field: Callable[[], np.ndarray]) -> Command:
+        """The planner's command ``cmd``, or the guard's instead; ``field()``: the planner's
+        cost-to-go field (cost units of a cell's width, ``inf`` impassable), asked for only
+        when a threat is in reach."""
+        threats = self.discs(obs)
+        if len(threats) == 0:
+            return cmd
+        vmax, wmax = obs.max_speed_mps, obs.max_turn_rate_radps
+        vs = np.array([cmd.v_mps] + [f * vmax for f in VO_SPEED_FRACTIONS
+                                     for _ in VO_TURN_FRACTIONS])
+        ws = np.array([cmd.omega_radps] + [f * wmax for _ in VO_SPEED_FRACTIONS
+                                           for f in VO_TURN_FRACTIONS])
+        paths = rollout(x_m=obs.x_m, y_m=obs.y_m, heading_rad=obs.heading_rad, v_mps=obs.v_mps,
+                        omega_radps=obs.omega_radps, v_cmd_mps=vs, omega_cmd_radps=ws,
+                        accel_mps2=obs.max_accel_mps2,
+                        turn_accel_radps2=obs.max_turn_accel_radps2, horizon_s=self.horizon_s)
+        need = pioneer.FOOTPRINT_RADIUS_M + self.margin_m
+        gaps = rollout_gaps(paths, threats)
+        if gaps[0] >= need:
+            return cmd
+        f = field()
+        grid = obs.grid
+        cs = grid.cell_size_m
+        ny, nx = f.shape
+        col = np.floor((paths[..., 0] - grid.x_min_m) / cs).astype(np.int64)
+        row = np.floor((paths[..., 1] - grid.y_min_m) / cs).astype(np.int64)
+        inside = ((row >= 0) & (row < ny) & (col >= 0) & (col < nx)).all(axis=1)
+        cost = np.full(len(vs), np.inf)
+        vals = f[np.clip(row, 0, ny - 1), np.clip(col, 0, nx - 1)]  # (c, m)
+        passable = inside & np.isfinite(vals).all(axis=1)
+        cost[passable] = vals[passable, -1] * cs
+        pts = np.asarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)
+        if len(pts):
+            k = max(int(round(VO_ECHO_S / SAMPLE_S)), 1)
+            now = float(np.min(np.hypot(pts[:, 0] - obs.x_m, pts[:, 1] - obs.y_m)))
+            d = np.hypot(paths[:, :k, None, 0] - pts[None, None, :, 0],
+                         paths[:, :k, None, 1] - pts[None, None, :, 1]).min(axis=(1, 2))
+            into = (d < pioneer.FOOTPRINT_RADIUS_M + VO_ECHO_MARGIN_M) & (d < now - 1e-3)
+            cost[into] = np.inf
+        if not np.isfinite(cost).any():
+            return cmd
+        score = cost + VO_THREAT_W * np.maximum(need - gaps, 0.0)
+        i = int(np.argmin(score))
+        if i == 0:
+            return cmd
+        self.overrides += 1
+        return Command(float(vs[i]), float(ws[i]))

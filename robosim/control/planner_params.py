@@ -58,6 +58,10 @@ class PlannerParams(SteeringParams):
     (:class:`robosim.control.planner_movers.MoverGuard`) checks the chosen direction against
     the echoes that approach (0, the default: no guard, the planner as it is without it);
     ``mover_margin_m``: the gap, metres, it keeps beyond the footprint's radius from them.
+    ``mover_vo_s``: the horizon, seconds, of the guard over commands
+    (:class:`robosim.control.planner_movers.VelocityGuard`: stop and reverse among them, the
+    choice by the field's cost-to-go plus a threat penalty), which keeps ``mover_margin_m``
+    too (0, the default: no such guard).
 
     ``specular_guard`` (false by default: the planner as it is without it): for a ring whose
     walls are specular (``sonar.preset: pioneer``), where a beam that meets a wall at grazing
@@ -100,6 +104,7 @@ class PlannerParams(SteeringParams):
     squeeze_after_s: float = 1.0
     mover_guard_s: float = 0.0
     mover_margin_m: float = 0.3
+    mover_vo_s: float = 0.0
     specular_guard: bool = False
     turn_guard_m: float = 0.0
 
@@ -111,7 +116,7 @@ class PlannerParams(SteeringParams):
         if not (math.isfinite(self.inspect_m) and self.inspect_m >= 0.0):
             raise ValueError("controller.params.inspect_m: must be a finite number >= 0, "
                              f"got {self.inspect_m}")
-        for name in ("mover_guard_s", "mover_margin_m", "turn_guard_m"):
+        for name in ("mover_guard_s", "mover_margin_m", "mover_vo_s", "turn_guard_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"controller.params.{name}: must be a finite number >= 0, "
