@@ -98,11 +98,16 @@ class MoverGuard:
     module's docstring). ``horizon_s``: how far ahead the robot's and the threats' paths are
     checked, s (> 0); ``margin_m``: the gap kept beyond the footprint's radius, m (>= 0)."""
 
-    def __init__(self, *, horizon_s: float, margin_m: float) -> None:
+    def __init__(self, *, horizon_s: float, margin_m: float, need_fresh: bool = False) -> None:
         self.horizon_s = float(horizon_s)
         self.margin_m = float(margin_m)
+        #: Whether a track is a threat only with an echo in a cell the grid held empty within
+        #: its window (:data:`TRACK_S`): a wall's or a post's echo that slides as a beam
+        #: sweeps it lands on cells already held occupied.
+        self.need_fresh = bool(need_fresh)
         self._prev_empty: np.ndarray | None = None  # the grid's m_E at the step before
-        self._tracks: list[list[tuple[float, float, float]]] = []  # (t, x, y) per step
+        # (t, x, y, fresh echoes) per step
+        self._tracks: list[list[tuple[float, float, float, int]]] = []
         #: Diagnostics: steps on which the guard changed the planner's direction.
         self.overrides = 0
 
@@ -125,12 +130,15 @@ class MoverGuard:
             fresh = np.zeros(len(pts), dtype=bool)
             fresh[inside] = self._prev_empty[row[inside], col[inside]] >= FRESH_EMPTY
             near = ranges[fin] <= TRACK_RANGE_M
-            self._join(pts[near | fresh], t_now)
+            keep = near | fresh
+            self._join(pts[keep], t_now, fresh[keep])
         self._prev_empty = np.array(grid.masses[..., E])
         self._tracks = [tr for tr in self._tracks if t_now - tr[-1][0] <= HOLD_S + 1e-9]
         out = []
         for tr in self._tracks:
-            t_s, x_m, y_m = np.array(tr).T
+            t_s, x_m, y_m, n_fresh = np.array(tr).T
+            if self.need_fresh and not n_fresh.sum() > 0:
+                continue
             vx = vy = 0.0
             if len(tr) >= 3 and t_s[-1] - t_s[0] >= TRACK_MIN_S - 1e-9:
                 dt = t_s - t_s.mean()
@@ -150,28 +158,31 @@ class MoverGuard:
             out.append((x_m[-1] + vx * age, y_m[-1] + vy * age, vx, vy))
         return np.array(out, dtype=np.float64).reshape(-1, 4)
 
-    def _join(self, pts: np.ndarray, t_s: float) -> None:
-        """Add this step's fresh echo points ``(k, 2)`` to the tracks: each to the track whose
-        last centroid lies within :data:`JOIN_M`, else to a track of its own; a track keeps the
-        centroid of its points per step over the last :data:`TRACK_S`."""
+    def _join(self, pts: np.ndarray, t_s: float, fresh: np.ndarray) -> None:
+        """Add this step's echo points ``(k, 2)`` to the tracks: each to the track whose last
+        centroid lies within :data:`JOIN_M`, else to a track of its own; a track keeps the
+        centroid of its points per step over the last :data:`TRACK_S`, and how many of them
+        were fresh (``fresh``, ``(k,)``: in a cell the grid held empty)."""
         groups: dict[int, list[np.ndarray]] = {}
-        for p in pts:
+        n_fresh: dict[int, int] = {}
+        for p, f in zip(pts, fresh, strict=True):
             best, best_d = -1, JOIN_M
             for k, tr in enumerate(self._tracks):
                 d = math.hypot(p[0] - tr[-1][1], p[1] - tr[-1][2])
                 if d <= best_d:
                     best, best_d = k, d
             if best < 0:
-                self._tracks.append([(t_s, float(p[0]), float(p[1]))])
+                self._tracks.append([(t_s, float(p[0]), float(p[1]), 0)])
                 best = len(self._tracks) - 1
             groups.setdefault(best, []).append(p)
+            n_fresh[best] = n_fresh.get(best, 0) + int(f)
         for k, ps in groups.items():
             c = np.mean(ps, axis=0)
             tr = self._tracks[k]
             if tr[-1][0] == t_s:
-                tr[-1] = (t_s, float(c[0]), float(c[1]))
+                tr[-1] = (t_s, float(c[0]), float(c[1]), n_fresh[k])
             else:
-                tr.append((t_s, float(c[0]), float(c[1])))
+                tr.append((t_s, float(c[0]), float(c[1]), n_fresh[k]))
             self._tracks[k] = [e for e in tr if t_s - e[0] <= TRACK_S + 1e-9]
 
     def steer(self, obs: Observation, best: float | None, dirs: np.ndarray) -> float | None:
@@ -209,7 +220,7 @@ class MoverGuard:
 
 #: The velocity guard's commands: fractions of the top speed (stop and reverse included: a
 #: mover from the side is let pass by waiting, or backed away from) and of the top turn rate.
-VO_SPEED_FRACTIONS = (1.0, 0.5, 0.0, -0.5)
+VO_SPEED_FRACTIONS = (1.0, 0.5, 0.0, -0.5, -1.0)
 VO_TURN_FRACTIONS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 #: Cost (metres of the field's cost-to-go) per metre by which a command's least gap to a threat
 #: falls short of the margin: a shortfall of 0.1 m outweighs 2 m of progress.
@@ -325,7 +336,7 @@ class VelocityGuard:
     def __init__(self, *, horizon_s: float, margin_m: float) -> None:
         self.horizon_s = float(horizon_s)
         self.margin_m = float(margin_m)
-        self.tracker = MoverGuard(horizon_s=horizon_s, margin_m=margin_m)
+        self.tracker = MoverGuard(horizon_s=horizon_s, margin_m=margin_m, need_fresh=True)
         self._history: list[tuple[float, np.ndarray]] = []  # echo points near, per step
         #: Diagnostics: steps on which the guard replaced the planner's command.
         self.overrides = 0
@@ -381,10 +392,13 @@ class VelocityGuard:
         pts = np.asarray(obs.echo_points, dtype=np.float64).reshape(-1, 2)
         if len(pts):
             k = max(int(round(VO_ECHO_S / SAMPLE_S)), 1)
-            now = float(np.min(np.hypot(pts[:, 0] - obs.x_m, pts[:, 1] - obs.y_m)))
+            # Per echo: a command may not bring it nearer than the footprint's disc, unless
+            # it is there already and the command brings it no nearer (a wall alongside).
+            now = np.hypot(pts[:, 0] - obs.x_m, pts[:, 1] - obs.y_m)  # (e,)
             d = np.hypot(paths[:, :k, None, 0] - pts[None, None, :, 0],
-                         paths[:, :k, None, 1] - pts[None, None, :, 1]).min(axis=(1, 2))
-            into = (d < pioneer.FOOTPRINT_RADIUS_M + VO_ECHO_MARGIN_M) & (d < now - 1e-3)
+                         paths[:, :k, None, 1] - pts[None, None, :, 1]).min(axis=1)  # (c, e)
+            into = ((d < pioneer.FOOTPRINT_RADIUS_M + VO_ECHO_MARGIN_M)
+                    & (d < now[None, :] - 1e-3)).any(axis=1)
             cost[into] = np.inf
         if not np.isfinite(cost).any():
             return cmd
