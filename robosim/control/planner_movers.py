@@ -19,6 +19,13 @@ the guard takes the direction nearest the chosen one that does and that the loca
 the body); when none does, the allowed direction that keeps the largest gap. With no threat the
 planner's choice is returned untouched. Plain numpy: a few threats by 16 directions by the
 horizon's samples.
+
+:class:`VelocityGuard` (``mover_vo_s``) guards the command instead of the direction: the same
+tracks (only those with a fresh echo), each as a disc fit to its echoes (:func:`disc_of`),
+and a small set of (speed, turn rate) commands, stop and reverse among them, rolled out
+(:func:`rollout`) and scored by the planner's cost-to-go where they lead plus a penalty for
+the margin they miss (:func:`rollout_gaps`). Plain numpy: 26 commands by the horizon's
+samples by a few threats.
 """
 
 from __future__ import annotations
