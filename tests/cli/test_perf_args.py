@@ -159,6 +159,9 @@ BAD = [
      "Stage's worlds are not in /nonexistent"),
     ("perf.bench_buildings", ["--stage", "/nonexistent", "--cases", "cave"], "--stage",
      "Stage's worlds are not in /nonexistent (simple.world)"),
+    ("perf.mover_cost", ["--repeats", "0"], "--repeats", "expected a whole number >= 1, got '0'"),
+    ("perf.mover_fingerprint", ["--max-time", "inf"], "--max-time",
+     "expected a number > 0, got 'inf'"),
     ("perf", ["run", "sim", "nope"], "NAME", "unknown benchmark 'nope'; expected names from: "
      "sim, control"),
 ]
