@@ -43,7 +43,7 @@ from robosim.control.planner_memory import (
 from robosim.control.planner_movers import MoverGuard
 from robosim.control.planner_params import PlannerParams
 from robosim.control.planner_rays import field_at, ray_fall, ray_fall_bounded
-from robosim.control.planner_turn import guard_turn
+from robosim.control.planner_turn import BodyTrail, guard_turn
 from robosim.control.steering import _echo_within, _grid_free, _lateral, _mean_along
 from robosim.evidence.base import OBSTACLE, E
 from robosim.evidence.grid import EvidenceGrid
@@ -297,6 +297,8 @@ class Planner:
         #: The guard against movers (``mover_guard_s`` > 0), else None.
         self.guard = (MoverGuard(horizon_s=self.p.mover_guard_s, margin_m=self.p.mover_margin_m)
                       if self.p.mover_guard_s > 0.0 else None)
+        #: The poses the body passed through, for the turn guard (``turn_guard_m`` > 0).
+        self.trail = BodyTrail() if self.p.turn_guard_m > 0.0 else None
 
     # -- the field
     def field(self, obs: Observation) -> np.ndarray:
@@ -458,8 +460,9 @@ class Planner:
             cmd = steering.escape_turn(obs)
         else:
             cmd = steering.drive_toward(obs, best, self._p_squeeze if self.squeezed else self.p)
-        if self.p.turn_guard_m > 0.0:  # the turn on the spot kept off the echoes
-            cmd = guard_turn(obs, cmd, margin_m=self.p.turn_guard_m)
+        if self.trail is not None:  # the turn on the spot kept off the echoes
+            self.trail.add(obs.x_m, obs.y_m, obs.heading_rad)
+            cmd = guard_turn(obs, cmd, margin_m=self.p.turn_guard_m, trail=self.trail)
         return cmd
 
     def _steer_down(self, obs: Observation, grid: EvidenceGrid, field: np.ndarray,
