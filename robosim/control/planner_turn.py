@@ -88,6 +88,8 @@ class BodyTrail:
     def __init__(self) -> None:
         self._poses: deque[tuple[float, float, float]] = deque(maxlen=TRAIL_LEN)
         self._seen: set[tuple[int, int, int]] = set()
+        #: The way (+1 forward, -1 back) the guard's last straight creep went.
+        self.creep_sign = -1.0
 
     def add(self, x_m: float, y_m: float, heading_rad: float) -> None:
         """Keep the pose unless one within :data:`TRAIL_STEP_M` and :data:`TRAIL_STEP_RAD` of
@@ -215,10 +217,7 @@ def guard_turn(obs: Observation, cmd: Command, *, margin_m: float,
     pts = pts[d2 <= reach * reach]  # NaN (no echo) fails the test
     blind = np.zeros((0, 2)) if trail is None else blind_outline(obs)
     if len(blind):
-        # A past footprint that could hold a swept point: its centre within two radii and
-        # the sweep's reach (a step and the brake at a creep's speed, well under 0.1 m).
-        past = trail.near(obs.x_m, obs.y_m, 2.0 * pioneer.FOOTPRINT_RADIUS_M + 0.1)
-        return _guard_blind(obs, cmd, pts, margin_m, blind, past)
+        return _guard_blind(obs, cmd, pts, margin_m, blind, trail)
     if len(pts) == 0:
         return cmd
     local = _footprint_distance(np.stack([
@@ -243,10 +242,16 @@ def guard_turn(obs: Observation, cmd: Command, *, margin_m: float,
 
 
 def _guard_blind(obs: Observation, cmd: Command, pts: np.ndarray, margin_m: float,
-                 blind: np.ndarray, past: np.ndarray) -> Command:
+                 blind: np.ndarray, trail: BodyTrail) -> Command:
     """:func:`guard_turn` with a clamped reading: the first of ``cmd`` and its replacements
-    that keeps the echoes' gap and whose ``blind`` outline stays on the ``past`` footprints;
-    failing that, the one that leaves them least, then the one keeping the most gap."""
+    that keeps the echoes' gap and whose ``blind`` outline stays on the trail's footprints
+    near the robot; failing that, the one that leaves them least, then the one keeping the
+    most gap. The creep without the turn goes the way the last one went while it may
+    (:attr:`BodyTrail.creep_sign`, back at first): rocking forward onto ground the body had
+    just left and back again, both allowed, held deep problem 36 on the spot for 60 s."""
+    # A past footprint that could hold a swept point: its centre within two radii and the
+    # sweep's reach (a step and the brake at a creep's speed, well under 0.1 m).
+    past = trail.near(obs.x_m, obs.y_m, 2.0 * pioneer.FOOTPRINT_RADIUS_M + 0.1)
     if len(pts):
         local = _footprint_distance(_to_frames(pts, np.array(
             [[obs.x_m, obs.y_m, obs.heading_rad]]))[0])
@@ -254,15 +259,25 @@ def _guard_blind(obs: Observation, cmd: Command, pts: np.ndarray, margin_m: floa
     else:
         need = -math.inf
     creep = obs.max_accel_mps2 * obs.dt_s
+    way = trail.creep_sign * creep
     cands = [(cmd.v_mps, cmd.omega_radps), (creep, cmd.omega_radps),
-             (-creep, cmd.omega_radps), (creep, 0.0), (-creep, 0.0), (0.0, 0.0)]
-    best, best_key = cands[-1], (math.inf, -math.inf)
+             (-creep, cmd.omega_radps), (way, 0.0), (-way, 0.0), (0.0, 0.0)]
+    gaps = [swept_clearance(obs, pts, v, w) for v, w in cands]
+    outs: list[float | None] = [None] * len(cands)
     for i, (v, w) in enumerate(cands):
-        d = swept_clearance(obs, pts, v, w)
-        out = uncovered(obs, blind, past, v, w)
-        if d >= need and out == 0.0:
-            return cmd if i == 0 else Command(v, w)
-        key = (out, -d)
-        if key < best_key:
-            best, best_key = (v, w), key
-    return Command(*best)
+        if gaps[i] >= need:
+            outs[i] = uncovered(obs, blind, past, v, w)
+            if outs[i] == 0.0:
+                return cmd if i == 0 else _creeping(trail, v, w)
+    for i, (v, w) in enumerate(cands):
+        if outs[i] is None:
+            outs[i] = uncovered(obs, blind, past, v, w)
+    best = min(range(len(cands)), key=lambda i: (outs[i], -gaps[i]))
+    return _creeping(trail, *cands[best])
+
+
+def _creeping(trail: BodyTrail, v_mps: float, omega_radps: float) -> Command:
+    """The command, the straight creep's way kept in ``trail``."""
+    if omega_radps == 0.0 and v_mps != 0.0:
+        trail.creep_sign = 1.0 if v_mps > 0.0 else -1.0
+    return Command(v_mps, omega_radps)

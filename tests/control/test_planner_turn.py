@@ -173,3 +173,25 @@ def test_the_planner_keeps_a_trail_with_the_guard_only():
     planner = Planner(turn_guard_m=MARGIN_M)
     planner(_blind_obs())
     assert len(planner.trail.near(5.0, 5.0, 0.1)) == 1
+
+
+def test_blind_the_creep_keeps_its_way():
+    # The body has been both ahead and behind: the creep goes on the way the last one went
+    # (back at first), not back and forth over the same centimetre.
+    obs = _blind_obs()
+    trail = BodyTrail()
+    for x in np.linspace(4.5, 5.5, 201):
+        trail.add(float(x), 5.0, 0.0)
+    creep = obs.max_accel_mps2 * obs.dt_s
+    away = Command(0.0, -obs.max_turn_rate_radps)
+    assert guard_turn(obs, away, margin_m=MARGIN_M, trail=trail).v_mps == pytest.approx(-creep)
+    assert trail.creep_sign == -1.0
+    trail.creep_sign = 1.0
+    assert guard_turn(obs, away, margin_m=MARGIN_M, trail=trail).v_mps == pytest.approx(creep)
+    assert trail.creep_sign == 1.0
+    # Forward onto new ground it may not: back, and the way turns.
+    ahead_unseen = _trail_behind()
+    ahead_unseen.creep_sign = 1.0
+    assert guard_turn(obs, away, margin_m=MARGIN_M, trail=ahead_unseen).v_mps == \
+        pytest.approx(-creep)
+    assert ahead_unseen.creep_sign == -1.0
