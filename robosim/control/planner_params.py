@@ -71,7 +71,9 @@ class PlannerParams(SteeringParams):
     ``turn_guard_m`` (0, the default: no guard, the planner as it is without it): the gap,
     metres, a turn on the spot keeps between the footprint and the remembered echoes, its sweep
     checked before it is commanded and replaced by a creep forward or backward with the turn
-    when it would come nearer (:mod:`robosim.control.planner_turn`). A parameter of its own,
+    when it would come nearer (:mod:`robosim.control.planner_turn`); while a sonar reads its
+    minimum range, where the echoes cannot tell touching from a gap, the body's outline near it
+    is kept on ground the body has swept (its trail of poses). A parameter of its own,
     not part of ``specular_guard``: the corner's sweep is the body's geometry, after a squeeze
     along any wall, whatever the ring.
 
