@@ -10,6 +10,7 @@ import contextlib
 import os
 import re
 import secrets
+from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
 
@@ -201,14 +202,14 @@ def check_output_path(path: str | os.PathLike, *, option: str) -> Path:
     return p
 
 
-def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically: into a temporary file beside it, fsynced, then
-    renamed over ``path``; on any failure the temporary file is deleted and ``path`` is
-    untouched. Errors (``OSError`` included) propagate for the caller to word."""
+@contextlib.contextmanager
+def _replacing(path: str | os.PathLike) -> Iterator[Path]:
+    """A temporary file beside ``path`` to write; when the block ends, fsynced and renamed over
+    ``path``; on any failure deleted, ``path`` untouched, the error raised."""
     target = Path(path)
     tmp = temp_path_for(target)
     try:
-        tmp.write_bytes(data)
+        yield tmp
         fsync_file(tmp)
         raise_if_lost()  # as in AtomicWriter.commit
         os.replace(tmp, target)
@@ -216,21 +217,19 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
         with contextlib.suppress(OSError):
             tmp.unlink(missing_ok=True)
         raise
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically: into a temporary file beside it, fsynced, then
+    renamed over ``path``; on any failure the temporary file is deleted and ``path`` is
+    untouched. Errors (``OSError`` included) propagate for the caller to word."""
+    with _replacing(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def save_npz_atomic(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> None:
     """Write ``arrays`` as a compressed ``.npz`` at ``path`` (no suffix added) atomically: into a
     temporary file beside it, fsynced, then renamed over ``path``; on any failure the temporary
     file is deleted and ``path`` is untouched."""
-    target = Path(path)
-    tmp = temp_path_for(target)
-    try:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        fsync_file(tmp)
-        raise_if_lost()  # as in AtomicWriter.commit
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
-        raise
+    with _replacing(path) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
