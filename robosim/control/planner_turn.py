@@ -94,14 +94,11 @@ class BodyTrail:
     def add(self, x_m: float, y_m: float, heading_rad: float) -> None:
         """Keep the pose unless one within :data:`TRAIL_STEP_M` and :data:`TRAIL_STEP_RAD` of
         it (on their lattice) is kept already: a robot that rocks on the spot adds nothing."""
-        key = (round(x_m / TRAIL_STEP_M), round(y_m / TRAIL_STEP_M),
-               round(math.remainder(heading_rad, math.tau) / TRAIL_STEP_RAD))
+        key = _lattice(x_m, y_m, heading_rad)
         if key in self._seen:
             return
         if len(self._poses) == self._poses.maxlen:
-            x, y, th = self._poses[0]
-            self._seen.discard((round(x / TRAIL_STEP_M), round(y / TRAIL_STEP_M),
-                                round(math.remainder(th, math.tau) / TRAIL_STEP_RAD)))
+            self._seen.discard(_lattice(*self._poses[0]))
         self._seen.add(key)
         self._poses.append((float(x_m), float(y_m), float(heading_rad)))
 
@@ -111,6 +108,12 @@ class BodyTrail:
             return np.zeros((0, 3))
         p = np.asarray(self._poses)
         return p[np.hypot(p[:, 0] - x_m, p[:, 1] - y_m) <= radius_m]
+
+
+def _lattice(x_m: float, y_m: float, heading_rad: float) -> tuple[int, int, int]:
+    """A pose's cell on the trail's lattice (:data:`TRAIL_STEP_M`, :data:`TRAIL_STEP_RAD`)."""
+    return (round(x_m / TRAIL_STEP_M), round(y_m / TRAIL_STEP_M),
+            round(math.remainder(heading_rad, math.tau) / TRAIL_STEP_RAD))
 
 
 def _to_frames(pts: np.ndarray, poses: np.ndarray) -> np.ndarray:

@@ -295,8 +295,7 @@ class Simulation:
         """The last scan as :class:`Observation` holds it (nothing without a laser)."""
         if self.laser is None:
             return {}
-        return {"laser_poses": self.laser.beam_poses(),
-                "laser_ranges_m": self.laser.ranges_m.copy()}
+        return {"laser_poses": self.laser.beam_poses(), "laser_ranges_m": self.laser.ranges_m}
 
     def step_with(self, cmd: Command) -> None:
         """End the control step that :meth:`observe` began by driving ``cmd`` (m/s, rad/s,
